@@ -1,0 +1,35 @@
+"""`dishbot bench planner|sim|perception`: speed (and accuracy) numbers.
+
+Each benchmark lives next to the code it measures and exposes
+`run_bench(args) -> dict` (the JSON object) and `format_bench(result) -> str`.
+"""
+
+from __future__ import annotations
+
+import importlib
+import json
+
+HELP = "measure speed: planner step times, simulation realtime factor, perception frame time"
+
+TARGETS = {
+    "planner": "planning.bench",
+    "sim": "scene.bench",
+    "perception": "scene.perception.bench",
+}
+
+
+def add_arguments(parser) -> None:
+    parser.add_argument("target", choices=sorted(TARGETS), help="what to measure")
+    parser.add_argument("--json", action="store_true", help="print one JSON object")
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--quick", action="store_true", help="fewer repetitions (a smoke run)")
+
+
+def run(args) -> int:
+    module = importlib.import_module(TARGETS[args.target])
+    result = module.run_bench(args)
+    if args.json:
+        print(json.dumps(result, indent=2, sort_keys=True))
+    else:
+        print(module.format_bench(result))
+    return 0
