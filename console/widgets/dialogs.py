@@ -1,0 +1,115 @@
+"""Modal screens: quit confirmation, override (a list of the legal actions), jump to a step, help."""
+
+from __future__ import annotations
+
+from textual.app import ComposeResult
+from textual.binding import Binding
+from textual.containers import Horizontal, Vertical
+from textual.screen import ModalScreen
+from textual.widgets import Button, Input, Label, OptionList, Static
+from textual.widgets.option_list import Option
+
+
+class ConfirmQuit(ModalScreen[bool]):
+    """Asks before quitting; the session file is closed whatever the answer leads to."""
+
+    BINDINGS = [
+        Binding("y", "answer(True)", "yes"),
+        Binding("n,escape", "answer(False)", "no"),
+    ]
+
+    def __init__(self, question: str) -> None:
+        super().__init__()
+        self.question = question
+
+    def compose(self) -> ComposeResult:
+        with Vertical(classes="dialog"):
+            yield Label(self.question)
+            with Horizontal(classes="buttons"):
+                yield Button("Quit (y)", id="yes", variant="error")
+                yield Button("Stay (n)", id="no", variant="primary")
+
+    def on_button_pressed(self, event: Button.Pressed) -> None:
+        self.dismiss(event.button.id == "yes")
+
+    def action_answer(self, value: bool) -> None:
+        self.dismiss(value)
+
+
+class OverrideDialog(ModalScreen[str | None]):
+    """Choose another action from the legal ones; returns the action's text or None."""
+
+    BINDINGS = [Binding("escape", "cancel", "cancel")]
+
+    def __init__(self, actions: list[str], planned: str | None) -> None:
+        super().__init__()
+        self.actions = actions
+        self.planned = planned
+
+    def compose(self) -> ComposeResult:
+        with Vertical(classes="dialog"):
+            yield Label("Override: choose the action to execute (enter), escape to cancel")
+            options = [
+                Option(f"{a}   (planned)" if a == self.planned else a, id=a) for a in self.actions
+            ]
+            yield OptionList(*options, id="override-list")
+
+    def on_mount(self) -> None:
+        self.query_one(OptionList).focus()
+
+    def on_option_list_option_selected(self, event: OptionList.OptionSelected) -> None:
+        self.dismiss(event.option.id)
+
+    def action_cancel(self) -> None:
+        self.dismiss(None)
+
+
+class JumpDialog(ModalScreen[int | None]):
+    """Ask for a step number in [0, last]."""
+
+    BINDINGS = [Binding("escape", "cancel", "cancel")]
+
+    def __init__(self, last: int, current: int) -> None:
+        super().__init__()
+        self.last = last
+        self.current = current
+
+    def compose(self) -> ComposeResult:
+        with Vertical(classes="dialog"):
+            yield Label(f"Jump to step (0 - {self.last}), enter to go, escape to cancel")
+            yield Input(str(self.current), id="jump-input", type="integer")
+            yield Label("", id="jump-error")
+
+    def on_mount(self) -> None:
+        self.query_one(Input).focus()
+
+    def on_input_submitted(self, event: Input.Submitted) -> None:
+        try:
+            value = int(event.value)
+        except ValueError:
+            value = -1
+        if not 0 <= value <= self.last:
+            self.query_one("#jump-error", Label).update(
+                f"not a step: {event.value!r} (expected 0 - {self.last})"
+            )
+            return
+        self.dismiss(value)
+
+    def action_cancel(self) -> None:
+        self.dismiss(None)
+
+
+class HelpScreen(ModalScreen[None]):
+    BINDINGS = [Binding("escape,question_mark,q", "close", "close")]
+
+    def __init__(self, text: str) -> None:
+        super().__init__()
+        self.text = text
+
+    def compose(self) -> ComposeResult:
+        with Vertical(classes="dialog help"):
+            yield Static(self.text)
+            yield Label("escape or ? to close", classes="hint")
+
+    def action_close(self) -> None:
+        self.dismiss(None)

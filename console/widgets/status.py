@@ -1,0 +1,87 @@
+"""The status panel: step, reward so far, planner and parameters, timings, Meshcat address,
+and what the worker is doing right now (with its elapsed time, so long work shows progress)."""
+
+from __future__ import annotations
+
+import time
+
+from rich.table import Table
+from rich.text import Text
+from textual.reactive import reactive
+from textual.widgets import Static
+
+from console.widgets.view import Snapshot
+
+
+def _seconds(value: float | None) -> str:
+    if value is None:
+        return "-"
+    return f"{value * 1000:.0f} ms" if value < 1 else f"{value:.2f} s"
+
+
+class StatusPanel(Static):
+    """`show(snapshot)` for the episode, `busy(label)` / `idle()` for the worker."""
+
+    auto: reactive[bool] = reactive(False)
+
+    def __init__(self, *, planner: str, params: dict, meshcat_url: str | None, mode: str, **kw) -> None:
+        super().__init__(**kw)
+        self.planner = planner
+        self.params = params
+        self.meshcat_url = meshcat_url
+        self.mode = mode
+        self._snapshot: Snapshot | None = None
+        self._busy: str | None = None
+        self._busy_since = 0.0
+        self._extra = ""
+
+    def on_mount(self) -> None:
+        self.set_interval(0.25, self._tick)
+
+    def _tick(self) -> None:
+        if self._busy:
+            self._redraw()
+
+    def show(self, snapshot: Snapshot, extra: str = "") -> None:
+        self._snapshot = snapshot
+        self._extra = extra
+        self._redraw()
+
+    def busy(self, label: str) -> None:
+        self._busy = label
+        self._busy_since = time.monotonic()
+        self._redraw()
+
+    def idle(self) -> None:
+        self._busy = None
+        self._redraw()
+
+    def watch_auto(self) -> None:
+        self._redraw()
+
+    def _redraw(self) -> None:
+        s = self._snapshot
+        grid = Table.grid(padding=(0, 1))
+        grid.add_column(style="bold", no_wrap=True)
+        grid.add_column()
+        if s is not None:
+            state = "finished" if s.done else ("AUTO" if self.auto else self.mode)
+            grid.add_row("step", f"{s.step} / {s.steps}   [{state}]")
+            grid.add_row("reward", f"{s.total_reward:+.2f}")
+        params = " ".join(f"{k}={v}" for k, v in self.params.items())
+        grid.add_row("planner", f"{self.planner} {params}".strip())
+        if s is not None:
+            plan_s = s.plan.plan_s if s.plan else None
+            grid.add_row(
+                "timing",
+                f"plan {_seconds(plan_s)}  act {_seconds(s.timing.get('act_s'))}",
+            )
+        if self.meshcat_url:
+            grid.add_row("meshcat", self.meshcat_url)
+        if self._busy:
+            elapsed = time.monotonic() - self._busy_since
+            spinner = "|/-\\"[int(elapsed * 4) % 4]
+            grid.add_row("working", Text(f"{spinner} {self._busy} {elapsed:4.1f} s", style="bold yellow"))
+        elif self._extra:
+            grid.add_row("", Text(self._extra, style="italic"))
+        self.update(grid)

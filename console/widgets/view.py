@@ -1,0 +1,183 @@
+"""What the panels show, computed from the domain objects (no Textual here).
+
+Both modes build the same `Snapshot`: the operator mode from a live `sessions.episode.Episode`,
+the replay mode from a recorded session's steps. Every number comes from the planning
+core (`planning.model`); this module only arranges them for display.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+from planning.world import WorldModel
+
+
+@dataclass(frozen=True)
+class BeliefRow:
+    id: str
+    location: str
+    p_dirty: float
+    p_grasp: float | None  # None once the object is in the dishwasher
+    successes: int
+    failures: int
+    ratio: float  # occlusion ratio for the occluders present now
+    occluded_by: tuple[str, ...]  # occluders present now (on the table)
+    last_observation: str
+
+
+@dataclass(frozen=True)
+class PlanView:
+    action: str
+    value: float | None
+    plan_s: float | None
+    graph: dict | None  # PolicyGraph.to_json()
+    chooser: str | None = None  # in replay: who chose the action that was taken
+
+
+@dataclass
+class Snapshot:
+    """Everything on screen at one moment of an episode."""
+
+    step: int
+    steps: int
+    done: bool
+    rows: list[BeliefRow]
+    plan: PlanView | None
+    rewards: list[float] = field(default_factory=list)  # reward of each finished step
+    last: dict[str, Any] | None = None  # the last step: action, chooser, observation, reward, fault
+    timing: dict[str, float] = field(default_factory=dict)
+    frame_png: bytes | None = None
+
+    @property
+    def total_reward(self) -> float:
+        return float(sum(self.rewards))
+
+
+def belief_rows(world: WorldModel, last_seen: dict[str, str] | None = None) -> list[BeliefRow]:
+    """One row per object of `world`; `last_seen` maps id -> the last observation's text."""
+    from planning import model
+
+    p_dirty = model.dirty_probability(world)
+    rows = []
+    for i, obj in enumerate(world.objects):
+        present = world.present_occluders(obj.id)
+        on_table = obj.on_table
+        rows.append(
+            BeliefRow(
+                id=obj.id,
+                location=obj.location,
+                p_dirty=float(p_dirty[i]),
+                p_grasp=float(model.grasp_probability(world, obj.id)) if on_table else None,
+                successes=obj.grasp_success,
+                failures=obj.grasp_failure,
+                ratio=float(model.ratio_of(world, obj.id, present)) if on_table else 0.0,
+                occluded_by=tuple(sorted(present)) if on_table else (),
+                last_observation=(last_seen or {}).get(obj.id) or _from_memory(obj),
+            )
+        )
+    return rows
+
+
+def _from_memory(obj) -> str:
+    if not obj.memory:
+        return "-"
+    entry = obj.memory[-1]
+    return f"{entry.observed} (initial)"
+
+
+def last_seen(steps: list[tuple[WorldModel, str, str | None]]) -> dict[str, str]:
+    """Per object, the latest observation of it: `steps` are (world before, action, observation).
+
+    The observation's dirt symbols belong to `planning.model.observed_objects(world, target)`,
+    in that order; the grasp symbol belongs to the action's target.
+    """
+    from planning import model
+    from planning.actions import Action, Observation
+
+    seen: dict[str, str] = {}
+    for index, (world, action_text, obs_text) in enumerate(steps, start=1):
+        action = Action.parse(action_text)
+        if action.target is None or not obs_text:
+            continue
+        obs = Observation.parse(obs_text)
+        seen[action.target] = f"{'grasp ok' if obs.grasp else 'grasp failed'} @{index}"
+        for oid, symbol in zip(model.observed_objects(world, action.target), obs.symbols):
+            if symbol in ("D", "C"):
+                seen[oid] = f"{'dirty' if symbol == 'D' else 'clean'} @{index}"
+    return seen
+
+
+def plan_view(decision: Any, chooser: str | None = None) -> PlanView | None:
+    """A `planning.planner.Decision` (live) or a recorded decision's JSON as a `PlanView`."""
+    if decision is None:
+        return None
+    if isinstance(decision, dict):
+        return PlanView(
+            action=str(decision.get("action", "?")),
+            value=decision.get("value"),
+            plan_s=decision.get("plan_s"),
+            graph=decision.get("graph"),
+            chooser=chooser,
+        )
+    graph = getattr(decision, "graph", None)
+    return PlanView(
+        action=str(decision.action),
+        value=None if decision.value is None else float(decision.value),
+        plan_s=getattr(decision, "plan_s", None),
+        graph=None if graph is None else graph.to_json(),
+        chooser=chooser,
+    )
+
+
+def world_at(initial_world: WorldModel, records: list, position: int) -> WorldModel:
+    """The belief after `position` finished steps."""
+    if position == 0:
+        return initial_world
+    rec = records[position - 1]
+    return WorldModel.from_json(rec.world_after, source=f"step {rec.index + 1}")
+
+
+def rows_at(initial_world: WorldModel, records: list, position: int) -> list[BeliefRow]:
+    history = [
+        (
+            WorldModel.from_json(r.world_before, source=f"step {r.index + 1}"),
+            str(r.action),
+            None if r.observation is None else str(r.observation),
+        )
+        for r in records[:position]
+    ]
+    return belief_rows(world_at(initial_world, records, position), last_seen(history))
+
+
+def snapshot_at(
+    initial_world: WorldModel,
+    records: list,
+    position: int,
+    *,
+    plan: PlanView | None,
+    steps: int,
+    done: bool,
+) -> tuple[Snapshot, list[BeliefRow] | None]:
+    """The screen after `position` of `records` (StepRecords), and the rows one step before."""
+    done_records = records[:position]
+    last = done_records[-1] if done_records else None
+    snap = Snapshot(
+        step=position,
+        steps=steps,
+        done=done,
+        rows=rows_at(initial_world, records, position),
+        plan=plan,
+        rewards=[float(r.reward) for r in done_records],
+        last=None if last is None else {
+            "action": str(last.action),
+            "chooser": last.chooser,
+            "observation": None if last.observation is None else str(last.observation),
+            "reward": float(last.reward),
+            "fault": last.fault,
+        },
+        timing=dict(last.timing) if last is not None else {},
+        frame_png=None if last is None else last.frame_png,
+    )
+    previous = rows_at(initial_world, records, position - 1) if position > 0 else None
+    return snap, previous

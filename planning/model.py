@@ -1,0 +1,129 @@
+"""The formulas of the dirty-cups model, each written once (docs: ../shared/notes/model.md).
+
+Every function here works on NumPy arrays as well as on scalars, so the vectorised
+generative model (`planning.pomdp`), the exact solver, the heuristics, perception and
+the console all call the same code.
+
+Reading of the paper (model.md): the printed signs of the probability formulas are
+wrong; the project uses p = exp(theta_1 * r + theta_2) with the published (negative)
+theta_1, clipped to [0, 1], and the clean-cup formula gives P(seen CLEAN | clean).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from planning.actions import Action, FINISH
+from planning.world import ModelParams, WorldModel
+
+
+# ---- occlusion ------------------------------------------------------------------------
+
+
+def occlusion_ratio(tot, tou):
+    """Occlusion ratio from the mask perimeter TOT and the touching edge TOU (section 3.4).
+
+    0 when TOU == 0; 1 when TOT - TOU < TOU (almost fully occluded); else TOU / (TOT - TOU).
+    """
+    tot = np.asarray(tot, dtype=float)
+    tou = np.asarray(tou, dtype=float)
+    free = tot - tou
+    with np.errstate(divide="ignore", invalid="ignore"):
+        r = np.where(tou <= 0, 0.0, np.where(free < tou, 1.0, tou / np.where(free > 0, free, 1.0)))
+    return float(r) if r.ndim == 0 else r
+
+
+def _exp_prob(theta: tuple[float, float], r):
+    p = np.clip(np.exp(theta[0] * np.asarray(r, dtype=float) + theta[1]), 0.0, 1.0)
+    return float(p) if p.ndim == 0 else p
+
+
+def grasp_prior(r, params: ModelParams):
+    """p_succ_prior(r) = exp(theta_G1 r + theta_G2): 0.917 at r = 0, 0.371 at r = 1."""
+    return _exp_prob(params.theta_grasp, r)
+
+
+def p_seen_dirty_given_dirty(r, params: ModelParams):
+    """P(o = DIRTY | dirty, r) = exp(theta_D1 r + theta_D2): 0.917 at r = 0, 0.375 at r = 1."""
+    return _exp_prob(params.theta_dirty, r)
+
+
+def p_seen_clean_given_clean(r, params: ModelParams):
+    """P(o = CLEAN | clean, r) = exp(theta_C1 r + theta_C2): 1.0 at r = 0, 0.824 at r = 1."""
+    return _exp_prob(params.theta_clean, r)
+
+
+def p_seen_dirty(dirty, r, params: ModelParams):
+    """P(o = DIRTY | dirtiness, r) for either truth (dirty: bool or bool array)."""
+    dirty = np.asarray(dirty, dtype=bool)
+    p = np.where(dirty, p_seen_dirty_given_dirty(r, params), 1.0 - p_seen_clean_given_clean(r, params))
+    return float(p) if p.ndim == 0 else p
+
+
+def grasp_success_prob(prior, n_succ, n_fail, n_prior: float):
+    """Mean of Beta(prior n_prior + n_succ, (1 - prior) n_prior + n_fail) (eq. grasp_success_prob)."""
+    prior = np.asarray(prior, dtype=float)
+    n_succ = np.asarray(n_succ, dtype=float)
+    n_fail = np.asarray(n_fail, dtype=float)
+    p = (prior * n_prior + n_succ) / (n_prior + n_succ + n_fail)
+    return float(p) if p.ndim == 0 else p
+
+
+# ---- queries on a world model -----------------------------------------------------------
+
+
+def ratio_of(world: WorldModel, object_id: str, setting=None) -> float:
+    """Occlusion ratio of an object in an occlusion setting (default: its setting now)."""
+    obj = world.object(object_id)
+    if setting is None:
+        setting = world.present_occluders(object_id)
+    tou = sum(obj.occluders[a] for a in setting)
+    return occlusion_ratio(obj.perimeter, tou)
+
+
+def grasp_probability(world: WorldModel, object_id: str, history: bool = True) -> float:
+    """P(grasp succeeds) for an object now; `history=False` ignores its grasp counts."""
+    obj = world.object(object_id)
+    prior = grasp_prior(ratio_of(world, object_id), world.params)
+    ns, nf = (obj.grasp_success, obj.grasp_failure) if history else (0, 0)
+    return grasp_success_prob(prior, ns, nf, world.params.n_prior)
+
+
+def dirty_probability(world: WorldModel) -> np.ndarray:
+    """The current belief over dirtiness from the real history (eq. attribute_probability).
+
+    Uniform prior; each remembered occlusion setting contributes one likelihood factor.
+    Returns P(dirty) per object, in world order.
+    """
+    out = np.empty(len(world.objects))
+    for i, obj in enumerate(world.objects):
+        log_d = log_c = 0.0
+        for entry in obj.memory:
+            tou = sum(obj.occluders[a] for a in entry.occluders)
+            r = occlusion_ratio(obj.perimeter, tou)
+            seen_dirty = entry.observed == "dirty"
+            pd = p_seen_dirty(True, r, world.params)
+            pc = p_seen_dirty(False, r, world.params)
+            log_d += np.log(max(pd if seen_dirty else 1.0 - pd, 1e-300))
+            log_c += np.log(max(pc if seen_dirty else 1.0 - pc, 1e-300))
+        m = max(log_d, log_c)
+        out[i] = np.exp(log_d - m) / (np.exp(log_d - m) + np.exp(log_c - m))
+    return out
+
+
+def observed_objects(world: WorldModel, target: str) -> list[str]:
+    """The k objects observed after an action on `target`: the nearest (by centroid) among the
+    objects that `target` occludes and that are on the table, nearest first."""
+    t = np.asarray(world.object(target).centroid)
+    cands = [o for o in world.objects if target in o.occluders and o.on_table and o.id != target]
+    cands.sort(key=lambda o: (float(np.linalg.norm(np.asarray(o.centroid) - t)), o.id))
+    return [o.id for o in cands[: world.params.k]]
+
+
+def legal_actions(world: WorldModel) -> list[Action]:
+    """FINISH, then LIFT and WASH of every object on the table (in world order)."""
+    acts = [FINISH]
+    for o in world.objects:
+        if o.on_table:
+            acts += [Action("LIFT", o.id), Action("WASH", o.id)]
+    return acts

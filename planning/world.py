@@ -1,0 +1,374 @@
+"""The world model: what the robot knows about the table, as the planning core reads it.
+
+A world model is the planner's input and perception's output. It is a JSON document
+(format in docs/world-model.md) holding, for each object, its semantic location, the
+centroid of its point cloud, the perimeter of its image mask (TOT), its occluders with
+the touching-edge pixel counts (TOU), the observation memory (occlusion setting ->
+observed symbol) and the grasp counts; and the model parameters and rewards.
+
+`load_world` accepts a file path or the name of a built-in world (`builtin_worlds()`),
+validates everything and raises `WorldModelError('file', 'field', 'problem')`.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+from typing import Any, Iterable, Mapping
+
+from planning.errors import WorldModelError
+
+FORMAT = "dishbot-world-model"
+VERSION = 1
+LOCATIONS = ("table", "dishwasher")
+SYMBOLS = ("dirty", "clean")
+KINDS = ("cup", "toy")
+MAX_OCCLUDERS = 8  # per object: the observation memory has 2^m settings
+WORLDS_DIR = Path(__file__).with_name("worlds")
+
+
+@dataclass(frozen=True)
+class ModelParams:
+    """The model's parameters, with the paper's estimates as defaults (model.md's reading:
+    p = exp(theta_1 * r + theta_2), clipped to [0, 1])."""
+
+    theta_grasp: tuple[float, float] = (-0.904, -0.087)
+    theta_dirty: tuple[float, float] = (-0.895, -0.087)
+    theta_clean: tuple[float, float] = (-0.193, 0.0)
+    n_prior: float = 0.5
+    k: int = 2
+    sample_beta: bool = False  # sample p_succ from the Beta instead of its mean (paper: off)
+    occlusion_inheritance: bool = False  # the paper ignores it; not implemented yet (must be False)
+
+
+@dataclass(frozen=True)
+class Rewards:
+    """The paper's rewards (section 4); the reward scenarios vary wash_clean and lift/failed_grasp."""
+
+    wash_dirty: float = 5.0
+    wash_clean: float = -10.0
+    lift: float = -0.5
+    failed_grasp: float = -0.5
+    dirty_left: float = -5.0
+
+
+@dataclass(frozen=True)
+class MemoryEntry:
+    occluders: frozenset[str]  # the occlusion setting: occluders present when observed
+    observed: str  # "dirty" | "clean"
+
+
+@dataclass(frozen=True)
+class ObjectModel:
+    id: str
+    kind: str = "cup"
+    location: str = "table"
+    centroid: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    perimeter: int = 0  # TOT
+    occluders: Mapping[str, int] = field(default_factory=dict)  # occluder id -> TOU
+    memory: tuple[MemoryEntry, ...] = ()
+    grasp_success: int = 0
+    grasp_failure: int = 0
+
+    @property
+    def on_table(self) -> bool:
+        return self.location == "table"
+
+    def remembered(self, setting: Iterable[str]) -> str | None:
+        key = frozenset(setting)
+        for entry in self.memory:
+            if entry.occluders == key:
+                return entry.observed
+        return None
+
+
+@dataclass(frozen=True)
+class WorldModel:
+    name: str
+    objects: tuple[ObjectModel, ...]
+    params: ModelParams = ModelParams()
+    rewards: Rewards = Rewards()
+    episode_steps: int = 10
+    step: int = 0
+
+    # ---- queries -------------------------------------------------------------------
+    @property
+    def ids(self) -> list[str]:
+        return [o.id for o in self.objects]
+
+    def index(self, object_id: str) -> int:
+        for i, o in enumerate(self.objects):
+            if o.id == object_id:
+                return i
+        raise KeyError(object_id)
+
+    def object(self, object_id: str) -> ObjectModel:
+        return self.objects[self.index(object_id)]
+
+    def present_occluders(self, object_id: str, lifted: str | None = None) -> frozenset[str]:
+        """The occlusion setting of an object now: its occluders on the table, not lifted."""
+        obj = self.object(object_id)
+        return frozenset(
+            a for a in obj.occluders if a != lifted and self.object(a).on_table
+        )
+
+    @property
+    def steps_left(self) -> int:
+        return max(0, self.episode_steps - self.step)
+
+    def with_objects(self, objects: Iterable[ObjectModel], **changes: Any) -> "WorldModel":
+        return replace(self, objects=tuple(objects), **changes)
+
+    # ---- JSON ----------------------------------------------------------------------
+    def to_json(self) -> dict:
+        return {
+            "format": FORMAT,
+            "version": VERSION,
+            "name": self.name,
+            "objects": [
+                {
+                    "id": o.id,
+                    "kind": o.kind,
+                    "location": o.location,
+                    "centroid": [float(c) for c in o.centroid],
+                    "perimeter": int(o.perimeter),
+                    "occluders": {a: int(n) for a, n in o.occluders.items()},
+                    "memory": [
+                        {"occluders": sorted(e.occluders), "observed": e.observed}
+                        for e in o.memory
+                    ],
+                    "grasps": {"success": int(o.grasp_success), "failure": int(o.grasp_failure)},
+                }
+                for o in self.objects
+            ],
+            "params": {
+                "theta_grasp": list(self.params.theta_grasp),
+                "theta_dirty": list(self.params.theta_dirty),
+                "theta_clean": list(self.params.theta_clean),
+                "n_prior": self.params.n_prior,
+                "k": self.params.k,
+                "sample_beta": self.params.sample_beta,
+                "occlusion_inheritance": self.params.occlusion_inheritance,
+            },
+            "rewards": {
+                "wash_dirty": self.rewards.wash_dirty,
+                "wash_clean": self.rewards.wash_clean,
+                "lift": self.rewards.lift,
+                "failed_grasp": self.rewards.failed_grasp,
+                "dirty_left": self.rewards.dirty_left,
+            },
+            "episode_steps": self.episode_steps,
+            "step": self.step,
+        }
+
+    @classmethod
+    def from_json(cls, data: Any, source: str = "<world model>") -> "WorldModel":
+        return _parse_world(data, source)
+
+
+# ---- loading and validation ------------------------------------------------------------
+
+
+def _err(source: str, fld: str, problem: str) -> WorldModelError:
+    return WorldModelError(source, fld, problem)
+
+
+def _number(source, fld, value, *, integer=False, minimum=None, maximum=None):
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise _err(source, fld, f"expected a number, got {value!r}")
+    if isinstance(value, float) and not math.isfinite(value):
+        raise _err(source, fld, f"must be finite, got {value!r}")
+    if integer and (isinstance(value, float) and not value.is_integer()):
+        raise _err(source, fld, f"expected a whole number, got {value!r}")
+    if minimum is not None and value < minimum:
+        raise _err(source, fld, f"must be >= {minimum}, got {value!r}")
+    if maximum is not None and value > maximum:
+        raise _err(source, fld, f"must be <= {maximum}, got {value!r}")
+    return int(value) if integer else float(value)
+
+
+def _mapping(source, fld, value) -> dict:
+    if not isinstance(value, dict):
+        raise _err(source, fld, f"expected an object, got {type(value).__name__}")
+    return value
+
+
+def _check_keys(source, fld, data: dict, allowed: Iterable[str]) -> None:
+    unknown = sorted(set(data) - set(allowed))
+    if unknown:
+        prefix = f"{fld}." if fld else ""
+        raise _err(source, f"{prefix}{unknown[0]}", "unknown field")
+
+
+def _pair(source, fld, value) -> tuple[float, float]:
+    if not isinstance(value, (list, tuple)) or len(value) != 2:
+        raise _err(source, fld, f"expected [theta_1, theta_2], got {value!r}")
+    return (_number(source, f"{fld}[0]", value[0]), _number(source, f"{fld}[1]", value[1]))
+
+
+def _parse_params(source, data) -> ModelParams:
+    data = _mapping(source, "params", data)
+    _check_keys(source, "params", data, ModelParams.__dataclass_fields__)
+    d = ModelParams()
+    p = ModelParams(
+        theta_grasp=_pair(source, "params.theta_grasp", data.get("theta_grasp", d.theta_grasp)),
+        theta_dirty=_pair(source, "params.theta_dirty", data.get("theta_dirty", d.theta_dirty)),
+        theta_clean=_pair(source, "params.theta_clean", data.get("theta_clean", d.theta_clean)),
+        n_prior=_number(source, "params.n_prior", data.get("n_prior", d.n_prior), minimum=1e-9),
+        k=_number(source, "params.k", data.get("k", d.k), integer=True, minimum=0, maximum=4),
+        sample_beta=bool(data.get("sample_beta", d.sample_beta)),
+        occlusion_inheritance=bool(data.get("occlusion_inheritance", d.occlusion_inheritance)),
+    )
+    if p.occlusion_inheritance:
+        raise _err(source, "params.occlusion_inheritance",
+                   "occlusion inheritance is not implemented; set it to false")
+    return p
+
+
+def _parse_rewards(source, data) -> Rewards:
+    data = _mapping(source, "rewards", data)
+    _check_keys(source, "rewards", data, Rewards.__dataclass_fields__)
+    d = Rewards()
+    return Rewards(**{
+        k: _number(source, f"rewards.{k}", data.get(k, getattr(d, k)))
+        for k in Rewards.__dataclass_fields__
+    })
+
+
+def _parse_object(source, i, data) -> ObjectModel:
+    fld = f"objects[{i}]"
+    data = _mapping(source, fld, data)
+    _check_keys(source, fld, data, ("id", "kind", "location", "centroid", "perimeter",
+                                    "occluders", "memory", "grasps", "ratio"))
+    oid = data.get("id")
+    if not isinstance(oid, str) or not oid or any(c in oid for c in " ,:"):
+        raise _err(source, f"{fld}.id", f"expected a non-empty name without spaces, ':' or ',', got {oid!r}")
+    fld = f"objects[{oid}]"
+    kind = data.get("kind", "cup")
+    if kind not in KINDS:
+        raise _err(source, f"{fld}.kind", f"expected one of {', '.join(KINDS)}, got {kind!r}")
+    loc = data.get("location", "table")
+    if loc not in LOCATIONS:
+        raise _err(source, f"{fld}.location", f"expected one of {', '.join(LOCATIONS)}, got {loc!r}")
+    cen = data.get("centroid", [0.0, 0.0, 0.0])
+    if not isinstance(cen, (list, tuple)) or len(cen) != 3:
+        raise _err(source, f"{fld}.centroid", f"expected [x, y, z] in metres, got {cen!r}")
+    centroid = tuple(_number(source, f"{fld}.centroid[{j}]", c) for j, c in enumerate(cen))
+    perimeter = _number(source, f"{fld}.perimeter", data.get("perimeter", 0), integer=True, minimum=0)
+    occ = _mapping(source, f"{fld}.occluders", data.get("occluders", {}))
+    occluders = {}
+    for a, n in occ.items():
+        if a == oid:
+            raise _err(source, f"{fld}.occluders.{a}", "an object cannot occlude itself")
+        occluders[a] = _number(source, f"{fld}.occluders.{a}", n, integer=True, minimum=0,
+                               maximum=max(perimeter, 0))
+    if len(occluders) > MAX_OCCLUDERS:
+        raise _err(source, f"{fld}.occluders", f"at most {MAX_OCCLUDERS} occluders per object, got {len(occluders)}")
+    if "ratio" in data:
+        _number(source, f"{fld}.ratio", data["ratio"], minimum=0.0, maximum=1.0)
+    mem_raw = data.get("memory", [])
+    if not isinstance(mem_raw, list):
+        raise _err(source, f"{fld}.memory", "expected a list of {occluders, observed}")
+    memory = []
+    seen = set()
+    for j, e in enumerate(mem_raw):
+        efld = f"{fld}.memory[{j}]"
+        e = _mapping(source, efld, e)
+        _check_keys(source, efld, e, ("occluders", "observed"))
+        setting = e.get("occluders", [])
+        if not isinstance(setting, list) or not all(isinstance(a, str) for a in setting):
+            raise _err(source, f"{efld}.occluders", f"expected a list of occluder ids, got {setting!r}")
+        for a in setting:
+            if a not in occluders:
+                raise _err(source, f"{efld}.occluders", f"{a!r} is not one of this object's occluders")
+        sym = e.get("observed")
+        if sym not in SYMBOLS:
+            raise _err(source, f"{efld}.observed", f"unknown symbol {sym!r} (expected 'dirty' or 'clean')")
+        key = frozenset(setting)
+        if key in seen:
+            raise _err(source, f"{efld}.occluders", f"setting {sorted(key)} appears twice")
+        seen.add(key)
+        memory.append(MemoryEntry(key, sym))
+    grasps = _mapping(source, f"{fld}.grasps", data.get("grasps", {}))
+    _check_keys(source, f"{fld}.grasps", grasps, ("success", "failure"))
+    return ObjectModel(
+        id=oid, kind=kind, location=loc, centroid=centroid, perimeter=perimeter,
+        occluders=occluders, memory=tuple(memory),
+        grasp_success=_number(source, f"{fld}.grasps.success", grasps.get("success", 0), integer=True, minimum=0),
+        grasp_failure=_number(source, f"{fld}.grasps.failure", grasps.get("failure", 0), integer=True, minimum=0),
+    )
+
+
+def _parse_world(data: Any, source: str) -> WorldModel:
+    data = _mapping(source, "", data) if isinstance(data, dict) else None
+    if data is None:
+        raise _err(source, "", "expected a JSON object at the top level")
+    _check_keys(source, "", data, ("format", "version", "name", "objects", "params",
+                                   "rewards", "episode_steps", "step"))
+    if data.get("format", FORMAT) != FORMAT:
+        raise _err(source, "format", f"expected {FORMAT!r}, got {data.get('format')!r}")
+    if data.get("version", VERSION) != VERSION:
+        raise _err(source, "version", f"this dishbot reads version {VERSION}, got {data.get('version')!r}")
+    objs_raw = data.get("objects")
+    if not isinstance(objs_raw, list):
+        raise _err(source, "objects", "expected a list of objects")
+    objects = [_parse_object(source, i, o) for i, o in enumerate(objs_raw)]
+    ids = [o.id for o in objects]
+    dup = {x for x in ids if ids.count(x) > 1}
+    if dup:
+        raise _err(source, "objects", f"duplicate object id {sorted(dup)[0]!r}")
+    by_id = {o.id: o for o in objects}
+    for o in objects:
+        for a in o.occluders:
+            if a not in by_id:
+                raise _err(source, f"objects[{o.id}].occluders.{a}", "unknown object id")
+            if o.id in by_id[a].occluders:
+                raise _err(source, f"objects[{o.id}].occluders.{a}",
+                           f"mutual occlusion: {a!r} occludes {o.id!r} and {o.id!r} occludes {a!r}")
+    steps = _number(source, "episode_steps", data.get("episode_steps", 10), integer=True, minimum=1)
+    step = _number(source, "step", data.get("step", 0), integer=True, minimum=0, maximum=steps)
+    name = data.get("name", Path(source).stem if source else "world")
+    if not isinstance(name, str):
+        raise _err(source, "name", f"expected a string, got {name!r}")
+    return WorldModel(
+        name=name, objects=tuple(objects),
+        params=_parse_params(source, data.get("params", {})),
+        rewards=_parse_rewards(source, data.get("rewards", {})),
+        episode_steps=steps, step=step,
+    )
+
+
+def builtin_names() -> list[str]:
+    return sorted(p.stem for p in WORLDS_DIR.glob("*.json"))
+
+
+def builtin_worlds() -> dict[str, WorldModel]:
+    return {name: load_world(name) for name in builtin_names()}
+
+
+def load_world(path_or_name: str | Path) -> WorldModel:
+    """Load a world model from a JSON file or by built-in name (see `builtin_names()`)."""
+    text_path = Path(path_or_name)
+    if not text_path.exists() and (WORLDS_DIR / f"{path_or_name}.json").exists():
+        text_path = WORLDS_DIR / f"{path_or_name}.json"
+    source = str(path_or_name)
+    if not text_path.exists():
+        names = ", ".join(builtin_names())
+        raise WorldModelError(source, None, f"no such file or built-in world (built-ins: {names})")
+    try:
+        data = json.loads(text_path.read_text())
+    except json.JSONDecodeError as exc:
+        raise WorldModelError(source, f"line {exc.lineno} column {exc.colno}", f"invalid JSON: {exc.msg}") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise WorldModelError(source, None, f"cannot read: {exc}") from None
+    return WorldModel.from_json(data, source=source)
+
+
+def save_world(world: WorldModel, path: str | Path) -> None:
+    """Write atomically: a crash never leaves a half-written world model."""
+    path = Path(path)
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(json.dumps(world.to_json(), indent=2) + "\n")
+    tmp.replace(path)

@@ -1,0 +1,254 @@
+"""One function, `build_diagram`, builds the Drake diagram of a scenario.
+
+Choices (the issue leaves them to us):
+- Contact: point contact with the SAP solver and `sap_near_rigid_threshold = 0`, step
+  `scenario.time_step` (5 ms by default). Hydroelastic contact was ~15x slower here; SAP with
+  point contact is stable at 5 ms for PD-controlled joints (implicit PD in the solver), and
+  the zero near-rigid threshold keeps the 10 g finger links from sinking into cups.
+- Control: every arm and finger joint has an actuator with PD gains (`PdControllerGains`),
+  driven through the plant's desired-state input by a `JointCommandSource` whose trajectory
+  the controllers replace between simulation segments. No inverse-dynamics controller is
+  needed: the arm gains are stiff enough that gravity sag is about 1 mm at the hand.
+- Camera: `RgbdSensor` on a VTK render engine (headless), color + depth + label.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import xml.etree.ElementTree as ET
+from pathlib import Path
+
+import numpy as np
+
+from scene.scenario import DEFAULT_MASS, CUP_HEIGHT, CUP_RADIUS, Scenario
+
+MODELS = Path(__file__).resolve().parent.parent / "models"
+PACKAGE = "dishbot_models"
+
+TABLE_CENTRE = (0.45, 0.0)          # table top spans x [-0.25, 1.15], y [-0.8, 0.8], z = 0
+DISHWASHER_XY = (0.10, -0.55)       # centre of the dishwasher's floor
+DISHWASHER_INNER = 0.28             # inner width (m)
+DISHWASHER_WALL = 0.14              # wall height (m)
+
+ARM_JOINTS = ("j1", "j2", "j3", "j4", "j5", "j6")
+FINGER_JOINTS = ("finger_1", "finger_2", "finger_3")
+# PD gains per joint (kp N m/rad, kd N m s/rad). Stiff arm (tracking within ~1 mrad), soft
+# fingers whose closed target lies past the object so their torque saturates at the cap.
+ARM_GAINS = {"j1": (800, 40), "j2": (1500, 60), "j3": (1000, 40),
+             "j4": (200, 5), "j5": (200, 5), "j6": (200, 5)}
+FINGER_GAINS = (1.0, 0.02)
+FINGER_EFFORT = 0.6                 # N m cap per finger (the URDF's 0.3 is raised here, see docs)
+HOME_Q = np.array([0.0, 2.9, 1.3, -2.07, 1.4, 0.0])   # folded up behind the table, out of view
+
+RENDERER = "dishbot_vtk"
+
+
+@dataclasses.dataclass
+class Handles:
+    """What the world needs to reach inside the built diagram."""
+
+    diagram: object
+    plant: object
+    scene_graph: object
+    arm: object                     # ModelInstanceIndex of the Jaco
+    objects: dict                   # scenario object name -> ModelInstanceIndex
+    bodies: dict                    # scenario object name -> Body
+    command: object                 # JointCommandSource
+    camera: object                  # RgbdSensor
+    visualizer: object | None
+    X_WC: np.ndarray                # camera pose (4x4)
+    K: np.ndarray                   # intrinsics (3x3)
+
+
+def camera_pose(position, target) -> np.ndarray:
+    """X_WC of a camera at `position` looking at `target`, image x to the right, y down
+    (Drake's camera convention: z along the optical axis)."""
+    p = np.asarray(position, float)
+    f = np.asarray(target, float) - p
+    f /= np.linalg.norm(f)
+    up = np.array([0.0, 0.0, 1.0])
+    right = np.cross(f, up)
+    if np.linalg.norm(right) < 1e-6:
+        right = np.array([0.0, 1.0, 0.0])
+    right /= np.linalg.norm(right)
+    down = np.cross(f, right)
+    X = np.eye(4)
+    X[:3, 0], X[:3, 1], X[:3, 2], X[:3, 3] = right, down, f, p
+    return X
+
+
+def _object_sdf(o) -> str:
+    """The SDFormat text of one scenario object, with its hidden truths written in."""
+    if o.kind == "cup":
+        tree = ET.parse(MODELS / "objects" / "cup.sdf")
+        link = tree.getroot().find("model/link")
+        for el in list(link):
+            name = el.get("name", "")
+            if (name.startswith("dirt_") and not o.dirty) or (name.startswith("straw_") and not o.straws):
+                link.remove(el)
+        mass = o.mass if o.mass is not None else DEFAULT_MASS["cup"]
+        r, h = CUP_RADIUS, CUP_HEIGHT
+        inertia = {"ixx": mass * (3 * r * r + h * h) / 12, "iyy": mass * (3 * r * r + h * h) / 12,
+                   "izz": mass * r * r / 2}
+    else:
+        tree = ET.parse(MODELS / "objects" / f"toy_{o.shape}.sdf")
+        link = tree.getroot().find("model/link")
+        mass = o.mass if o.mass is not None else DEFAULT_MASS[o.shape]
+        base = float(link.find("inertial/mass").text)
+        inertia = {k: float(link.find(f"inertial/inertia/{k}").text) * mass / base
+                   for k in ("ixx", "iyy", "izz")}
+    tree.getroot().find("model").set("name", o.name)
+    link.find("inertial/mass").text = f"{mass:.6g}"
+    for k, v in inertia.items():
+        link.find(f"inertial/inertia/{k}").text = f"{v:.6g}"
+    for mu in link.iter("mu"):
+        mu.text = f"{o.friction:.6g}"
+    for mu in link.iter("mu2"):
+        mu.text = f"{o.friction:.6g}"
+    return ET.tostring(tree.getroot(), encoding="unicode")
+
+
+def object_pose(o):
+    """The initial pose X_WO of a scenario object resting on the table."""
+    from pydrake.math import RigidTransform, RollPitchYaw
+
+    yaw = math.radians(o.yaw_deg)
+    if o.kind == "cup" and o.lying:
+        # Cup axis (its +z) along the yaw direction, lying on its wall.
+        R = RollPitchYaw(0.0, math.pi / 2, yaw).ToRotationMatrix()
+        return RigidTransform(R, [o.x, o.y, CUP_RADIUS])
+    return RigidTransform(RollPitchYaw(0.0, 0.0, yaw).ToRotationMatrix(), [o.x, o.y, 0.0])
+
+
+def _make_command_source():
+    from pydrake.systems.framework import BasicVector, LeafSystem
+
+    class JointCommandSource(LeafSystem):
+        """Outputs the desired state [q; v] of the arm and finger actuators (actuator order)
+        from a piecewise polynomial that the controllers replace between simulation segments;
+        before the first trajectory (and after the last one ends) it holds its end value."""
+
+        def __init__(self, n: int, q0: np.ndarray):
+            super().__init__()
+            self.n = n
+            self.traj = None
+            self.hold = np.asarray(q0, float).copy()
+            self.DeclareVectorOutputPort("desired_state", BasicVector(2 * n), self._calc)
+
+        def set_trajectory(self, traj) -> None:
+            self.traj = traj
+            self.hold = traj.value(traj.end_time()).ravel().copy()
+
+        def set_hold(self, q: np.ndarray) -> None:
+            self.traj = None
+            self.hold = np.asarray(q, float).copy()
+
+        def _calc(self, context, output):
+            t = context.get_time()
+            tr = self.traj
+            if tr is None or t >= tr.end_time():
+                output.SetFromVector(np.concatenate([self.hold, np.zeros(self.n)]))
+            else:
+                t = max(t, tr.start_time())
+                output.SetFromVector(np.concatenate([tr.value(t).ravel(), tr.EvalDerivative(t, 1).ravel()]))
+
+    return JointCommandSource
+
+
+def build_diagram(scenario: Scenario, meshcat=None) -> Handles:
+    """Build the diagram of `scenario`: plant + scene graph, the welded table, dishwasher and
+    arm, the free objects in their initial poses, the PD-actuated joints and their command
+    source, the RGB-D camera, and Meshcat visualisation when `meshcat` is given."""
+    from pydrake.geometry import (ClippingRange, ColorRenderCamera, DepthRange, DepthRenderCamera,
+                                  MakeRenderEngineVtk, MeshcatVisualizer, MeshcatVisualizerParams,
+                                  RenderCameraCore, RenderEngineVtkParams, Role, CollisionFilterDeclaration,
+                                  GeometrySet)
+    from pydrake.math import RigidTransform
+    from pydrake.multibody.parsing import Parser
+    from pydrake.multibody.plant import AddMultibodyPlant, MultibodyPlantConfig
+    from pydrake.multibody.tree import PdControllerGains
+    from pydrake.systems.framework import DiagramBuilder
+    from pydrake.systems.sensors import CameraInfo, RgbdSensor
+
+    builder = DiagramBuilder()
+    config = MultibodyPlantConfig(time_step=scenario.time_step, discrete_contact_approximation="sap",
+                                  contact_model="point", sap_near_rigid_threshold=0.0)
+    plant, scene_graph = AddMultibodyPlant(config, builder)
+    parser = Parser(plant)
+    parser.package_map().AddPackageXml(str(MODELS / "package.xml"))
+
+    (table,) = parser.AddModels(url=f"package://{PACKAGE}/objects/table.sdf")
+    plant.WeldFrames(plant.world_frame(), plant.GetFrameByName("table", table),
+                     RigidTransform([TABLE_CENTRE[0], TABLE_CENTRE[1], 0.0]))
+    (dish,) = parser.AddModels(url=f"package://{PACKAGE}/objects/dishwasher.sdf")
+    plant.WeldFrames(plant.world_frame(), plant.GetFrameByName("dishwasher", dish),
+                     RigidTransform([DISHWASHER_XY[0], DISHWASHER_XY[1], 0.0]))
+    (arm,) = parser.AddModels(url=f"package://{PACKAGE}/jaco/j2n6s300.urdf")
+    plant.WeldFrames(plant.world_frame(), plant.GetFrameByName("base", arm), RigidTransform())
+
+    objects, bodies = {}, {}
+    for o in scenario.objects:
+        (mi,) = parser.AddModelsFromString(_object_sdf(o), "sdf")
+        objects[o.name] = mi
+        body = plant.GetBodyByName(o.name if o.kind == "toy" else "cup", mi) if o.kind == "cup" else \
+            plant.GetBodyByName(o.shape, mi)
+        bodies[o.name] = body
+        plant.SetDefaultFreeBodyPose(body, object_pose(o))
+
+    for name in ARM_JOINTS + FINGER_JOINTS:
+        act = plant.GetJointActuatorByName(f"{name}_motor", arm)
+        kp, kd = ARM_GAINS[name] if name in ARM_GAINS else FINGER_GAINS
+        act.set_controller_gains(PdControllerGains(p=kp, d=kd))
+        if name in FINGER_JOINTS:
+            act.set_effort_limit(FINGER_EFFORT)
+        # Rotor inertia keeps the light wrist and finger links well conditioned.
+        act.set_default_rotor_inertia(1e-4 if name in FINGER_JOINTS else 0.01)
+        act.set_default_gear_ratio(1.0)
+    plant.Finalize()
+
+    # Collisions: the arm never collides with itself or with the table under its base.
+    inspector = scene_graph.model_inspector()
+    def geoms(instance, body_names=None):
+        ids = []
+        for bi in plant.GetBodyIndices(instance):
+            b = plant.get_body(bi)
+            if body_names is None or b.name() in body_names:
+                ids += plant.GetCollisionGeometriesForBody(b)
+        return ids
+    arm_ids = geoms(arm)
+    cfm = scene_graph.collision_filter_manager()
+    cfm.Apply(CollisionFilterDeclaration().ExcludeWithin(GeometrySet(arm_ids)))
+    cfm.Apply(CollisionFilterDeclaration().ExcludeBetween(
+        GeometrySet(geoms(arm, {"base", "link_1", "link_2"})), GeometrySet(geoms(table) + geoms(dish))))
+
+    # Joint command source -> desired state input (actuator order = URDF transmission order).
+    n_act = plant.num_actuated_dofs(arm)
+    q0 = np.concatenate([HOME_Q, np.zeros(3)])
+    command = builder.AddSystem(_make_command_source()(n_act, q0))
+    command.set_name("joint_command")
+    builder.Connect(command.get_output_port(), plant.get_desired_state_input_port(arm))
+
+    # Camera.
+    cam = scenario.camera
+    scene_graph.AddRenderer(RENDERER, MakeRenderEngineVtk(RenderEngineVtkParams()))
+    info = CameraInfo(cam.width, cam.height, math.radians(cam.fov_y_deg))
+    core = RenderCameraCore(RENDERER, info, ClippingRange(cam.near, cam.far), RigidTransform())
+    color = ColorRenderCamera(core, False)
+    depth = DepthRenderCamera(core, DepthRange(cam.near + 0.01, cam.far - 0.01))
+    X_WC = camera_pose(cam.position, cam.target)
+    sensor = builder.AddSystem(RgbdSensor(scene_graph.world_frame_id(), RigidTransform(X_WC), color, depth))
+    sensor.set_name("camera")
+    builder.Connect(scene_graph.get_query_output_port(), sensor.query_object_input_port())
+    f = cam.height / 2 / math.tan(math.radians(cam.fov_y_deg) / 2)
+    K = np.array([[f, 0, cam.width / 2 - 0.5], [0, f, cam.height / 2 - 0.5], [0, 0, 1.0]])
+
+    vis = None
+    if meshcat is not None:
+        vis = MeshcatVisualizer.AddToBuilder(builder, scene_graph, meshcat,
+                                             MeshcatVisualizerParams(role=Role.kIllustration,
+                                                                     publish_period=1 / 30))
+    diagram = builder.Build()
+    diagram.set_name(f"dishbot_{scenario.name}")
+    return Handles(diagram=diagram, plant=plant, scene_graph=scene_graph, arm=arm, objects=objects,
+                   bodies=bodies, command=command, camera=sensor, visualizer=vis, X_WC=X_WC, K=K)

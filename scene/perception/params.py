@@ -1,0 +1,104 @@
+"""Perception parameters, with defaults that suit the Drake world's 640x480 camera.
+
+Pixel counts (cluster size, dirt threshold) are given at 640x480 and scaled by the
+frame's pixel count, as the paper's "100 green pixels at the Kinect's 640x480" asks.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, fields, replace
+
+from planning.errors import InputError
+
+REFERENCE_PIXELS = 640 * 480
+
+# The green of the dirt patches (models/objects/cup.sdf: diffuse 0.118 0.667 0.157) and a
+# darker and a lighter shade of it (shaded sides, specular highlights), in sRGB 0..255.
+DEFAULT_DIRT_COLOURS: tuple[tuple[int, int, int], ...] = (
+    (30, 170, 40),
+    (15, 90, 20),
+    (110, 220, 115),
+)
+# Colours that are not dirt: white/grey cup walls, the grey table, red straws, wood.
+DEFAULT_CLEAN_COLOURS: tuple[tuple[int, int, int], ...] = (
+    (242, 242, 237),
+    (184, 184, 179),
+    (110, 110, 105),
+    (40, 40, 40),
+    (217, 38, 38),
+    (150, 110, 70),
+    (40, 60, 160),
+)
+
+
+@dataclass(frozen=True)
+class PerceptionParams:
+    """Every threshold perception uses; lengths in metres, pixel counts at 640x480."""
+
+    seed: int = 0                       # RANSAC sampling (same seed -> same planes)
+    min_depth: float = 0.05             # depth outside [min, max] is no return
+    max_depth: float = 5.0
+    # table plane (RANSAC on a subsample, refined by least squares on all inliers)
+    plane_threshold: float = 0.006      # inlier distance
+    plane_iterations: int = 256
+    plane_sample: int = 4000
+    plane_max_tilt_deg: float = 20.0    # the table is horizontal in the world frame
+    plane_min_inliers: float = 0.05     # fraction of valid pixels that must lie on the table
+    table_margin: float = 0.01          # points this far outside the table's hull still count
+    # the band above the table in which table objects live
+    min_height: float = 0.006           # below: the table itself (and noise)
+    max_height: float = 0.15            # above: the arm, the hand and a lifted object
+    # organised Euclidean clustering: neighbours closer than abs + rel * depth are connected
+    cluster_abs: float = 0.006
+    cluster_rel: float = 0.012
+    min_cluster_pixels: int = 120       # at 640x480
+    max_object_extent: float = 0.30     # wider (in x or y) is not a graspable object
+    # occlusion
+    occlusion_margin: float = 0.005     # the occluder's touching pixels must be this much nearer
+    merge_ratio: float = 0.5            # the paper's merge rule
+    merge_distance: float = 0.08
+    # dirt: a pixel is green when its nearest colour prototype (CIE Lab) is a dirt prototype
+    dirt_colours: tuple[tuple[int, int, int], ...] = DEFAULT_DIRT_COLOURS
+    clean_colours: tuple[tuple[int, int, int], ...] = DEFAULT_CLEAN_COLOURS
+    dirt_max_distance: float = 60.0     # and no farther from it than this (Lab units)
+    dirt_lightness_weight: float = 0.35  # shading changes L* much more than the hue
+    dirty_pixels: int = 100             # the paper: at least 100 green pixels at 640x480
+
+    def __post_init__(self):
+        checks = [
+            ("min_depth", self.min_depth >= 0),
+            ("max_depth", self.max_depth > self.min_depth),
+            ("plane_threshold", self.plane_threshold > 0),
+            ("plane_iterations", self.plane_iterations >= 1),
+            ("plane_sample", self.plane_sample >= 3),
+            ("plane_max_tilt_deg", 0 <= self.plane_max_tilt_deg <= 90),
+            ("plane_min_inliers", 0 <= self.plane_min_inliers <= 1),
+            ("min_height", self.min_height >= 0),
+            ("max_height", self.max_height > self.min_height),
+            ("cluster_abs", self.cluster_abs > 0),
+            ("cluster_rel", self.cluster_rel >= 0),
+            ("min_cluster_pixels", self.min_cluster_pixels >= 1),
+            ("max_object_extent", self.max_object_extent > 0),
+            ("merge_ratio", 0 <= self.merge_ratio <= 1),
+            ("merge_distance", self.merge_distance >= 0),
+            ("dirt_colours", len(self.dirt_colours) >= 1),
+            ("dirt_max_distance", self.dirt_max_distance > 0),
+            ("dirty_pixels", self.dirty_pixels >= 1),
+        ]
+        for name, ok in checks:
+            if not ok:
+                raise InputError("perception parameters", name, f"invalid value {getattr(self, name)!r}")
+
+    def scaled_pixels(self, count: int, height: int, width: int) -> int:
+        """A pixel count given at 640x480, scaled to a frame of height x width."""
+        return max(1, int(round(count * (height * width) / REFERENCE_PIXELS)))
+
+    def with_changes(self, **changes) -> "PerceptionParams":
+        known = {f.name for f in fields(self)}
+        for k in changes:
+            if k not in known:
+                raise InputError("perception parameters", k, "unknown parameter")
+        return replace(self, **changes)
+
+
+__all__ = ["PerceptionParams", "REFERENCE_PIXELS", "DEFAULT_DIRT_COLOURS", "DEFAULT_CLEAN_COLOURS"]

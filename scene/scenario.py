@@ -1,0 +1,257 @@
+"""Scenarios: the Drake world as data.
+
+A scenario is a YAML file loaded into the typed dataclasses below with Drake's
+`pydrake.common.yaml.yaml_load_typed` (the convention of Drake's `examples/hardware_sim`).
+Before handing the text to Drake, the raw YAML is checked against the same dataclasses so
+that a bad file gives one line naming the file, the key (``objects[2].x``) and the value;
+after loading, the values are checked for physical sense (sizes, reach, overlaps).
+
+World frame (see docs/drake-world.md): z up, the table top is the plane z = 0, the arm's
+base stands at the origin on the table's back edge, +x points from the arm across the
+table towards the camera at the front edge, +y is the camera's right; the dishwasher is at
+the far left of the camera view (negative y, near the arm).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import typing
+from pathlib import Path
+
+from planning.errors import InputError
+
+SCENARIO_DIR = Path(__file__).resolve().parent / "scenarios"
+
+CUP_RADIUS = 0.04
+CUP_HEIGHT = 0.095
+TOY_SHAPES = ("block", "duck", "tower")
+TOY_RADIUS = {"block": 0.043, "duck": 0.035, "tower": 0.035}  # footprint radius (m)
+DEFAULT_MASS = {"cup": 0.15, "block": 0.12, "duck": 0.08, "tower": 0.10}
+
+# Where objects may stand: the arm reaches them with a top grasp and the camera sees them.
+WORKSPACE_X = (0.30, 0.75)
+WORKSPACE_Y = (-0.30, 0.30)
+
+
+class ScenarioError(InputError):
+    """A scenario file (or a built-in name) is invalid."""
+
+
+@dataclasses.dataclass
+class ObjectSpec:
+    """One object on the table; `dirty`, `straws`, `mass`, `friction`, `lying` are hidden
+    truths the robot does not know (perception must find out what it can)."""
+
+    name: str = ""
+    kind: str = "cup"                  # "cup" or "toy"
+    shape: str = ""                    # toys: "block", "duck" or "tower"; cups: ""
+    x: float = 0.5                     # position of the object's base centre on the table (m)
+    y: float = 0.0
+    yaw_deg: float = 0.0               # about z; a cup's dirt patch faces its +x (the camera at yaw 0)
+    dirty: bool = False
+    straws: bool = False               # cups only: two drinking straws leaning out of the cup
+    lying: bool = False                # cups only: lying on its side, axis along the yaw direction
+    mass: typing.Optional[float] = None      # kg; None = the kind's default
+    friction: float = 0.8              # Coulomb friction of the object's surfaces
+
+
+@dataclasses.dataclass
+class CameraSpec:
+    """A Kinect-like RGB-D camera: pinhole looking from `position` at `target`."""
+
+    position: typing.List[float] = dataclasses.field(default_factory=lambda: [1.15, 0.0, 0.50])
+    target: typing.List[float] = dataclasses.field(default_factory=lambda: [0.52, 0.0, 0.0])
+    width: int = 640
+    height: int = 480
+    fov_y_deg: float = 45.0            # Kinect v1: about 43 degrees vertical, 57 horizontal
+    near: float = 0.1
+    far: float = 3.0
+
+
+@dataclasses.dataclass
+class Scenario:
+    name: str = ""
+    description: str = ""
+    seed: int = 0
+    time_step: float = 0.005           # MultibodyPlant discrete step (s); see scene/diagram.py
+    objects: typing.List[ObjectSpec] = dataclasses.field(default_factory=list)
+    camera: CameraSpec = dataclasses.field(default_factory=CameraSpec)
+
+    def object(self, name: str) -> ObjectSpec:
+        for o in self.objects:
+            if o.name == name:
+                return o
+        raise KeyError(name)
+
+
+# ----------------------------------------------------------------------------- checking
+
+def _type_name(t) -> str:
+    return {float: "a number", int: "an integer", str: "a string", bool: "true or false"}.get(t, str(t))
+
+
+def _check_raw(value, schema, source: str, path: str) -> None:
+    """Check raw YAML data against a dataclass type, naming the key of the first problem."""
+    origin = typing.get_origin(schema)
+    if dataclasses.is_dataclass(schema):
+        if not isinstance(value, dict):
+            raise ScenarioError(source, path or "(top level)", f"expected a mapping, got {value!r}")
+        fields = {f.name: f for f in dataclasses.fields(schema)}
+        hints = typing.get_type_hints(schema)
+        for key, sub in value.items():
+            where = f"{path}.{key}" if path else str(key)
+            if key not in fields:
+                raise ScenarioError(source, where, f"unknown key (known: {', '.join(fields)})")
+            _check_raw(sub, hints[key], source, where)
+        return
+    if origin is typing.Union:
+        args = [a for a in typing.get_args(schema) if a is not type(None)]
+        if value is None:
+            return
+        _check_raw(value, args[0], source, path)
+        return
+    if origin in (list, typing.List):
+        (item,) = typing.get_args(schema)
+        if not isinstance(value, list):
+            raise ScenarioError(source, path, f"expected a list, got {value!r}")
+        for i, sub in enumerate(value):
+            _check_raw(sub, item, source, f"{path}[{i}]")
+        return
+    ok = {
+        float: isinstance(value, (int, float)) and not isinstance(value, bool),
+        int: isinstance(value, int) and not isinstance(value, bool),
+        str: isinstance(value, str),
+        bool: isinstance(value, bool),
+    }[schema]
+    if not ok:
+        raise ScenarioError(source, path, f"expected {_type_name(schema)}, got {value!r}")
+    if schema is float and not math.isfinite(float(value)):
+        raise ScenarioError(source, path, f"expected a finite number, got {value!r}")
+
+
+def footprint_radius(o: ObjectSpec) -> float:
+    if o.kind == "toy":
+        return TOY_RADIUS[o.shape]
+    return CUP_HEIGHT / 2 if o.lying else CUP_RADIUS
+
+
+def footprint_centre(o: ObjectSpec) -> tuple[float, float]:
+    """Centre of the object's footprint on the table (a lying cup extends along its yaw)."""
+    if o.kind == "cup" and o.lying:
+        c = math.radians(o.yaw_deg)
+        return o.x + CUP_HEIGHT / 2 * math.cos(c), o.y + CUP_HEIGHT / 2 * math.sin(c)
+    return o.x, o.y
+
+
+def _validate(sc: Scenario, source: str) -> None:
+    if not sc.name:
+        raise ScenarioError(source, "name", "missing (every scenario needs a name)")
+    if sc.seed < 0:
+        raise ScenarioError(source, "seed", f"must be >= 0, got {sc.seed}")
+    if not (0.0005 <= sc.time_step <= 0.02):
+        raise ScenarioError(source, "time_step", f"must be in [0.0005, 0.02] s, got {sc.time_step}")
+    if not sc.objects:
+        raise ScenarioError(source, "objects", "empty: a scenario needs at least one object")
+    names = set()
+    for i, o in enumerate(sc.objects):
+        key = f"objects[{i}]"
+        if not o.name or not o.name.replace("_", "").replace("-", "").isalnum():
+            raise ScenarioError(source, f"{key}.name", f"must be a non-empty identifier, got {o.name!r}")
+        if o.name in names:
+            raise ScenarioError(source, f"{key}.name", f"duplicate object name {o.name!r}")
+        names.add(o.name)
+        if o.kind not in ("cup", "toy"):
+            raise ScenarioError(source, f"{key}.kind", f"must be 'cup' or 'toy', got {o.kind!r}")
+        if o.kind == "toy":
+            if o.shape not in TOY_SHAPES:
+                raise ScenarioError(source, f"{key}.shape", f"toys need a shape in {TOY_SHAPES}, got {o.shape!r}")
+            for flag in ("dirty", "straws", "lying"):
+                if getattr(o, flag):
+                    raise ScenarioError(source, f"{key}.{flag}", "only cups can be dirty, hold straws or lie down")
+        elif o.shape:
+            raise ScenarioError(source, f"{key}.shape", f"cups have no shape, got {o.shape!r}")
+        if o.straws and o.lying:
+            raise ScenarioError(source, f"{key}.straws", "a lying cup cannot hold straws")
+        if not (WORKSPACE_X[0] <= o.x <= WORKSPACE_X[1]):
+            raise ScenarioError(source, f"{key}.x", f"{o.x} is outside the workspace {WORKSPACE_X} m")
+        if not (WORKSPACE_Y[0] <= o.y <= WORKSPACE_Y[1]):
+            raise ScenarioError(source, f"{key}.y", f"{o.y} is outside the workspace {WORKSPACE_Y} m")
+        if o.mass is not None and not (0.01 <= o.mass <= 2.0):
+            raise ScenarioError(source, f"{key}.mass", f"must be in [0.01, 2] kg, got {o.mass}")
+        if not (0.05 <= o.friction <= 2.0):
+            raise ScenarioError(source, f"{key}.friction", f"must be in [0.05, 2], got {o.friction}")
+    for i, a in enumerate(sc.objects):
+        for j in range(i):
+            b = sc.objects[j]
+            (ax, ay), (bx, by) = footprint_centre(a), footprint_centre(b)
+            d = math.hypot(ax - bx, ay - by)
+            if d < footprint_radius(a) + footprint_radius(b) + 0.004:
+                raise ScenarioError(source, f"objects[{i}]",
+                                    f"{a.name!r} overlaps {b.name!r} (centres {d:.3f} m apart)")
+    cam = sc.camera
+    if len(cam.position) != 3:
+        raise ScenarioError(source, "camera.position", f"needs 3 numbers, got {cam.position}")
+    if len(cam.target) != 3:
+        raise ScenarioError(source, "camera.target", f"needs 3 numbers, got {cam.target}")
+    if math.dist(cam.position, cam.target) < 0.1:
+        raise ScenarioError(source, "camera.target", "must be at least 0.1 m from camera.position")
+    if not (16 <= cam.width <= 4096):
+        raise ScenarioError(source, "camera.width", f"must be in [16, 4096], got {cam.width}")
+    if not (16 <= cam.height <= 4096):
+        raise ScenarioError(source, "camera.height", f"must be in [16, 4096], got {cam.height}")
+    if not (10.0 <= cam.fov_y_deg <= 120.0):
+        raise ScenarioError(source, "camera.fov_y_deg", f"must be in [10, 120] degrees, got {cam.fov_y_deg}")
+    if not (0.0 < cam.near < cam.far):
+        raise ScenarioError(source, "camera.near", f"need 0 < near < far, got near={cam.near}, far={cam.far}")
+
+
+def parse_scenario(text: str, source: str) -> Scenario:
+    """Parse and validate scenario YAML text; `source` names it in error messages."""
+    import yaml  # pyyaml: only to pre-check the raw data with key paths
+
+    try:
+        raw = yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        where = f"line {mark.line + 1}" if mark else None
+        raise ScenarioError(source, where, f"not valid YAML ({getattr(exc, 'problem', exc)})") from None
+    if raw is None:
+        raise ScenarioError(source, None, "empty file")
+    _check_raw(raw, Scenario, source, "")
+    from pydrake.common.yaml import yaml_load_typed
+
+    try:
+        sc = yaml_load_typed(schema=Scenario, data=text)
+    except (RuntimeError, ValueError, AssertionError) as exc:  # the pre-check should catch all
+        raise ScenarioError(source, None, f"rejected by yaml_load_typed: {exc}") from None
+    _validate(sc, source)
+    return sc
+
+
+def builtin_names() -> list[str]:
+    return sorted(p.stem for p in SCENARIO_DIR.glob("*.yaml"))
+
+
+def load_scenario(path_or_name: str | Path) -> Scenario:
+    """Load a scenario from a YAML file or by built-in name (`dishbot scenes` lists them)."""
+    p = Path(path_or_name)
+    if p.suffix in (".yaml", ".yml") or p.exists():
+        if not p.is_file():
+            raise ScenarioError(str(p), None, "no such file")
+        try:
+            text = p.read_text(encoding="utf-8")
+        except (OSError, UnicodeDecodeError) as exc:
+            raise ScenarioError(str(p), None, f"cannot read: {exc}") from None
+        return parse_scenario(text, str(p))
+    name = str(path_or_name)
+    f = SCENARIO_DIR / f"{name}.yaml"
+    if not f.is_file():
+        raise ScenarioError(None, "scenario", f"no built-in scenario or file {name!r} "
+                            f"(built-ins: {', '.join(builtin_names())})")
+    return parse_scenario(f.read_text(encoding="utf-8"), f"scenario {name}")
+
+
+def builtin_scenarios() -> dict[str, Scenario]:
+    """Every built-in scenario by name, in name order."""
+    return {n: load_scenario(n) for n in builtin_names()}
