@@ -127,3 +127,51 @@ def legal_actions(world: WorldModel) -> list[Action]:
         if o.on_table:
             acts += [Action("LIFT", o.id), Action("WASH", o.id)]
     return acts
+
+
+def current_observation(world: WorldModel, object_id: str) -> str | None:
+    """What the robot last saw of an object, taking observations as accurate (the heuristics'
+    view): the symbol remembered for its occlusion setting now; if that setting was never
+    observed, the symbol of its least occluded remembered setting; None if never observed."""
+    obj = world.object(object_id)
+    now = obj.remembered(world.present_occluders(object_id))
+    if now is not None:
+        return now
+    if not obj.memory:
+        return None
+    best = min(obj.memory, key=lambda e: (ratio_of(world, object_id, e.occluders), sorted(e.occluders)))
+    return best.observed
+
+
+def observe(world: WorldModel, action: Action, observation) -> WorldModel:
+    """The world model after a real (action, observation) in the model's terms: the target's
+    location and grasp counts, and the observed symbols stored in the memory of the setting
+    they were seen in (the target held up after a successful LIFT, gone after a WASH).
+    Used by the simulated environment; the Drake loop gets its world model from perception."""
+    from dataclasses import replace
+
+    objs = {o.id: o for o in world.objects}
+    if action.kind == "FINISH":
+        return world.with_objects(world.objects, step=world.step + 1)
+    t = objs[action.target]
+    observed = observed_objects(world, action.target) if t.on_table else []
+    ok = bool(observation.grasp) and t.on_table
+    loc = "dishwasher" if (ok and action.kind == "WASH") else t.location
+    objs[t.id] = replace(
+        t, location=loc,
+        grasp_success=t.grasp_success + (1 if ok else 0),
+        grasp_failure=t.grasp_failure + (0 if ok or not t.on_table else 1),
+    )
+    after = world.with_objects(objs.values())
+    lifted = action.target if (ok and action.kind == "LIFT") else None
+    from planning.world import MemoryEntry
+
+    for oid, sym in zip(observed, observation.symbols):
+        if sym not in ("D", "C"):
+            continue
+        o = objs[oid]
+        setting = after.present_occluders(oid, lifted=lifted)
+        if o.remembered(setting) is None:
+            entry = MemoryEntry(setting, "dirty" if sym == "D" else "clean")
+            objs[oid] = replace(o, memory=o.memory + (entry,))
+    return world.with_objects([objs[i] for i in world.ids], step=world.step + 1)

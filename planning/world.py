@@ -240,12 +240,12 @@ def _parse_rewards(source, data) -> Rewards:
 def _parse_object(source, i, data) -> ObjectModel:
     fld = f"objects[{i}]"
     data = _mapping(source, fld, data)
-    _check_keys(source, fld, data, ("id", "kind", "location", "centroid", "perimeter",
-                                    "occluders", "memory", "grasps", "ratio"))
     oid = data.get("id")
     if not isinstance(oid, str) or not oid or any(c in oid for c in " ,:"):
         raise _err(source, f"{fld}.id", f"expected a non-empty name without spaces, ':' or ',', got {oid!r}")
     fld = f"objects[{oid}]"
+    _check_keys(source, fld, data, ("id", "kind", "location", "centroid", "perimeter",
+                                    "occluders", "memory", "grasps", "ratio"))
     kind = data.get("kind", "cup")
     if kind not in KINDS:
         raise _err(source, f"{fld}.kind", f"expected one of {', '.join(KINDS)}, got {kind!r}")

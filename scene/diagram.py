@@ -27,7 +27,7 @@ MODELS = Path(__file__).resolve().parent.parent / "models"
 PACKAGE = "dishbot_models"
 
 TABLE_CENTRE = (0.45, 0.0)          # table top spans x [-0.25, 1.15], y [-0.8, 0.8], z = 0
-DISHWASHER_XY = (0.10, -0.55)       # centre of the dishwasher's floor
+DISHWASHER_XY = (0.0, -0.62)       # centre of the dishwasher's floor
 DISHWASHER_INNER = 0.28             # inner width (m)
 DISHWASHER_WALL = 0.14              # wall height (m)
 
@@ -191,10 +191,9 @@ def build_diagram(scenario: Scenario, meshcat=None) -> Handles:
     for o in scenario.objects:
         (mi,) = parser.AddModelsFromString(_object_sdf(o), "sdf")
         objects[o.name] = mi
-        body = plant.GetBodyByName(o.name if o.kind == "toy" else "cup", mi) if o.kind == "cup" else \
-            plant.GetBodyByName(o.shape, mi)
+        body = plant.GetBodyByName("cup" if o.kind == "cup" else o.shape, mi)
         bodies[o.name] = body
-        plant.SetDefaultFreeBodyPose(body, object_pose(o))
+        plant.SetDefaultFloatingBaseBodyPose(body, object_pose(o))
 
     for name in ARM_JOINTS + FINGER_JOINTS:
         act = plant.GetJointActuatorByName(f"{name}_motor", arm)

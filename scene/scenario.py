@@ -12,7 +12,7 @@ table towards the camera at the front edge, +y is the camera's right; the dishwa
 the far left of the camera view (negative y, near the arm).
 """
 
-from __future__ import annotations
+# No `from __future__ import annotations`: yaml_load_typed reads the real field types.
 
 import dataclasses
 import math
@@ -60,11 +60,11 @@ class ObjectSpec:
 class CameraSpec:
     """A Kinect-like RGB-D camera: pinhole looking from `position` at `target`."""
 
-    position: typing.List[float] = dataclasses.field(default_factory=lambda: [1.15, 0.0, 0.50])
-    target: typing.List[float] = dataclasses.field(default_factory=lambda: [0.52, 0.0, 0.0])
+    position: typing.List[float] = dataclasses.field(default_factory=lambda: [1.0, 0.0, 0.55])
+    target: typing.List[float] = dataclasses.field(default_factory=lambda: [0.60, 0.0, 0.0])
     width: int = 640
     height: int = 480
-    fov_y_deg: float = 45.0            # Kinect v1: about 43 degrees vertical, 57 horizontal
+    fov_y_deg: float = 43.0            # Kinect v1: about 43 degrees vertical, 57 horizontal
     near: float = 0.1
     far: float = 3.0
 

@@ -129,4 +129,4 @@ class StepRecord:
         who = "" if self.chooser == "planner" else f" [{self.chooser}]"
         fault = f"  fault: {self.fault}" if self.fault else ""
         return (f"step {self.index + 1:2d}: {str(self.action):<16s}{who} {grasp:<13s} "
-                f"obs {obs:<8s} reward {self.reward:+6.2f}  total {self.total_reward:+6.2f}{fault}")
+                f"obs {obs:<8s} reward {self.reward + 0.0:+6.2f}  total {self.total_reward + 0.0:+6.2f}{fault}")

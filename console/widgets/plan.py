@@ -66,13 +66,13 @@ class PlanPanel(Vertical):
         yield tree
 
     def on_mount(self) -> None:
-        self._nodes: dict[Any, dict] = {}
+        self._graph: dict[Any, dict] = {}
 
     def show(self, plan: PlanView | None, *, note: str = "") -> None:
         head = self.query_one("#plan-head", Static)
         tree = self.query_one("#plan-tree", Tree)
         tree.clear()
-        self._nodes = {}
+        self._graph = {}
         if plan is None:
             head.update(Text(note or "no plan", style="italic"))
             tree.root.set_label("policy graph: -")
@@ -89,8 +89,8 @@ class PlanPanel(Vertical):
         if not plan.graph:
             tree.root.set_label("policy graph: none (this planner has no graph)")
             return
-        root_id, self._nodes = graph_nodes(plan.graph)
-        root = self._nodes.get(root_id)
+        root_id, self._graph = graph_nodes(plan.graph)
+        root = self._graph.get(root_id)
         tree.root.set_label(
             f"policy graph  T={plan.graph.get('horizon', '?')} W={plan.graph.get('width', '?')}"
         )
@@ -101,11 +101,11 @@ class PlanPanel(Vertical):
         tree.root.expand()
 
     def _fill(self, tree_node: TreeNode, expand_depth: int = 0) -> None:
-        node = self._nodes.get(tree_node.data)
+        node = self._graph.get(tree_node.data)
         if node is None or tree_node.children:
             return
         for edge in node.get("edges", []):
-            target = self._nodes.get(edge["to"])
+            target = self._graph.get(edge["to"])
             leaf = target is None or not target.get("edges")
             child = tree_node.add(edge_label(edge, target), data=edge["to"], allow_expand=not leaf)
             if expand_depth > 1 and not leaf:

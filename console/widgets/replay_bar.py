@@ -23,15 +23,9 @@ class ReplayBar(Horizontal):
     """
 
     def compose(self) -> ComposeResult:
-        for button_id, label, _ in BUTTONS:
-            yield Button(label, id=button_id, compact=True)
+        for button_id, label, action in BUTTONS:
+            yield Button(label, id=button_id, action=f"app.{action}", compact=True)
         yield Label("", id="replay-position")
-
-    def on_button_pressed(self, event: Button.Pressed) -> None:
-        action = {b: a for b, _, a in BUTTONS}.get(event.button.id or "")
-        if action:
-            event.stop()
-            self.app.run_action(action)
 
     def show(self, position: int, last: int, playing: bool, rate: float) -> None:
         self.query_one("#replay-play", Button).label = "pause" if playing else "play"

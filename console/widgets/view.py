@@ -158,6 +158,7 @@ def snapshot_at(
     plan: PlanView | None,
     steps: int,
     done: bool,
+    initial_frame: bytes | None = None,
 ) -> tuple[Snapshot, list[BeliefRow] | None]:
     """The screen after `position` of `records` (StepRecords), and the rows one step before."""
     done_records = records[:position]
@@ -177,7 +178,15 @@ def snapshot_at(
             "fault": last.fault,
         },
         timing=dict(last.timing) if last is not None else {},
-        frame_png=None if last is None else last.frame_png,
+        frame_png=_frame_at(records, position, initial_frame),
     )
     previous = rows_at(initial_world, records, position - 1) if position > 0 else None
     return snap, previous
+
+
+def _frame_at(records: list, position: int, initial_frame: bytes | None) -> bytes | None:
+    """The latest camera frame up to `position` (steps without a frame keep the last one)."""
+    for rec in reversed(records[:position]):
+        if rec.frame_png is not None:
+            return rec.frame_png
+    return initial_frame

@@ -25,32 +25,49 @@ def organised_cloud(depth: np.ndarray, K: np.ndarray, X_WC: np.ndarray) -> tuple
     x = (u[None, :] - cx) * (z / fx)
     y = (v[:, None] - cy) * (z / fy)
     p_C = np.stack([x, y, z], axis=-1)
-    R = X_WC[:3, :3]
-    t = X_WC[:3, 3]
-    p_W = p_C @ R.T + t
+    p_W = p_C @ X_WC[:3, :3].T + X_WC[:3, 3]
     return p_C, p_W
+
+
+_RAY_CACHE: dict[bytes, np.ndarray] = {}
+
+
+def world_rays(shape: tuple[int, int], K: np.ndarray, X_WC: np.ndarray) -> np.ndarray:
+    """(H*W, 3) world-frame directions d with p_W = t + depth * d for every pixel (depth is the
+    camera-frame z, as in the depth image). Cached per camera: the camera rarely moves."""
+    key = np.asarray(shape, np.int64).tobytes() + np.asarray(K, np.float64).tobytes() + \
+        np.asarray(X_WC[:3, :3], np.float64).tobytes()
+    rays = _RAY_CACHE.get(key)
+    if rays is None:
+        h, w = shape
+        u, v = np.meshgrid(np.arange(w, dtype=np.float64), np.arange(h, dtype=np.float64))
+        d_C = np.stack([(u - K[0, 2]) / K[0, 0], (v - K[1, 2]) / K[1, 1], np.ones_like(u)], -1)
+        rays = np.ascontiguousarray(d_C.reshape(-1, 3) @ np.asarray(X_WC[:3, :3]).T)
+        if len(_RAY_CACHE) >= 4:
+            _RAY_CACHE.pop(next(iter(_RAY_CACHE)))
+        _RAY_CACHE[key] = rays
+    return rays
 
 
 @dataclass(frozen=True)
 class Plane:
     normal: np.ndarray  # unit, world frame, pointing up (+z side)
     offset: float       # normal . p + offset = signed height above the plane
-    inliers: int
+    inliers: int        # among the points it was fitted to (a subsample)
 
     def height(self, points: np.ndarray) -> np.ndarray:
         return points @ self.normal + self.offset
 
 
 def fit_table_plane(points: np.ndarray, rng: np.random.Generator, *, threshold: float,
-                    iterations: int, sample: int, max_tilt_deg: float) -> Plane | None:
-    """RANSAC for the dominant near-horizontal plane among `points` (N, 3), or None."""
-    n = len(points)
-    if n < 3:
+                    iterations: int, max_tilt_deg: float) -> Plane | None:
+    """RANSAC for the dominant near-horizontal plane among `points` (N, 3) (the caller passes a
+    subsample, a few thousand points), refined by least squares on its inliers, or None."""
+    m = len(points)
+    if m < 3:
         return None
-    sub = points if n <= sample else points[rng.choice(n, size=sample, replace=False)]
-    m = len(sub)
     tri = rng.integers(0, m, size=(iterations, 3))
-    p0, p1, p2 = sub[tri[:, 0]], sub[tri[:, 1]], sub[tri[:, 2]]
+    p0, p1, p2 = points[tri[:, 0]], points[tri[:, 1]], points[tri[:, 2]]
     normals = np.cross(p1 - p0, p2 - p0)
     norms = np.linalg.norm(normals, axis=1)
     ok = norms > 1e-12
@@ -62,19 +79,16 @@ def fit_table_plane(points: np.ndarray, rng: np.random.Generator, *, threshold: 
     normals = normals[ok]
     normals *= np.sign(normals[:, 2])[:, None]
     offsets = -np.einsum("ij,ij->i", normals, p0[ok])
-    counts = (np.abs(sub @ normals.T + offsets[None, :]) < threshold).sum(axis=0)
+    counts = (np.abs(points @ normals.T + offsets[None, :]) < threshold).sum(axis=0)
     best = int(np.argmax(counts))
     if counts[best] < 3:
         return None
-    normal, offset = normals[best], offsets[best]
-    # refine on all inliers (twice: the refit can pick up a few more)
-    for _ in range(2):
+    normal, offset = normals[best], float(offsets[best])
+    for _ in range(2):  # least-squares refit on the inliers (the refit can pick up a few more)
         inl = np.abs(points @ normal + offset) < threshold
         if inl.sum() < 3:
             break
         q = points[inl]
-        if len(q) > 50000:
-            q = q[rng.choice(len(q), size=50000, replace=False)]
         c = q.mean(axis=0)
         _, _, vt = np.linalg.svd(q - c, full_matrices=False)
         nrm = vt[2] * (1.0 if vt[2][2] >= 0 else -1.0)

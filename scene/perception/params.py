@@ -41,10 +41,14 @@ class PerceptionParams:
     # table plane (RANSAC on a subsample, refined by least squares on all inliers)
     plane_threshold: float = 0.006      # inlier distance
     plane_iterations: int = 256
-    plane_sample: int = 4000
+    plane_sample: int = 4000            # RANSAC runs on about this many points (a strided subsample)
     plane_max_tilt_deg: float = 20.0    # the table is horizontal in the world frame
     plane_min_inliers: float = 0.05     # fraction of valid pixels that must lie on the table
     table_margin: float = 0.01          # points this far outside the table's hull still count
+    # the region of the table (world x, y) where objects are looked for: the workspace the
+    # arm reaches, with a margin; it keeps the arm's base and the dishwasher's contents out
+    workspace_min: tuple[float, float] = (0.15, -0.42)
+    workspace_max: tuple[float, float] = (0.90, 0.42)
     # the band above the table in which table objects live
     min_height: float = 0.006           # below: the table itself (and noise)
     max_height: float = 0.15            # above: the arm, the hand and a lifted object
@@ -79,6 +83,7 @@ class PerceptionParams:
             ("cluster_rel", self.cluster_rel >= 0),
             ("min_cluster_pixels", self.min_cluster_pixels >= 1),
             ("max_object_extent", self.max_object_extent > 0),
+            ("workspace_max", all(b > a for a, b in zip(self.workspace_min, self.workspace_max))),
             ("merge_ratio", 0 <= self.merge_ratio <= 1),
             ("merge_distance", self.merge_distance >= 0),
             ("dirt_colours", len(self.dirt_colours) >= 1),

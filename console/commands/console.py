@@ -1,0 +1,107 @@
+"""`dishbot console [SCENARIO]`: the operator console on a scene (Drake) or a world model (simulated)."""
+
+from __future__ import annotations
+
+import importlib.util
+
+HELP = "the operator console: watch, approve and override the planner step by step"
+
+DEFAULT_SCENE = "dirty-behind-clean"
+
+
+def drake_available() -> bool:
+    """Whether the Drake environment (sessions/drake_env.py) is part of this installation."""
+    return importlib.util.find_spec("sessions.drake_env") is not None
+
+
+def add_arguments(parser) -> None:
+    parser.add_argument(
+        "scenario", nargs="?", default=DEFAULT_SCENE,
+        help="a built-in scene name or file: a Drake scenario (--env drake) or a world model "
+             f"(--env simulated); default {DEFAULT_SCENE}",
+    )
+    parser.add_argument("--planner", default="pomdp",
+                        help="pomdp (default), heuristic, heuristic-history or pomcp")
+    parser.add_argument("--horizon", type=int, default=None, help="planning horizon T (planner default: 3)")
+    parser.add_argument("--width", type=int, default=None, help="policy-graph width W (planner default: 3)")
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--steps", type=int, default=10, help="episode length (default 10, as in the paper)")
+    parser.add_argument("--record", metavar="FILE", default=None, help="record the session to this MCAP file")
+    parser.add_argument("--meshcat", action="store_true", help="show the Drake world in Meshcat (localhost)")
+    parser.add_argument(
+        "--env", choices=("drake", "simulated"), default=None,
+        help="where the robot acts: the Drake world, or the paper's simulated dynamics on a world "
+             "model (default: drake when this installation has it, else simulated)",
+    )
+
+
+def run(args) -> int:
+    from console.app import check_terminal, OperatorApp
+    from planning.errors import UsageError
+    from sessions.setup import open_episode, planner_params
+
+    env = args.env or ("drake" if drake_available() else "simulated")
+    if env == "drake" and not drake_available():
+        raise UsageError("--env drake: the Drake environment (sessions/drake_env.py) is not installed yet; "
+                         "use --env simulated")
+    if args.meshcat and env != "drake":
+        raise UsageError("--meshcat needs the Drake environment (--env drake)")
+    for name in ("horizon", "width"):
+        value = getattr(args, name)
+        if value is not None and value < 1:
+            raise UsageError(f"--{name} must be 1 or more (got {value})")
+    params = planner_params(args.planner, horizon=args.horizon, width=args.width)
+    _check_source(env, args.scenario)
+    if args.record:
+        _check_writable(args.record)
+    check_terminal(args.command or "console")
+
+    meshcat = None
+    if args.meshcat:
+        from pydrake.geometry import Meshcat, MeshcatParams
+
+        meshcat = Meshcat(MeshcatParams(host="localhost", port=None))
+    episode = open_episode(
+        env=env, source=args.scenario, planner=args.planner, params=params, seed=args.seed,
+        steps=args.steps, record=args.record, meshcat=meshcat,
+        command=f"dishbot {args.command} {args.scenario}",
+    )
+    try:
+        app = OperatorApp(
+            episode, planner=args.planner, params=params,
+            meshcat_url=meshcat.web_url() if meshcat is not None else None,
+            record_path=args.record,
+        )
+        app.run()
+    finally:
+        episode.close()
+    if args.record:
+        print(f"session recorded to {args.record} ({len(episode.records)} steps, "
+              f"total reward {episode.total_reward:+.2f})")
+    return 0
+
+
+def _check_source(env: str, source: str) -> None:
+    """Load the scene once before the terminal is taken over, so a bad name is a clear error."""
+    if env == "simulated":
+        from planning.world import load_world
+
+        load_world(source)
+    else:
+        from sessions.drake_env import load_scenario_source
+
+        load_scenario_source(source)
+
+
+def _check_writable(path: str) -> None:
+    import os
+
+    from planning.errors import UsageError
+
+    folder = os.path.dirname(os.path.abspath(path))
+    if os.path.isdir(path):
+        raise UsageError(f"--record {path}: is a directory, not a file")
+    if not os.path.isdir(folder):
+        raise UsageError(f"--record {path}: the folder {folder} does not exist")
+    if not os.access(folder, os.W_OK) or (os.path.exists(path) and not os.access(path, os.W_OK)):
+        raise UsageError(f"--record {path}: not writable")

@@ -1,0 +1,98 @@
+"""`dishbot replay FILE`: show a recorded session (console, or --headless text), or --verify it."""
+
+from __future__ import annotations
+
+import json
+import sys
+
+HELP = "replay a recorded session (the console, or --headless text); --verify re-runs it"
+
+
+def add_arguments(parser) -> None:
+    parser.add_argument("file", metavar="FILE", help="a session file written by `dishbot run --record`")
+    parser.add_argument("--headless", action="store_true",
+                        help="print the session step by step instead of opening the console")
+    parser.add_argument("--verify", action="store_true",
+                        help="re-run the session's scenario, seed and choices; exit 1 naming the "
+                             "first step that differs")
+    parser.add_argument("--rate", type=float, default=1.0,
+                        help="console playback rate, steps per second (default: 1)")
+    parser.add_argument("--play", action="store_true",
+                        help="console: start playing at once (default: start paused)")
+    parser.add_argument("--json", action="store_true", help="print one JSON object (with --headless or --verify)")
+
+
+def _step_json(r) -> dict:
+    out = r.to_json()
+    out.pop("world_before", None)
+    return out
+
+
+def _print_session(session) -> None:
+    meta = session.meta
+    planner = meta["planner"]
+    params = ", ".join(f"{k}={v}" for k, v in planner["params"].items())
+    where = meta.get("scenario") or meta.get("world")
+    print(f"session {session.path}")
+    print(f"  {meta['env']} world {where}, seed {meta['seed']}, {meta['steps']} steps, "
+          f"planner {planner['name']}" + (f" ({params})" if params else ""))
+    if meta.get("created"):
+        print(f"  recorded {meta['created']} with dishbot {meta.get('versions', {}).get('dishbot', '?')}")
+    for r in session.steps:
+        print(r.summary_line())
+        if r.decision is not None and r.decision.get("action") != str(r.action):
+            print(f"          (the planner proposed {r.decision.get('action')})")
+    if session.summary is not None:
+        s = session.summary
+        print(f"total reward {s['total_reward'] + 0.0:+.2f} over {s['steps']} steps ({s['ended']})")
+        for key, value in (s.get("final") or {}).items():
+            if key == "total_reward":
+                continue
+            shown = (", ".join(map(str, value)) or "(none)") if isinstance(value, list) else value
+            print(f"  {key.replace('_', ' ')}: {shown}")
+    else:
+        print(f"total reward {session.total_reward + 0.0:+.2f} over {len(session.steps)} "
+              "complete steps (no summary: the run did not end cleanly)")
+
+
+def run(args) -> int:
+    from sessions.reader import read_session
+
+    if not (args.headless or args.verify):
+        try:
+            from console.app import run_replay
+        except ImportError as exc:
+            print(f"dishbot replay: error: the console is not available ({exc}); "
+                  "pass --headless to print the session", file=sys.stderr)
+            return 2
+        return int(run_replay(args.file, rate=args.rate, start_paused=not args.play) or 0)
+
+    session = read_session(args.file)
+    for w in session.warnings:
+        print(f"dishbot replay: warning: {args.file}: {w}", file=sys.stderr)
+
+    result = None
+    if args.verify:
+        from sessions.verify import verify_session
+
+        result = verify_session(session)
+
+    if args.json:
+        out = {"file": args.file, "meta": session.meta, "warnings": session.warnings,
+               "complete": session.complete, "summary": session.summary}
+        if args.headless:
+            out["steps"] = [_step_json(r) for r in session.steps]
+        if result is not None:
+            out["verify"] = result.to_json()
+        print(json.dumps(out, indent=2, sort_keys=True))
+    else:
+        if args.headless:
+            _print_session(session)
+        if result is not None:
+            if result.ok:
+                print(f"verify: OK, {result.steps_checked} steps re-run identically")
+            else:
+                print(f"verify: FAILED: {result.difference}")
+    if result is not None and not result.ok:
+        return 1
+    return 0

@@ -1,0 +1,141 @@
+"""`dishbot run SCENARIO --auto`: one headless episode, a line per step and a summary."""
+
+from __future__ import annotations
+
+import json
+import shlex
+import sys
+
+HELP = "run one headless episode (--auto) in the Drake world or, with --env simulated, the simulated dynamics"
+
+DESCRIPTION_EPILOG = """\
+SCENARIO is a Drake scenario (a built-in name, see `dishbot scenes`, or a YAML file).
+With --env simulated, SCENARIO is a world model instead (a built-in name or a JSON file)
+and the episode runs in the paper's simulated dynamics (section 4.1), without Drake: the
+quick way to exercise the loop, the planners and the session files.
+Ctrl-C stops the run; the session file is closed and replays the steps done so far."""
+
+
+def add_arguments(parser) -> None:
+    import argparse
+
+    parser.formatter_class = argparse.RawDescriptionHelpFormatter
+    parser.epilog = DESCRIPTION_EPILOG
+    parser.add_argument("scenario", metavar="SCENARIO",
+                        help="Drake scenario name or YAML file (world model with --env simulated)")
+    parser.add_argument("--auto", action="store_true",
+                        help="run headless: the planner's choice is executed at every step")
+    parser.add_argument("--env", choices=("drake", "simulated"), default="drake",
+                        help="the world to act in (default: drake)")
+    parser.add_argument("--planner", default="pomdp",
+                        help="pomdp, heuristic, heuristic-history or pomcp (default: pomdp)")
+    parser.add_argument("--horizon", type=int, default=None, metavar="T",
+                        help="planning horizon of pomdp/pomcp (default: the planner's, 3)")
+    parser.add_argument("--width", type=int, default=None, metavar="W",
+                        help="policy-graph width of pomdp (default: the planner's, 3)")
+    parser.add_argument("--steps", type=int, default=10, help="episode length (default: 10)")
+    parser.add_argument("--seed", type=int, default=0, help="random seed (default: 0)")
+    parser.add_argument("--record", metavar="FILE", default=None,
+                        help="write the session to FILE (MCAP; replay with `dishbot replay FILE`)")
+    parser.add_argument("--meshcat", action="store_true",
+                        help="show the Drake world in Meshcat on localhost (prints the URL)")
+    parser.add_argument("--json", action="store_true", help="print one JSON object")
+
+
+def _validate(args) -> None:
+    from planning.errors import UsageError
+
+    if not args.auto:
+        raise UsageError("only the headless mode exists here: pass --auto "
+                         "(the operator mode is `dishbot console`)")
+    if args.steps < 1:
+        raise UsageError(f"--steps must be 1 or more (got {args.steps})")
+    if args.seed < 0:
+        raise UsageError(f"--seed must be 0 or more (got {args.seed})")
+    for name in ("horizon", "width"):
+        value = getattr(args, name)
+        if value is not None and value < 1:
+            raise UsageError(f"--{name} must be 1 or more (got {value})")
+    if args.meshcat and args.env != "drake":
+        raise UsageError("--meshcat needs the Drake world (--env drake)")
+
+
+def episode_json(episode, meta: dict) -> dict:
+    """The `--json` object: total_reward, steps (action, target, grasp, observation, reward),
+    final (in_dishwasher, dirty_on_table, ...), and the run's settings and timings."""
+    steps = []
+    for r in episode.records:
+        steps.append({
+            "index": r.index,
+            "action": r.action.kind,
+            "target": r.action.target,
+            "chooser": r.chooser,
+            "grasp": r.grasp,
+            "observation": None if r.observation is None else str(r.observation),
+            "reward": r.reward,
+            "fault": r.fault,
+            "timing": r.timing,
+        })
+    timing: dict[str, float] = {}
+    for r in episode.records:
+        for k, v in r.timing.items():
+            timing[k] = timing.get(k, 0.0) + float(v)
+    return {
+        "scenario": meta.get("scenario") or meta.get("world"),
+        "env": meta["env"],
+        "planner": meta["planner"],
+        "seed": meta["seed"],
+        "total_reward": episode.total_reward,
+        "steps": steps,
+        "done": episode.done,
+        "interrupted": episode.interrupted,
+        "final": episode.final_summary(),
+        "timing_total_s": timing,
+    }
+
+
+def _items(value) -> str:
+    if isinstance(value, list):
+        return ", ".join(map(str, value)) if value else "(none)"
+    return str(value)
+
+
+def summary_text(episode) -> str:
+    final = dict(episode.final_summary())
+    final.pop("total_reward", None)  # printed on the first line
+    lines = [f"total reward {episode.total_reward + 0.0:+.2f} over {len(episode.records)} steps"
+             + ("" if episode.done else " (interrupted)")]
+    for key, value in final.items():
+        lines.append(f"  {key.replace('_', ' ')}: {_items(value)}")
+    return "\n".join(lines)
+
+
+def run(args) -> int:
+    from sessions.setup import open_episode, planner_params
+
+    _validate(args)
+    params = planner_params(args.planner, args.horizon, args.width)
+    meshcat = None
+    if args.meshcat:
+        from pydrake.geometry import Meshcat, MeshcatParams
+
+        meshcat = Meshcat(MeshcatParams(host="localhost"))
+        print(f"dishbot run: Meshcat at {meshcat.web_url()}", file=sys.stderr)
+    command = "dishbot " + " ".join(shlex.quote(a) for a in sys.argv[1:]) if sys.argv else None
+    episode = open_episode(env=args.env, source=args.scenario, planner=args.planner,
+                           params=params, seed=args.seed, steps=args.steps,
+                           record=args.record, meshcat=meshcat, command=command)
+    on_step = None if args.json else (lambda rec: print(rec.summary_line(), flush=True))
+    with episode:  # closes the session file, also on Ctrl-C
+        try:
+            episode.run_auto(on_step)
+        except KeyboardInterrupt:
+            episode.interrupted = True
+            print(f"dishbot run: interrupted after {len(episode.records)} steps", file=sys.stderr)
+    if args.json:
+        print(json.dumps(episode_json(episode, episode.meta), indent=2, sort_keys=True))
+    else:
+        print(summary_text(episode))
+        if args.record:
+            print(f"session recorded in {args.record}")
+    return 130 if episode.interrupted else 0

@@ -1,0 +1,59 @@
+"""`dishbot simulate WORLD --planner NAME`: the paper's simulated-dynamics environment (section 4.1)."""
+
+from __future__ import annotations
+
+import json
+import time
+
+HELP = "run a planner in the paper's simulated dynamics and report the mean total reward with a bootstrap 95% CI"
+
+
+def add_arguments(parser) -> None:
+    from planning.planner import planner_names
+
+    parser.add_argument("world", metavar="WORLD", help="world-model JSON file or built-in name (e.g. eight-cups)")
+    parser.add_argument("--planner", default="pomdp", choices=planner_names())
+    parser.add_argument("--runs", type=int, default=100)
+    parser.add_argument("--steps", type=int, default=10, help="episode length (the paper: 10)")
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--horizon", type=int, default=None, help="planning horizon T (pomdp, pomcp)")
+    parser.add_argument("--width", type=int, default=None, help="policy-graph width W (pomdp)")
+    parser.add_argument("--particles", type=int, default=None, help="particles (pomdp)")
+    parser.add_argument("--json", action="store_true", help="print one JSON object")
+
+
+def run(args) -> int:
+    from planning.errors import UsageError
+    from planning.planner import make_planner
+    from planning.simulation import Progress, run_episode, run_seeds
+    from planning.stats import bootstrap_ci
+    from planning.world import load_world
+
+    if args.runs < 1 or args.steps < 1:
+        raise UsageError("--runs and --steps must be at least 1")
+    world = load_world(args.world)
+    planner = make_planner(args.planner, horizon=args.horizon, width=args.width, particles=args.particles)
+    rewards, plan_s = [], []
+    progress = Progress(args.runs, f"{args.planner} on {world.name}")
+    t0 = time.perf_counter()
+    for r in range(args.runs):
+        env_seed, planner_seed = run_seeds(args.seed, r)
+        res = run_episode(world, planner, env_seed, planner_seed, steps=args.steps)
+        rewards.append(res.total_reward)
+        plan_s.extend(res.plan_s)
+        progress.advance()
+    progress.close()
+    mean, lo, hi = bootstrap_ci(rewards, seed=args.seed)
+    out = {
+        "world": world.name, "planner": args.planner, "runs": args.runs, "steps": args.steps, "seed": args.seed,
+        "mean": mean, "ci_low": lo, "ci_high": hi, "rewards": rewards,
+        "plan_s_median": float(sorted(plan_s)[len(plan_s) // 2]) if plan_s else 0.0,
+        "wall_s": time.perf_counter() - t0,
+    }
+    if args.json:
+        print(json.dumps(out))
+    else:
+        print(f"{args.planner} on {world.name}: mean total reward {mean:.2f} "
+              f"(95% CI {lo:.2f} .. {hi:.2f}) over {args.runs} runs of {args.steps} steps, seed {args.seed}; "
+              f"median planning time {out['plan_s_median'] * 1000:.1f} ms/step")
+    return 0

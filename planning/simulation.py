@@ -1,0 +1,158 @@
+"""The paper's simulated-dynamics environment (section 4.1) and an episode runner.
+
+Per run: the true dirtiness is sampled from the initial belief (the attribute probability
+of the world model's memory); hidden per-object grasp counts n_i ~ Gamma(shape 0.2,
+scale 5.0), n_succ_i ~ Uniform(0, n_i), n_fail_i = n_i - n_succ_i, constant in the run;
+the true grasp probability is the Beta mean with these hidden counts and the current
+occlusion prior. The world then evolves with the model's own dynamics (`CupsPOMDP`), for
+`episode_steps` steps or until FINISH; the 10th step's reward includes the penalty for
+dirty objects left on the table.
+
+The robot sees what the model says it sees: locations, grasp outcomes (its own grasp
+counts grow from the world model's) and the observed symbols (`model.observe`).
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from planning.actions import Action
+from planning.model import observe, dirty_probability
+from planning.pomdp import CupsPOMDP
+from planning.world import WorldModel
+
+
+@dataclass
+class StepResult:
+    observation: object  # Observation | None (None after FINISH)
+    reward: float
+    grasp: bool | None
+    done: bool
+    info: dict = field(default_factory=dict)
+
+
+class SimulatedEnvironment:
+    """Implements the Environment contract (docs/architecture.md) with the model's dynamics."""
+
+    def __init__(self, world: WorldModel, seed: int, *, dirty: np.ndarray | None = None,
+                 hidden_counts: tuple[np.ndarray, np.ndarray] | None = None):
+        self.model = CupsPOMDP(world)
+        self.rng = np.random.default_rng(seed)
+        n = self.model.n_objects
+        self.truth = self.model.states_from_world(world, 1, self.rng)
+        if dirty is None:
+            dirty = self.rng.random(n) < dirty_probability(world)
+        self.truth.dirty[0] = np.asarray(dirty, dtype=bool)
+        if hidden_counts is None:
+            total = self.rng.gamma(0.2, 5.0, size=n)
+            succ = self.rng.uniform(0.0, total)
+            hidden_counts = (succ, total - succ)
+        self.hidden_succ, self.hidden_fail = (np.asarray(c, dtype=float) for c in hidden_counts)
+        self._world = world
+        self.total_reward = 0.0
+        self.done = world.steps_left == 0
+
+    def world_model(self) -> WorldModel:
+        return self._world
+
+    @property
+    def dirty(self) -> np.ndarray:
+        return self.truth.dirty[0].copy()
+
+    def execute(self, action: Action) -> StepResult:
+        if self.done:
+            raise RuntimeError("the episode is over")
+        m = self.model
+        a = m.action_index(action)
+        self.truth.n_succ[0] = self.hidden_succ
+        self.truth.n_fail[0] = self.hidden_fail
+        nxt, obs, rew = m.step(self.truth, a, m.random_numbers(self.rng, 1))
+        self.truth = nxt
+        reward = float(rew[0])
+        if action.kind == "FINISH":
+            observation, grasp = None, None
+        else:
+            observation = m.observation(int(obs[0]))
+            grasp = observation.grasp
+        self._world = observe(self._world, action, observation)
+        self.done = action.kind == "FINISH" or self._world.steps_left == 0
+        if self.done and action.kind != "FINISH":
+            reward += float(m.terminal_value(self.truth)[0])
+        self.total_reward += reward
+        return StepResult(observation, reward, grasp, self.done)
+
+    def final_summary(self) -> dict:
+        on_table = self.truth.on_table[0]
+        dirty = self.truth.dirty[0]
+        ids = self.model.ids
+        return {
+            "in_dishwasher": [ids[i] for i in np.nonzero(~on_table)[0]],
+            "dirty_on_table": [ids[i] for i in np.nonzero(on_table & dirty)[0]],
+            "clean_in_dishwasher": [ids[i] for i in np.nonzero(~on_table & ~dirty)[0]],
+            "total_reward": self.total_reward,
+        }
+
+
+@dataclass
+class EpisodeResult:
+    total_reward: float
+    steps: list[dict]
+    final: dict
+    plan_s: list[float]
+
+
+def run_seeds(seed: int, run: int) -> tuple[int, int]:
+    """(environment seed, planner seed) of run number `run` of an experiment seeded `seed`."""
+    env_ss, plan_ss = np.random.SeedSequence([seed, run]).spawn(2)
+    return int(env_ss.generate_state(1)[0]), int(plan_ss.generate_state(1)[0])
+
+
+def run_episode(world: WorldModel, planner, env_seed: int, planner_seed: int,
+                steps: int | None = None) -> EpisodeResult:
+    """One episode of `planner` in the simulated dynamics."""
+    if steps is not None:
+        world = world.with_objects(world.objects, episode_steps=steps, step=0)
+    env = SimulatedEnvironment(world, env_seed)
+    planner.reset(world, planner_seed)
+    log, plan_s = [], []
+    while not env.done:
+        t0 = time.perf_counter()
+        decision = planner.choose()
+        plan_s.append(time.perf_counter() - t0)
+        result = env.execute(decision.action)
+        log.append({"action": str(decision.action), "observation": str(result.observation) if result.observation else None,
+                    "reward": result.reward})
+        if not env.done:
+            planner.update(decision.action, result.observation, env.world_model())
+    return EpisodeResult(env.total_reward, log, env.final_summary(), plan_s)
+
+
+class Progress:
+    """A one-line progress bar with time left, on stderr and only when it is a terminal."""
+
+    def __init__(self, total: int, label: str = "", stream=None):
+        self.total, self.label, self.done = total, label, 0
+        self.stream = stream or sys.stderr
+        self.enabled = self.stream.isatty()
+        self.t0 = time.perf_counter()
+
+    def advance(self, n: int = 1) -> None:
+        self.done += n
+        if not self.enabled:
+            return
+        el = time.perf_counter() - self.t0
+        left = el / self.done * (self.total - self.done) if self.done else 0.0
+        width = 30
+        fill = int(width * self.done / max(self.total, 1))
+        self.stream.write(f"\r{self.label} [{'#' * fill}{'.' * (width - fill)}] {self.done}/{self.total}"
+                          f"  {el:5.0f}s elapsed, {left:5.0f}s left ")
+        self.stream.flush()
+
+    def close(self) -> None:
+        if self.enabled:
+            self.stream.write("\n")
+            self.stream.flush()

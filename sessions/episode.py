@@ -1,0 +1,223 @@
+"""`Episode`: the closed loop - belief from the real history, plan, act, observe, record.
+
+One step: the environment's current world model (for the Drake world: render, perceive,
+track) is the belief; the planner proposes an action (`plan`); someone executes it or
+another one (`step`); the environment acts and observes; the planner is told what happened
+(its policy graph shifts along the real observation); the step is recorded.
+
+The console drives `plan` and `step` separately (the operator approves or overrides the
+proposal in between); `dishbot run --auto` calls `run_auto`. See docs/architecture.md,
+"The episode".
+"""
+
+from __future__ import annotations
+
+import time
+from typing import Any, Callable
+
+from planning.actions import Action
+from planning.model import legal_actions as _legal_actions
+from sessions.errors import EpisodeError
+from sessions.records import CHOOSERS, StepRecord, to_jsonable
+from sessions.setup import child_seeds
+
+__all__ = ["Episode", "StepRecord", "decision_json"]
+
+# Keys of StepResult.info that the episode takes out of `info` into the record's own fields
+# (or drops: the raw frame is large and not JSON; the annotated PNG is kept as frame_png).
+_INFO_TAKEN = ("frame", "frame_png", "timing", "fault")
+
+
+def decision_json(decision: Any) -> dict | None:
+    """The planner's Decision as JSON: action, value, plan_s, info and the policy graph."""
+    if decision is None:
+        return None
+    if hasattr(decision, "to_json"):
+        return to_jsonable(decision.to_json(), "decision")
+    graph = getattr(decision, "graph", None)
+    if graph is not None and hasattr(graph, "to_json"):
+        graph = graph.to_json()
+    value = getattr(decision, "value", None)
+    return to_jsonable({
+        "action": str(decision.action),
+        "value": None if value is None else float(value),
+        "plan_s": float(getattr(decision, "plan_s", 0.0) or 0.0),
+        "info": dict(getattr(decision, "info", None) or {}),
+        "graph": graph,
+    }, "decision")
+
+
+class Episode:
+    """An episode of at most `steps` steps in `env`, decided by `planner`.
+
+    `world` is the current belief from the real history (`env.world_model()` after the last
+    step), `decision` the planner's pending proposal (after `plan()`, cleared by `step()`),
+    `records` the finished steps, `done` whether the episode has ended (FINISH, the
+    environment said so, or `steps` steps were taken), `total_reward` the sum of rewards.
+
+    The environment is expected to end the episode itself after its last step (it charges
+    the -5-per-dirty-object penalty from the ground truth); the episode also stops after
+    `steps` steps whatever the environment says, so construct the environment with the same
+    number of steps. The planner is not updated after the final step (nothing is left to
+    plan for, and the POMDP's improvement rounds would cost time for nothing).
+
+    `seed` is the run's seed; the planner is reset with its planner child seed
+    (`sessions.setup.child_seeds`), the environment is built with the other child.
+    `frame_png` is the latest annotated camera image (the environment's initial one before
+    the first step; None in the simulated environment).
+    """
+
+    def __init__(self, env, planner, *, seed: int, steps: int = 10,
+                 recorder=None, meta: dict | None = None):
+        if steps < 1:
+            raise EpisodeError(f"an episode needs at least one step (got steps={steps})")
+        self.env = env
+        self.planner = planner
+        self.seed = int(seed)
+        self.steps = int(steps)
+        self.recorder = recorder
+        self.meta = dict(meta if meta is not None else getattr(recorder, "meta", None) or {})
+        self.world = env.world_model()
+        self.decision = None
+        self.records: list[StepRecord] = []
+        self.done = False
+        self.total_reward = 0.0
+        self.interrupted = False
+        self._closed = False
+        self.frame_png: bytes | None = getattr(env, "frame_png", None)
+        planner.reset(self.world, child_seeds(self.seed)[1])
+
+    # ---- queries -----------------------------------------------------------------------
+    def legal_actions(self) -> list[Action]:
+        """FINISH, then LIFT and WASH of every object on the table."""
+        return _legal_actions(self.world)
+
+    # ---- the loop ----------------------------------------------------------------------
+    def plan(self):
+        """Ask the planner for its proposal for the current world (`self.decision`)."""
+        if self.done:
+            raise EpisodeError("the episode is over: nothing left to plan")
+        decision = self.planner.choose()
+        self.decision = decision
+        return decision
+
+    def step(self, action: Action | None = None, *, chooser: str = "planner") -> StepRecord:
+        """Execute `action` (None: the pending decision, planning first if there is none).
+
+        `chooser` says who chose: "planner", "operator-approve", "operator-override" or
+        "operator" (the operator chose with no proposal asked for). The pending decision,
+        if any, is recorded with the step (so an override shows what it overrode).
+        """
+        if self.done:
+            raise EpisodeError("the episode is over: no more steps")
+        if chooser not in CHOOSERS:
+            raise EpisodeError(f"unknown chooser {chooser!r} (expected one of {', '.join(CHOOSERS)})")
+        if action is None:
+            if self.decision is None:
+                self.plan()
+            action = self.decision.action
+        legal = self.legal_actions()
+        if action not in legal:
+            raise EpisodeError(f"{action} is not legal now (legal: {', '.join(map(str, legal))})")
+
+        index = len(self.records)
+        decision = self.decision
+        world_before = self.world.to_json()
+        t0 = time.perf_counter()
+        result = self.env.execute(action)
+        world_after = self.env.world_model()
+        act_s = time.perf_counter() - t0
+
+        reward = float(result.reward)
+        self.total_reward += reward
+        done = bool(result.done) or action.kind == "FINISH" or index + 1 >= self.steps
+        update_s = 0.0
+        if not done:
+            t1 = time.perf_counter()
+            self.planner.update(action, result.observation, world_after)
+            update_s = time.perf_counter() - t1
+
+        info = dict(result.info or {})
+        env_timing = info.get("timing") or {}
+        frame_png = info.get("frame_png")
+        fault = info.get("fault")
+        for key in _INFO_TAKEN:
+            info.pop(key, None)
+        timing = {
+            "plan_s": float(getattr(decision, "plan_s", 0.0) or 0.0) if decision is not None else 0.0,
+            "update_s": update_s,
+            "act_s": act_s,
+            **{k: float(v) for k, v in env_timing.items()},
+        }
+        record = StepRecord(
+            index=index,
+            action=action,
+            chooser=chooser,
+            decision=decision_json(decision),
+            observation=result.observation,
+            grasp=result.grasp,
+            reward=reward,
+            fault=fault,
+            world_before=world_before,
+            world_after=world_after.to_json(),
+            timing=timing,
+            frame_png=frame_png,
+            info=info,
+            total_reward=self.total_reward,
+            done=done,
+        )
+        self.world = world_after
+        self.decision = None
+        self.done = done
+        if frame_png is not None:
+            self.frame_png = frame_png
+        self.records.append(record)
+        if self.recorder is not None:
+            self.recorder.write_step(record)
+        return record
+
+    def run_auto(self, on_step: Callable[[StepRecord], None] | None = None) -> list[StepRecord]:
+        """Plan and step until done (the headless `--auto` mode)."""
+        while not self.done:
+            record = self.step()
+            if on_step is not None:
+                on_step(record)
+        return self.records
+
+    # ---- the end -----------------------------------------------------------------------
+    def final_summary(self) -> dict:
+        """The environment's final state (in_dishwasher, dirty_on_table, ...)."""
+        return to_jsonable(self.env.final_summary(), "final")
+
+    def summary(self) -> dict:
+        ended = "done" if self.done else ("interrupted" if self.interrupted else "closed")
+        return {
+            "steps": len(self.records),
+            "total_reward": self.total_reward,
+            "done": self.done,
+            "ended": ended,
+            "final": self.final_summary(),
+        }
+
+    def close(self) -> None:
+        """Close the recorder with a summary (idempotent). Safe to call after Ctrl-C."""
+        if self._closed:
+            return
+        self._closed = True
+        if self.recorder is not None:
+            try:
+                summary = self.summary()
+            except Exception:  # the environment may be broken after an interrupt
+                summary = {"steps": len(self.records), "total_reward": self.total_reward,
+                           "done": self.done, "ended": "interrupted", "final": None}
+                self.recorder.close(summary)
+                raise
+            self.recorder.close(summary)
+
+    def __enter__(self) -> "Episode":
+        return self
+
+    def __exit__(self, exc_type, exc, tb) -> None:
+        if exc_type is KeyboardInterrupt:
+            self.interrupted = True
+        self.close()

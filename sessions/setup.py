@@ -1,0 +1,140 @@
+"""Building an episode from a command line or from a session's metadata.
+
+One place decides how a run's seed is split and how environments and planners are made,
+so that `dishbot run`, `dishbot replay --verify`, the experiments and the console build the
+same episode from the same settings.
+
+Seeds: the run's seed S is split with `numpy.random.SeedSequence(S).spawn(2)` into the
+environment's seed and the planner's seed (`child_seeds`). The environment seed depends
+only on S, so two planners run with the same S meet the same world (common random
+numbers in the experiments).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Any
+
+import numpy as np
+
+from planning.errors import UsageError
+
+ENVIRONMENTS = ("drake", "simulated")
+
+
+def child_seeds(seed: int) -> tuple[int, int]:
+    """(environment seed, planner seed) for the run seed `seed`."""
+    if seed < 0:
+        raise UsageError(f"--seed must be 0 or more (got {seed})")
+    env_ss, planner_ss = np.random.SeedSequence(int(seed)).spawn(2)
+    return int(env_ss.generate_state(1)[0]), int(planner_ss.generate_state(1)[0])
+
+
+def planner_params(name: str, horizon: int | None = None, width: int | None = None) -> dict:
+    """The parameters recorded for (and passed to) planner `name`.
+
+    Only the parameters the planner takes are kept (make_planner ignores the others), so the
+    session's metadata says what was really used.
+    """
+    import inspect
+    import importlib
+
+    from planning.planner import REGISTRY
+
+    if name not in REGISTRY:
+        raise UsageError(f"unknown planner {name!r} (choose from {', '.join(REGISTRY)})")
+    mod, cls = REGISTRY[name]
+    accepted = inspect.signature(getattr(importlib.import_module(mod), cls).__init__).parameters
+    given = {"horizon": horizon, "width": width}
+    return {k: v for k, v in given.items() if v is not None and k in accepted}
+
+
+def make_planner(name: str, params: dict):
+    from planning.planner import make_planner as _make
+
+    return _make(name, **params)
+
+
+def build_simulated(world_source: str | dict, *, seed: int, steps: int):
+    """The paper's simulated dynamics (planning.simulation) on a world model.
+
+    `world_source` is a world-model name/file, or world-model JSON (from a session's meta).
+    The world's `episode_steps` is set to `steps` and its `step` to 0.
+    Returns (environment, meta fields).
+    """
+    from planning.simulation import SimulatedEnvironment
+    from planning.world import WorldModel, load_world
+
+    if isinstance(world_source, dict):
+        world = WorldModel.from_json(world_source, source="session /meta.initial_world")
+        name = world.name
+    else:
+        world = load_world(world_source)
+        name = str(world_source)
+    if steps < 1:
+        raise UsageError(f"--steps must be 1 or more (got {steps})")
+    world = dataclasses.replace(world, episode_steps=int(steps), step=0)
+    env_seed, _ = child_seeds(seed)
+    env = SimulatedEnvironment(world, env_seed)
+    return env, {"env": "simulated", "scenario": None, "world": name,
+                 "initial_world": world.to_json()}
+
+
+def build_drake(scenario_source: str | dict, *, seed: int, steps: int, meshcat=None,
+                env_params: dict | None = None):
+    """The Drake world + perception + tracking (sessions.drake_env.DrakeEnvironment).
+
+    `scenario_source` is a scenario name/file, or the scenario data recorded in a session.
+    Returns (environment, meta fields).
+    """
+    from sessions.drake_env import DrakeEnvironment, load_scenario_source
+
+    scenario, name, data = load_scenario_source(scenario_source)
+    if steps < 1:
+        raise UsageError(f"--steps must be 1 or more (got {steps})")
+    env_seed, _ = child_seeds(seed)
+    env = DrakeEnvironment(scenario, env_seed, steps=steps, meshcat=meshcat, **(env_params or {}))
+    return env, {"env": "drake", "scenario": name, "world": None, "scenario_data": data,
+                 "env_params": dict(env_params or {}),
+                 "initial_world": env.world_model().to_json()}
+
+
+def build_environment(env: str, source: str | dict, *, seed: int, steps: int, meshcat=None,
+                      env_params: dict | None = None):
+    if env == "simulated":
+        return build_simulated(source, seed=seed, steps=steps)
+    if env == "drake":
+        return build_drake(source, seed=seed, steps=steps, meshcat=meshcat, env_params=env_params)
+    raise UsageError(f"unknown environment {env!r} (choose from {', '.join(ENVIRONMENTS)})")
+
+
+def open_episode(*, env: str, source: str | dict, planner: str, params: dict, seed: int,
+                 steps: int, record: str | None = None, meshcat=None, command: str | None = None,
+                 env_params: dict | None = None):
+    """An Episode ready to run (and its Recorder, if `record` names a file)."""
+    from sessions.episode import Episode
+    from sessions.recorder import Recorder
+
+    environment, env_meta = build_environment(env, source, seed=seed, steps=steps,
+                                              meshcat=meshcat, env_params=env_params)
+    the_planner = make_planner(planner, params)
+    meta: dict[str, Any] = {
+        **env_meta,
+        "seed": int(seed),
+        "steps": int(steps),
+        "planner": {"name": planner, "params": dict(params)},
+        "command": command,
+    }
+    recorder = Recorder(record, meta) if record else None
+    return Episode(environment, the_planner, seed=seed, steps=steps, recorder=recorder, meta=meta)
+
+
+def episode_from_meta(meta: dict, *, record: str | None = None):
+    """A fresh Episode with the settings a session recorded (for `replay --verify`)."""
+    if meta["env"] == "simulated":
+        source: str | dict = meta.get("initial_world") or meta["world"]
+    else:
+        source = meta.get("scenario_data") or meta["scenario"]
+    return open_episode(env=meta["env"], source=source, planner=meta["planner"]["name"],
+                        params=meta["planner"]["params"], seed=meta["seed"], steps=meta["steps"],
+                        record=record, env_params=meta.get("env_params") or None)
