@@ -33,6 +33,7 @@ from console.widgets.log import EventLog
 from console.widgets.plan import PlanPanel
 from console.widgets.replay_bar import ReplayBar
 from console.widgets.reward import RewardPlot
+from console.widgets.scene_map import SceneMap
 from console.widgets.status import StatusPanel
 from console.widgets.view import BeliefRow, PlanView, Snapshot, plan_view, snapshot_at
 from planning.errors import DishbotError, UsageError
@@ -70,15 +71,19 @@ class ConsoleApp(App[int]):
     TITLE = "dishbot console"
     HELP_TEXT = ""
 
-    def __init__(self, *, planner: str, params: dict, meshcat_url: str | None, mode: str) -> None:
+    def __init__(self, *, planner: str, params: dict, meshcat_url: str | None, mode: str,
+                 simulated: bool) -> None:
         super().__init__()
+        self.simulated = simulated  # no camera: the camera panel shows the scene map
         self._status_args = dict(planner=planner, params=params, meshcat_url=meshcat_url, mode=mode)
         self._camera_key: int | None = None
 
     # ---- layout ---------------------------------------------------------------------------
     def compose(self) -> ComposeResult:
         with Horizontal(id="top"):
-            yield CameraView(id="camera")
+            with Vertical(id="camera"):
+                yield CameraView(id="camera-image")
+                yield SceneMap(id="scene-map")
             with Vertical(id="right"):
                 yield StatusPanel(id="status", **self._status_args)
                 yield PlanPanel(id="plan")
@@ -121,6 +126,15 @@ class ConsoleApp(App[int]):
         self.query_one(StatusPanel).show(snap)
         self.query_one(RewardPlot).show(snap.rewards)
         camera = self.query_one(CameraView)
+        scene = self.query_one(SceneMap)
+        use_map = self.simulated and snap.frame_png is None and snap.world is not None
+        camera.display = not use_map
+        scene.display = use_map
+        if use_map:
+            self.query_one("#camera").border_title = "scene (world model)"
+            scene.show_map(snap.rows, {o.id: o.centroid for o in snap.world.objects})
+            return
+        self.query_one("#camera").border_title = "camera"
         if snap.frame_png is None:
             self._camera_key = None
             camera.show_image(None, camera_note or "no camera image")
@@ -186,7 +200,8 @@ is an observation edge leading to the next layer's node."""
 
     def __init__(self, episode: Any, *, planner: str, params: dict,
                  meshcat_url: str | None = None, record_path: str | None = None) -> None:
-        super().__init__(planner=planner, params=params, meshcat_url=meshcat_url, mode="operator")
+        super().__init__(planner=planner, params=params, meshcat_url=meshcat_url, mode="operator",
+                         simulated=getattr(episode, "meta", {}).get("env") == "simulated")
         self.episode = episode
         self.record_path = record_path
         self.initial_world: WorldModel = episode.world
@@ -230,11 +245,7 @@ is an observation edge leading to the next layer's node."""
             plan=plan_view(self.decision), steps=self._steps, done=self.done,
             initial_frame=self.initial_frame,
         )
-        note = "simulated environment: no camera" if not self._has_camera() else "no image yet"
-        self.show_snapshot(snap, previous, plan_note=plan_note, camera_note=note)
-
-    def _has_camera(self) -> bool:
-        return getattr(self.episode, "meta", {}).get("env") != "simulated"
+        self.show_snapshot(snap, previous, plan_note=plan_note, camera_note="no image yet")
 
     # ---- workers (thread) -------------------------------------------------------------------
     def _start(self, label: str, worker, *args) -> None:
@@ -457,7 +468,7 @@ the plan panel the decision recorded for the next step and who took it."""
         meta = session.meta
         planner = meta.get("planner", {})
         super().__init__(planner=planner.get("name", "?"), params=planner.get("params", {}),
-                         meshcat_url=None, mode="replay")
+                         meshcat_url=None, mode="replay", simulated=meta.get("env") == "simulated")
         if rate <= 0:
             raise UsageError(f"--rate must be positive, got {rate}")
         self.session = session

@@ -10,7 +10,7 @@ from __future__ import annotations
 import numpy as np
 
 # Grasp point in link_6's frame: on the hand axis, where the closed fingertips meet.
-P_L6_GRASP = np.array([0.0, 0.0, -0.14])
+P_L6_GRASP = np.array([0.0, 0.0, -0.175])
 ORIENT_TOL = 0.02          # rad: how far the hand axis may lean from vertical
 POS_TOL = 0.002            # m
 

@@ -39,7 +39,7 @@ ARM_GAINS = {"j1": (800, 40), "j2": (1500, 60), "j3": (1000, 40),
              "j4": (200, 5), "j5": (200, 5), "j6": (200, 5)}
 FINGER_GAINS = (1.0, 0.02)
 FINGER_EFFORT = 0.6                 # N m cap per finger (the URDF's 0.3 is raised here, see docs)
-HOME_Q = np.array([0.0, 2.9, 1.3, -2.07, 1.4, 0.0])   # folded up behind the table, out of view
+HOME_Q = np.array([0.321, 0.349, 2.047, 0.556, -1.747, 0.0])  # hand 40 cm up at x 0.15: out of view
 
 RENDERER = "dishbot_vtk"
 
@@ -156,6 +156,42 @@ def _make_command_source():
     return JointCommandSource
 
 
+def _make_gravity_feedforward():
+    from pydrake.systems.framework import BasicVector, LeafSystem
+
+    class GravityFeedforward(LeafSystem):
+        """Actuation feedforward that cancels gravity on the arm's own links, evaluated at the
+        measured arm configuration (the PD gains then only correct tracking errors; without it
+        the arm sagged about 1 cm at the hand)."""
+
+        def __init__(self, plant, arm):
+            super().__init__()
+            self._plant = plant
+            self._arm = arm
+            self._ctx = plant.CreateDefaultContext()
+            self._n = plant.num_positions(arm)
+            self._nv = plant.num_velocities(arm)
+            # Actuator order -> the arm's velocity index of each actuated joint.
+            idx = []
+            for a in plant.GetJointActuatorIndices(arm):
+                j = plant.get_joint_actuator(a).joint()
+                idx.append(j.velocity_start())
+            arm_v0 = min(plant.get_joint(ji).velocity_start() for ji in plant.GetJointIndices(arm)
+                         if plant.get_joint(ji).num_velocities() > 0)
+            self._vidx = np.array(idx)
+            self._arm_v0 = arm_v0
+            self.DeclareVectorInputPort("arm_state", BasicVector(self._n + self._nv))
+            self.DeclareVectorOutputPort("actuation", BasicVector(len(idx)), self._calc)
+
+        def _calc(self, context, output):
+            x = self.get_input_port().Eval(context)
+            self._plant.SetPositions(self._ctx, self._arm, x[: self._n])
+            tau_g = self._plant.CalcGravityGeneralizedForces(self._ctx)
+            output.SetFromVector(-tau_g[self._vidx])
+
+    return GravityFeedforward
+
+
 def build_diagram(scenario: Scenario, meshcat=None) -> Handles:
     """Build the diagram of `scenario`: plant + scene graph, the welded table, dishwasher and
     arm, the free objects in their initial poses, the PD-actuated joints and their command
@@ -227,6 +263,11 @@ def build_diagram(scenario: Scenario, meshcat=None) -> Handles:
     command = builder.AddSystem(_make_command_source()(n_act, q0))
     command.set_name("joint_command")
     builder.Connect(command.get_output_port(), plant.get_desired_state_input_port(arm))
+
+    gravity = builder.AddSystem(_make_gravity_feedforward()(plant, arm))
+    gravity.set_name("gravity_feedforward")
+    builder.Connect(plant.get_state_output_port(arm), gravity.get_input_port())
+    builder.Connect(gravity.get_output_port(), plant.get_actuation_input_port(arm))
 
     # Camera.
     cam = scenario.camera

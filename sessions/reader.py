@@ -102,18 +102,26 @@ def read_session(path: str) -> Session:
     end, has_footer = _complete_prefix(path, data)
     warnings: list[str] = []
     finished = data.endswith(MAGIC) and len(data) >= 2 * len(MAGIC)
+    cut_in_magic = False
     if has_footer:
-        if data[end:] != MAGIC:
-            raise SessionError(path, None, f"corrupt file: {len(data) - end} unexpected bytes "
-                                           "after the footer")
-    elif finished:
+        tail = data[end:]
+        if tail != MAGIC:
+            if len(tail) < len(MAGIC) and MAGIC.startswith(tail):
+                cut_in_magic = True
+                warnings.append("the file is cut inside its closing magic bytes (it was "
+                                "interrupted while being closed); its steps are all there")
+            else:
+                raise SessionError(path, None, f"corrupt file: {len(tail)} unexpected bytes "
+                                               "after the footer")
+    if not has_footer and finished:
         # The file was closed (it ends with the magic) but its records do not lead to the
         # footer: a length field is damaged.
         raise SessionError(path, None, "corrupt file: its records do not reach the footer "
                                        f"(framing breaks at byte {end})")
-    else:
-        warnings.append(f"the file ends after byte {end} of {len(data)} without MCAP's footer "
-                        "(the run was interrupted); replaying its complete steps")
+    truncated_note = None
+    if not has_footer and not finished:
+        truncated_note = (f"the file ends without MCAP's footer (the run was interrupted; "
+                          f"{len(data) - end} bytes of an unfinished record dropped)")
 
     schemas: dict[int, Schema] = {}
     channels: dict[int, Channel] = {}
@@ -211,7 +219,9 @@ def read_session(path: str) -> Session:
             warnings.append(f"dropped the camera frame of unfinished step {seq + 1}")
         else:
             raise SessionError(path, "/camera", f"frame for step {seq + 1} has no /step")
+    if truncated_note:
+        warnings.insert(0, f"{truncated_note}: replaying its {len(steps)} complete steps")
     if has_footer and summary is None:
         warnings.append("the session was closed without a summary")
     return Session(path=path, meta=meta, steps=steps, summary=summary,
-                   warnings=warnings, complete=has_footer)
+                   warnings=warnings, complete=has_footer and not cut_in_magic)

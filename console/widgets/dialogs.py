@@ -77,7 +77,7 @@ class JumpDialog(ModalScreen[int | None]):
     def compose(self) -> ComposeResult:
         with Vertical(classes="dialog"):
             yield Label(f"Jump to step (0 - {self.last}), enter to go, escape to cancel")
-            yield Input(str(self.current), id="jump-input", type="integer")
+            yield Input(placeholder=f"now at {self.current}", id="jump-input", type="integer")
             yield Label("", id="jump-error")
 
     def on_mount(self) -> None:

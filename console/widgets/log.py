@@ -8,7 +8,7 @@ from textual.widgets import RichLog
 
 class EventLog(RichLog):
     def __init__(self, **kw) -> None:
-        super().__init__(wrap=True, markup=False, highlight=False, max_lines=2000, **kw)
+        super().__init__(wrap=True, markup=False, highlight=False, max_lines=2000, min_width=20, **kw)
         self.lines_text: list[str] = []
 
     def add(self, message: str, style: str = "") -> None:

@@ -31,11 +31,30 @@ def graph_nodes(graph: dict) -> tuple[Any, dict[Any, dict]]:
 
 
 def node_label(node: dict) -> Text:
+    """`[t.q] ACTION  P=visit  V=expected reward  V/P=reward given reached`."""
     text = Text()
-    text.append(f"n{node['id']} ", style="dim")
+    text.append(f"[{node['id']}] ", style="dim")
     text.append(str(node["action"]), style="bold")
-    text.append(f"  p={_fmt(node.get('visit_prob'), '.2f')}", style="cyan")
-    text.append(f"  E[r]={_fmt(node.get('reward'))}", style="green")
+    text.append(f"  P={_fmt(node.get('visit_prob'), '.2f')}", style="cyan")
+    text.append(f"  V={_fmt(node.get('reward'))}", style="green")
+    if node.get("reward_per_visit") is not None:
+        text.append(f"  V/P={_fmt(node['reward_per_visit'])}", style="dim green")
+    return text
+
+
+def belief_label(node: dict) -> Text | None:
+    """The belief at a node: P(dirty), P(grasp) and P(on table) per object (None if unknown)."""
+    parts = [(name, node.get(key)) for name, key in
+             (("dirty", "p_dirty"), ("grasp", "p_grasp"), ("table", "p_on_table"))]
+    if not any(values for _, values in parts):
+        return None
+    text = Text(style="dim")
+    for i, (name, values) in enumerate(parts):
+        if not values:
+            continue
+        if i:
+            text.append("  ")
+        text.append(f"{name} " + " ".join(f"{k}={float(v):.2f}" for k, v in values.items()))
     return text
 
 
@@ -91,9 +110,10 @@ class PlanPanel(Vertical):
             return
         root_id, self._graph = graph_nodes(plan.graph)
         root = self._graph.get(root_id)
-        tree.root.set_label(
-            f"policy graph  T={plan.graph.get('horizon', '?')} W={plan.graph.get('width', '?')}"
-        )
+        title = f"policy graph  T={plan.graph.get('horizon', '?')} W={plan.graph.get('width', '?')}"
+        if plan.graph.get("particles"):
+            title += f"  {plan.graph['particles']} particles"
+        tree.root.set_label(title)
         if root is None:
             return
         first = tree.root.add(node_label(root), data=root_id)
@@ -104,9 +124,12 @@ class PlanPanel(Vertical):
         node = self._graph.get(tree_node.data)
         if node is None or tree_node.children:
             return
+        belief = belief_label(node)
+        if belief is not None:
+            tree_node.add_leaf(belief)
         for edge in node.get("edges", []):
             target = self._graph.get(edge["to"])
-            leaf = target is None or not target.get("edges")
+            leaf = target is None or (not target.get("edges") and belief_label(target) is None)
             child = tree_node.add(edge_label(edge, target), data=edge["to"], allow_expand=not leaf)
             if expand_depth > 1 and not leaf:
                 self._fill(child, expand_depth - 1)

@@ -1,4 +1,5 @@
-"""Reward over steps: a Sparkline of the cumulative reward with its last value."""
+"""Reward over steps: a Sparkline of the cumulative reward (from 0 before the first step),
+with the total and the last step's reward."""
 
 from __future__ import annotations
 
@@ -21,8 +22,8 @@ class RewardPlot(Vertical):
 
     def show(self, rewards: list[float]) -> None:
         cumulative = [0.0, *itertools.accumulate(rewards)]
-        self.query_one(Sparkline).data = cumulative
-        steps = " ".join(f"{r:+.1f}" for r in rewards[-8:])
-        self.query_one("#reward-label", Label).update(
-            f"cumulative reward {cumulative[-1]:+.2f}" + (f"   steps: {steps}" if steps else "")
-        )
+        spark = self.query_one(Sparkline)
+        spark.data = cumulative
+        spark.display = len(cumulative) > 1
+        last = f"  last {rewards[-1]:+.2f}" if rewards else "  (no steps yet)"
+        self.query_one("#reward-label", Label).update(f"total {cumulative[-1]:+.2f}{last}")

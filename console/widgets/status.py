@@ -34,6 +34,7 @@ class StatusPanel(Static):
         self._busy: str | None = None
         self._busy_since = 0.0
         self._extra = ""
+        self.plain = ""  # the panel as plain text (for tests and logs)
 
     def on_mount(self) -> None:
         self.set_interval(0.25, self._tick)
@@ -59,29 +60,34 @@ class StatusPanel(Static):
     def watch_auto(self) -> None:
         self._redraw()
 
-    def _redraw(self) -> None:
+    def _rows(self) -> list[tuple[str, str | Text]]:
         s = self._snapshot
-        grid = Table.grid(padding=(0, 1))
-        grid.add_column(style="bold", no_wrap=True)
-        grid.add_column()
+        rows: list[tuple[str, str | Text]] = []
         if s is not None:
             state = "finished" if s.done else ("AUTO" if self.auto else self.mode)
-            grid.add_row("step", f"{s.step} / {s.steps}   [{state}]")
-            grid.add_row("reward", f"{s.total_reward:+.2f}")
+            rows.append(("step", f"{s.step} / {s.steps}   [{state}]"))
+            rows.append(("reward", f"{s.total_reward:+.2f}"))
         params = " ".join(f"{k}={v}" for k, v in self.params.items())
-        grid.add_row("planner", f"{self.planner} {params}".strip())
+        rows.append(("planner", f"{self.planner} {params}".strip()))
         if s is not None:
             plan_s = s.plan.plan_s if s.plan else None
-            grid.add_row(
-                "timing",
-                f"plan {_seconds(plan_s)}  act {_seconds(s.timing.get('act_s'))}",
-            )
+            rows.append(("timing", f"plan {_seconds(plan_s)}  act {_seconds(s.timing.get('act_s'))}"))
         if self.meshcat_url:
-            grid.add_row("meshcat", self.meshcat_url)
+            rows.append(("meshcat", self.meshcat_url))
         if self._busy:
             elapsed = time.monotonic() - self._busy_since
             spinner = "|/-\\"[int(elapsed * 4) % 4]
-            grid.add_row("working", Text(f"{spinner} {self._busy} {elapsed:4.1f} s", style="bold yellow"))
+            rows.append(("working", Text(f"{spinner} {self._busy} {elapsed:4.1f} s", style="bold yellow")))
         elif self._extra:
-            grid.add_row("", Text(self._extra, style="italic"))
+            rows.append(("", Text(self._extra, style="italic")))
+        return rows
+
+    def _redraw(self) -> None:
+        grid = Table.grid(padding=(0, 1))
+        grid.add_column(style="bold", no_wrap=True)
+        grid.add_column()
+        rows = self._rows()
+        for label, value in rows:
+            grid.add_row(label, value)
+        self.plain = "\n".join(f"{label} {value}" for label, value in rows)
         self.update(grid)

@@ -48,6 +48,7 @@ class Snapshot:
     last: dict[str, Any] | None = None  # the last step: action, chooser, observation, reward, fault
     timing: dict[str, float] = field(default_factory=dict)
     frame_png: bytes | None = None
+    world: WorldModel | None = None  # the belief shown
 
     @property
     def total_reward(self) -> float:
@@ -168,6 +169,7 @@ def snapshot_at(
         steps=steps,
         done=done,
         rows=rows_at(initial_world, records, position),
+        world=world_at(initial_world, records, position),
         plan=plan,
         rewards=[float(r.reward) for r in done_records],
         last=None if last is None else {

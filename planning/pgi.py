@@ -1,0 +1,453 @@
+"""Policy-graph improvement with particles: the paper's online POMDP planner (section 3.2).
+
+The method is cut along the paper's words (and laurimi/npgi's files):
+
+- `project` - the forward pass: the particle belief is pushed through the graph; every
+  particle keeps its weight and, at each layer, sits at the node its sampled observations
+  led it to, so each node gets particles in proportion to its visiting probability.
+- `improve_nodes` - the backward pass for one layer (Bai et al. 2011, Algorithm 1): for
+  every candidate action, every particle of the node is stepped once; from the sampled next
+  state, V(s', q') is estimated for EVERY node q' of the next layer by simulating the
+  current graph from q' to the end of the look-ahead (terminal penalty at the end); per
+  observation the best q' is chosen, then the best action; the change is kept only if it
+  does not lower the node's value on the same samples (monotonic acceptance).
+- `reseed_redundant` - nodes of a layer that are unreached, or that have the same action and
+  edges as another node (their in-edges are redirected to the twin, which does not change
+  the graph's value), get a new belief reached by a random action-observation path from the
+  root belief (`ParticleBelief.update`) and are re-optimised for it.
+- `improve_round` = `project` + backward pass over the layers, last to first.
+- `PolicyGraphPlanner` - the `pomdp` planner: 10 rounds for the first belief, then online
+  `update` shifts the graph along the real observation's edge and runs 4 rounds.
+
+Common random numbers: a round draws one array U[t, j] of uniforms per layer t and particle
+j; particle j uses U[t, j] for its step at layer t whatever node it is at, and the
+simulations from every candidate next node use the same U[t+1:, j]. A candidate (action,
+edges) at node q is therefore valued on exactly the samples with which the forward pass
+values the changed graph, so no accepted change lowers the graph's estimated value under U
+(`test_pgi` checks this).
+
+Choices where the paper is silent:
+- Candidate actions of a node: FINISH and LIFT/WASH of every object on the table in at least
+  one of the node's particles, plus the node's current action (so that keeping it is always
+  possible). At the root only legal actions are candidates (the root's particles all share
+  the real locations); a root whose action became illegal is replaced unconditionally.
+- Ties (within 1e-12) keep the current action and the current edge; edges for observations
+  no particle produced keep their current target.
+- A re-seeded node gets max(16, particles // width) particles resampled from the belief at
+  the end of a random path of LIFT/WASH actions (FINISH is not used: a finished belief has
+  nothing left to optimise) with observations sampled from the belief itself.
+- The reported value and the node statistics come from a final forward pass with fresh
+  random numbers (not those the rounds optimised on), so the estimate is not biased upward by
+  the optimisation; `value_se` is its standard error over the particles.
+- The look-ahead is min(horizon, world.steps_left), at least 1.
+- The belief after a real step is sampled afresh from the world model (the attribute
+  probability of the real history, `CupsPOMDP.states_from_world`).
+- Rounds run lazily in `choose()` (10 after `reset`, 4 after `update`), so a Decision's
+  `plan_s` is the planning time of that decision; `choose()` twice returns the same decision.
+- An executed action other than the root's (an operator override), a missing observation,
+  or a world whose objects or geometry changed rebuilds the graph from scratch and runs the
+  offline number of rounds.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from planning.actions import Action, Observation
+from planning.errors import UsageError
+from planning.planner import Decision
+from planning.policy_graph import PolicyGraph
+from planning.pomdp import CupsPOMDP, ParticleBelief, States, systematic_resample
+from planning.world import WorldModel
+
+DEFAULT_PARTICLES = 200
+DEFAULT_HORIZON = 3
+DEFAULT_WIDTH = 3
+OFFLINE_ROUNDS = 10
+ONLINE_ROUNDS = 4
+TOL = 1e-12
+
+
+# ---- random numbers ---------------------------------------------------------------------
+
+
+def random_numbers(model: CupsPOMDP, rng: np.random.Generator, horizon: int, n: int) -> np.ndarray:
+    """Common random numbers for a round: U[t, j] are particle j's uniforms at layer t."""
+    return rng.random((horizon, n, 1 + model.k))
+
+
+# ---- forward pass -----------------------------------------------------------------------
+
+
+@dataclass
+class Projection:
+    """The particle belief projected through a graph (the forward pass)."""
+
+    states: list[States]  # states[t]: the particles at layer t, before acting
+    node: np.ndarray  # [T, P] node of each particle at layer t
+    reward: np.ndarray  # [T, P] reward of the step at layer t
+    obs: np.ndarray  # [T, P] observation code of the step at layer t
+    final: States  # after the last step
+    terminal: np.ndarray  # [P] terminal penalty after the last step
+    weights: np.ndarray  # [P]
+
+    def returns(self) -> np.ndarray:
+        """[T, P] sum of the rewards from layer t on, terminal penalty included."""
+        g = np.cumsum(self.reward[::-1], axis=0)[::-1] + self.terminal[None, :]
+        return g
+
+    @property
+    def value(self) -> float:
+        return float(self.weights @ (self.reward.sum(0) + self.terminal))
+
+
+def project(model: CupsPOMDP, graph: PolicyGraph, states: States, weights: np.ndarray,
+            U: np.ndarray) -> Projection:
+    """Forward pass: every particle starts at the root and follows the graph (weights kept)."""
+    T, P = graph.horizon, len(states)
+    node = np.zeros((T, P), dtype=np.int64)
+    reward = np.zeros((T, P))
+    obs = np.zeros((T, P), dtype=np.int64)
+    layers = []
+    s = states
+    for t in range(T):
+        layers.append(s)
+        s, obs[t], reward[t] = model.step(s, graph.actions[t, node[t]], U[t])
+        if t < T - 1:
+            node[t + 1] = graph.next[t][node[t], obs[t]]
+    return Projection(layers, node, reward, obs, s, model.terminal_value(s), weights)
+
+
+def simulate(model: CupsPOMDP, graph: PolicyGraph, states: States, nodes: np.ndarray, layer: int,
+             U: np.ndarray, pid: np.ndarray) -> np.ndarray:
+    """Return of each row when it follows the graph from node `nodes[row]` of `layer` to the
+    end of the look-ahead (terminal penalty included); row uses the random numbers U[:, pid]."""
+    total = np.zeros(len(states))
+    s = states
+    for t in range(layer, graph.horizon):
+        s, o, r = model.step(s, graph.actions[t, nodes], U[t][pid])
+        total += r
+        if t < graph.horizon - 1:
+            nodes = graph.next[t][nodes, o]
+    return total + model.terminal_value(s)
+
+
+def annotate(model: CupsPOMDP, graph: PolicyGraph, states: States, weights: np.ndarray,
+             U: np.ndarray) -> Projection:
+    """Forward pass that stores the per-node and per-edge statistics on the graph."""
+    proj = project(model, graph, states, weights, U)
+    T, W, N, nO = graph.horizon, graph.width, model.n_objects, model.n_obs
+    P = len(states)
+    G = proj.returns()
+    visit = np.zeros((T, W))
+    value = np.zeros((T, W))
+    p_dirty = np.zeros((T, W, N))
+    p_grasp = np.zeros((T, W, N))
+    p_table = np.zeros((T, W, N))
+    joint = np.zeros((max(T - 1, 0), W, nO))
+    rows = np.repeat(np.arange(P), N)
+    tgt = np.tile(np.arange(N), P)
+    for t in range(T):
+        nd, s = proj.node[t], proj.states[t]
+        visit[t] = np.bincount(nd, weights=weights, minlength=W)
+        value[t] = np.bincount(nd, weights=weights * G[t], minlength=W)
+        Z = np.zeros((W, P))
+        Z[nd, np.arange(P)] = weights
+        pg = model.grasp_prob(s, rows, tgt).reshape(P, N) * s.on_table
+        with np.errstate(invalid="ignore", divide="ignore"):
+            inv = np.where(visit[t] > 0, 1.0 / visit[t], 0.0)[:, None]
+        p_dirty[t] = Z @ s.dirty * inv
+        p_grasp[t] = Z @ pg * inv
+        p_table[t] = Z @ s.on_table * inv
+        if t < T - 1:
+            joint[t] = np.bincount(nd * nO + proj.obs[t], weights=weights, minlength=W * nO).reshape(W, nO)
+    graph.visit, graph.value = visit, value
+    graph.p_dirty, graph.p_grasp, graph.p_on_table = p_dirty, p_grasp, p_table
+    graph.edge_joint = joint
+    with np.errstate(invalid="ignore", divide="ignore"):
+        graph.edge_prob = np.where(visit[:-1, :, None] > 0, joint / np.where(visit[:-1, :, None] > 0, visit[:-1, :, None], 1.0), 0.0)
+    wn = weights / weights.sum()
+    graph.value_se = float(np.sqrt(np.sum(wn**2 * (G[0] - wn @ G[0]) ** 2)))
+    graph.particles = P
+    return proj
+
+
+# ---- backward pass ----------------------------------------------------------------------
+
+
+def improve_nodes(model: CupsPOMDP, graph: PolicyGraph, t: int, states: States, node: np.ndarray,
+                  weight: np.ndarray, pid: np.ndarray, U: np.ndarray, mask: np.ndarray) -> np.ndarray:
+    """Improve the nodes `mask` of layer t for the particles `states` (at nodes `node`, with
+    weights `weight`, random numbers U[:, pid]); all candidate actions of all these nodes and
+    all next-layer nodes are simulated in one batch. Changes the graph in place and returns a
+    bool array: which nodes changed."""
+    T, W, nA, nO, N = graph.horizon, graph.width, model.n_actions, model.n_obs, model.n_objects
+    changed = np.zeros(W, dtype=bool)
+    sel = np.nonzero(mask[node] & (weight > 0))[0]
+    if sel.size == 0:
+        return changed
+    nd = node[sel]
+    on_any = np.zeros((W, N), dtype=bool)
+    np.logical_or.at(on_any, nd, states.on_table[sel])
+    cand = np.zeros((W, nA), dtype=bool)
+    cand[:, 0] = True
+    cand[:, 1:1 + N] = on_any
+    cand[:, 1 + N:] = on_any
+    old = graph.actions[t].copy()
+    if t > 0:
+        cand[np.arange(W), old] = True
+    cand &= mask[:, None]
+
+    jj, aa = np.nonzero(cand[nd])
+    j = sel[jj]
+    s1, o, r = model.step(states.take(j), aa, U[t][pid[j]])
+    q, w = node[j], weight[j]
+    qa = q * nA + aa
+    R = np.bincount(qa, weights=w * r, minlength=W * nA).reshape(W, nA)
+    if t == T - 1:
+        Q = R + np.bincount(qa, weights=w * model.terminal_value(s1), minlength=W * nA).reshape(W, nA)
+        Q_old_edges = Q
+        choice = None
+    else:
+        n = len(j)
+        rep = np.repeat(np.arange(n), W)
+        start = np.tile(np.arange(W), n)
+        vals = simulate(model, graph, s1.take(rep), start, t + 1, U, pid[j][rep]).reshape(n, W)
+        key = qa * nO + o
+        G = np.empty((W * nA * nO, W))
+        for c in range(W):
+            G[:, c] = np.bincount(key, weights=w * vals[:, c], minlength=W * nA * nO)
+        G = G.reshape(W, nA, nO, W)
+        old_next = graph.next[t]
+        g_old = np.take_along_axis(G, np.broadcast_to(old_next[:, None, :, None], (W, nA, nO, 1)), axis=3)[..., 0]
+        g_best = G.max(axis=3)
+        keep = g_old >= g_best - TOL
+        choice = np.where(keep, old_next[:, None, :], G.argmax(axis=3))
+        Q = R + np.where(keep, g_old, g_best).sum(axis=2)
+        Q_old_edges = R + g_old.sum(axis=2)
+    Q = np.where(cand, Q, -np.inf)
+    for qq in np.nonzero(mask)[0]:
+        a_old = int(old[qq])
+        v_old = Q_old_edges[qq, a_old] if cand[qq, a_old] else -np.inf
+        a_new = int(np.argmax(Q[qq]))
+        if cand[qq, a_old] and Q[qq, a_old] >= Q[qq, a_new] - TOL:
+            a_new = a_old
+        if not Q[qq, a_new] >= v_old:  # monotonic acceptance
+            continue
+        new_edges = None if choice is None else choice[qq, a_new]
+        if a_new != a_old or (new_edges is not None and not np.array_equal(new_edges, graph.next[t][qq])):
+            changed[qq] = True
+        graph.actions[t, qq] = a_new
+        if new_edges is not None:
+            graph.next[t][qq] = new_edges
+    return changed
+
+
+def random_belief(model: CupsPOMDP, states: States, weights: np.ndarray, length: int, n: int,
+                  rng: np.random.Generator) -> tuple[States, np.ndarray]:
+    """n equally weighted particles of the belief reached from (states, weights) by a random
+    path of `length` LIFT/WASH actions with observations sampled from the belief itself."""
+    b = ParticleBelief(model, states, weights)
+    N = model.n_objects
+    for _ in range(length):
+        on = b.states.on_table[int(np.argmax(b.weights))]
+        tgt = np.nonzero(on)[0]
+        if tgt.size == 0:
+            break
+        a = int(rng.choice(np.concatenate([1 + tgt, 1 + N + tgt])))
+        c = np.cumsum(b.weights)
+        j = int(min(np.searchsorted(c, rng.random() * c[-1], side="right"), len(c) - 1))
+        _, o, _ = model.step(b.states.take(np.array([j])), a, model.random_numbers(rng, 1))
+        b.update(a, int(o[0]), rng)
+    idx = systematic_resample(b.weights, rng, n)
+    return b.states.take(idx), np.full(n, 1.0 / n)
+
+
+def reseed_redundant(model: CupsPOMDP, graph: PolicyGraph, t: int, reached: np.ndarray,
+                     root_states: States, root_weights: np.ndarray, n_seed: int,
+                     rng: np.random.Generator) -> int:
+    """Re-seed the redundant nodes of layer t >= 1 (unreached, or the same policy as a lower
+    node, whose in-edges are then redirected to that node) and re-optimise them for a belief
+    from a random path. Returns how many nodes were re-seeded."""
+    W = graph.width
+    redundant = ~reached
+    for q in range(W):
+        if redundant[q]:
+            continue
+        for p in range(q):
+            if not redundant[p] and graph.same_policy(t, p, q):
+                redundant[q] = True
+                graph.redirect(t, q, p)
+                break
+    targets = np.nonzero(redundant)[0]
+    if targets.size == 0:
+        return 0
+    parts, ws = [], []
+    for q in targets:
+        s, w = random_belief(model, root_states, root_weights, t, n_seed, rng)
+        parts.append(s)
+        ws.append(w)
+    states = States.concat(parts)
+    node = np.repeat(targets, n_seed)
+    U = random_numbers(model, rng, graph.horizon, len(states))
+    improve_nodes(model, graph, t, states, node, np.concatenate(ws), np.arange(len(states)), U, redundant)
+    return int(targets.size)
+
+
+@dataclass
+class RoundResult:
+    value_before: float  # the graph's value under the round's random numbers, before
+    changed: int  # nodes whose action or edges changed
+    reseeded: int  # redundant nodes re-seeded
+    U: np.ndarray = field(repr=False, default=None)
+
+
+def improve_round(model: CupsPOMDP, graph: PolicyGraph, states: States, weights: np.ndarray,
+                  rng: np.random.Generator, n_seed: int | None = None, reseed: bool = True,
+                  U: np.ndarray | None = None) -> RoundResult:
+    """One improvement round: forward projection, then the backward pass from the last layer
+    to the first with re-seeding of redundant nodes. `U` (default: drawn from rng) are the
+    round's common random numbers."""
+    T, W = graph.horizon, graph.width
+    P = len(states)
+    if U is None:
+        U = random_numbers(model, rng, T, P)
+    n_seed = max(16, P // W) if n_seed is None else n_seed
+    proj = project(model, graph, states, weights, U)
+    pid = np.arange(P)
+    changed = reseeded = 0
+    for t in reversed(range(T)):
+        counts = np.bincount(proj.node[t][weights > 0], minlength=W)
+        reached = counts > 0
+        mask = reached if t > 0 else (np.arange(W) == 0)
+        changed += int(improve_nodes(model, graph, t, proj.states[t], proj.node[t], weights, pid, U, mask).sum())
+        if reseed and t > 0:
+            reseeded += reseed_redundant(model, graph, t, reached, states, weights, n_seed, rng)
+    graph.clear_statistics()
+    return RoundResult(proj.value, changed, reseeded, U)
+
+
+def evaluate(model: CupsPOMDP, graph: PolicyGraph, states: States, weights: np.ndarray, U: np.ndarray) -> float:
+    """The graph's estimated value under given random numbers (a forward pass)."""
+    return project(model, graph, states, weights, U).value
+
+
+# ---- the planner ------------------------------------------------------------------------
+
+
+def _geometry(world: WorldModel):
+    return (tuple((o.id, o.perimeter, tuple(sorted(o.occluders.items())), tuple(o.centroid)) for o in world.objects),
+            world.params, world.rewards)
+
+
+def _positive_int(name: str, value) -> int:
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 1:
+        raise UsageError(f"{name} must be a whole number >= 1, got {value!r}")
+    return int(value)
+
+
+class PolicyGraphPlanner:
+    """The `pomdp` planner: online policy-graph improvement with particles (section 3.2)."""
+
+    name = "pomdp"
+
+    def __init__(self, horizon: int = DEFAULT_HORIZON, width: int = DEFAULT_WIDTH,
+                 particles: int = DEFAULT_PARTICLES, offline_rounds: int = OFFLINE_ROUNDS,
+                 online_rounds: int = ONLINE_ROUNDS, seed: int = 0, reseed: bool = True):
+        self.horizon = _positive_int("horizon", horizon)
+        self.width = _positive_int("width", width)
+        self.particles = _positive_int("particles", particles)
+        if isinstance(offline_rounds, bool) or int(offline_rounds) < 0 or int(online_rounds) < 0:
+            raise UsageError("the numbers of rounds must be >= 0")
+        self.offline_rounds = int(offline_rounds)
+        self.online_rounds = int(online_rounds)
+        self.seed = int(seed)
+        self.reseed = bool(reseed)
+        self.model: CupsPOMDP | None = None
+        self.graph: PolicyGraph | None = None
+        self.world: WorldModel | None = None
+        self._decision: Decision | None = None
+        self._pending = 0
+        self._rebuilt = False
+        self.history: list[RoundResult] = []
+
+    # ---- the Planner interface ----------------------------------------------------------
+    def reset(self, world: WorldModel, seed: int | None = None) -> None:
+        self.rng = np.random.default_rng(self.seed if seed is None else seed)
+        self.model = CupsPOMDP(world)
+        self._geometry = _geometry(world)
+        self._set_world(world)
+        self._rebuild()
+
+    def choose(self) -> Decision:
+        if self.graph is None:
+            raise RuntimeError("PolicyGraphPlanner.choose() before reset()")
+        if self._decision is not None and self._pending == 0:
+            return self._decision
+        t0 = time.perf_counter()
+        rounds = self._pending
+        results = self.improve(rounds)
+        model, graph = self.model, self.graph
+        annotate(model, graph, self.states, self.weights,
+                 random_numbers(model, self.rng, graph.horizon, len(self.states)))
+        plan_s = time.perf_counter() - t0
+        self._decision = Decision(
+            action=model.action(graph.root_action), value=graph.root_value, plan_s=plan_s, graph=graph,
+            info={"rounds": rounds, "particles": self.particles, "horizon": graph.horizon,
+                  "width": graph.width, "value_se": graph.value_se, "rebuilt": self._rebuilt,
+                  "changed": [r.changed for r in results], "reseeded": [r.reseeded for r in results]},
+        )
+        return self._decision
+
+    def update(self, action: Action, observation: Observation | None, world: WorldModel) -> None:
+        if self.graph is None:
+            raise RuntimeError("PolicyGraphPlanner.update() before reset()")
+        geometry = _geometry(world)
+        if geometry != self._geometry:
+            self.model = CupsPOMDP(world)
+            self._geometry = geometry
+            self._set_world(world)
+            self._rebuild()
+            return
+        model = self.model
+        executed = model.action_index(action)
+        self._set_world(world)
+        if executed != self.graph.root_action or observation is None or action.kind == "FINISH":
+            self._rebuild()
+            return
+        self.graph = self.graph.shift(model.obs_code(observation), self.rng, self._action_pool(),
+                                      horizon=self._look_ahead())
+        self._pending = self.online_rounds
+        self._decision = None
+        self._rebuilt = False
+
+    # ---- internals ----------------------------------------------------------------------
+    def improve(self, rounds: int) -> list[RoundResult]:
+        """Run improvement rounds on the current graph and belief."""
+        out = []
+        for _ in range(rounds):
+            out.append(improve_round(self.model, self.graph, self.states, self.weights, self.rng, reseed=self.reseed))
+        self.history.extend(out)
+        self._pending = 0
+        return out
+
+    def _look_ahead(self) -> int:
+        return max(1, min(self.horizon, self.world.steps_left))
+
+    def _action_pool(self) -> np.ndarray:
+        on = np.array([o.on_table for o in self.world.objects], dtype=bool)
+        return np.nonzero(self.model.legal_mask(on))[0]
+
+    def _set_world(self, world: WorldModel) -> None:
+        self.world = world
+        self.states = self.model.states_from_world(world, self.particles, self.rng)
+        self.weights = np.full(self.particles, 1.0 / self.particles)
+
+    def _rebuild(self) -> None:
+        self.graph = PolicyGraph.random(self.model, self._look_ahead(), self.width, self.rng, self._action_pool())
+        self._pending = self.offline_rounds
+        self._decision = None
+        self._rebuilt = True

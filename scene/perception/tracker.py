@@ -1,0 +1,392 @@
+"""Tracking objects across steps and building the planning world model from what was seen.
+
+`Tracker.observe(frame)` perceives a frame and associates its objects with the tracked ones;
+`Tracker.after_action(action, frame, lifted_frame)` does the bookkeeping of one executed
+LIFT/WASH/FINISH (grasp success or failure, the dishwasher, the observation of the objects
+the target hid) and returns a `StepReport` with the planning `Observation`.
+`Tracker.world_model()` is the planning core's `WorldModel`.
+
+Choices the paper and the spec leave open (the paper: "objects are matched between steps when
+less than 4 cm from their last position; an object still at its place after WASH or LIFT means
+the grasp failed"):
+- Distances for matching are measured in the table plane (x, y): the 3-D centroid of the
+  visible points moves up and down by several centimetres as an object's occlusion changes.
+- Association is greedy by distance (deterministic): first pairs closer than `match_distance`
+  (same object), then leftover pairs closer than `moved_distance` (the object moved: knocked,
+  dropped, put back elsewhere; reported as "moved").
+- A tracked object that is not seen is *hidden* when something nearer the camera covers the
+  pixel of its last centroid (it stays, fully occluded by the object covering it: TOU = TOT);
+  otherwise it *vanished* (off the table, e.g. on the floor) and leaves the world model.
+- A LIFT's grasp succeeded when, in the frame taken while the hand holds the object up, the
+  target is no longer at its place; a WASH's when, after the action, it is no longer at its
+  place (it is then in the dishwasher). No lifted frame (the arm never lifted) is a failure.
+- Occluders are re-measured on every frame taken with nothing held (not on lifted frames,
+  where the held object is missing). An occluder that left the table keeps its last TOU (so
+  the remembered settings that contain it stay readable); one on the table that no longer
+  touches the object keeps TOU 0 while remembered settings mention it, otherwise it is dropped.
+- The observation memory: each time an object is seen, its occlusion setting (its occluders
+  present: on the table and not held) and what was seen of it (dirty when at least the
+  threshold of green pixels) are stored, unless that setting is already remembered (the model
+  says observing again in a remembered setting gives no new information).
+- Ids are `obj1`, `obj2`, ... in order of first sighting, objects of one frame sorted by x then y.
+- Kinds: perception does not tell cups from toys; every object is reported as a "cup".
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from scene.perception.params import PerceptionParams
+from scene.perception.perceive import Perception, perceive
+
+MAX_OCCLUDERS = 8
+
+
+@dataclass
+class Track:
+    id: str
+    position: np.ndarray            # last 3-D centroid (world)
+    depth: float                    # last median camera depth of its pixels
+    perimeter: int
+    location: str = "table"         # 'table' | 'dishwasher'
+    occluders: dict[str, int] = field(default_factory=dict)
+    memory: dict[frozenset, str] = field(default_factory=dict)   # setting -> 'dirty'|'clean'
+    success: int = 0
+    failure: int = 0
+    seen: int = 0                   # frames in which it was detected
+    last_index: int | None = None   # index in the last perception it was detected in
+    ratio: float = 0.0
+    green_pixels: int = 0
+
+
+@dataclass
+class TrackReport:
+    """What one frame told the tracker."""
+
+    perception: Perception
+    ids: list[str | None]           # id of each perceived object (None: not a table object)
+    events: list[dict]              # {"event": appeared|vanished|moved|hidden|washed|..., "id": ..., "step": n}
+    lifted: str | None = None       # the object held up in this frame (not found at its place)
+    target_found: bool | None = None  # the held/washed object was found at its place
+
+    @property
+    def warnings(self) -> list[str]:
+        return self.perception.warnings
+
+
+@dataclass
+class StepReport:
+    action: str
+    grasp: bool | None
+    observation: object | None      # planning.actions.Observation (None for FINISH)
+    observed: list[str]             # ids of the objects whose symbols the observation carries
+    events: list[dict]
+    reports: list[TrackReport]      # the lifted frame's (if any) and the after frame's
+
+
+def _xy(p) -> np.ndarray:
+    return np.asarray(p, float)[:2]
+
+
+class Tracker:
+    def __init__(self, params: PerceptionParams = PerceptionParams(), *, name: str = "perceived",
+                 match_distance: float = 0.04, moved_distance: float = 0.15,
+                 model_params=None, rewards=None, episode_steps: int = 10):
+        from planning.world import ModelParams, Rewards
+
+        self.params = params
+        self.name = name
+        self.match_distance = match_distance
+        self.moved_distance = moved_distance
+        self.model_params = model_params if model_params is not None else ModelParams()
+        self.rewards = rewards if rewards is not None else Rewards()
+        self.episode_steps = episode_steps
+        self.step = 0
+        self.tracks: dict[str, Track] = {}
+        self.gone: dict[str, Track] = {}     # vanished tracks (kept for the record)
+        self._next = 1
+        self.frames = 0                      # frames processed
+        self.events: list[dict] = []         # every event so far
+
+    # ------------------------------------------------------------------ frames
+
+    def observe(self, frame, *, held: str | None = None, washed: str | None = None) -> TrackReport:
+        """Perceive `frame` and update the tracks.
+
+        `held`: the id of the object a LIFT is holding up in this frame (if it is not found at
+        its place it is in the hand: not on the table, hiding nothing). `washed`: the id of the
+        object a WASH just carried away (if it is not found at its place it is in the dishwasher).
+        """
+        perception = perceive(frame, self.params)
+        return self.update(perception, frame, held=held, washed=washed)
+
+    def update(self, perception: Perception, frame=None, *, held: str | None = None,
+               washed: str | None = None) -> TrackReport:
+        events: list[dict] = []
+        objs = perception.objects
+        ids: list[str | None] = [None] * len(objs)
+        target = held or washed
+        active = [t for t in self.tracks.values() if t.location == "table"]
+        pairs = []
+        for t in active:
+            # the action's target only counts as found at its own place (the paper's rule); a
+            # farther detection is more likely an object it used to hide
+            limit = self.match_distance if t.id == target else self.moved_distance
+            for oi, o in enumerate(objs):
+                d = float(np.linalg.norm(_xy(t.position) - _xy(o.centroid)))
+                if d < limit:
+                    pairs.append((d, t.id, oi))
+        pairs.sort()
+        used_t: set[str] = set()
+        used_o: set[int] = set()
+        for limit, kind in ((self.match_distance, None), (self.moved_distance, "moved")):
+            for d, tid, oi in pairs:
+                if d >= limit or tid in used_t or oi in used_o:
+                    continue
+                used_t.add(tid)
+                used_o.add(oi)
+                ids[oi] = tid
+                if kind:
+                    events.append({"event": "moved", "id": tid, "distance_m": round(d, 3)})
+        target_found = None if target is None else target in used_t
+        lifted = held if (held is not None and not target_found) else None
+        if washed is not None and not target_found:
+            t = self.tracks[washed]
+            t.location = "dishwasher"
+            t.last_index = None
+            events.append({"event": "washed", "id": washed})
+        # new objects: ids in x-then-y order of their centroids
+        new = sorted((oi for oi in range(len(objs)) if oi not in used_o),
+                     key=lambda oi: (round(float(objs[oi].centroid[0]), 3), round(float(objs[oi].centroid[1]), 3)))
+        for oi in new:
+            tid = f"obj{self._next}"
+            self._next += 1
+            self.tracks[tid] = Track(tid, objs[oi].centroid.copy(), objs[oi].depth, objs[oi].perimeter)
+            ids[oi] = tid
+            if self.frames > 0:
+                events.append({"event": "appeared", "id": tid,
+                               "centroid": [round(float(c), 3) for c in objs[oi].centroid]})
+        for oi, tid in enumerate(ids):
+            t = self.tracks[tid]
+            o = objs[oi]
+            t.position = o.centroid.copy()
+            t.depth = o.depth
+            t.seen += 1
+            t.last_index = oi
+            t.green_pixels = o.green_pixels
+        # undetected tracks: held, hidden or vanished
+        for t in active:
+            if t.id in used_t or t.id == lifted or t.location != "table":
+                continue
+            t.last_index = None
+            if frame is not None and self._covered(t, frame):
+                events.append({"event": "hidden", "id": t.id})
+            else:
+                events.append({"event": "vanished", "id": t.id})
+                self.gone[t.id] = self.tracks.pop(t.id)
+        if lifted is None:
+            self._measure_occlusion(perception, ids, frame)
+        self._remember(perception, ids, lifted)
+        for e in events:
+            e.setdefault("step", self.step)
+        self.events.extend(events)
+        self.frames += 1
+        return TrackReport(perception, ids, events, lifted, target_found)
+
+    def _covered(self, t: Track, frame) -> bool:
+        """Is the pixel of the track's last centroid covered by something nearer the camera?"""
+        try:
+            K = np.asarray(frame.K, float)
+            X = np.asarray(frame.X_WC, float)
+            depth = np.asarray(frame.depth, float)
+        except AttributeError:
+            return False
+        p_C = X[:3, :3].T @ (t.position - X[:3, 3])
+        if not np.isfinite(p_C).all() or p_C[2] <= 0:
+            return False
+        u = int(round(K[0, 0] * p_C[0] / p_C[2] + K[0, 2]))
+        v = int(round(K[1, 1] * p_C[1] / p_C[2] + K[1, 2]))
+        h, w = depth.shape
+        if not (0 <= u < w and 0 <= v < h):
+            return False
+        win = depth[max(0, v - 2):v + 3, max(0, u - 2):u + 3]
+        win = win[np.isfinite(win)]
+        return bool(len(win)) and float(np.median(win)) < p_C[2] - 0.02
+
+    def _measure_occlusion(self, perception: Perception, ids, frame) -> None:
+        objs = perception.objects
+        labels = perception.labels
+        for oi, tid in enumerate(ids):
+            t = self.tracks[tid]
+            o = objs[oi]
+            t.perimeter = o.perimeter
+            t.ratio = o.ratio
+            measured = {ids[a]: tou for a, tou in o.occluders.items()}
+            remembered = set().union(*t.memory) if t.memory else set()
+            new = {}
+            for a, tou in t.occluders.items():
+                if a in measured:
+                    continue
+                other = self.tracks.get(a)
+                if other is None or other.location != "table":
+                    if a in remembered:
+                        new[a] = tou          # left the table: keep its last TOU
+                elif a in remembered:
+                    new[a] = 0               # on the table, not touching now
+            new.update(measured)
+            t.occluders = new
+        # hidden tracks: fully occluded by the object now covering their last centroid
+        if frame is not None:
+            X = np.asarray(frame.X_WC, float)
+            K = np.asarray(frame.K, float)
+            h, w = labels.shape
+            for t in self.tracks.values():
+                if t.location != "table" or t.last_index is not None or t.seen == 0:
+                    continue
+                p_C = X[:3, :3].T @ (t.position - X[:3, 3])
+                if p_C[2] <= 0:
+                    continue
+                u = int(round(K[0, 0] * p_C[0] / p_C[2] + K[0, 2]))
+                v = int(round(K[1, 1] * p_C[1] / p_C[2] + K[1, 2]))
+                if 0 <= u < w and 0 <= v < h and labels[v, u] > 0:
+                    front = ids[labels[v, u] - 1]
+                    if front and front != t.id:
+                        t.occluders[front] = max(t.perimeter, 1)
+                        t.ratio = 1.0
+        # never mutual: when both directions are recorded, the one measured now wins
+        for t in self.tracks.values():
+            for a in list(t.occluders):
+                other = self.tracks.get(a)
+                if other is not None and t.id in other.occluders and t.occluders[a] > 0:
+                    measured_here = t.last_index is not None and other.last_index is not None and \
+                        perception.objects[t.last_index].occluders.get(other.last_index)
+                    if measured_here:
+                        other.occluders.pop(t.id, None)
+                        other.memory = {s: v for s, v in other.memory.items() if t.id not in s}
+        for t in self.tracks.values():
+            if len(t.occluders) > MAX_OCCLUDERS:
+                keep = sorted(t.occluders.items(), key=lambda kv: (-kv[1], kv[0]))[:MAX_OCCLUDERS]
+                t.occluders = dict(keep)
+                t.memory = {s: v for s, v in t.memory.items() if s <= set(t.occluders)}
+
+    def setting(self, tid: str, lifted: str | None = None) -> frozenset:
+        """The occlusion setting of a tracked object now: its occluders on the table, not held."""
+        t = self.tracks[tid]
+        return frozenset(a for a in t.occluders
+                         if a != lifted and a in self.tracks and self.tracks[a].location == "table")
+
+    def _remember(self, perception: Perception, ids, lifted) -> None:
+        for oi, tid in enumerate(ids):
+            t = self.tracks[tid]
+            s = self.setting(tid, lifted)
+            if s not in t.memory:
+                t.memory[s] = perception.objects[oi].observed
+
+    # ------------------------------------------------------------------ actions
+
+    def after_action(self, action, frame=None, lifted_frame=None) -> StepReport:
+        """Book-keep one executed action and return what the robot observed.
+
+        `action` is a planning Action (or text like 'LIFT:obj1'); `lifted_frame` the frame taken
+        while a LIFT held the object up (None if it never was); `frame` the frame after the
+        action (None: none taken). The grasp succeeded when the target is not found at its place
+        (LIFT: in the lifted frame; WASH: after the action). The observation's symbols are those
+        of `planning.model.observed_objects` (the k nearest objects the target occludes), read
+        from the memory of the setting they were seen in.
+        """
+        from planning.actions import Action, Observation
+        from planning.model import observed_objects
+
+        if isinstance(action, str):
+            action = Action.parse(action)
+        reports: list[TrackReport] = []
+        if action.kind == "FINISH":
+            if frame is not None:
+                reports.append(self.observe(frame))
+            self.step += 1
+            return StepReport(str(action), None, None, [], [e for r in reports for e in r.events], reports)
+        tid = action.target
+        if tid not in self.tracks or self.tracks[tid].location != "table":
+            event = {"event": "unknown-target", "id": tid, "step": self.step}
+            self.events.append(event)
+            if frame is not None:
+                reports.append(self.observe(frame))
+            self.step += 1
+            return StepReport(str(action), False, Observation(False, ()), [],
+                              [event] + [e for r in reports for e in r.events], reports)
+        observed = observed_objects(self.world_model(), tid)
+        extra: list[dict] = []
+        grasp = False
+        lifted = None
+        if action.kind == "LIFT":
+            if lifted_frame is not None:
+                rep = self.observe(lifted_frame, held=tid)
+                reports.append(rep)
+                grasp = not rep.target_found
+                lifted = rep.lifted
+            if frame is not None:
+                reports.append(self.observe(frame))
+        else:
+            if frame is not None:
+                rep = self.observe(frame, washed=tid)
+                reports.append(rep)
+                grasp = not rep.target_found
+        if not grasp:
+            extra.append({"event": "grasp-failed", "id": tid, "step": self.step})
+            self.events.extend(extra)
+        t = self.tracks.get(tid) or self.gone.get(tid)
+        if t is not None:
+            if grasp:
+                t.success += 1
+            else:
+                t.failure += 1
+        symbols = tuple(self._symbol(oid, lifted) for oid in observed)
+        self.step += 1
+        evs = [e for r in reports for e in r.events] + extra
+        return StepReport(str(action), grasp, Observation(grasp, symbols), observed, evs, reports)
+
+    def _symbol(self, oid: str, lifted: str | None) -> str:
+        """The observed symbol of an object: what is remembered for its setting during the
+        observation (perception stored what it saw there). An object not seen in that setting
+        (fully hidden) showed no green: it is remembered clean."""
+        t = self.tracks.get(oid)
+        if t is None or t.location != "table":
+            return "-"
+        s = self.setting(oid, lifted)
+        seen = t.memory.get(s)
+        if seen is None:
+            seen = "clean"  # not visible in that frame: no green seen
+            t.memory[s] = seen
+        return "D" if seen == "dirty" else "C"
+
+    # ------------------------------------------------------------------ the world model
+
+    def world_json(self) -> dict:
+        from planning.world import FORMAT, VERSION
+
+        objects = []
+        for tid in sorted(self.tracks, key=lambda s: (len(s), s)):
+            t = self.tracks[tid]
+            objects.append({
+                "id": t.id, "kind": "cup", "location": t.location,
+                "centroid": [round(float(c), 4) for c in t.position],
+                "perimeter": int(t.perimeter),
+                "occluders": {a: int(min(n, t.perimeter)) for a, n in sorted(t.occluders.items())},
+                "memory": [{"occluders": sorted(s), "observed": v}
+                           for s, v in sorted(t.memory.items(), key=lambda kv: (len(kv[0]), sorted(kv[0])))
+                           if s <= set(t.occluders)],
+                "grasps": {"success": t.success, "failure": t.failure},
+            })
+        wm = {"format": FORMAT, "version": VERSION, "name": self.name, "objects": objects,
+              "episode_steps": self.episode_steps, "step": min(self.step, self.episode_steps)}
+        return wm
+
+    def world_model(self):
+        from dataclasses import replace as dc_replace
+
+        from planning.world import WorldModel
+
+        world = WorldModel.from_json(self.world_json(), source=f"perception of {self.name}")
+        return dc_replace(world, params=self.model_params, rewards=self.rewards)

@@ -1,0 +1,198 @@
+"""Pilot tests of the operator console on the simulated environment (real planner, real env)."""
+
+from __future__ import annotations
+
+import asyncio
+import functools
+import threading
+
+import pytest
+
+from console.app import OperatorApp
+from planning.actions import Action
+from sessions.reader import read_session
+from sessions.setup import open_episode
+
+SIZE = (120, 40)
+
+
+def run_async(fn):
+    """Run an async test with asyncio.run (the project has no pytest async plugin)."""
+
+    @functools.wraps(fn)
+    def wrapper(*args, **kwargs):
+        return asyncio.run(fn(*args, **kwargs))
+
+    return wrapper
+
+
+def make_app(tmp_path, world="eight-cups", planner="heuristic", seed=0, steps=10, wrap=None):
+    record = str(tmp_path / "session.mcap")
+    episode = open_episode(env="simulated", source=world, planner=planner, params={},
+                           seed=seed, steps=steps, record=record)
+    if wrap is not None:
+        episode.planner = wrap(episode.planner)
+    return OperatorApp(episode, planner=planner, params={}, record_path=record), record
+
+
+async def settle(app, pilot):
+    await app.workers.wait_for_complete()
+    await pilot.pause()
+    await app.workers.wait_for_complete()
+    await pilot.pause()
+
+
+def cell(app, row: str, column: str) -> str:
+    return str(app.query_one("#belief").get_cell(row, column))
+
+
+@run_async
+async def test_approve_advances_a_step_and_the_belief_table_changes(tmp_path):
+    app, record = make_app(tmp_path)
+    async with app.run_test(size=SIZE) as pilot:
+        await settle(app, pilot)
+        planned = app.decision.action
+        assert planned.kind == "WASH"  # eight-cups: a cup seen dirty in plain view
+        before = cell(app, planned.target, "location")
+        await pilot.press("a")
+        await settle(app, pilot)
+        assert len(app.records) == 1
+        assert app.records[0].action == planned
+        assert app.records[0].chooser == "operator-approve"
+        after = cell(app, planned.target, "location")
+        assert (before, after) == ("table", "dishwasher")
+        assert (planned.target, "location") in app.query_one("#belief").changed
+        assert "step 1 / 10" in app.query_one("#status").plain
+        assert app.decision is not None  # the next step is already planned
+    assert read_session(record).steps[0].chooser == "operator-approve"
+
+
+@run_async
+async def test_override_records_the_operators_action(tmp_path):
+    app, record = make_app(tmp_path)
+    async with app.run_test(size=SIZE) as pilot:
+        await settle(app, pilot)
+        await pilot.press("o")
+        await pilot.pause()
+        options = app.screen.query_one("#override-list")
+        labels = [str(options.get_option_at_index(i).id) for i in range(options.option_count)]
+        target = labels.index("LIFT:cup2")
+        for _ in range(target):
+            await pilot.press("down")
+        await pilot.press("enter")
+        await settle(app, pilot)
+        assert [str(r.action) for r in app.records] == ["LIFT:cup2"]
+        assert app.records[0].chooser == "operator-override"
+        assert app.records[0].decision["action"] != "LIFT:cup2"  # what was overridden is kept
+        await pilot.press("q")
+        await pilot.press("y")
+        await pilot.pause()
+    session = read_session(record)
+    assert [(str(s.action), s.chooser) for s in session.steps] == [("LIFT:cup2", "operator-override")]
+
+
+@run_async
+async def test_auto_runs_to_the_end(tmp_path):
+    app, record = make_app(tmp_path)
+    async with app.run_test(size=SIZE) as pilot:
+        await settle(app, pilot)
+        await pilot.press("space")
+        for _ in range(40):
+            await settle(app, pilot)
+            if app.done:
+                break
+        assert app.done
+        assert {r.chooser for r in app.records} == {"planner"}
+        assert app.records[-1].action == Action("FINISH") or len(app.records) == 10
+        assert "episode finished" in app.query_one("#log").lines_text[-1]
+        await pilot.press("a")  # nothing left to do: refused, visibly
+        await pilot.pause()
+        assert "the episode is over" in app.query_one("#log").lines_text[-1]
+
+
+@run_async
+async def test_quitting_closes_the_session_file(tmp_path):
+    app, record = make_app(tmp_path)
+    async with app.run_test(size=SIZE) as pilot:
+        await settle(app, pilot)
+        await pilot.press("a")
+        await settle(app, pilot)
+        await pilot.press("q")
+        await pilot.pause()
+        await pilot.press("n")  # stay
+        await pilot.pause()
+        assert app.is_running and not app.closed
+        await pilot.press("q")
+        await pilot.pause()
+        await pilot.press("y")
+        await pilot.pause()
+    assert app.closed and app.episode.recorder.closed
+    session = read_session(record)
+    assert session.complete and session.summary is not None
+    assert len(session.steps) == 1 and session.summary["ended"] == "closed"
+
+
+class GatedPlanner:
+    """Wraps a real planner; `choose` waits for the test to open the gate (a slow planner)."""
+
+    def __init__(self, inner):
+        self.inner = inner
+        self.name = inner.name
+        self.gate = threading.Event()
+
+    def reset(self, world, seed):
+        self.inner.reset(world, seed)
+
+    def choose(self):
+        assert self.gate.wait(10), "test never opened the gate"
+        return self.inner.choose()
+
+    def update(self, action, observation, world):
+        self.inner.update(action, observation, world)
+
+
+@run_async
+async def test_keys_while_planning_are_queued_or_refused_visibly(tmp_path):
+    app, record = make_app(tmp_path, wrap=GatedPlanner)
+    planner = app.episode.planner
+    async with app.run_test(size=SIZE) as pilot:
+        await pilot.pause()
+        assert app.busy == "planning"
+        await pilot.press("a")
+        await pilot.press("r")
+        await pilot.pause()
+        log = app.query_one("#log").lines_text
+        assert any("approve queued" in line for line in log)
+        assert any("replan refused" in line for line in log)
+        planner.gate.set()
+        await settle(app, pilot)
+        assert len(app.records) == 1 and app.records[0].chooser == "operator-approve"
+
+
+@run_async
+async def test_quit_while_busy_waits_for_the_step_and_closes(tmp_path):
+    app, record = make_app(tmp_path, wrap=GatedPlanner)
+    async with app.run_test(size=SIZE) as pilot:
+        await pilot.pause()
+        await pilot.press("q")
+        await pilot.pause()
+        await pilot.press("y")
+        await pilot.pause()
+        assert app.quit_pending and not app.closed  # the worker still holds the episode
+        app.episode.planner.gate.set()
+        for _ in range(200):  # the app exits by itself once the worker has finished
+            if app.closed:
+                break
+            await asyncio.sleep(0.01)
+    assert app.closed
+    assert read_session(record).summary is not None
+
+
+@run_async
+async def test_too_small_terminal_says_so(tmp_path):
+    app, _ = make_app(tmp_path)
+    async with app.run_test(size=(70, 20)) as pilot:
+        await settle(app, pilot)
+        message = app.query_one("#too-small")
+        assert message.display and "terminal too small: 70x20" in str(message.render())
+        assert not app.query_one("#top").display or not app.query_one("#top").region.height

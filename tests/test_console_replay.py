@@ -1,0 +1,96 @@
+"""Pilot tests of the replay mode on a session recorded with the simulated environment."""
+
+from __future__ import annotations
+
+import asyncio
+import functools
+
+import pytest
+
+from console.app import ReplayApp
+from sessions.reader import read_session
+from sessions.setup import open_episode
+
+SIZE = (120, 40)
+
+
+def run_async(fn):
+    """Run an async test with asyncio.run (the project has no pytest async plugin)."""
+
+    @functools.wraps(fn)
+    def wrapper(*args, **kwargs):
+        return asyncio.run(fn(*args, **kwargs))
+
+    return wrapper
+
+
+@pytest.fixture(scope="module")
+def recorded(tmp_path_factory):
+    path = str(tmp_path_factory.mktemp("replay") / "eight.mcap")
+    episode = open_episode(env="simulated", source="eight-cups", planner="heuristic", params={},
+                           seed=0, steps=10, record=path)
+    with episode:
+        episode.run_auto()
+    return path
+
+
+def location(app, object_id: str) -> str:
+    return str(app.query_one("#belief").get_cell(object_id, "location"))
+
+
+@run_async
+async def test_replay_steps_forward_and_back(recorded):
+    session = read_session(recorded)
+    first = session.steps[0]
+    target = first.action.target
+    app = ReplayApp(session, rate=1.0, start_paused=True)
+    async with app.run_test(size=SIZE) as pilot:
+        await pilot.pause()
+        assert app.position == 0 and not app.playing
+        assert location(app, target) == "table"
+        assert f"next {first.action}" in str(app.query_one("#plan-head").render())
+        await pilot.press("right")
+        await pilot.pause()
+        assert app.position == 1 and location(app, target) == "dishwasher"
+        assert (target, "location") in app.query_one("#belief").changed
+        await pilot.press("left")
+        await pilot.pause()
+        assert app.position == 0 and location(app, target) == "table"
+        await pilot.press("left")  # at the start: refused with a message
+        await pilot.pause()
+        assert app.position == 0 and "at the start" in app.query_one("#log").lines_text[-1]
+        # the button runs the same action as the key
+        await pilot.click("#replay-forward")
+        await pilot.pause()
+        assert app.position == 1
+
+
+@run_async
+async def test_replay_jump_and_play_to_the_end(recorded):
+    session = read_session(recorded)
+    last = len(session.steps)
+    app = ReplayApp(session, rate=50.0, start_paused=True)
+    async with app.run_test(size=SIZE) as pilot:
+        await pilot.pause()
+        await pilot.press("g")
+        await pilot.pause()
+        await pilot.press(*str(last - 1), "enter")
+        await pilot.pause()
+        assert app.position == last - 1
+        rewards = app.query_one("#reward").query_one("Sparkline").data
+        assert len(rewards) == last  # 0 and one cumulative value per step shown
+        assert rewards[-1] == pytest.approx(sum(s.reward for s in session.steps[: last - 1]))
+        await pilot.press("g")
+        await pilot.pause()
+        await pilot.press("9", "9", "enter")  # not a step: stays open
+        await pilot.pause()
+        assert "not a step" in str(app.screen.query_one("#jump-error").render())
+        await pilot.press("escape")
+        await pilot.press("left", "left")
+        await pilot.press("space")
+        for _ in range(100):
+            await asyncio.sleep(0.02)
+            if app.position == last and not app.playing:
+                break
+        assert app.position == last and not app.playing
+        assert "end of the recorded session" in str(app.query_one("#plan-head").render())

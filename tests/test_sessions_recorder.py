@@ -1,0 +1,227 @@
+"""Session files: MCAP round trip, Foxglove image schema, killed runs, damaged and foreign files."""
+
+from __future__ import annotations
+
+import base64
+import json
+import os
+import signal
+import struct
+import subprocess
+import sys
+import zlib
+from pathlib import Path
+
+import pytest
+from mcap.reader import make_reader
+from mcap.writer import Writer
+
+from planning.actions import Action, Observation
+from planning.world import load_world
+from sessions.errors import SessionError
+from sessions.reader import read_session
+from sessions.recorder import Recorder, _sigint_deferred
+from sessions.records import StepRecord
+from sessions.setup import open_episode
+
+ROOT = Path(__file__).resolve().parents[1]
+META = {"env": "simulated", "world": "dirty-behind-clean", "seed": 0, "steps": 10,
+        "planner": {"name": "heuristic", "params": {}}}
+
+
+def tiny_png(width: int = 3, height: int = 2, rgb=(255, 0, 0)) -> bytes:
+    """A valid RGB PNG built by hand (so the test needs no image library)."""
+    raw = b"".join(b"\x00" + bytes(rgb) * width for _ in range(height))
+
+    def chunk(tag: bytes, data: bytes) -> bytes:
+        return struct.pack(">I", len(data)) + tag + data + struct.pack(">I", zlib.crc32(tag + data))
+
+    header = struct.pack(">IIBBBBB", width, height, 8, 2, 0, 0, 0)
+    return (b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", header) + chunk(b"IDAT", zlib.compress(raw))
+            + chunk(b"IEND", b""))
+
+
+def make_record(i: int, world: dict, png: bytes | None = None) -> StepRecord:
+    return StepRecord(
+        index=i, action=Action("LIFT", "front"), chooser="planner",
+        decision={"action": "LIFT:front", "value": 1.25, "plan_s": 0.01, "info": {}, "graph": None},
+        observation=Observation(True, ("D", "-")), grasp=True, reward=-0.5, fault=None,
+        world_before=world, world_after=world, timing={"plan_s": 0.01, "act_s": 0.02},
+        frame_png=png, info={"note": f"step {i}"}, total_reward=-0.5 * (i + 1), done=False)
+
+
+def write_session(path: Path, n_steps: int, *, close: bool = True) -> list[int]:
+    """Write n_steps synthetic steps; return the file size after each step."""
+    world = load_world("dirty-behind-clean").to_json()
+    rec = Recorder(str(path), META)
+    sizes = []
+    for i in range(n_steps):
+        rec.write_step(make_record(i, world, tiny_png(rgb=(i, 100, 200))))
+        sizes.append(path.stat().st_size)
+    if close:
+        rec.close({"steps": n_steps, "total_reward": -0.5 * n_steps, "done": False,
+                   "ended": "closed", "final": None})
+    return sizes
+
+
+def test_round_trip_of_an_episode(tmp_path):
+    path = tmp_path / "run.mcap"
+    episode = open_episode(env="simulated", source="eight-cups", planner="heuristic-history",
+                           params={}, seed=4, steps=10, record=str(path))
+    with episode:
+        episode.run_auto()
+    session = read_session(str(path))
+    assert session.warnings == []
+    assert session.complete
+    assert session.meta["planner"] == {"name": "heuristic-history", "params": {}}
+    assert session.meta["versions"]["mcap"]
+    assert [r.to_json() for r in session.steps] == [r.to_json() for r in episode.records]
+    assert session.summary["total_reward"] == pytest.approx(episode.total_reward)
+    assert session.summary["ended"] == "done"
+    assert session.summary["final"] == episode.final_summary()
+
+
+def test_camera_frames_follow_foxglove_schema(tmp_path):
+    path = tmp_path / "frames.mcap"
+    write_session(path, 3)
+    with open(path, "rb") as f:
+        reader = make_reader(f)
+        summary = reader.get_summary()
+        schemas = {s.name: s for s in summary.schemas.values()}
+        assert {"foxglove.CompressedImage", "dishbot.Step", "dishbot.SessionMeta"} <= set(schemas)
+        for s in schemas.values():
+            assert s.encoding == "jsonschema"
+            json.loads(s.data)  # the schema is JSON
+        images = []
+        for schema, channel, message in reader.iter_messages(topics=["/camera"]):
+            assert channel.message_encoding == "json"
+            assert schema.name == "foxglove.CompressedImage"
+            images.append(json.loads(message.data))
+    assert len(images) == 3
+    for i, img in enumerate(images):
+        assert set(img) == {"timestamp", "frame_id", "data", "format"}
+        assert img["format"] == "png"
+        assert base64.b64decode(img["data"]) == tiny_png(rgb=(i, 100, 200))
+    session = read_session(str(path))
+    assert [r.frame_png for r in session.steps] == [tiny_png(rgb=(i, 100, 200)) for i in range(3)]
+
+
+def test_cut_file_replays_its_complete_prefix(tmp_path):
+    path = tmp_path / "full.mcap"
+    sizes = write_session(path, 4)
+    data = path.read_bytes()
+    # cut exactly after step 2, in the middle of step 3's records, and one byte short of the end
+    for cut, expected in [(sizes[1], 2), ((sizes[1] + sizes[2]) // 2, 2), (sizes[2] - 1, 2),
+                          (sizes[3], 4), (len(data) - 1, 4)]:
+        cut_path = tmp_path / f"cut{cut}.mcap"
+        cut_path.write_bytes(data[:cut])
+        session = read_session(str(cut_path))
+        assert len(session.steps) == expected, cut
+        assert not session.complete
+        assert session.summary is None or cut == len(data) - 1
+        assert any("interrupted" in w for w in session.warnings), session.warnings
+        assert [r.index for r in session.steps] == list(range(expected))
+
+
+def test_killed_writer_leaves_a_replayable_file(tmp_path):
+    """A process that dies without closing (os._exit) leaves every finished step readable."""
+    path = tmp_path / "killed.mcap"
+    code = (
+        "import os, sys\n"
+        "sys.path.insert(0, %r)\n"
+        "from tests.test_sessions_recorder import write_session\n"
+        "from pathlib import Path\n"
+        "write_session(Path(%r), 3, close=False)\n"
+        "os._exit(9)\n" % (str(ROOT), str(path))
+    )
+    proc = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True)
+    assert proc.returncode == 9, proc.stderr.decode()
+    session = read_session(str(path))
+    assert len(session.steps) == 3
+    assert session.summary is None
+    assert session.warnings
+
+
+def test_sigint_during_a_write_is_held_back(tmp_path):
+    path = tmp_path / "sigint.mcap"
+    world = load_world("dirty-behind-clean").to_json()
+    rec = Recorder(str(path), META)
+    with pytest.raises(KeyboardInterrupt):
+        with _sigint_deferred():
+            os.kill(os.getpid(), signal.SIGINT)
+            rec.write_step(make_record(0, world))  # still written in full
+    rec.close()
+    assert len(read_session(str(path)).steps) == 1
+
+
+def test_damaged_finished_file_is_refused(tmp_path):
+    path = tmp_path / "good.mcap"
+    write_session(path, 3)
+    data = path.read_bytes()
+    for offset in (len(data) // 3, len(data) // 2, 2 * len(data) // 3):
+        bad = bytearray(data)
+        bad[offset] ^= 0x5A
+        bad_path = tmp_path / f"bad{offset}.mcap"
+        bad_path.write_bytes(bytes(bad))
+        with pytest.raises(SessionError, match="corrupt"):
+            read_session(str(bad_path))
+
+
+def test_damaged_message_in_a_cut_file_is_refused(tmp_path):
+    """No data CRC in a cut file: a broken JSON message is still caught, naming the topic."""
+    path = tmp_path / "cut.mcap"
+    sizes = write_session(path, 3, close=False)
+    data = bytearray(path.read_bytes())
+    at = data.find(b'"chooser":"planner"', sizes[0])
+    data[at + len(b'"chooser"')] = ord(";")  # the colon after the key
+    path.write_bytes(bytes(data))
+    with pytest.raises(SessionError, match=r"/step.*not JSON"):
+        read_session(str(path))
+
+
+def test_foreign_files_are_refused(tmp_path):
+    text = tmp_path / "notes.mcap"
+    text.write_text("this is not a session\n")
+    with pytest.raises(SessionError, match="not an MCAP file"):
+        read_session(str(text))
+    with pytest.raises(SessionError, match="cannot read"):
+        read_session(str(tmp_path / "missing.mcap"))
+
+    other = tmp_path / "other.mcap"
+    with open(other, "wb") as f:
+        w = Writer(f)
+        w.start()
+        sid = w.register_schema("x.Pose", "jsonschema", b"{}")
+        ch = w.register_channel("/pose", "json", sid)
+        w.add_message(ch, 1, b'{"x": 1}', 1)
+        w.finish()
+    with pytest.raises(SessionError, match="not a dishbot session"):
+        read_session(str(other))
+
+    wrong = tmp_path / "wrong.mcap"
+    with open(wrong, "wb") as f:
+        w = Writer(f)
+        w.start()
+        sid = w.register_schema("dishbot.SessionMeta", "jsonschema", b"{}")
+        ch = w.register_channel("/meta", "json", sid)
+        w.add_message(ch, 1, json.dumps({"format": "something-else"}).encode(), 1)
+        w.finish()
+    with pytest.raises(SessionError, match="format"):
+        read_session(str(wrong))
+
+
+def test_schema_violations_name_the_field(tmp_path):
+    path = tmp_path / "schema.mcap"
+    world = load_world("dirty-behind-clean").to_json()
+    rec = Recorder(str(path), META)
+    record = make_record(0, world)
+    record.chooser = "somebody"  # not a chooser the schema allows
+    rec.write_step(record)
+    rec.close()
+    with pytest.raises(SessionError, match=r"/step .*chooser"):
+        read_session(str(path))
+
+
+def test_unwritable_path_is_a_clear_error(tmp_path):
+    with pytest.raises(SessionError, match="cannot write"):
+        Recorder(str(tmp_path / "no-such-dir" / "s.mcap"), META)
