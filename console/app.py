@@ -15,7 +15,8 @@ from __future__ import annotations
 
 import os
 import shutil
-from typing import Any
+from concurrent.futures import ThreadPoolExecutor
+from typing import Any, Callable
 
 import numpy as np
 from textual import work
@@ -28,19 +29,20 @@ from textual.widgets import Footer, Static
 from console.messages import PlanReady, StepDone, WorkFailed, WorkFinished, WorkStarted
 from console.widgets.belief import BeliefTable
 from console.widgets.camera import CameraView
-from console.widgets.dialogs import ConfirmQuit, HelpScreen, JumpDialog, OverrideDialog
+from console.widgets.dialogs import Confirm, HelpScreen, JumpDialog, OverrideDialog
 from console.widgets.log import EventLog
 from console.widgets.plan import PlanPanel
 from console.widgets.replay_bar import ReplayBar
 from console.widgets.reward import RewardPlot
 from console.widgets.scene_map import SceneMap
 from console.widgets.status import StatusPanel
-from console.widgets.view import BeliefRow, PlanView, Snapshot, plan_view, snapshot_at
+from console.widgets.view import BeliefRow, PlanView, Snapshot, plan_view, snapshot_at, step_line
 from planning.errors import DishbotError, UsageError
 from planning.world import WorldModel
 
 MIN_WIDTH, MIN_HEIGHT = 80, 24
 COMPACT_HEIGHT = 34  # below this many lines the log and reward rows shrink
+NARROW_WIDTH = 100  # below this many columns the plan panel takes more of the width
 
 
 def decode_png(data: bytes) -> np.ndarray:
@@ -51,6 +53,40 @@ def decode_png(data: bytes) -> np.ndarray:
     if image is None:
         raise ValueError("the camera frame is not a readable PNG")
     return cv2.cvtColor(image, cv2.COLOR_BGR2RGB)
+
+
+class EpisodeThread:
+    """The one thread that touches the episode: construction, plan, step and close.
+
+    The Drake environment renders with VTK/EGL, whose context belongs to the thread that made
+    it (rendering from another thread floods stderr with eglMakeCurrent warnings, which would
+    also garble the screen), and Drake's Meshcat must be used from the thread that created
+    it. So the console builds the episode on this thread and its thread workers hand every
+    episode call to it and wait for the answer; the UI thread never blocks on it.
+    """
+
+    def __init__(self) -> None:
+        self._pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="dishbot-episode")
+
+    def call(self, fn: Callable, *args, **kwargs):
+        return self._pool.submit(fn, *args, **kwargs).result()
+
+    def release(self, episode: Any) -> None:
+        """Close the episode and free its environment on this thread (VTK frees its EGL
+        context only from the thread that made it; freed elsewhere - at interpreter exit,
+        say - it prints hundreds of eglMakeCurrent warnings)."""
+
+        def _release() -> None:
+            import gc
+
+            episode.close()
+            episode.env = None
+            gc.collect()
+
+        self.call(_release)
+
+    def shutdown(self) -> None:
+        self._pool.shutdown(wait=True)
 
 
 def check_terminal(command: str = "console") -> None:
@@ -69,6 +105,7 @@ class ConsoleApp(App[int]):
 
     CSS_PATH = "console.tcss"
     TITLE = "dishbot console"
+    ENABLE_COMMAND_PALETTE = False  # every command has its key in the footer
     HELP_TEXT = ""
 
     def __init__(self, *, planner: str, params: dict, meshcat_url: str | None, mode: str,
@@ -76,7 +113,7 @@ class ConsoleApp(App[int]):
         super().__init__()
         self.simulated = simulated  # no camera: the camera panel shows the scene map
         self._status_args = dict(planner=planner, params=params, meshcat_url=meshcat_url, mode=mode)
-        self._camera_key: int | None = None
+        self._camera_png: bytes | None = None  # the frame on screen (decoded once)
 
     # ---- layout ---------------------------------------------------------------------------
     def compose(self) -> ComposeResult:
@@ -112,6 +149,7 @@ class ConsoleApp(App[int]):
         small = width < MIN_WIDTH or height < MIN_HEIGHT
         self.screen.set_class(small, "-too-small")
         self.screen.set_class(height < COMPACT_HEIGHT, "-compact")
+        self.screen.set_class(width < NARROW_WIDTH, "-narrow")
         if small:
             self.query_one("#too-small", Static).update(
                 f"terminal too small: {width}x{height}\n"
@@ -136,10 +174,10 @@ class ConsoleApp(App[int]):
             return
         self.query_one("#camera").border_title = "camera"
         if snap.frame_png is None:
-            self._camera_key = None
+            self._camera_png = None
             camera.show_image(None, camera_note or "no camera image")
-        elif id(snap.frame_png) != self._camera_key:
-            self._camera_key = id(snap.frame_png)
+        elif snap.frame_png is not self._camera_png:
+            self._camera_png = snap.frame_png
             try:
                 camera.show_image(decode_png(snap.frame_png))
             except ValueError as exc:
@@ -155,9 +193,7 @@ class ConsoleApp(App[int]):
 
     def check_action(self, action: str, parameters: tuple[object, ...]) -> bool | None:
         # While a dialog is open only the dialog's own keys work.
-        if isinstance(self.screen, ModalScreen) and action not in ("quit",):
-            return False
-        return True
+        return not isinstance(self.screen, ModalScreen)
 
     def action_help(self) -> None:
         self.push_screen(HelpScreen(self.HELP_TEXT))
@@ -189,7 +225,7 @@ Operator mode: the planner proposes, you decide. Every decision is recorded.
   o      override: choose another legal action from a list
   r      replan: ask the planner again for the current belief
   space  auto on/off: the planner acts step after step until paused
-  f      finish: end the episode now (FINISH)
+  f      finish: end the episode now (FINISH; asks first)
   q      quit (asks; the session file is closed either way)
   ?      this help
 
@@ -199,10 +235,15 @@ policy graph is a tree: arrow keys move, enter/space expand a node, each child
 is an observation edge leading to the next layer's node."""
 
     def __init__(self, episode: Any, *, planner: str, params: dict,
-                 meshcat_url: str | None = None, record_path: str | None = None) -> None:
+                 meshcat_url: str | None = None, record_path: str | None = None,
+                 thread: EpisodeThread | None = None) -> None:
         super().__init__(planner=planner, params=params, meshcat_url=meshcat_url, mode="operator",
                          simulated=getattr(episode, "meta", {}).get("env") == "simulated")
         self.episode = episode
+        # The thread the episode was built on (a new one if the caller built it elsewhere,
+        # which is fine for the simulated environment).
+        self._owns_thread = thread is None
+        self.thread = thread or EpisodeThread()
         self.record_path = record_path
         self.initial_world: WorldModel = episode.world
         self.initial_frame: bytes | None = getattr(episode, "frame_png", None)
@@ -217,13 +258,19 @@ is an observation edge leading to the next layer's node."""
     # ---- lifecycle --------------------------------------------------------------------------
     def on_mount(self) -> None:
         super().on_mount()
-        self.log_line(f"episode on {self.initial_world.name}: {len(self.initial_world.objects)} objects, "
-                      f"{self._steps} steps" + (f"; recording to {self.record_path}" if self.record_path else ""))
+        env = {"simulated": "the simulated dynamics", "drake": "the Drake world"}.get(
+            getattr(self.episode, "meta", {}).get("env"), "an environment")
+        self.log_line(f"episode on {self.initial_world.name} in {env}: "
+                      f"{len(self.initial_world.objects)} objects, {self._steps} steps"
+                      + (f"; recording to {self.record_path}" if self.record_path else ""))
         self._refresh(plan_note="planning...")
         self._start("planning", self._plan_worker)
 
     def on_unmount(self) -> None:
         self._close()
+        if self._owns_thread and self.busy is None:
+            self.thread.release(self.episode)
+            self.thread.shutdown()
 
     @property
     def _steps(self) -> int:
@@ -236,7 +283,7 @@ is an observation edge leading to the next layer's node."""
     def _close(self) -> None:
         """Close the session file (idempotent; never while the worker uses the episode)."""
         if not self.closed and self.busy is None:
-            self.episode.close()
+            self.thread.call(self.episode.close)
             self.closed = True
 
     def _refresh(self, plan_note: str = "") -> None:
@@ -256,7 +303,7 @@ is an observation edge leading to the next layer's node."""
     @work(thread=True, group="episode")
     def _plan_worker(self) -> None:
         try:
-            self.post_message(PlanReady(self.episode.plan()))
+            self.post_message(PlanReady(self.thread.call(self.episode.plan)))
         except DishbotError as exc:
             self.post_message(WorkFailed("planning", str(exc)))
         finally:
@@ -265,11 +312,11 @@ is an observation edge leading to the next layer's node."""
     @work(thread=True, group="episode")
     def _step_worker(self, action, chooser: str) -> None:
         try:
-            record = self.episode.step(action, chooser=chooser)
+            record = self.thread.call(self.episode.step, action, chooser=chooser)
             self.post_message(StepDone(record))
             if not record.done and not self.quit_pending:
                 self.post_message(WorkStarted("planning"))
-                self.post_message(PlanReady(self.episode.plan()))
+                self.post_message(PlanReady(self.thread.call(self.episode.plan)))
         except DishbotError as exc:
             self.post_message(WorkFailed("the step", str(exc)))
         finally:
@@ -294,7 +341,7 @@ is an observation edge leading to the next layer's node."""
         self.records.append(record)
         self.decision = None
         style = "bold red" if record.fault else ("green" if record.reward > 0 else "")
-        self.log_line(record.summary_line(), style)
+        self.log_line(step_line(record), style)
         self._refresh(plan_note="" if record.done else "planning...")
         if record.done:
             self.auto = False
@@ -311,7 +358,13 @@ is an observation edge leading to the next layer's node."""
         except DishbotError:
             return ""
         keys = [k for k in ("in_dishwasher", "dirty_on_table", "clean_in_dishwasher") if k in summary]
-        return "".join(f"; {k.replace('_', ' ')}: {summary[k]}" for k in keys)
+
+        def text(value) -> str:
+            if isinstance(value, (list, tuple)):
+                return ", ".join(map(str, value)) or "none"
+            return str(value)
+
+        return "".join(f"; {k.replace('_', ' ')}: {text(summary[k])}" for k in keys)
 
     def on_work_failed(self, message: WorkFailed) -> None:
         self.auto = False
@@ -364,17 +417,27 @@ is an observation edge leading to the next layer's node."""
             chooser = "planner" if command == "auto" else "operator-approve"
             self._start(f"acting: {self.decision.action}", self._step_worker, None, chooser)
         elif command == "finish":
-            from planning.actions import FINISH
-
-            planned = self.decision is not None and self.decision.action == FINISH
-            if planned:
-                self._start("acting: FINISH", self._step_worker, None, "operator-approve")
-            else:
-                self._start("acting: FINISH", self._step_worker, FINISH, "operator-override")
+            self.push_screen(Confirm("Finish the episode now (FINISH)? Objects left on the table "
+                                     "are scored as they are.", yes="Finish", no="Cancel"),
+                             self._finish_answered)
         elif command == "override":
             actions = [str(a) for a in self.episode.legal_actions()]
             planned = None if self.decision is None else str(self.decision.action)
             self.push_screen(OverrideDialog(actions, planned), self._override_chosen)
+
+    def _finish_answered(self, yes: bool | None) -> None:
+        if not yes:
+            self.log_line("finish cancelled", "dim")
+            return
+        if self.busy is not None or self.done:
+            self.say(f"finish refused: busy with {self.busy}", "warning")
+            return
+        from planning.actions import FINISH
+
+        if self.decision is not None and self.decision.action == FINISH:
+            self._start("acting: FINISH", self._step_worker, None, "operator-approve")
+        else:
+            self._start("acting: FINISH (override)", self._step_worker, FINISH, "operator-override")
 
     def _override_chosen(self, choice: str | None) -> None:
         if choice is None:
@@ -422,7 +485,7 @@ is an observation edge leading to the next layer's node."""
                     else "Quit the console?")
         if self.record_path:
             question += f"\nThe session file {self.record_path} is closed either way."
-        self.push_screen(ConfirmQuit(question), self._quit_answered)
+        self.push_screen(Confirm(question), self._quit_answered)
 
     def _quit_answered(self, yes: bool | None) -> None:
         if not yes:
@@ -512,14 +575,14 @@ the plan panel the decision recorded for the next step and who took it."""
         self.show_snapshot(snap, previous, plan_note=note,
                            camera_note="no camera frame recorded for this step")
         if self.position > 0:
-            self.log_line(steps[self.position - 1].summary_line())
+            self.log_line(step_line(steps[self.position - 1]))
         self.query_one(ReplayBar).show(self.position, self.last, self.playing, self.rate)
 
     def _tick(self) -> None:
+        if self.position < self.last:
+            self.show_position(self.position + 1)
         if self.position >= self.last:
             self._set_playing(False)
-            return
-        self.show_position(self.position + 1)
 
     def _set_playing(self, playing: bool) -> None:
         self.playing = playing

@@ -35,7 +35,13 @@ Choices where the paper is silent:
   no particle produced keep their current target.
 - A re-seeded node gets max(16, particles // width) particles resampled from the belief at
   the end of a random path of LIFT/WASH actions (FINISH is not used: a finished belief has
-  nothing left to optimise) with observations sampled from the belief itself.
+  nothing left to optimise) with observations sampled from the belief itself. The paper does
+  not say how the path's actions are drawn; uniform draws (npgi's choice) leave the search
+  stuck in poor local optima on eight-cups (a node for "after the two sure dirty cups are
+  washed" is almost never seeded), so each action is drawn from a mixture: with weight
+  1 - PATH_GREEDY uniform, with weight PATH_GREEDY = 0.5 a softmax (temperature 1 reward
+  unit) of the action's expected one-step gain. `path_greedy=0` gives the uniform paths.
+  docs/planner.md has the measurements.
 - The reported value and the node statistics come from a final forward pass with fresh
   random numbers (not those the rounds optimised on), so the estimate is not biased upward by
   the optimisation; `value_se` is its standard error over the particles.
@@ -69,6 +75,8 @@ DEFAULT_WIDTH = 3
 OFFLINE_ROUNDS = 10
 ONLINE_ROUNDS = 4
 TOL = 1e-12
+PATH_GREEDY = 0.5  # share of the greedy softmax in the actions of re-seeding paths
+PATH_TEMPERATURE = 1.0  # its temperature, in reward units
 
 
 # ---- random numbers ---------------------------------------------------------------------
@@ -126,13 +134,20 @@ def simulate(model: CupsPOMDP, graph: PolicyGraph, states: States, nodes: np.nda
     """Return of each row when it follows the graph from node `nodes[row]` of `layer` to the
     end of the look-ahead (terminal penalty included); row uses the random numbers U[:, pid]."""
     total = np.zeros(len(states))
+    live = np.nonzero(~states.done)[0]  # finished particles earn nothing more (terminal 0)
     s = states
+    if live.size < len(states):
+        s, nodes, pid = states.take(live), nodes[live], pid[live]
     for t in range(layer, graph.horizon):
         s, o, r = model.step(s, graph.actions[t, nodes], U[t][pid])
-        total += r
+        total[live] += r
         if t < graph.horizon - 1:
+            keep = np.nonzero(~s.done)[0]
+            if keep.size < len(live):
+                s, o, nodes, pid, live = s.take(keep), o[keep], nodes[keep], pid[keep], live[keep]
             nodes = graph.next[t][nodes, o]
-    return total + model.terminal_value(s)
+    total[live] += model.terminal_value(s)
+    return total
 
 
 def annotate(model: CupsPOMDP, graph: PolicyGraph, states: States, weights: np.ndarray,
@@ -246,10 +261,39 @@ def improve_nodes(model: CupsPOMDP, graph: PolicyGraph, t: int, states: States, 
     return changed
 
 
+def path_action_probabilities(model: CupsPOMDP, states: States, weights: np.ndarray, actions: np.ndarray,
+                              greedy: float = 0.0, temperature: float = 1.0) -> np.ndarray:
+    """Probabilities of the next action of a random path: with weight 1 - greedy uniform over
+    `actions`, with weight `greedy` a softmax (at `temperature`, in reward units) of each
+    action's expected one-step gain on the belief, E[r + terminal(s') - terminal(s)] (so a
+    successful WASH of a dirty cup counts with the penalty it avoids), from up to 64 particles."""
+    uniform = np.full(len(actions), 1.0 / len(actions))
+    if greedy <= 0:
+        return uniform
+    take = np.arange(min(len(states), 64))
+    w = weights[take] / weights[take].sum()
+    rows = np.repeat(take, len(actions))
+    acts = np.tile(np.asarray(actions, dtype=np.int64), len(take))
+    s0 = states.take(rows)
+    u = np.zeros((len(rows), 1 + model.k))
+    s_ok, _, r_ok = model.step(s0, acts, u)  # u = 0: the grasp succeeds whenever it can
+    s_ko, _, r_ko = model.step(s0, acts, u + 1.0)  # u = 1: it fails
+    tgt = (acts - 1) % model.n_objects
+    pg = model.grasp_prob(s0, np.arange(len(rows)), tgt) * s0.on_table[np.arange(len(rows)), tgt]
+    gain = (pg * (r_ok + model.terminal_value(s_ok)) + (1 - pg) * (r_ko + model.terminal_value(s_ko))
+            - model.terminal_value(s0))
+    q = w @ gain.reshape(len(take), len(actions))
+    z = np.exp((q - q.max()) / temperature)
+    return (1.0 - greedy) * uniform + greedy * z / z.sum()
+
+
 def random_belief(model: CupsPOMDP, states: States, weights: np.ndarray, length: int, n: int,
-                  rng: np.random.Generator) -> tuple[States, np.ndarray]:
+                  rng: np.random.Generator, greedy: float = 0.0,
+                  temperature: float = 1.0) -> tuple[States, np.ndarray]:
     """n equally weighted particles of the belief reached from (states, weights) by a random
-    path of `length` LIFT/WASH actions with observations sampled from the belief itself."""
+    path of `length` LIFT/WASH actions on objects on the table, with observations sampled
+    from the belief itself. Actions are drawn by `path_action_probabilities` (uniform when
+    greedy = 0)."""
     b = ParticleBelief(model, states, weights)
     N = model.n_objects
     for _ in range(length):
@@ -257,18 +301,21 @@ def random_belief(model: CupsPOMDP, states: States, weights: np.ndarray, length:
         tgt = np.nonzero(on)[0]
         if tgt.size == 0:
             break
-        a = int(rng.choice(np.concatenate([1 + tgt, 1 + N + tgt])))
+        acts = np.concatenate([1 + tgt, 1 + N + tgt])
+        pa = path_action_probabilities(model, b.states, b.weights, acts, greedy, temperature)
+        a = int(acts[min(np.searchsorted(np.cumsum(pa), rng.random() * pa.sum(), side="right"), len(acts) - 1)])
         c = np.cumsum(b.weights)
         j = int(min(np.searchsorted(c, rng.random() * c[-1], side="right"), len(c) - 1))
         _, o, _ = model.step(b.states.take(np.array([j])), a, model.random_numbers(rng, 1))
-        b.update(a, int(o[0]), rng)
+        if not b.update(a, int(o[0]), rng):
+            break
     idx = systematic_resample(b.weights, rng, n)
     return b.states.take(idx), np.full(n, 1.0 / n)
 
 
 def reseed_redundant(model: CupsPOMDP, graph: PolicyGraph, t: int, reached: np.ndarray,
                      root_states: States, root_weights: np.ndarray, n_seed: int,
-                     rng: np.random.Generator) -> int:
+                     rng: np.random.Generator, path_greedy: float = PATH_GREEDY) -> int:
     """Re-seed the redundant nodes of layer t >= 1 (unreached, or the same policy as a lower
     node, whose in-edges are then redirected to that node) and re-optimise them for a belief
     from a random path. Returns how many nodes were re-seeded."""
@@ -287,7 +334,7 @@ def reseed_redundant(model: CupsPOMDP, graph: PolicyGraph, t: int, reached: np.n
         return 0
     parts, ws = [], []
     for q in targets:
-        s, w = random_belief(model, root_states, root_weights, t, n_seed, rng)
+        s, w = random_belief(model, root_states, root_weights, t, n_seed, rng, path_greedy, PATH_TEMPERATURE)
         parts.append(s)
         ws.append(w)
     states = States.concat(parts)
@@ -307,7 +354,7 @@ class RoundResult:
 
 def improve_round(model: CupsPOMDP, graph: PolicyGraph, states: States, weights: np.ndarray,
                   rng: np.random.Generator, n_seed: int | None = None, reseed: bool = True,
-                  U: np.ndarray | None = None) -> RoundResult:
+                  U: np.ndarray | None = None, path_greedy: float = PATH_GREEDY) -> RoundResult:
     """One improvement round: forward projection, then the backward pass from the last layer
     to the first with re-seeding of redundant nodes. `U` (default: drawn from rng) are the
     round's common random numbers."""
@@ -325,7 +372,7 @@ def improve_round(model: CupsPOMDP, graph: PolicyGraph, states: States, weights:
         mask = reached if t > 0 else (np.arange(W) == 0)
         changed += int(improve_nodes(model, graph, t, proj.states[t], proj.node[t], weights, pid, U, mask).sum())
         if reseed and t > 0:
-            reseeded += reseed_redundant(model, graph, t, reached, states, weights, n_seed, rng)
+            reseeded += reseed_redundant(model, graph, t, reached, states, weights, n_seed, rng, path_greedy)
     graph.clear_statistics()
     return RoundResult(proj.value, changed, reseeded, U)
 
@@ -356,7 +403,8 @@ class PolicyGraphPlanner:
 
     def __init__(self, horizon: int = DEFAULT_HORIZON, width: int = DEFAULT_WIDTH,
                  particles: int = DEFAULT_PARTICLES, offline_rounds: int = OFFLINE_ROUNDS,
-                 online_rounds: int = ONLINE_ROUNDS, seed: int = 0, reseed: bool = True):
+                 online_rounds: int = ONLINE_ROUNDS, seed: int = 0, reseed: bool = True,
+                 path_greedy: float = PATH_GREEDY):
         self.horizon = _positive_int("horizon", horizon)
         self.width = _positive_int("width", width)
         self.particles = _positive_int("particles", particles)
@@ -366,6 +414,9 @@ class PolicyGraphPlanner:
         self.online_rounds = int(online_rounds)
         self.seed = int(seed)
         self.reseed = bool(reseed)
+        if not 0.0 <= float(path_greedy) <= 1.0:
+            raise UsageError(f"path_greedy must be in [0, 1], got {path_greedy!r}")
+        self.path_greedy = float(path_greedy)
         self.model: CupsPOMDP | None = None
         self.graph: PolicyGraph | None = None
         self.world: WorldModel | None = None
@@ -429,7 +480,8 @@ class PolicyGraphPlanner:
         """Run improvement rounds on the current graph and belief."""
         out = []
         for _ in range(rounds):
-            out.append(improve_round(self.model, self.graph, self.states, self.weights, self.rng, reseed=self.reseed))
+            out.append(improve_round(self.model, self.graph, self.states, self.weights, self.rng,
+                                     reseed=self.reseed, path_greedy=self.path_greedy))
         self.history.extend(out)
         self._pending = 0
         return out
@@ -451,3 +503,34 @@ class PolicyGraphPlanner:
         self._pending = self.offline_rounds
         self._decision = None
         self._rebuilt = True
+
+
+# ---- measurement ------------------------------------------------------------------------
+
+
+def step_times(world: WorldModel, *, particles: int = DEFAULT_PARTICLES, horizon: int = DEFAULT_HORIZON,
+               width: int = DEFAULT_WIDTH, episodes: int = 3, seed: int = 0) -> dict:
+    """Wall and CPU (process) time of `choose()` in simulated episodes (section 4.1 dynamics):
+    the first decision of an episode is the offline initialisation (10 rounds), the others
+    are online steps (shift + 4 rounds). Returns lists of seconds and the total rewards."""
+    from planning.simulation import SimulatedEnvironment, run_seeds
+
+    out = {"offline_s": [], "offline_cpu_s": [], "online_s": [], "online_cpu_s": [], "rewards": []}
+    for ep in range(episodes):
+        env_seed, plan_seed = run_seeds(seed, ep)
+        env = SimulatedEnvironment(world, env_seed)
+        planner = PolicyGraphPlanner(horizon=horizon, width=width, particles=particles)
+        planner.reset(world, plan_seed)
+        first = True
+        while not env.done:
+            t0, c0 = time.perf_counter(), time.process_time()
+            decision = planner.choose()
+            wall, cpu = time.perf_counter() - t0, time.process_time() - c0
+            out["offline_s" if first else "online_s"].append(wall)
+            out["offline_cpu_s" if first else "online_cpu_s"].append(cpu)
+            first = False
+            result = env.execute(decision.action)
+            if not env.done:
+                planner.update(decision.action, result.observation, env.world_model())
+        out["rewards"].append(env.total_reward)
+    return out

@@ -26,6 +26,9 @@ Choices where the POMCP paper or the project's spec is silent (all parameters):
   keeps its POMCP particle belief (the states the simulations brought to it; only the
   dirtiness varies inside a node, the rest of the state is fixed by the history), see
   `node_belief`; it is what the search believed about that history.
+- `choose()` called twice without an `update` searches on (more simulations on the same tree).
+- A world after `update` with other objects, occlusions, parameters or rewards (the Drake
+  loop's perception may report them) compiles a new model and starts a new tree.
 - Tree reuse: after the real (action, observation) the matching child becomes the root,
   with its statistics, if it exists and its history state agrees with the new world
   model (same locations, grasp counts and memory); otherwise the tree is rebuilt. The
@@ -59,7 +62,7 @@ from planning.world import WorldModel
 
 DEFAULT_SIMULATIONS = 2000
 DEFAULT_EXPLORATION = 10.0
-DEFAULT_BATCH = 32
+DEFAULT_BATCH = 64
 ROLLOUTS = ("random", "finish")
 
 
@@ -165,8 +168,10 @@ class POMCPPlanner:
         depth = min(self.horizon, world.steps_left)
         base = m.states_from_world(world, 1, self.rng)
         if depth == 0:  # the episode is over: nothing left to plan
-            return Decision(Action("FINISH"), float(m.terminal_value(base)[0]),
-                            time.perf_counter() - t0, info={"simulations": 0, "depth": 0})
+            return Decision(Action("FINISH"), float(m.terminal_value(base)[0]), time.perf_counter() - t0,
+                            info={"simulations": 0, "depth": 0, "nodes": self.tree.size, "reused": self._reused,
+                                  "root_visits": {}, "q": {}, "rollout": self.rollout,
+                                  "exploration": self.exploration})
         p_dirty = dirty_probability(world)
         tree, root = self.tree, self.root
         if root is None:
@@ -197,6 +202,11 @@ class POMCPPlanner:
         return Decision(m.action(best), float(q[best]), plan_s, graph=None, info=info)
 
     def update(self, action: Action, observation: Observation | None, world: WorldModel) -> None:
+        if self.world is None:
+            raise RuntimeError("POMCPPlanner.update() before reset()")
+        if _geometry(world) != _geometry(self.world):  # other objects or occlusions: a new model
+            self.reset(world, int(self.rng.integers(2**63)))
+            return
         m, tree, root = self.model, self.tree, self.root
         self.world = world
         self._reused = False
@@ -239,7 +249,7 @@ class POMCPPlanner:
         q = np.where(n_a > 0, tree.value_sum[nodes] / np.maximum(n_a, 1.0), 0.0)
         log_n = np.log(np.maximum(n_a.sum(1) + extra, 1.0))[:, None, None]
         n_v = n_a[:, :, None] + virtual[None, None, :]
-        with np.errstate(divide="ignore"):
+        with np.errstate(divide="ignore", invalid="ignore"):
             score = q[:, :, None] + c * np.sqrt(log_n / n_v)
         untried = n_v == 0
         score[untried] = 1e12 + self.rng.random(int(untried.sum()))
@@ -322,6 +332,12 @@ class POMCPPlanner:
         ret = np.cumsum((rewards[:, ::-1]), axis=1)[:, ::-1] + m.terminal_value(states)[:, None]
         for d, rows, nodes, acts in path:
             np.add.at(tree.value_sum, (nodes, acts), ret[rows, d])
+
+
+def _geometry(world: WorldModel):
+    """What the compiled model depends on besides the history: objects, occlusion, parameters."""
+    return (tuple((o.id, o.perimeter, tuple(sorted(o.occluders.items())), tuple(o.centroid)) for o in world.objects),
+            world.params, world.rewards)
 
 
 def _same_history(a: States, b: States) -> bool:

@@ -19,42 +19,81 @@ class IKFailure(Exception):
     """No inverse-kinematics solution for a requested hand pose."""
 
 
-def solve_top_grasp_ik(plant, plant_context, arm, p_WG, q_seed: np.ndarray,
-                       pos_tol: float = POS_TOL, yaw: float | None = None) -> np.ndarray:
-    """Arm joint angles (6) putting the grasp point at `p_WG` with the fingers pointing down.
+class ArmKinematics:
+    """An arm-only MultibodyPlant (the Jaco welded at the origin, nothing else) for inverse
+    kinematics: the scene's free objects never enter the optimisation, and the simulation's
+    context is never touched (InverseKinematics writes into the context it is given)."""
 
-    `q_seed` (all 9 arm+finger positions) is the initial guess and the cost's centre, so
-    successive waypoints stay on one IK branch; finger joints are held at their seed values.
-    `yaw` (rad), if given, also fixes the hand's rotation about the vertical.
-    Raises IKFailure when the solver finds no pose within the tolerances.
-    """
-    from pydrake.multibody.inverse_kinematics import InverseKinematics
-    from pydrake.solvers import Solve
+    def __init__(self):
+        from pydrake.math import RigidTransform
+        from pydrake.multibody.parsing import Parser
+        from pydrake.multibody.plant import MultibodyPlant
 
-    ik = InverseKinematics(plant, plant_context, with_joint_limits=True)
-    qv = ik.q()
-    l6 = plant.GetFrameByName("link_6", arm)
-    W = plant.world_frame()
-    p = np.asarray(p_WG, float)
-    ik.AddPositionConstraint(l6, P_L6_GRASP, W, p - pos_tol, p + pos_tol)
-    ik.AddAngleBetweenVectorsConstraint(W, [0, 0, 1], l6, [0, 0, 1], 0.0, ORIENT_TOL)
-    if yaw is not None:
-        ik.AddAngleBetweenVectorsConstraint(W, [np.cos(yaw), np.sin(yaw), 0], l6, [1, 0, 0], 0.0, 0.05)
-    prog = ik.get_mutable_prog()
-    start = plant.GetPositions(plant_context)  # full plant positions (objects included)
-    full_seed = start.copy()
-    idx = arm_position_indices(plant, arm)
-    full_seed[idx] = q_seed
-    # Everything except the six arm joints is fixed at its seed.
-    fixed = np.setdiff1d(np.arange(len(full_seed)), idx[:6])
-    prog.AddBoundingBoxConstraint(full_seed[fixed], full_seed[fixed], qv[fixed])
-    w = np.array([1.0, 1.0, 1.0, 0.3, 0.3, 0.3])
-    prog.AddQuadraticErrorCost(np.diag(w), full_seed[idx[:6]], qv[idx[:6]])
-    prog.SetInitialGuess(qv, full_seed)
-    result = Solve(prog)
-    if not result.is_success():
-        raise IKFailure(f"no IK solution for the hand at {np.round(p, 3).tolist()}")
-    return result.GetSolution(qv)[idx[:6]]
+        from scene.diagram import MODELS, PACKAGE
+
+        self.plant = MultibodyPlant(0.0)
+        parser = Parser(self.plant)
+        parser.package_map().AddPackageXml(str(MODELS / "package.xml"))
+        (self.arm,) = parser.AddModels(url=f"package://{PACKAGE}/jaco/j2n6s300.urdf")
+        self.plant.WeldFrames(self.plant.world_frame(), self.plant.GetFrameByName("base", self.arm), RigidTransform())
+        self.plant.Finalize()
+        self.context = self.plant.CreateDefaultContext()
+        self.idx = arm_position_indices(self.plant, self.arm)
+
+    def solve(self, p_WG, q_seed: np.ndarray, pos_tol: float = POS_TOL, yaw: float | None = None) -> np.ndarray:
+        """Arm joint angles (6) putting the grasp point at `p_WG` with the fingers pointing down.
+
+        `q_seed` (the 9 arm+finger positions, actuator order) is the initial guess and the
+        cost's centre, so successive waypoints stay on one IK branch; fingers stay at their
+        seed values. `yaw` (rad), if given, fixes the hand's rotation about the vertical
+        (link_6's x axis along (cos yaw, sin yaw, 0)). If the seeded solve fails, a few fixed
+        reaching configurations are tried as seeds (deterministically). Raises IKFailure.
+        """
+        for seed6 in [np.asarray(q_seed, float)[:6]] + [np.array(s) for s in _FALLBACK_SEEDS]:
+            q = self._solve_once(p_WG, np.concatenate([seed6, np.asarray(q_seed, float)[6:]]), pos_tol, yaw,
+                                 centre=np.asarray(q_seed, float))
+            if q is not None:
+                return q
+        raise IKFailure(f"no IK solution for the hand at {np.round(np.asarray(p_WG, float), 3).tolist()}")
+
+    def _solve_once(self, p_WG, guess, pos_tol, yaw, centre):
+        from pydrake.multibody.inverse_kinematics import InverseKinematics
+        from pydrake.solvers import Solve
+
+        plant = self.plant
+        ik = InverseKinematics(plant, self.context, with_joint_limits=True)
+        qv = ik.q()
+        l6 = plant.GetFrameByName("link_6", self.arm)
+        W = plant.world_frame()
+        p = np.asarray(p_WG, float)
+        ik.AddPositionConstraint(l6, P_L6_GRASP, W, p - pos_tol, p + pos_tol)
+        ik.AddAngleBetweenVectorsConstraint(W, [0, 0, 1], l6, [0, 0, 1], 0.0, ORIENT_TOL)
+        if yaw is not None:
+            ik.AddAngleBetweenVectorsConstraint(W, [np.cos(yaw), np.sin(yaw), 0], l6, [1, 0, 0], 0.0, 0.05)
+        prog = ik.get_mutable_prog()
+        full_guess = np.zeros(plant.num_positions())
+        full_guess[self.idx] = guess
+        full_centre = np.zeros(plant.num_positions())
+        full_centre[self.idx] = centre
+        fingers = self.idx[6:]
+        prog.AddBoundingBoxConstraint(full_centre[fingers], full_centre[fingers], qv[fingers])
+        w = np.array([1.0, 1.0, 1.0, 0.3, 0.3, 0.3])
+        prog.AddQuadraticErrorCost(np.diag(w), full_centre[self.idx[:6]], qv[self.idx[:6]])
+        prog.SetInitialGuess(qv, full_guess)
+        result = Solve(prog)
+        if not result.is_success():
+            return None
+        return result.GetSolution(qv)[self.idx[:6]]
+
+
+# Seeds tried when the previous configuration does not lead the solver to a solution: the
+# arm reaching forward over the table, elbow up, at a few yaws of the hand.
+_FALLBACK_SEEDS = [
+    [0.1, -0.8, 1.4, 0.3, -1.1, 2.0],
+    [0.0, -0.5, 1.0, 0.0, -1.0, 0.0],
+    [-0.6, -0.8, 1.4, 0.3, -1.1, 2.0],
+    [0.6, -0.8, 1.4, 0.3, -1.1, 2.0],
+]
 
 
 def arm_position_indices(plant, arm) -> np.ndarray:

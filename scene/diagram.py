@@ -21,13 +21,13 @@ from pathlib import Path
 
 import numpy as np
 
-from scene.scenario import DEFAULT_MASS, CUP_HEIGHT, CUP_RADIUS, Scenario
+from scene.scenario import CUP_BOTTOM_RADIUS, CUP_HEIGHT, CUP_RADIUS, DEFAULT_MASS, Scenario
 
 MODELS = Path(__file__).resolve().parent.parent / "models"
 PACKAGE = "dishbot_models"
 
 TABLE_CENTRE = (0.45, 0.0)          # table top spans x [-0.25, 1.15], y [-0.8, 0.8], z = 0
-DISHWASHER_XY = (0.0, -0.62)       # centre of the dishwasher's floor
+DISHWASHER_XY = (-0.02, -0.64)       # centre of the dishwasher's floor
 DISHWASHER_INNER = 0.28             # inner width (m)
 DISHWASHER_WALL = 0.14              # wall height (m)
 
@@ -38,7 +38,11 @@ FINGER_JOINTS = ("finger_1", "finger_2", "finger_3")
 ARM_GAINS = {"j1": (800, 40), "j2": (1500, 60), "j3": (1000, 40),
              "j4": (200, 5), "j5": (200, 5), "j6": (200, 5)}
 FINGER_GAINS = (1.0, 0.02)
-FINGER_EFFORT = 0.6                 # N m cap per finger (the URDF's 0.3 is raised here, see docs)
+# N m caps: the two fingers push the object against the opposing thumb at about 40 degrees
+# either side, so the thumb needs ~1.5x their torque for the squeeze to balance (the real
+# fingers are non-backdrivable worm drives; PD fingers with equal caps push the object out
+# towards the thumb). Overrides the URDF's 0.3 N m.
+FINGER_EFFORT = {"finger_1": 0.9, "finger_2": 0.6, "finger_3": 0.6}
 HOME_Q = np.array([0.321, 0.349, 2.047, 0.556, -1.747, 0.0])  # hand 40 cm up at x 0.15: out of view
 
 RENDERER = "dishbot_vtk"
@@ -115,9 +119,15 @@ def object_pose(o):
 
     yaw = math.radians(o.yaw_deg)
     if o.kind == "cup" and o.lying:
-        # Cup axis (its +z) along the yaw direction, lying on its wall.
-        R = RollPitchYaw(0.0, math.pi / 2, yaw).ToRotationMatrix()
-        return RigidTransform(R, [o.x, o.y, CUP_RADIUS])
+        # Cup axis (its +z) along the yaw direction, lying on its wall, the dirt side (+x) up;
+        # the cup is a frustum, so its axis rises towards the wide rim until the wall's
+        # lowest line (cup -x side) lies flat on the table.
+        from pydrake.math import RotationMatrix
+        tilt = math.atan((CUP_RADIUS - CUP_BOTTOM_RADIUS) / CUP_HEIGHT)
+        R = (RotationMatrix.MakeZRotation(yaw) @ RotationMatrix.MakeYRotation(-tilt)
+             @ RotationMatrix.MakeYRotation(math.pi / 2) @ RotationMatrix.MakeZRotation(math.pi))
+        low = R.multiply(np.array([-CUP_BOTTOM_RADIUS, 0.0, 0.0]))   # bottom end of the lowest line
+        return RigidTransform(R, [o.x, o.y, -low[2]])
     return RigidTransform(RollPitchYaw(0.0, 0.0, yaw).ToRotationMatrix(), [o.x, o.y, 0.0])
 
 
@@ -236,7 +246,7 @@ def build_diagram(scenario: Scenario, meshcat=None) -> Handles:
         kp, kd = ARM_GAINS[name] if name in ARM_GAINS else FINGER_GAINS
         act.set_controller_gains(PdControllerGains(p=kp, d=kd))
         if name in FINGER_JOINTS:
-            act.set_effort_limit(FINGER_EFFORT)
+            act.set_effort_limit(FINGER_EFFORT[name])
         # Rotor inertia keeps the light wrist and finger links well conditioned.
         act.set_default_rotor_inertia(1e-4 if name in FINGER_JOINTS else 0.01)
         act.set_default_gear_ratio(1.0)

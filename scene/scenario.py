@@ -23,15 +23,16 @@ from planning.errors import InputError
 
 SCENARIO_DIR = Path(__file__).resolve().parent / "scenarios"
 
-CUP_RADIUS = 0.04
+CUP_RADIUS = 0.04                  # at the rim (the cup is a frustum, like a real cup)
+CUP_BOTTOM_RADIUS = 0.033
 CUP_HEIGHT = 0.095
 TOY_SHAPES = ("block", "duck", "tower")
 TOY_RADIUS = {"block": 0.043, "duck": 0.035, "tower": 0.035}  # footprint radius (m)
 DEFAULT_MASS = {"cup": 0.15, "block": 0.12, "duck": 0.08, "tower": 0.10}
 
 # Where objects may stand: the arm reaches them with a top grasp and the camera sees them.
-WORKSPACE_X = (0.30, 0.75)
-WORKSPACE_Y = (-0.30, 0.30)
+WORKSPACE_X = (0.30, 0.72)
+WORKSPACE_Y = (-0.25, 0.25)
 
 
 class ScenarioError(InputError):
@@ -60,8 +61,8 @@ class ObjectSpec:
 class CameraSpec:
     """A Kinect-like RGB-D camera: pinhole looking from `position` at `target`."""
 
-    position: typing.List[float] = dataclasses.field(default_factory=lambda: [1.0, 0.0, 0.55])
-    target: typing.List[float] = dataclasses.field(default_factory=lambda: [0.60, 0.0, 0.0])
+    position: typing.List[float] = dataclasses.field(default_factory=lambda: [0.95, 0.0, 0.50])
+    target: typing.List[float] = dataclasses.field(default_factory=lambda: [0.55, 0.0, 0.0])
     width: int = 640
     height: int = 480
     fov_y_deg: float = 43.0            # Kinect v1: about 43 degrees vertical, 57 horizontal
@@ -230,7 +231,12 @@ def parse_scenario(text: str, source: str) -> Scenario:
 
 
 def builtin_names() -> list[str]:
-    return sorted(p.stem for p in SCENARIO_DIR.glob("*.yaml"))
+    """Built-in scenario names in natural order (sim-2 before sim-10)."""
+    import re
+
+    def key(name):
+        return [int(s) if s.isdigit() else s for s in re.split(r"(\d+)", name)]
+    return sorted((p.stem for p in SCENARIO_DIR.glob("*.yaml")), key=key)
 
 
 def load_scenario(path_or_name: str | Path) -> Scenario:

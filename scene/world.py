@@ -26,20 +26,22 @@ FINGER_CLOSED = 1.5
 
 # The fingertip closing point goes this far above the target point (the point-cloud centroid
 # of a standing cup lies near its mid-height; this puts the fingers 2-3 cm below the rim).
-GRASP_ABOVE_TARGET = -0.008
+GRASP_ABOVE_TARGET = -0.02
 # The camera sees only the near side of an object, so the centroid of its points lies about
 # this far nearer the camera than the object's axis (1.9 cm measured for a cup seen from the
 # default camera): the hand's axis goes this far behind the centroid, away from the camera.
 CENTROID_BIAS = 0.018
 GRASP_MIN_Z = 0.03                   # never command the fingertips below this height
 APPROACH_HEIGHT = 0.14               # pre-grasp: this far above the grasp point
-LIFT_HEIGHT = 0.17                   # LIFT raises the object this much (issue: 15-20 cm)
+LIFT_HEIGHT = 0.20                   # LIFT raises the object this much (issue: 15-20 cm; 20 cm
+                                     # clears the view of a cup standing 12 cm behind)
 CARRY_Z = 0.36                       # grasp-point height while carrying to the dishwasher
 RELEASE_ABOVE_FLOOR = 0.025          # lower the object to this gap above the dishwasher floor
 
 # Fault thresholds.
 KNOCK_MOVE_M = 0.02                  # a neighbour moved more than this: knocked
 TIP_DEG = 30.0                       # an object leaning more than this from its start: tipped
+BLOCKED_M = 0.02                     # the hand ended the descent this far from its goal: blocked
 DIVERGE_V = 20.0                     # any generalized velocity above this: diverging
 
 # Segment durations (s).
@@ -122,7 +124,7 @@ class DrakeWorld:
             self.plant.SetFreeBodyPose(self.plant_context, self.h.bodies[o.name], X)
         self.label_to_object: dict[int, str] = {int(b.index()): n for n, b in self.h.bodies.items()}
         self._kinds = {o.name: o for o in scenario.objects}
-        self._in_hand: str | None = None
+        self._kin = None                   # ArmKinematics, built on first use
         if meshcat is not None:
             self.h.visualizer.StartRecording(False)
         self.simulator.Initialize()
@@ -224,13 +226,11 @@ class DrakeWorld:
         return None
 
     def _ik(self, p, q_seed, yaw=None):
-        """IK on a scratch context (InverseKinematics writes its solutions into the context it
-        is given: never the simulation's)."""
-        from scene.controllers import solve_top_grasp_ik
-        if not hasattr(self, "_ik_context"):
-            self._ik_context = self.plant.CreateDefaultContext()
-        self.plant.SetPositions(self._ik_context, self.plant.GetPositions(self.plant_context))
-        q6 = solve_top_grasp_ik(self.plant, self._ik_context, self.h.arm, p, q_seed, yaw=yaw)
+        """IK on a separate arm-only plant (see ArmKinematics)."""
+        if self._kin is None:
+            from scene.controllers import ArmKinematics
+            self._kin = ArmKinematics()
+        q6 = self._kin.solve(p, q_seed, yaw=yaw)
         return np.concatenate([q6, q_seed[6:]])
 
     def _with_fingers(self, q, f):
@@ -321,6 +321,11 @@ class DrakeWorld:
             fault = self._disturbed(before, exclude=None)
             if fault:
                 fault = f"collision while descending: {fault}"
+        if fault is None:
+            miss = np.linalg.norm(self._grasp_point() - g)
+            if miss > BLOCKED_M:
+                fault = (f"collision while descending: the hand stopped {miss * 100:.0f} cm short of "
+                         f"the grasp point")
         if fault is None:
             closed = self._with_fingers(q_grasp, FINGER_CLOSED)
             fault = self._run([closed], [T_CLOSE])

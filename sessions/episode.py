@@ -85,6 +85,8 @@ class Episode:
         self.interrupted = False
         self._closed = False
         self.frame_png: bytes | None = getattr(env, "frame_png", None)
+        if recorder is not None and self.frame_png is not None:
+            recorder.write_initial_frame(self.frame_png)
         planner.reset(self.world, child_seeds(self.seed)[1])
 
     # ---- queries -----------------------------------------------------------------------

@@ -70,7 +70,27 @@ def make_jobs(scenes: list[int], runs: int, out: Path, *, seed: int = 0, steps: 
 
 
 def run_job(job: Job) -> dict:
-    """One recorded episode; returns its reward, steps, faults and timings."""
+    """One recorded episode; returns its reward, steps, faults and timings.
+
+    An episode that stops with an error (a bug or a broken world model, not a fault the
+    episode recovers from) is returned with `error` set and its reward None; the analysis
+    leaves it out and the table says how many runs failed - an experiment of an hour is not
+    thrown away for one run, and no failed run is counted as a result.
+    """
+    try:
+        return _run_job(job)
+    except Exception as exc:  # noqa: BLE001 - reported in the results, never hidden
+        import traceback
+
+        return {"scene": job.scene, "run": job.run + 1, "method": job.method,
+                "planner": job.planner, "params": job.params, "seed": job.seed,
+                "session": job.session, "total_reward": None, "steps": 0,
+                "plan_s_per_step": [], "wall_s": 0.0,
+                "error": f"{type(exc).__name__}: {exc}",
+                "traceback": traceback.format_exc(limit=8)}
+
+
+def _run_job(job: Job) -> dict:
     from sessions.setup import open_episode
 
     t0 = time.perf_counter()
@@ -125,6 +145,9 @@ def analyse(results: list[dict], scenes: list[int]) -> dict:
     import numpy as np
     from scipy.stats import mannwhitneyu
 
+    failed = [r for r in results if r.get("error")]
+    results = [r for r in results if not r.get("error")]
+
     def rewards(method, scene=None):
         return [r["total_reward"] for r in results
                 if r["method"] == method and (scene is None or r["scene"] == scene)]
@@ -135,7 +158,9 @@ def analyse(results: list[dict], scenes: list[int]) -> dict:
         paper = PAPER_MEANS.get(scene)
         table.append({
             "scene": scene,
-            "simple_mean": float(np.mean(s)), "pomdp_mean": float(np.mean(p)),
+            "simple_mean": float(np.mean(s)) if s else float("nan"),
+            "pomdp_mean": float(np.mean(p)) if p else float("nan"),
+            "simple_runs": len(s), "pomdp_runs": len(p),
             "simple_rewards": s, "pomdp_rewards": p,
             "paper_simple": paper[0] if paper else None, "paper_pomdp": paper[1] if paper else None,
         })
@@ -156,10 +181,12 @@ def analyse(results: list[dict], scenes: list[int]) -> dict:
         "table": table,
         "overall": {"simple_mean": float(np.mean(s_all)) if s_all else float("nan"),
                     "pomdp_mean": float(np.mean(p_all)) if p_all else float("nan"),
-                    "runs_per_method": len(s_all)},
+                    "simple_runs": len(s_all), "pomdp_runs": len(p_all)},
         "mann_whitney": {"u": u, "p_value": pvalue, "alternative": "two-sided",
                          "paper_p_value": PAPER_P_VALUE},
         "plan_time_per_step": plan,
+        "failed_runs": [{k: r[k] for k in ("scene", "run", "method", "session", "error")}
+                        for r in failed],
     }
 
 
@@ -169,6 +196,7 @@ def box_plot(results: list[dict], scenes: list[int], path: Path, title: str) -> 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    results = [r for r in results if not r.get("error")]
     fig, (ax_all, ax_scene) = plt.subplots(1, 2, figsize=(10, 4.2),
                                            gridspec_kw={"width_ratios": [1, 2.2]})
     data = [[r["total_reward"] for r in results if r["method"] == m] for m in ("simple", "pomdp")]
@@ -202,9 +230,14 @@ def table_markdown(analysis: dict) -> str:
                      f"{f(row['paper_simple'])} | {f(row['paper_pomdp'])} |")
     o = analysis["overall"]
     lines.append(f"| all | {o['simple_mean']:.2f} | {o['pomdp_mean']:.2f} | | |")
+    if analysis.get("failed_runs"):
+        lines.append("")
+        lines.append(f"{len(analysis['failed_runs'])} runs stopped with an error and are left out:")
+        for f in analysis["failed_runs"]:
+            lines.append(f"- scene {f['scene']} run {f['run']} {f['method']}: {f['error']} ({f['session']})")
     mw = analysis["mann_whitney"]
     lines.append("")
-    lines.append(f"Mann-Whitney U (two-sided, {o['runs_per_method']} runs per method): "
+    lines.append(f"Mann-Whitney U (two-sided, {o['simple_runs']} Simple and {o['pomdp_runs']} POMDP runs): "
                  f"U = {mw['u']:.1f}, p = {mw['p_value']:.3g} (paper: p = {mw['paper_p_value']})")
     pt = analysis["plan_time_per_step"]
     lines.append("")
@@ -238,15 +271,25 @@ def run_experiment(args) -> dict:
     done = [0]
     tty = sys.stderr.isatty()
 
+    log = open(out / "progress.log", "w", encoding="utf-8")
+
     def progress(result: dict) -> None:
         done[0] += 1
+        outcome = (f"ERROR {result['error']}" if result.get("error")
+                   else f"reward {result['total_reward']:+.1f}")
         line = (f"[{done[0]}/{len(jobs)}] scene {result['scene']} run {result['run']} "
-                f"{result['method']}: reward {result['total_reward']:+.1f} "
-                f"({result['steps']} steps, {result['wall_s']:.0f} s)")
-        if tty or not args.json:
+                f"{result['method']}: {outcome} "
+                f"({result['steps']} steps, {result['wall_s']:.0f} s; "
+                f"{time.perf_counter() - t0:.0f} s elapsed)")
+        log.write(line + "\n")
+        log.flush()
+        if tty:
             print(line, file=sys.stderr, flush=True)
 
-    results = _run_jobs(jobs, args.workers, progress)
+    try:
+        results = _run_jobs(jobs, args.workers, progress)
+    finally:
+        log.close()
     analysis = analyse(results, scenes)
     summary = {
         "experiment": "robot",
@@ -257,7 +300,8 @@ def run_experiment(args) -> dict:
         "runs": results,
         "wall_s": time.perf_counter() - t0,
         "files": {"results": str(out / "results.json"), "table": str(out / "table.md"),
-                  "boxplot": str(out / "boxplot.png"), "sessions": str(out / "sessions")},
+                  "boxplot": str(out / "boxplot.png"), "sessions": str(out / "sessions"),
+                  "progress": str(out / "progress.log")},
     }
     (out / "results.json").write_text(json.dumps(summary, indent=2, sort_keys=True, allow_nan=True))
     (out / "table.md").write_text(table_markdown(analysis) + "\n")

@@ -43,6 +43,8 @@ class Session:
 
     `steps` are the complete steps in order (index 0, 1, ...). `summary` is None when the
     run did not close cleanly. `complete` is True when the file ends with MCAP's footer.
+    `steps[i].frame_png` is the annotated camera image after step i + 1; the one the first
+    decision was made on is `initial_frame_png` (None in the simulated environment).
     """
 
     path: str
@@ -51,6 +53,7 @@ class Session:
     summary: dict | None
     warnings: list[str] = field(default_factory=list)
     complete: bool = True
+    initial_frame_png: bytes | None = None   # the annotated camera image before step 1
 
     @property
     def total_reward(self) -> float:
@@ -203,11 +206,12 @@ def read_session(path: str) -> Session:
             summary = value
 
     steps: list[StepRecord] = []
+    initial_frame = frames.pop(0, None)
     for i, raw in enumerate(raw_steps):
         if raw["index"] != i:
             raise SessionError(path, f"/step {i + 1}.index",
                                f"{raw['index']} out of order (expected {i})")
-        png = frames.pop(i, None)
+        png = frames.pop(i + 1, None)
         if raw.get("has_frame") and png is None:
             raise SessionError(path, f"/step {i + 1}", "its camera frame is missing")
         try:
@@ -215,13 +219,14 @@ def read_session(path: str) -> Session:
         except (ValueError, KeyError, TypeError, DishbotError) as exc:
             raise SessionError(path, f"/step {i + 1}", f"unreadable: {exc}") from None
     for seq in frames:
-        if seq == len(steps) and not has_footer:
-            warnings.append(f"dropped the camera frame of unfinished step {seq + 1}")
+        if seq == len(steps) + 1 and not has_footer:
+            warnings.append(f"dropped the camera frame of unfinished step {seq}")
         else:
-            raise SessionError(path, "/camera", f"frame for step {seq + 1} has no /step")
+            raise SessionError(path, "/camera", f"frame for step {seq} has no /step")
     if truncated_note:
         warnings.insert(0, f"{truncated_note}: replaying its {len(steps)} complete steps")
     if has_footer and summary is None:
         warnings.append("the session was closed without a summary")
     return Session(path=path, meta=meta, steps=steps, summary=summary,
-                   warnings=warnings, complete=has_footer and not cut_in_magic)
+                   warnings=warnings, complete=has_footer and not cut_in_magic,
+                   initial_frame_png=initial_frame)

@@ -83,6 +83,9 @@ def _sigint_deferred():
 class Recorder:
     """Writes `/meta` at once, then `/camera` + `/step` per step, `/summary` at close.
 
+    `/camera` messages carry the annotated camera image after n steps as sequence n (0: the
+    initial frame, written by `write_initial_frame`); `/step` messages have the step index.
+
     `meta` must hold at least `env`, `seed`, `steps` and `planner` ({name, params});
     `format`, `version`, `versions` and `created` are filled in. The file is created (or
     truncated) at construction; an unwritable path raises `SessionError`.
@@ -137,23 +140,35 @@ class Recorder:
         self._writer.add_message(channel_id=self._channels[topic], log_time=t, data=data,
                                  publish_time=t, sequence=sequence)
 
+    @staticmethod
+    def _image(png: bytes, t: int) -> dict:
+        return {
+            "timestamp": {"sec": t // 1_000_000_000, "nsec": t % 1_000_000_000},
+            "frame_id": "camera",
+            "data": base64.b64encode(png).decode("ascii"),
+            "format": "png",
+        }
+
+    def write_initial_frame(self, png: bytes) -> None:
+        """The annotated camera image before the first step (`/camera`, sequence 0)."""
+        if self._closed or self._steps:
+            raise RuntimeError("the initial frame goes before the first step")
+        t = time.time_ns()
+        with _sigint_deferred():
+            self._add("/camera", self._image(png, t), sequence=0, log_time=t)
+            self._file.flush()
+
     def write_step(self, record: StepRecord) -> None:
-        """Append one finished step (its image on `/camera`, the rest on `/step`) and flush."""
+        """Append one finished step and flush: its image on `/camera` (sequence index + 1:
+        the frame after that many steps), the rest on `/step` (sequence index)."""
         if self._closed:
             raise RuntimeError("write_step on a closed Recorder")
         step = record.to_json()  # serialise before writing anything: a bad value writes nothing
         t = time.time_ns()
-        image = None
-        if record.frame_png is not None:
-            image = {
-                "timestamp": {"sec": t // 1_000_000_000, "nsec": t % 1_000_000_000},
-                "frame_id": "camera",
-                "data": base64.b64encode(record.frame_png).decode("ascii"),
-                "format": "png",
-            }
+        image = None if record.frame_png is None else self._image(record.frame_png, t)
         with _sigint_deferred():
             if image is not None:
-                self._add("/camera", image, sequence=record.index, log_time=t)
+                self._add("/camera", image, sequence=record.index + 1, log_time=t)
             self._add("/step", step, sequence=record.index, log_time=t)
             self._file.flush()
         self._steps += 1

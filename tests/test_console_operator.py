@@ -6,8 +6,6 @@ import asyncio
 import functools
 import threading
 
-import pytest
-
 from console.app import OperatorApp
 from planning.actions import Action
 from sessions.reader import read_session
@@ -62,7 +60,7 @@ async def test_approve_advances_a_step_and_the_belief_table_changes(tmp_path):
         after = cell(app, planned.target, "location")
         assert (before, after) == ("table", "dishwasher")
         assert (planned.target, "location") in app.query_one("#belief").changed
-        assert "step 1 / 10" in app.query_one("#status").plain
+        assert "step 1/10 operator  reward +5.00" in app.query_one("#status").plain
         assert app.decision is not None  # the next step is already planned
     assert read_session(record).steps[0].chooser == "operator-approve"
 
@@ -196,3 +194,67 @@ async def test_too_small_terminal_says_so(tmp_path):
         message = app.query_one("#too-small")
         assert message.display and "terminal too small: 70x20" in str(message.render())
         assert not app.query_one("#top").display or not app.query_one("#top").region.height
+
+
+@run_async
+async def test_the_policy_graph_is_browsable(tmp_path):
+    app, _ = make_app(tmp_path, world="dirty-behind-clean", planner="pomdp")
+    async with app.run_test(size=SIZE) as pilot:
+        await settle(app, pilot)
+        graph = app.decision.graph.to_json()
+        tree = app.query_one("#plan-tree")
+        root = tree.root.children[0]
+        assert str(app.decision.action) in str(root.label) and root.data == graph["root"]
+        root_node = next(n for n in graph["nodes"] if n["id"] == graph["root"])
+        assert f"P={root_node['visit_prob']:.2f}" in str(root.label)
+        edges = [c for c in root.children if c.data is not None]
+        assert [str(c.label).split(" ")[0] for c in edges] == [e["observation"] for e in root_node["edges"]]
+        # a node of the last layer is filled on demand: its belief (and its edges, none here)
+        deep = next(c for e in edges for c in e.children if c.data is not None)
+        assert not deep.children and deep.allow_expand
+        deep.expand()
+        await pilot.pause()
+        target = next(n for n in graph["nodes"] if n["id"] == deep.data)
+        assert target["layer"] == graph["horizon"] - 1
+        (belief,) = deep.children
+        lines = [str(c.label) for c in belief.children]
+        assert lines[0] == "P(dirty) " + " ".join(f"{k}={v:.2f}" for k, v in target["p_dirty"].items())
+        assert "value" in str(app.query_one("#plan-head").render())
+
+
+@run_async
+async def test_finish_asks_and_records_finish(tmp_path):
+    app, record = make_app(tmp_path)
+    async with app.run_test(size=SIZE) as pilot:
+        await settle(app, pilot)
+        await pilot.press("f")
+        await pilot.press("n")  # cancelled: nothing happens
+        await settle(app, pilot)
+        assert app.records == []
+        await pilot.press("f")
+        await pilot.press("y")
+        await settle(app, pilot)
+        assert [(str(r.action), r.chooser) for r in app.records] == [("FINISH", "operator-override")]
+        assert app.done
+
+
+class FailingPlanner(GatedPlanner):
+    """A planner whose choose() raises a user-facing error (as for a bad parameter)."""
+
+    def choose(self):
+        from planning.errors import UsageError
+
+        raise UsageError("the planner cannot plan this (test)")
+
+
+@run_async
+async def test_a_planner_error_is_a_message_not_a_crash(tmp_path):
+    app, _ = make_app(tmp_path, wrap=FailingPlanner)
+    async with app.run_test(size=SIZE) as pilot:
+        await settle(app, pilot)
+        assert app.is_running and app.busy is None and app.decision is None
+        log = app.query_one("#log").lines_text
+        assert "planning failed: the planner cannot plan this (test)" in log[-1]
+        await pilot.press("a")
+        await pilot.pause()
+        assert "no plan to approve" in app.query_one("#log").lines_text[-1]

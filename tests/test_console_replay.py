@@ -94,3 +94,35 @@ async def test_replay_jump_and_play_to_the_end(recorded):
                 break
         assert app.position == last and not app.playing
         assert "end of the recorded session" in str(app.query_one("#plan-head").render())
+
+
+@run_async
+async def test_replay_shows_the_recorded_camera_frame(recorded):
+    """A session with camera frames (as the Drake environment records them) shows the image."""
+    import dataclasses
+
+    import cv2
+    import numpy as np
+
+    from sessions.reader import Session
+
+    session = read_session(recorded)
+    image = np.zeros((48, 64, 3), dtype=np.uint8)
+    image[:, :32] = (255, 0, 0)  # left half red (RGB)
+    ok, png = cv2.imencode(".png", cv2.cvtColor(image, cv2.COLOR_RGB2BGR))
+    assert ok
+    steps = [dataclasses.replace(session.steps[0], frame_png=png.tobytes()), *session.steps[1:]]
+    with_frames = Session(path=session.path, meta={**session.meta, "env": "drake"}, steps=steps,
+                          summary=session.summary)
+    app = ReplayApp(with_frames)
+    async with app.run_test(size=SIZE) as pilot:
+        await pilot.pause()
+        camera = app.query_one("#camera-image")
+        assert camera.display and not camera.has_image  # no frame before the first step
+        await pilot.press("right")
+        await pilot.pause()
+        assert camera.has_image
+        strip = camera.render_line(camera.size.height // 2)
+        styles = [seg.style for seg in strip if seg.text.strip()]
+        assert styles[0].color.triplet == (255, 0, 0)
+        assert styles[-1].color.triplet == (0, 0, 0)

@@ -36,7 +36,7 @@ def add_arguments(parser) -> None:
 
 
 def run(args) -> int:
-    from console.app import check_terminal, OperatorApp
+    from console.app import EpisodeThread, OperatorApp, check_terminal
     from planning.errors import UsageError
     from sessions.setup import open_episode, planner_params
 
@@ -56,29 +56,39 @@ def run(args) -> int:
         _check_writable(args.record)
     check_terminal(args.command or "console")
 
-    meshcat = None
-    if args.meshcat:
-        from pydrake.geometry import Meshcat, MeshcatParams
-
-        meshcat = Meshcat(MeshcatParams(host="localhost", port=None))
-    episode = open_episode(
-        env=env, source=args.scenario, planner=args.planner, params=params, seed=args.seed,
-        steps=args.steps, record=args.record, meshcat=meshcat,
-        command=f"dishbot {args.command} {args.scenario}",
-    )
+    thread = EpisodeThread()  # builds, steps and closes the episode (see EpisodeThread)
     try:
-        app = OperatorApp(
-            episode, planner=args.planner, params=params,
-            meshcat_url=meshcat.web_url() if meshcat is not None else None,
-            record_path=args.record,
+        meshcat = thread.call(_start_meshcat) if args.meshcat else None
+        episode = thread.call(
+            open_episode, env=env, source=args.scenario, planner=args.planner, params=params,
+            seed=args.seed, steps=args.steps, record=args.record, meshcat=meshcat,
+            command=f"dishbot {args.command} {args.scenario}",
         )
-        app.run()
+        try:
+            # The status panel shows the planner's effective settings (defaults included).
+            shown = {k: getattr(episode.planner, k) for k in ("horizon", "width", "particles")
+                     if isinstance(getattr(episode.planner, k, None), int)}
+            app = OperatorApp(
+                episode, planner=args.planner, params={**shown, **params},
+                meshcat_url=thread.call(meshcat.web_url) if meshcat is not None else None,
+                record_path=args.record, thread=thread,
+            )
+            app.run()
+        finally:
+            thread.release(episode)  # closes the session file, frees the world on its thread
     finally:
-        episode.close()
+        thread.shutdown()
     if args.record:
         print(f"session recorded to {args.record} ({len(episode.records)} steps, "
               f"total reward {episode.total_reward:+.2f})")
     return 0
+
+
+def _start_meshcat():
+    """Meshcat on localhost at a free port (Drake picks one from 7000 up)."""
+    from pydrake.geometry import Meshcat, MeshcatParams
+
+    return Meshcat(MeshcatParams(host="localhost"))
 
 
 def _check_source(env: str, source: str) -> None:

@@ -4,8 +4,8 @@ Each experiment is a subcommand whose arguments are declared here and whose work
 module imported only when it runs (`run_experiment(args) -> dict`, `format_result(dict) -> str`):
 
 - `robot`: section 4.2 in the Drake world (sessions/experiment_robot.py);
-- `simulated`: section 4.1 with the simulated dynamics (to be added beside it: declare its
-  arguments in `_add_simulated` and its module in SUBCOMMANDS).
+- `simulated`: section 4.1 with the simulated dynamics (planning/experiments.py), on a local
+  process pool or a Dask cluster, resumable from its CSV.
 """
 
 from __future__ import annotations
@@ -13,7 +13,8 @@ from __future__ import annotations
 import importlib
 import json
 
-HELP = "run the paper's experiments: robot (section 4.2, in the Drake world)"
+HELP = ("run the paper's experiments: robot (section 4.2, in the Drake world), "
+        "simulated (section 4.1, the simulated dynamics)")
 
 
 def _add_robot(p) -> None:
@@ -32,10 +33,45 @@ def _add_robot(p) -> None:
     p.add_argument("--json", action="store_true", help="print one JSON object")
 
 
+def _add_simulated(p) -> None:
+    p.add_argument("--configs", default="all",
+                   help="configurations: 'all' (sim-1..sim-10 in planning/worlds/) or a comma-separated list of "
+                        "numbers N (sim-N), world-model files or built-in names (default: all)")
+    p.add_argument("--runs", type=int, default=100, help="runs per configuration and method (default: 100)")
+    p.add_argument("--horizons", default="2,3,4,5", help="planning horizons of pomdp and pomcp (default: 2,3,4,5)")
+    p.add_argument("--width", type=int, default=3, help="policy-graph width (default: 3)")
+    p.add_argument("--particles", type=int, default=None, help="pomdp particles (default: the planner's)")
+    p.add_argument("--methods", default="heuristic,heuristic-history,pomdp,pomcp",
+                   help="methods, comma-separated (default: heuristic,heuristic-history,pomdp,pomcp)")
+    p.add_argument("--reward-scenarios", action="store_true",
+                   help="also the reward scenarios: clean WASH -5/-10 x LIFT/failed grasp -0.25/-0.5/-1.0, "
+                        "heuristic vs POMDP T=3")
+    p.add_argument("--history-study", action="store_true",
+                   help="also the 2000-run comparison of the two heuristics on the configuration with dirty cups "
+                        "in front")
+    p.add_argument("--history-config", default="3", help="configuration of the history study (default: 3, sim-3)")
+    p.add_argument("--history-runs", type=int, default=2000, help="runs of the history study (default: 2000)")
+    p.add_argument("--pomcp-simulations", type=int, default=None,
+                   help="POMCP simulations per step (default: calibrated to the POMDP's median planning time)")
+    p.add_argument("--steps", type=int, default=10, help="steps per run (default: 10)")
+    p.add_argument("--seed", type=int, default=0, help="experiment seed (default: 0)")
+    p.add_argument("--executor", default="local", choices=("local", "dask"),
+                   help="local: a process pool on this machine; dask: a Dask distributed scheduler (default: local)")
+    p.add_argument("--scheduler", default=None, help="Dask scheduler address, e.g. tcp://10.0.0.5:8786")
+    p.add_argument("--workers", type=int, default=None,
+                   help="local worker processes; 1 runs in this process (default: the number of cores)")
+    p.add_argument("--out", default="simulated-experiment",
+                   help="output folder: runs.csv, timings.csv, results.md, results.json, *.png; rerunning with "
+                        "the same folder resumes (default: ./simulated-experiment)")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+
+
 # name -> (help, add_arguments, module)
 SUBCOMMANDS: dict[str, tuple[str, object, str]] = {
     "robot": ("section 4.2: Simple vs POMDP (T=3) on the robot scenes, in the Drake world",
               _add_robot, "sessions.experiment_robot"),
+    "simulated": ("section 4.1: heuristics vs POMDP (and POMCP) in the simulated dynamics, "
+                  "locally or on a Dask cluster", _add_simulated, "planning.experiments"),
 }
 
 

@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import shlex
 import sys
+import time
 
 HELP = "run one headless episode (--auto) in the Drake world or, with --env simulated, the simulated dynamics"
 
@@ -48,6 +49,8 @@ def _validate(args) -> None:
     if not args.auto:
         raise UsageError("only the headless mode exists here: pass --auto "
                          "(the operator mode is `dishbot console`)")
+    if args.planner == "operator":
+        raise UsageError("--planner operator means a person decides: use `dishbot console`")
     if args.steps < 1:
         raise UsageError(f"--steps must be 1 or more (got {args.steps})")
     if args.seed < 0:
@@ -91,6 +94,7 @@ def episode_json(episode, meta: dict) -> dict:
         "interrupted": episode.interrupted,
         "final": episode.final_summary(),
         "timing_total_s": timing,
+        "timing_init_s": dict(getattr(episode.env, "init_timing", {}) or {}),
     }
 
 
@@ -106,7 +110,8 @@ def summary_text(episode) -> str:
     lines = [f"total reward {episode.total_reward + 0.0:+.2f} over {len(episode.records)} steps"
              + ("" if episode.done else " (interrupted)")]
     for key, value in final.items():
-        lines.append(f"  {key.replace('_', ' ')}: {_items(value)}")
+        if isinstance(value, list):  # the object lists; mappings stay in --json
+            lines.append(f"  {key.replace('_', ' ')}: {_items(value)}")
     return "\n".join(lines)
 
 
@@ -122,6 +127,7 @@ def run(args) -> int:
         meshcat = Meshcat(MeshcatParams(host="localhost"))
         print(f"dishbot run: Meshcat at {meshcat.web_url()}", file=sys.stderr)
     command = "dishbot " + " ".join(shlex.quote(a) for a in sys.argv[1:]) if sys.argv else None
+    t0 = time.perf_counter()
     episode = open_episode(env=args.env, source=args.scenario, planner=args.planner,
                            params=params, seed=args.seed, steps=args.steps,
                            record=args.record, meshcat=meshcat, command=command)
@@ -132,10 +138,25 @@ def run(args) -> int:
         except KeyboardInterrupt:
             episode.interrupted = True
             print(f"dishbot run: interrupted after {len(episode.records)} steps", file=sys.stderr)
+    if meshcat is not None:
+        sim = getattr(episode.env, "sim", None)
+        if sim is not None:
+            sim.publish_recording()  # the episode's animation, replayable in the browser
+        if sys.stdin.isatty() and sys.stderr.isatty():
+            print(f"dishbot run: the episode's animation is in Meshcat at {meshcat.web_url()}; "
+                  "press Enter to close it", file=sys.stderr)
+            try:
+                input()
+            except (EOFError, KeyboardInterrupt):
+                pass
+    wall_s = time.perf_counter() - t0
     if args.json:
-        print(json.dumps(episode_json(episode, episode.meta), indent=2, sort_keys=True))
+        out = episode_json(episode, episode.meta)
+        out["wall_s"] = wall_s
+        print(json.dumps(out, indent=2, sort_keys=True))
     else:
         print(summary_text(episode))
+        print(f"wall time {wall_s:.1f} s")
         if args.record:
             print(f"session recorded in {args.record}")
     return 130 if episode.interrupted else 0

@@ -35,14 +35,15 @@ def _cells(row: BeliefRow) -> dict[str, str]:
 
 
 class BeliefTable(DataTable):
-    """Rows keyed by object id; `show(rows, previous)` marks cells that differ from `previous`."""
+    """Rows keyed by object id; `show(rows, previous)` marks cells that differ from `previous`
+    (every cell of an object that was not in `previous`, e.g. one perception found this step)."""
 
     DEFAULT_CSS = """
     BeliefTable { height: auto; max-height: 100%; }
     """
 
     def __init__(self, **kwargs) -> None:
-        super().__init__(cursor_type="row", zebra_stripes=True, **kwargs)
+        super().__init__(cursor_type="none", zebra_stripes=True, **kwargs)
         self.changed: set[tuple[str, str]] = set()
 
     def on_mount(self) -> None:
@@ -56,10 +57,11 @@ class BeliefTable(DataTable):
         for row in rows:
             cells = _cells(row)
             old = before.get(row.id)
+            is_new = previous is not None and old is None  # appeared this step (perception)
             rendered = []
             for key, _ in COLUMNS:
                 value = cells[key]
-                if old is not None and old[key] != value:
+                if is_new or (old is not None and old[key] != value):
                     self.changed.add((row.id, key))
                     rendered.append(Text(value, style=CHANGED_STYLE))
                 elif key == "p_dirty" and row.p_dirty >= 0.5:

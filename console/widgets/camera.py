@@ -76,7 +76,7 @@ def half_block_lines(rgb: np.ndarray, width: int, height: int) -> list[list[Segm
                 style = Style(color=f"rgb({r1},{g1},{b1})", bgcolor=f"rgb({r2},{g2},{b2})")
                 cache[key] = style
             segments.append(Segment(HALF_BLOCK, style))
-        lines.append(Segment.simplify(segments) if hasattr(Segment, "simplify") else segments)
+        lines.append(list(Segment.simplify(segments)))
     return lines
 
 

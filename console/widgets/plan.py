@@ -42,20 +42,15 @@ def node_label(node: dict) -> Text:
     return text
 
 
-def belief_label(node: dict) -> Text | None:
-    """The belief at a node: P(dirty), P(grasp) and P(on table) per object (None if unknown)."""
-    parts = [(name, node.get(key)) for name, key in
-             (("dirty", "p_dirty"), ("grasp", "p_grasp"), ("table", "p_on_table"))]
-    if not any(values for _, values in parts):
-        return None
-    text = Text(style="dim")
-    for i, (name, values) in enumerate(parts):
-        if not values:
-            continue
-        if i:
-            text.append("  ")
-        text.append(f"{name} " + " ".join(f"{k}={float(v):.2f}" for k, v in values.items()))
-    return text
+def belief_lines(node: dict) -> list[Text]:
+    """The belief at a node, one line each for P(dirty), P(grasp), P(on table) per object."""
+    lines = []
+    for name, key in (("P(dirty)", "p_dirty"), ("P(grasp)", "p_grasp"), ("P(table)", "p_on_table")):
+        values = node.get(key)
+        if values:
+            lines.append(Text(f"{name} " + " ".join(f"{k}={float(v):.2f}" for k, v in values.items()),
+                              style="dim"))
+    return lines
 
 
 def edge_label(edge: dict, target: dict | None) -> Text:
@@ -124,12 +119,14 @@ class PlanPanel(Vertical):
         node = self._graph.get(tree_node.data)
         if node is None or tree_node.children:
             return
-        belief = belief_label(node)
-        if belief is not None:
-            tree_node.add_leaf(belief)
+        beliefs = belief_lines(node)
+        if beliefs:
+            holder = tree_node.add(Text("belief at this node", style="dim italic"), data=None)
+            for line in beliefs:
+                holder.add_leaf(line)
         for edge in node.get("edges", []):
             target = self._graph.get(edge["to"])
-            leaf = target is None or (not target.get("edges") and belief_label(target) is None)
+            leaf = target is None or (not target.get("edges") and not belief_lines(target))
             child = tree_node.add(edge_label(edge, target), data=edge["to"], allow_expand=not leaf)
             if expand_depth > 1 and not leaf:
                 self._fill(child, expand_depth - 1)

@@ -13,6 +13,10 @@ from textual.widgets import Static
 from console.widgets.view import Snapshot
 
 
+# The paper's symbols for the planner's settings (the status line is short).
+SHORT = {"horizon": "T", "width": "W", "particles": "N"}
+
+
 def _seconds(value: float | None) -> str:
     if value is None:
         return "-"
@@ -33,7 +37,6 @@ class StatusPanel(Static):
         self._snapshot: Snapshot | None = None
         self._busy: str | None = None
         self._busy_since = 0.0
-        self._extra = ""
         self.plain = ""  # the panel as plain text (for tests and logs)
 
     def on_mount(self) -> None:
@@ -43,9 +46,8 @@ class StatusPanel(Static):
         if self._busy:
             self._redraw()
 
-    def show(self, snapshot: Snapshot, extra: str = "") -> None:
+    def show(self, snapshot: Snapshot) -> None:
         self._snapshot = snapshot
-        self._extra = extra
         self._redraw()
 
     def busy(self, label: str) -> None:
@@ -65,12 +67,11 @@ class StatusPanel(Static):
         rows: list[tuple[str, str | Text]] = []
         if s is not None:
             state = "finished" if s.done else ("AUTO" if self.auto else self.mode)
-            rows.append(("step", f"{s.step} / {s.steps}   [{state}]"))
-            rows.append(("reward", f"{s.total_reward:+.2f}"))
-        params = " ".join(f"{k}={v}" for k, v in self.params.items())
+            rows.append(("step", f"{s.step}/{s.steps} {state}  reward {s.total_reward:+.2f}"))
+        params = " ".join(f"{SHORT.get(k, k)}={v}" for k, v in self.params.items())
         rows.append(("planner", f"{self.planner} {params}".strip()))
         if s is not None:
-            plan_s = s.plan.plan_s if s.plan else None
+            plan_s = s.plan.plan_s if s.plan and s.plan.plan_s is not None else s.timing.get("plan_s")
             rows.append(("timing", f"plan {_seconds(plan_s)}  act {_seconds(s.timing.get('act_s'))}"))
         if self.meshcat_url:
             rows.append(("meshcat", self.meshcat_url))
@@ -78,8 +79,10 @@ class StatusPanel(Static):
             elapsed = time.monotonic() - self._busy_since
             spinner = "|/-\\"[int(elapsed * 4) % 4]
             rows.append(("working", Text(f"{spinner} {self._busy} {elapsed:4.1f} s", style="bold yellow")))
-        elif self._extra:
-            rows.append(("", Text(self._extra, style="italic")))
+        elif self.mode == "operator":
+            waiting = "episode over: q quits" if s is not None and s.done else (
+                "auto: space pauses" if self.auto else "waiting for the operator")
+            rows.append(("", Text(waiting, style="italic")))
         return rows
 
     def _redraw(self) -> None:

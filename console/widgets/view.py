@@ -81,10 +81,11 @@ def belief_rows(world: WorldModel, last_seen: dict[str, str] | None = None) -> l
 
 
 def _from_memory(obj) -> str:
+    """The observation the world model started with ("@0": before the first step)."""
     if not obj.memory:
         return "-"
     entry = obj.memory[-1]
-    return f"{entry.observed} (initial)"
+    return f"{entry.observed} @0"
 
 
 def last_seen(steps: list[tuple[WorldModel, str, str | None]]) -> dict[str, str]:
@@ -102,7 +103,7 @@ def last_seen(steps: list[tuple[WorldModel, str, str | None]]) -> dict[str, str]
         if action.target is None or not obs_text:
             continue
         obs = Observation.parse(obs_text)
-        seen[action.target] = f"{'grasp ok' if obs.grasp else 'grasp failed'} @{index}"
+        seen[action.target] = f"{'grasped' if obs.grasp else 'grasp failed'} @{index}"
         for oid, symbol in zip(model.observed_objects(world, action.target), obs.symbols):
             if symbol in ("D", "C"):
                 seen[oid] = f"{'dirty' if symbol == 'D' else 'clean'} @{index}"
@@ -192,3 +193,16 @@ def _frame_at(records: list, position: int, initial_frame: bytes | None) -> byte
         if rec.frame_png is not None:
             return rec.frame_png
     return initial_frame
+
+
+WHO = {"planner": "auto", "operator-approve": "approved", "operator-override": "OVERRIDE",
+       "operator": "operator"}
+
+
+def step_line(record) -> str:
+    """One short log line for a finished step (the log panel is narrow)."""
+    grasp = {True: "grasped", False: "grasp FAILED", None: ""}[record.grasp]
+    obs = "" if record.observation is None else f" obs {record.observation}"
+    fault = f"  FAULT: {record.fault}" if record.fault else ""
+    return (f"{record.index + 1:2d} {str(record.action):<11s} {WHO.get(record.chooser, record.chooser)}"
+            f" {grasp}{obs}  {record.reward:+.2f} (total {record.total_reward:+.2f}){fault}")

@@ -6,7 +6,9 @@
      inertias are implausible). Velocity and effort limits are conservative choices: Kinova
      publishes neither in the sources we had (30 N m for j1-j3, 10 N m for the wrist,
      0.8-1.0 rad/s); finger effort is capped low (0.3 N m) so that fingers do not crush or sink
-     into objects. Joint zero pose follows the Drake/ROS convention of jaco.md (with the
+     into objects. Each distal link collides through three spheres along its length (several
+     contact points per finger hold a cup without letting it pivot about one point).
+     Joint zero pose follows the Drake/ROS convention of jaco.md (with the
      3.1415 terms on j2 and j3). -->
 <robot name="j2n6s300">
   <link name="base">
@@ -188,8 +190,16 @@
       <material name="m_finger_1_tip_0"><color rgba="0.18 0.18 0.2 1"/></material>
     </visual>
     <collision name="finger_1_tip_collision_0">
-      <origin xyz="0.0187875 0.00685796 0" rpy="1.5708 -0 1.9208"/>
-      <geometry><capsule radius="0.008" length="0.04"/></geometry>
+      <origin xyz="0.00563624 0.00205739 0" rpy="0 0 0"/>
+      <geometry><sphere radius="0.009"/></geometry>
+    </collision>
+    <collision name="finger_1_tip_collision_1">
+      <origin xyz="0.0187875 0.00685796 0" rpy="0 0 0"/>
+      <geometry><sphere radius="0.009"/></geometry>
+    </collision>
+    <collision name="finger_1_tip_collision_2">
+      <origin xyz="0.0319387 0.0116585 0" rpy="0 0 0"/>
+      <geometry><sphere radius="0.009"/></geometry>
     </collision>
   </link>
   <link name="finger_2">
@@ -220,8 +230,16 @@
       <material name="m_finger_2_tip_0"><color rgba="0.18 0.18 0.2 1"/></material>
     </visual>
     <collision name="finger_2_tip_collision_0">
-      <origin xyz="0.0187875 0.00685796 0" rpy="1.5708 -0 1.9208"/>
-      <geometry><capsule radius="0.008" length="0.04"/></geometry>
+      <origin xyz="0.00563624 0.00205739 0" rpy="0 0 0"/>
+      <geometry><sphere radius="0.009"/></geometry>
+    </collision>
+    <collision name="finger_2_tip_collision_1">
+      <origin xyz="0.0187875 0.00685796 0" rpy="0 0 0"/>
+      <geometry><sphere radius="0.009"/></geometry>
+    </collision>
+    <collision name="finger_2_tip_collision_2">
+      <origin xyz="0.0319387 0.0116585 0" rpy="0 0 0"/>
+      <geometry><sphere radius="0.009"/></geometry>
     </collision>
   </link>
   <link name="finger_3">
@@ -252,8 +270,16 @@
       <material name="m_finger_3_tip_0"><color rgba="0.18 0.18 0.2 1"/></material>
     </visual>
     <collision name="finger_3_tip_collision_0">
-      <origin xyz="0.0187875 0.00685796 0" rpy="1.5708 -0 1.9208"/>
-      <geometry><capsule radius="0.008" length="0.04"/></geometry>
+      <origin xyz="0.00563624 0.00205739 0" rpy="0 0 0"/>
+      <geometry><sphere radius="0.009"/></geometry>
+    </collision>
+    <collision name="finger_3_tip_collision_1">
+      <origin xyz="0.0187875 0.00685796 0" rpy="0 0 0"/>
+      <geometry><sphere radius="0.009"/></geometry>
+    </collision>
+    <collision name="finger_3_tip_collision_2">
+      <origin xyz="0.0319387 0.0116585 0" rpy="0 0 0"/>
+      <geometry><sphere radius="0.009"/></geometry>
     </collision>
   </link>
   <link name="end_effector"/>

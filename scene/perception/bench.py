@@ -11,6 +11,7 @@ object whose green is hidden seen clean).
 
 from __future__ import annotations
 
+import os
 import statistics
 import sys
 import time
@@ -42,6 +43,8 @@ def measure(frames, params: PerceptionParams = PerceptionParams(), repeats: int 
     from scene.perception.tracker import Tracker
 
     times = []
+    cpu = []
+    load = os.getloadavg()[0] if hasattr(os, "getloadavg") else None
     per = []
     tp = fp = fn = 0
     errors = []
@@ -55,11 +58,12 @@ def measure(frames, params: PerceptionParams = PerceptionParams(), repeats: int 
         first = time.perf_counter() - t0
     for name, frame, l2o, dirty, off_table in frames:
         for _ in range(repeats):
-            t0 = time.perf_counter()
+            t0, c0 = time.perf_counter(), time.process_time()
             tracker = Tracker(params, name=name)
             tracker.observe(frame)
             tracker.world_model()
             times.append(time.perf_counter() - t0)
+            cpu.append(time.process_time() - c0)
         p = perceive(frame, params)
         s = compare(frame, l2o, p, params, exclude=off_table)
         tp += s.true_positive
@@ -89,6 +93,8 @@ def measure(frames, params: PerceptionParams = PerceptionParams(), repeats: int 
     return {
         "frame_s_median": round(statistics.median(times), 5) if times else None,
         "frame_s_max": round(max(times), 5) if times else None,
+        "frame_cpu_s_median": round(statistics.median(cpu), 5) if cpu else None,
+        "load_average": round(load, 2) if load is not None else None,
         "first_frame_s": round(first, 5) if first is not None else None,
         "resolution": list(frames[0][1].depth.shape[::-1]) if frames else None,
         "scenarios": n,
@@ -127,6 +133,8 @@ def format_bench(r: dict) -> str:
         if r.get("resolution") else f"perception over {r['scenarios']} scenarios",
         f"  frame -> world model  median {r['frame_s_median'] * 1000:.1f} ms   max {r['frame_s_max'] * 1000:.1f} ms"
         if r.get("frame_s_median") is not None else "  no frames",
+        f"  CPU time per frame    median {r['frame_cpu_s_median'] * 1000:.1f} ms   (load average {r['load_average']} at start)"
+        if r.get("frame_cpu_s_median") is not None else None,
         f"  object count exact    {r['count_exact_fraction']:.2%} of scenarios" if r.get("count_exact_fraction") is not None else "",
         f"  occluder relations    precision {r['relation_precision']:.3f}  recall {r['relation_recall']:.3f}"
         f"  ({r['relations_truth']} true)",

@@ -1,10 +1,10 @@
 """The organised point cloud and the table plane.
 
-`organised_cloud` back-projects every pixel (the cloud keeps the image's H x W layout, so
-every point keeps its pixel). `fit_table_plane` is a RANSAC over a seeded subsample of the
-valid points, restricted to planes whose normal is within `max_tilt` of the world's +z (the
-table is horizontal in the world frame; a wall or the dishwasher's side is not a table),
-followed by a least-squares refit on all inliers.
+`world_rays` gives every pixel's ray, so the organised cloud is `t + depth * ray`: it keeps
+the image's H x W layout and every point keeps its pixel. `fit_table_plane` is a RANSAC over
+a subsample of the valid points (the caller's, seeded), restricted to planes whose normal is
+within `max_tilt` of the world's +z (the table is horizontal in the world frame; a wall or
+the dishwasher's side is not a table), followed by a least-squares refit on the inliers.
 """
 
 from __future__ import annotations
@@ -13,28 +13,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
-
-def organised_cloud(depth: np.ndarray, K: np.ndarray, X_WC: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Camera-frame (x right, y down, z forward) points back-projected from `depth` and their
-    world-frame image. Returns (p_C, p_W), both (H, W, 3) float64; invalid depth gives NaN."""
-    h, w = depth.shape
-    z = depth.astype(np.float64)
-    fx, fy, cx, cy = K[0, 0], K[1, 1], K[0, 2], K[1, 2]
-    u = np.arange(w, dtype=np.float64)
-    v = np.arange(h, dtype=np.float64)
-    x = (u[None, :] - cx) * (z / fx)
-    y = (v[:, None] - cy) * (z / fy)
-    p_C = np.stack([x, y, z], axis=-1)
-    p_W = p_C @ X_WC[:3, :3].T + X_WC[:3, 3]
-    return p_C, p_W
+_RAY_CACHE: dict[bytes, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
 
 
-_RAY_CACHE: dict[bytes, np.ndarray] = {}
-
-
-def world_rays(shape: tuple[int, int], K: np.ndarray, X_WC: np.ndarray) -> np.ndarray:
-    """(H*W, 3) world-frame directions d with p_W = t + depth * d for every pixel (depth is the
-    camera-frame z, as in the depth image). Cached per camera: the camera rarely moves."""
+def world_rays(shape: tuple[int, int], K: np.ndarray, X_WC: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Three (H, W) float32 images: the world-frame direction d of every pixel's ray, scaled so
+    that p_W = t + depth * d (depth is the camera-frame z, as in the depth image). Cached per
+    camera (the camera rarely moves)."""
     key = np.asarray(shape, np.int64).tobytes() + np.asarray(K, np.float64).tobytes() + \
         np.asarray(X_WC[:3, :3], np.float64).tobytes()
     rays = _RAY_CACHE.get(key)
@@ -42,7 +27,8 @@ def world_rays(shape: tuple[int, int], K: np.ndarray, X_WC: np.ndarray) -> np.nd
         h, w = shape
         u, v = np.meshgrid(np.arange(w, dtype=np.float64), np.arange(h, dtype=np.float64))
         d_C = np.stack([(u - K[0, 2]) / K[0, 0], (v - K[1, 2]) / K[1, 1], np.ones_like(u)], -1)
-        rays = np.ascontiguousarray(d_C.reshape(-1, 3) @ np.asarray(X_WC[:3, :3]).T)
+        d_W = d_C @ np.asarray(X_WC[:3, :3], np.float64).T
+        rays = tuple(np.ascontiguousarray(d_W[..., k], dtype=np.float32) for k in range(3))
         if len(_RAY_CACHE) >= 4:
             _RAY_CACHE.pop(next(iter(_RAY_CACHE)))
         _RAY_CACHE[key] = rays
@@ -56,7 +42,8 @@ class Plane:
     inliers: int        # among the points it was fitted to (a subsample)
 
     def height(self, points: np.ndarray) -> np.ndarray:
-        return points @ self.normal + self.offset
+        n = self.normal
+        return points[..., 0] * n[0] + points[..., 1] * n[1] + points[..., 2] * n[2] + self.offset
 
 
 def fit_table_plane(points: np.ndarray, rng: np.random.Generator, *, threshold: float,
@@ -79,13 +66,19 @@ def fit_table_plane(points: np.ndarray, rng: np.random.Generator, *, threshold: 
     normals = normals[ok]
     normals *= np.sign(normals[:, 2])[:, None]
     offsets = -np.einsum("ij,ij->i", normals, p0[ok])
-    counts = (np.abs(points @ normals.T + offsets[None, :]) < threshold).sum(axis=0)
+    # inlier counts of every hypothesis, in float32 without BLAS (BLAS threads fight for the
+    # cores of a busy machine; this is a few million multiply-adds)
+    P = points.astype(np.float32)
+    Nf = normals.astype(np.float32)
+    dist = P[:, 0:1] * Nf[None, :, 0] + P[:, 1:2] * Nf[None, :, 1] + P[:, 2:3] * Nf[None, :, 2]
+    dist += offsets.astype(np.float32)[None, :]
+    counts = (np.abs(dist) < threshold).sum(axis=0)
     best = int(np.argmax(counts))
     if counts[best] < 3:
         return None
     normal, offset = normals[best], float(offsets[best])
     for _ in range(2):  # least-squares refit on the inliers (the refit can pick up a few more)
-        inl = np.abs(points @ normal + offset) < threshold
+        inl = np.abs(points[:, 0] * normal[0] + points[:, 1] * normal[1] + points[:, 2] * normal[2] + offset) < threshold
         if inl.sum() < 3:
             break
         q = points[inl]
@@ -95,7 +88,8 @@ def fit_table_plane(points: np.ndarray, rng: np.random.Generator, *, threshold: 
         if abs(nrm[2]) < cos_tilt:
             break
         normal, offset = nrm, -float(nrm @ c)
-    inliers = int((np.abs(points @ normal + offset) < threshold).sum())
+    plane = Plane(normal=np.asarray(normal, dtype=np.float64), offset=float(offset), inliers=0)
+    inliers = int((np.abs(plane.height(points)) < threshold).sum())
     return Plane(normal=np.asarray(normal, dtype=np.float64), offset=float(offset), inliers=inliers)
 
 

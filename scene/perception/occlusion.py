@@ -48,45 +48,44 @@ class OcclusionStats:
 
 
 def occlusion_stats(labels: np.ndarray, n: int, depth: np.ndarray, margin: float = 0.005) -> OcclusionStats:
-    """Measure TOT and TOU for the n objects of `labels` (vectorised over the 8 offsets)."""
-    labels = np.asarray(labels)
-    h, w = labels.shape
-    padded = np.zeros((h + 2, w + 2), dtype=np.int64)
-    padded[1:-1, 1:-1] = labels
-    lab = padded[1:-1, 1:-1]
-    inside = lab > 0
-    same = np.zeros((h, w), dtype=np.uint8)
-    flat_idx = np.arange(h * w, dtype=np.int64).reshape(h, w)
-    pix_list, own_list, nbr_list = [], [], []
-    for dy, dx in OFFSETS:
-        nb = padded[1 + dy:h + 1 + dy, 1 + dx:w + 1 + dx]
-        same += (nb == lab) & inside
-        touching = inside & (nb > 0) & (nb != lab)
-        if touching.any():
-            pix_list.append(flat_idx[touching])
-            own_list.append(lab[touching])
-            nbr_list.append(nb[touching])
-    tot = np.bincount(lab[inside & (same < 8)], minlength=n + 1)[1:n + 1].astype(np.int64)
+    """Measure TOT and TOU for the n objects of `labels`.
+
+    A pixel has fewer than 8 of its 8 neighbours in its own object exactly when the minimum or
+    the maximum label of its 3x3 neighbourhood (outside the image: 0) differs from its own, so
+    the edge comes from one 3x3 erosion and one dilation (OpenCV); the touching counts then look
+    at the 8 neighbours of the edge pixels only."""
+    import cv2
+
+    lab = np.asarray(labels).astype(np.float32)   # labels < 2^24 are exact in float32
+    h, w = lab.shape
+    kernel = np.ones((3, 3), np.uint8)
+    lo = cv2.erode(lab, kernel, borderType=cv2.BORDER_CONSTANT, borderValue=0)
+    hi = cv2.dilate(lab, kernel, borderType=cv2.BORDER_CONSTANT, borderValue=0)
+    edge = (lab > 0) & ((lo != lab) | (hi != lab))
+    ey, ex = np.nonzero(edge)
+    own = np.asarray(labels)[ey, ex].astype(np.int64)
+    tot = np.bincount(own, minlength=n + 1)[1:n + 1].astype(np.int64)
     touch = np.zeros((n, n), dtype=np.int64)
     nearer = np.zeros((n, n), dtype=bool)
-    if pix_list:
-        pix = np.concatenate(pix_list)
-        own = np.concatenate(own_list)
-        nbr = np.concatenate(nbr_list)
-        # one entry per (pixel, neighbouring object): a pixel counts once per occluder
-        key = np.unique(pix * (n + 1) + nbr)
+    if len(ey):
+        padded = np.zeros((h + 2, w + 2), dtype=np.int64)
+        padded[1:-1, 1:-1] = labels
+        nbrs = np.stack([padded[ey + 1 + dy, ex + 1 + dx] for dy, dx in OFFSETS], axis=1)  # (E, 8)
+        k = np.arange(len(ey))
+        other = (nbrs > 0) & (nbrs != own[:, None])
+        # one entry per (edge pixel, neighbouring object): a pixel counts once per occluder
+        key = np.unique((k[:, None] * (n + 1) + nbrs)[other])
         upix = key // (n + 1)
         unbr = key % (n + 1)
-        uown = labels.reshape(-1)[upix]
+        uown = own[upix]
         np.add.at(touch, (uown - 1, unbr - 1), 1)
-        z = np.asarray(depth, dtype=np.float64).reshape(-1)[upix]
+        z = np.asarray(depth, dtype=np.float64)[ey[upix], ex[upix]]
         order = np.lexsort((z, unbr, uown))  # group by (own, nbr), depth ascending inside
         uown, unbr, z = uown[order], unbr[order], z[order]
         pair = (uown - 1) * n + (unbr - 1)
-        starts = np.flatnonzero(np.r_[True, pair[1:] != pair[:-1]])
+        starts = np.flatnonzero(np.r_[True, pair[1:] != pair[:-1]]) if len(pair) else np.zeros(0, int)
         ends = np.r_[starts[1:], len(pair)]
-        med = np.empty((n, n))
-        med.fill(np.nan)
+        med = np.full((n, n), np.nan)
         for s, e in zip(starts, ends):
             vals = z[s:e]
             vals = vals[np.isfinite(vals)]

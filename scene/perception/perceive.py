@@ -2,17 +2,19 @@
 
 Pipeline (`perceive`):
 1. organised point cloud from depth + K, in the world frame through X_WC;
-2. the table: RANSAC plane (horizontal, seeded), its extent the convex hull of its inliers;
-3. object points: above the table by [min_height, max_height] and over the table's hull
-   (the band's top drops the arm, the hand and an object lifted in the hand);
-4. organised Euclidean clustering: 8-connected pixels whose 3-D points are closer than
-   `cluster_abs + cluster_rel * depth` are one segment; small segments are dropped, and
-   segments wider than `max_object_extent` are dropped with a warning;
-5. TOT/TOU/occlusion ratios on the segments' masks (scene.perception.occlusion), the paper's
-   merge rule, re-measured after merging;
+2. the table: RANSAC plane (horizontal, seeded); its extent is the convex hull of its inliers;
+3. object points: between `min_height` and `max_height` above the table, inside the workspace
+   rectangle (the band's top drops the arm, the hand and an object lifted in the hand);
+4. organised Euclidean clustering: 4-connected pixels whose 3-D points are closer than
+   `cluster_abs + cluster_rel * depth` are one segment. Small segments are dropped, and so are
+   segments whose centroid is off the table. Segments wider than `max_object_extent` are
+   dropped with a warning;
+5. TOT/TOU/occlusion ratios on the segments' masks (scene.perception.occlusion), then the
+   paper's merge rule, re-measured after merging;
 6. dirt: green pixels of each object (scene.perception.dirt).
 
-Never raises on a bad frame: problems become `Perception.warnings` and fewer objects.
+Never raises on a bad frame: problems become `Perception.warnings` and fewer objects;
+`Perception.usable` is False when the frame could not be analysed at all.
 """
 
 from __future__ import annotations
@@ -65,11 +67,13 @@ class Perception:
     warnings: list[str]
     labels: np.ndarray                 # (H, W) int32, 0 = none, i + 1 = objects[i]
     plane: Plane | None
-    timings: dict[str, float] = field(default_factory=dict)
+    timings: dict[str, float] = field(default_factory=dict)  # seconds from the start to the end of each stage
     shape: tuple[int, int] = (0, 0)
+    usable: bool = True                # False: the frame could not be analysed (no depth, no table, ...)
 
     def summary(self) -> dict:
         return {
+            "usable": self.usable,
             "objects": [o.summary() for o in self.objects],
             "warnings": list(self.warnings),
             "plane": None if self.plane is None else {
@@ -79,9 +83,9 @@ class Perception:
         }
 
 
-def _empty(shape, warnings, plane=None, timings=None) -> Perception:
+def _empty(shape, warnings, plane=None, timings=None, usable=True) -> Perception:
     h, w = shape
-    return Perception([], warnings, np.zeros((h, w), np.int32), plane, timings or {}, (h, w))
+    return Perception([], warnings, np.zeros((h, w), np.int32), plane, timings or {}, (h, w), usable)
 
 
 def _check_frame(frame) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, list[str]]:
@@ -125,84 +129,86 @@ def perceive(frame, params: PerceptionParams = PerceptionParams()) -> Perception
     try:
         rgb, depth, K, X_WC, warnings = _check_frame(frame)
     except ValueError as exc:
-        return _empty(shape if len(shape) == 2 else (0, 0), [f"unusable frame: {exc}"])
+        return _empty(shape if len(shape) == 2 else (0, 0), [f"unusable frame: {exc}"], usable=False)
     h, w = depth.shape
     valid = np.isfinite(depth) & (depth > params.min_depth) & (depth < params.max_depth)
     vi = np.flatnonzero(valid)
     nvalid = len(vi)
     if nvalid < 0.01 * h * w:
-        return _empty((h, w), warnings + [f"the camera sees (almost) nothing: {nvalid} of {h * w} pixels have depth"])
-    rays = world_rays((h, w), K, X_WC)
-    t_C = X_WC[:3, 3]
-    z_flat = depth.reshape(-1)
-    pts = rays[vi] * z_flat[vi, None].astype(np.float64) + t_C        # world points of valid pixels
+        return _empty((h, w), warnings + [f"the camera sees (almost) nothing: {nvalid} of {h * w} pixels have depth"],
+                      usable=False)
+    rx, ry, rz = world_rays((h, w), K, X_WC)
+    t_C = X_WC[:3, 3].astype(np.float32)
+    zimg = np.where(valid, depth, np.float32(0.0))
+    X = t_C[0] + zimg * rx                              # world coordinates of every pixel
+    Y = t_C[1] + zimg * ry
+    Z = t_C[2] + zimg * rz
     timings["cloud"] = time.perf_counter() - t0
 
     # ---- the table -------------------------------------------------------------------
     rng = np.random.default_rng(params.seed)
     stride = max(1, nvalid // params.plane_sample)
-    sub = pts[::stride]
-    plane = fit_table_plane(sub, rng, threshold=params.plane_threshold, iterations=params.plane_iterations,
-                            max_tilt_deg=params.plane_max_tilt_deg)
+    si = vi[::stride]
+    sub = np.stack([X.reshape(-1)[si], Y.reshape(-1)[si], Z.reshape(-1)[si]], axis=1).astype(np.float64)
+    plane = _table_plane(sub, rng, params)
     timings["plane"] = time.perf_counter() - t0
     if plane is None or plane.inliers < params.plane_min_inliers * len(sub):
-        return _empty((h, w), warnings + ["no table found: no horizontal plane under the camera"], None, timings)
-    hgt = plane.height(pts)
+        return _empty((h, w), warnings + ["no table found: no horizontal plane under the camera"], None, timings,
+                      usable=False)
+    nx, ny, nz = (np.float32(c) for c in plane.normal)
+    hgt = nx * X + ny * Y + nz * Z + np.float32(plane.offset)
     basis = plane_basis(plane.normal)
-    on_plane = np.abs(hgt[::stride]) < params.plane_threshold
+    on_plane = np.abs(plane.height(sub)) < params.plane_threshold
     inside_table = _hull_test(sub[on_plane] @ basis.T, params.table_margin)
     (x0, y0), (x1, y1) = params.workspace_min, params.workspace_max
-    ok = (hgt > params.min_height) & (hgt < params.max_height)
-    ok &= (pts[:, 0] >= x0) & (pts[:, 0] <= x1) & (pts[:, 1] >= y0) & (pts[:, 1] <= y1)
-    ci = np.flatnonzero(ok)
-    ci = ci[inside_table(pts[ci] @ basis.T)]
+    ok = valid & (hgt > params.min_height) & (hgt < params.max_height)
+    ok &= (X >= x0) & (X <= x1) & (Y >= y0) & (Y <= y1)
     timings["table"] = time.perf_counter() - t0
-    if len(ci) == 0:
+    rows = np.flatnonzero(ok.any(axis=1))
+    if len(rows) == 0:
         warnings.append("no objects on the table")
         return _empty((h, w), warnings, plane, timings)
 
     # ---- crop to the candidates' bounding box (1 pixel margin) ---------------------------
-    cand_flat = vi[ci]
-    cy, cx = np.divmod(cand_flat, w)
-    ya, yb = max(0, int(cy.min()) - 1), min(h, int(cy.max()) + 2)
-    xa, xb = max(0, int(cx.min()) - 1), min(w, int(cx.max()) + 2)
+    cols = np.flatnonzero(ok.any(axis=0))
+    ya, yb = max(0, int(rows[0]) - 1), min(h, int(rows[-1]) + 2)
+    xa, xb = max(0, int(cols[0]) - 1), min(w, int(cols[-1]) + 2)
     ch, cw = yb - ya, xb - xa
-    cand = np.zeros((ch, cw), bool)
-    cand[cy - ya, cx - xa] = True
-    p_W = np.full((ch, cw, 3), np.nan)
-    p_W[cy - ya, cx - xa] = pts[ci]
-    z = np.full((ch, cw), np.inf)
-    z[cy - ya, cx - xa] = z_flat[cand_flat]
-    height = np.full((ch, cw), np.nan)
-    height[cy - ya, cx - xa] = hgt[ci]
+    crop = (slice(ya, yb), slice(xa, xb))
+    cand = ok[crop]
+    Xc, Yc, Zc = X[crop], Y[crop], Z[crop]
+    z = np.where(cand, depth[crop], np.float32(np.inf))
+    height = hgt[crop]
+    p_W = np.stack([Xc, Yc, Zc], axis=-1)
 
     # ---- organised Euclidean clustering ----------------------------------------------
-    seg, nseg = _cluster(cand, p_W, z, params)
+    seg, nseg = _cluster(cand, Xc, Yc, Zc, z, params)
     timings["cluster"] = time.perf_counter() - t0
     min_px = params.scaled_pixels(params.min_cluster_pixels, h, w)
     counts = np.bincount(seg.reshape(-1), minlength=nseg + 1)
     keep = np.flatnonzero(counts[1:] >= min_px) + 1
-    flat_pts = p_W.reshape(-1, 3)
     lut = np.zeros(nseg + 1, np.int32)
     lut[keep] = np.arange(1, len(keep) + 1)
     labels = lut[seg]
     n = len(keep)
-    # one huge object: a segment wider than any graspable object is dropped with a warning
+    # segments whose centroid is not over the table (its convex hull) are not table objects;
+    # a segment wider than any graspable object (one huge object) is dropped with a warning
     if n:
-        m = labels.reshape(-1) > 0
-        lab = labels.reshape(-1)[m]
-        uvm = flat_pts[m] @ basis.T
-        lo = np.full((n + 1, 2), np.inf)
-        hi = np.full((n + 1, 2), -np.inf)
-        np.minimum.at(lo, lab, uvm)
-        np.maximum.at(hi, lab, uvm)
-        ext = (hi - lo)[1:].max(axis=1)
-        too_big = np.flatnonzero(ext > params.max_object_extent) + 1
-        if len(too_big):
-            for s in too_big:
-                warnings.append(f"dropped a segment {ext[s - 1]:.2f} m wide (wider than "
-                                f"{params.max_object_extent} m: not a graspable object)")
-            kept = np.setdiff1d(np.arange(1, n + 1), too_big)
+        import scipy.ndimage as ndi
+
+        slices = ndi.find_objects(labels, max_label=n)
+        ext = np.zeros(n)
+        for j, sl in enumerate(slices):
+            q = p_W[sl][labels[sl] == j + 1]
+            ext[j] = max(float(np.ptp(q[:, 0] * e[0] + q[:, 1] * e[1] + q[:, 2] * e[2])) for e in basis)
+        cen = _centroids(labels, n, p_W)
+        on_table = inside_table(cen @ basis.T)
+        drop = ~on_table | (ext > params.max_object_extent)
+        for s in np.flatnonzero(on_table & (ext > params.max_object_extent)):
+            warnings.append(f"dropped a segment {ext[s]:.2f} m wide (wider than "
+                            f"{params.max_object_extent} m: not a graspable object)")
+        if drop.any():
+            kept = np.flatnonzero(~drop) + 1
             lut2 = np.zeros(n + 1, np.int32)
             lut2[kept] = np.arange(1, len(kept) + 1)
             labels = lut2[labels]
@@ -211,9 +217,10 @@ def perceive(frame, params: PerceptionParams = PerceptionParams()) -> Perception
         warnings.append("no objects on the table")
         return _empty((h, w), warnings, plane, timings)
 
+    timings["segments"] = time.perf_counter() - t0
     # ---- occlusion and the merge rule ------------------------------------------------
     while True:
-        centroids = _centroids(labels, n, flat_pts)
+        centroids = _centroids(labels, n, p_W)
         stats = occlusion_stats(labels, n, z, params.occlusion_margin)
         groups = merge_groups(stats, centroids, params.merge_ratio, params.merge_distance)
         if len(groups) == n:
@@ -240,6 +247,32 @@ def perceive(frame, params: PerceptionParams = PerceptionParams()) -> Perception
     return Perception(objects, warnings, full, plane, timings, (h, w))
 
 
+def _table_plane(sub: np.ndarray, rng: np.random.Generator, params: PerceptionParams) -> Plane | None:
+    """The table: the dominant horizontal plane, unless that plane is the top of something
+    standing on a lower horizontal plane (a big box): a plane with enough support below it,
+    and less than `max_height` below, is the table instead. A lower plane farther down (the
+    floor seen past the table's edge) does not replace the table."""
+    def fit(points):
+        return fit_table_plane(points, rng, threshold=params.plane_threshold,
+                               iterations=params.plane_iterations, max_tilt_deg=params.plane_max_tilt_deg)
+
+    plane = fit(sub)
+    for _ in range(2):
+        if plane is None:
+            return None
+        below = sub[plane.height(sub) < -3 * params.plane_threshold]
+        if len(below) < params.plane_min_inliers * len(sub):
+            return plane
+        lower = fit(below)
+        if lower is None or lower.inliers < params.plane_min_inliers * len(sub):
+            return plane
+        top = sub[np.abs(plane.height(sub)) < params.plane_threshold].mean(axis=0)
+        if lower.height(top[None, :])[0] >= params.max_height:
+            return plane
+        plane = Plane(lower.normal, lower.offset, int((np.abs(lower.height(sub)) < params.plane_threshold).sum()))
+    return plane
+
+
 def _hull_test(uv: np.ndarray, margin: float):
     """A vectorised point-in-convex-hull test for 2-D points (the table's extent)."""
     from scipy.spatial import ConvexHull, QhullError
@@ -253,51 +286,42 @@ def _hull_test(uv: np.ndarray, margin: float):
     return lambda q: (q @ eq[:, :2].T + eq[:, 2]).max(axis=1) <= margin
 
 
-def _cluster(cand: np.ndarray, p_W: np.ndarray, z: np.ndarray, params: PerceptionParams):
-    """Connected components of the organised grid: 8-neighbours both candidates and closer in
-    3-D than the depth-dependent threshold are joined."""
-    from scipy.sparse import coo_matrix
-    from scipy.sparse.csgraph import connected_components
+def _cluster(cand: np.ndarray, X: np.ndarray, Y: np.ndarray, Z: np.ndarray, z: np.ndarray,
+             params: PerceptionParams):
+    """Organised Euclidean clustering (as PCL's organised cluster extraction): 4-neighbours
+    that are both candidates and closer in 3-D than `cluster_abs + cluster_rel * depth` are
+    joined. The graph is laid out on a grid of twice the resolution (pixels on even cells,
+    the joins between them on the odd cells in between) so that OpenCV's connected components
+    label it in one pass."""
+    import cv2
 
     h, w = cand.shape
-    idx = np.full((h, w), -1, np.int64)
-    nc = int(cand.sum())
-    idx[cand] = np.arange(nc)
-    rows, cols = [], []
-    for dy, dx in ((0, 1), (1, 0), (1, 1), (1, -1)):
-        ys = slice(0, h - dy)
-        yd = slice(dy, h)
-        xs = slice(max(0, -dx), w - max(0, dx))
-        xd = slice(max(0, dx), w - max(0, -dx))
-        both = cand[ys, xs] & cand[yd, xd]
-        if not both.any():
-            continue
-        pa = p_W[ys, xs][both]
-        pb = p_W[yd, xd][both]
-        za = z[ys, xs][both]
-        thr = params.cluster_abs + params.cluster_rel * za
-        close = np.einsum("ij,ij->i", pa - pb, pa - pb) < thr * thr
-        rows.append(idx[ys, xs][both][close])
-        cols.append(idx[yd, xd][both][close])
-    if rows:
-        r = np.concatenate(rows)
-        c = np.concatenate(cols)
-    else:
-        r = c = np.zeros(0, np.int64)
-    graph = coo_matrix((np.ones(len(r), np.int8), (r, c)), shape=(nc, nc))
-    nseg, comp = connected_components(graph, directed=False)
-    seg = np.zeros((h, w), np.int64)
-    seg[cand] = comp + 1
-    return seg, nseg
+    thr = params.cluster_abs + params.cluster_rel * np.where(cand, z, np.float32(0.0))
+    thr2 = (thr * thr).astype(np.float32)
+
+    def d2(a, b):
+        return (X[a] - X[b]) ** 2 + (Y[a] - Y[b]) ** 2 + (Z[a] - Z[b]) ** 2
+
+    L, R = (slice(None), slice(0, w - 1)), (slice(None), slice(1, w))
+    U, D = (slice(0, h - 1), slice(None)), (slice(1, h), slice(None))
+    right = cand[L] & cand[R] & (d2(L, R) < thr2[L])
+    down = cand[U] & cand[D] & (d2(U, D) < thr2[U])
+    grid = np.zeros((2 * h - 1, 2 * w - 1), np.uint8)
+    grid[::2, ::2] = cand
+    grid[::2, 1::2] = right
+    grid[1::2, ::2] = down
+    count, lab = cv2.connectedComponents(grid, connectivity=4, ltype=cv2.CV_32S)
+    return lab[::2, ::2], count - 1
 
 
-def _centroids(labels: np.ndarray, n: int, flat_pts: np.ndarray) -> np.ndarray:
+def _centroids(labels: np.ndarray, n: int, p_W: np.ndarray) -> np.ndarray:
+    """Mean world point of each label 1..n; `p_W` is (H, W, 3)."""
     lab = labels.reshape(-1)
     m = lab > 0
-    sums = np.zeros((n + 1, 3))
-    np.add.at(sums, lab[m], flat_pts[m])
-    cnt = np.bincount(lab[m], minlength=n + 1)[:, None]
-    return (sums / np.maximum(cnt, 1))[1:]
+    lm = lab[m]
+    cnt = np.maximum(np.bincount(lm, minlength=n + 1), 1)
+    return np.stack([np.bincount(lm, weights=p_W[..., k].reshape(-1)[m], minlength=n + 1) / cnt
+                     for k in range(3)], axis=1)[1:]
 
 
 def _objects(full, origin, labels, n, stats: OcclusionStats, centroids, green_counts, dirty_min, z,

@@ -53,6 +53,8 @@ def look_at(eye, target, up=(0.0, 0.0, 1.0)) -> np.ndarray:
     zc = np.asarray(target, float) - eye
     zc /= np.linalg.norm(zc)
     xc = np.cross(zc, np.asarray(up, float))
+    if np.linalg.norm(xc) < 1e-9:  # looking straight up or down
+        xc = np.array([0.0, 1.0, 0.0])
     xc /= np.linalg.norm(xc)
     yc = np.cross(zc, xc)
     X = np.eye(4)

@@ -19,7 +19,12 @@ the grasp failed"):
   otherwise it *vanished* (off the table, e.g. on the floor) and leaves the world model.
 - A LIFT's grasp succeeded when, in the frame taken while the hand holds the object up, the
   target is no longer at its place; a WASH's when, after the action, it is no longer at its
-  place (it is then in the dishwasher). No lifted frame (the arm never lifted) is a failure.
+  place (it is then in the dishwasher). No lifted frame (the arm never lifted), or a frame
+  perception cannot use, counts as a failure: success is never assumed without seeing it.
+- A frame perception cannot use at all (no depth, no table, malformed) changes nothing: the
+  tracks stay as they were and a "frame-unusable" event is reported.
+- A vanished object is removed from the other objects' occluders together with the
+  remembered settings that contain it (the world model names only the objects it holds).
 - Occluders are re-measured on every frame taken with nothing held (not on lifted frames,
   where the held object is missing). An occluder that left the table keeps its last TOU (so
   the remembered settings that contain it stay readable); one on the table that no longer
@@ -124,6 +129,12 @@ class Tracker:
 
     def update(self, perception: Perception, frame=None, *, held: str | None = None,
                washed: str | None = None) -> TrackReport:
+        if not perception.usable:
+            # a frame that could not be analysed tells nothing: the tracks stay as they are
+            event = {"event": "frame-unusable", "warnings": list(perception.warnings), "step": self.step}
+            self.events.append(event)
+            self.frames += 1
+            return TrackReport(perception, [], [event], None, None)
         events: list[dict] = []
         objs = perception.objects
         ids: list[str | None] = [None] * len(objs)
@@ -184,8 +195,8 @@ class Tracker:
             if frame is not None and self._covered(t, frame):
                 events.append({"event": "hidden", "id": t.id})
             else:
-                events.append({"event": "vanished", "id": t.id})
                 self.gone[t.id] = self.tracks.pop(t.id)
+                events.append({"event": "vanished", "id": t.id, "forgotten_settings": self._forget(t.id)})
         if lifted is None:
             self._measure_occlusion(perception, ids, frame)
         self._remember(perception, ids, lifted)
@@ -194,6 +205,19 @@ class Tracker:
         self.events.extend(events)
         self.frames += 1
         return TrackReport(perception, ids, events, lifted, target_found)
+
+    def _forget(self, gone: str) -> int:
+        """Remove a vanished object from the other objects' occluders, with the remembered
+        settings that contain it (their occlusion ratio needs its TOU; the world model only
+        names objects it holds). Returns how many settings were forgotten."""
+        n = 0
+        for t in self.tracks.values():
+            if gone in t.occluders:
+                del t.occluders[gone]
+                keep = {s: v for s, v in t.memory.items() if gone not in s}
+                n += len(t.memory) - len(keep)
+                t.memory = keep
+        return n
 
     def _covered(self, t: Track, frame) -> bool:
         """Is the pixel of the track's last centroid covered by something nearer the camera?"""
@@ -238,7 +262,7 @@ class Tracker:
             new.update(measured)
             t.occluders = new
         # hidden tracks: fully occluded by the object now covering their last centroid
-        if frame is not None:
+        if frame is not None and hasattr(frame, "X_WC") and hasattr(frame, "K"):
             X = np.asarray(frame.X_WC, float)
             K = np.asarray(frame.K, float)
             h, w = labels.shape
@@ -255,6 +279,10 @@ class Tracker:
                     if front and front != t.id:
                         t.occluders[front] = max(t.perimeter, 1)
                         t.ratio = 1.0
+                        other = self.tracks[front]       # it is in front now: never mutual
+                        if t.id in other.occluders:
+                            del other.occluders[t.id]
+                            other.memory = {s: v for s, v in other.memory.items() if t.id not in s}
         # never mutual: when both directions are recorded, the one measured now wins
         for t in self.tracks.values():
             for a in list(t.occluders):
@@ -324,7 +352,7 @@ class Tracker:
             if lifted_frame is not None:
                 rep = self.observe(lifted_frame, held=tid)
                 reports.append(rep)
-                grasp = not rep.target_found
+                grasp = rep.target_found is False      # unusable frame (None): not a success
                 lifted = rep.lifted
             if frame is not None:
                 reports.append(self.observe(frame))
@@ -332,7 +360,7 @@ class Tracker:
             if frame is not None:
                 rep = self.observe(frame, washed=tid)
                 reports.append(rep)
-                grasp = not rep.target_found
+                grasp = rep.target_found is False
         if not grasp:
             extra.append({"event": "grasp-failed", "id": tid, "step": self.step})
             self.events.extend(extra)
@@ -363,9 +391,27 @@ class Tracker:
 
     # ------------------------------------------------------------------ the world model
 
+    def _sanitise(self) -> None:
+        """Last guard before the world model: occluders name tracked objects only, and a pair
+        never occludes both ways (after objects moved, an old relation can meet a new one in
+        the other direction; the larger TOU wins, then the smaller id)."""
+        for t in self.tracks.values():
+            for a in [a for a in t.occluders if a not in self.tracks]:
+                del t.occluders[a]
+                t.memory = {s: v for s, v in t.memory.items() if a not in s}
+        for t in sorted(self.tracks.values(), key=lambda t: (len(t.id), t.id)):
+            for a in sorted(t.occluders):
+                other = self.tracks[a]
+                if t.id in other.occluders and a in t.occluders:
+                    mine, theirs = t.occluders[a], other.occluders[t.id]
+                    loser, drop = (other, t.id) if (mine, -len(a)) >= (theirs, -len(t.id)) else (t, a)
+                    del loser.occluders[drop]
+                    loser.memory = {s: v for s, v in loser.memory.items() if drop not in s}
+
     def world_json(self) -> dict:
         from planning.world import FORMAT, VERSION
 
+        self._sanitise()
         objects = []
         for tid in sorted(self.tracks, key=lambda s: (len(s), s)):
             t = self.tracks[tid]

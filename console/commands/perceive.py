@@ -1,0 +1,65 @@
+"""`dishbot perceive SCENARIO`: what perception sees in a scenario's first frame."""
+
+from __future__ import annotations
+
+HELP = "perceive a scenario's first camera frame: objects, occlusion ratios, occluders, dirt observations"
+
+
+def add_arguments(parser) -> None:
+    parser.add_argument("scenario", help="built-in scenario name or scenario YAML file")
+    parser.add_argument("--png", metavar="FILE", help="write the annotated camera image (PNG) here")
+    parser.add_argument("--json", action="store_true", help="print one JSON object")
+    parser.add_argument("--seed", type=int, default=0, help="world and perception seed (default 0)")
+
+
+def run(args) -> int:
+    import json
+    from pathlib import Path
+
+    from planning.errors import UsageError
+    from scene.perception import PerceptionParams, Tracker, draw, to_png
+    from scene.scenario import load_scenario
+    from scene.world import DrakeWorld
+
+    scenario = load_scenario(args.scenario)
+    if args.png and not Path(args.png).parent.exists():
+        raise UsageError(f"--png: directory {Path(args.png).parent} does not exist")
+    world = DrakeWorld(scenario, args.seed)
+    frame = world.render()
+    tracker = Tracker(PerceptionParams(seed=args.seed), name=scenario.name)
+    report = tracker.observe(frame)
+    p = report.perception
+    model = tracker.world_model()
+    if args.png:
+        Path(args.png).write_bytes(to_png(draw(frame, p, report.ids)))
+    objects = []
+    for o, oid in zip(p.objects, report.ids):
+        objects.append({
+            "id": oid,
+            "centroid": [round(float(c), 4) for c in o.centroid],
+            "pixels": o.pixels,
+            "perimeter": o.perimeter,
+            "occluders": {report.ids[a]: tou for a, tou in sorted(o.occluders.items())},
+            "ratio": round(o.ratio, 4),
+            "green_pixels": o.green_pixels,
+            "observed": o.observed,
+        })
+    objects.sort(key=lambda d: (len(d["id"]), d["id"]))
+    if args.json:
+        print(json.dumps({"scenario": scenario.name, "seed": args.seed, "objects": objects,
+                          "warnings": p.warnings, "timings_s": {k: round(v, 5) for k, v in p.timings.items()},
+                          "world_model": model.to_json()}, indent=2))
+        return 0
+    print(f"{scenario.name}: {len(objects)} objects (perceived in {p.timings.get('total', 0) * 1000:.0f} ms, "
+          f"the first frame of a process: includes one-time set-up)")
+    print(f"  {'id':<6} {'centroid (m)':<24} {'pixels':>6} {'TOT':>5} {'ratio':>6} {'green':>6} {'seen':<6} occluders (TOU)")
+    for d in objects:
+        cen = "(" + ", ".join(f"{c:.3f}" for c in d["centroid"]) + ")"
+        occ = ", ".join(f"{a} {n}" for a, n in d["occluders"].items()) or "-"
+        print(f"  {d['id']:<6} {cen:<24} {d['pixels']:>6} {d['perimeter']:>5} {d['ratio']:>6.2f} "
+              f"{d['green_pixels']:>6} {d['observed']:<6} {occ}")
+    for w in p.warnings:
+        print(f"  warning: {w}")
+    if args.png:
+        print(f"  image: {args.png}")
+    return 0

@@ -1,0 +1,125 @@
+"""Make the README's console screenshot: docs/console.svg (Textual's own) and docs/console.png.
+
+    .venv/bin/python docs/console_screenshot.py [--env drake|simulated] [--seed 1] [--steps-before 1]
+
+Runs the operator console headless on the built-in default scene (dirty-behind-clean),
+approves the planner's first actions, and saves the screen. The PNG is drawn from the same
+screen cells with Pillow (DejaVu Sans Mono; ImageMagick is not installed here), so that it
+can be viewed where SVG cannot.
+"""
+
+from __future__ import annotations
+
+import argparse
+import asyncio
+import io
+from pathlib import Path
+
+HERE = Path(__file__).resolve().parent
+
+
+def screen_lines(app):
+    """The app's screen as lines of Rich segments (what export_screenshot renders)."""
+    from rich.console import Console
+    from rich.segment import Segment
+
+    width, height = app.size
+    console = Console(width=width, height=height, file=io.StringIO(), force_terminal=True,
+                      color_system="truecolor", record=True, legacy_windows=False, safe_box=False)
+    console.print(app.screen._compositor.render_update(full=True))
+    segments = [seg for seg in console._record_buffer if not seg.control]
+    return list(Segment.split_and_crop_lines(segments, width, pad=True))[:height]
+
+
+def draw_png(lines, path: Path, font_size: int = 14) -> None:
+    from PIL import Image, ImageDraw, ImageFont
+    from rich.color import Color
+    from rich.terminal_theme import MONOKAI
+
+    fonts = {}
+    for bold in (False, True):
+        name = "DejaVuSansMono-Bold.ttf" if bold else "DejaVuSansMono.ttf"
+        try:
+            fonts[bold] = ImageFont.truetype(name, font_size)
+        except OSError:
+            import matplotlib
+
+            fonts[bold] = ImageFont.truetype(
+                str(Path(matplotlib.get_data_path()) / "fonts" / "ttf" / name), font_size)
+    cw = int(round(fonts[False].getlength("M")))
+    ch = int(round(font_size * 1.25))
+    width = max(sum(s.cell_length for s in line) for line in lines)
+    image = Image.new("RGB", (width * cw, len(lines) * ch), MONOKAI.background_color)
+    draw = ImageDraw.Draw(image)
+    default_fg = MONOKAI.foreground_color
+    default_bg = MONOKAI.background_color
+
+    def rgb(color: Color | None, default):
+        if color is None or color.is_default:
+            return tuple(default)
+        return tuple(color.get_truecolor(MONOKAI))
+
+    for row, line in enumerate(lines):
+        col = 0
+        for seg in line:
+            style = seg.style
+            fg = rgb(style.color if style else None, default_fg)
+            bg = rgb(style.bgcolor if style else None, default_bg)
+            if style is not None and style.reverse:
+                fg, bg = bg, fg
+            if style is not None and style.dim:
+                fg = tuple((a + b) // 2 for a, b in zip(fg, bg))
+            font = fonts[bool(style and style.bold)]
+            for char in seg.text:
+                x, y = col * cw, row * ch
+                draw.rectangle([x, y, x + cw - 1, y + ch - 1], fill=bg)
+                if char == "\u2580":  # upper half block: exact halves, no font gaps
+                    draw.rectangle([x, y, x + cw - 1, y + ch // 2 - 1], fill=fg)
+                elif char == "\u2584":
+                    draw.rectangle([x, y + ch // 2, x + cw - 1, y + ch - 1], fill=fg)
+                elif char == "\u2588":
+                    draw.rectangle([x, y, x + cw - 1, y + ch - 1], fill=fg)
+                elif char != " ":
+                    draw.text((x, y + 1), char, font=font, fill=fg)
+                col += 1
+    image.save(path)
+
+
+async def capture(env: str, seed: int, steps_before: int, size: tuple[int, int], stem: str) -> None:
+    from console.app import EpisodeThread, OperatorApp
+    from sessions.setup import open_episode, planner_params
+
+    params = planner_params("pomdp")
+    thread = EpisodeThread()
+    episode = thread.call(open_episode, env=env, source="dirty-behind-clean", planner="pomdp",
+                          params=params, seed=seed, steps=10)
+    shown = {k: getattr(episode.planner, k) for k in ("horizon", "width", "particles")}
+    app = OperatorApp(episode, planner="pomdp", params={**shown, **params}, thread=thread)
+    async with app.run_test(size=size) as pilot:
+        await app.workers.wait_for_complete()
+        await pilot.pause()
+        for _ in range(steps_before):
+            await pilot.press("a")
+            await app.workers.wait_for_complete()
+            await pilot.pause()
+            await app.workers.wait_for_complete()
+            await pilot.pause()
+        app.save_screenshot(f"{stem}.svg", str(HERE))
+        draw_png(screen_lines(app), HERE / f"{stem}.png")
+    thread.release(episode)
+    thread.shutdown()
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--env", default="drake", choices=("simulated", "drake"))
+    parser.add_argument("--seed", type=int, default=1)
+    parser.add_argument("--steps-before", type=int, default=1)
+    args = parser.parse_args()
+    asyncio.run(capture(args.env, args.seed, args.steps_before, (120, 40), "console"))
+    asyncio.run(capture(args.env, args.seed, args.steps_before, (80, 24), "console-80x24"))
+    print(f"wrote {HERE / 'console.svg'}, {HERE / 'console.png'} and the 80x24 versions")
+
+
+if __name__ == "__main__":
+    main()

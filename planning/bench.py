@@ -1,0 +1,248 @@
+"""`dishbot bench planner`: how long the planners take to decide.
+
+What is measured (wall time, `time.perf_counter`, on whatever else the machine is doing):
+
+- `online_step_s_median`: one online step of the `pomdp` planner on `eight-cups` (T = 3,
+  W = 3, 4 rounds, default particles): `update(action, observation, world)` after a real
+  step plus the `choose()` that follows (the planners do their work lazily in `choose`).
+  Steps come from episodes in the simulated dynamics (`SimulatedEnvironment`), executing
+  the planner's own decisions; only steps with a full look-ahead (steps left >= T) count,
+  and episodes are started (seeded `run_seeds(seed, i)`) until enough steps are measured.
+- `offline_init_s`: median of `reset(world)` + the first `choose()` (10 rounds on the
+  initial belief), one per episode used.
+- `heuristic_step_s_median` (and `heuristic_history_step_s_median`): the same online step for
+  the two heuristics.
+- `pomcp_step_s_median`: POMCP's online step at its default simulation count, and the
+  simulations per second it achieved (for equal-time comparisons); `pomcp_batch_sweep`:
+  its simulations per second on the first decision against the batch size (1 = one
+  simulation at a time).
+- `sweep`: the `pomdp` online step and offline initialisation for 8 / 16 / 32 objects
+  (`rows_world`: rows of cups, each hidden in part by the cup in front of it) and horizons
+  2-5, with the per-object cost.
+
+`--quick` measures fewer steps and a smaller sweep (8 and 16 objects, horizon 2): a
+smoke run whose numbers are rough. No number here is asserted by a test.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import platform
+import statistics
+import time
+
+import numpy as np
+
+from planning import model as M
+from planning.planner import make_planner
+from planning.simulation import SimulatedEnvironment, run_seeds
+from planning.world import WorldModel, load_world
+
+TARGET_ONLINE_STEP_S = 0.25  # issue 2: one online step at T = 3, W = 3, 8 objects
+TARGET_HEURISTIC_STEP_S = 0.002
+
+
+def rows_world(n_objects: int, seed: int = 0, columns: int | None = None) -> WorldModel:
+    """A table of `n_objects` cups in rows facing the camera, for benchmarks.
+
+    Rows run across the table 12 cm apart (the camera looks along +x); `columns` cups a row
+    (4 up to 8 objects, else 8), 10 cm apart. Every cup behind the first row is hidden in
+    part by the cup in front of it (TOU 30-100 of its 180 perimeter pixels) and, with
+    probability 0.3, a little (10-30 px) by the front cup diagonally next to it. Half the
+    cups (at random) are dirty; each was observed once in its current occlusion setting,
+    seen dirty / clean with the model's probabilities for its occlusion ratio, so some
+    dirt is hidden. Deterministic for a seed.
+    """
+    if n_objects < 1:
+        raise ValueError("rows_world needs at least one object")
+    rng = np.random.default_rng(seed)
+    cols = columns or (4 if n_objects <= 8 else 8)
+    dirty = np.zeros(n_objects, dtype=bool)
+    dirty[rng.permutation(n_objects)[: n_objects // 2]] = True
+    defaults = WorldModel(name="x", objects=()).params
+    objects = []
+    for i in range(n_objects):
+        row, col = divmod(i, cols)
+        per = 200 if row == 0 else 180
+        occ = {}
+        if row > 0:
+            occ[f"cup{i - cols + 1}"] = int(rng.integers(30, 101))
+            if rng.random() < 0.3:
+                side = col + (1 if rng.random() < 0.5 else -1)
+                if 0 <= side < cols:
+                    occ[f"cup{(row - 1) * cols + side + 1}"] = int(rng.integers(10, 31))
+        r = M.occlusion_ratio(per, sum(occ.values()))
+        seen_dirty = rng.random() < M.p_seen_dirty(bool(dirty[i]), r, defaults)
+        objects.append({
+            "id": f"cup{i + 1}", "kind": "cup", "location": "table",
+            "centroid": [0.42 + 0.12 * row, 0.1 * (col - (cols - 1) / 2) + (0.01 if row % 2 else 0.0), 0.05],
+            "perimeter": per, "occluders": occ,
+            "memory": [{"occluders": sorted(occ), "observed": "dirty" if seen_dirty else "clean"}],
+            "grasps": {"success": 0, "failure": 0},
+        })
+    return WorldModel.from_json({"name": f"rows-{n_objects}", "objects": objects}, source=f"rows-{n_objects}")
+
+
+def time_planner(name: str, world: WorldModel, params: dict, steps: int, seed: int,
+                 full_horizon: int | None = None, max_episodes: int = 100) -> dict:
+    """Wall times of `reset` + first `choose` (offline) and of `update` + `choose` (online) along
+    episodes in the simulated dynamics, until `steps` online steps are measured."""
+    offline, online, sims = [], [], []
+    episode = 0
+    while len(online) < steps and episode < max_episodes:
+        env_seed, plan_seed = run_seeds(seed, episode)
+        episode += 1
+        env = SimulatedEnvironment(world, env_seed)
+        planner = make_planner(name, **params)
+        t0 = time.perf_counter()
+        planner.reset(world, plan_seed)
+        decision = planner.choose()
+        offline.append(time.perf_counter() - t0)
+        while len(online) < steps:
+            result = env.execute(decision.action)
+            if env.done:
+                break
+            now = env.world_model()
+            t0 = time.perf_counter()
+            planner.update(decision.action, result.observation, now)
+            decision = planner.choose()
+            dt = time.perf_counter() - t0
+            if full_horizon is None or now.steps_left >= full_horizon:
+                online.append(dt)
+                if "simulations" in decision.info:
+                    sims.append(decision.info["simulations"])
+    out = {"online_step_s": online, "offline_s": offline, "episodes": episode,
+           "online_step_s_median": _median(online), "offline_init_s": _median(offline)}
+    if sims:
+        out["simulations_per_s"] = float(sum(sims) / sum(online))
+    return out
+
+
+def _median(xs) -> float | None:
+    return float(statistics.median(xs)) if xs else None
+
+
+def _heuristic_step(name: str, world: WorldModel, steps: int, seed: int) -> float | None:
+    return time_planner(name, world, {}, steps, seed)["online_step_s_median"]
+
+
+def run_bench(args) -> dict:
+    from planning.pgi import DEFAULT_PARTICLES, DEFAULT_WIDTH, ONLINE_ROUNDS, OFFLINE_ROUNDS
+    from planning.pomcp import DEFAULT_SIMULATIONS, POMCPPlanner
+
+    seed = int(getattr(args, "seed", 0) or 0)
+    quick = bool(getattr(args, "quick", False))
+    steps = 3 if quick else 20
+    sweep_steps = 1 if quick else 4
+    objects_sweep = (8, 16) if quick else (8, 16, 32)
+    horizons = (2,) if quick else (2, 3, 4, 5)
+    horizon, width, particles = 3, DEFAULT_WIDTH, DEFAULT_PARTICLES
+    world = load_world("eight-cups")
+    t_start = time.perf_counter()
+
+    main = time_planner("pomdp", world, dict(horizon=horizon, width=width, particles=particles),
+                        steps, seed, full_horizon=horizon)
+    heur = _heuristic_step("heuristic", world, 5 if quick else 50, seed)
+    heur_h = _heuristic_step("heuristic-history", world, 5 if quick else 50, seed)
+    pomcp = time_planner("pomcp", world, dict(horizon=horizon, simulations=DEFAULT_SIMULATIONS),
+                         steps, seed, full_horizon=horizon)
+
+    batches = []  # POMCP's simulation throughput against its batch size (first decision)
+    for b in (1, 8, 64, 256):
+        n_sims = (64 if quick else 512) * (1 if b == 1 else 4)
+        planner = POMCPPlanner(horizon=horizon, simulations=n_sims, batch=b)
+        planner.reset(world, seed)
+        d = planner.choose()
+        batches.append({"batch": b, "simulations": n_sims, "simulations_per_s": n_sims / d.plan_s})
+
+    sweep = []
+    for n in objects_sweep:
+        w = rows_world(n, seed)
+        for t in horizons:
+            r = time_planner("pomdp", w, dict(horizon=t, width=width, particles=particles),
+                             sweep_steps, seed, full_horizon=t, max_episodes=10)
+            sweep.append({"objects": n, "horizon": t, "online_step_s_median": r["online_step_s_median"],
+                          "offline_init_s": r["offline_init_s"], "steps": len(r["online_step_s"]),
+                          "online_step_s_per_object": (None if r["online_step_s_median"] is None
+                                                       else r["online_step_s_median"] / n)})
+    return {
+        "world": world.name,
+        "objects": len(world.objects),
+        "horizon": horizon,
+        "width": width,
+        "particles": particles,
+        "rounds": ONLINE_ROUNDS,
+        "offline_rounds": OFFLINE_ROUNDS,
+        "online_step_s_median": main["online_step_s_median"],
+        "online_step_s": main["online_step_s"],
+        "online_steps": len(main["online_step_s"]),
+        "offline_init_s": main["offline_init_s"],
+        "heuristic_step_s_median": heur,
+        "heuristic_history_step_s_median": heur_h,
+        "pomcp_step_s_median": pomcp["online_step_s_median"],
+        "pomcp_simulations": DEFAULT_SIMULATIONS,
+        "pomcp_simulations_per_s": pomcp.get("simulations_per_s"),
+        "pomcp_batch_sweep": batches,
+        "target_online_step_s": TARGET_ONLINE_STEP_S,
+        "target_heuristic_step_s": TARGET_HEURISTIC_STEP_S,
+        "sweep": sweep,
+        "sweep_growth": [g for t in horizons if (g := _growth(sweep, t))],
+        "quick": quick,
+        "seed": seed,
+        "machine": {"cpus": os.cpu_count(), "python": platform.python_version(),
+                    "numpy": np.__version__, "platform": platform.platform()},
+        "bench_s": time.perf_counter() - t_start,
+    }
+
+
+def _growth(sweep: list[dict], horizon: int) -> dict | None:
+    """Least-squares exponent b of step time ~ objects^b at the headline horizon (1 = linear)."""
+    pts = [(e["objects"], e["online_step_s_median"]) for e in sweep
+           if e["horizon"] == horizon and e["online_step_s_median"]]
+    if len(pts) < 2:
+        return None
+    x = np.log([p[0] for p in pts])
+    y = np.log([p[1] for p in pts])
+    b = float(np.polyfit(x, y, 1)[0])
+    return {"horizon": horizon, "exponent": b, "objects": [p[0] for p in pts]}
+
+
+def _fmt_s(x) -> str:
+    if x is None or (isinstance(x, float) and math.isnan(x)):
+        return "n/a"
+    return f"{x * 1e3:.3f} ms" if x < 0.01 else f"{x:.3f} s"
+
+
+def format_bench(r: dict) -> str:
+    ok = r["online_step_s_median"] is not None and r["online_step_s_median"] <= r["target_online_step_s"]
+    hok = r["heuristic_step_s_median"] is not None and r["heuristic_step_s_median"] <= r["target_heuristic_step_s"]
+    lines = [
+        f"planner benchmark ({'quick, ' if r['quick'] else ''}seed {r['seed']}, {r['machine']['cpus']} cpus)",
+        f"pomdp on {r['world']} ({r['objects']} objects), T={r['horizon']} W={r['width']} "
+        f"particles={r['particles']} rounds={r['rounds']}:",
+        f"  online step (median of {r['online_steps']}): {_fmt_s(r['online_step_s_median'])}"
+        f"  [target <= {r['target_online_step_s']} s: {'met' if ok else 'NOT met'}]",
+        f"  offline initialisation ({r['offline_rounds']} rounds): {_fmt_s(r['offline_init_s'])}",
+        f"heuristic step: {_fmt_s(r['heuristic_step_s_median'])}"
+        f"  [target <= {r['target_heuristic_step_s'] * 1e3:.0f} ms: {'met' if hok else 'NOT met'}]",
+        f"heuristic-history step: {_fmt_s(r['heuristic_history_step_s_median'])}",
+        f"pomcp step ({r['pomcp_simulations']} simulations): {_fmt_s(r['pomcp_step_s_median'])}"
+        + (f" ({r['pomcp_simulations_per_s']:.0f} simulations/s)" if r.get("pomcp_simulations_per_s") else ""),
+        "pomcp simulations/s by batch size: " + ", ".join(
+            f"{e['batch']}: {e['simulations_per_s']:.0f}" for e in r.get("pomcp_batch_sweep", [])),
+        "",
+        "sweep: pomdp online step (median) / offline initialisation, rows of cups",
+    ]
+    horizons = sorted({e["horizon"] for e in r["sweep"]})
+    lines.append("objects | " + " | ".join(f"T={t}" for t in horizons))
+    for n in sorted({e["objects"] for e in r["sweep"]}):
+        cells = []
+        for t in horizons:
+            e = next((e for e in r["sweep"] if e["objects"] == n and e["horizon"] == t), None)
+            cells.append("-" if e is None else f"{_fmt_s(e['online_step_s_median'])} / {_fmt_s(e['offline_init_s'])}")
+        lines.append(f"{n:7d} | " + " | ".join(cells))
+    for g in r.get("sweep_growth", []):
+        lines.append(f"growth at T={g['horizon']}: step time ~ objects^{g['exponent']:.2f} (1 = linear)")
+    lines.append(f"(bench took {r['bench_s']:.1f} s)")
+    return "\n".join(lines)

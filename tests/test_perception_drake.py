@@ -1,0 +1,101 @@
+"""Perception on the Drake world's frames (slow): the issue's accuracy targets on every
+built-in scenario, a LIFT that reveals hidden dirt, and the perceive/capture commands."""
+
+import json
+
+import numpy as np
+import pytest
+
+pytestmark = pytest.mark.slow
+
+
+@pytest.fixture(scope="module")
+def bench():
+    from scene.perception.bench import measure, render_first_frames
+
+    frames = render_first_frames(seed=0)
+    return frames, measure(frames, repeats=1)
+
+
+def test_every_builtin_scenario_meets_the_accuracy_targets(bench):
+    frames, r = bench
+    from scene.scenario import builtin_names
+
+    assert r["scenarios"] == len(builtin_names()) >= 1
+    assert r["count_exact_fraction"] == 1.0, [p["scenario"] for p in r["per_scenario"] if not p["count_exact"]]
+    assert r["relation_precision"] >= 0.95 and r["relation_recall"] >= 0.95
+    assert r["relations_truth"] > 0
+    for p in r["per_scenario"]:
+        assert p["count_exact"], p["scenario"]
+        assert p["ratio_mae"] <= 0.05, p
+        for o in p["objects"]:
+            assert o["truth"] is not None, p["scenario"]
+            assert abs(o["ratio"] - o["ratio_truth"]) <= 0.05, (p["scenario"], o)
+            assert o["observed"] == o["observed_truth"], (p["scenario"], o)   # dirt vs visible green
+    assert r["clean_seen_dirty"] == 0
+    assert r["hidden_dirt"] > 0 and r["hidden_dirt_seen_clean"] == r["hidden_dirt"]
+
+
+def test_every_first_frame_gives_a_valid_world_model(bench):
+    from planning.world import WorldModel
+    from scene.perception import Tracker
+
+    frames, _ = bench
+    for name, frame, l2o, dirty, _off in frames:
+        tr = Tracker(name=name)
+        rep = tr.observe(frame)
+        assert rep.warnings == [], (name, rep.warnings)
+        w = tr.world_model()
+        assert len(w.objects) == len(l2o) - len(_off)
+        assert WorldModel.from_json(w.to_json()).to_json() == w.to_json()
+
+
+def test_lifting_the_front_cup_reveals_the_dirt_behind_it_then_washing_it():
+    from planning.actions import Observation
+    from scene.perception import Tracker
+    from scene.world import DrakeWorld
+
+    world = DrakeWorld("dirty-behind-clean", 0)
+    tr = Tracker(name="dirty-behind-clean")
+    rep = tr.observe(world.render())
+    w = tr.world_model()
+    front = max(w.objects, key=lambda o: o.centroid[0])
+    back = min(w.objects, key=lambda o: o.centroid[0])
+    assert list(back.occluders) == [front.id] and back.remembered([front.id]) == "clean"
+    out = world.execute("LIFT", np.asarray(front.centroid))
+    assert out.ok and out.frame_lifted is not None, out.reason
+    step = tr.after_action(f"LIFT:{front.id}", frame=world.render(), lifted_frame=out.frame_lifted)
+    assert step.grasp is True and step.observation == Observation(True, ("D",))
+    after = tr.world_model()
+    assert after.object(back.id).remembered([]) == "dirty"
+    assert after.object(front.id).grasp_success == 1 and after.object(front.id).on_table
+    assert not [e for e in step.events if e["event"] in ("vanished", "appeared")], step.events
+    # then WASH it: it leaves the table, and the back cup is in plain view
+    out = world.execute("WASH", np.asarray(after.object(front.id).centroid))
+    assert out.ok, out.reason
+    step = tr.after_action(f"WASH:{front.id}", frame=world.render())
+    assert step.grasp is True and step.observation == Observation(True, ("D",))
+    final = tr.world_model()
+    assert final.object(front.id).location == "dishwasher"
+    assert final.present_occluders(back.id) == frozenset()
+    assert [e["event"] for e in step.events] == ["washed"]
+
+
+def test_perceive_and_capture_commands(tmp_path, capsys):
+    from console.cli import main
+    from planning.world import load_world
+
+    png = tmp_path / "seen.png"
+    assert main(["perceive", "dirty-behind-clean", "--json", "--png", str(png)]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert len(out["objects"]) == 2 and out["warnings"] == []
+    assert png.read_bytes()[:4] == b"\x89PNG"
+    assert main(["perceive", "dirty-behind-clean"]) == 0
+    assert "obj1" in capsys.readouterr().out
+    dest = tmp_path / "w.json"
+    assert main(["capture", "dirty-behind-clean", "-o", str(dest)]) == 0
+    w = load_world(str(dest))
+    assert len(w.objects) == 2 and sum(1 for o in w.objects if o.occluders) == 1
+    assert main(["capture", "no-such-scene"]) == 2
+    assert "no-such-scene" in capsys.readouterr().err
+    assert main(["capture"]) == 2

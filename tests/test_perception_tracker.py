@@ -1,0 +1,190 @@
+"""Tracking across steps on synthetic frames: ids, LIFT/WASH bookkeeping, failed grasps,
+objects that appear, vanish, move or hide, and the world model it produces."""
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from planning.actions import Observation
+from planning.model import observed_objects, ratio_of
+from planning.world import WorldModel
+from scene.perception import Tracker
+from scene.perception.synthetic import Cylinder, render
+
+CAM = dict(eye=(1.0, 0.0, 0.55), target=(0.6, 0.0, 0.0), fov_y_deg=43.0, width=320, height=240)
+FRONT = Cylinder("front", 0.62, 0.0)
+BACK = Cylinder("back", 0.51, 0.0, dirt_towards=0.0)     # its dirt faces the camera, behind FRONT
+SIDE = Cylinder("side", 0.50, -0.22, dirt_towards=np.pi)  # dirt facing away: seen clean
+
+
+def frame(*objs):
+    return render(list(objs), **CAM)
+
+
+@pytest.fixture(scope="module")
+def frames():
+    return {
+        "start": frame(FRONT, BACK, SIDE),
+        "lifted": frame(dataclasses.replace(FRONT, base=0.17), BACK, SIDE),
+        "washed": frame(BACK, SIDE),
+        "side-moved": frame(FRONT, BACK, dataclasses.replace(SIDE, x=0.58, y=-0.25)),
+        "side-gone": frame(FRONT, BACK),
+        "new": frame(FRONT, BACK, SIDE, Cylinder("new", 0.45, 0.22)),
+    }
+
+
+def started(frames):
+    tr = Tracker(name="synthetic")
+    rep = tr.observe(frames["start"])
+    ids = {n: i for n, i in zip(("front", "back", "side"), _names(rep))}
+    return tr, ids
+
+
+def _names(rep):
+    """Tracker ids of the front, back and side cups of a report, by centroid position."""
+    out = {}
+    for o, tid in zip(rep.perception.objects, rep.ids):
+        x, y = o.centroid[:2]
+        name = "side" if y < -0.1 else ("front" if x > 0.58 else "back")
+        out[name] = tid
+    return [out["front"], out["back"], out["side"]]
+
+
+def test_first_frame_gives_a_valid_world_model_with_sorted_ids(frames):
+    tr, ids = started(frames)
+    w = tr.world_model()
+    assert isinstance(w, WorldModel) and w.name == "synthetic" and w.step == 0
+    assert w.ids == ["obj1", "obj2", "obj3"]
+    # ids in x-then-y order of first sighting
+    xs = [w.object(i).centroid for i in w.ids]
+    assert [c[0] for c in xs] == sorted(c[0] for c in xs)
+    back = w.object(ids["back"])
+    assert list(back.occluders) == [ids["front"]] and 0 < ratio_of(w, ids["back"]) < 1
+    assert back.remembered([ids["front"]]) == "clean"      # the dirt is hidden by the front cup
+    assert w.object(ids["front"]).remembered([]) == "clean"
+    assert w.object(ids["side"]).remembered([]) == "clean"
+    assert observed_objects(w, ids["front"]) == [ids["back"]]
+    # the JSON round-trips through the planning core's validation
+    assert WorldModel.from_json(w.to_json()).to_json() == w.to_json()
+
+
+def test_lift_reveals_the_hidden_dirt_and_counts_a_success(frames):
+    tr, ids = started(frames)
+    step = tr.after_action(f"LIFT:{ids['front']}", frame=frames["start"], lifted_frame=frames["lifted"])
+    assert step.grasp is True
+    assert step.observation == Observation(True, ("D",))
+    assert step.observed == [ids["back"]]
+    w = tr.world_model()
+    assert w.step == 1
+    back = w.object(ids["back"])
+    assert back.remembered([]) == "dirty" and back.remembered([ids["front"]]) == "clean"
+    front = w.object(ids["front"])
+    assert (front.grasp_success, front.grasp_failure, front.location) == (1, 0, "table")
+    assert not [e for e in step.events if e["event"] in ("vanished", "appeared")]
+
+
+def test_an_object_still_at_its_place_means_the_grasp_failed(frames):
+    tr, ids = started(frames)
+    step = tr.after_action(f"LIFT:{ids['front']}", frame=frames["start"], lifted_frame=frames["start"])
+    assert step.grasp is False and step.observation == Observation(False, ("C",))
+    assert any(e["event"] == "grasp-failed" for e in step.events)
+    step = tr.after_action(f"WASH:{ids['front']}", frame=frames["start"])
+    assert step.grasp is False
+    front = tr.world_model().object(ids["front"])
+    assert (front.grasp_success, front.grasp_failure, front.location) == (0, 2, "table")
+    # no lifted frame at all (the arm never lifted): a failure too
+    assert tr.after_action(f"LIFT:{ids['front']}", frame=frames["start"]).grasp is False
+
+
+def test_wash_moves_the_object_to_the_dishwasher_and_frees_what_it_hid(frames):
+    tr, ids = started(frames)
+    step = tr.after_action(f"WASH:{ids['front']}", frame=frames["washed"])
+    assert step.grasp is True and step.observation == Observation(True, ("D",))
+    w = tr.world_model()
+    assert w.object(ids["front"]).location == "dishwasher"
+    assert w.object(ids["front"]).grasp_success == 1
+    back = w.object(ids["back"])
+    assert w.present_occluders(ids["back"]) == frozenset()
+    assert back.remembered([]) == "dirty"
+    assert any(e["event"] == "washed" for e in step.events)
+    # the next frame keeps it washed: it is not a vanished object
+    rep = tr.observe(frames["washed"])
+    assert not [e for e in rep.events if e["event"] == "vanished"]
+    assert tr.world_model().object(ids["front"]).location == "dishwasher"
+
+
+def test_moved_vanished_and_appeared_objects_are_reported(frames):
+    tr, ids = started(frames)
+    rep = tr.observe(frames["side-moved"])
+    moved = [e for e in rep.events if e["event"] == "moved"]
+    assert [e["id"] for e in moved] == [ids["side"]] and 0.04 <= moved[0]["distance_m"] < 0.15
+    assert tr.world_model().object(ids["side"]).centroid[0] > 0.55
+    rep = tr.observe(frames["side-gone"])
+    assert [e["id"] for e in rep.events if e["event"] == "vanished"] == [ids["side"]]
+    assert ids["side"] not in tr.world_model().ids
+    rep = tr.observe(frames["new"])
+    appeared = [e["id"] for e in rep.events if e["event"] == "appeared"]
+    assert len(appeared) == 2 and set(appeared).isdisjoint(ids.values())
+    assert len(tr.world_model().ids) == 4
+    assert all(isinstance(e["step"], int) for e in tr.events)
+
+
+def test_a_vanished_occluder_is_forgotten_by_the_objects_it_hid(frames):
+    tr, ids = started(frames)
+    gone = frame(BACK, SIDE)            # the front cup fell off the table (no WASH)
+    rep = tr.observe(gone)
+    ev = [e for e in rep.events if e["event"] == "vanished"]
+    assert [e["id"] for e in ev] == [ids["front"]] and ev[0]["forgotten_settings"] == 1
+    w = tr.world_model()                # valid: nobody names the vanished cup
+    assert ids["front"] not in w.ids
+    assert w.object(ids["back"]).occluders == {}
+    assert w.object(ids["back"]).remembered([]) == "dirty"
+
+
+def test_a_fully_hidden_object_stays_on_the_table():
+    low = dict(CAM, eye=(1.0, 0.0, 0.25), target=(0.5, 0.0, 0.05))   # a low camera
+    tr = Tracker(name="hidden")
+    rep = tr.observe(render([BACK, SIDE], **low))                  # the back cup seen alone first
+    back_id = next(t for o, t in zip(rep.perception.objects, rep.ids) if abs(o.centroid[1]) < 0.05)
+    wall = Cylinder("wall", 0.64, 0.0, radius=0.07, height=0.14)   # then hidden completely
+    rep = tr.observe(render([BACK, SIDE, wall], **low))
+    assert [e["id"] for e in rep.events if e["event"] == "hidden"] == [back_id]
+    assert not [e for e in rep.events if e["event"] == "vanished"]
+    w = tr.world_model()
+    wall_id = next(t for o, t in zip(rep.perception.objects, rep.ids) if o.centroid[0] > 0.6)
+    assert back_id in w.ids and list(w.object(back_id).occluders) == [wall_id]
+    assert ratio_of(w, back_id) == 1.0
+    assert w.object(back_id).remembered([]) == "dirty"
+
+
+def test_bad_frames_and_unknown_targets_never_crash(frames):
+    tr, ids = started(frames)
+    bad = dataclasses.replace(frames["start"], depth=np.full(frames["start"].depth.shape, np.nan, np.float32))
+    before = tr.world_model().to_json()
+    rep = tr.observe(bad)
+    assert rep.warnings and [e["event"] for e in rep.events] == ["frame-unusable"]
+    assert tr.world_model().to_json() == before          # a frame that shows nothing changes nothing
+    step = tr.after_action(f"WASH:{ids['front']}", frame=bad)
+    assert step.grasp is False and tr.world_model().object(ids["front"]).on_table
+    rep = tr.observe(object())                            # not even a frame
+    assert rep.warnings and len(tr.world_model().objects) == 3
+    empty = Tracker()
+    empty.observe(bad)
+    assert empty.world_model().objects == ()
+    step = tr.after_action("WASH:obj99", frame=frames["start"])
+    assert step.grasp is False and any(e["event"] == "unknown-target" for e in step.events)
+    assert tr.after_action("FINISH").observation is None
+    tr.world_model()
+
+
+def test_the_world_model_is_valid_even_after_occlusion_flips(frames):
+    tr, ids = started(frames)
+    f, b = tr.tracks[ids["front"]], tr.tracks[ids["back"]]
+    # as if the objects had swapped places: an old relation meets a new one the other way
+    f.occluders[b.id] = 5
+    f.memory[frozenset([b.id])] = "clean"
+    b.occluders["obj99"] = 3                      # and a reference to an unknown object
+    w = tr.world_model()
+    assert b.id not in w.object(f.id).occluders    # the larger TOU (front hides back) wins
+    assert list(w.object(b.id).occluders) == [f.id]

@@ -1,0 +1,42 @@
+"""`dishbot scenes` and `dishbot act`: output contract and clear errors (exit status 2)."""
+
+import json
+
+import pytest
+
+from console.cli import main
+
+
+def test_scenes_lists_every_builtin(capsys):
+    assert main(["scenes"]) == 0
+    lines = capsys.readouterr().out.strip().splitlines()
+    assert len(lines) == 19
+    assert any(line.startswith("isolated-cup ") for line in lines)
+    assert main(["scenes", "--json"]) == 0
+    data = json.loads(capsys.readouterr().out)
+    names = [s["name"] for s in data["scenarios"]]
+    assert "sim-10" in names and names.index("sim-2") < names.index("sim-10")
+
+
+@pytest.mark.parametrize("argv,needle", [
+    (["act", "no-such-scene", "WASH:cup1"], "no built-in scenario"),
+    (["act", "isolated-cup", "WASH:cup9"], "no object 'cup9'"),
+    (["act", "isolated-cup", "GRAB:cup1"], "expected LIFT:<object>"),
+    (["act", "isolated-cup", "WASH"], "expected LIFT:<object>"),
+    (["act", "isolated-cup", "WASH:cup1", "--noise-mm", "-1"], "--noise-mm"),
+])
+def test_act_bad_input_exits_2(capsys, argv, needle):
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("dishbot act: error: ") and needle in err
+    assert "Traceback" not in err
+
+
+@pytest.mark.slow
+def test_act_json_reports_outcomes_and_objects(capsys):
+    assert main(["act", "two-dirty-unoccluded", "WASH:cup1", "FINISH", "--json", "--seed", "1"]) == 0
+    data = json.loads(capsys.readouterr().out)
+    assert [s["action"] for s in data["steps"]] == ["WASH:cup1", "FINISH"]
+    assert data["steps"][0]["ok"], data["steps"][0]["reason"]
+    where = {o["name"]: o["location"] for o in data["objects"]}
+    assert where == {"cup1": "dishwasher", "cup2": "table"}

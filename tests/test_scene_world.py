@@ -1,0 +1,158 @@
+"""The Drake world: settling, frames, ground truth, determinism, and the physical top grasp.
+
+Noise model for the grasp tests: the target point is the centroid of the object's visible
+points (label image + depth: the stand-in for perception's centroid) plus a random offset
+of exactly 5 mm in a uniformly random 3-D direction (the issue's "centroid noise of 5 mm").
+"""
+
+import math
+
+import numpy as np
+import pytest
+
+pytest.importorskip("pydrake")
+
+from scene.scenario import builtin_names, parse_scenario  # noqa: E402
+from scene.world import DrakeWorld  # noqa: E402
+
+
+def noisy_centroid(world, name, rng, mm=5.0):
+    c = world.object_centroid(name)
+    d = rng.normal(size=3)
+    return c + d / np.linalg.norm(d) * mm / 1000
+
+
+def test_frame_contract_and_labels():
+    w = DrakeWorld("dirty-behind-clean", seed=0)
+    f = w.render()
+    assert f.rgb.shape == (480, 640, 3) and f.rgb.dtype == np.uint8
+    assert f.depth.shape == (480, 640) and f.depth.dtype == np.float32
+    assert f.label.shape == (480, 640) and f.label.dtype == np.int32
+    assert f.K.shape == (3, 3) and f.X_WC.shape == (4, 4)
+    assert set(w.label_to_object.values()) == {"front", "back"}
+    for lab, name in w.label_to_object.items():
+        assert (f.label == lab).sum() > 2000, name           # every object is in view
+    # depth is finite on objects; the camera looks down at the table from its front edge
+    assert np.isfinite(f.depth[f.label == next(iter(w.label_to_object))]).all()
+    assert f.X_WC[2, 3] > 0.3 and f.X_WC[:3, 2] @ [0, 0, -1] > 0.7
+    # back-projected object points lie above the table top (z = 0) and near the truth
+    for t in w.ground_truth():
+        c = w.object_centroid(t.name, f)
+        assert 0.0 < c[2] < 0.1
+        assert np.linalg.norm(c[:2] - t.pose[:2, 3]) < 0.04
+        assert t.location == "table"
+    # no arm pixels in the home pose (labels 3..16 are the arm's bodies)
+    arm = {int(w.plant.get_body(b).index()) for b in w.plant.GetBodyIndices(w.h.arm)}
+    assert not np.isin(f.label, list(arm)).any()
+
+
+@pytest.mark.slow
+def test_dirt_hidden_behind_clean_cup_until_lifted():
+    import cv2
+
+    def green(frame, label):
+        hsv = cv2.cvtColor(frame.rgb, cv2.COLOR_RGB2HSV)
+        g = (hsv[..., 0] > 45) & (hsv[..., 0] < 80) & (hsv[..., 1] > 120) & (hsv[..., 2] > 60)
+        return int((g & (frame.label == label)).sum())
+
+    w = DrakeWorld("dirty-behind-clean", seed=0)
+    lab = {v: k for k, v in w.label_to_object.items()}
+    f = w.render()
+    assert green(f, lab["back"]) < 20 and green(f, lab["front"]) == 0
+    frames = []
+    out = w.execute("LIFT", w.object_centroid("front"), observe=frames.append)
+    assert out.ok, out.reason
+    assert len(frames) == 1 and out.frame_lifted is frames[0]
+    assert green(frames[0], lab["back"]) > 300          # the patch shows while the front cup is up
+    # put back (within a couple of cm, so the patch is mostly hidden again)
+    assert green(w.render(), lab["back"]) < green(frames[0], lab["back"]) / 3
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", builtin_names())
+def test_builtin_settles(name):
+    w = DrakeWorld(name, seed=0)
+    f = w.render()
+    for lab, obj in w.label_to_object.items():       # every object is in the camera's view
+        assert (f.label == lab).sum() > 300, obj
+    before = {t.name: t.pose for t in w.ground_truth()}
+    w.simulator.AdvanceTo(w.time + 1.0)
+    res = w.plant.get_contact_results_output_port().Eval(w.plant_context)
+    depth = max([res.point_pair_contact_info(i).point_pair().depth for i in range(res.num_point_pair_contacts())]
+                or [0.0])
+    assert depth < 0.001, f"interpenetration {depth * 1000:.1f} mm"
+    for t in w.ground_truth():
+        X0 = before[t.name]
+        assert np.linalg.norm(t.pose[:3, 3] - X0[:3, 3]) < 0.002, t.name
+        assert t.pose[:3, 2] @ X0[:3, 2] > math.cos(math.radians(1.0)), t.name
+        assert t.location == "table"
+
+
+@pytest.mark.slow
+def test_same_seed_same_trajectory():
+    def run(seed):
+        w = DrakeWorld("isolated-cup", seed=seed)
+        out = w.execute("WASH", w.object_centroid("cup1"))
+        return out.ok, w.plant.GetPositions(w.plant_context)
+    a, b, c = run(3), run(3), run(4)
+    assert a[0] and np.array_equal(a[1], b[1])
+    assert not np.array_equal(a[1], c[1])
+
+
+@pytest.mark.slow
+def test_wash_isolated_cup_19_of_20():
+    rng = np.random.default_rng(2024)
+    results = []
+    for seed in range(20):
+        w = DrakeWorld("isolated-cup", seed=seed)
+        out = w.execute("WASH", noisy_centroid(w, "cup1", rng))
+        truth = {t.name: t for t in w.ground_truth()}
+        results.append(out.ok)
+        if out.ok:   # success is the physics' verdict: the cup is really in the dishwasher
+            assert truth["cup1"].location == "dishwasher"
+            assert out.held and out.frame_lifted is None
+    assert sum(results) >= 19, results
+
+
+@pytest.mark.slow
+def test_lift_puts_back_within_2cm():
+    rng = np.random.default_rng(7)
+    for seed in range(4):
+        w = DrakeWorld("isolated-cup", seed=seed)
+        X0 = w.ground_truth()[0].pose
+        frames = []
+        out = w.execute("LIFT", noisy_centroid(w, "cup1", rng), observe=frames.append)
+        assert out.ok and out.held, out.reason
+        f = frames[0]
+        lab = next(iter(w.label_to_object))
+        vs, us = np.nonzero(f.label == lab)
+        assert len(vs) > 1000                                  # the lifted cup is in the frame
+        (t,) = w.ground_truth()
+        assert t.location == "table"
+        assert np.linalg.norm(t.pose[:2, 3] - X0[:2, 3]) < 0.02
+        assert t.pose[2, 2] > 0.99
+
+
+@pytest.mark.slow
+def test_faults_end_the_action_not_the_episode():
+    w = DrakeWorld("isolated-cup", seed=0)
+    out = w.execute("WASH", np.array([0.5, 0.9, 0.05]))           # out of reach: no IK solution
+    assert not out.ok and "IK" in out.reason and not out.held
+    out = w.execute("WASH", np.array([np.nan, 0, 0]))
+    assert not out.ok and "target" in out.reason
+    out = w.execute("LIFT", np.array([0.40, 0.20, 0.05]))          # nothing there: empty grasp
+    assert not out.ok and "grasp failed" in out.reason
+    assert w.execute("FINISH").ok
+    out = w.execute("WASH", w.object_centroid("cup1"))              # the world still works
+    assert out.ok, out.reason
+
+
+@pytest.mark.slow
+def test_knocked_neighbour_is_a_fault():
+    sc = parse_scenario("name: t\nobjects:\n  - {name: a, x: 0.52, y: 0.0}\n  - {name: b, x: 0.61, y: 0.0}\n",
+                        "t.yaml")
+    w = DrakeWorld(sc, seed=0)
+    # aim between the cups: the fingers land on both
+    out = w.execute("WASH", np.array([0.565, 0.0, 0.07]))
+    assert not out.ok
+    assert any(k in out.reason for k in ("pushed", "knocked", "grasp failed", "collision")), out.reason

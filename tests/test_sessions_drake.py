@@ -1,0 +1,77 @@
+"""End-to-end in the Drake world: the paper's three robot demonstrations, and a Drake session
+that replays and verifies. Slow (each runs physics, rendering and perception)."""
+
+from __future__ import annotations
+
+import pytest
+
+from planning.actions import Action
+from sessions.reader import read_session
+from sessions.setup import open_episode
+from sessions.verify import verify_session
+
+pytestmark = pytest.mark.slow
+
+
+def run(scenario: str, planner: str, *, steps: int = 10, params=None, record=None, seed: int = 0):
+    episode = open_episode(env="drake", source=scenario, planner=planner, params=params or {},
+                           seed=seed, steps=steps, record=record)
+    ids = dict(episode.env.track_truth())  # tracked id -> true object, at the start
+    with episode:
+        episode.run_auto()
+    truth_of = lambda action: ids.get(action.target)  # noqa: E731
+    return episode, truth_of
+
+
+def test_heuristic_washes_both_unoccluded_dirty_cups():
+    episode, truth_of = run("two-dirty-unoccluded", "heuristic")
+    final = episode.final_summary()
+    assert sorted(final["in_dishwasher"]) == ["cup1", "cup2"], [r.summary_line() for r in episode.records]
+    assert final["dirty_on_table"] == []
+    washes = [r for r in episode.records if r.action.kind == "WASH"]
+    assert len(washes) == 2 and all(r.grasp for r in washes)
+    assert episode.records[-1].action == Action("FINISH")
+    assert episode.total_reward == pytest.approx(10.0)
+
+
+def test_pomdp_lifts_the_front_cup_and_washes_the_dirty_one_heuristic_finishes():
+    episode, truth_of = run("dirty-behind-clean", "pomdp", params={"horizon": 3})
+    lines = [r.summary_line() for r in episode.records]
+    first = episode.records[0]
+    assert first.action.kind == "LIFT" and truth_of(first.action) == "front", lines
+    assert first.grasp and first.observation.symbols[0] == "D", lines  # the back cup seen dirty
+    washed = [truth_of(r.action) for r in episode.records if r.action.kind == "WASH" and r.grasp]
+    assert "back" in washed, lines
+    final = episode.final_summary()
+    assert "back" in final["in_dishwasher"] and "front" not in final["in_dishwasher"], lines
+
+    heuristic, _ = run("dirty-behind-clean", "heuristic")
+    assert [r.action for r in heuristic.records] == [Action("FINISH")]
+    assert heuristic.final_summary()["dirty_on_table"] == ["back"]
+
+
+def test_history_heuristic_turns_to_the_other_cup_after_a_failed_grasp():
+    history, truth_of = run("straws", "heuristic-history", steps=4)
+    lines = [r.summary_line() for r in history.records]
+    first, second = history.records[0], history.records[1]
+    assert first.action.kind == "WASH" and truth_of(first.action) == "straws", lines
+    assert first.grasp is False, lines
+    assert second.action.kind == "WASH" and truth_of(second.action) == "cup1", lines
+
+    plain, truth_of = run("straws", "heuristic", steps=4)
+    lines = [r.summary_line() for r in plain.records]
+    first, second = plain.records[0], plain.records[1]
+    assert truth_of(first.action) == "straws" and first.grasp is False, lines
+    assert second.action == first.action, lines  # the same cup again
+
+
+def test_drake_session_replays_and_verifies(tmp_path):
+    path = tmp_path / "drake.mcap"
+    episode, _ = run("dirty-behind-clean", "heuristic-history", steps=3, record=str(path))
+    session = read_session(str(path))
+    assert session.warnings == [] and session.complete
+    assert session.initial_frame_png is not None and session.initial_frame_png.startswith(b"\x89PNG")
+    assert all(r.frame_png is not None for r in session.steps)
+    assert session.meta["scenario_data"]["yaml"]
+    result = verify_session(session)
+    assert result.ok, str(result.difference)
