@@ -198,14 +198,24 @@ class ConsoleApp(App[int]):
     def action_help(self) -> None:
         self.push_screen(HelpScreen(self.HELP_TEXT))
 
+    def action_zoom_camera(self) -> None:
+        """Show the camera (or the scene map) on the whole screen, or back in its panel."""
+        if self.screen.maximized is not None:
+            self.screen.minimize()
+            return
+        shown = self.query_one(CameraView) if self.query_one(CameraView).display else self.query_one(SceneMap)
+        self.screen.maximize(shown, container=False)
+
 
 class OperatorApp(ConsoleApp):
     """Operator mode: nothing moves without the operator (or auto, which the operator turns on).
 
-    Keys while the worker runs: `a`, `o`, `r` and `f` are queued (one command waits; it runs
-    when the worker finishes) and a further key is refused with a message; `space` takes
-    effect at once (auto stops after the current step); `q` asks, and if the robot is moving
-    the app quits as soon as the step has been recorded.
+    Keys while the worker runs: while the planner thinks, one of `a`, `o`, `r`, `f` is queued
+    (it runs when the plan is ready) and a further key is refused with a message; while the
+    robot moves they are refused (the plan they would act on does not exist yet, and a
+    double-tapped `a` must not approve an unseen plan); `space` takes effect at once (auto
+    stops after the current step); `q` asks, and if the robot is moving the app quits as soon
+    as the step has been recorded.
     """
 
     BINDINGS = [
@@ -214,6 +224,7 @@ class OperatorApp(ConsoleApp):
         Binding("r", "replan", "replan"),
         Binding("space", "toggle_auto", "auto", priority=True),
         Binding("f", "finish", "finish"),
+        Binding("z", "zoom_camera", "zoom"),
         Binding("q", "quit", "quit"),
         Binding("question_mark", "help", "help", key_display="?"),
     ]
@@ -226,11 +237,13 @@ Operator mode: the planner proposes, you decide. Every decision is recorded.
   r      replan: ask the planner again for the current belief
   space  auto on/off: the planner acts step after step until paused
   f      finish: end the episode now (FINISH; asks first)
+  z      zoom: the camera on the whole screen (z again to go back)
   q      quit (asks; the session file is closed either way)
   ?      this help
 
-While the robot moves or the planner thinks, one command key is queued and runs
-when the work is done; further keys are refused with a message. The plan panel's
+While the planner thinks, one command key is queued and runs when the plan is
+ready; further keys are refused with a message. While the robot moves, command
+keys are refused (wait for the next plan). The plan panel's
 policy graph is a tree: arrow keys move, enter/space expand a node, each child
 is an observation edge leading to the next layer's node."""
 
@@ -392,7 +405,12 @@ is an observation edge leading to the next layer's node."""
             self.say(f"{command}: the episode is over (q quits)", "warning")
             return
         if self.busy is not None:
-            if self.queued is None and not self.quit_pending:
+            if self.busy.startswith("acting"):
+                # The robot is moving: the next proposal does not exist yet, so nothing is
+                # queued that would act on a plan the operator has not seen.
+                self.say(f"{command} refused: the robot is moving ({self.busy}); "
+                         "wait for the next plan", "warning")
+            elif self.queued is None and not self.quit_pending:
                 self.queued = command
                 self.say(f"{command} queued: runs after {self.busy}")
             else:
@@ -513,6 +531,7 @@ class ReplayApp(ConsoleApp):
         Binding("left", "replay_back", "back", priority=True),
         Binding("g", "replay_jump", "jump"),
         Binding("space", "replay_toggle_play", "play/pause", priority=True),
+        Binding("z", "zoom_camera", "zoom"),
         Binding("q", "quit", "quit"),
         Binding("question_mark", "help", "help", key_display="?"),
     ]
@@ -522,7 +541,8 @@ Replay mode: a recorded session, step by step (the buttons run the same actions)
 
   right  forward one step         left   back one step
   g      jump to a step           space  play / pause
-  q      quit                     ?      this help
+  z      zoom the camera          q      quit
+  ?      this help
 
 Position p shows the belief after p steps, the camera frame of step p, and in
 the plan panel the decision recorded for the next step and who took it."""

@@ -35,12 +35,14 @@ Choices where the paper is silent:
   no particle produced keep their current target.
 - A re-seeded node gets max(16, particles // width) particles resampled from the belief at
   the end of a random path of LIFT/WASH actions (FINISH is not used: a finished belief has
-  nothing left to optimise) with observations sampled from the belief itself. The paper does
-  not say how the path's actions are drawn; uniform draws (npgi's choice) leave the search
-  stuck in poor local optima on eight-cups (a node for "after the two sure dirty cups are
-  washed" is almost never seeded), so each action is drawn from a mixture: with weight
-  1 - PATH_GREEDY uniform, with weight PATH_GREEDY = 0.5 a softmax (temperature 1 reward
-  unit) of the action's expected one-step gain. `path_greedy=0` gives the uniform paths.
+  nothing left to optimise) with observations sampled from the belief itself. The paper says
+  "random action-observation path"; by default the path's actions are uniform draws (the
+  paper's and npgi's choice). Uniform draws sometimes leave the first graph on eight-cups in a
+  poor local optimum (a node for "after the two sure dirty cups are washed" is rarely seeded),
+  so an extension is offered behind an option: with weight `path_greedy` an action is drawn
+  from a softmax (temperature PATH_TEMPERATURE reward units) of its expected one-step gain.
+  Over whole episodes it made no significant difference (re-planning repairs a poor first
+  plan), so the default stays the paper's (`path_greedy=0`).
   docs/planner.md has the measurements.
 - The reported value and the node statistics come from a final forward pass with fresh
   random numbers (not those the rounds optimised on), so the estimate is not biased upward by
@@ -75,7 +77,7 @@ DEFAULT_WIDTH = 3
 OFFLINE_ROUNDS = 10
 ONLINE_ROUNDS = 4
 TOL = 1e-12
-PATH_GREEDY = 0.5  # share of the greedy softmax in the actions of re-seeding paths
+PATH_GREEDY = 0.0  # share of the greedy softmax in the actions of re-seeding paths (0: the paper's uniform paths)
 PATH_TEMPERATURE = 1.0  # its temperature, in reward units
 
 
@@ -266,11 +268,12 @@ def path_action_probabilities(model: CupsPOMDP, states: States, weights: np.ndar
     """Probabilities of the next action of a random path: with weight 1 - greedy uniform over
     `actions`, with weight `greedy` a softmax (at `temperature`, in reward units) of each
     action's expected one-step gain on the belief, E[r + terminal(s') - terminal(s)] (so a
-    successful WASH of a dirty cup counts with the penalty it avoids), from up to 64 particles."""
+    successful WASH of a dirty cup counts with the penalty it avoids), from up to 32 evenly
+    spaced particles (a systematic subsample, also after a resampling sorted the particles)."""
     uniform = np.full(len(actions), 1.0 / len(actions))
     if greedy <= 0:
         return uniform
-    take = np.arange(min(len(states), 64))
+    take = np.unique(np.linspace(0, len(states) - 1, min(len(states), 32)).round().astype(np.int64))
     w = weights[take] / weights[take].sum()
     rows = np.repeat(take, len(actions))
     acts = np.tile(np.asarray(actions, dtype=np.int64), len(take))

@@ -2,7 +2,8 @@
 
 Speed (run_bench): on `isolated-cup`, the wall time and simulated time of one WASH and one
 LIFT (each in a fresh world; the realtime factor is simulated / wall time of the WASH,
-IK included), and the time of one RGB-D frame (colour + depth + label, after the first
+IK included; also the process's CPU time, which other load on the machine does not
+inflate), and the time of one RGB-D frame (colour + depth + label, after the first
 frame, which also builds the renderer's pipeline; reported separately). Repetitions:
 3 (1 with --quick), the median is reported.
 
@@ -13,6 +14,8 @@ each alone on the table.
 
 from __future__ import annotations
 
+import os
+import re
 import statistics
 import time
 
@@ -33,7 +36,9 @@ def run_bench(args) -> dict:
     seed = int(getattr(args, "seed", 0))
     reps = 1 if getattr(args, "quick", False) else 3
     build, first, render, wash_wall, wash_sim, lift_wall, lift_sim = [], [], [], [], [], [], []
+    wash_cpu, lift_cpu = [], []
     ok = {"WASH": 0, "LIFT": 0}
+    load0 = os.getloadavg()[0]
     for r in range(reps):
         t = time.perf_counter()
         w = DrakeWorld("isolated-cup", seed=seed + r)
@@ -42,15 +47,21 @@ def run_bench(args) -> dict:
         w.render()
         first.append(time.perf_counter() - t)
         for _ in range(5):
+            # Advance one step first: the sensor's outputs are cached until the state changes.
+            w.simulator.AdvanceTo(w.time + w.scenario.time_step)
             t = time.perf_counter()
             w.render()
             render.append(time.perf_counter() - t)
+        c0 = time.process_time()
         out = w.execute("WASH", w.object_centroid("cup1"))
+        wash_cpu.append(time.process_time() - c0)
         wash_wall.append(out.wall_s)
         wash_sim.append(out.sim_s)
         ok["WASH"] += out.ok
         w = DrakeWorld("isolated-cup", seed=seed + r)
+        c0 = time.process_time()
         out = w.execute("LIFT", w.object_centroid("cup1"), observe=lambda f: None)
+        lift_cpu.append(time.process_time() - c0)
         lift_wall.append(out.wall_s)
         lift_sim.append(out.sim_s)
         ok["LIFT"] += out.ok
@@ -66,6 +77,9 @@ def run_bench(args) -> dict:
         "render_s": round(med(render), 4),
         "first_render_s": round(med(first), 3),
         "world_build_s": round(med(build), 3),
+        "wash_cpu_s": round(med(wash_cpu), 3),
+        "lift_cpu_s": round(med(lift_cpu), 3),
+        "load_average": round(max(load0, os.getloadavg()[0]), 2),
         "wash_ok": ok["WASH"],
         "lift_ok": ok["LIFT"],
     }
@@ -82,6 +96,8 @@ def format_bench(result: dict) -> str:
         f"  frame  {r['render_s'] * 1000:.0f} ms (RGB + depth + label, 640x480); first frame "
         f"{r['first_render_s'] * 1000:.0f} ms",
         f"  world  {r['world_build_s']:.2f} s to build and settle",
+        f"  (CPU time of this process: WASH {r['wash_cpu_s']:.2f} s, LIFT {r['lift_cpu_s']:.2f} s; "
+        f"machine load average {r['load_average']:.1f} on {os.cpu_count()} cores)",
     ])
 
 
@@ -111,7 +127,8 @@ def grasp_rates(trials: int = 10, noise_mm: float = 5.0, seed: int = 0, cases=No
             r = w.execute("WASH", _noisy(w, "cup1", rng, noise_mm))
             ok += r.ok
             if not r.ok:
-                reasons[r.reason] = reasons.get(r.reason, 0) + 1
+                kind = re.sub(r"\d+(\.\d+)?", "N", r.reason)   # group "stopped 6 cm short" etc.
+                reasons[kind] = reasons.get(kind, 0) + 1
         out[label] = {"success": ok, "trials": trials, "rate": ok / trials, "failures": reasons}
     return out
 

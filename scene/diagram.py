@@ -7,8 +7,10 @@ Choices (the issue leaves them to us):
   the zero near-rigid threshold keeps the 10 g finger links from sinking into cups.
 - Control: every arm and finger joint has an actuator with PD gains (`PdControllerGains`),
   driven through the plant's desired-state input by a `JointCommandSource` whose trajectory
-  the controllers replace between simulation segments. No inverse-dynamics controller is
-  needed: the arm gains are stiff enough that gravity sag is about 1 mm at the hand.
+  the controllers replace between simulation segments, plus a gravity feedforward on the
+  actuation input (without it the PD arm sagged about 1 cm at the hand). No
+  inverse-dynamics controller: implicit PD in SAP is stable at 5 ms, explicit control
+  needed 1 ms steps here.
 - Camera: `RgbdSensor` on a VTK render engine (headless), color + depth + label.
 """
 
@@ -27,9 +29,9 @@ MODELS = Path(__file__).resolve().parent.parent / "models"
 PACKAGE = "dishbot_models"
 
 TABLE_CENTRE = (0.45, 0.0)          # table top spans x [-0.25, 1.15], y [-0.8, 0.8], z = 0
-DISHWASHER_XY = (-0.02, -0.64)       # centre of the dishwasher's floor
-DISHWASHER_INNER = 0.28             # inner width (m)
-DISHWASHER_WALL = 0.14              # wall height (m)
+DISHWASHER_XY = (-0.04, -0.62)       # centre of the dishwasher's floor
+DISHWASHER_INNER = 0.24             # inner width (m)
+DISHWASHER_WALL = 0.13              # wall height (m)
 
 ARM_JOINTS = ("j1", "j2", "j3", "j4", "j5", "j6")
 FINGER_JOINTS = ("finger_1", "finger_2", "finger_3")

@@ -21,7 +21,7 @@ SEED_JITTER_M = 0.001                # the seed jitters object positions by up t
 SEED_JITTER_DEG = 2.0                # ... and yaw by up to 2 degrees (so seeds differ physically)
 
 # Finger command values (rad): open, and "closed" = past any object so the torque saturates.
-FINGER_OPEN = 0.0
+FINGER_OPEN = 0.3
 FINGER_CLOSED = 1.5
 
 # The fingertip closing point goes this far above the target point (the point-cloud centroid
@@ -35,7 +35,9 @@ GRASP_MIN_Z = 0.03                   # never command the fingertips below this h
 APPROACH_HEIGHT = 0.14               # pre-grasp: this far above the grasp point
 LIFT_HEIGHT = 0.20                   # LIFT raises the object this much (issue: 15-20 cm; 20 cm
                                      # clears the view of a cup standing 12 cm behind)
-CARRY_Z = 0.36                       # grasp-point height while carrying to the dishwasher
+CARRY_Z = 0.30                       # grasp-point height while carrying to the dishwasher
+DISHWASHER_SLOTS = ((0.045, 0.045), (-0.045, -0.045), (0.045, -0.045), (-0.045, 0.045))  # offsets (m)
+RELEASE_LAYER = 0.10                 # each round of four releases goes this much higher
 RELEASE_ABOVE_FLOOR = 0.025          # lower the object to this gap above the dishwasher floor
 
 # Fault thresholds.
@@ -125,6 +127,7 @@ class DrakeWorld:
         self.label_to_object: dict[int, str] = {int(b.index()): n for n, b in self.h.bodies.items()}
         self._kinds = {o.name: o for o in scenario.objects}
         self._kin = None                   # ArmKinematics, built on first use
+        self._washed = 0                   # objects released over the dishwasher so far
         if meshcat is not None:
             self.h.visualizer.StartRecording(False)
         self.simulator.Initialize()
@@ -160,8 +163,9 @@ class DrakeWorld:
     def _location(self, name: str, X: np.ndarray) -> str:
         from scene.diagram import DISHWASHER_INNER, DISHWASHER_WALL, DISHWASHER_XY
         p = X[:3, 3]
+        # Inside the box's footprint and below 2.5 wall heights (objects heap up in it).
         if (abs(p[0] - DISHWASHER_XY[0]) < DISHWASHER_INNER / 2 and abs(p[1] - DISHWASHER_XY[1]) < DISHWASHER_INNER / 2
-                and p[2] < DISHWASHER_WALL):
+                and p[2] < 2.5 * DISHWASHER_WALL and not self._touching_fingers(name)):
             return "dishwasher"
         if p[2] < -0.03 or not (-0.25 < p[0] < 1.15 and -0.8 < p[1] < 0.8):
             return "floor"
@@ -305,13 +309,17 @@ class DrakeWorld:
             q_up = self._ik(g + [0, 0, LIFT_HEIGHT], q_grasp, yaw)
             q_put = self._ik(g + [0, 0, 0.005], q_grasp, yaw)
             if kind == "WASH":
-                dw = np.array([DISHWASHER_XY[0], DISHWASHER_XY[1], 0.0])
+                # Release spots: the four quarters of the dishwasher in turn (the robot
+                # remembers where it put things), one layer higher on each round.
+                slot, layer = self._washed % 4, self._washed // 4
+                dx, dy = DISHWASHER_SLOTS[slot]
+                dw = np.array([DISHWASHER_XY[0] + dx, DISHWASHER_XY[1] + dy, 0.0])
                 over = dw + [0, 0, CARRY_Z]
                 mid = (g + [0, 0, LIFT_HEIGHT] + over) / 2
                 mid[2] = CARRY_Z
                 q_via = self._ik(mid, q_up)
                 q_over = self._ik(over, q_via)
-                rel_z = 0.01 + RELEASE_ABOVE_FLOOR + z_g
+                rel_z = 0.01 + RELEASE_ABOVE_FLOOR + z_g + RELEASE_LAYER * min(layer, 1)
                 q_low = self._ik(dw + [0, 0, rel_z], q_over)
         except IKFailure as exc:
             return done(False, str(exc), target=target)
@@ -371,6 +379,8 @@ class DrakeWorld:
                           [T_OPEN, T_RETREAT, T_HOME])
             except IKFailure:
                 self._run([qc, self.home_q], [T_OPEN, T_HOME])
+        if kind == "WASH" and held:
+            self._washed += 1          # that spot is taken, whatever happened after the grasp
         if fault is None and kind == "WASH":
             loc = self._location(target, self._poses()[target])
             if loc != "dishwasher":

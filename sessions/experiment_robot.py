@@ -220,16 +220,21 @@ def box_plot(results: list[dict], scenes: list[int], path: Path, title: str) -> 
     plt.close(fig)
 
 
+def _num(x, digits: int = 1) -> str:
+    """A number for the table; "-" for none (no runs) or NaN."""
+    if x is None or (isinstance(x, float) and x != x):
+        return "-"
+    return f"{x:.{digits}f}"
+
+
 def table_markdown(analysis: dict) -> str:
     lines = ["| scene | Simple (here) | POMDP (here) | Simple (paper) | POMDP (paper) |",
              "| --- | ---: | ---: | ---: | ---: |"]
     for row in analysis["table"]:
-        def f(x):
-            return "-" if x is None else f"{x:.1f}"
-        lines.append(f"| #{row['scene']} | {row['simple_mean']:.1f} | {row['pomdp_mean']:.1f} | "
-                     f"{f(row['paper_simple'])} | {f(row['paper_pomdp'])} |")
+        lines.append(f"| #{row['scene']} | {_num(row['simple_mean'])} | {_num(row['pomdp_mean'])} | "
+                     f"{_num(row['paper_simple'])} | {_num(row['paper_pomdp'])} |")
     o = analysis["overall"]
-    lines.append(f"| all | {o['simple_mean']:.2f} | {o['pomdp_mean']:.2f} | | |")
+    lines.append(f"| all | {_num(o['simple_mean'], 2)} | {_num(o['pomdp_mean'], 2)} | | |")
     if analysis.get("failed_runs"):
         lines.append("")
         lines.append(f"{len(analysis['failed_runs'])} runs stopped with an error and are left out:")
@@ -238,12 +243,15 @@ def table_markdown(analysis: dict) -> str:
     mw = analysis["mann_whitney"]
     lines.append("")
     lines.append(f"Mann-Whitney U (two-sided, {o['simple_runs']} Simple and {o['pomdp_runs']} POMDP runs): "
-                 f"U = {mw['u']:.1f}, p = {mw['p_value']:.3g} (paper: p = {mw['paper_p_value']})")
+                 f"U = {_num(mw['u'])}, p = {_num(mw['p_value'], 3) if mw['p_value'] is None else format(mw['p_value'], '.3g')} "
+                 f"(paper: p = {mw['paper_p_value']})")
     pt = analysis["plan_time_per_step"]
     lines.append("")
     lines.append("Planning time per step (planner.choose + update): "
-                 + "; ".join(f"{m}: mean {v['mean_s'] * 1000:.1f} ms, median {v['median_s'] * 1000:.1f} ms, "
-                             f"max {v['max_s'] * 1000:.1f} ms (paper {v['paper_s'] * 1000:g} ms)"
+                 + "; ".join(f"{m}: mean {_num(None if v['mean_s'] is None else v['mean_s'] * 1000)} ms, "
+                             f"median {_num(None if v['median_s'] is None else v['median_s'] * 1000)} ms, "
+                             f"max {_num(None if v['max_s'] is None else v['max_s'] * 1000)} ms "
+                             f"(paper {v['paper_s'] * 1000:g} ms)"
                              for m, v in pt.items()))
     return "\n".join(lines)
 
@@ -303,7 +311,10 @@ def run_experiment(args) -> dict:
                   "boxplot": str(out / "boxplot.png"), "sessions": str(out / "sessions"),
                   "progress": str(out / "progress.log")},
     }
-    (out / "results.json").write_text(json.dumps(summary, indent=2, sort_keys=True, allow_nan=True))
+    from sessions.records import to_jsonable
+
+    summary = to_jsonable(summary, "results")  # NaN (no runs) becomes null: strict JSON
+    (out / "results.json").write_text(json.dumps(summary, indent=2, sort_keys=True))
     (out / "table.md").write_text(table_markdown(analysis) + "\n")
     box_plot(results, scenes, out / "boxplot.png",
              f"Robot experiment in simulation: {args.runs} runs per scene and method, "

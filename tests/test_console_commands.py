@@ -10,6 +10,8 @@ from console.cli import main
 @pytest.mark.parametrize("argv, expected", [
     (["console", "no-such-scene", "--env", "simulated", "--planner", "heuristic"],
      "no-such-scene: no such file or built-in world"),
+    (["console", "no-such-scene", "--env", "drake"], "no built-in scenario or file 'no-such-scene'"),
+    (["console", "--env", "simulated", "--meshcat"], "--meshcat needs the Drake environment"),
     (["console", "--env", "simulated", "--planner", "heuristic", "--record", "/no/such/dir/s.mcap"],
      "--record /no/such/dir/s.mcap: the folder /no/such/dir does not exist"),
     (["console", "--env", "simulated", "--planner", "nope"], "unknown planner 'nope'"),

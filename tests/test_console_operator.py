@@ -258,3 +258,46 @@ async def test_a_planner_error_is_a_message_not_a_crash(tmp_path):
         await pilot.press("a")
         await pilot.pause()
         assert "no plan to approve" in app.query_one("#log").lines_text[-1]
+
+
+@run_async
+async def test_keys_while_the_robot_moves_are_refused_visibly(tmp_path):
+    app, _ = make_app(tmp_path)
+    env = app.episode.env
+    gate = threading.Event()
+    execute = env.execute
+
+    def slow_execute(action):  # the robot takes its time
+        assert gate.wait(10), "test never opened the gate"
+        return execute(action)
+
+    env.execute = slow_execute
+    async with app.run_test(size=SIZE) as pilot:
+        await settle(app, pilot)
+        await pilot.press("a")
+        await pilot.pause()
+        assert app.busy.startswith("acting")
+        await pilot.press("a")  # a double tap must not approve the next, unseen plan
+        await pilot.press("o")
+        await pilot.pause()
+        log = app.query_one("#log").lines_text
+        assert any("approve refused: the robot is moving" in line for line in log)
+        assert any("override refused: the robot is moving" in line for line in log)
+        gate.set()
+        await settle(app, pilot)
+        assert len(app.records) == 1 and app.queued is None and app.decision is not None
+
+
+@run_async
+async def test_every_panel_has_room_at_80x24(tmp_path):
+    app, _ = make_app(tmp_path, world="dirty-behind-clean")
+    async with app.run_test(size=(80, 24)) as pilot:
+        await settle(app, pilot)
+        assert not app.query_one("#too-small").display
+        for panel in ("#camera", "#status", "#plan", "#belief", "#log", "#reward"):
+            region = app.query_one(panel).region
+            assert region.height >= 3 and region.width >= 20, (panel, region)
+            assert region.right <= 80 and region.bottom <= 23, (panel, region)  # footer below
+        # both objects' rows are visible in the belief table
+        table = app.query_one("#belief")
+        assert table.row_count == 2 and table.region.height >= table.row_count + 3

@@ -126,3 +126,23 @@ async def test_replay_shows_the_recorded_camera_frame(recorded):
         styles = [seg.style for seg in strip if seg.text.strip()]
         assert styles[0].color.triplet == (255, 0, 0)
         assert styles[-1].color.triplet == (0, 0, 0)
+        panel = camera.size
+        await pilot.press("z")  # zoom: the camera takes the screen
+        await pilot.pause()
+        assert app.screen.maximized is camera and camera.size.width > panel.width
+        await pilot.press("z")
+        await pilot.pause()
+        assert app.screen.maximized is None and camera.size == panel
+
+
+@run_async
+async def test_replay_of_a_cut_file_says_so(recorded):
+    import dataclasses
+
+    session = dataclasses.replace(read_session(recorded), warnings=["the file ends in the middle"],
+                                  complete=False, summary=None)
+    app = ReplayApp(session)
+    async with app.run_test(size=SIZE) as pilot:
+        await pilot.pause()
+        log = app.query_one("#log").lines_text
+        assert "(incomplete file)" in log[0] and "the file ends in the middle" in log[1]

@@ -40,3 +40,12 @@ def test_act_json_reports_outcomes_and_objects(capsys):
     assert data["steps"][0]["ok"], data["steps"][0]["reason"]
     where = {o["name"]: o["location"] for o in data["objects"]}
     assert where == {"cup1": "dishwasher", "cup2": "table"}
+
+
+@pytest.mark.slow
+def test_bench_sim_quick_json_keys(capsys):
+    assert main(["bench", "sim", "--quick", "--json"]) == 0
+    data = json.loads(capsys.readouterr().out)
+    for key in ("realtime_factor", "wash_wall_s", "lift_wall_s", "render_s"):
+        assert data[key] > 0, key
+    assert data["wash_ok"] == 1 and data["lift_ok"] == 1

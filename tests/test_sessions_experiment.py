@@ -102,3 +102,12 @@ def test_run_job_catches_an_episode_error(tmp_path):
     job = make_jobs([1], 1, tmp_path, env="simulated", source="no-such-world")[0]
     result = run_job(job)
     assert result["total_reward"] is None and "no-such-world" in result["error"]
+
+
+def test_table_of_an_experiment_without_results():
+    from sessions.records import to_jsonable
+
+    a = to_jsonable(analyse([{"scene": 1, "run": 1, "method": "pomdp", "total_reward": None,
+                              "plan_s_per_step": [], "session": "x", "error": "E: x"}], [1]))
+    text = table_markdown(a)
+    assert "| #1 | - | - | -9.1 | 11.6 |" in text and "1 runs stopped" in text

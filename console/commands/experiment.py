@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import importlib
 import json
+import sys
 
 HELP = ("run the paper's experiments: robot (section 4.2, in the Drake world), "
         "simulated (section 4.1, the simulated dynamics)")
@@ -90,4 +91,9 @@ def run(args) -> int:
         print(json.dumps(result, indent=2, sort_keys=True))
     else:
         print(module.format_result(result))
+    failed = result.get("failed_runs") or []
+    if failed:
+        print(f"dishbot experiment: {len(failed)} runs stopped with an error (see the table); "
+              "exit status 1", file=sys.stderr)
+        return 1
     return 0

@@ -86,6 +86,7 @@ class CameraView(Widget):
     DEFAULT_CSS = """
     CameraView { height: 1fr; }
     """
+    ALLOW_MAXIMIZE = True  # the console's `z` key shows it on the whole screen
 
     def __init__(self, *, id: str | None = None, classes: str | None = None) -> None:
         super().__init__(id=id, classes=classes)

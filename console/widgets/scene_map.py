@@ -81,6 +81,7 @@ class SceneMap(Static):
     DEFAULT_CSS = """
     SceneMap { height: 1fr; }
     """
+    ALLOW_MAXIMIZE = True  # the console's `z` key shows it on the whole screen
 
     def __init__(self, **kw) -> None:
         super().__init__("", **kw)

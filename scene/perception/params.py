@@ -53,8 +53,8 @@ class PerceptionParams:
     min_height: float = 0.006           # below: the table itself (and noise)
     max_height: float = 0.15            # above: the arm, the hand and a lifted object
     # organised Euclidean clustering: neighbours closer than abs + rel * depth are connected
-    cluster_abs: float = 0.006
-    cluster_rel: float = 0.012
+    cluster_abs: float = 0.004
+    cluster_rel: float = 0.006
     min_cluster_pixels: int = 120       # at 640x480
     max_object_extent: float = 0.30     # wider (in x or y) is not a graspable object
     # occlusion
