@@ -119,6 +119,19 @@ def time_planner(name: str, world: WorldModel, params: dict, steps: int, seed: i
     return out
 
 
+PLANNER_SOURCES = ("pgi.py", "policy_graph.py", "pomdp.py", "model.py", "simulation.py")
+
+
+def code_version(names=PLANNER_SOURCES + ("pomcp.py", "heuristics.py")) -> dict:
+    """sha256 (first 12 hex digits) of the planning sources the numbers depend on."""
+    import hashlib
+    from pathlib import Path
+
+    here = Path(__file__).parent
+    return {name: hashlib.sha256((here / name).read_bytes()).hexdigest()[:12]
+            for name in names if (here / name).exists()}
+
+
 def _median(xs) -> float | None:
     return float(statistics.median(xs)) if xs else None
 
@@ -192,6 +205,8 @@ def run_bench(args) -> dict:
         "seed": seed,
         "machine": {"cpus": os.cpu_count(), "python": platform.python_version(),
                     "numpy": np.__version__, "platform": platform.platform()},
+        "code": code_version(),
+        "load_average": list(os.getloadavg()),
         "bench_s": time.perf_counter() - t_start,
     }
 

@@ -53,6 +53,7 @@ output directory on another machine may calibrate a different count); pass
 from __future__ import annotations
 
 import csv
+import functools
 import hashlib
 import io
 import json
@@ -85,7 +86,7 @@ HEURISTIC_CHUNK = 50  # heuristic runs take milliseconds: send them to workers i
 KEY_COLUMNS = ["config", "world_sha", "scenario", "method", "horizon", "width", "particles",
                "simulations", "seed", "steps", "run"]
 RESULT_COLUMNS = ["env_seed", "planner_seed", "total_reward", "n_steps", "actions",
-                  "in_dishwasher", "dirty_on_table", "clean_in_dishwasher"]
+                  "in_dishwasher", "dirty_on_table", "clean_in_dishwasher", "code"]
 RUN_COLUMNS = KEY_COLUMNS + RESULT_COLUMNS
 TIMING_COLUMNS = KEY_COLUMNS + ["wall_s", "plan_s_total", "plan_s_median", "plan_s_max", "plan_s_steps"]
 
@@ -330,6 +331,7 @@ def run_chunk(chunk: dict) -> list[dict]:
     Pure: the rows depend only on the chunk (timings aside). Returns one dict per task
     holding the RUN_COLUMNS and TIMING_COLUMNS values."""
     world = WorldModel.from_json(chunk["world"], source=chunk["config"])
+    code = planning_sha()
     rows = []
     for fields in chunk["tasks"]:
         t = Task(**fields)
@@ -347,7 +349,7 @@ def run_chunk(chunk: dict) -> list[dict]:
             actions=" ".join(s["action"] for s in res.steps),
             in_dishwasher=" ".join(res.final["in_dishwasher"]),
             dirty_on_table=" ".join(res.final["dirty_on_table"]),
-            clean_in_dishwasher=" ".join(res.final["clean_in_dishwasher"]),
+            clean_in_dishwasher=" ".join(res.final["clean_in_dishwasher"]), code=code,
             wall_s=f"{wall:.6f}", plan_s_total=f"{plan.sum():.6f}",
             plan_s_median=f"{float(np.median(plan)) if plan.size else 0.0:.6f}",
             plan_s_max=f"{plan.max() if plan.size else 0.0:.6f}",
@@ -863,19 +865,27 @@ def format_result(result: dict) -> str:
             f"wall time {result['wall_s']:.1f} s\nfiles: " + ", ".join(result["files"]))
 
 
+NOT_CODE = {"experiments.py", "bench.py", "stats.py"}  # sources that do not change a run's result
+
+
+@functools.lru_cache(maxsize=None)
 def planning_sha() -> str:
-    """A hash of the planning package's sources: which code made the results (provenance
-    only; it is not part of the CSV key, so editing a comment does not rerun anything)."""
+    """A hash of the planning sources that determine a run (the `code` column of runs.csv).
+
+    Provenance, not part of the key: resuming after a code change reuses the old rows, and
+    the results then carry a warning that they mix code versions (delete runs.csv or use a
+    new --out to run everything with the new code). Computed once per process, when its
+    first task runs (about when the planner modules are imported)."""
     h = hashlib.sha256()
     for path in sorted(Path(__file__).parent.glob("*.py")):
-        h.update(path.name.encode() + b"\0" + path.read_bytes())
-    return h.hexdigest()[:16]
+        if path.name not in NOT_CODE:
+            h.update(path.name.encode() + b"\0" + path.read_bytes())
+    return h.hexdigest()[:12]
 
 
 def run_spec(spec: ExperimentSpec, *, progress: bool = True, log: Callable[[str], None] = lambda s: None) -> dict:
     """Run (or resume) an experiment; returns the JSON object of `--json`."""
     t0 = time.perf_counter()
-    code = planning_sha()
     if spec.executor == "dask":
         check_scheduler_address(spec.scheduler)
         connect_dask(spec.scheduler, spec.connect_timeout_s).close()  # fail before any work
@@ -918,17 +928,24 @@ def run_spec(spec: ExperimentSpec, *, progress: bool = True, log: Callable[[str]
                                        "study", "scenario")} for e in results],
         "wall_s": wall,
         "tasks": len(task_keys), "ran": ran, "reused": len(task_keys) - ran,
-        "seed": spec.seed, "out": str(spec.out), "planning_sha": code,
+        "seed": spec.seed, "out": str(spec.out),
         "files": [str(spec.out / n) for n in ("runs.csv", "timings.csv", "results.md", "results.json")]
                  + [str(p) for p in plots],
         "pomcp_simulations": {str(h): n for h, n in (calibration or {}).items()},
         "claims": claim_items,
         "warnings": [],
     }
-    if planning_sha() != code:
-        obj["warnings"].append("the planning package's sources changed during the run: runs made before and "
-                               "after the change may come from different code")
-        log("warning: " + obj["warnings"][-1])
+    codes = sorted({store.rows[k]["code"] for k in task_keys if k in store.rows})
+    if len(codes) > 1:
+        obj["warnings"].append(f"the runs in these tables come from {len(codes)} versions of the planning code "
+                               f"(code column of runs.csv: {', '.join(codes)}); delete runs.csv or use a new "
+                               f"--out to run everything with the current code")
+    obj["code"] = codes
+    for w in obj["warnings"]:
+        log("warning: " + w)
+    if obj["warnings"]:
+        with open(spec.out / "results.md", "a") as f:
+            f.write("".join(f"\n**Warning**: {w}.\n" for w in obj["warnings"]))
     (spec.out / "results.json").write_text(json.dumps(obj, indent=2) + "\n")
     return obj
 

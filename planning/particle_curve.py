@@ -16,11 +16,12 @@ Outputs in `--out`: `particles.csv` (one row per world and count), `particles.ru
 recommendation). The rewards are deterministic for the seed whatever `--workers`; the
 times depend on the machine.
 
-Recommendation rule (stated in particles.md): the smallest count whose paired difference
-to the largest count is not significantly negative (95% interval reaching 0) and at most
-`MARGIN` (0.5 reward) below it on every world, and whose online step on eight-cups meets
-the 0.25 s target. The margin keeps "no significant loss" from meaning only "too few runs
-to tell".
+Recommendation rule (stated in particles.md): the smallest count that no larger count beats,
+on any world, by a paired difference that is both significant (95% interval above 0) and
+relevant (mean gain above `MARGIN`, 0.5 reward), if its online step on eight-cups meets the
+0.25 s target. Comparing with every larger count keeps a dip at one count (the curve is noisy
+at 100 runs) from deciding; the margin keeps a tiny but significant gain on a small world
+from forcing a much slower planner.
 """
 
 from __future__ import annotations
@@ -58,7 +59,8 @@ def _run_chunk(task: dict) -> list[dict]:
         env_seed, plan_seed = run_seeds(task["seed"], r)
         planner = make_planner("pomdp", horizon=task["horizon"], width=task["width"], particles=task["particles"])
         res = run_episode(world, planner, env_seed, plan_seed, steps=task["steps"])
-        out.append({"world": task["label"], "world_sha": task["world_sha"], "particles": task["particles"],
+        out.append({"world": task["label"], "world_sha": task["world_sha"], "code_sha": task["code_sha"],
+                    "particles": task["particles"],
                     "seed": task["seed"], "horizon": task["horizon"], "width": task["width"],
                     "episode_steps": task["steps"], "run": r,
                     "total_reward": float(res.total_reward), "steps": len(res.steps)})
@@ -102,7 +104,7 @@ def parse_args(argv=None) -> argparse.Namespace:
     return args
 
 
-RUN_FIELDS = ("world", "world_sha", "particles", "seed", "horizon", "width", "episode_steps", "run",
+RUN_FIELDS = ("world", "world_sha", "code_sha", "particles", "seed", "horizon", "width", "episode_steps", "run",
               "total_reward", "steps")
 
 
@@ -114,7 +116,8 @@ def _world_sha(world: WorldModel) -> str:
 
 
 def _run_key(r: dict) -> tuple:
-    return (str(r["world"]), str(r["world_sha"]), int(r["particles"]), int(r["seed"]), int(r["horizon"]),
+    return (str(r["world"]), str(r["world_sha"]), str(r["code_sha"]), int(r["particles"]), int(r["seed"]),
+            int(r["horizon"]),
             int(r["width"]), int(r["episode_steps"]), int(r["run"]))
 
 
@@ -124,32 +127,39 @@ def _read_runs(path: Path) -> list[dict]:
     with path.open(newline="") as f:
         rows = list(csv.DictReader(f))
     if rows and set(RUN_FIELDS) - set(rows[0]):
-        raise UsageError(f"{path}: not a particle-curve runs file (columns {sorted(rows[0])}); remove it or drop --resume")
+        raise UsageError(f"{path}: not a particle-curve runs file (columns {sorted(rows[0])});"
+                         " remove it or drop --resume")
     return [{**r, "particles": int(r["particles"]), "seed": int(r["seed"]), "horizon": int(r["horizon"]),
              "width": int(r["width"]), "episode_steps": int(r["episode_steps"]), "run": int(r["run"]),
              "total_reward": float(r["total_reward"]), "steps": int(r["steps"])} for r in rows]
 
 
 def run_curve(args, log=lambda s: None) -> dict:
-    from planning.bench import time_planner
+    from planning.bench import PLANNER_SOURCES, code_version, time_planner
     from planning.simulation import Progress
 
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
-    runs_path = out / "particles.runs.csv"
     worlds = {}
     for item in args.world_list:
         w = load_world(item)
         worlds[w.name if not item.endswith(".json") else Path(item).stem] = w
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    runs_path = out / "particles.runs.csv"
     shas = {label: _world_sha(w) for label, w in worlds.items()}
+    import planning.pgi  # noqa: F401  loaded once here: the forked workers and the timing share this version
+
+    code_at_start = code_version(PLANNER_SOURCES)
+    code_sha = _digest(code_at_start)
     have = {_run_key(r): r for r in _read_runs(runs_path)} if args.resume else {}
     tasks = []
     for label, w in worlds.items():
         for p in args.counts:
             todo = [r for r in range(args.runs)
-                    if (label, shas[label], p, args.seed, args.horizon, args.width, args.steps, r) not in have]
+                    if (label, shas[label], code_sha, p, args.seed, args.horizon, args.width, args.steps, r)
+                    not in have]
             for i in range(0, len(todo), CHUNK):
-                tasks.append({"label": label, "world": w.to_json(), "world_sha": shas[label], "particles": p,
+                tasks.append({"label": label, "world": w.to_json(), "world_sha": shas[label], "code_sha": code_sha,
+                              "particles": p,
                               "seed": args.seed, "runs": todo[i:i + CHUNK], "horizon": args.horizon,
                               "width": args.width, "steps": args.steps, "cost": p * len(w.objects)})
     tasks.sort(key=lambda t: -t["cost"])  # the longest first: the workers finish together
@@ -174,7 +184,10 @@ def run_curve(args, log=lambda s: None) -> dict:
         for t in tasks:
             keep(_run_chunk(t))
     else:
-        with ProcessPoolExecutor(max_workers=args.workers) as ex:
+        import multiprocessing
+
+        ctx = multiprocessing.get_context("fork") if "fork" in multiprocessing.get_all_start_methods() else None
+        with ProcessPoolExecutor(max_workers=args.workers, mp_context=ctx) as ex:
             for res in ex.map(_run_chunk, tasks):
                 keep(res)
     bar.close()
@@ -194,7 +207,7 @@ def run_curve(args, log=lambda s: None) -> dict:
 
     rows = sorted((r for r in have.values() if r["seed"] == args.seed and r["horizon"] == args.horizon
                    and r["width"] == args.width and r["episode_steps"] == args.steps
-                   and r["world"] in worlds and r["world_sha"] == shas[r["world"]]
+                   and r["world"] in worlds and r["world_sha"] == shas[r["world"]] and r["code_sha"] == code_sha
                    and r["particles"] in args.counts and r["run"] < args.runs),
                   key=lambda r: (r["world"], r["particles"], r["run"]))
     points = []
@@ -214,35 +227,54 @@ def run_curve(args, log=lambda s: None) -> dict:
                                                         if r["world"] == label and r["particles"] == p])),
                            "online_step_s_median": tm["online_step_s_median"], "offline_init_s": tm["offline_init_s"],
                            "timed_steps": len(tm["online_step_s"])})
-    rec = recommend(points, list(worlds), args.counts)
-    return {"code": _code_version(), "points": points, "rows": rows, "recommended": rec, "episodes_s": episodes_s,
+    pairs = pairwise(rows, list(worlds), args.counts, args.seed)
+    rec = recommend(pairs, points, list(worlds), args.counts)
+    code_at_end = code_version(PLANNER_SOURCES)
+    if code_at_end != code_at_start:
+        log(f"warning: planner sources changed during the run (start {code_at_start}, end {code_at_end});"
+            " the results are those of the version at the start")
+    return {"code": code_at_start, "code_changed_during_run": code_at_end != code_at_start, "pairs": pairs,
+            "points": points, "rows": rows, "recommended": rec, "episodes_s": episodes_s,
             "load_average_during_timing": [round(x, 2) for x in (*load_before, *load_after)],
             "worlds": list(worlds), "args": {k: getattr(args, k) for k in
                                              ("runs", "steps", "horizon", "width", "seed", "workers", "timing_steps")},
             "counts": list(args.counts)}
 
 
-def _code_version() -> dict:
-    """sha256 (first 12 hex digits) of the planner's source files the curve depends on."""
+def _digest(code: dict) -> str:
     import hashlib
 
-    here = Path(__file__).parent
-    return {name: hashlib.sha256((here / name).read_bytes()).hexdigest()[:12]
-            for name in ("pgi.py", "policy_graph.py", "pomdp.py", "model.py", "simulation.py")
-            if (here / name).exists()}
+    return hashlib.sha256(json.dumps(code, sort_keys=True).encode()).hexdigest()[:12]
 
 
-def recommend(points: list[dict], worlds: list[str], counts) -> int | None:
-    """The smallest count not significantly (nor by more than MARGIN) worse than the largest on
-    every world, whose online step on eight-cups (or the first world) meets the target."""
+def pairwise(rows: list[dict], worlds: list[str], counts, seed: int) -> list[dict]:
+    """Paired differences (bootstrap 95% interval) of every larger count Q over every count P, per world."""
+    out = []
+    for label in worlds:
+        by = {}
+        for r in rows:
+            if r["world"] == label:
+                by.setdefault(int(r["particles"]), {})[int(r["run"])] = float(r["total_reward"])
+        cs = sorted(c for c in counts if c in by)
+        for i, p in enumerate(cs):
+            for q in cs[i + 1:]:
+                runs = sorted(set(by[p]) & set(by[q]))
+                m, lo, hi = bootstrap_ci([by[q][k] - by[p][k] for k in runs], seed=seed)
+                out.append({"world": label, "particles": p, "larger": q, "gain": m,
+                            "gain_ci_low": lo, "gain_ci_high": hi})
+    return out
+
+
+def recommend(pairs: list[dict], points: list[dict], worlds: list[str], counts) -> int | None:
+    """The smallest count that no larger count beats, on any world, by a difference that is both
+    significant (paired 95% interval above 0) and relevant (mean gain above MARGIN); None if its
+    online step on eight-cups (or the first world) misses the target."""
+    counts = sorted(counts)
+    rec = next(p for p in counts
+               if not any(e["particles"] == p and e["gain_ci_low"] > 0 and e["gain"] > MARGIN for e in pairs))
     timed = "eight-cups" if "eight-cups" in worlds else worlds[0]
-    for p in counts:
-        pts = [e for e in points if e["particles"] == p]
-        ok = all(e["diff_ci_high"] >= 0 and e["diff_vs_max"] >= -MARGIN for e in pts)
-        step = next(e["online_step_s_median"] for e in pts if e["world"] == timed)
-        if ok and step is not None and step <= TARGET_STEP_S:
-            return p
-    return None
+    step = next(e["online_step_s_median"] for e in points if e["world"] == timed and e["particles"] == rec)
+    return rec if step is not None and step <= TARGET_STEP_S else None
 
 
 def write_outputs(result: dict, out: Path, command: str) -> list[Path]:
@@ -296,7 +328,7 @@ def plot(result: dict, path: Path) -> None:
         ax.plot([p["particles"] for p in e], [p["online_step_s_median"] for p in e], marker="o", label=label)
     ax.axhline(TARGET_STEP_S, color="grey", ls="--", lw=1, label=f"target {TARGET_STEP_S} s")
     ax.set_xscale("log")
-    ax.set_yscale("log")
+    ax.set_ylim(0, None)
     ax.set_xticks(result["counts"], [str(v) for v in result["counts"]])
     ax.xaxis.set_minor_formatter(NullFormatter())
     ax.set_xlabel("particles")
@@ -333,6 +365,8 @@ def markdown(result: dict, command: str) -> str:
         " other work, so the step times are upper bounds; planner"
         " source sha256 prefixes: " + ", ".join(f"`{k}` {v}" for k, v in result["code"].items()) + ").",
         "",
+        *(["**Warning: the planner's source files changed during this run; the results are those of the"
+            " version loaded at its start (the hashes above).**", ""] if result.get("code_changed_during_run") else []),
         "![reward and step time against particles](particles.png)",
         "",
         "| world | particles | mean reward | 95% CI | difference to the largest count | 95% CI | mean steps | online step (s) | offline init (s) |",
@@ -348,9 +382,29 @@ def markdown(result: dict, command: str) -> str:
         "",
         "## Recommendation",
         "",
-        "Rule: the smallest count whose paired difference to the largest count is not significantly"
-        f" negative (its 95% interval reaches 0) and at most {MARGIN} below it on every world, and whose"
-        f" online step on eight-cups meets the {TARGET_STEP_S} s target.",
+        "Rule: the smallest count that no larger count beats, on any world, by a paired difference that is"
+        f" both significant (95% interval above 0) and relevant (mean gain above {MARGIN} reward, a tenth of"
+        " one dirty cup's penalty), provided its online step on eight-cups meets the"
+        f" {TARGET_STEP_S} s target. Comparing with every larger count, not only the largest, keeps a dip at one"
+        " count from deciding; the margin keeps tiny but significant gains on the small world from forcing"
+        " a much slower planner.",
+        "",
+        "Significant gains of a larger count (paired, 95% interval above 0):",
+        "",
+        *([f"- {e['world']}: {e['larger']} over {e['particles']}: {e['gain']:+.2f}"
+           f" [{e['gain_ci_low']:+.2f}, {e['gain_ci_high']:+.2f}]" for e in result.get("pairs", [])
+           if e["gain_ci_low"] > 0] or ["- none"]),
+        "",
+        "Significant losses of a larger count (paired, 95% interval below 0; a dip the rule looks past when"
+        " a smaller count is not beaten):",
+        "",
+        *([f"- {e['world']}: {e['larger']} under {e['particles']}: {e['gain']:+.2f}"
+           f" [{e['gain_ci_low']:+.2f}, {e['gain_ci_high']:+.2f}]" for e in result.get("pairs", [])
+           if e["gain_ci_high"] < 0] or ["- none"]),
+        "",
+        "Neighbouring counts differ by about 1 reward at most once the curve flattens: at the edge of what"
+        " 100 paired runs resolve (the intervals above), so the choice between counts on the plateau rests on"
+        " the step time as much as on the reward.",
         "",
         (f"Result of the rule: **{rec} particles**." if rec is not None else
          "Result of the rule: no count satisfies it."),
@@ -365,6 +419,10 @@ def render(out: Path) -> int:
     if not path.exists():
         raise UsageError(f"{path}: no such file (run the curve first)")
     result = json.loads(path.read_text())
+    rows = _read_runs(out / "particles.runs.csv")
+    result["pairs"] = pairwise(rows, result["worlds"], result["counts"], result["args"]["seed"])
+    result["recommended"] = recommend(result["pairs"], result["points"], result["worlds"], result["counts"])
+    path.write_text(json.dumps(result, indent=2, sort_keys=True) + "\n")
     plot(result, out / "particles.png")
     (out / "particles.md").write_text(markdown(result, result["command"]))
     print(f"wrote {out / 'particles.png'}, {out / 'particles.md'}")

@@ -37,10 +37,17 @@ Choices where the POMCP paper or the project's spec is silent (all parameters):
 - Rollout policy `random` (default): uniformly random among the legal actions (FINISH,
   LIFT and WASH of objects on the table). `finish` ends the rollout at once (the leaf is
   valued by the terminal penalty, as if the episode ended there).
-- UCB1 with exploration constant `exploration` (default 5.0, about the reward scale of
-  one WASH); untried legal actions first, in random order. The chosen action is the root
-  action with the highest mean return (ties to the lower action index); its value is the
-  Decision's value.
+- UCB1 with exploration constant `exploration` (default 10.0, about the spread of one WASH's
+  rewards, +5 / -10); untried legal actions first, in random order. The chosen action is
+  the root action with the highest mean return (ties to the lower action index); its value
+  is the Decision's value. Measured (60 paired runs per setting, 2000 simulations, seed 0):
+  on eight-cups c = 5 / 10 / 20 with random rollouts gave 9.7 / 9.5 / 8.1 mean total reward
+  and with `finish` rollouts 10.2 / 9.9 / 8.0 (differences to c = 5 random within +-1.8, only
+  c = 20 about significantly worse); on dirty-behind-clean all settings gave -3.2 to -3.35.
+  The mean-return backup makes UCT slow to find a narrow good branch: on dirty-behind-clean
+  the exact optimum LIFT:front is found reliably only from about 20 000 simulations (2000 are
+  not enough, so POMCP there mostly FINISHes); a clean cup hiding two (tests) needs c = 20
+  and ~60 000.
 - Budget: `simulations` (default `DEFAULT_SIMULATIONS` when there is no time budget) and/or
   `time_budget_s` (wall time of the search in `choose`; checked after each batch, at
   least one batch runs). With a simulation count alone the search is deterministic for

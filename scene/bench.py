@@ -127,7 +127,7 @@ def grasp_rates(trials: int = 10, noise_mm: float = 5.0, seed: int = 0, cases=No
             r = w.execute("WASH", _noisy(w, "cup1", rng, noise_mm))
             ok += r.ok
             if not r.ok:
-                kind = re.sub(r"\d+(\.\d+)?", "N", r.reason)   # group "stopped 6 cm short" etc.
+                kind = re.sub(r"(?<![A-Za-z_])\d+(\.\d+)?", "N", r.reason)   # group "stopped 6 cm short" etc.
                 reasons[kind] = reasons.get(kind, 0) + 1
         out[label] = {"success": ok, "trials": trials, "rate": ok / trials, "failures": reasons}
     return out

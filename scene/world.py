@@ -24,9 +24,12 @@ SEED_JITTER_DEG = 2.0                # ... and yaw by up to 2 degrees (so seeds 
 FINGER_OPEN = 0.3
 FINGER_CLOSED = 1.5
 
-# The fingertip closing point goes this far above the target point (the point-cloud centroid
-# of a standing cup lies near its mid-height; this puts the fingers 2-3 cm below the rim).
-GRASP_ABOVE_TARGET = -0.02
+# The grasp point (where the closed distal links press) goes this far above the target point:
+# 0 = the paper's "close the fingers around the centroid". The camera sees an object's top
+# and near side, so the centroid lies high: for a standing cup about 7.5 cm up (the tapered
+# wall wedges it into the hand), for a cup lying on its side above its axis, where the squeeze
+# pushes it down and out of the fingers - which is why lying cups are harder to grasp.
+GRASP_ABOVE_TARGET = 0.0
 # The camera sees only the near side of an object, so the centroid of its points lies about
 # this far nearer the camera than the object's axis (1.9 cm measured for a cup seen from the
 # default camera): the hand's axis goes this far behind the centroid, away from the camera.
@@ -44,7 +47,7 @@ RELEASE_ABOVE_FLOOR = 0.025          # lower the object to this gap above the di
 KNOCK_MOVE_M = 0.02                  # a neighbour moved more than this: knocked
 TIP_DEG = 30.0                       # an object leaning more than this from its start: tipped
 BLOCKED_M = 0.02                     # the hand ended the descent this far from its goal: blocked
-DIVERGE_V = 20.0                     # any generalized velocity above this: diverging
+DIVERGE_V = 200.0                    # any generalized velocity above this (m/s, rad/s): diverging
 
 # Segment durations (s).
 T_APPROACH, T_DESCEND, T_CLOSE, T_RAISE = 1.6, 1.0, 0.6, 0.9
@@ -284,9 +287,12 @@ class DrakeWorld:
             return done(True, "finished")
         if kind not in ("LIFT", "WASH"):
             raise ValueError(f"unknown action kind {kind!r}")
-        if target_xyz is None or len(target_xyz) != 3 or not np.all(np.isfinite(target_xyz)):
+        try:
+            t = np.asarray(target_xyz, dtype=float).reshape(-1)
+        except (TypeError, ValueError):
+            t = np.empty(0)
+        if target_xyz is None or t.shape != (3,) or not np.all(np.isfinite(t)):
             return done(False, f"no valid target point ({target_xyz!r})")
-        t = np.asarray(target_xyz, float)
         target = self._nearest_object(t)
         before = self._poses()
         z_g = max(t[2] + GRASP_ABOVE_TARGET, GRASP_MIN_Z)
@@ -310,7 +316,7 @@ class DrakeWorld:
             q_put = self._ik(g + [0, 0, 0.005], q_grasp, yaw)
             if kind == "WASH":
                 # Release spots: the four quarters of the dishwasher in turn (the robot
-                # remembers where it put things), one layer higher on each round.
+                # remembers where it put things); from the fifth on, one layer higher.
                 slot, layer = self._washed % 4, self._washed // 4
                 dx, dy = DISHWASHER_SLOTS[slot]
                 dw = np.array([DISHWASHER_XY[0] + dx, DISHWASHER_XY[1] + dy, 0.0])
@@ -375,10 +381,11 @@ class DrakeWorld:
             try:
                 gp = self._grasp_point()
                 q_ret = self._ik(gp + [0, 0, 0.12], self._with_fingers(self.h.command.hold, FINGER_OPEN))
-                self._run([self._with_fingers(self.h.command.hold, FINGER_OPEN), q_ret, self.home_q],
-                          [T_OPEN, T_RETREAT, T_HOME])
-            except IKFailure:
-                self._run([qc, self.home_q], [T_OPEN, T_HOME])
+                back = self._run([self._with_fingers(self.h.command.hold, FINGER_OPEN), q_ret, self.home_q],
+                                 [T_OPEN, T_RETREAT, T_HOME])
+            except IKFailure:   # no straight retreat: open and go home in joint space
+                back = self._run([qc, self.home_q], [T_OPEN, T_HOME])
+            fault = fault or back
         if kind == "WASH" and held:
             self._washed += 1          # that spot is taken, whatever happened after the grasp
         if fault is None and kind == "WASH":

@@ -129,6 +129,10 @@ class DrakeEnvironment:
         self._world, repaired = self._tracker_world()
         after_report = step_report.reports[-1] if step_report.reports else None
         self.frame_png, draw_s = _timed(self._annotate, frame, after_report)
+        lifted_png = None
+        if lifted and action.kind == "LIFT" and step_report.reports:  # reports[0]: the lifted frame
+            lifted_png, lifted_draw_s = _timed(self._annotate, lifted[0], step_report.reports[0])
+            draw_s += lifted_draw_s
         truth_after = self.sim.ground_truth()
 
         reward, washed = self._reward(action, truth_before, truth_after)
@@ -152,6 +156,7 @@ class DrakeEnvironment:
             "truth": [o.to_json() for o in truth_after],
             "tracked": self.track_truth(truth_after),
             "frame_png": self.frame_png,
+            "lifted_png": lifted_png,
             "timing": {"sim_wall_s": float(outcome.wall_s), "sim_s": float(outcome.sim_s),
                        "render_s": render_s, "perceive_s": perceive_s, "draw_s": draw_s},
         }

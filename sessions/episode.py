@@ -25,7 +25,7 @@ __all__ = ["Episode", "StepRecord", "decision_json"]
 
 # Keys of StepResult.info that the episode takes out of `info` into the record's own fields
 # (or drops: the raw frame is large and not JSON; the annotated PNG is kept as frame_png).
-_INFO_TAKEN = ("frame", "frame_png", "timing", "fault")
+_INFO_TAKEN = ("frame", "frame_png", "lifted_png", "timing", "fault")
 
 
 def decision_json(decision: Any) -> dict | None:
@@ -142,6 +142,7 @@ class Episode:
         info = dict(result.info or {})
         env_timing = info.get("timing") or {}
         frame_png = info.get("frame_png")
+        lifted_png = info.get("lifted_png")
         fault = info.get("fault")
         for key in _INFO_TAKEN:
             info.pop(key, None)
@@ -167,6 +168,7 @@ class Episode:
             info=info,
             total_reward=self.total_reward,
             done=done,
+            lifted_png=lifted_png,
         )
         self.world = world_after
         self.decision = None
@@ -185,6 +187,14 @@ class Episode:
             if on_step is not None:
                 on_step(record)
         return self.records
+
+    def timing_totals(self) -> dict[str, float]:
+        """Each timing key summed over the finished steps (seconds)."""
+        totals: dict[str, float] = {}
+        for r in self.records:
+            for k, v in r.timing.items():
+                totals[k] = totals.get(k, 0.0) + float(v)
+        return totals
 
     # ---- the end -----------------------------------------------------------------------
     def final_summary(self) -> dict:

@@ -99,10 +99,7 @@ def _run_job(job: Job) -> dict:
                            command=f"dishbot experiment robot (scene {job.scene}, run {job.run + 1})")
     with episode:
         episode.run_auto()
-    timing: dict[str, float] = {}
-    for r in episode.records:
-        for k, v in r.timing.items():
-            timing[k] = timing.get(k, 0.0) + float(v)
+    timing = episode.timing_totals()
     plan_per_step = [r.timing.get("plan_s", 0.0) + r.timing.get("update_s", 0.0)
                      for r in episode.records]
     return {
@@ -115,6 +112,7 @@ def _run_job(job: Job) -> dict:
         "final": episode.final_summary(),
         "plan_s_per_step": plan_per_step,
         "timing_s": timing,
+        "timing_init_s": dict(getattr(episode.env, "init_timing", {}) or {}),
         "wall_s": time.perf_counter() - t0,
     }
 

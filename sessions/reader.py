@@ -177,6 +177,7 @@ def read_session(path: str) -> Session:
         raise SessionError(path, "/meta", problem)
 
     frames: dict[int, bytes] = {}
+    lifted_frames: dict[int, bytes] = {}
     raw_steps: list[dict] = []
     summary: dict | None = None
     for channel, msg in messages:
@@ -190,16 +191,16 @@ def read_session(path: str) -> Session:
         problem = check(value, TOPICS[topic])
         if problem:
             raise SessionError(path, f"{topic} (sequence {msg.sequence})", problem)
-        if topic == "/camera":
+        if topic in ("/camera", "/camera/lifted"):
             try:
                 png = base64.b64decode(value["data"], validate=True)
             except (binascii.Error, ValueError):
-                raise SessionError(path, f"/camera (step {msg.sequence + 1})",
+                raise SessionError(path, f"{topic} (sequence {msg.sequence})",
                                    "image data is not base64") from None
             if value["format"] != "png" or not png.startswith(_PNG_SIGNATURE):
-                raise SessionError(path, f"/camera (step {msg.sequence + 1})",
+                raise SessionError(path, f"{topic} (sequence {msg.sequence})",
                                    "image is not a PNG")
-            frames[msg.sequence] = png
+            (frames if topic == "/camera" else lifted_frames)[msg.sequence] = png
         elif topic == "/step":
             raw_steps.append(value)
         elif topic == "/summary":
@@ -212,17 +213,21 @@ def read_session(path: str) -> Session:
             raise SessionError(path, f"/step {i + 1}.index",
                                f"{raw['index']} out of order (expected {i})")
         png = frames.pop(i + 1, None)
+        lifted = lifted_frames.pop(i + 1, None)
         if raw.get("has_frame") and png is None:
             raise SessionError(path, f"/step {i + 1}", "its camera frame is missing")
+        if raw.get("has_lifted_frame") and lifted is None:
+            raise SessionError(path, f"/step {i + 1}", "its lifted camera frame is missing")
         try:
-            steps.append(StepRecord.from_json(raw, frame_png=png))
+            steps.append(StepRecord.from_json(raw, frame_png=png, lifted_png=lifted))
         except (ValueError, KeyError, TypeError, DishbotError) as exc:
             raise SessionError(path, f"/step {i + 1}", f"unreadable: {exc}") from None
-    for seq in frames:
-        if seq == len(steps) + 1 and not has_footer:
-            warnings.append(f"dropped the camera frame of unfinished step {seq}")
-        else:
-            raise SessionError(path, "/camera", f"frame for step {seq} has no /step")
+    for topic, left in (("/camera", frames), ("/camera/lifted", lifted_frames)):
+        for seq in left:
+            if seq == len(steps) + 1 and not has_footer:
+                warnings.append(f"dropped the {topic} frame of unfinished step {seq}")
+            else:
+                raise SessionError(path, topic, f"frame for step {seq} has no /step")
     if truncated_note:
         warnings.insert(0, f"{truncated_note}: replaying its {len(steps)} complete steps")
     if has_footer and summary is None:

@@ -84,7 +84,8 @@ class Recorder:
     """Writes `/meta` at once, then `/camera` + `/step` per step, `/summary` at close.
 
     `/camera` messages carry the annotated camera image after n steps as sequence n (0: the
-    initial frame, written by `write_initial_frame`); `/step` messages have the step index.
+    initial frame, written by `write_initial_frame`); `/camera/lifted` the image a LIFT's
+    observation was made in (sequence index + 1); `/step` messages have the step index.
 
     `meta` must hold at least `env`, `seed`, `steps` and `planner` ({name, params});
     `format`, `version`, `versions` and `created` are filled in. The file is created (or
@@ -118,9 +119,12 @@ class Recorder:
         with _sigint_deferred():
             self._writer.start(profile=PROFILE, library=LIBRARY)
             self._channels: dict[str, int] = {}
+            schema_ids: dict[str, int] = {}
             for topic, schema in TOPICS.items():
-                sid = self._writer.register_schema(
-                    name=schema["title"], encoding="jsonschema", data=schema_bytes(schema))
+                sid = schema_ids.get(schema["title"])
+                if sid is None:
+                    sid = schema_ids[schema["title"]] = self._writer.register_schema(
+                        name=schema["title"], encoding="jsonschema", data=schema_bytes(schema))
                 self._channels[topic] = self._writer.register_channel(
                     topic=topic, message_encoding="json", schema_id=sid)
             self._add("/meta", self.meta, sequence=0)
@@ -166,7 +170,10 @@ class Recorder:
         step = record.to_json()  # serialise before writing anything: a bad value writes nothing
         t = time.time_ns()
         image = None if record.frame_png is None else self._image(record.frame_png, t)
+        lifted = None if record.lifted_png is None else self._image(record.lifted_png, t)
         with _sigint_deferred():
+            if lifted is not None:
+                self._add("/camera/lifted", lifted, sequence=record.index + 1, log_time=t)
             if image is not None:
                 self._add("/camera", image, sequence=record.index + 1, log_time=t)
             self._add("/step", step, sequence=record.index, log_time=t)

@@ -56,7 +56,8 @@ class StepRecord:
     and after the step). `timing` holds seconds: plan_s (planner.choose), update_s
     (planner.update), act_s (env.execute as a whole), and from the environment render_s,
     perceive_s, sim_s where it measures them. `frame_png` is the annotated perception image
-    after the step (None in the simulated environment). `info` is the environment's
+    after the step (None in the simulated environment); `lifted_png` the annotated image
+    taken while a LIFT held the object up (the frame its observation was made in). `info` is the environment's
     JSON-friendly step info (perception result, ground truth, ...).
     """
 
@@ -75,6 +76,7 @@ class StepRecord:
     info: dict = field(default_factory=dict)
     total_reward: float = 0.0
     done: bool = False
+    lifted_png: bytes | None = None
 
     def to_json(self) -> dict:
         """The `/step` message: everything but the image (that goes to `/camera`)."""
@@ -93,11 +95,13 @@ class StepRecord:
             "world_after": to_jsonable(self.world_after, "world_after"),
             "timing": to_jsonable(self.timing, "timing"),
             "has_frame": self.frame_png is not None,
+            "has_lifted_frame": self.lifted_png is not None,
             "info": to_jsonable(self.info, "info"),
         }
 
     @classmethod
-    def from_json(cls, data: dict, frame_png: bytes | None = None) -> "StepRecord":
+    def from_json(cls, data: dict, frame_png: bytes | None = None,
+                  lifted_png: bytes | None = None) -> "StepRecord":
         """Rebuild from a `/step` message (already checked against STEP_SCHEMA).
 
         Raises ValueError for an unparsable action or observation; the reader turns it
@@ -120,6 +124,7 @@ class StepRecord:
             info=data["info"],
             total_reward=float(data["total_reward"]),
             done=bool(data["done"]),
+            lifted_png=lifted_png,
         )
 
     def summary_line(self) -> str:

@@ -7,6 +7,7 @@ A session file is MCAP with JSON-encoded messages, each channel with a JSON sche
 | ---------- | ------------------------- | ---------------------------------------------------- |
 | `/meta`    | `dishbot.SessionMeta`     | at the start: scenario, seed, planner, versions      |
 | `/camera`  | `foxglove.CompressedImage`| per step: the annotated camera frame (PNG, base64)   |
+| `/camera/lifted` | `foxglove.CompressedImage` | per LIFT: the frame taken with the object held up |
 | `/step`    | `dishbot.Step`            | per step: a `StepRecord` without its image           |
 | `/summary` | `dishbot.Summary`         | at a clean close: totals and the final state         |
 
@@ -103,6 +104,7 @@ STEP_SCHEMA: dict[str, Any] = {
         "world_after": _OBJECT,
         "timing": {"type": "object", "description": "seconds: plan_s, update_s, act_s, render_s, perceive_s"},
         "has_frame": {"type": "boolean"},
+        "has_lifted_frame": {"type": "boolean"},
         "info": _OBJECT,
     },
 }
@@ -124,6 +126,7 @@ SUMMARY_SCHEMA: dict[str, Any] = {
 TOPICS: dict[str, dict[str, Any]] = {
     "/meta": META_SCHEMA,
     "/camera": COMPRESSED_IMAGE_SCHEMA,
+    "/camera/lifted": COMPRESSED_IMAGE_SCHEMA,
     "/step": STEP_SCHEMA,
     "/summary": SUMMARY_SCHEMA,
 }

@@ -3,7 +3,6 @@
 import json
 
 import numpy as np
-import pytest
 
 from console.cli import main
 from planning.bench import format_bench, rows_world
@@ -41,3 +40,45 @@ def test_rows_world_is_a_valid_occluded_table():
     assert np.all((p >= 0) & (p <= 1))
     assert np.sum((p > 0.2) & (p < 0.8)) >= 8  # occluded cups whose dirt may be hidden
     assert len(rows_world(8).objects) == 8
+
+
+def test_particle_curve_small_run_writes_its_outputs(tmp_path):
+    from planning import particle_curve
+
+    args = ["--out", str(tmp_path), "--worlds", "dirty-behind-clean", "--particles", "5,10", "--runs", "3",
+            "--workers", "1", "--timing-steps", "1"]
+    assert particle_curve.main(args) == 0
+    names = {p.name for p in tmp_path.iterdir()}
+    assert {"particles.csv", "particles.runs.csv", "particles.json", "particles.png", "particles.md"} <= names
+    runs = (tmp_path / "particles.runs.csv").read_text().splitlines()
+    assert len(runs) == 1 + 2 * 3
+    md = (tmp_path / "particles.md").read_text()
+    assert "python -m planning.particle_curve --out" in md and "| dirty-behind-clean | 10 |" in md
+    first = runs[1:]
+    assert particle_curve.main(args + ["--resume"]) == 0  # nothing to redo, same rows
+    assert (tmp_path / "particles.runs.csv").read_text().splitlines()[1:] == first
+
+
+def test_particle_curve_rule_picks_the_smallest_count_no_larger_count_beats():
+    from planning.particle_curve import recommend
+
+    def pair(p, q, gain, lo):
+        return {"world": "eight-cups", "particles": p, "larger": q, "gain": gain, "gain_ci_low": lo,
+                "gain_ci_high": gain + (gain - lo)}
+
+    points = [{"world": "eight-cups", "particles": p, "online_step_s_median": 0.001 * p} for p in (10, 50, 200)]
+    pairs = [pair(10, 50, 3.0, 1.0), pair(10, 200, 3.0, 1.0), pair(50, 200, 0.4, 0.1)]  # 0.4: below the margin
+    assert recommend(pairs, points, ["eight-cups"], (10, 50, 200)) == 50
+    pairs[-1] = pair(50, 200, 1.5, 0.2)
+    assert recommend(pairs, points, ["eight-cups"], (10, 50, 200)) == 200
+    slow = [{**e, "online_step_s_median": 1.0} for e in points]
+    assert recommend(pairs, slow, ["eight-cups"], (10, 50, 200)) is None
+
+
+def test_particle_curve_bad_arguments_are_one_line_errors(capsys, tmp_path):
+    from planning import particle_curve
+
+    assert particle_curve.main(["--out", str(tmp_path), "--particles", "0,x"]) == 2
+    assert particle_curve.main(["--out", str(tmp_path), "--worlds", "no-such-world", "--runs", "1"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 2 and all(line.startswith("particle_curve: error:") for line in err)

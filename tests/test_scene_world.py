@@ -156,3 +156,20 @@ def test_knocked_neighbour_is_a_fault():
     out = w.execute("WASH", np.array([0.565, 0.0, 0.07]))
     assert not out.ok
     assert any(k in out.reason for k in ("pushed", "knocked", "grasp failed", "collision")), out.reason
+
+
+@pytest.mark.slow
+def test_straws_make_the_grasp_fail():
+    """The palm lands on the straws: the descent is blocked and the action aborts (rates for
+    straws and lying cups over more trials: `python -m scene.bench rates`, docs/drake-world.md)."""
+    sc = parse_scenario("name: t\nobjects:\n  - {name: c, x: 0.52, y: 0.0, dirty: true, straws: true}\n", "t.yaml")
+    rng = np.random.default_rng(5)
+    fails = 0
+    for seed in range(3):
+        w = DrakeWorld(sc, seed=seed)
+        out = w.execute("WASH", noisy_centroid(w, "c", rng))
+        fails += not out.ok
+        if not out.ok:
+            (t,) = w.ground_truth()
+            assert t.location == "table"
+    assert fails == 3

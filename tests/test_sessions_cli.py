@@ -129,3 +129,18 @@ def test_bad_input_gives_one_line_and_status_2(tmp_path, capsys):
     junk.write_bytes(b"\x89MCAP0\r\n" + b"\x00" * 40)
     code, out, err = run_cli(capsys, "replay", str(junk), "--headless")
     assert code == 2 and err.count("\n") == 1 and "junk.mcap" in err
+
+
+def test_first_difference_names_the_path():
+    from sessions.verify import first_difference
+
+    a = {"objects": [{"id": "a", "centroid": [0.1, 0.2]}], "step": 1, "flag": True}
+    assert first_difference(a, json.loads(json.dumps(a))) is None
+    b = json.loads(json.dumps(a))
+    b["objects"][0]["centroid"][1] = 0.2 + 1e-12  # below the tolerance
+    assert first_difference(a, b) is None
+    b["objects"][0]["centroid"][1] = 0.21
+    assert first_difference(a, b) == ("objects[0].centroid[1]", 0.2, 0.21)
+    assert first_difference({"x": [1, 2]}, {"x": [1]}) == ("x (length)", 2, 1)
+    assert first_difference({"g": True}, {"g": 1})[0] == "g"  # a bool is not a number
+    assert first_difference({"o": None}, {"o": "S,D,C"}) == ("o", None, "S,D,C")

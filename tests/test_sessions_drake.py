@@ -40,6 +40,7 @@ def test_pomdp_lifts_the_front_cup_and_washes_the_dirty_one_heuristic_finishes()
     first = episode.records[0]
     assert first.action.kind == "LIFT" and truth_of(first.action) == "front", lines
     assert first.grasp and first.observation.symbols[0] == "D", lines  # the back cup seen dirty
+    assert first.lifted_png is not None and first.lifted_png.startswith(b"\x89PNG")
     washed = [truth_of(r.action) for r in episode.records if r.action.kind == "WASH" and r.grasp]
     assert "back" in washed, lines
     final = episode.final_summary()

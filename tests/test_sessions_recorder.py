@@ -54,9 +54,13 @@ def write_session(path: Path, n_steps: int, *, close: bool = True) -> list[int]:
     """Write n_steps synthetic steps; return the file size after each step."""
     world = load_world("dirty-behind-clean").to_json()
     rec = Recorder(str(path), META)
+    rec.write_initial_frame(tiny_png(rgb=(9, 9, 9)))
     sizes = []
     for i in range(n_steps):
-        rec.write_step(make_record(i, world, tiny_png(rgb=(i, 100, 200))))
+        record = make_record(i, world, tiny_png(rgb=(i, 100, 200)))
+        if i == 1:
+            record.lifted_png = tiny_png(rgb=(1, 2, 3))
+        rec.write_step(record)
         sizes.append(path.stat().st_size)
     if close:
         rec.close({"steps": n_steps, "total_reward": -0.5 * n_steps, "done": False,
@@ -97,13 +101,16 @@ def test_camera_frames_follow_foxglove_schema(tmp_path):
             assert channel.message_encoding == "json"
             assert schema.name == "foxglove.CompressedImage"
             images.append(json.loads(message.data))
-    assert len(images) == 3
+    assert len(images) == 4  # the initial frame and one after each step
     for i, img in enumerate(images):
         assert set(img) == {"timestamp", "frame_id", "data", "format"}
         assert img["format"] == "png"
-        assert base64.b64decode(img["data"]) == tiny_png(rgb=(i, 100, 200))
+        expected = tiny_png(rgb=(9, 9, 9)) if i == 0 else tiny_png(rgb=(i - 1, 100, 200))
+        assert base64.b64decode(img["data"]) == expected
     session = read_session(str(path))
+    assert session.initial_frame_png == tiny_png(rgb=(9, 9, 9))
     assert [r.frame_png for r in session.steps] == [tiny_png(rgb=(i, 100, 200)) for i in range(3)]
+    assert [r.lifted_png for r in session.steps] == [None, tiny_png(rgb=(1, 2, 3)), None]
 
 
 def test_cut_file_replays_its_complete_prefix(tmp_path):

@@ -73,8 +73,14 @@ def run(args) -> int:
 
     result = None
     if args.verify:
+        from sessions.recorder import package_versions
         from sessions.verify import verify_session
 
+        recorded = session.meta.get("versions") or {}
+        changed = sorted(k for k, v in package_versions().items() if k in recorded and recorded[k] != v)
+        for k in changed:
+            print(f"dishbot replay: warning: {k} {recorded[k]} recorded, {package_versions()[k]} "
+                  "installed (a difference may come from that)", file=sys.stderr)
         result = verify_session(session)
 
     if args.json:

@@ -79,10 +79,7 @@ def episode_json(episode, meta: dict) -> dict:
             "fault": r.fault,
             "timing": r.timing,
         })
-    timing: dict[str, float] = {}
-    for r in episode.records:
-        for k, v in r.timing.items():
-            timing[k] = timing.get(k, 0.0) + float(v)
+    timing = episode.timing_totals()
     return {
         "scenario": meta.get("scenario") or meta.get("world"),
         "env": meta["env"],
@@ -131,6 +128,8 @@ def run(args) -> int:
     episode = open_episode(env=args.env, source=args.scenario, planner=args.planner,
                            params=params, seed=args.seed, steps=args.steps,
                            record=args.record, meshcat=meshcat, command=command)
+    for warning in getattr(episode.env, "init_warnings", []) or []:
+        print(f"dishbot run: warning: first frame: {warning}", file=sys.stderr)
     on_step = None if args.json else (lambda rec: print(rec.summary_line(), flush=True))
     with episode:  # closes the session file, also on Ctrl-C
         try:
