@@ -402,9 +402,11 @@ def markdown(result: dict, command: str) -> str:
            f" [{e['gain_ci_low']:+.2f}, {e['gain_ci_high']:+.2f}]" for e in result.get("pairs", [])
            if e["gain_ci_high"] < 0] or ["- none"]),
         "",
-        "Neighbouring counts differ by about 1 reward at most once the curve flattens: at the edge of what"
-        " 100 paired runs resolve (the intervals above), so the choice between counts on the plateau rests on"
-        " the step time as much as on the reward.",
+        f"These are {len(result.get('pairs', []))} paired comparisons, each at 95%: about"
+        f" {0.05 * len(result.get('pairs', [])):.1f} of them are expected to look significant by chance alone, so a"
+        " single dip (or a single small gain) is weak evidence. Neighbouring counts differ by about 1 reward"
+        " at most once the curve flattens, at the edge of what 100 paired runs resolve, so the choice between"
+        " counts on the plateau rests on the step time as much as on the reward.",
         "",
         (f"Result of the rule: **{rec} particles**." if rec is not None else
          "Result of the rule: no count satisfies it."),

@@ -35,7 +35,7 @@ Choices where the paper is silent:
   no particle produced keep their current target.
 - A re-seeded node gets max(16, particles // width) particles resampled from the belief at
   the end of a random path of LIFT/WASH actions (FINISH is not used: a finished belief has
-  nothing left to optimise) with observations sampled from the belief itself. The paper says
+  nothing left to optimise). The paper says
   "random action-observation path"; by default the path's actions are uniform draws (the
   paper's and npgi's choice). Uniform draws sometimes leave the first graph on eight-cups in a
   poor local optimum (a node for "after the two sure dirty cups are washed" is rarely seeded),
@@ -43,7 +43,18 @@ Choices where the paper is silent:
   from a softmax (temperature PATH_TEMPERATURE reward units) of its expected one-step gain.
   Over whole episodes it made no significant difference (re-planning repairs a poor first
   plan), so the default stays the paper's (`path_greedy=0`).
-  docs/planner.md has the measurements.
+  How the path's observations are drawn (`path_observations`, the paper is silent):
+  "belief" samples them from the belief; "uniform" draws them uniformly among those the
+  belief can produce after the action; "explore" (the default) re-seeds UNREACHED nodes with
+  uniform observations and DUPLICATE nodes with belief-sampled ones. Sampling from the belief
+  starves rare but decisive beliefs: on the Drake capture of dirty-behind-clean the belief
+  "front cup lifted, back cup seen dirty" has probability ~0.05 on a sampled path, and when
+  the first forward pass ends at FINISH every node below the root is unreached. Measured on
+  300 planner seeds each (T = 3, W = 3, 200 particles, 10 offline rounds), first action not
+  the optimal LIFT of the front cup: belief 8 and 7 (the Drake capture and the built-in
+  world), uniform 0 and 0, explore 1 and 1. On tiny worlds at T = 2, W = 5 (16 seeds x 3
+  worlds, exact oracle) uniform missed the optimum by more than 0.05 in 4 of 48 cases,
+  belief and explore in 0. docs/planner.md has the numbers.
 - The reported value and the node statistics come from a final forward pass with fresh
   random numbers (not those the rounds optimised on), so the estimate is not biased upward by
   the optimisation; `value_se` is its standard error over the particles.
@@ -78,6 +89,7 @@ OFFLINE_ROUNDS = 10
 ONLINE_ROUNDS = 4
 TOL = 1e-12
 PATH_GREEDY = 0.0  # share of the greedy softmax in the actions of re-seeding paths (0: the paper's uniform paths)
+PATH_OBSERVATIONS = "explore"  # how a re-seeding path's observations are drawn: "uniform" | "belief"
 PATH_TEMPERATURE = 1.0  # its temperature, in reward units
 
 
@@ -292,11 +304,13 @@ def path_action_probabilities(model: CupsPOMDP, states: States, weights: np.ndar
 
 def random_belief(model: CupsPOMDP, states: States, weights: np.ndarray, length: int, n: int,
                   rng: np.random.Generator, greedy: float = 0.0,
-                  temperature: float = 1.0) -> tuple[States, np.ndarray]:
+                  temperature: float = 1.0,
+                  observations: str = PATH_OBSERVATIONS) -> tuple[States, np.ndarray]:
     """n equally weighted particles of the belief reached from (states, weights) by a random
-    path of `length` LIFT/WASH actions on objects on the table, with observations sampled
-    from the belief itself. Actions are drawn by `path_action_probabilities` (uniform when
-    greedy = 0)."""
+    path of `length` LIFT/WASH actions on objects on the table. Actions are drawn by
+    `path_action_probabilities` (uniform when greedy = 0); observations uniformly among those
+    the belief can produce after the action (`observations="uniform"`), or sampled from the
+    belief itself (`"belief"`)."""
     b = ParticleBelief(model, states, weights)
     N = model.n_objects
     for _ in range(length):
@@ -307,10 +321,21 @@ def random_belief(model: CupsPOMDP, states: States, weights: np.ndarray, length:
         acts = np.concatenate([1 + tgt, 1 + N + tgt])
         pa = path_action_probabilities(model, b.states, b.weights, acts, greedy, temperature)
         a = int(acts[min(np.searchsorted(np.cumsum(pa), rng.random() * pa.sum(), side="right"), len(acts) - 1)])
-        c = np.cumsum(b.weights)
-        j = int(min(np.searchsorted(c, rng.random() * c[-1], side="right"), len(c) - 1))
-        _, o, _ = model.step(b.states.take(np.array([j])), a, model.random_numbers(rng, 1))
-        if not b.update(a, int(o[0]), rng):
+        if observations == "uniform" or (observations == "mixed" and rng.random() < 0.5):
+            # which observations the belief can produce (at most 64 evenly spaced particles)
+            some = np.unique(np.linspace(0, len(b.states) - 1, min(len(b.states), 64)).astype(np.int64))
+            rep = np.repeat(some, model.n_obs)
+            codes = np.tile(np.arange(model.n_obs), len(some))
+            _, lik, _ = model.likelihood(b.states.take(rep), a, codes)
+            po = np.bincount(codes, weights=lik * b.weights[rep], minlength=model.n_obs)
+            feas = np.nonzero(po > 1e-9)[0]
+            o = int(feas[rng.integers(len(feas))])
+        else:
+            c = np.cumsum(b.weights)
+            j = int(min(np.searchsorted(c, rng.random() * c[-1], side="right"), len(c) - 1))
+            _, oo, _ = model.step(b.states.take(np.array([j])), a, model.random_numbers(rng, 1))
+            o = int(oo[0])
+        if not b.update(a, o, rng):
             break
     idx = systematic_resample(b.weights, rng, n)
     return b.states.take(idx), np.full(n, 1.0 / n)
@@ -318,7 +343,8 @@ def random_belief(model: CupsPOMDP, states: States, weights: np.ndarray, length:
 
 def reseed_redundant(model: CupsPOMDP, graph: PolicyGraph, t: int, reached: np.ndarray,
                      root_states: States, root_weights: np.ndarray, n_seed: int,
-                     rng: np.random.Generator, path_greedy: float = PATH_GREEDY) -> int:
+                     rng: np.random.Generator, path_greedy: float = PATH_GREEDY,
+                     path_observations: str = PATH_OBSERVATIONS) -> int:
     """Re-seed the redundant nodes of layer t >= 1 (unreached, or the same policy as a lower
     node, whose in-edges are then redirected to that node) and re-optimise them for a belief
     from a random path. Returns how many nodes were re-seeded."""
@@ -337,7 +363,11 @@ def reseed_redundant(model: CupsPOMDP, graph: PolicyGraph, t: int, reached: np.n
         return 0
     parts, ws = [], []
     for q in targets:
-        s, w = random_belief(model, root_states, root_weights, t, n_seed, rng, path_greedy, PATH_TEMPERATURE)
+        mode = path_observations
+        if mode == "explore":  # unreached nodes explore rare beliefs; duplicates follow the belief
+            mode = "belief" if reached[q] else "uniform"
+        s, w = random_belief(model, root_states, root_weights, t, n_seed, rng, path_greedy, PATH_TEMPERATURE,
+                             mode)
         parts.append(s)
         ws.append(w)
     states = States.concat(parts)
@@ -357,7 +387,8 @@ class RoundResult:
 
 def improve_round(model: CupsPOMDP, graph: PolicyGraph, states: States, weights: np.ndarray,
                   rng: np.random.Generator, n_seed: int | None = None, reseed: bool = True,
-                  U: np.ndarray | None = None, path_greedy: float = PATH_GREEDY) -> RoundResult:
+                  U: np.ndarray | None = None, path_greedy: float = PATH_GREEDY,
+                  path_observations: str = PATH_OBSERVATIONS) -> RoundResult:
     """One improvement round: forward projection, then the backward pass from the last layer
     to the first with re-seeding of redundant nodes. `U` (default: drawn from rng) are the
     round's common random numbers."""
@@ -375,7 +406,8 @@ def improve_round(model: CupsPOMDP, graph: PolicyGraph, states: States, weights:
         mask = reached if t > 0 else (np.arange(W) == 0)
         changed += int(improve_nodes(model, graph, t, proj.states[t], proj.node[t], weights, pid, U, mask).sum())
         if reseed and t > 0:
-            reseeded += reseed_redundant(model, graph, t, reached, states, weights, n_seed, rng, path_greedy)
+            reseeded += reseed_redundant(model, graph, t, reached, states, weights, n_seed, rng, path_greedy,
+                                         path_observations)
     graph.clear_statistics()
     return RoundResult(proj.value, changed, reseeded, U)
 
@@ -407,7 +439,7 @@ class PolicyGraphPlanner:
     def __init__(self, horizon: int = DEFAULT_HORIZON, width: int = DEFAULT_WIDTH,
                  particles: int = DEFAULT_PARTICLES, offline_rounds: int = OFFLINE_ROUNDS,
                  online_rounds: int = ONLINE_ROUNDS, seed: int = 0, reseed: bool = True,
-                 path_greedy: float = PATH_GREEDY):
+                 path_greedy: float = PATH_GREEDY, path_observations: str = PATH_OBSERVATIONS):
         self.horizon = _positive_int("horizon", horizon)
         self.width = _positive_int("width", width)
         self.particles = _positive_int("particles", particles)
@@ -420,6 +452,10 @@ class PolicyGraphPlanner:
         if not 0.0 <= float(path_greedy) <= 1.0:
             raise UsageError(f"path_greedy must be in [0, 1], got {path_greedy!r}")
         self.path_greedy = float(path_greedy)
+        if path_observations not in ("uniform", "belief", "mixed", "explore"):
+            raise UsageError("path_observations must be 'belief', 'uniform', 'mixed' or 'explore', "
+                             f"got {path_observations!r}")
+        self.path_observations = path_observations
         self.model: CupsPOMDP | None = None
         self.graph: PolicyGraph | None = None
         self.world: WorldModel | None = None
@@ -484,7 +520,8 @@ class PolicyGraphPlanner:
         out = []
         for _ in range(rounds):
             out.append(improve_round(self.model, self.graph, self.states, self.weights, self.rng,
-                                     reseed=self.reseed, path_greedy=self.path_greedy))
+                                     reseed=self.reseed, path_greedy=self.path_greedy,
+                                     path_observations=self.path_observations))
         self.history.extend(out)
         self._pending = 0
         return out

@@ -131,7 +131,9 @@ class PolicyGraph:
         """Nodes a and b of layer t have the same action and the same out-edges."""
         if self.actions[t, a] != self.actions[t, b]:
             return False
-        return t == self.horizon - 1 or bool(np.array_equal(self.next[t][a], self.next[t][b]))
+        if t == self.horizon - 1 or self.actions[t, a] == 0:  # FINISH ends the episode: edges unused
+            return True
+        return bool(np.array_equal(self.next[t][a], self.next[t][b]))
 
     def redirect(self, t: int, old: int, new: int) -> int:
         """Point every edge into node `old` of layer t (t >= 1) at node `new`; returns how many."""

@@ -255,7 +255,6 @@ def build_diagram(scenario: Scenario, meshcat=None) -> Handles:
     plant.Finalize()
 
     # Collisions: the arm never collides with itself or with the table under its base.
-    inspector = scene_graph.model_inspector()
     def geoms(instance, body_names=None):
         ids = []
         for bi in plant.GetBodyIndices(instance):

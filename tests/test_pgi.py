@@ -282,3 +282,22 @@ def test_step_times_reports_offline_and_online_steps():
     assert len(r["offline_s"]) == 1 and len(r["rewards"]) == 1
     assert len(r["online_s"]) == len(r["online_cpu_s"])
     assert all(x >= 0 for x in r["online_s"] + r["offline_cpu_s"])
+
+
+def test_lift_front_is_robust_across_seeds_on_the_drake_capture_of_dirty_behind_clean():
+    """Regression: the Drake camera sees the back cup only ~25 % occluded (TOT 362, TOU 75).
+    Exact expectimax prefers LIFT of the front cup (-0.56) to FINISH (-1.50) at T = 3; with
+    re-seeding observations sampled from the belief, about 1 seed in 40 stayed at FINISH."""
+    from planning.exact import solve
+    from planning.planner import make_planner
+    from tests.helpers import cup, world
+
+    w = world(cup("obj1", x=0.5135, per=362, occ={"obj2": 75}, mem=[{"occluders": ["obj2"], "observed": "clean"}]),
+              cup("obj2", x=0.6328, per=426, mem=[{"occluders": [], "observed": "clean"}]))
+    assert solve(w, 3).action == 2  # LIFT:obj2
+    firsts = set()
+    for seed in range(24):
+        p = make_planner("pomdp", horizon=3)
+        p.reset(w, seed)
+        firsts.add(str(p.choose().action))
+    assert firsts == {"LIFT:obj2"}

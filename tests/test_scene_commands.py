@@ -49,3 +49,14 @@ def test_bench_sim_quick_json_keys(capsys):
     for key in ("realtime_factor", "wash_wall_s", "lift_wall_s", "render_s"):
         assert data[key] > 0, key
     assert data["wash_ok"] == 1 and data["lift_ok"] == 1
+
+
+@pytest.mark.slow
+def test_act_saves_a_standalone_meshcat_recording(tmp_path, capsys):
+    out = tmp_path / "wash.html"
+    assert main(["act", "isolated-cup", "WASH:cup1", "--html", str(out), "--json"]) == 0
+    data = json.loads(capsys.readouterr().out)
+    assert data["steps"][0]["ok"]
+    html = out.read_text()
+    assert 0 < len(html) < 5_000_000
+    assert "set_animation" in html and "<script src=\"http" not in html
