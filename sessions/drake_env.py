@@ -92,8 +92,7 @@ class DrakeEnvironment:
                                rewards=self.rewards, episode_steps=self.steps)
         frame, render_s = _timed(self.sim.render)
         report, perceive_s = _timed(self.tracker.observe, frame)
-        self._world, repaired = self._tracker_world()
-        self._repairs_seen: set[str] = set(repaired)
+        self._world = self.tracker.world_model()
         self.frame_png, draw_s = _timed(self._annotate, frame, report)
         self.init_timing = {"build_s": build_s, "render_s": render_s, "perceive_s": perceive_s,
                             "draw_s": draw_s}
@@ -126,7 +125,7 @@ class DrakeEnvironment:
         frame, render_s = _timed(self.sim.render)
         step_report, perceive_s = _timed(self.tracker.after_action, action, frame,
                                          lifted[0] if lifted else None)
-        self._world, repaired = self._tracker_world()
+        self._world = self.tracker.world_model()
         after_report = step_report.reports[-1] if step_report.reports else None
         self.frame_png, draw_s = _timed(self._annotate, frame, after_report)
         lifted_png = None
@@ -142,9 +141,7 @@ class DrakeEnvironment:
             reward += self._terminal(truth_after)
         self.total_reward += reward
 
-        new_repairs = [r for r in repaired if r not in self._repairs_seen]
-        self._repairs_seen.update(new_repairs)
-        events = list(step_report.events) + [{"event": "repaired", "detail": r} for r in new_repairs]
+        events = list(step_report.events)
         fault = self._fault(outcome, events)
         info = {
             "outcome": {"ok": bool(outcome.ok), "reason": outcome.reason, "held": bool(outcome.held),
@@ -179,33 +176,6 @@ class DrakeEnvironment:
         }
 
     # ---- helpers ---------------------------------------------------------------------
-    def _tracker_world(self):
-        """The tracker's world model, and the repairs it needed (a list of one-line notes).
-
-        The tracker can leave a vanished object among another object's occluders (and in
-        its remembered settings); the planning world model only allows known ids, and the
-        tracker itself builds a world model while book-keeping the next action. Such a
-        reference is removed from the tracks, with the remembered settings that mention it
-        (their occlusion ratio cannot be computed without the vanished occluder), and the
-        repair is reported in the step's events and fault (once, the step it first
-        happens), so nothing is dropped silently.
-        """
-        tracks = self.tracker.tracks
-        ids = set(tracks)
-        repaired = []
-        for tid in sorted(tracks):
-            t = tracks[tid]
-            dangling = sorted(a for a in t.occluders if a not in ids)
-            if not dangling:
-                continue
-            for a in dangling:
-                del t.occluders[a]
-            before = len(t.memory)
-            t.memory = {s: v for s, v in t.memory.items() if s <= ids}
-            repaired.append(f"{tid}: removed vanished occluder(s) {', '.join(dangling)}"
-                            f" and {before - len(t.memory)} remembered setting(s)")
-        return self.tracker.world_model(), repaired
-
     def _padded(self, observation):
         """The observation with k symbols, "-" for missing objects (model.md: "fewer than k
         such objects pad with a none symbol"), as the planners' observation space has it."""
@@ -251,9 +221,7 @@ class DrakeEnvironment:
         if not outcome.ok and not outcome.reason.startswith("grasp failed"):
             parts.append(outcome.reason)
         for e in events:
-            if e.get("event") == "repaired":
-                parts.append(f"world model repaired ({e['detail']})")
-            elif e.get("event") in FAULT_EVENTS:
+            if e.get("event") in FAULT_EVENTS:
                 extra = f" {e['distance_m'] * 100:.0f} cm" if "distance_m" in e else ""
                 parts.append(f"{e['id']} {e['event']}{extra}")
         return "; ".join(parts) if parts else None

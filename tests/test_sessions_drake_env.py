@@ -1,5 +1,5 @@
 """DrakeEnvironment's bookkeeping without running Drake: ground-truth rewards, faults, the
-tracker's world model repair, observation padding, scenario sources."""
+observation padding, scenario sources."""
 
 from __future__ import annotations
 
@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from planning.actions import Action, Observation
-from planning.world import Rewards, load_world
+from planning.world import load_world
 from sessions.drake_env import DrakeEnvironment, load_scenario_source
 
 
@@ -64,24 +64,6 @@ def test_faults_are_aborts_and_surprises_not_failed_grasps():
              [{"event": "moved", "id": "obj2", "distance_m": 0.061}, {"event": "vanished", "id": "obj3"},
               {"event": "hidden", "id": "obj4"}])
     assert text == "obj2 moved 6 cm; obj3 vanished"
-
-
-def test_a_vanished_occluder_is_removed_and_reported():
-    from scene.perception.tracker import Track, Tracker
-
-    tracker = Tracker(rewards=Rewards(wash_clean=-5.0))
-    back = Track("obj2", np.array([0.5, 0.0, 0.05]), 1.0, 190, occluders={"obj1": 90},
-                 memory={frozenset({"obj1"}): "clean", frozenset(): "dirty"})
-    tracker.tracks = {"obj2": back}  # obj1, its occluder, vanished (left the tracks)
-    env = bare_env()
-    env.tracker = tracker
-    world, repaired = env._tracker_world()
-    assert world.ids == ["obj2"] and dict(world.object("obj2").occluders) == {}
-    assert [m.observed for m in world.object("obj2").memory] == ["dirty"]
-    assert repaired == ["obj2: removed vanished occluder(s) obj1 and 1 remembered setting(s)"]
-    assert world.rewards.wash_clean == -5.0  # the tracker's parameters are kept
-    world, repaired = env._tracker_world()
-    assert repaired == []  # repaired in the tracker itself
 
 
 def test_observations_are_padded_to_k_symbols():
