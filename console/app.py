@@ -590,7 +590,8 @@ the plan panel the decision recorded for the next step and who took it."""
             plan = PlanView(action=str(nxt.action), value=None, plan_s=None, graph=None, chooser=nxt.chooser)
         snap, previous = snapshot_at(self.initial_world, steps, self.position, plan=plan,
                                      steps=int(self.session.meta.get("steps", self.last)),
-                                     done=self.position == self.last and bool(steps and steps[-1].done))
+                                     done=self.position == self.last and bool(steps and steps[-1].done),
+                                     initial_frame=self.session.initial_frame_png)
         note = "" if nxt is not None else "end of the recorded session"
         self.show_snapshot(snap, previous, plan_note=note,
                            camera_note="no camera frame recorded for this step")

@@ -146,3 +146,25 @@ async def test_replay_of_a_cut_file_says_so(recorded):
         await pilot.pause()
         log = app.query_one("#log").lines_text
         assert "(incomplete file)" in log[0] and "the file ends in the middle" in log[1]
+
+
+@run_async
+async def test_replay_shows_the_initial_frame_at_step_0(recorded):
+    """The camera image the first decision was made on is shown before step 1."""
+    import cv2
+    import numpy as np
+
+    from sessions.reader import Session
+
+    session = read_session(recorded)
+    image = np.zeros((48, 64, 3), dtype=np.uint8)
+    image[:, :] = (0, 255, 0)
+    ok, png = cv2.imencode(".png", image)
+    assert ok
+    with_initial = Session(path=session.path, meta={**session.meta, "env": "drake"}, steps=session.steps,
+                           summary=session.summary, initial_frame_png=png.tobytes())
+    app = ReplayApp(with_initial)
+    async with app.run_test(size=SIZE) as pilot:
+        await pilot.pause()
+        camera = app.query_one("#camera-image")
+        assert camera.has_image

@@ -12,6 +12,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from scene.diagram import camera_pose  # pure NumPy; the Drake camera uses the same convention
+
 TABLE_LABEL = 1
 
 
@@ -48,20 +50,6 @@ class Box:
     colour: tuple[int, int, int] = (200, 120, 60)
 
 
-def look_at(eye, target, up=(0.0, 0.0, 1.0)) -> np.ndarray:
-    eye = np.asarray(eye, float)
-    zc = np.asarray(target, float) - eye
-    zc /= np.linalg.norm(zc)
-    xc = np.cross(zc, np.asarray(up, float))
-    if np.linalg.norm(xc) < 1e-9:  # looking straight up or down
-        xc = np.array([0.0, 1.0, 0.0])
-    xc /= np.linalg.norm(xc)
-    yc = np.cross(zc, xc)
-    X = np.eye(4)
-    X[:3, 0], X[:3, 1], X[:3, 2], X[:3, 3] = xc, yc, zc, eye
-    return X
-
-
 def intrinsics(width: int, height: int, fov_y_deg: float = 45.0) -> np.ndarray:
     f = height / 2.0 / np.tan(np.radians(fov_y_deg) / 2.0)
     return np.array([[f, 0, width / 2 - 0.5], [0, f, height / 2 - 0.5], [0, 0, 1.0]])
@@ -72,7 +60,7 @@ def render(objects, *, width=640, height=480, fov_y_deg=45.0, eye=(-0.25, 0.0, 0
            table_colour=(110, 110, 105), floor_z: float | None = None) -> SyntheticFrame:
     """Ray-cast the scene. `table` is the top's (x, y) rectangle at height `table_z`."""
     K = intrinsics(width, height, fov_y_deg)
-    X_WC = look_at(eye, target)
+    X_WC = camera_pose(eye, target)
     u, v = np.meshgrid(np.arange(width, dtype=float), np.arange(height, dtype=float))
     d_C = np.stack([(u - K[0, 2]) / K[0, 0], (v - K[1, 2]) / K[1, 1], np.ones_like(u)], -1)
     d = d_C.reshape(-1, 3) @ X_WC[:3, :3].T      # t along d = camera-frame depth
