@@ -146,14 +146,16 @@ def project(model: CupsPOMDP, graph: PolicyGraph, states: States, weights: np.nd
 def simulate(model: CupsPOMDP, graph: PolicyGraph, states: States, nodes: np.ndarray, layer: int,
              U: np.ndarray, pid: np.ndarray) -> np.ndarray:
     """Return of each row when it follows the graph from node `nodes[row]` of `layer` to the
-    end of the look-ahead (terminal penalty included); row uses the random numbers U[:, pid]."""
+    end of the look-ahead (terminal penalty included); row uses the random numbers U[:, pid].
+    `states` is consumed: its arrays are reused for the rollout (pass a temporary)."""
     total = np.zeros(len(states))
     live = np.nonzero(~states.done)[0]  # finished particles earn nothing more (terminal 0)
     s = states
     if live.size < len(states):
         s, nodes, pid = states.take(live), nodes[live], pid[live]
     for t in range(layer, graph.horizon):
-        s, o, r = model.step(s, graph.actions[t, nodes], U[t][pid])
+        # `states` is the caller's temporary, and every later `s` is this loop's own
+        s, o, r = model.step(s, graph.actions[t, nodes], U[t][pid], inplace=True)
         total[live] += r
         if t < graph.horizon - 1:
             keep = np.nonzero(~s.done)[0]
@@ -232,7 +234,7 @@ def improve_nodes(model: CupsPOMDP, graph: PolicyGraph, t: int, states: States, 
 
     jj, aa = np.nonzero(cand[nd])
     j = sel[jj]
-    s1, o, r = model.step(states.take(j), aa, U[t][pid[j]])
+    s1, o, r = model.step(states.take(j), aa, U[t][pid[j]], inplace=True)
     q, w = node[j], weight[j]
     qa = q * nA + aa
     R = np.bincount(qa, weights=w * r, minlength=W * nA).reshape(W, nA)

@@ -174,9 +174,11 @@ class CupsPOMDP:
         return rng.random((n, 1 + self.k))
 
     # ---- dynamics ------------------------------------------------------------------------------
-    def step(self, states: States, actions, u: np.ndarray):
-        """Sample a transition for every particle: returns (next_states, obs[P], reward[P])."""
-        nxt, obs, rew, _ = self._transition(states, actions, u, None)
+    def step(self, states: States, actions, u: np.ndarray, *, inplace: bool = False):
+        """Sample a transition for every particle: returns (next_states, obs[P], reward[P]).
+        `inplace=True` reuses `states`' arrays for the next states (for temporaries: it saves a
+        copy of every array in the planner's inner loops)."""
+        nxt, obs, rew, _ = self._transition(states, actions, u, None, inplace)
         return nxt, obs, rew
 
     def likelihood(self, states: States, actions, obs) -> tuple[States, np.ndarray, np.ndarray]:
@@ -196,10 +198,10 @@ class CupsPOMDP:
         return M.grasp_success_prob(self.slot_grasp_prior[slot], states.n_succ[rows, target],
                                     states.n_fail[rows, target], self.params.n_prior)
 
-    def _transition(self, states: States, actions, u, forced):
+    def _transition(self, states: States, actions, u, forced, inplace: bool = False):
         P = len(states)
         a = np.broadcast_to(np.asarray(actions, dtype=np.int64), (P,))
-        s = states.copy()
+        s = states if inplace else states.copy()
         reward = np.zeros(P)
         obs = np.zeros(P, dtype=np.int64)
         lik = np.ones(P)

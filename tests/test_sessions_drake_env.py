@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from planning.actions import Action, Observation
-from planning.world import load_world
+from planning.world import Rewards, load_world
 from sessions.drake_env import DrakeEnvironment, load_scenario_source
 
 
