@@ -1,4 +1,7 @@
-"""Small world models for tests, built as the JSON a user would write."""
+"""Small world models for tests, built as the JSON a user would write, and test utilities."""
+
+import asyncio
+import functools
 
 from planning.world import WorldModel
 
@@ -10,3 +13,13 @@ def cup(id, x=0.5, y=0.0, per=190, occ=None, mem=None, loc="table", succ=0, fail
 
 def world(*objects, **extra) -> WorldModel:
     return WorldModel.from_json({"name": "test", "objects": list(objects), **extra}, source="test.json")
+
+
+def run_async(fn):
+    """Run an async test with asyncio.run (the project has no pytest async plugin)."""
+
+    @functools.wraps(fn)
+    def wrapper(*args, **kwargs):
+        return asyncio.run(fn(*args, **kwargs))
+
+    return wrapper

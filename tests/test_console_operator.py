@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import asyncio
-import functools
 import threading
 
 from console.app import OperatorApp
@@ -11,17 +10,9 @@ from planning.actions import Action
 from sessions.reader import read_session
 from sessions.setup import open_episode
 
+from tests.helpers import run_async
+
 SIZE = (120, 40)
-
-
-def run_async(fn):
-    """Run an async test with asyncio.run (the project has no pytest async plugin)."""
-
-    @functools.wraps(fn)
-    def wrapper(*args, **kwargs):
-        return asyncio.run(fn(*args, **kwargs))
-
-    return wrapper
 
 
 def make_app(tmp_path, world="eight-cups", planner="heuristic", seed=0, steps=10, wrap=None):

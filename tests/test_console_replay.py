@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import asyncio
-import functools
 
 import pytest
 
@@ -11,17 +10,9 @@ from console.app import ReplayApp
 from sessions.reader import read_session
 from sessions.setup import open_episode
 
+from tests.helpers import run_async
+
 SIZE = (120, 40)
-
-
-def run_async(fn):
-    """Run an async test with asyncio.run (the project has no pytest async plugin)."""
-
-    @functools.wraps(fn)
-    def wrapper(*args, **kwargs):
-        return asyncio.run(fn(*args, **kwargs))
-
-    return wrapper
 
 
 @pytest.fixture(scope="module")
