@@ -18,7 +18,11 @@ What is measured (wall time, `time.perf_counter`, on whatever else the machine i
   simulation at a time).
 - `sweep`: the `pomdp` online step and offline initialisation for 8 / 16 / 32 objects
   (`rows_world`: rows of cups, each hidden in part by the cup in front of it) and horizons
-  2-5, with the per-object cost.
+  2-5; a cell's online steps are the first two of several episodes, so that nearly all
+  objects are still on the table whatever their number (later in an episode fewer objects
+  are left, and fewer actions are tried, on small tables more than on large ones); with the
+  per-object cost, and the work: rows passed through the model per online step
+  (`pomdp.WORK`; deterministic for a seed, unlike wall time) and the wall time per row.
 
 `--quick` measures fewer steps and a smaller sweep (8 and 16 objects, horizon 2): a
 smoke run whose numbers are rough. No number here is asserted by a test.
@@ -36,6 +40,7 @@ import numpy as np
 
 from planning import model as M
 from planning.planner import make_planner
+from planning.pomdp import WORK
 from planning.simulation import SimulatedEnvironment, run_seeds
 from planning.world import WorldModel, load_world
 
@@ -85,10 +90,12 @@ def rows_world(n_objects: int, seed: int = 0, columns: int | None = None) -> Wor
 
 
 def time_planner(name: str, world: WorldModel, params: dict, steps: int, seed: int,
-                 full_horizon: int | None = None, max_episodes: int = 100) -> dict:
+                 full_horizon: int | None = None, max_episodes: int = 100,
+                 steps_per_episode: int | None = None) -> dict:
     """Wall times of `reset` + first `choose` (offline) and of `update` + `choose` (online) along
-    episodes in the simulated dynamics, until `steps` online steps are measured."""
-    offline, online, sims = [], [], []
+    episodes in the simulated dynamics, until `steps` online steps are measured (at most
+    `steps_per_episode` from one episode)."""
+    offline, online, sims, rows = [], [], [], []
     episode = 0
     while len(online) < steps and episode < max_episodes:
         env_seed, plan_seed = run_seeds(seed, episode)
@@ -99,21 +106,26 @@ def time_planner(name: str, world: WorldModel, params: dict, steps: int, seed: i
         planner.reset(world, plan_seed)
         decision = planner.choose()
         offline.append(time.perf_counter() - t0)
-        while len(online) < steps:
+        in_episode = 0
+        while len(online) < steps and (steps_per_episode is None or in_episode < steps_per_episode):
             result = env.execute(decision.action)
             if env.done:
                 break
             now = env.world_model()
-            t0 = time.perf_counter()
+            r0, t0 = WORK.rows, time.perf_counter()
             planner.update(decision.action, result.observation, now)
             decision = planner.choose()
             dt = time.perf_counter() - t0
             if full_horizon is None or now.steps_left >= full_horizon:
                 online.append(dt)
+                rows.append(WORK.rows - r0)
+                in_episode += 1
                 if "simulations" in decision.info:
                     sims.append(decision.info["simulations"])
     out = {"online_step_s": online, "offline_s": offline, "episodes": episode,
-           "online_step_s_median": _median(online), "offline_init_s": _median(offline)}
+           "online_step_s_median": _median(online), "offline_init_s": _median(offline),
+           "rows_per_step_median": _median(rows),
+           "us_per_row": (1e6 * sum(online) / sum(rows)) if rows and sum(rows) else None}
     if sims:
         out["simulations_per_s"] = float(sum(sims) / sum(online))
     return out
@@ -147,7 +159,7 @@ def run_bench(args) -> dict:
     seed = int(getattr(args, "seed", 0) or 0)
     quick = bool(getattr(args, "quick", False))
     steps = 3 if quick else 20
-    sweep_steps = 1 if quick else 4
+    sweep_steps = 1 if quick else 8
     objects_sweep = (8, 16) if quick else (8, 16, 32)
     horizons = (2,) if quick else (2, 3, 4, 5)
     horizon, width, particles = 3, DEFAULT_WIDTH, DEFAULT_PARTICLES
@@ -174,9 +186,10 @@ def run_bench(args) -> dict:
         w = rows_world(n, seed)
         for t in horizons:
             r = time_planner("pomdp", w, dict(horizon=t, width=width, particles=particles),
-                             sweep_steps, seed, full_horizon=t, max_episodes=10)
+                             sweep_steps, seed, full_horizon=t, max_episodes=20, steps_per_episode=2)
             sweep.append({"objects": n, "horizon": t, "online_step_s_median": r["online_step_s_median"],
                           "offline_init_s": r["offline_init_s"], "steps": len(r["online_step_s"]),
+                          "rows_per_step_median": r["rows_per_step_median"], "us_per_row": r["us_per_row"],
                           "online_step_s_per_object": (None if r["online_step_s_median"] is None
                                                        else r["online_step_s_median"] / n)})
     return {
@@ -201,6 +214,7 @@ def run_bench(args) -> dict:
         "target_heuristic_step_s": TARGET_HEURISTIC_STEP_S,
         "sweep": sweep,
         "sweep_growth": [g for t in horizons if (g := _growth(sweep, t))],
+        "sweep_work_growth": [g for t in horizons if (g := _growth(sweep, t, "rows_per_step_median"))],
         "quick": quick,
         "seed": seed,
         "machine": {"cpus": os.cpu_count(), "python": platform.python_version(),
@@ -211,10 +225,10 @@ def run_bench(args) -> dict:
     }
 
 
-def _growth(sweep: list[dict], horizon: int) -> dict | None:
-    """Least-squares exponent b of step time ~ objects^b at the headline horizon (1 = linear)."""
-    pts = [(e["objects"], e["online_step_s_median"]) for e in sweep
-           if e["horizon"] == horizon and e["online_step_s_median"]]
+def _growth(sweep: list[dict], horizon: int, key: str = "online_step_s_median") -> dict | None:
+    """Least-squares exponent b of sweep[key] (step time, or rows stepped) ~ objects^b at one
+    horizon (1 = linear)."""
+    pts = [(e["objects"], e[key]) for e in sweep if e["horizon"] == horizon and e.get(key)]
     if len(pts) < 2:
         return None
     x = np.log([p[0] for p in pts])
@@ -257,7 +271,18 @@ def format_bench(r: dict) -> str:
             e = next((e for e in r["sweep"] if e["objects"] == n and e["horizon"] == t), None)
             cells.append("-" if e is None else f"{_fmt_s(e['online_step_s_median'])} / {_fmt_s(e['offline_init_s'])}")
         lines.append(f"{n:7d} | " + " | ".join(cells))
+    lines.append("work: rows through the model per online step (median), wall time per row")
+    lines.append("objects | " + " | ".join(f"T={t}" for t in horizons))
+    for n in sorted({e["objects"] for e in r["sweep"]}):
+        cells = []
+        for t in horizons:
+            e = next((e for e in r["sweep"] if e["objects"] == n and e["horizon"] == t), None)
+            cells.append("-" if e is None or not e.get("rows_per_step_median") else
+                         f"{e['rows_per_step_median'] / 1e3:.0f}k rows, {e['us_per_row']:.2f} us")
+        lines.append(f"{n:7d} | " + " | ".join(cells))
+    work = {g["horizon"]: g["exponent"] for g in r.get("sweep_work_growth", [])}
     for g in r.get("sweep_growth", []):
-        lines.append(f"growth at T={g['horizon']}: step time ~ objects^{g['exponent']:.2f} (1 = linear)")
+        lines.append(f"growth at T={g['horizon']}: step time ~ objects^{g['exponent']:.2f}, "
+                     f"rows ~ objects^{work.get(g['horizon'], float('nan')):.2f} (1 = linear)")
     lines.append(f"(bench took {r['bench_s']:.1f} s)")
     return "\n".join(lines)

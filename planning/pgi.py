@@ -10,7 +10,10 @@ The method is cut along the paper's words (and laurimi/npgi's files):
   state, V(s', q') is estimated for EVERY node q' of the next layer by simulating the
   current graph from q' to the end of the look-ahead (terminal penalty at the end); per
   observation the best q' is chosen, then the best action; the change is kept only if it
-  does not lower the node's value on the same samples (monotonic acceptance).
+  does not lower the node's value on the same samples (monotonic acceptance). The
+  (particle, action, next node) rows are `RowStates`: edits of the layer's particles that
+  cost O(1) in the number of objects n to copy, so a round costs O(n) (2 n + 1 actions), not
+  O(n^2) (bitwise the same results as copying full states, `tests/test_rowstates.py`).
 - `reseed_redundant` - nodes of a layer that are unreached, or that have the same action and
   edges as another node (their in-edges are redirected to the twin, which does not change
   the graph's value), get a new belief reached by a random action-observation path from the
@@ -79,7 +82,7 @@ from planning.actions import Action, Observation
 from planning.errors import UsageError
 from planning.planner import Decision
 from planning.policy_graph import PolicyGraph
-from planning.pomdp import CupsPOMDP, ParticleBelief, States, systematic_resample
+from planning.pomdp import CupsPOMDP, ParticleBelief, RowStates, States, systematic_resample
 from planning.world import WorldModel
 
 DEFAULT_PARTICLES = 200
@@ -88,8 +91,9 @@ DEFAULT_WIDTH = 3
 OFFLINE_ROUNDS = 10
 ONLINE_ROUNDS = 4
 TOL = 1e-12
+SIMULATE_CHUNK = 16384  # rows per batch in `simulate` (measured: larger batches cost more per row)
 PATH_GREEDY = 0.0  # share of the greedy softmax in the actions of re-seeding paths (0: the paper's uniform paths)
-PATH_OBSERVATIONS = "explore"  # how a re-seeding path's observations are drawn: "uniform" | "belief"
+PATH_OBSERVATIONS = "explore"  # how a re-seeding path's observations are drawn: "explore" | "uniform" | "belief"
 PATH_TEMPERATURE = 1.0  # its temperature, in reward units
 
 
@@ -147,7 +151,14 @@ def simulate(model: CupsPOMDP, graph: PolicyGraph, states: States, nodes: np.nda
              U: np.ndarray, pid: np.ndarray) -> np.ndarray:
     """Return of each row when it follows the graph from node `nodes[row]` of `layer` to the
     end of the look-ahead (terminal penalty included); row uses the random numbers U[:, pid].
-    `states` is consumed: its arrays are reused for the rollout (pass a temporary)."""
+    `states` is consumed: its arrays are reused for the rollout (pass a temporary).
+    Rows are independent, so a large batch runs in chunks of SIMULATE_CHUNK rows (the same
+    results; the chunks' temporaries stay in the CPU caches)."""
+    if len(states) > SIMULATE_CHUNK:
+        return np.concatenate([
+            simulate(model, graph, states.take(slice(i, i + SIMULATE_CHUNK)), nodes[i:i + SIMULATE_CHUNK],
+                     layer, U, pid[i:i + SIMULATE_CHUNK])
+            for i in range(0, len(states), SIMULATE_CHUNK)])
     total = np.zeros(len(states))
     live = np.nonzero(~states.done)[0]  # finished particles earn nothing more (terminal 0)
     s = states
@@ -234,7 +245,10 @@ def improve_nodes(model: CupsPOMDP, graph: PolicyGraph, t: int, states: States, 
 
     jj, aa = np.nonzero(cand[nd])
     j = sel[jj]
-    s1, o, r = model.step(states.take(j), aa, U[t][pid[j]], inplace=True)
+    # rows (particle, candidate action) as edits of the layer's particles: O(1) per row in n
+    own = np.where(aa == 0, -1, (aa - 1) % N)
+    s1, o, r = model.step(RowStates.of(states, j, own, model.k * (T - t), states.dirty_left()),
+                          aa, U[t][pid[j]], inplace=True)
     q, w = node[j], weight[j]
     qa = q * nA + aa
     R = np.bincount(qa, weights=w * r, minlength=W * nA).reshape(W, nA)
@@ -323,7 +337,7 @@ def random_belief(model: CupsPOMDP, states: States, weights: np.ndarray, length:
         acts = np.concatenate([1 + tgt, 1 + N + tgt])
         pa = path_action_probabilities(model, b.states, b.weights, acts, greedy, temperature)
         a = int(acts[min(np.searchsorted(np.cumsum(pa), rng.random() * pa.sum(), side="right"), len(acts) - 1)])
-        if observations == "uniform" or (observations == "mixed" and rng.random() < 0.5):
+        if observations == "uniform":
             # which observations the belief can produce (at most 64 evenly spaced particles)
             some = np.unique(np.linspace(0, len(b.states) - 1, min(len(b.states), 64)).astype(np.int64))
             rep = np.repeat(some, model.n_obs)
@@ -454,8 +468,8 @@ class PolicyGraphPlanner:
         if not 0.0 <= float(path_greedy) <= 1.0:
             raise UsageError(f"path_greedy must be in [0, 1], got {path_greedy!r}")
         self.path_greedy = float(path_greedy)
-        if path_observations not in ("uniform", "belief", "mixed", "explore"):
-            raise UsageError("path_observations must be 'belief', 'uniform', 'mixed' or 'explore', "
+        if path_observations not in ("uniform", "belief", "explore"):
+            raise UsageError("path_observations must be 'belief', 'uniform' or 'explore', "
                              f"got {path_observations!r}")
         self.path_observations = path_observations
         self.model: CupsPOMDP | None = None

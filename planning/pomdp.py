@@ -33,6 +33,17 @@ from planning.world import WorldModel
 UNKNOWN, CLEAN, DIRTY = -1, 0, 1
 
 
+class WorkCounter:
+    """Rows passed through the dynamics, process-wide: `dishbot bench planner` reports the
+    planner's work per step with it (a count that, unlike wall time, does not depend on the
+    machine's load)."""
+
+    rows = 0
+
+
+WORK = WorkCounter()
+
+
 @dataclass
 class States:
     dirty: np.ndarray  # bool [P, N]   hidden
@@ -57,6 +68,192 @@ class States:
     @staticmethod
     def concat(parts: list["States"]) -> "States":
         return States(*(np.concatenate(cols) for cols in zip(*(p._arrays() for p in parts))))
+
+    # ---- cell access: the dynamics read and write states only through these (RowStates
+    # implements the same), `rows` and `objs` / `slots` broadcast together ----------------------
+    def dirty_at(self, rows, objs) -> np.ndarray:
+        return self.dirty[rows, objs]
+
+    def on_table_at(self, rows, objs) -> np.ndarray:
+        return self.on_table[rows, objs]
+
+    def counts_at(self, rows, objs) -> tuple[np.ndarray, np.ndarray]:
+        return self.n_succ[rows, objs], self.n_fail[rows, objs]
+
+    def memory_at(self, rows, slots) -> np.ndarray:
+        return self.memory[rows, slots]
+
+    def dirty_left(self, rows=slice(None)) -> np.ndarray:
+        """Dirty objects still on the table, per row."""
+        return (self.dirty[rows] & self.on_table[rows]).sum(1)
+
+    def add_grasps(self, rows, objs, success) -> None:
+        """Count one grasp of objs[i] in row rows[i] (rows distinct), successful where `success`."""
+        self.n_succ[rows[success], objs[success]] += 1.0
+        self.n_fail[rows[~success], objs[~success]] += 1.0
+
+    def remove(self, rows, objs) -> None:
+        """objs[i] leaves the table in row rows[i] (rows distinct)."""
+        self.on_table[rows, objs] = False
+
+    def remember(self, rows, slots, values) -> None:
+        """Store a symbol (CLEAN / DIRTY) in memory slot slots[i] of row rows[i] (rows distinct)."""
+        self.memory[rows, slots] = values
+
+
+class RowStates:
+    """Rows that are small edits of the particles of a base `States`.
+
+    The policy-graph planner steps (particle x candidate action x next node) rows, with 2 n + 1
+    candidate actions per node; with `States`, copying a row costs O(n) and a round O(n^2).
+    Here row r is base particle `src[r]` with the few cells its steps changed:
+
+    - its own object `own[r]` (the target of its first action, -1 for none): on_table, n_succ,
+      n_fail in the 1-D arrays `own_on / own_succ / own_fail`;
+    - shared objects `shared` (objects that later steps act on, e.g. the graph's actions; added
+      on first write, initialised from the base for every row): `sh_on / sh_succ / sh_fail`
+      [R, K], `col_of[obj]` its column or -1; own takes precedence over shared;
+    - memory: the slots written, a list per row `mslot / mval` [R, Dm] with `mcount` used.
+
+    Copying or taking rows costs O(K + Dm) per row, independent of n (K is at most the number
+    of distinct objects the later actions target, Dm at most k per step). The base is shared
+    and must not change while rows refer to it; `dirty` never changes, and `left` (dirty objects
+    on the table) is kept per row for the terminal penalty. The dynamics give bitwise the same
+    results on RowStates as on the equivalent States (`materialize`).
+    """
+
+    def __init__(self, base: States, col_of, shared, arrays):
+        self.base, self.col_of, self.shared = base, col_of, shared
+        (self.src, self.own, self.own_on, self.own_succ, self.own_fail, self.sh_on, self.sh_succ,
+         self.sh_fail, self.mslot, self.mval, self.mcount, self.done, self.left) = arrays
+
+    @classmethod
+    def of(cls, base: States, src: np.ndarray, own: np.ndarray, memory_room: int = 2,
+           base_left: np.ndarray | None = None) -> "RowStates":
+        """Rows base[src] with own objects `own` (-1: none); no copy of the base's rows.
+        `base_left` = base.dirty_left() if the caller has it (it is O(base) to compute)."""
+        src = np.asarray(src, dtype=np.int64)
+        own = np.asarray(own, dtype=np.int64)
+        R = len(src)
+        b, o = src, np.maximum(own, 0)
+        left = (base.dirty_left() if base_left is None else base_left)[src]
+        n = base.dirty.shape[1]
+        room = max(1, memory_room)
+        return cls(base, np.full(n, -1, dtype=np.int64), [], (
+            src, own, base.on_table[b, o], base.n_succ[b, o], base.n_fail[b, o],
+            np.zeros((R, 0), dtype=bool), np.zeros((R, 0)), np.zeros((R, 0)),
+            np.zeros((R, room), dtype=np.int64), np.zeros((R, room), dtype=np.int8),
+            np.zeros(R, dtype=np.int64), base.done[src], left))
+
+    def _arrays(self):
+        return (self.src, self.own, self.own_on, self.own_succ, self.own_fail, self.sh_on, self.sh_succ,
+                self.sh_fail, self.mslot, self.mval, self.mcount, self.done, self.left)
+
+    def __len__(self) -> int:
+        return len(self.src)
+
+    def take(self, idx) -> "RowStates":
+        return RowStates(self.base, self.col_of.copy(), list(self.shared), tuple(a[idx] for a in self._arrays()))
+
+    def copy(self) -> "RowStates":
+        return RowStates(self.base, self.col_of.copy(), list(self.shared), tuple(a.copy() for a in self._arrays()))
+
+    def materialize(self) -> States:
+        """The equivalent States (for tests and inspection)."""
+        s = self.base.take(self.src)
+        for c, obj in enumerate(self.shared):
+            s.on_table[:, obj], s.n_succ[:, obj], s.n_fail[:, obj] = self.sh_on[:, c], self.sh_succ[:, c], self.sh_fail[:, c]
+        r = np.nonzero(self.own >= 0)[0]
+        o = self.own[r]
+        s.on_table[r, o], s.n_succ[r, o], s.n_fail[r, o] = self.own_on[r], self.own_succ[r], self.own_fail[r]
+        r, c = np.nonzero(np.arange(self.mslot.shape[1])[None, :] < self.mcount[:, None])
+        s.memory[r, self.mslot[r, c]] = self.mval[r, c]
+        s.done = self.done.copy()
+        return s
+
+    # ---- reads ------------------------------------------------------------------------------
+    def _locate(self, rows, objs):
+        """Where cells (rows, objs) (broadcast) live: base rows, shared column (or None), own."""
+        sc = None
+        if self.shared:
+            c = self.col_of[objs]
+            if (c >= 0).any():
+                sc = c
+        return self.src[rows], sc, self.own[rows] == objs
+
+    def _get(self, base_arr, own_arr, sh_arr, rows, objs, where):
+        b, sc, mine = where
+        v = base_arr[b, objs]
+        if sc is not None:
+            v = np.where(sc >= 0, sh_arr[rows, np.maximum(sc, 0)], v)
+        return np.where(mine, own_arr[rows], v)
+
+    def dirty_at(self, rows, objs) -> np.ndarray:
+        return self.base.dirty[self.src[rows], objs]
+
+    def on_table_at(self, rows, objs) -> np.ndarray:
+        return self._get(self.base.on_table, self.own_on, self.sh_on, rows, objs, self._locate(rows, objs))
+
+    def counts_at(self, rows, objs) -> tuple[np.ndarray, np.ndarray]:
+        where = self._locate(rows, objs)
+        return (self._get(self.base.n_succ, self.own_succ, self.sh_succ, rows, objs, where),
+                self._get(self.base.n_fail, self.own_fail, self.sh_fail, rows, objs, where))
+
+    def memory_at(self, rows, slots) -> np.ndarray:
+        v = self.base.memory[self.src[rows], slots]
+        used = self.mcount[rows]
+        for c in range(int(used.max(initial=0))):
+            m = (c < used) & (self.mslot[rows, c] == slots)
+            v = np.where(m, self.mval[rows, c], v)
+        return v
+
+    def dirty_left(self, rows=slice(None)) -> np.ndarray:
+        return self.left[rows].copy()
+
+    # ---- writes (rows distinct within a call) --------------------------------------------------
+    def _split(self, rows, objs):
+        """(own part, shared part with columns): the shared objects are added as needed."""
+        mine = self.own[rows] == objs
+        r, o = rows[~mine], objs[~mine]
+        if r.size:
+            for obj in np.unique(o[self.col_of[o] < 0]):
+                self._add_shared(int(obj))
+        return rows[mine], r, self.col_of[o]
+
+    def _add_shared(self, obj: int) -> None:
+        self.col_of[obj] = len(self.shared)
+        self.shared.append(obj)
+        b = self.src
+        self.sh_on = np.concatenate([self.sh_on, self.base.on_table[b, obj][:, None]], axis=1)
+        self.sh_succ = np.concatenate([self.sh_succ, self.base.n_succ[b, obj][:, None]], axis=1)
+        self.sh_fail = np.concatenate([self.sh_fail, self.base.n_fail[b, obj][:, None]], axis=1)
+
+    def add_grasps(self, rows, objs, success) -> None:
+        ro, rs, cs = self._split(rows, objs)
+        so = success[self.own[rows] == objs]
+        ss = success[self.own[rows] != objs]
+        self.own_succ[ro[so]] += 1.0
+        self.own_fail[ro[~so]] += 1.0
+        self.sh_succ[rs[ss], cs[ss]] += 1.0
+        self.sh_fail[rs[~ss], cs[~ss]] += 1.0
+
+    def remove(self, rows, objs) -> None:
+        self.left[rows] -= (self.on_table_at(rows, objs) & self.dirty_at(rows, objs))
+        ro, rs, cs = self._split(rows, objs)
+        self.own_on[ro] = False
+        self.sh_on[rs, cs] = False
+
+    def remember(self, rows, slots, values) -> None:
+        if rows.size == 0:
+            return
+        c = self.mcount[rows]
+        if c.max() >= self.mslot.shape[1]:
+            R = len(self.src)
+            self.mslot = np.concatenate([self.mslot, np.zeros((R, 2), dtype=np.int64)], axis=1)
+            self.mval = np.concatenate([self.mval, np.zeros((R, 2), dtype=np.int8)], axis=1)
+        self.mslot[rows, c] = slots
+        self.mval[rows, c] = values
+        self.mcount[rows] += 1
 
 
 class CupsPOMDP:
@@ -108,6 +305,9 @@ class CupsPOMDP:
         for a, c in enumerate(cands):
             self.cand[a, : len(c)] = c
         self._pow3 = 3 ** np.arange(self.k)
+        # the -1 padded tables split for indexing: which entries are valid, indices clipped to >= 0
+        self.occ_valid, self.occ_idx = self.occ >= 0, np.maximum(self.occ, 0)
+        self.cand_valid, self.cand_idx = self.cand >= 0, np.maximum(self.cand, 0)
 
     # ---- actions and observations as the user sees them ---------------------------------
     def action_index(self, action: Action) -> int:
@@ -143,12 +343,11 @@ class CupsPOMDP:
         return np.concatenate([[True], on_table_row, on_table_row])
 
     # ---- states ---------------------------------------------------------------------------
-    def setting_slot(self, on_table: np.ndarray, obj: np.ndarray, lifted: np.ndarray) -> np.ndarray:
-        """Memory slot of object `obj` (per row) in the setting given by the rows' on-table flags,
-        with object `lifted` (per row, -1 for none) held up."""
+    def setting_slot(self, states, rows: np.ndarray, obj: np.ndarray, lifted: np.ndarray) -> np.ndarray:
+        """Memory slot of object `obj[i]` in row `rows[i]`'s current setting (which of its
+        occluders are on the table), with object `lifted[i]` (-1 for none) held up."""
         occ = self.occ[obj]  # [B, mo]
-        rows = np.arange(len(obj))[:, None]
-        present = (occ >= 0) & on_table[rows, np.clip(occ, 0, None)] & (occ != lifted[:, None])
+        present = self.occ_valid[obj] & states.on_table_at(rows[:, None], self.occ_idx[obj]) & (occ != lifted[:, None])
         return self.offset[obj] + (present * self.pow2[None, :]).sum(1)
 
     def states_from_world(self, world: WorldModel, n: int, rng: np.random.Generator,
@@ -190,16 +389,16 @@ class CupsPOMDP:
     def terminal_value(self, states: States) -> np.ndarray:
         """The penalty charged at the end of an episode or of the look-ahead:
         dirty_left per dirty object still on the table (0 once FINISH was executed)."""
-        left = (states.dirty & states.on_table).sum(1)
-        return np.where(states.done, 0.0, self.rewards.dirty_left * left)
+        return np.where(states.done, 0.0, self.rewards.dirty_left * states.dirty_left())
 
-    def grasp_prob(self, states: States, rows: np.ndarray, target: np.ndarray) -> np.ndarray:
-        slot = self.setting_slot(states.on_table[rows], target, np.full(len(rows), -1))
-        return M.grasp_success_prob(self.slot_grasp_prior[slot], states.n_succ[rows, target],
-                                    states.n_fail[rows, target], self.params.n_prior)
+    def grasp_prob(self, states, rows: np.ndarray, target: np.ndarray) -> np.ndarray:
+        slot = self.setting_slot(states, rows, target, np.full(len(rows), -1))
+        n_succ, n_fail = states.counts_at(rows, target)
+        return M.grasp_success_prob(self.slot_grasp_prior[slot], n_succ, n_fail, self.params.n_prior)
 
     def _transition(self, states: States, actions, u, forced, inplace: bool = False):
         P = len(states)
+        WORK.rows += P
         a = np.broadcast_to(np.asarray(actions, dtype=np.int64), (P,))
         s = states if inplace else states.copy()
         reward = np.zeros(P)
@@ -210,7 +409,7 @@ class CupsPOMDP:
         active = ~s.done
         fin = active & (a == 0)
         if fin.any():
-            reward[fin] = rw.dirty_left * (s.dirty[fin] & s.on_table[fin]).sum(1)
+            reward[fin] = rw.dirty_left * s.dirty_left(fin)
             s.done[fin] = True
             if forced_arr is not None:
                 lik[fin] = (forced_arr[fin] == 0).astype(float)
@@ -223,7 +422,7 @@ class CupsPOMDP:
         n = self.n_objects
         wash = aa > n
         tgt = np.where(wash, aa - 1 - n, aa - 1)
-        valid = s.on_table[rows, tgt]
+        valid = s.on_table_at(rows, tgt)
         pg = self.grasp_prob(s, rows, tgt)
         if forced_arr is None:
             succ = valid & (u[rows, 0] < pg)
@@ -231,15 +430,13 @@ class CupsPOMDP:
             fo = forced_arr[rows]
             succ = valid & ((fo & 1) == 1)
             lik[rows] *= np.where(valid, np.where(succ, pg, 1.0 - pg), (fo == 0).astype(float))
-        fail = valid & ~succ
-        s.n_succ[rows[succ], tgt[succ]] += 1.0
-        s.n_fail[rows[fail], tgt[fail]] += 1.0
-        dirty_t = s.dirty[rows, tgt]
+        s.add_grasps(rows[valid], tgt[valid], succ[valid])
+        dirty_t = s.dirty_at(rows, tgt)
         r = np.where(wash, np.where(succ, np.where(dirty_t, rw.wash_dirty, rw.wash_clean), rw.failed_grasp), rw.lift)
         r = np.where(valid, r, rw.failed_grasp)
         reward[rows] = r
         ws = succ & wash
-        s.on_table[rows[ws], tgt[ws]] = False
+        s.remove(rows[ws], tgt[ws])
         code = succ.astype(np.int64)
 
         # the k nearest on-table objects that the target occludes
@@ -247,7 +444,7 @@ class CupsPOMDP:
         lifted = np.where(succ & ~wash, tgt, -1)[valid]
         if vr.size:
             cand = self.cand[vt]  # [B, C]
-            cand_on = (cand >= 0) & s.on_table[vr[:, None], np.clip(cand, 0, None)]
+            cand_on = self.cand_valid[vt] & s.on_table_at(vr[:, None], self.cand_idx[vt])
             rank = np.cumsum(cand_on, axis=1)
             vcode = np.zeros(vr.size, dtype=np.int64)
             fsym = None if forced_arr is None else (forced_arr[vr] // 2)
@@ -263,10 +460,10 @@ class CupsPOMDP:
                 b = np.nonzero(has)[0]
                 obj = cand[b, pick[b].argmax(1)]
                 prow = vr[b]
-                slot = self.setting_slot(s.on_table[prow], obj, lifted[b])
-                mem = s.memory[prow, slot]
+                slot = self.setting_slot(s, prow, obj, lifted[b])
+                mem = s.memory_at(prow, slot)
                 known = mem >= 0
-                p_dirty_seen = np.where(s.dirty[prow, obj], self.slot_p_dd[slot], 1.0 - self.slot_p_cc[slot])
+                p_dirty_seen = np.where(s.dirty_at(prow, obj), self.slot_p_dd[slot], 1.0 - self.slot_p_cc[slot])
                 if forced_arr is None:
                     seen_dirty = np.where(known, mem == DIRTY, u[prow, 1 + j] < p_dirty_seen)
                 else:
@@ -276,7 +473,7 @@ class CupsPOMDP:
                     l = np.where(known, (mem == DIRTY) == seen_dirty, np.where(seen_dirty, p_dirty_seen, 1.0 - p_dirty_seen))
                     lik[prow] *= np.where(ok, l, 1.0)
                 new = ~known
-                s.memory[prow[new], slot[new]] = np.where(seen_dirty[new], DIRTY, CLEAN)
+                s.remember(prow[new], slot[new], np.where(seen_dirty[new], DIRTY, CLEAN))
                 vcode[b] += 2 * (1 + seen_dirty.astype(np.int64)) * self._pow3[j]
             code[valid] += vcode
         obs[rows] = code

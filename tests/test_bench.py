@@ -24,6 +24,7 @@ def test_bench_planner_quick_json(capsys):
         assert isinstance(r[k], float) and r[k] > 0
     assert {(e["objects"], e["horizon"]) for e in r["sweep"]} == {(8, 2), (16, 2)}
     assert all(e["online_step_s_median"] > 0 for e in r["sweep"])
+    assert all(e["rows_per_step_median"] > 0 and e["us_per_row"] > 0 for e in r["sweep"])
     json.dumps(r, allow_nan=False)
     text = format_bench(r)
     assert "online step" in text and "sweep" in text and "16 |" in text
