@@ -25,7 +25,7 @@ What is measured (wall time, `time.perf_counter`, on whatever else the machine i
   (`pomdp.WORK`; deterministic for a seed, unlike wall time) and the wall time per row.
 
 `--quick` measures fewer steps and a smaller sweep (8 and 16 objects, horizon 2): a
-smoke run whose numbers are rough. No number here is asserted by a test.
+smoke run whose numbers are rough. `--objects 8,16,32,64` and `--horizons 3` choose the sweep. No number here is asserted by a test.
 """
 
 from __future__ import annotations
@@ -152,6 +152,21 @@ def _heuristic_step(name: str, world: WorldModel, steps: int, seed: int) -> floa
     return time_planner(name, world, {}, steps, seed)["online_step_s_median"]
 
 
+def _int_list(text, option: str, default: tuple, minimum: int) -> tuple:
+    """'8,16,32' -> (8, 16, 32), or the default when the option is absent."""
+    from planning.errors import UsageError
+
+    if text is None:
+        return default
+    try:
+        values = tuple(int(x) for x in str(text).split(","))
+    except ValueError:
+        raise UsageError(f"{option}: expected comma-separated integers, got {text!r}") from None
+    if not values or min(values) < minimum:
+        raise UsageError(f"{option}: every value must be >= {minimum}, got {text!r}")
+    return values
+
+
 def run_bench(args) -> dict:
     from planning.pgi import DEFAULT_PARTICLES, DEFAULT_WIDTH, ONLINE_ROUNDS, OFFLINE_ROUNDS
     from planning.pomcp import DEFAULT_SIMULATIONS, POMCPPlanner
@@ -160,8 +175,8 @@ def run_bench(args) -> dict:
     quick = bool(getattr(args, "quick", False))
     steps = 3 if quick else 20
     sweep_steps = 1 if quick else 8
-    objects_sweep = (8, 16) if quick else (8, 16, 32)
-    horizons = (2,) if quick else (2, 3, 4, 5)
+    objects_sweep = _int_list(getattr(args, "objects", None), "--objects", (8, 16) if quick else (8, 16, 32), 1)
+    horizons = _int_list(getattr(args, "horizons", None), "--horizons", (2,) if quick else (2, 3, 4, 5), 1)
     horizon, width, particles = 3, DEFAULT_WIDTH, DEFAULT_PARTICLES
     world = load_world("eight-cups")
     t_start = time.perf_counter()

@@ -745,6 +745,50 @@ def _claims_markdown(items: list[dict]) -> list[str]:
     return lines
 
 
+
+# ---- what the runs did ---------------------------------------------------------------------
+
+
+def behaviour(studies: dict[str, list[Group]], store: RunStore) -> list[dict]:
+    """Per method of the main study (configurations pooled), what its runs did, from the
+    `actions`, `n_steps`, `dirty_on_table` and `clean_in_dishwasher` columns: LIFTs and
+    WASHes per run, steps per run, dirty cups left on the table per run, the share of runs
+    that washed a clean cup and the share that executed FINISH."""
+    per: dict[str, list[dict]] = {}
+    for g in studies.get("main", []):
+        for t in g.tasks:
+            row = store.rows.get(t.key())
+            if row is not None:
+                per.setdefault(t.variant, []).append(row)
+    out = []
+    for variant, rows in per.items():
+        acts = [r["actions"].split() for r in rows]
+        n = len(rows)
+        out.append({
+            "variant": variant, "runs": n,
+            "lift_per_run": sum(a.startswith("LIFT:") for x in acts for a in x) / n,
+            "wash_per_run": sum(a.startswith("WASH:") for x in acts for a in x) / n,
+            "steps_per_run": sum(int(r["n_steps"]) for r in rows) / n,
+            "dirty_left_per_run": sum(len(r["dirty_on_table"].split()) for r in rows) / n,
+            "clean_washed_share": sum(bool(r["clean_in_dishwasher"].split()) for r in rows) / n,
+            "finished_share": sum("FINISH" in x for x in acts) / n,
+        })
+    return out
+
+
+def _behaviour_markdown(items: list[dict]) -> list[str]:
+    if not items:
+        return []
+    lines = ["## What the runs did (main study, configurations pooled)", "",
+             "| method | runs | LIFTs / run | WASHes / run | steps / run | dirty cups left / run "
+             "| runs washing a clean cup | runs ending with FINISH |", "|---" * 8 + "|"]
+    for e in items:
+        lines.append(f"| {e['variant']} | {e['runs']} | {e['lift_per_run']:.2f} | {e['wash_per_run']:.2f} | "
+                     f"{e['steps_per_run']:.2f} | {e['dirty_left_per_run']:.2f} | "
+                     f"{100 * e['clean_washed_share']:.1f}% | {100 * e['finished_share']:.1f}% |")
+    return lines + [""]
+
+
 def _fmt(e: dict) -> str:
     if not e["runs"]:
         return "-"
@@ -762,7 +806,7 @@ def _table(entries: list[dict], row_field: str, row_title: str) -> list[str]:
 
 
 def markdown(results: list[dict], spec: ExperimentSpec, calibration: dict[int, int] | None,
-             claim_items: list[dict] = ()) -> str:
+             claim_items: list[dict] = (), behaviour_items: list[dict] = ()) -> str:
     lines = ["# Simulated-dynamics experiments (paper section 4.1)", "",
              f"Mean total reward over {spec.steps}-step runs with its bootstrap 95% interval "
              f"(seed {spec.seed}, 10,000 resamples). Runs per cell: {spec.runs}"
@@ -784,6 +828,7 @@ def markdown(results: list[dict], spec: ExperimentSpec, calibration: dict[int, i
     if hist:
         lines += [f"## History study ({hist[0]['config']})", ""]
         lines += _table(hist, "config", "configuration") + [""]
+    lines += _behaviour_markdown(list(behaviour_items))
     lines += _claims_markdown(list(claim_items))
     return "\n".join(lines)
 
@@ -919,7 +964,8 @@ def run_spec(spec: ExperimentSpec, *, progress: bool = True, log: Callable[[str]
     task_keys = {t.key() for gs in studies.values() for g in gs for t in g.tasks}
     results = summarise(studies, store, spec.seed)
     claim_items = claims(studies, store, spec)
-    md = markdown(results, spec, calibration, claim_items)
+    behaviour_items = behaviour(studies, store)
+    md = markdown(results, spec, calibration, claim_items, behaviour_items)
     (spec.out / "results.md").write_text(md + "\n")
     plots = plot(results, spec.out)
     wall = time.perf_counter() - t0
@@ -933,6 +979,7 @@ def run_spec(spec: ExperimentSpec, *, progress: bool = True, log: Callable[[str]
                  + [str(p) for p in plots],
         "pomcp_simulations": {str(h): n for h, n in (calibration or {}).items()},
         "claims": claim_items,
+        "behaviour": behaviour_items,
         "warnings": [],
     }
     codes = sorted({store.rows[k]["code"] for k in task_keys if k in store.rows})

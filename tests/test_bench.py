@@ -13,7 +13,6 @@ KEYS = {"online_step_s_median", "offline_init_s", "heuristic_step_s_median", "ob
 
 
 
-
 def test_bench_planner_quick_json(capsys):
     assert main(["bench", "planner", "--quick", "--json"]) == 0
     out = capsys.readouterr().out
@@ -83,3 +82,10 @@ def test_particle_curve_bad_arguments_are_one_line_errors(capsys, tmp_path):
     assert particle_curve.main(["--out", str(tmp_path), "--worlds", "no-such-world", "--runs", "1"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 2 and all(line.startswith("particle_curve: error:") for line in err)
+
+
+def test_bench_sweep_options_are_validated(capsys):
+    assert main(["bench", "planner", "--quick", "--objects", "8,x"]) == 2
+    assert "--objects: expected comma-separated integers, got '8,x'" in capsys.readouterr().err
+    assert main(["bench", "planner", "--quick", "--horizons", "0"]) == 2
+    assert "--horizons: every value must be >= 1" in capsys.readouterr().err

@@ -249,3 +249,22 @@ def test_claims_section_in_results(reference):
     assert any("over 60 runs on eight-cups" in n for n in names)
     for c in obj["claims"]:
         assert c["verdict"].split(" ")[0].rstrip(":") in {"holds", "partly", "does"}
+
+
+def test_behaviour_table_counts_the_runs(reference):
+    import csv
+
+    obj = json.loads((reference / "results.json").read_text())
+    items = {e["variant"]: e for e in obj["behaviour"]}
+    assert set(items) == {"heuristic", "heuristic-history"}
+    main_cfgs = {"eight-cups", "dirty-behind-clean"}
+    rows = [r for r in csv.DictReader((reference / "runs.csv").open())
+            if r["method"] == "heuristic" and r["scenario"] == "wash_clean=-10 lift=-0.5"
+            and r["config"] in main_cfgs and int(r["run"]) < 6]
+    e = items["heuristic"]
+    assert e["runs"] == len(rows) == 12
+    assert e["lift_per_run"] == 0  # the heuristics never lift
+    assert e["wash_per_run"] == sum(a.startswith("WASH:") for r in rows for a in r["actions"].split()) / 12
+    assert e["dirty_left_per_run"] == sum(len(r["dirty_on_table"].split()) for r in rows) / 12
+    assert 0 <= e["clean_washed_share"] <= 1 and 0 <= e["finished_share"] <= 1
+    assert "## What the runs did" in (reference / "results.md").read_text()
