@@ -25,7 +25,8 @@ What is measured (wall time, `time.perf_counter`, on whatever else the machine i
   (`pomdp.WORK`; deterministic for a seed, unlike wall time) and the wall time per row.
 
 `--quick` measures fewer steps and a smaller sweep (8 and 16 objects, horizon 2): a
-smoke run whose numbers are rough. `--objects 8,16,32,64` and `--horizons 3` choose the sweep. No number here is asserted by a test.
+smoke run whose numbers are rough. `--objects 8,16,32,64` and `--horizons 3` choose the
+sweep. No number here is asserted by a test.
 """
 
 from __future__ import annotations
@@ -152,22 +153,8 @@ def _heuristic_step(name: str, world: WorldModel, steps: int, seed: int) -> floa
     return time_planner(name, world, {}, steps, seed)["online_step_s_median"]
 
 
-def _int_list(text, option: str, default: tuple, minimum: int) -> tuple:
-    """'8,16,32' -> (8, 16, 32), or the default when the option is absent."""
-    from planning.errors import UsageError
-
-    if text is None:
-        return default
-    try:
-        values = tuple(int(x) for x in str(text).split(","))
-    except ValueError:
-        raise UsageError(f"{option}: expected comma-separated integers, got {text!r}") from None
-    if not values or min(values) < minimum:
-        raise UsageError(f"{option}: every value must be >= {minimum}, got {text!r}")
-    return values
-
-
 def run_bench(args) -> dict:
+    from planning.experiments import parse_int_list
     from planning.pgi import DEFAULT_PARTICLES, DEFAULT_WIDTH, ONLINE_ROUNDS, OFFLINE_ROUNDS
     from planning.pomcp import DEFAULT_SIMULATIONS, POMCPPlanner
 
@@ -175,8 +162,11 @@ def run_bench(args) -> dict:
     quick = bool(getattr(args, "quick", False))
     steps = 3 if quick else 20
     sweep_steps = 1 if quick else 8
-    objects_sweep = _int_list(getattr(args, "objects", None), "--objects", (8, 16) if quick else (8, 16, 32), 1)
-    horizons = _int_list(getattr(args, "horizons", None), "--horizons", (2,) if quick else (2, 3, 4, 5), 1)
+    objects_sweep, horizons = (8, 16) if quick else (8, 16, 32), (2,) if quick else (2, 3, 4, 5)
+    if getattr(args, "objects", None) is not None:
+        objects_sweep = parse_int_list("--objects", args.objects, 1)
+    if getattr(args, "horizons", None) is not None:
+        horizons = parse_int_list("--horizons", args.horizons, 1)
     horizon, width, particles = 3, DEFAULT_WIDTH, DEFAULT_PARTICLES
     world = load_world("eight-cups")
     t_start = time.perf_counter()
@@ -279,22 +269,17 @@ def format_bench(r: dict) -> str:
         "sweep: pomdp online step (median) / offline initialisation, rows of cups",
     ]
     horizons = sorted({e["horizon"] for e in r["sweep"]})
-    lines.append("objects | " + " | ".join(f"T={t}" for t in horizons))
-    for n in sorted({e["objects"] for e in r["sweep"]}):
-        cells = []
-        for t in horizons:
-            e = next((e for e in r["sweep"] if e["objects"] == n and e["horizon"] == t), None)
-            cells.append("-" if e is None else f"{_fmt_s(e['online_step_s_median'])} / {_fmt_s(e['offline_init_s'])}")
-        lines.append(f"{n:7d} | " + " | ".join(cells))
+
+    def table(cell) -> None:
+        lines.append("objects | " + " | ".join(f"T={t}" for t in horizons))
+        for n in sorted({e["objects"] for e in r["sweep"]}):
+            found = [next((e for e in r["sweep"] if e["objects"] == n and e["horizon"] == t), None) for t in horizons]
+            lines.append(f"{n:7d} | " + " | ".join("-" if e is None else cell(e) for e in found))
+
+    table(lambda e: f"{_fmt_s(e['online_step_s_median'])} / {_fmt_s(e['offline_init_s'])}")
     lines.append("work: rows through the model per online step (median), wall time per row")
-    lines.append("objects | " + " | ".join(f"T={t}" for t in horizons))
-    for n in sorted({e["objects"] for e in r["sweep"]}):
-        cells = []
-        for t in horizons:
-            e = next((e for e in r["sweep"] if e["objects"] == n and e["horizon"] == t), None)
-            cells.append("-" if e is None or not e.get("rows_per_step_median") else
-                         f"{e['rows_per_step_median'] / 1e3:.0f}k rows, {e['us_per_row']:.2f} us")
-        lines.append(f"{n:7d} | " + " | ".join(cells))
+    table(lambda e: f"{e['rows_per_step_median'] / 1e3:.0f}k rows, {e['us_per_row']:.2f} us"
+          if e.get("rows_per_step_median") else "-")
     work = {g["horizon"]: g["exponent"] for g in r.get("sweep_work_growth", [])}
     for g in r.get("sweep_growth", []):
         lines.append(f"growth at T={g['horizon']}: step time ~ objects^{g['exponent']:.2f}, "

@@ -86,6 +86,6 @@ def test_particle_curve_bad_arguments_are_one_line_errors(capsys, tmp_path):
 
 def test_bench_sweep_options_are_validated(capsys):
     assert main(["bench", "planner", "--quick", "--objects", "8,x"]) == 2
-    assert "--objects: expected comma-separated integers, got '8,x'" in capsys.readouterr().err
+    assert "--objects: expected comma-separated whole numbers, got '8,x'" in capsys.readouterr().err
     assert main(["bench", "planner", "--quick", "--horizons", "0"]) == 2
-    assert "--horizons: every value must be >= 1" in capsys.readouterr().err
+    assert "--horizons: 0 is below the minimum 1" in capsys.readouterr().err
