@@ -84,8 +84,10 @@ def camera_pose(position, target) -> np.ndarray:
     return X
 
 
-def _object_sdf(o) -> str:
-    """The SDFormat text of one scenario object, with its hidden truths written in."""
+def _object_sdf(o, friction: float | None = None, mass: float | None = None) -> str:
+    """The SDFormat text of one scenario object, with its hidden truths written in (`friction`
+    and `mass`, when given, replace the scenario's: a randomised world's draw)."""
+    friction = o.friction if friction is None else friction
     if o.kind == "cup":
         tree = ET.parse(MODELS / "objects" / "cup.sdf")
         link = tree.getroot().find("model/link")
@@ -93,14 +95,16 @@ def _object_sdf(o) -> str:
             name = el.get("name", "")
             if (name.startswith("dirt_") and not o.dirty) or (name.startswith("straw_") and not o.straws):
                 link.remove(el)
-        mass = o.mass if o.mass is not None else DEFAULT_MASS["cup"]
+        if mass is None:
+            mass = o.mass if o.mass is not None else DEFAULT_MASS["cup"]
         r, h = CUP_RADIUS, CUP_HEIGHT
         inertia = {"ixx": mass * (3 * r * r + h * h) / 12, "iyy": mass * (3 * r * r + h * h) / 12,
                    "izz": mass * r * r / 2}
     else:
         tree = ET.parse(MODELS / "objects" / f"toy_{o.shape}.sdf")
         link = tree.getroot().find("model/link")
-        mass = o.mass if o.mass is not None else DEFAULT_MASS[o.shape]
+        if mass is None:
+            mass = o.mass if o.mass is not None else DEFAULT_MASS[o.shape]
         base = float(link.find("inertial/mass").text)
         inertia = {k: float(link.find(f"inertial/inertia/{k}").text) * mass / base
                    for k in ("ixx", "iyy", "izz")}
@@ -109,9 +113,9 @@ def _object_sdf(o) -> str:
     for k, v in inertia.items():
         link.find(f"inertial/inertia/{k}").text = f"{v:.6g}"
     for mu in link.iter("mu"):
-        mu.text = f"{o.friction:.6g}"
+        mu.text = f"{friction:.6g}"
     for mu in link.iter("mu2"):
-        mu.text = f"{o.friction:.6g}"
+        mu.text = f"{friction:.6g}"
     return ET.tostring(tree.getroot(), encoding="unicode")
 
 
@@ -146,6 +150,7 @@ def _make_command_source():
             self.n = n
             self.traj = None
             self.hold = np.asarray(q0, float).copy()
+            self.offset = np.zeros(n)   # the joints' constant tracking offset (a randomised world's)
             self.DeclareVectorOutputPort("desired_state", BasicVector(2 * n), self._calc)
 
         def set_trajectory(self, traj) -> None:
@@ -160,10 +165,11 @@ def _make_command_source():
             t = context.get_time()
             tr = self.traj
             if tr is None or t >= tr.end_time():
-                output.SetFromVector(np.concatenate([self.hold, np.zeros(self.n)]))
+                output.SetFromVector(np.concatenate([self.hold + self.offset, np.zeros(self.n)]))
             else:
                 t = max(t, tr.start_time())
-                output.SetFromVector(np.concatenate([tr.value(t).ravel(), tr.EvalDerivative(t, 1).ravel()]))
+                output.SetFromVector(np.concatenate([tr.value(t).ravel() + self.offset,
+                                                     tr.EvalDerivative(t, 1).ravel()]))
 
     return JointCommandSource
 
@@ -204,14 +210,19 @@ def _make_gravity_feedforward():
     return GravityFeedforward
 
 
-def build_diagram(scenario: Scenario, meshcat=None) -> Handles:
+def build_diagram(scenario: Scenario, meshcat=None, sample=None) -> Handles:
     """Build the diagram of `scenario`: plant + scene graph, the welded table, dishwasher and
     arm, the free objects in their initial poses, the PD-actuated joints and their command
-    source, the RGB-D camera, and Meshcat visualisation when `meshcat` is given."""
+    source, the RGB-D camera, and Meshcat visualisation when `meshcat` is given.
+
+    `sample` (scene.variation.WorldSample) is a randomised world's draw: object friction and
+    mass, arm gain factors and joint offsets, the camera's true pose (the sensor renders from
+    it; `Handles.X_WC` stays the nominal pose the robot believes in) and the lights. Without
+    it the scenario's nominal values and the renderer's default light are used."""
     from pydrake.geometry import (ClippingRange, ColorRenderCamera, DepthRange, DepthRenderCamera,
-                                  MakeRenderEngineVtk, MeshcatVisualizer, MeshcatVisualizerParams,
-                                  RenderCameraCore, RenderEngineVtkParams, Role, CollisionFilterDeclaration,
-                                  GeometrySet)
+                                  LightParameter, MakeRenderEngineVtk, MeshcatVisualizer,
+                                  MeshcatVisualizerParams, RenderCameraCore, RenderEngineVtkParams, Role,
+                                  CollisionFilterDeclaration, GeometrySet)
     from pydrake.math import RigidTransform
     from pydrake.multibody.parsing import Parser
     from pydrake.multibody.plant import AddMultibodyPlant, MultibodyPlantConfig
@@ -237,7 +248,9 @@ def build_diagram(scenario: Scenario, meshcat=None) -> Handles:
 
     objects, bodies = {}, {}
     for o in scenario.objects:
-        (mi,) = parser.AddModelsFromString(_object_sdf(o), "sdf")
+        drawn = sample.object(o.name) if sample is not None else None
+        sdf = _object_sdf(o) if drawn is None else _object_sdf(o, drawn.friction, drawn.mass)
+        (mi,) = parser.AddModelsFromString(sdf, "sdf")
         objects[o.name] = mi
         body = plant.GetBodyByName("cup" if o.kind == "cup" else o.shape, mi)
         bodies[o.name] = body
@@ -246,6 +259,9 @@ def build_diagram(scenario: Scenario, meshcat=None) -> Handles:
     for name in ARM_JOINTS + FINGER_JOINTS:
         act = plant.GetJointActuatorByName(f"{name}_motor", arm)
         kp, kd = ARM_GAINS[name] if name in ARM_GAINS else FINGER_GAINS
+        if sample is not None and name in ARM_GAINS:      # a randomised world's tracking
+            g = float(sample.arm_gain_scale[ARM_JOINTS.index(name)])
+            kp, kd = kp * g, kd * g
         act.set_controller_gains(PdControllerGains(p=kp, d=kd))
         if name in FINGER_JOINTS:
             act.set_effort_limit(FINGER_EFFORT[name])
@@ -273,6 +289,8 @@ def build_diagram(scenario: Scenario, meshcat=None) -> Handles:
     q0 = np.concatenate([HOME_Q, np.zeros(3)])
     command = builder.AddSystem(_make_command_source()(n_act, q0))
     command.set_name("joint_command")
+    if sample is not None:
+        command.offset[: len(ARM_JOINTS)] = sample.joint_offset
     builder.Connect(command.get_output_port(), plant.get_desired_state_input_port(arm))
 
     gravity = builder.AddSystem(_make_gravity_feedforward()(plant, arm))
@@ -282,13 +300,18 @@ def build_diagram(scenario: Scenario, meshcat=None) -> Handles:
 
     # Camera.
     cam = scenario.camera
-    scene_graph.AddRenderer(RENDERER, MakeRenderEngineVtk(RenderEngineVtkParams()))
+    vtk = RenderEngineVtkParams()
+    if sample is not None and sample.lights:
+        vtk.lights = [LightParameter(type="directional", frame=li.frame, direction=list(li.direction),
+                                     intensity=float(li.intensity)) for li in sample.lights]
+    scene_graph.AddRenderer(RENDERER, MakeRenderEngineVtk(vtk))
     info = CameraInfo(cam.width, cam.height, math.radians(cam.fov_y_deg))
     core = RenderCameraCore(RENDERER, info, ClippingRange(cam.near, cam.far), RigidTransform())
     color = ColorRenderCamera(core, False)
     depth = DepthRenderCamera(core, DepthRange(cam.near + 0.01, cam.far - 0.01))
     X_WC = camera_pose(cam.position, cam.target)
-    sensor = builder.AddSystem(RgbdSensor(scene_graph.world_frame_id(), RigidTransform(X_WC), color, depth))
+    X_render = X_WC if sample is None else np.asarray(sample.X_WC_true, float)
+    sensor = builder.AddSystem(RgbdSensor(scene_graph.world_frame_id(), RigidTransform(X_render), color, depth))
     sensor.set_name("camera")
     builder.Connect(scene_graph.get_query_output_port(), sensor.query_object_input_port())
     f = cam.height / 2 / math.tan(math.radians(cam.fov_y_deg) / 2)

@@ -33,6 +33,8 @@ DEFAULT_MASS = {"cup": 0.15, "block": 0.12, "duck": 0.08, "tower": 0.10}
 # Where objects may stand: the arm reaches them with a top grasp and the camera sees them.
 WORKSPACE_X = (0.30, 0.72)
 WORKSPACE_Y = (-0.25, 0.25)
+NOISE_MODELS = ("kinect", "none")
+MIN_GAP_M = 0.001                  # objects may stand this close (rims touching, nearly)
 
 
 class ScenarioError(InputError):
@@ -58,8 +60,42 @@ class ObjectSpec:
 
 
 @dataclasses.dataclass
+class KinectSpec:
+    """The Kinect v1 sensor model's parameters (scene/sensor.py, docs/drake-world.md "Sensor").
+
+    Depth: axial noise sigma_z(z, theta) = axial_a + axial_b (z - axial_z0)^2
+    + axial_angle / sqrt(z) * theta^2 / (pi/2 - theta)^2 (Nguyen, Izadi and Lovell 2012),
+    lateral edge noise lateral_px + lateral_angle * theta / (pi/2 - theta) pixels, depth
+    quantised in disparity steps of `disparity_step_px` over the IR baseline (Khoshelham and
+    Elberink 2012), no return in the projector's shadow (computed from `baseline_m`), at
+    grazing angles and outside [min_range_m, max_range_m]. Colour: exposure, white balance,
+    shot and read noise in linear intensity."""
+
+    baseline_m: float = 0.075          # IR projector to IR camera, along the image's +x
+    disparity_step_px: float = 0.125   # disparity resolution (1/8 pixel)
+    axial_a: float = 0.0012            # m
+    axial_b: float = 0.0019            # 1/m
+    axial_z0: float = 0.4              # m
+    axial_angle: float = 0.0001        # m^1.5
+    lateral_px: float = 0.8
+    lateral_angle: float = 0.035
+    edge_jump_rel: float = 0.02        # a depth step larger than this fraction of z is an edge
+    grazing_start_deg: float = 70.0    # no-return probability rises from 0 here ...
+    grazing_end_deg: float = 85.0      # ... to 1 here (angle between surface normal and ray)
+    min_range_m: float = 0.4
+    max_range_m: float = 4.0
+    exposure: float = 0.15             # per world: gain uniform in [1 - e, 1 + e]
+    exposure_jitter: float = 0.03      # per frame: gain uniform in [1 - j, 1 + j]
+    white_balance: float = 0.05        # per world: red and blue gains uniform in [1 - w, 1 + w]
+    white_balance_jitter: float = 0.01  # per frame
+    shot_noise: float = 0.0001         # variance per unit linear intensity
+    read_noise: float = 0.004          # standard deviation, linear intensity (0..1)
+
+
+@dataclasses.dataclass
 class CameraSpec:
-    """A Kinect-like RGB-D camera: pinhole looking from `position` at `target`."""
+    """A Kinect-like RGB-D camera: pinhole looking from `position` at `target`. `noise` is
+    `kinect` (the sensor model with the parameters in `kinect`) or `none` (exact images)."""
 
     position: typing.List[float] = dataclasses.field(default_factory=lambda: [0.95, 0.0, 0.50])
     target: typing.List[float] = dataclasses.field(default_factory=lambda: [0.55, 0.0, 0.0])
@@ -68,6 +104,29 @@ class CameraSpec:
     fov_y_deg: float = 43.0            # Kinect v1: about 43 degrees vertical, 57 horizontal
     near: float = 0.1
     far: float = 3.0
+    noise: str = "kinect"
+    kinect: KinectSpec = dataclasses.field(default_factory=KinectSpec)
+
+
+@dataclasses.dataclass
+class VariationSpec:
+    """How a world varies with its seed around the scenario's nominal values (scene/variation.py,
+    docs/drake-world.md "Randomised worlds"). Offsets are uniform in [-a, a]; fractions f scale
+    a value by a factor uniform in [1 - f, 1 + f]."""
+
+    object_position_m: float = 0.01    # x and y of every object
+    object_yaw_deg: float = 10.0
+    friction_fraction: float = 0.15
+    mass_fraction: float = 0.10
+    camera_position_m: float = 0.003   # the true camera pose; the robot keeps the nominal one
+    camera_rotation_deg: float = 0.3   # about each camera axis
+    arm_gain_fraction: float = 0.20    # PD gains (kp and kd) of each arm joint
+    joint_offset_deg: float = 0.1      # constant offset of each arm joint from its command
+    room_light: bool = True            # a directional room light beside the camera's headlight
+    light_elevation_deg: typing.List[float] = dataclasses.field(default_factory=lambda: [40.0, 75.0])
+    light_azimuth_deg: float = 180.0   # azimuth uniform in [-a, a] (0: from the camera's side)
+    light_intensity: typing.List[float] = dataclasses.field(default_factory=lambda: [0.3, 0.7])
+    headlight_intensity: typing.List[float] = dataclasses.field(default_factory=lambda: [0.6, 0.9])
 
 
 @dataclasses.dataclass
@@ -78,12 +137,23 @@ class Scenario:
     time_step: float = 0.005           # MultibodyPlant discrete step (s); see scene/diagram.py
     objects: typing.List[ObjectSpec] = dataclasses.field(default_factory=list)
     camera: CameraSpec = dataclasses.field(default_factory=CameraSpec)
+    variation: VariationSpec = dataclasses.field(default_factory=VariationSpec)
 
     def object(self, name: str) -> ObjectSpec:
         for o in self.objects:
             if o.name == name:
                 return o
         raise KeyError(name)
+
+    def with_noise(self, noise: str) -> "Scenario":
+        """This scenario seen through another camera model: 'kinect' or 'none' (exact images)."""
+        if noise not in NOISE_MODELS:
+            raise ScenarioError(None, "camera.noise", f"must be one of {', '.join(NOISE_MODELS)}, got {noise!r}")
+        return dataclasses.replace(self, camera=dataclasses.replace(self.camera, noise=noise))
+
+    def with_variation(self, variation: "VariationSpec") -> "Scenario":
+        """This scenario with other per-seed variation ranges (e.g. scene.variation.MINIMAL)."""
+        return dataclasses.replace(self, variation=variation)
 
 
 # ----------------------------------------------------------------------------- checking
@@ -187,7 +257,7 @@ def _validate(sc: Scenario, source: str) -> None:
             b = sc.objects[j]
             (ax, ay), (bx, by) = footprint_centre(a), footprint_centre(b)
             d = math.hypot(ax - bx, ay - by)
-            if d < footprint_radius(a) + footprint_radius(b) + 0.004:
+            if d < footprint_radius(a) + footprint_radius(b) + MIN_GAP_M:
                 raise ScenarioError(source, f"objects[{i}]",
                                     f"{a.name!r} overlaps {b.name!r} (centres {d:.3f} m apart)")
     cam = sc.camera
@@ -205,6 +275,55 @@ def _validate(sc: Scenario, source: str) -> None:
         raise ScenarioError(source, "camera.fov_y_deg", f"must be in [10, 120] degrees, got {cam.fov_y_deg}")
     if not (0.0 < cam.near < cam.far):
         raise ScenarioError(source, "camera.near", f"need 0 < near < far, got near={cam.near}, far={cam.far}")
+    if cam.noise not in NOISE_MODELS:
+        raise ScenarioError(source, "camera.noise", f"must be one of {', '.join(NOISE_MODELS)}, got {cam.noise!r}")
+    _validate_kinect(cam.kinect, source)
+    _validate_variation(sc.variation, source)
+
+
+def _check_range(source: str, key: str, value: float, lo: float, hi: float, unit: str = "") -> None:
+    if not (lo <= value <= hi):
+        raise ScenarioError(source, key, f"must be in [{lo:g}, {hi:g}]{unit}, got {value}")
+
+
+def _validate_kinect(k: "KinectSpec", source: str) -> None:
+    key = "camera.kinect."
+    limits = {
+        "baseline_m": (0.0, 0.5, " m"), "disparity_step_px": (0.0, 2.0, " px"),
+        "axial_a": (0.0, 0.1, " m"), "axial_b": (0.0, 0.1, " 1/m"), "axial_z0": (0.0, 2.0, " m"),
+        "axial_angle": (0.0, 0.01, ""), "lateral_px": (0.0, 5.0, " px"), "lateral_angle": (0.0, 1.0, ""),
+        "edge_jump_rel": (0.001, 1.0, ""), "grazing_start_deg": (0.0, 90.0, " degrees"),
+        "grazing_end_deg": (0.0, 90.0, " degrees"), "min_range_m": (0.0, 10.0, " m"),
+        "max_range_m": (0.0, 100.0, " m"), "exposure": (0.0, 0.9, ""), "exposure_jitter": (0.0, 0.5, ""),
+        "white_balance": (0.0, 0.5, ""), "white_balance_jitter": (0.0, 0.5, ""),
+        "shot_noise": (0.0, 0.1, ""), "read_noise": (0.0, 0.2, ""),
+    }
+    for name, (lo, hi, unit) in limits.items():
+        _check_range(source, key + name, getattr(k, name), lo, hi, unit)
+    if k.grazing_end_deg < k.grazing_start_deg:
+        raise ScenarioError(source, key + "grazing_end_deg",
+                            f"must be >= grazing_start_deg ({k.grazing_start_deg}), got {k.grazing_end_deg}")
+    if k.max_range_m <= k.min_range_m:
+        raise ScenarioError(source, key + "max_range_m",
+                            f"must be > min_range_m ({k.min_range_m}), got {k.max_range_m}")
+
+
+def _validate_variation(v: "VariationSpec", source: str) -> None:
+    key = "variation."
+    limits = {
+        "object_position_m": (0.0, 0.05, " m"), "object_yaw_deg": (0.0, 180.0, " degrees"),
+        "friction_fraction": (0.0, 0.9, ""), "mass_fraction": (0.0, 0.9, ""),
+        "camera_position_m": (0.0, 0.05, " m"), "camera_rotation_deg": (0.0, 5.0, " degrees"),
+        "arm_gain_fraction": (0.0, 0.9, ""), "joint_offset_deg": (0.0, 2.0, " degrees"),
+        "light_azimuth_deg": (0.0, 180.0, " degrees"),
+    }
+    for name, (lo, hi, unit) in limits.items():
+        _check_range(source, key + name, getattr(v, name), lo, hi, unit)
+    for name, lo, hi in (("light_elevation_deg", 5.0, 90.0), ("light_intensity", 0.0, 3.0),
+                         ("headlight_intensity", 0.0, 3.0)):
+        pair = getattr(v, name)
+        if len(pair) != 2 or not (lo <= pair[0] <= pair[1] <= hi):
+            raise ScenarioError(source, key + name, f"needs [low, high] with {lo:g} <= low <= high <= {hi:g}, got {pair}")
 
 
 def parse_scenario(text: str, source: str) -> Scenario:

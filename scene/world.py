@@ -17,8 +17,6 @@ import numpy as np
 from scene.scenario import CUP_HEIGHT, Scenario, load_scenario
 
 SETTLE_S = 0.25                      # simulated time the objects get to settle at start
-SEED_JITTER_M = 0.001                # the seed jitters object positions by up to 1 mm ...
-SEED_JITTER_DEG = 2.0                # ... and yaw by up to 2 degrees (so seeds differ physically)
 
 # Finger command values (rad): open, and "closed" = past any object so the torque saturates.
 FINGER_OPEN = 0.3
@@ -97,17 +95,24 @@ class DrakeWorld:
     """The Drake world of one scenario and seed (architecture.md, "Drake world")."""
 
     def __init__(self, scenario: Scenario | str, seed: int = 0, meshcat=None, settle_s: float = SETTLE_S):
+        """The world of `scenario` randomised by `seed` (scene.variation: object poses, friction,
+        mass, camera pose, arm tracking, light) and seen through the scenario's camera model
+        (`camera.noise`: scene.sensor's Kinect model, or exact images)."""
         from pydrake.systems.analysis import Simulator
 
         from scene.controllers import arm_position_indices
         from scene.diagram import HOME_Q, build_diagram, object_pose
+        from scene.sensor import make_sensor
+        from scene.variation import sample_world
 
         if isinstance(scenario, str):
             scenario = load_scenario(scenario)
         self.scenario = scenario
         self.seed = int(seed)
         self.meshcat = meshcat
-        self.h = build_diagram(scenario, meshcat)
+        self.sample = sample_world(scenario, self.seed)
+        self.sensor = make_sensor(scenario.camera, self.seed)   # None: exact images
+        self.h = build_diagram(scenario, meshcat, self.sample)
         self.plant = self.h.plant
         self.simulator = Simulator(self.h.diagram)
         self.context = self.simulator.get_mutable_context()
@@ -115,17 +120,16 @@ class DrakeWorld:
         self._idx = arm_position_indices(self.plant, self.h.arm)
         self.home_q = np.concatenate([HOME_Q, np.full(3, FINGER_OPEN)])
         q = self.plant.GetPositions(self.plant_context, self.h.arm)
-        q[:] = self.home_q
+        q[:] = self.home_q + self.h.command.offset   # the arm starts where its offset puts it
         self.plant.SetPositions(self.plant_context, self.h.arm, q)
         self.h.command.set_hold(self.home_q)
-        rng = np.random.default_rng(self.seed)
         from pydrake.math import RigidTransform, RollPitchYaw
         for o in scenario.objects:
             X = object_pose(o)
-            d = rng.uniform(-SEED_JITTER_M, SEED_JITTER_M, 2)
-            dyaw = math.radians(rng.uniform(-SEED_JITTER_DEG, SEED_JITTER_DEG))
+            drawn = self.sample.object(o.name)
+            dyaw = math.radians(drawn.dyaw_deg)
             X = RigidTransform(RollPitchYaw(0, 0, dyaw).ToRotationMatrix() @ X.rotation(),
-                               X.translation() + np.array([d[0], d[1], 0.0]))
+                               X.translation() + np.array([drawn.dx, drawn.dy, 0.0]))
             self.plant.SetFreeBodyPose(self.plant_context, self.h.bodies[o.name], X)
         self.label_to_object: dict[int, str] = {int(b.index()): n for n, b in self.h.bodies.items()}
         self._kinds = {o.name: o for o in scenario.objects}
@@ -144,13 +148,19 @@ class DrakeWorld:
     def time(self) -> float:
         return self.context.get_time()
 
-    def render(self) -> Frame:
+    def render(self, noise: bool = True) -> Frame:
+        """The camera frame now: through the scenario's sensor model (`camera.noise`), or the
+        renderer's exact images with `noise=False` (ground truth, for tests and benchmarks).
+        `X_WC` is the camera pose the robot believes in (the nominal one; a randomised world
+        renders from a slightly different true pose, `self.sample.X_WC_true`)."""
         cam = self.h.camera
         cc = cam.GetMyContextFromRoot(self.context)
         rgb = np.array(cam.color_image_output_port().Eval(cc).data[:, :, :3], dtype=np.uint8)
         depth = np.array(cam.depth_image_32F_output_port().Eval(cc).data[:, :, 0], dtype=np.float32)
         depth[~np.isfinite(depth) | (depth <= 0)] = np.inf
         label = np.array(cam.label_image_output_port().Eval(cc).data[:, :, 0], dtype=np.int32)
+        if noise and self.sensor is not None:
+            rgb, depth = self.sensor.apply(rgb, depth, self.h.K, self.time)
         return Frame(rgb=rgb, depth=depth, label=label, K=self.h.K.copy(), X_WC=self.h.X_WC.copy(),
                      time=self.time)
 

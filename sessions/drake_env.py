@@ -43,21 +43,28 @@ def load_scenario_source(source):
     """(Scenario, name, data to record) from a scenario name, a YAML file or recorded data.
 
     The recorded data is the scenario's YAML text, so a session re-runs the world it was
-    recorded in even if the file changed since (`{"name", "source", "yaml"}`).
+    recorded in even if the file changed since (`{"name", "source", "yaml", "resolved_yaml"}`):
+    `resolved_yaml` is the scenario with every default written out (the camera's noise model
+    and its parameters, the per-seed variation ranges), and a re-run uses it when present, so
+    changed defaults in the code do not change a recorded world either.
     """
+    from pydrake.common.yaml import yaml_dump_typed
+
     from scene.scenario import SCENARIO_DIR, ScenarioError, load_scenario, parse_scenario
 
     if isinstance(source, dict):
-        if not isinstance(source.get("yaml"), str):
+        key = "resolved_yaml" if isinstance(source.get("resolved_yaml"), str) else "yaml"
+        if not isinstance(source.get(key), str):
             raise ScenarioError("session /meta", "scenario_data.yaml", "missing")
         name = str(source.get("name") or "recorded scenario")
-        return parse_scenario(source["yaml"], f"session scenario {name}"), name, dict(source)
+        return parse_scenario(source[key], f"session scenario {name}"), name, dict(source)
     scenario = load_scenario(source)  # validates, and raises ScenarioError for bad input
     p = Path(source)
     if not (p.suffix in (".yaml", ".yml") or p.exists()):
         p = SCENARIO_DIR / f"{source}.yaml"
     text = p.read_text(encoding="utf-8")
-    return scenario, str(source), {"name": str(source), "source": str(p), "yaml": text}
+    return scenario, str(source), {"name": str(source), "source": str(p), "yaml": text,
+                                   "resolved_yaml": yaml_dump_typed(scenario)}
 
 
 def _timed(fn, *args, **kwargs):

@@ -1,9 +1,10 @@
 """The paper's robot experiments (section 4.2), in the Drake world: "Simple" vs POMDP (T = 3).
 
 For each scene `robot-<i>` and each run r, both methods run one 10-step episode in a fresh
-Drake world built with the same seed (common random numbers: the seed jitters the objects'
-poses by about a millimetre and two degrees, like re-placing the objects by hand between
-runs; the paper "reconstructed a scene after each run"). Every episode is recorded as a
+Drake world built with the same seed (common random numbers: the seed randomises the world,
+scene.variation - object poses by about a centimetre and ten degrees, friction, mass, the
+camera's pose, the arm's tracking, the light - like re-placing the objects by hand between
+runs; the paper "reconstructed a scene after each run" - and the Kinect model's noise). Every episode is recorded as a
 session file. The result is a per-scene table of mean reward, a box plot of the reward per
 method over all runs (the paper's figure), the two-sided Mann-Whitney U p-value over all
 runs of each method, and the planning time per step of each method.

@@ -94,8 +94,11 @@ def build_drake(scenario_source: str | dict, *, seed: int, steps: int, meshcat=N
         raise UsageError(f"--steps must be 1 or more (got {steps})")
     env_seed, _ = child_seeds(seed)
     env = DrakeEnvironment(scenario, env_seed, steps=steps, meshcat=meshcat, **(env_params or {}))
+    sensor = env.sim.sensor
     return env, {"env": "drake", "scenario": name, "world": None, "scenario_data": data,
                  "env_params": dict(env_params or {}),
+                 "world_sample": env.sim.sample.to_json(),     # what the seed varied (scene.variation)
+                 "sensor": sensor.to_json() if sensor is not None else {"model": "none"},
                  "initial_world": env.world_model().to_json()}
 
 

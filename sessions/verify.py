@@ -84,6 +84,12 @@ def verify_session(session) -> VerifyResult:
 
     episode = episode_from_meta(session.meta)
     try:
+        sample = session.meta.get("world_sample")
+        env_sim = getattr(getattr(episode, "env", None), "sim", None)
+        if sample is not None and env_sim is not None:   # the randomised world (scene.variation)
+            diff = first_difference(sample, env_sim.sample.to_json())
+            if diff:
+                return VerifyResult(False, 0, Difference(0, f"world_sample.{diff[0]}", diff[1], diff[2]))
         initial = session.meta.get("initial_world")
         if initial is not None:
             diff = first_difference(initial, episode.world.to_json())

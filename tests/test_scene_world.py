@@ -12,8 +12,13 @@ import pytest
 
 pytest.importorskip("pydrake")
 
-from scene.scenario import builtin_names, parse_scenario  # noqa: E402
+from scene.scenario import builtin_names, load_scenario, parse_scenario  # noqa: E402
 from scene.world import DrakeWorld  # noqa: E402
+
+
+def exact(name):
+    """The built-in scenario seen through an exact camera (camera.noise: none)."""
+    return load_scenario(name).with_noise("none")
 
 
 def noisy_centroid(world, name, rng, mm=5.0):
@@ -23,7 +28,7 @@ def noisy_centroid(world, name, rng, mm=5.0):
 
 
 def test_frame_contract_and_labels():
-    w = DrakeWorld("dirty-behind-clean", seed=0)
+    w = DrakeWorld(exact("dirty-behind-clean"), seed=0)
     f = w.render()
     assert f.rgb.shape == (480, 640, 3) and f.rgb.dtype == np.uint8
     assert f.depth.shape == (480, 640) and f.depth.dtype == np.float32
@@ -55,7 +60,11 @@ def test_dirt_hidden_behind_clean_cup_until_lifted():
         g = (hsv[..., 0] > 45) & (hsv[..., 0] < 80) & (hsv[..., 1] > 120) & (hsv[..., 2] > 60)
         return int((g & (frame.label == label)).sum())
 
-    w = DrakeWorld("dirty-behind-clean", seed=0)
+    from scene.variation import MINIMAL
+
+    # the nominal scene: in a randomised world the put-back cup may land about 1 cm off,
+    # enough to uncover part of the patch (docs/drake-world.md, "Randomised worlds")
+    w = DrakeWorld(exact("dirty-behind-clean").with_variation(MINIMAL), seed=0)
     lab = {v: k for k, v in w.label_to_object.items()}
     f = w.render()
     assert green(f, lab["back"]) < 20 and green(f, lab["front"]) == 0
@@ -173,3 +182,24 @@ def test_straws_make_the_grasp_fail():
             (t,) = w.ground_truth()
             assert t.location == "table"
     assert fails == 3
+
+
+@pytest.mark.slow
+def test_seeded_worlds_repeat_bit_for_bit_and_differ_between_seeds():
+    """The randomised world and the sensor model: the same seed gives the same frames, another
+    seed other poses, light, camera pose and noise (scene/variation.py, scene/sensor.py)."""
+    a, b, c = (DrakeWorld("dirty-behind-clean", seed=s) for s in (3, 3, 4))
+    fa, fb, fc = a.render(), b.render(), c.render()
+    assert np.array_equal(fa.rgb, fb.rgb) and np.array_equal(fa.depth, fb.depth)
+    assert np.array_equal(fa.rgb, a.render().rgb)                     # rendering again: the same frame
+    assert not np.array_equal(fa.rgb, fc.rgb) and not np.array_equal(fa.depth, fc.depth)
+    assert a.sample.to_json() == b.sample.to_json() != c.sample.to_json()
+    pa = {t.name: t.pose[:3, 3] for t in a.ground_truth()}
+    pc = {t.name: t.pose[:3, 3] for t in c.ground_truth()}
+    assert max(np.linalg.norm(pa[n] - pc[n]) for n in pa) > 0.002       # centimetre-scale variation
+    exact = a.render(noise=False)                                        # the sensor model's effect
+    lost = np.isfinite(exact.depth) & ~np.isfinite(fa.depth)
+    assert 0.002 < lost.mean() < 0.1                                     # shadow bands, grazing edges
+    table = (exact.label == 1) & np.isfinite(fa.depth)
+    err = (fa.depth - exact.depth)[table]
+    assert 0.0008 < 1.4826 * np.median(np.abs(err - np.median(err))) < 0.003   # about Nguyen's 1.4 mm

@@ -27,6 +27,12 @@ def add_arguments(parser) -> None:
                         help="planner: object counts of the sweep (default 8,16,32; --quick 8,16)")
     parser.add_argument("--horizons", metavar="T,T,...",
                         help="planner: horizons of the sweep (default 2,3,4,5; --quick 2)")
+    parser.add_argument("--noise", choices=("kinect", "none"),
+                        help="perception: the camera model for every scene (default: as each scenario says)")
+    parser.add_argument("--seeds", type=int, metavar="N",
+                        help="perception: worlds of seeds --seed .. --seed+N-1 for every scene (default 1)")
+    parser.add_argument("--scenes", nargs="+", metavar="NAME|FILE",
+                        help="perception: built-in scenario names or scenario YAML files (default: every built-in)")
 
 
 def run(args) -> int:

@@ -14,14 +14,19 @@ def add_arguments(parser) -> None:
     parser.add_argument("--all", action="store_true",
                         help="capture the ten simulation configurations sim-1..sim-10 into planning/worlds/")
     parser.add_argument("--seed", type=int, default=0, help="world and perception seed (default 0)")
+    parser.add_argument("--noise", choices=("none", "kinect"), default="none",
+                        help="camera model (default none: the planning worlds come from exact images)")
 
 
-def capture(scenario, seed: int = 0):
-    """(WorldModel, Perception warnings) of the scenario's first frame."""
+def capture(scenario, seed: int = 0, noise: str = "none"):
+    """(WorldModel, Perception warnings) of the scenario's first frame, in the nominal scene
+    (scene.variation.MINIMAL: 1 mm and 2 degrees of pose jitter, nothing else varied) seen
+    through the camera model `noise`."""
     from scene.perception import PerceptionParams, Tracker
+    from scene.variation import MINIMAL
     from scene.world import DrakeWorld
 
-    world = DrakeWorld(scenario, seed)
+    world = DrakeWorld(scenario.with_noise(noise).with_variation(MINIMAL), seed)
     tracker = Tracker(PerceptionParams(seed=seed), name=scenario.name)
     report = tracker.observe(world.render())
     return tracker.world_model(), report.warnings
@@ -45,7 +50,7 @@ def run(args) -> int:
         if missing:
             raise UsageError(f"built-in scenarios missing: {', '.join(missing)} (expected scene/scenarios/sim-1.yaml .. sim-10.yaml)")
         for name in SIM_CONFIGURATIONS:
-            model, warnings = capture(load_scenario(name), args.seed)
+            model, warnings = capture(load_scenario(name), args.seed, args.noise)
             path = WORLDS_DIR / f"{name}.json"
             save_world(model, path)
             n = sum(o.on_table for o in model.objects)
@@ -56,7 +61,7 @@ def run(args) -> int:
     scenario = load_scenario(args.scenario)
     if args.output and not Path(args.output).parent.exists():
         raise UsageError(f"-o: directory {Path(args.output).parent} does not exist")
-    model, warnings = capture(scenario, args.seed)
+    model, warnings = capture(scenario, args.seed, args.noise)
     for w in warnings:
         print(f"dishbot capture: warning: {w}", file=sys.stderr)
     if args.output:

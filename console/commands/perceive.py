@@ -10,6 +10,8 @@ def add_arguments(parser) -> None:
     parser.add_argument("--png", metavar="FILE", help="write the annotated camera image (PNG) here")
     parser.add_argument("--json", action="store_true", help="print one JSON object")
     parser.add_argument("--seed", type=int, default=0, help="world and perception seed (default 0)")
+    parser.add_argument("--noise", choices=("kinect", "none"), default=None,
+                        help="camera model (default: the scenario's camera.noise, kinect unless it says none)")
 
 
 def run(args) -> int:
@@ -24,6 +26,8 @@ def run(args) -> int:
     scenario = load_scenario(args.scenario)
     if args.png and not Path(args.png).parent.exists():
         raise UsageError(f"--png: directory {Path(args.png).parent} does not exist")
+    if args.noise:
+        scenario = scenario.with_noise(args.noise)
     world = DrakeWorld(scenario, args.seed)
     frame = world.render()
     tracker = Tracker(PerceptionParams(seed=args.seed), name=scenario.name)

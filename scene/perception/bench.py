@@ -15,29 +15,76 @@ import os
 import statistics
 import sys
 import time
+from dataclasses import dataclass
 
 from scene.perception.params import PerceptionParams
 
 
-def render_first_frames(names=None, seed: int = 0, progress=None):
-    """(name, frame, label_to_object, dirty truth) for every built-in scenario (or `names`)."""
-    from scene.scenario import builtin_names
+@dataclass
+class BenchFrame:
+    """One benchmark frame: what perception gets (`frame`, through the scenario's sensor model
+    or the `--noise` override) and the exact frame of the same instant (`truth`: the label
+    image, the exact depth and colour the ground truth is measured on)."""
+
+    name: str
+    seed: int
+    frame: object
+    truth: object
+    label_to_object: dict
+    dirty: dict
+    off_table: set
+
+
+def scenario_with_noise(scenario, noise: str | None):
+    """The scenario with its camera model replaced by `noise` ('kinect' | 'none'), or as it is."""
+    from planning.errors import UsageError
+    from scene.scenario import NOISE_MODELS
+
+    if noise is None:
+        return scenario
+    if noise not in NOISE_MODELS:
+        raise UsageError(f"--noise must be one of {', '.join(NOISE_MODELS)} (got {noise!r})")
+    return scenario.with_noise(noise)
+
+
+def render_frames(sources=None, seeds=(0,), noise: str | None = None, progress=None,
+                  variation=None) -> list[BenchFrame]:
+    """The first frame of every scenario (built-in names or YAML files; default: all built-ins)
+    in the world of every seed; `noise` and `variation` (a VariationSpec) override the
+    scenarios' camera model and variation ranges."""
+    from scene.scenario import builtin_names, load_scenario
     from scene.world import DrakeWorld
 
+    sources = list(sources) if sources else builtin_names()
+    scenarios = [scenario_with_noise(load_scenario(s), noise) for s in sources]
+    if variation is not None:
+        scenarios = [sc.with_variation(variation) for sc in scenarios]
     out = []
-    names = list(names) if names else builtin_names()
-    for k, name in enumerate(names):
-        if progress:
-            progress(k, len(names), name)
-        world = DrakeWorld(name, seed)
-        frame = world.render()
-        truths = {t.name: t for t in world.ground_truth()}
-        out.append((name, frame, dict(world.label_to_object), {n: t.dirty for n, t in truths.items()},
-                    {n for n, t in truths.items() if t.location != "table"}))
+    total = len(scenarios) * len(seeds)
+    for sc in scenarios:
+        for seed in seeds:
+            if progress:
+                progress(len(out), total, f"{sc.name} seed {seed}")
+            world = DrakeWorld(sc, seed)
+            frame = world.render()
+            truth = world.render(noise=False)
+            truths = {t.name: t for t in world.ground_truth()}
+            out.append(BenchFrame(sc.name, int(seed), frame, truth, dict(world.label_to_object),
+                                  {n: t.dirty for n, t in truths.items()},
+                                  {n for n, t in truths.items() if t.location != "table"}))
     return out
 
 
-def measure(frames, params: PerceptionParams = PerceptionParams(), repeats: int = 5) -> dict:
+def render_first_frames(names=None, seed: int = 0, progress=None, noise: str | None = None,
+                        variation=None) -> list[BenchFrame]:
+    """Every built-in scenario (or `names`) in the world of one seed."""
+    return render_frames(names, (seed,), noise, progress, variation)
+
+
+def measure(frames: list[BenchFrame], params: PerceptionParams | None = None, repeats: int = 5) -> dict:
+    """Speed and accuracy over `frames`; `params` None = the defaults seeded with each frame's
+    seed. Accuracy is pooled over all frames; `per_scenario` sums each scenario's seeds and
+    `per_frame` lists every frame's objects."""
     from scene.perception.groundtruth import compare
     from scene.perception.perceive import perceive
     from scene.perception.tracker import Tracker
@@ -45,50 +92,61 @@ def measure(frames, params: PerceptionParams = PerceptionParams(), repeats: int 
     times = []
     cpu = []
     load = os.getloadavg()[0] if hasattr(os, "getloadavg") else None
-    per = []
+    per_frame = []
     tp = fp = fn = 0
     errors = []
     dirt_agree = dirt_total = 0
+    acc_agree = acc_total = 0
     clean_seen_dirty = hidden_dirt = hidden_dirt_seen_clean = 0
     warnings = []
     first = None
     if frames:  # the first call pays for imports and the dirt colour table: timed apart
         t0 = time.perf_counter()
-        Tracker(params, name="warm-up").observe(frames[0][1])
+        Tracker(params or PerceptionParams(seed=frames[0].seed), name="warm-up").observe(frames[0].frame)
         first = time.perf_counter() - t0
-    for name, frame, l2o, dirty, off_table in frames:
+    for bf in frames:
+        pp = params or PerceptionParams(seed=bf.seed)
         for _ in range(repeats):
             t0, c0 = time.perf_counter(), time.process_time()
-            tracker = Tracker(params, name=name)
-            tracker.observe(frame)
+            tracker = Tracker(pp, name=bf.name)
+            tracker.observe(bf.frame)
             tracker.world_model()
             times.append(time.perf_counter() - t0)
             cpu.append(time.process_time() - c0)
-        p = perceive(frame, params)
-        s = compare(frame, l2o, p, params, exclude=off_table)
-        tp += s.true_positive
-        fp += s.false_positive
-        fn += s.false_negative
-        errors += s.ratio_errors
-        dirt_agree += s.dirt_agree
-        dirt_total += s.dirt_total
-        for d in s.details:
+        p = perceive(bf.frame, pp)
+        sc = compare(bf.truth, bf.label_to_object, p, pp, exclude=bf.off_table)
+        tp += sc.true_positive
+        fp += sc.false_positive
+        fn += sc.false_negative
+        errors += sc.ratio_errors
+        dirt_agree += sc.dirt_agree
+        dirt_total += sc.dirt_total
+        f_acc = f_tot = 0
+        for d in sc.details:
             if d.get("truth") is None:
                 continue
-            if not dirty.get(d["truth"], False) and d["observed"] == "dirty":
+            dirty = bf.dirty.get(d["truth"], False)
+            if not dirty and d["observed"] == "dirty":
                 clean_seen_dirty += 1
-            if dirty.get(d["truth"], False) and d["observed_truth"] == "clean":
+            if dirty and d["observed_truth"] == "clean":
                 hidden_dirt += 1
                 hidden_dirt_seen_clean += d["observed"] == "clean"
-        warnings += [f"{name}: {w}" for w in p.warnings]
-        per.append({"scenario": name, "objects_truth": s.truth_count, "objects_perceived": s.perceived_count,
-                    "count_exact": s.count_exact, "relations_tp": s.true_positive,
-                    "relations_fp": s.false_positive, "relations_fn": s.false_negative,
-                    "ratio_mae": round(statistics.fmean(s.ratio_errors), 4) if s.ratio_errors else 0.0,
-                    "ratio_max_error": round(max(s.ratio_errors), 4) if s.ratio_errors else 0.0,
-                    "dirt_agree": s.dirt_agree, "dirt_total": s.dirt_total,
-                    "frame_s_median": round(statistics.median(times[-repeats:]), 5),
-                    "objects": s.details})
+                continue            # its patch is hidden: not counted in dirt_accuracy
+            f_tot += 1
+            f_acc += d["observed"] == ("dirty" if dirty else "clean")
+        acc_agree += f_acc
+        acc_total += f_tot
+        warnings += [f"{bf.name} seed {bf.seed}: {w}" for w in p.warnings]
+        per_frame.append({"scenario": bf.name, "seed": bf.seed, "objects_truth": sc.truth_count,
+                          "objects_perceived": sc.perceived_count, "count_exact": sc.count_exact,
+                          "relations_tp": sc.true_positive, "relations_fp": sc.false_positive,
+                          "relations_fn": sc.false_negative,
+                          "ratio_mae": round(statistics.fmean(sc.ratio_errors), 4) if sc.ratio_errors else 0.0,
+                          "ratio_max_error": round(max(sc.ratio_errors), 4) if sc.ratio_errors else 0.0,
+                          "dirt_agree": sc.dirt_agree, "dirt_total": sc.dirt_total,
+                          "dirt_accurate": f_acc, "dirt_in_view": f_tot,
+                          "frame_s_median": round(statistics.median(times[-repeats:]), 5) if repeats else None,
+                          "objects": sc.details})
     n = len(frames)
     return {
         "frame_s_median": round(statistics.median(times), 5) if times else None,
@@ -96,60 +154,108 @@ def measure(frames, params: PerceptionParams = PerceptionParams(), repeats: int 
         "frame_cpu_s_median": round(statistics.median(cpu), 5) if cpu else None,
         "load_average": round(load, 2) if load is not None else None,
         "first_frame_s": round(first, 5) if first is not None else None,
-        "resolution": list(frames[0][1].depth.shape[::-1]) if frames else None,
-        "scenarios": n,
-        "count_exact_fraction": round(sum(p["count_exact"] for p in per) / n, 4) if n else None,
+        "resolution": list(frames[0].frame.depth.shape[::-1]) if frames else None,
+        "scenarios": len({bf.name for bf in frames}),
+        "frames": n,
+        "seeds": sorted({bf.seed for bf in frames}),
+        "count_exact_fraction": round(sum(p["count_exact"] for p in per_frame) / n, 4) if n else None,
         "relation_precision": round(tp / (tp + fp), 4) if tp + fp else 1.0,
         "relation_recall": round(tp / (tp + fn), 4) if tp + fn else 1.0,
         "relations_truth": tp + fn,
         "ratio_mae": round(statistics.fmean(errors), 4) if errors else 0.0,
         "ratio_max_error": round(max(errors), 4) if errors else 0.0,
         "dirt_agreement": round(dirt_agree / dirt_total, 4) if dirt_total else 1.0,
+        "dirt_accuracy": round(acc_agree / acc_total, 4) if acc_total else 1.0,
+        "dirt_in_view": acc_total,
         "clean_seen_dirty": clean_seen_dirty,
         "hidden_dirt": hidden_dirt,
         "hidden_dirt_seen_clean": hidden_dirt_seen_clean,
         "repeats": repeats,
         "warnings": warnings,
-        "per_scenario": per,
+        "per_scenario": _per_scenario(per_frame),
+        "per_frame": per_frame,
     }
 
 
+def _per_scenario(per_frame: list[dict]) -> list[dict]:
+    rows: dict[str, dict] = {}
+    for f in per_frame:
+        r = rows.setdefault(f["scenario"], {"scenario": f["scenario"], "frames": 0, "count_exact": 0,
+                                           "objects_truth": 0, "objects_perceived": 0, "relations_tp": 0,
+                                           "relations_fp": 0, "relations_fn": 0, "_errors": [],
+                                           "dirt_agree": 0, "dirt_total": 0, "dirt_accurate": 0,
+                                           "dirt_in_view": 0, "_times": []})
+        r["frames"] += 1
+        r["count_exact"] += bool(f["count_exact"])
+        for k in ("objects_truth", "objects_perceived", "relations_tp", "relations_fp", "relations_fn",
+                  "dirt_agree", "dirt_total", "dirt_accurate", "dirt_in_view"):
+            r[k] += f[k]
+        r["_errors"] += [abs(o["ratio"] - o["ratio_truth"]) for o in f["objects"] if o.get("truth")]
+        if f["frame_s_median"] is not None:
+            r["_times"].append(f["frame_s_median"])
+    out = []
+    for r in rows.values():
+        e, t = r.pop("_errors"), r.pop("_times")
+        r["count_exact_fraction"] = round(r["count_exact"] / r["frames"], 4)
+        r["ratio_mae"] = round(statistics.fmean(e), 4) if e else 0.0
+        r["ratio_max_error"] = round(max(e), 4) if e else 0.0
+        r["frame_s_median"] = round(statistics.median(t), 5) if t else None
+        out.append(r)
+    return out
+
+
 def run_bench(args) -> dict:
+    """`dishbot bench perception [--noise kinect|none] [--seeds N] [--scenes NAME|FILE ...]`:
+    seeds --seed .. --seed + N - 1 of every scenario (default: the 19 built-ins)."""
+    from planning.errors import UsageError
+
     seed = int(getattr(args, "seed", 0) or 0)
     quick = bool(getattr(args, "quick", False))
+    n_seeds = int(getattr(args, "seeds", None) or 1)
+    if n_seeds < 1:
+        raise UsageError(f"--seeds must be 1 or more (got {n_seeds})")
+    if seed < 0:
+        raise UsageError(f"--seed must be 0 or more (got {seed})")
+    noise = getattr(args, "noise", None)
     progress = None
     if sys.stderr.isatty():
         def progress(k, n, name):
-            print(f"\rrendering {k + 1}/{n}: {name:<24}", end="" if k + 1 < n else "\n", file=sys.stderr)
-    frames = render_first_frames(seed=seed, progress=progress)
-    result = measure(frames, PerceptionParams(seed=seed), repeats=2 if quick else 7)
+            print(f"\rrendering {k + 1}/{n}: {name:<32}", end="" if k + 1 < n else "\n", file=sys.stderr)
+    seeds = tuple(range(seed, seed + n_seeds))
+    frames = render_frames(getattr(args, "scenes", None) or None, seeds, noise, progress)
+    result = measure(frames, None, repeats=2 if quick else (7 if n_seeds == 1 else 3))
     result["seed"] = seed
+    result["noise"] = noise or "as each scenario says"
     return result
 
 
 def format_bench(r: dict) -> str:
+    res = r.get("resolution")
     lines = [
-        f"perception over {r['scenarios']} built-in scenarios at {r['resolution'][0]}x{r['resolution'][1]}"
-        if r.get("resolution") else f"perception over {r['scenarios']} scenarios",
+        f"perception over {r['scenarios']} scenarios x {len(r.get('seeds', [0]))} seeds ({r.get('frames', r['scenarios'])} frames)"
+        + (f" at {res[0]}x{res[1]}" if res else "") + f", camera noise: {r.get('noise', '?')}",
         f"  frame -> world model  median {r['frame_s_median'] * 1000:.1f} ms   max {r['frame_s_max'] * 1000:.1f} ms"
         if r.get("frame_s_median") is not None else "  no frames",
         f"  CPU time per frame    median {r['frame_cpu_s_median'] * 1000:.1f} ms   (load average {r['load_average']} at start)"
         if r.get("frame_cpu_s_median") is not None else None,
-        f"  object count exact    {r['count_exact_fraction']:.2%} of scenarios" if r.get("count_exact_fraction") is not None else "",
+        f"  object count exact    {r['count_exact_fraction']:.2%} of frames" if r.get("count_exact_fraction") is not None else "",
         f"  occluder relations    precision {r['relation_precision']:.3f}  recall {r['relation_recall']:.3f}"
         f"  ({r['relations_truth']} true)",
         f"  occlusion ratio       mean abs error {r['ratio_mae']:.4f}  max {r['ratio_max_error']:.4f}",
+        f"  dirt accuracy         {r['dirt_accuracy']:.2%} of {r['dirt_in_view']} objects (clean ones, and dirty ones "
+        f"with the patch in view)",
         f"  dirt vs visible green {r['dirt_agreement']:.2%} agree; clean seen dirty {r['clean_seen_dirty']}; "
         f"hidden dirt seen clean {r['hidden_dirt_seen_clean']}/{r['hidden_dirt']}",
         "",
-        f"  {'scenario':<24} {'objects':>9} {'rel tp/fp/fn':>13} {'ratio mae':>10} {'dirt':>7} {'ms':>7}",
+        f"  {'scenario':<24} {'exact':>6} {'objects':>9} {'rel tp/fp/fn':>13} {'ratio mae':>10} {'dirt':>8} {'ms':>7}",
     ]
     if r.get("first_frame_s") is not None:
         lines.insert(2, f"  first frame of a process {r['first_frame_s'] * 1000:.0f} ms (imports, colour table)")
     for p in r["per_scenario"]:
-        lines.append(f"  {p['scenario']:<24} {p['objects_perceived']:>4}/{p['objects_truth']:<4} "
+        ms = f"{p['frame_s_median'] * 1000:>7.1f}" if p.get("frame_s_median") is not None else "      -"
+        lines.append(f"  {p['scenario']:<24} {p['count_exact']:>3}/{p['frames']:<2} {p['objects_perceived']:>4}/{p['objects_truth']:<4} "
                      f"{p['relations_tp']:>5}/{p['relations_fp']}/{p['relations_fn']:<5} {p['ratio_mae']:>10.4f} "
-                     f"{p['dirt_agree']:>3}/{p['dirt_total']:<3} {p['frame_s_median'] * 1000:>7.1f}")
+                     f"{p['dirt_accurate']:>4}/{p['dirt_in_view']:<3} {ms}")
     for w in r.get("warnings", []):
         lines.append(f"  warning: {w}")
     return "\n".join(x for x in lines if x is not None)

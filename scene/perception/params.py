@@ -19,7 +19,8 @@ DEFAULT_DIRT_COLOURS: tuple[tuple[int, int, int], ...] = (
     (15, 90, 20),
     (110, 220, 115),
 )
-# Colours that are not dirt: white/grey cup walls, the grey table, red straws, wood.
+# Colours that are not dirt: white/grey cup walls, the grey table, red straws, wood, and the
+# toys' yellow (lit, saturated in a highlight, shaded), orange and purple.
 DEFAULT_CLEAN_COLOURS: tuple[tuple[int, int, int], ...] = (
     (242, 242, 237),
     (184, 184, 179),
@@ -28,6 +29,11 @@ DEFAULT_CLEAN_COLOURS: tuple[tuple[int, int, int], ...] = (
     (217, 38, 38),
     (150, 110, 70),
     (40, 60, 160),
+    (250, 209, 26),
+    (255, 250, 40),
+    (150, 125, 15),
+    (242, 115, 13),
+    (128, 51, 178),
 )
 
 
@@ -38,6 +44,13 @@ class PerceptionParams:
     seed: int = 0                       # RANSAC sampling (same seed -> same planes)
     min_depth: float = 0.05             # depth outside [min, max] is no return
     max_depth: float = 5.0
+    # depth clean-up (depthfilter.py): holes of a row up to this long (at 640 wide) are filled
+    fill_max_px: int = 64
+    sensor_baseline: float = 0.075      # the depth sensor's projector-camera baseline (m), image +x
+    fill_chroma: float = 12.0           # a shadow pixel this near the table's colour (Lab) is table
+    fill_same_rel: float = 0.02         # hole ends this close (relative) are one surface: interpolate
+    smooth_ksize: int = 5               # median filter size (0: none) ...
+    smooth_min_noise: float = 0.0002    # ... applied when the estimated depth noise exceeds this (m)
     # table plane (RANSAC on a subsample, refined by least squares on all inliers)
     plane_threshold: float = 0.006      # inlier distance
     plane_iterations: int = 256
@@ -57,6 +70,11 @@ class PerceptionParams:
     cluster_rel: float = 0.006
     min_cluster_pixels: int = 120       # at 640x480
     max_object_extent: float = 0.30     # wider (in x or y) is not a graspable object
+    # touching objects (split.py): a segment's footprint on the table, on a grid of split_grid,
+    # is split when it holds two or more cores (cells split_core from its edge) of split_core_cells
+    split_grid: float = 0.002
+    split_core: float = 0.02
+    split_core_cells: int = 24
     # occlusion
     occlusion_margin: float = 0.005     # the occluder's touching pixels must be this much nearer
     merge_ratio: float = 0.5            # the paper's merge rule
@@ -72,6 +90,12 @@ class PerceptionParams:
         checks = [
             ("min_depth", self.min_depth >= 0),
             ("max_depth", self.max_depth > self.min_depth),
+            ("fill_max_px", self.fill_max_px >= 0),
+            ("fill_same_rel", self.fill_same_rel >= 0),
+            ("sensor_baseline", self.sensor_baseline >= 0),
+            ("fill_chroma", self.fill_chroma >= 0),
+            ("smooth_ksize", self.smooth_ksize in (0, 1, 3, 5)),
+            ("smooth_min_noise", self.smooth_min_noise >= 0),
             ("plane_threshold", self.plane_threshold > 0),
             ("plane_iterations", self.plane_iterations >= 1),
             ("plane_sample", self.plane_sample >= 3),
@@ -83,6 +107,9 @@ class PerceptionParams:
             ("cluster_rel", self.cluster_rel >= 0),
             ("min_cluster_pixels", self.min_cluster_pixels >= 1),
             ("max_object_extent", self.max_object_extent > 0),
+            ("split_grid", self.split_grid > 0),
+            ("split_core", self.split_core > 0),
+            ("split_core_cells", self.split_core_cells >= 1),
             ("workspace_max", all(b > a for a, b in zip(self.workspace_min, self.workspace_max))),
             ("merge_ratio", 0 <= self.merge_ratio <= 1),
             ("merge_distance", self.merge_distance >= 0),

@@ -3,12 +3,16 @@
 Pipeline (`perceive`):
 1. organised point cloud from depth + K, in the world frame through X_WC;
 2. the table: RANSAC plane (horizontal, seeded); its extent is the convex hull of its inliers;
+   then the depth clean-up (scene.perception.depthfilter): the sensor's shadow and grazing
+   holes filled (the colour image and the table decide what lies in a shadow), and, when
+   the frame is noisy, a 5x5 median;
 3. object points: between `min_height` and `max_height` above the table, inside the workspace
    rectangle (the band's top drops the arm, the hand and an object lifted in the hand);
 4. organised Euclidean clustering: 4-connected pixels whose 3-D points are closer than
-   `cluster_abs + cluster_rel * depth` are one segment. Small segments are dropped, and so are
-   segments whose centroid is off the table. Segments wider than `max_object_extent` are
-   dropped with a warning;
+   `cluster_abs + cluster_rel * depth` are one segment. Small segments are dropped; a segment
+   whose footprint on the table is two object-sized blobs joined by a neck is split
+   (touching objects, scene.perception.split); segments whose centroid is off the table are
+   dropped. Segments wider than `max_object_extent` are dropped with a warning;
 5. TOT/TOU/occlusion ratios on the segments' masks (scene.perception.occlusion), then the
    paper's merge rule, re-measured after merging;
 6. dirt: green pixels of each object (scene.perception.dirt).
@@ -25,9 +29,11 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from scene.perception.cloud import Plane, fit_table_plane, plane_basis, world_rays
+from scene.perception.depthfilter import TableView, fill_holes, noise_level, smooth
 from scene.perception.dirt import green_pixels
 from scene.perception.occlusion import OcclusionStats, merge_groups, occlusion_stats
 from scene.perception.params import PerceptionParams
+from scene.perception.split import split_touching
 
 
 @dataclass
@@ -132,17 +138,17 @@ def perceive(frame, params: PerceptionParams = PerceptionParams()) -> Perception
         return _empty(shape if len(shape) == 2 else (0, 0), [f"unusable frame: {exc}"], usable=False)
     h, w = depth.shape
     valid = np.isfinite(depth) & (depth > params.min_depth) & (depth < params.max_depth)
-    vi = np.flatnonzero(valid)
-    nvalid = len(vi)
+    nvalid = int(valid.sum())
     if nvalid < 0.01 * h * w:
         return _empty((h, w), warnings + [f"the camera sees (almost) nothing: {nvalid} of {h * w} pixels have depth"],
                       usable=False)
+    vi = np.flatnonzero(valid)
+    depth = np.where(valid, depth, np.float32(0.0))
     rx, ry, rz = world_rays((h, w), K, X_WC)
     t_C = X_WC[:3, 3].astype(np.float32)
-    zimg = np.where(valid, depth, np.float32(0.0))
-    X = t_C[0] + zimg * rx                              # world coordinates of every pixel
-    Y = t_C[1] + zimg * ry
-    Z = t_C[2] + zimg * rz
+    X = t_C[0] + depth * rx                             # world coordinates of every pixel
+    Y = t_C[1] + depth * ry
+    Z = t_C[2] + depth * rz
     timings["cloud"] = time.perf_counter() - t0
 
     # ---- the table -------------------------------------------------------------------
@@ -155,6 +161,22 @@ def perceive(frame, params: PerceptionParams = PerceptionParams()) -> Perception
     if plane is None or plane.inliers < params.plane_min_inliers * len(sub):
         return _empty((h, w), warnings + ["no table found: no horizontal plane under the camera"], None, timings,
                       usable=False)
+
+    # ---- depth clean-up: the sensor's shadow and grazing holes, its noise ----------------
+    table = TableView(plane, (rx, ry, rz), t_C, _table_chroma(rgb, sub, si, plane, params))
+    depth, filled = fill_holes(depth, valid, int(round(params.fill_max_px * w / 640)), params.fill_same_rel,
+                               float(K[0, 0]) * params.sensor_baseline, rgb, params, table)
+    changed = bool(filled.any())
+    valid = valid | filled
+    if params.smooth_ksize > 1 and noise_level(depth, valid) > params.smooth_min_noise:
+        depth = smooth(depth, valid, params.smooth_ksize)
+        changed = True
+    if changed:
+        depth = np.where(valid, depth, np.float32(0.0))
+        X = t_C[0] + depth * rx
+        Y = t_C[1] + depth * ry
+        Z = t_C[2] + depth * rz
+    timings["filter"] = time.perf_counter() - t0
     nx, ny, nz = (np.float32(c) for c in plane.normal)
     hgt = nx * X + ny * Y + nz * Z + np.float32(plane.offset)
     basis = plane_basis(plane.normal)
@@ -191,6 +213,7 @@ def perceive(frame, params: PerceptionParams = PerceptionParams()) -> Perception
     lut[keep] = np.arange(1, len(keep) + 1)
     labels = lut[seg]
     n = len(keep)
+    labels, n = split_touching(labels, n, p_W, basis, params, ~filled[crop])   # touching objects apart
     # segments whose centroid is not over the table (its convex hull) are not table objects;
     # a segment wider than any graspable object (one huge object) is dropped with a warning
     if n:
@@ -245,6 +268,17 @@ def perceive(frame, params: PerceptionParams = PerceptionParams()) -> Perception
     objects = _objects(full, (ya, xa), labels, n, stats, centroids, green_counts, dirty_min, z, height)
     timings["total"] = time.perf_counter() - t0
     return Perception(objects, warnings, full, plane, timings, (h, w))
+
+
+def _table_chroma(rgb: np.ndarray, sub: np.ndarray, si: np.ndarray, plane: Plane, params: PerceptionParams):
+    """Median CIE Lab colour of the table's pixels (the plane's inliers among the subsample)."""
+    from scene.perception.dirt import lab
+
+    on = np.abs(plane.height(sub)) < params.plane_threshold
+    if on.sum() < 50:
+        return None
+    px = lab(rgb.reshape(-1, 3)[si[on]])
+    return np.median(px, axis=0)
 
 
 def _table_plane(sub: np.ndarray, rng: np.random.Generator, params: PerceptionParams) -> Plane | None:

@@ -1,0 +1,207 @@
+"""Depth clean-up before the point cloud: fill the structured-light sensor's holes, smooth its noise.
+
+A Kinect-like sensor loses depth in bands beside depth edges: its projector, `baseline` to the
+right of the IR camera along the image rows, cannot light the background just left of a near
+object (the "shadow"), and it gets no return from surfaces seen at grazing angles. Both holes
+lie along image rows. `fill_holes` looks at every run of missing pixels of a row, at most
+`fill_max_px` long (scaled with the image width), with depth at both ends (z_l left, z_r
+right):
+- ends on one surface (within `fill_same_rel`): the line between them (a small hole);
+- the left end farther (z_l > z_r): the projector's shadow of the near surface on the right.
+  If the left surface continued behind the near one, the shadow on it would be
+  f b (1/z_r - 1/z_l) pixels wide. A run no longer than that (+ 2 px for ragged edges) is
+  that shadow and is filled with the left end's depth; a longer run must hide something
+  farther (the table between two objects) and stays empty, so two objects are not joined
+  across it. With the table known (`TableView`: its plane and its colour), the colour
+  camera - which sees into the IR shadow - decides instead, pixel by pixel: a pixel whose
+  colour (CIE Lab, lightness down-weighted as shading moves it most) is nearer the table's
+  than the left end's, and is not dirt-green, is table and gets the table plane's depth
+  along its ray; any other pixel belongs to the object on the left and gets its depth. When
+  the left end is the table itself, a pixel within `fill_chroma` of the table's colour is
+  table; any other is a part of an object the shadow hides: it takes the depth of the
+  nearest pixel above or below it that has depth, is not table and matches its colour
+  (within 2 `fill_chroma`), or stays empty. So a shadow over a strip of table between two objects does not
+  join them, and a shadow over the back object's edge does not cut it short;
+- the left end nearer: the grazing silhouette of the left surface; up to 3 px are filled with
+  its depth.
+Longer runs (nothing behind: the floor, the sky) stay empty. The colour image is complete
+(the colour camera sees the background), so a filled pixel keeps its colour for the dirt count.
+
+`smooth` is a 5x5 median on the filled depth: it removes most of the axial noise (the table's
+points must lie within a few millimetres of its plane) and the ragged edges that lateral
+noise makes, while keeping depth edges sharp. It runs only when the frame is noisy:
+`noise_level` estimates the depth noise from second differences along the rows (on a level
+table, with the camera not rolled, depth is constant along a row), so an exact frame is left
+exactly as it is.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass
+class TableView:
+    """What the hole filling knows of the table: its plane, the camera's rays (world frame,
+    scaled per unit depth) and position, and its median chroma (a*, b*) or None."""
+
+    plane: object
+    rays: tuple
+    t_C: np.ndarray
+    chroma: np.ndarray | None
+
+    def depth_along(self, r: np.ndarray, c: np.ndarray) -> np.ndarray:
+        """Camera depth at which the rays of pixels (r, c) meet the table plane (inf if never)."""
+        n = self.plane.normal
+        d = n[0] * self.rays[0][r, c] + n[1] * self.rays[1][r, c] + n[2] * self.rays[2][r, c]
+        num = -(float(n @ self.t_C) + self.plane.offset)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            z = num / d
+        return np.where((d < 0) & (z > 0), z, np.inf).astype(np.float32)
+
+
+def fill_holes(depth: np.ndarray, valid: np.ndarray, max_run: int, same_rel: float, fb: float,
+               rgb: np.ndarray | None = None, params=None, table: TableView | None = None,
+               slack_px: float = 2.0, silhouette_px: int = 3) -> tuple[np.ndarray, np.ndarray]:
+    """(filled depth, filled mask): `depth` (H, W) float32 with `valid` (H, W) bool; `fb` is the
+    focal length (px) times the projector's baseline (m); `rgb`, `params` (PerceptionParams:
+    `fill_chroma`, the dirt colours) and `table` let the colour image decide shadow pixels."""
+    h, w = depth.shape
+    filled = np.zeros((h, w), bool)
+    if max_run <= 0 or not valid.any():
+        return depth, filled
+    # runs of missing pixels along the rows, from the flat indices of the missing pixels
+    miss = np.flatnonzero(~valid.reshape(-1))
+    if len(miss) == 0:
+        return depth, filled
+    new = np.ones(len(miss), bool)
+    new[1:] = (np.diff(miss) != 1) | (miss[1:] % w == 0)
+    first = np.flatnonzero(new)
+    last = np.r_[first[1:], len(miss)] - 1
+    row, c0, c1 = miss[first] // w, miss[first] % w, miss[last] % w
+    n = c1 - c0 + 1
+    keep = (c0 > 0) & (c1 < w - 1) & (n <= max_run)
+    row, c0, c1, n = row[keep], c0[keep], c1[keep], n[keep]
+    if len(row) == 0:
+        return depth, filled
+    lc, rc = c0 - 1, c1 + 1
+    zl, zr = depth[row, lc], depth[row, rc]
+    same = np.abs(zl - zr) <= np.float32(same_rel) * np.minimum(zl, zr)
+    shadow = ~same & (zl > zr)
+    silhouette = ~same & (zl < zr) & (n <= silhouette_px)
+    colour = table is not None and table.chroma is not None and rgb is not None and params is not None
+    if not colour:   # no table colour: fill only runs as long as a shadow on the left surface would be
+        shadow &= n <= np.float32(fb) * (1 / zr - 1 / zl) + np.float32(slack_px)
+    runs = np.flatnonzero(same | shadow | silhouette)
+    if len(runs) == 0:
+        return depth, filled
+    # expand the runs to their pixels
+    k = np.repeat(runs, n[runs])
+    offs = np.arange(len(k)) - np.repeat(np.cumsum(n[runs]) - n[runs], n[runs])
+    r, c = row[k], c0[k] + offs
+    t = (c - lc[k] + 0).astype(np.float32) / (rc[k] - lc[k]).astype(np.float32)
+    fill = np.where(same[k], zl[k] + (zr[k] - zl[k]) * t, zl[k])
+    ok = np.ones(len(k), bool)
+    if colour:
+        sp = np.flatnonzero(shadow[k])
+        if len(sp):
+            ks = k[sp]
+            zt = table.depth_along(r[sp], c[sp])
+            zt_left_run = table.depth_along(row[runs], lc[runs])
+            left_is_table_run = np.abs(zl[runs] - zt_left_run) <= np.float32(same_rel) * zt_left_run
+            pos = np.searchsorted(runs, ks)                 # index of each pixel's run in `runs`
+            left_is_table = left_is_table_run[pos]
+            is_table = _table_like(rgb, r[sp], c[sp], row[ks], lc[ks], left_is_table, table.chroma, params)
+            use_table = is_table & np.isfinite(zt) & (zt > zr[ks])
+            fill[sp] = np.where(use_table, zt, zl[ks])
+            ok[sp] = use_table | ~left_is_table
+    out = depth.copy()
+    out[r[ok], c[ok]] = fill[ok]
+    filled[r[ok], c[ok]] = True
+    if colour and not ok.all():
+        _fill_hidden(out, valid | filled, filled, r[~ok], c[~ok], rgb, table, params, same_rel)
+    return out, filled
+
+
+def _fill_hidden(depth: np.ndarray, valid: np.ndarray, filled: np.ndarray, r: np.ndarray, c: np.ndarray,
+                 rgb: np.ndarray, table: TableView, params, same_rel: float) -> None:
+    """Shadow pixels (r, c) of an object hidden in the shadow, with the table on their left:
+    each takes the depth of the nearest pixel above or below it in its column that has depth,
+    is not table and is nearest in colour (weighted Lab, within 2 `fill_chroma`). In place."""
+    from scene.perception.dirt import lab
+
+    h, w = depth.shape
+    wgt = np.array([params.dirt_lightness_weight, 1.0, 1.0], np.float32)
+    px = lab(rgb[r, c])
+    best_d = np.full(len(r), np.inf, np.float32)
+    best_z = np.zeros(len(r), np.float32)
+    col_valid = valid[:, c]                                   # (h, k): each pixel's column
+    rows = np.arange(h)[:, None]
+    for direction in (-1, 1):
+        if direction < 0:
+            cand = np.where(col_valid & (rows < r[None, :]), rows, -1).max(axis=0)
+            ok = cand >= 0
+        else:
+            cand = np.where(col_valid & (rows > r[None, :]), rows, h).min(axis=0)
+            ok = cand < h
+        cand = np.clip(cand, 0, h - 1)
+        zc = depth[cand, c]
+        zt = table.depth_along(cand, c)
+        ok &= ~(np.abs(zc - zt) <= np.float32(same_rel) * zt)   # not the table
+        ok &= np.abs(cand - r) <= params.fill_max_px
+        d = np.linalg.norm((lab(rgb[cand, c]) - px) * wgt, axis=1)
+        better = ok & (d < best_d) & (d <= np.float32(2 * params.fill_chroma))
+        best_d[better], best_z[better] = d[better], zc[better]
+    got = np.isfinite(best_d)
+    depth[r[got], c[got]] = best_z[got]
+    filled[r[got], c[got]] = True
+
+
+def _table_like(rgb: np.ndarray, r: np.ndarray, c: np.ndarray, lr: np.ndarray, lc: np.ndarray,
+                left_is_table: np.ndarray, table_lab: np.ndarray, params) -> np.ndarray:
+    """Which shadow pixels (r, c) show the table: not dirt-green, and in CIE Lab (lightness
+    weighted by `dirt_lightness_weight`: shading moves it most) nearer the table's colour than
+    the left end's (r, lc) when that end is an object, or within `fill_chroma` of the table's
+    colour when it is the table."""
+    from scene.perception.dirt import green_pixels, lab
+
+    if len(r) == 0:
+        return np.zeros(0, bool)
+    wgt = np.array([params.dirt_lightness_weight, 1.0, 1.0], np.float32)
+    px = lab(rgb[r, c])
+    end = 0.5 * (lab(rgb[lr, lc]) + lab(rgb[lr, np.maximum(lc - 1, 0)]))
+    d_table = np.linalg.norm((px - table_lab) * wgt, axis=1)
+    d_end = np.linalg.norm((px - end) * wgt, axis=1)
+    near_table = np.where(left_is_table, d_table <= np.float32(params.fill_chroma), d_table < d_end)
+    return near_table & ~green_pixels(rgb[r, c], params)
+
+
+def smooth(depth: np.ndarray, valid: np.ndarray, ksize: int = 5) -> np.ndarray:
+    """Median of the valid depths around each valid pixel (invalid pixels stay invalid and do
+    not pull the median: they count as far away, so an object's edge next to a hole keeps its
+    depth and the hole does not grow)."""
+    import cv2
+
+    if ksize <= 1:
+        return depth
+    z = np.where(valid, depth, np.float32(1e4)).astype(np.float32)
+    m = cv2.medianBlur(z, ksize)
+    # next to missing pixels the median is pulled far: keep the raw depth there
+    far = m > np.float32(1e3)
+    return np.where(valid & ~far, m, depth).astype(np.float32)
+
+
+def noise_level(depth: np.ndarray, valid: np.ndarray) -> float:
+    """A robust estimate (m) of the depth noise: the median absolute second difference along
+    the rows, over runs of three valid pixels on one surface, scaled to a standard deviation
+    (for independent noise sigma the second difference has sd sqrt(6) sigma)."""
+    depth, valid = depth[::8], valid[::8]            # every 8th row is plenty
+    a, b, c = depth[:, :-2], depth[:, 1:-1], depth[:, 2:]
+    ok = valid[:, :-2] & valid[:, 1:-1] & valid[:, 2:]
+    d2 = np.abs(a[ok] - 2 * b[ok] + c[ok])
+    if len(d2) < 50:
+        return 0.0
+    d2 = d2[d2 < 0.02]                     # depth edges are not noise
+    return float(1.4826 * np.median(d2) / np.sqrt(6.0)) if len(d2) else 0.0
