@@ -59,6 +59,22 @@ def make_sensor(camera, seed: int):
     return KinectSensor(camera.kinect, seed)
 
 
+def describe(noise: str, spec=None) -> dict:
+    """What sessions (`/meta.sensor`) and calibration results (`provenance.sensor`) record of
+    the camera model: `{"model": "none"}`, or `{"model": "kinect", "parameters": {...}}` (the
+    KinectSpec fields; default ones when `spec` is None). A session adds its world's draws
+    (`exposure`, `white_balance`: KinectSensor.to_json)."""
+    if noise == "none":
+        return {"model": "none"}
+    if spec is None:
+        from scene.scenario import KinectSpec
+
+        spec = KinectSpec()
+    import dataclasses
+
+    return {"model": "kinect", "parameters": dataclasses.asdict(spec)}
+
+
 # ----------------------------------------------------------------------------- formulas
 
 def axial_sigma(z, theta, spec) -> np.ndarray:
@@ -209,7 +225,7 @@ class KinectSensor:
         self.white_balance = np.array([wb[0], 1.0, wb[1]])
 
     def to_json(self) -> dict:
-        return {"model": "kinect", "exposure": round(self.exposure, 5),
+        return {**describe("kinect", self.spec), "exposure": round(self.exposure, 5),
                 "white_balance": [round(float(g), 5) for g in self.white_balance]}
 
     def frame_rng(self, time: float) -> np.random.Generator:

@@ -97,7 +97,7 @@ def scene_yaml(seed: int, family: str, trial: int, noise: str) -> tuple[str, lis
     scenario check (workspace, reach, overlaps) is the scene; a pure function of the arguments."""
     import yaml
 
-    from scene.scenario import CameraSpec, ScenarioError, parse_scenario
+    from scene.scenario import ScenarioError, parse_scenario
 
     rng = np.random.default_rng(_seeds(seed, family, trial)[0])
     last = None
@@ -106,8 +106,7 @@ def scene_yaml(seed: int, family: str, trial: int, noise: str) -> tuple[str, lis
         doc = {"name": f"calibration-{family}-{trial}",
                "description": f"dishbot calibrate: {family} trial {trial} (seed {seed}, generator {GENERATOR})",
                "seed": 0, "objects": objects}
-        if "noise" in CameraSpec.__dataclass_fields__:  # the Kinect-like sensor model (issue 12)
-            doc["camera"] = {"noise": noise}
+        doc["camera"] = {"noise": noise}          # the Kinect-like sensor model or exact images
         text = yaml.safe_dump(doc, sort_keys=False)
         try:
             parse_scenario(text, doc["name"])
@@ -252,7 +251,7 @@ def run_spec(spec: CalibrationSpec, *, progress: bool = True) -> dict:
         "created": datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ"),
         "machine": f"{platform.node()} ({platform.machine()}, {_cores()} cores)",
         "wall_s": round(wall, 1), "trials_run_now": ran,
-        "camera_noise_model": _noise_support(),
+        "sensor": describe_sensor(spec.noise),   # as a session's /meta.sensor (scene.sensor.describe)
     }
     obj = cal.write(rows, spec.out, spec.families, settings, provenance)
     obj.update(wall_s=wall, ran=ran, reused=len(keys) - ran,
@@ -266,11 +265,10 @@ def _cores() -> int:
     return os.cpu_count() or 1
 
 
-def _noise_support() -> str:
-    from scene.scenario import CameraSpec
+def describe_sensor(noise: str) -> dict:
+    from scene.sensor import describe
 
-    return ("scenario camera.noise" if "noise" in CameraSpec.__dataclass_fields__
-            else "none: this installation's renderer has no sensor noise model yet (issue 12)")
+    return describe(noise)
 
 
 def format_result(obj: dict) -> str:

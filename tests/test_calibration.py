@@ -127,3 +127,5 @@ def test_calibrate_runs_and_resumes(tmp_path, capsys):
     assert (tmp_path / "runs.csv").read_text() == runs
     params, _ = read_params(tmp_path / "params.json")
     assert params.theta_grasp == ModelParams().theta_grasp  # no grasp trials: the paper's value kept
+    # the camera model recorded as a session's /meta.sensor records it
+    assert json.loads((tmp_path / "params.json").read_text())["provenance"]["sensor"] == {"model": "none"}

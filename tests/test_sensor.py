@@ -195,3 +195,20 @@ def test_colour_noise_exposure_and_white_balance():
 def test_make_sensor_follows_the_scenario():
     assert make_sensor(CameraSpec(noise="none"), 0) is None
     assert isinstance(make_sensor(CameraSpec(), 0), KinectSensor)
+
+
+def test_sessions_and_calibration_record_the_camera_model_alike():
+    from sessions.calibrate import describe_sensor, scene_yaml
+    from scene.sensor import describe
+
+    spec = KinectSpec(baseline_m=0.08)
+    meta = KinectSensor(spec, 3).to_json()             # a session's /meta.sensor
+    assert meta["model"] == "kinect" and meta["parameters"]["baseline_m"] == 0.08
+    assert {k: meta[k] for k in ("model", "parameters")} == describe("kinect", spec)
+    assert describe_sensor("kinect") == describe("kinect", KinectSpec())
+    assert describe_sensor("none") == {"model": "none"}
+    import yaml
+
+    for noise in ("kinect", "none"):                     # the trial scenes use that camera model
+        text, _ = scene_yaml(0, "dirty", 0, noise)
+        assert yaml.safe_load(text)["camera"]["noise"] == noise
