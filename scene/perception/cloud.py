@@ -13,6 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+_FINALISTS = 16          # RANSAC hypotheses scored on all points (see fit_table_plane)
 _RAY_CACHE: dict[bytes, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
 
 
@@ -68,13 +69,25 @@ def fit_table_plane(points: np.ndarray, rng: np.random.Generator, *, threshold: 
     offsets = -np.einsum("ij,ij->i", normals, p0[ok])
     # inlier counts of every hypothesis, in float32 without BLAS (BLAS threads fight for the
     # cores of a busy machine; this is a few million multiply-adds)
+    # Every hypothesis is scored on a quarter of the points first; the best `_FINALISTS` are
+    # scored on all of them (the least-squares refit below settles the plane either way).
     P = points.astype(np.float32)
     Nf = normals.astype(np.float32)
-    dist = P[:, 0:1] * Nf[None, :, 0] + P[:, 1:2] * Nf[None, :, 1] + P[:, 2:3] * Nf[None, :, 2]
-    dist += offsets.astype(np.float32)[None, :]
-    counts = (np.abs(dist) < threshold).sum(axis=0)
-    best = int(np.argmax(counts))
-    if counts[best] < 3:
+    Of = offsets.astype(np.float32)
+
+    def inlier_counts(Q, N, O):
+        dist = Q[:, 0:1] * N[None, :, 0] + Q[:, 1:2] * N[None, :, 1] + Q[:, 2:3] * N[None, :, 2]
+        dist += O[None, :]
+        return (np.abs(dist) < threshold).sum(axis=0)
+
+    if len(P) >= 8 * _FINALISTS and len(Nf) > _FINALISTS:
+        rough = inlier_counts(P[::4], Nf, Of)
+        finalists = np.sort(np.argsort(-rough, kind="stable")[:_FINALISTS])
+    else:
+        finalists = np.arange(len(Nf))
+    counts = inlier_counts(P, Nf[finalists], Of[finalists])
+    best = int(finalists[int(np.argmax(counts))])
+    if counts.max() < 3:
         return None
     normal, offset = normals[best], float(offsets[best])
     for _ in range(2):  # least-squares refit on the inliers (the refit can pick up a few more)

@@ -137,20 +137,17 @@ def _fill_hidden(depth: np.ndarray, valid: np.ndarray, filled: np.ndarray, r: np
     px = lab(rgb[r, c])
     best_d = np.full(len(r), np.inf, np.float32)
     best_z = np.zeros(len(r), np.float32)
-    col_valid = valid[:, c]                                   # (h, k): each pixel's column
-    rows = np.arange(h)[:, None]
+    offsets = np.arange(1, max(1, int(params.fill_max_px)) + 1)[:, None]   # (m, 1): rows away
     for direction in (-1, 1):
-        if direction < 0:
-            cand = np.where(col_valid & (rows < r[None, :]), rows, -1).max(axis=0)
-            ok = cand >= 0
-        else:
-            cand = np.where(col_valid & (rows > r[None, :]), rows, h).min(axis=0)
-            ok = cand < h
-        cand = np.clip(cand, 0, h - 1)
+        # the nearest row with depth within fill_max_px above (below) each pixel, in its column
+        rows = r[None, :] + direction * offsets                 # (m, k)
+        inside = (rows >= 0) & (rows < h)
+        has = inside & valid[np.clip(rows, 0, h - 1), c[None, :]]
+        ok = has.any(axis=0)
+        cand = np.clip(r + direction * (has.argmax(axis=0) + 1), 0, h - 1)
         zc = depth[cand, c]
         zt = table.depth_along(cand, c)
         ok &= ~(np.abs(zc - zt) <= np.float32(same_rel) * zt)   # not the table
-        ok &= np.abs(cand - r) <= params.fill_max_px
         d = np.linalg.norm((lab(rgb[cand, c]) - px) * wgt, axis=1)
         better = ok & (d < best_d) & (d <= np.float32(2 * params.fill_chroma))
         best_d[better], best_z[better] = d[better], zc[better]

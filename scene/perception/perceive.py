@@ -33,7 +33,7 @@ from scene.perception.depthfilter import TableView, fill_holes, noise_level, smo
 from scene.perception.dirt import green_pixels
 from scene.perception.occlusion import OcclusionStats, merge_groups, occlusion_stats
 from scene.perception.params import PerceptionParams
-from scene.perception.split import split_touching
+from scene.perception.split import split_touching, table_coordinates
 
 
 @dataclass
@@ -213,7 +213,8 @@ def perceive(frame, params: PerceptionParams = PerceptionParams()) -> Perception
     lut[keep] = np.arange(1, len(keep) + 1)
     labels = lut[seg]
     n = len(keep)
-    labels, n = split_touching(labels, n, p_W, basis, params, ~filled[crop])   # touching objects apart
+    uv = table_coordinates(p_W, basis)
+    labels, n = split_touching(labels, n, p_W, basis, params, ~filled[crop], uv)   # touching objects apart
     # segments whose centroid is not over the table (its convex hull) are not table objects;
     # a segment wider than any graspable object (one huge object) is dropped with a warning
     if n:
@@ -222,8 +223,8 @@ def perceive(frame, params: PerceptionParams = PerceptionParams()) -> Perception
         slices = ndi.find_objects(labels, max_label=n)
         ext = np.zeros(n)
         for j, sl in enumerate(slices):
-            q = p_W[sl][labels[sl] == j + 1]
-            ext[j] = max(float(np.ptp(q[:, 0] * e[0] + q[:, 1] * e[1] + q[:, 2] * e[2])) for e in basis)
+            m = labels[sl] == j + 1
+            ext[j] = max(float(np.ptp(c[sl][m])) for c in uv)
         cen = _centroids(labels, n, p_W)
         on_table = inside_table(cen @ basis.T)
         drop = ~on_table | (ext > params.max_object_extent)

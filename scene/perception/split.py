@@ -19,12 +19,19 @@ from __future__ import annotations
 import numpy as np
 
 
+def table_coordinates(p_W: np.ndarray, basis: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Two (h, w) float64 images: every point's coordinates along the table plane's `basis`."""
+    x, y, z = (p_W[..., k].astype(np.float64) for k in range(3))
+    return tuple(x * e[0] + y * e[1] + z * e[2] for e in basis)
+
+
 def split_touching(labels: np.ndarray, n: int, p_W: np.ndarray, basis: np.ndarray, params,
-                   measured: np.ndarray | None = None) -> tuple[np.ndarray, int]:
+                   measured: np.ndarray | None = None, uv: tuple | None = None) -> tuple[np.ndarray, int]:
     """(labels, n) with touching objects' segments split; `labels` (h, w) 0..n, `p_W` (h, w, 3);
     `measured` (h, w) marks the pixels with measured depth: only they draw the footprint (a
     filled hole's depth is a guess: a shadow filled with its left end's depth is a flat
-    curtain that would bridge two touching cups), while every pixel is assigned."""
+    curtain that would bridge two touching cups), while every pixel is assigned. `uv`:
+    `table_coordinates(p_W, basis)` when the caller has them."""
     import cv2
     import scipy.ndimage as ndi
 
@@ -32,6 +39,7 @@ def split_touching(labels: np.ndarray, n: int, p_W: np.ndarray, basis: np.ndarra
         return labels, n
     g = float(params.split_grid)
     core_cells = max(1.0, params.split_core / g)
+    U, V = uv if uv is not None else table_coordinates(p_W, basis)
     slices = ndi.find_objects(labels, max_label=n)
     out = labels.copy()
     nxt = n
@@ -39,13 +47,13 @@ def split_touching(labels: np.ndarray, n: int, p_W: np.ndarray, basis: np.ndarra
         if sl is None:
             continue
         m = labels[sl] == j + 1
-        q = p_W[sl][m]
-        uv = q @ basis.T                                    # (k, 2) table-plane coordinates
-        lo = uv.min(axis=0)
-        ij = np.floor((uv - lo) / g).astype(np.int32) + 2   # a 2-cell empty margin
-        shape = tuple(ij.max(axis=0) + 3)
+        u, v = U[sl][m], V[sl][m]                           # table-plane coordinates
+        iu = np.floor((u - u.min()) / g).astype(np.int32) + 2   # a 2-cell empty margin
+        iv = np.floor((v - v.min()) / g).astype(np.int32) + 2
+        shape = (int(iu.max()) + 3, int(iv.max()) + 3)
         if max(shape) < 5 * core_cells:                     # too small to hold two objects
             continue
+        ij = np.stack([iu, iv], axis=1)
         occ = np.zeros(shape, np.uint8)
         meas = slice(None) if measured is None else measured[sl][m]
         occ[ij[meas, 0], ij[meas, 1]] = 1
