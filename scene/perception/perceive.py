@@ -146,16 +146,15 @@ def perceive(frame, params: PerceptionParams = PerceptionParams()) -> Perception
     depth = np.where(valid, depth, np.float32(0.0))
     rx, ry, rz = world_rays((h, w), K, X_WC)
     t_C = X_WC[:3, 3].astype(np.float32)
-    X = t_C[0] + depth * rx                             # world coordinates of every pixel
-    Y = t_C[1] + depth * ry
-    Z = t_C[2] + depth * rz
     timings["cloud"] = time.perf_counter() - t0
 
-    # ---- the table -------------------------------------------------------------------
+    # ---- the table: on a subsample of the cloud ------------------------------------------
     rng = np.random.default_rng(params.seed)
     stride = max(1, nvalid // params.plane_sample)
     si = vi[::stride]
-    sub = np.stack([X.reshape(-1)[si], Y.reshape(-1)[si], Z.reshape(-1)[si]], axis=1).astype(np.float64)
+    zs = depth.reshape(-1)[si]
+    sub = np.stack([t_C[k] + zs * ray.reshape(-1)[si] for k, ray in enumerate((rx, ry, rz))],
+                   axis=1).astype(np.float64)
     plane = _table_plane(sub, rng, params)
     timings["plane"] = time.perf_counter() - t0
     if plane is None or plane.inliers < params.plane_min_inliers * len(sub):
@@ -173,9 +172,9 @@ def perceive(frame, params: PerceptionParams = PerceptionParams()) -> Perception
         changed = True
     if changed:
         depth = np.where(valid, depth, np.float32(0.0))
-        X = t_C[0] + depth * rx
-        Y = t_C[1] + depth * ry
-        Z = t_C[2] + depth * rz
+    X = t_C[0] + depth * rx                             # world coordinates of every pixel
+    Y = t_C[1] + depth * ry
+    Z = t_C[2] + depth * rz
     timings["filter"] = time.perf_counter() - t0
     nx, ny, nz = (np.float32(c) for c in plane.normal)
     hgt = nx * X + ny * Y + nz * Z + np.float32(plane.offset)
@@ -351,11 +350,10 @@ def _cluster(cand: np.ndarray, X: np.ndarray, Y: np.ndarray, Z: np.ndarray, z: n
 
 def _centroids(labels: np.ndarray, n: int, p_W: np.ndarray) -> np.ndarray:
     """Mean world point of each label 1..n; `p_W` is (H, W, 3)."""
-    lab = labels.reshape(-1)
-    m = lab > 0
-    lm = lab[m]
+    m = labels > 0
+    lm = labels[m]
     cnt = np.maximum(np.bincount(lm, minlength=n + 1), 1)
-    return np.stack([np.bincount(lm, weights=p_W[..., k].reshape(-1)[m], minlength=n + 1) / cnt
+    return np.stack([np.bincount(lm, weights=p_W[..., k][m], minlength=n + 1) / cnt
                      for k in range(3)], axis=1)[1:]
 
 
