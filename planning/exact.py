@@ -7,8 +7,14 @@ distribution over the 2^N dirtiness vectors (memory and grasp counts are observe
 they are common to the belief's states, except memory slots not yet observed).
 
 The value of a look-ahead of T steps charges the terminal penalty (dirty_left per dirty
-object on the table) at its end, as the planner does (model.md). Feasible for up to
-about 3 objects and horizon 3-4.
+object on the table) at its end, as the planner does (model.md).
+
+Speed: every action of a belief is expanded in ONE `likelihood` call, and values are
+memoised per (steps to go, belief): different action orders often reach the same belief
+(LIFT a then LIFT b, or b then a, leave the same memory and counts), and a value is linear
+in the belief's mass, so the memo stores the value per unit mass of the normalised
+belief. Feasible for up to 4 objects and horizon 4 (seconds; `dishbot bench optimality`
+solves hundreds of such worlds).
 """
 
 from __future__ import annotations
@@ -21,7 +27,7 @@ import numpy as np
 from planning.pomdp import CupsPOMDP, States
 from planning.world import WorldModel
 
-MAX_OBJECTS = 3
+MAX_OBJECTS = 4
 MAX_HORIZON = 4
 
 
@@ -33,6 +39,13 @@ class Belief:
     @property
     def mass(self) -> float:
         return float(self.weights.sum())
+
+    def key(self) -> bytes:
+        """The normalised belief as bytes (states in a fixed order, weights / mass rounded to
+        1e-12): equal keys mean the same belief."""
+        s = self.states
+        w = np.round(self.weights / self.weights.sum(), 12)
+        return b"|".join(a.tobytes() for a in (s.dirty, s.on_table, s.n_succ, s.n_fail, s.memory, s.done, w))
 
 
 def initial_belief(model: CupsPOMDP, world: WorldModel) -> Belief:
@@ -49,19 +62,46 @@ def initial_belief(model: CupsPOMDP, world: WorldModel) -> Belief:
     return Belief(base, w[keep])
 
 
-def expand(model: CupsPOMDP, belief: Belief, action: int):
-    """Exact successors: (expected immediate reward * mass, {obs_code: Belief})."""
-    P = len(belief.states)
-    codes = np.tile(np.arange(model.n_obs), P) if action != 0 else np.zeros(P, dtype=np.int64)
-    rep = np.repeat(np.arange(P), model.n_obs) if action != 0 else np.arange(P)
-    nxt, lik, rew = model.likelihood(belief.states.take(rep), action, codes)
+def expand_all(model: CupsPOMDP, belief: Belief, actions, last: bool = False
+               ) -> dict[int, tuple[float, dict[int, Belief]]]:
+    """Exact successors of every action in `actions` (one `likelihood` call for all):
+    action -> (expected immediate reward * mass, {obs_code: Belief}). `last=True` (the last
+    step of the look-ahead) adds the expected terminal penalty to the reward instead and
+    returns no successors."""
+    P, nO = len(belief.states), model.n_obs
+    actions = [int(a) for a in actions]
+    out: dict[int, tuple[float, dict[int, Belief]]] = {}
+    if 0 in actions:  # FINISH: observation 0, no successor worth expanding
+        nxt, lik, rew = model.likelihood(belief.states.copy(), 0, 0)
+        w = belief.weights * lik
+        out[0] = (float(np.sum(w * rew)), {} if last or w.sum() <= 0 else {0: Belief(nxt, w)})
+    acts = np.array([a for a in actions if a != 0], dtype=np.int64)
+    if acts.size == 0:
+        return out
+    rep = np.tile(np.repeat(np.arange(P), nO), acts.size)
+    codes = np.tile(np.arange(nO), P * acts.size)
+    act = np.repeat(acts, P * nO)
+    nxt, lik, rew = model.likelihood(belief.states.take(rep), act, codes)
     w = belief.weights[rep] * lik
-    reward = float(np.sum(w * rew))
-    children = {}
-    for code in np.unique(codes[w > 0]):
-        sel = (codes == code) & (w > 0)
-        children[int(code)] = Belief(nxt.take(np.nonzero(sel)[0]), w[sel])
-    return reward, children
+    if last:
+        q = (w * (rew + model.terminal_value(nxt))).reshape(acts.size, P * nO).sum(1)
+        out.update((a, (float(v), {})) for a, v in zip(acts.tolist(), q))
+        return out
+    pos = w > 0
+    for i, a in enumerate(acts.tolist()):
+        block = slice(i * P * nO, (i + 1) * P * nO)
+        wa, ca, pa = w[block], codes[block], pos[block]
+        children = {}
+        for code in np.unique(ca[pa]).tolist():
+            sel = np.nonzero(pa & (ca == code))[0] + i * P * nO
+            children[code] = Belief(nxt.take(sel), w[sel])
+        out[a] = (float(np.sum(wa * rew[block])), children)
+    return out
+
+
+def expand(model: CupsPOMDP, belief: Belief, action: int):
+    """Exact successors of one action: (expected immediate reward * mass, {obs_code: Belief})."""
+    return expand_all(model, belief, [action])[int(action)]
 
 
 def _check_size(model: CupsPOMDP, horizon: int) -> None:
@@ -82,22 +122,32 @@ class Solution:
     q: dict[int, float] = field(default_factory=dict)  # value of each first action
 
 
+def _terminal(model: CupsPOMDP, b: Belief) -> float:
+    return float(np.sum(b.weights * model.terminal_value(b.states)))
+
+
 def solve(world: WorldModel, horizon: int) -> Solution:
-    """Optimal first action and value of the T-step look-ahead from the world's belief."""
+    """Optimal first action and value of the T-step look-ahead from the world's belief
+    (ties between first actions go to the lower action index)."""
     model = CupsPOMDP(world)
     _check_size(model, horizon)
     b0 = initial_belief(model, world)
+    memo: dict[tuple[int, bytes], float] = {}
+
+    def q_values(b: Belief, h: int) -> dict[int, float]:
+        return {a: r + sum(value(c, h - 1) for c in children.values())
+                for a, (r, children) in expand_all(model, b, legal_actions(model, b), last=h == 1).items()}
 
     def value(b: Belief, h: int) -> float:
         if h == 0 or b.states.done[0]:
-            return float(np.sum(b.weights * model.terminal_value(b.states)))
-        return max(q_value(b, h, a) for a in legal_actions(model, b))
+            return _terminal(model, b)
+        key = (h, b.key())
+        v = memo.get(key)
+        if v is None:
+            v = memo[key] = max(q_values(b, h).values()) / b.mass
+        return v * b.mass
 
-    def q_value(b: Belief, h: int, a: int) -> float:
-        r, children = expand(model, b, a)
-        return r + sum(value(c, h - 1) for c in children.values())
-
-    q = {a: q_value(b0, horizon, a) for a in legal_actions(model, b0)}
+    q = q_values(b0, horizon)
     best = max(q, key=lambda a: (q[a], -a))
     return Solution(q[best], best, q)
 
@@ -110,14 +160,19 @@ def evaluate_policy(world: WorldModel, horizon: int, root: Hashable,
     node reached on observation code `obs`."""
     model = CupsPOMDP(world)
     _check_size(model, horizon)
+    memo: dict[tuple, float] = {}
 
     def value(b: Belief, node, h: int) -> float:
         if h == 0 or b.states.done[0]:
-            return float(np.sum(b.weights * model.terminal_value(b.states)))
-        a = action_of(node)
-        r, children = expand(model, b, a)
-        if a == 0:
-            return r
-        return r + sum(value(c, next_node(node, o), h - 1) for o, c in children.items())
+            return _terminal(model, b)
+        key = (node, h, b.key())
+        v = memo.get(key)
+        if v is None:
+            a = action_of(node)
+            r, children = expand_all(model, b, [a], last=h == 1)[a]
+            if a != 0:
+                r += sum(value(c, next_node(node, o), h - 1) for o, c in children.items())
+            v = memo[key] = r / b.mass
+        return v * b.mass
 
     return value(initial_belief(model, world), root, horizon)

@@ -113,11 +113,13 @@ def dirty_probability(world: WorldModel) -> np.ndarray:
 
 def observed_objects(world: WorldModel, target: str) -> list[str]:
     """The k objects observed after an action on `target`: the nearest (by centroid) among the
-    objects that `target` occludes and that are on the table, nearest first."""
+    objects that `target` occludes and that are on the table, nearest first. Equal distances
+    go to the object listed first in the world model (model.md), never to id spelling, so
+    renaming objects cannot change the model (`CupsPOMDP` applies the same rule)."""
     t = np.asarray(world.object(target).centroid)
-    cands = [o for o in world.objects if target in o.occluders and o.on_table and o.id != target]
-    cands.sort(key=lambda o: (float(np.linalg.norm(np.asarray(o.centroid) - t)), o.id))
-    return [o.id for o in cands[: world.params.k]]
+    cands = [(i, o) for i, o in enumerate(world.objects) if target in o.occluders and o.on_table and o.id != target]
+    cands.sort(key=lambda io: (float(np.linalg.norm(np.asarray(io[1].centroid) - t)), io[0]))
+    return [o.id for _, o in cands[: world.params.k]]
 
 
 def legal_actions(world: WorldModel) -> list[Action]:

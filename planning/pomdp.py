@@ -293,12 +293,13 @@ class CupsPOMDP:
         self.slot_p_dd = np.asarray(M.p_seen_dirty_given_dirty(self.slot_ratio, self.params)).reshape(-1)
         self.slot_p_cc = np.asarray(M.p_seen_clean_given_clean(self.slot_ratio, self.params)).reshape(-1)
 
-        # candidates observed after acting on a: objects a occludes, nearest first
+        # candidates observed after acting on a: objects a occludes, nearest first; equal
+        # distances in world-model order (model.md: never by id spelling)
         cent = np.array([o.centroid for o in world.objects], dtype=float).reshape(n, 3)
         cands = []
         for a in range(n):
             c = [i for i in range(n) if a in self.occ[i]]
-            c.sort(key=lambda i: (float(np.linalg.norm(cent[i] - cent[a])), self.ids[i]))
+            c.sort(key=lambda i: (float(np.linalg.norm(cent[i] - cent[a])), i))
             cands.append(c)
         mc = max(1, max((len(c) for c in cands), default=0))
         self.cand = np.full((n, mc), -1, dtype=np.int64)

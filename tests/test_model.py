@@ -111,6 +111,47 @@ def test_observed_objects_are_k_nearest_occluded_on_table():
     assert M.observed_objects(w, "e") == []
 
 
+def _tie_world(names, order=(0, 1, 2)):
+    # k = 1: acting on the front cup reveals ONE of the two cups it hides, both 10 cm away
+    # (left and right, mirror images): the tie decides which. The left one was seen clean
+    # through heavy occlusion (maybe dirty), the right one seen clean in almost plain view.
+    front, left, right = names
+    cups = [cup(front, x=0.45, mem=[{"occluders": [], "observed": "clean"}]),
+            cup(left, x=0.55, y=0.1, per=190, occ={front: 95}, mem=[{"occluders": [front], "observed": "clean"}]),
+            cup(right, x=0.55, y=-0.1, per=190, occ={front: 10}, mem=[{"occluders": [front], "observed": "clean"}])]
+    return world(*(cups[i] for i in order), params={"k": 1})
+
+
+def test_equal_distances_go_to_the_object_listed_first_whatever_the_names():
+    # model.md: ties by the order in the world model, never by id spelling. The same table
+    # under names that sort the other way round must be the same model.
+    a = _tie_world(["f", "a_left", "b_right"])
+    b = _tie_world(["f", "z_left", "b_right"])  # "z_left" sorts after "b_right" but is listed first
+    d = np.linalg.norm(np.subtract(a.objects[1].centroid, a.objects[0].centroid))
+    assert d == np.linalg.norm(np.subtract(a.objects[2].centroid, a.objects[0].centroid))  # a real tie
+    assert M.observed_objects(a, "f") == ["a_left"] and M.observed_objects(b, "f") == ["z_left"]
+    ma, mb = CupsPOMDP(a), CupsPOMDP(b)
+    assert np.array_equal(ma.cand, mb.cand) and ma.cand[0, 0] == 1
+    for T in (1, 2, 3):
+        sa, sb = solve(a, T), solve(b, T)
+        assert sa.value == sb.value and sa.q == sb.q
+    # the planner too: the same seed gives the same graph under either naming
+    from planning.pgi import PolicyGraphPlanner
+
+    decisions = []
+    for w in (a, b):
+        p = PolicyGraphPlanner(horizon=2, particles=100, offline_rounds=3)
+        p.reset(w, 5)
+        decisions.append(p.choose())
+    assert decisions[0].value == decisions[1].value
+    assert np.array_equal(decisions[0].graph.actions, decisions[1].graph.actions)
+    # the tie matters: with the right cup listed first, it is the one revealed, and the value
+    # of the same table changes (so id spelling deciding the tie would change the model)
+    c = _tie_world(["f", "a_left", "b_right"], order=(0, 2, 1))
+    assert M.observed_objects(c, "f") == ["b_right"]
+    assert abs(solve(c, 2).value - solve(a, 2).value) > 1e-3
+
+
 def test_exact_values_of_model_md_worked_example():
     w = load_world("dirty-behind-clean")
     m = CupsPOMDP(w)
