@@ -73,6 +73,7 @@ Choices where the paper is silent:
 
 from __future__ import annotations
 
+import functools
 import time
 from dataclasses import dataclass, field
 
@@ -82,7 +83,7 @@ from planning.actions import Action, Observation
 from planning.errors import UsageError
 from planning.planner import Decision
 from planning.policy_graph import PolicyGraph
-from planning.pomdp import CupsPOMDP, ParticleBelief, RowStates, States, systematic_resample
+from planning.pomdp import CupsPOMDP, RowStates, States, effective_sample_size, systematic_resample
 from planning.world import WorldModel
 
 DEFAULT_PARTICLES = 200
@@ -95,14 +96,36 @@ SIMULATE_CHUNK = 16384  # rows per batch in `simulate` (measured: larger batches
 PATH_GREEDY = 0.0  # share of the greedy softmax in the actions of re-seeding paths (0: the paper's uniform paths)
 PATH_OBSERVATIONS = "explore"  # how a re-seeding path's observations are drawn: "explore" | "uniform" | "belief"
 PATH_TEMPERATURE = 1.0  # its temperature, in reward units
+EVAL_FACTOR = 5  # the independent evaluation that keeps the best graph: EVAL_FACTOR x particles (0: off)
+ALTERNATIVES = 3  # root alternatives evaluated after each round
+ALTERNATIVE_MARGIN = 1.0  # ... among the candidates within this in-sample value of the best
+ELITIST = False  # continue each round from the best graph so far
+CROSSFIT = False  # choose a node's action by cross-fitted values (edges chosen on one half, valued on the other)
+CHAINS = 1  # improvement chains per planning step: 1 free + (CHAINS - 1) with the root pinned to a runner-up
 
 
 # ---- random numbers ---------------------------------------------------------------------
 
 
-def random_numbers(model: CupsPOMDP, rng: np.random.Generator, horizon: int, n: int) -> np.ndarray:
-    """Common random numbers for a round: U[t, j] are particle j's uniforms at layer t."""
-    return rng.random((horizon, n, 1 + model.k))
+def random_numbers(model: CupsPOMDP, rng: np.random.Generator, horizon: int, n: int,
+                   stratified: bool = False) -> np.ndarray:
+    """Common random numbers for a round: U[t, j] are particle j's uniforms at layer t.
+    `stratified`: each column U[t, :, c] is a Latin-hypercube sample, (perm(j) + v_j) / n with
+    a random permutation and v_j uniform: every U[t, j, c] is still uniform on [0, 1) (the
+    samples stay unbiased), but the n values cover [0, 1) evenly, so the share of particles
+    whose grasp succeeds (or whose dirt is seen) is within 1/n of its probability."""
+    if not stratified:
+        return rng.random((horizon, n, 1 + model.k))
+    return stratified_uniforms(rng, n, (horizon, 1 + model.k)).transpose(1, 0, 2).copy()
+
+
+def stratified_uniforms(rng: np.random.Generator, n: int, shape=()) -> np.ndarray:
+    """[n, *shape] uniforms, each column a Latin-hypercube sample of n strata (see
+    `random_numbers`)."""
+    cols = int(np.prod(shape, dtype=np.int64))
+    perm = np.argsort(rng.random((cols, n)), axis=1)
+    u = (perm + rng.random((cols, n))) / n
+    return u.T.reshape((n, *shape))
 
 
 # ---- forward pass -----------------------------------------------------------------------
@@ -131,8 +154,15 @@ class Projection:
 
 
 def project(model: CupsPOMDP, graph: PolicyGraph, states: States, weights: np.ndarray,
-            U: np.ndarray) -> Projection:
-    """Forward pass: every particle starts at the root and follows the graph (weights kept)."""
+            U: np.ndarray, kernel: str = "numpy") -> Projection:
+    """Forward pass: every particle starts at the root and follows the graph (weights kept).
+    `kernel="numba"` steps the particles with the compiled model (bitwise the same)."""
+    if kernel == "numba":
+        from planning import kernel as K
+
+        step = functools.partial(K.step, model)
+    else:
+        step = model.step
     T, P = graph.horizon, len(states)
     node = np.zeros((T, P), dtype=np.int64)
     reward = np.zeros((T, P))
@@ -141,7 +171,7 @@ def project(model: CupsPOMDP, graph: PolicyGraph, states: States, weights: np.nd
     s = states
     for t in range(T):
         layers.append(s)
-        s, obs[t], reward[t] = model.step(s, graph.actions[t, node[t]], U[t])
+        s, obs[t], reward[t] = step(s, graph.actions[t, node[t]], U[t])
         if t < T - 1:
             node[t + 1] = graph.next[t][node[t], obs[t]]
     return Projection(layers, node, reward, obs, s, model.terminal_value(s), weights)
@@ -178,9 +208,9 @@ def simulate(model: CupsPOMDP, graph: PolicyGraph, states: States, nodes: np.nda
 
 
 def annotate(model: CupsPOMDP, graph: PolicyGraph, states: States, weights: np.ndarray,
-             U: np.ndarray) -> Projection:
+             U: np.ndarray, kernel: str = "numpy") -> Projection:
     """Forward pass that stores the per-node and per-edge statistics on the graph."""
-    proj = project(model, graph, states, weights, U)
+    proj = project(model, graph, states, weights, U, kernel)
     T, W, N, nO = graph.horizon, graph.width, model.n_objects, model.n_obs
     P = len(states)
     G = proj.returns()
@@ -220,20 +250,52 @@ def annotate(model: CupsPOMDP, graph: PolicyGraph, states: States, weights: np.n
 # ---- backward pass ----------------------------------------------------------------------
 
 
+def row_values(model: CupsPOMDP, graph: PolicyGraph, t: int, states: States, j: np.ndarray, aa: np.ndarray,
+               pid: np.ndarray, U: np.ndarray, kernel: str = "numba"):
+    """The rows of `improve_nodes`: particle states[j[r]] takes action aa[r] at layer t with
+    the random numbers U[t, pid[r]]. Returns (obs[R], reward[R], val[R, W']): val[r, c] is
+    the return from node c of layer t + 1 following the graph (W' = W), or at the last layer
+    the terminal penalty after the step (W' = 1). `kernel="numba"` runs the compiled,
+    multi-threaded loop (planning/kernel.py), "numpy" the reference implementation (RowStates
+    and `simulate`); they give bitwise the same numbers."""
+    T, W, N = graph.horizon, graph.width, model.n_objects
+    if kernel == "numba":
+        from planning import kernel as K
+
+        return K.values(model, states, j, aa, pid, t, U, graph)
+    # rows (particle, candidate action) as edits of the layer's particles: O(1) per row in n
+    own = np.where(aa == 0, -1, (aa - 1) % N)
+    s1, o, r = model.step(RowStates.of(states, j, own, model.k * (T - t), states.dirty_left()),
+                          aa, U[t][pid], inplace=True)
+    if t == T - 1:
+        return o, r, model.terminal_value(s1)[:, None]
+    n = len(j)
+    rep = np.repeat(np.arange(n), W)
+    start = np.tile(np.arange(W), n)
+    return o, r, simulate(model, graph, s1.take(rep), start, t + 1, U, pid[rep]).reshape(n, W)
+
+
 def improve_nodes(model: CupsPOMDP, graph: PolicyGraph, t: int, states: States, node: np.ndarray,
-                  weight: np.ndarray, pid: np.ndarray, U: np.ndarray, mask: np.ndarray) -> np.ndarray:
+                  weight: np.ndarray, pid: np.ndarray, U: np.ndarray, mask: np.ndarray,
+                  kernel: str = "numba", table: dict | None = None, pin: int | None = None,
+                  crossfit: bool = False) -> np.ndarray:
     """Improve the nodes `mask` of layer t for the particles `states` (at nodes `node`, with
     weights `weight`, random numbers U[:, pid]); all candidate actions of all these nodes and
-    all next-layer nodes are simulated in one batch. Changes the graph in place and returns a
-    bool array: which nodes changed."""
+    all next-layer nodes are simulated in one batch (`row_values`). Changes the graph in place
+    and returns a bool array: which nodes changed. `table` (a dict, optional) receives the
+    values of every candidate, "Q" [W, actions] (-inf for non-candidates; with the best edges
+    per action), and those edges, "edges" [W, actions, observations] (None at the last layer),
+    as they were before the changes. `pin` (layer 0 only): the root keeps this action (its
+    edges are still improved)."""
     T, W, nA, nO, N = graph.horizon, graph.width, model.n_actions, model.n_obs, model.n_objects
     changed = np.zeros(W, dtype=bool)
     sel = np.nonzero(mask[node] & (weight > 0))[0]
     if sel.size == 0:
         return changed
     nd = node[sel]
-    on_any = np.zeros((W, N), dtype=bool)
-    np.logical_or.at(on_any, nd, states.on_table[sel])
+    # objects on the table in at least one particle of each node
+    on_any = np.bincount((nd[:, None] * N + np.arange(N)[None, :]).ravel(), weights=states.on_table[sel].ravel(),
+                         minlength=W * N).reshape(W, N) > 0
     cand = np.zeros((W, nA), dtype=bool)
     cand[:, 0] = True
     cand[:, 1:1 + N] = on_any
@@ -241,31 +303,36 @@ def improve_nodes(model: CupsPOMDP, graph: PolicyGraph, t: int, states: States, 
     old = graph.actions[t].copy()
     if t > 0:
         cand[np.arange(W), old] = True
+    elif pin is not None:
+        cand[0] = False
+        cand[0, pin] = True
     cand &= mask[:, None]
 
     jj, aa = np.nonzero(cand[nd])
     j = sel[jj]
-    # rows (particle, candidate action) as edits of the layer's particles: O(1) per row in n
-    own = np.where(aa == 0, -1, (aa - 1) % N)
-    s1, o, r = model.step(RowStates.of(states, j, own, model.k * (T - t), states.dirty_left()),
-                          aa, U[t][pid[j]], inplace=True)
+    o, r, vals = row_values(model, graph, t, states, j, aa, pid[j], U, kernel)
     q, w = node[j], weight[j]
     qa = q * nA + aa
-    R = np.bincount(qa, weights=w * r, minlength=W * nA).reshape(W, nA)
-    if t == T - 1:
-        Q = R + np.bincount(qa, weights=w * model.terminal_value(s1), minlength=W * nA).reshape(W, nA)
-        Q_old_edges = Q
+    last = t == T - 1
+    # sums per (node, action) and, before the last layer, per (node, action, observation, fold)
+    fold = pid[j] & 1 if crossfit else np.zeros(len(j), dtype=np.int64)
+    gkey = qa if last else (qa * nO + o) * 2 + fold
+    n_g = W * nA if last else W * nA * nO * 2
+    if kernel == "numba":
+        from planning import kernel as K
+
+        R, G = K.sums(qa, gkey, w, r, vals, W * nA, n_g)
+    else:
+        R = np.bincount(qa, weights=w * r, minlength=W * nA)
+        G = np.stack([np.bincount(gkey, weights=w * vals[:, c], minlength=n_g) for c in range(vals.shape[1])], axis=1)
+    R = R.reshape(W, nA)
+    if last:
+        Q = R + G[:, 0].reshape(W, nA)
+        Q_old_edges = Q_pick = Q
         choice = None
     else:
-        n = len(j)
-        rep = np.repeat(np.arange(n), W)
-        start = np.tile(np.arange(W), n)
-        vals = simulate(model, graph, s1.take(rep), start, t + 1, U, pid[j][rep]).reshape(n, W)
-        key = qa * nO + o
-        G = np.empty((W * nA * nO, W))
-        for c in range(W):
-            G[:, c] = np.bincount(key, weights=w * vals[:, c], minlength=W * nA * nO)
-        G = G.reshape(W, nA, nO, W)
+        G2 = G.reshape(W, nA, nO, 2, W)
+        G = G2[:, :, :, 0] + G2[:, :, :, 1]
         old_next = graph.next[t]
         g_old = np.take_along_axis(G, np.broadcast_to(old_next[:, None, :, None], (W, nA, nO, 1)), axis=3)[..., 0]
         g_best = G.max(axis=3)
@@ -273,14 +340,34 @@ def improve_nodes(model: CupsPOMDP, graph: PolicyGraph, t: int, states: States, 
         choice = np.where(keep, old_next[:, None, :], G.argmax(axis=3))
         Q = R + np.where(keep, g_old, g_best).sum(axis=2)
         Q_old_edges = R + g_old.sum(axis=2)
+        Q_pick = Q
+        if crossfit:
+            # cross-fitted values: the edges chosen on one half of the particles (by index parity)
+            # valued on the other half, so an action with many observation branches is not
+            # favoured by the max over next nodes on the very samples it is valued on
+            cnt = np.bincount(gkey, minlength=n_g).reshape(W, nA, nO, 2)
+            pick = np.where(cnt > 0, G2.argmax(axis=4), old_next[:, None, :, None])  # [W, nA, nO, 2]
+            other = np.take_along_axis(G2, pick[..., ::-1, None], axis=4)[..., 0]  # fold f valued with 1-f's edges
+            Q_pick = R + other.sum(axis=(2, 3))
     Q = np.where(cand, Q, -np.inf)
+    Q_pick = np.where(cand, Q_pick, -np.inf)
+    if table is not None:
+        table["Q"], table["edges"], table["Q_in_sample"] = Q_pick, choice, Q
     for qq in np.nonzero(mask)[0]:
         a_old = int(old[qq])
         v_old = Q_old_edges[qq, a_old] if cand[qq, a_old] else -np.inf
-        a_new = int(np.argmax(Q[qq]))
-        if cand[qq, a_old] and Q[qq, a_old] >= Q[qq, a_new] - TOL:
+        a_new = int(np.argmax(Q_pick[qq]))
+        if cand[qq, a_old] and Q_pick[qq, a_old] >= Q_pick[qq, a_new] - TOL:
             a_new = a_old
-        if not Q[qq, a_new] >= v_old:  # monotonic acceptance
+        # monotonic acceptance: a new action only if its (cross-fitted) value is not below the
+        # node's value now; its in-sample value Q is never below the cross-fitted one, so the
+        # graph's value under the round's random numbers does not fall. The same action with
+        # better edges is always kept (Q >= Q_old_edges).
+        if a_new != a_old and not Q_pick[qq, a_new] >= v_old:
+            a_new = a_old
+            if not cand[qq, a_old]:
+                continue
+        if not Q[qq, a_new] >= v_old:
             continue
         new_edges = None if choice is None else choice[qq, a_new]
         if a_new != a_old or (new_edges is not None and not np.array_equal(new_edges, graph.next[t][qq])):
@@ -318,49 +405,78 @@ def path_action_probabilities(model: CupsPOMDP, states: States, weights: np.ndar
     return (1.0 - greedy) * uniform + greedy * z / z.sum()
 
 
+def belief_update(model: CupsPOMDP, states: States, weights: np.ndarray, action: int, obs: int,
+                  rng: np.random.Generator, kernel: str = "numba", ess_threshold: float = 0.1):
+    """`ParticleBelief.update` (section 3.2's SIR update, resampling below 0.1 ESS) on arrays:
+    returns the new (states, weights), or None when no particle explains the observation."""
+    if kernel == "numba":
+        from planning import kernel as K
+
+        nxt, lik = K.likelihood(model, states, action, obs)
+    else:
+        nxt, lik, _ = model.likelihood(states, action, obs)
+    w = weights * lik
+    if w.sum() <= 0:
+        return None
+    w /= w.sum()
+    if effective_sample_size(w) < ess_threshold * len(w):
+        idx = systematic_resample(w, rng)
+        return nxt.take(idx), np.full(len(idx), 1.0 / len(idx))
+    return nxt, w
+
+
 def random_belief(model: CupsPOMDP, states: States, weights: np.ndarray, length: int, n: int,
                   rng: np.random.Generator, greedy: float = 0.0,
                   temperature: float = 1.0,
-                  observations: str = PATH_OBSERVATIONS) -> tuple[States, np.ndarray]:
+                  observations: str = PATH_OBSERVATIONS, kernel: str = "numba") -> tuple[States, np.ndarray]:
     """n equally weighted particles of the belief reached from (states, weights) by a random
     path of `length` LIFT/WASH actions on objects on the table. Actions are drawn by
     `path_action_probabilities` (uniform when greedy = 0); observations uniformly among those
     the belief can produce after the action (`observations="uniform"`), or sampled from the
     belief itself (`"belief"`)."""
-    b = ParticleBelief(model, states, weights)
+    bs, bw = states, weights / weights.sum()
     N = model.n_objects
+    if kernel == "numba":
+        from planning import kernel as K
     for _ in range(length):
-        on = b.states.on_table[int(np.argmax(b.weights))]
+        on = bs.on_table[int(np.argmax(bw))]
         tgt = np.nonzero(on)[0]
         if tgt.size == 0:
             break
         acts = np.concatenate([1 + tgt, 1 + N + tgt])
-        pa = path_action_probabilities(model, b.states, b.weights, acts, greedy, temperature)
+        pa = path_action_probabilities(model, bs, bw, acts, greedy, temperature)
         a = int(acts[min(np.searchsorted(np.cumsum(pa), rng.random() * pa.sum(), side="right"), len(acts) - 1)])
         if observations == "uniform":
             # which observations the belief can produce (at most 64 evenly spaced particles)
-            some = np.unique(np.linspace(0, len(b.states) - 1, min(len(b.states), 64)).astype(np.int64))
-            rep = np.repeat(some, model.n_obs)
-            codes = np.tile(np.arange(model.n_obs), len(some))
-            _, lik, _ = model.likelihood(b.states.take(rep), a, codes)
-            po = np.bincount(codes, weights=lik * b.weights[rep], minlength=model.n_obs)
+            some = np.unique(np.linspace(0, len(bs) - 1, min(len(bs), 64)).astype(np.int64))
+            if kernel == "numba":
+                po = K.observation_distribution(model, bs.take(some), bw[some], a)
+            else:
+                rep = np.repeat(some, model.n_obs)
+                codes = np.tile(np.arange(model.n_obs), len(some))
+                _, lik, _ = model.likelihood(bs.take(rep), a, codes)
+                po = np.bincount(codes, weights=lik * bw[rep], minlength=model.n_obs)
             feas = np.nonzero(po > 1e-9)[0]
             o = int(feas[rng.integers(len(feas))])
         else:
-            c = np.cumsum(b.weights)
+            c = np.cumsum(bw)
             j = int(min(np.searchsorted(c, rng.random() * c[-1], side="right"), len(c) - 1))
-            _, oo, _ = model.step(b.states.take(np.array([j])), a, model.random_numbers(rng, 1))
+            one, u = bs.take(np.array([j])), model.random_numbers(rng, 1)
+            _, oo, _ = K.step(model, one, a, u) if kernel == "numba" else model.step(one, a, u)
             o = int(oo[0])
-        if not b.update(a, o, rng):
+        upd = belief_update(model, bs, bw, a, o, rng, kernel)
+        if upd is None:
             break
-    idx = systematic_resample(b.weights, rng, n)
-    return b.states.take(idx), np.full(n, 1.0 / n)
+        bs, bw = upd
+    idx = systematic_resample(bw, rng, n)
+    return bs.take(idx), np.full(n, 1.0 / n)
 
 
 def reseed_redundant(model: CupsPOMDP, graph: PolicyGraph, t: int, reached: np.ndarray,
                      root_states: States, root_weights: np.ndarray, n_seed: int,
                      rng: np.random.Generator, path_greedy: float = PATH_GREEDY,
-                     path_observations: str = PATH_OBSERVATIONS) -> int:
+                     path_observations: str = PATH_OBSERVATIONS, kernel: str = "numba",
+                     stratified: bool = False, crossfit: bool = False) -> int:
     """Re-seed the redundant nodes of layer t >= 1 (unreached, or the same policy as a lower
     node, whose in-edges are then redirected to that node) and re-optimise them for a belief
     from a random path. Returns how many nodes were re-seeded."""
@@ -383,13 +499,14 @@ def reseed_redundant(model: CupsPOMDP, graph: PolicyGraph, t: int, reached: np.n
         if mode == "explore":  # unreached nodes explore rare beliefs; duplicates follow the belief
             mode = "belief" if reached[q] else "uniform"
         s, w = random_belief(model, root_states, root_weights, t, n_seed, rng, path_greedy, PATH_TEMPERATURE,
-                             mode)
+                             mode, kernel)
         parts.append(s)
         ws.append(w)
     states = States.concat(parts)
     node = np.repeat(targets, n_seed)
-    U = random_numbers(model, rng, graph.horizon, len(states))
-    improve_nodes(model, graph, t, states, node, np.concatenate(ws), np.arange(len(states)), U, redundant)
+    U = random_numbers(model, rng, graph.horizon, len(states), stratified)
+    improve_nodes(model, graph, t, states, node, np.concatenate(ws), np.arange(len(states)), U, redundant, kernel,
+                  crossfit=crossfit)
     return int(targets.size)
 
 
@@ -399,33 +516,80 @@ class RoundResult:
     changed: int  # nodes whose action or edges changed
     reseeded: int  # redundant nodes re-seeded
     U: np.ndarray = field(repr=False, default=None)
+    root_q: np.ndarray | None = field(repr=False, default=None)  # [actions] the root's candidates' values
+    root_edges: np.ndarray | None = field(repr=False, default=None)  # [actions, obs] their best edges
 
 
 def improve_round(model: CupsPOMDP, graph: PolicyGraph, states: States, weights: np.ndarray,
                   rng: np.random.Generator, n_seed: int | None = None, reseed: bool = True,
                   U: np.ndarray | None = None, path_greedy: float = PATH_GREEDY,
-                  path_observations: str = PATH_OBSERVATIONS) -> RoundResult:
+                  path_observations: str = PATH_OBSERVATIONS, kernel: str = "numba",
+                  stratified: bool = False, pin: int | None = None, crossfit: bool = False) -> RoundResult:
     """One improvement round: forward projection, then the backward pass from the last layer
     to the first with re-seeding of redundant nodes. `U` (default: drawn from rng) are the
-    round's common random numbers."""
+    round's common random numbers; `pin`: the root's action is kept (see `improve_nodes`)."""
     T, W = graph.horizon, graph.width
     P = len(states)
     if U is None:
-        U = random_numbers(model, rng, T, P)
+        U = random_numbers(model, rng, T, P, stratified)
     n_seed = max(16, P // W) if n_seed is None else n_seed
-    proj = project(model, graph, states, weights, U)
+    proj = project(model, graph, states, weights, U, kernel)
     pid = np.arange(P)
     changed = reseeded = 0
+    table: dict = {}
     for t in reversed(range(T)):
         counts = np.bincount(proj.node[t][weights > 0], minlength=W)
         reached = counts > 0
         mask = reached if t > 0 else (np.arange(W) == 0)
-        changed += int(improve_nodes(model, graph, t, proj.states[t], proj.node[t], weights, pid, U, mask).sum())
+        changed += int(improve_nodes(model, graph, t, proj.states[t], proj.node[t], weights, pid, U, mask,
+                                     kernel, table if t == 0 else None, pin, crossfit).sum())
         if reseed and t > 0:
             reseeded += reseed_redundant(model, graph, t, reached, states, weights, n_seed, rng, path_greedy,
-                                         path_observations)
+                                         path_observations, kernel, stratified, crossfit)
     graph.clear_statistics()
-    return RoundResult(proj.value, changed, reseeded, U)
+    q, edges = table.get("Q"), table.get("edges")
+    return RoundResult(proj.value, changed, reseeded, U, None if q is None else q[0],
+                       None if edges is None else edges[0])
+
+
+def root_action_values(model: CupsPOMDP, graph: PolicyGraph, states: States, weights: np.ndarray,
+                       U: np.ndarray, kernel: str = "numba", crossfit: bool = True
+                       ) -> tuple[np.ndarray, np.ndarray | None]:
+    """The value of every legal root action under the current graph: the root takes the
+    action, then follows the best existing next-layer node per observation (Bai et al.'s
+    candidate values at the root, `improve_nodes`), on the particles (states, weights) with
+    the random numbers U. Returns (values [actions], -inf where not a candidate; the best
+    edges [actions, observations], None for a one-layer graph). The graph is not changed.
+    For the console's list of overrides (value of each legal first action) and for the
+    planner's pinned chains."""
+    g = graph.copy()
+    table: dict = {}
+    P = len(states)
+    improve_nodes(model, g, 0, states, np.zeros(P, dtype=np.int64), weights, np.arange(P), U,
+                  np.arange(graph.width) == 0, kernel, table, crossfit=crossfit)
+    if "Q" not in table:
+        return np.full(model.n_actions, -np.inf), None
+    return table["Q"][0], None if table["edges"] is None else table["edges"][0]
+
+
+def root_alternatives(graph: PolicyGraph, result: RoundResult, margin: float, limit: int) -> list[PolicyGraph]:
+    """Graphs that differ from `graph` only at the root: another candidate action with the
+    best edges the round found for it, for up to `limit` actions whose in-sample value is
+    within `margin` of the best (best first)."""
+    if result.root_q is None:
+        return []
+    q = result.root_q
+    order = [int(a) for a in np.argsort(-q, kind="stable")
+             if np.isfinite(q[a]) and q[a] >= q.max() - margin and a != graph.root_action][:limit]
+    out = []
+    for a in order:
+        g = graph.copy()
+        g.clear_statistics()
+        g.actions[0, 0] = a
+        if result.root_edges is not None and graph.horizon > 1:
+            g.next[0][0] = result.root_edges[a]
+        out.append(g)
+    return out
 
 
 def evaluate(model: CupsPOMDP, graph: PolicyGraph, states: States, weights: np.ndarray, U: np.ndarray) -> float:
@@ -434,6 +598,10 @@ def evaluate(model: CupsPOMDP, graph: PolicyGraph, states: States, weights: np.n
 
 
 # ---- the planner ------------------------------------------------------------------------
+
+
+def _graph_key(graph: PolicyGraph) -> bytes:
+    return graph.actions.tobytes() + graph.next.tobytes()
 
 
 def _geometry(world: WorldModel):
@@ -455,7 +623,10 @@ class PolicyGraphPlanner:
     def __init__(self, horizon: int = DEFAULT_HORIZON, width: int = DEFAULT_WIDTH,
                  particles: int = DEFAULT_PARTICLES, offline_rounds: int = OFFLINE_ROUNDS,
                  online_rounds: int = ONLINE_ROUNDS, seed: int = 0, reseed: bool = True,
-                 path_greedy: float = PATH_GREEDY, path_observations: str = PATH_OBSERVATIONS):
+                 path_greedy: float = PATH_GREEDY, path_observations: str = PATH_OBSERVATIONS,
+                 kernel: str = "numba", sampling: str = "stratified",
+                 eval_particles: int | None = None, alternatives: int = ALTERNATIVES,
+                 elitist: bool = ELITIST, chains: int = CHAINS, crossfit: bool = CROSSFIT):
         self.horizon = _positive_int("horizon", horizon)
         self.width = _positive_int("width", width)
         self.particles = _positive_int("particles", particles)
@@ -472,6 +643,22 @@ class PolicyGraphPlanner:
             raise UsageError("path_observations must be 'belief', 'uniform' or 'explore', "
                              f"got {path_observations!r}")
         self.path_observations = path_observations
+        if kernel not in ("numba", "numpy"):
+            raise UsageError(f"kernel must be 'numba' or 'numpy', got {kernel!r}")
+        self.kernel = kernel
+        if sampling not in ("stratified", "iid"):
+            raise UsageError(f"sampling must be 'stratified' or 'iid', got {sampling!r}")
+        self.sampling = sampling
+        self.stratified = sampling == "stratified"
+        if eval_particles is None:
+            eval_particles = EVAL_FACTOR * self.particles
+        if isinstance(eval_particles, bool) or int(eval_particles) < 0:
+            raise UsageError(f"eval_particles must be a whole number >= 0, got {eval_particles!r}")
+        self.eval_particles = int(eval_particles)
+        self.alternatives = int(alternatives)
+        self.elitist = bool(elitist)
+        self.chains = _positive_int("chains", chains)
+        self.crossfit = bool(crossfit)
         self.model: CupsPOMDP | None = None
         self.graph: PolicyGraph | None = None
         self.world: WorldModel | None = None
@@ -498,7 +685,7 @@ class PolicyGraphPlanner:
         results = self.improve(rounds)
         model, graph = self.model, self.graph
         annotate(model, graph, self.states, self.weights,
-                 random_numbers(model, self.rng, graph.horizon, len(self.states)))
+                 random_numbers(model, self.rng, graph.horizon, len(self.states), self.stratified), self.kernel)
         plan_s = time.perf_counter() - t0
         self._decision = Decision(
             action=model.action(graph.root_action), value=graph.root_value, plan_s=plan_s, graph=graph,
@@ -532,15 +719,88 @@ class PolicyGraphPlanner:
 
     # ---- internals ----------------------------------------------------------------------
     def improve(self, rounds: int) -> list[RoundResult]:
-        """Run improvement rounds on the current graph and belief."""
+        """Run improvement rounds on the current graph and belief. With `eval_particles` > 0
+        the graph kept is the best one seen (the starting graph, the graph after every round
+        and its root alternatives) under an independent evaluation: a fixed set of
+        `eval_particles` fresh particles and random numbers, the same for every graph of this
+        planning step (so they are compared on equal samples, and not on the samples they
+        were optimised on)."""
         out = []
-        for _ in range(rounds):
-            out.append(improve_round(self.model, self.graph, self.states, self.weights, self.rng,
-                                     reseed=self.reseed, path_greedy=self.path_greedy,
-                                     path_observations=self.path_observations))
+        ev = self._evaluation_set() if self.eval_particles > 0 and rounds > 0 else None
+        best = best_v = None
+        seen: set[bytes] = set()
+        if ev is not None:
+            best, best_v = self.graph.copy(), self._evaluate(self.graph, ev)
+            seen.add(_graph_key(self.graph))
+        starts = [(self.graph, None)]
+        if self.chains > 1 and rounds > 0 and ev is not None:
+            starts += self._pinned_starts(self.chains - 1)
+        for c, (graph, pin) in enumerate(starts):
+            rng = self.rng if c == 0 else self._chain_rng(c)
+            for _ in range(rounds):
+                res = improve_round(self.model, graph, self.states, self.weights, rng,
+                                    reseed=self.reseed, path_greedy=self.path_greedy,
+                                    path_observations=self.path_observations, kernel=self.kernel,
+                                    stratified=self.stratified, pin=pin, crossfit=self.crossfit)
+                if c == 0:
+                    out.append(res)
+                if ev is None:
+                    continue
+                alts = [] if pin is not None else root_alternatives(graph, res, ALTERNATIVE_MARGIN,
+                                                                    self.alternatives)
+                for g in [graph] + alts:
+                    key = _graph_key(g)
+                    if key in seen:  # evaluated already: the same value
+                        continue
+                    seen.add(key)
+                    v = self._evaluate(g, ev)
+                    if v > best_v + TOL:
+                        best, best_v = g.copy(), v
+                if self.elitist and c == 0:
+                    graph.actions[:], graph.next[:] = best.actions, best.next
+        if best is not None:
+            self.graph = best
         self.history.extend(out)
         self._pending = 0
         return out
+
+    def _chain_rng(self, c: int) -> np.random.Generator:
+        """Chain c's own random stream, drawn from the planner's (so the same for a seed
+        whichever process runs the chain)."""
+        return np.random.default_rng(self.rng.integers(2**63))
+
+    def _pinned_starts(self, n: int) -> list[tuple[PolicyGraph, int]]:
+        """Starts of the pinned chains: the current graph with the root set to the runner-up
+        root actions (by `root_action_values` on the belief) and their best edges."""
+        U = random_numbers(self.model, self.rng, self.graph.horizon, len(self.states), self.stratified)
+        q, edges = root_action_values(self.model, self.graph, self.states, self.weights, U, self.kernel,
+                                      self.crossfit)
+        best = int(np.argmax(q))
+        order = [int(a) for a in np.argsort(-q, kind="stable") if np.isfinite(q[a]) and a != best][:n]
+        out = []
+        for a in order:
+            g = self.graph.copy()
+            g.clear_statistics()
+            g.actions[0, 0] = a
+            if edges is not None:
+                g.next[0][0] = edges[a]
+            out.append((g, a))
+        return out
+
+    def _evaluation_set(self):
+        P = self.eval_particles
+        u = stratified_uniforms(self.rng, P, (self.model.n_objects,)) if self.stratified else None
+        states = self.model.states_from_world(self.world, P, self.rng, uniforms=u)
+        U = random_numbers(self.model, self.rng, self._look_ahead(), P, self.stratified)
+        return states, U
+
+    def _evaluate(self, graph: PolicyGraph, ev) -> float:
+        states, U = ev
+        if self.kernel == "numba":
+            from planning import kernel as K
+
+            return float(np.mean(K.returns(self.model, states, U[: graph.horizon], graph)))
+        return evaluate(self.model, graph, states, np.full(len(states), 1.0 / len(states)), U[: graph.horizon])
 
     def _look_ahead(self) -> int:
         return max(1, min(self.horizon, self.world.steps_left))
@@ -551,7 +811,8 @@ class PolicyGraphPlanner:
 
     def _set_world(self, world: WorldModel) -> None:
         self.world = world
-        self.states = self.model.states_from_world(world, self.particles, self.rng)
+        u = stratified_uniforms(self.rng, self.particles, (self.model.n_objects,)) if self.stratified else None
+        self.states = self.model.states_from_world(world, self.particles, self.rng, uniforms=u)
         self.weights = np.full(self.particles, 1.0 / self.particles)
 
     def _rebuild(self) -> None:

@@ -352,12 +352,14 @@ class CupsPOMDP:
         return self.offset[obj] + (present * self.pow2[None, :]).sum(1)
 
     def states_from_world(self, world: WorldModel, n: int, rng: np.random.Generator,
-                          dirty_p: np.ndarray | None = None) -> States:
+                          dirty_p: np.ndarray | None = None, uniforms: np.ndarray | None = None) -> States:
         """n particles from the current belief: dirtiness sampled from the attribute
-        probability (or `dirty_p`), everything else as observed."""
+        probability (or `dirty_p`), everything else as observed. `uniforms` [n, objects]
+        (default: drawn from rng) are the uniforms the dirtiness is drawn with (u < p)."""
         nobj = self.n_objects
         p = M.dirty_probability(world) if dirty_p is None else dirty_p
-        dirty = rng.random((n, nobj)) < p[None, :]
+        u = rng.random((n, nobj)) if uniforms is None else uniforms
+        dirty = u < p[None, :]
         on_table = np.tile(np.array([o.on_table for o in world.objects], dtype=bool), (n, 1))
         ns = np.tile(np.array([o.grasp_success for o in world.objects], dtype=float), (n, 1))
         nf = np.tile(np.array([o.grasp_failure for o in world.objects], dtype=float), (n, 1))

@@ -1,0 +1,449 @@
+"""The policy-graph planner's inner loop compiled with numba, on every core.
+
+`improve_nodes` (planning/pgi.py) values every (particle, candidate action) row of a layer:
+one model step with the particle's common random numbers U[t, j], then, from the next state,
+the return of following the graph from EVERY next-layer node to the end of the look-ahead.
+That is nearly all of the planner's work (about 160 000 single-particle steps per online step
+on eight-cups). `row_values` does it row by row in compiled code, rows in parallel threads
+(`numba.prange`), each row with its own scratch copy of its particle (O(objects) per row).
+
+It is a second implementation of the dynamics of `planning.pomdp.CupsPOMDP._transition`,
+written to give BITWISE the same next states, observations, rewards and returns (the same
+floating-point operations in the same order; `tests/test_kernel.py` checks it against the
+NumPy model on random states, actions and graphs). The NumPy model stays the reference and
+is what everything else uses (beliefs, the exact solver, POMCP, the simulated dynamics).
+
+Determinism: every row writes only its own outputs and reads only its own random numbers,
+so the results do not depend on the number of threads (`set_workers`); the reductions over
+rows are done afterwards, serially, by the caller.
+
+Set-up cost: the first call in a fresh checkout compiles the kernel (measured in
+docs/planner-bench.md, about 10 s); the machine code is cached next to this file
+(`cache=True`, numba's `__pycache__`), and later processes load it in well under a second.
+"""
+
+from __future__ import annotations
+
+import os
+
+import numpy as np
+
+try:  # numba is a dependency (pyproject.toml); the NumPy path is the reference implementation
+    import numba
+    from numba import njit, prange
+except ImportError:  # pragma: no cover - only without the dependency installed
+    numba = None
+
+DIRTY = 1
+CLEAN = 0
+
+if numba is not None:
+
+    @njit(cache=True, inline="always")
+    def _slot(obj, lifted, on, occ, occ_valid, offset, pow2):
+        s = offset[obj]
+        for j in range(occ.shape[1]):
+            if occ_valid[obj, j] and on[occ[obj, j]] and occ[obj, j] != lifted:
+                s += pow2[j]
+        return s
+
+    @njit(cache=True, inline="always")
+    def _terminal(dirty, jd, on, done, dirty_left_reward):
+        if done[0]:
+            return 0.0
+        c = 0
+        for i in range(dirty.shape[1]):
+            if dirty[jd, i] and on[i]:
+                c += 1
+        return dirty_left_reward * c
+
+    @njit(cache=True, inline="always")
+    def _step(a, U, t, p, dirty, jd, on, ns, nf, mem, done, tab_i, tab_f, occ, occ_valid, offset, pow2, cand,
+              slot_prior, slot_pdd, slot_pcc):
+        """One transition of one particle (dirtiness dirty[jd], the rest in the 1-D arrays, changed
+        in place) with the uniforms U[t, p]; returns (observation code, reward).
+        tab_i = (n, k); tab_f = (wash_dirty, wash_clean, lift, failed_grasp, dirty_left, n_prior)."""
+        n, k = tab_i[0], tab_i[1]
+        if done[0]:
+            return 0, 0.0
+        if a == 0:
+            c = 0
+            for i in range(n):
+                if dirty[jd, i] and on[i]:
+                    c += 1
+            done[0] = True
+            return 0, tab_f[4] * c
+        wash = a > n
+        tgt = a - 1 - n if wash else a - 1
+        valid = on[tgt]
+        slot = _slot(tgt, -1, on, occ, occ_valid, offset, pow2)
+        pg = (slot_prior[slot] * tab_f[5] + ns[tgt]) / (tab_f[5] + ns[tgt] + nf[tgt])
+        succ = valid and U[t, p, 0] < pg
+        if valid:
+            if succ:
+                ns[tgt] += 1.0
+            else:
+                nf[tgt] += 1.0
+        if not valid:
+            r = tab_f[3]
+        elif wash:
+            if succ:
+                r = tab_f[0] if dirty[jd, tgt] else tab_f[1]
+            else:
+                r = tab_f[3]
+        else:
+            r = tab_f[2]
+        if succ and wash:
+            on[tgt] = False
+        code = 1 if succ else 0
+        if valid:
+            lifted = tgt if (succ and not wash) else -1
+            rank = 0
+            p3 = 1
+            for ci in range(cand.shape[1]):
+                obj = cand[tgt, ci]
+                if obj < 0:
+                    break
+                if not on[obj]:
+                    continue
+                if rank >= k:
+                    break
+                s2 = _slot(obj, lifted, on, occ, occ_valid, offset, pow2)
+                m = mem[s2]
+                if m >= 0:
+                    seen = m == DIRTY
+                else:
+                    if dirty[jd, obj]:
+                        pds = slot_pdd[s2]
+                    else:
+                        pds = 1.0 - slot_pcc[s2]
+                    seen = U[t, p, 1 + rank] < pds
+                    mem[s2] = DIRTY if seen else CLEAN
+                code += 2 * (2 if seen else 1) * p3
+                p3 *= 3
+                rank += 1
+        return code, r
+
+    @njit(cache=True, parallel=True)
+    def row_values(dirty, on, ns, nf, mem, done, src, acts, pid, t, U, g_actions, g_next,
+                   tab_i, tab_f, occ, occ_valid, offset, pow2, cand, slot_prior, slot_pdd, slot_pcc,
+                   out_obs, out_rew, out_val):
+        """For every row r: particle src[r] takes action acts[r] at layer t with U[t, pid[r]]
+        (out_obs[r], out_rew[r]); then out_val[r, c] is the return from node c of layer t + 1
+        following the graph to the end (terminal penalty included), or, at the last layer
+        (out_val.shape[1] == 1), the terminal penalty after the step."""
+        R = src.shape[0]
+        T = g_actions.shape[0]
+        W = out_val.shape[1]
+        N = dirty.shape[1]
+        M = mem.shape[1]
+        block = 64
+        nblocks = (R + block - 1) // block
+        for bi in prange(nblocks):
+            on1 = np.empty(N, dtype=np.bool_)
+            ns1 = np.empty(N)
+            nf1 = np.empty(N)
+            m1 = np.empty(M, dtype=np.int8)
+            dn1 = np.empty(1, dtype=np.bool_)
+            on2 = np.empty(N, dtype=np.bool_)
+            ns2 = np.empty(N)
+            nf2 = np.empty(N)
+            m2 = np.empty(M, dtype=np.int8)
+            dn2 = np.empty(1, dtype=np.bool_)
+            for r in range(bi * block, min(R, (bi + 1) * block)):
+                j = src[r]
+                p = pid[r]
+                for i in range(N):
+                    on1[i] = on[j, i]
+                    ns1[i] = ns[j, i]
+                    nf1[i] = nf[j, i]
+                for i in range(M):
+                    m1[i] = mem[j, i]
+                dn1[0] = done[j]
+                o, rw = _step(acts[r], U, t, p, dirty, j, on1, ns1, nf1, m1, dn1, tab_i, tab_f, occ, occ_valid,
+                              offset, pow2, cand, slot_prior, slot_pdd, slot_pcc)
+                out_obs[r] = o
+                out_rew[r] = rw
+                if t == T - 1:
+                    out_val[r, 0] = _terminal(dirty, j, on1, dn1, tab_f[4])
+                    continue
+                for c in range(W):
+                    for i in range(N):
+                        on2[i] = on1[i]
+                        ns2[i] = ns1[i]
+                        nf2[i] = nf1[i]
+                    for i in range(M):
+                        m2[i] = m1[i]
+                    dn2[0] = dn1[0]
+                    total = 0.0
+                    node = c
+                    for tt in range(t + 1, T):
+                        if dn2[0]:
+                            break
+                        o2, r2 = _step(g_actions[tt, node], U, tt, p, dirty, j, on2, ns2, nf2, m2, dn2, tab_i, tab_f,
+                                       occ, occ_valid, offset, pow2, cand, slot_prior, slot_pdd, slot_pcc)
+                        total += r2
+                        if tt < T - 1:
+                            node = g_next[tt, node, o2]
+                    total += _terminal(dirty, j, on2, dn2, tab_f[4])
+                    out_val[r, c] = total
+
+    @njit(cache=True, inline="always")
+    def _likelihood(a, fo, dirty, jd, on, ns, nf, mem, done, tab_i, tab_f, occ, occ_valid, offset, pow2, cand,
+                    slot_prior, slot_pdd, slot_pcc):
+        """The transition of one particle forced to produce observation `fo` (in place):
+        returns P(fo | state, action) (`CupsPOMDP.likelihood`, the same operations)."""
+        n, k = tab_i[0], tab_i[1]
+        if done[0]:
+            return 1.0 if fo == 0 else 0.0
+        if a == 0:
+            done[0] = True
+            return 1.0 if fo == 0 else 0.0
+        lik = 1.0
+        wash = a > n
+        tgt = a - 1 - n if wash else a - 1
+        valid = on[tgt]
+        slot = _slot(tgt, -1, on, occ, occ_valid, offset, pow2)
+        pg = (slot_prior[slot] * tab_f[5] + ns[tgt]) / (tab_f[5] + ns[tgt] + nf[tgt])
+        succ = valid and (fo & 1) == 1
+        if valid:
+            lik *= pg if succ else 1.0 - pg
+            if succ:
+                ns[tgt] += 1.0
+            else:
+                nf[tgt] += 1.0
+        else:
+            lik *= 1.0 if fo == 0 else 0.0
+            return lik
+        if succ and wash:
+            on[tgt] = False
+        lifted = tgt if (succ and not wash) else -1
+        fsym = fo // 2
+        rank = 0
+        ci = 0
+        p3 = 1
+        for j in range(k):
+            want = (fsym // p3) % 3
+            p3 *= 3
+            obj = -1
+            while ci < cand.shape[1]:
+                c = cand[tgt, ci]
+                ci += 1
+                if c < 0:
+                    ci = cand.shape[1]
+                    break
+                if on[c]:
+                    obj = c
+                    break
+            if obj < 0:
+                if want != 0:
+                    lik = 0.0
+                continue
+            if want == 0:
+                lik = 0.0
+            s2 = _slot(obj, lifted, on, occ, occ_valid, offset, pow2)
+            m = mem[s2]
+            seen = want == 2
+            if dirty[jd, obj]:
+                pds = slot_pdd[s2]
+            else:
+                pds = 1.0 - slot_pcc[s2]
+            if want != 0:
+                if m >= 0:
+                    lik *= 1.0 if (m == DIRTY) == seen else 0.0
+                else:
+                    lik *= pds if seen else 1.0 - pds
+            if m < 0:
+                mem[s2] = DIRTY if seen else CLEAN
+            rank += 1
+        return lik
+
+    @njit(cache=True)
+    def step_rows(dirty, on, ns, nf, mem, done, acts, U, t, out_obs, out_rew, tab_i, tab_f, occ, occ_valid,
+                  offset, pow2, cand, slot_prior, slot_pdd, slot_pcc):
+        """Every particle j (the arrays, in place) takes action acts[j] with the uniforms U[t, j]."""
+        for j in range(dirty.shape[0]):
+            o, r = _step(acts[j], U, t, j, dirty, j, on[j], ns[j], nf[j], mem[j], done[j:j + 1], tab_i, tab_f, occ,
+                         occ_valid, offset, pow2, cand, slot_prior, slot_pdd, slot_pcc)
+            out_obs[j] = o
+            out_rew[j] = r
+
+    @njit(cache=True)
+    def belief_step(dirty, on, ns, nf, mem, done, a, fo, tab_i, tab_f, occ, occ_valid, offset, pow2, cand,
+                    slot_prior, slot_pdd, slot_pcc, lik):
+        """Every particle (the arrays, in place) takes action a forced to observation fo; lik[j]
+        receives P(fo | particle j, a)."""
+        for j in range(dirty.shape[0]):
+            lik[j] = _likelihood(a, fo, dirty, j, on[j], ns[j], nf[j], mem[j], done[j:j + 1], tab_i, tab_f, occ,
+                                 occ_valid, offset, pow2, cand, slot_prior, slot_pdd, slot_pcc)
+
+    @njit(cache=True)
+    def observation_probs(dirty, on, ns, nf, mem, done, w, a, n_obs, tab_i, tab_f, occ, occ_valid, offset, pow2,
+                          cand, slot_prior, slot_pdd, slot_pcc, out):
+        """out[o] = sum_j w[j] P(o | particle j, a) for every observation code o."""
+        N, M = dirty.shape[1], mem.shape[1]
+        on1 = np.empty(N, dtype=np.bool_)
+        ns1 = np.empty(N)
+        nf1 = np.empty(N)
+        m1 = np.empty(M, dtype=np.int8)
+        dn1 = np.empty(1, dtype=np.bool_)
+        out[:] = 0.0
+        for j in range(dirty.shape[0]):
+            for o in range(n_obs):
+                for i in range(N):
+                    on1[i] = on[j, i]
+                    ns1[i] = ns[j, i]
+                    nf1[i] = nf[j, i]
+                for i in range(M):
+                    m1[i] = mem[j, i]
+                dn1[0] = done[j]
+                out[o] += w[j] * _likelihood(a, o, dirty, j, on1, ns1, nf1, m1, dn1, tab_i, tab_f, occ, occ_valid,
+                                             offset, pow2, cand, slot_prior, slot_pdd, slot_pcc)
+
+    @njit(cache=True)
+    def accumulate(rkey, gkey, w, r, vals, R, G):
+        """The sums of `improve_nodes`, serially in row order (so bitwise those of np.bincount):
+        R[rkey] += w r and G[gkey, c] += w vals[:, c]."""
+        R[:] = 0.0
+        G[:] = 0.0
+        W = vals.shape[1]
+        for i in range(rkey.shape[0]):
+            R[rkey[i]] += w[i] * r[i]
+            k = gkey[i]
+            for c in range(W):
+                G[k, c] += w[i] * vals[i, c]
+
+    @njit(cache=True, parallel=True)
+    def forward_returns(dirty, on, ns, nf, mem, done, U, g_actions, g_next, tab_i, tab_f, occ, occ_valid,
+                        offset, pow2, cand, slot_prior, slot_pdd, slot_pcc, out):
+        """out[j]: the return of particle j following the graph from the root with U[:, j]
+        (the forward pass's value per particle, terminal penalty included)."""
+        P, N, M = dirty.shape[0], dirty.shape[1], mem.shape[1]
+        T = g_actions.shape[0]
+        block = 64
+        for bi in prange((P + block - 1) // block):
+            on1 = np.empty(N, dtype=np.bool_)
+            ns1 = np.empty(N)
+            nf1 = np.empty(N)
+            m1 = np.empty(M, dtype=np.int8)
+            dn1 = np.empty(1, dtype=np.bool_)
+            for j in range(bi * block, min(P, (bi + 1) * block)):
+                for i in range(N):
+                    on1[i] = on[j, i]
+                    ns1[i] = ns[j, i]
+                    nf1[i] = nf[j, i]
+                for i in range(M):
+                    m1[i] = mem[j, i]
+                dn1[0] = done[j]
+                total = 0.0
+                node = 0
+                for t in range(T):
+                    if dn1[0]:
+                        break
+                    o, r = _step(g_actions[t, node], U, t, j, dirty, j, on1, ns1, nf1, m1, dn1, tab_i, tab_f,
+                                 occ, occ_valid, offset, pow2, cand, slot_prior, slot_pdd, slot_pcc)
+                    total += r
+                    if t < T - 1:
+                        node = g_next[t, node, o]
+                total += _terminal(dirty, j, on1, dn1, tab_f[4])
+                out[j] = total
+
+
+def available() -> bool:
+    return numba is not None
+
+
+def set_workers(n: int | None) -> int:
+    """Threads for the kernel (default: the machine's cores); returns the number set."""
+    if numba is None:
+        return 1
+    n = (os.cpu_count() or 1) if n is None else int(n)
+    n = max(1, min(n, numba.config.NUMBA_NUM_THREADS))
+    numba.set_num_threads(n)
+    return n
+
+
+def tables(model) -> "Tables":
+    """The model's tables for the kernel (built once per model)."""
+    tab = getattr(model, "_kernel_tables", None)
+    if tab is None:
+        tab = model._kernel_tables = Tables(model)
+    return tab
+
+
+class Tables:
+    """A CupsPOMDP's lookup tables in the kernel's argument form."""
+
+    def __init__(self, model):
+        r = model.rewards
+        self.args = (
+            np.array([model.n_objects, model.k], dtype=np.int64),
+            np.array([r.wash_dirty, r.wash_clean, r.lift, r.failed_grasp, r.dirty_left, model.params.n_prior],
+                     dtype=np.float64),
+            model.occ_idx, model.occ_valid, model.offset, model.pow2, model.cand,
+            model.slot_grasp_prior, model.slot_p_dd, model.slot_p_cc,
+        )
+
+
+def values(model, states, src, acts, pid, t, U, graph):
+    """(obs[R], reward[R], val[R, W or 1]) for the rows (see `row_values`)."""
+    R = len(src)
+    W = 1 if t == graph.horizon - 1 else graph.width
+    obs = np.empty(R, dtype=np.int64)
+    rew = np.empty(R)
+    val = np.empty((R, W))
+    if R:
+        g_next = graph.next if graph.horizon > 1 else np.zeros((1, graph.width, model.n_obs), dtype=np.int64)
+        row_values(states.dirty, states.on_table, states.n_succ, states.n_fail, states.memory, states.done,
+                   np.ascontiguousarray(src, dtype=np.int64), np.ascontiguousarray(acts, dtype=np.int64),
+                   np.ascontiguousarray(pid, dtype=np.int64), int(t), U, graph.actions, g_next,
+                   *tables(model).args, obs, rew, val)
+    return obs, rew, val
+
+
+def returns(model, states, U, graph) -> np.ndarray:
+    """[P] the return of every particle following the graph from the root (U[:, j])."""
+    out = np.empty(len(states))
+    g_next = graph.next if graph.horizon > 1 else np.zeros((1, graph.width, model.n_obs), dtype=np.int64)
+    forward_returns(states.dirty, states.on_table, states.n_succ, states.n_fail, states.memory, states.done,
+                    U, graph.actions, g_next, *tables(model).args, out)
+    return out
+
+
+def likelihood(model, states, action: int, obs: int):
+    """(next States, P(obs | state, action) per particle): `CupsPOMDP.likelihood` for one
+    action and one observation, compiled."""
+    nxt = states.copy()
+    lik = np.empty(len(states))
+    belief_step(nxt.dirty, nxt.on_table, nxt.n_succ, nxt.n_fail, nxt.memory, nxt.done, int(action), int(obs),
+                *tables(model).args, lik)
+    return nxt, lik
+
+
+def observation_distribution(model, states, weights, action: int) -> np.ndarray:
+    """[n_obs] sum_j weights[j] P(o | particle j, action)."""
+    out = np.empty(model.n_obs)
+    observation_probs(states.dirty, states.on_table, states.n_succ, states.n_fail, states.memory, states.done,
+                      np.ascontiguousarray(weights, dtype=np.float64), int(action), model.n_obs,
+                      *tables(model).args, out)
+    return out
+
+
+def step(model, states, actions, u: np.ndarray):
+    """`CupsPOMDP.step` compiled: (next States, obs, reward) with uniforms u [P, 1 + k]."""
+    nxt = states.copy()
+    P = len(states)
+    obs = np.empty(P, dtype=np.int64)
+    rew = np.empty(P)
+    acts = np.ascontiguousarray(np.broadcast_to(np.asarray(actions, dtype=np.int64), (P,)))
+    step_rows(nxt.dirty, nxt.on_table, nxt.n_succ, nxt.n_fail, nxt.memory, nxt.done, acts,
+              np.ascontiguousarray(u, dtype=np.float64)[None], 0, obs, rew, *tables(model).args)
+    return nxt, obs, rew
+
+
+def sums(rkey, gkey, w, r, vals, n_r: int, n_g: int):
+    """(R [n_r], G [n_g, vals.shape[1]]): see `accumulate`."""
+    R = np.empty(n_r)
+    G = np.empty((n_g, vals.shape[1]))
+    accumulate(rkey, gkey, w, r, vals, R, G)
+    return R, G
