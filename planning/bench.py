@@ -45,7 +45,7 @@ from planning.pomdp import WORK
 from planning.simulation import SimulatedEnvironment, run_seeds
 from planning.world import WorldModel, load_world
 
-TARGET_ONLINE_STEP_S = 0.25  # issue 2: one online step at T = 3, W = 3, 8 objects
+TARGET_ONLINE_STEP_S = 0.025  # issue 16: one online step at T = 3, W = 3, 200 particles, 8 objects
 TARGET_HEURISTIC_STEP_S = 0.002
 
 
@@ -132,7 +132,7 @@ def time_planner(name: str, world: WorldModel, params: dict, steps: int, seed: i
     return out
 
 
-PLANNER_SOURCES = ("pgi.py", "policy_graph.py", "pomdp.py", "model.py", "simulation.py")
+PLANNER_SOURCES = ("pgi.py", "kernel.py", "policy_graph.py", "pomdp.py", "model.py", "simulation.py")
 
 
 def code_version(names=PLANNER_SOURCES + ("pomcp.py", "heuristics.py")) -> dict:
@@ -153,6 +153,64 @@ def _heuristic_step(name: str, world: WorldModel, steps: int, seed: int) -> floa
     return time_planner(name, world, {}, steps, seed)["online_step_s_median"]
 
 
+def time_workers(world: WorldModel, params: dict, workers: tuple[int, ...], steps: int, seed: int,
+                 full_horizon: int) -> dict:
+    """The `pomdp` planner's online step with each number of kernel threads in `workers`, side
+    by side: every episode is run once per setting, one after the other, so that a change in
+    the machine's load hits all settings alike. Returns {n: time_planner-like dict} and
+    whether every setting made the same decisions with the same values (it must: the
+    kernel's results do not depend on its threads)."""
+    out = {n: {"online_step_s": [], "offline_s": [], "rows": []} for n in workers}
+    trace: dict[int, list] = {n: [] for n in workers}
+    episode = 0
+    while len(out[workers[0]]["online_step_s"]) < steps and episode < 100:
+        env_seed, plan_seed = run_seeds(seed, episode)
+        episode += 1
+        for n in workers:
+            env = SimulatedEnvironment(world, env_seed)
+            planner = make_planner("pomdp", workers=n, **params)
+            t0 = time.perf_counter()
+            planner.reset(world, plan_seed)
+            decision = planner.choose()
+            out[n]["offline_s"].append(time.perf_counter() - t0)
+            trace[n].append((str(decision.action), decision.value))
+            while len(out[n]["online_step_s"]) < steps:
+                result = env.execute(decision.action)
+                if env.done:
+                    break
+                now = env.world_model()
+                r0, t0 = WORK.rows, time.perf_counter()
+                planner.update(decision.action, result.observation, now)
+                decision = planner.choose()
+                dt = time.perf_counter() - t0
+                trace[n].append((str(decision.action), decision.value))
+                if now.steps_left >= full_horizon:
+                    out[n]["online_step_s"].append(dt)
+                    out[n]["rows"].append(WORK.rows - r0)
+    res = {n: {"online_step_s": o["online_step_s"], "online_step_s_median": _median(o["online_step_s"]),
+               "online_step_s_p90": (float(np.percentile(o["online_step_s"], 90)) if o["online_step_s"] else None),
+               "offline_init_s": _median(o["offline_s"]), "rows_per_step_median": _median(o["rows"])}
+           for n, o in out.items()}
+    same = all(trace[n] == trace[workers[0]] for n in workers)
+    return {"by_workers": res, "same_results": same, "episodes": episode}
+
+
+def kernel_load_s() -> float | None:
+    """Wall time a fresh process takes to import the compiled kernel and make its first calls
+    (loading numba's cache; compiling it if the cache is missing)."""
+    import subprocess
+    import sys
+
+    code = ("import time; t = time.perf_counter(); from planning.world import load_world; "
+            "from planning.pgi import PolicyGraphPlanner; p = PolicyGraphPlanner(particles=10, offline_rounds=1, "
+            "workers=1); p.reset(load_world('dirty-behind-clean'), 0); p.choose(); print(time.perf_counter() - t)")
+    try:
+        r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=600)
+        return float(r.stdout.strip().splitlines()[-1])
+    except (subprocess.SubprocessError, ValueError, IndexError, OSError):
+        return None
+
+
 def run_bench(args) -> dict:
     from planning.experiments.simulated import parse_int_list
     from planning.pgi import DEFAULT_PARTICLES, DEFAULT_WIDTH, ONLINE_ROUNDS, OFFLINE_ROUNDS
@@ -160,6 +218,7 @@ def run_bench(args) -> dict:
 
     seed = int(getattr(args, "seed", 0) or 0)
     quick = bool(getattr(args, "quick", False))
+    do_sweep = bool(getattr(args, "sweep", False)) or getattr(args, "objects", None) is not None
     steps = 3 if quick else 20
     sweep_steps = 1 if quick else 8
     objects_sweep, horizons = (8, 16) if quick else (8, 16, 32), (2,) if quick else (2, 3, 4, 5)
@@ -167,36 +226,43 @@ def run_bench(args) -> dict:
         objects_sweep = parse_int_list("--objects", args.objects, 1)
     if getattr(args, "horizons", None) is not None:
         horizons = parse_int_list("--horizons", args.horizons, 1)
+        do_sweep = True
     horizon, width, particles = 3, DEFAULT_WIDTH, DEFAULT_PARTICLES
     world = load_world("eight-cups")
     t_start = time.perf_counter()
+    load_s = kernel_load_s()
+    load_before = list(os.getloadavg())
 
-    main = time_planner("pomdp", world, dict(horizon=horizon, width=width, particles=particles),
-                        steps, seed, full_horizon=horizon)
+    cores = (1, 2) if (os.cpu_count() or 1) >= 2 else (1,)
+    main = time_workers(world, dict(horizon=horizon, width=width, particles=particles), cores, steps, seed,
+                        full_horizon=horizon)
+    by = main["by_workers"]
     heur = _heuristic_step("heuristic", world, 5 if quick else 50, seed)
     heur_h = _heuristic_step("heuristic-history", world, 5 if quick else 50, seed)
     pomcp = time_planner("pomcp", world, dict(horizon=horizon, simulations=DEFAULT_SIMULATIONS),
                          steps, seed, full_horizon=horizon)
+    pomcp_h = time_planner("pomcp", world, dict(horizon=horizon, simulations=DEFAULT_SIMULATIONS,
+                                                rollout="heuristic"), steps, seed, full_horizon=horizon)
 
-    batches = []  # POMCP's simulation throughput against its batch size (first decision)
-    for b in (1, 8, 64, 256):
-        n_sims = (64 if quick else 512) * (1 if b == 1 else 4)
-        planner = POMCPPlanner(horizon=horizon, simulations=n_sims, batch=b)
-        planner.reset(world, seed)
-        d = planner.choose()
-        batches.append({"batch": b, "simulations": n_sims, "simulations_per_s": n_sims / d.plan_s})
-
-    sweep = []
-    for n in objects_sweep:
-        w = rows_world(n, seed)
-        for t in horizons:
-            r = time_planner("pomdp", w, dict(horizon=t, width=width, particles=particles),
-                             sweep_steps, seed, full_horizon=t, max_episodes=20, steps_per_episode=2)
-            sweep.append({"objects": n, "horizon": t, "online_step_s_median": r["online_step_s_median"],
-                          "offline_init_s": r["offline_init_s"], "steps": len(r["online_step_s"]),
-                          "rows_per_step_median": r["rows_per_step_median"], "us_per_row": r["us_per_row"],
-                          "online_step_s_per_object": (None if r["online_step_s_median"] is None
-                                                       else r["online_step_s_median"] / n)})
+    batches, sweep = [], []
+    if do_sweep:
+        for b in (1, 8, 64, 256):  # POMCP's simulation throughput against its batch size (first decision)
+            n_sims = (64 if quick else 512) * (1 if b == 1 else 4)
+            planner = POMCPPlanner(horizon=horizon, simulations=n_sims, batch=b)
+            planner.reset(world, seed)
+            d = planner.choose()
+            batches.append({"batch": b, "simulations": n_sims, "simulations_per_s": n_sims / d.plan_s})
+        for n in objects_sweep:
+            w = rows_world(n, seed)
+            for t in horizons:
+                r = time_planner("pomdp", w, dict(horizon=t, width=width, particles=particles),
+                                 sweep_steps, seed, full_horizon=t, max_episodes=20, steps_per_episode=2)
+                sweep.append({"objects": n, "horizon": t, "online_step_s_median": r["online_step_s_median"],
+                              "offline_init_s": r["offline_init_s"], "steps": len(r["online_step_s"]),
+                              "rows_per_step_median": r["rows_per_step_median"], "us_per_row": r["us_per_row"],
+                              "online_step_s_per_object": (None if r["online_step_s_median"] is None
+                                                           else r["online_step_s_median"] / n)})
+    best = by[cores[-1]]
     return {
         "world": world.name,
         "objects": len(world.objects),
@@ -205,15 +271,21 @@ def run_bench(args) -> dict:
         "particles": particles,
         "rounds": ONLINE_ROUNDS,
         "offline_rounds": OFFLINE_ROUNDS,
-        "online_step_s_median": main["online_step_s_median"],
-        "online_step_s": main["online_step_s"],
-        "online_steps": len(main["online_step_s"]),
-        "offline_init_s": main["offline_init_s"],
+        "workers": list(cores),
+        "online_step_s_median": best["online_step_s_median"],
+        "online_step_s": best["online_step_s"],
+        "online_steps": len(best["online_step_s"]),
+        "offline_init_s": best["offline_init_s"],
+        "by_workers": {str(n): v for n, v in by.items()},
+        "same_results_whatever_workers": main["same_results"],
+        "kernel_load_s": load_s,
         "heuristic_step_s_median": heur,
         "heuristic_history_step_s_median": heur_h,
         "pomcp_step_s_median": pomcp["online_step_s_median"],
         "pomcp_simulations": DEFAULT_SIMULATIONS,
         "pomcp_simulations_per_s": pomcp.get("simulations_per_s"),
+        "pomcp_heuristic_step_s_median": pomcp_h["online_step_s_median"],
+        "pomcp_heuristic_simulations_per_s": pomcp_h.get("simulations_per_s"),
         "pomcp_batch_sweep": batches,
         "target_online_step_s": TARGET_ONLINE_STEP_S,
         "target_heuristic_step_s": TARGET_HEURISTIC_STEP_S,
@@ -225,6 +297,7 @@ def run_bench(args) -> dict:
         "machine": {"cpus": os.cpu_count(), "python": platform.python_version(),
                     "numpy": np.__version__, "platform": platform.platform()},
         "code": code_version(),
+        "load_average_before": load_before,
         "load_average": list(os.getloadavg()),
         "bench_s": time.perf_counter() - t_start,
     }
@@ -251,18 +324,37 @@ def _fmt_s(x) -> str:
 def format_bench(r: dict) -> str:
     ok = r["online_step_s_median"] is not None and r["online_step_s_median"] <= r["target_online_step_s"]
     hok = r["heuristic_step_s_median"] is not None and r["heuristic_step_s_median"] <= r["target_heuristic_step_s"]
+    by = r["by_workers"]
     lines = [
-        f"planner benchmark ({'quick, ' if r['quick'] else ''}seed {r['seed']}, {r['machine']['cpus']} cpus)",
+        f"planner benchmark ({'quick, ' if r['quick'] else ''}seed {r['seed']}, {r['machine']['cpus']} cpus, "
+        f"load average {r['load_average_before'][0]:.1f} before / {r['load_average'][0]:.1f} after)",
         f"pomdp on {r['world']} ({r['objects']} objects), T={r['horizon']} W={r['width']} "
-        f"particles={r['particles']} rounds={r['rounds']}:",
-        f"  online step (median of {r['online_steps']}): {_fmt_s(r['online_step_s_median'])}"
-        f"  [target <= {r['target_online_step_s']} s: {'met' if ok else 'NOT met'}]",
-        f"  offline initialisation ({r['offline_rounds']} rounds): {_fmt_s(r['offline_init_s'])}",
+        f"particles={r['particles']} rounds={r['rounds']}, by cores of the planner (--workers):",
+        "  cores | online step median | p90 | offline initialisation",
+    ]
+    for n, v in by.items():
+        lines.append(f"  {n:>5} | {_fmt_s(v['online_step_s_median']):>18} | {_fmt_s(v['online_step_s_p90']):>8} | "
+                     f"{_fmt_s(v['offline_init_s'])}")
+    lines += [
+        f"  online step with {r['workers'][-1]} cores (median of {r['online_steps']}): "
+        f"{_fmt_s(r['online_step_s_median'])}  [target <= {r['target_online_step_s'] * 1e3:.0f} ms: "
+        f"{'met' if ok else 'NOT met'}]",
+        f"  same decisions and values whatever the cores: {'yes' if r['same_results_whatever_workers'] else 'NO'}",
+        f"  compiled kernel: a fresh process loads it in {_fmt_s(r['kernel_load_s'])}",
         f"heuristic step: {_fmt_s(r['heuristic_step_s_median'])}"
         f"  [target <= {r['target_heuristic_step_s'] * 1e3:.0f} ms: {'met' if hok else 'NOT met'}]",
         f"heuristic-history step: {_fmt_s(r['heuristic_history_step_s_median'])}",
         f"pomcp step ({r['pomcp_simulations']} simulations): {_fmt_s(r['pomcp_step_s_median'])}"
         + (f" ({r['pomcp_simulations_per_s']:.0f} simulations/s)" if r.get("pomcp_simulations_per_s") else ""),
+        f"pomcp, heuristic rollouts ({r['pomcp_simulations']} simulations): "
+        f"{_fmt_s(r['pomcp_heuristic_step_s_median'])}"
+        + (f" ({r['pomcp_heuristic_simulations_per_s']:.0f} simulations/s)"
+           if r.get("pomcp_heuristic_simulations_per_s") else ""),
+    ]
+    if not r["sweep"]:
+        lines.append(f"(bench took {r['bench_s']:.1f} s; --sweep adds the sweep over objects and horizons)")
+        return "\n".join(lines)
+    lines += [
         "pomcp simulations/s by batch size: " + ", ".join(
             f"{e['batch']}: {e['simulations_per_s']:.0f}" for e in r.get("pomcp_batch_sweep", [])),
         "",

@@ -28,6 +28,8 @@ import os
 
 import numpy as np
 
+from planning.pomdp import WORK
+
 try:  # numba is a dependency (pyproject.toml); the NumPy path is the reference implementation
     import numba
     from numba import njit, prange
@@ -127,7 +129,7 @@ if numba is not None:
     @njit(cache=True, parallel=True)
     def row_values(dirty, on, ns, nf, mem, done, src, acts, pid, t, U, g_actions, g_next,
                    tab_i, tab_f, occ, occ_valid, offset, pow2, cand, slot_prior, slot_pdd, slot_pcc,
-                   out_obs, out_rew, out_val):
+                   out_obs, out_rew, out_val, out_steps):
         """For every row r: particle src[r] takes action acts[r] at layer t with U[t, pid[r]]
         (out_obs[r], out_rew[r]); then out_val[r, c] is the return from node c of layer t + 1
         following the graph to the end (terminal penalty included), or, at the last layer
@@ -164,7 +166,9 @@ if numba is not None:
                               offset, pow2, cand, slot_prior, slot_pdd, slot_pcc)
                 out_obs[r] = o
                 out_rew[r] = rw
+                steps = 1
                 if t == T - 1:
+                    out_steps[r] = steps
                     out_val[r, 0] = _terminal(dirty, j, on1, dn1, tab_f[4])
                     continue
                 for c in range(W):
@@ -180,6 +184,7 @@ if numba is not None:
                     for tt in range(t + 1, T):
                         if dn2[0]:
                             break
+                        steps += 1
                         o2, r2 = _step(g_actions[tt, node], U, tt, p, dirty, j, on2, ns2, nf2, m2, dn2, tab_i, tab_f,
                                        occ, occ_valid, offset, pow2, cand, slot_prior, slot_pdd, slot_pcc)
                         total += r2
@@ -187,6 +192,7 @@ if numba is not None:
                             node = g_next[tt, node, o2]
                     total += _terminal(dirty, j, on2, dn2, tab_f[4])
                     out_val[r, c] = total
+                out_steps[r] = steps
 
     @njit(cache=True, inline="always")
     def _likelihood(a, fo, dirty, jd, on, ns, nf, mem, done, tab_i, tab_f, occ, occ_valid, offset, pow2, cand,
@@ -392,18 +398,21 @@ def values(model, states, src, acts, pid, t, U, graph):
     obs = np.empty(R, dtype=np.int64)
     rew = np.empty(R)
     val = np.empty((R, W))
+    steps = np.empty(R, dtype=np.int64)
     if R:
         g_next = graph.next if graph.horizon > 1 else np.zeros((1, graph.width, model.n_obs), dtype=np.int64)
         row_values(states.dirty, states.on_table, states.n_succ, states.n_fail, states.memory, states.done,
                    np.ascontiguousarray(src, dtype=np.int64), np.ascontiguousarray(acts, dtype=np.int64),
                    np.ascontiguousarray(pid, dtype=np.int64), int(t), U, graph.actions, g_next,
-                   *tables(model).args, obs, rew, val)
+                   *tables(model).args, obs, rew, val, steps)
+        WORK.rows += int(steps.sum())
     return obs, rew, val
 
 
 def returns(model, states, U, graph) -> np.ndarray:
     """[P] the return of every particle following the graph from the root (U[:, j])."""
     out = np.empty(len(states))
+    WORK.rows += len(states) * graph.horizon
     g_next = graph.next if graph.horizon > 1 else np.zeros((1, graph.width, model.n_obs), dtype=np.int64)
     forward_returns(states.dirty, states.on_table, states.n_succ, states.n_fail, states.memory, states.done,
                     U, graph.actions, g_next, *tables(model).args, out)
@@ -415,6 +424,7 @@ def likelihood(model, states, action: int, obs: int):
     action and one observation, compiled."""
     nxt = states.copy()
     lik = np.empty(len(states))
+    WORK.rows += len(states)
     belief_step(nxt.dirty, nxt.on_table, nxt.n_succ, nxt.n_fail, nxt.memory, nxt.done, int(action), int(obs),
                 *tables(model).args, lik)
     return nxt, lik
@@ -433,6 +443,7 @@ def step(model, states, actions, u: np.ndarray):
     """`CupsPOMDP.step` compiled: (next States, obs, reward) with uniforms u [P, 1 + k]."""
     nxt = states.copy()
     P = len(states)
+    WORK.rows += P
     obs = np.empty(P, dtype=np.int64)
     rew = np.empty(P)
     acts = np.ascontiguousarray(np.broadcast_to(np.asarray(actions, dtype=np.int64), (P,)))

@@ -141,7 +141,9 @@ def current_observation(world: WorldModel, object_id: str) -> str | None:
         return now
     if not obj.memory:
         return None
-    best = min(obj.memory, key=lambda e: (ratio_of(world, object_id, e.occluders), sorted(e.occluders)))
+    # equal ratios: the setting whose occluders come first in the world model (not by spelling)
+    best = min(obj.memory, key=lambda e: (ratio_of(world, object_id, e.occluders),
+                                          sorted(world.index(a) for a in e.occluders)))
     return best.observed
 
 

@@ -135,7 +135,7 @@ def _solve_task(task: dict) -> list[dict]:
     model = CupsPOMDP(world)
     out = []
     for seed in task["seeds"]:
-        planner = make_planner("pomdp", horizon=T, seed=seed, **task["params"])
+        planner = make_planner("pomdp", horizon=T, seed=seed, **{"workers": 1, **task["params"]})
         t0 = time.perf_counter()
         planner.reset(world, seed)
         d = planner.choose()
@@ -184,3 +184,44 @@ def measure(worlds: int = DEFAULT_WORLDS, seeds: int = DEFAULT_SEEDS, horizons=H
             "first_action_optimal": float(np.mean([r["first_action_optimal"] for r in rows])),
             "target_first_action_optimal": TARGET_FIRST_ACTION, "plans": rows,
             "bench_s": time.perf_counter() - t0, "workers": workers}
+
+
+def run_bench(args) -> dict:
+    from planning.errors import UsageError
+    from planning.experiments.simulated import parse_int_list
+
+    def count(name, value, default):
+        if value is None:
+            return default
+        if isinstance(value, bool) or int(value) != value or value < 1:
+            raise UsageError(f"--{name} must be a whole number >= 1, got {value!r}")
+        return int(value)
+
+    quick = bool(getattr(args, "quick", False))
+    worlds = count("worlds", getattr(args, "worlds", None), 6 if quick else DEFAULT_WORLDS)
+    seeds = count("seeds", getattr(args, "seeds", None), 1 if quick else DEFAULT_SEEDS)
+    workers = count("workers", getattr(args, "workers", None), os.cpu_count() or 1)
+    horizons = HORIZONS if getattr(args, "horizons", None) is None else parse_int_list("--horizons", args.horizons, 1)
+    bad = [T for T in horizons if T > 4]
+    if bad:
+        raise UsageError(f"--horizons: the exact solver handles horizons up to 4, got {bad[0]}")
+    r = measure(worlds, seeds, horizons, int(getattr(args, "seed", 0) or 0), workers)
+    r["load_average"] = list(os.getloadavg())
+    r["machine"] = {"cpus": os.cpu_count()}
+    return r
+
+
+def format_bench(r: dict) -> str:
+    lines = [f"optimality of the pomdp planner on {r['worlds']} tiny worlds x {r['seeds']} seeds "
+             f"(generator seed {r['seed']}; exact solver as the oracle)",
+             "horizon | plans | mean gap | max gap | first action optimal | target mean gap"]
+    for p in r["per_horizon"]:
+        tgt = p.get("target_mean_gap")
+        met = "" if tgt is None else f"<= {tgt:.2f} ({'met' if p['mean_gap'] <= tgt else 'NOT met'})"
+        lines.append(f"{p['horizon']:7d} | {p['plans']:5d} | {p['mean_gap']:8.3f} | {p['max_gap']:7.3f} | "
+                     f"{100 * p['first_action_optimal']:19.1f} % | {met}")
+    ok = r["first_action_optimal"] >= r["target_first_action_optimal"]
+    lines.append(f"first action optimal overall: {100 * r['first_action_optimal']:.1f} % "
+                 f"[target >= {100 * r['target_first_action_optimal']:.0f} %: {'met' if ok else 'NOT met'}]")
+    lines.append(f"(bench took {r['bench_s']:.1f} s on {r['workers']} worker processes)")
+    return "\n".join(lines)

@@ -57,7 +57,8 @@ def _run_chunk(task: dict) -> list[dict]:
     out = []
     for r in task["runs"]:
         env_seed, plan_seed = run_seeds(task["seed"], r)
-        planner = make_planner("pomdp", horizon=task["horizon"], width=task["width"], particles=task["particles"])
+        planner = make_planner("pomdp", horizon=task["horizon"], width=task["width"], particles=task["particles"],
+                               workers=1)
         res = run_episode(world, planner, env_seed, plan_seed, steps=task["steps"])
         out.append({"world": task["label"], "world_sha": task["world_sha"], "code_sha": task["code_sha"],
                     "particles": task["particles"],

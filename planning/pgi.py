@@ -74,6 +74,7 @@ Choices where the paper is silent:
 from __future__ import annotations
 
 import functools
+import os
 import time
 from dataclasses import dataclass, field
 
@@ -101,6 +102,8 @@ ALTERNATIVES = 3  # root alternatives evaluated after each round
 ALTERNATIVE_MARGIN = 1.0  # ... among the candidates within this in-sample value of the best
 ELITIST = False  # continue each round from the best graph so far
 CROSSFIT = False  # choose a node's action by cross-fitted values (edges chosen on one half, valued on the other)
+FRESH_PARTICLES = False  # every round draws a fresh sample of the belief (else one sample per planning step)
+PIN_CHAINS = True  # the extra chains pin the root to runner-up actions (else: free chains, other random numbers)
 CHAINS = 1  # improvement chains per planning step: 1 free + (CHAINS - 1) with the root pinned to a runner-up
 
 
@@ -626,7 +629,9 @@ class PolicyGraphPlanner:
                  path_greedy: float = PATH_GREEDY, path_observations: str = PATH_OBSERVATIONS,
                  kernel: str = "numba", sampling: str = "stratified",
                  eval_particles: int | None = None, alternatives: int = ALTERNATIVES,
-                 elitist: bool = ELITIST, chains: int = CHAINS, crossfit: bool = CROSSFIT):
+                 elitist: bool = ELITIST, chains: int = CHAINS, crossfit: bool = CROSSFIT,
+                 fresh_particles: bool = FRESH_PARTICLES, pin_chains: bool = PIN_CHAINS,
+                 workers: int | None = None):
         self.horizon = _positive_int("horizon", horizon)
         self.width = _positive_int("width", width)
         self.particles = _positive_int("particles", particles)
@@ -659,6 +664,10 @@ class PolicyGraphPlanner:
         self.elitist = bool(elitist)
         self.chains = _positive_int("chains", chains)
         self.crossfit = bool(crossfit)
+        self.fresh_particles = bool(fresh_particles)
+        self.pin_chains = bool(pin_chains)
+        # threads of the compiled kernel (default: the machine's cores); results do not depend on it
+        self.workers = (os.cpu_count() or 1) if workers is None else _positive_int("workers", workers)
         self.model: CupsPOMDP | None = None
         self.graph: PolicyGraph | None = None
         self.world: WorldModel | None = None
@@ -681,6 +690,10 @@ class PolicyGraphPlanner:
         if self._decision is not None and self._pending == 0:
             return self._decision
         t0 = time.perf_counter()
+        if self.kernel == "numba":
+            from planning import kernel as K
+
+            K.set_workers(self.workers)
         rounds = self._pending
         results = self.improve(rounds)
         model, graph = self.model, self.graph
@@ -734,10 +747,15 @@ class PolicyGraphPlanner:
             seen.add(_graph_key(self.graph))
         starts = [(self.graph, None)]
         if self.chains > 1 and rounds > 0 and ev is not None:
-            starts += self._pinned_starts(self.chains - 1)
+            if self.pin_chains:
+                starts += self._pinned_starts(self.chains - 1)
+            else:  # independent chains from the same graph, each with its own random numbers
+                starts += [(self.graph.copy(), None) for _ in range(self.chains - 1)]
         for c, (graph, pin) in enumerate(starts):
             rng = self.rng if c == 0 else self._chain_rng(c)
-            for _ in range(rounds):
+            for i in range(rounds):
+                if self.fresh_particles and (i > 0 or c > 0):  # a fresh sample of the belief every round
+                    self._set_world(self.world, rng)
                 res = improve_round(self.model, graph, self.states, self.weights, rng,
                                     reseed=self.reseed, path_greedy=self.path_greedy,
                                     path_observations=self.path_observations, kernel=self.kernel,
@@ -809,10 +827,11 @@ class PolicyGraphPlanner:
         on = np.array([o.on_table for o in self.world.objects], dtype=bool)
         return np.nonzero(self.model.legal_mask(on))[0]
 
-    def _set_world(self, world: WorldModel) -> None:
+    def _set_world(self, world: WorldModel, rng: np.random.Generator | None = None) -> None:
         self.world = world
-        u = stratified_uniforms(self.rng, self.particles, (self.model.n_objects,)) if self.stratified else None
-        self.states = self.model.states_from_world(world, self.particles, self.rng, uniforms=u)
+        rng = self.rng if rng is None else rng
+        u = stratified_uniforms(rng, self.particles, (self.model.n_objects,)) if self.stratified else None
+        self.states = self.model.states_from_world(world, self.particles, rng, uniforms=u)
         self.weights = np.full(self.particles, 1.0 / self.particles)
 
     def _rebuild(self) -> None:

@@ -36,7 +36,11 @@ Choices where the POMCP paper or the project's spec is silent (all parameters):
   extends one layer deeper); new simulations dilute them.
 - Rollout policy `random` (default): uniformly random among the legal actions (FINISH,
   LIFT and WASH of objects on the table). `finish` ends the rollout at once (the leaf is
-  valued by the terminal penalty, as if the episode ended there).
+  valued by the terminal penalty, as if the episode ended there). `heuristic`: the domain
+  rollout policy peers are usually run with, the paper's greedy heuristic with grasp history
+  (`planning.heuristics.heuristic_actions`: WASH the object the simulated history has seen
+  dirty with the highest grasp probability, FINISH when none) in every rollout state; the
+  experiment's `pomcp-heuristic` rows use it (docs/planner.md has the comparison).
 - UCB1 with exploration constant `exploration` (default 10.0, about the spread of one WASH's
   rewards, +5 / -10); untried legal actions first, in random order. The chosen action is
   the root action with the highest mean return (ties to the lower action index); its value
@@ -62,6 +66,7 @@ import numpy as np
 
 from planning.actions import Action, Observation
 from planning.errors import UsageError
+from planning.heuristics import heuristic_actions
 from planning.model import dirty_probability
 from planning.planner import Decision
 from planning.pomdp import CupsPOMDP, States
@@ -70,7 +75,7 @@ from planning.world import WorldModel
 DEFAULT_SIMULATIONS = 2000
 DEFAULT_EXPLORATION = 10.0
 DEFAULT_BATCH = 64
-ROLLOUTS = ("random", "finish")
+ROLLOUTS = ("random", "finish", "heuristic")
 
 
 class SearchTree:
@@ -292,6 +297,8 @@ class POMCPPlanner:
     def _rollout_actions(self, states: States, rows: np.ndarray) -> np.ndarray:
         if self.rollout == "finish":
             return np.zeros(len(rows), dtype=np.int64)
+        if self.rollout == "heuristic":
+            return heuristic_actions(self.model, states, rows, history=True)
         on = states.on_table[rows]
         legal = np.concatenate([np.ones((len(rows), 1), dtype=bool), on, on], axis=1)
         k = np.floor(self.rng.random(len(rows)) * legal.sum(1)).astype(np.int64)

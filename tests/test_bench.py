@@ -14,19 +14,25 @@ KEYS = {"online_step_s_median", "offline_init_s", "heuristic_step_s_median", "ob
 
 
 def test_bench_planner_quick_json(capsys):
-    assert main(["bench", "planner", "--quick", "--json"]) == 0
+    assert main(["bench", "planner", "--quick", "--sweep", "--json"]) == 0
     out = capsys.readouterr().out
     r = json.loads(out)  # exactly one JSON object
     assert KEYS <= set(r)
     assert (r["objects"], r["horizon"], r["width"], r["rounds"]) == (8, 3, 3, 4)
-    for k in ("online_step_s_median", "offline_init_s", "heuristic_step_s_median", "pomcp_step_s_median"):
+    for k in ("online_step_s_median", "offline_init_s", "heuristic_step_s_median", "pomcp_step_s_median",
+              "pomcp_heuristic_step_s_median"):
         assert isinstance(r[k], float) and r[k] > 0
+    # one core and (on a machine with two) two cores side by side, with the same decisions
+    assert r["by_workers"]["1"]["online_step_s_median"] > 0
+    assert r["same_results_whatever_workers"] is True
     assert {(e["objects"], e["horizon"]) for e in r["sweep"]} == {(8, 2), (16, 2)}
     assert all(e["online_step_s_median"] > 0 for e in r["sweep"])
     assert all(e["rows_per_step_median"] > 0 and e["us_per_row"] > 0 for e in r["sweep"])
     json.dumps(r, allow_nan=False)
     text = format_bench(r)
-    assert "online step" in text and "sweep" in text and "16 |" in text
+    assert "online step" in text and "sweep" in text and "16 |" in text and "cores |" in text
+    no_sweep = format_bench({**r, "sweep": []})
+    assert "--sweep adds" in no_sweep and "16 |" not in no_sweep
 
 
 def test_rows_world_is_a_valid_occluded_table():

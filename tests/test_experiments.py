@@ -207,18 +207,23 @@ def test_foreign_csv_in_out_dir_is_refused(tmp_path, capsys):
 
 
 def test_pomcp_calibrated_to_pomdp_time_and_reused(tmp_path, capsys):
-    argv = ["--configs", "dirty-behind-clean", "--runs", "2", "--horizons", "1", "--methods", "pomdp,pomcp",
+    argv = ["--configs", "dirty-behind-clean", "--runs", "2", "--horizons", "1", "--methods", "pomdp,pomcp,pomcp-heuristic",
             "--particles", "50", "--out", str(tmp_path), "--workers", "1", "--json"]
     assert cli(*argv) == 0
     first = json.loads(capsys.readouterr().out)
     cal = json.loads((tmp_path / "calibration.json").read_text())["T=1"]
     assert cal["pomdp_step_source"].startswith("median over the experiment's pomdp runs")
     assert cal["pomdp_step_s"] > 0 and cal["simulations"] >= 1
-    assert first["pomcp_simulations"] == {"1": cal["simulations"]}
+    assert first["pomcp_simulations"]["pomcp"] == {"1": cal["simulations"]}
+    # the heuristic-rollout POMCP is calibrated on its own (its simulations cost differently)
+    cal_h = json.loads((tmp_path / "calibration.json").read_text())["pomcp-heuristic T=1"]
+    assert first["pomcp_simulations"]["pomcp-heuristic"] == {"1": cal_h["simulations"]}
+    assert cal_h["pomdp_step_s"] == cal["pomdp_step_s"]
     import csv
 
     rows = list(csv.DictReader((tmp_path / "runs.csv").open()))
     assert {r["simulations"] for r in rows if r["method"] == "pomcp"} == {str(cal["simulations"])}
+    assert {r["simulations"] for r in rows if r["method"] == "pomcp-heuristic"} == {str(cal_h["simulations"])}
     before = (tmp_path / "runs.csv").read_bytes()
     assert cli(*argv) == 0  # the rerun reuses the calibration, so the POMCP rows' keys match
     assert json.loads(capsys.readouterr().out)["ran"] == 0

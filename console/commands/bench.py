@@ -1,4 +1,4 @@
-"""`dishbot bench planner|sim|perception`: speed (and accuracy) numbers.
+"""`dishbot bench planner|optimality|sim|perception`: speed (and accuracy) numbers.
 
 Each benchmark lives next to the code it measures and exposes
 `run_bench(args) -> dict` (the JSON object) and `format_bench(result) -> str`.
@@ -9,10 +9,12 @@ from __future__ import annotations
 import importlib
 import json
 
-HELP = "measure speed: planner step times, simulation realtime factor, perception frame time"
+HELP = ("measure speed and quality: planner step times, the planner's gap to the optimum on tiny "
+        "worlds, simulation realtime factor, perception frame time")
 
 TARGETS = {
     "planner": "planning.bench",
+    "optimality": "planning.optimality",
     "sim": "scene.bench",
     "perception": "scene.perception.bench",
 }
@@ -26,7 +28,16 @@ def add_arguments(parser) -> None:
     parser.add_argument("--objects", metavar="N,N,...",
                         help="planner: object counts of the sweep (default 8,16,32; --quick 8,16)")
     parser.add_argument("--horizons", metavar="T,T,...",
-                        help="planner: horizons of the sweep (default 2,3,4,5; --quick 2)")
+                        help="planner: horizons of the sweep (default 2,3,4,5; --quick 2); "
+                             "optimality: horizons (default 1,2,3,4)")
+    parser.add_argument("--sweep", action="store_true",
+                        help="planner: also the sweep over object counts and horizons (minutes)")
+    parser.add_argument("--worlds", type=int, default=None, metavar="N",
+                        help="optimality: tiny worlds from the generator (default 30)")
+    parser.add_argument("--seeds", type=int, default=None, metavar="S",
+                        help="optimality: planner seeds per world and horizon (default 4)")
+    parser.add_argument("--workers", type=int, default=None, metavar="N",
+                        help="optimality: worker processes (default: the machine's cores)")
 
 
 def run(args) -> int:

@@ -21,6 +21,9 @@ def add_arguments(parser) -> None:
     parser.add_argument("--width", "-W", type=int, default=None, help="policy graph width W (default 3)")
     parser.add_argument("--particles", "-n", type=int, default=None, help="particles (default: planning.pgi.DEFAULT_PARTICLES)")
     parser.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    parser.add_argument("--workers", type=int, default=None, metavar="N",
+                        help="pomdp: cores for the planner's compiled inner loop (default: all; "
+                             "the same results whatever N)")
     parser.add_argument("--dot", metavar="FILE", default=None, help="write the policy graph as Graphviz dot to FILE")
     parser.add_argument("--json", action="store_true", help="print one JSON object")
 
@@ -36,8 +39,11 @@ def run(args) -> int:
     for name, value, top in (("--horizon", horizon, 10), ("--width", width, 64), ("--particles", particles, 1_000_000)):
         if not 1 <= value <= top:
             raise UsageError(f"{name} must be between 1 and {top}, got {value}")
+    if args.workers is not None and not 1 <= args.workers <= 1024:
+        raise UsageError(f"--workers must be between 1 and 1024, got {args.workers}")
     world = load_world(args.world)
-    planner = PolicyGraphPlanner(horizon=horizon, width=width, particles=particles, seed=args.seed)
+    planner = PolicyGraphPlanner(horizon=horizon, width=width, particles=particles, seed=args.seed,
+                                 workers=args.workers)
     planner.reset(world, args.seed)
     decision = planner.choose()
     graph = decision.graph

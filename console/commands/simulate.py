@@ -19,6 +19,9 @@ def add_arguments(parser) -> None:
     parser.add_argument("--horizon", type=int, default=None, help="planning horizon T (pomdp, pomcp)")
     parser.add_argument("--width", type=int, default=None, help="policy-graph width W (pomdp)")
     parser.add_argument("--particles", type=int, default=None, help="particles (pomdp)")
+    parser.add_argument("--workers", type=int, default=None, metavar="N",
+                        help="pomdp: cores for the planner's compiled inner loop (default: all; "
+                             "the same results whatever N)")
     from console.options import add_params
 
     add_params(parser)
@@ -42,7 +45,10 @@ def run(args) -> int:
     params_file = params_record(args)
     if params_file:
         world = replace(world, params=params_from_json(params_file["params"], source=args.params))
-    planner = make_planner(args.planner, horizon=args.horizon, width=args.width, particles=args.particles)
+    if args.workers is not None and args.workers < 1:
+        raise UsageError(f"--workers must be at least 1, got {args.workers}")
+    planner = make_planner(args.planner, horizon=args.horizon, width=args.width, particles=args.particles,
+                           workers=args.workers)
     rewards, plan_s = [], []
     progress = Progress(args.runs, f"{args.planner} on {world.name}")
     t0 = time.perf_counter()

@@ -33,9 +33,13 @@ def _median_pomdp_step_s(store: RunStore, spec: ExperimentSpec, horizon: int, sh
     return float(np.median(steps)) if steps else None
 
 
-def calibrate_pomcp(spec: ExperimentSpec, store: RunStore, log: Callable[[str], None] = lambda s: None) -> dict[int, int]:
-    """horizon -> POMCP simulation count with the POMDP's median planning time per step;
-    stored in calibration.json and reused when the POMDP parameters match."""
+def calibrate_pomcp(spec: ExperimentSpec, store: RunStore, log: Callable[[str], None] = lambda s: None,
+                    method: str = "pomcp") -> dict[int, int]:
+    """horizon -> simulation count of a budgeted method (POMCP, plain or with the heuristic
+    rollout: each is calibrated on its own, since its simulations cost differently) with the
+    POMDP's median planning time per step; stored in calibration.json ("T=3" for `pomcp`,
+    "pomcp-heuristic T=3" for another method) and reused when the POMDP parameters match."""
+    from planning.experiments.simulated import METHODS
     if spec.pomcp_simulations is not None:
         return {h: spec.pomcp_simulations for h in spec.horizons}
     path = spec.out / "calibration.json"
@@ -49,7 +53,7 @@ def calibrate_pomcp(spec: ExperimentSpec, store: RunStore, log: Callable[[str], 
     shas = {world_sha(c.world) for c in spec.configs}
     out = {}
     for h in spec.horizons:
-        name = f"T={h}"
+        name = f"T={h}" if method == "pomcp" else f"{method} T={h}"
         entry = cal.get(name)
         want = {"width": spec.width, "particles": spec.particles}
         if entry and all(entry.get(k) == v for k, v in want.items()) and entry.get("simulations"):
@@ -63,8 +67,8 @@ def calibrate_pomcp(spec: ExperimentSpec, store: RunStore, log: Callable[[str], 
             res = run_episode(first.world, planner, env_seed, planner_seed, steps=spec.steps)
             budget = float(np.median(res.plan_s))
             source = f"median over one calibration episode on {first.label}"
-        log(f"calibrating POMCP T={h} to the POMDP's {budget * 1000:.1f} ms per step")
-        planner = make_planner("pomcp", horizon=h, time_budget_s=budget)
+        log(f"calibrating {method} T={h} to the POMDP's {budget * 1000:.1f} ms per step")
+        planner = make_planner(METHODS[method].planner, horizon=h, time_budget_s=budget, **dict(METHODS[method].extra))
         counts, times = [], []
         for r in range(3):
             env_seed, planner_seed = run_seeds(spec.seed, r)

@@ -103,6 +103,8 @@ METHODS: dict[str, Method] = {
     "heuristic-history": Method("heuristic-history", chunk=HEURISTIC_CHUNK),
     "pomdp": Method("pomdp", horizons=True, graph=True),
     "pomcp": Method("pomcp", horizons=True, budget=True),
+    # POMCP with the heuristic as its rollout policy (issue 16: a peer with a domain rollout)
+    "pomcp-heuristic": Method("pomcp", horizons=True, budget=True, extra=(("rollout", "heuristic"),)),
 }
 HEURISTICS = ("heuristic", "heuristic-history")
 N_CONFIGS = 10  # sim-1 .. sim-10, captured from the Drake camera by perception
@@ -298,14 +300,22 @@ def _planner_fields(spec: ExperimentSpec, method: str, horizon: int | None, simu
     return dict(horizon=horizon if m.horizons else None,
                 width=spec.width if m.graph else None,
                 particles=spec.particles if m.graph else None,
-                simulations=simulations[horizon] if m.budget else None)
+                simulations=_budget(simulations, method, horizon) if m.budget else None)
+
+
+def _budget(simulations: dict, method: str, horizon: int) -> int:
+    """The simulation count of a budgeted method: `simulations` is {method: {horizon: n}}
+    (calibrated per method) or {horizon: n} (one count for all)."""
+    per = simulations.get(method)
+    return (per if isinstance(per, dict) else simulations)[horizon]
 
 
 def build_groups(spec: ExperimentSpec, *, pomcp_simulations: dict[int, int] | None = None,
                  include_pomcp: bool = True) -> dict[str, list[Group]]:
     """The tasks of every requested study, by study name ('main', 'rewards', 'history').
 
-    `pomcp_simulations` maps horizon -> simulation budget (needed when methods with a
+    `pomcp_simulations` maps method -> horizon -> simulation budget, or horizon -> budget for
+    all (needed when methods with a
     calibrated budget, POMCP, are included; `include_pomcp=False` leaves them out)."""
     sims = pomcp_simulations or {}
     studies: dict[str, list[Group]] = {}
@@ -353,8 +363,9 @@ def run_chunk(chunk: dict) -> list[dict]:
     for fields in chunk["tasks"]:
         t = Task(**fields)
         m = METHODS[t.method]
+        # workers=1: the experiment's parallelism is its processes (the results do not depend on it)
         planner = make_planner(m.planner, horizon=t.horizon, width=t.width, particles=t.particles,
-                               simulations=t.simulations, **dict(m.extra))
+                               simulations=t.simulations, workers=1, **dict(m.extra))
         env_seed, planner_seed = run_seeds(t.seed, t.run)
         t0 = time.perf_counter()
         res = run_episode(world, planner, env_seed, planner_seed, steps=t.steps)
@@ -468,7 +479,7 @@ def run_spec(spec: ExperimentSpec, *, progress: bool = True, lines: bool = False
         ran += run_into(store, run_chunk, chunks, spec.executor, bar)
         calibration = None
         if budgeted:
-            calibration = pomcp_budget.calibrate_pomcp(spec, store, log)
+            calibration = {m: pomcp_budget.calibrate_pomcp(spec, store, log, m) for m in budgeted}
             studies = build_groups(spec, pomcp_simulations=calibration)
             pomcp_groups = [replace(g, tasks=[t for t in g.tasks if METHODS[t.method].budget])
                             for g in studies["main"]]

@@ -199,7 +199,7 @@ def _behaviour_markdown(items: list[dict]) -> list[str]:
     return lines + [""]
 
 
-def markdown(results: list[dict], spec: ExperimentSpec, calibration: dict[int, int] | None,
+def markdown(results: list[dict], spec: ExperimentSpec, calibration: dict[str, dict[int, int]] | None,
              claim_items: list[dict] = (), behaviour_items: list[dict] = ()) -> str:
     lines = ["# Simulated-dynamics experiments (paper section 4.1)", "",
              f"Mean total reward over {spec.steps}-step runs with its bootstrap 95% interval "
@@ -212,8 +212,9 @@ def markdown(results: list[dict], spec: ExperimentSpec, calibration: dict[int, i
         if calibration:
             how = ("set by --pomcp-simulations" if spec.pomcp_simulations is not None
                    else "calibrated to the POMDP's median planning time per step, see calibration.json")
-            lines += [f"POMCP simulations per step ({how}): "
-                      + ", ".join(f"T={h}: {n}" for h, n in sorted(calibration.items())), ""]
+            lines += [f"Simulations per step of {m} ({how}): "
+                      + ", ".join(f"T={h}: {n}" for h, n in sorted(per.items())) + ""
+                      for m, per in calibration.items()] + [""]
     rew = [e for e in results if e["study"] == "rewards"]
     if rew:
         lines += ["## Reward scenarios (all configurations pooled)", ""]
@@ -246,7 +247,7 @@ def plot(results: list[dict], out: Path) -> list[Path]:
     return written
 
 
-def write(studies: dict[str, list[Group]], store: RunStore, spec: ExperimentSpec, calibration: dict[int, int] | None,
+def write(studies: dict[str, list[Group]], store: RunStore, spec: ExperimentSpec, calibration: dict[str, dict[int, int]] | None,
           *, ran: int, wall_s: float, log: Callable[[str], None] = lambda s: None) -> dict:
     """results.md, the figures and results.json from the store; returns the JSON object."""
     task_keys = {t.key() for gs in studies.values() for g in gs for t in g.tasks}
@@ -264,7 +265,7 @@ def write(studies: dict[str, list[Group]], store: RunStore, spec: ExperimentSpec
         "seed": spec.seed, "out": str(spec.out),
         "files": [str(spec.out / n) for n in ("runs.csv", "timings.csv", "results.md", "results.json")]
                  + [str(p) for p in plots],
-        "pomcp_simulations": {str(h): n for h, n in (calibration or {}).items()},
+        "pomcp_simulations": {m: {str(h): n for h, n in per.items()} for m, per in (calibration or {}).items()},
         "claims": claim_items,
         "behaviour": behaviour_items,
         "warnings": [],
