@@ -1,0 +1,100 @@
+"""The planner against the exact optimum: the two failure classes of issue 16 as regression
+cases, and `dishbot bench optimality` (planning/optimality.py)."""
+
+import json
+
+import numpy as np
+
+from console.cli import main
+from planning import exact
+from planning.optimality import bench_worlds, tiny_world
+from planning.planner import make_planner
+from planning.pomdp import CupsPOMDP
+from tests.helpers import cup, world
+
+REWARDS = {"wash_clean": -5.0, "lift": -1.0, "failed_grasp": -1.0}
+# the planner as it was before issue 16 (the paper's algorithm alone: i.i.d. samples, the graph
+# of the last round kept, no root alternatives): shows that the worlds below exhibit the failures
+BEFORE = dict(sampling="iid", eval_particles=0, alternatives=0)
+
+
+def failed_grasps():
+    # two cups seen dirty, both with failed grasps; one in the dishwasher already. The optimal
+    # graph WASHes cup1 and needs, in its later layers, the retries of the cups whose grasps
+    # failed (nodes that only rare re-seeding paths create; noise re-seeded them away)
+    return world(cup("cup1", x=0.42, y=-0.004, per=178, succ=1, fail=3, mem=[{"occluders": [], "observed": "dirty"}]),
+                 cup("cup2", x=0.54, y=0.002, per=188, occ={"cup1": 76}, fail=1,
+                     mem=[{"occluders": ["cup1"], "observed": "dirty"}]),
+                 cup("cup3", x=0.66, y=-0.071, per=208, occ={"cup2": 51}, loc="dishwasher", succ=1, fail=1,
+                     mem=[{"occluders": ["cup2"], "observed": "dirty"}]),
+                 rewards=REWARDS, episode_steps=10, step=0)
+
+
+def wash_or_lift():
+    # WASH the visible dirty cup2 (optimum 2.427) or LIFT cup1 to see the cup it hides, seen
+    # clean through 32 % occlusion (2.243): two near-equal first actions at T = 3
+    return world(cup("cup1", x=0.42, y=-0.159, per=157, succ=1, fail=1, mem=[{"occluders": [], "observed": "clean"}]),
+                 cup("cup2", x=0.54, y=0.004, per=168, mem=[{"occluders": [], "observed": "dirty"}]),
+                 cup("cup3", x=0.54, y=-0.162, per=155, occ={"cup1": 50},
+                     mem=[{"occluders": ["cup1"], "observed": "clean"}]),
+                 rewards=REWARDS, episode_steps=10, step=4)
+
+
+def plans(w, seeds, **kw):
+    """(first action, gap to the optimum) of the planner's first graph for every seed, T = 3."""
+    sol = exact.solve(w, 3)
+    model = CupsPOMDP(w)
+    out = []
+    for s in seeds:
+        p = make_planner("pomdp", horizon=3, seed=s, workers=1, **kw)
+        p.reset(w, s)
+        d = p.choose()
+        out.append((str(d.action), sol.value - d.graph.exact_value(w)))
+    assert str(model.action(sol.action)) == ("WASH:cup1" if w.objects[2].location == "dishwasher" else "WASH:cup2")
+    return out
+
+
+def test_later_layer_nodes_of_failed_grasps_are_kept():
+    w = failed_grasps()
+    now = plans(w, range(10))
+    before = plans(w, range(10), **BEFORE)
+    assert all(a == "WASH:cup1" for a, _ in now + before)  # the first action was right already
+    gap_now, gap_before = np.mean([g for _, g in now]), np.mean([g for _, g in before])
+    assert gap_before > 0.12  # measured 0.184: the failure the issue describes
+    assert gap_now <= 0.07, [round(g, 3) for _, g in now]  # measured 0.038
+    assert min(g for _, g in now) >= -1e-9  # nothing beats the optimum
+
+
+def test_near_equal_first_actions_settle_on_the_better_one():
+    w = wash_or_lift()
+    now = [a for a, _ in plans(w, range(10))]
+    before = [a for a, _ in plans(w, range(10), **BEFORE)]
+    assert before.count("WASH:cup2") <= 3  # measured 2 of 10: LIFT instead of WASH
+    assert now.count("WASH:cup2") >= 7, now  # measured 8 of 10
+
+
+def test_generator_is_seeded_and_valid():
+    a, b = bench_worlds(5, seed=3), bench_worlds(5, seed=3)
+    assert [w.to_json() for w in a] == [w.to_json() for w in b]
+    assert [w.to_json() for w in bench_worlds(5, seed=4)] != [w.to_json() for w in a]
+    sizes = {len(tiny_world(np.random.default_rng([0, i])).objects) for i in range(40)}
+    assert sizes == {2, 3, 4}
+
+
+def test_bench_optimality_json(capsys):
+    assert main(["bench", "optimality", "--worlds", "2", "--seeds", "1", "--horizons", "1,2", "--workers", "1",
+                 "--json"]) == 0
+    r = json.loads(capsys.readouterr().out)
+    assert (r["worlds"], r["seeds"]) == (2, 1)
+    assert [p["horizon"] for p in r["per_horizon"]] == [1, 2]
+    for p in r["per_horizon"]:
+        assert {"horizon", "mean_gap", "max_gap", "first_action_optimal"} <= set(p)
+        assert p["mean_gap"] >= -1e-9 and p["max_gap"] >= p["mean_gap"] - 1e-12 and 0 <= p["first_action_optimal"] <= 1
+    json.dumps(r, allow_nan=False)
+
+
+def test_bench_optimality_bad_arguments(capsys):
+    assert main(["bench", "optimality", "--worlds", "0"]) == 2
+    assert "--worlds must be a whole number >= 1, got 0" in capsys.readouterr().err
+    assert main(["bench", "optimality", "--horizons", "5"]) == 2
+    assert "up to 4, got 5" in capsys.readouterr().err
