@@ -104,7 +104,9 @@ ELITIST = False  # continue each round from the best graph so far
 CROSSFIT = False  # choose a node's action by cross-fitted values (edges chosen on one half, valued on the other)
 FRESH_PARTICLES = False  # every round draws a fresh sample of the belief (else one sample per planning step)
 PIN_CHAINS = True  # the extra chains pin the root to runner-up actions (else: free chains, other random numbers)
-CHAINS = 1  # improvement chains per planning step: 1 free + (CHAINS - 1) with the root pinned to a runner-up
+CHAINS = 2  # improvement chains of the offline planning (after reset or a rebuild): 1 free + (CHAINS - 1)
+#            with the root pinned to a runner-up root action (issue 16: measured in docs/planner.md)
+ONLINE_CHAINS = 1  # ... and of an online step (shift + ONLINE_ROUNDS; more would cost its 25 ms budget)
 
 
 # ---- random numbers ---------------------------------------------------------------------
@@ -629,7 +631,8 @@ class PolicyGraphPlanner:
                  path_greedy: float = PATH_GREEDY, path_observations: str = PATH_OBSERVATIONS,
                  kernel: str = "numba", sampling: str = "stratified",
                  eval_particles: int | None = None, alternatives: int = ALTERNATIVES,
-                 elitist: bool = ELITIST, chains: int = CHAINS, crossfit: bool = CROSSFIT,
+                 elitist: bool = ELITIST, chains: int = CHAINS, online_chains: int = ONLINE_CHAINS,
+                 crossfit: bool = CROSSFIT,
                  fresh_particles: bool = FRESH_PARTICLES, pin_chains: bool = PIN_CHAINS,
                  workers: int | None = None):
         self.horizon = _positive_int("horizon", horizon)
@@ -663,6 +666,7 @@ class PolicyGraphPlanner:
         self.alternatives = int(alternatives)
         self.elitist = bool(elitist)
         self.chains = _positive_int("chains", chains)
+        self.online_chains = _positive_int("online_chains", online_chains)
         self.crossfit = bool(crossfit)
         self.fresh_particles = bool(fresh_particles)
         self.pin_chains = bool(pin_chains)
@@ -745,13 +749,21 @@ class PolicyGraphPlanner:
         if ev is not None:
             best, best_v = self.graph.copy(), self._evaluate(self.graph, ev)
             seen.add(_graph_key(self.graph))
+        chains = (self.chains if self._rebuilt else self.online_chains) if rounds > 0 and ev is not None else 1
+        # chain 0 is the paper's improvement on the planner's own random stream; the other chains
+        # start after it (so chain 0 is the same whatever the number of chains, and the graph kept
+        # is the best under the same evaluation set of a superset of graphs)
         starts = [(self.graph, None)]
-        if self.chains > 1 and rounds > 0 and ev is not None:
-            if self.pin_chains:
-                starts += self._pinned_starts(self.chains - 1)
-            else:  # independent chains from the same graph, each with its own random numbers
-                starts += [(self.graph.copy(), None) for _ in range(self.chains - 1)]
-        for c, (graph, pin) in enumerate(starts):
+        for c in range(chains):
+            if c == 1:
+                start = starts[0][0]
+                if self.pin_chains:  # the runner-up root actions of chain 0's graph, pinned
+                    starts += self._pinned_starts(start, chains - 1)
+                else:  # independent chains from the same graph, each with its own random numbers
+                    starts += [(start.copy(), None) for _ in range(chains - 1)]
+            if c >= len(starts):
+                break
+            graph, pin = starts[c]
             rng = self.rng if c == 0 else self._chain_rng(c)
             for i in range(rounds):
                 if self.fresh_particles and (i > 0 or c > 0):  # a fresh sample of the belief every round
@@ -787,17 +799,17 @@ class PolicyGraphPlanner:
         whichever process runs the chain)."""
         return np.random.default_rng(self.rng.integers(2**63))
 
-    def _pinned_starts(self, n: int) -> list[tuple[PolicyGraph, int]]:
-        """Starts of the pinned chains: the current graph with the root set to the runner-up
-        root actions (by `root_action_values` on the belief) and their best edges."""
-        U = random_numbers(self.model, self.rng, self.graph.horizon, len(self.states), self.stratified)
-        q, edges = root_action_values(self.model, self.graph, self.states, self.weights, U, self.kernel,
+    def _pinned_starts(self, graph: PolicyGraph, n: int) -> list[tuple[PolicyGraph, int]]:
+        """Starts of the pinned chains: `graph` with the root set to the runner-up root actions
+        (by `root_action_values` on the belief) and their best edges."""
+        U = random_numbers(self.model, self.rng, graph.horizon, len(self.states), self.stratified)
+        q, edges = root_action_values(self.model, graph, self.states, self.weights, U, self.kernel,
                                       self.crossfit)
         best = int(np.argmax(q))
         order = [int(a) for a in np.argsort(-q, kind="stable") if np.isfinite(q[a]) and a != best][:n]
         out = []
         for a in order:
-            g = self.graph.copy()
+            g = graph.copy()
             g.clear_statistics()
             g.actions[0, 0] = a
             if edges is not None:

@@ -15,7 +15,7 @@ from tests.helpers import cup, world
 REWARDS = {"wash_clean": -5.0, "lift": -1.0, "failed_grasp": -1.0}
 # the planner as it was before issue 16 (the paper's algorithm alone: i.i.d. samples, the graph
 # of the last round kept, no root alternatives): shows that the worlds below exhibit the failures
-BEFORE = dict(sampling="iid", eval_particles=0, alternatives=0)
+BEFORE = dict(sampling="iid", eval_particles=0, alternatives=0, chains=1)
 
 
 def failed_grasps():
