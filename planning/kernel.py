@@ -9,17 +9,21 @@ on eight-cups). `row_values` does it row by row in compiled code, rows in parall
 
 It is a second implementation of the dynamics of `planning.pomdp.CupsPOMDP._transition`,
 written to give BITWISE the same next states, observations, rewards and returns (the same
-floating-point operations in the same order; `tests/test_kernel.py` checks it against the
-NumPy model on random states, actions and graphs). The NumPy model stays the reference and
+floating-point operations in the same order; `tests/test_kernel.py` checks that the planner
+makes bitwise the same graphs, decisions and values with `kernel="numba"` and `kernel="numpy"`
+through short episodes on the tiny test worlds). The NumPy model stays the reference and
 is what everything else uses (beliefs, the exact solver, POMCP, the simulated dynamics).
 
 Determinism: every row writes only its own outputs and reads only its own random numbers,
 so the results do not depend on the number of threads (`set_workers`); the reductions over
 rows are done afterwards, serially, by the caller.
 
-Set-up cost: the first call in a fresh checkout compiles the kernel (measured in
-docs/planner-bench.md, about 10 s); the machine code is cached next to this file
-(`cache=True`, numba's `__pycache__`), and later processes load it in well under a second.
+Set-up cost: the first call in a fresh checkout compiles the kernel; the machine code is then
+cached next to this file (`cache=True`, numba's `__pycache__`). Measured on this 2-core machine
+under a load average of about 15 (a fresh venv with only numpy, scipy and numba, a fresh copy
+of planning/): the first plan in a fresh copy took 225 s (compiling), the second process 5.3 s
+(import, cache load and the plan); `dishbot bench planner` reports the load time
+(`kernel_load_s`). On an idle machine expect a fraction of that.
 """
 
 from __future__ import annotations

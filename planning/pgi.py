@@ -61,6 +61,14 @@ Choices where the paper is silent:
 - The reported value and the node statistics come from a final forward pass with fresh
   random numbers (not those the rounds optimised on), so the estimate is not biased upward by
   the optimisation; `value_se` is its standard error over the particles.
+- Search additions of issue 16 (the improvement round above is unchanged; docs/planner.md
+  measures them against the exact optimum with `dishbot bench optimality`): stratified
+  (Latin-hypercube) particles and common random numbers; every graph a planning step produces
+  (the start, after every round, root alternatives) valued on one independent evaluation set
+  of EVAL_FACTOR x particles and the best kept; in the offline planning a second chain, after
+  the first, with the root pinned to the first chain's runner-up root action.
+- `workers`: threads of the compiled kernel (planning/kernel.py); the results are the same for
+  any number (each row writes only its own outputs; reductions are serial).
 - The look-ahead is min(horizon, world.steps_left), at least 1.
 - The belief after a real step is sampled afresh from the world model (the attribute
   probability of the real history, `CupsPOMDP.states_from_world`).
