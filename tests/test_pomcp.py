@@ -163,3 +163,46 @@ def test_update_with_a_new_geometry_rebuilds_the_model():
     p.update(act, obs, bigger)
     d = p.choose()
     assert p.model.n_objects == 8 and not d.info["reused"] and d.action in legal_actions(bigger)
+
+
+@pytest.mark.parametrize("history", [True, False])
+def test_heuristic_rollout_policy_is_the_heuristic_on_particles(history):
+    # along episodes of the simulated dynamics, on particles of every step's world model, the
+    # vectorised rule (POMCP's `heuristic` rollout) picks the heuristic planner's action
+    from planning.heuristics import heuristic_actions
+    from planning.simulation import SimulatedEnvironment
+
+    name = "heuristic-history" if history else "heuristic"
+    checked = 0
+    for wname, seed in (("eight-cups", 0), ("eight-cups", 3), ("dirty-behind-clean", 1), ("sim-2", 2)):
+        w = load_world(wname)
+        env = SimulatedEnvironment(w, seed)
+        planner = make_planner(name)
+        planner.reset(w, seed)
+        rng = np.random.default_rng(seed)
+        while not env.done:
+            now = env.world_model()
+            planner.reset(now, seed)
+            want = planner.choose().action
+            model = CupsPOMDP(now)
+            states = model.states_from_world(now, 16, rng)
+            got = heuristic_actions(model, states, np.arange(16), history=history)
+            assert {str(model.action(int(a))) for a in got} == {str(want)}, (wname, now.step)
+            checked += 1
+            if want.kind == "FINISH":
+                break
+            env.execute(want)
+    assert checked >= 8
+
+
+def test_pomcp_with_the_heuristic_rollout_is_deterministic():
+    w = load_world("dirty-behind-clean")
+    sol = exact.solve(w, 3)
+    _, a = decide(w, 4, horizon=3, simulations=3000, rollout="heuristic")
+    _, b = decide(w, 4, horizon=3, simulations=3000, rollout="heuristic")
+    assert (a.action, a.value) == (b.action, b.value)
+    # (its first action here is FINISH, not the optimal LIFT:front: the heuristic never lifts, so
+    # its rollouts undervalue looking behind the front cup; docs/planner.md compares the peers)
+    assert a.value <= sol.value + 0.3
+    with pytest.raises(UsageError):
+        POMCPPlanner(rollout="greedy")
