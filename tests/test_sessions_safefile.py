@@ -23,7 +23,7 @@ from sessions.setup import open_episode
 from tests.test_sessions_recorder import META, make_record, tiny_png
 
 ROOT = Path(__file__).resolve().parents[1]
-WORLD = load_world("dirty-behind-clean").to_json()
+WORLD = load_world("worked-example").to_json()
 
 
 def _steps(rec: Recorder, n: int) -> None:

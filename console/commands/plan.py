@@ -17,10 +17,15 @@ HELP = "the POMDP planner's next action and policy graph for a world model (a fi
 
 def add_arguments(parser) -> None:
     parser.add_argument("world", metavar="WORLD", help="world-model JSON file or built-in name")
-    parser.add_argument("--horizon", "-T", type=int, default=None, help="planning horizon T (default 3)")
-    parser.add_argument("--width", "-W", type=int, default=None, help="policy graph width W (default 3)")
-    parser.add_argument("--particles", "-n", type=int, default=None, help="particles (default: planning.pgi.DEFAULT_PARTICLES)")
-    parser.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    # (the defaults are planning.pgi's; not imported here, so that building the parser stays
+    # light - tests/test_cli_help.py checks that these say the same)
+    parser.add_argument("--horizon", type=int, default=None, metavar="T",
+                        help="planning horizon T (default: 3)")
+    parser.add_argument("--width", type=int, default=None, metavar="W",
+                        help="policy-graph width W (default: 3)")
+    parser.add_argument("--particles", type=int, default=None, metavar="N",
+                        help="particles (default: 200)")
+    parser.add_argument("--seed", type=int, default=0, metavar="S", help="random seed (default: 0)")
     parser.add_argument("--workers", type=int, default=None, metavar="N",
                         help="pomdp: cores for the planner's compiled inner loop (default: all; "
                              "the same results whatever N)")
@@ -31,7 +36,7 @@ def add_arguments(parser) -> None:
 def run(args) -> int:
     from planning.errors import InputError, UsageError
     from planning.pgi import DEFAULT_HORIZON, DEFAULT_PARTICLES, DEFAULT_WIDTH, PolicyGraphPlanner
-    from planning.world import load_world
+    from sessions.naming import load_world_model as load_world
 
     horizon = DEFAULT_HORIZON if args.horizon is None else args.horizon
     width = DEFAULT_WIDTH if args.width is None else args.width
