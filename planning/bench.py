@@ -201,9 +201,7 @@ def kernel_load_s() -> float | None:
     import subprocess
     import sys
 
-    code = ("import time; t = time.perf_counter(); from planning.world import load_world; "
-            "from planning.pgi import PolicyGraphPlanner; p = PolicyGraphPlanner(particles=10, offline_rounds=1, "
-            "workers=1); p.reset(load_world('dirty-behind-clean'), 0); p.choose(); print(time.perf_counter() - t)")
+    code = "import time; t = time.perf_counter(); from planning import kernel; kernel.warm(); print(time.perf_counter() - t)"
     try:
         r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=600)
         return float(r.stdout.strip().splitlines()[-1])

@@ -462,3 +462,25 @@ def sums(rkey, gkey, w, r, vals, n_r: int, n_g: int):
     G = np.empty((n_g, vals.shape[1]))
     accumulate(rkey, gkey, w, r, vals, R, G)
     return R, G
+
+
+def warm() -> None:
+    """Compile (or load from numba's cache) every kernel the planner uses, with one tiny plan
+    and one online step: the first call after kernel.py changed compiles for minutes on a busy
+    machine, so the test suite (tests/conftest.py) does it once before any test that starts a
+    fresh process."""
+    from planning.pgi import PolicyGraphPlanner
+    from planning.simulation import SimulatedEnvironment
+    from planning.world import load_world
+
+    if numba is None:
+        return
+    world = load_world("worked-example")
+    planner = PolicyGraphPlanner(particles=8, offline_rounds=1, online_rounds=1, workers=1)
+    planner.reset(world, 0)
+    d = planner.choose()
+    env = SimulatedEnvironment(world, 0)
+    r = env.execute(d.action)
+    if not env.done:
+        planner.update(d.action, r.observation, env.world_model())
+        planner.choose()

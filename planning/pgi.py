@@ -565,16 +565,15 @@ def improve_round(model: CupsPOMDP, graph: PolicyGraph, states: States, weights:
                        None if edges is None else edges[0])
 
 
-def root_action_values(model: CupsPOMDP, graph: PolicyGraph, states: States, weights: np.ndarray,
-                       U: np.ndarray, kernel: str = "numba", crossfit: bool = True
-                       ) -> tuple[np.ndarray, np.ndarray | None]:
+def root_candidates(model: CupsPOMDP, graph: PolicyGraph, states: States, weights: np.ndarray,
+                    U: np.ndarray, kernel: str = "numba", crossfit: bool = True
+                    ) -> tuple[np.ndarray, np.ndarray | None]:
     """The value of every legal root action under the current graph: the root takes the
     action, then follows the best existing next-layer node per observation (Bai et al.'s
     candidate values at the root, `improve_nodes`), on the particles (states, weights) with
     the random numbers U. Returns (values [actions], -inf where not a candidate; the best
     edges [actions, observations], None for a one-layer graph). The graph is not changed.
-    For the console's list of overrides (value of each legal first action) and for the
-    planner's pinned chains."""
+    For the planner's pinned chains (`root_action_values` is the console's list)."""
     g = graph.copy()
     table: dict = {}
     P = len(states)
@@ -851,10 +850,10 @@ class PolicyGraphPlanner:
 
     def _pinned_starts(self, graph: PolicyGraph, n: int) -> list[tuple[PolicyGraph, int]]:
         """Starts of the pinned chains: `graph` with the root set to the runner-up root actions
-        (by `root_action_values` on the belief) and their best edges."""
+        (by `root_candidates` on the belief) and their best edges."""
         U = random_numbers(self.model, self.rng, graph.horizon, len(self.states), self.stratified)
-        q, edges = root_action_values(self.model, graph, self.states, self.weights, U, self.kernel,
-                                      self.crossfit)
+        q, edges = root_candidates(self.model, graph, self.states, self.weights, U, self.kernel,
+                                   self.crossfit)
         best = int(np.argmax(q))
         order = [int(a) for a in np.argsort(-q, kind="stable") if np.isfinite(q[a]) and a != best][:n]
         out = []

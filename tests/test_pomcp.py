@@ -174,7 +174,7 @@ def test_heuristic_rollout_policy_is_the_heuristic_on_particles(history):
 
     name = "heuristic-history" if history else "heuristic"
     checked = 0
-    for wname, seed in (("eight-cups", 0), ("eight-cups", 3), ("dirty-behind-clean", 1), ("sim-2", 2)):
+    for wname, seed in (("eight-cups", 0), ("eight-cups", 3), ("worked-example", 1), ("sim-2", 2)):
         w = load_world(wname)
         env = SimulatedEnvironment(w, seed)
         planner = make_planner(name)
@@ -196,7 +196,7 @@ def test_heuristic_rollout_policy_is_the_heuristic_on_particles(history):
 
 
 def test_pomcp_with_the_heuristic_rollout_is_deterministic():
-    w = load_world("dirty-behind-clean")
+    w = load_world("worked-example")
     sol = exact.solve(w, 3)
     _, a = decide(w, 4, horizon=3, simulations=3000, rollout="heuristic")
     _, b = decide(w, 4, horizon=3, simulations=3000, rollout="heuristic")
