@@ -24,6 +24,9 @@ def add_arguments(parser) -> None:
                         help="policy-graph width W of pomdp (default: the planner's, 3)")
     parser.add_argument("--particles", type=int, default=None, metavar="N",
                         help="particles of pomdp (default: the planner's, 200)")
+    parser.add_argument("--workers", type=int, default=None, metavar="N",
+                        help="pomdp: cores for the planner's compiled inner loop (default: all; "
+                             "the same results whatever N)")
     from console.options import add_params
 
     add_params(parser)
@@ -47,7 +50,10 @@ def run(args) -> int:
     params_file = params_record(args)
     if params_file:
         world = replace(world, params=params_from_json(params_file["params"], source=args.params))
-    planner = make_planner(args.planner, horizon=args.horizon, width=args.width, particles=args.particles)
+    if args.workers is not None and args.workers < 1:
+        raise UsageError(f"--workers must be at least 1, got {args.workers}")
+    planner = make_planner(args.planner, horizon=args.horizon, width=args.width, particles=args.particles,
+                           workers=args.workers)
     rewards, plan_s = [], []
     progress = Progress(args.runs, f"{args.planner} on {world.name}")
     t0 = time.perf_counter()
