@@ -3,7 +3,8 @@
 Both take observations as accurate and deterministic: move the object observed dirty with
 the highest grasp-success probability into the dishwasher; FINISH when none is observed
 dirty. `heuristic` computes grasp probability from the occlusion prior alone (no grasp
-history); `heuristic-history` uses the Beta mean with the object's grasp counts.
+history); `heuristic-history` uses the Beta mean with the object's grasp counts. Objects whose
+LIFT/WASH is known infeasible (`ObjectModel.infeasible`) are never chosen.
 Ties go to the object listed first in the world model.
 """
 
@@ -33,7 +34,7 @@ class HeuristicPlanner:
         scores = {
             o.id: grasp_probability(world, o.id, history=self.uses_history)
             for o in world.objects
-            if o.on_table and current_observation(world, o.id) == "dirty"
+            if o.actionable and current_observation(world, o.id) == "dirty"
         }
         if scores:
             best = max(scores, key=lambda i: (scores[i], -world.index(i)))

@@ -121,10 +121,11 @@ def observed_objects(world: WorldModel, target: str) -> list[str]:
 
 
 def legal_actions(world: WorldModel) -> list[Action]:
-    """FINISH, then LIFT and WASH of every object on the table (in world order)."""
+    """FINISH, then LIFT and WASH of every object on the table that is not known infeasible
+    (`ObjectModel.infeasible`), in world order."""
     acts = [FINISH]
     for o in world.objects:
-        if o.on_table:
+        if o.actionable:
             acts += [Action("LIFT", o.id), Action("WASH", o.id)]
     return acts
 

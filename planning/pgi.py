@@ -236,8 +236,8 @@ def improve_nodes(model: CupsPOMDP, graph: PolicyGraph, t: int, states: States, 
     np.logical_or.at(on_any, nd, states.on_table[sel])
     cand = np.zeros((W, nA), dtype=bool)
     cand[:, 0] = True
-    cand[:, 1:1 + N] = on_any
-    cand[:, 1 + N:] = on_any
+    cand[:, 1:1 + N] = on_any & model.feasible
+    cand[:, 1 + N:] = on_any & model.feasible
     old = graph.actions[t].copy()
     if t > 0:
         cand[np.arange(W), old] = True
@@ -437,7 +437,8 @@ def evaluate(model: CupsPOMDP, graph: PolicyGraph, states: States, weights: np.n
 
 
 def _geometry(world: WorldModel):
-    return (tuple((o.id, o.perimeter, tuple(sorted(o.occluders.items())), tuple(o.centroid)) for o in world.objects),
+    return (tuple((o.id, o.perimeter, tuple(sorted(o.occluders.items())), tuple(o.centroid), o.infeasible)
+                  for o in world.objects),
             world.params, world.rewards)
 
 

@@ -292,7 +292,7 @@ class POMCPPlanner:
     def _rollout_actions(self, states: States, rows: np.ndarray) -> np.ndarray:
         if self.rollout == "finish":
             return np.zeros(len(rows), dtype=np.int64)
-        on = states.on_table[rows]
+        on = states.on_table[rows] & self.model.feasible
         legal = np.concatenate([np.ones((len(rows), 1), dtype=bool), on, on], axis=1)
         k = np.floor(self.rng.random(len(rows)) * legal.sum(1)).astype(np.int64)
         return np.argmax(np.cumsum(legal, axis=1) > k[:, None], axis=1)
@@ -342,8 +342,10 @@ class POMCPPlanner:
 
 
 def _geometry(world: WorldModel):
-    """What the compiled model depends on besides the history: objects, occlusion, parameters."""
-    return (tuple((o.id, o.perimeter, tuple(sorted(o.occluders.items())), tuple(o.centroid)) for o in world.objects),
+    """What the compiled model depends on besides the history: objects, occlusion, feasibility,
+    parameters."""
+    return (tuple((o.id, o.perimeter, tuple(sorted(o.occluders.items())), tuple(o.centroid), o.infeasible)
+                  for o in world.objects),
             world.params, world.rewards)
 
 

@@ -267,6 +267,8 @@ class CupsPOMDP:
         n = self.n_objects = len(world.objects)
         self.k = world.params.k
         self.n_actions = 2 * n + 1
+        # objects whose LIFT/WASH is not known infeasible (contract 1: not legal otherwise)
+        self.feasible = np.array([o.infeasible is None for o in world.objects], dtype=bool)
         self.n_obs = 2 * 3**self.k
         idx = {oid: i for i, oid in enumerate(self.ids)}
 
@@ -339,8 +341,11 @@ class CupsPOMDP:
         return Observation(bool(code & 1), tuple(syms))
 
     def legal_mask(self, on_table_row: np.ndarray) -> np.ndarray:
-        """Legal actions for one state's on-table vector: FINISH + LIFT/WASH of objects on the table."""
-        return np.concatenate([[True], on_table_row, on_table_row])
+        """Legal actions for one state's on-table vector: FINISH + LIFT/WASH of objects on the
+        table that are not known infeasible (the world model's `infeasible`, taken as fixed
+        over the look-ahead: the environment re-checks it every step)."""
+        ok = np.asarray(on_table_row, dtype=bool) & self.feasible
+        return np.concatenate([[True], ok, ok])
 
     # ---- states ---------------------------------------------------------------------------
     def setting_slot(self, states, rows: np.ndarray, obj: np.ndarray, lifted: np.ndarray) -> np.ndarray:

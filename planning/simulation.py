@@ -63,10 +63,19 @@ class SimulatedEnvironment:
     def dirty(self) -> np.ndarray:
         return self.truth.dirty[0].copy()
 
-    def execute(self, action: Action) -> StepResult:
+    def execute(self, action: Action, progress=None) -> StepResult:
+        """One step of the model's dynamics (`progress` is ignored: nothing moves here)."""
         if self.done:
             raise RuntimeError("the episode is over")
         m = self.model
+        if action.kind != "FINISH" and self._world.object(action.target).infeasible is not None:
+            # known infeasible (contract 3): not executed, no reward, the step passes
+            self._world = self._world.with_objects(self._world.objects, step=self._world.step + 1)
+            self.done = self._world.steps_left == 0
+            reward = float(m.terminal_value(self.truth)[0]) if self.done else 0.0
+            self.total_reward += reward
+            return StepResult(None, reward, None, self.done,
+                              {"infeasible": self._world.object(action.target).infeasible})
         a = m.action_index(action)
         self.truth.n_succ[0] = self.hidden_succ
         self.truth.n_fail[0] = self.hidden_fail

@@ -71,10 +71,18 @@ class ObjectModel:
     memory: tuple[MemoryEntry, ...] = ()
     grasp_success: int = 0
     grasp_failure: int = 0
+    # Why LIFT/WASH of this object is known infeasible now ("out of reach ...", "blocked by
+    # obj3 ..."), None when it is not: then those actions are not legal (docs/world-model.md).
+    infeasible: str | None = None
 
     @property
     def on_table(self) -> bool:
         return self.location == "table"
+
+    @property
+    def actionable(self) -> bool:
+        """LIFT/WASH of it are legal: on the table and not known infeasible."""
+        return self.location == "table" and self.infeasible is None
 
     def remembered(self, setting: Iterable[str]) -> str | None:
         key = frozenset(setting)
@@ -140,6 +148,7 @@ class WorldModel:
                         for e in o.memory
                     ],
                     "grasps": {"success": int(o.grasp_success), "failure": int(o.grasp_failure)},
+                    **({"infeasible": o.infeasible} if o.infeasible is not None else {}),
                 }
                 for o in self.objects
             ],
@@ -245,7 +254,7 @@ def _parse_object(source, i, data) -> ObjectModel:
         raise _err(source, f"{fld}.id", f"expected a non-empty name without spaces, ':' or ',', got {oid!r}")
     fld = f"objects[{oid}]"
     _check_keys(source, fld, data, ("id", "kind", "location", "centroid", "perimeter",
-                                    "occluders", "memory", "grasps", "ratio"))
+                                    "occluders", "memory", "grasps", "ratio", "infeasible"))
     kind = data.get("kind", "cup")
     if kind not in KINDS:
         raise _err(source, f"{fld}.kind", f"expected one of {', '.join(KINDS)}, got {kind!r}")
@@ -291,6 +300,9 @@ def _parse_object(source, i, data) -> ObjectModel:
             raise _err(source, f"{efld}.occluders", f"setting {sorted(key)} appears twice")
         seen.add(key)
         memory.append(MemoryEntry(key, sym))
+    infeasible = data.get("infeasible")
+    if infeasible is not None and (not isinstance(infeasible, str) or not infeasible.strip()):
+        raise _err(source, f"{fld}.infeasible", f"expected null or a reason (a non-empty string), got {infeasible!r}")
     grasps = _mapping(source, f"{fld}.grasps", data.get("grasps", {}))
     _check_keys(source, f"{fld}.grasps", grasps, ("success", "failure"))
     return ObjectModel(
@@ -298,6 +310,7 @@ def _parse_object(source, i, data) -> ObjectModel:
         occluders=occluders, memory=tuple(memory),
         grasp_success=_number(source, f"{fld}.grasps.success", grasps.get("success", 0), integer=True, minimum=0),
         grasp_failure=_number(source, f"{fld}.grasps.failure", grasps.get("failure", 0), integer=True, minimum=0),
+        infeasible=infeasible,
     )
 
 

@@ -1,11 +1,15 @@
-"""Top-grasp motion planning for the Jaco: inverse kinematics and smooth joint trajectories.
+"""Motion for the Jaco: inverse kinematics and smooth joint trajectories.
 
 The hand's grasp frame G sits on link_6's axis at the height of the fingertips' closing
-point; a top grasp keeps link_6's z axis vertical (fingers pointing down) and leaves the yaw
-about the vertical free (the IK picks the one nearest the previous configuration).
+point. `ArmKinematics.solve` keeps link_6's z axis vertical (fingers pointing down) and leaves
+the yaw about the vertical free (the IK picks the one nearest the previous configuration);
+`ArmKinematics.solve_pose` puts the hand in a given orientation (the grasp candidates of
+scene/grasping.py: tilted and turned hands).
 """
 
 from __future__ import annotations
+
+import math
 
 import numpy as np
 
@@ -53,10 +57,46 @@ class ArmKinematics:
             q = self._solve_once(p_WG, np.concatenate([seed6, np.asarray(q_seed, float)[6:]]), pos_tol, yaw,
                                  centre=np.asarray(q_seed, float))
             if q is not None:
+                return unwrap(q, q_seed)
+        raise IKFailure(f"no IK solution for the hand at {np.round(np.asarray(p_WG, float), 3).tolist()}")
+
+    def solve_pose(self, p_WG, R_WL6, q_seed: np.ndarray, pos_tol: float = POS_TOL,
+                   rot_tol: float = ORIENT_TOL, fallback: bool = True, max_jump: float | None = None) -> np.ndarray:
+        """Arm joint angles (6) putting the grasp point at `p_WG` with link_6 in orientation
+        `R_WL6` (3x3). Seeded with `q_seed` (9 values, the cost's centre too); with `fallback`,
+        then the fallback seeds turned by the target's azimuth (j1). `max_jump` (rad): refuse a
+        solution farther than this from the seed in any joint (another IK branch: the
+        joint-space move there would swing the hand about). Raises IKFailure."""
+        q_seed = np.asarray(q_seed, float)
+        seeds = [q_seed[:6]] + (fallback_seeds(p_WG) if fallback else [])
+        for seed6 in seeds:
+            q = self._solve_once(p_WG, np.concatenate([seed6, q_seed[6:]]), pos_tol, None, centre=q_seed,
+                                 R=np.asarray(R_WL6, float), rot_tol=rot_tol)
+            q = None if q is None else unwrap(q, q_seed)
+            if q is not None and (max_jump is None or np.max(np.abs(q - q_seed[:6])) <= max_jump):
                 return q
         raise IKFailure(f"no IK solution for the hand at {np.round(np.asarray(p_WG, float), 3).tolist()}")
 
-    def _solve_once(self, p_WG, guess, pos_tol, yaw, centre):
+    def reaches(self, q9: np.ndarray, p_WG, R_WL6, pos_tol: float = POS_TOL, rot_tol: float = ORIENT_TOL) -> bool:
+        """Forward kinematics: does configuration `q9` put the grasp point at `p_WG` (within
+        pos_tol per axis, as the IK's box) with link_6 at `R_WL6` (within rot_tol rad)?"""
+        X = self.grasp_pose(q9)
+        err = X[:3, :3].T @ np.asarray(R_WL6, float)
+        angle = math.acos(max(-1.0, min(1.0, (np.trace(err) - 1) / 2)))
+        return bool(np.all(np.abs(X[:3, 3] - np.asarray(p_WG, float)) <= pos_tol + 1e-4) and angle <= rot_tol + 1e-4)
+
+    def grasp_pose(self, q9: np.ndarray) -> np.ndarray:
+        """4x4: link_6's rotation and the grasp point's position in the world at `q9`."""
+        q = np.zeros(self.plant.num_positions())
+        q[self.idx] = q9
+        self.plant.SetPositions(self.context, q)
+        X = self.plant.GetFrameByName("link_6", self.arm).CalcPoseInWorld(self.context)
+        out = np.eye(4)
+        out[:3, :3] = X.rotation().matrix()
+        out[:3, 3] = X.multiply(P_L6_GRASP)
+        return out
+
+    def _solve_once(self, p_WG, guess, pos_tol, yaw, centre, R=None, rot_tol=ORIENT_TOL):
         from pydrake.multibody.inverse_kinematics import InverseKinematics
         from pydrake.solvers import Solve
 
@@ -67,7 +107,11 @@ class ArmKinematics:
         W = plant.world_frame()
         p = np.asarray(p_WG, float)
         ik.AddPositionConstraint(l6, P_L6_GRASP, W, p - pos_tol, p + pos_tol)
-        ik.AddAngleBetweenVectorsConstraint(W, [0, 0, 1], l6, [0, 0, 1], 0.0, ORIENT_TOL)
+        if R is not None:
+            from pydrake.math import RotationMatrix
+            ik.AddOrientationConstraint(W, RotationMatrix(R), l6, RotationMatrix(), rot_tol)
+        else:
+            ik.AddAngleBetweenVectorsConstraint(W, [0, 0, 1], l6, [0, 0, 1], 0.0, ORIENT_TOL)
         if yaw is not None:
             ik.AddAngleBetweenVectorsConstraint(W, [np.cos(yaw), np.sin(yaw), 0], l6, [1, 0, 0], 0.0, 0.05)
         prog = ik.get_mutable_prog()
@@ -94,6 +138,33 @@ _FALLBACK_SEEDS = [
     [-0.6, -0.8, 1.4, 0.3, -1.1, 2.0],
     [0.6, -0.8, 1.4, 0.3, -1.1, 2.0],
 ]
+
+
+# j1's axis points down (the URDF's rpy "0 pi 0"): turning the arm towards azimuth psi is j1 = -psi.
+_J1_SIGN = -1.0
+
+
+# The continuous joints (limits +-2 pi): j1, j4, j5, j6.
+_CONTINUOUS = (0, 3, 4, 5)
+
+
+def unwrap(q6: np.ndarray, ref) -> np.ndarray:
+    """The same pose with each continuous joint at the turn (a multiple of 2 pi away) nearest
+    `ref`, within its limits: the move from `ref` takes the short way round (an IK solution
+    with j1 at -5.2 instead of +1.1 swung the arm behind its base)."""
+    q = np.asarray(q6, float).copy()
+    ref = np.asarray(ref, float)
+    for j in _CONTINUOUS:
+        c = ref[j] + (q[j] - ref[j] + math.pi) % (2 * math.pi) - math.pi
+        if abs(c) <= 2 * math.pi:
+            q[j] = c
+    return q
+
+
+def fallback_seeds(p_W) -> list[np.ndarray]:
+    """The fallback seeds (6 arm joints) turned towards the azimuth of the point `p_W`."""
+    psi = math.atan2(float(p_W[1]), float(p_W[0]))
+    return [np.array(s) + [psi * _J1_SIGN, 0, 0, 0, 0, 0] for s in _FALLBACK_SEEDS]
 
 
 def arm_position_indices(plant, arm) -> np.ndarray:

@@ -30,9 +30,19 @@ TOY_SHAPES = ("block", "duck", "tower")
 TOY_RADIUS = {"block": 0.043, "duck": 0.035, "tower": 0.035}  # footprint radius (m)
 DEFAULT_MASS = {"cup": 0.15, "block": 0.12, "duck": 0.08, "tower": 0.10}
 
-# Where objects may stand: the arm reaches them with a top grasp and the camera sees them.
+# Where objects may be placed (the region of the table the default camera sees; a cup is
+# fully in view in the trapezoid of docs/drake-world.md). Within it, the measured reach map
+# (scene/reach.py) decides whether the arm can grasp the object; see `_check_reach`.
 WORKSPACE_X = (0.30, 0.72)
 WORKSPACE_Y = (-0.25, 0.25)
+# An object marked `reachable: false` (out of reach on purpose) may stand up to here: beyond the
+# arm's reach at the far edge, where the camera still sees its top.
+UNREACHABLE_X_MAX = 0.80
+# Where perception puts an object's centroid (the target point of its grasp), relative to its
+# base: the camera sees its top and near side, so the centroid lies high and nearer the camera
+# (measured for the default camera: a standing cup 7.5 cm up and 1.9 cm nearer the camera).
+CENTROID_HEIGHT = {"cup": 0.075, "lying": 0.065, "block": 0.035, "duck": 0.04, "tower": 0.05}
+CENTROID_TOWARDS_CAMERA = 0.019
 
 
 class ScenarioError(InputError):
@@ -55,6 +65,7 @@ class ObjectSpec:
     lying: bool = False                # cups only: lying on its side, axis along the yaw direction
     mass: typing.Optional[float] = None      # kg; None = the kind's default
     friction: float = 0.8              # Coulomb friction of the object's surfaces
+    reachable: bool = True             # false: out of the arm's reach on purpose (not checked; x up to 0.80)
 
 
 @dataclasses.dataclass
@@ -145,6 +156,28 @@ def footprint_centre(o: ObjectSpec) -> tuple[float, float]:
     return o.x, o.y
 
 
+def expected_target(o: ObjectSpec, camera_position) -> tuple[float, float, float]:
+    """Where perception will put the object's centroid (its grasp's target point), roughly:
+    its footprint centre moved towards the camera, at the kind's centroid height."""
+    cx, cy = footprint_centre(o)
+    kind = o.shape if o.kind == "toy" else ("lying" if o.lying else "cup")
+    dx, dy = camera_position[0] - cx, camera_position[1] - cy
+    d = math.hypot(dx, dy) or 1.0
+    return (cx + CENTROID_TOWARDS_CAMERA * dx / d, cy + CENTROID_TOWARDS_CAMERA * dy / d, CENTROID_HEIGHT[kind])
+
+
+def _check_reach(o: ObjectSpec, key: str, sc: Scenario, source: str) -> None:
+    """Refuse an object no grasp candidate can reach (the shipped reach map, scene/reach.py)."""
+    from scene.reach import shipped_map
+
+    m = shipped_map()
+    x, y, z = expected_target(o, sc.camera.position)
+    if not m.reachable(x, y, z):
+        raise ScenarioError(source, f"{key}", f"{o.name!r} at ({o.x:.3f}, {o.y:.3f}) is out of the arm's reach: "
+                            f"{m.describe(x, y, z)}; no grasp candidate (tilt 0-{max(m.tilts_deg):.0f} deg) has "
+                            f"IK solutions (set `reachable: false` to place it there on purpose)")
+
+
 def _validate(sc: Scenario, source: str) -> None:
     if not sc.name:
         raise ScenarioError(source, "name", "missing (every scenario needs a name)")
@@ -174,14 +207,18 @@ def _validate(sc: Scenario, source: str) -> None:
             raise ScenarioError(source, f"{key}.shape", f"cups have no shape, got {o.shape!r}")
         if o.straws and o.lying:
             raise ScenarioError(source, f"{key}.straws", "a lying cup cannot hold straws")
-        if not (WORKSPACE_X[0] <= o.x <= WORKSPACE_X[1]):
-            raise ScenarioError(source, f"{key}.x", f"{o.x} is outside the workspace {WORKSPACE_X} m")
+        x_range = WORKSPACE_X if o.reachable else (WORKSPACE_X[0], UNREACHABLE_X_MAX)
+        if not (x_range[0] <= o.x <= x_range[1]):
+            raise ScenarioError(source, f"{key}.x", f"{o.x} is outside the workspace {x_range} m"
+                                + ("" if o.reachable else " (for `reachable: false` objects)"))
         if not (WORKSPACE_Y[0] <= o.y <= WORKSPACE_Y[1]):
             raise ScenarioError(source, f"{key}.y", f"{o.y} is outside the workspace {WORKSPACE_Y} m")
         if o.mass is not None and not (0.01 <= o.mass <= 2.0):
             raise ScenarioError(source, f"{key}.mass", f"must be in [0.01, 2] kg, got {o.mass}")
         if not (0.05 <= o.friction <= 2.0):
             raise ScenarioError(source, f"{key}.friction", f"must be in [0.05, 2], got {o.friction}")
+        if o.reachable:
+            _check_reach(o, key, sc, source)
     for i, a in enumerate(sc.objects):
         for j in range(i):
             b = sc.objects[j]

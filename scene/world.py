@@ -2,8 +2,9 @@
 
 One world = one episode: a fresh diagram, simulator and context, the objects settled on the
 table, the arm in its home pose (out of the camera's view). `render()` gives RGB-D + label
-frames; `execute()` runs a LIFT, WASH or FINISH as a physical top grasp and reports the
-outcome that the physics produced.
+frames; `execute()` runs a LIFT, WASH or FINISH as a physical grasp chosen among candidates
+before the arm moves (scene/grasping.py, scene/motion.py) and reports the outcome that the
+physics produced.
 """
 
 from __future__ import annotations
@@ -69,11 +70,32 @@ class Frame:
 class ActionOutcome:
     ok: bool
     reason: str
-    held: bool                 # the object was held off the table by the fingers at some point
+    held: bool                 # truth: the object was held off the table by the fingers at some point
     frame_lifted: Frame | None
     sim_s: float
     wall_s: float
-    target: str | None = None  # the object nearest the target point (what the hand went for)
+    target: str | None = None  # truth: the object nearest the target point (what the hand went for)
+    infeasible: bool = False   # known infeasible before moving: the arm did not move (reason says why)
+    grasp: dict | None = None  # the chosen grasp candidate (GraspPlan.summary()) or why none passed
+    hand: dict | None = None   # what the hand sensed: finger positions and verdicts (scene/motion.py)
+    collided: list = dataclasses.field(default_factory=list)    # truth: objects the arm touched in the descent
+    left_table: dict = dataclasses.field(default_factory=dict)  # truth: name -> {location, position}
+    moving: dict = dataclasses.field(default_factory=dict)      # truth: name -> speed (m/s) at the end
+
+
+@dataclasses.dataclass
+class Progress:
+    """One motion progress report (contract 2, docs/architecture.md): `phase` (scene.motion
+    phases), `sim_time` (s, simulated), `wall_s` (s since the action started); `render()`
+    renders the camera's RGB now (uint8 HxWx3, no perception, no sensor noise draw)."""
+
+    phase: str
+    sim_time: float
+    wall_s: float
+    _render: object = dataclasses.field(default=None, repr=False)
+
+    def render(self) -> np.ndarray:
+        return self._render()
 
 
 @dataclasses.dataclass
@@ -200,6 +222,12 @@ class DrakeWorld:
     def object_centroid(self, name: str, frame: Frame | None = None) -> np.ndarray | None:
         """Centroid (world) of the object's visible points from the label and depth images:
         the stand-in for perception's centroid in tests. None when the object is not seen."""
+        pw = self.object_points(name, frame)
+        return None if pw is None else pw.mean(axis=0)
+
+    def object_points(self, name: str, frame: Frame | None = None) -> np.ndarray | None:
+        """The object's visible points (world, (N, 3)) from the label and depth images: the
+        stand-in for perception's segment in tests and `dishbot act`. None when not seen."""
         frame = frame or self.render()
         label = next(k for k, v in self.label_to_object.items() if v == name)
         vs, us = np.nonzero((frame.label == label) & np.isfinite(frame.depth))
@@ -208,36 +236,16 @@ class DrakeWorld:
         z = frame.depth[vs, us].astype(float)
         K = frame.K
         pc = np.stack([(us - K[0, 2]) * z / K[0, 0], (vs - K[1, 2]) * z / K[1, 1], z], axis=1)
-        pw = pc @ frame.X_WC[:3, :3].T + frame.X_WC[:3, 3]
-        return pw.mean(axis=0)
+        return pc @ frame.X_WC[:3, :3].T + frame.X_WC[:3, 3]
 
     # ------------------------------------------------------------------ actions
 
     def _arm_q(self) -> np.ndarray:
         return self.plant.GetPositions(self.plant_context)[self._idx]
 
-    def _run(self, waypoints: list[np.ndarray], durations: list[float]) -> str | None:
-        """Track a joint trajectory through `waypoints` from the current command; returns a
-        fault reason if the state diverges, else None."""
-        from scene.controllers import smooth_trajectory
-        start = self.h.command.hold
-        traj = smooth_trajectory(self.time, [start] + waypoints, durations)
-        self.h.command.set_trajectory(traj)
-        try:
-            self.simulator.AdvanceTo(traj.end_time())
-        except RuntimeError as exc:  # solver failure = diverged physics
-            return f"diverging state (simulator: {str(exc).splitlines()[0][:120]})"
-        v = self.plant.GetVelocities(self.plant_context)
-        if not np.all(np.isfinite(v)) or np.max(np.abs(v)) > DIVERGE_V:
-            return "diverging state (velocities out of bounds)"
-        return None
-
     def _ik(self, p, q_seed, yaw=None):
         """IK on a separate arm-only plant (see ArmKinematics)."""
-        if self._kin is None:
-            from scene.controllers import ArmKinematics
-            self._kin = ArmKinematics()
-        q6 = self._kin.solve(p, q_seed, yaw=yaw)
+        q6 = self.grasp_planner.kin.solve(p, q_seed, yaw=yaw)
         return np.concatenate([q6, q_seed[6:]])
 
     def _with_fingers(self, q, f):
@@ -270,143 +278,118 @@ class DrakeWorld:
                 return f"pushed {n} {moved * 100:.0f} cm"
         return None
 
-    def execute(self, kind: str, target_xyz: np.ndarray | None = None, observe=None) -> ActionOutcome:
-        """Run LIFT, WASH or FINISH with a top grasp at `target_xyz` (world, m): approach from
-        above, descend, close the fingers, raise; LIFT holds the object up while `observe(frame)`
-        is called and puts it back, WASH carries it over the dishwasher, lowers and releases it.
-        Every fault (no IK solution, collisions, knocked or dropped objects, divergence) ends
-        the action with ok=False and a reason; the arm then opens and returns home."""
-        wall0, sim0 = time.perf_counter(), self.time
-        kind = kind.upper()
+    def execute(self, kind: str, target_xyz: np.ndarray | None = None, observe=None, *,
+                obstacles: dict | None = None, plan=None, progress=None) -> ActionOutcome:
+        """Run LIFT, WASH or FINISH at `target_xyz` (world, m; the perceived centroid).
 
-        def done(ok, reason, held=False, frame=None, target=None):
-            return ActionOutcome(ok=ok, reason=reason, held=held, frame_lifted=frame,
-                                 sim_s=self.time - sim0, wall_s=time.perf_counter() - wall0, target=target)
+        The grasp is `plan` (a `scene.grasping.GraspPlan`) or, when None, the best candidate
+        among the perceived `obstacles` (name -> (N, 3) points of the other objects; None =
+        none known). A grasp known infeasible is not attempted: `ok=False, infeasible=True`
+        and the arm does not move. Otherwise approach, descend, close, lift; LIFT holds the
+        object up while `observe(frame)` is called and puts it back, WASH carries it over the
+        dishwasher, lowers and releases it (scene/motion.py). `progress(Progress)` is called
+        at every phase start and every 0.25 s of simulated time. Every fault (collisions,
+        knocked or dropped objects, an empty hand, divergence) ends the action with ok=False
+        and a reason; the arm then opens and returns home."""
+        from scene.motion import execute_action
 
-        if kind == "FINISH":
-            return done(True, "finished")
-        if kind not in ("LIFT", "WASH"):
-            raise ValueError(f"unknown action kind {kind!r}")
-        try:
-            t = np.asarray(target_xyz, dtype=float).reshape(-1)
-        except (TypeError, ValueError):
-            t = np.empty(0)
-        if target_xyz is None or t.shape != (3,) or not np.all(np.isfinite(t)):
-            return done(False, f"no valid target point ({target_xyz!r})")
-        target = self._nearest_object(t)
-        before = self._poses()
-        z_g = max(t[2] + GRASP_ABOVE_TARGET, GRASP_MIN_Z)
-        away = t[:2] - self.h.X_WC[:2, 3]
-        away /= max(np.linalg.norm(away), 1e-9)
-        g = np.array([t[0] + CENTROID_BIAS * away[0], t[1] + CENTROID_BIAS * away[1], z_g])
+        return execute_action(self, kind, target_xyz, observe, obstacles=obstacles, plan=plan, progress=progress)
+
+    @property
+    def grasp_planner(self):
+        """The world's `scene.grasping.GraspPlanner` (built on first use)."""
+        gp = getattr(self, "_grasp_planner", None)
+        if gp is None:
+            from scene.grasping import GraspPlanner
+            gp = self._grasp_planner = GraspPlanner(self.home_q, self.h.X_WC[:2, 3], centroid_bias=CENTROID_BIAS,
+                                                    min_z=GRASP_MIN_Z, finger_open=FINGER_OPEN)
+        return gp
+
+    def plan_grasp(self, target_xyz, obstacles: dict | None = None, exclude: str | None = None):
+        """The best grasp candidate for `target_xyz` among the perceived `obstacles` (name ->
+        (N, 3) points; `exclude` names the target's own), a `GraspPlan`, or
+        `Infeasible(reason)`; the arm does not move."""
+        return self.grasp_planner.plan(np.asarray(target_xyz, float), obstacles or {}, exclude=exclude)
+
+    def _carry_waypoints(self, plan):
+        """(via, over, release) joint waypoints of a WASH after `plan`'s lift, or a reason."""
         from scene.controllers import IKFailure
         from scene.diagram import DISHWASHER_XY
-        q0 = self._arm_q()
-        q0 = self._with_fingers(q0, FINGER_OPEN)
-        # Hand yaw: the thumb (finger_1, on link_6's +y) faces the camera, so the pair of
-        # fingers closes from behind; the camera-side bias of a point-cloud centroid then lies
-        # along the thumb-pair axis, where closing the fingers re-centres the object.
-        to_cam = self.h.X_WC[:2, 3] - t[:2]
-        yaw = math.atan2(to_cam[1], to_cam[0]) - math.pi / 2
+        # Release spots: the four quarters of the dishwasher in turn (the robot remembers where
+        # it put things); from the fifth on, one layer higher. A tilted hand holds the object
+        # tilted: release a little higher (its low side hangs lower).
+        slot, layer = self._washed % 4, self._washed // 4
+        dx, dy = DISHWASHER_SLOTS[slot]
+        dw = np.array([DISHWASHER_XY[0] + dx, DISHWASHER_XY[1] + dy, 0.0])
+        over = dw + [0, 0, CARRY_Z]
+        g = plan.grasp_point
+        mid = (g + [0, 0, LIFT_HEIGHT] + over) / 2
+        mid[2] = CARRY_Z
+        tilt = math.radians(plan.candidate.tilt_deg)
+        rel_z = 0.01 + RELEASE_ABOVE_FLOOR + g[2] + RELEASE_LAYER * min(layer, 1) + 0.04 * math.sin(tilt)
         try:
-            q_pre = self._ik(g + [0, 0, APPROACH_HEIGHT], q0, yaw)
-            q_mid = self._ik(g + [0, 0, APPROACH_HEIGHT / 2], q_pre, yaw)
-            q_grasp = self._ik(g, q_mid, yaw)
-            q_up = self._ik(g + [0, 0, LIFT_HEIGHT], q_grasp, yaw)
-            q_put = self._ik(g + [0, 0, 0.005], q_grasp, yaw)
-            if kind == "WASH":
-                # Release spots: the four quarters of the dishwasher in turn (the robot
-                # remembers where it put things); from the fifth on, one layer higher.
-                slot, layer = self._washed % 4, self._washed // 4
-                dx, dy = DISHWASHER_SLOTS[slot]
-                dw = np.array([DISHWASHER_XY[0] + dx, DISHWASHER_XY[1] + dy, 0.0])
-                over = dw + [0, 0, CARRY_Z]
-                mid = (g + [0, 0, LIFT_HEIGHT] + over) / 2
-                mid[2] = CARRY_Z
-                q_via = self._ik(mid, q_up)
-                q_over = self._ik(over, q_via)
-                rel_z = 0.01 + RELEASE_ABOVE_FLOOR + z_g + RELEASE_LAYER * min(layer, 1)
-                q_low = self._ik(dw + [0, 0, rel_z], q_over)
+            q_via = self._ik(mid, plan.q["up"])
+            q_over = self._ik(over, q_via)
+            q_low = self._ik(dw + [0, 0, rel_z], q_over)
         except IKFailure as exc:
-            return done(False, str(exc), target=target)
+            return f"carry to the dishwasher: {exc}"
+        return q_via, q_over, q_low
 
-        fault = self._run([q_pre, q_mid, q_grasp], [T_APPROACH, T_DESCEND / 2, T_DESCEND / 2])
-        if fault is None:
-            fault = self._disturbed(before, exclude=None)
-            if fault:
-                fault = f"collision while descending: {fault}"
-        if fault is None:
-            miss = np.linalg.norm(self._grasp_point() - g)
-            if miss > BLOCKED_M:
-                fault = (f"collision while descending: the hand stopped {miss * 100:.0f} cm short of "
-                         f"the grasp point")
-        if fault is None:
-            closed = self._with_fingers(q_grasp, FINGER_CLOSED)
-            fault = self._run([closed], [T_CLOSE])
-        held = False
-        frame = None
-        if fault is None:
-            fault = self._run([self._with_fingers(q_up, FINGER_CLOSED)], [T_RAISE])
-        if fault is None:
-            held = target is not None and self._location(target, self._poses()[target]) == "hand"
-            if not held:
-                fault = "grasp failed: nothing held after raising"
-            else:
-                fault = self._disturbed(before, exclude=target)
-        if fault is None and kind == "LIFT":
-            fault = self._run([self._with_fingers(q_up, FINGER_CLOSED)], [T_HOLD])
-            if fault is None and self._location(target, self._poses()[target]) != "hand":
-                fault = f"dropped {target}"
-            if fault is None:
-                frame = self.render()
-                if observe is not None:
-                    observe(frame)
-                # Lower to 5 mm above the start height, then open: the object settles back.
-                fault = self._run([self._with_fingers(q_put, FINGER_CLOSED)], [T_RAISE])
-            if fault is None:
-                fault = self._run([self._with_fingers(q_put, FINGER_OPEN)], [T_OPEN])
-        if fault is None and kind == "WASH":
-            fault = self._run([self._with_fingers(q_via, FINGER_CLOSED), self._with_fingers(q_over, FINGER_CLOSED)],
-                              [T_CARRY / 2, T_CARRY / 2])
-            if fault is None and self._location(target, self._poses()[target]) != "hand":
-                fault = f"dropped {target} while carrying"
-            if fault is None:
-                fault = self._run([self._with_fingers(q_low, FINGER_CLOSED)], [T_LOWER])
-            if fault is None:
-                fault = self._run([self._with_fingers(q_low, FINGER_OPEN)], [T_OPEN])
-        # Retreat: open, straight up, home (also after a fault, unless the physics diverged).
-        if fault is None or not fault.startswith("diverging"):
-            qc = self._arm_q()
-            qc = self._with_fingers(qc, FINGER_OPEN)
-            try:
-                gp = self._grasp_point()
-                q_ret = self._ik(gp + [0, 0, 0.12], self._with_fingers(self.h.command.hold, FINGER_OPEN))
-                back = self._run([self._with_fingers(self.h.command.hold, FINGER_OPEN), q_ret, self.home_q],
-                                 [T_OPEN, T_RETREAT, T_HOME])
-            except IKFailure:   # no straight retreat: open and go home in joint space
-                back = self._run([qc, self.home_q], [T_OPEN, T_HOME])
-            fault = fault or back
-        if kind == "WASH" and held:
-            self._washed += 1          # that spot is taken, whatever happened after the grasp
-        if fault is None and kind == "WASH":
-            loc = self._location(target, self._poses()[target])
-            if loc != "dishwasher":
-                fault = f"{target} ended on the {loc}, not in the dishwasher"
-        if fault is None and kind == "LIFT":
-            X0, X = before[target], self._poses()[target]
-            moved = np.linalg.norm(X[:2, 3] - X0[:2, 3])
-            if self._location(target, X) != "table":
-                fault = f"{target} not back on the table"
-            elif X[2, 2] < math.cos(math.radians(TIP_DEG)):
-                fault = f"{target} fell over when put back"
-            elif moved > 0.05:
-                fault = f"{target} put back {moved * 100:.1f} cm away"
-        if fault is None:
-            fault2 = self._disturbed(before, exclude=target)
-            if fault2:
-                return done(False, fault2, held, frame, target)
-        return done(fault is None, fault or ("lifted and put back" if kind == "LIFT" else "in the dishwasher"),
-                    held, frame, target)
+    def _finger_q(self) -> np.ndarray:
+        return self._arm_q()[6:]
+
+    def _hand_reading(self) -> dict:
+        """What the hand senses now: finger joint positions (rad); holding = not every finger
+        has run past FINGER_EMPTY (a finger closing on nothing goes to its stop)."""
+        from scene.motion import FINGER_EMPTY
+        f = self._finger_q()
+        return {"fingers_rad": [round(float(v), 3) for v in f], "holding": bool(np.any(f < FINGER_EMPTY)),
+                "sim_time": round(self.time, 3)}
+
+    def _render_rgb(self) -> np.ndarray:
+        """The camera's colour image now (uint8 HxWx3): no labels, depth or noise."""
+        cam = self.h.camera
+        cc = cam.GetMyContextFromRoot(self.context)
+        return np.array(cam.color_image_output_port().Eval(cc).data[:, :, :3], dtype=np.uint8)
+
+    def _arm_bodies(self) -> set:
+        bodies = getattr(self, "_arm_body_idx", None)
+        if bodies is None:
+            bodies = self._arm_body_idx = {int(b) for b in self.plant.GetBodyIndices(self.h.arm)}
+        return bodies
+
+    def _arm_contacts(self, exclude: str | None = None) -> list[str]:
+        """Truth (metrics): the scenario objects other than `exclude` the arm touches now."""
+        arm = self._arm_bodies()
+        names = {int(b.index()): n for n, b in self.h.bodies.items()}
+        results = self.plant.get_contact_results_output_port().Eval(self.plant_context)
+        out = set()
+        for k in range(results.num_point_pair_contacts()):
+            info = results.point_pair_contact_info(k)
+            a, b = int(info.bodyA_index()), int(info.bodyB_index())
+            for x, y in ((a, b), (b, a)):
+                if x in arm and y in names and names[y] != exclude:
+                    out.add(names[y])
+        return sorted(out)
+
+    def _left_table(self, before: dict) -> dict:
+        """Truth: objects on the table before that are now on the floor, with where they are."""
+        out = {}
+        now = self._poses()
+        for n, X0 in before.items():
+            if self._location(n, X0) == "table" and self._location(n, now[n]) == "floor":
+                out[n] = {"location": "floor", "position": [round(float(v), 3) for v in now[n][:3, 3]]}
+        return out
+
+    def _still_moving(self) -> dict:
+        """Truth: objects on the table still moving faster than STILL_V (m/s)."""
+        from scene.motion import STILL_V
+        out = {}
+        for n, b in self.h.bodies.items():
+            v = np.linalg.norm(self.plant.EvalBodySpatialVelocityInWorld(self.plant_context, b).translational())
+            if v > STILL_V and self._location(n, self._poses()[n]) == "table":
+                out[n] = round(float(v), 3)
+        return out
 
     # ------------------------------------------------------------------ Meshcat
 

@@ -14,12 +14,27 @@ robot believes:
   the dishwasher. The paper says "on the table"; an object knocked onto the floor is counted
   too (it was not washed, and knocking dirty cups off the table must not pay).
 
-Faults - the action aborted (no IK solution, a collision, a drop, diverging physics), an
-object knocked over or pushed, an object lost from view or appearing - are reported in the
-step's `fault` (one line) and `info["events"]`; the episode goes on from what the camera sees
-(the paper: "the POMDP approach adapted to these unexpected situations because it always
-planned actions based on the belief estimated from current sensor readings"). A failed grasp
-is an outcome the model expects, not a fault.
+Feasibility (contract 1 and 3 of the helpers' contracts; docs/world-model.md): after every
+frame, each object on the table gets a grasp plan (`DrakeWorld.plan_grasp`: the candidates of
+scene/grasping.py checked by IK and against the other objects' perceived point clouds - the
+clouds of the last frame, or the last one seen for a hidden object). An object no candidate
+can grasp carries the reason in the world model's `infeasible`, so its LIFT/WASH are not legal
+actions; it is re-checked every step (washing a neighbour can free it). Asked to act on it
+anyway, the environment does not move the arm: `info["infeasible"]` holds the reason, the
+reward is 0 (nothing was attempted: no failed-grasp penalty, no grasp count), the observation
+is None and the step counts. Otherwise the plan found for the target is the one executed.
+
+Grasp success comes from the hand (finger positions after closing, `info["hand"]`) checked
+against vision (`Tracker.after_action(..., hand=...)`).
+
+Faults - the action aborted (a collision, a drop, diverging physics), an object knocked over
+or pushed, the target neither in the hand nor at its place ("lost"), the hand and vision
+disagreeing, an object lost from view or appearing, an object still moving - are reported in
+the step's `fault` (one line) and `info["events"]`; an object that left the table is named
+with where the simulator has it (`info["left_table"]`). The episode goes on from what the
+camera sees (the paper: "the POMDP approach adapted to these unexpected situations because it
+always planned actions based on the belief estimated from current sensor readings"). A failed
+grasp is an outcome the model expects, not a fault.
 """
 
 from __future__ import annotations
@@ -35,7 +50,7 @@ from planning.world import Rewards
 from sessions.errors import EpisodeError
 
 # Tracker events that are faults of the step (others - "hidden", "washed" - are expected).
-FAULT_EVENTS = ("vanished", "moved", "appeared", "unknown-target")
+FAULT_EVENTS = ("vanished", "moved", "appeared", "unknown-target", "lost", "hand-vision-mismatch")
 TRUTH_MATCH_M = 0.06   # a track and a true object are the same when this close in (x, y)
 
 
@@ -92,10 +107,12 @@ class DrakeEnvironment:
                                rewards=self.rewards, episode_steps=self.steps)
         frame, render_s = _timed(self.sim.render)
         report, perceive_s = _timed(self.tracker.observe, frame)
-        self._world = self.tracker.world_model()
+        self._clouds: dict = {}                 # track id -> its perceived points (last seen)
+        self._plans: dict = {}                  # track id -> GraspPlan | Infeasible (this step)
+        _, feasibility_s = _timed(self._update_feasibility, frame, report)
         self.frame_png, draw_s = _timed(self._annotate, frame, report)
         self.init_timing = {"build_s": build_s, "render_s": render_s, "perceive_s": perceive_s,
-                            "draw_s": draw_s}
+                            "feasibility_s": feasibility_s, "draw_s": draw_s}
         self.init_warnings = list(report.warnings)
         self.step_count = 0
         self.done = False
@@ -105,9 +122,17 @@ class DrakeEnvironment:
     def world_model(self):
         return self._world
 
-    def execute(self, action: Action) -> StepResult:
+    def execute(self, action: Action, progress=None) -> StepResult:
+        """Execute `action` (see the module docstring); `progress(scene.world.Progress)` is
+        called while the arm moves (contract 2)."""
         if self.done:
             raise EpisodeError("the episode is over: no more steps")
+        if action.kind != "FINISH":
+            if action.target not in self._world.ids:
+                raise EpisodeError(f"{action}: no tracked object {action.target!r}")
+            reason = self._world.object(action.target).infeasible
+            if reason is not None:
+                return self._refuse(action, reason)
         truth_before = {o.name: o for o in self.sim.ground_truth()}
         lifted: list = []
 
@@ -117,16 +142,15 @@ class DrakeEnvironment:
         if action.kind == "FINISH":
             outcome = self.sim.execute("FINISH")
         else:
-            if action.target not in self._world.ids:
-                raise EpisodeError(f"{action}: no tracked object {action.target!r}")
             centroid = np.asarray(self._world.object(action.target).centroid, dtype=float)
-            outcome = self.sim.execute(action.kind, centroid,
-                                       observe=observe if action.kind == "LIFT" else None)
+            outcome = self.sim.execute(action.kind, centroid, observe=observe if action.kind == "LIFT" else None,
+                                       plan=self._plans.get(action.target), progress=progress)
         frame, render_s = _timed(self.sim.render)
+        hand = outcome.hand if (action.kind != "FINISH" and not outcome.infeasible) else None
         step_report, perceive_s = _timed(self.tracker.after_action, action, frame,
-                                         lifted[0] if lifted else None)
-        self._world = self.tracker.world_model()
+                                         lifted[0] if lifted else None, hand)
         after_report = step_report.reports[-1] if step_report.reports else None
+        _, feasibility_s = _timed(self._update_feasibility, frame, after_report)
         self.frame_png, draw_s = _timed(self._annotate, frame, after_report)
         lifted_png = None
         if lifted and action.kind == "LIFT" and step_report.reports:  # reports[0]: the lifted frame
@@ -145,7 +169,10 @@ class DrakeEnvironment:
         fault = self._fault(outcome, events)
         info = {
             "outcome": {"ok": bool(outcome.ok), "reason": outcome.reason, "held": bool(outcome.held),
-                        "hand_target": outcome.target, "sim_s": float(outcome.sim_s)},
+                        "hand_target": outcome.target, "sim_s": float(outcome.sim_s),
+                        "collided": list(outcome.collided)},
+            "grasp": outcome.grasp,
+            "hand": outcome.hand,
             "events": events,
             "observed": list(step_report.observed),
             "washed": washed,
@@ -155,8 +182,13 @@ class DrakeEnvironment:
             "frame_png": self.frame_png,
             "lifted_png": lifted_png,
             "timing": {"sim_wall_s": float(outcome.wall_s), "sim_s": float(outcome.sim_s),
-                       "render_s": render_s, "perceive_s": perceive_s, "draw_s": draw_s},
+                       "render_s": render_s, "perceive_s": perceive_s, "draw_s": draw_s,
+                       "feasibility_s": feasibility_s},
         }
+        if outcome.left_table:
+            info["left_table"] = outcome.left_table
+        if outcome.infeasible:          # found infeasible only now (e.g. no carry IK): not attempted
+            info["infeasible"] = outcome.reason
         if fault:
             info["fault"] = fault
         return StepResult(self._padded(step_report.observation), reward, step_report.grasp,
@@ -218,13 +250,57 @@ class DrakeEnvironment:
     @staticmethod
     def _fault(outcome, events: list[dict]) -> str | None:
         parts = []
-        if not outcome.ok and not outcome.reason.startswith("grasp failed"):
+        if not outcome.ok and not outcome.reason.startswith("grasp failed") and not getattr(outcome, "infeasible", False):
             parts.append(outcome.reason)
         for e in events:
             if e.get("event") in FAULT_EVENTS:
                 extra = f" {e['distance_m'] * 100:.0f} cm" if "distance_m" in e else ""
+                if e.get("detail"):
+                    extra += f": {e['detail']}"
+                if e.get("event") in ("vanished", "lost") and e.get("last_position"):
+                    extra += f" (last seen at {e['last_position'][:2]})"
                 parts.append(f"{e['id']} {e['event']}{extra}")
+        for name, where in sorted((getattr(outcome, "left_table", None) or {}).items()):
+            parts.append(f"{name} left the table: on the {where['location']} at {where['position']} (simulator)")
         return "; ".join(parts) if parts else None
+
+    # ---- feasibility -----------------------------------------------------------------
+    def _update_feasibility(self, frame, report) -> None:
+        """The world model from the tracker, with each table object's grasp checked (module
+        docstring): the plans are kept for execution, the infeasible reasons go into the model."""
+        from dataclasses import replace as dc_replace
+
+        from scene.grasping import Infeasible, object_clouds
+
+        if report is not None and report.perception.usable and report.lifted is None:
+            self._clouds.update(object_clouds(frame, report.perception, report.ids))
+        world = self.tracker.world_model()
+        on_table = [o.id for o in world.objects if o.on_table]
+        self._clouds = {k: v for k, v in self._clouds.items() if k in on_table}
+        self._plans = {}
+        objects = []
+        for o in world.objects:
+            if o.on_table:
+                plan = self.sim.plan_grasp(np.asarray(o.centroid, float), self._clouds, exclude=o.id)
+                self._plans[o.id] = plan
+                if isinstance(plan, Infeasible):
+                    o = dc_replace(o, infeasible=plan.reason)
+            objects.append(o)
+        self._world = world.with_objects(objects)
+
+    def _refuse(self, action: Action, reason: str) -> StepResult:
+        """An action known infeasible: not executed (contract 3)."""
+        self.step_count += 1
+        self.done = self.step_count >= self.steps
+        reward = self._terminal(self.sim.ground_truth()) if self.done else 0.0
+        self.total_reward += reward
+        self.tracker.step += 1
+        self._world = self._world.with_objects(self._world.objects, step=min(self.tracker.step, self.steps))
+        info = {"infeasible": reason, "events": [], "observed": [], "washed": [], "perception": [],
+                "truth": [o.to_json() for o in self.sim.ground_truth()], "tracked": self.track_truth(),
+                "frame_png": self.frame_png, "lifted_png": None,
+                "timing": {"sim_wall_s": 0.0, "sim_s": 0.0, "render_s": 0.0, "perceive_s": 0.0, "draw_s": 0.0}}
+        return StepResult(None, reward, None, self.done, info)
 
     def track_truth(self, truth: list | None = None) -> dict:
         """Which true object each tracked object is (nearest in the table plane), for reports."""

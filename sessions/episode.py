@@ -103,12 +103,13 @@ class Episode:
         self.decision = decision
         return decision
 
-    def step(self, action: Action | None = None, *, chooser: str = "planner") -> StepRecord:
+    def step(self, action: Action | None = None, *, chooser: str = "planner", progress=None) -> StepRecord:
         """Execute `action` (None: the pending decision, planning first if there is none).
 
         `chooser` says who chose: "planner", "operator-approve", "operator-override" or
         "operator" (the operator chose with no proposal asked for). The pending decision,
         if any, is recorded with the step (so an override shows what it overrode).
+        `progress` goes to `env.execute` (motion progress, contract 2; the Drake env calls it).
         """
         if self.done:
             raise EpisodeError("the episode is over: no more steps")
@@ -120,13 +121,15 @@ class Episode:
             action = self.decision.action
         legal = self.legal_actions()
         if action not in legal:
-            raise EpisodeError(f"{action} is not legal now (legal: {', '.join(map(str, legal))})")
+            known = action.target in self.world.ids and self.world.object(action.target).infeasible
+            why = f": known infeasible ({known})" if known else ""
+            raise EpisodeError(f"{action} is not legal now{why} (legal: {', '.join(map(str, legal))})")
 
         index = len(self.records)
         decision = self.decision
         world_before = self.world.to_json()
         t0 = time.perf_counter()
-        result = self.env.execute(action)
+        result = self.env.execute(action, progress=progress) if progress is not None else self.env.execute(action)
         world_after = self.env.world_model()
         act_s = time.perf_counter() - t0
 

@@ -10,7 +10,8 @@ from console.cli import main
 def test_scenes_lists_every_builtin(capsys):
     assert main(["scenes"]) == 0
     lines = capsys.readouterr().out.strip().splitlines()
-    assert len(lines) == 19
+    from scene.scenario import builtin_names
+    assert len(lines) == len(builtin_names()) >= 22
     assert any(line.startswith("isolated-cup ") for line in lines)
     assert main(["scenes", "--json"]) == 0
     data = json.loads(capsys.readouterr().out)

@@ -6,7 +6,8 @@ from planning.errors import InputError
 from scene.scenario import ScenarioError, builtin_names, builtin_scenarios, load_scenario, parse_scenario
 
 EXPECTED = {"isolated-cup", "two-dirty-unoccluded", "dirty-behind-clean", "straws", "fallen-cup",
-            *(f"robot-{i}" for i in range(1, 5)), *(f"sim-{i}" for i in range(1, 11))}
+            *(f"robot-{i}" for i in range(1, 5)), *(f"sim-{i}" for i in range(1, 11)),
+            "boxed-in", "clutter-10", "corner-cups"}      # issue 11's cluttered scenes
 
 
 def test_builtins_are_the_issue_list():

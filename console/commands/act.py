@@ -68,7 +68,8 @@ def run(args) -> int:
         if target is not None:
             # Until perception is wired in here: the centroid of the object's visible points
             # from the label and depth images (what perception's centroid approximates).
-            point = world.object_centroid(target)
+            frame = world.render()
+            point = world.object_centroid(target, frame)
             if point is not None and args.noise_mm > 0:
                 d = rng.normal(size=3)
                 point = point + d / np.linalg.norm(d) * args.noise_mm / 1000
@@ -76,14 +77,20 @@ def run(args) -> int:
             steps.append({"action": f"{kind}:{target}", "ok": False, "reason": f"{target} is not in view",
                           "held": False, "sim_s": 0.0, "wall_s": 0.0, "target_point": None})
             continue
-        out = world.execute(kind, point)
+        # the other objects' visible points (label + depth, the same stand-in) are the obstacles
+        # the grasp candidates are checked against
+        obstacles = {n: c for n in world.label_to_object.values() if n != target
+                     for c in [world.object_points(n, frame)] if c is not None} if target is not None else None
+        out = world.execute(kind, point, obstacles=obstacles)
         steps.append({"action": kind if target is None else f"{kind}:{target}", "ok": out.ok,
                       "reason": out.reason, "held": out.held, "sim_s": round(out.sim_s, 3),
-                      "wall_s": round(out.wall_s, 3),
+                      "wall_s": round(out.wall_s, 3), "infeasible": out.infeasible, "grasp": out.grasp,
+                      "hand": out.hand,
                       "target_point": None if point is None else [round(float(v), 4) for v in point]})
         if not args.json:
             s = steps[-1]
-            print(f"{s['action']:<16} {'ok    ' if s['ok'] else 'FAILED'} {s['reason']}  "
+            grasp = f" [{s['grasp']['candidate']}]" if s["grasp"] and "candidate" in s["grasp"] else ""
+            print(f"{s['action']:<16} {'ok    ' if s['ok'] else 'FAILED'} {s['reason']}{grasp}  "
                   f"({s['sim_s']:.1f} s simulated, {s['wall_s']:.2f} s wall)")
     objects = [t.to_json() for t in world.ground_truth()]
     if meshcat is not None:

@@ -9,12 +9,13 @@ from __future__ import annotations
 import importlib
 import json
 
-HELP = "measure speed: planner step times, simulation realtime factor, perception frame time"
+HELP = "measure speed and success: planner step times, simulation realtime factor, perception frame time, grasp success"
 
 TARGETS = {
     "planner": "planning.bench",
     "sim": "scene.bench",
     "perception": "scene.perception.bench",
+    "grasps": "scene.grasp_bench",
 }
 
 
@@ -27,6 +28,19 @@ def add_arguments(parser) -> None:
                         help="planner: object counts of the sweep (default 8,16,32; --quick 8,16)")
     parser.add_argument("--horizons", metavar="T,T,...",
                         help="planner: horizons of the sweep (default 2,3,4,5; --quick 2)")
+    parser.add_argument("--trials", type=_positive, metavar="N",
+                        help="grasps: seeded trials per case (default 20; --quick 4)")
+
+
+def _positive(text: str) -> int:
+    import argparse
+    try:
+        n = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a whole number >= 1, got {text!r}") from None
+    if n < 1:
+        raise argparse.ArgumentTypeError(f"expected a whole number >= 1, got {text!r}")
+    return n
 
 
 def run(args) -> int:

@@ -17,10 +17,16 @@ the grasp failed"):
 - A tracked object that is not seen is *hidden* when something nearer the camera covers the
   pixel of its last centroid (it stays, fully occluded by the object covering it: TOU = TOT);
   otherwise it *vanished* (off the table, e.g. on the floor) and leaves the world model.
-- A LIFT's grasp succeeded when, in the frame taken while the hand holds the object up, the
-  target is no longer at its place; a WASH's when, after the action, it is no longer at its
-  place (it is then in the dishwasher). No lifted frame (the arm never lifted), or a frame
-  perception cannot use, counts as a failure: success is never assumed without seeing it.
+- Grasp success, when the hand's reading is given (`after_action(..., hand=...)`, what the
+  Jaco's fingers sensed: scene/motion.py): the hand held the object through the lift (and a
+  WASH's carry) AND vision no longer finds the target at its place (LIFT: in the frame taken
+  while it is held up; WASH: after the action, when it is then in the dishwasher). The hand
+  holding but the target still at its place is a failure and a "hand-vision-mismatch" event;
+  an empty hand with the target gone from its place is a failure and a "lost" event (knocked
+  over, off the table or out of view), with where vision last saw it. A hand holding with a
+  frame perception cannot use trusts the hand. Without a hand reading (vision only): success
+  when the target is no longer at its place; no lifted frame, or a frame perception cannot
+  use, counts as a failure: success is never assumed without seeing it.
 - A frame perception cannot use at all (no depth, no table, malformed) changes nothing: the
   tracks stay as they were and a "frame-unusable" event is reported.
 - A vanished object is removed from the other objects' occluders together with the
@@ -196,7 +202,8 @@ class Tracker:
                 events.append({"event": "hidden", "id": t.id})
             else:
                 self.gone[t.id] = self.tracks.pop(t.id)
-                events.append({"event": "vanished", "id": t.id, "forgotten_settings": self._forget(t.id)})
+                events.append({"event": "vanished", "id": t.id, "forgotten_settings": self._forget(t.id),
+                               "last_position": [round(float(c), 3) for c in t.position]})
         if lifted is None:
             self._measure_occlusion(perception, ids, frame)
         self._remember(perception, ids, lifted)
@@ -314,14 +321,16 @@ class Tracker:
 
     # ------------------------------------------------------------------ actions
 
-    def after_action(self, action, frame=None, lifted_frame=None) -> StepReport:
+    def after_action(self, action, frame=None, lifted_frame=None, hand: dict | None = None) -> StepReport:
         """Book-keep one executed action and return what the robot observed.
 
         `action` is a planning Action (or text like 'LIFT:obj1'); `lifted_frame` the frame taken
         while a LIFT held the object up (None if it never was); `frame` the frame after the
-        action (None: none taken). The grasp succeeded when the target is not found at its place
-        (LIFT: in the lifted frame; WASH: after the action). The observation's symbols are those
-        of `planning.model.observed_objects` (the k nearest objects the target occludes), read
+        action (None: none taken); `hand` what the hand sensed (`ActionOutcome.hand`: its
+        "holding" verdict) or None. The grasp succeeded when the hand held it (if known) and
+        the target is not found at its place (LIFT: in the lifted frame; WASH: after the
+        action); see the module docstring. The observation's symbols are those of
+        `planning.model.observed_objects` (the k nearest objects the target occludes), read
         from the memory of the setting they were seen in.
         """
         from planning.actions import Action, Observation
@@ -348,22 +357,44 @@ class Tracker:
         extra: list[dict] = []
         grasp = False
         lifted = None
+        holding = None if hand is None else bool(hand.get("holding"))
+        last = [round(float(c), 3) for c in self.tracks[tid].position]
+        found = None                                   # vision: the target still at its place
         if action.kind == "LIFT":
             if lifted_frame is not None:
                 rep = self.observe(lifted_frame, held=tid)
                 reports.append(rep)
-                grasp = rep.target_found is False      # unusable frame (None): not a success
+                found = rep.target_found
                 lifted = rep.lifted
             if frame is not None:
-                reports.append(self.observe(frame))
+                rep = self.observe(frame)
+                reports.append(rep)
+                if lifted_frame is None:
+                    found = self._at_place(tid, last)
         else:
             if frame is not None:
-                rep = self.observe(frame, washed=tid)
+                # an empty hand cannot have put it in the dishwasher: then vision alone says
+                # whether it is still at its place (hidden, vanished or found)
+                rep = self.observe(frame, washed=None if holding is False else tid)
                 reports.append(rep)
-                grasp = rep.target_found is False
+                found = rep.target_found if holding is not False else self._at_place(tid, last)
+        if holding is None:
+            grasp = found is False                 # vision only; an unusable frame is no success
+        elif holding:
+            grasp = found is not True              # the hand holds it and vision does not see it there
+            if found:
+                extra.append({"event": "hand-vision-mismatch", "id": tid, "step": self.step,
+                              "detail": "the hand held something but the target is still at its place"})
+        else:
+            grasp = False
+            if found is False:
+                t = self.tracks.get(tid)
+                where = "not seen" if t is None or t.last_index is None else "seen elsewhere"
+                extra.append({"event": "lost", "id": tid, "step": self.step, "last_position": last,
+                              "detail": f"neither in the hand nor at its place ({where})"})
         if not grasp:
             extra.append({"event": "grasp-failed", "id": tid, "step": self.step})
-            self.events.extend(extra)
+        self.events.extend(extra)
         t = self.tracks.get(tid) or self.gone.get(tid)
         if t is not None:
             if grasp:
@@ -374,6 +405,12 @@ class Tracker:
         self.step += 1
         evs = [e for r in reports for e in r.events] + extra
         return StepReport(str(action), grasp, Observation(grasp, symbols), observed, evs, reports)
+
+    def _at_place(self, tid: str, last) -> bool:
+        """Was the track detected in the last frame within match_distance of `last`?"""
+        t = self.tracks.get(tid)
+        return bool(t is not None and t.location == "table" and t.last_index is not None
+                    and np.linalg.norm(_xy(t.position) - _xy(last)) < self.match_distance)
 
     def _symbol(self, oid: str, lifted: str | None) -> str:
         """The observed symbol of an object: what is remembered for its setting during the

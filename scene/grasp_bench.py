@@ -1,0 +1,172 @@
+"""`dishbot bench grasps [--trials N] [--json]`: WASH success of the whole grasp pipeline.
+
+Per case, over N seeded trials (default 20): build the world, render one RGB-D frame, perceive
+it (the real perception), take the perceived object nearest the case's target as the target
+(its centroid is the target point), the other perceived objects' point clouds as obstacles,
+choose a grasp (scene/grasping.py) and execute the WASH (scene/motion.py). A trial succeeds
+when the simulator has the target in the dishwasher at the end. Failures are grouped by reason
+(numbers replaced by N); "infeasible: ..." means the pre-check refused the grasp (the arm did
+not move).
+
+`knowable_infeasible_attempts` counts grasp attempts the arm started although the pre-check
+could have known they would fail: an attempt whose IK failed after the start (cannot happen:
+every waypoint is solved first) or in which the arm touched a non-target object during the
+approach or the descent (simulator contacts), or that pushed or knocked over a neighbour
+before the fingers closed (target 0). Failures from the target's own shape, friction or mass
+(straws, slips, drops) are physical: the check cannot know them.
+
+Cases:
+- isolated cup: one cup, the first 8 trials at the corners and edge midpoints of the placement
+  box (where the loader accepts it: the reach map), the others uniformly inside it;
+- tight row: four cups in a row across the view with 4 mm gaps at the rims, an inner one the target;
+- behind a tall toy: a cup right behind (farther from the camera than) a toy tower, 6 mm gap;
+- lying cup: a cup on its side at a random yaw;
+- cup with straws;
+- low friction: a cup with friction 0.15.
+Each trial's positions are jittered by the trial's seed (1 cm, and 15 degrees of yaw).
+"""
+
+from __future__ import annotations
+
+import re
+import sys
+import time
+
+import numpy as np
+
+CASES = ("isolated cup", "tight row", "behind a tall toy", "lying cup", "cup with straws", "low friction")
+ROW_GAP = 0.0041          # between the cups' rims (m): 4 mm (the loader needs >= 4)
+TOY_GAP = 0.006
+
+
+def _edge_points():
+    from scene.scenario import WORKSPACE_X, WORKSPACE_Y
+    (x0, x1), (y0, y1) = WORKSPACE_X, WORKSPACE_Y
+    xm, ym = (x0 + x1) / 2, (y0 + y1) / 2
+    return [(x0, y0), (x0, y1), (x1, y0), (x1, y1), (x0, ym), (x1, ym), (xm, y0), (xm, y1)]
+
+
+def case_scenario(case: str, trial: int, rng: np.random.Generator):
+    """(scenario YAML objects text, target object name) of one trial of a case."""
+    from scene.scenario import CUP_RADIUS, TOY_RADIUS, WORKSPACE_X, WORKSPACE_Y
+
+    jx, jy = rng.uniform(-0.01, 0.01, 2)
+    yaw = rng.uniform(-15, 15)
+    if case == "isolated cup":
+        edges = _edge_points()
+        if trial < len(edges):
+            x, y = edges[trial]
+        else:
+            x, y = rng.uniform(*WORKSPACE_X), rng.uniform(*WORKSPACE_Y)
+        return [f"{{name: cup1, kind: cup, x: {x:.4f}, y: {y:.4f}, yaw_deg: {yaw:.1f}, dirty: true}}"], "cup1"
+    if case == "tight row":
+        pitch = 2 * CUP_RADIUS + ROW_GAP
+        x, y0 = 0.52 + jx, -1.5 * pitch + jy
+        objs = [f"{{name: cup{i + 1}, kind: cup, x: {x:.4f}, y: {y0 + i * pitch:.4f}, yaw_deg: {yaw:.1f}}}"
+                for i in range(4)]
+        return objs, "cup2" if trial % 2 == 0 else "cup3"
+    if case == "behind a tall toy":
+        x, y = 0.50 + jx, jy
+        d = CUP_RADIUS + TOY_RADIUS["tower"] + TOY_GAP
+        return [f"{{name: cup1, kind: cup, x: {x:.4f}, y: {y:.4f}, yaw_deg: {yaw:.1f}, dirty: true}}",
+                f"{{name: tower, kind: toy, shape: tower, x: {x + d:.4f}, y: {y:.4f}}}"], "cup1"
+    if case == "lying cup":
+        return [f"{{name: cup1, kind: cup, x: {0.48 + jx:.4f}, y: {jy:.4f}, dirty: true, lying: true, "
+                f"yaw_deg: {rng.uniform(0, 180):.1f}}}"], "cup1"
+    if case == "cup with straws":
+        return [f"{{name: cup1, kind: cup, x: {0.52 + jx:.4f}, y: {jy:.4f}, yaw_deg: {yaw:.1f}, dirty: true, "
+                f"straws: true}}"], "cup1"
+    if case == "low friction":
+        return [f"{{name: cup1, kind: cup, x: {0.52 + jx:.4f}, y: {jy:.4f}, yaw_deg: {yaw:.1f}, dirty: true, "
+                f"friction: 0.15}}"], "cup1"
+    raise ValueError(case)
+
+
+def perceived_target(world, frame, target: str):
+    """(target point, obstacles) from perception: the perceived object nearest the true
+    target's footprint centre is the target; every other perceived object is an obstacle."""
+    from scene.grasping import object_clouds
+    from scene.perception import PerceptionParams, perceive
+    from scene.scenario import footprint_centre
+
+    p = perceive(frame, PerceptionParams())
+    if not p.objects:
+        return None, {}
+    truth = np.array(footprint_centre(world.scenario.object(target)))
+    i = int(np.argmin([np.linalg.norm(o.centroid[:2] - truth) for o in p.objects]))
+    ids = [f"p{k}" for k in range(len(p.objects))]
+    clouds = object_clouds(frame, p, ids)
+    return p.objects[i].centroid, {k: v for k, v in clouds.items() if k != ids[i]}
+
+
+def _knowable(out, target: str) -> bool:
+    """Did an attempt fail in a way the pre-check could have known (module docstring)?"""
+    m = re.search(r"collision while descending: (?:pushed|knocked over) (\S+)", out.reason)
+    return bool(out.collided or "no IK solution" in out.reason or (m and m.group(1) != target))
+
+
+def _reason(text: str) -> str:
+    return re.sub(r"(?<![A-Za-z_])-?\d+(\.\d+)?", "N", text)
+
+
+def run_case(case: str, trials: int, seed: int = 0, log=None) -> dict:
+    from scene.scenario import parse_scenario
+    from scene.world import DrakeWorld
+
+    rng = np.random.default_rng(np.random.SeedSequence([seed, CASES.index(case)]))
+    ok, failures, knowable, infeasible = 0, {}, 0, 0
+    tilts: dict[str, int] = {}
+    t0 = time.perf_counter()
+    for trial in range(trials):
+        objs, target = case_scenario(case, trial, rng)
+        text = "name: bench\nobjects:\n" + "".join(f"  - {o}\n" for o in objs)
+        sc = parse_scenario(text, f"bench case {case!r} trial {trial}")
+        w = DrakeWorld(sc, seed=seed + trial)
+        frame = w.render()
+        point, obstacles = perceived_target(w, frame, target)
+        if point is None:
+            failures["nothing perceived"] = failures.get("nothing perceived", 0) + 1
+            continue
+        out = w.execute("WASH", point, obstacles=obstacles)
+        truth = {t.name: t for t in w.ground_truth()}
+        success = truth[target].location == "dishwasher"
+        ok += success
+        if out.infeasible:
+            infeasible += 1
+        elif out.grasp:
+            key = f"tilt {out.grasp['tilt_deg']:.0f}"
+            tilts[key] = tilts.get(key, 0) + 1
+        if not success:
+            reason = _reason(("infeasible: " if out.infeasible else "") + out.reason)
+            failures[reason] = failures.get(reason, 0) + 1
+        if not out.infeasible and _knowable(out, target):
+            knowable += 1
+        if log is not None:
+            log(f"{case} {trial + 1}/{trials}: {'ok' if success else out.reason}"
+                f"{' (collided: ' + ', '.join(out.collided) + ')' if out.collided else ''}")
+    return {"name": case, "trials": trials, "success_rate": round(ok / trials, 3) if trials else 0.0,
+            "failures": dict(sorted(failures.items(), key=lambda kv: -kv[1])),
+            "infeasible": infeasible, "grasps_by_tilt": tilts, "knowable_infeasible_attempts": knowable,
+            "wall_s": round(time.perf_counter() - t0, 1)}
+
+
+def run_bench(args) -> dict:
+    import os
+
+    trials = int(getattr(args, "trials", None) or (4 if getattr(args, "quick", False) else 20))
+    seed = int(getattr(args, "seed", 0))
+    verbose = sys.stderr.isatty()
+    log = (lambda s: print(s, file=sys.stderr)) if verbose else None
+    cases = [run_case(c, trials, seed, log) for c in CASES]
+    return {"cases": cases, "knowable_infeasible_attempts": sum(c["knowable_infeasible_attempts"] for c in cases),
+            "trials": trials, "seed": seed, "load_average": round(os.getloadavg()[0], 2)}
+
+
+def format_bench(result: dict) -> str:
+    lines = [f"WASH success over {result['trials']} seeded trials per case (perception -> grasp choice -> physics):"]
+    for c in result["cases"]:
+        fails = "; ".join(f"{k} x{v}" for k, v in c["failures"].items()) or "-"
+        lines.append(f"  {c['name']:<18} {c['success_rate']:.2f}  ({c['wall_s']:.0f} s)  failures: {fails}")
+    lines.append(f"knowable infeasible attempts (arm started, pre-check could have known): "
+                 f"{result['knowable_infeasible_attempts']}")
+    return "\n".join(lines)

@@ -1,0 +1,471 @@
+"""Grasp candidates, checked before the arm moves (docs/drake-world.md, "How a grasp is chosen").
+
+A grasp of an object is the hand closing around the target point (the centroid of the
+object's perceived points, the paper's grasp) with the hand in one of a family of
+orientations (`CANDIDATES`):
+- **tilt**: the hand's axis leans 0, 15 or 30 degrees from vertical, radially away from the
+  arm's base (a tilted hand reaches about 11 cm further: the wrist stays nearer the base);
+- **turn**: the hand is rotated about its own axis in 30-degree steps (12 turns) from the
+  reference turn, where the thumb faces the camera (the fingers' pair then closes from
+  behind, along the line the centroid's camera-side bias lies on).
+Every grasp has the same waypoints (`GraspPlan.q`): pre-grasp (14 cm back along the hand's
+axis), half-way, grasp, lifted (20 cm straight up), put-back (5 mm above the grasp), and for a
+WASH the carry via-point, over the dishwasher and the release.
+
+Checking a candidate (`GraspPlanner.plan`), with only what the robot knows - the target point
+and the point clouds of the other objects as perceived (never the simulator's poses):
+1. **Inverse kinematics** for every waypoint (`scene.controllers.ArmKinematics`, Drake's
+   `InverseKinematics`). A turn about the hand's axis is joint j6 alone (its axis is the hand
+   axis, through the grasp point), so one IK chain per tilt serves all 12 turns; each turned
+   configuration is verified by forward kinematics.
+2. **Clearance**: an arm-only planning `MultibodyPlant` + `SceneGraph` holds the arm, the
+   table top and, as anchored `Convex` geometry, each other perceived object: the convex hull
+   of its points and of their drop onto the table (the camera sees an object's top and near
+   side; the body below the seen points is assumed solid). Drake's signed-distance query
+   (`QueryObject.ComputeSignedDistancePairwiseClosestPoints`) gives the distance between every
+   arm/hand/finger geometry and each obstacle along the approach (home to pre-grasp), the
+   descent and the lift, sampled along the joint-space path the controllers follow (fingers
+   open). The candidate's clearance is the smallest such distance.
+3. **Choice**: candidates below `CLEARANCE_MIN` are rejected; among the rest the one with the
+   most clearance wins, clearance above `CLEARANCE_ENOUGH` counting as equal, ties going to
+   the first in the family's order (least tilt, then the smallest turn from the reference).
+   The search stops at the first candidate with `CLEARANCE_ENOUGH` (nothing can beat it).
+When no candidate passes, the grasp is known infeasible before moving: `Infeasible(reason)`,
+"out of reach ..." (no tilt has IK solutions) or "blocked by obj3 ..." (every reachable
+candidate comes too close to a perceived object). Physics still decides what happens to a
+grasp that passes: the check knows nothing of friction, straws or the target's own shape.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+
+TILTS_DEG = (0.0, 15.0, 30.0)
+TURNS_DEG = (0.0, 30.0, -30.0, 60.0, -60.0, 90.0, -90.0, 120.0, -120.0, 150.0, -150.0, 180.0)
+APPROACH = 0.14            # pre-grasp: this far back along the hand's axis from the grasp point
+LIFT_HEIGHT = 0.20         # the lifted pose: this far straight up
+PUT_ABOVE = 0.005          # LIFT puts the object back this far above where it was picked
+CLEARANCE_MIN = 0.005      # m: a candidate needs at least this much from every perceived obstacle
+CLEARANCE_ENOUGH = 0.02    # m: clearance beyond this counts the same (then the family's order decides)
+TABLE_CLEARANCE_MIN = 0.0  # m: the hand must not go into the table top
+PATH_SAMPLES = {"approach": 8, "descend": 6, "lift": 5}   # configurations checked per segment
+TARGET_GRID = 0.002        # m: target points are rounded to this grid (IK chains are cached per point)
+MAX_JOINT_JUMP = 0.6       # rad: a waypoint's IK solution may differ this much per joint from the previous
+CLOUD_POINTS = 400         # points per obstacle hull (a deterministic subsample)
+OBSTACLE_MIN_POINTS = 10   # fewer perceived points: not an obstacle (a speck)
+
+
+@dataclasses.dataclass(frozen=True)
+class Candidate:
+    """One hand orientation of the family: `tilt_deg` from vertical (radially away from the
+    arm's base), `turn_deg` about the hand's axis from the reference (thumb to the camera)."""
+
+    tilt_deg: float
+    turn_deg: float
+
+    def __str__(self) -> str:
+        return f"tilt {self.tilt_deg:.0f} deg, turn {self.turn_deg:+.0f} deg"
+
+
+CANDIDATES = tuple(Candidate(t, r) for t in TILTS_DEG for r in TURNS_DEG)
+
+
+@dataclasses.dataclass
+class GraspPlan:
+    """A checked grasp: the joint waypoints the controllers track, and why it was chosen."""
+
+    candidate: Candidate
+    target: np.ndarray             # the target point (world, m)
+    grasp_point: np.ndarray        # where the closed fingers press (world, m)
+    axis: np.ndarray               # unit hand axis, wrist -> fingers
+    q: dict                        # waypoint name -> 9 joint positions (arm + fingers open)
+    clearance: float               # m, smallest distance to a perceived obstacle (capped)
+    table_clearance: float         # m, smallest distance of the hand to the table top (capped)
+    nearest: str | None            # the obstacle that clearance is to (None: none near)
+    checked: int                   # candidates checked before this one was chosen
+    rejected: dict = dataclasses.field(default_factory=dict)   # reason -> count
+
+    def summary(self) -> dict:
+        return {"candidate": str(self.candidate), "tilt_deg": self.candidate.tilt_deg,
+                "turn_deg": self.candidate.turn_deg, "clearance_m": round(float(self.clearance), 4),
+                "nearest": self.nearest, "checked": self.checked, "rejected": dict(self.rejected)}
+
+
+@dataclasses.dataclass
+class Infeasible:
+    """No candidate passed: the action is known infeasible before moving."""
+
+    reason: str
+    checked: int = 0
+    rejected: dict = dataclasses.field(default_factory=dict)
+
+    def summary(self) -> dict:
+        return {"infeasible": self.reason, "checked": self.checked, "rejected": dict(self.rejected)}
+
+
+# ----------------------------------------------------------------------------- geometry
+
+def hand_axis(target_xy, tilt_deg: float) -> np.ndarray:
+    """Unit vector wrist -> fingers of a hand tilted `tilt_deg` from pointing straight down,
+    leaning radially away from the arm's base (at the world origin)."""
+    psi = math.atan2(float(target_xy[1]), float(target_xy[0]))
+    t = math.radians(tilt_deg)
+    return np.array([math.sin(t) * math.cos(psi), math.sin(t) * math.sin(psi), -math.cos(t)])
+
+
+def hand_rotation(target_xy, camera_xy, tilt_deg: float, turn_deg: float = 0.0) -> np.ndarray:
+    """R_WL6 (3x3) of a candidate: link_6's z axis is minus the hand axis (link_6 points from
+    the fingers to the wrist), its +y (the thumb's side) faces the camera at turn 0, projected
+    square to the axis, then turned `turn_deg` about link_6's z."""
+    z = -hand_axis(target_xy, tilt_deg)
+    to_cam = np.array([camera_xy[0] - target_xy[0], camera_xy[1] - target_xy[1], 0.0])
+    to_cam /= max(np.linalg.norm(to_cam), 1e-9)
+    y = to_cam - (to_cam @ z) * z
+    y /= np.linalg.norm(y)
+    x = np.cross(y, z)
+    R = np.column_stack([x, y, z])
+    c, s = math.cos(math.radians(turn_deg)), math.sin(math.radians(turn_deg))
+    return R @ np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
+def grasp_point(target, camera_xy, centroid_bias: float, min_z: float) -> np.ndarray:
+    """Where the closed fingers should press: the target point moved `centroid_bias` away from
+    the camera in the table plane (a centroid of visible points lies nearer the camera than the
+    object's axis), never lower than `min_z`."""
+    t = np.asarray(target, float)
+    away = t[:2] - np.asarray(camera_xy[:2], float)
+    away /= max(np.linalg.norm(away), 1e-9)
+    return np.array([t[0] + centroid_bias * away[0], t[1] + centroid_bias * away[1], max(t[2], min_z)])
+
+
+def hull_points(points: np.ndarray, n: int = CLOUD_POINTS) -> np.ndarray | None:
+    """The points an obstacle's convex hull is built from: a deterministic subsample of the
+    perceived points, plus their drop onto the table (z = 0). None when too few points."""
+    p = np.asarray(points, float).reshape(-1, 3)
+    p = p[np.all(np.isfinite(p), axis=1)]
+    if len(p) < OBSTACLE_MIN_POINTS:
+        return None
+    if len(p) > n:
+        p = p[np.linspace(0, len(p) - 1, n).astype(int)]
+    drop = p.copy()
+    drop[:, 2] = 0.0
+    pts = np.vstack([p, drop])
+    try:      # only the hull's vertices (Drake would compute the same hull, much slower on many points)
+        from scipy.spatial import ConvexHull
+        pts = pts[ConvexHull(pts).vertices]
+    except Exception:  # noqa: BLE001 - degenerate (flat) clouds: Drake decides below
+        pass
+    return pts
+
+
+def object_clouds(frame, perception, ids, stride: int = 2) -> dict:
+    """World points of each perceived object (`ids[i]` names `perception.objects[i]`; None
+    ids are skipped), from the frame's depth and the object's mask, every `stride`-th pixel."""
+    from scene.perception.cloud import world_rays
+
+    depth = np.asarray(frame.depth, float)
+    rx, ry, rz = world_rays(depth.shape, np.asarray(frame.K, float), np.asarray(frame.X_WC, float))
+    t = np.asarray(frame.X_WC, float)[:3, 3]
+    out = {}
+    for obj, tid in zip(perception.objects, ids):
+        if tid is None:
+            continue
+        m = np.zeros_like(obj.mask)
+        m[::stride, ::stride] = obj.mask[::stride, ::stride]
+        m &= np.isfinite(depth)
+        d = depth[m]
+        out[tid] = np.stack([t[0] + d * rx[m], t[1] + d * ry[m], t[2] + d * rz[m]], axis=1)
+    return out
+
+
+# ----------------------------------------------------------------------------- the planning scene
+
+class PlanningScene:
+    """An arm-only MultibodyPlant + SceneGraph for clearance queries: the Jaco, the table top,
+    and the perceived obstacles as anchored Convex geometry registered in the context (they
+    change every step; the model does not). Never the simulation's plant or context."""
+
+    def __init__(self):
+        from pydrake.geometry import (Box, CollisionFilterDeclaration, GeometrySet, ProximityProperties)
+        from pydrake.math import RigidTransform
+        from pydrake.multibody.parsing import Parser
+        from pydrake.multibody.plant import AddMultibodyPlantSceneGraph
+        from pydrake.systems.framework import DiagramBuilder
+
+        from scene.controllers import arm_position_indices
+        from scene.diagram import MODELS, PACKAGE
+
+        builder = DiagramBuilder()
+        plant, sg = AddMultibodyPlantSceneGraph(builder, 0.0)
+        parser = Parser(plant)
+        parser.package_map().AddPackageXml(str(MODELS / "package.xml"))
+        (arm,) = parser.AddModels(url=f"package://{PACKAGE}/jaco/j2n6s300.urdf")
+        plant.WeldFrames(plant.world_frame(), plant.GetFrameByName("base", arm), RigidTransform())
+        self._table_id = plant.RegisterCollisionGeometry(
+            plant.world_body(), RigidTransform([0.45, 0.0, -0.05]), Box(1.4, 1.6, 0.1), "table",
+            ProximityProperties())
+        plant.Finalize()
+        arm_ids = [g for b in plant.GetBodyIndices(arm) for g in plant.GetCollisionGeometriesForBody(plant.get_body(b))]
+        low = [g for n in ("base", "link_1", "link_2")
+               for g in plant.GetCollisionGeometriesForBody(plant.GetBodyByName(n, arm))]
+        cfm = sg.collision_filter_manager()
+        cfm.Apply(CollisionFilterDeclaration().ExcludeWithin(GeometrySet(arm_ids)))
+        cfm.Apply(CollisionFilterDeclaration().ExcludeBetween(GeometrySet(low), GeometrySet([self._table_id])))
+        self._source = sg.RegisterSource("perceived_obstacles")
+        self.diagram = builder.Build()
+        self.plant, self.scene_graph, self.arm = plant, sg, arm
+        self.context = self.diagram.CreateDefaultContext()
+        self.plant_context = plant.GetMyMutableContextFromRoot(self.context)
+        self.sg_context = sg.GetMyMutableContextFromRoot(self.context)
+        self.idx = arm_position_indices(plant, arm)
+        self._obstacles: dict = {}        # GeometryId -> name
+        self._key = None
+        self._ProximityProperties = ProximityProperties
+
+    def set_obstacles(self, obstacles: dict) -> None:
+        """Replace the obstacles: name -> (N, 3) perceived points (world)."""
+        from pydrake.geometry import Convex, GeometryInstance
+        from pydrake.math import RigidTransform
+
+        raw = {n: np.ascontiguousarray(obstacles[n], dtype=float) for n in sorted(obstacles)}
+        key = tuple((n, p.shape, hash(p.tobytes())) for n, p in raw.items())
+        if key == self._key:
+            return
+        prepared = {}
+        for name, pts in raw.items():
+            hp = hull_points(pts)
+            if hp is not None:
+                prepared[name] = hp
+        for gid in list(self._obstacles):
+            self.scene_graph.RemoveGeometry(self.sg_context, self._source, gid)
+        self._obstacles = {}
+        for name, hp in prepared.items():
+            try:
+                shape = Convex(np.ascontiguousarray(hp.T), f"perceived {name}")
+                gi = GeometryInstance(RigidTransform(), shape, f"perceived_{name}")
+                gi.set_proximity_properties(self._ProximityProperties())
+                gid = self.scene_graph.RegisterGeometry(self.sg_context, self._source,
+                                                        self.scene_graph.world_frame_id(), gi)
+            except RuntimeError:       # degenerate hull (flat or collinear points): not a solid
+                continue
+            self._obstacles[gid] = name
+        self._key = key
+
+    @property
+    def obstacle_names(self) -> list[str]:
+        return sorted(self._obstacles.values())
+
+    def clearance(self, q9: np.ndarray, cap: float, exclude=()) -> tuple[float, float, str | None]:
+        """(distance to the nearest obstacle, distance to the table, that obstacle's name) of
+        the arm at joint positions `q9` (actuator order), ignoring the obstacles named in
+        `exclude`; distances are capped at `cap`."""
+        q = self.plant.GetPositions(self.plant_context)
+        q[self.idx] = q9
+        self.plant.SetPositions(self.plant_context, q)
+        qo = self.scene_graph.get_query_output_port().Eval(self.sg_context)
+        d_obs, d_tab, near = cap, cap, None
+        for r in qo.ComputeSignedDistancePairwiseClosestPoints(cap):
+            for gid in (r.id_A, r.id_B):
+                if gid in self._obstacles:
+                    if r.distance < d_obs and self._obstacles[gid] not in exclude:
+                        d_obs, near = r.distance, self._obstacles[gid]
+                elif gid == self._table_id and r.distance < d_tab:
+                    d_tab = r.distance
+        return float(d_obs), float(d_tab), near
+
+
+# ----------------------------------------------------------------------------- the planner
+
+class GraspPlanner:
+    """Chooses a grasp for a target point among `CANDIDATES` (module docstring). One per
+    DrakeWorld; IK chains are cached per (target, tilt), as they do not depend on obstacles."""
+
+    def __init__(self, home_q: np.ndarray, camera_xy, *, centroid_bias: float, min_z: float,
+                 finger_open: float, candidates=CANDIDATES):
+        from scene.controllers import ArmKinematics
+
+        self.home_q = np.asarray(home_q, float).copy()
+        self.camera_xy = np.asarray(camera_xy, float)[:2].copy()
+        self.centroid_bias = float(centroid_bias)
+        self.min_z = float(min_z)
+        self.finger_open = float(finger_open)
+        self.candidates = tuple(candidates)
+        self.kin = ArmKinematics()
+        self._scene: PlanningScene | None = None
+        self._chains: dict = {}
+        self._exclude: tuple = ()
+
+    @property
+    def scene(self) -> PlanningScene:
+        if self._scene is None:
+            self._scene = PlanningScene()
+        return self._scene
+
+    # ---- IK ----------------------------------------------------------------------------
+    def chain(self, target, tilt_deg: float):
+        """Joint waypoints (pre, mid, grasp, up, put) at turn 0 for a tilt, or the name of the
+        first waypoint without an IK solution. The target is rounded to `TARGET_GRID` (a
+        perceived centroid jitters by about that much from frame to frame; the cache then
+        serves it). Cached; seeded from the home pose."""
+        t = np.round(np.asarray(target, float) / TARGET_GRID) * TARGET_GRID
+        key = (tuple(np.round(t, 4)), float(tilt_deg))
+        if key not in self._chains:
+            self._chains[key] = self._solve_chain(t, tilt_deg)
+        return self._chains[key]
+
+    def _solve_chain(self, t, tilt_deg):
+        """IK for the waypoints of one tilt (turn 0). The pre-grasp is solved from the home
+        pose, then, if the rest of the chain fails from there, from each fallback seed (turned
+        to the target's azimuth) in turn. After the pre-grasp every waypoint is solved from the
+        previous one only and may not jump to another IK branch (`MAX_JOINT_JUMP`), so the
+        joint-space moves between them follow the straight lines closely; a step that fails is
+        split into 2, then 4 (the 20 cm lift starts at 4 steps of 5 cm)."""
+        from scene.controllers import IKFailure, fallback_seeds
+
+        g = grasp_point(t, self.camera_xy, self.centroid_bias, self.min_z)
+        a = hand_axis(g, tilt_deg)
+        R = hand_rotation(g, self.camera_xy, tilt_deg)
+        fingers = np.full(3, self.finger_open)
+        rest = [("mid", g - APPROACH / 2 * a, "pre", 1), ("grasp", g, "mid", 1),
+                ("up", g + [0, 0, LIFT_HEIGHT], "grasp", 4), ("put", g + [0, 0, PUT_ABOVE], "grasp", 1)]
+        failed = "pre"
+        order = ["pre", "mid", "grasp", "up", "put"]
+        for seed6 in [self.home_q[:6]] + fallback_seeds(g):
+            seed = np.concatenate([seed6, fingers])
+            try:
+                q = {"pre": np.concatenate([self.kin.solve_pose(g - APPROACH * a, R, seed, fallback=False), fingers])}
+            except IKFailure:
+                continue
+            for name, p, src, steps in rest:
+                qn = self._line(q[src], p, R, steps, fingers)
+                if qn is None:
+                    if order.index(name) > order.index(failed):
+                        failed = name
+                    break
+                q[name] = qn
+            else:
+                return {"grasp_point": g, "axis": a, "R": R, "q": q}
+        return failed
+
+    def _line(self, q0, p, R, steps, fingers):
+        """Joint positions at `p` reached from `q0` along the straight line in `steps` (then
+        2x, 4x as many) continuity-checked IK steps, or None."""
+        from scene.controllers import IKFailure
+
+        p0 = self.kin.grasp_pose(q0)[:3, 3]
+        for n in (steps, 2 * steps, 4 * steps):
+            qs = q0
+            try:
+                for k in range(1, n + 1):
+                    q6 = self.kin.solve_pose(p0 + (p - p0) * k / n, R, qs, fallback=False, max_jump=MAX_JOINT_JUMP)
+                    qs = np.concatenate([q6, fingers])
+                return qs
+            except IKFailure:
+                continue
+        return None
+
+    def turned(self, chain: dict, turn_deg: float) -> dict | None:
+        """The chain's waypoints turned `turn_deg` about the hand axis: joint j6 alone, checked
+        by forward kinematics (None if a turned pose misses)."""
+        offset = math.radians(turn_deg)
+        j6 = chain["q"]["grasp"][5] + offset
+        offset -= 2 * math.pi * round(j6 / (2 * math.pi))     # the same turn, j6 nearest 0 (home)
+        out = {}
+        for name, q in chain["q"].items():
+            qt = q.copy()
+            qt[5] = q[5] + offset
+            out[name] = qt
+        R = chain["R"] @ _rot_z(turn_deg)
+        if not self.kin.reaches(out["grasp"], chain["grasp_point"], R):
+            return None
+        return out
+
+    # ---- choosing ----------------------------------------------------------------------
+    def plan(self, target, obstacles: dict | None = None, exclude: str | None = None) -> GraspPlan | Infeasible:
+        """The best candidate grasp of `target` (world point) among the perceived `obstacles`
+        (name -> (N, 3) points), the one named `exclude` (the target's own points) ignored."""
+        t = np.asarray(target, float)
+        scene = self.scene
+        scene.set_obstacles(obstacles or {})
+        self._exclude = () if exclude is None else (exclude,)
+        best, best_key = None, None
+        rejected: dict[str, int] = {}
+        blockers: dict[str, float] = {}
+        unreachable = []
+        checked = 0
+        for ci, cand in enumerate(self.candidates):
+            chain = self.chain(t, cand.tilt_deg)
+            if isinstance(chain, str):
+                checked += 1
+                rejected["no IK solution"] = rejected.get("no IK solution", 0) + 1
+                unreachable.append((cand.tilt_deg, chain))
+                continue
+            q = self.turned(chain, cand.turn_deg)
+            checked += 1
+            if q is None:
+                rejected["turned pose missed"] = rejected.get("turned pose missed", 0) + 1
+                continue
+            clear, table, near = self._path_clearance(q)
+            if table < TABLE_CLEARANCE_MIN:
+                rejected["hand into the table"] = rejected.get("hand into the table", 0) + 1
+                continue
+            if clear < CLEARANCE_MIN:
+                rejected["too close to a perceived object"] = rejected.get("too close to a perceived object", 0) + 1
+                if near is not None:
+                    blockers[near] = min(blockers.get(near, np.inf), clear)
+                continue
+            key = (min(clear, CLEARANCE_ENOUGH), -ci)
+            if best_key is None or key > best_key:
+                best_key = key
+                best = GraspPlan(candidate=cand, target=t.copy(), grasp_point=chain["grasp_point"].copy(),
+                                 axis=chain["axis"].copy(), q=q, clearance=clear, table_clearance=table,
+                                 nearest=near, checked=checked)
+            if clear >= CLEARANCE_ENOUGH:
+                break
+        if best is not None:
+            best.rejected = rejected
+            best.checked = checked
+            return best
+        where = np.round(t, 3).tolist()
+        if blockers:
+            names = sorted(blockers, key=lambda n: (blockers[n], n))
+            worst = ", ".join(f"{n} ({blockers[n] * 1000:.0f} mm)" for n in names[:3])
+            return Infeasible(f"blocked by {names[0]}: every reachable grasp of the target at {where} "
+                              f"comes closer than {CLEARANCE_MIN * 1000:.0f} mm to {worst}", checked, rejected)
+        if unreachable and len(unreachable) == checked:
+            return Infeasible(f"out of reach: no IK solution for any grasp (tilt 0-{max(TILTS_DEG):.0f} deg) "
+                              f"of the target at {where}", checked, rejected)
+        return Infeasible(f"no grasp of the target at {where} passes the checks ({_fmt(rejected)})",
+                          checked, rejected)
+
+    def _path_clearance(self, q: dict) -> tuple[float, float, str | None]:
+        """Smallest clearance along approach (home -> pre), descent (pre -> mid -> grasp) and
+        lift (grasp -> up), sampled on the joint-space lines the controllers follow."""
+        scene = self.scene
+        cap = CLEARANCE_ENOUGH + 0.01
+        segs = [("approach", self.home_q, q["pre"]), ("descend", q["pre"], q["mid"]),
+                ("descend", q["mid"], q["grasp"]), ("lift", q["grasp"], q["up"])]
+        d_obs, d_tab, near = cap, cap, None
+        # the grasp pose first: most rejections are decided there
+        order = [q["grasp"]] + [a + (b - a) * s for _, a, b in segs
+                                for s in np.linspace(0.0, 1.0, PATH_SAMPLES[_] + 1)[1:]]
+        for qq in order:
+            o, tb, n = scene.clearance(qq, cap, self._exclude)
+            d_tab = min(d_tab, tb)
+            if o < d_obs:
+                d_obs, near = o, n
+            if d_obs < CLEARANCE_MIN or d_tab < TABLE_CLEARANCE_MIN:
+                break
+        return d_obs, d_tab, near
+
+
+def _rot_z(deg: float) -> np.ndarray:
+    c, s = math.cos(math.radians(deg)), math.sin(math.radians(deg))
+    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
+def _fmt(rejected: dict) -> str:
+    return ", ".join(f"{k}: {v}" for k, v in sorted(rejected.items())) or "none checked"

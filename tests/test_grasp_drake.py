@@ -1,0 +1,153 @@
+"""Reach-aware grasping in the Drake world, end to end (slow): progress reports, the hand's
+verdict, a blocked cup freed by washing its neighbour, a cup that leaves the table, objects
+that stay put, and closed-loop episodes on cluttered scenes that never step into a knowably
+infeasible action."""
+
+from __future__ import annotations
+
+import re
+
+import numpy as np
+import pytest
+
+pytest.importorskip("pydrake")
+
+from planning.actions import Action  # noqa: E402
+from planning.model import legal_actions  # noqa: E402
+from scene.scenario import parse_scenario  # noqa: E402
+from scene.world import DrakeWorld  # noqa: E402
+from sessions.drake_env import DrakeEnvironment  # noqa: E402
+
+pytestmark = pytest.mark.slow
+
+PHASES = ("approach", "descend", "close", "lift", "observe", "place", "carry", "release", "retreat", "home")
+
+
+def scenario(*objects: str, name: str = "t"):
+    return parse_scenario(f"name: {name}\nobjects:\n" + "".join(f"  - {o}\n" for o in objects), f"{name}.yaml")
+
+
+def tracked(env, name):
+    """The tracked id of a true object (nearest in the table plane)."""
+    return next(t for t, n in env.track_truth().items() if n == name)
+
+
+def test_progress_reports_every_phase_and_does_not_change_the_physics():
+    def run(with_progress):
+        w = DrakeWorld("isolated-cup", seed=1)
+        events = []
+        cb = events.append if with_progress else None
+        out = w.execute("LIFT", w.object_centroid("cup1"), observe=lambda f: None, progress=cb)
+        return out, events, w.plant.GetPositions(w.plant_context)
+
+    out, events, q = run(True)
+    out2, none, q2 = run(False)
+    assert out.ok and out2.ok and none == []
+    assert np.array_equal(q, q2)                                   # the same bits with or without
+    phases = [e.phase for e in events]
+    assert all(p in PHASES for p in phases)
+    order = list(dict.fromkeys(phases))
+    assert order == ["approach", "descend", "close", "lift", "observe", "place", "release", "retreat", "home"]
+    times = [e.sim_time for e in events]
+    assert all(b - a <= 0.25 + 1e-9 for a, b in zip(times, times[1:])) and times == sorted(times)
+    assert events[-1].wall_s >= events[0].wall_s >= 0
+    rgb = events[len(events) // 2].render()
+    assert rgb.dtype == np.uint8 and rgb.shape == (480, 640, 3)
+
+
+def test_the_hand_says_empty_when_the_fingers_close_on_nothing():
+    w = DrakeWorld("isolated-cup", seed=0)
+    out = w.execute("LIFT", np.array([0.40, 0.20, 0.05]))           # nothing there
+    assert not out.ok and "closed on nothing" in out.reason
+    assert out.hand["holding"] is False and min(out.hand["after_lift"]["fingers_rad"]) > 1.3
+    out = w.execute("WASH", w.object_centroid("cup1"))
+    assert out.ok and out.hand["holding"] is True
+    assert max(out.hand["after_lift"]["fingers_rad"]) < 1.3
+
+
+def test_blocked_cup_becomes_reachable_after_its_neighbour_is_washed():
+    env = DrakeEnvironment("boxed-in", seed=0, steps=4)
+    target, left = tracked(env, "target"), tracked(env, "back_left")
+    w0 = env.world_model()
+    assert w0.object(target).infeasible and w0.object(target).infeasible.startswith("blocked by")
+    assert w0.object(left).infeasible is None
+    # asked anyway, the environment does not move the arm
+    refused = env.execute(Action("WASH", target))
+    assert refused.info["infeasible"] == w0.object(target).infeasible and refused.reward == 0.0
+    assert refused.observation is None and env.world_model().object(target).grasp_failure == 0
+    r = env.execute(Action("WASH", left))                     # wash the neighbour (operator's choice)
+    assert r.grasp and "back_left" in r.info["washed"], r.info.get("fault")
+    w1 = env.world_model()
+    assert w1.object(target).infeasible is None                 # re-checked: free now
+    r = env.execute(Action("WASH", target))
+    assert r.grasp and "target" in r.info["washed"], r.info.get("fault")
+    assert r.info["grasp"]["clearance_m"] >= 0.005
+
+
+def test_out_of_reach_object_is_known_infeasible_and_far_corners_need_a_tilted_hand():
+    env = DrakeEnvironment("corner-cups", seed=0, steps=3)
+    world = env.world_model()
+    beyond = tracked(env, "beyond")                           # `reachable: false` in the scenario
+    assert world.object(beyond).infeasible.startswith("out of reach"), world.object(beyond)
+    assert Action("WASH", beyond) not in legal_actions(world)
+    far = tracked(env, "far_right")
+    assert world.object(far).infeasible is None
+    assert env._plans[far].candidate.tilt_deg == 30.0
+    r = env.execute(Action("WASH", far))
+    assert r.grasp and "far_right" in r.info["washed"], r.info.get("fault")
+    assert r.info["grasp"]["tilt_deg"] == 30.0
+
+
+def test_a_cup_that_slides_off_the_table_is_reported_with_where_it_went():
+    from scene.perception.tracker import Tracker  # noqa: F401 - the tracker records the events
+    sc = scenario("{name: slippery, kind: cup, x: 0.6, y: -0.2, dirty: true, friction: 0.05}")
+    env = DrakeEnvironment(sc, seed=0, steps=3)
+    w = env.sim
+    body = w.h.bodies["slippery"]
+    from pydrake.multibody.math import SpatialVelocity
+    # a push towards the table's side edge (y = -0.8): on friction 0.05 it slides off
+    w.plant.SetFreeBodySpatialVelocity(w.plant_context, body, SpatialVelocity([0, 0, 0], [0.0, -1.4, 0.0]))
+    tid = tracked(env, "slippery")
+    r = env.execute(Action("LIFT", tid))
+    truth = {o["name"]: o for o in r.info["truth"]}
+    assert truth["slippery"]["location"] == "floor"
+    assert "slippery" in r.info["left_table"] and r.info["left_table"]["slippery"]["location"] == "floor"
+    assert "left the table" in r.info["fault"] and tid in r.info["fault"]
+    events = {e["event"] for e in r.info["events"]}
+    assert events & {"vanished", "lost"}
+    assert r.grasp is False and tid not in env.world_model().ids
+
+
+def test_put_back_toys_stay_put():
+    sc = scenario("{name: duck, kind: toy, shape: duck, x: 0.52, y: 0.0}",
+                  "{name: lying, kind: cup, x: 0.48, y: 0.15, lying: true, yaw_deg: 90}")
+    for name in ("duck", "lying"):
+        w = DrakeWorld(sc, seed=0)
+        X0 = {t.name: t.pose for t in w.ground_truth()}
+        out = w.execute("LIFT", w.object_centroid(name), observe=lambda f: None)
+        assert not out.moving, out.reason                           # nothing still moving at the end
+        w.simulator.AdvanceTo(w.time + 1.0)
+        X = {t.name: t.pose for t in w.ground_truth()}
+        assert np.linalg.norm(X[name][:2, 3] - X0[name][:2, 3]) < 0.08, (name, out.reason)
+
+
+@pytest.mark.parametrize("planner", ["pomdp", "heuristic"])
+def test_closed_loop_on_clutter_never_steps_into_a_knowably_infeasible_action(planner):
+    from sessions.setup import open_episode
+
+    episode = open_episode(env="drake", source="clutter-10", planner=planner, params={"horizon": 2},
+                           seed=0, steps=4, record=None)
+    with episode:
+        blocked_seen = any(o.infeasible for o in episode.world.objects)
+        episode.run_auto()
+    assert blocked_seen                                   # the scene has a known-infeasible cup
+    for r in episode.records:
+        before = {o["id"]: o for o in r.world_before["objects"]}
+        if r.action.kind != "FINISH":
+            assert "infeasible" not in before[r.action.target], r.summary_line()
+            assert "infeasible" not in r.info, r.summary_line()
+            out = r.info["outcome"]
+            # no attempt the pre-check could have known: no IK failure, no touching a neighbour
+            assert out["collided"] == [] and "no IK solution" not in out["reason"], r.summary_line()
+            pushed = re.match(r"collision while descending: (?:pushed|knocked over) (\S+)", out["reason"])
+            assert not pushed or pushed.group(1) == out["hand_target"], r.summary_line()

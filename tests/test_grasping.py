@@ -1,0 +1,126 @@
+"""Grasp candidates chosen before moving (scene/grasping.py): IK for every waypoint, clearance to
+the perceived obstacles by Drake's signed-distance queries, the most clearance wins. Obstacles
+here are synthetic point clouds shaped like what the camera gives for a cup (its surface)."""
+
+import math
+
+import numpy as np
+import pytest
+
+pytest.importorskip("pydrake")
+
+from scene.grasping import (CANDIDATES, CLEARANCE_ENOUGH, CLEARANCE_MIN, Infeasible, GraspPlan,  # noqa: E402
+                            hand_axis, hand_rotation, hull_points)
+from scene.reach import make_planner  # noqa: E402
+
+PITCH = 0.084          # cup centres 8.4 cm apart: 4 mm between the rims
+
+
+def cup_cloud(x, y, r=0.04, h=0.095, n=700, seed=0):
+    rng = np.random.default_rng(seed)
+    a = rng.uniform(0, 2 * np.pi, n)
+    side = np.stack([x + r * np.cos(a), y + r * np.sin(a), rng.uniform(0, h, n)], 1)
+    k = rng.uniform(0, 1, n // 5)
+    top = np.stack([x + r * k * np.cos(a[: n // 5]), y + r * k * np.sin(a[: n // 5]), np.full(n // 5, h)], 1)
+    return np.vstack([side, top])
+
+
+def centroid_of(x, y):
+    """Where perception puts a standing cup's centroid (7.5 cm up, 1.9 cm towards the camera)."""
+    return np.array([x + 0.019, y, 0.075])
+
+
+@pytest.fixture(scope="module")
+def planner():
+    return make_planner()
+
+
+def test_family_and_orientations():
+    assert len(CANDIDATES) == 36 and CANDIDATES[0].tilt_deg == 0 and CANDIDATES[0].turn_deg == 0
+    for c in CANDIDATES:
+        R = hand_rotation((0.6, 0.2), (0.95, 0.0), c.tilt_deg, c.turn_deg)
+        assert np.allclose(R.T @ R, np.eye(3), atol=1e-12) and np.isclose(np.linalg.det(R), 1.0)
+        a = hand_axis((0.6, 0.2), c.tilt_deg)
+        assert np.allclose(R[:, 2], -a)                                   # link_6 z = minus the hand axis
+        assert math.degrees(math.acos(-a[2])) == pytest.approx(c.tilt_deg)
+    # the tilt leans radially away from the arm's base, which stands at the origin
+    a = hand_axis((0.6, 0.2), 30.0)
+    assert np.dot(a[:2], [0.6, 0.2]) > 0 and abs(a[0] * 0.2 - a[1] * 0.6) < 1e-12
+    # at turn 0 the thumb (link_6 +y) faces the camera
+    R = hand_rotation((0.5, 0.0), (0.95, 0.0), 0.0, 0.0)
+    assert np.allclose(R[:, 1], [1, 0, 0], atol=1e-12)
+
+
+def test_turns_are_j6_alone_and_verified_by_forward_kinematics(planner):
+    chain = planner.chain(centroid_of(0.5, 0.1), 15.0)
+    for turn in (30.0, -90.0, 180.0):
+        q = planner.turned(chain, turn)
+        assert q is not None
+        R = chain["R"] @ np.array([[math.cos(math.radians(turn)), -math.sin(math.radians(turn)), 0],
+                                   [math.sin(math.radians(turn)), math.cos(math.radians(turn)), 0], [0, 0, 1]])
+        assert planner.kin.reaches(q["grasp"], chain["grasp_point"], R)
+        assert np.allclose(np.delete(q["grasp"], 5), np.delete(chain["q"]["grasp"], 5))
+
+
+def test_open_table_takes_the_first_candidate(planner):
+    plan = planner.plan(centroid_of(0.52, 0.0), {})
+    assert isinstance(plan, GraspPlan) and plan.candidate == CANDIDATES[0] and plan.checked == 1
+    assert plan.clearance >= CLEARANCE_ENOUGH
+    assert set(plan.q) == {"pre", "mid", "grasp", "up", "put"}
+    # every waypoint puts the grasp point where it should be, the lift straight up
+    assert planner.kin.reaches(plan.q["grasp"], plan.grasp_point, hand_rotation(plan.grasp_point, (0.95, 0), 0, 0))
+    for s in np.linspace(0, 1, 6):
+        p = planner.kin.grasp_pose(plan.q["grasp"] + s * (plan.q["up"] - plan.q["grasp"]))[:3, 3]
+        assert np.linalg.norm(p[:2] - plan.grasp_point[:2]) < 0.01        # no swing on the way up
+
+
+def test_far_targets_need_a_tilted_hand_and_beyond_is_out_of_reach(planner):
+    plan = planner.plan(centroid_of(0.72, 0.0), {})
+    assert isinstance(plan, GraspPlan) and plan.candidate.tilt_deg > 0
+    far = planner.plan(np.array([0.92, 0.0, 0.075]), {})
+    assert isinstance(far, Infeasible) and far.reason.startswith("out of reach")
+
+
+def test_a_neighbour_turns_the_hand_and_the_target_is_excluded(planner):
+    t = centroid_of(0.52, 0.0)
+    front = {"f": cup_cloud(0.52 + PITCH, 0.0)}
+    plan = planner.plan(t, front)
+    assert isinstance(plan, GraspPlan) and plan.candidate.turn_deg != 0     # thumb turned off the neighbour
+    assert plan.clearance >= CLEARANCE_MIN and plan.rejected.get("too close to a perceived object", 0) >= 1
+    # the target's own points are ignored when named as the excluded one (the fingers close on
+    # it; its own shape - straws - is for physics to judge)
+    own = dict(front, t=cup_cloud(0.52, 0.0, seed=1))
+    assert planner.plan(t, own, exclude="t").candidate == plan.candidate
+    assert planner.plan(t, own).candidate != plan.candidate
+
+
+def test_the_most_clearance_wins(planner):
+    t = centroid_of(0.52, 0.0)
+    obstacles = {"l": cup_cloud(0.52, -PITCH - 0.004), "r": cup_cloud(0.52, PITCH + 0.004)}
+    plan = planner.plan(t, obstacles)
+    assert isinstance(plan, GraspPlan)
+    # no candidate of the family checked before it had more (capped) clearance
+    scene = planner.scene
+    for c in CANDIDATES[: CANDIDATES.index(plan.candidate)]:
+        chain = planner.chain(t, c.tilt_deg)
+        if isinstance(chain, str):
+            continue
+        clear, _, _ = planner._path_clearance(planner.turned(chain, c.turn_deg))
+        assert min(clear, CLEARANCE_ENOUGH) <= min(plan.clearance, CLEARANCE_ENOUGH) + 1e-9
+    assert scene.obstacle_names == ["l", "r"]
+
+
+def test_boxed_in_is_known_infeasible_and_names_the_blocker(planner):
+    t = centroid_of(0.52, 0.0)
+    boxed = {"b": cup_cloud(0.52 - PITCH, 0.0), "l": cup_cloud(0.52, -PITCH)}
+    out = planner.plan(t, boxed)
+    assert isinstance(out, Infeasible) and out.reason.startswith("blocked by ")
+    assert out.checked == len(CANDIDATES)
+    # take one neighbour away (washed): feasible again
+    assert isinstance(planner.plan(t, {"b": boxed["b"]}), GraspPlan)
+
+
+def test_hull_points_are_a_solid_down_to_the_table():
+    p = hull_points(cup_cloud(0.5, 0.0))
+    assert p.shape[1] == 3 and p[:, 2].min() == 0.0 and p[:, 2].max() == pytest.approx(0.095, abs=1e-3)
+    assert hull_points(np.zeros((3, 3))) is None                 # a speck is not an obstacle
