@@ -10,10 +10,11 @@ not move).
 
 `knowable_infeasible_attempts` counts grasp attempts the arm started although the pre-check
 could have known they would fail: an attempt whose IK failed after the start (cannot happen:
-every waypoint is solved first) or in which the arm touched a non-target object during the
-approach or the descent (simulator contacts), or that pushed or knocked over a neighbour
-before the fingers closed (target 0). Failures from the target's own shape, friction or mass
-(straws, slips, drops) are physical: the check cannot know them.
+every waypoint is solved first) or in which the arm touched (simulator contacts at the end of
+the descent), pushed or knocked over an object that perception had as an object of its own
+(target 0). Failures from the target's own shape, friction or mass (straws, slips, drops) are
+physical, and a neighbour merged into the target's segment by perception's merge rule is
+beyond the check: neither counts.
 
 Cases:
 - isolated cup: one cup, the first 8 trials at the corners and edge midpoints of the placement
@@ -91,18 +92,29 @@ def perceived_target(world, frame, target: str):
 
     p = perceive(frame, PerceptionParams())
     if not p.objects:
-        return None, {}
-    truth = np.array(footprint_centre(world.scenario.object(target)))
-    i = int(np.argmin([np.linalg.norm(o.centroid[:2] - truth) for o in p.objects]))
+        return None, {}, {}
+    cents = np.array([o.centroid[:2] for o in p.objects])
+
+    def nearest(name):
+        d = np.linalg.norm(cents - np.array(footprint_centre(world.scenario.object(name))), axis=1)
+        return int(np.argmin(d)) if d.min() < 0.06 else None
+
+    i = nearest(target)
+    if i is None:
+        return None, {}, {}
     ids = [f"p{k}" for k in range(len(p.objects))]
     clouds = object_clouds(frame, p, ids)
-    return p.objects[i].centroid, {k: v for k, v in clouds.items() if k != ids[i]}
+    # truth names perceived as objects of their own (not merged into the target's segment)
+    separate = {o.name for o in world.scenario.objects if o.name != target and nearest(o.name) not in (None, i)}
+    return p.objects[i].centroid, {k: v for k, v in clouds.items() if k != ids[i]}, separate
 
 
-def _knowable(out, target: str) -> bool:
-    """Did an attempt fail in a way the pre-check could have known (module docstring)?"""
+def _knowable(out, separate: set) -> bool:
+    """Did an attempt fail in a way the pre-check could have known (module docstring)? The
+    arm touched, pushed or knocked over an object perception had as one of its own
+    (`separate`: not merged into the target's segment, which the check cannot tell apart)."""
     m = re.search(r"collision while descending: (?:pushed|knocked over) (\S+)", out.reason)
-    return bool(out.collided or "no IK solution" in out.reason or (m and m.group(1) != target))
+    return bool(set(out.collided) & separate or "no IK solution" in out.reason or (m and m.group(1) in separate))
 
 
 def _reason(text: str) -> str:
@@ -123,7 +135,7 @@ def run_case(case: str, trials: int, seed: int = 0, log=None) -> dict:
         sc = parse_scenario(text, f"bench case {case!r} trial {trial}")
         w = DrakeWorld(sc, seed=seed + trial)
         frame = w.render()
-        point, obstacles = perceived_target(w, frame, target)
+        point, obstacles, separate = perceived_target(w, frame, target)
         if point is None:
             failures["nothing perceived"] = failures.get("nothing perceived", 0) + 1
             continue
@@ -139,7 +151,7 @@ def run_case(case: str, trials: int, seed: int = 0, log=None) -> dict:
         if not success:
             reason = _reason(("infeasible: " if out.infeasible else "") + out.reason)
             failures[reason] = failures.get(reason, 0) + 1
-        if not out.infeasible and _knowable(out, target):
+        if not out.infeasible and _knowable(out, separate):
             knowable += 1
         if log is not None:
             log(f"{case} {trial + 1}/{trials}: {'ok' if success else out.reason}"

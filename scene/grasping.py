@@ -284,7 +284,7 @@ class GraspPlanner:
     DrakeWorld; IK chains are cached per (target, tilt), as they do not depend on obstacles."""
 
     def __init__(self, home_q: np.ndarray, camera_xy, *, centroid_bias: float, min_z: float,
-                 finger_open: float, candidates=CANDIDATES):
+                 finger_open: float, candidates=CANDIDATES, reach_map=None):
         from scene.controllers import ArmKinematics
 
         self.home_q = np.asarray(home_q, float).copy()
@@ -297,6 +297,7 @@ class GraspPlanner:
         self._scene: PlanningScene | None = None
         self._chains: dict = {}
         self._exclude: tuple = ()
+        self.reach_map = reach_map          # scene.reach.ReachMap: skip tilts known to fail there
 
     @property
     def scene(self) -> PlanningScene:
@@ -313,7 +314,11 @@ class GraspPlanner:
         t = np.round(np.asarray(target, float) / TARGET_GRID) * TARGET_GRID
         key = (tuple(np.round(t, 4)), float(tilt_deg))
         if key not in self._chains:
-            self._chains[key] = self._solve_chain(t, tilt_deg)
+            m = self.reach_map
+            if m is not None and m.tilt_fails_around(*t, tilt_deg):
+                self._chains[key] = "reach map"
+            else:
+                self._chains[key] = self._solve_chain(t, tilt_deg)
         return self._chains[key]
 
     def _solve_chain(self, t, tilt_deg):
@@ -322,7 +327,7 @@ class GraspPlanner:
         to the target's azimuth) in turn. After the pre-grasp every waypoint is solved from the
         previous one only and may not jump to another IK branch (`MAX_JOINT_JUMP`), so the
         joint-space moves between them follow the straight lines closely; a step that fails is
-        split into 2, then 4 (the 20 cm lift starts at 4 steps of 5 cm)."""
+        split into 2 (the 20 cm lift starts at 4 steps of 5 cm)."""
         from scene.controllers import IKFailure, fallback_seeds
 
         g = grasp_point(t, self.camera_xy, self.centroid_bias, self.min_z)
@@ -352,11 +357,11 @@ class GraspPlanner:
 
     def _line(self, q0, p, R, steps, fingers):
         """Joint positions at `p` reached from `q0` along the straight line in `steps` (then
-        2x, 4x as many) continuity-checked IK steps, or None."""
+        twice as many) continuity-checked IK steps, or None."""
         from scene.controllers import IKFailure
 
         p0 = self.kin.grasp_pose(q0)[:3, 3]
-        for n in (steps, 2 * steps, 4 * steps):
+        for n in (steps, 2 * steps):
             qs = q0
             try:
                 for k in range(1, n + 1):

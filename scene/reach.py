@@ -1,16 +1,17 @@
 """The measured reach map: where the arm can grasp, shipped as data (`scene/reach_map.json`).
 
 For every node of a grid of target points over the table (x, y every 2 cm, three heights) the
-map holds the least tilt of the grasp family (scene/grasping.py: 0, 15 or 30 degrees from
-vertical) whose whole IK chain - pre-grasp, half-way, grasp, lifted and put-back poses - has
-solutions, with the same IK, seeds and order as the robot uses before it moves
-(`GraspPlanner.chain`, seeded from the home pose); -1 where no tilt reaches. A turn of the
-hand about its axis is joint j6 alone, so reach does not depend on the turn.
+map holds which tilts of the grasp family (scene/grasping.py: 0, 15 or 30 degrees from
+vertical) have a whole IK chain - pre-grasp, half-way, grasp, lifted and put-back poses -
+with solutions, with the same IK, seeds and order as the robot uses before it moves
+(`GraspPlanner.chain`, seeded from the home pose). A turn of the hand about its axis is joint
+j6 alone, so reach does not depend on the turn. The planner skips a tilt's IK where the map
+says it fails at every node around the target (a failing chain costs up to ~40 solves).
 
 Regenerate (about 10-20 minutes on 2 cores; the map depends on the arm model, the home pose,
 the grasp family and the camera position, which sets the centroid bias direction):
 
-    python -m scene.reach build [--out scene/reach_map.json] [--figure docs/reach-map.png]
+    python -m scene.reach build [--workers 2] [--out scene/reach_map.json] [--figure docs/reach-map.png]
 
 `tests/test_reach.py` spot-checks the shipped map against fresh IK. The scenario loader uses
 `ReachMap.check(x, y, z)` to refuse objects no candidate can grasp (unless `reachable: false`).
@@ -44,27 +45,31 @@ def _axis(spec) -> np.ndarray:
 
 
 class ReachMap:
-    """The reach map: `min_tilt[iz, iy, ix]` = index into `tilts_deg`, or -1 (unreachable)."""
+    """The reach map: `bits[iz, iy, ix]` has bit k set when tilt `tilts_deg[k]`'s IK chain
+    solves at that node; `min_tilt` is the index of the least such tilt, or -1 (unreachable)."""
 
-    def __init__(self, xs, ys, zs, tilts_deg, min_tilt, meta=None):
+    def __init__(self, xs, ys, zs, tilts_deg, bits, meta=None):
         self.xs, self.ys, self.zs = (np.asarray(v, float) for v in (xs, ys, zs))
         self.tilts_deg = tuple(float(t) for t in tilts_deg)
-        self.min_tilt = np.asarray(min_tilt, dtype=np.int8)
+        self.bits = np.asarray(bits, dtype=np.int16)
+        low = np.full(self.bits.shape, -1, dtype=np.int8)
+        for k in reversed(range(len(self.tilts_deg))):
+            low[(self.bits >> k) & 1 == 1] = k
+        self.min_tilt = low
         self.meta = dict(meta or {})
 
     # ---- data ---------------------------------------------------------------------------
     def to_json(self) -> dict:
-        return {"format": FORMAT, "version": 1, **self.meta,
+        return {"format": FORMAT, "version": 2, **self.meta,
                 "x": self.xs.tolist(), "y": self.ys.tolist(), "z": self.zs.tolist(),
-                "tilts_deg": list(self.tilts_deg),
-                "min_tilt": self.min_tilt.tolist()}
+                "tilts_deg": list(self.tilts_deg), "bits": self.bits.tolist()}
 
     @classmethod
     def from_json(cls, d: dict) -> "ReachMap":
         if d.get("format") != FORMAT:
             raise ValueError(f"not a reach map (format {d.get('format')!r})")
-        meta = {k: v for k, v in d.items() if k not in ("format", "version", "x", "y", "z", "tilts_deg", "min_tilt")}
-        return cls(d["x"], d["y"], d["z"], d["tilts_deg"], d["min_tilt"], meta)
+        meta = {k: v for k, v in d.items() if k not in ("format", "version", "x", "y", "z", "tilts_deg", "bits")}
+        return cls(d["x"], d["y"], d["z"], d["tilts_deg"], d["bits"], meta)
 
     # ---- lookups ------------------------------------------------------------------------
     def _bracket(self, axis: np.ndarray, v: float):
@@ -76,20 +81,35 @@ class ReachMap:
             j = i
         return (i, j)
 
-    def min_tilt_at(self, x: float, y: float, z: float) -> float | None:
-        """The least tilt (degrees) that reaches every grid node around (x, y, z); None when
-        some node is unreachable or the point is off the grid."""
+    def _cell(self, arr, x, y, z):
         z = float(np.clip(z, self.zs[0], self.zs[-1]))
         bx, by, bz = self._bracket(self.xs, x), self._bracket(self.ys, y), self._bracket(self.zs, z)
         if bx is None or by is None or bz is None:
             return None
-        cell = self.min_tilt[np.ix_(sorted(set(bz)), sorted(set(by)), sorted(set(bx)))]
-        if (cell < 0).any():
+        return arr[np.ix_(sorted(set(bz)), sorted(set(by)), sorted(set(bx)))]
+
+    def min_tilt_at(self, x: float, y: float, z: float) -> float | None:
+        """The least tilt (degrees) reaching every grid node around (x, y, z) (else the
+        largest of the nodes' least tilts); None when some node is unreachable or the point
+        is off the grid."""
+        cell = self._cell(self.bits, x, y, z)
+        if cell is None or (cell == 0).any():
             return None
-        return self.tilts_deg[int(cell.max())]
+        for k, tilt in enumerate(self.tilts_deg):
+            if ((cell >> k) & 1 == 1).all():
+                return tilt
+        return self.tilts_deg[int(self._cell(self.min_tilt, x, y, z).max())]
 
     def reachable(self, x: float, y: float, z: float) -> bool:
         return self.min_tilt_at(x, y, z) is not None
+
+    def tilt_fails_around(self, x: float, y: float, z: float, tilt_deg: float) -> bool:
+        """Does `tilt_deg`'s chain fail at every grid node around (x, y, z) (both bracketing
+        heights)? Then the planner need not try it there (off the grid: False, try it)."""
+        if tilt_deg not in self.tilts_deg:
+            return False
+        cell = self._cell(self.bits, x, y, z)
+        return cell is not None and bool(((cell >> self.tilts_deg.index(tilt_deg)) & 1 == 0).all())
 
     def radial_bounds(self, x: float, y: float, z: float) -> tuple[float, float] | None:
         """The reachable interval [r_min, r_max] (m from the arm's base) along the azimuth of
@@ -120,43 +140,83 @@ def shipped_map() -> ReachMap:
 
 # ----------------------------------------------------------------------------- building
 
-def make_planner(camera_xy=DEFAULT_CAMERA_XY):
-    """A GraspPlanner configured as DrakeWorld's (the same home pose, bias and limits)."""
+def make_planner(camera_xy=DEFAULT_CAMERA_XY, use_map: bool = True):
+    """A GraspPlanner configured as DrakeWorld's (the same home pose, bias and limits);
+    `use_map=False`: without the shipped map's pruning (to build the map)."""
     from scene.diagram import HOME_Q
     from scene.grasping import GraspPlanner
     from scene.world import CENTROID_BIAS, FINGER_OPEN, GRASP_MIN_Z
 
     home = np.concatenate([HOME_Q, np.full(3, FINGER_OPEN)])
-    return GraspPlanner(home, camera_xy, centroid_bias=CENTROID_BIAS, min_z=GRASP_MIN_Z, finger_open=FINGER_OPEN)
+    return GraspPlanner(home, camera_xy, centroid_bias=CENTROID_BIAS, min_z=GRASP_MIN_Z, finger_open=FINGER_OPEN,
+                        reach_map=shipped_map() if use_map else None)
 
 
-def node_min_tilt(planner, x: float, y: float, z: float, tilts_deg) -> int:
-    """Index of the least tilt whose IK chain for the target (x, y, z) solves, or -1."""
-    for i, tilt in enumerate(tilts_deg):
+def node_bits(planner, x: float, y: float, z: float, tilts_deg, known_min: int | None = None) -> int:
+    """Bit k set when tilt k's IK chain for the target (x, y, z) solves. `known_min`: the
+    node's least reaching tilt index measured before with an IK at least as permissive (a
+    version-1 map, whose chains split a failing step up to 4x): the tilts below it fail
+    and are not tried again (-1: none reaches)."""
+    if known_min is not None and known_min < 0:
+        return 0
+    out = 0
+    for k, tilt in enumerate(tilts_deg):
+        if known_min is not None and k < known_min:
+            continue
         if not isinstance(planner.chain(np.array([x, y, z]), tilt), str):
-            return i
-    return -1
+            out |= 1 << k
+    return out
 
 
-def build(progress: bool = True) -> ReachMap:
+_WORKER: dict = {}
+
+
+def _row(args) -> tuple[int, int, list[int]]:
+    """One grid row (a worker process keeps its own planner)."""
     from scene.grasping import TILTS_DEG
 
-    planner = make_planner()
+    iz, iy, z, y, xs, known = args
+    planner = _WORKER.get("planner")
+    if planner is None:
+        planner = _WORKER["planner"] = make_planner(use_map=False)
+    out = [node_bits(planner, float(x), float(y), float(z), TILTS_DEG, None if known is None else known[i])
+           for i, x in enumerate(xs)]
+    planner._chains.clear()
+    return iz, iy, out
+
+
+def build(progress: bool = True, workers: int = 1, known: dict | None = None) -> ReachMap:
+    """Measure the map (every node, every tilt), in `workers` processes. `known`: a version-1
+    map (JSON, `min_tilt` per node, same grid) whose failures are taken as measured."""
+    from scene.grasping import TILTS_DEG
+
     xs, ys, zs = _axis(GRID_X), _axis(GRID_Y), np.array(HEIGHTS)
-    out = np.full((len(zs), len(ys), len(xs)), -1, dtype=np.int8)
+    out = np.zeros((len(zs), len(ys), len(xs)), dtype=np.int16)
+    prior = None
+    if known is not None:
+        if not (np.allclose(known["x"], xs) and np.allclose(known["y"], ys) and np.allclose(known["z"], zs)):
+            raise ValueError("the known map's grid differs from this build's")
+        prior = np.asarray(known["min_tilt"], dtype=int)
     t0 = time.perf_counter()
-    for iz, z in enumerate(zs):
-        for iy, y in enumerate(ys):
-            for ix, x in enumerate(xs):
-                out[iz, iy, ix] = node_min_tilt(planner, float(x), float(y), float(z), TILTS_DEG)
-            planner._chains.clear()
-            if progress:
-                done = iz * len(ys) + iy + 1
-                print(f"\r{done}/{len(zs) * len(ys)} rows, {time.perf_counter() - t0:.0f} s", end="", file=sys.stderr)
+    jobs = [(iz, iy, float(z), float(y), xs.tolist(), None if prior is None else prior[iz, iy].tolist())
+            for iz, z in enumerate(zs) for iy, y in enumerate(ys)]
+    if workers > 1:
+        import multiprocessing as mp
+        pool = mp.get_context("spawn").Pool(workers)
+        results = pool.imap_unordered(_row, jobs)
+    else:
+        pool, results = None, map(_row, jobs)
+    for done, (iz, iy, row) in enumerate(results, 1):
+        out[iz, iy, :] = row
+        if progress:
+            print(f"\r{done}/{len(jobs)} rows, {time.perf_counter() - t0:.0f} s", end="", file=sys.stderr)
+    if pool is not None:
+        pool.close()
+        pool.join()
     if progress:
         print(file=sys.stderr)
     meta = {"camera_xy": list(DEFAULT_CAMERA_XY), "built_s": round(time.perf_counter() - t0, 1),
-            "command": "python -m scene.reach build"}
+            "workers": workers, "command": "python -m scene.reach build" + (" --known V1MAP" if known else "")}
     return ReachMap(xs, ys, zs, TILTS_DEG, out, meta)
 
 
@@ -214,11 +274,14 @@ def main(argv=None) -> int:
     b = sub.add_parser("build", help="measure the reach map (IK over the grid) and write it")
     b.add_argument("--out", default=str(MAP_PATH))
     b.add_argument("--figure", default=None, help="also draw the figure to this PNG")
+    b.add_argument("--workers", type=int, default=1, help="processes (default 1)")
+    b.add_argument("--known", default=None, help="a version-1 map (min_tilt) whose failures need not be re-measured")
     f = sub.add_parser("figure", help="draw the shipped map over the camera's view")
     f.add_argument("path")
     args = ap.parse_args(argv)
     if args.cmd == "build":
-        m = build()
+        known = json.loads(Path(args.known).read_text(encoding="utf-8")) if args.known else None
+        m = build(workers=max(1, args.workers), known=known)
         Path(args.out).write_text(json.dumps(m.to_json(), separators=(",", ":")) + "\n", encoding="utf-8")
         print(f"wrote {args.out} ({m.meta['built_s']} s)")
         if args.figure:

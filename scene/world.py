@@ -301,8 +301,12 @@ class DrakeWorld:
         gp = getattr(self, "_grasp_planner", None)
         if gp is None:
             from scene.grasping import GraspPlanner
+            from scene.reach import DEFAULT_CAMERA_XY, shipped_map
+            # the shipped reach map was measured for the default camera (it sets the centroid bias)
+            same_camera = np.allclose(self.h.X_WC[:2, 3], DEFAULT_CAMERA_XY)
             gp = self._grasp_planner = GraspPlanner(self.home_q, self.h.X_WC[:2, 3], centroid_bias=CENTROID_BIAS,
-                                                    min_z=GRASP_MIN_Z, finger_open=FINGER_OPEN)
+                                                    min_z=GRASP_MIN_Z, finger_open=FINGER_OPEN,
+                                                    reach_map=shipped_map() if same_camera else None)
         return gp
 
     def plan_grasp(self, target_xyz, obstacles: dict | None = None, exclude: str | None = None):

@@ -134,6 +134,10 @@ class DrakeEnvironment:
             if reason is not None:
                 return self._refuse(action, reason)
         truth_before = {o.name: o for o in self.sim.ground_truth()}
+        # truth names the robot tracked as separate objects (not the target): touching one of
+        # them is a miss of the pre-check (a metric; the robot never sees this)
+        separate = {n for tid, n in self.track_truth(list(truth_before.values())).items()
+                    if n is not None and tid != action.target}
         lifted: list = []
 
         def observe(frame):  # called by DrakeWorld while a LIFT holds the object up
@@ -145,8 +149,10 @@ class DrakeEnvironment:
             centroid = np.asarray(self._world.object(action.target).centroid, dtype=float)
             outcome = self.sim.execute(action.kind, centroid, observe=observe if action.kind == "LIFT" else None,
                                        plan=self._plans.get(action.target), progress=progress)
+            if outcome.infeasible:      # found infeasible only now (e.g. no carry IK): nothing moved
+                return self._refuse(action, outcome.reason)
         frame, render_s = _timed(self.sim.render)
-        hand = outcome.hand if (action.kind != "FINISH" and not outcome.infeasible) else None
+        hand = outcome.hand if action.kind != "FINISH" else None
         step_report, perceive_s = _timed(self.tracker.after_action, action, frame,
                                          lifted[0] if lifted else None, hand)
         after_report = step_report.reports[-1] if step_report.reports else None
@@ -170,7 +176,9 @@ class DrakeEnvironment:
         info = {
             "outcome": {"ok": bool(outcome.ok), "reason": outcome.reason, "held": bool(outcome.held),
                         "hand_target": outcome.target, "sim_s": float(outcome.sim_s),
-                        "collided": list(outcome.collided)},
+                        "collided": list(outcome.collided),
+                        "collided_tracked": [n for n in outcome.collided if n in separate],
+                        "tracked_separately": sorted(separate)},
             "grasp": outcome.grasp,
             "hand": outcome.hand,
             "events": events,
@@ -187,8 +195,6 @@ class DrakeEnvironment:
         }
         if outcome.left_table:
             info["left_table"] = outcome.left_table
-        if outcome.infeasible:          # found infeasible only now (e.g. no carry IK): not attempted
-            info["infeasible"] = outcome.reason
         if fault:
             info["fault"] = fault
         return StepResult(self._padded(step_report.observation), reward, step_report.grasp,
@@ -252,7 +258,10 @@ class DrakeEnvironment:
         parts = []
         if not outcome.ok and not outcome.reason.startswith("grasp failed") and not getattr(outcome, "infeasible", False):
             parts.append(outcome.reason)
+        lost = {e.get("id") for e in events if e.get("event") == "lost"}
         for e in events:
+            if e.get("event") == "vanished" and e.get("id") in lost:
+                continue                    # said once, by the "lost" event
             if e.get("event") in FAULT_EVENTS:
                 extra = f" {e['distance_m'] * 100:.0f} cm" if "distance_m" in e else ""
                 if e.get("detail"):

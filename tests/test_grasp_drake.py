@@ -147,7 +147,9 @@ def test_closed_loop_on_clutter_never_steps_into_a_knowably_infeasible_action(pl
             assert "infeasible" not in before[r.action.target], r.summary_line()
             assert "infeasible" not in r.info, r.summary_line()
             out = r.info["outcome"]
-            # no attempt the pre-check could have known: no IK failure, no touching a neighbour
-            assert out["collided"] == [] and "no IK solution" not in out["reason"], r.summary_line()
+            # no attempt the pre-check could have known: no IK failure, the arm touched no object
+            # the robot had perceived as separate from the target (objects merged with the
+            # target by perception's merge rule are beyond the check), none pushed over
+            assert out["collided_tracked"] == [] and "no IK solution" not in out["reason"], r.summary_line()
             pushed = re.match(r"collision while descending: (?:pushed|knocked over) (\S+)", out["reason"])
-            assert not pushed or pushed.group(1) == out["hand_target"], r.summary_line()
+            assert not pushed or pushed.group(1) not in out["tracked_separately"], r.summary_line()

@@ -188,3 +188,45 @@ def test_the_world_model_is_valid_even_after_occlusion_flips(frames):
     w = tr.world_model()
     assert b.id not in w.object(f.id).occluders    # the larger TOU (front hides back) wins
     assert list(w.object(b.id).occluders) == [f.id]
+
+
+# ---- the hand decides what was grasped, checked against vision (issue 11) -------------------
+
+HOLDING, EMPTY = {"holding": True}, {"holding": False}
+
+
+def test_hand_and_vision_agree_on_a_successful_wash(frames):
+    tr, ids = started(frames)
+    rep = tr.after_action(f"WASH:{ids['side']}", frames["side-gone"], hand=HOLDING)
+    assert rep.grasp is True and tr.tracks[ids["side"]].location == "dishwasher"
+    assert not {e["event"] for e in rep.events} & {"lost", "hand-vision-mismatch"}
+
+
+def test_empty_hand_and_target_still_there_is_a_plain_failed_grasp(frames):
+    tr, ids = started(frames)
+    rep = tr.after_action(f"WASH:{ids['side']}", frames["start"], hand=EMPTY)
+    assert rep.grasp is False and tr.tracks[ids["side"]].failure == 1
+    assert {e["event"] for e in rep.events} & {"lost", "hand-vision-mismatch"} == set()
+
+
+def test_empty_hand_and_target_gone_is_lost_not_washed(frames):
+    """Vision alone called this a success (the cup is not at its place); the hand knows better:
+    a failed grasp, a "lost" fault with where it was last seen, and the object is not in the
+    dishwasher of the world model."""
+    tr, ids = started(frames)
+    rep = tr.after_action(f"WASH:{ids['side']}", frames["side-gone"], hand=EMPTY)
+    assert rep.grasp is False
+    lost = [e for e in rep.events if e["event"] == "lost"]
+    assert len(lost) == 1 and lost[0]["id"] == ids["side"] and len(lost[0]["last_position"]) == 3
+    w = tr.world_model()
+    assert ids["side"] not in w.ids or w.object(ids["side"]).location != "dishwasher"
+    # the vision-only rule, for comparison: the same frames count as a success
+    tr2, ids2 = started(frames)
+    assert tr2.after_action(f"WASH:{ids2['side']}", frames["side-gone"]).grasp is True
+
+
+def test_holding_hand_but_target_still_there_is_a_mismatch(frames):
+    tr, ids = started(frames)
+    rep = tr.after_action(f"LIFT:{ids['side']}", frames["start"], lifted_frame=frames["start"], hand=HOLDING)
+    assert rep.grasp is False
+    assert [e["event"] for e in rep.events if e["event"] == "hand-vision-mismatch"] == ["hand-vision-mismatch"]

@@ -22,31 +22,35 @@ def test_shipped_map_covers_the_placement_box_and_ends_before_the_table_does():
 
 
 def test_lookups_are_conservative():
-    z = np.array([[[0, 0, 1], [0, -1, 2], [0, 0, 0]]], dtype=np.int8)
-    m = ReachMap([0.0, 0.1, 0.2], [0.0, 0.1, 0.2], [0.05], (0.0, 15.0, 30.0), z)
+    # bits: 1 = vertical, 2 = 15 deg, 4 = 30 deg; rows are y, columns x
+    bits = np.array([[[7, 3, 6], [1, 0, 4], [1, 1, 1]]], dtype=np.int16)
+    m = ReachMap([0.0, 0.1, 0.2], [0.0, 0.1, 0.2], [0.05], (0.0, 15.0, 30.0), bits)
+    assert m.min_tilt.tolist() == [[[0, 0, 1], [0, -1, 2], [0, 0, 0]]]
     assert m.min_tilt_at(0.0, 0.0, 0.05) == 0.0                 # a node
     assert m.min_tilt_at(0.05, 0.05, 0.05) is None              # a cell with an unreachable corner
     assert m.min_tilt_at(0.15, 0.01, 0.05) is None
-    assert m.min_tilt_at(0.15, 0.0, 0.05) == 15.0               # the cell's worst corner decides
+    assert m.min_tilt_at(0.15, 0.0, 0.05) == 15.0               # one tilt must reach the whole cell
     assert m.min_tilt_at(0.3, 0.0, 0.05) is None                # off the grid
+    assert m.tilt_fails_around(0.05, 0.15, 0.05, 15.0) and not m.tilt_fails_around(0.05, 0.05, 0.05, 15.0)
+    assert not m.tilt_fails_around(0.5, 0.5, 0.05, 30.0)        # off the grid: try it
 
 
 @pytest.mark.parametrize("k", range(6))
 def test_shipped_nodes_match_fresh_ik(k):
-    """Spot checks: nodes where the least tilt changes (the map's edges) and inside, at every
-    height, recomputed with the robot's own IK chain."""
+    """Spot checks: nodes where the reach changes (the map's edges) and inside, at every
+    height, recomputed with the robot's own IK chain (every tilt)."""
     pytest.importorskip("pydrake")
     from scene.grasping import TILTS_DEG
-    from scene.reach import make_planner, node_min_tilt
+    from scene.reach import make_planner, node_bits
 
     m = shipped_map()
-    edge = np.argwhere(np.diff(m.min_tilt, axis=2) != 0)
+    edge = np.argwhere(np.diff(m.bits, axis=2) != 0)
     rng = np.random.default_rng(11)
     iz, iy, ix = edge[rng.integers(len(edge), size=6)[k]] if k < 4 else \
         (k - 4, rng.integers(8, 30), rng.integers(5, 25))
-    planner = _PLANNER.setdefault("p", make_planner())
+    planner = _PLANNER.setdefault("p", make_planner(use_map=False))
     x, y, z = float(m.xs[ix]), float(m.ys[iy]), float(m.zs[iz])
-    assert node_min_tilt(planner, x, y, z, TILTS_DEG) == int(m.min_tilt[iz, iy, ix]), (x, y, z)
+    assert node_bits(planner, x, y, z, TILTS_DEG) == int(m.bits[iz, iy, ix]), (x, y, z)
 
 
 _PLANNER: dict = {}
