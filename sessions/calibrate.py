@@ -120,13 +120,15 @@ def scene_yaml(seed: int, family: str, trial: int, noise: str) -> tuple[str, lis
 def grasp_held(result, target: str = TARGET) -> bool:
     """The label of a grasp trial: did the hand hold the target after LIFT?
 
-    The one place that decides it. Today from the world's outcome of the action
-    (`StepResult.info["outcome"]`: `held`, the object was held off the table by the fingers,
-    and `hand_target`, the object the hand went for); a grasp that picks up a neighbour is
-    not a success for the target. When the hand's own sensing is reported (issue 11:
-    `info["hand"]`), this is the function to change."""
+    The one place that decides it: what the hand sensed (`StepResult.info["hand"]["holding"]`,
+    finger joint positions after closing, lifting and holding up: issue 11), and, for runs
+    without the hand's report, the world's outcome (`info["outcome"]["held"]`). A grasp that
+    picks up a neighbour (`outcome.hand_target`, the object the hand went for) is not a
+    success for the target."""
     outcome = result.info.get("outcome") or {}
-    return bool(outcome.get("held")) and outcome.get("hand_target") in (None, target)
+    hand = result.info.get("hand")
+    held = hand["holding"] if isinstance(hand, dict) and "holding" in hand else outcome.get("held")
+    return bool(held) and outcome.get("hand_target") in (None, target)
 
 
 def run_trial(chunk: dict) -> list[dict]:

@@ -94,6 +94,11 @@ def test_grasp_label_comes_from_the_hand_outcome():
     assert grasp_held(result(held=True, hand_target="target"))
     assert not grasp_held(result(held=False, hand_target="target"))
     assert not grasp_held(result(held=True, hand_target="occluder1"))  # picked up a neighbour
+    # the hand's own sensing decides when it is reported (issue 11)
+    sensed = SimpleNamespace(info={"outcome": {"held": True, "hand_target": "target"}, "hand": {"holding": False}})
+    assert not grasp_held(sensed)
+    sensed.info["hand"]["holding"] = True
+    assert grasp_held(sensed)
 
 
 def test_bad_arguments_exit_2(tmp_path, capsys):
