@@ -169,7 +169,7 @@ def run_bench(args) -> dict:
     seed = int(getattr(args, "seed", 0))
     verbose = sys.stderr.isatty()
     log = (lambda s: print(s, file=sys.stderr)) if verbose else None
-    cases = [run_case(c, trials, seed, log) for c in CASES]
+    cases = [run_case(c, trials, seed, log) for c in (getattr(args, "cases", None) or CASES)]
     return {"cases": cases, "knowable_infeasible_attempts": sum(c["knowable_infeasible_attempts"] for c in cases),
             "trials": trials, "seed": seed, "load_average": round(os.getloadavg()[0], 2)}
 

@@ -3,6 +3,7 @@
 import json
 
 import numpy as np
+import pytest
 
 from console.cli import main
 from planning.bench import format_bench, rows_world
@@ -89,3 +90,10 @@ def test_bench_sweep_options_are_validated(capsys):
     assert "--objects: expected comma-separated whole numbers, got '8,x'" in capsys.readouterr().err
     assert main(["bench", "planner", "--quick", "--horizons", "0"]) == 2
     assert "--horizons: 0 is below the minimum 1" in capsys.readouterr().err
+
+
+def test_bench_grasps_cases_are_validated(capsys):
+    with pytest.raises(SystemExit) as e:
+        main(["bench", "grasps", "--cases", "tight row,nope"])
+    assert e.value.code == 2
+    assert "unknown case 'nope'" in capsys.readouterr().err

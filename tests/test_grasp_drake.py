@@ -153,3 +153,26 @@ def test_closed_loop_on_clutter_never_steps_into_a_knowably_infeasible_action(pl
             assert out["collided_tracked"] == [] and "no IK solution" not in out["reason"], r.summary_line()
             pushed = re.match(r"collision while descending: (?:pushed|knocked over) (\S+)", out["reason"])
             assert not pushed or pushed.group(1) not in out["tracked_separately"], r.summary_line()
+
+
+def test_low_friction_washes_that_slip_are_not_believed_washed():
+    """Issue 11's case: on friction 0.05 the cups slip out of the fingers. The hand senses it,
+    so no WASH is a success the simulator does not confirm, no cup is believed in the
+    dishwasher unless it is, and a cup that went missing is a fault."""
+    from sessions.setup import open_episode
+
+    episode = open_episode(env="drake", source="low-friction", planner="pomdp", params={"horizon": 2},
+                           seed=0, steps=3, record=None)
+    with episode:
+        episode.run_auto()
+    attempts = [r for r in episode.records if r.action.kind == "WASH"]
+    assert attempts
+    for r in attempts:
+        truth = {o["name"]: o["location"] for o in r.info["truth"]}
+        hand_target = r.info["outcome"]["hand_target"]
+        assert r.grasp == bool(r.info["hand"]["holding"] and truth.get(hand_target) == "dishwasher"), r.summary_line()
+        if not r.grasp and truth.get(hand_target) != "table":
+            assert r.info.get("fault"), r.summary_line()         # where it went is reported
+    # the robot believes in the dishwasher exactly what the WASHes the simulator confirmed put there
+    believed = {o.id for o in episode.world.objects if o.location == "dishwasher"}
+    assert believed == {r.action.target for r in attempts if r.grasp}, believed

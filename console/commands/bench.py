@@ -1,4 +1,4 @@
-"""`dishbot bench planner|sim|perception`: speed (and accuracy) numbers.
+"""`dishbot bench planner|sim|perception|grasps`: speed (and accuracy) numbers.
 
 Each benchmark lives next to the code it measures and exposes
 `run_bench(args) -> dict` (the JSON object) and `format_bench(result) -> str`.
@@ -30,6 +30,22 @@ def add_arguments(parser) -> None:
                         help="planner: horizons of the sweep (default 2,3,4,5; --quick 2)")
     parser.add_argument("--trials", type=_positive, metavar="N",
                         help="grasps: seeded trials per case (default 20; --quick 4)")
+    parser.add_argument("--cases", metavar="NAME,NAME,...", type=_cases,
+                        help="grasps: only these cases (default all: " + ", ".join(_grasp_cases()) + ")")
+
+
+def _grasp_cases() -> tuple:
+    from scene.grasp_bench import CASES
+    return CASES
+
+
+def _cases(text: str) -> list[str]:
+    import argparse
+    names = [t.strip() for t in text.split(",") if t.strip()]
+    bad = [n for n in names if n not in _grasp_cases()]
+    if bad or not names:
+        raise argparse.ArgumentTypeError(f"unknown case {bad[0] if bad else text!r} (cases: {', '.join(_grasp_cases())})")
+    return names
 
 
 def _positive(text: str) -> int:
