@@ -50,7 +50,11 @@ def test_shipped_nodes_match_fresh_ik(k):
         (k - 4, rng.integers(8, 30), rng.integers(5, 25))
     planner = _PLANNER.setdefault("p", make_planner(use_map=False))
     x, y, z = float(m.xs[ix]), float(m.ys[iy]), float(m.zs[iz])
-    assert node_bits(planner, x, y, z, TILTS_DEG) == int(m.bits[iz, iy, ix]), (x, y, z)
+    fresh, shipped = node_bits(planner, x, y, z, TILTS_DEG), int(m.bits[iz, iy, ix])
+    if "unmeasured" in m.meta:      # measured up to each node's least reaching tilt only
+        assert (fresh & -fresh) == (shipped & -shipped) and fresh & ~shipped == 0, (x, y, z, fresh, shipped)
+    else:
+        assert fresh == shipped, (x, y, z)
 
 
 _PLANNER: dict = {}
