@@ -75,7 +75,7 @@ def _executed(client) -> list[int]:
     return sorted(client.run(lambda dask_worker: dask_worker.state.executed_count).values())
 
 
-SIM = ["--configs", "eight-cups,dirty-behind-clean", "--runs", "4", "--methods", "heuristic,heuristic-history,pomdp",
+SIM = ["--configs", "eight-cups,worked-example", "--runs", "4", "--methods", "heuristic,heuristic-history,pomdp",
        "--horizons", "1", "--particles", "50", "--seed", "3"]
 
 
