@@ -8,7 +8,7 @@ with solutions, with the same IK, seeds and order as the robot uses before it mo
 j6 alone, so reach does not depend on the turn. The planner skips a tilt's IK where the map
 says it fails at every node around the target (a failing chain costs up to ~40 solves).
 
-Regenerate (about 10-20 minutes on 2 cores; the map depends on the arm model, the home pose,
+Regenerate (about 50 minutes with 2 workers on the shared 2 cores; the map depends on the arm model, the home pose,
 the grasp family and the camera position, which sets the centroid bias direction):
 
     python -m scene.reach build [--workers 2] [--out scene/reach_map.json] [--figure docs/reach-map.png]

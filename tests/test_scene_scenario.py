@@ -7,7 +7,7 @@ from scene.scenario import ScenarioError, builtin_names, builtin_scenarios, load
 
 EXPECTED = {"isolated-cup", "two-dirty-unoccluded", "dirty-behind-clean", "straws", "fallen-cup",
             *(f"robot-{i}" for i in range(1, 5)), *(f"sim-{i}" for i in range(1, 11)),
-            "boxed-in", "clutter-10", "corner-cups"}      # issue 11's cluttered scenes
+            "boxed-in", "clutter-10", "corner-cups", "low-friction"}      # issue 11's scenes
 
 
 def test_builtins_are_the_issue_list():
