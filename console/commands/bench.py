@@ -32,6 +32,12 @@ def add_arguments(parser) -> None:
                         help="grasps: seeded trials per case (default 20; --quick 4)")
     parser.add_argument("--cases", metavar="NAME,NAME,...", type=_cases,
                         help="grasps: only these cases (default all: " + ", ".join(_grasp_cases()) + ")")
+    parser.add_argument("--noise", choices=("kinect", "none"),
+                        help="perception: the camera model for every scene (default: as each scenario says)")
+    parser.add_argument("--seeds", type=int, metavar="N",
+                        help="perception: worlds of seeds --seed .. --seed+N-1 for every scene (default 1)")
+    parser.add_argument("--scenes", nargs="+", metavar="NAME|FILE",
+                        help="perception: built-in scenario names or scenario YAML files (default: every built-in)")
 
 
 def _grasp_cases() -> tuple:
