@@ -3,7 +3,8 @@
 Both take observations as accurate and deterministic: move the object observed dirty with
 the highest grasp-success probability into the dishwasher; FINISH when none is observed
 dirty. `heuristic` computes grasp probability from the occlusion prior alone (no grasp
-history); `heuristic-history` uses the Beta mean with the object's grasp counts.
+history); `heuristic-history` uses the Beta mean with the object's grasp counts. Objects whose
+LIFT/WASH is known infeasible (`ObjectModel.infeasible`) are never chosen.
 Ties go to the object listed first in the world model.
 
 `heuristic_actions` is the same rule on particle states of the POMDP (`planning.pomdp.States`),
@@ -39,7 +40,7 @@ class HeuristicPlanner:
         scores = {
             o.id: grasp_probability(world, o.id, history=self.uses_history)
             for o in world.objects
-            if o.on_table and current_observation(world, o.id) == "dirty"
+            if o.actionable and current_observation(world, o.id) == "dirty"
         }
         if scores:
             best = max(scores, key=lambda i: (scores[i], -world.index(i)))
@@ -98,6 +99,7 @@ def heuristic_actions(model, states, rows: np.ndarray, history: bool = True) -> 
         idx = np.nonzero(missing)[0]
         seen[idx] = states.memory_at(rr[idx], order[obj[idx], f])
     dirty_seen = ((seen == DIRTY) & states.on_table_at(rr, obj)).reshape(R, N)
+    dirty_seen &= model.feasible[None, :]  # contract 1: LIFT/WASH of infeasible objects are not legal
     if history:
         pg = model.grasp_prob(states, rr, obj)
     else:

@@ -311,8 +311,8 @@ def improve_nodes(model: CupsPOMDP, graph: PolicyGraph, t: int, states: States, 
                          minlength=W * N).reshape(W, N) > 0
     cand = np.zeros((W, nA), dtype=bool)
     cand[:, 0] = True
-    cand[:, 1:1 + N] = on_any
-    cand[:, 1 + N:] = on_any
+    cand[:, 1:1 + N] = on_any & model.feasible
+    cand[:, 1 + N:] = on_any & model.feasible
     old = graph.actions[t].copy()
     if t > 0:
         cand[np.arange(W), old] = True
@@ -646,7 +646,8 @@ def _graph_key(graph: PolicyGraph) -> bytes:
 
 
 def _geometry(world: WorldModel):
-    return (tuple((o.id, o.perimeter, tuple(sorted(o.occluders.items())), tuple(o.centroid)) for o in world.objects),
+    return (tuple((o.id, o.perimeter, tuple(sorted(o.occluders.items())), tuple(o.centroid), o.infeasible)
+                  for o in world.objects),
             world.params, world.rewards)
 
 

@@ -168,7 +168,9 @@ class Episode:
             action = self.decision.action
         legal = self.legal_actions()
         if action not in legal:
-            raise EpisodeError(f"{action} is not legal now (legal: {', '.join(map(str, legal))})")
+            known = action.target in self.world.ids and self.world.object(action.target).infeasible
+            why = f": known infeasible ({known})" if known else ""
+            raise EpisodeError(f"{action} is not legal now{why} (legal: {', '.join(map(str, legal))})")
 
         index = len(self.records)
         decision = self.decision

@@ -108,11 +108,15 @@ def run(args) -> int:
         else:
             point = None if tid is None else env.world_model().object(tid).centroid
             result = env.execute(Action(kind, tid))
-            out = result.info["outcome"]
+            infeasible = result.info.get("infeasible")      # known before moving: not executed
+            out = result.info.get("outcome") or {"ok": False, "reason": f"infeasible: {infeasible}",
+                                                 "held": False, "sim_s": 0.0}
             steps.append({"action": text, "target": tid, "name": env.names.get(tid) if tid else None,
                           "ok": out["ok"], "reason": out["reason"], "held": out["held"],
                           "observation": None if result.observation is None else str(result.observation),
                           "reward": result.reward, "fault": result.info.get("fault"),
+                          "infeasible": infeasible, "grasp": result.info.get("grasp"),
+                          "hand": result.info.get("hand"),
                           "sim_s": round(out["sim_s"], 3),
                           "wall_s": round(result.info["timing"]["sim_wall_s"], 3),
                           "target_point": None if point is None else [round(float(v), 4) for v in point]})
@@ -120,7 +124,9 @@ def run(args) -> int:
             s = steps[-1]
             shown = kind if target is None else f"{kind}:{label(tid, env.names) if tid else target}"
             obs = f" obs {s['observation']}" if s["observation"] else ""
-            print(f"{shown:<24} {'ok    ' if s['ok'] else 'FAILED'} {s['reason']}{obs}  reward {s['reward']:+.2f}  "
+            g = s.get("grasp") or {}
+            grasp = f" [{g['candidate']}]" if "candidate" in g else ""
+            print(f"{shown:<24} {'ok    ' if s['ok'] else 'FAILED'} {s['reason']}{grasp}{obs}  reward {s['reward']:+.2f}  "
                   f"({s['sim_s']:.1f} s simulated, {s['wall_s']:.2f} s wall)")
         if env.done:
             break

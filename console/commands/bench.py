@@ -1,4 +1,4 @@
-"""`dishbot bench planner|optimality|sim|perception`: speed (and accuracy) numbers.
+"""`dishbot bench planner|optimality|sim|perception|grasps`: speed (and accuracy) numbers.
 
 Each benchmark lives next to the code it measures and exposes
 `run_bench(args) -> dict` (the JSON object) and `format_bench(result) -> str`.
@@ -10,13 +10,14 @@ import importlib
 import json
 
 HELP = ("measure speed and quality: planner step times, the planner's gap to the optimum on tiny "
-        "worlds, simulation realtime factor, perception frame time")
+        "worlds, simulation realtime factor, perception frame time, grasp success")
 
 TARGETS = {
     "planner": "planning.bench",
     "optimality": "planning.optimality",
     "sim": "scene.bench",
     "perception": "scene.perception.bench",
+    "grasps": "scene.grasp_bench",
 }
 
 
@@ -32,6 +33,10 @@ def add_arguments(parser) -> None:
                              "optimality: horizons (default 1,2,3,4)")
     parser.add_argument("--sweep", action="store_true",
                         help="planner: also the sweep over object counts and horizons (minutes)")
+    parser.add_argument("--trials", type=_positive, metavar="N",
+                        help="grasps: seeded trials per case (default 20; --quick 4)")
+    parser.add_argument("--cases", metavar="NAME,NAME,...", type=_cases,
+                        help="grasps: only these cases (default all: " + ", ".join(_grasp_cases()) + ")")
     parser.add_argument("--noise", choices=("kinect", "none"),
                         help="perception: the camera model for every scene (default: as each scenario says)")
     parser.add_argument("--seeds", type=int, default=None, metavar="N",
@@ -43,6 +48,31 @@ def add_arguments(parser) -> None:
                         help="optimality: tiny worlds from the generator (default 30)")
     parser.add_argument("--workers", type=int, default=None, metavar="N",
                         help="optimality: worker processes (default: the machine's cores)")
+
+
+def _grasp_cases() -> tuple:
+    from scene.grasp_bench import CASES
+    return CASES
+
+
+def _cases(text: str) -> list[str]:
+    import argparse
+    names = [t.strip() for t in text.split(",") if t.strip()]
+    bad = [n for n in names if n not in _grasp_cases()]
+    if bad or not names:
+        raise argparse.ArgumentTypeError(f"unknown case {bad[0] if bad else text!r} (cases: {', '.join(_grasp_cases())})")
+    return names
+
+
+def _positive(text: str) -> int:
+    import argparse
+    try:
+        n = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a whole number >= 1, got {text!r}") from None
+    if n < 1:
+        raise argparse.ArgumentTypeError(f"expected a whole number >= 1, got {text!r}")
+    return n
 
 
 def run(args) -> int:
