@@ -10,9 +10,12 @@ from __future__ import annotations
 import argparse
 import importlib
 import importlib.util
+import os
+import signal
 import sys
 
-from planning.errors import DishbotError
+from planning.errors import (DishbotError, OutputClosed, Terminated, describe_interrupt,
+                             exit_code_of_interrupt)
 
 # (command, module under console.commands); a command is offered once its module exists.
 COMMANDS: list[tuple[str, str]] = [
@@ -39,13 +42,26 @@ def _available() -> list[tuple[str, str]]:
     ]
 
 
+class OneLineParser(argparse.ArgumentParser):
+    """argparse with the project's error format: one line, `dishbot CMD: error: ...`, exit 2
+    (argparse's default prints the usage first; `--help` still shows it)."""
+
+    def error(self, message: str):  # noqa: D401 - argparse's interface
+        print(f"{self.prog}: error: {message} (see {self.prog} --help)", file=sys.stderr)
+        raise BadArguments(2)
+
+
+class BadArguments(SystemExit):
+    """A bad command line (already reported on stderr): `main` returns 2."""
+
+
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    parser = OneLineParser(
         prog="dishbot",
         description="Plan multi-object robot manipulation under uncertainty "
         "(the dirty-cups POMDP of Pajarinen and Kyrki).",
     )
-    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=OneLineParser)
     for name, mod in _available():
         module = importlib.import_module(f"console.commands.{mod}")
         text = module.HELP.replace("%", "%%")  # argparse %-formats help strings
@@ -55,22 +71,105 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+class _GuardedStream:
+    """stdout/stderr whose write failures (a closed pipe, a full disk) raise `OutputClosed`,
+    a one-line error, instead of a traceback or a silent exit 0."""
+
+    def __init__(self, stream, name: str):
+        self._stream = stream
+        self._name = name
+
+    def write(self, text):
+        try:
+            return self._stream.write(text)
+        except OSError as exc:
+            raise OutputClosed(f"{self._name}: cannot write ({exc.strerror or exc}); "
+                               "the output is cut short") from None
+
+    def flush(self):
+        try:
+            return self._stream.flush()
+        except OSError as exc:
+            raise OutputClosed(f"{self._name}: cannot write ({exc.strerror or exc}); "
+                               "the output is cut short") from None
+
+    def __getattr__(self, name):
+        return getattr(self._stream, name)
+
+
+def _raise_terminated(signum, frame):
+    raise Terminated(signum)
+
+
+def _install_signal_handlers() -> dict:
+    """SIGTERM and SIGHUP end a command as Ctrl-C does (session closed, a message, exit
+    143 / 129) instead of killing it on the spot. Returns the handlers replaced."""
+    replaced = {}
+    for name in ("SIGTERM", "SIGHUP"):
+        signum = getattr(signal, name, None)
+        if signum is None:
+            continue
+        try:
+            if signal.getsignal(signum) is signal.SIG_DFL:
+                replaced[signum] = signal.signal(signum, _raise_terminated)
+        except ValueError:  # not the main thread (dishbot embedded somewhere)
+            break
+    return replaced
+
+
+def _silence(stream) -> None:
+    """After stdout failed: point its descriptor at /dev/null so that the interpreter's final
+    flush does not print a second error."""
+    try:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, stream.fileno())
+        os.close(devnull)
+    except (OSError, ValueError, AttributeError):
+        pass
+
+
+def _say(text: str) -> None:
+    try:
+        print(text, file=sys.stderr, flush=True)
+    except (OSError, ValueError):
+        pass
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
-    args = parser.parse_args(argv)
+    try:
+        args = parser.parse_args(argv)
+    except BadArguments as exc:
+        return int(exc.code)
     if not getattr(args, "_run", None):
         parser.print_help()
         return 2
+    replaced = _install_signal_handlers()
+    stdout, stderr = sys.stdout, sys.stderr
+    guarded = not isinstance(stdout, _GuardedStream)
+    if guarded:
+        sys.stdout = _GuardedStream(stdout, "stdout")
+    name = f"dishbot {args.command}"
     try:
-        return int(args._run(args) or 0)
-    except DishbotError as exc:
-        print(f"dishbot {args.command}: error: {exc}", file=sys.stderr)
+        code = int(args._run(args) or 0)
+        sys.stdout.flush()
+        return code
+    except OutputClosed as exc:
+        _say(f"{name}: error: {exc}")
+        _silence(stdout)
         return exc.exit_code
-    except KeyboardInterrupt:
-        print(f"dishbot {args.command}: interrupted", file=sys.stderr)
-        return 130
-    except BrokenPipeError:
-        return 0
+    except DishbotError as exc:
+        _say(f"{name}: error: {exc}")
+        return exc.exit_code
+    except KeyboardInterrupt as exc:
+        _say(f"{name}: {describe_interrupt(exc)}")
+        return exit_code_of_interrupt(exc)
+    finally:
+        if guarded:
+            sys.stdout = stdout
+        sys.stderr = stderr
+        for signum, handler in replaced.items():
+            signal.signal(signum, handler)
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -30,3 +30,37 @@ class WorldModelError(InputError):
 
 class UsageError(DishbotError):
     """A bad command-line argument or combination."""
+
+
+class Terminated(KeyboardInterrupt):
+    """SIGTERM or SIGHUP, raised in the main thread as Ctrl-C's KeyboardInterrupt is, so that
+    every clean-up path written for Ctrl-C (closing the session file with its summary) runs.
+    The process then exits with 128 + the signal number (143 for SIGTERM, 129 for SIGHUP)."""
+
+    def __init__(self, signum: int):
+        import signal
+
+        super().__init__(signum)
+        self.signum = int(signum)
+        self.exit_code = 128 + self.signum
+        self.signal_name = signal.Signals(self.signum).name
+
+
+def exit_code_of_interrupt(exc: BaseException) -> int:
+    """130 for Ctrl-C, 128 + N for a signal N turned into `Terminated`."""
+    return int(getattr(exc, "exit_code", 130))
+
+
+def describe_interrupt(exc: BaseException) -> str:
+    """'interrupted (Ctrl-C)' or 'terminated (SIGTERM)' / 'hung up (SIGHUP)'."""
+    name = getattr(exc, "signal_name", None)
+    if name is None:
+        return "interrupted (Ctrl-C)"
+    return {"SIGHUP": "hung up (SIGHUP)"}.get(name, f"terminated ({name})")
+
+
+class OutputClosed(DishbotError):
+    """stdout (or stderr) cannot be written any more - a closed pipe (`| head -1`), a full
+    disk (`> /dev/full`): the command stops and exits 1, its session file closed."""
+
+    exit_code = 1

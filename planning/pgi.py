@@ -534,6 +534,8 @@ class PolicyGraphPlanner:
     def improve(self, rounds: int) -> list[RoundResult]:
         """Run improvement rounds on the current graph and belief."""
         out = []
+        if self.model.n_objects == 0:  # an empty table: FINISH is the only action, nothing to improve
+            rounds = 0
         for _ in range(rounds):
             out.append(improve_round(self.model, self.graph, self.states, self.weights, self.rng,
                                      reseed=self.reseed, path_greedy=self.path_greedy,

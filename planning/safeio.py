@@ -7,8 +7,9 @@ the field, the problem) and a saved file is never destroyed:
   a device such as /dev/zero or a pipe), at most `limit` bytes, UTF-8 for text; every
   `OSError` (missing, a name too long for the filesystem, no permission) becomes an
   `InputError` naming the file.
-- `parse_json(text, source)`: strict JSON - no NaN/Infinity, no duplicate keys, no
-  integers of absurd length, no nesting deep enough to exhaust the stack.
+- `parse_json(text, source)`: strict JSON - no duplicate keys, no integers of absurd
+  length, no nesting deep enough to exhaust the stack. (`NaN`/`Infinity` are read as floats
+  so that the field checks, which require finite numbers, can name the field.)
 - `check_output(path, option=..., force=..., inputs=...)`: before any work is done, that an
   output can be written: its folder exists, the name is valid, it is not a directory, a
   device or one of the command's inputs, and - unless `force` - it does not exist yet.
@@ -99,12 +100,6 @@ def _no_duplicates(source: str):
     return hook
 
 
-def _constant(source: str):
-    def hook(name: str):
-        raise InputError(source, None, f"{name} is not a JSON number (write a finite number)")
-    return hook
-
-
 def _integer(source: str):
     def hook(text: str) -> int:
         if len(text.lstrip("-")) > MAX_INT_DIGITS:
@@ -115,10 +110,10 @@ def _integer(source: str):
 
 
 def parse_json(text: str, source: str) -> Any:
-    """Strict JSON: `InputError(source, 'line L column C', problem)` for anything else."""
+    """JSON with the checks above: `InputError(source, field or 'line L column C', problem)`."""
     try:
         return json.loads(text, object_pairs_hook=_no_duplicates(source),
-                          parse_constant=_constant(source), parse_int=_integer(source))
+                          parse_int=_integer(source))
     except json.JSONDecodeError as exc:
         raise InputError(source, f"line {exc.lineno} column {exc.colno}",
                          f"invalid JSON: {exc.msg}") from None

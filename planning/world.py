@@ -18,7 +18,8 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any, Iterable, Mapping
 
-from planning.errors import WorldModelError
+from planning.errors import InputError, WorldModelError
+from planning.safeio import parse_json, read_text, write_atomic
 
 FORMAT = "dishbot-world-model"
 VERSION = 1
@@ -26,7 +27,19 @@ LOCATIONS = ("table", "dishwasher")
 SYMBOLS = ("dirty", "clean")
 KINDS = ("cup", "toy")
 MAX_OCCLUDERS = 8  # per object: the observation memory has 2^m settings
+# Bounds of what a file may say (values beyond them are not a table of cups, and some would
+# overflow the planners' arithmetic or memory): see docs/world-model.md.
+MAX_OBJECTS = 500
+MAX_PERIMETER = 10 ** 8            # pixels (a 4096 x 4096 image has 1.7e7)
+MAX_COUNT = 10 ** 6                # grasp successes / failures
+MAX_EPISODE_STEPS = 1000
+MAX_REWARD = 1e6                   # |reward|: 1000 steps of it stay far from overflow
+MAX_THETA = 1e3                    # |theta_i| of p = exp(theta_1 r + theta_2)
+MAX_N_PRIOR = 1e6
+MAX_COORDINATE = 1e3               # |centroid|, metres
+MAX_NAME = 200                     # characters of a name or id
 WORLDS_DIR = Path(__file__).with_name("worlds")
+REQUIRED_OBJECT_FIELDS = ("id", "location", "centroid", "perimeter")
 
 
 @dataclass(frozen=True)
@@ -175,9 +188,21 @@ def _err(source: str, fld: str, problem: str) -> WorldModelError:
     return WorldModelError(source, fld, problem)
 
 
+def _short(value: Any, limit: int = 60) -> str:
+    text = repr(value)
+    return text if len(text) <= limit else text[: limit - 3] + "..."
+
+
 def _number(source, fld, value, *, integer=False, minimum=None, maximum=None):
     if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise _err(source, fld, f"expected a number, got {value!r}")
+        raise _err(source, fld, f"expected a number, got {_short(value)}")
+    if isinstance(value, int) and not integer:
+        try:
+            float(value)
+        except OverflowError:
+            raise _err(source, fld, f"out of range, got an integer of {len(str(abs(value)))} digits") from None
+    if isinstance(value, int) and maximum is not None and abs(value) > 10 ** 30:
+        raise _err(source, fld, f"must be <= {maximum}, got an integer of {len(str(abs(value)))} digits")
     if isinstance(value, float) and not math.isfinite(value):
         raise _err(source, fld, f"must be finite, got {value!r}")
     if integer and (isinstance(value, float) and not value.is_integer()):
@@ -187,6 +212,27 @@ def _number(source, fld, value, *, integer=False, minimum=None, maximum=None):
     if maximum is not None and value > maximum:
         raise _err(source, fld, f"must be <= {maximum}, got {value!r}")
     return int(value) if integer else float(value)
+
+
+def _boolean(source, fld, value) -> bool:
+    if not isinstance(value, bool):
+        raise _err(source, fld, f"expected true or false, got {_short(value)}")
+    return value
+
+
+def _name(source, fld, value, *, what: str, strict: bool) -> str:
+    """A name or an id: a non-empty string, at most MAX_NAME characters, no control
+    characters; ids (`strict`) also no whitespace, ':' or ','."""
+    if not isinstance(value, str) or not value:
+        raise _err(source, fld, f"expected a non-empty {what}, got {_short(value)}")
+    if len(value) > MAX_NAME:
+        raise _err(source, fld, f"at most {MAX_NAME} characters, got {len(value)}")
+    bad = next((c for c in value if not c.isprintable() or (strict and (c.isspace() or c in ":,"))), None)
+    if bad is not None:
+        rule = "no spaces, line breaks, control characters, ':' or ','" if strict else \
+            "no line breaks or control characters"
+        raise _err(source, fld, f"{what} {_short(value)}: {rule}")
+    return value
 
 
 def _mapping(source, fld, value) -> dict:
@@ -205,7 +251,8 @@ def _check_keys(source, fld, data: dict, allowed: Iterable[str]) -> None:
 def _pair(source, fld, value) -> tuple[float, float]:
     if not isinstance(value, (list, tuple)) or len(value) != 2:
         raise _err(source, fld, f"expected [theta_1, theta_2], got {value!r}")
-    return (_number(source, f"{fld}[0]", value[0]), _number(source, f"{fld}[1]", value[1]))
+    return (_number(source, f"{fld}[0]", value[0], minimum=-MAX_THETA, maximum=MAX_THETA),
+            _number(source, f"{fld}[1]", value[1], minimum=-MAX_THETA, maximum=MAX_THETA))
 
 
 def _parse_params(source, data) -> ModelParams:
@@ -216,10 +263,12 @@ def _parse_params(source, data) -> ModelParams:
         theta_grasp=_pair(source, "params.theta_grasp", data.get("theta_grasp", d.theta_grasp)),
         theta_dirty=_pair(source, "params.theta_dirty", data.get("theta_dirty", d.theta_dirty)),
         theta_clean=_pair(source, "params.theta_clean", data.get("theta_clean", d.theta_clean)),
-        n_prior=_number(source, "params.n_prior", data.get("n_prior", d.n_prior), minimum=1e-9),
+        n_prior=_number(source, "params.n_prior", data.get("n_prior", d.n_prior), minimum=1e-9,
+                        maximum=MAX_N_PRIOR),
         k=_number(source, "params.k", data.get("k", d.k), integer=True, minimum=0, maximum=4),
-        sample_beta=bool(data.get("sample_beta", d.sample_beta)),
-        occlusion_inheritance=bool(data.get("occlusion_inheritance", d.occlusion_inheritance)),
+        sample_beta=_boolean(source, "params.sample_beta", data.get("sample_beta", d.sample_beta)),
+        occlusion_inheritance=_boolean(source, "params.occlusion_inheritance",
+                                       data.get("occlusion_inheritance", d.occlusion_inheritance)),
     )
     if p.occlusion_inheritance:
         raise _err(source, "params.occlusion_inheritance",
@@ -232,7 +281,8 @@ def _parse_rewards(source, data) -> Rewards:
     _check_keys(source, "rewards", data, Rewards.__dataclass_fields__)
     d = Rewards()
     return Rewards(**{
-        k: _number(source, f"rewards.{k}", data.get(k, getattr(d, k)))
+        k: _number(source, f"rewards.{k}", data.get(k, getattr(d, k)), minimum=-MAX_REWARD,
+                   maximum=MAX_REWARD)
         for k in Rewards.__dataclass_fields__
     })
 
@@ -240,26 +290,30 @@ def _parse_rewards(source, data) -> Rewards:
 def _parse_object(source, i, data) -> ObjectModel:
     fld = f"objects[{i}]"
     data = _mapping(source, fld, data)
-    oid = data.get("id")
-    if not isinstance(oid, str) or not oid or any(c in oid for c in " ,:"):
-        raise _err(source, f"{fld}.id", f"expected a non-empty name without spaces, ':' or ',', got {oid!r}")
+    oid = _name(source, f"{fld}.id", data.get("id"), what="id", strict=True)
     fld = f"objects[{oid}]"
     _check_keys(source, fld, data, ("id", "kind", "location", "centroid", "perimeter",
                                     "occluders", "memory", "grasps", "ratio"))
+    for required in REQUIRED_OBJECT_FIELDS:
+        if required not in data:
+            raise _err(source, f"{fld}.{required}", "missing (it has no default)")
     kind = data.get("kind", "cup")
     if kind not in KINDS:
-        raise _err(source, f"{fld}.kind", f"expected one of {', '.join(KINDS)}, got {kind!r}")
-    loc = data.get("location", "table")
+        raise _err(source, f"{fld}.kind", f"expected one of {', '.join(KINDS)}, got {_short(kind)}")
+    loc = data["location"]
     if loc not in LOCATIONS:
-        raise _err(source, f"{fld}.location", f"expected one of {', '.join(LOCATIONS)}, got {loc!r}")
-    cen = data.get("centroid", [0.0, 0.0, 0.0])
+        raise _err(source, f"{fld}.location", f"expected one of {', '.join(LOCATIONS)}, got {_short(loc)}")
+    cen = data["centroid"]
     if not isinstance(cen, (list, tuple)) or len(cen) != 3:
-        raise _err(source, f"{fld}.centroid", f"expected [x, y, z] in metres, got {cen!r}")
-    centroid = tuple(_number(source, f"{fld}.centroid[{j}]", c) for j, c in enumerate(cen))
-    perimeter = _number(source, f"{fld}.perimeter", data.get("perimeter", 0), integer=True, minimum=0)
+        raise _err(source, f"{fld}.centroid", f"expected [x, y, z] in metres, got {_short(cen)}")
+    centroid = tuple(_number(source, f"{fld}.centroid[{j}]", c, minimum=-MAX_COORDINATE,
+                             maximum=MAX_COORDINATE) for j, c in enumerate(cen))
+    perimeter = _number(source, f"{fld}.perimeter", data["perimeter"], integer=True, minimum=0,
+                        maximum=MAX_PERIMETER)
     occ = _mapping(source, f"{fld}.occluders", data.get("occluders", {}))
     occluders = {}
     for a, n in occ.items():
+        _name(source, f"{fld}.occluders", a, what="occluder id", strict=True)
         if a == oid:
             raise _err(source, f"{fld}.occluders.{a}", "an object cannot occlude itself")
         occluders[a] = _number(source, f"{fld}.occluders.{a}", n, integer=True, minimum=0,
@@ -285,7 +339,7 @@ def _parse_object(source, i, data) -> ObjectModel:
                 raise _err(source, f"{efld}.occluders", f"{a!r} is not one of this object's occluders")
         sym = e.get("observed")
         if sym not in SYMBOLS:
-            raise _err(source, f"{efld}.observed", f"unknown symbol {sym!r} (expected 'dirty' or 'clean')")
+            raise _err(source, f"{efld}.observed", f"unknown symbol {_short(sym)} (expected 'dirty' or 'clean')")
         key = frozenset(setting)
         if key in seen:
             raise _err(source, f"{efld}.occluders", f"setting {sorted(key)} appears twice")
@@ -296,9 +350,36 @@ def _parse_object(source, i, data) -> ObjectModel:
     return ObjectModel(
         id=oid, kind=kind, location=loc, centroid=centroid, perimeter=perimeter,
         occluders=occluders, memory=tuple(memory),
-        grasp_success=_number(source, f"{fld}.grasps.success", grasps.get("success", 0), integer=True, minimum=0),
-        grasp_failure=_number(source, f"{fld}.grasps.failure", grasps.get("failure", 0), integer=True, minimum=0),
+        grasp_success=_number(source, f"{fld}.grasps.success", grasps.get("success", 0), integer=True,
+                              minimum=0, maximum=MAX_COUNT),
+        grasp_failure=_number(source, f"{fld}.grasps.failure", grasps.get("failure", 0), integer=True,
+                              minimum=0, maximum=MAX_COUNT),
     )
+
+
+def _occlusion_cycle(objects: list[ObjectModel]) -> list[str] | None:
+    """A cycle a -> b -> ... -> a of "is occluded by" (None if there is none), as ids with
+    the first repeated at the end; mutual occlusion (length two) is reported before this."""
+    occluders = {o.id: sorted(o.occluders) for o in objects}
+    state: dict[str, int] = {}  # 1: on the current path, 2: done
+    for start in occluders:
+        if state.get(start):
+            continue
+        path = [start]
+        state[start] = 1
+        stack = [iter(occluders[start])]
+        while stack:
+            nxt = next(stack[-1], None)
+            if nxt is None:
+                state[path.pop()] = 2
+                stack.pop()
+            elif state.get(nxt) == 1:
+                return path[path.index(nxt):] + [nxt]
+            elif not state.get(nxt) and nxt in occluders:
+                state[nxt] = 1
+                path.append(nxt)
+                stack.append(iter(occluders[nxt]))
+    return None
 
 
 def _parse_world(data: Any, source: str) -> WorldModel:
@@ -314,6 +395,8 @@ def _parse_world(data: Any, source: str) -> WorldModel:
     objs_raw = data.get("objects")
     if not isinstance(objs_raw, list):
         raise _err(source, "objects", "expected a list of objects")
+    if len(objs_raw) > MAX_OBJECTS:
+        raise _err(source, "objects", f"at most {MAX_OBJECTS} objects, got {len(objs_raw)}")
     objects = [_parse_object(source, i, o) for i, o in enumerate(objs_raw)]
     ids = [o.id for o in objects]
     dup = {x for x in ids if ids.count(x) > 1}
@@ -327,11 +410,16 @@ def _parse_world(data: Any, source: str) -> WorldModel:
             if o.id in by_id[a].occluders:
                 raise _err(source, f"objects[{o.id}].occluders.{a}",
                            f"mutual occlusion: {a!r} occludes {o.id!r} and {o.id!r} occludes {a!r}")
-    steps = _number(source, "episode_steps", data.get("episode_steps", 10), integer=True, minimum=1)
+    cycle = _occlusion_cycle(objects)
+    if cycle:
+        raise _err(source, f"objects[{cycle[0]}].occluders.{cycle[1]}",
+                   f"occlusion cycle {' -> '.join(map(repr, cycle))} (each occluder is nearer "
+                   "the camera than the object it hides, so occlusion cannot go round)")
+    steps = _number(source, "episode_steps", data.get("episode_steps", 10), integer=True, minimum=1,
+                    maximum=MAX_EPISODE_STEPS)
     step = _number(source, "step", data.get("step", 0), integer=True, minimum=0, maximum=steps)
-    name = data.get("name", Path(source).stem if source else "world")
-    if not isinstance(name, str):
-        raise _err(source, "name", f"expected a string, got {name!r}")
+    name = _name(source, "name", data.get("name", Path(source).stem if source else "world"),
+                 what="name", strict=False)
     return WorldModel(
         name=name, objects=tuple(objects),
         params=_parse_params(source, data.get("params", {})),
@@ -350,25 +438,28 @@ def builtin_worlds() -> dict[str, WorldModel]:
 
 def load_world(path_or_name: str | Path) -> WorldModel:
     """Load a world model from a JSON file or by built-in name (see `builtin_names()`)."""
-    text_path = Path(path_or_name)
-    if not text_path.exists() and (WORLDS_DIR / f"{path_or_name}.json").exists():
-        text_path = WORLDS_DIR / f"{path_or_name}.json"
     source = str(path_or_name)
-    if not text_path.exists():
+    text_path = Path(path_or_name)
+    builtin = WORLDS_DIR / f"{source}.json"
+    try:
+        exists = text_path.exists()
+    except (OSError, ValueError):  # a name too long for the filesystem, a NUL byte
+        exists = True  # let read_text say what is wrong with it
+    if not exists and "/" not in source and source in builtin_names():
+        text_path = builtin
+    elif not exists:
         names = ", ".join(builtin_names())
         raise WorldModelError(source, None, f"no such file or built-in world (built-ins: {names})")
     try:
-        data = json.loads(text_path.read_text())
-    except json.JSONDecodeError as exc:
-        raise WorldModelError(source, f"line {exc.lineno} column {exc.colno}", f"invalid JSON: {exc.msg}") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise WorldModelError(source, None, f"cannot read: {exc}") from None
+        text = read_text(text_path, source)
+        data = parse_json(text, source)
+    except InputError as exc:
+        raise WorldModelError(exc.source, exc.field, exc.problem) from None
     return WorldModel.from_json(data, source=source)
 
 
 def save_world(world: WorldModel, path: str | Path) -> None:
-    """Write atomically: a crash never leaves a half-written world model."""
-    path = Path(path)
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(json.dumps(world.to_json(), indent=2) + "\n")
-    tmp.replace(path)
+    """Write atomically: a crash or a full disk never leaves a half-written world model, and
+    no temporary file is left behind (`planning.safeio.write_atomic`)."""
+    write_atomic(path, json.dumps(world.to_json(), indent=2, allow_nan=False) + "\n",
+                 what="the world model")

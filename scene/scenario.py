@@ -33,6 +33,7 @@ DEFAULT_MASS = {"cup": 0.15, "block": 0.12, "duck": 0.08, "tower": 0.10}
 # Where objects may stand: the arm reaches them with a top grasp and the camera sees them.
 WORKSPACE_X = (0.30, 0.72)
 WORKSPACE_Y = (-0.25, 0.25)
+MAX_SEED = 2 ** 32 - 1  # as the command line's --seed
 
 
 class ScenarioError(InputError):
@@ -74,7 +75,7 @@ class CameraSpec:
 class Scenario:
     name: str = ""
     description: str = ""
-    seed: int = 0
+    seed: int = 0                      # the default seed of a run (`--seed` overrides it)
     time_step: float = 0.005           # MultibodyPlant discrete step (s); see scene/diagram.py
     objects: typing.List[ObjectSpec] = dataclasses.field(default_factory=list)
     camera: CameraSpec = dataclasses.field(default_factory=CameraSpec)
@@ -87,6 +88,15 @@ class Scenario:
 
 
 # ----------------------------------------------------------------------------- checking
+
+MAX_INT = 2 ** 63 - 1   # yaml-cpp reads integers into 64 bits
+MAX_TEXT = 10_000       # characters of a name or description
+
+
+def _short(value, limit: int = 60) -> str:
+    text = repr(value)
+    return text if len(text) <= limit else text[: limit - 3] + "..."
+
 
 def _type_name(t) -> str:
     return {float: "a number", int: "an integer", str: "a string", bool: "true or false"}.get(t, str(t))
@@ -126,9 +136,13 @@ def _check_raw(value, schema, source: str, path: str) -> None:
         bool: isinstance(value, bool),
     }[schema]
     if not ok:
-        raise ScenarioError(source, path, f"expected {_type_name(schema)}, got {value!r}")
+        raise ScenarioError(source, path, f"expected {_type_name(schema)}, got {_short(value)}")
+    if schema in (int, float) and isinstance(value, int) and abs(value) > MAX_INT:
+        raise ScenarioError(source, path, f"out of range, got an integer of {len(str(abs(value)))} digits")
     if schema is float and not math.isfinite(float(value)):
-        raise ScenarioError(source, path, f"expected a finite number, got {value!r}")
+        raise ScenarioError(source, path, f"expected a finite number, got {_short(value)}")
+    if schema is str and (len(value) > MAX_TEXT or any(not c.isprintable() and c not in "\n\t" for c in value)):
+        raise ScenarioError(source, path, f"at most {MAX_TEXT} printable characters, got {_short(value)}")
 
 
 def footprint_radius(o: ObjectSpec) -> float:
@@ -148,8 +162,10 @@ def footprint_centre(o: ObjectSpec) -> tuple[float, float]:
 def _validate(sc: Scenario, source: str) -> None:
     if not sc.name:
         raise ScenarioError(source, "name", "missing (every scenario needs a name)")
-    if sc.seed < 0:
-        raise ScenarioError(source, "seed", f"must be >= 0, got {sc.seed}")
+    if len(sc.name) > 200 or not sc.name.isprintable():
+        raise ScenarioError(source, "name", f"a single line of at most 200 characters, got {_short(sc.name)}")
+    if not 0 <= sc.seed <= MAX_SEED:
+        raise ScenarioError(source, "seed", f"must be a whole number in 0..{MAX_SEED}, got {sc.seed}")
     if not (0.0005 <= sc.time_step <= 0.02):
         raise ScenarioError(source, "time_step", f"must be in [0.0005, 0.02] s, got {sc.time_step}")
     if not sc.objects:
@@ -207,23 +223,90 @@ def _validate(sc: Scenario, source: str) -> None:
         raise ScenarioError(source, "camera.near", f"need 0 < near < far, got near={cam.near}, far={cam.far}")
 
 
+MAX_YAML_DEPTH = 32  # a scenario nests 4 levels deep
+
+
+def _yaml_loader(source: str):
+    """PyYAML's safe loader, made strict where YAML 1.1 is lax and read as YAML 1.2 reads:
+
+    - a key twice in one mapping is an error (PyYAML silently keeps the last);
+    - `5e-1`, `1.0e9`, `1e3` are numbers (YAML 1.1 wants a dot and a signed exponent, so
+      PyYAML reads them as strings; YAML 1.2 and Drake's yaml-cpp read numbers);
+    - only `true`/`false` are booleans (YAML 1.1 also takes yes/no/on/off);
+    - aliases (`*a`) are refused: a scenario has no use for them and they make
+      "billion laughs" files possible;
+    - nesting deeper than MAX_YAML_DEPTH is refused.
+    """
+    import re
+
+    import yaml
+
+    class Loader(yaml.SafeLoader):
+        pass
+
+    Loader.yaml_implicit_resolvers = {
+        first: [(tag, regexp) for tag, regexp in resolvers if tag != "tag:yaml.org,2002:bool"]
+        for first, resolvers in yaml.SafeLoader.yaml_implicit_resolvers.items()
+    }
+    Loader.add_implicit_resolver("tag:yaml.org,2002:bool", re.compile(r"^(?:true|True|TRUE|false|False|FALSE)$"),
+                                 list("tTfF"))
+    Loader.add_implicit_resolver(
+        "tag:yaml.org,2002:float",
+        re.compile(r"^[-+]?(?:[0-9][0-9_]*(?:\.[0-9_]*)?|\.[0-9_]+)[eE][-+]?[0-9]+$"),
+        list("-+0123456789."))
+
+    def where(node) -> str:
+        return f"line {node.start_mark.line + 1}"
+
+    def construct_mapping(loader, node, deep=False):
+        loader.flatten_mapping(node)
+        seen = {}
+        for key_node, _ in node.value:
+            key = loader.construct_object(key_node, deep=True)
+            if key in seen:
+                raise ScenarioError(source, where(key_node),
+                                    f"duplicate key {key!r} (also on line {seen[key]})")
+            seen[key] = key_node.start_mark.line + 1
+        return yaml.SafeLoader.construct_mapping(loader, node, deep=deep)
+
+    Loader.add_constructor(yaml.resolver.BaseResolver.DEFAULT_MAPPING_TAG, construct_mapping)
+
+    def compose_node(self, parent, index):
+        if self.check_event(yaml.events.AliasEvent):
+            raise ScenarioError(source, where(self.peek_event()), "aliases (*name) are not allowed")
+        self._depth = getattr(self, "_depth", 0) + 1
+        try:
+            if self._depth > MAX_YAML_DEPTH:
+                raise ScenarioError(source, where(self.peek_event()),
+                                    f"nested more than {MAX_YAML_DEPTH} levels deep")
+            return yaml.SafeLoader.compose_node(self, parent, index)
+        finally:
+            self._depth -= 1
+
+    Loader.compose_node = compose_node
+    return Loader
+
+
 def parse_scenario(text: str, source: str) -> Scenario:
     """Parse and validate scenario YAML text; `source` names it in error messages."""
-    import yaml  # pyyaml: only to pre-check the raw data with key paths
+    import yaml  # pyyaml: to check the raw data with key paths before Drake types it
 
     try:
-        raw = yaml.safe_load(text)
+        raw = yaml.load(text, Loader=_yaml_loader(source))  # noqa: S506 - a safe, stricter loader
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
         where = f"line {mark.line + 1}" if mark else None
         raise ScenarioError(source, where, f"not valid YAML ({getattr(exc, 'problem', exc)})") from None
+    except RecursionError:
+        raise ScenarioError(source, None, "nested too deeply") from None
     if raw is None:
         raise ScenarioError(source, None, "empty file")
     _check_raw(raw, Scenario, source, "")
     from pydrake.common.yaml import yaml_load_typed
 
+    # Drake types the data we checked (dumped back as plain YAML), so both read the same values.
     try:
-        sc = yaml_load_typed(schema=Scenario, data=text)
+        sc = yaml_load_typed(schema=Scenario, data=yaml.safe_dump(raw, sort_keys=False))
     except (RuntimeError, ValueError, AssertionError) as exc:  # the pre-check should catch all
         raise ScenarioError(source, None, f"rejected by yaml_load_typed: {exc}") from None
     _validate(sc, source)
@@ -241,14 +324,18 @@ def builtin_names() -> list[str]:
 
 def load_scenario(path_or_name: str | Path) -> Scenario:
     """Load a scenario from a YAML file or by built-in name (`dishbot scenes` lists them)."""
+    from planning.safeio import read_text
+
     p = Path(path_or_name)
-    if p.suffix in (".yaml", ".yml") or p.exists():
-        if not p.is_file():
-            raise ScenarioError(str(p), None, "no such file")
+    try:
+        is_file_like = p.suffix in (".yaml", ".yml") or "/" in str(p) or p.exists()
+    except (OSError, ValueError):  # a name too long for the filesystem, a NUL byte
+        is_file_like = True
+    if is_file_like:
         try:
-            text = p.read_text(encoding="utf-8")
-        except (OSError, UnicodeDecodeError) as exc:
-            raise ScenarioError(str(p), None, f"cannot read: {exc}") from None
+            text = read_text(p, str(p))
+        except InputError as exc:
+            raise ScenarioError(exc.source, exc.field, exc.problem) from None
         return parse_scenario(text, str(p))
     name = str(path_or_name)
     f = SCENARIO_DIR / f"{name}.yaml"

@@ -19,6 +19,7 @@ from planning.actions import Action
 from planning.model import legal_actions as _legal_actions
 from sessions.errors import EpisodeError
 from sessions.records import CHOOSERS, StepRecord, to_jsonable
+from sessions.safefile import deferred_signals
 from sessions.setup import child_seeds
 
 __all__ = ["Episode", "StepRecord", "decision_json"]
@@ -122,6 +123,13 @@ class Episode:
         if action not in legal:
             raise EpisodeError(f"{action} is not legal now (legal: {', '.join(map(str, legal))})")
 
+        # Acting and recording are one unit: a signal (Ctrl-C, SIGTERM, SIGHUP) that arrives
+        # meanwhile is delivered once the step is recorded, so every executed action is in
+        # the session file (planning, before this, stops at once).
+        with deferred_signals():
+            return self._act_and_record(action, chooser)
+
+    def _act_and_record(self, action: Action, chooser: str) -> StepRecord:
         index = len(self.records)
         decision = self.decision
         world_before = self.world.to_json()
@@ -230,6 +238,6 @@ class Episode:
         return self
 
     def __exit__(self, exc_type, exc, tb) -> None:
-        if exc_type is KeyboardInterrupt:
+        if exc_type is not None:  # Ctrl-C, SIGTERM/SIGHUP, a closed stdout, an error
             self.interrupted = True
         self.close()

@@ -24,8 +24,8 @@ ENVIRONMENTS = ("drake", "simulated")
 
 def child_seeds(seed: int) -> tuple[int, int]:
     """(environment seed, planner seed) for the run seed `seed`."""
-    if seed < 0:
-        raise UsageError(f"--seed must be 0 or more (got {seed})")
+    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
+        raise UsageError(f"the seed must be a whole number >= 0 (got {seed!r})")
     env_ss, planner_ss = np.random.SeedSequence(int(seed)).spawn(2)
     return int(env_ss.generate_state(1)[0]), int(planner_ss.generate_state(1)[0])
 
@@ -55,7 +55,7 @@ def make_planner(name: str, params: dict):
     return _make(name, **params)
 
 
-def build_simulated(world_source: str | dict, *, seed: int, steps: int):
+def build_simulated(world_source: str | dict, *, seed: int | None, steps: int):
     """The paper's simulated dynamics (planning.simulation) on a world model.
 
     `world_source` is a world-model name/file, or world-model JSON (from a session's meta).
@@ -74,32 +74,35 @@ def build_simulated(world_source: str | dict, *, seed: int, steps: int):
     if steps < 1:
         raise UsageError(f"--steps must be 1 or more (got {steps})")
     world = dataclasses.replace(world, episode_steps=int(steps), step=0)
+    seed = 0 if seed is None else seed  # a world model has no seed of its own
     env_seed, _ = child_seeds(seed)
     env = SimulatedEnvironment(world, env_seed)
     return env, {"env": "simulated", "scenario": None, "world": name,
-                 "initial_world": world.to_json()}
+                 "initial_world": world.to_json(), "seed": int(seed)}
 
 
-def build_drake(scenario_source: str | dict, *, seed: int, steps: int, meshcat=None,
+def build_drake(scenario_source: str | dict, *, seed: int | None, steps: int, meshcat=None,
                 env_params: dict | None = None):
     """The Drake world + perception + tracking (sessions.drake_env.DrakeEnvironment).
 
     `scenario_source` is a scenario name/file, or the scenario data recorded in a session.
-    Returns (environment, meta fields).
+    `seed` None means the scenario's own `seed` (its default run seed).
+    Returns (environment, meta fields, "seed" among them: the seed used).
     """
     from sessions.drake_env import DrakeEnvironment, load_scenario_source
 
     scenario, name, data = load_scenario_source(scenario_source)
     if steps < 1:
         raise UsageError(f"--steps must be 1 or more (got {steps})")
+    seed = scenario.seed if seed is None else seed
     env_seed, _ = child_seeds(seed)
     env = DrakeEnvironment(scenario, env_seed, steps=steps, meshcat=meshcat, **(env_params or {}))
     return env, {"env": "drake", "scenario": name, "world": None, "scenario_data": data,
                  "env_params": dict(env_params or {}),
-                 "initial_world": env.world_model().to_json()}
+                 "initial_world": env.world_model().to_json(), "seed": int(seed)}
 
 
-def build_environment(env: str, source: str | dict, *, seed: int, steps: int, meshcat=None,
+def build_environment(env: str, source: str | dict, *, seed: int | None, steps: int, meshcat=None,
                       env_params: dict | None = None):
     if env == "simulated":
         return build_simulated(source, seed=seed, steps=steps)
@@ -108,11 +111,12 @@ def build_environment(env: str, source: str | dict, *, seed: int, steps: int, me
     raise UsageError(f"unknown environment {env!r} (choose from {', '.join(ENVIRONMENTS)})")
 
 
-def open_episode(*, env: str, source: str | dict, planner: str, params: dict, seed: int,
+def open_episode(*, env: str, source: str | dict, planner: str, params: dict, seed: int | None,
                  steps: int, record: str | None = None, meshcat=None, command: str | None = None,
                  env_params: dict | None = None, force: bool = False, inputs=()):
     """An Episode ready to run (and its Recorder, if `record` names a file).
 
+    `seed` None: the scenario's `seed` in the Drake world, 0 for a world model.
     `record` must not exist unless `force`; it is never one of the run's input files
     (`source` when it is a file, and `inputs`), force or not. The recording path is checked
     before the environment is built, so a bad one costs nothing.
@@ -122,11 +126,12 @@ def open_episode(*, env: str, source: str | dict, planner: str, params: dict, se
     from sessions.recorder import Recorder
 
     inputs = [*inputs, source if isinstance(source, str) else None]
-    if record:
+    if record is not None:
         check_output(record, option="--record", force=force, inputs=inputs)
     environment, env_meta = build_environment(env, source, seed=seed, steps=steps,
                                               meshcat=meshcat, env_params=env_params)
     the_planner = make_planner(planner, params)
+    seed = env_meta.pop("seed")
     meta: dict[str, Any] = {
         **env_meta,
         "seed": int(seed),
@@ -134,7 +139,7 @@ def open_episode(*, env: str, source: str | dict, planner: str, params: dict, se
         "planner": {"name": planner, "params": dict(params)},
         "command": command,
     }
-    recorder = Recorder(record, meta, force=force, inputs=inputs) if record else None
+    recorder = Recorder(record, meta, force=force, inputs=inputs) if record is not None else None
     try:
         return Episode(environment, the_planner, seed=seed, steps=steps, recorder=recorder, meta=meta)
     except BaseException:

@@ -14,7 +14,12 @@ import math
 from dataclasses import dataclass
 from typing import Any
 
+from planning.errors import DishbotError
+from sessions.errors import SessionError
+
 TOLERANCE = 1e-9
+MAX_STEPS = 1000
+PARAM_MAX = {"horizon": 10, "width": 64, "particles": 100_000}  # as the command line allows
 # Fields of a step that must agree (timing never does; info may hold timings of its own).
 STEP_FIELDS = ("observation", "grasp", "reward", "fault", "done", "world_after")
 
@@ -78,11 +83,71 @@ def first_difference(a: Any, b: Any, path: str = "") -> tuple[str, Any, Any] | N
     return None if a == b else (path, a, b)
 
 
+def check_rerunnable(meta: dict, path: str) -> None:
+    """The metadata a re-run needs, checked field by field (a hand-edited or foreign meta is
+    one line naming the file and the field, never a crash or a blamed command-line option)."""
+    from planning.planner import REGISTRY
+    from sessions.setup import ENVIRONMENTS
+
+    def bad(fld: str, problem: str):
+        raise SessionError(path, f"/meta.{fld}", problem)
+
+    def whole(fld: str, value, lo: int, hi: int) -> None:
+        if isinstance(value, bool) or not isinstance(value, int) or not lo <= value <= hi:
+            bad(fld, f"must be a whole number in {lo}..{hi}, got {_short(value)}")
+
+    if meta.get("env") not in ENVIRONMENTS:
+        bad("env", f"expected one of {', '.join(ENVIRONMENTS)}, got {_short(meta.get('env'))}")
+    whole("seed", meta.get("seed"), 0, 2 ** 64 - 1)
+    whole("steps", meta.get("steps"), 1, MAX_STEPS)
+    planner = meta.get("planner") or {}
+    name = planner.get("name")
+    if name not in REGISTRY:
+        bad("planner.name", f"unknown planner {_short(name)} (known: {', '.join(REGISTRY)})")
+    params = planner.get("params")
+    if not isinstance(params, dict):
+        bad("planner.params", f"expected an object, got {_short(params)}")
+    import importlib
+    import inspect
+
+    module, cls = REGISTRY[name]
+    taken = set(inspect.signature(getattr(importlib.import_module(module), cls).__init__).parameters) - {"self"}
+    for key, value in params.items():
+        if key not in taken:
+            bad(f"planner.params.{key}", f"not a parameter of the {name} planner")
+        if key in PARAM_MAX:
+            whole(f"planner.params.{key}", value, 1, PARAM_MAX[key])
+    if meta["env"] == "simulated":
+        if not isinstance(meta.get("initial_world"), dict) and not isinstance(meta.get("world"), str):
+            bad("initial_world", "missing (a simulated session records its initial world model)")
+    else:
+        data = meta.get("scenario_data")
+        if not (isinstance(data, dict) and isinstance(data.get("yaml"), str)) \
+                and not isinstance(meta.get("scenario"), str):
+            bad("scenario_data", "missing (a Drake session records its scenario's YAML)")
+    env_params = meta.get("env_params") or {}
+    if not isinstance(env_params, dict):
+        bad("env_params", f"expected an object, got {_short(env_params)}")
+    if env_params and meta["env"] == "drake":
+        import inspect
+
+        from sessions.drake_env import DrakeEnvironment
+
+        accepted = set(inspect.signature(DrakeEnvironment.__init__).parameters) - {"self", "scenario", "seed"}
+        for key in env_params:
+            if key not in accepted:
+                bad(f"env_params.{key}", "not a parameter of the Drake environment")
+
+
 def verify_session(session) -> VerifyResult:
     """Re-run `session` (a sessions.reader.Session) and compare it step by step."""
     from sessions.setup import episode_from_meta
 
-    episode = episode_from_meta(session.meta)
+    check_rerunnable(session.meta, session.path)
+    try:
+        episode = episode_from_meta(session.meta)
+    except (DishbotError, TypeError, ValueError) as exc:  # values the checks above let through
+        raise SessionError(session.path, None, f"its /meta cannot be re-run: {exc}") from None
     try:
         initial = session.meta.get("initial_world")
         if initial is not None:
@@ -102,7 +167,10 @@ def verify_session(session) -> VerifyResult:
                 if diff:
                     return VerifyResult(False, rec.index, Difference(
                         n, "decision.value", rec.decision.get("value"), decision.value))
-            new = episode.step(rec.action, chooser=rec.chooser).to_json()
+            try:
+                new = episode.step(rec.action, chooser=rec.chooser).to_json()
+            except DishbotError as exc:  # e.g. a hand-edited action that is not legal there
+                raise SessionError(session.path, f"/step {n}", f"cannot be re-run: {exc}") from None
             old = rec.to_json()
             for name in STEP_FIELDS:
                 diff = first_difference(old[name], new[name], name)

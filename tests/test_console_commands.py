@@ -15,7 +15,7 @@ from console.cli import main
     (["console", "--env", "simulated", "--planner", "heuristic", "--record", "/no/such/dir/s.mcap"],
      "--record /no/such/dir/s.mcap: the folder /no/such/dir does not exist"),
     (["console", "--env", "simulated", "--planner", "nope"], "unknown planner 'nope'"),
-    (["console", "--env", "simulated", "--horizon", "0"], "--horizon must be 1 or more"),
+    (["console", "--env", "simulated", "--horizon", "0"], "argument --horizon: must be a whole number in 1..10"),
     (["main", "--env", "simulated", "--planner", "heuristic"], "needs an interactive terminal"),
 ])
 def test_bad_input_is_one_clear_line(argv, expected, capsys):

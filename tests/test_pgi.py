@@ -249,7 +249,8 @@ def test_plan_command_text_json_and_dot(tmp_path, capsys):
 
 def test_plan_command_bad_input_exit_2(tmp_path, capsys):
     bad = tmp_path / "bad.json"
-    bad.write_text(json.dumps({"objects": [{"id": "a", "occluders": {"a": 3}}]}))
+    bad.write_text(json.dumps({"objects": [{"id": "a", "location": "table", "centroid": [0.5, 0, 0.05],
+                                            "perimeter": 100, "occluders": {"a": 3}}]}))
     assert cli_main(["plan", str(bad)]) == 2
     err = capsys.readouterr().err
     assert "bad.json" in err and "occlude itself" in err and len(err.strip().splitlines()) == 1

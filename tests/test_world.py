@@ -55,7 +55,7 @@ def test_bad_world_models_name_file_field_and_problem(tmp_path, objects, field, 
 
 
 def test_nan_literal_and_broken_json(tmp_path):
-    assert "finite" in _bad(tmp_path, '{"objects": [{"id": "a", "perimeter": NaN}]}')
+    assert "finite" in _bad(tmp_path, '{"objects": [{"id": "a", "location": "table", "centroid": [0, 0, 0], "perimeter": NaN}]}')
     assert "invalid JSON" in _bad(tmp_path, '{"objects": [', name="broken.json")
 
 

@@ -2,21 +2,26 @@
 
 from __future__ import annotations
 
-import json
 import sys
 
 HELP = "run scripted actions (e.g. WASH:cup3 LIFT:cup1) in a Drake scenario and report the outcomes"
 
 
 def add_arguments(parser) -> None:
+    from console.options import SEED, float_in
+
+    NOISE_MM = float_in(0.0, 100.0, unit="mm")
     parser.add_argument("scenario", help="a built-in scenario name (see `dishbot scenes`) or a YAML file")
     parser.add_argument("actions", nargs="+", metavar="ACTION", help="LIFT:<object>, WASH:<object> or FINISH")
-    parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--noise-mm", type=float, default=0.0,
-                        help="random error added to the target point (mm, a uniformly random direction)")
+    parser.add_argument("--seed", type=SEED, default=None,
+                        help="world seed, 0..4294967295 (default: the scenario's `seed`)")
+    parser.add_argument("--noise-mm", type=NOISE_MM, default=0.0,
+                        help=f"random error added to the target point, {NOISE_MM.range_text()} "
+                             "(a uniformly random direction)")
     parser.add_argument("--meshcat", action="store_true", help="show the run in Meshcat (localhost)")
     parser.add_argument("--port", type=int, default=0, help="Meshcat port (0 = any free port)")
     parser.add_argument("--html", metavar="PATH", help="save the Meshcat recording as a standalone HTML file")
+    parser.add_argument("--force", action="store_true", help="let --html replace an existing file")
     parser.add_argument("--json", action="store_true", help="print one JSON object")
 
 
@@ -43,14 +48,16 @@ def parse_actions(texts: list[str], objects: set[str]) -> list[tuple[str, str | 
 def run(args) -> int:
     import numpy as np
 
-    from planning.errors import UsageError
     from scene.scenario import load_scenario
 
-    if args.noise_mm < 0:
-        raise UsageError(f"--noise-mm must be >= 0, got {args.noise_mm}")
+    from planning.safeio import check_output, dumps_json, write_atomic
+
+    if args.html is not None:
+        check_output(args.html, option="--html", force=args.force, inputs=[args.scenario])
     sc = load_scenario(args.scenario)
+    seed = sc.seed if args.seed is None else args.seed
     actions = parse_actions(args.actions, {o.name for o in sc.objects})
-    if args.html and not args.meshcat:
+    if args.html is not None and not args.meshcat:
         args.meshcat = True
 
     from scene.world import DrakeWorld
@@ -60,8 +67,8 @@ def run(args) -> int:
         from pydrake.geometry import Meshcat, MeshcatParams
         meshcat = Meshcat(MeshcatParams(host="localhost", port=args.port))
         print(f"dishbot act: Meshcat at {meshcat.web_url()}", file=sys.stderr)
-    world = DrakeWorld(sc, seed=args.seed, meshcat=meshcat)
-    rng = np.random.default_rng(np.random.SeedSequence(args.seed).spawn(1)[0])
+    world = DrakeWorld(sc, seed=seed, meshcat=meshcat)
+    rng = np.random.default_rng(np.random.SeedSequence(seed).spawn(1)[0])
     steps = []
     for kind, target in actions:
         point = None
@@ -88,12 +95,11 @@ def run(args) -> int:
     objects = [t.to_json() for t in world.ground_truth()]
     if meshcat is not None:
         world.publish_recording()
-        if args.html:
-            with open(args.html, "w", encoding="utf-8") as f:
-                f.write(meshcat.StaticHtml())
+        if args.html is not None:
+            write_atomic(args.html, meshcat.StaticHtml(), what="the HTML file")
             print(f"dishbot act: wrote {args.html}", file=sys.stderr)
     if args.json:
-        print(json.dumps({"scenario": sc.name, "seed": args.seed, "steps": steps, "objects": objects}, indent=2))
+        print(dumps_json({"scenario": sc.name, "seed": seed, "steps": steps, "objects": objects}, indent=2))
     else:
         print("objects:")
         for o in objects:

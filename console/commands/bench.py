@@ -7,7 +7,6 @@ Each benchmark lives next to the code it measures and exposes
 from __future__ import annotations
 
 import importlib
-import json
 
 HELP = "measure speed: planner step times, simulation realtime factor, perception frame time"
 
@@ -21,7 +20,9 @@ TARGETS = {
 def add_arguments(parser) -> None:
     parser.add_argument("target", choices=sorted(TARGETS), help="what to measure")
     parser.add_argument("--json", action="store_true", help="print one JSON object")
-    parser.add_argument("--seed", type=int, default=0)
+    from console.options import SEED
+
+    parser.add_argument("--seed", type=SEED, default=0, help="seed, 0..4294967295 (default: 0)")
     parser.add_argument("--quick", action="store_true", help="fewer repetitions (a smoke run)")
     parser.add_argument("--objects", metavar="N,N,...",
                         help="planner: object counts of the sweep (default 8,16,32; --quick 8,16)")
@@ -30,10 +31,12 @@ def add_arguments(parser) -> None:
 
 
 def run(args) -> int:
+    from planning.safeio import dumps_json
+
     module = importlib.import_module(TARGETS[args.target])
     result = module.run_bench(args)
     if args.json:
-        print(json.dumps(result, indent=2, sort_keys=True))
+        print(dumps_json(result, indent=2, sort_keys=True))
     else:
         print(module.format_bench(result))
     return 0

@@ -9,18 +9,24 @@ SIM_CONFIGURATIONS = [f"sim-{i}" for i in range(1, 11)]
 
 
 def add_arguments(parser) -> None:
+    from console.options import SEED
+
     parser.add_argument("scenario", nargs="?", help="built-in scenario name or scenario YAML file")
     parser.add_argument("-o", "--output", metavar="FILE", help="write the world model here (default: stdout)")
+    parser.add_argument("--force", action="store_true", help="let -o replace an existing file")
     parser.add_argument("--all", action="store_true",
                         help="capture the ten simulation configurations sim-1..sim-10 into planning/worlds/")
-    parser.add_argument("--seed", type=int, default=0, help="world and perception seed (default 0)")
+    parser.add_argument("--seed", type=SEED, default=None,
+                        help="world and perception seed, 0..4294967295 (default: the scenario's `seed`)")
 
 
-def capture(scenario, seed: int = 0):
-    """(WorldModel, Perception warnings) of the scenario's first frame."""
+def capture(scenario, seed: int | None = None):
+    """(WorldModel, Perception warnings) of the scenario's first frame (seed None: the
+    scenario's own)."""
     from scene.perception import PerceptionParams, Tracker
     from scene.world import DrakeWorld
 
+    seed = scenario.seed if seed is None else seed
     world = DrakeWorld(scenario, seed)
     tracker = Tracker(PerceptionParams(seed=seed), name=scenario.name)
     report = tracker.observe(world.render())
@@ -28,18 +34,17 @@ def capture(scenario, seed: int = 0):
 
 
 def run(args) -> int:
-    import json
     import sys
-    from pathlib import Path
 
     from planning.errors import UsageError
+    from planning.safeio import check_output, dumps_json
     from planning.world import WORLDS_DIR, save_world
     from scene.scenario import builtin_names, load_scenario
 
     if args.all == bool(args.scenario):
         raise UsageError("give a SCENARIO or --all (not both)")
     if args.all:
-        if args.output:
+        if args.output is not None:
             raise UsageError("--all writes planning/worlds/sim-N.json; -o cannot be used with it")
         missing = [n for n in SIM_CONFIGURATIONS if n not in builtin_names()]
         if missing:
@@ -53,15 +58,15 @@ def run(args) -> int:
             for w in warnings:
                 print(f"  warning: {w}", file=sys.stderr)
         return 0
+    if args.output is not None:
+        check_output(args.output, option="-o", force=args.force, inputs=[args.scenario])
     scenario = load_scenario(args.scenario)
-    if args.output and not Path(args.output).parent.exists():
-        raise UsageError(f"-o: directory {Path(args.output).parent} does not exist")
     model, warnings = capture(scenario, args.seed)
     for w in warnings:
         print(f"dishbot capture: warning: {w}", file=sys.stderr)
-    if args.output:
+    if args.output is not None:
         save_world(model, args.output)
         print(f"{scenario.name}: {len(model.objects)} objects -> {args.output}")
     else:
-        print(json.dumps(model.to_json(), indent=2))
+        print(dumps_json(model.to_json(), indent=2))
     return 0

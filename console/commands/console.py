@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import importlib.util
+import sys
 
 HELP = "the operator console: watch, approve and override the planner step by step"
 
@@ -15,6 +16,8 @@ def drake_available() -> bool:
 
 
 def add_arguments(parser) -> None:
+    from console.options import HORIZON, SEED, SEED_HELP, STEPS, WIDTH
+
     parser.add_argument(
         "scenario", nargs="?", default=DEFAULT_SCENE,
         help="a built-in scene name or file: a Drake scenario (--env drake) or a world model "
@@ -22,10 +25,13 @@ def add_arguments(parser) -> None:
     )
     parser.add_argument("--planner", default="pomdp",
                         help="pomdp (default), heuristic, heuristic-history or pomcp")
-    parser.add_argument("--horizon", type=int, default=None, help="planning horizon T (planner default: 3)")
-    parser.add_argument("--width", type=int, default=None, help="policy-graph width W (planner default: 3)")
-    parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--steps", type=int, default=10, help="episode length (default 10, as in the paper)")
+    parser.add_argument("--horizon", type=HORIZON, default=None,
+                        help=f"planning horizon T, {HORIZON.range_text()} (planner default: 3)")
+    parser.add_argument("--width", type=WIDTH, default=None,
+                        help=f"policy-graph width W, {WIDTH.range_text()} (planner default: 3)")
+    parser.add_argument("--seed", type=SEED, default=None, help=SEED_HELP)
+    parser.add_argument("--steps", type=STEPS, default=10,
+                        help=f"episode length, {STEPS.range_text()} (default 10, as in the paper)")
     parser.add_argument("--record", metavar="FILE", default=None,
                         help="record the session to this MCAP file (FILE.partial until the "
                              "session ends)")
@@ -50,19 +56,16 @@ def run(args) -> int:
                          "use --env simulated")
     if args.meshcat and env != "drake":
         raise UsageError("--meshcat needs the Drake environment (--env drake)")
-    for name in ("horizon", "width"):
-        value = getattr(args, name)
-        if value is not None and value < 1:
-            raise UsageError(f"--{name} must be 1 or more (got {value})")
     params = planner_params(args.planner, horizon=args.horizon, width=args.width)
     _check_source(env, args.scenario)
-    if args.record:
+    if args.record is not None:
         from planning.safeio import check_output
 
         check_output(args.record, option="--record", force=args.force, inputs=[args.scenario])
     check_terminal(args.command or "console")
 
     thread = EpisodeThread()  # builds, steps and closes the episode (see EpisodeThread)
+    app = None
     try:
         meshcat = thread.call(_start_meshcat) if args.meshcat else None
         episode = thread.call(
@@ -84,7 +87,12 @@ def run(args) -> int:
             thread.release(episode)  # closes the session file, frees the world on its thread
     finally:
         thread.shutdown()
-    if args.record:
+    if getattr(app, "return_code", 0) not in (0, None):  # the app stopped on an error
+        print(f"dishbot {args.command}: error: the console stopped on an internal error "
+              f"(shown above){'; the session file keeps the finished steps' if args.record else ''}",
+              file=sys.stderr)
+        return 1
+    if args.record is not None:
         print(f"session recorded to {args.record} ({len(episode.records)} steps, "
               f"total reward {episode.total_reward:+.2f})")
     return 0

@@ -11,8 +11,12 @@ module imported only when it runs (`run_experiment(args) -> dict`, `format_resul
 from __future__ import annotations
 
 import importlib
-import json
 import sys
+
+from console.options import HORIZON, PARTICLES, RUNS, SEED, STEPS, WIDTH, int_in
+
+WORKERS = int_in(1, 256)
+SIMULATIONS = int_in(1, 10_000_000)
 
 HELP = ("run the paper's experiments: robot (section 4.2, in the Drake world), "
         "simulated (section 4.1, the simulated dynamics)")
@@ -21,14 +25,14 @@ HELP = ("run the paper's experiments: robot (section 4.2, in the Drake world), "
 def _add_robot(p) -> None:
     p.add_argument("--scenes", default="1,2,3,4",
                    help="robot-experiment scenes robot-N to run, comma-separated (default: 1,2,3,4)")
-    p.add_argument("--runs", type=int, default=5, help="runs per scene and method (default: 5)")
+    p.add_argument("--runs", type=RUNS, default=5, help="runs per scene and method (default: 5)")
     p.add_argument("--out", default="robot-experiment",
                    help="output folder: results.json, table.md, boxplot.png, sessions/ (default: ./robot-experiment)")
-    p.add_argument("--workers", type=int, default=1,
+    p.add_argument("--workers", type=WORKERS, default=1,
                    help="episodes run in parallel, one process each (default: 1)")
-    p.add_argument("--seed", type=int, default=0, help="experiment seed (default: 0)")
-    p.add_argument("--steps", type=int, default=10, help="steps per episode (default: 10)")
-    p.add_argument("--horizon", type=int, default=3, help="POMDP planning horizon (default: 3)")
+    p.add_argument("--seed", type=SEED, default=0, help="experiment seed, 0..4294967295 (default: 0)")
+    p.add_argument("--steps", type=STEPS, default=10, help="steps per episode (default: 10)")
+    p.add_argument("--horizon", type=HORIZON, default=3, help="POMDP planning horizon (default: 3)")
     p.add_argument("--simple", default="heuristic", choices=("heuristic", "heuristic-history"),
                    help='the "Simple" method (default: heuristic, without grasp history)')
     p.add_argument("--json", action="store_true", help="print one JSON object")
@@ -38,10 +42,10 @@ def _add_simulated(p) -> None:
     p.add_argument("--configs", default="all",
                    help="configurations: 'all' (sim-1..sim-10 in planning/worlds/) or a comma-separated list of "
                         "numbers N (sim-N), world-model files or built-in names (default: all)")
-    p.add_argument("--runs", type=int, default=100, help="runs per configuration and method (default: 100)")
+    p.add_argument("--runs", type=RUNS, default=100, help="runs per configuration and method (default: 100)")
     p.add_argument("--horizons", default="2,3,4,5", help="planning horizons of pomdp and pomcp (default: 2,3,4,5)")
-    p.add_argument("--width", type=int, default=3, help="policy-graph width (default: 3)")
-    p.add_argument("--particles", type=int, default=None, help="pomdp particles (default: the planner's)")
+    p.add_argument("--width", type=WIDTH, default=3, help="policy-graph width (default: 3)")
+    p.add_argument("--particles", type=PARTICLES, default=None, help="pomdp particles (default: the planner's)")
     p.add_argument("--methods", default="heuristic,heuristic-history,pomdp,pomcp",
                    help="methods, comma-separated (default: heuristic,heuristic-history,pomdp,pomcp)")
     p.add_argument("--reward-scenarios", action="store_true",
@@ -51,15 +55,15 @@ def _add_simulated(p) -> None:
                    help="also the 2000-run comparison of the two heuristics on the configuration with dirty cups "
                         "in front")
     p.add_argument("--history-config", default="3", help="configuration of the history study (default: 3, sim-3)")
-    p.add_argument("--history-runs", type=int, default=2000, help="runs of the history study (default: 2000)")
-    p.add_argument("--pomcp-simulations", type=int, default=None,
+    p.add_argument("--history-runs", type=RUNS, default=2000, help="runs of the history study (default: 2000)")
+    p.add_argument("--pomcp-simulations", type=SIMULATIONS, default=None,
                    help="POMCP simulations per step (default: calibrated to the POMDP's median planning time)")
-    p.add_argument("--steps", type=int, default=10, help="steps per run (default: 10)")
-    p.add_argument("--seed", type=int, default=0, help="experiment seed (default: 0)")
+    p.add_argument("--steps", type=STEPS, default=10, help="steps per run (default: 10)")
+    p.add_argument("--seed", type=SEED, default=0, help="experiment seed, 0..4294967295 (default: 0)")
     p.add_argument("--executor", default="local", choices=("local", "dask"),
                    help="local: a process pool on this machine; dask: a Dask distributed scheduler (default: local)")
     p.add_argument("--scheduler", default=None, help="Dask scheduler address, e.g. tcp://10.0.0.5:8786")
-    p.add_argument("--workers", type=int, default=None,
+    p.add_argument("--workers", type=WORKERS, default=None,
                    help="local worker processes; 1 runs in this process (default: the number of cores)")
     p.add_argument("--out", default="simulated-experiment",
                    help="output folder: runs.csv, timings.csv, results.md, results.json, *.png; rerunning with "
@@ -85,10 +89,12 @@ def add_arguments(parser) -> None:
 
 
 def run(args) -> int:
+    from planning.safeio import dumps_json
+
     module = importlib.import_module(args._experiment_module)
     result = module.run_experiment(args)
     if args.json:
-        print(json.dumps(result, indent=2, sort_keys=True))
+        print(dumps_json(result, indent=2, sort_keys=True))
     else:
         print(module.format_result(result))
     failed = result.get("failed_runs") or []

@@ -6,32 +6,34 @@ HELP = "perceive a scenario's first camera frame: objects, occlusion ratios, occ
 
 
 def add_arguments(parser) -> None:
+    from console.options import SEED
+
     parser.add_argument("scenario", help="built-in scenario name or scenario YAML file")
     parser.add_argument("--png", metavar="FILE", help="write the annotated camera image (PNG) here")
+    parser.add_argument("--force", action="store_true", help="let --png replace an existing file")
     parser.add_argument("--json", action="store_true", help="print one JSON object")
-    parser.add_argument("--seed", type=int, default=0, help="world and perception seed (default 0)")
+    parser.add_argument("--seed", type=SEED, default=None,
+                        help="world and perception seed, 0..4294967295 (default: the scenario's `seed`)")
 
 
 def run(args) -> int:
-    import json
-    from pathlib import Path
-
-    from planning.errors import UsageError
+    from planning.safeio import check_output, dumps_json, write_atomic
     from scene.perception import PerceptionParams, Tracker, draw, to_png
     from scene.scenario import load_scenario
     from scene.world import DrakeWorld
 
+    if args.png is not None:
+        check_output(args.png, option="--png", force=args.force, inputs=[args.scenario])
     scenario = load_scenario(args.scenario)
-    if args.png and not Path(args.png).parent.exists():
-        raise UsageError(f"--png: directory {Path(args.png).parent} does not exist")
-    world = DrakeWorld(scenario, args.seed)
+    seed = scenario.seed if args.seed is None else args.seed
+    world = DrakeWorld(scenario, seed)
     frame = world.render()
-    tracker = Tracker(PerceptionParams(seed=args.seed), name=scenario.name)
+    tracker = Tracker(PerceptionParams(seed=seed), name=scenario.name)
     report = tracker.observe(frame)
     p = report.perception
     model = tracker.world_model()
-    if args.png:
-        Path(args.png).write_bytes(to_png(draw(frame, p, report.ids)))
+    if args.png is not None:
+        write_atomic(args.png, to_png(draw(frame, p, report.ids)), what="the image")
     objects = []
     for o, oid in zip(p.objects, report.ids):
         objects.append({
@@ -46,7 +48,7 @@ def run(args) -> int:
         })
     objects.sort(key=lambda d: (len(d["id"]), d["id"]))
     if args.json:
-        print(json.dumps({"scenario": scenario.name, "seed": args.seed, "objects": objects,
+        print(dumps_json({"scenario": scenario.name, "seed": seed, "objects": objects,
                           "warnings": p.warnings, "timings_s": {k: round(v, 5) for k, v in p.timings.items()},
                           "world_model": model.to_json()}, indent=2))
         return 0
@@ -60,6 +62,6 @@ def run(args) -> int:
               f"{d['green_pixels']:>6} {d['observed']:<6} {occ}")
     for w in p.warnings:
         print(f"  warning: {w}")
-    if args.png:
+    if args.png is not None:
         print(f"  image: {args.png}")
     return 0

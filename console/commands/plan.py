@@ -9,46 +9,53 @@ graph as Graphviz dot.
 
 from __future__ import annotations
 
-import json
 import sys
 
 HELP = "the POMDP planner's next action and policy graph for a world model (a file or a built-in name)"
 
 
 def add_arguments(parser) -> None:
+    from console.options import HORIZON, PARTICLES, SEED, WIDTH
+
     parser.add_argument("world", metavar="WORLD", help="world-model JSON file or built-in name")
-    parser.add_argument("--horizon", "-T", type=int, default=None, help="planning horizon T (default 3)")
-    parser.add_argument("--width", "-W", type=int, default=None, help="policy graph width W (default 3)")
-    parser.add_argument("--particles", "-n", type=int, default=None, help="particles (default: planning.pgi.DEFAULT_PARTICLES)")
-    parser.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    parser.add_argument("--horizon", "-T", type=HORIZON, default=None,
+                        help=f"planning horizon T, {HORIZON.range_text()} (default 3)")
+    parser.add_argument("--width", "-W", type=WIDTH, default=None,
+                        help=f"policy graph width W, {WIDTH.range_text()} (default 3)")
+    parser.add_argument("--particles", "-n", type=PARTICLES, default=None,
+                        help=f"particles, {PARTICLES.range_text()} (default: planning.pgi.DEFAULT_PARTICLES); "
+                             "settings that would not fit in memory are refused, long ones warned "
+                             "about with an estimate")
+    parser.add_argument("--seed", type=SEED, default=0, help="random seed, 0..4294967295 (default 0)")
     parser.add_argument("--dot", metavar="FILE", default=None, help="write the policy graph as Graphviz dot to FILE")
+    parser.add_argument("--force", action="store_true", help="let --dot replace an existing FILE")
     parser.add_argument("--json", action="store_true", help="print one JSON object")
 
 
 def run(args) -> int:
-    from planning.errors import InputError, UsageError
+    from planning import budget
     from planning.pgi import DEFAULT_HORIZON, DEFAULT_PARTICLES, DEFAULT_WIDTH, PolicyGraphPlanner
+    from planning.safeio import check_output, dumps_json, write_atomic
     from planning.world import load_world
 
     horizon = DEFAULT_HORIZON if args.horizon is None else args.horizon
     width = DEFAULT_WIDTH if args.width is None else args.width
     particles = DEFAULT_PARTICLES if args.particles is None else args.particles
-    for name, value, top in (("--horizon", horizon, 10), ("--width", width, 64), ("--particles", particles, 1_000_000)):
-        if not 1 <= value <= top:
-            raise UsageError(f"{name} must be between 1 and {top}, got {value}")
+    if args.dot is not None:
+        check_output(args.dot, option="--dot", force=args.force, inputs=[args.world])
     world = load_world(args.world)
+    warning = budget.check(len(world.objects), min(horizon, world.steps_left or 1), width, particles,
+                           what="planning")
+    if warning:
+        print(f"dishbot plan: warning: {warning}", file=sys.stderr)
     planner = PolicyGraphPlanner(horizon=horizon, width=width, particles=particles, seed=args.seed)
     planner.reset(world, args.seed)
     decision = planner.choose()
     graph = decision.graph
-    if args.dot:
-        try:
-            with open(args.dot, "w") as fh:
-                fh.write(graph.to_dot(name=world.name))
-        except OSError as exc:
-            raise InputError(args.dot, None, f"cannot write the dot file: {exc.strerror or exc}") from None
+    if args.dot is not None:
+        write_atomic(args.dot, graph.to_dot(name=world.name), what="the dot file")
     if args.json:
-        print(json.dumps({
+        print(dumps_json({
             "world": world.name, "action": str(decision.action), "value": decision.value,
             "value_se": graph.value_se, "plan_s": decision.plan_s,
             "horizon": graph.horizon, "width": graph.width, "particles": particles, "seed": args.seed,
@@ -61,6 +68,6 @@ def run(args) -> int:
     out.write(f"next action  {decision.action}   value {decision.value:+.3f} (± {graph.value_se:.3f})"
               f"   planned in {decision.plan_s:.3f} s ({decision.info.get('rounds')} rounds)\n\n")
     out.write(graph.render_text())
-    if args.dot:
+    if args.dot is not None:
         out.write(f"\npolicy graph written to {args.dot}\n")
     return 0

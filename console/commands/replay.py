@@ -2,21 +2,23 @@
 
 from __future__ import annotations
 
-import json
 import sys
 
 HELP = "replay a recorded session (the console, or --headless text); --verify re-runs it"
 
 
 def add_arguments(parser) -> None:
+    from console.options import float_in
+
+    rate = float_in(0.0, 100.0, unit="steps per second", open_lo=True)
     parser.add_argument("file", metavar="FILE", help="a session file written by `dishbot run --record`")
     parser.add_argument("--headless", action="store_true",
                         help="print the session step by step instead of opening the console")
     parser.add_argument("--verify", action="store_true",
                         help="re-run the session's scenario, seed and choices; exit 1 naming the "
                              "first step that differs")
-    parser.add_argument("--rate", type=float, default=1.0,
-                        help="console playback rate, steps per second (default: 1)")
+    parser.add_argument("--rate", type=rate, default=1.0,
+                        help=f"console playback rate, {rate.range_text()} (default: 1)")
     parser.add_argument("--play", action="store_true",
                         help="console: start playing at once (default: start paused)")
     parser.add_argument("--json", action="store_true", help="print one JSON object (with --headless or --verify)")
@@ -56,6 +58,7 @@ def _print_session(session) -> None:
 
 
 def run(args) -> int:
+    from planning.safeio import dumps_json
     from sessions.reader import read_session
 
     if not (args.headless or args.verify):
@@ -81,7 +84,7 @@ def run(args) -> int:
         for k in changed:
             print(f"dishbot replay: warning: {k} {recorded[k]} recorded, {package_versions()[k]} "
                   "installed (a difference may come from that)", file=sys.stderr)
-        result = verify_session(session)
+        result = verify_session(session)  # a meta that cannot be re-run: SessionError naming it
 
     if args.json:
         out = {"file": args.file, "meta": session.meta, "warnings": session.warnings,
@@ -90,7 +93,7 @@ def run(args) -> int:
             out["steps"] = [_step_json(r) for r in session.steps]
         if result is not None:
             out["verify"] = result.to_json()
-        print(json.dumps(out, indent=2, sort_keys=True))
+        print(dumps_json(out, indent=2, sort_keys=True))
     else:
         if args.headless:
             _print_session(session)

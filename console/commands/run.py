@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import json
 import shlex
 import sys
 import time
@@ -20,6 +19,8 @@ Ctrl-C stops the run; the session file is closed and replays the steps done so f
 def add_arguments(parser) -> None:
     import argparse
 
+    from console.options import HORIZON, SEED, SEED_HELP, STEPS, WIDTH
+
     parser.formatter_class = argparse.RawDescriptionHelpFormatter
     parser.epilog = DESCRIPTION_EPILOG
     parser.add_argument("scenario", metavar="SCENARIO",
@@ -30,12 +31,14 @@ def add_arguments(parser) -> None:
                         help="the world to act in (default: drake)")
     parser.add_argument("--planner", default="pomdp",
                         help="pomdp, heuristic, heuristic-history or pomcp (default: pomdp)")
-    parser.add_argument("--horizon", type=int, default=None, metavar="T",
-                        help="planning horizon of pomdp/pomcp (default: the planner's, 3)")
-    parser.add_argument("--width", type=int, default=None, metavar="W",
-                        help="policy-graph width of pomdp (default: the planner's, 3)")
-    parser.add_argument("--steps", type=int, default=10, help="episode length (default: 10)")
-    parser.add_argument("--seed", type=int, default=0, help="random seed (default: 0)")
+    parser.add_argument("--horizon", type=HORIZON, default=None, metavar="T",
+                        help=f"planning horizon of pomdp/pomcp, {HORIZON.range_text()} "
+                             "(default: the planner's, 3)")
+    parser.add_argument("--width", type=WIDTH, default=None, metavar="W",
+                        help=f"policy-graph width of pomdp, {WIDTH.range_text()} (default: the planner's, 3)")
+    parser.add_argument("--steps", type=STEPS, default=10,
+                        help=f"episode length, {STEPS.range_text()} (default: 10)")
+    parser.add_argument("--seed", type=SEED, default=None, help=SEED_HELP)
     parser.add_argument("--record", metavar="FILE", default=None,
                         help="write the session to FILE (MCAP; replay with `dishbot replay FILE`); "
                              "it is written as FILE.partial and renamed when the run ends (a "
@@ -55,14 +58,6 @@ def _validate(args) -> None:
                          "(the operator mode is `dishbot console`)")
     if args.planner == "operator":
         raise UsageError("--planner operator means a person decides: use `dishbot console`")
-    if args.steps < 1:
-        raise UsageError(f"--steps must be 1 or more (got {args.steps})")
-    if args.seed < 0:
-        raise UsageError(f"--seed must be 0 or more (got {args.seed})")
-    for name in ("horizon", "width"):
-        value = getattr(args, name)
-        if value is not None and value < 1:
-            raise UsageError(f"--{name} must be 1 or more (got {value})")
     if args.meshcat and args.env != "drake":
         raise UsageError("--meshcat needs the Drake world (--env drake)")
 
@@ -117,6 +112,8 @@ def summary_text(episode) -> str:
 
 
 def run(args) -> int:
+    from planning.errors import describe_interrupt, exit_code_of_interrupt
+    from planning.safeio import dumps_json
     from sessions.setup import open_episode, planner_params
 
     _validate(args)
@@ -135,13 +132,30 @@ def run(args) -> int:
                            force=args.force)
     for warning in getattr(episode.env, "init_warnings", []) or []:
         print(f"dishbot run: warning: first frame: {warning}", file=sys.stderr)
+    if args.planner == "pomdp":
+        from planning import budget
+
+        p = episode.planner
+        try:
+            warning = budget.check(len(episode.world.objects), min(p.horizon, args.steps), p.width,
+                                   p.particles, what="the episode's planning", steps=args.steps)
+        except BaseException:
+            episode.close()
+            raise
+        if warning:
+            print(f"dishbot run: warning: {warning}", file=sys.stderr)
     on_step = None if args.json else (lambda rec: print(rec.summary_line(), flush=True))
-    with episode:  # closes the session file, also on Ctrl-C
+    stopped = None  # the exit status of an interrupted run (130 Ctrl-C, 143 SIGTERM, 129 SIGHUP)
+    with episode:  # closes the session file, also on Ctrl-C, SIGTERM, SIGHUP
         try:
             episode.run_auto(on_step)
-        except KeyboardInterrupt:
+        except KeyboardInterrupt as exc:
             episode.interrupted = True
-            print(f"dishbot run: interrupted after {len(episode.records)} steps", file=sys.stderr)
+            stopped = exit_code_of_interrupt(exc)
+            where = f"; the session file {args.record} keeps them" if args.record else ""
+            n = len(episode.records)
+            print(f"dishbot run: {describe_interrupt(exc)} after {n} step{'' if n == 1 else 's'}"
+                  f"{where}", file=sys.stderr)
     if meshcat is not None:
         sim = getattr(episode.env, "sim", None)
         if sim is not None:
@@ -157,10 +171,10 @@ def run(args) -> int:
     if args.json:
         out = episode_json(episode, episode.meta)
         out["wall_s"] = wall_s
-        print(json.dumps(out, indent=2, sort_keys=True))
+        print(dumps_json(out, indent=2, sort_keys=True))
     else:
         print(summary_text(episode))
         print(f"wall time {wall_s:.1f} s")
         if args.record:
             print(f"session recorded in {args.record}")
-    return 130 if episode.interrupted else 0
+    return stopped if stopped is not None else 0

@@ -2,37 +2,48 @@
 
 from __future__ import annotations
 
-import json
 import time
 
 HELP = "run a planner in the paper's simulated dynamics and report the mean total reward with a bootstrap 95% CI"
 
 
 def add_arguments(parser) -> None:
+    from console.options import HORIZON, PARTICLES, RUNS, SEED, STEPS, WIDTH
     from planning.planner import planner_names
 
     parser.add_argument("world", metavar="WORLD", help="world-model JSON file or built-in name (e.g. eight-cups)")
     parser.add_argument("--planner", default="pomdp", choices=planner_names())
-    parser.add_argument("--runs", type=int, default=100)
-    parser.add_argument("--steps", type=int, default=10, help="episode length (the paper: 10)")
-    parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--horizon", type=int, default=None, help="planning horizon T (pomdp, pomcp)")
-    parser.add_argument("--width", type=int, default=None, help="policy-graph width W (pomdp)")
-    parser.add_argument("--particles", type=int, default=None, help="particles (pomdp)")
+    parser.add_argument("--runs", type=RUNS, default=100, help=f"episodes, {RUNS.range_text()} (default 100)")
+    parser.add_argument("--steps", type=STEPS, default=10,
+                        help=f"episode length, {STEPS.range_text()} (the paper: 10)")
+    parser.add_argument("--seed", type=SEED, default=0, help="random seed, 0..4294967295 (default 0)")
+    parser.add_argument("--horizon", type=HORIZON, default=None,
+                        help=f"planning horizon T, {HORIZON.range_text()} (pomdp, pomcp)")
+    parser.add_argument("--width", type=WIDTH, default=None, help=f"policy-graph width W, {WIDTH.range_text()} (pomdp)")
+    parser.add_argument("--particles", type=PARTICLES, default=None,
+                        help=f"particles, {PARTICLES.range_text()} (pomdp); settings that would not fit "
+                             "in memory are refused, long ones warned about with an estimate")
     parser.add_argument("--json", action="store_true", help="print one JSON object")
 
 
 def run(args) -> int:
-    from planning.errors import UsageError
+    import sys
+
+    from planning import budget
     from planning.planner import make_planner
+    from planning.safeio import dumps_json
     from planning.simulation import Progress, run_episode, run_seeds
     from planning.stats import bootstrap_ci
     from planning.world import load_world
 
-    if args.runs < 1 or args.steps < 1:
-        raise UsageError("--runs and --steps must be at least 1")
     world = load_world(args.world)
     planner = make_planner(args.planner, horizon=args.horizon, width=args.width, particles=args.particles)
+    if args.planner == "pomdp":
+        warning = budget.check(len(world.objects), min(planner.horizon, args.steps), planner.width,
+                               planner.particles, what=f"{args.runs} runs", runs=args.runs,
+                               steps=args.steps)
+        if warning:
+            print(f"dishbot simulate: warning: {warning}", file=sys.stderr)
     rewards, plan_s = [], []
     progress = Progress(args.runs, f"{args.planner} on {world.name}")
     t0 = time.perf_counter()
@@ -51,7 +62,7 @@ def run(args) -> int:
         "wall_s": time.perf_counter() - t0,
     }
     if args.json:
-        print(json.dumps(out))
+        print(dumps_json(out))
     else:
         print(f"{args.planner} on {world.name}: mean total reward {mean:.2f} "
               f"(95% CI {lo:.2f} .. {hi:.2f}) over {args.runs} runs of {args.steps} steps, seed {args.seed}; "

@@ -1,0 +1,91 @@
+"""Bounded argparse types: every numeric option of every command says its range.
+
+`int_in(lo, hi)` and `float_in(lo, hi)` refuse what is out of range, not a number, NaN or
+infinite with one line (`dishbot CMD: error: argument --seed: must be a whole number in
+0..4294967295, got '-1'`, exit 2) before any work starts. `SEED`, `STEPS`, `RUNS`, ... are
+the project's common options; a new numeric option uses one of these or its own `int_in`
+/ `float_in` (tests/test_adversarial.py checks that every numeric option does).
+
+The limits are what the program can do on the reference machine (2 cores, 24 GB): beyond
+them a run would not finish or would not fit in memory (measurements in
+docs/architecture.md, "Limits").
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+
+MAX_SEED = 2 ** 32 - 1       # seeds are recorded in JSON; above 2^53 JSON readers lose digits
+MAX_STEPS = 1000             # an episode; the paper's are 10
+MAX_RUNS = 100_000
+
+
+class BoundedType:
+    """An argparse `type=` callable with its range, so tests and help can read it."""
+
+    kind: str = "number"
+
+    def __init__(self, lo, hi, *, unit: str = ""):
+        self.lo, self.hi, self.unit = lo, hi, unit
+        self.__name__ = f"{self.kind} in {lo}..{hi}"  # argparse names the type with it
+
+    def range_text(self) -> str:
+        return f"{self.lo}..{self.hi}" + (f" {self.unit}" if self.unit else "")
+
+    def __repr__(self) -> str:
+        return f"{type(self).__name__}({self.lo}, {self.hi})"
+
+
+class int_in(BoundedType):  # noqa: N801 - reads like a type in add_argument
+    """A whole number in [lo, hi]."""
+
+    kind = "whole number"
+
+    def __call__(self, text: str) -> int:
+        t = str(text).strip()
+        body = t[1:] if t[:1] in "+-" else t
+        if not body.isdigit() or len(body) > 30:
+            raise argparse.ArgumentTypeError(f"must be a whole number in {self.range_text()}, got {text!r}")
+        value = int(t)
+        if not self.lo <= value <= self.hi:
+            raise argparse.ArgumentTypeError(f"must be a whole number in {self.range_text()}, got {text!r}")
+        return value
+
+
+class float_in(BoundedType):  # noqa: N801
+    """A finite number in [lo, hi] (`open_lo`: lo itself excluded)."""
+
+    kind = "number"
+
+    def __init__(self, lo: float, hi: float, *, unit: str = "", open_lo: bool = False):
+        super().__init__(lo, hi, unit=unit)
+        self.open_lo = open_lo
+
+    def range_text(self) -> str:
+        text = f"> {self.lo} and <= {self.hi}" if self.open_lo else f"{self.lo}..{self.hi}"
+        return text + (f" {self.unit}" if self.unit else "")
+
+    def __call__(self, text: str) -> float:
+        try:
+            value = float(text)
+        except (TypeError, ValueError):
+            value = math.nan
+        ok = math.isfinite(value) and (value > self.lo if self.open_lo else value >= self.lo) \
+            and value <= self.hi
+        if not ok:
+            raise argparse.ArgumentTypeError(f"must be a finite number in {self.range_text()}, got {text!r}")
+        return value
+
+
+MAX_HORIZON = 10
+MAX_WIDTH = 64
+MAX_PARTICLES = 100_000
+
+SEED = int_in(0, MAX_SEED)
+STEPS = int_in(1, MAX_STEPS)
+RUNS = int_in(1, MAX_RUNS)
+HORIZON = int_in(1, MAX_HORIZON)
+WIDTH = int_in(1, MAX_WIDTH)
+PARTICLES = int_in(1, MAX_PARTICLES)
+SEED_HELP = "the run's seed, 0..4294967295 (default: the scenario's `seed`; 0 for a world model)"
