@@ -6,7 +6,7 @@ with particles x actions x width (the candidate rows of a layer). Measured on th
 reference machine (2 cores shared by several jobs; `python -m planning.budget` repeats the
 measurement):
 
-    seconds  ~ SECONDS_PER_UNIT x particles x horizon^2 x width x rounds / 10
+    seconds  ~ BASE_SECONDS + SECONDS_PER_UNIT x particles x horizon^2 x width x rounds / 10
     bytes    ~ BASE_BYTES + BYTES_PER_ROW x particles x (2 objects + 1) x width
 
 `check(...)` refuses (UsageError, exit 2) a setting whose memory estimate exceeds what the
@@ -23,6 +23,7 @@ from planning.errors import UsageError
 # From `dishbot plan` on rows worlds of 8 and 16 cups (T 3..6, W 3..12, 200..800 particles),
 # CPU seconds of reset + the first decision (10 offline rounds), machine shared (load ~12).
 SECONDS_PER_UNIT = 1.8e-4
+BASE_SECONDS = 2.0
 BYTES_PER_ROW = 280
 BASE_BYTES = 60e6
 LONG_S = 60.0              # warn above this
@@ -30,7 +31,7 @@ LONG_S = 60.0              # warn above this
 
 def estimate(n_objects: int, horizon: int, width: int, particles: int, rounds: int = 10) -> tuple[float, float]:
     """(seconds, bytes) for the first decision (offline rounds) at these settings."""
-    seconds = SECONDS_PER_UNIT * particles * horizon ** 2 * width * max(rounds, 1) / 10
+    seconds = BASE_SECONDS + SECONDS_PER_UNIT * particles * horizon ** 2 * width * max(rounds, 1) / 10
     memory = BASE_BYTES + BYTES_PER_ROW * particles * (2 * max(n_objects, 1) + 1) * width
     return seconds, memory
 
