@@ -548,3 +548,18 @@ def test_a_camera_that_sees_nothing_finishes_in_the_drake_world(tmp_path, capsys
     data = json.loads(out)
     assert [s["action"] for s in data["steps"]] == ["FINISH"]
     assert len(read_session(str(record)).steps) == 1
+
+
+def test_the_console_exits_1_when_it_stopped_on_an_error(monkeypatch, tmp_path, capsys):
+    """A crash inside the console app (Textual shows its traceback) is not exit 0."""
+    import console.app as app_module
+
+    def crashed_run(self, *args, **kwargs):
+        self._return_code = 1  # what Textual sets when an exception ends the app
+    monkeypatch.setattr(app_module, "check_terminal", lambda *a, **k: None)
+    monkeypatch.setattr(app_module.OperatorApp, "run", crashed_run)
+    record = tmp_path / "s.mcap"
+    code, out, err = cli(capsys, ["console", "eight-cups", "--env", "simulated", "--planner",
+                                  "heuristic", "--record", str(record)])
+    assert code == 1 and "internal error" in err and "keeps the finished steps" in err
+    assert read_session(str(record)).summary is not None  # the session file was closed
