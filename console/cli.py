@@ -47,7 +47,8 @@ class OneLineParser(argparse.ArgumentParser):
     (argparse's default prints the usage first; `--help` still shows it)."""
 
     def error(self, message: str):  # noqa: D401 - argparse's interface
-        print(f"{self.prog}: error: {message} (see {self.prog} --help)", file=sys.stderr)
+        command = " ".join(self.prog.split()[:2])  # `dishbot experiment`, as the errors of run()
+        print(f"{command}: error: {message} (see {self.prog} --help)", file=sys.stderr)
         raise BadArguments(2)
 
 

@@ -287,6 +287,12 @@ def _parse_rewards(source, data) -> Rewards:
     })
 
 
+def _required(source, fld, data: dict, key: str):
+    if key not in data:
+        raise _err(source, f"{fld}.{key}", "missing (it has no default)")
+    return data[key]
+
+
 def _parse_object(source, i, data) -> ObjectModel:
     fld = f"objects[{i}]"
     data = _mapping(source, fld, data)
@@ -294,21 +300,19 @@ def _parse_object(source, i, data) -> ObjectModel:
     fld = f"objects[{oid}]"
     _check_keys(source, fld, data, ("id", "kind", "location", "centroid", "perimeter",
                                     "occluders", "memory", "grasps", "ratio"))
-    for required in REQUIRED_OBJECT_FIELDS:
-        if required not in data:
-            raise _err(source, f"{fld}.{required}", "missing (it has no default)")
     kind = data.get("kind", "cup")
     if kind not in KINDS:
         raise _err(source, f"{fld}.kind", f"expected one of {', '.join(KINDS)}, got {_short(kind)}")
-    loc = data["location"]
+    loc = _required(source, fld, data, "location")
     if loc not in LOCATIONS:
         raise _err(source, f"{fld}.location", f"expected one of {', '.join(LOCATIONS)}, got {_short(loc)}")
-    cen = data["centroid"]
+    cen = _required(source, fld, data, "centroid")
     if not isinstance(cen, (list, tuple)) or len(cen) != 3:
         raise _err(source, f"{fld}.centroid", f"expected [x, y, z] in metres, got {_short(cen)}")
     centroid = tuple(_number(source, f"{fld}.centroid[{j}]", c, minimum=-MAX_COORDINATE,
                              maximum=MAX_COORDINATE) for j, c in enumerate(cen))
-    perimeter = _number(source, f"{fld}.perimeter", data["perimeter"], integer=True, minimum=0,
+    perimeter = _number(source, f"{fld}.perimeter", _required(source, fld, data, "perimeter"),
+                        integer=True, minimum=0,
                         maximum=MAX_PERIMETER)
     occ = _mapping(source, f"{fld}.occluders", data.get("occluders", {}))
     occluders = {}

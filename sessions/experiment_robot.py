@@ -95,8 +95,9 @@ def _run_job(job: Job) -> dict:
 
     t0 = time.perf_counter()
     episode = open_episode(env=job.env, source=job.source, planner=job.planner, params=job.params,
-                           seed=job.seed, steps=job.steps, record=job.session,
+                           seed=job.seed, steps=job.steps, record=job.session, force=True,
                            command=f"dishbot experiment robot (scene {job.scene}, run {job.run + 1})")
+    # force: the experiment owns its --out folder and rewrites its sessions on a rerun
     with episode:
         episode.run_auto()
     timing = episode.timing_totals()

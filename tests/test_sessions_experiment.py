@@ -83,8 +83,8 @@ def test_scene_list_errors(capsys):
 
 
 def test_experiment_needs_a_subcommand(capsys):
-    with pytest.raises(SystemExit):
-        main(["experiment"])
+    assert main(["experiment"]) == 2
+    assert "dishbot experiment: error:" in capsys.readouterr().err
 
 
 def test_a_failed_run_is_reported_not_counted(tmp_path):
@@ -100,6 +100,7 @@ def test_a_failed_run_is_reported_not_counted(tmp_path):
 
 def test_run_job_catches_an_episode_error(tmp_path):
     job = make_jobs([1], 1, tmp_path, env="simulated", source="no-such-world")[0]
+    (tmp_path / "sessions").mkdir()  # as run_experiment makes it
     result = run_job(job)
     assert result["total_reward"] is None and "no-such-world" in result["error"]
 

@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import contextlib
 import importlib.util
+import signal
 import sys
 
 HELP = "the operator console: watch, approve and override the planner step by step"
@@ -66,6 +68,7 @@ def run(args) -> int:
 
     thread = EpisodeThread()  # builds, steps and closes the episode (see EpisodeThread)
     app = None
+    stopped_by: list[int] = []
     try:
         meshcat = thread.call(_start_meshcat) if args.meshcat else None
         episode = thread.call(
@@ -82,11 +85,20 @@ def run(args) -> int:
                 meshcat_url=thread.call(meshcat.web_url) if meshcat is not None else None,
                 record_path=args.record, thread=thread,
             )
-            app.run()
+            with _exit_on_signals(app, episode) as stopped_by:
+                app.run()
         finally:
             thread.release(episode)  # closes the session file, frees the world on its thread
     finally:
         thread.shutdown()
+    if stopped_by:
+        from planning.errors import Terminated, describe_interrupt
+
+        n = len(episode.records)
+        kept = f"; the session file {args.record} keeps the {n} finished steps" if args.record else ""
+        print(f"dishbot {args.command}: {describe_interrupt(Terminated(stopped_by[0]))}{kept}",
+              file=sys.stderr)
+        return 128 + stopped_by[0]
     if getattr(app, "return_code", 0) not in (0, None):  # the app stopped on an error
         print(f"dishbot {args.command}: error: the console stopped on an internal error "
               f"(shown above){'; the session file keeps the finished steps' if args.record else ''}",
@@ -96,6 +108,28 @@ def run(args) -> int:
         print(f"session recorded to {args.record} ({len(episode.records)} steps, "
               f"total reward {episode.total_reward:+.2f})")
     return 0
+
+
+@contextlib.contextmanager
+def _exit_on_signals(app, episode):
+    """While the app runs: SIGTERM and SIGHUP ask it to exit (the terminal is restored, the
+    session file closed by the caller) instead of raising inside Textual's event loop."""
+    stopped: list[int] = []
+
+    def handler(signum, frame):
+        stopped.append(signum)
+        episode.interrupted = True  # the session's summary says so
+        app.exit(return_code=128 + signum)
+
+    previous = {}
+    for name in ("SIGTERM", "SIGHUP"):
+        if hasattr(signal, name):
+            previous[getattr(signal, name)] = signal.signal(getattr(signal, name), handler)
+    try:
+        yield stopped
+    finally:
+        for signum, old in previous.items():
+            signal.signal(signum, old)
 
 
 def _start_meshcat():
