@@ -61,6 +61,7 @@ BASE: dict[str, list[str]] = {
     "experiment robot": ["experiment", "robot"],
     "experiment simulated": ["experiment", "simulated"],
     "bench": ["bench", "planner"],
+    "calibrate": ["calibrate"],
 }
 
 # Numeric options whose checks are pending elsewhere: (command, option) -> reason.
@@ -70,8 +71,12 @@ PENDING = {("act", "--port"): "H15b: Meshcat --port (in use, out of range, negat
 OUTPUTS = {("plan", "--dot"), ("act", "--html"), ("perceive", "--png"), ("capture", "--output"),
            ("run", "--record"), ("console", "--record"), ("main", "--record")}
 # Options that name a folder or a list and are validated by their own module (H13's harness).
-OTHER_PATHS = {("experiment robot", "--out"), ("experiment simulated", "--out"),
-               ("experiment simulated", "--configs"), ("experiment simulated", "--scheduler")}
+OTHER_PATHS = {("experiment robot", "--out"), ("experiment simulated", "--out"), ("calibrate", "--out"),
+               ("experiment simulated", "--configs"), ("experiment simulated", "--scheduler"),
+               ("experiment robot", "--scheduler"), ("calibrate", "--scheduler")}
+# Input files given by option (the positional inputs are in INPUT_COMMANDS below).
+INPUTS = {("run", "--params"), ("simulate", "--params"), ("console", "--params"), ("main", "--params"),
+          ("experiment robot", "--params"), ("experiment simulated", "--params")}
 
 
 def commands() -> dict[str, argparse.ArgumentParser]:
@@ -165,7 +170,7 @@ def test_every_file_option_is_classified():
             if a.choices is not None:
                 continue
             name = a.option_strings[-1]
-            if (cmd, name) in OUTPUTS or (cmd, name) in OTHER_PATHS:
+            if (cmd, name) in OUTPUTS or (cmd, name) in OTHER_PATHS or (cmd, name) in INPUTS:
                 continue
             if a.metavar in ("FILE", "PATH", "DIR") or any(w in (a.help or "").lower()
                                                            for w in ("file", "folder", "path")):
@@ -252,6 +257,9 @@ INPUT_COMMANDS = {  # file format -> a command reading it (file last), and what 
     "world (simulated run)": (lambda f: ["run", f, "--auto", "--env", "simulated"], ".json"),
     "scenario": (lambda f: ["perceive", f], ".yaml"),
     "session": (lambda f: ["replay", f, "--headless"], ".mcap"),
+    "params (run --params)": (lambda f: ["run", "single-cup", "--auto", "--env", "simulated",
+                                         "--planner", "heuristic", "--params", f], ".json"),
+    "params (simulate --params)": (lambda f: ["simulate", "single-cup", "--runs", "1", "--params", f], ".json"),
 }
 
 
@@ -260,7 +268,7 @@ def test_bad_input_files_are_one_line_errors(fmt, tmp_path, capsys):
     make, suffix = INPUT_COMMANDS[fmt]
     for label, path, words in _input_rows(tmp_path, suffix):
         code, out, err = cli(capsys, make(path))
-        assert_one_line_error(code, err, words)
+        assert_one_line_error(code, err, "no such" if words == "no such file" else words)
         assert Path(path).name[:40] in err or path == str(tmp_path), (label, err)
 
 

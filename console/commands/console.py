@@ -40,6 +40,9 @@ def add_arguments(parser) -> None:
     parser.add_argument("--force", action="store_true",
                         help="let --record replace an existing FILE (never an input file)")
     parser.add_argument("--meshcat", action="store_true", help="show the Drake world in Meshcat (localhost)")
+    from console.options import add_params
+
+    add_params(parser)
     parser.add_argument(
         "--env", choices=("drake", "simulated"), default=None,
         help="where the robot acts: the Drake world, or the paper's simulated dynamics on a world "
@@ -49,6 +52,7 @@ def add_arguments(parser) -> None:
 
 def run(args) -> int:
     from console.app import EpisodeThread, OperatorApp, check_terminal
+    from console.options import params_record
     from planning.errors import UsageError
     from sessions.setup import open_episode, planner_params
 
@@ -59,11 +63,13 @@ def run(args) -> int:
     if args.meshcat and env != "drake":
         raise UsageError("--meshcat needs the Drake environment (--env drake)")
     params = planner_params(args.planner, horizon=args.horizon, width=args.width)
+    params_file = params_record(args)  # a bad file is one line before the terminal is taken over
     _check_source(env, args.scenario)
     if args.record is not None:
         from planning.safeio import check_output
 
-        check_output(args.record, option="--record", force=args.force, inputs=[args.scenario])
+        check_output(args.record, option="--record", force=args.force,
+                     inputs=[args.scenario, getattr(args, "params", None)])
     check_terminal(args.command or "console")
 
     thread = EpisodeThread()  # builds, steps and closes the episode (see EpisodeThread)
@@ -75,6 +81,7 @@ def run(args) -> int:
             open_episode, env=env, source=args.scenario, planner=args.planner, params=params,
             seed=args.seed, steps=args.steps, record=args.record, meshcat=meshcat,
             command=f"dishbot {args.command} {args.scenario}", force=args.force,
+            params_file=params_file,
         )
         try:
             # The status panel shows the planner's effective settings (defaults included).

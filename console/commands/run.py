@@ -47,6 +47,9 @@ def add_arguments(parser) -> None:
                         help="let --record replace an existing FILE (never an input file)")
     parser.add_argument("--meshcat", action="store_true",
                         help="show the Drake world in Meshcat on localhost (prints the URL)")
+    from console.options import add_params
+
+    add_params(parser)
     parser.add_argument("--json", action="store_true", help="print one JSON object")
 
 
@@ -84,6 +87,7 @@ def episode_json(episode, meta: dict) -> dict:
         "env": meta["env"],
         "planner": meta["planner"],
         "seed": meta["seed"],
+        "params_file": meta.get("params_file"),
         "total_reward": episode.total_reward,
         "steps": steps,
         "done": episode.done,
@@ -112,12 +116,14 @@ def summary_text(episode) -> str:
 
 
 def run(args) -> int:
+    from console.options import params_record
     from planning.errors import describe_interrupt, exit_code_of_interrupt
     from planning.safeio import dumps_json
     from sessions.setup import open_episode, planner_params
 
     _validate(args)
     params = planner_params(args.planner, args.horizon, args.width)
+    params_file = params_record(args)
     meshcat = None
     if args.meshcat:
         from pydrake.geometry import Meshcat, MeshcatParams
@@ -129,7 +135,7 @@ def run(args) -> int:
     episode = open_episode(env=args.env, source=args.scenario, planner=args.planner,
                            params=params, seed=args.seed, steps=args.steps,
                            record=args.record, meshcat=meshcat, command=command,
-                           force=args.force)
+                           force=args.force, params_file=params_file)
     for warning in getattr(episode.env, "init_warnings", []) or []:
         print(f"dishbot run: warning: first frame: {warning}", file=sys.stderr)
     if args.planner == "pomdp":
@@ -174,6 +180,8 @@ def run(args) -> int:
         print(dumps_json(out, indent=2, sort_keys=True))
     else:
         print(summary_text(episode))
+        if params_file:
+            print(f"model parameters from {params_file['path']} (sha256 {params_file['sha256'][:16]})")
         print(f"wall time {wall_s:.1f} s")
         if args.record:
             print(f"session recorded in {args.record}")

@@ -23,13 +23,19 @@ def add_arguments(parser) -> None:
     parser.add_argument("--particles", type=PARTICLES, default=None,
                         help=f"particles, {PARTICLES.range_text()} (pomdp); settings that would not fit "
                              "in memory are refused, long ones warned about with an estimate")
+    from console.options import add_params
+
+    add_params(parser)
     parser.add_argument("--json", action="store_true", help="print one JSON object")
 
 
 def run(args) -> int:
     import sys
+    from dataclasses import replace
 
+    from console.options import params_record
     from planning import budget
+    from planning.world import params_from_json
     from planning.planner import make_planner
     from planning.safeio import dumps_json
     from planning.simulation import Progress, run_episode, run_seeds
@@ -37,6 +43,9 @@ def run(args) -> int:
     from planning.world import load_world
 
     world = load_world(args.world)
+    params_file = params_record(args)
+    if params_file:
+        world = replace(world, params=params_from_json(params_file["params"], source=args.params))
     planner = make_planner(args.planner, horizon=args.horizon, width=args.width, particles=args.particles)
     if args.planner == "pomdp":
         warning = budget.check(len(world.objects), min(planner.horizon, args.steps), planner.width,
@@ -58,6 +67,7 @@ def run(args) -> int:
     out = {
         "world": world.name, "planner": args.planner, "runs": args.runs, "steps": args.steps, "seed": args.seed,
         "mean": mean, "ci_low": lo, "ci_high": hi, "rewards": rewards,
+        "params_file": params_file,
         "plan_s_median": float(sorted(plan_s)[len(plan_s) // 2]) if plan_s else 0.0,
         "wall_s": time.perf_counter() - t0,
     }
@@ -67,4 +77,6 @@ def run(args) -> int:
         print(f"{args.planner} on {world.name}: mean total reward {mean:.2f} "
               f"(95% CI {lo:.2f} .. {hi:.2f}) over {args.runs} runs of {args.steps} steps, seed {args.seed}; "
               f"median planning time {out['plan_s_median'] * 1000:.1f} ms/step")
+        if params_file:
+            print(f"model parameters from {params_file['path']} (sha256 {params_file['sha256'][:16]})")
     return 0
