@@ -99,7 +99,7 @@ def test_grasp_label_comes_from_the_hand_outcome():
 def test_bad_arguments_exit_2(tmp_path, capsys):
     from console.cli import main
 
-    for argv, msg in ((["--trials", "0"], "--trials must be at least 1"),
+    for argv, msg in ((["--trials", "0"], "argument --trials: must be a whole number in 1..100000, got '0'"),
                       (["--families", "grasp,sweep"], "unknown family 'sweep'"),
                       (["--executor", "dask"], "--executor dask needs --scheduler")):
         assert main(["calibrate", *argv, "--out", str(tmp_path)]) == 2
