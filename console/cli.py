@@ -19,7 +19,6 @@ from planning.errors import (DishbotError, OutputClosed, Terminated, describe_in
 
 # (command, module under console.commands); a command is offered once its module exists.
 COMMANDS: list[tuple[str, str]] = [
-    ("main", "main"),            # the default job: the console on the default scene
     ("console", "console"),
     ("plan", "plan"),
     ("simulate", "simulate"),
@@ -66,8 +65,8 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=OneLineParser)
     for name, mod in _available():
         module = importlib.import_module(f"console.commands.{mod}")
-        text = module.HELP.replace("%", "%%")  # argparse %-formats help strings
-        p = sub.add_parser(name, help=text, description=text)
+        # argparse %-formats help strings (not descriptions)
+        p = sub.add_parser(name, help=module.HELP.replace("%", "%%"), description=module.HELP)
         module.add_arguments(p)
         p.set_defaults(_run=module.run)
     return parser
@@ -143,6 +142,7 @@ def main(argv: list[str] | None = None) -> int:
         args = parser.parse_args(argv)
     except BadArguments as exc:
         return int(exc.code)
+    args.argv = list(sys.argv[1:] if argv is None else argv)  # as given (`console --web` re-runs it)
     if not getattr(args, "_run", None):
         parser.print_help()
         return 2

@@ -65,7 +65,8 @@ def build_simulated(world_source: str | dict, *, seed: int | None, steps: int,
     Returns (environment, meta fields).
     """
     from planning.simulation import SimulatedEnvironment
-    from planning.world import WorldModel, load_world
+    from planning.world import WorldModel
+    from sessions.naming import load_world_model as load_world
 
     if isinstance(world_source, dict):
         world = WorldModel.from_json(world_source, source="session /meta.initial_world")
@@ -109,7 +110,10 @@ def build_drake(scenario_source: str | dict, *, seed: int | None, steps: int, me
     env = DrakeEnvironment(scenario, env_seed, steps=steps, meshcat=meshcat, **extra)
     return env, {"env": "drake", "scenario": name, "world": None, "scenario_data": data,
                  "env_params": dict(env_params or {}),
-                 "initial_world": env.world_model().to_json(), "seed": int(seed)}
+                 "initial_world": env.world_model().to_json(), "seed": int(seed),
+                 # for people (the console's legend and names), not for the robot:
+                 "initial_perception": getattr(env, "init_perception", None),
+                 "names": dict(getattr(env, "names", {}) or {})}
 
 
 def build_environment(env: str, source: str | dict, *, seed: int | None, steps: int, meshcat=None,

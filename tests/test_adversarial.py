@@ -48,7 +48,6 @@ LONG_NAME = "x" * 300 + ".json"   # longer than any Linux filesystem allows (255
 
 # A minimal valid command line per command (and subcommand), positionals filled in.
 BASE: dict[str, list[str]] = {
-    "main": ["main", "--env", "simulated", "--planner", "heuristic"],
     "console": ["console", "--env", "simulated", "--planner", "heuristic"],
     "plan": ["plan", "single-cup"],
     "simulate": ["simulate", "single-cup", "--planner", "heuristic", "--runs", "1"],
@@ -69,13 +68,14 @@ PENDING = {("act", "--port"): "H15b: Meshcat --port (in use, out of range, negat
 
 # File options: (command, option) -> what it is. Outputs are checked before any work.
 OUTPUTS = {("plan", "--dot"), ("act", "--html"), ("perceive", "--png"), ("capture", "--output"),
-           ("run", "--record"), ("console", "--record"), ("main", "--record")}
+           ("run", "--record"), ("console", "--record")}
 # Options that name a folder or a list and are validated by their own module (H13's harness).
-OTHER_PATHS = {("experiment robot", "--out"), ("experiment simulated", "--out"), ("calibrate", "--out"),
+OTHER_PATHS = {("console", "--frames"),  # a folder, checked before the terminal is taken over
+               ("experiment robot", "--out"), ("experiment simulated", "--out"), ("calibrate", "--out"),
                ("experiment simulated", "--configs"), ("experiment simulated", "--scheduler"),
                ("experiment robot", "--scheduler"), ("calibrate", "--scheduler")}
 # Input files given by option (the positional inputs are in INPUT_COMMANDS below).
-INPUTS = {("run", "--params"), ("simulate", "--params"), ("console", "--params"), ("main", "--params"),
+INPUTS = {("run", "--params"), ("simulate", "--params"), ("console", "--params"),
           ("experiment robot", "--params"), ("experiment simulated", "--params")}
 
 
@@ -191,7 +191,7 @@ def _output_rows(tmp: Path):
     ]
 
 
-OUTPUT_ROWS = sorted(OUTPUTS - {("main", "--record"), ("console", "--record")})  # the console needs a terminal first
+OUTPUT_ROWS = sorted(OUTPUTS - {("console", "--record")})  # the console checks it too, then needs a terminal
 
 
 @pytest.mark.parametrize("command, option", OUTPUT_ROWS, ids=[f"{c}{o}" for c, o in OUTPUT_ROWS])

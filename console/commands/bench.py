@@ -22,7 +22,7 @@ def add_arguments(parser) -> None:
     parser.add_argument("--json", action="store_true", help="print one JSON object")
     from console.options import SEED
 
-    parser.add_argument("--seed", type=SEED, default=0, help="seed, 0..4294967295 (default: 0)")
+    parser.add_argument("--seed", type=SEED, default=0, metavar="S", help="random seed, 0..4294967295 (default: 0)")
     parser.add_argument("--quick", action="store_true", help="fewer repetitions (a smoke run)")
     parser.add_argument("--objects", metavar="N,N,...",
                         help="planner: object counts of the sweep (default 8,16,32; --quick 8,16)")

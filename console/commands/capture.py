@@ -16,7 +16,7 @@ def add_arguments(parser) -> None:
     parser.add_argument("--force", action="store_true", help="let -o replace an existing file")
     parser.add_argument("--all", action="store_true",
                         help="capture the ten simulation configurations sim-1..sim-10 into planning/worlds/")
-    parser.add_argument("--seed", type=SEED, default=None,
+    parser.add_argument("--seed", type=SEED, default=None, metavar="S",
                         help="world and perception seed, 0..4294967295 (default: the scenario's `seed`)")
 
 

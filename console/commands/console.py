@@ -1,15 +1,19 @@
-"""`dishbot console [SCENARIO]`: the operator console on a scene (Drake) or a world model (simulated)."""
+"""`dishbot console [SCENARIO]`: the operator console on a scene (Drake) or a world model (simulated).
+
+After the console quits, the episode's summary is printed (steps, reward, and when it ended
+what the simulator says is where), whether or not it was recorded."""
 
 from __future__ import annotations
 
 import contextlib
 import importlib.util
+import os
 import signal
-import sys
 
 HELP = "the operator console: watch, approve and override the planner step by step"
 
-DEFAULT_SCENE = "dirty-behind-clean"
+DEFAULT_SCENE = "dirty-behind-clean"  # the Drake scenario (the default environment)
+DEFAULT_WORLD = "worked-example"  # the world model with --env simulated
 
 
 def drake_available() -> bool:
@@ -18,22 +22,25 @@ def drake_available() -> bool:
 
 
 def add_arguments(parser) -> None:
-    from console.options import HORIZON, SEED, SEED_HELP, STEPS, WIDTH
+    from console.options import HORIZON, SEED, SEED_HELP, STEPS, WIDTH, int_in
+    from console.pixels import MODES
 
     parser.add_argument(
-        "scenario", nargs="?", default=DEFAULT_SCENE,
-        help="a built-in scene name or file: a Drake scenario (--env drake) or a world model "
-             f"(--env simulated); default {DEFAULT_SCENE}",
+        "scenario", nargs="?", default=None, metavar="SCENARIO",
+        help="a Drake scenario (a built-in name, see `dishbot scenes`, or a YAML file; default "
+             f"{DEFAULT_SCENE}), or with --env simulated a world model (a built-in name or a JSON "
+             f"file; default {DEFAULT_WORLD})",
     )
-    parser.add_argument("--planner", default="pomdp",
+    parser.add_argument("--planner", default="pomdp", metavar="NAME",
                         help="pomdp (default), heuristic, heuristic-history or pomcp")
-    parser.add_argument("--horizon", type=HORIZON, default=None,
-                        help=f"planning horizon T, {HORIZON.range_text()} (planner default: 3)")
-    parser.add_argument("--width", type=WIDTH, default=None,
-                        help=f"policy-graph width W, {WIDTH.range_text()} (planner default: 3)")
-    parser.add_argument("--seed", type=SEED, default=None, help=SEED_HELP)
-    parser.add_argument("--steps", type=STEPS, default=10,
-                        help=f"episode length, {STEPS.range_text()} (default 10, as in the paper)")
+    parser.add_argument("--horizon", type=HORIZON, default=None, metavar="T",
+                        help=f"planning horizon T of pomdp/pomcp, {HORIZON.range_text()} (default: the planner's, 3)")
+    parser.add_argument("--width", type=WIDTH, default=None, metavar="W",
+                        help=f"policy-graph width W of pomdp, {WIDTH.range_text()} (default: the planner's, 3)")
+    parser.add_argument("--seed", type=SEED, default=None, metavar="S",
+                        help=SEED_HELP + "; the same seed gives the same episode")
+    parser.add_argument("--steps", type=STEPS, default=10, metavar="N",
+                        help="episode length (default: 10, as in the paper)")
     parser.add_argument("--record", metavar="FILE", default=None,
                         help="record the session to this MCAP file (FILE.partial until the "
                              "session ends)")
@@ -48,10 +55,22 @@ def add_arguments(parser) -> None:
         help="where the robot acts: the Drake world, or the paper's simulated dynamics on a world "
              "model (default: drake when this installation has it, else simulated)",
     )
+    parser.add_argument("--image", choices=MODES, default="auto", metavar="MODE",
+                        help="how the camera image is drawn: " + ", ".join(MODES)
+                             + " (default auto: real pixels where the terminal speaks Sixel or the "
+                               "Kitty graphics protocol, else half-block characters)")
+    parser.add_argument("--frames", metavar="DIR", default=None,
+                        help="folder for camera frames saved with the s key (default: the current folder)")
+    parser.add_argument("--web", action="store_true",
+                        help="serve the console to a web browser on localhost (textual-serve; each "
+                             "browser tab is its own episode) instead of this terminal")
+    parser.add_argument("--web-port", type=int_in(1, 65535), default=None, metavar="N",
+                        help="the port of --web, 1..65535 (default: 8000)")
 
 
 def run(args) -> int:
-    from console.app import EpisodeThread, OperatorApp, check_terminal
+    from console.app import EpisodeThread, OperatorApp, check_terminal, drawing_on_a_terminal
+    from console.pixels import choose_mode
     from console.options import params_record
     from planning.errors import UsageError
     from sessions.setup import open_episode, planner_params
@@ -60,8 +79,12 @@ def run(args) -> int:
     if env == "drake" and not drake_available():
         raise UsageError("--env drake: the Drake environment (sessions/drake_env.py) is not installed yet; "
                          "use --env simulated")
+    if args.scenario is None:
+        args.scenario = DEFAULT_SCENE if env == "drake" else DEFAULT_WORLD
     if args.meshcat and env != "drake":
         raise UsageError("--meshcat needs the Drake environment (--env drake)")
+    if args.frames is not None and not os.path.isdir(args.frames):
+        raise UsageError(f"--frames {args.frames}: not a folder")
     params = planner_params(args.planner, horizon=args.horizon, width=args.width)
     params_file = params_record(args)  # a bad file is one line before the terminal is taken over
     _check_source(env, args.scenario)
@@ -70,7 +93,19 @@ def run(args) -> int:
 
         check_output(args.record, option="--record", force=args.force,
                      inputs=[args.scenario, getattr(args, "params", None)])
-    check_terminal(args.command or "console")
+    from console import web
+
+    if args.web_port is not None and not args.web:
+        raise UsageError("--web-port is an option of --web: add --web")
+    if args.web:
+        import sys
+
+        argv = list(getattr(args, "argv", None) or sys.argv[1:])
+        return web.serve(argv, args.web_port or web.DEFAULT_PORT)
+    served = web.under_web_driver()  # started by textual-serve for a browser: no terminal here
+    if not served:
+        check_terminal(args.command or "console")
+    pixels = "halfblock" if served else choose_mode(args.image)  # may ask the terminal: before Textual
 
     thread = EpisodeThread()  # builds, steps and closes the episode (see EpisodeThread)
     app = None
@@ -90,14 +125,21 @@ def run(args) -> int:
             app = OperatorApp(
                 episode, planner=args.planner, params={**shown, **params},
                 meshcat_url=thread.call(meshcat.web_url) if meshcat is not None else None,
-                record_path=args.record, thread=thread,
+                record_path=args.record, thread=thread, pixels=pixels, frame_dir=args.frames,
             )
             with _exit_on_signals(app, episode) as stopped_by:
-                app.run()
+                if served:
+                    app.run()
+                else:
+                    with drawing_on_a_terminal():
+                        app.run()
         finally:
             thread.release(episode)  # closes the session file, frees the world on its thread
     finally:
         thread.shutdown()
+    import sys
+
+    out = sys.stderr if served else sys.stdout  # under the web driver stdout was the page's channel
     if stopped_by:
         from planning.errors import Terminated, describe_interrupt
 
@@ -111,10 +153,26 @@ def run(args) -> int:
               f"(shown above){'; the session file keeps the finished steps' if args.record else ''}",
               file=sys.stderr)
         return 1
-    if args.record is not None:
-        print(f"session recorded to {args.record} ({len(episode.records)} steps, "
-              f"total reward {episode.total_reward:+.2f})")
+    print(episode_summary(episode, app), file=out)
+    if args.record:
+        print(f"session recorded to {args.record} ({len(episode.records)} steps)", file=out)
     return 0
+
+
+def episode_summary(episode, app) -> str:
+    """What is printed after the console quits, recorded or not: steps, reward, and the
+    environment's final summary when the episode ended."""
+    from console.commands.run import final_lines
+
+    state = "finished" if episode.done else "not finished"
+    n = len(episode.records)
+    lines = [f"episode on {episode.world.name}: {n} step{'' if n == 1 else 's'} ({state}), "
+             f"total reward {episode.total_reward:+.2f}"]
+    for r in episode.records:
+        lines.append("  " + r.summary_line())
+    if episode.done and app.final_summary is not None:
+        lines += final_lines(app.final_summary)
+    return "\n".join(lines)
 
 
 @contextlib.contextmanager
@@ -149,7 +207,7 @@ def _start_meshcat():
 def _check_source(env: str, source: str) -> None:
     """Load the scene once before the terminal is taken over, so a bad name is a clear error."""
     if env == "simulated":
-        from planning.world import load_world
+        from sessions.naming import load_world_model as load_world
 
         load_world(source)
     else:

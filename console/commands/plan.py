@@ -18,15 +18,16 @@ def add_arguments(parser) -> None:
     from console.options import HORIZON, PARTICLES, SEED, WIDTH
 
     parser.add_argument("world", metavar="WORLD", help="world-model JSON file or built-in name")
-    parser.add_argument("--horizon", "-T", type=HORIZON, default=None,
-                        help=f"planning horizon T, {HORIZON.range_text()} (default 3)")
-    parser.add_argument("--width", "-W", type=WIDTH, default=None,
-                        help=f"policy graph width W, {WIDTH.range_text()} (default 3)")
-    parser.add_argument("--particles", "-n", type=PARTICLES, default=None,
-                        help=f"particles, {PARTICLES.range_text()} (default: planning.pgi.DEFAULT_PARTICLES); "
-                             "settings that would not fit in memory are refused, long ones warned "
-                             "about with an estimate")
-    parser.add_argument("--seed", type=SEED, default=0, help="random seed, 0..4294967295 (default 0)")
+    # (the defaults are planning.pgi's; not imported here, so that building the parser stays
+    # light - tests/test_cli_help.py checks that these say the same)
+    parser.add_argument("--horizon", type=HORIZON, default=None, metavar="T",
+                        help=f"planning horizon T (default: 3), {HORIZON.range_text()}")
+    parser.add_argument("--width", type=WIDTH, default=None, metavar="W",
+                        help=f"policy-graph width W (default: 3), {WIDTH.range_text()}")
+    parser.add_argument("--particles", type=PARTICLES, default=None, metavar="N",
+                        help=f"particles (default: 200), {PARTICLES.range_text()}; settings that would "
+                             "not fit in memory are refused, long ones warned about with an estimate")
+    parser.add_argument("--seed", type=SEED, default=0, metavar="S", help="random seed, 0..4294967295 (default: 0)")
     parser.add_argument("--dot", metavar="FILE", default=None, help="write the policy graph as Graphviz dot to FILE")
     parser.add_argument("--force", action="store_true", help="let --dot replace an existing FILE")
     parser.add_argument("--json", action="store_true", help="print one JSON object")
@@ -36,7 +37,7 @@ def run(args) -> int:
     from planning import budget
     from planning.pgi import DEFAULT_HORIZON, DEFAULT_PARTICLES, DEFAULT_WIDTH, PolicyGraphPlanner
     from planning.safeio import check_output, dumps_json, write_atomic
-    from planning.world import load_world
+    from sessions.naming import load_world_model as load_world
 
     horizon = DEFAULT_HORIZON if args.horizon is None else args.horizon
     width = DEFAULT_WIDTH if args.width is None else args.width

@@ -12,17 +12,22 @@ def add_arguments(parser) -> None:
     from planning.planner import planner_names
 
     parser.add_argument("world", metavar="WORLD", help="world-model JSON file or built-in name (e.g. eight-cups)")
-    parser.add_argument("--planner", default="pomdp", choices=planner_names())
-    parser.add_argument("--runs", type=RUNS, default=100, help=f"episodes, {RUNS.range_text()} (default 100)")
-    parser.add_argument("--steps", type=STEPS, default=10,
-                        help=f"episode length, {STEPS.range_text()} (the paper: 10)")
-    parser.add_argument("--seed", type=SEED, default=0, help="random seed, 0..4294967295 (default 0)")
-    parser.add_argument("--horizon", type=HORIZON, default=None,
-                        help=f"planning horizon T, {HORIZON.range_text()} (pomdp, pomcp)")
-    parser.add_argument("--width", type=WIDTH, default=None, help=f"policy-graph width W, {WIDTH.range_text()} (pomdp)")
-    parser.add_argument("--particles", type=PARTICLES, default=None,
-                        help=f"particles, {PARTICLES.range_text()} (pomdp); settings that would not fit "
-                             "in memory are refused, long ones warned about with an estimate")
+    parser.add_argument("--planner", default="pomdp", choices=planner_names(), metavar="NAME",
+                        help="pomdp (default), heuristic, heuristic-history or pomcp")
+    parser.add_argument("--runs", type=RUNS, default=100, metavar="N",
+                        help=f"episodes, {RUNS.range_text()} (default: 100)")
+    parser.add_argument("--steps", type=STEPS, default=10, metavar="N",
+                        help=f"episode length, {STEPS.range_text()} (default: 10, as in the paper)")
+    parser.add_argument("--seed", type=SEED, default=0, metavar="S",
+                        help="random seed, 0..4294967295 (default: 0); run r uses the seeds derived from (S, r)")
+    parser.add_argument("--horizon", type=HORIZON, default=None, metavar="T",
+                        help=f"planning horizon T of pomdp/pomcp, {HORIZON.range_text()} (default: the planner's, 3)")
+    parser.add_argument("--width", type=WIDTH, default=None, metavar="W",
+                        help=f"policy-graph width W of pomdp, {WIDTH.range_text()} (default: the planner's, 3)")
+    parser.add_argument("--particles", type=PARTICLES, default=None, metavar="N",
+                        help=f"particles of pomdp, {PARTICLES.range_text()} (default: the planner's, 200); "
+                             "settings that would not fit in memory are refused, long ones warned about "
+                             "with an estimate")
     from console.options import add_params
 
     add_params(parser)
@@ -40,7 +45,7 @@ def run(args) -> int:
     from planning.safeio import dumps_json
     from planning.simulation import Progress, run_episode, run_seeds
     from planning.stats import bootstrap_ci
-    from planning.world import load_world
+    from sessions.naming import load_world_model as load_world
 
     world = load_world(args.world)
     params_file = params_record(args)
