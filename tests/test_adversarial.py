@@ -492,11 +492,18 @@ def _run_cmd(record: Path) -> list[str]:
             "--record", str(record)]
 
 
+def _signals_as_in_a_terminal() -> None:
+    """In the child: SIGINT/SIGTERM/SIGHUP at their defaults, as in a user's terminal (a test
+    run started in the background inherits SIGINT ignored, and so would the run)."""
+    for name in ("SIGINT", "SIGTERM", "SIGHUP"):
+        signal.signal(getattr(signal, name), signal.SIG_DFL)
+
+
 @pytest.mark.parametrize("signame, status", [("SIGINT", 130), ("SIGTERM", 143), ("SIGHUP", 129)])
 def test_a_signal_mid_episode_keeps_the_finished_steps(signame, status, tmp_path):
     record = tmp_path / "s.mcap"
     proc = subprocess.Popen(_run_cmd(record), cwd=ROOT, stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True)
+                            stderr=subprocess.PIPE, text=True, preexec_fn=_signals_as_in_a_terminal)
     first = proc.stdout.readline()
     assert first.startswith("step  1"), first + proc.stderr.read()
     proc.send_signal(getattr(signal, signame))

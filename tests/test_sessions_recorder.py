@@ -9,6 +9,7 @@ import signal
 import struct
 import subprocess
 import sys
+import threading
 import zlib
 from pathlib import Path
 
@@ -154,16 +155,58 @@ def test_killed_writer_leaves_a_replayable_file(tmp_path):
     assert session.warnings
 
 
-def test_sigint_during_a_write_is_held_back(tmp_path):
+@pytest.fixture
+def sigint_raises():
+    """SIGINT as in a terminal (KeyboardInterrupt), whatever the test run inherited: a
+    pytest started in the background by a shell without job control (`./test.sh &`,
+    nohup) inherits SIGINT ignored, and Python then keeps it ignored."""
+    before = signal.signal(signal.SIGINT, signal.default_int_handler)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, before)
+
+
+def _sigint_now() -> None:
+    """Send SIGINT to the main thread itself (not the process: with other threads alive the
+    kernel may hand a process-wide signal to one of them, and the main thread would see it
+    late). Python runs the handler before `pthread_kill` returns."""
+    signal.pthread_kill(threading.main_thread().ident, signal.SIGINT)
+
+
+def test_sigint_during_a_write_is_held_back(tmp_path, sigint_raises):
     path = tmp_path / "sigint.mcap"
     world = load_world("worked-example").to_json()
     rec = Recorder(str(path), META)
+    written = []
     with pytest.raises(KeyboardInterrupt):
         with _sigint_deferred():
-            os.kill(os.getpid(), signal.SIGINT)
+            _sigint_now()
             rec.write_step(make_record(0, world))  # still written in full
+            written.append(True)
+    assert written == [True]  # the interrupt came after the block, not at the signal
     rec.close()
     assert len(read_session(str(path)).steps) == 1
+
+
+def test_sigint_outside_the_held_block_interrupts_at_once(sigint_raises):
+    """The counter-check: without the deferral the same signal stops the code at once."""
+    reached = []
+    with pytest.raises(KeyboardInterrupt):
+        _sigint_now()
+        reached.append(True)
+    assert reached == []
+
+
+def test_an_ignored_sigint_stays_ignored_after_the_held_block():
+    """nohup / a background job: SIGINT ignored before the block is not raised after it."""
+    before = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        with _sigint_deferred():
+            _sigint_now()
+        assert signal.getsignal(signal.SIGINT) == signal.SIG_IGN
+    finally:
+        signal.signal(signal.SIGINT, before)
 
 
 def test_damaged_finished_file_recovers_the_steps_before_the_damage(tmp_path):
