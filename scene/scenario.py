@@ -301,6 +301,10 @@ def parse_scenario(text: str, source: str) -> Scenario:
         raise ScenarioError(source, None, "nested too deeply") from None
     if raw is None:
         raise ScenarioError(source, None, "empty file")
+    if isinstance(raw, dict) and raw.get("format") == "dishbot-world-model":
+        raise ScenarioError(source, None, "is a world model, not a Drake scenario: `--env simulated`, "
+                            "`plan` and `simulate` take world models; the Drake world needs a "
+                            "scenario (`dishbot scenes` lists the built-in ones)")
     _check_raw(raw, Scenario, source, "")
     from pydrake.common.yaml import yaml_load_typed
 

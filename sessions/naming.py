@@ -80,4 +80,10 @@ def load_world_model(source):
                 "is a Drake scenario, not a world model: the console and `dishbot run` plan on what "
                 f"the robot perceives in it (`dishbot capture {source} -o FILE.json` writes that "
                 "world model; `--env simulated` and `plan` take world models)") from None
+        if Path(str(source)).suffix.lower() in (".yaml", ".yml") and exists(Path(str(source))):
+            raise WorldModelError(
+                str(source), None,
+                "is YAML (a Drake scenario?), not a world model (JSON): `plan`, `simulate` and "
+                f"`--env simulated` take world models (`dishbot capture {source} -o FILE.json` "
+                "writes the one the robot perceives in a scenario)") from None
         raise

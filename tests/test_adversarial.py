@@ -272,6 +272,18 @@ def test_bad_input_files_are_one_line_errors(fmt, tmp_path, capsys):
         assert Path(path).name[:40] in err or path == str(tmp_path), (label, err)
 
 
+def test_a_world_model_and_a_scenario_are_not_taken_for_each_other(tmp_path, capsys):
+    """The two input formats given to the wrong command: one line saying which is which."""
+    scenario = ROOT / "scene" / "scenarios" / "isolated-cup.yaml"
+    code, out, err = cli(capsys, ["plan", str(scenario)])
+    assert_one_line_error(code, err, str(scenario), "not a world model")
+    world = tmp_path / "w.json"
+    world.write_text((ROOT / "planning" / "worlds" / "single-cup.json").read_text())
+    for argv in (["perceive", str(world)], ["run", str(world), "--auto"]):
+        code, out, err = cli(capsys, argv)
+        assert_one_line_error(code, err, str(world), "is a world model, not a Drake scenario", "--env simulated")
+
+
 def cup(id, **kw):
     return {"id": id, "kind": "cup", "location": "table", "centroid": [0.5, 0.0, 0.05],
             "perimeter": 190, "occluders": {}, "memory": [], "grasps": {"success": 0, "failure": 0}, **kw}
