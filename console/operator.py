@@ -32,6 +32,7 @@ from console.widgets.plan import PlanPanel
 from console.widgets.status import StatusPanel
 from console.widgets.view import action_choices, plan_view, rows_at, snapshot_at, step_line
 from planning.errors import DishbotError
+from sessions.safefile import SessionWriteError
 from planning.world import WorldModel
 
 FINISH_QUESTION = ("Finish the episode now (FINISH)? Objects left on the table are scored as they "
@@ -196,7 +197,13 @@ with the simulator's name beside them where it knows it."""
     def _step_worker(self, action, chooser: str) -> None:
         try:
             reporter = MotionReporter(self.post_message)
-            record = self.thread.call(self.episode.step, action, chooser=chooser, progress=reporter)
+            try:
+                record = self.thread.call(self.episode.step, action, chooser=chooser, progress=reporter)
+            except SessionWriteError as exc:  # the step happened; the session file stopped before it
+                record = getattr(exc, "record", None)
+                if record is None:
+                    raise
+                self.post_message(WorkFailed("recording", str(exc)))
             final = self.thread.call(self.episode.final_summary) if record.done else None
             self.post_message(StepDone(record, final))
             if not record.done and not self.quit_pending:

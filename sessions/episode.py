@@ -19,7 +19,7 @@ from planning.actions import Action
 from planning.model import legal_actions as _legal_actions
 from sessions.errors import EpisodeError
 from sessions.records import CHOOSERS, StepRecord, to_jsonable
-from sessions.safefile import deferred_signals
+from sessions.safefile import SessionWriteError, deferred_signals
 from sessions.seeds import child_seeds
 
 __all__ = ["Episode", "StepRecord", "decision_json", "replan_seed"]
@@ -104,6 +104,9 @@ class Episode:
         self.total_reward = 0.0
         self.interrupted = False
         self._closed = False
+        # Set when writing the session file failed (full disk, I/O error): recording stopped
+        # there (the partial file keeps the steps before), the episode itself may go on.
+        self.record_error: SessionWriteError | None = None
         self.replan_seeds: list[int] = []  # planner seeds of the operator's replans this step
         self.frame_png: bytes | None = getattr(env, "frame_png", None)
         if recorder is not None and self.frame_png is not None:
@@ -240,7 +243,14 @@ class Episode:
             self.frame_png = frame_png
         self.records.append(record)
         if self.recorder is not None:
-            self.recorder.write_step(record)
+            try:
+                self.recorder.write_step(record)
+            except SessionWriteError as exc:
+                # The step happened (the robot moved) but is not in the file: stop recording,
+                # keep the record in memory and say so (`exc.record`; the console shows it).
+                self.recorder, self.record_error = None, exc
+                exc.record = record
+                raise
         return record
 
     def run_auto(self, on_step: Callable[[StepRecord], None] | None = None) -> list[StepRecord]:

@@ -30,7 +30,7 @@ from typing import Any
 
 from mcap.writer import CompressionType, Writer
 
-from sessions.safefile import SessionFile, deferred_signals
+from sessions.safefile import SessionFile, SessionWriteError, deferred_signals
 from sessions.records import StepRecord, to_jsonable
 from sessions.schemas import (
     SESSION_FORMAT,
@@ -177,6 +177,10 @@ class Recorder:
         the frame after that many steps), the rest on `/step` (sequence index)."""
         if self._closed:
             raise RuntimeError("write_step on a closed Recorder")
+        if self._file.closed:  # an earlier write failed and said where the steps are
+            raise SessionWriteError(self.path, None, f"recording stopped after an earlier write "
+                                    f"failure; the {self._steps} finished steps are in "
+                                    f"{self._file.partial}")
         step = record.to_json()  # serialise before writing anything: a bad value writes nothing
         t = time.time_ns()
         image = None if record.frame_png is None else self._image(record.frame_png, t)

@@ -39,9 +39,12 @@ import pytest
 
 from console.cli import build_parser, main
 from console.options import BoundedType
+from planning.errors import DishbotError
 from planning.world import load_world
 from sessions.reader import read_session
 from sessions.safefile import partial_path
+
+REAL_WRITE = os.write
 
 ROOT = Path(__file__).resolve().parents[1]
 LONG_NAME = "x" * 300 + ".json"   # longer than any Linux filesystem allows (255 bytes)
@@ -590,3 +593,30 @@ def test_the_console_exits_1_when_it_stopped_on_an_error(monkeypatch, tmp_path, 
                                   "heuristic", "--record", str(record)])
     assert code == 1 and "internal error" in err and "keeps the finished steps" in err
     assert read_session(str(record)).summary is not None  # the session file was closed
+
+
+def test_the_console_exits_1_when_recording_failed_mid_episode(monkeypatch, tmp_path, capsys):
+    """A full disk while the console ran: it said so in its log; at exit one line on stderr
+    says where the finished steps are, exit 1, and no 'session recorded' claim."""
+    import console.app as app_module
+    from tests.test_sessions_safefile import _fail_writes_after
+
+    def run_two_steps(self, *args, **kwargs):
+        self.episode.step()
+        _fail_writes_after(monkeypatch, 0)
+        try:
+            self.episode.step()
+        except DishbotError:
+            pass
+        monkeypatch.setattr(os, "write", REAL_WRITE)  # the disk has room again for the close
+    monkeypatch.setattr(app_module, "check_terminal", lambda *a, **k: None)
+    monkeypatch.setattr(app_module.OperatorApp, "run", run_two_steps)
+    record = tmp_path / "s.mcap"
+    code, out, err = cli(capsys, ["console", "eight-cups", "--env", "simulated", "--planner",
+                                  "heuristic", "--record", str(record)])
+    lines = err.strip().splitlines()
+    assert code == 1 and len(lines) == 1, err
+    assert "No space left on device" in lines[0] and "the 1 finished step is in" in lines[0]
+    assert "session recorded" not in out
+    assert len(read_session(str(partial_path(record))).steps) == 1
+

@@ -170,3 +170,25 @@ async def test_approving_a_proposed_finish_asks_first(tmp_path):
         await pilot.press("y")
         await settle(app, pilot)
         assert [(str(r.action), r.chooser) for r in app.records] == [("FINISH", "operator-approve")]
+
+
+@run_async
+async def test_a_full_disk_mid_episode_shows_the_step_and_says_recording_stopped(tmp_path, monkeypatch):
+    """The step is shown (the robot did it), the log says the recording stopped and where the
+    steps are, and the console goes on (unrecorded) instead of crashing."""
+    from tests.test_sessions_safefile import _fail_writes_after
+
+    app, record = make_app(tmp_path)
+    async with app.run_test(size=SIZE) as pilot:
+        await settle(app, pilot)
+        _fail_writes_after(monkeypatch, 0)
+        await pilot.press("a")
+        await settle(app, pilot)
+        assert len(app.records) == 1 and len(app.episode.records) == 1
+        text = "\n".join(app.query_one("#log").lines_text)
+        assert "recording failed: " in text and "No space left on device" in text, text
+        assert "session.mcap.partial" in text
+        await pilot.press("a")  # goes on, unrecorded
+        await settle(app, pilot)
+        assert len(app.records) == 2
+        assert app.episode.record_error is not None

@@ -193,3 +193,49 @@ def test_write_errors_become_session_write_errors(tmp_path, monkeypatch):
 
 def _steps_from(rec: Recorder, start: int) -> None:
     rec.write_step(make_record(start, WORLD, tiny_png(rgb=(start, 1, 2))))
+
+
+def _fail_writes_after(monkeypatch, n_ok: int) -> None:
+    """os.write on session files fails with ENOSPC after `n_ok` successful calls."""
+    import errno
+
+    real_write, calls = os.write, []
+
+    def write(fd, data):
+        if os.readlink(f"/proc/self/fd/{fd}").endswith(".partial"):
+            calls.append(1)
+            if len(calls) > n_ok:
+                raise OSError(errno.ENOSPC, "No space left on device")
+        return real_write(fd, data)
+    monkeypatch.setattr(os, "write", write)
+
+
+def test_after_a_write_failure_the_episode_goes_on_unrecorded_and_says_so(tmp_path, monkeypatch):
+    """The step that could not be written is kept in memory (the robot did move), recording
+    stops, later steps neither crash nor write, and the partial file keeps the steps before."""
+    path = tmp_path / "s.mcap"
+    episode = open_episode(env="simulated", source="eight-cups", planner="heuristic", params={},
+                           seed=0, steps=10, record=str(path))
+    episode.step()
+    _fail_writes_after(monkeypatch, 0)
+    with pytest.raises(SessionWriteError, match="the 1 finished step is in") as failed:
+        episode.step()
+    assert failed.value.record is episode.records[-1] and len(episode.records) == 2
+    assert episode.record_error is failed.value and episode.recorder is None
+    episode.step()  # no recorder any more: no error, nothing written
+    episode.close()
+    monkeypatch.undo()
+    assert len(episode.records) == 3 and not path.exists()
+    assert len(read_session(str(partial_path(path))).steps) == 1
+
+
+def test_a_recorder_whose_file_failed_refuses_more_steps_with_the_same_kind_of_error(tmp_path, monkeypatch):
+    rec = Recorder(str(tmp_path / "s.mcap"), META)
+    _steps(rec, 1)
+    _fail_writes_after(monkeypatch, 0)
+    with pytest.raises(SessionWriteError):
+        _steps_from(rec, 1)
+    monkeypatch.undo()
+    with pytest.raises(SessionWriteError, match="recording stopped after an earlier write failure; "
+                                                "the 1 finished steps are in"):
+        _steps_from(rec, 2)

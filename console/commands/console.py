@@ -154,6 +154,9 @@ def run(args) -> int:
               file=sys.stderr)
         return 1
     print(episode_summary(episode, app), file=out)
+    if episode.record_error is not None:  # a full disk, an I/O error: the file stopped there
+        print(f"dishbot {args.command}: error: {episode.record_error}", file=sys.stderr)
+        return episode.record_error.exit_code
     if args.record:
         print(f"session recorded to {args.record} ({len(episode.records)} steps)", file=out)
     return 0
