@@ -533,6 +533,27 @@ def test_a_signal_mid_episode_keeps_the_finished_steps(signame, status, tmp_path
     assert len(session.steps) >= 1 and not partial_path(record).exists()
 
 
+def _as_under_nohup() -> None:
+    _signals_as_in_a_terminal()
+    signal.signal(signal.SIGHUP, signal.SIG_IGN)
+
+
+def test_a_run_under_nohup_ignores_sighup(tmp_path):
+    """A signal the user's shell chose to ignore (nohup: SIGHUP) stays ignored: the run goes
+    on to its end, even when the signal arrives while a step is being recorded."""
+    record = tmp_path / "s.mcap"
+    proc = subprocess.Popen(_run_cmd(record), cwd=ROOT, stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True, preexec_fn=_as_under_nohup)
+    first = proc.stdout.readline()
+    assert first.startswith("step  1"), first + proc.stderr.read()
+    for _ in range(3):
+        proc.send_signal(signal.SIGHUP)
+    out, err = proc.communicate(timeout=120)
+    assert proc.returncode == 0, err
+    session = read_session(str(record))
+    assert session.complete and session.summary["ended"] == "done"
+
+
 def test_a_closed_stdout_is_a_failure_and_the_session_is_kept(tmp_path):
     """`dishbot run ... | head -1`: the run stops, says so on stderr, exits 1, closes the file."""
     record = tmp_path / "s.mcap"
