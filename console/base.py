@@ -172,8 +172,18 @@ class ConsoleApp(App[int]):
         stem = f"{self.frame_stem}-step{frame.step}" + ("-lifted" if frame.lifted else "")
         path = unique_path(self.frame_dir, stem)
         try:
-            path.write_bytes(frame.png)
+            out = open(path, "xb")  # a new file only: never one made since unique_path looked
         except OSError as exc:
+            self.say(f"save frame: cannot write {path}: {exc.strerror or exc}", "error")
+            return
+        try:
+            with out:
+                out.write(frame.png)
+        except OSError as exc:
+            try:
+                path.unlink()  # our own new file: no half-written PNG left (a full disk)
+            except OSError:
+                pass
             self.say(f"save frame: cannot write {path}: {exc.strerror or exc}", "error")
             return
         self.say(f"frame saved: {path}")

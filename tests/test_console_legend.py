@@ -168,3 +168,26 @@ async def test_in_the_drake_world_the_console_uses_the_robots_ids_with_the_true_
     finally:
         thread.release(episode)
         thread.shutdown()
+
+
+@run_async
+async def test_saving_a_frame_onto_a_full_disk_leaves_no_half_png(drake_like, tmp_path, monkeypatch):
+    import errno
+    import io
+
+    import console.base as base
+
+    class HalfWritten(io.FileIO):
+        def write(self, data):
+            super().write(bytes(data)[: len(data) // 2])
+            raise OSError(errno.ENOSPC, "No space left on device")
+    monkeypatch.setattr(base, "open", lambda path, mode: HalfWritten(path, mode), raising=False)
+    app = ReplayApp(drake_like, frame_dir=tmp_path)
+    async with app.run_test(size=SIZE) as pilot:
+        await pilot.pause()
+        await pilot.press("right")
+        await pilot.press("s")
+        await pilot.pause()
+        assert list(tmp_path.glob("*.png")) == []
+        line = app.query_one("#log").lines_text[-1]
+        assert "save frame: cannot write" in line and "No space left on device" in line, line
