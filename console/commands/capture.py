@@ -18,16 +18,20 @@ def add_arguments(parser) -> None:
                         help="capture the ten simulation configurations sim-1..sim-10 into planning/worlds/")
     parser.add_argument("--seed", type=SEED, default=None, metavar="S",
                         help="world and perception seed, 0..4294967295 (default: the scenario's `seed`)")
+    parser.add_argument("--noise", choices=("none", "kinect"), default="none",
+                        help="camera model (default none: the planning worlds come from exact images)")
 
 
-def capture(scenario, seed: int | None = None):
-    """(WorldModel, Perception warnings) of the scenario's first frame (seed None: the
-    scenario's own)."""
+def capture(scenario, seed: int | None = None, noise: str = "none"):
+    """(WorldModel, Perception warnings) of the scenario's first frame, in the nominal scene
+    (scene.variation.MINIMAL: 1 mm and 2 degrees of pose jitter, nothing else varied) seen
+    through the camera model `noise` (seed None: the scenario's own)."""
     from scene.perception import PerceptionParams, Tracker
+    from scene.variation import MINIMAL
     from scene.world import DrakeWorld
 
     seed = scenario.seed if seed is None else seed
-    world = DrakeWorld(scenario, seed)
+    world = DrakeWorld(scenario.with_noise(noise).with_variation(MINIMAL), seed)
     tracker = Tracker(PerceptionParams(seed=seed), name=scenario.name)
     report = tracker.observe(world.render())
     return tracker.world_model(), report.warnings
@@ -50,7 +54,7 @@ def run(args) -> int:
         if missing:
             raise UsageError(f"built-in scenarios missing: {', '.join(missing)} (expected scene/scenarios/sim-1.yaml .. sim-10.yaml)")
         for name in SIM_CONFIGURATIONS:
-            model, warnings = capture(load_scenario(name), args.seed)
+            model, warnings = capture(load_scenario(name), args.seed, args.noise)
             path = WORLDS_DIR / f"{name}.json"
             save_world(model, path)
             n = sum(o.on_table for o in model.objects)
@@ -61,7 +65,7 @@ def run(args) -> int:
     if args.output is not None:
         check_output(args.output, option="-o", force=args.force, inputs=[args.scenario])
     scenario = load_scenario(args.scenario)
-    model, warnings = capture(scenario, args.seed)
+    model, warnings = capture(scenario, args.seed, args.noise)
     for w in warnings:
         print(f"dishbot capture: warning: {w}", file=sys.stderr)
     if args.output is not None:

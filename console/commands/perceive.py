@@ -14,6 +14,8 @@ def add_arguments(parser) -> None:
     parser.add_argument("--json", action="store_true", help="print one JSON object")
     parser.add_argument("--seed", type=SEED, default=None, metavar="S",
                         help="world and perception seed, 0..4294967295 (default: the scenario's `seed`)")
+    parser.add_argument("--noise", choices=("kinect", "none"), default=None,
+                        help="camera model (default: the scenario's camera.noise, kinect unless it says none)")
 
 
 def run(args) -> int:
@@ -25,6 +27,8 @@ def run(args) -> int:
     if args.png is not None:
         check_output(args.png, option="--png", force=args.force, inputs=[args.scenario])
     scenario = load_scenario(args.scenario)
+    if args.noise:
+        scenario = scenario.with_noise(args.noise)
     seed = scenario.seed if args.seed is None else args.seed
     world = DrakeWorld(scenario, seed)
     frame = world.render()
