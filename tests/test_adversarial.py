@@ -79,7 +79,8 @@ OTHER_PATHS = {("console", "--frames"),  # a folder, checked before the terminal
                ("experiment robot", "--scheduler"), ("calibrate", "--scheduler")}
 # Input files given by option (the positional inputs are in INPUT_COMMANDS below).
 INPUTS = {("run", "--params"), ("simulate", "--params"), ("console", "--params"),
-          ("experiment robot", "--params"), ("experiment simulated", "--params")}
+          ("experiment robot", "--params"), ("experiment simulated", "--params"),
+          ("bench", "--scenes")}  # scenario files (or built-in names), read as scenarios are
 
 
 def commands() -> dict[str, argparse.ArgumentParser]:

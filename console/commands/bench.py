@@ -20,7 +20,7 @@ TARGETS = {
 def add_arguments(parser) -> None:
     parser.add_argument("target", choices=sorted(TARGETS), help="what to measure")
     parser.add_argument("--json", action="store_true", help="print one JSON object")
-    from console.options import SEED
+    from console.options import SEED, int_in
 
     parser.add_argument("--seed", type=SEED, default=0, metavar="S", help="random seed, 0..4294967295 (default: 0)")
     parser.add_argument("--quick", action="store_true", help="fewer repetitions (a smoke run)")
@@ -30,8 +30,9 @@ def add_arguments(parser) -> None:
                         help="planner: horizons of the sweep (default 2,3,4,5; --quick 2)")
     parser.add_argument("--noise", choices=("kinect", "none"),
                         help="perception: the camera model for every scene (default: as each scenario says)")
-    parser.add_argument("--seeds", type=int, metavar="N",
-                        help="perception: worlds of seeds --seed .. --seed+N-1 for every scene (default 1)")
+    parser.add_argument("--seeds", type=int_in(1, 1000), metavar="N",
+                        help="perception: worlds of seeds --seed .. --seed+N-1 for every scene, 1..1000 "
+                             "(default 1)")
     parser.add_argument("--scenes", nargs="+", metavar="NAME|FILE",
                         help="perception: built-in scenario names or scenario YAML files (default: every built-in)")
 
