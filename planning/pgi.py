@@ -793,6 +793,8 @@ class PolicyGraphPlanner:
         planning step (so they are compared on equal samples, and not on the samples they
         were optimised on)."""
         out = []
+        if self.model.n_objects == 0:  # an empty table: FINISH is the only action, nothing to improve
+            rounds = 0
         ev = self._evaluation_set() if self.eval_particles > 0 and rounds > 0 else None
         best = best_v = None
         seen: set[bytes] = set()

@@ -43,6 +43,7 @@ UNREACHABLE_X_MAX = 0.80
 # (measured for the default camera: a standing cup 7.5 cm up and 1.9 cm nearer the camera).
 CENTROID_HEIGHT = {"cup": 0.075, "lying": 0.065, "block": 0.035, "duck": 0.04, "tower": 0.05}
 CENTROID_TOWARDS_CAMERA = 0.019
+MAX_SEED = 2 ** 32 - 1  # as the command line's --seed
 NOISE_MODELS = ("kinect", "none")
 MIN_GAP_M = 0.001                  # objects may stand this close (rims touching, nearly)
 
@@ -144,7 +145,7 @@ class VariationSpec:
 class Scenario:
     name: str = ""
     description: str = ""
-    seed: int = 0
+    seed: int = 0                      # the default seed of a run (`--seed` overrides it)
     time_step: float = 0.005           # MultibodyPlant discrete step (s); see scene/diagram.py
     objects: typing.List[ObjectSpec] = dataclasses.field(default_factory=list)
     camera: CameraSpec = dataclasses.field(default_factory=CameraSpec)
@@ -168,6 +169,15 @@ class Scenario:
 
 
 # ----------------------------------------------------------------------------- checking
+
+MAX_INT = 2 ** 63 - 1   # yaml-cpp reads integers into 64 bits
+MAX_TEXT = 10_000       # characters of a name or description
+
+
+def _short(value, limit: int = 60) -> str:
+    text = repr(value)
+    return text if len(text) <= limit else text[: limit - 3] + "..."
+
 
 def _type_name(t) -> str:
     return {float: "a number", int: "an integer", str: "a string", bool: "true or false"}.get(t, str(t))
@@ -207,9 +217,13 @@ def _check_raw(value, schema, source: str, path: str) -> None:
         bool: isinstance(value, bool),
     }[schema]
     if not ok:
-        raise ScenarioError(source, path, f"expected {_type_name(schema)}, got {value!r}")
+        raise ScenarioError(source, path, f"expected {_type_name(schema)}, got {_short(value)}")
+    if schema in (int, float) and isinstance(value, int) and abs(value) > MAX_INT:
+        raise ScenarioError(source, path, f"out of range, got an integer of {len(str(abs(value)))} digits")
     if schema is float and not math.isfinite(float(value)):
-        raise ScenarioError(source, path, f"expected a finite number, got {value!r}")
+        raise ScenarioError(source, path, f"expected a finite number, got {_short(value)}")
+    if schema is str and (len(value) > MAX_TEXT or any(not c.isprintable() and c not in "\n\t" for c in value)):
+        raise ScenarioError(source, path, f"at most {MAX_TEXT} printable characters, got {_short(value)}")
 
 
 def footprint_radius(o: ObjectSpec) -> float:
@@ -251,8 +265,10 @@ def _check_reach(o: ObjectSpec, key: str, sc: Scenario, source: str) -> None:
 def _validate(sc: Scenario, source: str) -> None:
     if not sc.name:
         raise ScenarioError(source, "name", "missing (every scenario needs a name)")
-    if sc.seed < 0:
-        raise ScenarioError(source, "seed", f"must be >= 0, got {sc.seed}")
+    if len(sc.name) > 200 or not sc.name.isprintable():
+        raise ScenarioError(source, "name", f"a single line of at most 200 characters, got {_short(sc.name)}")
+    if not 0 <= sc.seed <= MAX_SEED:
+        raise ScenarioError(source, "seed", f"must be a whole number in 0..{MAX_SEED}, got {sc.seed}")
     if not (0.0005 <= sc.time_step <= 0.02):
         raise ScenarioError(source, "time_step", f"must be in [0.0005, 0.02] s, got {sc.time_step}")
     if not sc.objects:
@@ -363,23 +379,94 @@ def _validate_variation(v: "VariationSpec", source: str) -> None:
             raise ScenarioError(source, key + name, f"needs [low, high] with {lo:g} <= low <= high <= {hi:g}, got {pair}")
 
 
+MAX_YAML_DEPTH = 32  # a scenario nests 4 levels deep
+
+
+def _yaml_loader(source: str):
+    """PyYAML's safe loader, made strict where YAML 1.1 is lax and read as YAML 1.2 reads:
+
+    - a key twice in one mapping is an error (PyYAML silently keeps the last);
+    - `5e-1`, `1.0e9`, `1e3` are numbers (YAML 1.1 wants a dot and a signed exponent, so
+      PyYAML reads them as strings; YAML 1.2 and Drake's yaml-cpp read numbers);
+    - only `true`/`false` are booleans (YAML 1.1 also takes yes/no/on/off);
+    - aliases (`*a`) are refused: a scenario has no use for them and they make
+      "billion laughs" files possible;
+    - nesting deeper than MAX_YAML_DEPTH is refused.
+    """
+    import re
+
+    import yaml
+
+    class Loader(yaml.SafeLoader):
+        pass
+
+    Loader.yaml_implicit_resolvers = {
+        first: [(tag, regexp) for tag, regexp in resolvers if tag != "tag:yaml.org,2002:bool"]
+        for first, resolvers in yaml.SafeLoader.yaml_implicit_resolvers.items()
+    }
+    Loader.add_implicit_resolver("tag:yaml.org,2002:bool", re.compile(r"^(?:true|True|TRUE|false|False|FALSE)$"),
+                                 list("tTfF"))
+    Loader.add_implicit_resolver(
+        "tag:yaml.org,2002:float",
+        re.compile(r"^[-+]?(?:[0-9][0-9_]*(?:\.[0-9_]*)?|\.[0-9_]+)[eE][-+]?[0-9]+$"),
+        list("-+0123456789."))
+
+    def where(node) -> str:
+        return f"line {node.start_mark.line + 1}"
+
+    def construct_mapping(loader, node, deep=False):
+        loader.flatten_mapping(node)
+        seen = {}
+        for key_node, _ in node.value:
+            key = loader.construct_object(key_node, deep=True)
+            if key in seen:
+                raise ScenarioError(source, where(key_node),
+                                    f"duplicate key {key!r} (also on line {seen[key]})")
+            seen[key] = key_node.start_mark.line + 1
+        return yaml.SafeLoader.construct_mapping(loader, node, deep=deep)
+
+    Loader.add_constructor(yaml.resolver.BaseResolver.DEFAULT_MAPPING_TAG, construct_mapping)
+
+    def compose_node(self, parent, index):
+        if self.check_event(yaml.events.AliasEvent):
+            raise ScenarioError(source, where(self.peek_event()), "aliases (*name) are not allowed")
+        self._depth = getattr(self, "_depth", 0) + 1
+        try:
+            if self._depth > MAX_YAML_DEPTH:
+                raise ScenarioError(source, where(self.peek_event()),
+                                    f"nested more than {MAX_YAML_DEPTH} levels deep")
+            return yaml.SafeLoader.compose_node(self, parent, index)
+        finally:
+            self._depth -= 1
+
+    Loader.compose_node = compose_node
+    return Loader
+
+
 def parse_scenario(text: str, source: str) -> Scenario:
     """Parse and validate scenario YAML text; `source` names it in error messages."""
-    import yaml  # pyyaml: only to pre-check the raw data with key paths
+    import yaml  # pyyaml: to check the raw data with key paths before Drake types it
 
     try:
-        raw = yaml.safe_load(text)
+        raw = yaml.load(text, Loader=_yaml_loader(source))  # noqa: S506 - a safe, stricter loader
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
         where = f"line {mark.line + 1}" if mark else None
         raise ScenarioError(source, where, f"not valid YAML ({getattr(exc, 'problem', exc)})") from None
+    except RecursionError:
+        raise ScenarioError(source, None, "nested too deeply") from None
     if raw is None:
         raise ScenarioError(source, None, "empty file")
+    if isinstance(raw, dict) and raw.get("format") == "dishbot-world-model":
+        raise ScenarioError(source, None, "is a world model, not a Drake scenario: `--env simulated`, "
+                            "`plan` and `simulate` take world models; the Drake world needs a "
+                            "scenario (`dishbot scenes` lists the built-in ones)")
     _check_raw(raw, Scenario, source, "")
     from pydrake.common.yaml import yaml_load_typed
 
+    # Drake types the data we checked (dumped back as plain YAML), so both read the same values.
     try:
-        sc = yaml_load_typed(schema=Scenario, data=text)
+        sc = yaml_load_typed(schema=Scenario, data=yaml.safe_dump(raw, sort_keys=False))
     except (RuntimeError, ValueError, AssertionError) as exc:  # the pre-check should catch all
         raise ScenarioError(source, None, f"rejected by yaml_load_typed: {exc}") from None
     _validate(sc, source)
@@ -397,14 +484,18 @@ def builtin_names() -> list[str]:
 
 def load_scenario(path_or_name: str | Path) -> Scenario:
     """Load a scenario from a YAML file or by built-in name (`dishbot scenes` lists them)."""
+    from planning.safeio import read_text
+
     p = Path(path_or_name)
-    if p.suffix in (".yaml", ".yml") or p.exists():
-        if not p.is_file():
-            raise ScenarioError(str(p), None, "no such file")
+    try:
+        is_file_like = p.suffix in (".yaml", ".yml") or "/" in str(p) or p.exists()
+    except (OSError, ValueError):  # a name too long for the filesystem, a NUL byte
+        is_file_like = True
+    if is_file_like:
         try:
-            text = p.read_text(encoding="utf-8")
-        except (OSError, UnicodeDecodeError) as exc:
-            raise ScenarioError(str(p), None, f"cannot read: {exc}") from None
+            text = read_text(p, str(p))
+        except InputError as exc:
+            raise ScenarioError(exc.source, exc.field, exc.problem) from None
         return parse_scenario(text, str(p))
     name = str(path_or_name)
     f = SCENARIO_DIR / f"{name}.yaml"

@@ -65,13 +65,25 @@ def load_world_model(source):
     from planning.world import load_world
     from scene.scenario import SCENARIO_DIR
 
+    def exists(path) -> bool:  # a name too long for the filesystem is not a file either
+        try:
+            return path.exists()
+        except (OSError, ValueError):
+            return False
+
     try:
         return load_world(source)
     except WorldModelError:
-        if not Path(str(source)).exists() and (SCENARIO_DIR / f"{source}.yaml").exists():
+        if not exists(Path(str(source))) and exists(SCENARIO_DIR / f"{source}.yaml"):
             raise WorldModelError(
                 str(source), None,
                 "is a Drake scenario, not a world model: the console and `dishbot run` plan on what "
                 f"the robot perceives in it (`dishbot capture {source} -o FILE.json` writes that "
                 "world model; `--env simulated` and `plan` take world models)") from None
+        if Path(str(source)).suffix.lower() in (".yaml", ".yml") and exists(Path(str(source))):
+            raise WorldModelError(
+                str(source), None,
+                "is YAML (a Drake scenario?), not a world model (JSON): `plan`, `simulate` and "
+                f"`--env simulated` take world models (`dishbot capture {source} -o FILE.json` "
+                "writes the one the robot perceives in a scenario)") from None
         raise

@@ -15,7 +15,7 @@ from planning.errors import UsageError
 
 def child_seeds(seed: int) -> tuple[int, int]:
     """(environment seed, planner seed) for the run seed `seed`."""
-    if seed < 0:
-        raise UsageError(f"--seed must be 0 or more (got {seed})")
+    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
+        raise UsageError(f"the seed must be a whole number >= 0 (got {seed!r})")
     env_ss, planner_ss = np.random.SeedSequence(int(seed)).spawn(2)
     return int(env_ss.generate_state(1)[0]), int(planner_ss.generate_state(1)[0])

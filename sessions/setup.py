@@ -55,7 +55,8 @@ def _model_params(params_file: dict | None):
     return params_from_json(params_file["params"], source=f"{params_file.get('path', 'params')} (as recorded)")
 
 
-def build_simulated(world_source: str | dict, *, seed: int, steps: int, params_file: dict | None = None):
+def build_simulated(world_source: str | dict, *, seed: int | None, steps: int,
+                    params_file: dict | None = None):
     """The paper's simulated dynamics (planning.simulation) on a world model.
 
     `world_source` is a world-model name/file, or world-model JSON (from a session's meta).
@@ -76,28 +77,31 @@ def build_simulated(world_source: str | dict, *, seed: int, steps: int, params_f
     if steps < 1:
         raise UsageError(f"--steps must be 1 or more (got {steps})")
     world = dataclasses.replace(world, episode_steps=int(steps), step=0)
+    seed = 0 if seed is None else seed  # a world model has no seed of its own
     params = _model_params(params_file)
     if params is not None:
         world = dataclasses.replace(world, params=params)
     env_seed, _ = child_seeds(seed)
     env = SimulatedEnvironment(world, env_seed)
     return env, {"env": "simulated", "scenario": None, "world": name,
-                 "initial_world": world.to_json()}
+                 "initial_world": world.to_json(), "seed": int(seed)}
 
 
-def build_drake(scenario_source: str | dict, *, seed: int, steps: int, meshcat=None,
+def build_drake(scenario_source: str | dict, *, seed: int | None, steps: int, meshcat=None,
                 env_params: dict | None = None, params_file: dict | None = None):
     """The Drake world + perception + tracking (sessions.drake_env.DrakeEnvironment).
 
     `scenario_source` is a scenario name/file, or the scenario data recorded in a session;
     with `params_file` (a --params record) the tracker's world models carry its parameters.
-    Returns (environment, meta fields).
+    `seed` None means the scenario's own `seed` (its default run seed).
+    Returns (environment, meta fields, "seed" among them: the seed used).
     """
     from sessions.drake_env import DrakeEnvironment, load_scenario_source
 
     scenario, name, data = load_scenario_source(scenario_source)
     if steps < 1:
         raise UsageError(f"--steps must be 1 or more (got {steps})")
+    seed = scenario.seed if seed is None else seed
     env_seed, _ = child_seeds(seed)
     extra = dict(env_params or {})
     params = _model_params(params_file)
@@ -109,13 +113,13 @@ def build_drake(scenario_source: str | dict, *, seed: int, steps: int, meshcat=N
                  "env_params": dict(env_params or {}),
                  "world_sample": env.sim.sample.to_json(),     # what the seed varied (scene.variation)
                  "sensor": sensor.to_json() if sensor is not None else {"model": "none"},
-                 "initial_world": env.world_model().to_json(),
+                 "initial_world": env.world_model().to_json(), "seed": int(seed),
                  # for people (the console's legend and names), not for the robot:
                  "initial_perception": getattr(env, "init_perception", None),
                  "names": dict(getattr(env, "names", {}) or {})}
 
 
-def build_environment(env: str, source: str | dict, *, seed: int, steps: int, meshcat=None,
+def build_environment(env: str, source: str | dict, *, seed: int | None, steps: int, meshcat=None,
                       env_params: dict | None = None, params_file: dict | None = None):
     if env == "simulated":
         return build_simulated(source, seed=seed, steps=steps, params_file=params_file)
@@ -125,12 +129,13 @@ def build_environment(env: str, source: str | dict, *, seed: int, steps: int, me
     raise UsageError(f"unknown environment {env!r} (choose from {', '.join(ENVIRONMENTS)})")
 
 
-def open_episode(*, env: str, source: str | dict, planner: str, params: dict, seed: int,
+def open_episode(*, env: str, source: str | dict, planner: str, params: dict, seed: int | None,
                  steps: int, record: str | None = None, meshcat=None, command: str | None = None,
                  env_params: dict | None = None, force: bool = False, inputs=(),
                  params_file: dict | None = None):
     """An Episode ready to run (and its Recorder, if `record` names a file).
 
+    `seed` None: the scenario's `seed` in the Drake world, 0 for a world model.
     `record` must not exist unless `force`; it is never one of the run's input files
     (`source` when it is a file, the params file, and `inputs`), force or not. The recording
     path is checked before the environment is built, so a bad one costs nothing.
@@ -144,11 +149,12 @@ def open_episode(*, env: str, source: str | dict, planner: str, params: dict, se
     from sessions.recorder import Recorder
 
     inputs = [*inputs, source if isinstance(source, str) else None, (params_file or {}).get("path")]
-    if record:
+    if record is not None:
         check_output(record, option="--record", force=force, inputs=inputs)
     environment, env_meta = build_environment(env, source, seed=seed, steps=steps,
                                               meshcat=meshcat, env_params=env_params, params_file=params_file)
     the_planner = make_planner(planner, params)
+    seed = env_meta.pop("seed")
     meta: dict[str, Any] = {
         **env_meta,
         "seed": int(seed),
@@ -158,7 +164,7 @@ def open_episode(*, env: str, source: str | dict, planner: str, params: dict, se
     }
     if params_file:
         meta["params_file"] = dict(params_file)
-    recorder = Recorder(record, meta, force=force, inputs=inputs) if record else None
+    recorder = Recorder(record, meta, force=force, inputs=inputs) if record is not None else None
     try:
         return Episode(environment, the_planner, seed=seed, steps=steps, recorder=recorder, meta=meta)
     except BaseException:

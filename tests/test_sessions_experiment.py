@@ -157,8 +157,8 @@ def test_bad_params_file_is_one_line(tmp_path, capsys):
 
 
 def test_experiment_needs_a_subcommand(capsys):
-    with pytest.raises(SystemExit):
-        main(["experiment"])
+    assert main(["experiment"]) == 2
+    assert "dishbot experiment: error:" in capsys.readouterr().err
 
 
 def test_a_failed_run_is_reported_not_counted(tmp_path):

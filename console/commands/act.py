@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import json
 import re
 import sys
 
@@ -19,6 +18,9 @@ that moment. Each action is executed as in the console: at the centroid percepti
 def add_arguments(parser) -> None:
     import argparse
 
+    from console.options import SEED, float_in
+
+    NOISE_MM = float_in(0.0, 100.0, unit="mm")
     parser.formatter_class = argparse.RawDescriptionHelpFormatter
     parser.epilog = DESCRIPTION_EPILOG
     parser.add_argument("scenario", metavar="SCENARIO",
@@ -26,13 +28,15 @@ def add_arguments(parser) -> None:
     parser.add_argument("actions", nargs="+", metavar="ACTION",
                         help="LIFT:<object>, WASH:<object> or FINISH; <object> is a robot id (obj1) "
                              "or the scenario's name of it")
-    parser.add_argument("--seed", type=int, default=0, metavar="S", help="random seed (default: 0)")
-    parser.add_argument("--noise-mm", type=float, default=0.0, metavar="MM",
-                        help="extra random error added to the perceived target point (mm, a "
-                             "uniformly random direction; default: 0)")
+    parser.add_argument("--seed", type=SEED, default=None, metavar="S",
+                        help="random seed, 0..4294967295 (default: the scenario's `seed`)")
+    parser.add_argument("--noise-mm", type=NOISE_MM, default=0.0, metavar="MM",
+                        help=f"extra random error added to the perceived target point, "
+                             f"{NOISE_MM.range_text()} (a uniformly random direction; default: 0)")
     parser.add_argument("--meshcat", action="store_true", help="show the run in Meshcat (localhost)")
     parser.add_argument("--port", type=int, default=0, help="Meshcat port (0 = any free port)")
     parser.add_argument("--html", metavar="FILE", help="save the Meshcat recording as a standalone HTML file")
+    parser.add_argument("--force", action="store_true", help="let --html replace an existing file")
     parser.add_argument("--json", action="store_true", help="print one JSON object")
 
 
@@ -74,15 +78,17 @@ def resolve(target: str, env) -> str | None:
 
 def run(args) -> int:
     from planning.actions import Action
-    from planning.errors import UsageError
     from scene.scenario import load_scenario
     from sessions.naming import label, truth_label
 
-    if args.noise_mm < 0:
-        raise UsageError(f"--noise-mm must be >= 0, got {args.noise_mm}")
+    from planning.safeio import check_output, dumps_json, write_atomic
+
+    if args.html is not None:
+        check_output(args.html, option="--html", force=args.force, inputs=[args.scenario])
     sc = load_scenario(args.scenario)
+    seed = sc.seed if args.seed is None else args.seed
     actions = parse_actions(args.actions, {o.name for o in sc.objects})
-    if args.html and not args.meshcat:
+    if args.html is not None and not args.meshcat:
         args.meshcat = True
 
     from sessions.drake_env import DrakeEnvironment
@@ -94,7 +100,7 @@ def run(args) -> int:
         print(f"dishbot act: Meshcat at {meshcat.web_url()}", file=sys.stderr)
     # One step more than scripted: only a scripted FINISH ends the episode (and charges the
     # dirty objects left).
-    env = DrakeEnvironment(sc, args.seed, steps=len(actions) + 1, meshcat=meshcat,
+    env = DrakeEnvironment(sc, seed, steps=len(actions) + 1, meshcat=meshcat,
                            aim_noise_mm=args.noise_mm)
     world = env.sim
     steps = []
@@ -133,12 +139,11 @@ def run(args) -> int:
     objects = [{**t.to_json(), "robot_id": _robot_id(t.name, env.names)} for t in world.ground_truth()]
     if meshcat is not None:
         world.publish_recording()
-        if args.html:
-            with open(args.html, "w", encoding="utf-8") as f:
-                f.write(meshcat.StaticHtml())
+        if args.html is not None:
+            write_atomic(args.html, meshcat.StaticHtml(), what="the HTML file")
             print(f"dishbot act: wrote {args.html}", file=sys.stderr)
     if args.json:
-        print(json.dumps({"scenario": sc.name, "seed": args.seed, "steps": steps, "objects": objects,
+        print(dumps_json({"scenario": sc.name, "seed": seed, "steps": steps, "objects": objects,
                           "names": env.names}, indent=2))
     else:
         print("objects:")

@@ -7,7 +7,6 @@ Each benchmark lives next to the code it measures and exposes
 from __future__ import annotations
 
 import importlib
-import json
 
 HELP = ("measure speed and quality: planner step times, the planner's gap to the optimum on tiny "
         "worlds, simulation realtime factor, perception frame time, grasp success")
@@ -24,7 +23,9 @@ TARGETS = {
 def add_arguments(parser) -> None:
     parser.add_argument("target", choices=sorted(TARGETS), help="what to measure")
     parser.add_argument("--json", action="store_true", help="print one JSON object")
-    parser.add_argument("--seed", type=int, default=0, metavar="S", help="random seed (default: 0)")
+    from console.options import SEED, int_in
+
+    parser.add_argument("--seed", type=SEED, default=0, metavar="S", help="random seed, 0..4294967295 (default: 0)")
     parser.add_argument("--quick", action="store_true", help="fewer repetitions (a smoke run)")
     parser.add_argument("--objects", metavar="N,N,...",
                         help="planner: object counts of the sweep (default 8,16,32; --quick 8,16)")
@@ -39,9 +40,9 @@ def add_arguments(parser) -> None:
                         help="grasps: only these cases (default all: " + ", ".join(_grasp_cases()) + ")")
     parser.add_argument("--noise", choices=("kinect", "none"),
                         help="perception: the camera model for every scene (default: as each scenario says)")
-    parser.add_argument("--seeds", type=int, default=None, metavar="N",
-                        help="perception: worlds of seeds --seed .. --seed+N-1 for every scene (default 1); "
-                             "optimality: planner seeds per world and horizon (default 4)")
+    parser.add_argument("--seeds", type=int_in(1, 1000), metavar="N",
+                        help="perception: worlds of seeds --seed .. --seed+N-1 for every scene, 1..1000 "
+                             "(default 1); optimality: planner seeds per world and horizon (default 4)")
     parser.add_argument("--scenes", nargs="+", metavar="NAME|FILE",
                         help="perception: built-in scenario names or scenario YAML files (default: every built-in)")
     parser.add_argument("--worlds", type=int, default=None, metavar="N",
@@ -76,10 +77,12 @@ def _positive(text: str) -> int:
 
 
 def run(args) -> int:
+    from planning.safeio import dumps_json
+
     module = importlib.import_module(TARGETS[args.target])
     result = module.run_bench(args)
     if args.json:
-        print(json.dumps(result, indent=2, sort_keys=True))
+        print(dumps_json(result, indent=2, sort_keys=True))
     else:
         print(module.format_bench(result))
     return 0

@@ -5,8 +5,10 @@ what the simulator says is where), whether or not it was recorded."""
 
 from __future__ import annotations
 
+import contextlib
 import importlib.util
 import os
+import signal
 
 HELP = "the operator console: watch, approve and override the planner step by step"
 
@@ -20,6 +22,7 @@ def drake_available() -> bool:
 
 
 def add_arguments(parser) -> None:
+    from console.options import HORIZON, SEED, SEED_HELP, STEPS, WIDTH, int_in
     from console.pixels import MODES
 
     parser.add_argument(
@@ -30,13 +33,13 @@ def add_arguments(parser) -> None:
     )
     parser.add_argument("--planner", default="pomdp", metavar="NAME",
                         help="pomdp (default), heuristic, heuristic-history or pomcp")
-    parser.add_argument("--horizon", type=int, default=None, metavar="T",
-                        help="planning horizon T of pomdp/pomcp (default: the planner's, 3)")
-    parser.add_argument("--width", type=int, default=None, metavar="W",
-                        help="policy-graph width W of pomdp (default: the planner's, 3)")
-    parser.add_argument("--seed", type=int, default=0, metavar="S",
-                        help="random seed of the run (default: 0); the same seed gives the same episode")
-    parser.add_argument("--steps", type=int, default=10, metavar="N",
+    parser.add_argument("--horizon", type=HORIZON, default=None, metavar="T",
+                        help=f"planning horizon T of pomdp/pomcp, {HORIZON.range_text()} (default: the planner's, 3)")
+    parser.add_argument("--width", type=WIDTH, default=None, metavar="W",
+                        help=f"policy-graph width W of pomdp, {WIDTH.range_text()} (default: the planner's, 3)")
+    parser.add_argument("--seed", type=SEED, default=None, metavar="S",
+                        help=SEED_HELP + "; the same seed gives the same episode")
+    parser.add_argument("--steps", type=STEPS, default=10, metavar="N",
                         help="episode length (default: 10, as in the paper)")
     parser.add_argument("--record", metavar="FILE", default=None,
                         help="record the session to this MCAP file (FILE.partial until the "
@@ -61,8 +64,8 @@ def add_arguments(parser) -> None:
     parser.add_argument("--web", action="store_true",
                         help="serve the console to a web browser on localhost (textual-serve; each "
                              "browser tab is its own episode) instead of this terminal")
-    parser.add_argument("--web-port", type=int, default=None, metavar="N",
-                        help="the port of --web (default: 8000)")
+    parser.add_argument("--web-port", type=int_in(1, 65535), default=None, metavar="N",
+                        help="the port of --web, 1..65535 (default: 8000)")
 
 
 def run(args) -> int:
@@ -80,19 +83,16 @@ def run(args) -> int:
         args.scenario = DEFAULT_SCENE if env == "drake" else DEFAULT_WORLD
     if args.meshcat and env != "drake":
         raise UsageError("--meshcat needs the Drake environment (--env drake)")
-    for name in ("horizon", "width"):
-        value = getattr(args, name)
-        if value is not None and value < 1:
-            raise UsageError(f"--{name} must be 1 or more (got {value})")
     if args.frames is not None and not os.path.isdir(args.frames):
         raise UsageError(f"--frames {args.frames}: not a folder")
     params = planner_params(args.planner, horizon=args.horizon, width=args.width)
     params_file = params_record(args)  # a bad file is one line before the terminal is taken over
     _check_source(env, args.scenario)
-    if args.record:
+    if args.record is not None:
         from planning.safeio import check_output
 
-        check_output(args.record, option="--record", force=args.force, inputs=[args.scenario])
+        check_output(args.record, option="--record", force=args.force,
+                     inputs=[args.scenario, getattr(args, "params", None)])
     from console import web
 
     if args.web_port is not None and not args.web:
@@ -108,6 +108,8 @@ def run(args) -> int:
     pixels = "halfblock" if served else choose_mode(args.image)  # may ask the terminal: before Textual
 
     thread = EpisodeThread()  # builds, steps and closes the episode (see EpisodeThread)
+    app = None
+    stopped_by: list[int] = []
     try:
         meshcat = thread.call(_start_meshcat) if args.meshcat else None
         episode = thread.call(
@@ -125,11 +127,12 @@ def run(args) -> int:
                 meshcat_url=thread.call(meshcat.web_url) if meshcat is not None else None,
                 record_path=args.record, thread=thread, pixels=pixels, frame_dir=args.frames,
             )
-            if served:
-                app.run()
-            else:
-                with drawing_on_a_terminal():
+            with _exit_on_signals(app, episode) as stopped_by:
+                if served:
                     app.run()
+                else:
+                    with drawing_on_a_terminal():
+                        app.run()
         finally:
             thread.release(episode)  # closes the session file, frees the world on its thread
     finally:
@@ -137,7 +140,23 @@ def run(args) -> int:
     import sys
 
     out = sys.stderr if served else sys.stdout  # under the web driver stdout was the page's channel
+    if stopped_by:
+        from planning.errors import Terminated, describe_interrupt
+
+        n = len(episode.records)
+        kept = f"; the session file {args.record} keeps the {n} finished steps" if args.record else ""
+        print(f"dishbot {args.command}: {describe_interrupt(Terminated(stopped_by[0]))}{kept}",
+              file=sys.stderr)
+        return 128 + stopped_by[0]
+    if getattr(app, "return_code", 0) not in (0, None):  # the app stopped on an error
+        print(f"dishbot {args.command}: error: the console stopped on an internal error "
+              f"(shown above){'; the session file keeps the finished steps' if args.record else ''}",
+              file=sys.stderr)
+        return 1
     print(episode_summary(episode, app), file=out)
+    if episode.record_error is not None:  # a full disk, an I/O error: the file stopped there
+        print(f"dishbot {args.command}: error: {episode.record_error}", file=sys.stderr)
+        return episode.record_error.exit_code
     if args.record:
         print(f"session recorded to {args.record} ({len(episode.records)} steps)", file=out)
     return 0
@@ -157,6 +176,28 @@ def episode_summary(episode, app) -> str:
     if episode.done and app.final_summary is not None:
         lines += final_lines(app.final_summary)
     return "\n".join(lines)
+
+
+@contextlib.contextmanager
+def _exit_on_signals(app, episode):
+    """While the app runs: SIGTERM and SIGHUP ask it to exit (the terminal is restored, the
+    session file closed by the caller) instead of raising inside Textual's event loop."""
+    stopped: list[int] = []
+
+    def handler(signum, frame):
+        stopped.append(signum)
+        episode.interrupted = True  # the session's summary says so
+        app.exit(return_code=128 + signum)
+
+    previous = {}
+    for name in ("SIGTERM", "SIGHUP"):
+        if hasattr(signal, name):
+            previous[getattr(signal, name)] = signal.signal(getattr(signal, name), handler)
+    try:
+        yield stopped
+    finally:
+        for signum, old in previous.items():
+            signal.signal(signum, old)
 
 
 def _start_meshcat():

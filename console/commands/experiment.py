@@ -13,8 +13,11 @@ cluster, resumable from their CSV; `dishbot calibrate` is the third user.
 from __future__ import annotations
 
 import importlib
-import json
 import sys
+
+from console.options import HORIZON, PARTICLES, RUNS, SEED, STEPS, WIDTH, int_in
+
+SIMULATIONS = int_in(1, 10_000_000)
 
 HELP = ("run the paper's experiments: robot (section 4.2, in the Drake world), "
         "simulated (section 4.1, the simulated dynamics)")
@@ -25,14 +28,14 @@ def _add_robot(p) -> None:
 
     p.add_argument("--scenes", default="1,2,3,4",
                    help="robot-experiment scenes robot-N to run, comma-separated (default: 1,2,3,4)")
-    p.add_argument("--runs", type=int, default=20, help="runs per scene, method and theta set (default: 20)")
+    p.add_argument("--runs", type=RUNS, default=20, help="runs per scene, method and theta set (default: 20)")
     p.add_argument("--out", default="robot-experiment",
                    help="output folder: runs.csv, timings.csv, results.json, table.md, boxplot.png, sessions/; "
                         "rerunning with the same folder resumes (default: ./robot-experiment)")
     add_executor(p, workers_default="2")
-    p.add_argument("--seed", type=int, default=0, metavar="S", help="experiment seed (default: 0)")
-    p.add_argument("--steps", type=int, default=10, help="steps per episode (default: 10)")
-    p.add_argument("--horizon", type=int, default=3, metavar="T", help="POMDP planning horizon (default: 3)")
+    p.add_argument("--seed", type=SEED, default=0, metavar="S", help="experiment seed, 0..4294967295 (default: 0)")
+    p.add_argument("--steps", type=STEPS, default=10, help="steps per episode (default: 10)")
+    p.add_argument("--horizon", type=HORIZON, default=3, metavar="T", help="POMDP planning horizon (default: 3)")
     p.add_argument("--simple", default="heuristic", choices=("heuristic", "heuristic-history"),
                    help='the "Simple" method (default: heuristic, without grasp history)')
     p.add_argument("--params", metavar="FILE", action="append", default=None,
@@ -48,10 +51,10 @@ def _add_simulated(p) -> None:
     p.add_argument("--configs", default="all",
                    help="configurations: 'all' (sim-1..sim-10 in planning/worlds/) or a comma-separated list of "
                         "numbers N (sim-N), world-model files or built-in names (default: all)")
-    p.add_argument("--runs", type=int, default=100, help="runs per configuration and method (default: 100)")
+    p.add_argument("--runs", type=RUNS, default=100, help="runs per configuration and method (default: 100)")
     p.add_argument("--horizons", default="2,3,4,5", help="planning horizons of pomdp and pomcp (default: 2,3,4,5)")
-    p.add_argument("--width", type=int, default=3, help="policy-graph width (default: 3)")
-    p.add_argument("--particles", type=int, default=None, help="pomdp particles (default: the planner's)")
+    p.add_argument("--width", type=WIDTH, default=3, help="policy-graph width (default: 3)")
+    p.add_argument("--particles", type=PARTICLES, default=None, help="pomdp particles (default: the planner's)")
     p.add_argument("--methods", default=",".join(_simulated_methods()),
                    help=f"methods, comma-separated (default: {','.join(_simulated_methods())})")
     p.add_argument("--reward-scenarios", action="store_true",
@@ -61,11 +64,11 @@ def _add_simulated(p) -> None:
                    help="also the 2000-run comparison of the two heuristics on the configuration with dirty cups "
                         "in front")
     p.add_argument("--history-config", default="3", help="configuration of the history study (default: 3, sim-3)")
-    p.add_argument("--history-runs", type=int, default=2000, help="runs of the history study (default: 2000)")
-    p.add_argument("--pomcp-simulations", type=int, default=None,
+    p.add_argument("--history-runs", type=RUNS, default=2000, help="runs of the history study (default: 2000)")
+    p.add_argument("--pomcp-simulations", type=SIMULATIONS, default=None,
                    help="POMCP simulations per step (default: calibrated to the POMDP's median planning time)")
-    p.add_argument("--steps", type=int, default=10, help="steps per run (default: 10)")
-    p.add_argument("--seed", type=int, default=0, metavar="S", help="experiment seed (default: 0)")
+    p.add_argument("--steps", type=STEPS, default=10, help="steps per run (default: 10)")
+    p.add_argument("--seed", type=SEED, default=0, metavar="S", help="experiment seed, 0..4294967295 (default: 0)")
     add_executor(p, workers_default="the number of cores")
     add_params(p)
     p.add_argument("--out", default="simulated-experiment",
@@ -98,10 +101,12 @@ def add_arguments(parser) -> None:
 
 
 def run(args) -> int:
+    from planning.safeio import dumps_json
+
     module = importlib.import_module(args._experiment_module)
     result = module.run_experiment(args)
     if args.json:
-        print(json.dumps(result, indent=2, sort_keys=True))
+        print(dumps_json(result, indent=2, sort_keys=True))
     else:
         print(module.format_result(result))
     failed = result.get("failed_runs") or []

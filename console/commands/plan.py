@@ -9,57 +9,58 @@ graph as Graphviz dot.
 
 from __future__ import annotations
 
-import json
 import sys
 
 HELP = "the POMDP planner's next action and policy graph for a world model (a file or a built-in name)"
 
 
 def add_arguments(parser) -> None:
+    from console.options import HORIZON, PARTICLES, SEED, WIDTH, WORKERS
+
     parser.add_argument("world", metavar="WORLD", help="world-model JSON file or built-in name")
     # (the defaults are planning.pgi's; not imported here, so that building the parser stays
     # light - tests/test_cli_help.py checks that these say the same)
-    parser.add_argument("--horizon", type=int, default=None, metavar="T",
-                        help="planning horizon T (default: 3)")
-    parser.add_argument("--width", type=int, default=None, metavar="W",
-                        help="policy-graph width W (default: 3)")
-    parser.add_argument("--particles", type=int, default=None, metavar="N",
-                        help="particles (default: 200)")
-    parser.add_argument("--seed", type=int, default=0, metavar="S", help="random seed (default: 0)")
-    parser.add_argument("--workers", type=int, default=None, metavar="N",
-                        help="pomdp: cores for the planner's compiled inner loop (default: all; "
+    parser.add_argument("--horizon", type=HORIZON, default=None, metavar="T",
+                        help=f"planning horizon T (default: 3), {HORIZON.range_text()}")
+    parser.add_argument("--width", type=WIDTH, default=None, metavar="W",
+                        help=f"policy-graph width W (default: 3), {WIDTH.range_text()}")
+    parser.add_argument("--particles", type=PARTICLES, default=None, metavar="N",
+                        help=f"particles (default: 200), {PARTICLES.range_text()}; settings that would "
+                             "not fit in memory are refused, long ones warned about with an estimate")
+    parser.add_argument("--seed", type=SEED, default=0, metavar="S", help="random seed, 0..4294967295 (default: 0)")
+    parser.add_argument("--workers", type=WORKERS, default=None, metavar="N",
+                        help="pomdp: cores for the planner's compiled inner loop, 1..256 (default: all; "
                              "the same results whatever N)")
     parser.add_argument("--dot", metavar="FILE", default=None, help="write the policy graph as Graphviz dot to FILE")
+    parser.add_argument("--force", action="store_true", help="let --dot replace an existing FILE")
     parser.add_argument("--json", action="store_true", help="print one JSON object")
 
 
 def run(args) -> int:
-    from planning.errors import InputError, UsageError
+    from planning import budget
     from planning.pgi import DEFAULT_HORIZON, DEFAULT_PARTICLES, DEFAULT_WIDTH, PolicyGraphPlanner
+    from planning.safeio import check_output, dumps_json, write_atomic
     from sessions.naming import load_world_model as load_world
 
     horizon = DEFAULT_HORIZON if args.horizon is None else args.horizon
     width = DEFAULT_WIDTH if args.width is None else args.width
     particles = DEFAULT_PARTICLES if args.particles is None else args.particles
-    for name, value, top in (("--horizon", horizon, 10), ("--width", width, 64), ("--particles", particles, 1_000_000)):
-        if not 1 <= value <= top:
-            raise UsageError(f"{name} must be between 1 and {top}, got {value}")
-    if args.workers is not None and not 1 <= args.workers <= 1024:
-        raise UsageError(f"--workers must be between 1 and 1024, got {args.workers}")
+    if args.dot is not None:
+        check_output(args.dot, option="--dot", force=args.force, inputs=[args.world])
     world = load_world(args.world)
+    warning = budget.check(len(world.objects), min(horizon, world.steps_left or 1), width, particles,
+                           what="planning")
+    if warning:
+        print(f"dishbot plan: warning: {warning}", file=sys.stderr)
     planner = PolicyGraphPlanner(horizon=horizon, width=width, particles=particles, seed=args.seed,
                                  workers=args.workers)
     planner.reset(world, args.seed)
     decision = planner.choose()
     graph = decision.graph
-    if args.dot:
-        try:
-            with open(args.dot, "w") as fh:
-                fh.write(graph.to_dot(name=world.name))
-        except OSError as exc:
-            raise InputError(args.dot, None, f"cannot write the dot file: {exc.strerror or exc}") from None
+    if args.dot is not None:
+        write_atomic(args.dot, graph.to_dot(name=world.name), what="the dot file")
     if args.json:
-        print(json.dumps({
+        print(dumps_json({
             "world": world.name, "action": str(decision.action), "value": decision.value,
             "value_se": graph.value_se, "plan_s": decision.plan_s,
             "horizon": graph.horizon, "width": graph.width, "particles": particles, "seed": args.seed,
@@ -72,6 +73,6 @@ def run(args) -> int:
     out.write(f"next action  {decision.action}   value {decision.value:+.3f} (± {graph.value_se:.3f})"
               f"   planned in {decision.plan_s:.3f} s ({decision.info.get('rounds')} rounds)\n\n")
     out.write(graph.render_text())
-    if args.dot:
+    if args.dot is not None:
         out.write(f"\npolicy graph written to {args.dot}\n")
     return 0

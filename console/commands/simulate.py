@@ -2,30 +2,34 @@
 
 from __future__ import annotations
 
-import json
 import time
 
 HELP = "run a planner in the paper's simulated dynamics and report the mean total reward with a bootstrap 95% CI"
 
 
 def add_arguments(parser) -> None:
+    from console.options import HORIZON, PARTICLES, RUNS, SEED, STEPS, WIDTH, WORKERS
     from planning.planner import planner_names
 
     parser.add_argument("world", metavar="WORLD", help="world-model JSON file or built-in name (e.g. eight-cups)")
     parser.add_argument("--planner", default="pomdp", choices=planner_names(), metavar="NAME",
                         help="pomdp (default), heuristic, heuristic-history or pomcp")
-    parser.add_argument("--runs", type=int, default=100, metavar="N", help="episodes (default: 100)")
-    parser.add_argument("--steps", type=int, default=10, metavar="N", help="episode length (default: 10, as in the paper)")
-    parser.add_argument("--seed", type=int, default=0, metavar="S",
-                        help="random seed (default: 0); run r uses the seeds derived from (S, r)")
-    parser.add_argument("--horizon", type=int, default=None, metavar="T",
-                        help="planning horizon T of pomdp/pomcp (default: the planner's, 3)")
-    parser.add_argument("--width", type=int, default=None, metavar="W",
-                        help="policy-graph width W of pomdp (default: the planner's, 3)")
-    parser.add_argument("--particles", type=int, default=None, metavar="N",
-                        help="particles of pomdp (default: the planner's, 200)")
-    parser.add_argument("--workers", type=int, default=None, metavar="N",
-                        help="pomdp: cores for the planner's compiled inner loop (default: all; "
+    parser.add_argument("--runs", type=RUNS, default=100, metavar="N",
+                        help=f"episodes, {RUNS.range_text()} (default: 100)")
+    parser.add_argument("--steps", type=STEPS, default=10, metavar="N",
+                        help=f"episode length, {STEPS.range_text()} (default: 10, as in the paper)")
+    parser.add_argument("--seed", type=SEED, default=0, metavar="S",
+                        help="random seed, 0..4294967295 (default: 0); run r uses the seeds derived from (S, r)")
+    parser.add_argument("--horizon", type=HORIZON, default=None, metavar="T",
+                        help=f"planning horizon T of pomdp/pomcp, {HORIZON.range_text()} (default: the planner's, 3)")
+    parser.add_argument("--width", type=WIDTH, default=None, metavar="W",
+                        help=f"policy-graph width W of pomdp, {WIDTH.range_text()} (default: the planner's, 3)")
+    parser.add_argument("--particles", type=PARTICLES, default=None, metavar="N",
+                        help=f"particles of pomdp, {PARTICLES.range_text()} (default: the planner's, 200); "
+                             "settings that would not fit in memory are refused, long ones warned about "
+                             "with an estimate")
+    parser.add_argument("--workers", type=WORKERS, default=None, metavar="N",
+                        help="pomdp: cores for the planner's compiled inner loop, 1..256 (default: all; "
                              "the same results whatever N)")
     from console.options import add_params
 
@@ -34,26 +38,30 @@ def add_arguments(parser) -> None:
 
 
 def run(args) -> int:
+    import sys
     from dataclasses import replace
 
     from console.options import params_record
-    from planning.errors import UsageError
+    from planning import budget
     from planning.world import params_from_json
     from planning.planner import make_planner
+    from planning.safeio import dumps_json
     from planning.simulation import Progress, run_episode, run_seeds
     from planning.stats import bootstrap_ci
     from sessions.naming import load_world_model as load_world
 
-    if args.runs < 1 or args.steps < 1:
-        raise UsageError("--runs and --steps must be at least 1")
     world = load_world(args.world)
     params_file = params_record(args)
     if params_file:
         world = replace(world, params=params_from_json(params_file["params"], source=args.params))
-    if args.workers is not None and args.workers < 1:
-        raise UsageError(f"--workers must be at least 1, got {args.workers}")
     planner = make_planner(args.planner, horizon=args.horizon, width=args.width, particles=args.particles,
                            workers=args.workers)
+    if args.planner == "pomdp":
+        warning = budget.check(len(world.objects), min(planner.horizon, args.steps), planner.width,
+                               planner.particles, what=f"{args.runs} runs", runs=args.runs,
+                               steps=args.steps)
+        if warning:
+            print(f"dishbot simulate: warning: {warning}", file=sys.stderr)
     rewards, plan_s = [], []
     progress = Progress(args.runs, f"{args.planner} on {world.name}")
     t0 = time.perf_counter()
@@ -73,7 +81,7 @@ def run(args) -> int:
         "wall_s": time.perf_counter() - t0,
     }
     if args.json:
-        print(json.dumps(out))
+        print(dumps_json(out))
     else:
         print(f"{args.planner} on {world.name}: mean total reward {mean:.2f} "
               f"(95% CI {lo:.2f} .. {hi:.2f}) over {args.runs} runs of {args.steps} steps, seed {args.seed}; "
