@@ -44,7 +44,7 @@ VARIANTS: dict[str, tuple[dict, dict]] = {
     "old+eval+alt": ({**OLD, "eval_particles": 1000, "alternatives": 3},) * 2,
     "old+eval+chains": ({**OLD, "eval_particles": 1000, "chains": 2},) * 2,
     "new-first-iid": ({**NEW, "sampling": "iid"}, OLD),
-    "strat-new-first": ({**NEW}, {**OLD, "sampling": "stratified"}),
+    "new-iid-online": (NEW, {**NEW, "sampling": "iid"}),  # stratified in the first plan only
 }
 COLUMNS = ["variant", "config", "run", "env_seed", "planner_seed", "total_reward", "n_steps",
            "actions", "first_plan_s", "online_plan_s_median"]
