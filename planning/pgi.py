@@ -62,11 +62,12 @@ Choices where the paper is silent:
   random numbers (not those the rounds optimised on), so the estimate is not biased upward by
   the optimisation; `value_se` is its standard error over the particles.
 - Search additions of issue 16 (the improvement round above is unchanged; docs/planner.md
-  measures them against the exact optimum with `dishbot bench optimality`): stratified
-  (Latin-hypercube) particles and common random numbers; every graph a planning step produces
-  (the start, after every round, root alternatives) valued on one independent evaluation set
+  measures them against the exact optimum with `dishbot bench optimality`): every graph a
+  planning step produces (the start, after every round, root alternatives) valued on one independent evaluation set
   of EVAL_FACTOR x particles and the best kept; in the offline planning a second chain, after
-  the first, with the root pinned to the first chain's runner-up root action.
+  the first, with the root pinned to the first chain's runner-up root action. Stratified
+  (Latin-hypercube) particles and common random numbers, `sampling="stratified"`, are an
+  option, off by default: on the section 4.1 experiment they cost reward (docs/planner.md).
 - `workers`: threads of the compiled kernel (planning/kernel.py); the results are the same for
   any number (each row writes only its own outputs; reductions are serial).
 - The look-ahead is min(horizon, world.steps_left), at least 1.
@@ -105,6 +106,9 @@ SIMULATE_CHUNK = 16384  # rows per batch in `simulate` (measured: larger batches
 PATH_GREEDY = 0.0  # share of the greedy softmax in the actions of re-seeding paths (0: the paper's uniform paths)
 PATH_OBSERVATIONS = "explore"  # how a re-seeding path's observations are drawn: "explore" | "uniform" | "belief"
 PATH_TEMPERATURE = 1.0  # its temperature, in reward units
+SAMPLING = "iid"  # "iid" | "stratified" (Latin-hypercube particles and common random numbers): the
+#   stratified samples are closer to the optimum on tiny worlds but lose 0.5-0.7 reward per episode
+#   in the section 4.1 experiment (docs/planner.md, "Ablation of the search changes")
 EVAL_FACTOR = 5  # the independent evaluation that keeps the best graph: EVAL_FACTOR x particles (0: off)
 ALTERNATIVES = 3  # root alternatives evaluated after each round
 ALTERNATIVE_MARGIN = 1.0  # ... among the candidates within this in-sample value of the best
@@ -666,7 +670,7 @@ class PolicyGraphPlanner:
                  particles: int = DEFAULT_PARTICLES, offline_rounds: int = OFFLINE_ROUNDS,
                  online_rounds: int = ONLINE_ROUNDS, seed: int = 0, reseed: bool = True,
                  path_greedy: float = PATH_GREEDY, path_observations: str = PATH_OBSERVATIONS,
-                 kernel: str = "numba", sampling: str = "stratified",
+                 kernel: str = "numba", sampling: str = SAMPLING,
                  eval_particles: int | None = None, alternatives: int = ALTERNATIVES,
                  elitist: bool = ELITIST, chains: int = CHAINS, online_chains: int = ONLINE_CHAINS,
                  crossfit: bool = CROSSFIT,
