@@ -61,7 +61,7 @@ def test_later_layer_nodes_of_failed_grasps_are_kept():
     assert all(a == "WASH:cup1" for a, _ in now + before)  # the first action was right already
     gap_now, gap_before = np.mean([g for _, g in now]), np.mean([g for _, g in before])
     assert gap_before > 0.12  # measured 0.184: the failure the issue describes
-    assert gap_now <= 0.07, [round(g, 3) for _, g in now]  # measured 0.038
+    assert gap_now <= 0.07, [round(g, 3) for _, g in now]  # measured 0.021 (0.038 with sampling='stratified')
     assert min(g for _, g in now) >= -1e-9  # nothing beats the optimum
 
 
@@ -70,7 +70,7 @@ def test_near_equal_first_actions_settle_on_the_better_one():
     now = [a for a, _ in plans(w, range(10))]
     before = [a for a, _ in plans(w, range(10), **BEFORE)]
     assert before.count("WASH:cup2") <= 3  # measured 2 of 10: LIFT instead of WASH
-    assert now.count("WASH:cup2") >= 7, now  # measured 8 of 10
+    assert now.count("WASH:cup2") >= 7, now  # measured 7 of 10 (8 with sampling='stratified')
 
 
 def test_generator_is_seeded_and_valid():
