@@ -299,6 +299,8 @@ def build_diagram(scenario: Scenario, meshcat=None) -> Handles:
         vis = MeshcatVisualizer.AddToBuilder(builder, scene_graph, meshcat,
                                              MeshcatVisualizerParams(role=Role.kIllustration,
                                                                      publish_period=1 / 30))
+        from scene.meshcat_server import set_default_view
+        set_default_view(meshcat)
     diagram = builder.Build()
     diagram.set_name(f"dishbot_{scenario.name}")
     return Handles(diagram=diagram, plant=plant, scene_graph=scene_graph, arm=arm, objects=objects,

@@ -132,7 +132,9 @@ class DrakeWorld:
         self._kin = None                   # ArmKinematics, built on first use
         self._washed = 0                   # objects released over the dishwasher so far
         if meshcat is not None:
-            self.h.visualizer.StartRecording(False)
+            # Record the whole episode (for --html) and keep publishing the poses live, so the
+            # live page shows the scene as it is and as it moves.
+            self.h.visualizer.StartRecording(set_transforms_while_recording=True)
         self.simulator.Initialize()
         if settle_s > 0:
             self.simulator.AdvanceTo(settle_s)
@@ -411,6 +413,8 @@ class DrakeWorld:
     # ------------------------------------------------------------------ Meshcat
 
     def publish_recording(self) -> None:
+        """Stop recording and send the recorded animation to Meshcat (its live page gets the
+        animation controls; `meshcat.StaticHtml()` then holds the whole run)."""
         if self.h.visualizer is not None:
             self.h.visualizer.StopRecording()
             self.h.visualizer.PublishRecording()

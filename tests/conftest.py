@@ -4,3 +4,18 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 if str(ROOT) not in sys.path:
     sys.path.insert(0, str(ROOT))
+
+
+import pytest  # noqa: E402
+
+
+@pytest.fixture(scope="session")
+def chromium():
+    """Debian's chromium for browser tests (tests/browser.py): installed when missing and we
+    are root; the test is skipped with the reason otherwise."""
+    from tests.browser import Unavailable, find_chromium
+
+    try:
+        return find_chromium()
+    except Unavailable as exc:
+        pytest.skip(f"no headless browser: {exc}")

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import json
-import sys
 
 HELP = "run scripted actions (e.g. WASH:cup3 LIFT:cup1) in a Drake scenario and report the outcomes"
 
@@ -14,10 +13,10 @@ def add_arguments(parser) -> None:
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--noise-mm", type=float, default=0.0,
                         help="random error added to the target point (mm, a uniformly random direction)")
-    parser.add_argument("--meshcat", action="store_true", help="show the run in Meshcat (localhost)")
-    parser.add_argument("--port", type=int, default=0, help="Meshcat port (0 = any free port)")
-    parser.add_argument("--html", metavar="PATH", help="save the Meshcat recording as a standalone HTML file")
     parser.add_argument("--json", action="store_true", help="print one JSON object")
+    from console.meshcat_cli import add_meshcat_arguments
+
+    add_meshcat_arguments(parser)
 
 
 def parse_actions(texts: list[str], objects: set[str]) -> list[tuple[str, str | None]]:
@@ -46,20 +45,17 @@ def run(args) -> int:
     from planning.errors import UsageError
     from scene.scenario import load_scenario
 
+    from console import meshcat_cli
+
     if args.noise_mm < 0:
         raise UsageError(f"--noise-mm must be >= 0, got {args.noise_mm}")
+    meshcat_cli.validate_meshcat(args, inputs=(args.scenario,))
     sc = load_scenario(args.scenario)
     actions = parse_actions(args.actions, {o.name for o in sc.objects})
-    if args.html and not args.meshcat:
-        args.meshcat = True
 
     from scene.world import DrakeWorld
 
-    meshcat = None
-    if args.meshcat:
-        from pydrake.geometry import Meshcat, MeshcatParams
-        meshcat = Meshcat(MeshcatParams(host="localhost", port=args.port))
-        print(f"dishbot act: Meshcat at {meshcat.web_url()}", file=sys.stderr)
+    meshcat = meshcat_cli.start(args, "act")
     world = DrakeWorld(sc, seed=args.seed, meshcat=meshcat)
     rng = np.random.default_rng(np.random.SeedSequence(args.seed).spawn(1)[0])
     steps = []
@@ -86,12 +82,7 @@ def run(args) -> int:
             print(f"{s['action']:<16} {'ok    ' if s['ok'] else 'FAILED'} {s['reason']}  "
                   f"({s['sim_s']:.1f} s simulated, {s['wall_s']:.2f} s wall)")
     objects = [t.to_json() for t in world.ground_truth()]
-    if meshcat is not None:
-        world.publish_recording()
-        if args.html:
-            with open(args.html, "w", encoding="utf-8") as f:
-                f.write(meshcat.StaticHtml())
-            print(f"dishbot act: wrote {args.html}", file=sys.stderr)
+    meshcat_cli.finish(meshcat, world, args, "act")
     if args.json:
         print(json.dumps({"scenario": sc.name, "seed": args.seed, "steps": steps, "objects": objects}, indent=2))
     else:
@@ -100,6 +91,5 @@ def run(args) -> int:
             p = o["position"]
             state = "" if o["upright"] or o["lying"] else ", fallen over"
             print(f"  {o['name']:<10} {o['location']:<10} at ({p[0]:.3f}, {p[1]:.3f}, {p[2]:.3f}){state}")
-    if meshcat is not None and sys.stdin.isatty() and not args.html:
-        input("dishbot act: press Enter to close Meshcat ")
+    meshcat_cli.linger(meshcat, args, "act")
     return 0

@@ -27,12 +27,14 @@ def add_arguments(parser) -> None:
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--steps", type=int, default=10, help="episode length (default 10, as in the paper)")
     parser.add_argument("--record", metavar="FILE", default=None, help="record the session to this MCAP file")
-    parser.add_argument("--meshcat", action="store_true", help="show the Drake world in Meshcat (localhost)")
     parser.add_argument(
         "--env", choices=("drake", "simulated"), default=None,
         help="where the robot acts: the Drake world, or the paper's simulated dynamics on a world "
              "model (default: drake when this installation has it, else simulated)",
     )
+    from console.meshcat_cli import add_meshcat_arguments
+
+    add_meshcat_arguments(parser, serve=False)  # the console itself keeps Meshcat up while it runs
 
 
 def run(args) -> int:
@@ -44,8 +46,11 @@ def run(args) -> int:
     if env == "drake" and not drake_available():
         raise UsageError("--env drake: the Drake environment (sessions/drake_env.py) is not installed yet; "
                          "use --env simulated")
+    from console import meshcat_cli
+
+    meshcat_cli.validate_meshcat(args, inputs=(args.scenario, args.record))
     if args.meshcat and env != "drake":
-        raise UsageError("--meshcat needs the Drake environment (--env drake)")
+        raise UsageError(f"--{'html' if args.html else 'meshcat'} needs the Drake environment (--env drake)")
     for name in ("horizon", "width"):
         value = getattr(args, name)
         if value is not None and value < 1:
@@ -58,7 +63,8 @@ def run(args) -> int:
 
     thread = EpisodeThread()  # builds, steps and closes the episode (see EpisodeThread)
     try:
-        meshcat = thread.call(_start_meshcat) if args.meshcat else None
+        # Meshcat lives on the episode's thread (Drake's Meshcat is used from its creator's).
+        meshcat = thread.call(meshcat_cli.start, args, args.command or "console")
         episode = thread.call(
             open_episode, env=env, source=args.scenario, planner=args.planner, params=params,
             seed=args.seed, steps=args.steps, record=args.record, meshcat=meshcat,
@@ -75,20 +81,17 @@ def run(args) -> int:
             )
             app.run()
         finally:
-            thread.release(episode)  # closes the session file, frees the world on its thread
+            try:  # the episode's animation and --html, whatever ended the console
+                thread.call(meshcat_cli.finish, meshcat, getattr(episode.env, "sim", None), args,
+                            args.command or "console")
+            finally:
+                thread.release(episode)  # closes the session file, frees the world on its thread
     finally:
         thread.shutdown()
     if args.record:
         print(f"session recorded to {args.record} ({len(episode.records)} steps, "
               f"total reward {episode.total_reward:+.2f})")
     return 0
-
-
-def _start_meshcat():
-    """Meshcat on localhost at a free port (Drake picks one from 7000 up)."""
-    from pydrake.geometry import Meshcat, MeshcatParams
-
-    return Meshcat(MeshcatParams(host="localhost"))
 
 
 def _check_source(env: str, source: str) -> None:

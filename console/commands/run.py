@@ -38,9 +38,10 @@ def add_arguments(parser) -> None:
     parser.add_argument("--seed", type=int, default=0, help="random seed (default: 0)")
     parser.add_argument("--record", metavar="FILE", default=None,
                         help="write the session to FILE (MCAP; replay with `dishbot replay FILE`)")
-    parser.add_argument("--meshcat", action="store_true",
-                        help="show the Drake world in Meshcat on localhost (prints the URL)")
     parser.add_argument("--json", action="store_true", help="print one JSON object")
+    from console.meshcat_cli import add_meshcat_arguments
+
+    add_meshcat_arguments(parser)
 
 
 def _validate(args) -> None:
@@ -59,8 +60,11 @@ def _validate(args) -> None:
         value = getattr(args, name)
         if value is not None and value < 1:
             raise UsageError(f"--{name} must be 1 or more (got {value})")
+    from console.meshcat_cli import validate_meshcat
+
+    validate_meshcat(args, inputs=(args.scenario, args.record))
     if args.meshcat and args.env != "drake":
-        raise UsageError("--meshcat needs the Drake world (--env drake)")
+        raise UsageError(f"--{'html' if args.html else 'meshcat'} needs the Drake world (--env drake)")
 
 
 def episode_json(episode, meta: dict) -> dict:
@@ -117,12 +121,9 @@ def run(args) -> int:
 
     _validate(args)
     params = planner_params(args.planner, args.horizon, args.width)
-    meshcat = None
-    if args.meshcat:
-        from pydrake.geometry import Meshcat, MeshcatParams
+    from console import meshcat_cli
 
-        meshcat = Meshcat(MeshcatParams(host="localhost"))
-        print(f"dishbot run: Meshcat at {meshcat.web_url()}", file=sys.stderr)
+    meshcat = meshcat_cli.start(args, "run")
     command = "dishbot " + " ".join(shlex.quote(a) for a in sys.argv[1:]) if sys.argv else None
     t0 = time.perf_counter()
     episode = open_episode(env=args.env, source=args.scenario, planner=args.planner,
@@ -137,17 +138,8 @@ def run(args) -> int:
         except KeyboardInterrupt:
             episode.interrupted = True
             print(f"dishbot run: interrupted after {len(episode.records)} steps", file=sys.stderr)
-    if meshcat is not None:
-        sim = getattr(episode.env, "sim", None)
-        if sim is not None:
-            sim.publish_recording()  # the episode's animation, replayable in the browser
-        if sys.stdin.isatty() and sys.stderr.isatty():
-            print(f"dishbot run: the episode's animation is in Meshcat at {meshcat.web_url()}; "
-                  "press Enter to close it", file=sys.stderr)
-            try:
-                input()
-            except (EOFError, KeyboardInterrupt):
-                pass
+    # The episode's animation to the live page, and --html (also after Ctrl-C: the run so far).
+    meshcat_cli.finish(meshcat, getattr(episode.env, "sim", None), args, "run")
     wall_s = time.perf_counter() - t0
     if args.json:
         out = episode_json(episode, episode.meta)
@@ -158,4 +150,7 @@ def run(args) -> int:
         print(f"wall time {wall_s:.1f} s")
         if args.record:
             print(f"session recorded in {args.record}")
-    return 130 if episode.interrupted else 0
+    if episode.interrupted:
+        return 130
+    meshcat_cli.linger(meshcat, args, "run")
+    return 0

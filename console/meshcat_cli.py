@@ -1,0 +1,121 @@
+"""The Meshcat options of `act`, `run` and `console`: one set of flags, one port rule
+(scene/meshcat_server.py), one way to announce the server and to save the recording."""
+
+from __future__ import annotations
+
+import os
+import sys
+import time
+
+
+def add_meshcat_arguments(parser, *, serve: bool = True) -> None:
+    g = parser.add_argument_group("Meshcat (the Drake world in a web browser)")
+    g.add_argument("--meshcat", action="store_true",
+                   help="serve the Drake world live in Meshcat (on localhost; prints the URL and the "
+                        "ssh -L line that reaches it from another machine)")
+    g.add_argument("--html", metavar="FILE", default=None,
+                   help="save the whole run as one standalone Meshcat recording (HTML: opens in a browser "
+                        "with no server and no network; implies --meshcat)")
+    g.add_argument("--port", type=int, default=None, metavar="N",
+                   help="Meshcat's port: N, or 0 for any free port (default: the first free port from 7000 to 7099)")
+    g.add_argument("--host", default=None, metavar="ADDR",
+                   help="the address Meshcat listens on (default localhost; any other address shows the "
+                        "page to the network)")
+    if serve:
+        g.add_argument("--serve", action="store_true",
+                       help="after the run, keep serving Meshcat (with the run's animation) until Ctrl-C")
+
+
+def validate_meshcat(args, *, inputs: tuple[str | None, ...] = ()) -> None:
+    """Check the Meshcat flags before anything runs (UsageError, one line). `--html` turns
+    on `--meshcat`. `inputs` are files the command reads or writes otherwise (never
+    overwritten by the HTML)."""
+    from planning.errors import UsageError
+    from scene.meshcat_server import check_host, check_port
+
+    if args.html:
+        args.meshcat = True
+    for flag, given in (("--port", args.port is not None), ("--host", args.host is not None),
+                        ("--serve", getattr(args, "serve", False))):
+        if given and not args.meshcat:
+            raise UsageError(f"{flag} is a Meshcat option: add --meshcat")
+    check_port(args.port)
+    if args.host is not None:
+        check_host(args.host)
+    if args.html:
+        check_output_file("--html", args.html, inputs=inputs, force=bool(getattr(args, "force", False)),
+                          has_force=hasattr(args, "force"))
+
+
+def check_output_file(flag: str, path: str, *, inputs=(), force: bool = False, has_force: bool = False) -> None:
+    """An output file the run will write at its end: refuse what would fail then or destroy
+    something (a folder, a missing folder, no write permission, one of the run's inputs, an
+    existing file without --force)."""
+    from planning.errors import UsageError
+
+    full = os.path.abspath(path)
+    folder = os.path.dirname(full)
+    if os.path.isdir(full):
+        raise UsageError(f"{flag} {path}: is a directory, not a file")
+    if not os.path.isdir(folder):
+        raise UsageError(f"{flag} {path}: the folder {folder} does not exist")
+    for other in inputs:
+        if other and os.path.exists(other) and (os.path.abspath(other) == full or
+                                                (os.path.exists(full) and os.path.samefile(other, full))):
+            raise UsageError(f"{flag} {path}: is one of this run's own files ({other}); choose another name")
+    if os.path.exists(full) and not force:
+        hint = "pass --force to replace it" if has_force else "remove it or choose another name"
+        raise UsageError(f"{flag} {path}: exists ({hint})")
+    if not os.access(folder, os.W_OK):
+        raise UsageError(f"{flag} {path}: the folder {folder} is not writable")
+
+
+def start(args, command: str):
+    """The Meshcat server the flags ask for (None without --meshcat); prints how to reach it
+    on stderr."""
+    if not args.meshcat:
+        return None
+    from scene.meshcat_server import DEFAULT_HOST, start_meshcat
+
+    host = args.host or DEFAULT_HOST
+    meshcat = start_meshcat(host, args.port)
+    announce(meshcat, host, command)
+    return meshcat
+
+
+def announce(meshcat, host: str | None, command: str) -> None:
+    from scene.meshcat_server import DEFAULT_HOST, reach_lines
+
+    for line in reach_lines(meshcat, host or DEFAULT_HOST):
+        print(f"dishbot {command}: {line}", file=sys.stderr)
+
+
+def finish(meshcat, world, args, command: str) -> None:
+    """After the run: publish the recording to the live page and save `--html`."""
+    if meshcat is None or world is None:
+        return
+    from scene.meshcat_server import save_html
+
+    world.publish_recording()
+    if args.html:
+        size = save_html(meshcat, args.html)
+        print(f"dishbot {command}: wrote {args.html} ({size / 1e6:.1f} MB, the whole run; "
+              "opens in a browser without a server)", file=sys.stderr)
+
+
+def linger(meshcat, args, command: str) -> None:
+    """At the end of a command: with --serve keep the server (and its page, with the run's
+    animation) up until Ctrl-C; otherwise say that it closes."""
+    if meshcat is None:
+        return
+    if not getattr(args, "serve", False):
+        print(f"dishbot {command}: Meshcat closes now (--serve keeps it open)", file=sys.stderr)
+        return
+    sys.stdout.flush()
+    print(f"dishbot {command}: serving Meshcat at {meshcat.web_url()} until Ctrl-C "
+          "(replay the run under Animations in the page's controls)", file=sys.stderr, flush=True)
+    try:
+        while True:
+            time.sleep(3600)
+    except KeyboardInterrupt:
+        print(f"dishbot {command}: Meshcat closed", file=sys.stderr)

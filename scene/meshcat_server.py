@@ -1,0 +1,111 @@
+"""Meshcat for dishbot: one rule for host and port, the default view, standalone recordings.
+
+The rule, the same for `act`, `run` and `console`:
+- The server listens on localhost unless `--host` asks for another address.
+- No `--port`: Drake's rule, the first free port from 7000 to 7099 (a stable address to
+  bookmark or tunnel). `--port 0`: any free port the system picks. `--port N` (1-65535):
+  exactly N, or a one-line error if N is taken. Anything else is an error (exit 2) -
+  never silently another port, never Drake's assertion.
+- The live page shows the scene as it moves (MeshcatVisualizer publishes the poses while it
+  records, scene/world.py); `save_html` writes the recorded animation as one standalone
+  HTML file that needs no server and no network.
+"""
+
+from __future__ import annotations
+
+import getpass
+import os
+import secrets
+import socket
+
+from planning.errors import UsageError
+
+DEFAULT_HOST = "localhost"
+LOCAL_HOSTS = ("localhost", "127.0.0.1", "::1")
+DRAKE_PORTS = (7000, 7099)          # what Drake tries when no port is given
+MAX_PORT = 65535
+
+# The default view: from the front right of the table and well above it (about 45 degrees
+# down, so the inside of the dishwasher shows), the arm on the left, the cups in the middle.
+VIEW_CAMERA = (1.05, -0.95, 1.0)
+VIEW_TARGET = (0.3, -0.22, 0.05)
+
+
+def check_port(port: int | None) -> None:
+    """None (Drake's 7000-7099), 0 (any free port) or 1..65535; UsageError otherwise."""
+    if port is None:
+        return
+    if isinstance(port, bool) or not isinstance(port, int) or not 0 <= port <= MAX_PORT:
+        raise UsageError(f"--port {port}: a port is 0 (any free port) or 1 to {MAX_PORT}")
+
+
+def check_host(host: str) -> None:
+    if not host or any(c.isspace() for c in host):
+        raise UsageError(f"--host {host!r}: give an address or a host name, e.g. localhost")
+
+
+def start_meshcat(host: str = DEFAULT_HOST, port: int | None = None):
+    """A Meshcat server on `host`:`port` (rule in the module docstring). UsageError (one
+    line) when the address cannot be served. The world sets the default view on it."""
+    check_port(port)
+    check_host(host)
+    from pydrake.geometry import Meshcat, MeshcatParams
+
+    params = MeshcatParams(host=host) if port is None else MeshcatParams(host=host, port=port)
+    try:
+        meshcat = Meshcat(params)
+    except RuntimeError as exc:  # Drake: "Meshcat failed to open a websocket port."
+        if port is None:
+            raise UsageError(f"Meshcat: no free port from {DRAKE_PORTS[0]} to {DRAKE_PORTS[1]} on {host} "
+                             "(--port 0 takes any free port)") from exc
+        why = "in use by another program" if port else "no free port"
+        if 0 < port < 1024:
+            why += ", or needs privileges"
+        raise UsageError(f"--port {port}: Meshcat cannot listen on {host}:{port} ({why}; "
+                         "--port 0 takes any free port)") from exc
+    return meshcat
+
+
+def set_default_view(meshcat) -> None:
+    meshcat.SetCameraPose(list(VIEW_CAMERA), list(VIEW_TARGET))
+
+
+def is_local(host: str) -> bool:
+    return host in LOCAL_HOSTS
+
+
+def reach_lines(meshcat, host: str = DEFAULT_HOST) -> list[str]:
+    """What to print so a user can open the page: the URL and, for a localhost server, the
+    `ssh -L` tunnel that reaches it from another machine."""
+    port = meshcat.port()
+    if not is_local(host):
+        return [f"Meshcat at http://{socket.gethostname()}:{port} (listening on {host}: "
+                "anyone who can reach this machine's port sees the scene)"]
+    try:
+        user = getpass.getuser()
+    except Exception:  # no user name in this environment
+        user = "USER"
+    machine = socket.getfqdn() or socket.gethostname()
+    return [f"Meshcat at {meshcat.web_url()}",
+            f"from another machine: ssh -L {port}:localhost:{port} {user}@{machine}  "
+            f"then open http://localhost:{port}"]
+
+
+def save_html(meshcat, path: str) -> int:
+    """Write Meshcat's standalone HTML (scene + published recording) to `path` atomically
+    (a temporary file in the same folder, renamed); returns its size in bytes."""
+    html = meshcat.StaticHtml().encode("utf-8")
+    full = os.path.abspath(path)
+    tmp = os.path.join(os.path.dirname(full), f".{os.path.basename(full)}.{secrets.token_hex(4)}.tmp")
+    fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666)  # the user's umask applies
+    try:
+        with os.fdopen(fd, "wb") as f:
+            f.write(html)
+        os.replace(tmp, path)
+    except BaseException:
+        try:
+            os.unlink(tmp)
+        except OSError:
+            pass
+        raise
+    return len(html)

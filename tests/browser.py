@@ -1,0 +1,243 @@
+"""A real browser for the tests: Debian's `chromium`, headless, software WebGL.
+
+`find_chromium()` returns the executable, installing the Debian package first when it is
+missing and we are root (the set-up the brief asks for); otherwise it raises `Unavailable`
+with the reason, which the `chromium` fixture in conftest.py turns into a skip.
+`Browser(chromium)` drives it over the DevTools protocol (a pipe, no extra packages): open
+a page (a file:// recording or a live http://localhost server), wait until a JavaScript
+condition holds, take a screenshot. `load_png(path)` reads a PNG as an (H, W, 3) array.
+
+Flags: swiftshader renders WebGL without a GPU or display (seen working in
+shared/notes/drake.md); the rest keep a test browser off the network and away from the
+user's profile (a fresh --user-data-dir each time).
+"""
+
+from __future__ import annotations
+
+import base64
+import json
+import os
+import select
+import shutil
+import subprocess
+import tempfile
+import time
+from pathlib import Path
+
+PACKAGE = "chromium"
+NAMES = ("chromium", "chromium-browser")
+INSTALL_TIMEOUT_S = 600
+
+FLAGS = (
+    "--headless=new", "--no-sandbox", "--disable-gpu", "--use-gl=swiftshader", "--enable-unsafe-swiftshader",
+    "--disable-background-networking", "--disable-component-update", "--disable-sync", "--no-first-run",
+    "--disable-quic", "--disable-default-apps", "--disable-extensions", "--mute-audio", "--hide-scrollbars",
+)
+
+
+class Unavailable(RuntimeError):
+    """No headless browser here, and none could be installed (the message says why)."""
+
+
+def _which() -> str | None:
+    for name in NAMES:
+        path = shutil.which(name)
+        if path:
+            return path
+    return None
+
+
+def find_chromium(install: bool = True) -> str:
+    """The chromium executable; installs Debian's package when missing and we are root."""
+    path = _which()
+    if path:
+        return path
+    if not install:
+        raise Unavailable("chromium is not installed")
+    if os.name != "posix" or os.geteuid() != 0:
+        raise Unavailable("chromium is not installed and installing it needs root: apt-get install chromium")
+    if shutil.which("apt-get") is None:
+        raise Unavailable("chromium is not installed and this system has no apt-get")
+    env = {**os.environ, "DEBIAN_FRONTEND": "noninteractive"}
+    try:
+        for cmd in (["apt-get", "update", "-qq"], ["apt-get", "install", "-y", "-qq", PACKAGE]):
+            r = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=INSTALL_TIMEOUT_S)
+            if r.returncode != 0:
+                tail = (r.stderr or r.stdout).strip().splitlines()[-1:] or ["no output"]
+                raise Unavailable(f"{' '.join(cmd)} failed (exit {r.returncode}): {tail[0]}")
+    except subprocess.TimeoutExpired as exc:
+        raise Unavailable(f"installing chromium took over {INSTALL_TIMEOUT_S} s") from exc
+    path = _which()
+    if not path:
+        raise Unavailable("apt-get installed chromium but no chromium executable is on PATH")
+    return path
+
+
+def _pipe_above_4() -> tuple[int, int]:
+    """os.pipe() with both ends above fd 4, so that dup2-ing them onto 3 and 4 in the child
+    neither clobbers the other end nor is a no-op that keeps the close-on-exec flag."""
+    import fcntl
+
+    ends = []
+    for fd in os.pipe():
+        ends.append(fcntl.fcntl(fd, fcntl.F_DUPFD_CLOEXEC, 10))
+        os.close(fd)
+    return ends[0], ends[1]
+
+
+class Browser:
+    """One headless chromium driven over the DevTools protocol on a pipe (stdlib only).
+
+    `open(url)` loads a page, `wait_for(js)` polls a JavaScript expression until it is
+    truthy (so a test waits for what it needs, not for a fixed time), `evaluate(js)` returns
+    a value, `screenshot(png)` saves the page as PNG and returns it as an (H, W, 3) array.
+    Use as a context manager; the browser and its fresh profile are gone on exit."""
+
+    def __init__(self, chromium: str, *, width: int = 1280, height: int = 800) -> None:
+        self.width, self.height = width, height
+        self._profile = tempfile.TemporaryDirectory(prefix="dishbot-chromium-")
+        to_child_r, self._to_child = _pipe_above_4()
+        self._from_child, from_child_w = _pipe_above_4()
+
+        def fds() -> None:  # the protocol's pipe: the browser reads fd 3 and writes fd 4
+            os.dup2(to_child_r, 3)
+            os.dup2(from_child_w, 4)
+
+        cmd = [chromium, *FLAGS, "--remote-debugging-pipe", f"--user-data-dir={self._profile.name}",
+               f"--window-size={width},{height}", "about:blank"]
+        self._proc = subprocess.Popen(cmd, stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
+                                      stderr=subprocess.DEVNULL, preexec_fn=fds, close_fds=False)
+        # (close_fds=False: Python's own descriptors are not inherited anyway (PEP 446); the
+        # dup2'ed 3 and 4 are, which close_fds would shut before the exec.)
+        os.close(to_child_r)
+        os.close(from_child_w)
+        self._buf = b""
+        self._next_id = 0
+        self.events: list[dict] = []          # the protocol events named in `watch`
+        self.watch: set[str] = set()
+        self._session = None
+        try:
+            target = self._call("Target.createTarget", url="about:blank")["targetId"]
+            self._session = self._call("Target.attachToTarget", targetId=target, flatten=True)["sessionId"]
+            self.call("Page.enable")
+            self.call("Emulation.setDeviceMetricsOverride", width=width, height=height,
+                      deviceScaleFactor=1, mobile=False)
+        except BaseException:
+            self.close()
+            raise
+
+    # -- protocol
+    def _send(self, msg: dict) -> None:
+        data = json.dumps(msg).encode() + b"\0"
+        while data:
+            data = data[os.write(self._to_child, data):]
+
+    def _receive(self, deadline: float) -> dict:
+        while b"\0" not in self._buf:
+            left = deadline - time.monotonic()
+            if left <= 0 or not select.select([self._from_child], [], [], left)[0]:
+                raise TimeoutError("chromium did not answer in time")
+            chunk = os.read(self._from_child, 1 << 20)
+            if not chunk:
+                raise RuntimeError(f"chromium exited (status {self._proc.poll()})")
+            self._buf += chunk
+        raw, _, self._buf = self._buf.partition(b"\0")
+        return json.loads(raw)
+
+    def _call(self, method: str, timeout_s: float = 60.0, session: str | None = None, **params):
+        self._next_id += 1
+        msg = {"id": self._next_id, "method": method, "params": params}
+        if session:
+            msg["sessionId"] = session
+        self._send(msg)
+        deadline = time.monotonic() + timeout_s
+        while True:
+            reply = self._receive(deadline)
+            if reply.get("method") in self.watch:
+                self.events.append(reply)
+            if reply.get("id") == self._next_id:
+                if "error" in reply:
+                    raise RuntimeError(f"{method}: {reply['error'].get('message')}")
+                return reply.get("result", {})
+
+    def call(self, method: str, timeout_s: float = 60.0, **params):
+        """A DevTools command on the page."""
+        return self._call(method, timeout_s, self._session, **params)
+
+    # -- pages
+    def record_requests(self) -> None:
+        """From now on keep every request the page makes (see `requested_urls`)."""
+        self.watch.add("Network.requestWillBeSent")
+        self.call("Network.enable")
+
+    def requested_urls(self) -> list[str]:
+        return [e["params"]["request"]["url"] for e in self.events if e["method"] == "Network.requestWillBeSent"]
+
+    def open(self, url: str, timeout_s: float = 60.0) -> None:
+        self.call("Page.navigate", timeout_s, url=url)
+        self.wait_for("document.readyState === 'complete'", timeout_s)
+
+    def evaluate(self, js: str, timeout_s: float = 60.0):
+        r = self.call("Runtime.evaluate", timeout_s, expression=js, returnByValue=True, awaitPromise=True)
+        if "exceptionDetails" in r:
+            raise RuntimeError(f"{js[:60]}...: {r['exceptionDetails'].get('text')}")
+        return r.get("result", {}).get("value")
+
+    def wait_for(self, js: str, timeout_s: float = 60.0, poll_s: float = 0.25):
+        """Poll `js` until it gives a truthy value (returned); TimeoutError naming it otherwise."""
+        deadline = time.monotonic() + timeout_s
+        while True:
+            try:
+                value = self.evaluate(js, max(1.0, deadline - time.monotonic()))
+            except RuntimeError:  # e.g. the page is (re)loading and its scripts are not there yet
+                value = None
+            if value:
+                return value
+            if time.monotonic() > deadline:
+                raise TimeoutError(f"waited {timeout_s:.0f} s for: {js}")
+            time.sleep(poll_s)
+
+    def screenshot(self, png: str | Path | None = None):
+        """The page as an (H, W, 3) uint8 RGB array; also saved to `png` when given."""
+        import cv2
+        import numpy as np
+
+        data = base64.b64decode(self.call("Page.captureScreenshot", 120.0, format="png")["data"])
+        if png is not None:
+            Path(png).write_bytes(data)
+        bgr = cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_COLOR)
+        return bgr[:, :, ::-1].copy()
+
+    def close(self) -> None:
+        if self._proc.poll() is None:
+            try:
+                self._call("Browser.close", 10.0)
+            except Exception:
+                pass
+            try:
+                self._proc.wait(10)
+            except subprocess.TimeoutExpired:
+                self._proc.kill()
+                self._proc.wait()
+        for fd in (self._to_child, self._from_child):
+            try:
+                os.close(fd)
+            except OSError:
+                pass
+        self._profile.cleanup()
+
+    def __enter__(self) -> "Browser":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+
+def load_png(path: str | Path):
+    """(H, W, 3) uint8 RGB of a PNG file."""
+    import cv2
+
+    bgr = cv2.imread(str(path), cv2.IMREAD_COLOR)
+    if bgr is None:
+        raise RuntimeError(f"{path}: not a readable PNG")
+    return bgr[:, :, ::-1].copy()
