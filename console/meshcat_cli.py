@@ -60,8 +60,8 @@ def check_output_file(flag: str, path: str, *, inputs=(), force: bool = False, h
     if not os.path.isdir(folder):
         raise UsageError(f"{flag} {path}: the folder {folder} does not exist")
     for other in inputs:
-        if other and os.path.exists(other) and (os.path.abspath(other) == full or
-                                                (os.path.exists(full) and os.path.samefile(other, full))):
+        if other and (os.path.abspath(other) == full or
+                      (os.path.exists(other) and os.path.exists(full) and os.path.samefile(other, full))):
             raise UsageError(f"{flag} {path}: is one of this run's own files ({other}); choose another name")
     if os.path.exists(full) and not force:
         hint = "pass --force to replace it" if has_force else "remove it or choose another name"

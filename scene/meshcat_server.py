@@ -85,10 +85,17 @@ def reach_lines(meshcat, host: str = DEFAULT_HOST) -> list[str]:
         user = getpass.getuser()
     except Exception:  # no user name in this environment
         user = "USER"
-    machine = socket.getfqdn() or socket.gethostname()
+    machine = _machine_name()
     return [f"Meshcat at {meshcat.web_url()}",
             f"from another machine: ssh -L {port}:localhost:{port} {user}@{machine}  "
             f"then open http://localhost:{port}"]
+
+
+def _machine_name() -> str:
+    """This machine's name as another machine would use it (the FQDN when it has one)."""
+    name = socket.gethostname() or "THIS-MACHINE"
+    fqdn = socket.getfqdn(name)
+    return fqdn if "." in fqdn and not fqdn.startswith("localhost") else name
 
 
 def save_html(meshcat, path: str) -> int:

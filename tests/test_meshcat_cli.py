@@ -1,0 +1,134 @@
+"""The Meshcat options of `act`, `run` and `console`: one port rule, one-line errors (exit 2),
+localhost by default with the ssh -L line, `--html` checked before the run, `run --serve`."""
+
+from __future__ import annotations
+
+import os
+import re
+import signal
+import socket
+import subprocess
+import sys
+import time
+import urllib.request
+from pathlib import Path
+
+import pytest
+
+from console.cli import main
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def err_of(capsys, *argv) -> tuple[int, str]:
+    code = main(list(argv))
+    return code, capsys.readouterr().err
+
+
+@pytest.fixture
+def busy_port():
+    s = socket.socket()
+    s.bind(("127.0.0.1", 0))
+    s.listen()
+    yield s.getsockname()[1]
+    s.close()
+
+
+@pytest.mark.parametrize("command", [
+    ["act", "isolated-cup", "FINISH"],
+    ["run", "isolated-cup", "--auto"],
+    ["console", "isolated-cup"],
+])
+@pytest.mark.parametrize("flags,needle", [
+    (["--meshcat", "--port", "-1"], "--port -1: a port is 0 (any free port) or 1 to 65535"),
+    (["--meshcat", "--port", "65536"], "--port 65536: a port is 0 (any free port) or 1 to 65535"),
+    (["--meshcat", "--port", "70000"], "--port 70000: a port is 0"),
+    (["--port", "7001"], "--port is a Meshcat option: add --meshcat"),
+    (["--host", "0.0.0.0"], "--host is a Meshcat option: add --meshcat"),
+    (["--meshcat", "--host", ""], "--host ''"),
+])
+def test_bad_meshcat_flags_are_one_line_errors(capsys, command, flags, needle):
+    code, err = err_of(capsys, *command, *flags)
+    assert code == 2
+    assert err.startswith(f"dishbot {command[0]}: error: ") and needle in err, err
+    assert err.count("\n") == 1 and "Traceback" not in err
+
+
+@pytest.mark.parametrize("command", [["act", "isolated-cup", "FINISH"], ["run", "isolated-cup", "--auto"]])
+def test_a_port_in_use_is_a_one_line_error(capsys, busy_port, command):
+    code, err = err_of(capsys, *command, "--meshcat", "--port", str(busy_port))
+    assert code == 2
+    line = [x for x in err.splitlines() if "error" in x]
+    assert line == [f"dishbot {command[0]}: error: --port {busy_port}: Meshcat cannot listen on "
+                    f"localhost:{busy_port} (in use by another program; --port 0 takes any free port)"]
+
+
+def test_html_is_checked_before_the_run(capsys, tmp_path):
+    existing = tmp_path / "old.html"
+    existing.write_text("mine")
+    record = tmp_path / "run.mcap"
+    cases = [
+        (["--html", str(existing)], "exists"),
+        (["--html", str(tmp_path)], "is a directory"),
+        (["--html", str(tmp_path / "no" / "x.html")], "does not exist"),
+        (["--html", str(record), "--record", str(record)], "is one of this run's own files"),
+    ]
+    for flags, needle in cases:
+        code, err = err_of(capsys, "run", "isolated-cup", "--auto", *flags)
+        assert code == 2 and f"--html {flags[1]}: " in err and needle in err, err
+    assert existing.read_text() == "mine" and not record.exists()
+    code, err = err_of(capsys, "run", "eight-cups", "--auto", "--env", "simulated", "--html",
+                       str(tmp_path / "x.html"))
+    assert code == 2 and "--html needs the Drake world" in err
+    code, err = err_of(capsys, "run", "eight-cups", "--auto", "--env", "simulated", "--serve")
+    assert code == 2 and "--serve is a Meshcat option" in err
+
+
+def test_reach_lines_name_the_url_and_the_tunnel():
+    from scene.meshcat_server import reach_lines, start_meshcat
+
+    meshcat = start_meshcat("localhost", 0)
+    port = meshcat.port()
+    url, tunnel = reach_lines(meshcat, "localhost")
+    assert url == f"Meshcat at http://localhost:{port}"
+    assert re.search(rf"ssh -L {port}:localhost:{port} \S+@\S+ +then open http://localhost:{port}$", tunnel), tunnel
+    with urllib.request.urlopen(meshcat.web_url(), timeout=10) as page:
+        assert page.status == 200 and b"meshcat" in page.read().lower()
+
+
+@pytest.mark.slow
+def test_run_records_html_and_serves_until_ctrl_c(tmp_path):
+    """`run --meshcat --html F --serve`: the episode runs, F is written, the server stays up
+    (its page answers) until SIGINT, and the run then exits 0."""
+    html = tmp_path / "episode.html"
+    cmd = [sys.executable, "-m", "console", "run", "isolated-cup", "--auto", "--planner", "heuristic",
+           "--steps", "1", "--port", "0", "--html", str(html), "--serve"]
+    proc = subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            env={**os.environ, "PYTHONUNBUFFERED": "1"})
+    lines = []
+    try:
+        deadline = time.monotonic() + 600
+        while time.monotonic() < deadline:
+            line = proc.stderr.readline()
+            if not line:
+                break
+            lines.append(line)
+            if "until Ctrl-C" in line:
+                break
+        text = "".join(lines)
+        assert "until Ctrl-C" in text, text
+        url = re.search(r"Meshcat at (http://localhost:\d+)", text).group(1)
+        assert re.search(r"ssh -L (\d+):localhost:\1 ", text)
+        assert f"wrote {html}" in text and html.stat().st_size > 1_000_000
+        time.sleep(1.0)
+        assert proc.poll() is None  # still serving after the episode
+        with urllib.request.urlopen(url, timeout=10) as page:
+            assert page.status == 200
+        proc.send_signal(signal.SIGINT)
+        out, err = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    assert proc.returncode == 0, err
+    assert "total reward" in out and "Meshcat closed" in err
