@@ -43,31 +43,13 @@ def validate_meshcat(args, *, inputs: tuple[str | None, ...] = ()) -> None:
     if args.host is not None:
         check_host(args.host)
     if args.html:
-        check_output_file("--html", args.html, inputs=inputs, force=bool(getattr(args, "force", False)),
-                          has_force=hasattr(args, "force"))
+        from planning.safeio import check_output
 
-
-def check_output_file(flag: str, path: str, *, inputs=(), force: bool = False, has_force: bool = False) -> None:
-    """An output file the run will write at its end: refuse what would fail then or destroy
-    something (a folder, a missing folder, no write permission, one of the run's inputs, an
-    existing file without --force)."""
-    from planning.errors import UsageError
-
-    full = os.path.abspath(path)
-    folder = os.path.dirname(full)
-    if os.path.isdir(full):
-        raise UsageError(f"{flag} {path}: is a directory, not a file")
-    if not os.path.isdir(folder):
-        raise UsageError(f"{flag} {path}: the folder {folder} does not exist")
-    for other in inputs:
-        if other and (os.path.abspath(other) == full or
-                      (os.path.exists(other) and os.path.exists(full) and os.path.samefile(other, full))):
-            raise UsageError(f"{flag} {path}: is one of this run's own files ({other}); choose another name")
-    if os.path.exists(full) and not force:
-        hint = "pass --force to replace it" if has_force else "remove it or choose another name"
-        raise UsageError(f"{flag} {path}: exists ({hint})")
-    if not os.access(folder, os.W_OK):
-        raise UsageError(f"{flag} {path}: the folder {folder} is not writable")
+        for other in inputs:  # also a file the run has yet to write (--record)
+            if other and os.path.abspath(other) == os.path.abspath(args.html):
+                raise UsageError(f"--html {args.html}: that is another file of this run ({other}); "
+                                 "choose another name")
+        check_output(args.html, option="--html", force=bool(getattr(args, "force", False)), inputs=inputs)
 
 
 def start(args, command: str):

@@ -14,8 +14,6 @@ The rule, the same for `act`, `run` and `console`:
 from __future__ import annotations
 
 import getpass
-import os
-import secrets
 import socket
 
 from planning.errors import UsageError
@@ -100,19 +98,9 @@ def _machine_name() -> str:
 
 def save_html(meshcat, path: str) -> int:
     """Write Meshcat's standalone HTML (scene + published recording) to `path` atomically
-    (a temporary file in the same folder, renamed); returns its size in bytes."""
+    (planning.safeio.write_atomic); returns its size in bytes."""
+    from planning.safeio import write_atomic
+
     html = meshcat.StaticHtml().encode("utf-8")
-    full = os.path.abspath(path)
-    tmp = os.path.join(os.path.dirname(full), f".{os.path.basename(full)}.{secrets.token_hex(4)}.tmp")
-    fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666)  # the user's umask applies
-    try:
-        with os.fdopen(fd, "wb") as f:
-            f.write(html)
-        os.replace(tmp, path)
-    except BaseException:
-        try:
-            os.unlink(tmp)
-        except OSError:
-            pass
-        raise
+    write_atomic(path, html, what="the Meshcat recording")
     return len(html)

@@ -68,10 +68,10 @@ def test_html_is_checked_before_the_run(capsys, tmp_path):
     existing.write_text("mine")
     record = tmp_path / "run.mcap"
     cases = [
-        (["--html", str(existing)], "exists"),
+        (["--html", str(existing)], "the file exists; pass --force to overwrite it"),
         (["--html", str(tmp_path)], "is a directory"),
         (["--html", str(tmp_path / "no" / "x.html")], "does not exist"),
-        (["--html", str(record), "--record", str(record)], "is one of this run's own files"),
+        (["--html", str(record), "--record", str(record)], "that is another file of this run"),
     ]
     for flags, needle in cases:
         code, err = err_of(capsys, "run", "isolated-cup", "--auto", *flags)

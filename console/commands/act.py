@@ -14,6 +14,7 @@ def add_arguments(parser) -> None:
     parser.add_argument("--noise-mm", type=float, default=0.0,
                         help="random error added to the target point (mm, a uniformly random direction)")
     parser.add_argument("--json", action="store_true", help="print one JSON object")
+    parser.add_argument("--force", action="store_true", help="let --html replace an existing FILE")
     from console.meshcat_cli import add_meshcat_arguments
 
     add_meshcat_arguments(parser)
