@@ -63,6 +63,7 @@ class Handles:
     command: object                 # JointCommandSource
     camera: object                  # RgbdSensor
     visualizer: object | None
+    pose_logger: object             # scene.pose_log's sampler (the robot log's poses and joints)
     X_WC: np.ndarray                # camera pose (4x4)
     K: np.ndarray                   # intrinsics (3x3)
 
@@ -294,6 +295,9 @@ def build_diagram(scenario: Scenario, meshcat=None) -> Handles:
     f = cam.height / 2 / math.tan(math.radians(cam.fov_y_deg) / 2)
     K = np.array([[f, 0, cam.width / 2 - 0.5], [0, f, cam.height / 2 - 0.5], [0, 0, 1.0]])
 
+    from scene.pose_log import add_pose_logger
+    pose_logger = add_pose_logger(builder, plant, arm)
+
     vis = None
     if meshcat is not None:
         vis = MeshcatVisualizer.AddToBuilder(builder, scene_graph, meshcat,
@@ -304,4 +308,5 @@ def build_diagram(scenario: Scenario, meshcat=None) -> Handles:
     diagram = builder.Build()
     diagram.set_name(f"dishbot_{scenario.name}")
     return Handles(diagram=diagram, plant=plant, scene_graph=scene_graph, arm=arm, objects=objects,
-                   bodies=bodies, command=command, camera=sensor, visualizer=vis, X_WC=X_WC, K=K)
+                   bodies=bodies, command=command, camera=sensor, visualizer=vis, pose_logger=pose_logger,
+                   X_WC=X_WC, K=K)

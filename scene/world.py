@@ -131,6 +131,8 @@ class DrakeWorld:
         self._kinds = {o.name: o for o in scenario.objects}
         self._kin = None                   # ArmKinematics, built on first use
         self._washed = 0                   # objects released over the dishwasher so far
+        from scene.pose_log import PoseLog
+        self.robot_log = PoseLog(self, self.h.pose_logger)   # poses + joints on the sim clock
         if meshcat is not None:
             # Record the whole episode (for --html) and keep publishing the poses live, so the
             # live page shows the scene as it is and as it moves.

@@ -145,7 +145,8 @@ class DrakeEnvironment:
         fault = self._fault(outcome, events)
         info = {
             "outcome": {"ok": bool(outcome.ok), "reason": outcome.reason, "held": bool(outcome.held),
-                        "hand_target": outcome.target, "sim_s": float(outcome.sim_s)},
+                        "hand_target": outcome.target, "sim_s": float(outcome.sim_s),
+                        "lifted_time": float(lifted[0].time) if lifted else None},  # simulated s
             "events": events,
             "observed": list(step_report.observed),
             "washed": washed,

@@ -37,7 +37,7 @@ from planning.safeio import read_bytes
 from sessions.errors import SessionError
 from sessions.records import StepRecord
 from sessions.safefile import partial_path
-from sessions.schemas import SESSION_FORMAT, SESSION_VERSION, TOPICS, check
+from sessions.schemas import FOXGLOVE_TOPICS, SESSION_FORMAT, SESSION_VERSION, TOPICS, check
 
 MAGIC = b"\x89MCAP0\r\n"
 MAX_SESSION_BYTES = 4 * 1024 ** 3  # read whole into memory; a 10-step Drake session is ~5 MB
@@ -318,6 +318,12 @@ def read_session(path: str | os.PathLike) -> Session:
         if channel.topic in TOPICS and channel.message_encoding != "json":
             raise SessionError(path, channel.topic,
                                f"message encoding {channel.message_encoding!r}, expected 'json'")
+        if channel.topic in FOXGLOVE_TOPICS:  # the robot log: not needed for replay, only named
+            schema = schemas.get(channel.schema_id)
+            expected = FOXGLOVE_TOPICS[channel.topic]
+            if channel.message_encoding != "protobuf" or schema is None or schema.name != expected:
+                warnings.append(f"the robot log's {channel.topic} is not {expected} in protobuf "
+                                "(Foxglove may not show it)")
     try:
         meta = _decode(*meta_msgs[0])
     except ValueError as exc:
@@ -341,7 +347,7 @@ def read_session(path: str | os.PathLike) -> Session:
     summary: dict | None = None
     for i, channel, msg in messages:
         topic = channel.topic
-        if topic == "/meta":
+        if topic == "/meta" or topic in FOXGLOVE_TOPICS:
             continue
         if topic not in TOPICS:
             note = f"ignored messages on foreign topic {topic!r}"

@@ -24,7 +24,6 @@ from __future__ import annotations
 import base64
 import datetime as _dt
 import json
-import time
 from importlib import metadata as _metadata
 from typing import Any
 
@@ -33,11 +32,14 @@ from mcap.writer import CompressionType, Writer
 from sessions.safefile import SessionFile, deferred_signals
 from sessions.records import StepRecord, to_jsonable
 from sessions.schemas import (
+    FOXGLOVE_TOPICS,
     SESSION_FORMAT,
     SESSION_VERSION,
     TOPICS,
     schema_bytes,
 )
+
+STEP_CLOCK_S = 1.0   # without a simulation clock (the simulated dynamics): step n logs at n s
 
 PROFILE = ""  # no MCAP profile: JSON messages with JSON schemas
 LIBRARY = "dishbot-sessions"
@@ -69,11 +71,16 @@ def _sigint_deferred():
 
 
 class Recorder:
-    """Writes `/meta` at once, then `/camera` + `/step` per step, `/summary` at close.
+    """Writes `/meta` at once, then `/camera` + `/belief` + `/step` per step, `/summary` at
+    close; with a `robot_log` (the Drake world's `scene.pose_log.PoseLog`) also `/scene` at
+    the start and `/tf` + `/joint_states` for every sample the step took.
 
     `/camera` messages carry the annotated camera image after n steps as sequence n (0: the
     initial frame, written by `write_initial_frame`); `/camera/lifted` the image a LIFT's
-    observation was made in (sequence index + 1); `/step` messages have the step index.
+    observation was made in (sequence index + 1); `/belief` the belief after n steps as
+    sequence n; `/step` messages have the step index. Log times are simulated time (the
+    robot log's clock; without one, STEP_CLOCK_S per step), so that a Foxglove user scrubs
+    the images, the belief and the 3-D scene on one time line.
 
     `meta` must hold at least `env`, `seed`, `steps` and `planner` ({name, params});
     `format`, `version`, `versions` and `created` are filled in. The partial file is
@@ -82,13 +89,15 @@ class Recorder:
     raises `SessionError` or `UsageError`. `close()` renames it to `path`.
     """
 
-    def __init__(self, path: str, meta: dict, *, force: bool = False, inputs=()):
+    def __init__(self, path: str, meta: dict, *, force: bool = False, inputs=(), robot_log=None):
         self.path = str(path)
         self.meta = to_jsonable({
             "format": SESSION_FORMAT,
             "version": SESSION_VERSION,
             "versions": package_versions(),
             "created": utc_now(),
+            # log times: "simulated" (the Drake world's clock) or "step" (STEP_CLOCK_S per step)
+            "clock": "simulated" if robot_log is not None else "step",
             **meta,
         }, "meta")
         for key in ("env", "seed", "steps", "planner"):
@@ -107,6 +116,9 @@ class Recorder:
         )
         self._closed = False
         self._steps = 0
+        self._robot_log = robot_log
+        self._t_start = self._now()        # log time of the start (and of the initial belief)
+        self._belief_written = False
         try:
             self._start()
         except BaseException:
@@ -126,7 +138,19 @@ class Recorder:
                         name=schema["title"], encoding="jsonschema", data=schema_bytes(schema))
                 self._channels[topic] = self._writer.register_channel(
                     topic=topic, message_encoding="json", schema_id=sid)
-            self._add("/meta", self.meta, sequence=0)
+            self._robot = None
+            if self._robot_log is not None:
+                from sessions.robot_log import RobotLogWriter, foxglove_schema
+
+                for topic in FOXGLOVE_TOPICS:
+                    name, encoding, data = foxglove_schema(topic)
+                    sid = self._writer.register_schema(name=name, encoding=encoding, data=data)
+                    self._channels[topic] = self._writer.register_channel(
+                        topic=topic, message_encoding=encoding, schema_id=sid)
+                self._robot = RobotLogWriter(self._robot_log, self._add_bytes)
+            self._add("/meta", self.meta, sequence=0, log_time=0)
+            if self._robot is not None:
+                self._robot.start()
             self._end_step(0)
 
     @property
@@ -142,11 +166,21 @@ class Recorder:
         """Where the recording is until it is closed (and stays if the run is killed)."""
         return str(self._file.partial)
 
+    def _now(self, steps_done: int | None = None) -> int:
+        """Log time now (ns): simulated time when the environment has a clock (the Drake
+        world), else STEP_CLOCK_S per finished step (`steps_done`, default the steps written).
+        Wall-clock times stay in each step's `timing` and the meta's `created`."""
+        if self._robot_log is not None:
+            return int(round(self._robot_log.time * 1e9))
+        return int(round((self._steps if steps_done is None else steps_done) * STEP_CLOCK_S * 1e9))
+
     def _add(self, topic: str, message: dict, *, sequence: int, log_time: int | None = None) -> None:
         data = json.dumps(message, separators=(",", ":"), allow_nan=False).encode("utf-8")
-        t = time.time_ns() if log_time is None else log_time
-        self._writer.add_message(channel_id=self._channels[topic], log_time=t, data=data,
-                                 publish_time=t, sequence=sequence)
+        self._add_bytes(topic, data, sequence, self._now() if log_time is None else log_time)
+
+    def _add_bytes(self, topic: str, data: bytes, sequence: int, log_time: int) -> None:
+        self._writer.add_message(channel_id=self._channels[topic], log_time=log_time, data=data,
+                                 publish_time=log_time, sequence=sequence)
 
     def _end_step(self, steps_done: int) -> None:
         """Close the step's chunk and put it in the file (the crash-safe prefix grows by
@@ -167,7 +201,7 @@ class Recorder:
         """The annotated camera image before the first step (`/camera`, sequence 0)."""
         if self._closed or self._steps:
             raise RuntimeError("the initial frame goes before the first step")
-        t = time.time_ns()
+        t = self._now()
         with deferred_signals():
             self._add("/camera", self._image(png, t), sequence=0, log_time=t)
             self._end_step(0)
@@ -178,12 +212,26 @@ class Recorder:
         if self._closed:
             raise RuntimeError("write_step on a closed Recorder")
         step = record.to_json()  # serialise before writing anything: a bad value writes nothing
-        t = time.time_ns()
+        from sessions.robot_log import belief_message
+
+        first = None if self._belief_written else belief_message(step["world_before"], record.index,
+                                                                  self._t_start)
+        t = self._now(self._steps + 1)
+        belief = belief_message(step["world_after"], record.index + 1, t)
         image = None if record.frame_png is None else self._image(record.frame_png, t)
-        lifted = None if record.lifted_png is None else self._image(record.lifted_png, t)
+        # The lifted image at the moment it was taken (simulated time), when the world says.
+        held = (record.info.get("outcome") or {}).get("lifted_time") if isinstance(record.info, dict) else None
+        t_lifted = t if self._robot_log is None or not isinstance(held, (int, float)) else int(round(held * 1e9))
+        lifted = None if record.lifted_png is None else self._image(record.lifted_png, t_lifted)
         with deferred_signals():
+            if first is not None:
+                self._add("/belief", first, sequence=record.index, log_time=self._t_start)
+                self._belief_written = True
+            if self._robot is not None:
+                self._robot.write_motion()   # the poses and joints while the step moved the arm
+            self._add("/belief", belief, sequence=record.index + 1, log_time=t)
             if lifted is not None:
-                self._add("/camera/lifted", lifted, sequence=record.index + 1, log_time=t)
+                self._add("/camera/lifted", lifted, sequence=record.index + 1, log_time=t_lifted)
             if image is not None:
                 self._add("/camera", image, sequence=record.index + 1, log_time=t)
             self._add("/step", step, sequence=record.index, log_time=t)

@@ -9,7 +9,11 @@ A session file is MCAP with JSON-encoded messages, each channel with a JSON sche
 | `/camera`  | `foxglove.CompressedImage`| per step: the annotated camera frame (PNG, base64)   |
 | `/camera/lifted` | `foxglove.CompressedImage` | per LIFT: the frame taken with the object held up |
 | `/step`    | `dishbot.Step`            | per step: a `StepRecord` without its image           |
+| `/belief`  | `dishbot.Belief`          | per step: P(dirty), P(grasp), occlusion, location    |
 | `/summary` | `dishbot.Summary`         | at a clean close: totals and the final state         |
+
+plus, from the Drake world, the robot log in Foxglove's protobuf schemas (`FOXGLOVE_TOPICS`:
+`/tf`, `/joint_states`, `/scene`; sessions/robot_log.py).
 
 The checker (`check`) is deliberately small: it verifies the fields the reader relies on
 (presence and JSON type, recursively for nested objects in the schema) so that a foreign or
@@ -53,6 +57,8 @@ META_SCHEMA: dict[str, Any] = {
         "versions": {"type": "object", "description": "package versions"},
         "created": {"type": "string", "description": "UTC time the run started (ISO 8601)"},
         "command": {"type": ["string", "null"]},
+        "clock": {"type": "string", "description": "log times: simulated (seconds of the Drake "
+                                                   "world's clock) or step (1 s per step)"},
     },
 }
 
@@ -123,12 +129,53 @@ SUMMARY_SCHEMA: dict[str, Any] = {
     },
 }
 
+BELIEF_SCHEMA = {
+    "title": "dishbot.Belief",
+    "description": "The robot's belief after n steps (sequence n): per object, from its own sensing.",
+    "type": "object",
+    "required": ["step", "timestamp", "objects"],
+    "properties": {
+        "step": {"type": "integer", "minimum": 0, "description": "steps taken so far"},
+        "timestamp": {"type": "object", "required": ["sec", "nsec"],
+                      "properties": {"sec": {"type": "integer"}, "nsec": {"type": "integer"}}},
+        "objects": {
+            "type": "array",
+            "items": {
+                "type": "object",
+                "required": ["id", "location", "p_dirty", "p_grasp", "occlusion"],
+                "properties": {
+                    "id": {"type": "string"},
+                    "location": {"type": "string", "description": "table | dishwasher | ..."},
+                    "on_table": {"type": "boolean"},
+                    "p_dirty": {"type": "number", "description": "P(dirty) from the observation memory"},
+                    "p_grasp": {"type": ["number", "null"], "description": "P(grasp succeeds); null off the table"},
+                    "occlusion": {"type": "number", "description": "occlusion ratio by the occluders present"},
+                    "occluded_by": {"type": "array", "items": {"type": "string"}},
+                    "grasp_success": {"type": "integer"},
+                    "grasp_failure": {"type": "integer"},
+                    "centroid": {"type": "array", "items": {"type": "number"}},
+                },
+            },
+        },
+    },
+}
+
+
 TOPICS: dict[str, dict[str, Any]] = {
     "/meta": META_SCHEMA,
     "/camera": COMPRESSED_IMAGE_SCHEMA,
     "/camera/lifted": COMPRESSED_IMAGE_SCHEMA,
     "/step": STEP_SCHEMA,
+    "/belief": BELIEF_SCHEMA,
     "/summary": SUMMARY_SCHEMA,
+}
+
+# The robot log's Foxglove channels (protobuf, schemas from foxglove-sdk; sessions/robot_log.py).
+# Replay does not need them; the reader checks their encoding and schema name and skips them.
+FOXGLOVE_TOPICS: dict[str, str] = {
+    "/tf": "foxglove.FrameTransforms",
+    "/joint_states": "foxglove.JointStates",
+    "/scene": "foxglove.SceneUpdate",
 }
 
 
@@ -157,8 +204,8 @@ def _is_type(value: Any, name: str) -> bool:
 def check(value: Any, schema: dict[str, Any], where: str = "") -> str | None:
     """The first problem of `value` against `schema` as "field: problem", or None.
 
-    Checks `type`, `required`, `properties` (recursively), `const`, `enum`, `minimum` and
-    `maximum` - the keywords the schemas above use.
+    Checks `type`, `required`, `properties` and `items` (recursively), `const`, `enum`,
+    `minimum` and `maximum` - the keywords the schemas above use.
     """
     types = schema.get("type")
     if types is not None:
@@ -183,4 +230,9 @@ def check(value: Any, schema: dict[str, Any], where: str = "") -> str | None:
                 problem = check(value[key], sub, f"{where + '.' if where else ''}{key}")
                 if problem:
                     return problem
+    if isinstance(value, list) and "items" in schema:
+        for i, item in enumerate(value):
+            problem = check(item, schema["items"], f"{where or 'message'}[{i}]")
+            if problem:
+                return problem
     return None

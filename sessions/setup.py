@@ -134,7 +134,8 @@ def open_episode(*, env: str, source: str | dict, planner: str, params: dict, se
         "planner": {"name": planner, "params": dict(params)},
         "command": command,
     }
-    recorder = Recorder(record, meta, force=force, inputs=inputs) if record else None
+    robot_log = getattr(getattr(environment, "sim", None), "robot_log", None)  # the Drake world's
+    recorder = Recorder(record, meta, force=force, inputs=inputs, robot_log=robot_log) if record else None
     try:
         return Episode(environment, the_planner, seed=seed, steps=steps, recorder=recorder, meta=meta)
     except BaseException:

@@ -19,7 +19,11 @@ def add_arguments(parser) -> None:
                         help="console playback rate, steps per second (default: 1)")
     parser.add_argument("--play", action="store_true",
                         help="console: start playing at once (default: start paused)")
-    parser.add_argument("--json", action="store_true", help="print one JSON object (with --headless or --verify)")
+    parser.add_argument("--info", action="store_true",
+                        help="describe the file like `ros2 bag info`: duration, messages, topics with "
+                             "their types, counts and rates")
+    parser.add_argument("--json", action="store_true",
+                        help="print one JSON object (with --headless, --verify or --info)")
 
 
 def _step_json(r) -> dict:
@@ -58,6 +62,15 @@ def _print_session(session) -> None:
 def run(args) -> int:
     from sessions.reader import read_session
 
+    if args.info:
+        from planning.errors import UsageError
+        from sessions.info import format_info, session_info
+
+        if args.headless or args.verify:
+            raise UsageError("--info describes the file: use it without --headless and --verify")
+        info = session_info(args.file)
+        print(json.dumps(info, indent=2, sort_keys=True) if args.json else format_info(info))
+        return 0
     if not (args.headless or args.verify):
         try:
             from console.app import run_replay
