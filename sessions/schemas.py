@@ -62,20 +62,22 @@ META_SCHEMA: dict[str, Any] = {
     },
 }
 
+_TIMESTAMP = {
+    "type": "object",
+    "required": ["sec", "nsec"],
+    "properties": {
+        "sec": {"type": "integer", "minimum": 0},
+        "nsec": {"type": "integer", "minimum": 0, "maximum": 999999999},
+    },
+}
+
 COMPRESSED_IMAGE_SCHEMA: dict[str, Any] = {
     "title": "foxglove.CompressedImage",
     "description": "A compressed image (Foxglove's schema; PNG data base64-encoded in JSON)",
     "type": "object",
     "required": ["timestamp", "frame_id", "data", "format"],
     "properties": {
-        "timestamp": {
-            "type": "object",
-            "required": ["sec", "nsec"],
-            "properties": {
-                "sec": {"type": "integer", "minimum": 0},
-                "nsec": {"type": "integer", "minimum": 0, "maximum": 999999999},
-            },
-        },
+        "timestamp": _TIMESTAMP,
         "frame_id": {"type": "string"},
         "data": {"type": "string", "contentEncoding": "base64"},
         "format": {"type": "string"},
@@ -136,8 +138,7 @@ BELIEF_SCHEMA = {
     "required": ["step", "timestamp", "objects"],
     "properties": {
         "step": {"type": "integer", "minimum": 0, "description": "steps taken so far"},
-        "timestamp": {"type": "object", "required": ["sec", "nsec"],
-                      "properties": {"sec": {"type": "integer"}, "nsec": {"type": "integer"}}},
+        "timestamp": _TIMESTAMP,
         "objects": {
             "type": "array",
             "items": {
