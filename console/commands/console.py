@@ -31,6 +31,9 @@ def add_arguments(parser) -> None:
                              "session ends)")
     parser.add_argument("--force", action="store_true",
                         help="let --record and --html replace an existing FILE (never an input file)")
+    from console.options import add_params
+
+    add_params(parser)
     parser.add_argument(
         "--env", choices=("drake", "simulated"), default=None,
         help="where the robot acts: the Drake world, or the paper's simulated dynamics on a world "
@@ -43,6 +46,7 @@ def add_arguments(parser) -> None:
 
 def run(args) -> int:
     from console.app import EpisodeThread, OperatorApp, check_terminal
+    from console.options import params_record
     from planning.errors import UsageError
     from sessions.setup import open_episode, planner_params
 
@@ -52,7 +56,7 @@ def run(args) -> int:
                          "use --env simulated")
     from console import meshcat_cli
 
-    meshcat_cli.validate_meshcat(args, inputs=(args.scenario, args.record))
+    meshcat_cli.validate_meshcat(args, inputs=(args.scenario, args.record, getattr(args, "params", None)))
     if args.meshcat and env != "drake":
         raise UsageError(f"--{'html' if args.html else 'meshcat'} needs the Drake environment (--env drake)")
     for name in ("horizon", "width"):
@@ -60,6 +64,7 @@ def run(args) -> int:
         if value is not None and value < 1:
             raise UsageError(f"--{name} must be 1 or more (got {value})")
     params = planner_params(args.planner, horizon=args.horizon, width=args.width)
+    params_file = params_record(args)  # a bad file is one line before the terminal is taken over
     _check_source(env, args.scenario)
     if args.record:
         from planning.safeio import check_output
@@ -75,6 +80,7 @@ def run(args) -> int:
             open_episode, env=env, source=args.scenario, planner=args.planner, params=params,
             seed=args.seed, steps=args.steps, record=args.record, meshcat=meshcat,
             command=f"dishbot {args.command} {args.scenario}", force=args.force,
+            params_file=params_file,
         )
         try:
             # The status panel shows the planner's effective settings (defaults included).

@@ -42,6 +42,9 @@ def add_arguments(parser) -> None:
                              "killed run leaves FILE.partial, replayable)")
     parser.add_argument("--force", action="store_true",
                         help="let --record and --html replace an existing FILE (never an input file)")
+    from console.options import add_params
+
+    add_params(parser)
     parser.add_argument("--json", action="store_true", help="print one JSON object")
     from console.meshcat_cli import add_meshcat_arguments
 
@@ -66,7 +69,7 @@ def _validate(args) -> None:
             raise UsageError(f"--{name} must be 1 or more (got {value})")
     from console.meshcat_cli import validate_meshcat
 
-    validate_meshcat(args, inputs=(args.scenario, args.record))
+    validate_meshcat(args, inputs=(args.scenario, args.record, getattr(args, "params", None)))
     if args.meshcat and args.env != "drake":
         raise UsageError(f"--{'html' if args.html else 'meshcat'} needs the Drake world (--env drake)")
 
@@ -93,6 +96,7 @@ def episode_json(episode, meta: dict) -> dict:
         "env": meta["env"],
         "planner": meta["planner"],
         "seed": meta["seed"],
+        "params_file": meta.get("params_file"),
         "total_reward": episode.total_reward,
         "steps": steps,
         "done": episode.done,
@@ -121,10 +125,12 @@ def summary_text(episode) -> str:
 
 
 def run(args) -> int:
+    from console.options import params_record
     from sessions.setup import open_episode, planner_params
 
     _validate(args)
     params = planner_params(args.planner, args.horizon, args.width)
+    params_file = params_record(args)
     from console import meshcat_cli
 
     meshcat = meshcat_cli.start(args, "run")
@@ -133,7 +139,7 @@ def run(args) -> int:
     episode = open_episode(env=args.env, source=args.scenario, planner=args.planner,
                            params=params, seed=args.seed, steps=args.steps,
                            record=args.record, meshcat=meshcat, command=command,
-                           force=args.force)
+                           force=args.force, params_file=params_file)
     for warning in getattr(episode.env, "init_warnings", []) or []:
         print(f"dishbot run: warning: first frame: {warning}", file=sys.stderr)
     on_step = None if args.json else (lambda rec: print(rec.summary_line(), flush=True))
@@ -152,6 +158,8 @@ def run(args) -> int:
         print(json.dumps(out, indent=2, sort_keys=True))
     else:
         print(summary_text(episode))
+        if params_file:
+            print(f"model parameters from {params_file['path']} (sha256 {params_file['sha256'][:16]})")
         print(f"wall time {wall_s:.1f} s")
         if args.record:
             print(f"session recorded in {args.record}")
