@@ -1,12 +1,17 @@
-"""`dishbot console [SCENARIO]`: the operator console on a scene (Drake) or a world model (simulated)."""
+"""`dishbot console [SCENARIO]`: the operator console on a scene (Drake) or a world model (simulated).
+
+After the console quits, the episode's summary is printed (steps, reward, and when it ended
+what the simulator says is where), whether or not it was recorded."""
 
 from __future__ import annotations
 
 import importlib.util
+import os
 
 HELP = "the operator console: watch, approve and override the planner step by step"
 
-DEFAULT_SCENE = "dirty-behind-clean"
+DEFAULT_SCENE = "dirty-behind-clean"  # the Drake scenario (the default environment)
+DEFAULT_WORLD = "worked-example"  # the world model with --env simulated
 
 
 def drake_available() -> bool:
@@ -15,17 +20,24 @@ def drake_available() -> bool:
 
 
 def add_arguments(parser) -> None:
+    from console.pixels import MODES
+
     parser.add_argument(
-        "scenario", nargs="?", default=DEFAULT_SCENE,
-        help="a built-in scene name or file: a Drake scenario (--env drake) or a world model "
-             f"(--env simulated); default {DEFAULT_SCENE}",
+        "scenario", nargs="?", default=None, metavar="SCENARIO",
+        help="a Drake scenario (a built-in name, see `dishbot scenes`, or a YAML file; default "
+             f"{DEFAULT_SCENE}), or with --env simulated a world model (a built-in name or a JSON "
+             f"file; default {DEFAULT_WORLD})",
     )
-    parser.add_argument("--planner", default="pomdp",
+    parser.add_argument("--planner", default="pomdp", metavar="NAME",
                         help="pomdp (default), heuristic, heuristic-history or pomcp")
-    parser.add_argument("--horizon", type=int, default=None, help="planning horizon T (planner default: 3)")
-    parser.add_argument("--width", type=int, default=None, help="policy-graph width W (planner default: 3)")
-    parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--steps", type=int, default=10, help="episode length (default 10, as in the paper)")
+    parser.add_argument("--horizon", type=int, default=None, metavar="T",
+                        help="planning horizon T of pomdp/pomcp (default: the planner's, 3)")
+    parser.add_argument("--width", type=int, default=None, metavar="W",
+                        help="policy-graph width W of pomdp (default: the planner's, 3)")
+    parser.add_argument("--seed", type=int, default=0, metavar="S",
+                        help="random seed of the run (default: 0); the same seed gives the same episode")
+    parser.add_argument("--steps", type=int, default=10, metavar="N",
+                        help="episode length (default: 10, as in the paper)")
     parser.add_argument("--record", metavar="FILE", default=None,
                         help="record the session to this MCAP file (FILE.partial until the "
                              "session ends)")
@@ -39,13 +51,25 @@ def add_arguments(parser) -> None:
         help="where the robot acts: the Drake world, or the paper's simulated dynamics on a world "
              "model (default: drake when this installation has it, else simulated)",
     )
+    parser.add_argument("--image", choices=MODES, default="auto", metavar="MODE",
+                        help="how the camera image is drawn: " + ", ".join(MODES)
+                             + " (default auto: real pixels where the terminal speaks Sixel or the "
+                               "Kitty graphics protocol, else half-block characters)")
+    parser.add_argument("--frames", metavar="DIR", default=None,
+                        help="folder for camera frames saved with the s key (default: the current folder)")
+    parser.add_argument("--web", action="store_true",
+                        help="serve the console to a web browser on localhost (textual-serve; each "
+                             "browser tab is its own episode) instead of this terminal")
+    parser.add_argument("--web-port", type=int, default=None, metavar="N",
+                        help="the port of --web (default: 8000)")
     from console.meshcat_cli import add_meshcat_arguments
 
     add_meshcat_arguments(parser, serve=False)  # the console itself keeps Meshcat up while it runs
 
 
 def run(args) -> int:
-    from console.app import EpisodeThread, OperatorApp, check_terminal
+    from console.app import EpisodeThread, OperatorApp, check_terminal, drawing_on_a_terminal
+    from console.pixels import choose_mode
     from console.options import params_record
     from planning.errors import UsageError
     from sessions.setup import open_episode, planner_params
@@ -54,6 +78,8 @@ def run(args) -> int:
     if env == "drake" and not drake_available():
         raise UsageError("--env drake: the Drake environment (sessions/drake_env.py) is not installed yet; "
                          "use --env simulated")
+    if args.scenario is None:
+        args.scenario = DEFAULT_SCENE if env == "drake" else DEFAULT_WORLD
     from console import meshcat_cli
 
     meshcat_cli.validate_meshcat(args, inputs=(args.scenario, args.record, getattr(args, "params", None)))
@@ -63,6 +89,8 @@ def run(args) -> int:
         value = getattr(args, name)
         if value is not None and value < 1:
             raise UsageError(f"--{name} must be 1 or more (got {value})")
+    if args.frames is not None and not os.path.isdir(args.frames):
+        raise UsageError(f"--frames {args.frames}: not a folder")
     params = planner_params(args.planner, horizon=args.horizon, width=args.width)
     params_file = params_record(args)  # a bad file is one line before the terminal is taken over
     _check_source(env, args.scenario)
@@ -70,7 +98,19 @@ def run(args) -> int:
         from planning.safeio import check_output
 
         check_output(args.record, option="--record", force=args.force, inputs=[args.scenario])
-    check_terminal(args.command or "console")
+    from console import web
+
+    if args.web_port is not None and not args.web:
+        raise UsageError("--web-port is an option of --web: add --web")
+    if args.web:
+        import sys
+
+        argv = list(getattr(args, "argv", None) or sys.argv[1:])
+        return web.serve(argv, args.web_port or web.DEFAULT_PORT)
+    served = web.under_web_driver()  # started by textual-serve for a browser: no terminal here
+    if not served:
+        check_terminal(args.command or "console")
+    pixels = "halfblock" if served else choose_mode(args.image)  # may ask the terminal: before Textual
 
     thread = EpisodeThread()  # builds, steps and closes the episode (see EpisodeThread)
     try:
@@ -89,9 +129,13 @@ def run(args) -> int:
             app = OperatorApp(
                 episode, planner=args.planner, params={**shown, **params},
                 meshcat_url=thread.call(meshcat.web_url) if meshcat is not None else None,
-                record_path=args.record, thread=thread,
+                record_path=args.record, thread=thread, pixels=pixels, frame_dir=args.frames,
             )
-            app.run()
+            if served:
+                app.run()
+            else:
+                with drawing_on_a_terminal():
+                    app.run()
         finally:
             try:  # the episode's animation and --html, whatever ended the console
                 thread.call(meshcat_cli.finish, meshcat, getattr(episode.env, "sim", None), args,
@@ -100,16 +144,35 @@ def run(args) -> int:
                 thread.release(episode)  # closes the session file, frees the world on its thread
     finally:
         thread.shutdown()
+    import sys
+
+    out = sys.stderr if served else sys.stdout  # under the web driver stdout was the page's channel
+    print(episode_summary(episode, app), file=out)
     if args.record:
-        print(f"session recorded to {args.record} ({len(episode.records)} steps, "
-              f"total reward {episode.total_reward:+.2f})")
+        print(f"session recorded to {args.record} ({len(episode.records)} steps)", file=out)
     return 0
+
+
+def episode_summary(episode, app) -> str:
+    """What is printed after the console quits, recorded or not: steps, reward, and the
+    environment's final summary when the episode ended."""
+    from console.commands.run import final_lines
+
+    state = "finished" if episode.done else "not finished"
+    n = len(episode.records)
+    lines = [f"episode on {episode.world.name}: {n} step{'' if n == 1 else 's'} ({state}), "
+             f"total reward {episode.total_reward:+.2f}"]
+    for r in episode.records:
+        lines.append("  " + r.summary_line())
+    if episode.done and app.final_summary is not None:
+        lines += final_lines(app.final_summary)
+    return "\n".join(lines)
 
 
 def _check_source(env: str, source: str) -> None:
     """Load the scene once before the terminal is taken over, so a bad name is a clear error."""
     if env == "simulated":
-        from planning.world import load_world
+        from sessions.naming import load_world_model as load_world
 
         load_world(source)
     else:
