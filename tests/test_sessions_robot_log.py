@@ -281,3 +281,26 @@ def test_a_killed_drake_run_leaves_its_robot_log_up_to_the_last_step(tmp_path):
     msgs = decoded(partial)
     tf = [m.log_time / 1e9 for s, c, m, d in msgs if c.topic == "/tf"]
     assert tf and max(tf) == pytest.approx(0.25 + session.steps[0].info["outcome"]["sim_s"], abs=1e-6)
+
+
+def test_replay_info_describes_a_simulated_session_and_refuses_a_foreign_file(tmp_path, capsys):
+    path = tmp_path / "sim.mcap"
+    assert main(["run", "eight-cups", "--auto", "--env", "simulated", "--planner", "heuristic",
+                 "--record", str(path)]) == 0
+    steps = len(read_session(str(path)).steps)
+    capsys.readouterr()
+    assert main(["replay", str(path), "--info"]) == 0
+    out = capsys.readouterr().out
+    assert f"Duration:          {steps:.3f} s (1 s per step: no simulation clock)" in out
+    assert re.search(rf"Topic: /step +\| Type: dishbot.Step +\| Count: +{steps} \| Serialization Format: json", out)
+    assert "/tf" not in out                       # no robot log without the Drake world
+    assert main(["replay", str(path), "--info", "--json"]) == 0
+    info = json.loads(capsys.readouterr().out)
+    assert info["clock"] == "step" and info["steps"] == steps and info["complete"]
+    assert {t["topic"]: t["count"] for t in info["topics"]}["/belief"] == steps + 1
+    foreign = tmp_path / "notes.mcap"
+    foreign.write_text("not a session")
+    assert main(["replay", str(foreign), "--info"]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("dishbot replay: error: ") and "not an MCAP file" in err and err.count("\n") == 1
+    assert main(["replay", str(path), "--info", "--verify"]) == 2
