@@ -1,9 +1,13 @@
 """`dishbot console --web`: the console served on localhost through textual-serve, used from a
 real headless browser (Debian's chromium, driven by tests/browser.py): the page starts a
-console, a key typed in the browser approves a step, and the session file records it."""
+console and draws it (its text read from the bytes the page's terminal receives), keys typed
+in the browser approve a step, and the session file records it. With the Drake world and
+`--meshcat`, the console shows the Meshcat URL and a second browser on that page sees the
+approved LIFT hold the cup up while the console shows the arm's phases."""
 
 from __future__ import annotations
 
+import re
 import socket
 import subprocess
 import sys
@@ -14,6 +18,7 @@ from pathlib import Path
 import pytest
 
 from console.web import child_command
+from tests.browser import Browser
 from sessions.reader import read_session
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -38,84 +43,205 @@ def free_port() -> int:
         return s.getsockname()[1]
 
 
-def wait_for_http(url: str, timeout: float = 120.0) -> None:
-    end = time.monotonic() + timeout
-    while time.monotonic() < end:
+# Kept before the page's own scripts run: every byte the page's terminal (xterm.js) receives
+# on textual-serve's websocket, decoded, in window.dishbotTerminal.
+CAPTURE_TERMINAL = """(() => {
+    const Base = window.WebSocket, decoder = new TextDecoder();
+    window.dishbotTerminal = '';
+    window.WebSocket = class extends Base {
+        constructor(...args) {
+            super(...args);
+            this.addEventListener('message', e => {
+                if (typeof e.data !== 'string')
+                    window.dishbotTerminal += decoder.decode(new Uint8Array(e.data), {stream: true});
+            });
+        }
+    };
+})()"""
+ESCAPES = re.compile(r"\x1b(\[[0-9;?<>=]*[ -/]*[@-~]|\][^\x07\x1b]*(\x07|\x1b\\)|[PX^_][^\x1b]*\x1b\\|[@-Z\\-_])")
+
+
+class WebConsole:
+    """`dishbot console ... --web` on a free port, its output in a file (read on failure)."""
+
+    def __init__(self, args: list[str], tmp_path: Path) -> None:
+        self.port = free_port()
+        self.url = f"http://localhost:{self.port}/"
+        self.log = tmp_path / "server.log"
+        self._out = self.log.open("w")
+        self.proc = subprocess.Popen(
+            [sys.executable, "-m", "console", "console", *args, "--web", "--web-port", str(self.port)],
+            cwd=ROOT, stdout=self._out, stderr=subprocess.STDOUT, text=True)
+
+    def output(self) -> str:
+        return self.log.read_text()
+
+    def wait_until_serving(self, timeout: float = 120.0) -> None:
+        end = time.monotonic() + timeout
+        while time.monotonic() < end:
+            if self.proc.poll() is not None:
+                raise AssertionError(f"console --web exited ({self.proc.returncode}): {self.output()}")
+            try:
+                with urllib.request.urlopen(self.url, timeout=2) as r:
+                    if r.status == 200:
+                        return
+            except OSError:
+                time.sleep(0.3)
+        raise AssertionError(f"{self.url} never answered; console --web said: {self.output()}")
+
+    def stop(self) -> None:
+        self.proc.terminate()
         try:
-            with urllib.request.urlopen(url, timeout=2) as r:
-                if r.status == 200:
-                    return
-        except OSError:
+            self.proc.wait(10)
+        except subprocess.TimeoutExpired:
+            self.proc.kill()
+            self.proc.wait()
+        self._out.close()
+
+
+class TerminalPage:
+    """The console's page in the browser: what its terminal shows, and keys typed into it."""
+
+    def __init__(self, browser, url: str) -> None:
+        self.b = browser
+        browser.call("Page.addScriptToEvaluateOnNewDocument", source=CAPTURE_TERMINAL)
+        browser.open(url)
+        # the page's terminal connects and the console draws (xterm.js renders into a canvas)
+        browser.wait_for("document.querySelector('canvas') !== null", timeout_s=120)
+
+    def text(self) -> str:
+        """Everything the terminal was sent so far, without the escape sequences."""
+        return ESCAPES.sub(" ", self.b.evaluate("window.dishbotTerminal") or "")
+
+    def wait_for_text(self, pattern: str, after: int = 0, timeout_s: float = 180.0) -> re.Match:
+        """The first match of `pattern` in the terminal's text from offset `after` on."""
+        deadline = time.monotonic() + timeout_s
+        rx = re.compile(pattern)
+        while True:
+            m = rx.search(self.text(), after)
+            if m:
+                return m
+            if time.monotonic() > deadline:
+                raise AssertionError(f"the console in the browser never showed {pattern!r}; "
+                                     f"its last text: {self.text()[-800:]!r}")
             time.sleep(0.3)
-    raise AssertionError(f"{url} never answered")
+
+    def key(self, text: str) -> None:
+        self.b.evaluate("document.querySelector('.xterm-helper-textarea').focus(), true")
+        for kind in ("keyDown", "keyUp"):
+            params = {"type": kind, "key": text}
+            if kind == "keyDown":
+                params["text"] = text
+            self.b.call("Input.dispatchKeyEvent", **params)
 
 
-def key(browser, text: str) -> None:
-    for kind in ("keyDown", "keyUp"):
-        params = {"type": kind, "key": text}
-        if kind == "keyDown":
-            params["text"] = text
-        browser.call("Input.dispatchKeyEvent", **params)
+def wait_for_summary(record: Path, timeout_s: float = 60.0):
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        try:
+            session = read_session(str(record))
+            if session.summary is not None:
+                return session
+        except Exception:
+            pass
+        time.sleep(0.5)
+    raise AssertionError(f"the console did not close its session {record}")
+
+
+def quit_console(page: TerminalPage) -> None:
+    page.key("q")
+    time.sleep(0.5)
+    page.key("y")
 
 
 @pytest.mark.slow
-def test_the_console_in_a_headless_browser(tmp_path):
-    browser_module = pytest.importorskip("tests.browser", reason="tests/browser.py (the headless-Chromium "
-                                                                 "driver of the Meshcat tests) is not here")
-    try:
-        chromium = browser_module.find_chromium()
-    except browser_module.Unavailable as exc:
-        pytest.skip(str(exc))
-    port = free_port()
+def test_the_console_in_a_headless_browser(chromium, tmp_path):
     record = tmp_path / "web.mcap"
-    server = subprocess.Popen(
-        [sys.executable, "-m", "console", "console", "--env", "simulated", "worked-example",
-         "--planner", "heuristic", "--record", str(record), "--web", "--web-port", str(port)],
-        cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    server = WebConsole(["--env", "simulated", "worked-example", "--planner", "heuristic",
+                         "--record", str(record)], tmp_path)
     try:
-        url = f"http://localhost:{port}/"
-        wait_for_http(url)
-        with browser_module.Browser(chromium, width=1200, height=800) as browser:
-            browser.open(url)
-            # the page's terminal connects and the console draws (xterm.js renders into a canvas)
-            browser.wait_for("document.querySelector('canvas') !== null", timeout_s=120)
+        server.wait_until_serving()
+        said = server.output()
+        assert f"serving the console at http://localhost:{server.port}" in said
+        assert f"ssh -L {server.port}:localhost:{server.port} " in said
+        with Browser(chromium, width=1200, height=800) as browser:
+            page = TerminalPage(browser, server.url)
             from sessions.safefile import partial_path
 
-            deadline = time.monotonic() + 120
-            while not partial_path(record).exists() and time.monotonic() < deadline:
-                time.sleep(0.3)  # the console started for this tab opens its session file
+            # a console was started for this tab: its session file is open, its panels drawn
+            page.wait_for_text(r"waiting for the operator")
             assert partial_path(record).exists(), "no console was started for the browser"
-            deadline = time.monotonic() + 90
-            while True:  # until the console has drawn its screen in the page (not a blank page)
-                shot = browser.screenshot(tmp_path / "web.png")
-                if len({tuple(p) for p in shot.reshape(-1, 3)[::97]}) > 8 or time.monotonic() > deadline:
-                    break
-                time.sleep(1.0)
+            text = page.text()
+            for title in ("status", "plan", "belief", "log", "reward"):
+                assert title in text, f"panel {title!r} not drawn in the page"
+            shot = browser.screenshot(tmp_path / "web.png")
             assert len({tuple(p) for p in shot.reshape(-1, 3)[::97]}) > 8, "the page stayed blank"
-            time.sleep(1.0)  # the first plan (a heuristic: instant)
-            browser.evaluate("document.querySelector('.xterm-helper-textarea').focus(), true")
-            key(browser, "a")  # approve the proposal (FINISH here), typed in the browser
+            mark = len(page.text())
+            page.key("a")  # approve the proposal (FINISH here), typed in the browser
+            page.wait_for_text(r"(?i)finish", after=mark, timeout_s=30)
             time.sleep(1.0)
-            key(browser, "y")  # yes, finish (FINISH is always confirmed)
-            time.sleep(2.0)
-            key(browser, "q")
-            time.sleep(0.5)
-            key(browser, "y")
-            deadline = time.monotonic() + 60
-            while time.monotonic() < deadline:
-                try:
-                    session = read_session(str(record))
-                    if session.summary is not None:
-                        break
-                except Exception:
-                    pass
-                time.sleep(0.5)
-        session = read_session(str(record))
-        assert session.summary is not None, "the console did not close its session"
+            page.key("y")  # yes, finish (FINISH is always confirmed)
+            page.wait_for_text(r"episode over", after=mark, timeout_s=30)
+            quit_console(page)
+            session = wait_for_summary(record)
         assert [(s.chooser, str(s.action)) for s in session.steps] == [("operator-approve", "FINISH")]
     finally:
-        server.terminate()
-        try:
-            server.wait(10)
-        except subprocess.TimeoutExpired:
-            server.kill()
+        server.stop()
+
+
+def _cup_height_js(model: str) -> str:
+    """JS: the height (m, Drake's world z) of the first body node of `model` on a Meshcat page."""
+    return f"""(() => {{
+        const m = viewer.scene_tree.find(['drake', 'visualizer', '{model}']);
+        const body = Object.values(m.children)[0];
+        return body.object.position.z;
+    }})()"""
+
+
+@pytest.mark.slow
+def test_the_web_console_beside_its_live_meshcat_page(chromium, tmp_path):
+    """The Drake world: the console in one browser, the Meshcat page it names in another;
+    approving the planner's LIFT in the console lifts the cup on the Meshcat page."""
+    from tests.meshcat_page import MeshcatPage
+
+    record = tmp_path / "drake.mcap"
+    server = WebConsole(["dirty-behind-clean", "--planner", "pomdp", "--meshcat", "--port", "0",
+                         "--record", str(record)], tmp_path)
+    try:
+        server.wait_until_serving()
+        with Browser(chromium, width=1400, height=800) as browser, Browser(chromium) as viewer:
+            page = TerminalPage(browser, server.url)
+            url = page.wait_for_text(r"http://(localhost|127\.0\.0\.1):(\d+)")
+            page.wait_for_text(r"waiting for the operator", after=url.end())
+            plan = page.wait_for_text(r"LIFT:(obj\d+)", after=url.end(), timeout_s=10)
+            viewer.open(url.group(0))
+            MeshcatPage(viewer)
+            models = viewer.evaluate("Object.keys(viewer.scene_tree.find(['drake', 'visualizer']).children)")
+            assert {"front", "back", "table"} <= set(models), models
+            rest = viewer.evaluate(_cup_height_js("front"))
+            mark = len(page.text())
+            page.key("a")  # approve the planner's LIFT
+            highest, deadline = rest, time.monotonic() + 240
+            while time.monotonic() < deadline and not partial_steps(record):
+                highest = max(highest, viewer.evaluate(_cup_height_js("front")))
+                time.sleep(0.1)
+            phases = set(re.findall(r"\b(approach|descend|close|lift|observe|place|release|retreat|home)  sim",
+                                    page.text()[mark:]))
+            quit_console(page)
+            session = wait_for_summary(record)
+        assert [(s.chooser, str(s.action)) for s in session.steps] == [("operator-approve", plan.group(0))]
+        assert session.meta["names"][plan.group(1)] == "front"      # the planner lifts the front cup
+        assert highest > rest + 0.05, f"the Meshcat page never showed the cup held up ({rest:.3f} -> {highest:.3f} m)"
+        assert {"approach", "lift"} <= phases, f"the console in the browser showed the phases {phases}"
+    finally:
+        server.stop()
+
+
+def partial_steps(record: Path) -> int:
+    """Steps finished in the recording so far (its partial file while the console runs)."""
+    from sessions.safefile import partial_path
+
+    try:
+        return len(read_session(str(partial_path(record))).steps)
+    except Exception:
+        return 0

@@ -79,7 +79,7 @@ def record(path: Path, n_steps: int, *, close: bool = True) -> tuple[FakeLog, li
     """A session with the fake robot log: each step moves 1.5 s. Returns the log, the
     partial file's size and the simulated time after each step."""
     log = FakeLog()
-    world = load_world("dirty-behind-clean").to_json()
+    world = load_world("worked-example").to_json()
     rec = Recorder(str(path), META, robot_log=log)
     rec.write_initial_frame(tiny_png())
     sizes, times = [], []
@@ -174,7 +174,7 @@ def test_robot_log_channels_are_foxglove_protobuf_on_simulated_time(tmp_path):
 def test_belief_channel_holds_the_console_numbers_per_step(tmp_path):
     path = tmp_path / "run.mcap"
     _, _, times = record(path, 2)
-    world_json = load_world("dirty-behind-clean").to_json()
+    world_json = load_world("worked-example").to_json()
     world = WorldModel.from_json(world_json, source="test")
     with open(path, "rb") as f:
         beliefs = [(m.sequence, m.log_time, json.loads(m.data))
