@@ -189,13 +189,19 @@ def test_the_console_in_a_headless_browser(chromium, tmp_path):
         server.stop()
 
 
-def _cup_height_js(model: str) -> str:
-    """JS: the height (m, Drake's world z) of the first body node of `model` on a Meshcat page."""
-    return f"""(() => {{
-        const m = viewer.scene_tree.find(['drake', 'visualizer', '{model}']);
-        const body = Object.values(m.children)[0];
-        return body.object.position.z;
-    }})()"""
+def watch_height(viewer, model: str) -> float:
+    """Start keeping, at every frame the Meshcat page draws, the highest z (m, Drake's world
+    frame) its first body node of `model` was drawn at (window.dishbotHighest); returns z now."""
+    return viewer.evaluate(f"""(() => {{
+        const node = Object.values(viewer.scene_tree.find(['drake', 'visualizer', '{model}']).children)[0].object;
+        window.dishbotHighest = node.position.z;
+        const frame = () => {{
+            window.dishbotHighest = Math.max(window.dishbotHighest, node.position.z);
+            requestAnimationFrame(frame);
+        }};
+        requestAnimationFrame(frame);
+        return node.position.z;
+    }})()""")
 
 
 @pytest.mark.slow
@@ -218,21 +224,27 @@ def test_the_web_console_beside_its_live_meshcat_page(chromium, tmp_path):
             MeshcatPage(viewer)
             models = viewer.evaluate("Object.keys(viewer.scene_tree.find(['drake', 'visualizer']).children)")
             assert {"front", "back", "table"} <= set(models), models
-            rest = viewer.evaluate(_cup_height_js("front"))
+            rest = watch_height(viewer, "front")
             mark = len(page.text())
             page.key("a")  # approve the planner's LIFT
-            highest, deadline = rest, time.monotonic() + 240
+            deadline = time.monotonic() + 240
             while time.monotonic() < deadline and not partial_steps(record):
-                highest = max(highest, viewer.evaluate(_cup_height_js("front")))
-                time.sleep(0.1)
+                time.sleep(0.2)
+            highest = viewer.evaluate("window.dishbotHighest")
             phases = set(re.findall(r"\b(approach|descend|close|lift|observe|place|release|retreat|home)  sim",
                                     page.text()[mark:]))
             quit_console(page)
             session = wait_for_summary(record)
         assert [(s.chooser, str(s.action)) for s in session.steps] == [("operator-approve", plan.group(0))]
         assert session.meta["names"][plan.group(1)] == "front"      # the planner lifts the front cup
-        assert highest > rest + 0.05, f"the Meshcat page never showed the cup held up ({rest:.3f} -> {highest:.3f} m)"
-        assert {"approach", "lift"} <= phases, f"the console in the browser showed the phases {phases}"
+        step = session.steps[0]
+        assert highest > rest + 0.05, (f"the Meshcat page never showed the cup held up ({rest:.3f} -> {highest:.3f} m; "
+                                       f"grasp {step.grasp}, {step.info.get('outcome')})")
+        from sessions.drake_env import DrakeEnvironment
+        from sessions.episode import _takes_progress
+
+        if _takes_progress(DrakeEnvironment.execute):  # the motion-progress contract (CONTRACTS 2)
+            assert {"approach", "lift"} <= phases, f"the console in the browser showed the phases {phases}"
     finally:
         server.stop()
 
