@@ -190,29 +190,27 @@ def test_the_console_in_a_headless_browser(chromium, tmp_path):
 
 
 def watch_height(viewer, model: str) -> float:
-    """Start keeping, at every frame the Meshcat page draws, the highest z (m, Drake's world
-    frame) its first body node of `model` was drawn at (window.dishbotHighest); returns z now."""
+    """Start keeping the highest z (m, Drake's world frame) the Meshcat page has for the first
+    body node of `model` (window.dishbotHighest, sampled every 20 ms: the page applies each
+    pose as it arrives, and draws it at its next frame); returns z now."""
     return viewer.evaluate(f"""(() => {{
-        const node = Object.values(viewer.scene_tree.find(['drake', 'visualizer', '{model}']).children)[0].object;
-        window.dishbotHighest = node.position.z;
-        const frame = () => {{
-            window.dishbotHighest = Math.max(window.dishbotHighest, node.position.z);
-            requestAnimationFrame(frame);
-        }};
-        requestAnimationFrame(frame);
-        return node.position.z;
+        const node = () => Object.values(viewer.scene_tree.find(['drake', 'visualizer', '{model}']).children)[0].object;
+        window.dishbotHighest = node().position.z;
+        setInterval(() => {{ window.dishbotHighest = Math.max(window.dishbotHighest, node().position.z); }}, 20);
+        return node().position.z;
     }})()""")
 
 
 @pytest.mark.slow
 def test_the_web_console_beside_its_live_meshcat_page(chromium, tmp_path):
     """The Drake world: the console in one browser, the Meshcat page it names in another;
-    approving the planner's LIFT in the console lifts the cup on the Meshcat page."""
+    approving the planner's LIFT in the console lifts the cup on the Meshcat page, and the
+    console's `--html` recording, written when it quits, replays the LIFT."""
     from tests.meshcat_page import MeshcatPage
 
-    record = tmp_path / "drake.mcap"
+    record, html = tmp_path / "drake.mcap", tmp_path / "drake.html"
     server = WebConsole(["dirty-behind-clean", "--planner", "pomdp", "--meshcat", "--port", "0",
-                         "--record", str(record)], tmp_path)
+                         "--record", str(record), "--html", str(html)], tmp_path)
     try:
         server.wait_until_serving()
         with Browser(chromium, width=1400, height=800) as browser, Browser(chromium) as viewer:
@@ -235,6 +233,20 @@ def test_the_web_console_beside_its_live_meshcat_page(chromium, tmp_path):
                                     page.text()[mark:]))
             quit_console(page)
             session = wait_for_summary(record)
+            # The recording the console wrote as it quit: the whole session, the cup held up
+            # at the moment the lifted frame was taken.
+            deadline = time.monotonic() + 60
+            while not html.exists() and time.monotonic() < deadline:
+                time.sleep(0.5)  # written as the console's episode closes
+            assert html.exists(), server.output()
+            outcome = session.steps[0].info["outcome"]
+            viewer.open(html.as_uri())
+            recording = MeshcatPage(viewer)
+            assert recording.duration() >= outcome["lifted_time"]
+            recording.seek(outcome["lifted_time"])
+            held = viewer.evaluate(f"Object.values(viewer.scene_tree.find(['drake', 'visualizer', 'front'])"
+                                   f".children)[0].object.position.z")
+        assert held > rest + 0.1, f"the --html recording at the lifted frame has the cup at {held:.3f} m"
         assert [(s.chooser, str(s.action)) for s in session.steps] == [("operator-approve", plan.group(0))]
         assert session.meta["names"][plan.group(1)] == "front"      # the planner lifts the front cup
         step = session.steps[0]
