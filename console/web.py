@@ -57,8 +57,9 @@ def check_port(port: int) -> None:
                              f"({exc.strerror or exc}); choose another port") from None
 
 
-def serve(argv: list[str], port: int) -> int:
-    """Serve the console on http://localhost:PORT until Ctrl-C."""
+def serve(argv: list[str], port: int, meshcat_port: int | None = None) -> int:
+    """Serve the console on http://localhost:PORT until Ctrl-C. `meshcat_port`: the port the
+    first tab's Meshcat (on localhost) takes, 0 when it is any free port, None without one."""
     from textual_serve.server import Server
 
     check_port(port)
@@ -66,8 +67,15 @@ def serve(argv: list[str], port: int) -> int:
     url = f"http://localhost:{port}"
     print(f"dishbot console: serving the console at {url} (each browser tab is its own episode); "
           "Ctrl-C stops", file=sys.stderr)
-    print(f"dishbot console: from another machine: ssh -L {port}:localhost:{port} "
-          f"{os.environ.get('USER', 'user')}@{socket.gethostname()}  then open {url}", file=sys.stderr, flush=True)
+    tunnel = f"-L {port}:localhost:{port}"
+    if meshcat_port:  # each tab's Meshcat is a localhost server too: the first tab's takes this port
+        tunnel += f" -L {meshcat_port}:localhost:{meshcat_port}"
+    print(f"dishbot console: from another machine: ssh {tunnel} "
+          f"{os.environ.get('USER', 'user')}@{socket.gethostname()}  then open {url}", file=sys.stderr)
+    if meshcat_port is not None:
+        print("dishbot console: each tab's Meshcat address is in its console's status panel"
+              + ("" if meshcat_port else " (--port 0: tunnel the port shown there)"), file=sys.stderr)
+    sys.stderr.flush()
     server = Server(command, host="localhost", port=port, title="dishbot console")
     try:
         server.serve()

@@ -37,6 +37,38 @@ def test_web_port_needs_web(capsys):
     assert "--web-port is an option of --web" in capsys.readouterr().err
 
 
+@pytest.mark.parametrize("flags, tunnel", [
+    ([], None),
+    (["--meshcat"], 7000),
+    (["--meshcat", "--port", "7123"], 7123),
+    (["--meshcat", "--port", "0"], 0),
+])
+def test_web_prints_the_tunnel_to_the_console_and_its_meshcat(monkeypatch, capsys, flags, tunnel):
+    import textual_serve.server
+
+    from console.cli import main
+
+    served = []
+
+    class FakeServer:  # textual-serve's Server, not started: what the command asks of it
+        def __init__(self, command, host, port, title):
+            served.append((command, host, port))
+
+        def serve(self):
+            return None
+
+    monkeypatch.setattr(textual_serve.server, "Server", FakeServer)
+    port = free_port()
+    assert main(["console", "dirty-behind-clean", "--web", "--web-port", str(port), *flags]) == 0
+    err = capsys.readouterr().err
+    (command, host, got_port), = served
+    assert host == "localhost" and got_port == port and "--web" not in command
+    (ssh,) = [line for line in err.splitlines() if "ssh -L" in line]
+    expect = f"ssh -L {port}:localhost:{port}" + (f" -L {tunnel}:localhost:{tunnel}" if tunnel else "") + " "
+    assert expect in ssh, ssh
+    assert ("Meshcat address is in" in err) == (tunnel is not None)
+
+
 def free_port() -> int:
     with socket.socket() as s:
         s.bind(("localhost", 0))
@@ -213,6 +245,8 @@ def test_the_web_console_beside_its_live_meshcat_page(chromium, tmp_path):
                          "--record", str(record), "--html", str(html)], tmp_path)
     try:
         server.wait_until_serving()
+        said = server.output()
+        assert f"ssh -L {server.port}:localhost:{server.port} " in said and "Meshcat address is in" in said
         with Browser(chromium, width=1400, height=800) as browser, Browser(chromium) as viewer:
             page = TerminalPage(browser, server.url)
             url = page.wait_for_text(r"http://(localhost|127\.0\.0\.1):(\d+)")

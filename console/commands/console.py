@@ -106,7 +106,11 @@ def run(args) -> int:
         import sys
 
         argv = list(getattr(args, "argv", None) or sys.argv[1:])
-        return web.serve(argv, args.web_port or web.DEFAULT_PORT)
+        from scene.meshcat_server import DEFAULT_HOST, DRAKE_PORTS, is_local
+
+        local_meshcat = args.meshcat and is_local(args.host or DEFAULT_HOST)
+        meshcat_port = (DRAKE_PORTS[0] if args.port is None else args.port) if local_meshcat else None
+        return web.serve(argv, args.web_port or web.DEFAULT_PORT, meshcat_port=meshcat_port)
     served = web.under_web_driver()  # started by textual-serve for a browser: no terminal here
     if not served:
         check_terminal(args.command or "console")
