@@ -104,8 +104,11 @@ def build_drake(scenario_source: str | dict, *, seed: int, steps: int, meshcat=N
     if params is not None:
         extra["model_params"] = params
     env = DrakeEnvironment(scenario, env_seed, steps=steps, meshcat=meshcat, **extra)
+    sensor = env.sim.sensor
     return env, {"env": "drake", "scenario": name, "world": None, "scenario_data": data,
                  "env_params": dict(env_params or {}),
+                 "world_sample": env.sim.sample.to_json(),     # what the seed varied (scene.variation)
+                 "sensor": sensor.to_json() if sensor is not None else {"model": "none"},
                  "initial_world": env.world_model().to_json(),
                  # for people (the console's legend and names), not for the robot:
                  "initial_perception": getattr(env, "init_perception", None),
