@@ -17,3 +17,15 @@ def _compiled_planner_kernel():
     from planning import kernel
 
     kernel.warm()
+
+
+@pytest.fixture(scope="session")
+def chromium():
+    """Debian's chromium for browser tests (tests/browser.py): installed when missing and we
+    are root; the test is skipped with the reason otherwise."""
+    from tests.browser import Unavailable, find_chromium
+
+    try:
+        return find_chromium()
+    except Unavailable as exc:
+        pytest.skip(f"no headless browser: {exc}")

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import re
-import sys
 
 HELP = ("run scripted actions in a Drake scenario, through perception as the console does, and report "
         "the outcomes (e.g. LIFT:obj1 WASH:obj2; the scene's own names work too)")
@@ -33,11 +32,11 @@ def add_arguments(parser) -> None:
     parser.add_argument("--noise-mm", type=NOISE_MM, default=0.0, metavar="MM",
                         help=f"extra random error added to the perceived target point, "
                              f"{NOISE_MM.range_text()} (a uniformly random direction; default: 0)")
-    parser.add_argument("--meshcat", action="store_true", help="show the run in Meshcat (localhost)")
-    parser.add_argument("--port", type=int, default=0, help="Meshcat port (0 = any free port)")
-    parser.add_argument("--html", metavar="FILE", help="save the Meshcat recording as a standalone HTML file")
-    parser.add_argument("--force", action="store_true", help="let --html replace an existing file")
     parser.add_argument("--json", action="store_true", help="print one JSON object")
+    parser.add_argument("--force", action="store_true", help="let --html replace an existing FILE")
+    from console.meshcat_cli import add_meshcat_arguments
+
+    add_meshcat_arguments(parser)
 
 
 ROBOT_ID = re.compile(r"obj[0-9]+")
@@ -81,23 +80,17 @@ def run(args) -> int:
     from scene.scenario import load_scenario
     from sessions.naming import label, truth_label
 
-    from planning.safeio import check_output, dumps_json, write_atomic
+    from console import meshcat_cli
+    from planning.safeio import dumps_json
 
-    if args.html is not None:
-        check_output(args.html, option="--html", force=args.force, inputs=[args.scenario])
+    meshcat_cli.validate_meshcat(args, inputs=(args.scenario,))
     sc = load_scenario(args.scenario)
     seed = sc.seed if args.seed is None else args.seed
     actions = parse_actions(args.actions, {o.name for o in sc.objects})
-    if args.html is not None and not args.meshcat:
-        args.meshcat = True
 
     from sessions.drake_env import DrakeEnvironment
 
-    meshcat = None
-    if args.meshcat:
-        from pydrake.geometry import Meshcat, MeshcatParams
-        meshcat = Meshcat(MeshcatParams(host="localhost", port=args.port))
-        print(f"dishbot act: Meshcat at {meshcat.web_url()}", file=sys.stderr)
+    meshcat = meshcat_cli.start(args, "act")
     # One step more than scripted: only a scripted FINISH ends the episode (and charges the
     # dirty objects left).
     env = DrakeEnvironment(sc, seed, steps=len(actions) + 1, meshcat=meshcat,
@@ -137,11 +130,7 @@ def run(args) -> int:
         if env.done:
             break
     objects = [{**t.to_json(), "robot_id": _robot_id(t.name, env.names)} for t in world.ground_truth()]
-    if meshcat is not None:
-        world.publish_recording()
-        if args.html is not None:
-            write_atomic(args.html, meshcat.StaticHtml(), what="the HTML file")
-            print(f"dishbot act: wrote {args.html}", file=sys.stderr)
+    meshcat_cli.finish(meshcat, world, args, "act")
     if args.json:
         print(dumps_json({"scenario": sc.name, "seed": seed, "steps": steps, "objects": objects,
                           "names": env.names}, indent=2))
@@ -151,8 +140,7 @@ def run(args) -> int:
             p = o["position"]
             state = "" if o["upright"] or o["lying"] else ", fallen over"
             print(f"  {truth_label(o['name'], env.names):<24} {o['location']:<10} at ({p[0]:.3f}, {p[1]:.3f}, {p[2]:.3f}){state}")
-    if meshcat is not None and sys.stdin.isatty() and not args.html:
-        input("dishbot act: press Enter to close Meshcat ")
+    meshcat_cli.linger(meshcat, args, "act")
     return 0
 
 

@@ -45,8 +45,7 @@ def add_arguments(parser) -> None:
                         help="record the session to this MCAP file (FILE.partial until the "
                              "session ends)")
     parser.add_argument("--force", action="store_true",
-                        help="let --record replace an existing FILE (never an input file)")
-    parser.add_argument("--meshcat", action="store_true", help="show the Drake world in Meshcat (localhost)")
+                        help="let --record and --html replace an existing FILE (never an input file)")
     from console.options import add_params
 
     add_params(parser)
@@ -66,6 +65,9 @@ def add_arguments(parser) -> None:
                              "browser tab is its own episode) instead of this terminal")
     parser.add_argument("--web-port", type=int_in(1, 65535), default=None, metavar="N",
                         help="the port of --web, 1..65535 (default: 8000)")
+    from console.meshcat_cli import add_meshcat_arguments
+
+    add_meshcat_arguments(parser, serve=False)  # the console itself keeps Meshcat up while it runs
 
 
 def run(args) -> int:
@@ -81,8 +83,11 @@ def run(args) -> int:
                          "use --env simulated")
     if args.scenario is None:
         args.scenario = DEFAULT_SCENE if env == "drake" else DEFAULT_WORLD
+    from console import meshcat_cli
+
+    meshcat_cli.validate_meshcat(args, inputs=(args.scenario, args.record, getattr(args, "params", None)))
     if args.meshcat and env != "drake":
-        raise UsageError("--meshcat needs the Drake environment (--env drake)")
+        raise UsageError(f"--{'html' if args.html else 'meshcat'} needs the Drake environment (--env drake)")
     if args.frames is not None and not os.path.isdir(args.frames):
         raise UsageError(f"--frames {args.frames}: not a folder")
     params = planner_params(args.planner, horizon=args.horizon, width=args.width)
@@ -101,7 +106,11 @@ def run(args) -> int:
         import sys
 
         argv = list(getattr(args, "argv", None) or sys.argv[1:])
-        return web.serve(argv, args.web_port or web.DEFAULT_PORT)
+        from scene.meshcat_server import DEFAULT_HOST, DRAKE_PORTS, is_local
+
+        local_meshcat = args.meshcat and is_local(args.host or DEFAULT_HOST)
+        meshcat_port = (DRAKE_PORTS[0] if args.port is None else args.port) if local_meshcat else None
+        return web.serve(argv, args.web_port or web.DEFAULT_PORT, meshcat_port=meshcat_port)
     served = web.under_web_driver()  # started by textual-serve for a browser: no terminal here
     if not served:
         check_terminal(args.command or "console")
@@ -111,7 +120,8 @@ def run(args) -> int:
     app = None
     stopped_by: list[int] = []
     try:
-        meshcat = thread.call(_start_meshcat) if args.meshcat else None
+        # Meshcat lives on the episode's thread (Drake's Meshcat is used from its creator's).
+        meshcat = thread.call(meshcat_cli.start, args, args.command or "console")
         episode = thread.call(
             open_episode, env=env, source=args.scenario, planner=args.planner, params=params,
             seed=args.seed, steps=args.steps, record=args.record, meshcat=meshcat,
@@ -134,7 +144,11 @@ def run(args) -> int:
                     with drawing_on_a_terminal():
                         app.run()
         finally:
-            thread.release(episode)  # closes the session file, frees the world on its thread
+            try:  # the episode's animation and --html, whatever ended the console
+                thread.call(meshcat_cli.finish, meshcat, getattr(episode.env, "sim", None), args,
+                            args.command or "console")
+            finally:
+                thread.release(episode)  # closes the session file, frees the world on its thread
     finally:
         thread.shutdown()
     import sys
@@ -198,13 +212,6 @@ def _exit_on_signals(app, episode):
     finally:
         for signum, old in previous.items():
             signal.signal(signum, old)
-
-
-def _start_meshcat():
-    """Meshcat on localhost at a free port (Drake picks one from 7000 up)."""
-    from pydrake.geometry import Meshcat, MeshcatParams
-
-    return Meshcat(MeshcatParams(host="localhost"))
 
 
 def _check_source(env: str, source: str) -> None:

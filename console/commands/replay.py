@@ -23,12 +23,16 @@ def add_arguments(parser) -> None:
                         help=f"console playback rate, {rate.range_text()} (default: 1; + and - change it)")
     parser.add_argument("--play", action="store_true",
                         help="console: start playing at once (default: start paused)")
+    parser.add_argument("--info", action="store_true",
+                        help="describe the file like `ros2 bag info`: duration, messages, topics with "
+                             "their types, counts and rates")
     parser.add_argument("--loop", action="store_true",
                         help="console: start again from the beginning after the last step (l toggles)")
     parser.add_argument("--image", choices=MODES, default="auto", metavar="MODE",
                         help="console: how the camera image is drawn: " + ", ".join(MODES) + " (default: auto)")
     parser.add_argument("--json", action="store_true",
-                        help="print one JSON object: the session (implies --headless), or with --verify the check")
+                        help="print one JSON object: the session (implies --headless), or with --verify the check, "
+                             "or with --info the description")
 
 
 def _step_json(r) -> dict:
@@ -67,6 +71,15 @@ def run(args) -> int:
     from planning.safeio import dumps_json
     from sessions.reader import read_session
 
+    if args.info:
+        from planning.errors import UsageError
+        from sessions.info import format_info, session_info
+
+        if args.headless or args.verify:
+            raise UsageError("--info describes the file: use it without --headless and --verify")
+        info = session_info(args.file)
+        print(json.dumps(info, indent=2, sort_keys=True) if args.json else format_info(info))
+        return 0
     if args.json and not args.verify:
         args.headless = True  # JSON is for programs: never the interactive console
     if not (args.headless or args.verify):
