@@ -16,8 +16,10 @@ def add_meshcat_arguments(parser, *, serve: bool = True) -> None:
     g.add_argument("--html", metavar="FILE", default=None,
                    help="save the whole run as one standalone Meshcat recording (HTML: opens in a browser "
                         "with no server and no network; implies --meshcat)")
-    g.add_argument("--port", type=int, default=None, metavar="N",
-                   help="Meshcat's port: N, or 0 for any free port (default: the first free port from 7000 to 7099)")
+    from console.options import int_in
+
+    g.add_argument("--port", type=int_in(0, 65535), default=None, metavar="N",
+                   help="Meshcat's port: N in 1..65535, or 0 for any free port (default: the first free port from 7000 to 7099)")
     g.add_argument("--host", default=None, metavar="ADDR",
                    help="the address Meshcat listens on (default localhost; any other address shows the "
                         "page to the network)")

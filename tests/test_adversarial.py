@@ -67,7 +67,7 @@ BASE: dict[str, list[str]] = {
 }
 
 # Numeric options whose checks are pending elsewhere: (command, option) -> reason.
-PENDING = {("act", "--port"): "H15b: Meshcat --port (in use, out of range, negative) is reworked with Meshcat"}
+PENDING: dict = {}  # (command, option) -> why it is not bounded yet
 
 # File options: (command, option) -> what it is. Outputs are checked before any work.
 OUTPUTS = {("plan", "--dot"), ("act", "--html"), ("perceive", "--png"), ("capture", "--output"),
@@ -484,8 +484,6 @@ def test_verify_of_a_hand_edited_meta_names_the_field(label, edit, words, sessio
 
 # ---- Meshcat ports (H15b) -------------------------------------------------------------------------
 
-@pytest.mark.xfail(reason="pending H15b's Meshcat rework: --port in use / out of range / negative "
-                          "must be one line and exit 2", strict=False)
 @pytest.mark.parametrize("port", ["-1", "70000", "in-use"])
 def test_meshcat_port_problems_are_one_line(port, tmp_path):
     import socket

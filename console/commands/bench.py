@@ -23,7 +23,7 @@ TARGETS = {
 def add_arguments(parser) -> None:
     parser.add_argument("target", choices=sorted(TARGETS), help="what to measure")
     parser.add_argument("--json", action="store_true", help="print one JSON object")
-    from console.options import SEED, int_in
+    from console.options import SEED, WORKERS, int_in
 
     parser.add_argument("--seed", type=SEED, default=0, metavar="S", help="random seed, 0..4294967295 (default: 0)")
     parser.add_argument("--quick", action="store_true", help="fewer repetitions (a smoke run)")
@@ -45,10 +45,10 @@ def add_arguments(parser) -> None:
                              "(default 1); optimality: planner seeds per world and horizon (default 4)")
     parser.add_argument("--scenes", nargs="+", metavar="NAME|FILE",
                         help="perception: built-in scenario names or scenario YAML files (default: every built-in)")
-    parser.add_argument("--worlds", type=int, default=None, metavar="N",
-                        help="optimality: tiny worlds from the generator (default 30)")
-    parser.add_argument("--workers", type=int, default=None, metavar="N",
-                        help="optimality: worker processes (default: the machine's cores)")
+    parser.add_argument("--worlds", type=int_in(1, 10_000), default=None, metavar="N",
+                        help="optimality: tiny worlds from the generator, 1..10000 (default 30)")
+    parser.add_argument("--workers", type=WORKERS, default=None, metavar="N",
+                        help="optimality: worker processes, 1..256 (default: the machine's cores)")
 
 
 def _grasp_cases() -> tuple:
