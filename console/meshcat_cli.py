@@ -35,7 +35,7 @@ def validate_meshcat(args, *, inputs: tuple[str | None, ...] = ()) -> None:
     from planning.errors import UsageError
     from scene.meshcat_server import check_host, check_port
 
-    if args.html:
+    if args.html is not None:
         args.meshcat = True
     for flag, given in (("--port", args.port is not None), ("--host", args.host is not None),
                         ("--serve", getattr(args, "serve", False))):
@@ -44,14 +44,14 @@ def validate_meshcat(args, *, inputs: tuple[str | None, ...] = ()) -> None:
     check_port(args.port)
     if args.host is not None:
         check_host(args.host)
-    if args.html:
+    if args.html is not None:
         from planning.safeio import check_output
 
+        check_output(args.html, option="--html", force=bool(getattr(args, "force", False)), inputs=inputs)
         for other in inputs:  # also a file the run has yet to write (--record)
             if other and os.path.abspath(other) == os.path.abspath(args.html):
                 raise UsageError(f"--html {args.html}: that is another file of this run ({other}); "
                                  "choose another name")
-        check_output(args.html, option="--html", force=bool(getattr(args, "force", False)), inputs=inputs)
 
 
 def start(args, command: str):

@@ -70,7 +70,7 @@ BASE: dict[str, list[str]] = {
 PENDING: dict = {}  # (command, option) -> why it is not bounded yet
 
 # File options: (command, option) -> what it is. Outputs are checked before any work.
-OUTPUTS = {("plan", "--dot"), ("act", "--html"), ("perceive", "--png"), ("capture", "--output"),
+OUTPUTS = {("plan", "--dot"), ("act", "--html"), ("run", "--html"), ("console", "--html"), ("perceive", "--png"), ("capture", "--output"),
            ("run", "--record"), ("console", "--record")}
 # Options that name a folder or a list and are validated by their own module (H13's harness).
 OTHER_PATHS = {("console", "--frames"),  # a folder, checked before the terminal is taken over

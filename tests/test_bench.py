@@ -99,7 +99,5 @@ def test_bench_sweep_options_are_validated(capsys):
 
 
 def test_bench_grasps_cases_are_validated(capsys):
-    with pytest.raises(SystemExit) as e:
-        main(["bench", "grasps", "--cases", "tight row,nope"])
-    assert e.value.code == 2
+    assert main(["bench", "grasps", "--cases", "tight row,nope"]) == 2
     assert "unknown case 'nope'" in capsys.readouterr().err

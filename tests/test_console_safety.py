@@ -190,5 +190,8 @@ async def test_a_full_disk_mid_episode_shows_the_step_and_says_recording_stopped
         assert "session.mcap.partial" in text
         await pilot.press("a")  # goes on, unrecorded
         await settle(app, pilot)
+        if len(app.records) == 1 and isinstance(app.screen, Confirm):  # the plan was FINISH: confirm it
+            await pilot.press("y")
+            await settle(app, pilot)
         assert len(app.records) == 2
         assert app.episode.record_error is not None

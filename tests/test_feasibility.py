@@ -59,7 +59,9 @@ def test_not_a_legal_action_anywhere():
 @pytest.mark.parametrize("name", ["heuristic", "heuristic-history", "pomdp", "pomcp"])
 def test_planners_never_choose_it(name):
     feasible, blocked = two_dirty(None), two_dirty()
-    p = make_planner(name, horizon=2)
+    # one step ahead WASH:b is the strictly best action (exact: -0.70 against WASH:a's -5.19; at
+    # T = 2 the two WASHes tie, both cups get washed in either order)
+    p = make_planner(name, horizon=1)
     p.reset(feasible, 0)
     assert p.choose().action == Action("WASH", "b")              # the obvious choice when it can
     for seed in range(3):

@@ -40,9 +40,9 @@ def busy_port():
     ["console", "isolated-cup"],
 ])
 @pytest.mark.parametrize("flags,needle", [
-    (["--meshcat", "--port", "-1"], "--port -1: a port is 0 (any free port) or 1 to 65535"),
-    (["--meshcat", "--port", "65536"], "--port 65536: a port is 0 (any free port) or 1 to 65535"),
-    (["--meshcat", "--port", "70000"], "--port 70000: a port is 0"),
+    (["--meshcat", "--port", "-1"], "--port: must be a whole number in 0..65535, got '-1'"),
+    (["--meshcat", "--port", "65536"], "--port: must be a whole number in 0..65535, got '65536'"),
+    (["--meshcat", "--port", "70000"], "--port: must be a whole number in 0..65535, got '70000'"),
     (["--port", "7001"], "--port is a Meshcat option: add --meshcat"),
     (["--host", "0.0.0.0"], "--host is a Meshcat option: add --meshcat"),
     (["--meshcat", "--host", ""], "--host ''"),

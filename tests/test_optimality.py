@@ -95,6 +95,6 @@ def test_bench_optimality_json(capsys):
 
 def test_bench_optimality_bad_arguments(capsys):
     assert main(["bench", "optimality", "--worlds", "0"]) == 2
-    assert "--worlds must be a whole number >= 1, got 0" in capsys.readouterr().err
+    assert "--worlds: must be a whole number in 1..10000, got '0'" in capsys.readouterr().err
     assert main(["bench", "optimality", "--horizons", "5"]) == 2
     assert "up to 4, got 5" in capsys.readouterr().err

@@ -34,8 +34,8 @@ def add_arguments(parser) -> None:
                              "optimality: horizons (default 1,2,3,4)")
     parser.add_argument("--sweep", action="store_true",
                         help="planner: also the sweep over object counts and horizons (minutes)")
-    parser.add_argument("--trials", type=_positive, metavar="N",
-                        help="grasps: seeded trials per case (default 20; --quick 4)")
+    parser.add_argument("--trials", type=int_in(1, 10_000), metavar="N",
+                        help="grasps: seeded trials per case, 1..10000 (default 20; --quick 4)")
     parser.add_argument("--cases", metavar="NAME,NAME,...", type=_cases,
                         help="grasps: only these cases (default all: " + ", ".join(_grasp_cases()) + ")")
     parser.add_argument("--noise", choices=("kinect", "none"),
@@ -63,17 +63,6 @@ def _cases(text: str) -> list[str]:
     if bad or not names:
         raise argparse.ArgumentTypeError(f"unknown case {bad[0] if bad else text!r} (cases: {', '.join(_grasp_cases())})")
     return names
-
-
-def _positive(text: str) -> int:
-    import argparse
-    try:
-        n = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a whole number >= 1, got {text!r}") from None
-    if n < 1:
-        raise argparse.ArgumentTypeError(f"expected a whole number >= 1, got {text!r}")
-    return n
 
 
 def run(args) -> int:

@@ -78,7 +78,7 @@ def run(args) -> int:
         if args.headless or args.verify:
             raise UsageError("--info describes the file: use it without --headless and --verify")
         info = session_info(args.file)
-        print(json.dumps(info, indent=2, sort_keys=True) if args.json else format_info(info))
+        print(dumps_json(info, indent=2, sort_keys=True) if args.json else format_info(info))
         return 0
     if args.json and not args.verify:
         args.headless = True  # JSON is for programs: never the interactive console
