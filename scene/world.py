@@ -157,8 +157,12 @@ class DrakeWorld:
         self._kinds = {o.name: o for o in scenario.objects}
         self._kin = None                   # ArmKinematics, built on first use
         self._washed = 0                   # objects released over the dishwasher so far
+        from scene.pose_log import PoseLog
+        self.robot_log = PoseLog(self, self.h.pose_logger)   # poses + joints on the sim clock
         if meshcat is not None:
-            self.h.visualizer.StartRecording(False)
+            # Record the whole episode (for --html) and keep publishing the poses live, so the
+            # live page shows the scene as it is and as it moves.
+            self.h.visualizer.StartRecording(set_transforms_while_recording=True)
         self.simulator.Initialize()
         if settle_s > 0:
             self.simulator.AdvanceTo(settle_s)
@@ -408,6 +412,8 @@ class DrakeWorld:
     # ------------------------------------------------------------------ Meshcat
 
     def publish_recording(self) -> None:
+        """Stop recording and send the recorded animation to Meshcat (its live page gets the
+        animation controls; `meshcat.StaticHtml()` then holds the whole run)."""
         if self.h.visualizer is not None:
             self.h.visualizer.StopRecording()
             self.h.visualizer.PublishRecording()

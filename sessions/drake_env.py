@@ -203,7 +203,8 @@ class DrakeEnvironment:
                         "hand_target": outcome.target, "sim_s": float(outcome.sim_s),
                         "collided": list(outcome.collided),
                         "collided_tracked": [n for n in outcome.collided if n in separate],
-                        "tracked_separately": sorted(separate)},
+                        "tracked_separately": sorted(separate),
+                        "lifted_time": float(lifted[0].time) if lifted else None},  # simulated s
             "grasp": outcome.grasp,
             "hand": outcome.hand,
             "events": events,

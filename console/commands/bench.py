@@ -23,7 +23,7 @@ TARGETS = {
 def add_arguments(parser) -> None:
     parser.add_argument("target", choices=sorted(TARGETS), help="what to measure")
     parser.add_argument("--json", action="store_true", help="print one JSON object")
-    from console.options import SEED, int_in
+    from console.options import SEED, WORKERS, int_in
 
     parser.add_argument("--seed", type=SEED, default=0, metavar="S", help="random seed, 0..4294967295 (default: 0)")
     parser.add_argument("--quick", action="store_true", help="fewer repetitions (a smoke run)")
@@ -34,8 +34,8 @@ def add_arguments(parser) -> None:
                              "optimality: horizons (default 1,2,3,4)")
     parser.add_argument("--sweep", action="store_true",
                         help="planner: also the sweep over object counts and horizons (minutes)")
-    parser.add_argument("--trials", type=_positive, metavar="N",
-                        help="grasps: seeded trials per case (default 20; --quick 4)")
+    parser.add_argument("--trials", type=int_in(1, 10_000), metavar="N",
+                        help="grasps: seeded trials per case, 1..10000 (default 20; --quick 4)")
     parser.add_argument("--cases", metavar="NAME,NAME,...", type=_cases,
                         help="grasps: only these cases (default all: " + ", ".join(_grasp_cases()) + ")")
     parser.add_argument("--noise", choices=("kinect", "none"),
@@ -45,10 +45,10 @@ def add_arguments(parser) -> None:
                              "(default 1); optimality: planner seeds per world and horizon (default 4)")
     parser.add_argument("--scenes", nargs="+", metavar="NAME|FILE",
                         help="perception: built-in scenario names or scenario YAML files (default: every built-in)")
-    parser.add_argument("--worlds", type=int, default=None, metavar="N",
-                        help="optimality: tiny worlds from the generator (default 30)")
-    parser.add_argument("--workers", type=int, default=None, metavar="N",
-                        help="optimality: worker processes (default: the machine's cores)")
+    parser.add_argument("--worlds", type=int_in(1, 10_000), default=None, metavar="N",
+                        help="optimality: tiny worlds from the generator, 1..10000 (default 30)")
+    parser.add_argument("--workers", type=WORKERS, default=None, metavar="N",
+                        help="optimality: worker processes, 1..256 (default: the machine's cores)")
 
 
 def _grasp_cases() -> tuple:
@@ -63,17 +63,6 @@ def _cases(text: str) -> list[str]:
     if bad or not names:
         raise argparse.ArgumentTypeError(f"unknown case {bad[0] if bad else text!r} (cases: {', '.join(_grasp_cases())})")
     return names
-
-
-def _positive(text: str) -> int:
-    import argparse
-    try:
-        n = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a whole number >= 1, got {text!r}") from None
-    if n < 1:
-        raise argparse.ArgumentTypeError(f"expected a whole number >= 1, got {text!r}")
-    return n
 
 
 def run(args) -> int:

@@ -47,13 +47,14 @@ def add_arguments(parser) -> None:
                              "it is written as FILE.partial and renamed when the run ends (a "
                              "killed run leaves FILE.partial, replayable)")
     parser.add_argument("--force", action="store_true",
-                        help="let --record replace an existing FILE (never an input file)")
-    parser.add_argument("--meshcat", action="store_true",
-                        help="show the Drake world in Meshcat on localhost (prints the URL)")
+                        help="let --record and --html replace an existing FILE (never an input file)")
     from console.options import add_params
 
     add_params(parser)
     parser.add_argument("--json", action="store_true", help="print one JSON object")
+    from console.meshcat_cli import add_meshcat_arguments
+
+    add_meshcat_arguments(parser)
 
 
 def _validate(args) -> None:
@@ -61,8 +62,11 @@ def _validate(args) -> None:
 
     if args.planner == "operator":
         raise UsageError("--planner operator means a person decides: use `dishbot console`")
+    from console.meshcat_cli import validate_meshcat
+
+    validate_meshcat(args, inputs=(args.scenario, args.record, getattr(args, "params", None)))
     if args.meshcat and args.env != "drake":
-        raise UsageError("--meshcat needs the Drake world (--env drake)")
+        raise UsageError(f"--{'html' if args.html else 'meshcat'} needs the Drake world (--env drake)")
 
 
 def episode_json(episode, meta: dict) -> dict:
@@ -131,12 +135,9 @@ def run(args) -> int:
     _validate(args)
     params = planner_params(args.planner, args.horizon, args.width)
     params_file = params_record(args)
-    meshcat = None
-    if args.meshcat:
-        from pydrake.geometry import Meshcat, MeshcatParams
+    from console import meshcat_cli
 
-        meshcat = Meshcat(MeshcatParams(host="localhost"))
-        print(f"dishbot run: Meshcat at {meshcat.web_url()}", file=sys.stderr)
+    meshcat = meshcat_cli.start(args, "run")
     command = "dishbot " + " ".join(shlex.quote(a) for a in sys.argv[1:]) if sys.argv else None
     t0 = time.perf_counter()
     episode = open_episode(env=args.env, source=args.scenario, planner=args.planner,
@@ -169,17 +170,8 @@ def run(args) -> int:
             n = len(episode.records)
             print(f"dishbot run: {describe_interrupt(exc)} after {n} step{'' if n == 1 else 's'}"
                   f"{where}", file=sys.stderr)
-    if meshcat is not None:
-        sim = getattr(episode.env, "sim", None)
-        if sim is not None:
-            sim.publish_recording()  # the episode's animation, replayable in the browser
-        if sys.stdin.isatty() and sys.stderr.isatty():
-            print(f"dishbot run: the episode's animation is in Meshcat at {meshcat.web_url()}; "
-                  "press Enter to close it", file=sys.stderr)
-            try:
-                input()
-            except (EOFError, KeyboardInterrupt):
-                pass
+    # The episode's animation to the live page, and --html (also after Ctrl-C: the run so far).
+    meshcat_cli.finish(meshcat, getattr(episode.env, "sim", None), args, "run")
     wall_s = time.perf_counter() - t0
     if args.json:
         out = episode_json(episode, episode.meta)
@@ -192,4 +184,7 @@ def run(args) -> int:
         print(f"wall time {wall_s:.1f} s")
         if args.record:
             print(f"session recorded in {args.record}")
-    return stopped if stopped is not None else 0
+    if stopped is not None:
+        return stopped
+    meshcat_cli.linger(meshcat, args, "run")
+    return 0
