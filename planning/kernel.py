@@ -64,6 +64,18 @@ if numba is not None:
         return dirty_left_reward * c
 
     @njit(cache=True, inline="always")
+    def _load(j, on, ns, nf, mem, done, on1, ns1, nf1, m1, dn1):
+        """Copy particle j of the state arrays into the 1-D scratch arrays that _step and
+        _likelihood change in place."""
+        for i in range(on1.shape[0]):
+            on1[i] = on[j, i]
+            ns1[i] = ns[j, i]
+            nf1[i] = nf[j, i]
+        for i in range(m1.shape[0]):
+            m1[i] = mem[j, i]
+        dn1[0] = done[j]
+
+    @njit(cache=True, inline="always")
     def _step(a, U, t, p, dirty, jd, on, ns, nf, mem, done, tab_i, tab_f, occ, occ_valid, offset, pow2, cand,
               slot_prior, slot_pdd, slot_pcc):
         """One transition of one particle (dirtiness dirty[jd], the rest in the 1-D arrays, changed
@@ -159,13 +171,7 @@ if numba is not None:
             for r in range(bi * block, min(R, (bi + 1) * block)):
                 j = src[r]
                 p = pid[r]
-                for i in range(N):
-                    on1[i] = on[j, i]
-                    ns1[i] = ns[j, i]
-                    nf1[i] = nf[j, i]
-                for i in range(M):
-                    m1[i] = mem[j, i]
-                dn1[0] = done[j]
+                _load(j, on, ns, nf, mem, done, on1, ns1, nf1, m1, dn1)
                 o, rw = _step(acts[r], U, t, p, dirty, j, on1, ns1, nf1, m1, dn1, tab_i, tab_f, occ, occ_valid,
                               offset, pow2, cand, slot_prior, slot_pdd, slot_pcc)
                 out_obs[r] = o
@@ -300,13 +306,7 @@ if numba is not None:
         out[:] = 0.0
         for j in range(dirty.shape[0]):
             for o in range(n_obs):
-                for i in range(N):
-                    on1[i] = on[j, i]
-                    ns1[i] = ns[j, i]
-                    nf1[i] = nf[j, i]
-                for i in range(M):
-                    m1[i] = mem[j, i]
-                dn1[0] = done[j]
+                _load(j, on, ns, nf, mem, done, on1, ns1, nf1, m1, dn1)
                 out[o] += w[j] * _likelihood(a, o, dirty, j, on1, ns1, nf1, m1, dn1, tab_i, tab_f, occ, occ_valid,
                                              offset, pow2, cand, slot_prior, slot_pdd, slot_pcc)
 
@@ -338,13 +338,7 @@ if numba is not None:
             m1 = np.empty(M, dtype=np.int8)
             dn1 = np.empty(1, dtype=np.bool_)
             for j in range(bi * block, min(P, (bi + 1) * block)):
-                for i in range(N):
-                    on1[i] = on[j, i]
-                    ns1[i] = ns[j, i]
-                    nf1[i] = nf[j, i]
-                for i in range(M):
-                    m1[i] = mem[j, i]
-                dn1[0] = done[j]
+                _load(j, on, ns, nf, mem, done, on1, ns1, nf1, m1, dn1)
                 total = 0.0
                 node = 0
                 for t in range(T):
