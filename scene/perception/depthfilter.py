@@ -41,6 +41,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from scene.perception.dirt import green_pixels, lab
+
 
 @dataclass
 class TableView:
@@ -113,7 +115,9 @@ def fill_holes(depth: np.ndarray, valid: np.ndarray, max_run: int, same_rel: flo
             left_is_table_run = np.abs(zl[runs] - zt_left_run) <= np.float32(same_rel) * zt_left_run
             pos = np.searchsorted(runs, ks)                 # index of each pixel's run in `runs`
             left_is_table = left_is_table_run[pos]
-            is_table = _table_like(rgb, r[sp], c[sp], row[ks], lc[ks], left_is_table, table.chroma, params)
+            px = lab(rgb[r[sp], c[sp]])                     # each shadow pixel's colour, once
+            end = _end_colour(rgb, row[runs], lc[runs])[pos]   # each run's left end's, once per run
+            is_table = _table_like(rgb[r[sp], c[sp]], px, end, left_is_table, table.chroma, params)
             use_table = is_table & np.isfinite(zt) & (zt > zr[ks])
             fill[sp] = np.where(use_table, zt, zl[ks])
             ok[sp] = use_table | ~left_is_table
@@ -121,30 +125,29 @@ def fill_holes(depth: np.ndarray, valid: np.ndarray, max_run: int, same_rel: flo
     out[r[ok], c[ok]] = fill[ok]
     filled[r[ok], c[ok]] = True
     if colour and not ok.all():
-        _fill_hidden(out, valid | filled, filled, r[~ok], c[~ok], rgb, table, params, same_rel)
+        hidden = ~ok[sp]                                    # only shadow pixels can be left out
+        _fill_hidden(out, valid | filled, filled, r[sp][hidden], c[sp][hidden], rgb, table, params, same_rel,
+                     px[hidden])
     return out, filled
 
 
+def _end_colour(rgb: np.ndarray, lr: np.ndarray, lc: np.ndarray) -> np.ndarray:
+    """The colour (Lab) of a run's left end: the mean of its last two pixels (lr, lc), (lr, lc - 1)."""
+    return 0.5 * (lab(rgb[lr, lc]) + lab(rgb[lr, np.maximum(lc - 1, 0)]))
+
+
 def _fill_hidden(depth: np.ndarray, valid: np.ndarray, filled: np.ndarray, r: np.ndarray, c: np.ndarray,
-                 rgb: np.ndarray, table: TableView, params, same_rel: float) -> None:
+                 rgb: np.ndarray, table: TableView, params, same_rel: float, px: np.ndarray | None = None) -> None:
     """Shadow pixels (r, c) of an object hidden in the shadow, with the table on their left:
     each takes the depth of the nearest pixel above or below it in its column that has depth,
-    is not table and is nearest in colour (weighted Lab, within 2 `fill_chroma`). In place."""
-    from scene.perception.dirt import lab
-
-    h, w = depth.shape
+    is not table and is nearest in colour (weighted Lab, within 2 `fill_chroma`). In place.
+    `px`: the pixels' Lab colours when the caller has them."""
     wgt = np.array([params.dirt_lightness_weight, 1.0, 1.0], np.float32)
-    px = lab(rgb[r, c])
+    if px is None:
+        px = lab(rgb[r, c])
     best_d = np.full(len(r), np.inf, np.float32)
     best_z = np.zeros(len(r), np.float32)
-    offsets = np.arange(1, max(1, int(params.fill_max_px)) + 1)[:, None]   # (m, 1): rows away
-    for direction in (-1, 1):
-        # the nearest row with depth within fill_max_px above (below) each pixel, in its column
-        rows = r[None, :] + direction * offsets                 # (m, k)
-        inside = (rows >= 0) & (rows < h)
-        has = inside & valid[np.clip(rows, 0, h - 1), c[None, :]]
-        ok = has.any(axis=0)
-        cand = np.clip(r + direction * (has.argmax(axis=0) + 1), 0, h - 1)
+    for cand, ok in nearest_valid_rows(valid, r, c, max(1, int(params.fill_max_px))):
         zc = depth[cand, c]
         zt = table.depth_along(cand, c)
         ok &= ~(np.abs(zc - zt) <= np.float32(same_rel) * zt)   # not the table
@@ -156,23 +159,39 @@ def _fill_hidden(depth: np.ndarray, valid: np.ndarray, filled: np.ndarray, r: np
     filled[r[got], c[got]] = True
 
 
-def _table_like(rgb: np.ndarray, r: np.ndarray, c: np.ndarray, lr: np.ndarray, lc: np.ndarray,
-                left_is_table: np.ndarray, table_lab: np.ndarray, params) -> np.ndarray:
-    """Which shadow pixels (r, c) show the table: not dirt-green, and in CIE Lab (lightness
-    weighted by `dirt_lightness_weight`: shading moves it most) nearer the table's colour than
-    the left end's (r, lc) when that end is an object, or within `fill_chroma` of the table's
-    colour when it is the table."""
-    from scene.perception.dirt import green_pixels, lab
+def nearest_valid_rows(valid: np.ndarray, r: np.ndarray, c: np.ndarray, reach: int):
+    """For pixels (r, c) of `valid` (H, W) bool: [(rows, ok) above, (rows, ok) below], the
+    nearest row of the same column, at most `reach` rows away and not the pixel's own, where
+    `valid` holds (`ok` False: none; its row is then the pixel's neighbour, clipped). One
+    running maximum (minimum) down (up) the few columns the pixels lie in."""
+    h = valid.shape[0]
+    cols, ci = np.unique(c, return_inverse=True)
+    idx = np.arange(h)[:, None]
+    v = valid[:, cols]
+    up = np.maximum.accumulate(np.where(v, idx, -1), axis=0)                 # last valid row <= i
+    down = np.minimum.accumulate(np.where(v, idx, h)[::-1], axis=0)[::-1]    # first valid row >= i
+    above = up[np.maximum(r - 1, 0), ci]
+    ok_above = (r > 0) & (above >= 0) & (r - above <= reach)
+    below = down[np.minimum(r + 1, h - 1), ci]
+    ok_below = (r < h - 1) & (below < h) & (below - r <= reach)
+    return [(np.where(ok_above, above, np.maximum(r - 1, 0)), ok_above),
+            (np.where(ok_below, below, np.minimum(r + 1, h - 1)), ok_below)]
 
-    if len(r) == 0:
+
+def _table_like(rgb_px: np.ndarray, px: np.ndarray, end: np.ndarray, left_is_table: np.ndarray,
+                table_lab: np.ndarray, params) -> np.ndarray:
+    """Which shadow pixels show the table: not dirt-green, and in CIE Lab (lightness weighted
+    by `dirt_lightness_weight`: shading moves it most) nearer the table's colour than the
+    left end's colour `end` when that end is an object, or within `fill_chroma` of the
+    table's colour when it is the table. `rgb_px` (N, 3) uint8 are the pixels' colours and
+    `px` the same in Lab."""
+    if len(px) == 0:
         return np.zeros(0, bool)
     wgt = np.array([params.dirt_lightness_weight, 1.0, 1.0], np.float32)
-    px = lab(rgb[r, c])
-    end = 0.5 * (lab(rgb[lr, lc]) + lab(rgb[lr, np.maximum(lc - 1, 0)]))
     d_table = np.linalg.norm((px - table_lab) * wgt, axis=1)
     d_end = np.linalg.norm((px - end) * wgt, axis=1)
     near_table = np.where(left_is_table, d_table <= np.float32(params.fill_chroma), d_table < d_end)
-    return near_table & ~green_pixels(rgb[r, c], params)
+    return near_table & ~green_pixels(rgb_px, params)
 
 
 def smooth(depth: np.ndarray, valid: np.ndarray, ksize: int = 5) -> np.ndarray:
