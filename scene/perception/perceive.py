@@ -200,7 +200,7 @@ def perceive(frame, params: PerceptionParams = PerceptionParams()) -> Perception
     Xc, Yc, Zc = X[crop], Y[crop], Z[crop]
     z = np.where(cand, depth[crop], np.float32(np.inf))
     height = hgt[crop]
-    p_W = np.stack([Xc, Yc, Zc], axis=-1)
+    p_W = (Xc, Yc, Zc)
 
     # ---- organised Euclidean clustering ----------------------------------------------
     seg, nseg = _cluster(cand, Xc, Yc, Zc, z, params)
@@ -212,10 +212,11 @@ def perceive(frame, params: PerceptionParams = PerceptionParams()) -> Perception
     lut[keep] = np.arange(1, len(keep) + 1)
     labels = lut[seg]
     n = len(keep)
-    uv = table_coordinates(p_W, basis)
+    uv = table_coordinates(p_W, basis, labels > 0)          # only segments' pixels are ever read
     labels, n = split_touching(labels, n, p_W, basis, params, ~filled[crop], uv)   # touching objects apart
     # segments whose centroid is not over the table (its convex hull) are not table objects;
     # a segment wider than any graspable object (one huge object) is dropped with a warning
+    centroids = slices = None
     if n:
         import scipy.ndimage as ndi
 
@@ -236,6 +237,9 @@ def perceive(frame, params: PerceptionParams = PerceptionParams()) -> Perception
             lut2[kept] = np.arange(1, len(kept) + 1)
             labels = lut2[labels]
             n = len(kept)
+            cen = cen[kept - 1]           # the kept segments are unchanged: their centroids too
+            slices = [slices[k - 1] for k in kept]
+        centroids = cen
     if n == 0:
         warnings.append("no objects on the table")
         return _empty((h, w), warnings, plane, timings)
@@ -243,7 +247,8 @@ def perceive(frame, params: PerceptionParams = PerceptionParams()) -> Perception
     timings["segments"] = time.perf_counter() - t0
     # ---- occlusion and the merge rule ------------------------------------------------
     while True:
-        centroids = _centroids(labels, n, p_W)
+        if centroids is None:
+            centroids = _centroids(labels, n, p_W)
         stats = occlusion_stats(labels, n, z, params.occlusion_margin)
         groups = merge_groups(stats, centroids, params.merge_ratio, params.merge_distance)
         if len(groups) == n:
@@ -253,6 +258,7 @@ def perceive(frame, params: PerceptionParams = PerceptionParams()) -> Perception
             lut[np.asarray(g) + 1] = j
         labels = lut[labels]
         n = len(groups)
+        centroids = slices = None
     timings["occlusion"] = time.perf_counter() - t0
 
     # ---- dirt --------------------------------------------------------------------------
@@ -265,7 +271,7 @@ def perceive(frame, params: PerceptionParams = PerceptionParams()) -> Perception
 
     full = np.zeros((h, w), np.int32)
     full[ya:yb, xa:xb] = labels
-    objects = _objects(full, (ya, xa), labels, n, stats, centroids, green_counts, dirty_min, z, height)
+    objects = _objects(full, (ya, xa), labels, n, stats, centroids, green_counts, dirty_min, z, height, slices)
     timings["total"] = time.perf_counter() - t0
     return Perception(objects, warnings, full, plane, timings, (h, w))
 
@@ -348,22 +354,23 @@ def _cluster(cand: np.ndarray, X: np.ndarray, Y: np.ndarray, Z: np.ndarray, z: n
     return lab[::2, ::2], count - 1
 
 
-def _centroids(labels: np.ndarray, n: int, p_W: np.ndarray) -> np.ndarray:
-    """Mean world point of each label 1..n; `p_W` is (H, W, 3)."""
+def _centroids(labels: np.ndarray, n: int, p_W) -> np.ndarray:
+    """Mean world point of each label 1..n; `p_W` is (H, W, 3) or the three (H, W) coordinate images."""
     m = labels > 0
     lm = labels[m]
     cnt = np.maximum(np.bincount(lm, minlength=n + 1), 1)
-    return np.stack([np.bincount(lm, weights=p_W[..., k][m], minlength=n + 1) / cnt
-                     for k in range(3)], axis=1)[1:]
+    xyz = tuple(p_W[..., k] for k in range(3)) if isinstance(p_W, np.ndarray) else p_W
+    return np.stack([np.bincount(lm, weights=c[m], minlength=n + 1) / cnt for c in xyz], axis=1)[1:]
 
 
 def _objects(full, origin, labels, n, stats: OcclusionStats, centroids, green_counts, dirty_min, z,
-             height) -> list[PerceivedObject]:
+             height, slices=None) -> list[PerceivedObject]:
     import scipy.ndimage as ndi
 
     out = []
     ya, xa = origin
-    slices = ndi.find_objects(labels, max_label=n)
+    if slices is None:                  # (the caller's, when the labels did not change since)
+        slices = ndi.find_objects(labels, max_label=n)
     counts = np.bincount(labels.reshape(-1), minlength=n + 1)
     for i in range(n):
         sl = slices[i]

@@ -19,15 +19,27 @@ from __future__ import annotations
 import numpy as np
 
 
-def table_coordinates(p_W: np.ndarray, basis: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Two (h, w) float64 images: every point's coordinates along the table plane's `basis`."""
-    x, y, z = (p_W[..., k].astype(np.float64) for k in range(3))
-    return tuple(x * e[0] + y * e[1] + z * e[2] for e in basis)
+def table_coordinates(p_W, basis: np.ndarray, mask: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Two (h, w) float64 images: every point's coordinates along the table plane's `basis`.
+    `p_W` is (h, w, 3) or a tuple of the three (h, w) coordinate images; with `mask` (h, w)
+    bool only the masked pixels are computed (the others are 0)."""
+    xyz = tuple(p_W[..., k] for k in range(3)) if isinstance(p_W, np.ndarray) else tuple(p_W)
+    if mask is None:
+        x, y, z = (c.astype(np.float64) for c in xyz)
+        return tuple(x * e[0] + y * e[1] + z * e[2] for e in basis)
+    x, y, z = (c[mask].astype(np.float64) for c in xyz)
+    out = []
+    for e in basis:
+        img = np.zeros(mask.shape)
+        img[mask] = x * e[0] + y * e[1] + z * e[2]
+        out.append(img)
+    return tuple(out)
 
 
-def split_touching(labels: np.ndarray, n: int, p_W: np.ndarray, basis: np.ndarray, params,
+def split_touching(labels: np.ndarray, n: int, p_W, basis: np.ndarray, params,
                    measured: np.ndarray | None = None, uv: tuple | None = None) -> tuple[np.ndarray, int]:
-    """(labels, n) with touching objects' segments split; `labels` (h, w) 0..n, `p_W` (h, w, 3);
+    """(labels, n) with touching objects' segments split; `labels` (h, w) 0..n, `p_W` (h, w, 3)
+    or the three coordinate images;
     `measured` (h, w) marks the pixels with measured depth: only they draw the footprint (a
     filled hole's depth is a guess: a shadow filled with its left end's depth is a flat
     curtain that would bridge two touching cups), while every pixel is assigned. `uv`:
@@ -39,7 +51,7 @@ def split_touching(labels: np.ndarray, n: int, p_W: np.ndarray, basis: np.ndarra
         return labels, n
     g = float(params.split_grid)
     core_cells = max(1.0, params.split_core / g)
-    U, V = uv if uv is not None else table_coordinates(p_W, basis)
+    U, V = uv if uv is not None else table_coordinates(p_W, basis, labels > 0)
     slices = ndi.find_objects(labels, max_label=n)
     out = labels.copy()
     nxt = n
