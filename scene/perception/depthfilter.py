@@ -202,11 +202,11 @@ def smooth(depth: np.ndarray, valid: np.ndarray, ksize: int = 5) -> np.ndarray:
 
     if ksize <= 1:
         return depth
-    z = np.where(valid, depth, np.float32(1e4)).astype(np.float32)
+    z = np.where(valid, depth, np.float32(1e4)).astype(np.float32, copy=False)
     m = cv2.medianBlur(z, ksize)
     # next to missing pixels the median is pulled far: keep the raw depth there
-    far = m > np.float32(1e3)
-    return np.where(valid & ~far, m, depth).astype(np.float32)
+    keep = valid & (m <= np.float32(1e3))
+    return np.where(keep, m, depth).astype(np.float32, copy=False)
 
 
 def noise_level(depth: np.ndarray, valid: np.ndarray) -> float:

@@ -56,7 +56,10 @@ def occlusion_stats(labels: np.ndarray, n: int, depth: np.ndarray, margin: float
     at the 8 neighbours of the edge pixels only."""
     import cv2
 
-    lab = np.asarray(labels).astype(np.float32)   # labels < 2^24 are exact in float32
+    labels = np.asarray(labels)
+    # the smallest type OpenCV's erosion takes that holds every label (float32: exact below 2^24)
+    top = max(n, int(labels.max()) if labels.size else 0)
+    lab = labels.astype(np.uint8 if top < 256 else np.uint16 if top < 65536 else np.float32)
     h, w = lab.shape
     kernel = np.ones((3, 3), np.uint8)
     lo = cv2.erode(lab, kernel, borderType=cv2.BORDER_CONSTANT, borderValue=0)
@@ -68,10 +71,10 @@ def occlusion_stats(labels: np.ndarray, n: int, depth: np.ndarray, margin: float
     touch = np.zeros((n, n), dtype=np.int64)
     nearer = np.zeros((n, n), dtype=bool)
     if len(ey):
-        padded = np.zeros((h + 2, w + 2), dtype=np.int64)
+        padded = np.zeros((h + 2, w + 2), dtype=np.int32)
         padded[1:-1, 1:-1] = labels
         nbrs = np.stack([padded[ey + 1 + dy, ex + 1 + dx] for dy, dx in OFFSETS], axis=1)  # (E, 8)
-        k = np.arange(len(ey))
+        k = np.arange(len(ey), dtype=np.int64)
         other = (nbrs > 0) & (nbrs != own[:, None])
         # one entry per (edge pixel, neighbouring object): a pixel counts once per occluder
         key = np.unique((k[:, None] * (n + 1) + nbrs)[other])
