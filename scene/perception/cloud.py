@@ -76,9 +76,13 @@ def fit_table_plane(points: np.ndarray, rng: np.random.Generator, *, threshold: 
     Of = offsets.astype(np.float32)
 
     def inlier_counts(Q, N, O):
-        dist = Q[:, 0:1] * N[None, :, 0] + Q[:, 1:2] * N[None, :, 1] + Q[:, 2:3] * N[None, :, 2]
+        # in place, in the order of ((x nx + y ny) + z nz) + o: the same bits as written out
+        dist = Q[:, 0:1] * N[None, :, 0]
+        dist += Q[:, 1:2] * N[None, :, 1]
+        dist += Q[:, 2:3] * N[None, :, 2]
         dist += O[None, :]
-        return (np.abs(dist) < threshold).sum(axis=0)
+        np.abs(dist, out=dist)
+        return np.count_nonzero(dist < threshold, axis=0)
 
     if len(P) >= 8 * _FINALISTS and len(Nf) > _FINALISTS:
         rough = inlier_counts(P[::4], Nf, Of)

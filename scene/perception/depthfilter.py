@@ -163,17 +163,21 @@ def nearest_valid_rows(valid: np.ndarray, r: np.ndarray, c: np.ndarray, reach: i
     """For pixels (r, c) of `valid` (H, W) bool: [(rows, ok) above, (rows, ok) below], the
     nearest row of the same column, at most `reach` rows away and not the pixel's own, where
     `valid` holds (`ok` False: none; its row is then the pixel's neighbour, clipped). One
-    running maximum (minimum) down (up) the few columns the pixels lie in."""
+    running maximum (minimum) down (up) the few columns the pixels lie in, over the rows
+    within `reach` of them."""
     h = valid.shape[0]
+    if len(r) == 0:
+        return [(r.copy(), np.zeros(0, bool)), (r.copy(), np.zeros(0, bool))]
+    lo, hi = max(0, int(r.min()) - reach), min(h, int(r.max()) + reach + 1)
     cols, ci = np.unique(c, return_inverse=True)
-    idx = np.arange(h)[:, None]
-    v = valid[:, cols]
-    up = np.maximum.accumulate(np.where(v, idx, -1), axis=0)                 # last valid row <= i
-    down = np.minimum.accumulate(np.where(v, idx, h)[::-1], axis=0)[::-1]    # first valid row >= i
-    above = up[np.maximum(r - 1, 0), ci]
-    ok_above = (r > 0) & (above >= 0) & (r - above <= reach)
-    below = down[np.minimum(r + 1, h - 1), ci]
-    ok_below = (r < h - 1) & (below < h) & (below - r <= reach)
+    idx = np.arange(lo, hi, dtype=np.int32)[:, None]
+    v = valid[lo:hi, cols]
+    up = np.maximum.accumulate(np.where(v, idx, np.int32(-1)), axis=0)            # last valid row <= i
+    down = np.minimum.accumulate(np.where(v, idx, np.int32(h))[::-1], axis=0)[::-1]  # first valid row >= i
+    above = up[np.maximum(r - 1, lo) - lo, ci]
+    ok_above = (r > lo) & (above >= 0) & (r - above <= reach)
+    below = down[np.minimum(r + 1, hi - 1) - lo, ci]
+    ok_below = (r < hi - 1) & (below < h) & (below - r <= reach)
     return [(np.where(ok_above, above, np.maximum(r - 1, 0)), ok_above),
             (np.where(ok_below, below, np.minimum(r + 1, h - 1)), ok_below)]
 
