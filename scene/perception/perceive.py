@@ -337,10 +337,16 @@ def _cluster(cand: np.ndarray, X: np.ndarray, Y: np.ndarray, Z: np.ndarray, z: n
 
     h, w = cand.shape
     thr = params.cluster_abs + params.cluster_rel * np.where(cand, z, np.float32(0.0))
-    thr2 = (thr * thr).astype(np.float32)
+    thr2 = (thr * thr).astype(np.float32, copy=False)
 
-    def d2(a, b):
-        return (X[a] - X[b]) ** 2 + (Y[a] - Y[b]) ** 2 + (Z[a] - Z[b]) ** 2
+    def d2(a, b):           # ((dx^2 + dy^2) + dz^2), in place: the same bits as written out
+        out = X[a] - X[b]
+        out *= out
+        for C in (Y, Z):
+            d = C[a] - C[b]
+            d *= d
+            out += d
+        return out
 
     L, R = (slice(None), slice(0, w - 1)), (slice(None), slice(1, w))
     U, D = (slice(0, h - 1), slice(None)), (slice(1, h), slice(None))
