@@ -105,6 +105,30 @@ def add_params(parser) -> None:
     parser.add_argument("--params", metavar="FILE", default=None, help=PARAMS_HELP)
 
 
+def add_planner_options(parser, *, planner: bool = True, planner_choices=None, particles: bool = False,
+                        workers: bool = False) -> None:
+    """The planner's options, one wording everywhere (plan, simulate, run, console):
+    --planner NAME, --horizon T, --width W and, where asked, --particles N and --workers N.
+    None means the planner's default; the defaults named here are planning.pgi's (not imported,
+    so that building the parser stays light; tests/test_cli_help.py checks they agree)."""
+    if planner:
+        parser.add_argument("--planner", default="pomdp", choices=planner_choices, metavar="NAME",
+                            help="pomdp (default), heuristic, heuristic-history or pomcp")
+    parser.add_argument("--horizon", type=HORIZON, default=None, metavar="T",
+                        help=f"planning horizon T (default: 3) of pomdp/pomcp, {HORIZON.range_text()}")
+    parser.add_argument("--width", type=WIDTH, default=None, metavar="W",
+                        help=f"policy-graph width W (default: 3) of pomdp, {WIDTH.range_text()}")
+    if particles:
+        parser.add_argument("--particles", type=PARTICLES, default=None, metavar="N",
+                            help=f"particles (default: 200) of pomdp, {PARTICLES.range_text()}; settings "
+                                 "that would not fit in memory are refused, long ones warned about with "
+                                 "an estimate")
+    if workers:
+        parser.add_argument("--workers", type=WORKERS, default=None, metavar="N",
+                            help="cores for the pomdp planner's compiled inner loop, 1..256 (default: all; "
+                                 "the same results whatever N)")
+
+
 def params_record(args) -> dict | None:
     """The record of --params ({"path", "sha256", "params"}) or None; a bad file raises
     WorldModelError (one line naming the file, the field and the value; exit status 2)."""

@@ -21,13 +21,17 @@ def test_help_is_printed_as_written(capsys):
         main(["simulate", "--help"])
     out = capsys.readouterr().out
     assert "95% CI" in out and "%%" not in out
-    with pytest.raises(SystemExit):
-        main(["plan", "--help"])
-    out = " ".join(capsys.readouterr().out.split())
     from planning.pgi import DEFAULT_HORIZON, DEFAULT_PARTICLES, DEFAULT_WIDTH
 
-    assert f"particles (default: {DEFAULT_PARTICLES})" in out and "DEFAULT_PARTICLES" not in out
-    assert f"horizon T (default: {DEFAULT_HORIZON})" in out and f"width W (default: {DEFAULT_WIDTH})" in out
+    # one wording of the planner's options (console.options.add_planner_options), whose
+    # defaults are written there without importing the planner: they must be the planner's
+    for command, has_particles in (("plan", True), ("simulate", True), ("run", False), ("console", False)):
+        with pytest.raises(SystemExit):
+            main([command, "--help"])
+        out = " ".join(capsys.readouterr().out.split())
+        assert f"horizon T (default: {DEFAULT_HORIZON})" in out, command
+        assert f"width W (default: {DEFAULT_WIDTH})" in out, command
+        assert (f"particles (default: {DEFAULT_PARTICLES})" in out) == has_particles, command
 
 
 def all_parsers():

@@ -22,7 +22,7 @@ def drake_available() -> bool:
 
 
 def add_arguments(parser) -> None:
-    from console.options import HORIZON, SEED, SEED_HELP, STEPS, WIDTH, int_in
+    from console.options import SEED, SEED_HELP, STEPS, add_planner_options, int_in
     from console.pixels import MODES
 
     parser.add_argument(
@@ -31,12 +31,7 @@ def add_arguments(parser) -> None:
              f"{DEFAULT_SCENE}), or with --env simulated a world model (a built-in name or a JSON "
              f"file; default {DEFAULT_WORLD})",
     )
-    parser.add_argument("--planner", default="pomdp", metavar="NAME",
-                        help="pomdp (default), heuristic, heuristic-history or pomcp")
-    parser.add_argument("--horizon", type=HORIZON, default=None, metavar="T",
-                        help=f"planning horizon T of pomdp/pomcp, {HORIZON.range_text()} (default: the planner's, 3)")
-    parser.add_argument("--width", type=WIDTH, default=None, metavar="W",
-                        help=f"policy-graph width W of pomdp, {WIDTH.range_text()} (default: the planner's, 3)")
+    add_planner_options(parser)
     parser.add_argument("--seed", type=SEED, default=None, metavar="S",
                         help=SEED_HELP + "; the same seed gives the same episode")
     parser.add_argument("--steps", type=STEPS, default=10, metavar="N",

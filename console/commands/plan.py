@@ -15,22 +15,11 @@ HELP = "the POMDP planner's next action and policy graph for a world model (a fi
 
 
 def add_arguments(parser) -> None:
-    from console.options import HORIZON, PARTICLES, SEED, WIDTH, WORKERS
+    from console.options import SEED, add_planner_options
 
     parser.add_argument("world", metavar="WORLD", help="world-model JSON file or built-in name")
-    # (the defaults are planning.pgi's; not imported here, so that building the parser stays
-    # light - tests/test_cli_help.py checks that these say the same)
-    parser.add_argument("--horizon", type=HORIZON, default=None, metavar="T",
-                        help=f"planning horizon T (default: 3), {HORIZON.range_text()}")
-    parser.add_argument("--width", type=WIDTH, default=None, metavar="W",
-                        help=f"policy-graph width W (default: 3), {WIDTH.range_text()}")
-    parser.add_argument("--particles", type=PARTICLES, default=None, metavar="N",
-                        help=f"particles (default: 200), {PARTICLES.range_text()}; settings that would "
-                             "not fit in memory are refused, long ones warned about with an estimate")
+    add_planner_options(parser, planner=False, particles=True, workers=True)
     parser.add_argument("--seed", type=SEED, default=0, metavar="S", help="random seed, 0..4294967295 (default: 0)")
-    parser.add_argument("--workers", type=WORKERS, default=None, metavar="N",
-                        help="pomdp: cores for the planner's compiled inner loop, 1..256 (default: all; "
-                             "the same results whatever N)")
     parser.add_argument("--dot", metavar="FILE", default=None, help="write the policy graph as Graphviz dot to FILE")
     parser.add_argument("--force", action="store_true", help="let --dot replace an existing FILE")
     parser.add_argument("--json", action="store_true", help="print one JSON object")

@@ -20,7 +20,7 @@ Ctrl-C stops the run; the session file is closed and replays the steps done so f
 def add_arguments(parser) -> None:
     import argparse
 
-    from console.options import HORIZON, SEED, SEED_HELP, STEPS, WIDTH
+    from console.options import SEED, SEED_HELP, STEPS, add_planner_options
 
     parser.formatter_class = argparse.RawDescriptionHelpFormatter
     parser.epilog = DESCRIPTION_EPILOG
@@ -31,13 +31,7 @@ def add_arguments(parser) -> None:
                              "optional: `dishbot console` is where a person decides)")
     parser.add_argument("--env", choices=("drake", "simulated"), default="drake",
                         help="the world to act in (default: drake)")
-    parser.add_argument("--planner", default="pomdp", metavar="NAME",
-                        help="pomdp, heuristic, heuristic-history or pomcp (default: pomdp)")
-    parser.add_argument("--horizon", type=HORIZON, default=None, metavar="T",
-                        help=f"planning horizon of pomdp/pomcp, {HORIZON.range_text()} "
-                             "(default: the planner's, 3)")
-    parser.add_argument("--width", type=WIDTH, default=None, metavar="W",
-                        help=f"policy-graph width of pomdp, {WIDTH.range_text()} (default: the planner's, 3)")
+    add_planner_options(parser)
     parser.add_argument("--steps", type=STEPS, default=10, metavar="N",
                         help=f"episode length, {STEPS.range_text()} (default: 10)")
     parser.add_argument("--seed", type=SEED, default=None, metavar="S",

@@ -8,29 +8,17 @@ HELP = "run a planner in the paper's simulated dynamics and report the mean tota
 
 
 def add_arguments(parser) -> None:
-    from console.options import HORIZON, PARTICLES, RUNS, SEED, STEPS, WIDTH, WORKERS
+    from console.options import RUNS, SEED, STEPS, add_planner_options
     from planning.planner import planner_names
 
     parser.add_argument("world", metavar="WORLD", help="world-model JSON file or built-in name (e.g. eight-cups)")
-    parser.add_argument("--planner", default="pomdp", choices=planner_names(), metavar="NAME",
-                        help="pomdp (default), heuristic, heuristic-history or pomcp")
     parser.add_argument("--runs", type=RUNS, default=100, metavar="N",
                         help=f"episodes, {RUNS.range_text()} (default: 100)")
     parser.add_argument("--steps", type=STEPS, default=10, metavar="N",
                         help=f"episode length, {STEPS.range_text()} (default: 10, as in the paper)")
     parser.add_argument("--seed", type=SEED, default=0, metavar="S",
                         help="random seed, 0..4294967295 (default: 0); run r uses the seeds derived from (S, r)")
-    parser.add_argument("--horizon", type=HORIZON, default=None, metavar="T",
-                        help=f"planning horizon T of pomdp/pomcp, {HORIZON.range_text()} (default: the planner's, 3)")
-    parser.add_argument("--width", type=WIDTH, default=None, metavar="W",
-                        help=f"policy-graph width W of pomdp, {WIDTH.range_text()} (default: the planner's, 3)")
-    parser.add_argument("--particles", type=PARTICLES, default=None, metavar="N",
-                        help=f"particles of pomdp, {PARTICLES.range_text()} (default: the planner's, 200); "
-                             "settings that would not fit in memory are refused, long ones warned about "
-                             "with an estimate")
-    parser.add_argument("--workers", type=WORKERS, default=None, metavar="N",
-                        help="pomdp: cores for the planner's compiled inner loop, 1..256 (default: all; "
-                             "the same results whatever N)")
+    add_planner_options(parser, planner_choices=planner_names(), particles=True, workers=True)
     from console.options import add_params
 
     add_params(parser)
