@@ -88,3 +88,17 @@ def test_planning_imports_no_drake():
             "bad = [m for m in sys.modules if m.split('.')[0] in ('pydrake', 'open3d', 'cv2', 'textual', 'scene', "
             "'sessions')]; assert not bad, bad")
     subprocess.run([sys.executable, "-c", code], check=True)
+
+
+def test_stopping_with_a_task_still_running_says_it_waits(capsys):
+    """Ctrl-C (or a caller that stops reading) while a worker is busy: the pool waits for the
+    running task, and the user is told so instead of seeing nothing for up to an episode."""
+    import time
+
+    results = execute(time.sleep, [0, 2], ExecutorSpec("local", 2))
+    assert next(results) is None  # sleep(0) ended; sleep(2) is running in the other worker
+    t0 = time.monotonic()
+    results.close()
+    err = capsys.readouterr().err
+    assert "stopping: waiting for 1 running task to end" in err
+    assert time.monotonic() - t0 < 10

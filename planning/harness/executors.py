@@ -96,12 +96,22 @@ def _local(fn: Callable, chunks: list, workers: int) -> Iterator[Any]:
 
     pool = ProcessPoolExecutor(max_workers=min(workers, max(1, len(chunks))),
                                mp_context=multiprocessing.get_context("spawn"), initializer=_ignore_sigint)
+    pending = set()
     try:
         pending = {pool.submit(fn, c) for c in chunks}
         while pending:
             done, pending = wait(pending, return_when=FIRST_COMPLETED)
             for fut in done:
                 yield fut.result()
+    except BaseException:  # Ctrl-C / SIGTERM, an error, or the caller closing this generator
+        running = sum(1 for fut in pending if fut.running())
+        if running:  # shutdown() below waits for them: say so rather than hang silently
+            import sys
+
+            print(f"stopping: waiting for {running} running task{'s' if running > 1 else ''} to end "
+                  "(at most one episode or trial each); what they do now is not kept", file=sys.stderr,
+                  flush=True)
+        raise
     finally:
         pool.shutdown(wait=True, cancel_futures=True)
 
