@@ -1,5 +1,5 @@
 """Statistics for the experiments: bootstrap intervals, paired comparisons, the Mann-Whitney
-U test, Wilson intervals of rates, and the maximum-likelihood fit of the model's
+U test, the Wilcoxon signed-rank test of paired runs, Wilson intervals of rates, and the maximum-likelihood fit of the model's
 probability link p(r) = clip(exp(theta_1 r + theta_2), 0, 1) with bootstrap intervals.
 
 Everything is deterministic for a seed (`numpy.random.default_rng(seed)`).
@@ -51,6 +51,27 @@ def mann_whitney(a, b) -> dict:
     test = mannwhitneyu(a, b, alternative="two-sided")
     u = float(test.statistic)
     return {**out, "u": u, "p_value": float(test.pvalue), "p_superiority": u / (len(a) * len(b))}
+
+
+def wilcoxon_paired(a: dict, b: dict) -> dict:
+    """Two-sided Wilcoxon signed-rank test of the paired differences A - B on the keys both
+    have (runs that met the same world; scipy, zero differences dropped as Wilcoxon did, the
+    normal approximation with the tie correction when there are ties or zeros). With every
+    difference zero p is 1. `nonzero` counts the pairs that differ, `positive` those where A won."""
+    from scipy.stats import wilcoxon
+
+    keys = sorted(set(a) & set(b))
+    d = np.array([float(a[k]) - float(b[k]) for k in keys])
+    nz = d[d != 0.0]
+    out = {"pairs": len(keys), "nonzero": int(nz.size), "positive": int((nz > 0).sum()),
+           "statistic": float("nan"), "p_value": float("nan"), "alternative": "two-sided"}
+    if not keys:
+        return out
+    if nz.size == 0:
+        return {**out, "statistic": 0.0, "p_value": 1.0}
+    test = wilcoxon(nz, alternative="two-sided", method="approx" if nz.size > 25 or
+                    len(set(np.abs(nz))) < nz.size else "exact")
+    return {**out, "statistic": float(test.statistic), "p_value": float(test.pvalue)}
 
 
 def wilson_interval(successes: int, n: int, level: float = 0.95) -> tuple[float, float]:

@@ -131,6 +131,12 @@ def test_analysis_table_and_plot(tmp_path):
     assert t["overall"]["mann_whitney"]["p_value"] == pytest.approx(ref.pvalue)
     assert t["table"][0]["mann_whitney"]["p_value"] == pytest.approx(
         mannwhitneyu([11, 12, 10], [-9, -10, -8], alternative="two-sided").pvalue)
+    # paired: the six differences 20 22 18 11 10 11 are all positive
+    from scipy.stats import wilcoxon
+
+    w = t["overall"]["wilcoxon"]
+    assert (w["pairs"], w["nonzero"], w["positive"]) == (6, 6, 6)
+    assert w["p_value"] == pytest.approx(wilcoxon([20, 22, 18, 11, 10, 11], method="approx").pvalue)
     assert a["plan_time_per_step"]["pomdp"]["mean_s"] == pytest.approx(2.5)
     text = markdown(a, {"scenes": [1, 2], "runs": 3, "steps": 10, "simple": "heuristic", "horizon": 3, "seed": 0})
     assert "| #1 | -9.0 [" in text and "| -9.1 | 11.6 |" in text and "p = 0.00059" in text
@@ -188,3 +194,18 @@ def test_table_of_an_experiment_without_results():
                               "session": "x", "error": "E: x"}], [1], ["paper"]))
     text = markdown(a, {"scenes": [1], "runs": 1, "steps": 10, "simple": "heuristic", "horizon": 3, "seed": 0})
     assert "| #1 | - | - | - | - | 0 / 0 | -9.1 | 11.6 |" in text and "1 runs stopped" in text
+
+
+def test_wilcoxon_of_paired_runs():
+    from scipy.stats import wilcoxon
+
+    from planning.stats import wilcoxon_paired
+
+    a = {1: 5.0, 2: 3.0, 3: 0.0, 4: 9.0, 5: 1.0}
+    b = {1: 1.0, 2: 4.0, 3: 0.0, 4: 2.0, 5: -1.0, 6: 7.0}  # key 6 is unpaired, key 3 a tie
+    w = wilcoxon_paired(a, b)
+    assert (w["pairs"], w["nonzero"], w["positive"]) == (5, 4, 3)
+    assert w["p_value"] == pytest.approx(wilcoxon([4.0, -1.0, 7.0, 2.0], method="exact").pvalue)
+    same = wilcoxon_paired({1: 2.0, 2: 3.0}, {1: 2.0, 2: 3.0})
+    assert same["p_value"] == 1.0 and same["nonzero"] == 0
+    assert wilcoxon_paired({}, {1: 1.0})["pairs"] == 0

@@ -4,7 +4,8 @@ scene, from the run store's rows (the Drake episodes run in sessions/experiment_
 Per set of model parameters ("theta": the paper's or a --params file) and scene: each
 method's mean reward with its percentile bootstrap 95% interval, the paired difference
 POMDP - Simple (run r of both methods meets the same world: the same seed), the two-sided
-Mann-Whitney U test, and the paper's means beside them; the same over all scenes; the
+Mann-Whitney U test (the paper's), the Wilcoxon signed-rank test of the paired runs (the
+design here pairs them), and the paper's means beside them; the same over all scenes; the
 planning time per step; with several theta sets, each method under one set against the
 other on the same runs. No Drake here.
 """
@@ -16,7 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from planning.harness.report import markdown_table, pyplot
-from planning.stats import bootstrap_ci, mann_whitney, paired_compare
+from planning.stats import bootstrap_ci, mann_whitney, paired_compare, wilcoxon_paired
 
 # The paper's per-scene means (model.md): Simple vs POMDP, 5 runs each; Mann-Whitney U p = 0.00059.
 PAPER_MEANS = {1: (-9.1, 11.6), 2: (-15.0, -4.0), 3: (0.0, 2.6), 4: (-10.0, -1.7)}
@@ -46,7 +47,7 @@ def _cell(simple: dict, pomdp: dict, seed: int) -> dict:
     d = paired_compare(pomdp, simple, seed)
     return {"simple": _summary(s, seed), "pomdp": _summary(p, seed),
             "diff": {"runs": d["runs"], "mean": d["diff"][0], "ci_low": d["diff"][1], "ci_high": d["diff"][2]},
-            "mann_whitney": mann_whitney(p, s)}
+            "mann_whitney": mann_whitney(p, s), "wilcoxon": wilcoxon_paired(pomdp, simple)}
 
 
 def analyse(rows: list[dict], scenes: list[int], thetas: list[str], seed: int = 0,
@@ -110,17 +111,21 @@ def theta_markdown(theta: str, a: dict) -> list[str]:
     rows = []
     for row in a["table"]:
         rows.append([f"#{row['scene']}", _ci(row["simple"]), _ci(row["pomdp"]), _ci(row["diff"]),
-                     _p(row["mann_whitney"]), f"{row['simple']['runs']} / {row['pomdp']['runs']}",
+                     _p(row["mann_whitney"]), _p(row["wilcoxon"]), f"{row['simple']['runs']} / {row['pomdp']['runs']}",
                      _num(row["paper_simple"]), _num(row["paper_pomdp"])])
     o = a["overall"]
     rows.append(["all", _ci(o["simple"], 2), _ci(o["pomdp"], 2), _ci(o["diff"], 2), _p(o["mann_whitney"]),
-                 f"{o['simple']['runs']} / {o['pomdp']['runs']}", "", ""])
+                 _p(o["wilcoxon"]), f"{o['simple']['runs']} / {o['pomdp']['runs']}", "", ""])
     lines = [f"### Model parameters: {theta}", ""]
     lines += markdown_table(["scene", "Simple (here)", "POMDP (here)", "POMDP - Simple (paired)",
-                             "Mann-Whitney p", "runs S / P", "Simple (paper)", "POMDP (paper)"], rows, "lrrrrrrr")
+                             "Mann-Whitney p", "Wilcoxon p (paired)", "runs S / P", "Simple (paper)",
+                             "POMDP (paper)"], rows, "lrrrrrrrr")
     mw = o["mann_whitney"]
     lines += ["", f"Over all scenes: Mann-Whitney U = {_num(mw['u'])}, two-sided p = {_p(mw)} "
-                  f"(P(POMDP run > Simple run) = {_num(mw['p_superiority'], 2)}; paper: p = {PAPER_P_VALUE}).", ""]
+                  f"(P(POMDP run > Simple run) = {_num(mw['p_superiority'], 2)}; paper: p = {PAPER_P_VALUE}). "
+                  f"Paired (run r of both methods met the same world): Wilcoxon signed-rank p = {_p(o['wilcoxon'])}, "
+                  f"POMDP ahead in {o['wilcoxon']['positive']} of the {o['wilcoxon']['nonzero']} pairs that differ "
+                  f"({o['wilcoxon']['pairs']} pairs).", ""]
     return lines
 
 
