@@ -111,6 +111,8 @@ SAMPLING = "iid"  # "iid" | "stratified" (Latin-hypercube particles and common r
 #   in the section 4.1 experiment (docs/planner.md, "Ablation of the search changes")
 EVAL_FACTOR = 5  # the independent evaluation that keeps the best graph: EVAL_FACTOR x particles (0: off)
 ALTERNATIVES = 3  # root alternatives evaluated after each round
+FINAL_FACTOR = 25  # the offline plan's final root choice: every legal root action (best edges on the
+#                   evaluation set) valued on FINAL_FACTOR x particles fresh samples (0: off)
 ALTERNATIVE_MARGIN = 1.0  # ... among the candidates within this in-sample value of the best
 ELITIST = False  # continue each round from the best graph so far
 CROSSFIT = False  # choose a node's action by cross-fitted values (edges chosen on one half, valued on the other)
@@ -672,6 +674,7 @@ class PolicyGraphPlanner:
                  path_greedy: float = PATH_GREEDY, path_observations: str = PATH_OBSERVATIONS,
                  kernel: str = "numba", sampling: str = SAMPLING,
                  eval_particles: int | None = None, alternatives: int = ALTERNATIVES,
+                 final_particles: int | None = None,
                  elitist: bool = ELITIST, chains: int = CHAINS, online_chains: int = ONLINE_CHAINS,
                  crossfit: bool = CROSSFIT,
                  fresh_particles: bool = FRESH_PARTICLES, pin_chains: bool = PIN_CHAINS,
@@ -704,6 +707,11 @@ class PolicyGraphPlanner:
         if isinstance(eval_particles, bool) or int(eval_particles) < 0:
             raise UsageError(f"eval_particles must be a whole number >= 0, got {eval_particles!r}")
         self.eval_particles = int(eval_particles)
+        if final_particles is None:
+            final_particles = FINAL_FACTOR * self.particles
+        if isinstance(final_particles, bool) or int(final_particles) < 0:
+            raise UsageError(f"final_particles must be a whole number >= 0, got {final_particles!r}")
+        self.final_particles = int(final_particles)
         self.alternatives = int(alternatives)
         self.elitist = bool(elitist)
         self.chains = _positive_int("chains", chains)
@@ -844,6 +852,8 @@ class PolicyGraphPlanner:
                         best, best_v = g.copy(), v
                 if self.elitist and c == 0:
                     graph.actions[:], graph.next[:] = best.actions, best.next
+        if best is not None and self._rebuilt and self.final_particles > 0 and self.model.n_actions > 1:
+            best = self._final_root(best, ev)
         if best is not None:
             self.graph = best
         self.history.extend(out)
@@ -873,8 +883,38 @@ class PolicyGraphPlanner:
             out.append((g, a))
         return out
 
-    def _evaluation_set(self):
-        P = self.eval_particles
+    def _final_root(self, graph: PolicyGraph, ev) -> PolicyGraph:
+        """The offline plan's final root choice: `graph` and, for every legal root action, the
+        graph with that root and its best edges to the next layer (chosen on the evaluation
+        set `ev`, as the backward pass chooses them), all valued on one fresh set of
+        `final_particles` particles and random numbers (common to all: the comparison is
+        paired); the best is kept, `graph` on ties."""
+        states, U = ev
+        P = len(states)
+        q, edges = root_candidates(self.model, graph, states, np.full(P, 1.0 / P), U[: graph.horizon],
+                                   self.kernel, self.crossfit)
+        cands, keys = [graph], {_graph_key(graph)}
+        for a in np.flatnonzero(np.isfinite(q)):
+            g = graph.copy()
+            g.clear_statistics()
+            g.actions[0, 0] = a
+            if edges is not None:
+                g.next[0][0] = edges[a]
+            if _graph_key(g) not in keys:
+                keys.add(_graph_key(g))
+                cands.append(g)
+        if len(cands) == 1:
+            return graph
+        final = self._evaluation_set(self.final_particles)
+        best, best_v = graph, self._evaluate(graph, final)
+        for g in cands[1:]:
+            v = self._evaluate(g, final)
+            if v > best_v + TOL:
+                best, best_v = g, v
+        return best
+
+    def _evaluation_set(self, P: int | None = None):
+        P = self.eval_particles if P is None else P
         u = stratified_uniforms(self.rng, P, (self.model.n_objects,)) if self.stratified else None
         states = self.model.states_from_world(self.world, P, self.rng, uniforms=u)
         U = random_numbers(self.model, self.rng, self._look_ahead(), P, self.stratified)
