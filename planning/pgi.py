@@ -111,12 +111,13 @@ SAMPLING = "iid"  # "iid" | "stratified" (Latin-hypercube particles and common r
 #   in the section 4.1 experiment (docs/planner.md, "Ablation of the search changes")
 EVAL_FACTOR = 5  # the independent evaluation that keeps the best graph: EVAL_FACTOR x particles (0: off)
 ALTERNATIVES = 3  # root alternatives evaluated after each round
-FINAL_FACTOR = 25  # the offline plan's final root choice: every legal root action (best edges on the
+FINAL_FACTOR = 100  # the offline plan's final root choice: every legal root action (best edges on the
 #                   evaluation set) valued on FINAL_FACTOR x particles fresh samples (0: off)
 ALTERNATIVE_MARGIN = 1.0  # ... among the candidates within this in-sample value of the best
 ELITIST = False  # continue each round from the best graph so far
 CROSSFIT = False  # choose a node's action by cross-fitted values (edges chosen on one half, valued on the other)
 FRESH_PARTICLES = False  # every round draws a fresh sample of the belief (else one sample per planning step)
+PIN_RANK = "sample"  # the pinned chains' runner-ups ranked on "sample" (the planner's particles) | "eval" (the evaluation set)
 PIN_CHAINS = True  # the extra chains pin the root to runner-up actions (else: free chains, other random numbers)
 CHAINS = 2  # improvement chains of the offline planning (after reset or a rebuild): 1 free + (CHAINS - 1)
 #            with the root pinned to a runner-up root action (issue 16: measured in docs/planner.md)
@@ -674,7 +675,7 @@ class PolicyGraphPlanner:
                  path_greedy: float = PATH_GREEDY, path_observations: str = PATH_OBSERVATIONS,
                  kernel: str = "numba", sampling: str = SAMPLING,
                  eval_particles: int | None = None, alternatives: int = ALTERNATIVES,
-                 final_particles: int | None = None,
+                 final_particles: int | None = None, pin_rank: str = PIN_RANK,
                  elitist: bool = ELITIST, chains: int = CHAINS, online_chains: int = ONLINE_CHAINS,
                  crossfit: bool = CROSSFIT,
                  fresh_particles: bool = FRESH_PARTICLES, pin_chains: bool = PIN_CHAINS,
@@ -712,6 +713,9 @@ class PolicyGraphPlanner:
         if isinstance(final_particles, bool) or int(final_particles) < 0:
             raise UsageError(f"final_particles must be a whole number >= 0, got {final_particles!r}")
         self.final_particles = int(final_particles)
+        if pin_rank not in ("sample", "eval"):
+            raise UsageError(f"pin_rank must be 'sample' or 'eval', got {pin_rank!r}")
+        self.pin_rank = pin_rank
         self.alternatives = int(alternatives)
         self.elitist = bool(elitist)
         self.chains = _positive_int("chains", chains)
@@ -822,7 +826,7 @@ class PolicyGraphPlanner:
             if c == 1:
                 start = starts[0][0]
                 if self.pin_chains:  # the runner-up root actions of chain 0's graph, pinned
-                    starts += self._pinned_starts(start, chains - 1)
+                    starts += self._pinned_starts(start, chains - 1, ev)
                 else:  # independent chains from the same graph, each with its own random numbers
                     starts += [(start.copy(), None) for _ in range(chains - 1)]
             if c >= len(starts):
@@ -865,12 +869,18 @@ class PolicyGraphPlanner:
         whichever process runs the chain)."""
         return np.random.default_rng(self.rng.integers(2**63))
 
-    def _pinned_starts(self, graph: PolicyGraph, n: int) -> list[tuple[PolicyGraph, int]]:
+    def _pinned_starts(self, graph: PolicyGraph, n: int, ev=None) -> list[tuple[PolicyGraph, int]]:
         """Starts of the pinned chains: `graph` with the root set to the runner-up root actions
-        (by `root_candidates` on the belief) and their best edges."""
-        U = random_numbers(self.model, self.rng, graph.horizon, len(self.states), self.stratified)
-        q, edges = root_candidates(self.model, graph, self.states, self.weights, U, self.kernel,
-                                   self.crossfit)
+        (by `root_candidates` on the belief, or on the evaluation set `ev` with pin_rank="eval")
+        and their best edges."""
+        if self.pin_rank == "eval" and ev is not None:
+            states, U = ev
+            q, edges = root_candidates(self.model, graph, states, np.full(len(states), 1.0 / len(states)),
+                                       U[: graph.horizon], self.kernel, self.crossfit)
+        else:
+            U = random_numbers(self.model, self.rng, graph.horizon, len(self.states), self.stratified)
+            q, edges = root_candidates(self.model, graph, self.states, self.weights, U, self.kernel,
+                                       self.crossfit)
         best = int(np.argmax(q))
         order = [int(a) for a in np.argsort(-q, kind="stable") if np.isfinite(q[a]) and a != best][:n]
         out = []
