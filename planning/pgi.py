@@ -915,7 +915,9 @@ class PolicyGraphPlanner:
                 cands.append(g)
         if len(cands) == 1:
             return graph
-        final = self._evaluation_set(self.final_particles)
+        # its own stream (a jump ahead of the planner's, which is left as it is): where the final
+        # choice keeps `graph`, everything after it is bitwise what it is without the choice
+        final = self._evaluation_set(self.final_particles, np.random.Generator(self.rng.bit_generator.jumped()))
         best, best_v = graph, self._evaluate(graph, final)
         for g in cands[1:]:
             v = self._evaluate(g, final)
@@ -923,11 +925,12 @@ class PolicyGraphPlanner:
                 best, best_v = g, v
         return best
 
-    def _evaluation_set(self, P: int | None = None):
+    def _evaluation_set(self, P: int | None = None, rng: np.random.Generator | None = None):
         P = self.eval_particles if P is None else P
-        u = stratified_uniforms(self.rng, P, (self.model.n_objects,)) if self.stratified else None
-        states = self.model.states_from_world(self.world, P, self.rng, uniforms=u)
-        U = random_numbers(self.model, self.rng, self._look_ahead(), P, self.stratified)
+        rng = self.rng if rng is None else rng
+        u = stratified_uniforms(rng, P, (self.model.n_objects,)) if self.stratified else None
+        states = self.model.states_from_world(self.world, P, rng, uniforms=u)
+        U = random_numbers(self.model, rng, self._look_ahead(), P, self.stratified)
         return states, U
 
     def _evaluate(self, graph: PolicyGraph, ev) -> float:

@@ -16,8 +16,8 @@ from pathlib import Path
 
 from planning.optimality import measure
 
-OLD = dict(sampling="iid", eval_particles=0, alternatives=0, chains=1)
-NEW = dict(sampling="stratified", eval_particles=1000, alternatives=3, chains=2)
+OLD = dict(sampling="iid", eval_particles=0, alternatives=0, chains=1, final_particles=0)
+NEW = dict(sampling="stratified", eval_particles=1000, alternatives=3, chains=2, final_particles=0)
 VARIANTS = {"old": OLD, "new": NEW, "new-iid": {**NEW, "sampling": "iid"}, "new-1chain": {**NEW, "chains": 1},
             "new-noalt": {**NEW, "alternatives": 0}, "new-noeval": {**NEW, "eval_particles": 0},
             "defaults": {}}

@@ -26,8 +26,8 @@ from pathlib import Path
 
 import numpy as np
 
-OLD = dict(sampling="iid", eval_particles=0, alternatives=0, chains=1)
-NEW = dict(sampling="stratified", eval_particles=1000, alternatives=3, chains=2)
+OLD = dict(sampling="iid", eval_particles=0, alternatives=0, chains=1, final_particles=0)
+NEW = dict(sampling="stratified", eval_particles=1000, alternatives=3, chains=2, final_particles=0)
 
 # name -> (options of the first plan, options of the online steps)
 VARIANTS: dict[str, tuple[dict, dict]] = {
@@ -45,6 +45,8 @@ VARIANTS: dict[str, tuple[dict, dict]] = {
     "old+eval+chains": ({**OLD, "eval_particles": 1000, "chains": 2},) * 2,
     "new-first-iid": ({**NEW, "sampling": "iid"}, OLD),
     "new-iid-online": (NEW, {**NEW, "sampling": "iid"}),  # stratified in the first plan only
+    # new-iid + the offline plan's final root choice on 100 x particles (the default after issue 16's follow-up)
+    "final": ({**NEW, "sampling": "iid", "final_particles": 20000},) * 2,
 }
 COLUMNS = ["variant", "config", "run", "env_seed", "planner_seed", "total_reward", "n_steps",
            "actions", "first_plan_s", "online_plan_s_median"]
