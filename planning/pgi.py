@@ -65,7 +65,11 @@ Choices where the paper is silent:
   measures them against the exact optimum with `dishbot bench optimality`): every graph a
   planning step produces (the start, after every round, root alternatives) valued on one independent evaluation set
   of EVAL_FACTOR x particles and the best kept; in the offline planning a second chain, after
-  the first, with the root pinned to the first chain's runner-up root action. Stratified
+  the first, with the root pinned to the first chain's runner-up root action; at the end of the
+  offline planning a final root choice: the kept graph and, for every legal root action, the
+  graph with that root and its best edges (chosen on the evaluation set), all valued on one
+  fresh set of FINAL_FACTOR x particles with common random numbers (drawn from a jump of the
+  planner's stream, so the plans after it are unchanged where it keeps the graph). Stratified
   (Latin-hypercube) particles and common random numbers, `sampling="stratified"`, are an
   option, off by default: on the section 4.1 experiment they cost reward (docs/planner.md).
 - `workers`: threads of the compiled kernel (planning/kernel.py); the results are the same for

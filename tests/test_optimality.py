@@ -98,3 +98,28 @@ def test_bench_optimality_bad_arguments(capsys):
     assert "--worlds: must be a whole number in 1..10000, got '0'" in capsys.readouterr().err
     assert main(["bench", "optimality", "--horizons", "5"]) == 2
     assert "up to 4, got 5" in capsys.readouterr().err
+
+
+def test_final_root_choice_replaces_a_poor_root_and_leaves_the_planner_stream_alone():
+    # the offline plan's last step (PolicyGraphPlanner._final_root): every legal root action with
+    # its best edges, valued on final_particles fresh samples; a graph whose root is FINISH (a dirty
+    # cup in view) must give way, and the planner's own random stream must not move
+    w = wash_or_lift()
+    sol = exact.solve(w, 2)
+    p = make_planner("pomdp", horizon=2, seed=0, workers=1, offline_rounds=1)
+    p.reset(w, 0)
+    p.choose()
+    g = p.graph.copy()
+    g.actions[0, 0] = 0  # FINISH
+    assert sol.q[0] < sol.value - 1.0
+    state = p.rng.bit_generator.state
+    kept = p._final_root(g, p._evaluation_set())
+    assert kept.root_action != 0
+    assert kept.exact_value(w) > g.exact_value(w) + 1.0
+    assert sol.q[kept.root_action] >= sol.value - 0.25  # the best first actions are within 0.2 (2.427, 2.243)
+    p2 = make_planner("pomdp", horizon=2, seed=0, workers=1, offline_rounds=1)
+    p2.reset(w, 0)
+    p2.choose()
+    p2._evaluation_set()
+    assert p.rng.bit_generator.state == p2.rng.bit_generator.state  # the final choice drew nothing from it
+    assert state != p.rng.bit_generator.state  # (the evaluation set itself did)
