@@ -95,6 +95,7 @@ import numpy as np
 
 from planning.actions import Action, Observation
 from planning.errors import UsageError
+from planning.model import dirty_probability
 from planning.planner import Decision
 from planning.policy_graph import PolicyGraph
 from planning.pomdp import CupsPOMDP, RowStates, States, effective_sample_size, systematic_resample
@@ -933,7 +934,7 @@ class PolicyGraphPlanner:
         P = self.eval_particles if P is None else P
         rng = self.rng if rng is None else rng
         u = stratified_uniforms(rng, P, (self.model.n_objects,)) if self.stratified else None
-        states = self.model.states_from_world(self.world, P, rng, uniforms=u)
+        states = self.model.states_from_world(self.world, P, rng, dirty_p=self._dirty_p, uniforms=u)
         U = random_numbers(self.model, rng, self._look_ahead(), P, self.stratified)
         return states, U
 
@@ -954,9 +955,11 @@ class PolicyGraphPlanner:
 
     def _set_world(self, world: WorldModel, rng: np.random.Generator | None = None) -> None:
         self.world = world
+        # the belief's P(dirty) per object, once per world (the evaluation sets of this step reuse it)
+        self._dirty_p = dirty_probability(world)
         rng = self.rng if rng is None else rng
         u = stratified_uniforms(rng, self.particles, (self.model.n_objects,)) if self.stratified else None
-        self.states = self.model.states_from_world(world, self.particles, rng, uniforms=u)
+        self.states = self.model.states_from_world(world, self.particles, rng, dirty_p=self._dirty_p, uniforms=u)
         self.weights = np.full(self.particles, 1.0 / self.particles)
 
     def _rebuild(self) -> None:
