@@ -2,7 +2,7 @@
 with variant planner parameters: a cheap check of a search change before the full bench (issue 16).
 
     .venv/bin/python scripts/optimality_misses.py --variants defaults,'{"final_particles": 0}' \
-        --json docs/planner-optimality.json --correct 48 --workers 2
+        --json docs/search-ablation/planner-optimality-iid.json --correct 48 --workers 2
 
 A variant is `defaults` or a JSON object of `PolicyGraphPlanner` keyword arguments. For each
 variant: how many of the missed plans now pick an optimal first action, how many of the sampled
@@ -38,7 +38,7 @@ def tag(r: dict) -> str:
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--variants", default="defaults")
-    p.add_argument("--json", type=Path, default=Path("docs/planner-optimality.json"))
+    p.add_argument("--json", type=Path, default=Path("docs/planner-optimality.json"), help="a bench run with every plan")
     p.add_argument("--correct", type=int, default=48, help="correct plans to replan as a regression check")
     p.add_argument("--workers", type=int, default=2)
     args = p.parse_args(argv)
