@@ -65,7 +65,11 @@ Choices where the paper is silent:
   measures them against the exact optimum with `dishbot bench optimality`): every graph a
   planning step produces (the start, after every round, root alternatives) valued on one independent evaluation set
   of EVAL_FACTOR x particles and the best kept; in the offline planning a second chain, after
-  the first, with the root pinned to the first chain's runner-up root action. Stratified
+  the first, with the root pinned to the first chain's runner-up root action; at the end of the
+  offline planning a final root choice: the kept graph and, for every legal root action, the
+  graph with that root and its best edges (chosen on the evaluation set), all valued on one
+  fresh set of FINAL_FACTOR x particles with common random numbers (drawn from a jump of the
+  planner's stream, so the plans after it are unchanged where it keeps the graph). Stratified
   (Latin-hypercube) particles and common random numbers, `sampling="stratified"`, are an
   option, off by default: on the section 4.1 experiment they cost reward (docs/planner.md).
 - `workers`: threads of the compiled kernel (planning/kernel.py); the results are the same for
@@ -91,6 +95,7 @@ import numpy as np
 
 from planning.actions import Action, Observation
 from planning.errors import UsageError
+from planning.model import dirty_probability
 from planning.planner import Decision
 from planning.policy_graph import PolicyGraph
 from planning.pomdp import CupsPOMDP, RowStates, States, effective_sample_size, systematic_resample
@@ -111,10 +116,13 @@ SAMPLING = "iid"  # "iid" | "stratified" (Latin-hypercube particles and common r
 #   in the section 4.1 experiment (docs/planner.md, "Ablation of the search changes")
 EVAL_FACTOR = 5  # the independent evaluation that keeps the best graph: EVAL_FACTOR x particles (0: off)
 ALTERNATIVES = 3  # root alternatives evaluated after each round
+FINAL_FACTOR = 100  # the offline plan's final root choice: every legal root action (best edges on the
+#                   evaluation set) valued on FINAL_FACTOR x particles fresh samples (0: off)
 ALTERNATIVE_MARGIN = 1.0  # ... among the candidates within this in-sample value of the best
 ELITIST = False  # continue each round from the best graph so far
 CROSSFIT = False  # choose a node's action by cross-fitted values (edges chosen on one half, valued on the other)
 FRESH_PARTICLES = False  # every round draws a fresh sample of the belief (else one sample per planning step)
+PIN_RANK = "sample"  # the pinned chains' runner-ups ranked on "sample" (the planner's particles) | "eval" (the evaluation set)
 PIN_CHAINS = True  # the extra chains pin the root to runner-up actions (else: free chains, other random numbers)
 CHAINS = 2  # improvement chains of the offline planning (after reset or a rebuild): 1 free + (CHAINS - 1)
 #            with the root pinned to a runner-up root action (issue 16: measured in docs/planner.md)
@@ -672,6 +680,7 @@ class PolicyGraphPlanner:
                  path_greedy: float = PATH_GREEDY, path_observations: str = PATH_OBSERVATIONS,
                  kernel: str = "numba", sampling: str = SAMPLING,
                  eval_particles: int | None = None, alternatives: int = ALTERNATIVES,
+                 final_particles: int | None = None, pin_rank: str = PIN_RANK,
                  elitist: bool = ELITIST, chains: int = CHAINS, online_chains: int = ONLINE_CHAINS,
                  crossfit: bool = CROSSFIT,
                  fresh_particles: bool = FRESH_PARTICLES, pin_chains: bool = PIN_CHAINS,
@@ -704,6 +713,14 @@ class PolicyGraphPlanner:
         if isinstance(eval_particles, bool) or int(eval_particles) < 0:
             raise UsageError(f"eval_particles must be a whole number >= 0, got {eval_particles!r}")
         self.eval_particles = int(eval_particles)
+        if final_particles is None:
+            final_particles = FINAL_FACTOR * self.particles
+        if isinstance(final_particles, bool) or int(final_particles) < 0:
+            raise UsageError(f"final_particles must be a whole number >= 0, got {final_particles!r}")
+        self.final_particles = int(final_particles)
+        if pin_rank not in ("sample", "eval"):
+            raise UsageError(f"pin_rank must be 'sample' or 'eval', got {pin_rank!r}")
+        self.pin_rank = pin_rank
         self.alternatives = int(alternatives)
         self.elitist = bool(elitist)
         self.chains = _positive_int("chains", chains)
@@ -814,7 +831,7 @@ class PolicyGraphPlanner:
             if c == 1:
                 start = starts[0][0]
                 if self.pin_chains:  # the runner-up root actions of chain 0's graph, pinned
-                    starts += self._pinned_starts(start, chains - 1)
+                    starts += self._pinned_starts(start, chains - 1, ev)
                 else:  # independent chains from the same graph, each with its own random numbers
                     starts += [(start.copy(), None) for _ in range(chains - 1)]
             if c >= len(starts):
@@ -844,6 +861,8 @@ class PolicyGraphPlanner:
                         best, best_v = g.copy(), v
                 if self.elitist and c == 0:
                     graph.actions[:], graph.next[:] = best.actions, best.next
+        if best is not None and self._rebuilt and self.final_particles > 0 and self.model.n_actions > 1:
+            best = self._final_root(best, ev)
         if best is not None:
             self.graph = best
         self.history.extend(out)
@@ -855,12 +874,18 @@ class PolicyGraphPlanner:
         whichever process runs the chain)."""
         return np.random.default_rng(self.rng.integers(2**63))
 
-    def _pinned_starts(self, graph: PolicyGraph, n: int) -> list[tuple[PolicyGraph, int]]:
+    def _pinned_starts(self, graph: PolicyGraph, n: int, ev=None) -> list[tuple[PolicyGraph, int]]:
         """Starts of the pinned chains: `graph` with the root set to the runner-up root actions
-        (by `root_candidates` on the belief) and their best edges."""
-        U = random_numbers(self.model, self.rng, graph.horizon, len(self.states), self.stratified)
-        q, edges = root_candidates(self.model, graph, self.states, self.weights, U, self.kernel,
-                                   self.crossfit)
+        (by `root_candidates` on the belief, or on the evaluation set `ev` with pin_rank="eval")
+        and their best edges."""
+        if self.pin_rank == "eval" and ev is not None:
+            states, U = ev
+            q, edges = root_candidates(self.model, graph, states, np.full(len(states), 1.0 / len(states)),
+                                       U[: graph.horizon], self.kernel, self.crossfit)
+        else:
+            U = random_numbers(self.model, self.rng, graph.horizon, len(self.states), self.stratified)
+            q, edges = root_candidates(self.model, graph, self.states, self.weights, U, self.kernel,
+                                       self.crossfit)
         best = int(np.argmax(q))
         order = [int(a) for a in np.argsort(-q, kind="stable") if np.isfinite(q[a]) and a != best][:n]
         out = []
@@ -873,11 +898,44 @@ class PolicyGraphPlanner:
             out.append((g, a))
         return out
 
-    def _evaluation_set(self):
-        P = self.eval_particles
-        u = stratified_uniforms(self.rng, P, (self.model.n_objects,)) if self.stratified else None
-        states = self.model.states_from_world(self.world, P, self.rng, uniforms=u)
-        U = random_numbers(self.model, self.rng, self._look_ahead(), P, self.stratified)
+    def _final_root(self, graph: PolicyGraph, ev) -> PolicyGraph:
+        """The offline plan's final root choice: `graph` and, for every legal root action, the
+        graph with that root and its best edges to the next layer (chosen on the evaluation
+        set `ev`, as the backward pass chooses them), all valued on one fresh set of
+        `final_particles` particles and random numbers (common to all: the comparison is
+        paired); the best is kept, `graph` on ties."""
+        states, U = ev
+        P = len(states)
+        q, edges = root_candidates(self.model, graph, states, np.full(P, 1.0 / P), U[: graph.horizon],
+                                   self.kernel, self.crossfit)
+        cands, keys = [graph], {_graph_key(graph)}
+        for a in np.flatnonzero(np.isfinite(q)):
+            g = graph.copy()
+            g.clear_statistics()
+            g.actions[0, 0] = a
+            if edges is not None:
+                g.next[0][0] = edges[a]
+            if _graph_key(g) not in keys:
+                keys.add(_graph_key(g))
+                cands.append(g)
+        if len(cands) == 1:
+            return graph
+        # its own stream (a jump ahead of the planner's, which is left as it is): where the final
+        # choice keeps `graph`, everything after it is bitwise what it is without the choice
+        final = self._evaluation_set(self.final_particles, np.random.Generator(self.rng.bit_generator.jumped()))
+        best, best_v = graph, self._evaluate(graph, final)
+        for g in cands[1:]:
+            v = self._evaluate(g, final)
+            if v > best_v + TOL:
+                best, best_v = g, v
+        return best
+
+    def _evaluation_set(self, P: int | None = None, rng: np.random.Generator | None = None):
+        P = self.eval_particles if P is None else P
+        rng = self.rng if rng is None else rng
+        u = stratified_uniforms(rng, P, (self.model.n_objects,)) if self.stratified else None
+        states = self.model.states_from_world(self.world, P, rng, dirty_p=self._dirty_p, uniforms=u)
+        U = random_numbers(self.model, rng, self._look_ahead(), P, self.stratified)
         return states, U
 
     def _evaluate(self, graph: PolicyGraph, ev) -> float:
@@ -897,9 +955,11 @@ class PolicyGraphPlanner:
 
     def _set_world(self, world: WorldModel, rng: np.random.Generator | None = None) -> None:
         self.world = world
+        # the belief's P(dirty) per object, once per world (the evaluation sets of this step reuse it)
+        self._dirty_p = dirty_probability(world)
         rng = self.rng if rng is None else rng
         u = stratified_uniforms(rng, self.particles, (self.model.n_objects,)) if self.stratified else None
-        self.states = self.model.states_from_world(world, self.particles, rng, uniforms=u)
+        self.states = self.model.states_from_world(world, self.particles, rng, dirty_p=self._dirty_p, uniforms=u)
         self.weights = np.full(self.particles, 1.0 / self.particles)
 
     def _rebuild(self) -> None:
