@@ -703,6 +703,13 @@ class PolicyGraphPlanner:
         self.path_observations = path_observations
         if kernel not in ("numba", "numpy"):
             raise UsageError(f"kernel must be 'numba' or 'numpy', got {kernel!r}")
+        if kernel == "numba":
+            from planning import kernel as K
+
+            if not K.available():  # a broken installation: say so, do not fall back silently
+                raise UsageError("the planner's compiled kernel needs the numba package, which is not "
+                                 "installed (it is a dependency in pyproject.toml: rerun "
+                                 "scripts/bootstrap.sh); kernel='numpy' is the slower reference")
         self.kernel = kernel
         if sampling not in ("stratified", "iid"):
             raise UsageError(f"sampling must be 'stratified' or 'iid', got {sampling!r}")

@@ -52,3 +52,13 @@ def test_workers_must_be_positive():
 
     with pytest.raises(UsageError):
         PolicyGraphPlanner(workers=0)
+
+
+def test_without_numba_the_planner_says_so(monkeypatch):
+    """A broken installation (numba missing) is a one-line error, not a NameError mid-plan."""
+    from planning.errors import UsageError
+
+    monkeypatch.setattr(K, "numba", None)
+    with pytest.raises(UsageError, match="needs the numba package"):
+        PolicyGraphPlanner(kernel="numba")
+    PolicyGraphPlanner(kernel="numpy")  # the reference path needs no numba
