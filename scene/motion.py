@@ -41,6 +41,17 @@ PROGRESS_SLICE_S = 0.25
 # it stops near 0.7-1.1 rad (measured: docs/drake-world.md). Every finger past this: empty hand.
 FINGER_EMPTY = 1.3
 STILL_V = 0.02          # m/s: an object moving faster than this after the action "keeps moving"
+# Putting back (LIFT): fast to PUT_SLOW_FROM above the put pose, then at PUT_SPEED on to at most
+# PUT_BELOW below the pick point, stopping when the wrist's vertical load drops CONTACT_DROP_N
+# below its held value (the load jitters by about 1 N while moving; pressed on the table it
+# falls by 20-45 N within 0.25 s: measured, docs/drake-world.md).
+SENSE_SLICE_S = 0.01
+PUT_SLOW_FROM = 0.04
+PUT_BELOW = 0.02
+PUT_SPEED = 0.06        # m/s
+PUT_ABOVE_PICK = 0.005  # scene.grasping.PUT_ABOVE: the put pose above the pick point
+CONTACT_DROP_N = 6.0
+FINGER_OPENED_TOL = 0.25  # rad: a finger this far past the open command has not opened yet
 
 
 def execute_action(w, kind: str, target_xyz=None, observe=None, *, obstacles=None, plan=None, progress=None):
@@ -114,7 +125,9 @@ def execute_action(w, kind: str, target_xyz=None, observe=None, *, obstacles=Non
             fault = w._disturbed(before, exclude=target)
     if fault is None and kind == "LIFT":
         m.phase("observe")
-        fault = m.run(None, [w._with_fingers(q["up"], W.FINGER_CLOSED)], [W.T_HOLD])
+        held_load: list = []
+        fault = m.run(None, [w._with_fingers(q["up"], W.FINGER_CLOSED)], [W.T_HOLD], slice_s=SENSE_SLICE_S,
+                      sample=lambda: held_load.append(w._wrist_load()))
         if fault is None:
             hand["after_hold"] = w._hand_reading()
             if not hand["after_hold"]["holding"]:
@@ -123,10 +136,10 @@ def execute_action(w, kind: str, target_xyz=None, observe=None, *, obstacles=Non
             frame = w.render()
             if observe is not None:
                 observe(frame)
-            fault = m.run("place", [w._with_fingers(q["put"], W.FINGER_CLOSED)], [W.T_RAISE])
+            fault = _put_down(w, m, plan, float(np.mean(held_load[len(held_load) // 2:])), hand)
             at = "table"
         if fault is None:
-            fault = m.run("release", [w._with_fingers(q["put"], W.FINGER_OPEN)], [W.T_OPEN])
+            fault = _release_on_table(w, m, hand)
     if fault is None and kind == "WASH":
         q_via, q_over, q_low = carry
         fault = m.run("carry", [w._with_fingers(q_via, W.FINGER_CLOSED), w._with_fingers(q_over, W.FINGER_CLOSED)],
@@ -173,6 +186,57 @@ def execute_action(w, kind: str, target_xyz=None, observe=None, *, obstacles=Non
             return done(False, fault2, held, frame, target)
     return done(fault is None, fault or ("lifted and put back" if kind == "LIFT" else "in the dishwasher"),
                 held, frame, target)
+
+
+def _put_down(w, m, plan, held_load: float, hand: dict) -> str | None:
+    """LIFT's place: lower the object where it was picked until the wrist senses the table
+    take it, then stop there (docs/drake-world.md, "Putting an object back").
+
+    Fast to `PUT_SLOW_FROM` above the put pose, then slowly on to `PUT_BELOW` below the pick
+    point, reading the wrist's vertical load every `SENSE_SLICE_S`: when it falls
+    `CONTACT_DROP_N` below the load measured while holding the object up (`held_load`), the
+    object (or a fingertip) rests on something, and the arm holds where it measures itself to
+    be. An object that slipped down in the hand meets the table early, and is neither pushed
+    into it nor are the fingers wedged against it; one that did not reaches the put pose and
+    is set down as before."""
+    from scene import world as W
+    from scene.controllers import IKFailure
+
+    q = plan.q
+    up, put = w._with_fingers(q["up"], W.FINGER_CLOSED), w._with_fingers(q["put"], W.FINGER_CLOSED)
+    above = up + (put - up) * (1.0 - PUT_SLOW_FROM / (W.LIFT_HEIGHT - PUT_ABOVE_PICK))
+    R = w.grasp_planner.kin.grasp_pose(q["put"])[:3, :3]
+    try:
+        low6 = w.grasp_planner.kin.solve_pose(plan.grasp_point - [0.0, 0.0, PUT_BELOW], R, q["put"],
+                                              fallback=False, max_jump=0.3)
+        low = np.concatenate([low6, put[6:]])
+    except IKFailure:          # no pose lower down: the put pose is the lowest
+        low = put
+    slow_s = (PUT_SLOW_FROM + PUT_BELOW) / PUT_SPEED
+    loads: list = []
+
+    def touched() -> bool:
+        loads.append(w._wrist_load())
+        return loads[-1] < held_load - CONTACT_DROP_N
+
+    fault = m.run("place", [above, low], [W.T_RAISE * 0.8, slow_s], slice_s=SENSE_SLICE_S, stop=touched)
+    hand["put_down"] = {"held_load_n": round(held_load, 2), "stopped_on_contact": bool(m.stopped),
+                        "load_n": round(loads[-1], 2) if loads else None,
+                        "grasp_point_dz_m": round(float(w._grasp_point()[2] - plan.grasp_point[2]), 4)}
+    return fault
+
+
+def _release_on_table(w, m, hand: dict) -> str | None:
+    """Open the fingers where the hand stands; if the finger joints say some finger has not
+    opened yet (pressed against the object), give them as long again before the retreat."""
+    from scene import world as W
+
+    opened = w._with_fingers(w.h.command.hold, W.FINGER_OPEN)
+    fault = m.run("release", [opened], [W.T_OPEN])
+    if fault is None and np.max(w._finger_q()) > W.FINGER_OPEN + FINGER_OPENED_TOL:
+        fault = m.run(None, [opened], [W.T_OPEN])
+    hand["after_release"] = w._hand_reading()
+    return fault
 
 
 def _hand_verdict(kind: str, hand: dict) -> bool:
@@ -224,23 +288,40 @@ class _Motion:
         self.progress(Progress(phase=self.current, sim_time=w.time, wall_s=time.perf_counter() - self.wall0,
                                _render=w._render_rgb))
 
-    def run(self, phase: str | None, waypoints: list, durations: list) -> str | None:
+    def run(self, phase: str | None, waypoints: list, durations: list, *, slice_s: float = PROGRESS_SLICE_S,
+            stop=None, sample=None) -> str | None:
         """Track a trajectory through `waypoints` from the current command (a new phase when
-        `phase` is given); a fault reason if the state diverges, else None."""
+        `phase` is given); a fault reason if the state diverges, else None. The simulation
+        advances in slices of `slice_s`; after each, `sample()` is called and, if `stop()` says
+        so, the arm holds where it measures itself to be and the trajectory ends there
+        (`self.stopped`). Progress is reported at least every PROGRESS_SLICE_S."""
         from scene import world as W
         from scene.controllers import smooth_trajectory
 
         w = self.w
+        self.stopped = False
         if phase is not None:
             self.phase(phase)
         start = w.h.command.hold
         traj = smooth_trajectory(w.time, [start] + list(waypoints), durations)
         w.h.command.set_trajectory(traj)
         end = traj.end_time()
+        last = w.time
         try:
             while w.time < end - 1e-9:
-                w.simulator.AdvanceTo(min(end, w.time + PROGRESS_SLICE_S))
-                self._report()
+                w.simulator.AdvanceTo(min(end, w.time + slice_s))
+                if sample is not None:
+                    sample()
+                if stop is not None and stop():
+                    q = w._arm_q()           # the joint encoders
+                    q[6:] = traj.value(w.time).ravel()[6:]
+                    w.h.command.set_hold(q)
+                    self.stopped = True
+                    self._report()
+                    break
+                if w.time - last >= PROGRESS_SLICE_S - 1e-9 or w.time >= end - 1e-9:
+                    last = w.time
+                    self._report()
         except RuntimeError as exc:  # solver failure = diverged physics
             return f"diverging state (simulator: {str(exc).splitlines()[0][:120]})"
         v = w.plant.GetVelocities(w.plant_context)

@@ -364,6 +364,18 @@ class DrakeWorld:
         return {"fingers_rad": [round(float(v), 3) for v in f], "holding": bool(np.any(f < FINGER_EMPTY)),
                 "sim_time": round(self.time, 3)}
 
+    def _wrist_load(self) -> float:
+        """What the wrist senses now: the vertical force (N, world z) the arm carries at its
+        last joint, the hand and whatever it holds, as a Jaco estimates it from its joint
+        torque sensors (here the joint's reaction force)."""
+        j = getattr(self, "_wrist_joint", None)
+        if j is None:
+            j = self._wrist_joint = next(self.plant.get_joint(i) for i in self.plant.GetJointIndices(self.h.arm)
+                                         if self.plant.get_joint(i).child_body().name() == "link_6")
+        F = self.plant.get_reaction_forces_output_port().Eval(self.plant_context)[int(j.index())]
+        R = j.frame_on_child().CalcPoseInWorld(self.plant_context).rotation()
+        return float(R.multiply(F.translational())[2])
+
     def _render_rgb(self) -> np.ndarray:
         """The camera's colour image now (uint8 HxWx3): no labels, depth or noise."""
         cam = self.h.camera
