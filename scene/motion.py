@@ -139,6 +139,10 @@ def execute_action(w, kind: str, target_xyz=None, observe=None, *, obstacles=Non
             fault = _put_down(w, m, plan, float(np.mean(held_load[len(held_load) // 2:])), hand)
             at = "table"
         if fault is None:
+            hand["after_place"] = w._hand_reading()
+            if not hand["after_place"]["holding"]:
+                fault = "the hand lost the object while putting it back"
+        if fault is None:
             fault = _release_on_table(w, m, hand)
     if fault is None and kind == "WASH":
         q_via, q_over, q_low = carry
@@ -171,7 +175,7 @@ def execute_action(w, kind: str, target_xyz=None, observe=None, *, obstacles=Non
         moved = np.linalg.norm(X[:2, 3] - X0[:2, 3])
         if w._location(target, X) != "table":
             fault = f"{target} not back on the table"
-        elif X[2, 2] < math.cos(math.radians(W.TIP_DEG)):
+        elif X[:3, 2] @ X0[:3, 2] < math.cos(math.radians(W.TIP_DEG)):    # leans from how it stood (or lay)
             fault = f"{target} fell over when put back"
         elif moved > 0.05:
             fault = f"{target} put back {moved * 100:.1f} cm away"
@@ -219,7 +223,7 @@ def _put_down(w, m, plan, held_load: float, hand: dict) -> str | None:
         loads.append(w._wrist_load())
         return loads[-1] < held_load - CONTACT_DROP_N
 
-    fault = m.run("place", [above, low], [W.T_RAISE * 0.8, slow_s], slice_s=SENSE_SLICE_S, stop=touched)
+    fault = m.run("place", [above, low], [W.T_RAISE, slow_s], slice_s=SENSE_SLICE_S, stop=touched)
     hand["put_down"] = {"held_load_n": round(held_load, 2), "stopped_on_contact": bool(m.stopped),
                         "load_n": round(loads[-1], 2) if loads else None,
                         "grasp_point_dz_m": round(float(w._grasp_point()[2] - plan.grasp_point[2]), 4)}

@@ -127,21 +127,36 @@ def test_a_cup_that_slides_off_the_table_is_reported_with_where_it_went():
     assert r.grasp is False and tid not in env.world_model().ids
 
 
-def test_put_back_toys_stay_put():
-    """In the nominal world (scene.variation.MINIMAL); in the randomised world of seed 0 the
-    duck falls over when put back and is reported still moving (see the report's fault)."""
-    from scene.variation import MINIMAL
-
+@pytest.mark.parametrize("seed", [0, 3, 4])
+def test_put_back_toys_stay_put_in_randomised_worlds(seed):
+    """The randomised world (scene/variation.py: 1 cm, 10 degrees, friction and mass, arm
+    gains). Before the put-down sensed the table (seeds 0 and 4), the duck, slipped down in
+    the hand, was pushed into the table, a fingertip jammed under its head and the retreat
+    dragged it over: "fell over when put back; duck still moving"."""
     sc = scenario("{name: duck, kind: toy, shape: duck, x: 0.52, y: 0.0}",
-                  "{name: lying, kind: cup, x: 0.48, y: 0.15, lying: true, yaw_deg: 90}").with_variation(MINIMAL)
+                  "{name: lying, kind: cup, x: 0.48, y: 0.15, lying: true, yaw_deg: 90}")
+    assert sc.variation.object_position_m == 0.01 and sc.variation.friction_fraction > 0
     for name in ("duck", "lying"):
-        w = DrakeWorld(sc, seed=0)
+        w = DrakeWorld(sc, seed=seed)
         X0 = {t.name: t.pose for t in w.ground_truth()}
         out = w.execute("LIFT", w.object_centroid(name), observe=lambda f: None)
-        assert not out.moving, out.reason                           # nothing still moving at the end
+        assert out.ok and not out.moving, (name, out.reason)           # nothing still moving at the end
+        assert max(out.hand["after_release"]["fingers_rad"]) < 0.6, out.hand   # every finger opened
         w.simulator.AdvanceTo(w.time + 1.0)
         X = {t.name: t.pose for t in w.ground_truth()}
-        assert np.linalg.norm(X[name][:2, 3] - X0[name][:2, 3]) < 0.08, (name, out.reason)
+        assert np.linalg.norm(X[name][:2, 3] - X0[name][:2, 3]) < 0.05, (name, out.reason)
+        assert X[name][:3, 2] @ X0[name][:3, 2] > np.cos(np.radians(20)), name   # stands (lies) as before
+
+
+def test_a_put_back_that_meets_the_table_early_stops_there():
+    """The wrist senses the table take the object: the hand stops above the put pose when the
+    object slipped down in the hand (randomised world of seed 0: 1.5 cm), not pushing it in."""
+    sc = scenario("{name: duck, kind: toy, shape: duck, x: 0.52, y: 0.0}")
+    w = DrakeWorld(sc, seed=0)
+    out = w.execute("LIFT", w.object_centroid("duck"), observe=lambda f: None)
+    put = out.hand["put_down"]
+    assert out.ok and put["stopped_on_contact"], out.hand
+    assert put["grasp_point_dz_m"] > 0.005 and put["load_n"] < put["held_load_n"] - 6.0, put
 
 
 @pytest.mark.parametrize("planner", ["pomdp", "heuristic"])
