@@ -27,14 +27,6 @@ def scenario(*objects: str, name: str = "t"):
     return parse_scenario(f"name: {name}\nobjects:\n" + "".join(f"  - {o}\n" for o in objects), f"{name}.yaml")
 
 
-def nominal(name: str):
-    """A built-in scenario in its nominal world (scene.variation.MINIMAL) through an exact camera."""
-    from scene.scenario import load_scenario
-    from scene.variation import MINIMAL
-
-    return load_scenario(name).with_variation(MINIMAL).with_noise("none")
-
-
 def tracked(env, name):
     """The tracked id of a true object (nearest in the table plane)."""
     return next(t for t, n in env.track_truth().items() if n == name)
@@ -73,21 +65,31 @@ def test_the_hand_says_empty_when_the_fingers_close_on_nothing():
     assert max(out.hand["after_lift"]["fingers_rad"]) < 1.3
 
 
-def test_blocked_cup_becomes_reachable_after_its_neighbour_is_washed():
-    # the nominal world through an exact camera: the box's 5 mm geometry is what is tested
-    env = DrakeEnvironment(nominal("boxed-in"), seed=0, steps=4)
-    target, left = tracked(env, "target"), tracked(env, "back_left")
+@pytest.mark.parametrize("seed", [0, 9])
+def test_blocked_cup_becomes_reachable_after_its_neighbour_is_washed(seed):
+    """boxed-in in its randomised world (1 cm, 10 degrees, Kinect noise): the dirty cup is
+    known infeasible, blocked by a neighbour it names; the operator washes the named blocker
+    (in physics) until the re-check frees the cup, which is then washed."""
+    env = DrakeEnvironment("boxed-in", seed=seed, steps=8)
+    target = tracked(env, "target")
     w0 = env.world_model()
     assert w0.object(target).infeasible and w0.object(target).infeasible.startswith("blocked by")
-    assert w0.object(left).infeasible is None
     # asked anyway, the environment does not move the arm
     refused = env.execute(Action("WASH", target))
     assert refused.info["infeasible"] == w0.object(target).infeasible and refused.reward == 0.0
     assert refused.observation is None and env.world_model().object(target).grasp_failure == 0
-    r = env.execute(Action("WASH", left))                     # wash the neighbour (operator's choice)
-    assert r.grasp and "back_left" in r.info["washed"], r.info.get("fault")
-    w1 = env.world_model()
-    assert w1.object(target).infeasible is None                 # re-checked: free now
+    washed = []
+    for _ in range(4):
+        reason = env.world_model().object(target).infeasible
+        if reason is None:
+            break
+        blocker = re.match(r"blocked by (\S+?):", reason).group(1)
+        name = env.track_truth()[blocker]
+        assert name in ("back_left", "back_right", "front_left", "front_right"), reason
+        r = env.execute(Action("WASH", blocker))           # wash the named neighbour (operator's choice)
+        assert r.grasp and name in r.info["washed"], r.info.get("fault")
+        washed.append(name)
+    assert washed and env.world_model().object(target).infeasible is None, washed    # re-checked: free now
     r = env.execute(Action("WASH", target))
     assert r.grasp and "target" in r.info["washed"], r.info.get("fault")
     assert r.info["grasp"]["clearance_m"] >= 0.005
