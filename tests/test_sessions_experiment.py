@@ -193,7 +193,7 @@ def test_table_of_an_experiment_without_results():
     a = to_jsonable(analyse([{"scene": "1", "run": "1", "theta": "paper", "method": "pomdp", "total_reward": "",
                               "session": "x", "error": "E: x"}], [1], ["paper"]))
     text = markdown(a, {"scenes": [1], "runs": 1, "steps": 10, "simple": "heuristic", "horizon": 3, "seed": 0})
-    assert "| #1 | - | - | - | - | 0 / 0 | -9.1 | 11.6 |" in text and "1 runs stopped" in text
+    assert "| #1 | - | - | - | - | - | 0 / 0 | -9.1 | 11.6 |" in text and "1 runs stopped" in text
 
 
 def test_wilcoxon_of_paired_runs():
