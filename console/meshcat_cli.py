@@ -99,7 +99,7 @@ def linger(meshcat, args, command: str) -> None:
     print(f"dishbot {command}: serving Meshcat at {meshcat.web_url()} until Ctrl-C "
           "(replay the run under Animations in the page's controls)", file=sys.stderr, flush=True)
     try:
-        while True:  # short sleeps: a SIGINT that the kernel hands to one of Meshcat's threads
-            time.sleep(0.25)  # does not wake a long sleep of the main thread (seen once in CI)
+        while True:
+            time.sleep(3600)
     except KeyboardInterrupt:
         print(f"dishbot {command}: Meshcat closed", file=sys.stderr)

@@ -96,6 +96,13 @@ def test_reach_lines_name_the_url_and_the_tunnel():
         assert page.status == 200 and b"meshcat" in page.read().lower()
 
 
+def _sigint_as_in_a_terminal() -> None:
+    """In the child: SIGINT at its default, as in a user's terminal. A test run started in the
+    background (CI under nohup) inherits SIGINT ignored, and Python then never raises
+    KeyboardInterrupt: the served page would stay up and this test would time out."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 @pytest.mark.slow
 def test_run_records_html_and_serves_until_ctrl_c(tmp_path):
     """`run --meshcat --html F --serve`: the episode runs, F is written, the server stays up
@@ -104,7 +111,7 @@ def test_run_records_html_and_serves_until_ctrl_c(tmp_path):
     cmd = [sys.executable, "-m", "console", "run", "isolated-cup", "--auto", "--planner", "heuristic",
            "--steps", "1", "--port", "0", "--html", str(html), "--serve"]
     proc = subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                            env={**os.environ, "PYTHONUNBUFFERED": "1"})
+                            env={**os.environ, "PYTHONUNBUFFERED": "1"}, preexec_fn=_sigint_as_in_a_terminal)
     lines = []
     try:
         deadline = time.monotonic() + 600
