@@ -209,8 +209,10 @@ def smooth(depth: np.ndarray, valid: np.ndarray, ksize: int = 5) -> np.ndarray:
     z = np.where(valid, depth, np.float32(1e4)).astype(np.float32, copy=False)
     m = cv2.medianBlur(z, ksize)
     # next to missing pixels the median is pulled far: keep the raw depth there
-    keep = valid & (m <= np.float32(1e3))
-    return np.where(keep, m, depth).astype(np.float32, copy=False)
+    raw = m > np.float32(1e3)                   # (NaN-free: m is a median of finite values)
+    raw |= ~valid
+    np.copyto(m, depth, where=raw)              # in place: np.where(valid & (m <= 1e3), m, depth)
+    return m
 
 
 def noise_level(depth: np.ndarray, valid: np.ndarray) -> float:

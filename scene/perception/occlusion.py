@@ -65,7 +65,7 @@ def occlusion_stats(labels: np.ndarray, n: int, depth: np.ndarray, margin: float
     lo = cv2.erode(lab, kernel, borderType=cv2.BORDER_CONSTANT, borderValue=0)
     hi = cv2.dilate(lab, kernel, borderType=cv2.BORDER_CONSTANT, borderValue=0)
     edge = (lab > 0) & ((lo != lab) | (hi != lab))
-    ey, ex = np.nonzero(edge)
+    ey, ex = np.divmod(np.flatnonzero(edge), w)     # (row-major, as np.nonzero; faster)
     own = np.asarray(labels)[ey, ex].astype(np.int64)
     tot = np.bincount(own, minlength=n + 1)[1:n + 1].astype(np.int64)
     touch = np.zeros((n, n), dtype=np.int64)

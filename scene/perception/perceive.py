@@ -121,7 +121,7 @@ def _check_frame(frame) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray,
     R = X_WC[:3, :3]
     if not np.allclose(R @ R.T, np.eye(3), atol=1e-4):
         raise ValueError("camera pose X_WC is not a rigid transform")
-    nan = int(np.isnan(depth).sum())
+    nan = int(np.count_nonzero(np.isnan(depth)))
     if nan:
         warnings.append(f"{nan} depth pixels are NaN (treated as no return)")
     return rgb, depth, K, X_WC, warnings
@@ -137,8 +137,10 @@ def perceive(frame, params: PerceptionParams = PerceptionParams()) -> Perception
     except ValueError as exc:
         return _empty(shape if len(shape) == 2 else (0, 0), [f"unusable frame: {exc}"], usable=False)
     h, w = depth.shape
-    valid = np.isfinite(depth) & (depth > params.min_depth) & (depth < params.max_depth)
-    nvalid = int(valid.sum())
+    # (NaN and +-inf fail one of the comparisons: no isfinite pass needed)
+    valid = depth > params.min_depth
+    valid &= depth < params.max_depth
+    nvalid = int(np.count_nonzero(valid))
     if nvalid < 0.01 * h * w:
         return _empty((h, w), warnings + [f"the camera sees (almost) nothing: {nvalid} of {h * w} pixels have depth"],
                       usable=False)
@@ -170,14 +172,20 @@ def perceive(frame, params: PerceptionParams = PerceptionParams()) -> Perception
     if params.smooth_ksize > 1 and noise_level(depth, valid) > params.smooth_min_noise:
         depth = smooth(depth, valid, params.smooth_ksize)
         changed = True
-    if changed:
-        depth = np.where(valid, depth, np.float32(0.0))
+    # (no re-zeroing needed: the pixels left invalid were zeroed above, and neither the hole
+    # filling nor the median writes a pixel it does not also mark valid)
     X = t_C[0] + depth * rx                             # world coordinates of every pixel
     Y = t_C[1] + depth * ry
     Z = t_C[2] + depth * rz
     timings["filter"] = time.perf_counter() - t0
     nx, ny, nz = (np.float32(c) for c in plane.normal)
-    hgt = nx * X + ny * Y + nz * Z + np.float32(plane.offset)
+    hgt = nx * X                                        # ((nx X + ny Y) + nz Z) + offset, in place
+    tmp = ny * Y
+    hgt += tmp
+    np.multiply(nz, Z, out=tmp)
+    hgt += tmp
+    hgt += np.float32(plane.offset)
+    del tmp
     basis = plane_basis(plane.normal)
     on_plane = np.abs(plane.height(sub)) < params.plane_threshold
     inside_table = _hull_test(sub[on_plane] @ basis.T, params.table_margin)
@@ -336,8 +344,11 @@ def _cluster(cand: np.ndarray, X: np.ndarray, Y: np.ndarray, Z: np.ndarray, z: n
     import cv2
 
     h, w = cand.shape
-    thr = params.cluster_abs + params.cluster_rel * np.where(cand, z, np.float32(0.0))
-    thr2 = (thr * thr).astype(np.float32, copy=False)
+    thr = np.where(cand, z, np.float32(0.0))          # abs + rel * z, squared, in place
+    thr *= params.cluster_rel
+    thr += params.cluster_abs
+    thr2 = thr
+    thr2 *= thr2
 
     def d2(a, b):           # ((dx^2 + dy^2) + dz^2), in place: the same bits as written out
         out = X[a] - X[b]
@@ -377,10 +388,10 @@ def _objects(full, origin, labels, n, stats: OcclusionStats, centroids, green_co
     ya, xa = origin
     if slices is None:                  # (the caller's, when the labels did not change since)
         slices = ndi.find_objects(labels, max_label=n)
-    counts = np.bincount(labels.reshape(-1), minlength=n + 1)
     for i in range(n):
         sl = slices[i]
         sub = labels[sl] == i + 1
+        zi = z[sl][sub]
         gy, gx = slice(sl[0].start + ya, sl[0].stop + ya), slice(sl[1].start + xa, sl[1].stop + xa)
         mask = np.zeros(full.shape, bool)
         mask[gy, gx] = sub
@@ -393,9 +404,9 @@ def _objects(full, origin, labels, n, stats: OcclusionStats, centroids, green_co
             ratio=stats.ratio(i),
             green_pixels=int(green_counts[i]),
             observed="dirty" if green_counts[i] >= dirty_min else "clean",
-            pixels=int(counts[i + 1]),
+            pixels=len(zi),
             bbox=(gx.start, gy.start, gx.stop - 1, gy.stop - 1),
-            depth=float(np.median(z[sl][sub])),
+            depth=float(np.median(zi)),
             height=float(np.max(height[sl][sub])),
         ))
     return out
