@@ -46,6 +46,12 @@ class OcclusionStats:
     def ratio(self, i: int) -> float:
         return occlusion_ratio(int(self.tot[i]), int(self.tou[i].sum()))
 
+    def ratios(self) -> np.ndarray:
+        """(n,) float64: `ratio(i)` of every object at once (the same formula, elementwise)."""
+        from planning.model import occlusion_ratio as ratio
+
+        return np.asarray(ratio(self.tot, self.tou.sum(axis=1)), dtype=np.float64).reshape(-1)
+
 
 def occlusion_stats(labels: np.ndarray, n: int, depth: np.ndarray, margin: float = 0.005) -> OcclusionStats:
     """Measure TOT and TOU for the n objects of `labels`.

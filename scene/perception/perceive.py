@@ -270,10 +270,10 @@ def perceive(frame, params: PerceptionParams = PerceptionParams()) -> Perception
     timings["occlusion"] = time.perf_counter() - t0
 
     # ---- dirt --------------------------------------------------------------------------
-    inside = labels > 0
-    green = np.zeros((ch, cw), bool)
-    green[inside] = green_pixels(rgb[ya:yb, xa:xb][inside], params)
-    green_counts = np.bincount(labels[green], minlength=n + 1)[1:]
+    inside = np.flatnonzero(labels)                     # the objects' pixels, flat in the crop
+    crop_rgb = rgb[ya:yb, xa:xb].reshape(-1, 3)         # (a view when the crop is the whole image)
+    green = green_pixels(crop_rgb[inside], params)
+    green_counts = np.bincount(labels.reshape(-1)[inside[green]], minlength=n + 1)[1:]
     dirty_min = params.scaled_pixels(params.dirty_pixels, h, w)
     timings["dirt"] = time.perf_counter() - t0
 
@@ -388,6 +388,7 @@ def _objects(full, origin, labels, n, stats: OcclusionStats, centroids, green_co
     ya, xa = origin
     if slices is None:                  # (the caller's, when the labels did not change since)
         slices = ndi.find_objects(labels, max_label=n)
+    ratios = stats.ratios()
     for i in range(n):
         sl = slices[i]
         sub = labels[sl] == i + 1
@@ -401,7 +402,7 @@ def _objects(full, origin, labels, n, stats: OcclusionStats, centroids, green_co
             centroid=centroids[i].copy(),
             perimeter=int(stats.tot[i]),
             occluders=stats.occluders(i),
-            ratio=stats.ratio(i),
+            ratio=float(ratios[i]),
             green_pixels=int(green_counts[i]),
             observed="dirty" if green_counts[i] >= dirty_min else "clean",
             pixels=len(zi),
