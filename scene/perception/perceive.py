@@ -202,7 +202,6 @@ def perceive(frame, params: PerceptionParams = PerceptionParams()) -> Perception
     cols = np.flatnonzero(ok.any(axis=0))
     ya, yb = max(0, int(rows[0]) - 1), min(h, int(rows[-1]) + 2)
     xa, xb = max(0, int(cols[0]) - 1), min(w, int(cols[-1]) + 2)
-    ch, cw = yb - ya, xb - xa
     crop = (slice(ya, yb), slice(xa, xb))
     cand = ok[crop]
     Xc, Yc, Zc = X[crop], Y[crop], Z[crop]
