@@ -76,13 +76,17 @@ def fit_table_plane(points: np.ndarray, rng: np.random.Generator, *, threshold: 
     Of = offsets.astype(np.float32)
 
     def inlier_counts(Q, N, O):
-        # in place, in the order of ((x nx + y ny) + z nz) + o: the same bits as written out
-        dist = Q[:, 0:1] * N[None, :, 0]
-        dist += Q[:, 1:2] * N[None, :, 1]
-        dist += Q[:, 2:3] * N[None, :, 2]
-        dist += O[None, :]
+        # in place, in the order of ((x nx + y ny) + z nz) + o: the same bits as written out;
+        # one row per hypothesis over contiguous coordinate rows (the fastest layout)
+        QT = np.ascontiguousarray(Q.T)
+        dist = np.multiply.outer(N[:, 0], QT[0])
+        tmp = np.empty_like(dist)
+        for k in (1, 2):
+            np.multiply.outer(N[:, k], QT[k], out=tmp)
+            dist += tmp
+        dist += O[:, None]
         np.abs(dist, out=dist)
-        return np.count_nonzero(dist < threshold, axis=0)
+        return np.count_nonzero(np.less(dist, threshold, out=tmp.view(bool)[:, : dist.shape[1]]), axis=1)
 
     if len(P) >= 8 * _FINALISTS and len(Nf) > _FINALISTS:
         rough = inlier_counts(P[::4], Nf, Of)
