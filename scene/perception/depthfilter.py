@@ -57,7 +57,9 @@ class TableView:
     def depth_along(self, r: np.ndarray, c: np.ndarray) -> np.ndarray:
         """Camera depth at which the rays of pixels (r, c) meet the table plane (inf if never)."""
         n = self.plane.normal
-        d = n[0] * self.rays[0][r, c] + n[1] * self.rays[1][r, c] + n[2] * self.rays[2][r, c]
+        i = r * self.rays[0].shape[1] + c                  # flat indices: one index, three takes
+        rx, ry, rz = (ray.reshape(-1).take(i) for ray in self.rays)
+        d = n[0] * rx + n[1] * ry + n[2] * rz
         num = -(float(n @ self.t_C) + self.plane.offset)
         with np.errstate(divide="ignore", invalid="ignore"):
             z = num / d
