@@ -117,9 +117,10 @@ def fill_holes(depth: np.ndarray, valid: np.ndarray, max_run: int, same_rel: flo
             left_is_table_run = np.abs(zl[runs] - zt_left_run) <= np.float32(same_rel) * zt_left_run
             pos = np.searchsorted(runs, ks)                 # index of each pixel's run in `runs`
             left_is_table = left_is_table_run[pos]
-            px = lab(rgb[r[sp], c[sp]])                     # each shadow pixel's colour, once
+            rgb_sp = rgb[r[sp], c[sp]]
+            px = lab(rgb_sp)                                # each shadow pixel's colour, once
             end = _end_colour(rgb, row[runs], lc[runs])[pos]   # each run's left end's, once per run
-            is_table = _table_like(rgb[r[sp], c[sp]], px, end, left_is_table, table.chroma, params)
+            is_table = _table_like(rgb_sp, px, end, left_is_table, table.chroma, params)
             use_table = is_table & np.isfinite(zt) & (zt > zr[ks])
             fill[sp] = np.where(use_table, zt, zl[ks])
             ok[sp] = use_table | ~left_is_table

@@ -79,7 +79,9 @@ def occlusion_stats(labels: np.ndarray, n: int, depth: np.ndarray, margin: float
     if len(ey):
         padded = np.zeros((h + 2, w + 2), dtype=np.int32)
         padded[1:-1, 1:-1] = labels
-        nbrs = np.stack([padded[ey + 1 + dy, ex + 1 + dx] for dy, dx in OFFSETS], axis=1)  # (E, 8)
+        flat, pw = padded.reshape(-1), w + 2                # the 8 neighbours by flat index
+        at = (ey + 1) * pw + (ex + 1)
+        nbrs = np.stack([flat.take(at + (dy * pw + dx)) for dy, dx in OFFSETS], axis=1)  # (E, 8)
         k = np.arange(len(ey), dtype=np.int64)
         other = (nbrs > 0) & (nbrs != own[:, None])
         # one entry per (edge pixel, neighbouring object): a pixel counts once per occluder
@@ -93,13 +95,16 @@ def occlusion_stats(labels: np.ndarray, n: int, depth: np.ndarray, margin: float
         uown, unbr, z = uown[order], unbr[order], z[order]
         pair = (uown - 1) * n + (unbr - 1)
         starts = np.flatnonzero(np.r_[True, pair[1:] != pair[:-1]]) if len(pair) else np.zeros(0, int)
-        ends = np.r_[starts[1:], len(pair)]
+        # each group is sorted by depth with its non-finite depths (inf) last: the median of
+        # its finite ones is its middle element, or the mean of the middle two (as np.median)
+        group = np.cumsum(np.r_[False, pair[1:] != pair[:-1]]) if len(pair) else np.zeros(0, int)
+        nfin = np.bincount(group, weights=np.isfinite(z), minlength=len(starts)).astype(np.int64)
         med = np.full((n, n), np.nan)
-        for s, e in zip(starts, ends):
-            vals = z[s:e]
-            vals = vals[np.isfinite(vals)]
-            if len(vals):
-                med[uown[s] - 1, unbr[s] - 1] = np.median(vals)
+        has = nfin > 0
+        s, c = starts[has], nfin[has]
+        hi = z[s + c // 2]
+        lo = z[s + np.maximum(c // 2 - 1, 0)]
+        med[uown[s] - 1, unbr[s] - 1] = np.where(c % 2 == 1, hi, (lo + hi) / 2)
         with np.errstate(invalid="ignore"):
             nearer = med.T < med - margin  # nearer[i, a]: a's edge pixels in front of i's
         nearer &= touch > 0
