@@ -114,3 +114,86 @@ def test_ransac_finds_the_plane_among_outliers():
     assert plane is not None and plane.normal[2] > 0.999
     assert abs(plane.offset + 0.75) < 0.002
     assert 2900 <= plane.inliers <= 3100
+
+
+def _nearer_reference(labels, n, depth, margin):
+    """nearer[i, a] by np.median over each pair's touching pixels (finite depths only)."""
+    h, w = labels.shape
+    pix = {}
+    for y in range(h):
+        for x in range(w):
+            i = labels[y, x]
+            if i == 0:
+                continue
+            nbrs = {labels[y + dy, x + dx] for dy, dx in OFFSETS if 0 <= y + dy < h and 0 <= x + dx < w}
+            for a in nbrs - {0, i}:
+                pix.setdefault((i - 1, a - 1), []).append(float(depth[y, x]))
+    med = np.full((n, n), np.nan)
+    for (i, a), vals in pix.items():
+        vals = np.array(vals)[np.isfinite(vals)]
+        if len(vals):
+            med[i, a] = np.median(vals)
+    with np.errstate(invalid="ignore"):
+        return (med.T < med - margin) & ~np.isnan(med) & ~np.isnan(med.T), med
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_occlusion_nearer_equals_per_pair_medians(seed):
+    """The vectorised per-pair medians (odd and even counts, ties, infinite depths) decide
+    `nearer` as np.median over each pair's pixels does."""
+    rng = np.random.default_rng(seed)
+    h, w, n = 30, 40, 12
+    labels = np.zeros((h, w), np.int32)
+    for i in range(1, n + 1):
+        y, x = rng.integers(0, h - 2), rng.integers(0, w - 2)
+        labels[y:y + rng.integers(2, 10), x:x + rng.integers(2, 10)] = i
+    depth = np.round(rng.uniform(0.5, 1.5, (h, w)), 2)     # ties
+    depth[rng.random((h, w)) < 0.1] = np.inf
+    st = occlusion_stats(labels, n, depth, margin=0.01)
+    nearer, _ = _nearer_reference(labels, n, depth, 0.01)
+    assert np.array_equal(st.nearer, nearer & (st.touch > 0))
+    assert np.array_equal(st.tou, np.where(st.nearer, st.touch, 0))
+
+
+def test_occlusion_ratios_equal_the_one_at_a_time_ratio():
+    rng = np.random.default_rng(5)
+    labels = np.zeros((40, 60), np.int32)
+    for i in range(1, 9):
+        y, x = rng.integers(0, 38), rng.integers(0, 58)
+        labels[y:y + rng.integers(2, 14), x:x + rng.integers(2, 14)] = i
+    st = occlusion_stats(labels, 8, rng.random((40, 60)))
+    assert st.ratios().tobytes() == np.array([st.ratio(i) for i in range(8)]).tobytes()
+
+
+def test_table_depth_along_rays_equals_the_two_dimensional_indexing():
+    from scene.perception.cloud import Plane
+    from scene.perception.depthfilter import TableView
+
+    rng = np.random.default_rng(7)
+    h, w = 20, 30
+    rays = tuple(rng.normal(size=(h, w)).astype(np.float32) for _ in range(3))
+    plane = Plane(np.array([0.05, -0.02, 0.9985]) / np.linalg.norm([0.05, -0.02, 0.9985]), -0.75, 0)
+    tv = TableView(plane, rays, np.array([0.1, 0.2, 1.6], np.float32), None)
+    r, c = rng.integers(0, h, 300), rng.integers(0, w, 300)
+    n = plane.normal
+    d = n[0] * rays[0][r, c] + n[1] * rays[1][r, c] + n[2] * rays[2][r, c]
+    num = -(float(n @ tv.t_C) + plane.offset)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        ref = np.where((d < 0) & (num / d > 0), num / d, np.inf).astype(np.float32)
+    assert tv.depth_along(r, c).tobytes() == ref.tobytes()
+
+
+def test_ransac_scores_equal_the_written_out_formula():
+    """The in-place scoring counts exactly what the written-out float32 formula counts."""
+    from scene.perception.cloud import _inlier_counts
+
+    rng = np.random.default_rng(11)
+    P = np.r_[np.c_[rng.uniform(0, 1, (2000, 2)), 0.75 + rng.normal(0, 0.004, 2000)],
+              rng.uniform([0, 0, 0.7], [1, 1, 0.9], (800, 3))].astype(np.float32)
+    N = rng.normal([0, 0, 1], 0.05, (200, 3))
+    N = (N / np.linalg.norm(N, axis=1)[:, None]).astype(np.float32)
+    O = (-0.75 + rng.normal(0, 0.003, 200)).astype(np.float32)
+    ref = np.count_nonzero(np.abs(P[:, 0:1] * N[None, :, 0] + P[:, 1:2] * N[None, :, 1]
+                                  + P[:, 2:3] * N[None, :, 2] + O[None, :]) < 0.006, axis=0)
+    got = _inlier_counts(P, N, O, 0.006)
+    assert np.array_equal(got, ref) and ref.min() > 0 and ref.max() < len(P)

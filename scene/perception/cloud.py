@@ -76,17 +76,7 @@ def fit_table_plane(points: np.ndarray, rng: np.random.Generator, *, threshold: 
     Of = offsets.astype(np.float32)
 
     def inlier_counts(Q, N, O):
-        # in place, in the order of ((x nx + y ny) + z nz) + o: the same bits as written out;
-        # one row per hypothesis over contiguous coordinate rows (the fastest layout)
-        QT = np.ascontiguousarray(Q.T)
-        dist = np.multiply.outer(N[:, 0], QT[0])
-        tmp = np.empty_like(dist)
-        for k in (1, 2):
-            np.multiply.outer(N[:, k], QT[k], out=tmp)
-            dist += tmp
-        dist += O[:, None]
-        np.abs(dist, out=dist)
-        return np.count_nonzero(np.less(dist, threshold, out=tmp.view(bool)[:, : dist.shape[1]]), axis=1)
+        return _inlier_counts(Q, N, O, threshold)
 
     if len(P) >= 8 * _FINALISTS and len(Nf) > _FINALISTS:
         rough = inlier_counts(P[::4], Nf, Of)
@@ -112,6 +102,21 @@ def fit_table_plane(points: np.ndarray, rng: np.random.Generator, *, threshold: 
     plane = Plane(normal=np.asarray(normal, dtype=np.float64), offset=float(offset), inliers=0)
     inliers = int((np.abs(plane.height(points)) < threshold).sum())
     return Plane(normal=np.asarray(normal, dtype=np.float64), offset=float(offset), inliers=inliers)
+
+
+def _inlier_counts(Q: np.ndarray, N: np.ndarray, O: np.ndarray, threshold: float) -> np.ndarray:
+    """(M,) inliers of each plane (N[j], O[j]) among points Q (P, 3), float32: |((x nx + y ny)
+    + z nz) + o| < threshold, in place in that order (the same bits as written out), one row
+    per hypothesis over contiguous coordinate rows with one scratch buffer."""
+    QT = np.ascontiguousarray(Q.T)
+    dist = np.multiply.outer(N[:, 0], QT[0])
+    tmp = np.empty_like(dist)
+    for k in (1, 2):
+        np.multiply.outer(N[:, k], QT[k], out=tmp)
+        dist += tmp
+    dist += O[:, None]
+    np.abs(dist, out=dist)
+    return np.count_nonzero(np.less(dist, threshold, out=tmp.view(bool)[:, : dist.shape[1]]), axis=1)
 
 
 def plane_basis(normal: np.ndarray) -> np.ndarray:
