@@ -197,3 +197,30 @@ def test_ransac_scores_equal_the_written_out_formula():
                                   + P[:, 2:3] * N[None, :, 2] + O[None, :]) < 0.006, axis=0)
     got = _inlier_counts(P, N, O, 0.006)
     assert np.array_equal(got, ref) and ref.min() > 0 and ref.max() < len(P)
+
+
+def test_split_touching_with_the_callers_slices_equals_its_own():
+    """Two touching discs (split) and a lone one (not): passing the caller's find_objects
+    slices gives the same labels, and an unsplit segment comes back unchanged."""
+    import scipy.ndimage as ndi
+
+    from scene.perception.params import PerceptionParams
+    from scene.perception.split import split_touching
+
+    h, w, px = 120, 200, 0.002                     # a top view: 2 mm per pixel
+    yy, xx = np.mgrid[0:h, 0:w]
+    X, Y = (xx * px).astype(np.float32), (yy * px).astype(np.float32)
+    Z = np.full((h, w), 0.8, np.float32)
+    pair = ((xx - 40) ** 2 + (yy - 60) ** 2 <= 20 ** 2) | ((xx - 79) ** 2 + (yy - 60) ** 2 <= 20 ** 2)
+    lone = (xx - 150) ** 2 + (yy - 60) ** 2 <= 20 ** 2
+    labels = np.zeros((h, w), np.int32)
+    labels[pair], labels[lone] = 1, 2
+    basis = np.array([[1.0, 0.0, 0.0], [0.0, 1.0, 0.0]])
+    params = PerceptionParams()
+    own = split_touching(labels, 2, (X, Y, Z), basis, params)
+    given = split_touching(labels, 2, (X, Y, Z), basis, params, slices=ndi.find_objects(labels, max_label=2))
+    assert own[1] == given[1] == 3
+    assert np.array_equal(own[0], given[0])
+    alone = labels * (labels == 2) // 2
+    out, n = split_touching(alone, 1, (X, Y, Z), basis, params, slices=ndi.find_objects(alone, max_label=1))
+    assert n == 1 and np.array_equal(out, alone)

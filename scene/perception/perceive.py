@@ -220,14 +220,17 @@ def perceive(frame, params: PerceptionParams = PerceptionParams()) -> Perception
     labels = lut[seg]
     n = len(keep)
     uv = table_coordinates(p_W, basis, labels > 0)          # only segments' pixels are ever read
-    labels, n = split_touching(labels, n, p_W, basis, params, ~filled[crop], uv)   # touching objects apart
+    import scipy.ndimage as ndi
+
+    slices = ndi.find_objects(labels, max_label=n) if n else None
+    n_seg = n
+    labels, n = split_touching(labels, n, p_W, basis, params, ~filled[crop], uv, slices)   # touching objects apart
     # segments whose centroid is not over the table (its convex hull) are not table objects;
     # a segment wider than any graspable object (one huge object) is dropped with a warning
-    centroids = slices = None
-    if n:
-        import scipy.ndimage as ndi
-
+    centroids = None
+    if n and n != n_seg:                # a segment was split: the labels changed
         slices = ndi.find_objects(labels, max_label=n)
+    if n:
         ext = np.zeros(n)
         for j, sl in enumerate(slices):
             m = labels[sl] == j + 1

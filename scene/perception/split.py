@@ -37,13 +37,16 @@ def table_coordinates(p_W, basis: np.ndarray, mask: np.ndarray | None = None) ->
 
 
 def split_touching(labels: np.ndarray, n: int, p_W, basis: np.ndarray, params,
-                   measured: np.ndarray | None = None, uv: tuple | None = None) -> tuple[np.ndarray, int]:
+                   measured: np.ndarray | None = None, uv: tuple | None = None,
+                   slices: list | None = None) -> tuple[np.ndarray, int]:
     """(labels, n) with touching objects' segments split; `labels` (h, w) 0..n, `p_W` (h, w, 3)
     or the three coordinate images;
     `measured` (h, w) marks the pixels with measured depth: only they draw the footprint (a
     filled hole's depth is a guess: a shadow filled with its left end's depth is a flat
     curtain that would bridge two touching cups), while every pixel is assigned. `uv`:
-    `table_coordinates(p_W, basis)` when the caller has them."""
+    `table_coordinates(p_W, basis)` and `slices` `ndi.find_objects(labels, max_label=n)` when
+    the caller has them. A segment that is split keeps its label and the new ones follow n, so
+    when nothing is split (the returned n is the given one) the labels and slices are unchanged."""
     import cv2
     import scipy.ndimage as ndi
 
@@ -52,7 +55,8 @@ def split_touching(labels: np.ndarray, n: int, p_W, basis: np.ndarray, params,
     g = float(params.split_grid)
     core_cells = max(1.0, params.split_core / g)
     U, V = uv if uv is not None else table_coordinates(p_W, basis, labels > 0)
-    slices = ndi.find_objects(labels, max_label=n)
+    if slices is None:
+        slices = ndi.find_objects(labels, max_label=n)
     out = labels.copy()
     nxt = n
     for j, sl in enumerate(slices):
