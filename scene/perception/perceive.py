@@ -363,12 +363,13 @@ def _cluster(cand: np.ndarray, X: np.ndarray, Y: np.ndarray, Z: np.ndarray, z: n
 
     L, R = (slice(None), slice(0, w - 1)), (slice(None), slice(1, w))
     U, D = (slice(0, h - 1), slice(None)), (slice(1, h), slice(None))
-    right = cand[L] & cand[R] & (d2(L, R) < thr2[L])
-    down = cand[U] & cand[D] & (d2(U, D) < thr2[U])
     grid = np.zeros((2 * h - 1, 2 * w - 1), np.uint8)
-    grid[::2, ::2] = cand
-    grid[::2, 1::2] = right
-    grid[1::2, ::2] = down
+    cells = grid.view(bool)             # pixels on the even cells, the joins written in place
+    np.copyto(cells[::2, ::2], cand)
+    for A, B, out in ((L, R, cells[::2, 1::2]), (U, D, cells[1::2, ::2])):
+        near = np.less(d2(A, B), thr2[A])
+        near &= cand[A]
+        np.logical_and(near, cand[B], out=out)
     count, lab = cv2.connectedComponents(grid, connectivity=4, ltype=cv2.CV_32S)
     return lab[::2, ::2], count - 1
 
