@@ -57,7 +57,9 @@ class TableView:
     def depth_along(self, r: np.ndarray, c: np.ndarray) -> np.ndarray:
         """Camera depth at which the rays of pixels (r, c) meet the table plane (inf if never)."""
         n = self.plane.normal
-        d = n[0] * self.rays[0][r, c] + n[1] * self.rays[1][r, c] + n[2] * self.rays[2][r, c]
+        i = r * self.rays[0].shape[1] + c                  # flat indices: one index, three takes
+        rx, ry, rz = (ray.reshape(-1).take(i) for ray in self.rays)
+        d = n[0] * rx + n[1] * ry + n[2] * rz
         num = -(float(n @ self.t_C) + self.plane.offset)
         with np.errstate(divide="ignore", invalid="ignore"):
             z = num / d
@@ -115,9 +117,10 @@ def fill_holes(depth: np.ndarray, valid: np.ndarray, max_run: int, same_rel: flo
             left_is_table_run = np.abs(zl[runs] - zt_left_run) <= np.float32(same_rel) * zt_left_run
             pos = np.searchsorted(runs, ks)                 # index of each pixel's run in `runs`
             left_is_table = left_is_table_run[pos]
-            px = lab(rgb[r[sp], c[sp]])                     # each shadow pixel's colour, once
+            rgb_sp = rgb[r[sp], c[sp]]
+            px = lab(rgb_sp)                                # each shadow pixel's colour, once
             end = _end_colour(rgb, row[runs], lc[runs])[pos]   # each run's left end's, once per run
-            is_table = _table_like(rgb[r[sp], c[sp]], px, end, left_is_table, table.chroma, params)
+            is_table = _table_like(rgb_sp, px, end, left_is_table, table.chroma, params)
             use_table = is_table & np.isfinite(zt) & (zt > zr[ks])
             fill[sp] = np.where(use_table, zt, zl[ks])
             ok[sp] = use_table | ~left_is_table
@@ -209,8 +212,10 @@ def smooth(depth: np.ndarray, valid: np.ndarray, ksize: int = 5) -> np.ndarray:
     z = np.where(valid, depth, np.float32(1e4)).astype(np.float32, copy=False)
     m = cv2.medianBlur(z, ksize)
     # next to missing pixels the median is pulled far: keep the raw depth there
-    keep = valid & (m <= np.float32(1e3))
-    return np.where(keep, m, depth).astype(np.float32, copy=False)
+    raw = m > np.float32(1e3)                   # (NaN-free: m is a median of finite values)
+    raw |= ~valid
+    np.copyto(m, depth, where=raw)              # in place: np.where(valid & (m <= 1e3), m, depth)
+    return m
 
 
 def noise_level(depth: np.ndarray, valid: np.ndarray) -> float:

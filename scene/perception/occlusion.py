@@ -46,6 +46,12 @@ class OcclusionStats:
     def ratio(self, i: int) -> float:
         return occlusion_ratio(int(self.tot[i]), int(self.tou[i].sum()))
 
+    def ratios(self) -> np.ndarray:
+        """(n,) float64: `ratio(i)` of every object at once (the same formula, elementwise)."""
+        from planning.model import occlusion_ratio as ratio
+
+        return np.asarray(ratio(self.tot, self.tou.sum(axis=1)), dtype=np.float64).reshape(-1)
+
 
 def occlusion_stats(labels: np.ndarray, n: int, depth: np.ndarray, margin: float = 0.005) -> OcclusionStats:
     """Measure TOT and TOU for the n objects of `labels`.
@@ -65,7 +71,7 @@ def occlusion_stats(labels: np.ndarray, n: int, depth: np.ndarray, margin: float
     lo = cv2.erode(lab, kernel, borderType=cv2.BORDER_CONSTANT, borderValue=0)
     hi = cv2.dilate(lab, kernel, borderType=cv2.BORDER_CONSTANT, borderValue=0)
     edge = (lab > 0) & ((lo != lab) | (hi != lab))
-    ey, ex = np.nonzero(edge)
+    ey, ex = np.divmod(np.flatnonzero(edge), w)     # (row-major, as np.nonzero; faster)
     own = np.asarray(labels)[ey, ex].astype(np.int64)
     tot = np.bincount(own, minlength=n + 1)[1:n + 1].astype(np.int64)
     touch = np.zeros((n, n), dtype=np.int64)
@@ -73,7 +79,9 @@ def occlusion_stats(labels: np.ndarray, n: int, depth: np.ndarray, margin: float
     if len(ey):
         padded = np.zeros((h + 2, w + 2), dtype=np.int32)
         padded[1:-1, 1:-1] = labels
-        nbrs = np.stack([padded[ey + 1 + dy, ex + 1 + dx] for dy, dx in OFFSETS], axis=1)  # (E, 8)
+        flat, pw = padded.reshape(-1), w + 2                # the 8 neighbours by flat index
+        at = (ey + 1) * pw + (ex + 1)
+        nbrs = np.stack([flat.take(at + (dy * pw + dx)) for dy, dx in OFFSETS], axis=1)  # (E, 8)
         k = np.arange(len(ey), dtype=np.int64)
         other = (nbrs > 0) & (nbrs != own[:, None])
         # one entry per (edge pixel, neighbouring object): a pixel counts once per occluder
@@ -87,13 +95,16 @@ def occlusion_stats(labels: np.ndarray, n: int, depth: np.ndarray, margin: float
         uown, unbr, z = uown[order], unbr[order], z[order]
         pair = (uown - 1) * n + (unbr - 1)
         starts = np.flatnonzero(np.r_[True, pair[1:] != pair[:-1]]) if len(pair) else np.zeros(0, int)
-        ends = np.r_[starts[1:], len(pair)]
+        # each group is sorted by depth with its non-finite depths (inf) last: the median of
+        # its finite ones is its middle element, or the mean of the middle two (as np.median)
+        group = np.cumsum(np.r_[False, pair[1:] != pair[:-1]]) if len(pair) else np.zeros(0, int)
+        nfin = np.bincount(group, weights=np.isfinite(z), minlength=len(starts)).astype(np.int64)
         med = np.full((n, n), np.nan)
-        for s, e in zip(starts, ends):
-            vals = z[s:e]
-            vals = vals[np.isfinite(vals)]
-            if len(vals):
-                med[uown[s] - 1, unbr[s] - 1] = np.median(vals)
+        has = nfin > 0
+        s, c = starts[has], nfin[has]
+        hi = z[s + c // 2]
+        lo = z[s + np.maximum(c // 2 - 1, 0)]
+        med[uown[s] - 1, unbr[s] - 1] = np.where(c % 2 == 1, hi, (lo + hi) / 2)
         with np.errstate(invalid="ignore"):
             nearer = med.T < med - margin  # nearer[i, a]: a's edge pixels in front of i's
         nearer &= touch > 0

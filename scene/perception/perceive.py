@@ -121,7 +121,7 @@ def _check_frame(frame) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray,
     R = X_WC[:3, :3]
     if not np.allclose(R @ R.T, np.eye(3), atol=1e-4):
         raise ValueError("camera pose X_WC is not a rigid transform")
-    nan = int(np.isnan(depth).sum())
+    nan = int(np.count_nonzero(np.isnan(depth)))
     if nan:
         warnings.append(f"{nan} depth pixels are NaN (treated as no return)")
     return rgb, depth, K, X_WC, warnings
@@ -137,8 +137,10 @@ def perceive(frame, params: PerceptionParams = PerceptionParams()) -> Perception
     except ValueError as exc:
         return _empty(shape if len(shape) == 2 else (0, 0), [f"unusable frame: {exc}"], usable=False)
     h, w = depth.shape
-    valid = np.isfinite(depth) & (depth > params.min_depth) & (depth < params.max_depth)
-    nvalid = int(valid.sum())
+    # (NaN and +-inf fail one of the comparisons: no isfinite pass needed)
+    valid = depth > params.min_depth
+    valid &= depth < params.max_depth
+    nvalid = int(np.count_nonzero(valid))
     if nvalid < 0.01 * h * w:
         return _empty((h, w), warnings + [f"the camera sees (almost) nothing: {nvalid} of {h * w} pixels have depth"],
                       usable=False)
@@ -170,14 +172,20 @@ def perceive(frame, params: PerceptionParams = PerceptionParams()) -> Perception
     if params.smooth_ksize > 1 and noise_level(depth, valid) > params.smooth_min_noise:
         depth = smooth(depth, valid, params.smooth_ksize)
         changed = True
-    if changed:
-        depth = np.where(valid, depth, np.float32(0.0))
+    # (no re-zeroing needed: the pixels left invalid were zeroed above, and neither the hole
+    # filling nor the median writes a pixel it does not also mark valid)
     X = t_C[0] + depth * rx                             # world coordinates of every pixel
     Y = t_C[1] + depth * ry
     Z = t_C[2] + depth * rz
     timings["filter"] = time.perf_counter() - t0
     nx, ny, nz = (np.float32(c) for c in plane.normal)
-    hgt = nx * X + ny * Y + nz * Z + np.float32(plane.offset)
+    hgt = nx * X                                        # ((nx X + ny Y) + nz Z) + offset, in place
+    tmp = ny * Y
+    hgt += tmp
+    np.multiply(nz, Z, out=tmp)
+    hgt += tmp
+    hgt += np.float32(plane.offset)
+    del tmp
     basis = plane_basis(plane.normal)
     on_plane = np.abs(plane.height(sub)) < params.plane_threshold
     inside_table = _hull_test(sub[on_plane] @ basis.T, params.table_margin)
@@ -194,7 +202,6 @@ def perceive(frame, params: PerceptionParams = PerceptionParams()) -> Perception
     cols = np.flatnonzero(ok.any(axis=0))
     ya, yb = max(0, int(rows[0]) - 1), min(h, int(rows[-1]) + 2)
     xa, xb = max(0, int(cols[0]) - 1), min(w, int(cols[-1]) + 2)
-    ch, cw = yb - ya, xb - xa
     crop = (slice(ya, yb), slice(xa, xb))
     cand = ok[crop]
     Xc, Yc, Zc = X[crop], Y[crop], Z[crop]
@@ -213,14 +220,17 @@ def perceive(frame, params: PerceptionParams = PerceptionParams()) -> Perception
     labels = lut[seg]
     n = len(keep)
     uv = table_coordinates(p_W, basis, labels > 0)          # only segments' pixels are ever read
-    labels, n = split_touching(labels, n, p_W, basis, params, ~filled[crop], uv)   # touching objects apart
+    import scipy.ndimage as ndi
+
+    slices = ndi.find_objects(labels, max_label=n) if n else None
+    n_seg = n
+    labels, n = split_touching(labels, n, p_W, basis, params, ~filled[crop], uv, slices)   # touching objects apart
     # segments whose centroid is not over the table (its convex hull) are not table objects;
     # a segment wider than any graspable object (one huge object) is dropped with a warning
-    centroids = slices = None
-    if n:
-        import scipy.ndimage as ndi
-
+    centroids = None
+    if n and n != n_seg:                # a segment was split: the labels changed
         slices = ndi.find_objects(labels, max_label=n)
+    if n:
         ext = np.zeros(n)
         for j, sl in enumerate(slices):
             m = labels[sl] == j + 1
@@ -262,10 +272,10 @@ def perceive(frame, params: PerceptionParams = PerceptionParams()) -> Perception
     timings["occlusion"] = time.perf_counter() - t0
 
     # ---- dirt --------------------------------------------------------------------------
-    inside = labels > 0
-    green = np.zeros((ch, cw), bool)
-    green[inside] = green_pixels(rgb[ya:yb, xa:xb][inside], params)
-    green_counts = np.bincount(labels[green], minlength=n + 1)[1:]
+    inside = np.flatnonzero(labels)                     # the objects' pixels, flat in the crop
+    crop_rgb = rgb[ya:yb, xa:xb].reshape(-1, 3)         # (a view when the crop is the whole image)
+    green = green_pixels(crop_rgb[inside], params)
+    green_counts = np.bincount(labels.reshape(-1)[inside[green]], minlength=n + 1)[1:]
     dirty_min = params.scaled_pixels(params.dirty_pixels, h, w)
     timings["dirt"] = time.perf_counter() - t0
 
@@ -336,8 +346,11 @@ def _cluster(cand: np.ndarray, X: np.ndarray, Y: np.ndarray, Z: np.ndarray, z: n
     import cv2
 
     h, w = cand.shape
-    thr = params.cluster_abs + params.cluster_rel * np.where(cand, z, np.float32(0.0))
-    thr2 = (thr * thr).astype(np.float32, copy=False)
+    thr = np.where(cand, z, np.float32(0.0))          # abs + rel * z, squared, in place
+    thr *= params.cluster_rel
+    thr += params.cluster_abs
+    thr2 = thr
+    thr2 *= thr2
 
     def d2(a, b):           # ((dx^2 + dy^2) + dz^2), in place: the same bits as written out
         out = X[a] - X[b]
@@ -350,12 +363,13 @@ def _cluster(cand: np.ndarray, X: np.ndarray, Y: np.ndarray, Z: np.ndarray, z: n
 
     L, R = (slice(None), slice(0, w - 1)), (slice(None), slice(1, w))
     U, D = (slice(0, h - 1), slice(None)), (slice(1, h), slice(None))
-    right = cand[L] & cand[R] & (d2(L, R) < thr2[L])
-    down = cand[U] & cand[D] & (d2(U, D) < thr2[U])
     grid = np.zeros((2 * h - 1, 2 * w - 1), np.uint8)
-    grid[::2, ::2] = cand
-    grid[::2, 1::2] = right
-    grid[1::2, ::2] = down
+    cells = grid.view(bool)             # pixels on the even cells, the joins written in place
+    np.copyto(cells[::2, ::2], cand)
+    for A, B, out in ((L, R, cells[::2, 1::2]), (U, D, cells[1::2, ::2])):
+        near = np.less(d2(A, B), thr2[A])
+        near &= cand[A]
+        np.logical_and(near, cand[B], out=out)
     count, lab = cv2.connectedComponents(grid, connectivity=4, ltype=cv2.CV_32S)
     return lab[::2, ::2], count - 1
 
@@ -377,10 +391,11 @@ def _objects(full, origin, labels, n, stats: OcclusionStats, centroids, green_co
     ya, xa = origin
     if slices is None:                  # (the caller's, when the labels did not change since)
         slices = ndi.find_objects(labels, max_label=n)
-    counts = np.bincount(labels.reshape(-1), minlength=n + 1)
+    ratios = stats.ratios()
     for i in range(n):
         sl = slices[i]
         sub = labels[sl] == i + 1
+        zi = z[sl][sub]
         gy, gx = slice(sl[0].start + ya, sl[0].stop + ya), slice(sl[1].start + xa, sl[1].stop + xa)
         mask = np.zeros(full.shape, bool)
         mask[gy, gx] = sub
@@ -390,12 +405,12 @@ def _objects(full, origin, labels, n, stats: OcclusionStats, centroids, green_co
             centroid=centroids[i].copy(),
             perimeter=int(stats.tot[i]),
             occluders=stats.occluders(i),
-            ratio=stats.ratio(i),
+            ratio=float(ratios[i]),
             green_pixels=int(green_counts[i]),
             observed="dirty" if green_counts[i] >= dirty_min else "clean",
-            pixels=int(counts[i + 1]),
+            pixels=len(zi),
             bbox=(gx.start, gy.start, gx.stop - 1, gy.stop - 1),
-            depth=float(np.median(z[sl][sub])),
+            depth=float(np.median(zi)),
             height=float(np.max(height[sl][sub])),
         ))
     return out
