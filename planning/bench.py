@@ -36,6 +36,7 @@ import os
 import platform
 import statistics
 import time
+from typing import NamedTuple
 
 import numpy as np
 
@@ -90,39 +91,59 @@ def rows_world(n_objects: int, seed: int = 0, columns: int | None = None) -> Wor
     return WorldModel.from_json({"name": f"rows-{n_objects}", "objects": objects}, source=f"rows-{n_objects}")
 
 
+class _Step(NamedTuple):
+    now: WorldModel | None  # the world model the decision was made for; None: the offline decision
+    dt: float               # wall time of reset + choose (offline) or update + choose (online)
+    rows: int               # rows passed through the model meanwhile (`pomdp.WORK`)
+    decision: object
+
+
+def _play(world: WorldModel, name: str, params: dict, env_seed: int, plan_seed: int):
+    """One episode in the simulated dynamics, the planner deciding: yields the offline decision
+    (`reset` + first `choose`), then one `_Step` per `update` + `choose` after each executed
+    action, until the episode ends or the consumer stops asking. Only the planner's calls are
+    timed, not the environment's nor the consumer's."""
+    env = SimulatedEnvironment(world, env_seed)
+    planner = make_planner(name, **params)
+    t0 = time.perf_counter()
+    planner.reset(world, plan_seed)
+    decision = planner.choose()
+    yield _Step(None, time.perf_counter() - t0, 0, decision)
+    while True:
+        result = env.execute(decision.action)
+        if env.done:
+            return
+        now = env.world_model()
+        r0, t0 = WORK.rows, time.perf_counter()
+        planner.update(decision.action, result.observation, now)
+        decision = planner.choose()
+        yield _Step(now, time.perf_counter() - t0, WORK.rows - r0, decision)
+
+
 def time_planner(name: str, world: WorldModel, params: dict, steps: int, seed: int,
                  full_horizon: int | None = None, max_episodes: int = 100,
                  steps_per_episode: int | None = None) -> dict:
-    """Wall times of `reset` + first `choose` (offline) and of `update` + `choose` (online) along
-    episodes in the simulated dynamics, until `steps` online steps are measured (at most
-    `steps_per_episode` from one episode)."""
+    """Wall times of `reset` + first `choose` (offline) and of `update` + `choose` (online)
+    along episodes in the simulated dynamics, until `steps` online steps are measured (at
+    most `steps_per_episode` from one episode; with `full_horizon`, only steps with at least
+    that many steps left count)."""
     offline, online, sims, rows = [], [], [], []
     episode = 0
     while len(online) < steps and episode < max_episodes:
         env_seed, plan_seed = run_seeds(seed, episode)
         episode += 1
-        env = SimulatedEnvironment(world, env_seed)
-        planner = make_planner(name, **params)
-        t0 = time.perf_counter()
-        planner.reset(world, plan_seed)
-        decision = planner.choose()
-        offline.append(time.perf_counter() - t0)
         in_episode = 0
-        while len(online) < steps and (steps_per_episode is None or in_episode < steps_per_episode):
-            result = env.execute(decision.action)
-            if env.done:
-                break
-            now = env.world_model()
-            r0, t0 = WORK.rows, time.perf_counter()
-            planner.update(decision.action, result.observation, now)
-            decision = planner.choose()
-            dt = time.perf_counter() - t0
-            if full_horizon is None or now.steps_left >= full_horizon:
-                online.append(dt)
-                rows.append(WORK.rows - r0)
+        for step in _play(world, name, params, env_seed, plan_seed):
+            if step.now is None:
+                offline.append(step.dt)
+            elif full_horizon is None or step.now.steps_left >= full_horizon:
+                online.append(step.dt)
+                rows.append(step.rows)
                 in_episode += 1
-                if "simulations" in decision.info:
-                    sims.append(decision.info["simulations"])
+                if "simulations" in step.decision.info:
+                    sims.append(step.decision.info["simulations"])
+            if len(online) >= steps or (steps_per_episode is not None and in_episode >= steps_per_episode):
+                break
     out = {"online_step_s": online, "offline_s": offline, "episodes": episode,
            "online_step_s_median": _median(online), "offline_init_s": _median(offline),
            "rows_per_step_median": _median(rows),
@@ -167,26 +188,16 @@ def time_workers(world: WorldModel, params: dict, workers: tuple[int, ...], step
         env_seed, plan_seed = run_seeds(seed, episode)
         episode += 1
         for n in workers:
-            env = SimulatedEnvironment(world, env_seed)
-            planner = make_planner("pomdp", workers=n, **params)
-            t0 = time.perf_counter()
-            planner.reset(world, plan_seed)
-            decision = planner.choose()
-            out[n]["offline_s"].append(time.perf_counter() - t0)
-            trace[n].append((str(decision.action), decision.value))
-            while len(out[n]["online_step_s"]) < steps:
-                result = env.execute(decision.action)
-                if env.done:
+            o = out[n]
+            for step in _play(world, "pomdp", dict(params, workers=n), env_seed, plan_seed):
+                trace[n].append((str(step.decision.action), step.decision.value))
+                if step.now is None:
+                    o["offline_s"].append(step.dt)
+                elif step.now.steps_left >= full_horizon:
+                    o["online_step_s"].append(step.dt)
+                    o["rows"].append(step.rows)
+                if len(o["online_step_s"]) >= steps:
                     break
-                now = env.world_model()
-                r0, t0 = WORK.rows, time.perf_counter()
-                planner.update(decision.action, result.observation, now)
-                decision = planner.choose()
-                dt = time.perf_counter() - t0
-                trace[n].append((str(decision.action), decision.value))
-                if now.steps_left >= full_horizon:
-                    out[n]["online_step_s"].append(dt)
-                    out[n]["rows"].append(WORK.rows - r0)
     res = {n: {"online_step_s": o["online_step_s"], "online_step_s_median": _median(o["online_step_s"]),
                "online_step_s_p90": (float(np.percentile(o["online_step_s"], 90)) if o["online_step_s"] else None),
                "offline_init_s": _median(o["offline_s"]), "rows_per_step_median": _median(o["rows"])}
