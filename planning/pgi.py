@@ -118,6 +118,10 @@ EVAL_FACTOR = 5  # the independent evaluation that keeps the best graph: EVAL_FA
 ALTERNATIVES = 3  # root alternatives evaluated after each round
 FINAL_FACTOR = 100  # the offline plan's final root choice: every legal root action (best edges on the
 #                   evaluation set) valued on FINAL_FACTOR x particles fresh samples (0: off)
+REFINE_ROOTS = 2  # ... the final choice's pinned refinement: the best REFINE_ROOTS runner-up roots on the fresh
+REFINE_ROUNDS = 5  # samples each get REFINE_ROUNDS improvement rounds with the root pinned (planning/search.py)
+RACE_BATCHES = 8  # ... and its racing: up to RACE_BATCHES batches of final_particles paired samples while the
+RACE_Z = 2.0  # best candidates are within RACE_Z standard errors of their paired difference
 ALTERNATIVE_MARGIN = 1.0  # ... among the candidates within this in-sample value of the best
 ELITIST = False  # continue each round from the best graph so far
 CROSSFIT = False  # choose a node's action by cross-fitted values (edges chosen on one half, valued on the other)
@@ -605,15 +609,19 @@ def root_alternatives(graph: PolicyGraph, result: RoundResult, margin: float, li
     q = result.root_q
     order = [int(a) for a in np.argsort(-q, kind="stable")
              if np.isfinite(q[a]) and q[a] >= q.max() - margin and a != graph.root_action][:limit]
-    out = []
-    for a in order:
-        g = graph.copy()
-        g.clear_statistics()
-        g.actions[0, 0] = a
-        if result.root_edges is not None and graph.horizon > 1:
-            g.next[0][0] = result.root_edges[a]
-        out.append(g)
-    return out
+    edges = result.root_edges if graph.horizon > 1 else None
+    return [with_root(graph, a, None if edges is None else edges[a]) for a in order]
+
+
+def with_root(graph: PolicyGraph, action: int, edges: np.ndarray | None = None) -> PolicyGraph:
+    """A copy of `graph` (statistics cleared) whose root takes `action` and, if given, the root's
+    edges `edges` [observations] to the next layer."""
+    g = graph.copy()
+    g.clear_statistics()
+    g.actions[0, 0] = action
+    if edges is not None:
+        g.next[0][0] = edges
+    return g
 
 
 def evaluate(model: CupsPOMDP, graph: PolicyGraph, states: States, weights: np.ndarray, U: np.ndarray) -> float:
@@ -680,7 +688,9 @@ class PolicyGraphPlanner:
                  path_greedy: float = PATH_GREEDY, path_observations: str = PATH_OBSERVATIONS,
                  kernel: str = "numba", sampling: str = SAMPLING,
                  eval_particles: int | None = None, alternatives: int = ALTERNATIVES,
-                 final_particles: int | None = None, pin_rank: str = PIN_RANK,
+                 final_particles: int | None = None, refine_roots: int = REFINE_ROOTS,
+                 refine_rounds: int = REFINE_ROUNDS, race_batches: int = RACE_BATCHES, race_z: float = RACE_Z,
+                 pin_rank: str = PIN_RANK,
                  elitist: bool = ELITIST, chains: int = CHAINS, online_chains: int = ONLINE_CHAINS,
                  crossfit: bool = CROSSFIT,
                  fresh_particles: bool = FRESH_PARTICLES, pin_chains: bool = PIN_CHAINS,
@@ -725,6 +735,15 @@ class PolicyGraphPlanner:
         if isinstance(final_particles, bool) or int(final_particles) < 0:
             raise UsageError(f"final_particles must be a whole number >= 0, got {final_particles!r}")
         self.final_particles = int(final_particles)
+        for name, value in (("refine_roots", refine_roots), ("refine_rounds", refine_rounds)):
+            if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 0:
+                raise UsageError(f"{name} must be a whole number >= 0, got {value!r}")
+        self.refine_roots, self.refine_rounds = int(refine_roots), int(refine_rounds)
+        self.race_batches = _positive_int("race_batches", race_batches)
+        if isinstance(race_z, bool) or not isinstance(race_z, (int, float)) or not 0 <= race_z < np.inf:
+            raise UsageError(f"race_z must be a number >= 0, got {race_z!r}")
+        self.race_z = float(race_z)
+        self.last_final: dict | None = None  # what the last final root choice did (planning/search.py)
         if pin_rank not in ("sample", "eval"):
             raise UsageError(f"pin_rank must be 'sample' or 'eval', got {pin_rank!r}")
         self.pin_rank = pin_rank
@@ -895,47 +914,13 @@ class PolicyGraphPlanner:
                                        self.crossfit)
         best = int(np.argmax(q))
         order = [int(a) for a in np.argsort(-q, kind="stable") if np.isfinite(q[a]) and a != best][:n]
-        out = []
-        for a in order:
-            g = graph.copy()
-            g.clear_statistics()
-            g.actions[0, 0] = a
-            if edges is not None:
-                g.next[0][0] = edges[a]
-            out.append((g, a))
-        return out
+        return [(with_root(graph, a, None if edges is None else edges[a]), a) for a in order]
 
     def _final_root(self, graph: PolicyGraph, ev) -> PolicyGraph:
-        """The offline plan's final root choice: `graph` and, for every legal root action, the
-        graph with that root and its best edges to the next layer (chosen on the evaluation
-        set `ev`, as the backward pass chooses them), all valued on one fresh set of
-        `final_particles` particles and random numbers (common to all: the comparison is
-        paired); the best is kept, `graph` on ties."""
-        states, U = ev
-        P = len(states)
-        q, edges = root_candidates(self.model, graph, states, np.full(P, 1.0 / P), U[: graph.horizon],
-                                   self.kernel, self.crossfit)
-        cands, keys = [graph], {_graph_key(graph)}
-        for a in np.flatnonzero(np.isfinite(q)):
-            g = graph.copy()
-            g.clear_statistics()
-            g.actions[0, 0] = a
-            if edges is not None:
-                g.next[0][0] = edges[a]
-            if _graph_key(g) not in keys:
-                keys.add(_graph_key(g))
-                cands.append(g)
-        if len(cands) == 1:
-            return graph
-        # its own stream (a jump ahead of the planner's, which is left as it is): where the final
-        # choice keeps `graph`, everything after it is bitwise what it is without the choice
-        final = self._evaluation_set(self.final_particles, np.random.Generator(self.rng.bit_generator.jumped()))
-        best, best_v = graph, self._evaluate(graph, final)
-        for g in cands[1:]:
-            v = self._evaluate(g, final)
-            if v > best_v + TOL:
-                best, best_v = g, v
-        return best
+        """The offline plan's final root choice (planning/search.py)."""
+        from planning import search
+
+        return search.final_choice(self, graph, ev)
 
     def _evaluation_set(self, P: int | None = None, rng: np.random.Generator | None = None):
         P = self.eval_particles if P is None else P
