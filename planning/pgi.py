@@ -118,8 +118,8 @@ EVAL_FACTOR = 5  # the independent evaluation that keeps the best graph: EVAL_FA
 ALTERNATIVES = 3  # root alternatives evaluated after each round
 FINAL_FACTOR = 100  # the offline plan's final root choice: every legal root action (best edges on the
 #                   evaluation set) valued on FINAL_FACTOR x particles fresh samples (0: off)
-REFINE_ROOTS = 2  # ... the final choice's pinned refinement: the best REFINE_ROOTS runner-up roots on the fresh
-REFINE_ROUNDS = 5  # samples each get REFINE_ROUNDS improvement rounds with the root pinned (planning/search.py)
+REFINE_ROOTS = 3  # ... the final choice's pinned refinement: the best REFINE_ROOTS root actions on the fresh samples
+REFINE_ROUNDS = 5  # (the kept root included) each get REFINE_ROUNDS improvement rounds with the root pinned (planning/search.py)
 RACE_BATCHES = 8  # ... and its racing: up to RACE_BATCHES batches of final_particles paired samples while the
 RACE_Z = 2.0  # best candidates are within RACE_Z standard errors of their paired difference
 ALTERNATIVE_MARGIN = 1.0  # ... among the candidates within this in-sample value of the best

@@ -111,8 +111,12 @@ def final_choice(planner, graph: PolicyGraph, ev) -> PolicyGraph:
     returns = [sample_returns(planner, g, first) for g in cands]
     if planner.refine_roots > 0 and planner.refine_rounds > 0 and T > 1:
         means = np.array([r.mean() for r in returns])
-        order = [i for i in np.argsort(-means, kind="stable") if cands[i].root_action != graph.root_action]
-        for i in order[: planner.refine_roots]:
+        starts, roots = [], set()  # the best candidate of each of the best `refine_roots` root actions
+        for i in np.argsort(-means, kind="stable"):
+            if cands[i].root_action not in roots and len(roots) < planner.refine_roots:
+                roots.add(cands[i].root_action)
+                starts.append(int(i))
+        for i in starts:
             chain_rng = np.random.default_rng(rng.integers(2**63))
             g = pinned_chain(planner, cands[i], cands[i].root_action, planner.refine_rounds, chain_rng, ev)
             if _graph_key(g) not in keys:
