@@ -69,7 +69,9 @@ Choices where the paper is silent:
   offline planning a final root choice: the kept graph and, for every legal root action, the
   graph with that root and its best edges (chosen on the evaluation set), all valued on one
   fresh set of FINAL_FACTOR x particles with common random numbers (drawn from a jump of the
-  planner's stream, so the plans after it are unchanged where it keeps the graph). Stratified
+  planner's stream, so the plans after it are unchanged where it keeps the graph), with pinned
+  refinement rounds for the best few roots and paired racing of the close candidates on further
+  samples (planning/search.py). Stratified
   (Latin-hypercube) particles and common random numbers, `sampling="stratified"`, are an
   option, off by default: on the section 4.1 experiment they cost reward (docs/planner.md).
 - `workers`: threads of the compiled kernel (planning/kernel.py); the results are the same for

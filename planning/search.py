@@ -8,10 +8,12 @@ change). The online step never runs it.
    numbers (a paired comparison).
 2. Refinement (`refine_roots`, `refine_rounds`): the layers below the root were built for the
    root chosen, so the graph with another root and those layers can look much worse than that
-   root is ("the lower layers do not support the optimal root"). For the best `refine_roots`
-   runner-up roots on the fresh set, `refine_rounds` improvement rounds of the paper with the
-   root pinned to that action (its own random stream, the planner's particles) build lower
-   layers for it; the best graph of each such chain on the evaluation set joins the candidates.
+   root is ("the lower layers do not support the optimal root"). For each of the best
+   `refine_roots` root actions on the fresh set (the kept graph's root included: its lower
+   layers can be poor too), `refine_rounds` improvement rounds of the paper with the root pinned
+   to that action (its own random stream, the planner's particles), from the best candidate with
+   that root, build lower layers for it; the best graph of each such chain on the evaluation set
+   joins the candidates.
 3. Racing (`race_batches`, `race_z`): candidates whose paired difference to the best is
    significant (mean difference > race_z standard errors) drop out; while more than one is left,
    all that are left are valued on a further fresh batch of `final_particles` samples, up to

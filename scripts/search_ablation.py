@@ -46,7 +46,11 @@ VARIANTS: dict[str, tuple[dict, dict]] = {
     "new-first-iid": ({**NEW, "sampling": "iid"}, OLD),
     "new-iid-online": (NEW, {**NEW, "sampling": "iid"}),  # stratified in the first plan only
     # new-iid + the offline plan's final root choice on 100 x particles (the default after issue 16's follow-up)
-    "final": ({**NEW, "sampling": "iid", "final_particles": 20000},) * 2,
+    "final": ({**NEW, "sampling": "iid", "final_particles": 20000, "refine_roots": 0, "race_batches": 1},) * 2,
+    # final + the final choice's pinned refinement of the best 3 roots and racing (the default after issue 16's
+    # second follow-up, planning/search.py)
+    "race": ({**NEW, "sampling": "iid", "final_particles": 20000, "refine_roots": 3, "refine_rounds": 5,
+              "race_batches": 8, "race_z": 2.0},) * 2,
 }
 COLUMNS = ["variant", "config", "run", "env_seed", "planner_seed", "total_reward", "n_steps",
            "actions", "first_plan_s", "online_plan_s_median"]

@@ -123,3 +123,54 @@ def test_final_root_choice_replaces_a_poor_root_and_leaves_the_planner_stream_al
     p2._evaluation_set()
     assert p.rng.bit_generator.state == p2.rng.bit_generator.state  # the final choice drew nothing from it
     assert state != p.rng.bit_generator.state  # (the evaluation set itself did)
+
+
+def near_tie():
+    # two cups seen clean and one never seen (P(dirty) = the prior): at T = 1 FINISH (-3.269)
+    # and WASH of the unseen cup (-3.311) are 0.042 apart, a coin flip on 20000 paired samples
+    return world(cup("cup1", x=0.42, y=-0.082, per=187, mem=[{"occluders": [], "observed": "clean"}]),
+                 cup("cup2", x=0.54, y=0.003, per=218),
+                 cup("cup3", x=0.66, y=0.162, per=173, fail=1, mem=[{"occluders": [], "observed": "clean"}]),
+                 rewards={"wash_clean": -10.0, "lift": -0.5, "failed_grasp": -0.5}, episode_steps=10, step=0)
+
+
+def test_racing_settles_a_near_tie_at_the_root():
+    # planning/search.py: while the best two roots are within race_z standard errors of their
+    # paired difference, further batches of samples are drawn; one batch (race_batches=1, the
+    # final choice before racing) picks the worse root in some seeds
+    w = near_tie()
+    sol = exact.solve(w, 1)
+    model = CupsPOMDP(w)
+    q = sorted(sol.q.values(), reverse=True)
+    assert str(model.action(sol.action)) == "FINISH" and 0.03 < q[0] - q[1] < 0.06
+
+    def optimal(**kw):
+        out = []
+        for s in range(10):
+            p = make_planner("pomdp", horizon=1, seed=s, workers=1, **kw)
+            p.reset(w, s)
+            out.append(sol.q[p.choose().graph.root_action] >= sol.value - 1e-9)
+        return out
+
+    assert sum(optimal(race_batches=1)) <= 8  # the world shows the coin flip (7 of 10 measured)
+    assert all(optimal())
+
+
+def test_race_adds_paired_batches_only_while_the_best_are_indistinguishable():
+    from planning.search import race
+
+    rng = np.random.default_rng(0)
+
+    def batch(means, n=2000):  # paired samples: a common noise term plus a small private one
+        common = rng.normal(0.0, 3.0, n)
+        return [common + m + rng.normal(0.0, 3.0, n) for m in means]
+
+    means = [0.0, 0.05, -2.0]
+    best, info = race(batch(means), lambda idx: batch([means[i] for i in idx]), batches=60, z=2.0)
+    assert best == 1 and 3 < info["batches"] < 60 and info["left"] == 1
+    calls = []
+    best, info = race(batch([0.0, -1.0]), lambda idx: calls.append(idx) or batch([0.0] * len(idx)), 40, 2.0)
+    assert best == 0 and info["batches"] == 1 and not calls  # a clear choice stops at once
+    same = batch([0.0])[0]
+    best, info = race([same, same.copy()], lambda idx: [same, same.copy()], batches=3, z=2.0)
+    assert best == 0 and info == {"batches": 3, "left": 2}  # a tie keeps the first (the kept graph)
