@@ -174,3 +174,33 @@ def test_race_adds_paired_batches_only_while_the_best_are_indistinguishable():
     same = batch([0.0])[0]
     best, info = race([same, same.copy()], lambda idx: [same, same.copy()], batches=3, z=2.0)
     assert best == 0 and info == {"batches": 3, "left": 2}  # a tie keeps the first (the kept graph)
+
+
+def test_refinement_builds_lower_layers_for_another_root():
+    # "the lower layers do not support the optimal root": a graph whose layers below the root were
+    # built (10 rounds, root pinned) for a poor first action; swapping its root alone (refine_roots=0)
+    # keeps a poor first action in some cases; pinned refinement rounds for the best roots
+    # (planning/search.py) find an optimal first action in all of them
+    from planning import search
+    from planning.pgi import improve_round
+    from planning.policy_graph import PolicyGraph
+
+    cases = [(failed_grasps(), "WASH:cup2"), (failed_grasps(), "LIFT:cup2"), (wash_or_lift(), "FINISH")]
+    found = {0: 0, 3: 0}
+    for w, poor in cases:
+        sol = exact.solve(w, 3)
+        model = CupsPOMDP(w)
+        a = next(i for i in range(model.n_actions) if str(model.action(i)) == poor)
+        assert sol.q[a] < sol.value - 0.1
+        for seed in range(3):
+            p = make_planner("pomdp", horizon=3, seed=seed, workers=1, offline_rounds=0)
+            p.reset(w, seed)
+            g = PolicyGraph.random(p.model, 3, p.width, p.rng, p._action_pool())
+            g.actions[0, 0] = a
+            for _ in range(10):
+                improve_round(p.model, g, p.states, p.weights, p.rng, pin=a)
+            ev = p._evaluation_set()
+            for k in found:
+                p.refine_roots = k
+                found[k] += sol.q[search.final_choice(p, g, ev).root_action] >= sol.value - 1e-9
+    assert found[0] <= 7 and found[3] == 9, found  # measured 5 and 9 of 9
