@@ -204,3 +204,16 @@ def test_refinement_builds_lower_layers_for_another_root():
                 p.refine_roots = k
                 found[k] += sol.q[search.final_choice(p, g, ev).root_action] >= sol.value - 1e-9
     assert found[0] <= 7 and found[3] == 9, found  # measured 5 and 9 of 9
+
+
+def test_final_choice_options_are_checked():
+    import pytest
+
+    from planning.errors import UsageError
+
+    for kw, msg in ((dict(refine_roots=-1), "refine_roots must be a whole number >= 0, got -1"),
+                    (dict(refine_rounds=1.5), "refine_rounds must be a whole number >= 0, got 1.5"),
+                    (dict(race_batches=0), "race_batches must be a whole number >= 1, got 0"),
+                    (dict(race_z=float("nan")), "race_z must be a number >= 0, got nan")):
+        with pytest.raises(UsageError, match=msg.replace(".", r"\.")):
+            make_planner("pomdp", **kw)
