@@ -123,3 +123,97 @@ def test_final_root_choice_replaces_a_poor_root_and_leaves_the_planner_stream_al
     p2._evaluation_set()
     assert p.rng.bit_generator.state == p2.rng.bit_generator.state  # the final choice drew nothing from it
     assert state != p.rng.bit_generator.state  # (the evaluation set itself did)
+
+
+def near_tie():
+    # two cups seen clean and one never seen (P(dirty) = the prior): at T = 1 FINISH (-3.269)
+    # and WASH of the unseen cup (-3.311) are 0.042 apart, a coin flip on 20000 paired samples
+    return world(cup("cup1", x=0.42, y=-0.082, per=187, mem=[{"occluders": [], "observed": "clean"}]),
+                 cup("cup2", x=0.54, y=0.003, per=218),
+                 cup("cup3", x=0.66, y=0.162, per=173, fail=1, mem=[{"occluders": [], "observed": "clean"}]),
+                 rewards={"wash_clean": -10.0, "lift": -0.5, "failed_grasp": -0.5}, episode_steps=10, step=0)
+
+
+def test_racing_settles_a_near_tie_at_the_root():
+    # planning/search.py: while the best two roots are within race_z standard errors of their
+    # paired difference, further batches of samples are drawn; one batch (race_batches=1, the
+    # final choice before racing) picks the worse root in some seeds
+    w = near_tie()
+    sol = exact.solve(w, 1)
+    model = CupsPOMDP(w)
+    q = sorted(sol.q.values(), reverse=True)
+    assert str(model.action(sol.action)) == "FINISH" and 0.03 < q[0] - q[1] < 0.06
+
+    def optimal(**kw):
+        out = []
+        for s in range(10):
+            p = make_planner("pomdp", horizon=1, seed=s, workers=1, **kw)
+            p.reset(w, s)
+            out.append(sol.q[p.choose().graph.root_action] >= sol.value - 1e-9)
+        return out
+
+    assert sum(optimal(race_batches=1)) <= 8  # the world shows the coin flip (7 of 10 measured)
+    assert all(optimal())
+
+
+def test_race_adds_paired_batches_only_while_the_best_are_indistinguishable():
+    from planning.search import race
+
+    rng = np.random.default_rng(0)
+
+    def batch(means, n=2000):  # paired samples: a common noise term plus a small private one
+        common = rng.normal(0.0, 3.0, n)
+        return [common + m + rng.normal(0.0, 3.0, n) for m in means]
+
+    means = [0.0, 0.05, -2.0]
+    best, info = race(batch(means), lambda idx: batch([means[i] for i in idx]), batches=60, z=2.0)
+    assert best == 1 and 3 < info["batches"] < 60 and info["left"] == 1
+    calls = []
+    best, info = race(batch([0.0, -1.0]), lambda idx: calls.append(idx) or batch([0.0] * len(idx)), 40, 2.0)
+    assert best == 0 and info["batches"] == 1 and not calls  # a clear choice stops at once
+    same = batch([0.0])[0]
+    best, info = race([same, same.copy()], lambda idx: [same, same.copy()], batches=3, z=2.0)
+    assert best == 0 and info == {"batches": 3, "left": 2}  # a tie keeps the first (the kept graph)
+
+
+def test_refinement_builds_lower_layers_for_another_root():
+    # "the lower layers do not support the optimal root": a graph whose layers below the root were
+    # built (10 rounds, root pinned) for a poor first action; swapping its root alone (refine_roots=0)
+    # keeps a poor first action in some cases; pinned refinement rounds for the best roots
+    # (planning/search.py) find an optimal first action in all of them
+    from planning import search
+    from planning.pgi import improve_round
+    from planning.policy_graph import PolicyGraph
+
+    cases = [(failed_grasps(), "WASH:cup2"), (failed_grasps(), "LIFT:cup2"), (wash_or_lift(), "FINISH")]
+    found = {0: 0, 3: 0}
+    for w, poor in cases:
+        sol = exact.solve(w, 3)
+        model = CupsPOMDP(w)
+        a = next(i for i in range(model.n_actions) if str(model.action(i)) == poor)
+        assert sol.q[a] < sol.value - 0.1
+        for seed in range(3):
+            p = make_planner("pomdp", horizon=3, seed=seed, workers=1, offline_rounds=0)
+            p.reset(w, seed)
+            g = PolicyGraph.random(p.model, 3, p.width, p.rng, p._action_pool())
+            g.actions[0, 0] = a
+            for _ in range(10):
+                improve_round(p.model, g, p.states, p.weights, p.rng, pin=a)
+            ev = p._evaluation_set()
+            for k in found:
+                p.refine_roots = k
+                found[k] += sol.q[search.final_choice(p, g, ev).root_action] >= sol.value - 1e-9
+    assert found[0] <= 7 and found[3] == 9, found  # measured 5 and 9 of 9
+
+
+def test_final_choice_options_are_checked():
+    import pytest
+
+    from planning.errors import UsageError
+
+    for kw, msg in ((dict(refine_roots=-1), "refine_roots must be a whole number >= 0, got -1"),
+                    (dict(refine_rounds=1.5), "refine_rounds must be a whole number >= 0, got 1.5"),
+                    (dict(race_batches=0), "race_batches must be a whole number >= 1, got 0"),
+                    (dict(race_z=float("nan")), "race_z must be a number >= 0, got nan")):
+        with pytest.raises(UsageError, match=msg.replace(".", r"\.")):
+            make_planner("pomdp", **kw)
