@@ -153,7 +153,7 @@ def time_planner(name: str, world: WorldModel, params: dict, steps: int, seed: i
     return out
 
 
-PLANNER_SOURCES = ("pgi.py", "kernel.py", "policy_graph.py", "pomdp.py", "model.py", "simulation.py")
+PLANNER_SOURCES = ("pgi.py", "search.py", "kernel.py", "policy_graph.py", "pomdp.py", "model.py", "simulation.py")
 
 
 def code_version(names=PLANNER_SOURCES + ("pomcp.py", "heuristics.py")) -> dict:
