@@ -28,6 +28,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from scene.perception import kernels
 from scene.perception.cloud import Plane, fit_table_plane, plane_basis, world_rays
 from scene.perception.depthfilter import TableView, fill_holes, noise_level, smooth
 from scene.perception.dirt import green_pixels
@@ -174,34 +175,28 @@ def perceive(frame, params: PerceptionParams = PerceptionParams()) -> Perception
         changed = True
     # (no re-zeroing needed: the pixels left invalid were zeroed above, and neither the hole
     # filling nor the median writes a pixel it does not also mark valid)
-    X = t_C[0] + depth * rx                             # world coordinates of every pixel
-    Y = t_C[1] + depth * ry
-    Z = t_C[2] + depth * rz
-    timings["filter"] = time.perf_counter() - t0
     nx, ny, nz = (np.float32(c) for c in plane.normal)
-    hgt = nx * X                                        # ((nx X + ny Y) + nz Z) + offset, in place
-    tmp = ny * Y
-    hgt += tmp
-    np.multiply(nz, Z, out=tmp)
-    hgt += tmp
-    hgt += np.float32(plane.offset)
-    del tmp
+    f32 = np.float32
+    (x0, y0), (x1, y1) = params.workspace_min, params.workspace_max
+    # one compiled pass (scene.perception.kernels): the world point of every pixel, its height
+    # above the table ((nx X + ny Y) + nz Z) + offset, the candidates (valid, in the height
+    # band, inside the workspace) and their bounding rows and columns; float32, the NumPy
+    # operations' order
+    X, Y, Z, hgt, ok, r0, r1, c0, c1 = kernels.cloud_heights(
+        depth, valid, rx, ry, rz, t_C[0], t_C[1], t_C[2], nx, ny, nz, f32(plane.offset),
+        f32(params.min_height), f32(params.max_height), f32(x0), f32(x1), f32(y0), f32(y1))
+    timings["filter"] = time.perf_counter() - t0
     basis = plane_basis(plane.normal)
     on_plane = np.abs(plane.height(sub)) < params.plane_threshold
     inside_table = _hull_test(sub[on_plane] @ basis.T, params.table_margin)
-    (x0, y0), (x1, y1) = params.workspace_min, params.workspace_max
-    ok = valid & (hgt > params.min_height) & (hgt < params.max_height)
-    ok &= (X >= x0) & (X <= x1) & (Y >= y0) & (Y <= y1)
     timings["table"] = time.perf_counter() - t0
-    rows = np.flatnonzero(ok.any(axis=1))
-    if len(rows) == 0:
+    if r0 < 0:
         warnings.append("no objects on the table")
         return _empty((h, w), warnings, plane, timings)
 
     # ---- crop to the candidates' bounding box (1 pixel margin) ---------------------------
-    cols = np.flatnonzero(ok.any(axis=0))
-    ya, yb = max(0, int(rows[0]) - 1), min(h, int(rows[-1]) + 2)
-    xa, xb = max(0, int(cols[0]) - 1), min(w, int(cols[-1]) + 2)
+    ya, yb = max(0, int(r0) - 1), min(h, int(r1) + 2)
+    xa, xb = max(0, int(c0) - 1), min(w, int(c1) + 2)
     crop = (slice(ya, yb), slice(xa, xb))
     cand = ok[crop]
     Xc, Yc, Zc = X[crop], Y[crop], Z[crop]
@@ -341,46 +336,21 @@ def _cluster(cand: np.ndarray, X: np.ndarray, Y: np.ndarray, Z: np.ndarray, z: n
     """Organised Euclidean clustering (as PCL's organised cluster extraction): 4-neighbours
     that are both candidates and closer in 3-D than `cluster_abs + cluster_rel * depth` are
     joined. The graph is laid out on a grid of twice the resolution (pixels on even cells,
-    the joins between them on the odd cells in between) so that OpenCV's connected components
-    label it in one pass."""
+    the joins between them on the odd cells in between: `kernels.cluster_grid`) so that
+    OpenCV's connected components label it in one pass."""
     import cv2
 
-    h, w = cand.shape
-    thr = np.where(cand, z, np.float32(0.0))          # abs + rel * z, squared, in place
-    thr *= params.cluster_rel
-    thr += params.cluster_abs
-    thr2 = thr
-    thr2 *= thr2
-
-    def d2(a, b):           # ((dx^2 + dy^2) + dz^2), in place: the same bits as written out
-        out = X[a] - X[b]
-        out *= out
-        for C in (Y, Z):
-            d = C[a] - C[b]
-            d *= d
-            out += d
-        return out
-
-    L, R = (slice(None), slice(0, w - 1)), (slice(None), slice(1, w))
-    U, D = (slice(0, h - 1), slice(None)), (slice(1, h), slice(None))
-    grid = np.zeros((2 * h - 1, 2 * w - 1), np.uint8)
-    cells = grid.view(bool)             # pixels on the even cells, the joins written in place
-    np.copyto(cells[::2, ::2], cand)
-    for A, B, out in ((L, R, cells[::2, 1::2]), (U, D, cells[1::2, ::2])):
-        near = np.less(d2(A, B), thr2[A])
-        near &= cand[A]
-        np.logical_and(near, cand[B], out=out)
+    grid = kernels.cluster_grid(cand, X, Y, Z, z, np.float32(params.cluster_rel), np.float32(params.cluster_abs))
     count, lab = cv2.connectedComponents(grid, connectivity=4, ltype=cv2.CV_32S)
     return lab[::2, ::2], count - 1
 
 
 def _centroids(labels: np.ndarray, n: int, p_W) -> np.ndarray:
     """Mean world point of each label 1..n; `p_W` is (H, W, 3) or the three (H, W) coordinate images."""
-    m = labels > 0
-    lm = labels[m]
-    cnt = np.maximum(np.bincount(lm, minlength=n + 1), 1)
     xyz = tuple(p_W[..., k] for k in range(3)) if isinstance(p_W, np.ndarray) else p_W
-    return np.stack([np.bincount(lm, weights=c[m], minlength=n + 1) / cnt for c in xyz], axis=1)[1:]
+    cnt, sums = kernels.label_sums(labels, n, *xyz)     # float64 sums in raster order, as np.bincount
+    cnt = np.maximum(cnt, 1)
+    return np.stack([sums[k] / cnt for k in range(3)], axis=1)[1:]
 
 
 def _objects(full, origin, labels, n, stats: OcclusionStats, centroids, green_counts, dirty_min, z,

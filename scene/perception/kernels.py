@@ -1,0 +1,114 @@
+"""Perception's full-image passes compiled with numba: one loop over the pixels where NumPy
+made a dozen passes (each a 640 x 480 temporary). Every kernel does the same IEEE float32
+operations in the same order as the NumPy it replaces (no fastmath, so no fused multiply-add
+and no reassociation): the results are bit for bit those of the NumPy code, which
+tests/test_perception_fastpaths.py keeps as the reference and compares against on real
+noisy frames.
+
+Set-up cost: the first call in a fresh checkout compiles the kernels (a few seconds, once);
+the machine code is cached next to this file (`cache=True`, numba's `__pycache__`), so later
+processes only load it. `dishbot bench perception` times a process's first frame apart
+(`first_frame_s`), which is where the compiling or the cache load falls.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+
+@njit(cache=True, nogil=True)
+def cloud_heights(depth, valid, rx, ry, rz, t0, t1, t2, nx, ny, nz, off, hmin, hmax, x0, x1, y0, y1):
+    """The world point of every pixel (X, Y, Z = t + depth * ray), its height above the plane
+    (((nx X + ny Y) + nz Z) + off) and the candidate mask: valid, min < height < max and
+    inside the workspace rectangle [x0, x1] x [y0, y1]; plus the candidates' bounding rows
+    and columns (rmin, rmax, cmin, cmax; rmin = -1 when there is none). All float32."""
+    h, w = depth.shape
+    X = np.empty((h, w), np.float32)
+    Y = np.empty((h, w), np.float32)
+    Z = np.empty((h, w), np.float32)
+    hgt = np.empty((h, w), np.float32)
+    ok = np.empty((h, w), np.bool_)
+    rmin, rmax, cmin, cmax = -1, -1, w, -1
+    for i in range(h):
+        row_any = False
+        for j in range(w):
+            d = depth[i, j]
+            x = t0 + d * rx[i, j]
+            y = t1 + d * ry[i, j]
+            z = t2 + d * rz[i, j]
+            g = nx * x
+            g += ny * y
+            g += nz * z
+            g += off
+            X[i, j] = x
+            Y[i, j] = y
+            Z[i, j] = z
+            hgt[i, j] = g
+            o = valid[i, j] and g > hmin and g < hmax and x >= x0 and x <= x1 and y >= y0 and y <= y1
+            ok[i, j] = o
+            if o:
+                row_any = True
+                if j < cmin:
+                    cmin = j
+                if j > cmax:
+                    cmax = j
+        if row_any:
+            if rmin < 0:
+                rmin = i
+            rmax = i
+    return X, Y, Z, hgt, ok, rmin, rmax, cmin, cmax
+
+
+@njit(cache=True, nogil=True)
+def cluster_grid(cand, X, Y, Z, z, rel, absolute):
+    """The clustering graph on the doubled grid (uint8, (2h - 1) x (2w - 1)): candidate pixels
+    on the even cells, and between two 4-neighbouring candidates a join where their squared
+    3-D distance ((dx^2 + dy^2) + dz^2) is below (rel z + abs)^2 of the left (upper) one."""
+    h, w = cand.shape
+    grid = np.zeros((2 * h - 1, 2 * w - 1), np.uint8)
+    for i in range(h):
+        for j in range(w):
+            if not cand[i, j]:
+                continue
+            grid[2 * i, 2 * j] = 1
+            t = z[i, j] * rel
+            t += absolute
+            t2 = t * t
+            if j + 1 < w and cand[i, j + 1]:
+                dx = X[i, j] - X[i, j + 1]
+                dy = Y[i, j] - Y[i, j + 1]
+                dz = Z[i, j] - Z[i, j + 1]
+                s = dx * dx
+                s += dy * dy
+                s += dz * dz
+                if s < t2:
+                    grid[2 * i, 2 * j + 1] = 1
+            if i + 1 < h and cand[i + 1, j]:
+                dx = X[i, j] - X[i + 1, j]
+                dy = Y[i, j] - Y[i + 1, j]
+                dz = Z[i, j] - Z[i + 1, j]
+                s = dx * dx
+                s += dy * dy
+                s += dz * dz
+                if s < t2:
+                    grid[2 * i + 1, 2 * j] = 1
+    return grid
+
+
+@njit(cache=True, nogil=True)
+def label_sums(labels, n, X, Y, Z):
+    """Per label 0..n: the pixel count and the float64 sums of X, Y, Z over its pixels, added
+    in raster order (as np.bincount with weights does)."""
+    cnt = np.zeros(n + 1, np.int64)
+    sums = np.zeros((3, n + 1), np.float64)
+    h, w = labels.shape
+    for i in range(h):
+        for j in range(w):
+            lb = labels[i, j]
+            if lb > 0:
+                cnt[lb] += 1
+                sums[0, lb] += np.float64(X[i, j])
+                sums[1, lb] += np.float64(Y[i, j])
+                sums[2, lb] += np.float64(Z[i, j])
+    return cnt, sums
