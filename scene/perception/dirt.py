@@ -15,6 +15,7 @@ import numpy as np
 from scene.perception.params import PerceptionParams
 
 _BITS = 6
+GREEN_BITS = _BITS          # bits per channel of the look-up table's index
 _LUT_CACHE: dict[tuple, np.ndarray] = {}
 
 
@@ -55,6 +56,12 @@ def _lut(params: PerceptionParams) -> np.ndarray:
             _LUT_CACHE.clear()
         _LUT_CACHE[key] = table
     return table
+
+
+def green_table(params: PerceptionParams) -> np.ndarray:
+    """The look-up table (2^18 bool, index (r << 12) | (g << 6) | b of the colour's top
+    `GREEN_BITS` bits per channel): True where the colour is dirt."""
+    return _lut(params)
 
 
 def green_pixels(rgb_u8: np.ndarray, params: PerceptionParams) -> np.ndarray:

@@ -112,3 +112,87 @@ def label_sums(labels, n, X, Y, Z):
                 sums[1, lb] += np.float64(Y[i, j])
                 sums[2, lb] += np.float64(Z[i, j])
     return cnt, sums
+
+
+@njit(cache=True, nogil=True)
+def relabel_plane_coords(seg, lut, X, Y, Z, e0, e1):
+    """labels = lut[seg] (int32), and on the labelled pixels (labels > 0) the two float64
+    coordinates along the table plane's basis rows e0, e1: ((x e_x + y e_y) + z e_z) with
+    x, y, z the float32 world coordinates as float64 (0 elsewhere), as
+    split.table_coordinates computes them on a mask."""
+    h, w = seg.shape
+    labels = np.empty((h, w), np.int32)
+    u = np.zeros((h, w), np.float64)
+    v = np.zeros((h, w), np.float64)
+    for i in range(h):
+        for j in range(w):
+            lb = lut[seg[i, j]]
+            labels[i, j] = lb
+            if lb > 0:
+                x = np.float64(X[i, j])
+                y = np.float64(Y[i, j])
+                z = np.float64(Z[i, j])
+                u[i, j] = x * e0[0] + y * e0[1] + z * e0[2]
+                v[i, j] = x * e1[0] + y * e1[1] + z * e1[2]
+    return labels, u, v
+
+
+@njit(cache=True, nogil=True)
+def green_counts(labels, n, rgb, table, bits):
+    """Per label 1..n (index 0 unused): how many of its pixels' colours (rgb (h, w, 3) uint8,
+    quantised to `bits` per channel) the dirt look-up `table` calls green."""
+    out = np.zeros(n + 1, np.int64)
+    h, w = labels.shape
+    s = 8 - bits
+    for i in range(h):
+        for j in range(w):
+            lb = labels[i, j]
+            if lb > 0:
+                k = ((np.int32(rgb[i, j, 0]) >> s) << (2 * bits)) | ((np.int32(rgb[i, j, 1]) >> s) << bits) | \
+                    (np.int32(rgb[i, j, 2]) >> s)
+                if table[k]:
+                    out[lb] += 1
+    return out
+
+
+@njit(cache=True, nogil=True)
+def object_depths(labels, n, z, height):
+    """Per label 1..n (index i - 1): pixel count, median of z over its pixels (as np.median of
+    a float32 array: the middle value, or for an even count the float32 mean of the two
+    middle values) and the maximum of `height`."""
+    cnt = np.zeros(n + 1, np.int64)
+    h, w = labels.shape
+    for i in range(h):
+        for j in range(w):
+            cnt[labels[i, j]] += 1
+    start = np.zeros(n + 2, np.int64)
+    for k in range(1, n + 1):
+        start[k + 1] = start[k] + cnt[k]
+    vals = np.empty(start[n + 1], np.float32)
+    fill = start.copy()
+    hmax = np.full(n, -np.inf, np.float32)
+    for i in range(h):
+        for j in range(w):
+            lb = labels[i, j]
+            if lb > 0:
+                vals[fill[lb]] = z[i, j]
+                fill[lb] += 1
+                if height[i, j] > hmax[lb - 1]:
+                    hmax[lb - 1] = height[i, j]
+    med = np.full(n, np.nan, np.float32)
+    for k in range(1, n + 1):
+        m = cnt[k]
+        if m == 0:
+            continue
+        g = vals[start[k]:start[k + 1]]
+        half = m // 2
+        p = np.partition(g, half)
+        if m % 2 == 1:
+            med[k - 1] = p[half]
+        else:
+            a = p[0]
+            for q in range(1, half):
+                if p[q] > a:
+                    a = p[q]
+            med[k - 1] = (a + p[half]) / np.float32(2.0)
+    return cnt[1:], med, hmax

@@ -31,10 +31,10 @@ import numpy as np
 from scene.perception import kernels
 from scene.perception.cloud import Plane, fit_table_plane, plane_basis, world_rays
 from scene.perception.depthfilter import TableView, fill_holes, noise_level, smooth
-from scene.perception.dirt import green_pixels
+from scene.perception.dirt import GREEN_BITS, green_table
 from scene.perception.occlusion import OcclusionStats, merge_groups, occlusion_stats
 from scene.perception.params import PerceptionParams
-from scene.perception.split import split_touching, table_coordinates
+from scene.perception.split import split_touching
 
 
 @dataclass
@@ -212,9 +212,11 @@ def perceive(frame, params: PerceptionParams = PerceptionParams()) -> Perception
     keep = np.flatnonzero(counts[1:] >= min_px) + 1
     lut = np.zeros(nseg + 1, np.int32)
     lut[keep] = np.arange(1, len(keep) + 1)
-    labels = lut[seg]
     n = len(keep)
-    uv = table_coordinates(p_W, basis, labels > 0)          # only segments' pixels are ever read
+    # labels = lut[seg], and the table-plane coordinates of the segments' pixels (only those
+    # are ever read): split.table_coordinates(p_W, basis, labels > 0), compiled
+    labels, u, v = kernels.relabel_plane_coords(seg, lut, Xc, Yc, Zc, basis[0], basis[1])
+    uv = (u, v)
     import scipy.ndimage as ndi
 
     slices = ndi.find_objects(labels, max_label=n) if n else None
@@ -267,10 +269,8 @@ def perceive(frame, params: PerceptionParams = PerceptionParams()) -> Perception
     timings["occlusion"] = time.perf_counter() - t0
 
     # ---- dirt --------------------------------------------------------------------------
-    inside = np.flatnonzero(labels)                     # the objects' pixels, flat in the crop
-    crop_rgb = rgb[ya:yb, xa:xb].reshape(-1, 3)         # (a view when the crop is the whole image)
-    green = green_pixels(crop_rgb[inside], params)
-    green_counts = np.bincount(labels.reshape(-1)[inside[green]], minlength=n + 1)[1:]
+    # each object's green pixels (dirt.green_pixels' look-up table, compiled)
+    green_counts = kernels.green_counts(labels, n, rgb[ya:yb, xa:xb], green_table(params), GREEN_BITS)[1:]
     dirty_min = params.scaled_pixels(params.dirty_pixels, h, w)
     timings["dirt"] = time.perf_counter() - t0
 
@@ -362,10 +362,10 @@ def _objects(full, origin, labels, n, stats: OcclusionStats, centroids, green_co
     if slices is None:                  # (the caller's, when the labels did not change since)
         slices = ndi.find_objects(labels, max_label=n)
     ratios = stats.ratios()
+    pixels, depths, heights = kernels.object_depths(labels, n, z, height)   # np.median, np.max per label
     for i in range(n):
         sl = slices[i]
         sub = labels[sl] == i + 1
-        zi = z[sl][sub]
         gy, gx = slice(sl[0].start + ya, sl[0].stop + ya), slice(sl[1].start + xa, sl[1].stop + xa)
         mask = np.zeros(full.shape, bool)
         mask[gy, gx] = sub
@@ -378,9 +378,9 @@ def _objects(full, origin, labels, n, stats: OcclusionStats, centroids, green_co
             ratio=float(ratios[i]),
             green_pixels=int(green_counts[i]),
             observed="dirty" if green_counts[i] >= dirty_min else "clean",
-            pixels=len(zi),
+            pixels=int(pixels[i]),
             bbox=(gx.start, gy.start, gx.stop - 1, gy.stop - 1),
-            depth=float(np.median(zi)),
-            height=float(np.max(height[sl][sub])),
+            depth=float(depths[i]),
+            height=float(heights[i]),
         ))
     return out
