@@ -196,3 +196,30 @@ def object_depths(labels, n, z, height):
                     a = p[q]
             med[k - 1] = (a + p[half]) / np.float32(2.0)
     return cnt[1:], med, hmax
+
+
+@njit(cache=True, nogil=True)
+def label_extents(labels, n, u, v):
+    """(4, n) float64: per label 1..n (column i - 1) the minimum and maximum of u and of v over
+    its pixels (umin, umax, vmin, vmax; +inf / -inf for a label without pixels)."""
+    ext = np.empty((4, n), np.float64)
+    ext[0, :] = np.inf
+    ext[1, :] = -np.inf
+    ext[2, :] = np.inf
+    ext[3, :] = -np.inf
+    h, w = labels.shape
+    for i in range(h):
+        for j in range(w):
+            lb = labels[i, j] - 1
+            if lb >= 0:
+                a = u[i, j]
+                b = v[i, j]
+                if a < ext[0, lb]:
+                    ext[0, lb] = a
+                if a > ext[1, lb]:
+                    ext[1, lb] = a
+                if b < ext[2, lb]:
+                    ext[2, lb] = b
+                if b > ext[3, lb]:
+                    ext[3, lb] = b
+    return ext

@@ -221,17 +221,16 @@ def perceive(frame, params: PerceptionParams = PerceptionParams()) -> Perception
 
     slices = ndi.find_objects(labels, max_label=n) if n else None
     n_seg = n
-    labels, n = split_touching(labels, n, p_W, basis, params, ~filled[crop], uv, slices)   # touching objects apart
+    extents = kernels.label_extents(labels, n, u, v)        # each segment's (u, v) bounding box
+    labels, n = split_touching(labels, n, p_W, basis, params, ~filled[crop], uv, slices, extents)  # touching apart
     # segments whose centroid is not over the table (its convex hull) are not table objects;
     # a segment wider than any graspable object (one huge object) is dropped with a warning
     centroids = None
     if n and n != n_seg:                # a segment was split: the labels changed
         slices = ndi.find_objects(labels, max_label=n)
+        extents = kernels.label_extents(labels, n, u, v)
     if n:
-        ext = np.zeros(n)
-        for j, sl in enumerate(slices):
-            m = labels[sl] == j + 1
-            ext[j] = max(float(np.ptp(c[sl][m])) for c in uv)
+        ext = np.maximum(extents[1] - extents[0], extents[3] - extents[2])   # max of np.ptp of u, of v
         cen = _centroids(labels, n, p_W)
         on_table = inside_table(cen @ basis.T)
         drop = ~on_table | (ext > params.max_object_extent)

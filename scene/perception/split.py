@@ -38,14 +38,16 @@ def table_coordinates(p_W, basis: np.ndarray, mask: np.ndarray | None = None) ->
 
 def split_touching(labels: np.ndarray, n: int, p_W, basis: np.ndarray, params,
                    measured: np.ndarray | None = None, uv: tuple | None = None,
-                   slices: list | None = None) -> tuple[np.ndarray, int]:
+                   slices: list | None = None, extents: np.ndarray | None = None) -> tuple[np.ndarray, int]:
     """(labels, n) with touching objects' segments split; `labels` (h, w) 0..n, `p_W` (h, w, 3)
     or the three coordinate images;
     `measured` (h, w) marks the pixels with measured depth: only they draw the footprint (a
     filled hole's depth is a guess: a shadow filled with its left end's depth is a flat
     curtain that would bridge two touching cups), while every pixel is assigned. `uv`:
     `table_coordinates(p_W, basis)` and `slices` `ndi.find_objects(labels, max_label=n)` when
-    the caller has them. A segment that is split keeps its label and the new ones follow n, so
+    the caller has them, and `extents` (4, n) each label's minimum and maximum of U and of V
+    (kernels.label_extents) to pass over the segments too small to split without gathering
+    their pixels. A segment that is split keeps its label and the new ones follow n, so
     when nothing is split (the returned n is the given one) the labels and slices are unchanged."""
     import cv2
     import scipy.ndimage as ndi
@@ -62,6 +64,11 @@ def split_touching(labels: np.ndarray, n: int, p_W, basis: np.ndarray, params,
     for j, sl in enumerate(slices):
         if sl is None:
             continue
+        if extents is not None:     # the footprint's shape below from the extremes alone (same bits)
+            du = int(np.floor((extents[1, j] - extents[0, j]) / g)) + 5
+            dv = int(np.floor((extents[3, j] - extents[2, j]) / g)) + 5
+            if max(du, dv) < 5 * core_cells:
+                continue
         m = labels[sl] == j + 1
         u, v = U[sl][m], V[sl][m]                           # table-plane coordinates
         iu = np.floor((u - u.min()) / g).astype(np.int32) + 2   # a 2-cell empty margin
