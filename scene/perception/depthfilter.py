@@ -41,6 +41,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from scene.perception import kernels
 from scene.perception.dirt import green_pixels, lab
 
 
@@ -56,14 +57,10 @@ class TableView:
 
     def depth_along(self, r: np.ndarray, c: np.ndarray) -> np.ndarray:
         """Camera depth at which the rays of pixels (r, c) meet the table plane (inf if never)."""
-        n = self.plane.normal
-        i = r * self.rays[0].shape[1] + c                  # flat indices: one index, three takes
-        rx, ry, rz = (ray.reshape(-1).take(i) for ray in self.rays)
-        d = n[0] * rx + n[1] * ry + n[2] * rz
+        n = np.asarray(self.plane.normal, np.float64)
         num = -(float(n @ self.t_C) + self.plane.offset)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            z = num / d
-        return np.where((d < 0) & (z > 0), z, np.inf).astype(np.float32)
+        # compiled: d = n . ray in float64, z = num / d where d < 0 and z > 0, else inf
+        return kernels.depth_along(*self.rays, r, c, n[0], n[1], n[2], num)
 
 
 def fill_holes(depth: np.ndarray, valid: np.ndarray, max_run: int, same_rel: float, fb: float,
@@ -154,7 +151,7 @@ def _fill_hidden(depth: np.ndarray, valid: np.ndarray, filled: np.ndarray, r: np
         zc = depth[cand, c]
         zt = table.depth_along(cand, c)
         ok &= ~(np.abs(zc - zt) <= np.float32(same_rel) * zt)   # not the table
-        d = np.linalg.norm((lab(rgb[cand, c]) - px) * wgt, axis=1)
+        d = _distance(lab(rgb[cand, c]), px, wgt)
         better = ok & (d < best_d) & (d <= np.float32(2 * params.fill_chroma))
         best_d[better], best_z[better] = d[better], zc[better]
     got = np.isfinite(best_d)
@@ -165,24 +162,18 @@ def _fill_hidden(depth: np.ndarray, valid: np.ndarray, filled: np.ndarray, r: np
 def nearest_valid_rows(valid: np.ndarray, r: np.ndarray, c: np.ndarray, reach: int):
     """For pixels (r, c) of `valid` (H, W) bool: [(rows, ok) above, (rows, ok) below], the
     nearest row of the same column, at most `reach` rows away and not the pixel's own, where
-    `valid` holds (`ok` False: none; its row is then the pixel's neighbour, clipped). One
-    running maximum (minimum) down (up) the few columns the pixels lie in, over the rows
-    within `reach` of them."""
-    h = valid.shape[0]
-    if len(r) == 0:
-        return [(r.copy(), np.zeros(0, bool)), (r.copy(), np.zeros(0, bool))]
-    lo, hi = max(0, int(r.min()) - reach), min(h, int(r.max()) + reach + 1)
-    cols, ci = np.unique(c, return_inverse=True)
-    idx = np.arange(lo, hi, dtype=np.int32)[:, None]
-    v = valid[lo:hi, cols]
-    up = np.maximum.accumulate(np.where(v, idx, np.int32(-1)), axis=0)            # last valid row <= i
-    down = np.minimum.accumulate(np.where(v, idx, np.int32(h))[::-1], axis=0)[::-1]  # first valid row >= i
-    above = up[np.maximum(r - 1, lo) - lo, ci]
-    ok_above = (r > lo) & (above >= 0) & (r - above <= reach)
-    below = down[np.minimum(r + 1, hi - 1) - lo, ci]
-    ok_below = (r < hi - 1) & (below < h) & (below - r <= reach)
-    return [(np.where(ok_above, above, np.maximum(r - 1, 0)), ok_above),
-            (np.where(ok_below, below, np.minimum(r + 1, h - 1)), ok_below)]
+    `valid` holds (`ok` False: none; its row is then the pixel's neighbour, clipped). A
+    compiled search, pixel by pixel (kernels.nearest_rows)."""
+    above, ok_above, below, ok_below = kernels.nearest_rows(valid, np.asarray(r), np.asarray(c), int(reach))
+    return [(above, ok_above), (below, ok_below)]
+
+
+def _distance(px: np.ndarray, ref: np.ndarray, wgt: np.ndarray) -> np.ndarray:
+    """np.linalg.norm((px - ref) * wgt, axis=1) (ref (N, 3) or one row (1, 3)): compiled when
+    all are float32, as perception's colours are; NumPy otherwise."""
+    if px.dtype == ref.dtype == wgt.dtype == np.float32:
+        return kernels.weighted_distance(px, ref, wgt)
+    return np.linalg.norm((px - ref) * wgt, axis=1)
 
 
 def _table_like(rgb_px: np.ndarray, px: np.ndarray, end: np.ndarray, left_is_table: np.ndarray,
@@ -195,8 +186,8 @@ def _table_like(rgb_px: np.ndarray, px: np.ndarray, end: np.ndarray, left_is_tab
     if len(px) == 0:
         return np.zeros(0, bool)
     wgt = np.array([params.dirt_lightness_weight, 1.0, 1.0], np.float32)
-    d_table = np.linalg.norm((px - table_lab) * wgt, axis=1)
-    d_end = np.linalg.norm((px - end) * wgt, axis=1)
+    d_table = _distance(px, np.asarray(table_lab).reshape(1, 3), wgt)
+    d_end = _distance(px, end, wgt)
     near_table = np.where(left_is_table, d_table <= np.float32(params.fill_chroma), d_table < d_end)
     return near_table & ~green_pixels(rgb_px, params)
 

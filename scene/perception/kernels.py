@@ -223,3 +223,75 @@ def label_extents(labels, n, u, v):
                 if b > ext[3, lb]:
                     ext[3, lb] = b
     return ext
+
+
+@njit(cache=True, nogil=True)
+def depth_along(rx, ry, rz, r, c, n0, n1, n2, num):
+    """Camera depth (float32) where the rays of pixels (r, c) meet the plane n . p + offset = 0
+    (`num` = -(n . t + offset), float64): num / d with d = ((n0 rx + n1 ry) + n2 rz) in float64,
+    inf where d >= 0 or the depth is not positive (depthfilter.TableView.depth_along)."""
+    out = np.empty(len(r), np.float32)
+    for k in range(len(r)):
+        i, j = r[k], c[k]
+        d = n0 * np.float64(rx[i, j])
+        d += n1 * np.float64(ry[i, j])
+        d += n2 * np.float64(rz[i, j])
+        out[k] = np.inf
+        if d < 0:
+            z = num / d
+            if z > 0:
+                out[k] = np.float32(z)
+    return out
+
+
+@njit(cache=True, nogil=True)
+def nearest_rows(valid, r, c, reach):
+    """depthfilter.nearest_valid_rows pixel by pixel: for each (r, c) the nearest row above
+    (below) in its column, at most `reach` rows away, where `valid` holds, and whether there
+    is one (when not, the row is the pixel's neighbour, clipped to the image)."""
+    h = valid.shape[0]
+    m = len(r)
+    above = np.empty(m, np.int64)
+    below = np.empty(m, np.int64)
+    ok_above = np.zeros(m, np.bool_)
+    ok_below = np.zeros(m, np.bool_)
+    for k in range(m):
+        ri, ci = r[k], c[k]
+        above[k] = max(ri - 1, 0)
+        for s in range(1, reach + 1):
+            rr = ri - s
+            if rr < 0:
+                break
+            if valid[rr, ci]:
+                above[k] = rr
+                ok_above[k] = True
+                break
+        below[k] = min(ri + 1, h - 1)
+        for s in range(1, reach + 1):
+            rr = ri + s
+            if rr >= h:
+                break
+            if valid[rr, ci]:
+                below[k] = rr
+                ok_below[k] = True
+                break
+    return above, ok_above, below, ok_below
+
+
+@njit(cache=True, nogil=True)
+def weighted_distance(px, ref, wgt):
+    """np.linalg.norm((px - ref) * wgt, axis=1) for float32 px (N, 3), ref (N, 3) and wgt (3,):
+    the square root of ((x0^2 + x1^2) + x2^2) in float32 (ref (1, 3): the same row for all)."""
+    m = px.shape[0]
+    one = ref.shape[0] == 1
+    out = np.empty(m, np.float32)
+    for k in range(m):
+        q = 0 if one else k
+        a = (px[k, 0] - ref[q, 0]) * wgt[0]
+        b = (px[k, 1] - ref[q, 1]) * wgt[1]
+        e = (px[k, 2] - ref[q, 2]) * wgt[2]
+        s = a * a
+        s += b * b
+        s += e * e
+        out[k] = np.sqrt(s)
+    return out
