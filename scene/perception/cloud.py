@@ -13,6 +13,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from scene.perception import kernels
+
 _FINALISTS = 16          # RANSAC hypotheses scored on all points (see fit_table_plane)
 _RAY_CACHE: dict[bytes, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
 
@@ -75,8 +77,8 @@ def fit_table_plane(points: np.ndarray, rng: np.random.Generator, *, threshold: 
     Nf = normals.astype(np.float32)
     Of = offsets.astype(np.float32)
 
-    def inlier_counts(Q, N, O):
-        return _inlier_counts(Q, N, O, threshold)
+    def inlier_counts(Q, N, O):     # compiled: the same bits as _inlier_counts (the reference)
+        return kernels.inlier_counts(Q, N, O, np.float32(threshold))
 
     if len(P) >= 8 * _FINALISTS and len(Nf) > _FINALISTS:
         rough = inlier_counts(P[::4], Nf, Of)
@@ -105,7 +107,7 @@ def fit_table_plane(points: np.ndarray, rng: np.random.Generator, *, threshold: 
 
 
 def _inlier_counts(Q: np.ndarray, N: np.ndarray, O: np.ndarray, threshold: float) -> np.ndarray:
-    """(M,) inliers of each plane (N[j], O[j]) among points Q (P, 3), float32: |((x nx + y ny)
+    """The NumPy reference of kernels.inlier_counts (tests/test_perception_fastpaths.py): (M,) inliers of each plane (N[j], O[j]) among points Q (P, 3), float32: |((x nx + y ny)
     + z nz) + o| < threshold, in place in that order (the same bits as written out), one row
     per hypothesis over contiguous coordinate rows with one scratch buffer."""
     QT = np.ascontiguousarray(Q.T)

@@ -295,3 +295,24 @@ def weighted_distance(px, ref, wgt):
         s += e * e
         out[k] = np.sqrt(s)
     return out
+
+
+@njit(cache=True, nogil=True)
+def inlier_counts(Q, N, O, threshold):
+    """(M,) int64: for each plane (N[j], O[j]) how many points Q (P, 3) lie within `threshold`
+    of it, |((nx x + ny y) + nz z) + o| < threshold, all float32 (cloud._inlier_counts)."""
+    m = N.shape[0]
+    p = Q.shape[0]
+    out = np.zeros(m, np.int64)
+    for j in range(m):
+        a, b, c, o = N[j, 0], N[j, 1], N[j, 2], O[j]
+        k = 0
+        for i in range(p):
+            d = a * Q[i, 0]
+            d += b * Q[i, 1]
+            d += c * Q[i, 2]
+            d += o
+            if abs(d) < threshold:
+                k += 1
+        out[j] = k
+    return out
