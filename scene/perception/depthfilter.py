@@ -213,11 +213,11 @@ def noise_level(depth: np.ndarray, valid: np.ndarray) -> float:
     """A robust estimate (m) of the depth noise: the median absolute second difference along
     the rows, over runs of three valid pixels on one surface, scaled to a standard deviation
     (for independent noise sigma the second difference has sd sqrt(6) sigma)."""
-    depth, valid = depth[::8], valid[::8]            # every 8th row is plenty
-    a, b, c = depth[:, :-2], depth[:, 1:-1], depth[:, 2:]
-    ok = valid[:, :-2] & valid[:, 1:-1] & valid[:, 2:]
-    d2 = np.abs(a[ok] - 2 * b[ok] + c[ok])
-    if len(d2) < 50:
+    # every 8th row is plenty; second differences of 0.02 m or more are depth edges, not noise
+    total, d2 = kernels.second_differences(depth, valid, 8, np.float32(0.02))
+    if total < 50 or len(d2) == 0:
         return 0.0
-    d2 = d2[d2 < 0.02]                     # depth edges are not noise
-    return float(1.4826 * np.median(d2) / np.sqrt(6.0)) if len(d2) else 0.0
+    d2.sort()                              # np.median's value from the sorted array (same bits)
+    k = len(d2) // 2
+    med = d2[k] if len(d2) % 2 else np.mean(d2[k - 1:k + 1])
+    return float(1.4826 * med / np.sqrt(6.0))

@@ -316,3 +316,25 @@ def inlier_counts(Q, N, O, threshold):
                 k += 1
         out[j] = k
     return out
+
+
+@njit(cache=True, nogil=True)
+def second_differences(depth, valid, step, limit):
+    """Along every `step`-th row, |a - 2 b + c| (float32) of each run of three valid pixels
+    (a, b, c): (how many there are, those below `limit`) (depthfilter.noise_level)."""
+    h, w = depth.shape
+    out = np.empty(((h + step - 1) // step) * max(w - 2, 0), np.float32)
+    total = 0
+    k = 0
+    two = np.float32(2.0)
+    for i in range(0, h, step):
+        for j in range(w - 2):
+            if valid[i, j] and valid[i, j + 1] and valid[i, j + 2]:
+                total += 1
+                t = depth[i, j] - two * depth[i, j + 1]
+                t += depth[i, j + 2]
+                t = abs(t)
+                if t < limit:
+                    out[k] = t
+                    k += 1
+    return total, out[:k]
