@@ -73,18 +73,9 @@ def fill_holes(depth: np.ndarray, valid: np.ndarray, max_run: int, same_rel: flo
     filled = np.zeros((h, w), bool)
     if max_run <= 0 or not valid.any():
         return depth, filled
-    # runs of missing pixels along the rows, from the flat indices of the missing pixels
-    miss = np.flatnonzero(~valid.reshape(-1))
-    if len(miss) == 0:
-        return depth, filled
-    new = np.ones(len(miss), bool)
-    new[1:] = (np.diff(miss) != 1) | (miss[1:] % w == 0)
-    first = np.flatnonzero(new)
-    last = np.r_[first[1:], len(miss)] - 1
-    row, c0, c1 = miss[first] // w, miss[first] % w, miss[last] % w
+    # runs of missing pixels along the rows, at most max_run long, with depth at both ends
+    row, c0, c1 = kernels.missing_runs(valid, int(max_run))
     n = c1 - c0 + 1
-    keep = (c0 > 0) & (c1 < w - 1) & (n <= max_run)
-    row, c0, c1, n = row[keep], c0[keep], c1[keep], n[keep]
     if len(row) == 0:
         return depth, filled
     lc, rc = c0 - 1, c1 + 1
