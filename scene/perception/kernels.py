@@ -346,33 +346,29 @@ def missing_runs(valid, max_run):
     (they touch neither image border) and are at most `max_run` long, in raster order:
     (row, first column, last column), int64 (depthfilter.fill_holes)."""
     h, w = valid.shape
-    cap = 1024
-    row = np.empty(cap, np.int64)
-    c0 = np.empty(cap, np.int64)
-    c1 = np.empty(cap, np.int64)
+    n = 0
+    for i in range(h):                      # count the runs' starts first: one allocation
+        prev = True
+        for j in range(w):
+            v = valid[i, j]
+            if prev and not v and j > 0:
+                n += 1
+            prev = v
+    row = np.empty(n, np.int64)
+    c0 = np.empty(n, np.int64)
+    c1 = np.empty(n, np.int64)
     k = 0
     for i in range(h):
-        j = 0
-        while j < w:
-            if valid[i, j]:
-                j += 1
-                continue
-            s = j
-            while j < w and not valid[i, j]:
-                j += 1
-            e = j - 1
-            if s > 0 and e < w - 1 and e - s + 1 <= max_run:
-                if k == cap:
-                    cap *= 2
-                    row2 = np.empty(cap, np.int64)
-                    a2 = np.empty(cap, np.int64)
-                    b2 = np.empty(cap, np.int64)
-                    row2[:k] = row[:k]
-                    a2[:k] = c0[:k]
-                    b2[:k] = c1[:k]
-                    row, c0, c1 = row2, a2, b2
-                row[k] = i
-                c0[k] = s
-                c1[k] = e
-                k += 1
+        s = -1
+        for j in range(w):
+            if not valid[i, j]:
+                if s < 0:
+                    s = j
+            elif s >= 0:
+                if s > 0 and j - s <= max_run:
+                    row[k] = i
+                    c0[k] = s
+                    c1[k] = j - 1
+                    k += 1
+                s = -1
     return row[:k], c0[:k], c1[:k]
