@@ -5,19 +5,64 @@ and no reassociation): the results are bit for bit those of the NumPy code, whic
 tests/test_perception_fastpaths.py keeps as the reference and compares against on real
 noisy frames.
 
-Set-up cost: the first call in a fresh checkout compiles the kernels (a few seconds, once);
-the machine code is cached next to this file (`cache=True`, numba's `__pycache__`), so later
-processes only load it. `dishbot bench perception` times a process's first frame apart
-(`first_frame_s`), which is where the compiling or the cache load falls.
+Set-up cost: the first call of any kernel in a process compiles all of them for their one
+signature each, or, once compiled, loads them from numba's cache next to this file
+(`cache=True`, `__pycache__`): measured here on 17 Dec 2026 at load average 4-5, about 30 s
+to compile (once per fresh checkout, or after this file changed) and about 1 s to load.
+`dishbot bench perception` times a process's first frame apart (`first_frame_s`), which is
+where either falls; tests/conftest.py loads them once before the tests.
 """
 
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
+from numba import njit, types
+
+# Every kernel is compiled for one signature, its array arguments typed as read-only arrays of
+# any layout ('A'): C-contiguous arrays, views (the crop) and read-only frames all convert to
+# it, so no input ever triggers a second compilation in the middle of a run, and an argument
+# of another dtype is a TypeError rather than a silent new specialisation.
+f4, f8, i8 = types.float32, types.float64, types.int64
+A1f4, A2f4 = (types.Array(f4, d, "A", readonly=True) for d in (1, 2))
+A1f8, A2f8 = (types.Array(f8, d, "A", readonly=True) for d in (1, 2))
+A1i4, A2i4 = (types.Array(types.int32, d, "A", readonly=True) for d in (1, 2))
+A1i8 = types.Array(i8, 1, "A", readonly=True)
+A1b1, A2b1 = (types.Array(types.boolean, d, "A", readonly=True) for d in (1, 2))
+A3u1 = types.Array(types.uint8, 3, "A", readonly=True)
 
 
-@njit(cache=True, nogil=True)
+_KERNELS: list["_Kernel"] = []
+
+
+class _Kernel:
+    """A kernel compiled (or loaded from numba's on-disk cache, `cache=True`) for its one
+    signature when any kernel is first called: importing perception costs nothing, and the
+    first frame of a process loads all of them at once (about a second from the cache here;
+    compiling, in a fresh checkout, half a minute), so no later frame pays for it."""
+
+    def __init__(self, fn, signature):
+        self.fn, self.signature, self.compiled = fn, signature, None
+        self.__doc__, self.__name__ = fn.__doc__, fn.__name__
+        _KERNELS.append(self)
+
+    def __call__(self, *args):
+        if self.compiled is None:
+            load()
+        return self.compiled(*args)
+
+
+def load() -> None:
+    """Compile (or load from the cache) every kernel now."""
+    for k in _KERNELS:
+        if k.compiled is None:
+            k.compiled = njit([k.signature], cache=True, nogil=True)(k.fn)
+
+
+def _kernel(*signature):
+    return lambda fn: _Kernel(fn, signature)
+
+
+@_kernel(A2f4, A2b1, A2f4, A2f4, A2f4, f4, f4, f4, f4, f4, f4, f4, f4, f4, f4, f4, f4, f4)
 def cloud_heights(depth, valid, rx, ry, rz, t0, t1, t2, nx, ny, nz, off, hmin, hmax, x0, x1, y0, y1):
     """The world point of every pixel (X, Y, Z = t + depth * ray), its height above the plane
     (((nx X + ny Y) + nz Z) + off) and the candidate mask: valid, min < height < max and
@@ -60,7 +105,7 @@ def cloud_heights(depth, valid, rx, ry, rz, t0, t1, t2, nx, ny, nz, off, hmin, h
     return X, Y, Z, hgt, ok, rmin, rmax, cmin, cmax
 
 
-@njit(cache=True, nogil=True)
+@_kernel(A2b1, A2f4, A2f4, A2f4, A2f4, f4, f4)
 def cluster_grid(cand, X, Y, Z, z, rel, absolute):
     """The clustering graph on the doubled grid (uint8, (2h - 1) x (2w - 1)): candidate pixels
     on the even cells, and between two 4-neighbouring candidates a join where their squared
@@ -96,7 +141,7 @@ def cluster_grid(cand, X, Y, Z, z, rel, absolute):
     return grid
 
 
-@njit(cache=True, nogil=True)
+@_kernel(A2i4, i8, A2f4, A2f4, A2f4)
 def label_sums(labels, n, X, Y, Z):
     """Per label 0..n: the pixel count and the float64 sums of X, Y, Z over its pixels, added
     in raster order (as np.bincount with weights does)."""
@@ -114,7 +159,7 @@ def label_sums(labels, n, X, Y, Z):
     return cnt, sums
 
 
-@njit(cache=True, nogil=True)
+@_kernel(A2i4, A1i4, A2f4, A2f4, A2f4, A1f8, A1f8)
 def relabel_plane_coords(seg, lut, X, Y, Z, e0, e1):
     """labels = lut[seg] (int32), and on the labelled pixels (labels > 0) the two float64
     coordinates along the table plane's basis rows e0, e1: ((x e_x + y e_y) + z e_z) with
@@ -137,7 +182,7 @@ def relabel_plane_coords(seg, lut, X, Y, Z, e0, e1):
     return labels, u, v
 
 
-@njit(cache=True, nogil=True)
+@_kernel(A2i4, i8, A3u1, A1b1, i8)
 def green_counts(labels, n, rgb, table, bits):
     """Per label 1..n (index 0 unused): how many of its pixels' colours (rgb (h, w, 3) uint8,
     quantised to `bits` per channel) the dirt look-up `table` calls green."""
@@ -155,7 +200,7 @@ def green_counts(labels, n, rgb, table, bits):
     return out
 
 
-@njit(cache=True, nogil=True)
+@_kernel(A2i4, i8, A2f4, A2f4)
 def object_depths(labels, n, z, height):
     """Per label 1..n (index i - 1): pixel count, median of z over its pixels (as np.median of
     a float32 array: the middle value, or for an even count the float32 mean of the two
@@ -198,7 +243,7 @@ def object_depths(labels, n, z, height):
     return cnt[1:], med, hmax
 
 
-@njit(cache=True, nogil=True)
+@_kernel(A2i4, i8, A2f8, A2f8)
 def label_extents(labels, n, u, v):
     """(4, n) float64: per label 1..n (column i - 1) the minimum and maximum of u and of v over
     its pixels (umin, umax, vmin, vmax; +inf / -inf for a label without pixels)."""
@@ -225,7 +270,7 @@ def label_extents(labels, n, u, v):
     return ext
 
 
-@njit(cache=True, nogil=True)
+@_kernel(A2f4, A2f4, A2f4, A1i8, A1i8, f8, f8, f8, f8)
 def depth_along(rx, ry, rz, r, c, n0, n1, n2, num):
     """Camera depth (float32) where the rays of pixels (r, c) meet the plane n . p + offset = 0
     (`num` = -(n . t + offset), float64): num / d with d = ((n0 rx + n1 ry) + n2 rz) in float64,
@@ -244,7 +289,7 @@ def depth_along(rx, ry, rz, r, c, n0, n1, n2, num):
     return out
 
 
-@njit(cache=True, nogil=True)
+@_kernel(A2b1, A1i8, A1i8, i8)
 def nearest_rows(valid, r, c, reach):
     """depthfilter.nearest_valid_rows pixel by pixel: for each (r, c) the nearest row above
     (below) in its column, at most `reach` rows away, where `valid` holds, and whether there
@@ -278,7 +323,7 @@ def nearest_rows(valid, r, c, reach):
     return above, ok_above, below, ok_below
 
 
-@njit(cache=True, nogil=True)
+@_kernel(A2f4, A2f4, A1f4)
 def weighted_distance(px, ref, wgt):
     """np.linalg.norm((px - ref) * wgt, axis=1) for float32 px (N, 3), ref (N, 3) and wgt (3,):
     the square root of ((x0^2 + x1^2) + x2^2) in float32 (ref (1, 3): the same row for all)."""
@@ -297,7 +342,7 @@ def weighted_distance(px, ref, wgt):
     return out
 
 
-@njit(cache=True, nogil=True)
+@_kernel(A2f4, A2f4, A1f4, f4)
 def inlier_counts(Q, N, O, threshold):
     """(M,) int64: for each plane (N[j], O[j]) how many points Q (P, 3) lie within `threshold`
     of it, |((nx x + ny y) + nz z) + o| < threshold, all float32 (cloud._inlier_counts)."""
@@ -318,7 +363,7 @@ def inlier_counts(Q, N, O, threshold):
     return out
 
 
-@njit(cache=True, nogil=True)
+@_kernel(A2f4, A2b1, i8, f4)
 def second_differences(depth, valid, step, limit):
     """Along every `step`-th row, |a - 2 b + c| (float32) of each run of three valid pixels
     (a, b, c): (how many there are, those below `limit`) (depthfilter.noise_level)."""
@@ -340,7 +385,7 @@ def second_differences(depth, valid, step, limit):
     return total, out[:k]
 
 
-@njit(cache=True, nogil=True)
+@_kernel(A2b1, i8)
 def missing_runs(valid, max_run):
     """The runs of missing (not `valid`) pixels along the rows that have a pixel on both sides
     (they touch neither image border) and are at most `max_run` long, in raster order:
