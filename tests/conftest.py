@@ -15,8 +15,10 @@ def _compiled_planner_kernel():
     tests, so that tests running `dishbot` in a fresh process with a timeout do not pay the
     compilation (minutes on a busy machine after planning/kernel.py changed)."""
     from planning import kernel
+    from scene.perception import kernels
 
     kernel.warm()
+    kernels.load()      # perception's compiled loops likewise (scene/perception/kernels.py)
 
 
 @pytest.fixture(scope="session")

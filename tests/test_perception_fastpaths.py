@@ -2,6 +2,8 @@
 equal bits, or equal integers), on random inputs. Speed itself is measured by
 `dishbot bench perception`, never here."""
 
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -224,3 +226,229 @@ def test_split_touching_with_the_callers_slices_equals_its_own():
     alone = labels * (labels == 2) // 2
     out, n = split_touching(alone, 1, (X, Y, Z), basis, params, slices=ndi.find_objects(alone, max_label=1))
     assert n == 1 and np.array_equal(out, alone)
+
+
+# ---- the compiled kernels (scene/perception/kernels.py) against the NumPy they replaced -----
+# Each kernel's inputs are recorded while perception runs on noisy frames (ray-cast scenes
+# through the Kinect model: shadows, grazing holes, quantised noisy depth), and its output is
+# compared bit for bit with the NumPy code it replaced, run on the same inputs.
+
+def _noisy_frames():
+    from scene.perception.synthetic import Box, Cylinder, render
+    from scene.scenario import KinectSpec
+    from scene.sensor import KinectSensor
+
+    cam = dict(eye=(1.0, 0.0, 0.55), target=(0.6, 0.0, 0.0), fov_y_deg=43.0)
+    scenes = [
+        [Cylinder("front", 0.62, 0.0), Cylinder("back", 0.51, 0.02, dirt_towards=0.0),
+         Cylinder("side", 0.50, -0.22, dirt_towards=0.0), Cylinder("hidden", 0.45, 0.20, dirt_towards=np.pi)],
+        [Cylinder("a", 0.55, -0.04), Cylinder("b", 0.55, 0.0405, dirt_towards=0.0),       # touching
+         Box("box", (0.40, 0.12, 0.0), (0.48, 0.22, 0.06))],
+        # thin red posts far behind a cup, partly in its projector shadow with the table on
+        # the shadow's left: the hidden-object search (nearest_rows)
+        [Cylinder("near", 0.65, 0.0), Cylinder("post", 0.35, 0.04, radius=0.012, height=0.06, colour=(200, 60, 60)),
+         Cylinder("post2", 0.35, -0.06, radius=0.012, height=0.06, colour=(200, 60, 60))],
+    ]
+    out = []
+    for i, objs in enumerate(scenes):
+        f = render(objs, **cam)
+        for seed in (0, 1):
+            rgb, depth = KinectSensor(KinectSpec(), seed=seed).apply(f.rgb, f.depth, f.K, 0.0)
+            out.append(dataclasses.replace(f, rgb=rgb, depth=depth))
+    return out
+
+
+def _ref_cloud_heights(depth, valid, rx, ry, rz, t0, t1, t2, nx, ny, nz, off, hmin, hmax, x0, x1, y0, y1):
+    X, Y, Z = t0 + depth * rx, t1 + depth * ry, t2 + depth * rz
+    hgt = nx * X
+    hgt += ny * Y
+    hgt += nz * Z
+    hgt += off
+    ok = valid & (hgt > hmin) & (hgt < hmax) & (X >= x0) & (X <= x1) & (Y >= y0) & (Y <= y1)
+    rows, cols = np.flatnonzero(ok.any(axis=1)), np.flatnonzero(ok.any(axis=0))
+    b = (rows[0], rows[-1], cols[0], cols[-1]) if len(rows) else (-1, -1, ok.shape[1], -1)
+    return (X, Y, Z, hgt, ok) + b
+
+
+def _ref_cluster_grid(cand, X, Y, Z, z, rel, absolute):
+    h, w = cand.shape
+    thr = np.where(cand, z, np.float32(0.0)) * rel + absolute
+    thr2 = thr * thr
+
+    def d2(a, b):
+        return (X[a] - X[b]) ** 2 + (Y[a] - Y[b]) ** 2 + (Z[a] - Z[b]) ** 2
+
+    L, R = (slice(None), slice(0, w - 1)), (slice(None), slice(1, w))
+    U, D = (slice(0, h - 1), slice(None)), (slice(1, h), slice(None))
+    grid = np.zeros((2 * h - 1, 2 * w - 1), np.uint8)
+    grid[::2, ::2] = cand
+    grid[::2, 1::2] = (d2(L, R) < thr2[L]) & cand[L] & cand[R]
+    grid[1::2, ::2] = (d2(U, D) < thr2[U]) & cand[U] & cand[D]
+    return grid
+
+
+def _ref_label_sums(labels, n, X, Y, Z):
+    m = labels > 0
+    return (np.bincount(labels[m], minlength=n + 1),
+            np.stack([np.bincount(labels[m], weights=c[m], minlength=n + 1) for c in (X, Y, Z)]))
+
+
+def _ref_relabel_plane_coords(seg, lut, X, Y, Z, e0, e1):
+    labels = lut[seg]
+    return (labels,) + table_coordinates((X, Y, Z), np.stack([e0, e1]), labels > 0)
+
+
+def _ref_green_counts(labels, n, rgb, table, bits):
+    from scene.perception.dirt import green_pixels
+    from scene.perception.params import PerceptionParams
+
+    inside = np.flatnonzero(labels)
+    green = green_pixels(rgb.reshape(-1, 3)[inside], PerceptionParams())
+    assert bits == 6
+    return np.bincount(labels.reshape(-1)[inside[green]], minlength=n + 1)
+
+
+def _ref_object_depths(labels, n, z, height):
+    masks = [labels == i for i in range(1, n + 1)]
+    return (np.array([m.sum() for m in masks]), np.array([np.median(z[m]) for m in masks], np.float32),
+            np.array([np.max(height[m]) for m in masks], np.float32))
+
+
+def _ref_label_extents(labels, n, u, v):
+    return np.array([[f(c[labels == i]) for i in range(1, n + 1)] for c in (u, v) for f in (np.min, np.max)])
+
+
+def _ref_depth_along(rx, ry, rz, r, c, n0, n1, n2, num):
+    d = n0 * rx[r, c] + n1 * ry[r, c] + n2 * rz[r, c]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        z = num / d
+    return np.where((d < 0) & (z > 0), z, np.inf).astype(np.float32)
+
+
+def _ref_weighted_distance(px, ref, wgt):
+    return np.linalg.norm((px - ref) * wgt, axis=1)
+
+
+def _ref_inlier_counts(Q, N, O, threshold):
+    from scene.perception.cloud import _inlier_counts
+
+    return _inlier_counts(Q, N, O, threshold)
+
+
+def _ref_second_differences(depth, valid, step, limit):
+    depth, valid = depth[::step], valid[::step]
+    a, b, c = depth[:, :-2], depth[:, 1:-1], depth[:, 2:]
+    ok = valid[:, :-2] & valid[:, 1:-1] & valid[:, 2:]
+    d2 = np.abs(a[ok] - 2 * b[ok] + c[ok])
+    return len(d2), np.sort(d2[d2 < limit])       # (the kernel's order differs; the median does not)
+
+
+def _ref_missing_runs(valid, max_run):
+    w = valid.shape[1]
+    miss = np.flatnonzero(~valid.reshape(-1))
+    new = np.ones(len(miss), bool)
+    new[1:] = (np.diff(miss) != 1) | (miss[1:] % w == 0)
+    first = np.flatnonzero(new)
+    last = np.r_[first[1:], len(miss)] - 1
+    row, c0, c1 = miss[first] // w, miss[first] % w, miss[last] % w
+    keep = (c0 > 0) & (c1 < w - 1) & (c1 - c0 + 1 <= max_run)
+    return row[keep], c0[keep], c1[keep]
+
+
+def _ref_nearest_rows(valid, r, c, reach):
+    (a, oka), (b, okb) = _nearest_reference(valid, r, c, reach)
+    return a, oka, b, okb
+
+
+KERNEL_REFERENCES = {
+    "nearest_rows": _ref_nearest_rows,
+    "cloud_heights": _ref_cloud_heights, "cluster_grid": _ref_cluster_grid, "label_sums": _ref_label_sums,
+    "relabel_plane_coords": _ref_relabel_plane_coords, "green_counts": _ref_green_counts,
+    "object_depths": _ref_object_depths, "label_extents": _ref_label_extents, "depth_along": _ref_depth_along,
+    "weighted_distance": _ref_weighted_distance, "inlier_counts": _ref_inlier_counts,
+    "second_differences": _ref_second_differences, "missing_runs": _ref_missing_runs,
+}
+
+
+@pytest.fixture(scope="module")
+def kernel_calls():
+    """Every kernel call (name, inputs, output) while perception runs on the noisy frames."""
+    from scene.perception import kernels, perceive
+
+    calls = []
+    saved = {name: getattr(kernels, name) for name in KERNEL_REFERENCES}
+
+    def spy(name, fn):
+        def call(*args):
+            def copy(xs):     # (the callers change some outputs in place)
+                return [x.copy() if isinstance(x, np.ndarray) else x for x in xs]
+
+            out = fn(*args)
+            calls.append((name, copy(args), tuple(copy(out)) if isinstance(out, tuple) else out.copy()))
+            return out
+        return call
+
+    try:
+        for name, fn in saved.items():
+            setattr(kernels, name, spy(name, fn))
+        for frame in _noisy_frames():
+            assert perceive(frame).objects
+    finally:
+        for name, fn in saved.items():
+            setattr(kernels, name, fn)
+    return calls
+
+
+def _same_bits(a, b):
+    a, b = np.asarray(a), np.asarray(b)
+    assert a.shape == b.shape and a.dtype.kind == b.dtype.kind
+    if a.dtype.kind == "f":
+        assert a.dtype == b.dtype and a.tobytes() == b.tobytes()
+    else:
+        assert np.array_equal(a, b)
+
+
+@pytest.mark.parametrize("name", sorted(KERNEL_REFERENCES))
+def test_kernel_equals_the_numpy_it_replaced_on_noisy_frames(kernel_calls, name):
+    mine = [(args, out) for n, args, out in kernel_calls if n == name]
+    assert mine, f"{name} was never called"
+    for args, out in mine:
+        ref = KERNEL_REFERENCES[name](*args)
+        if name == "second_differences":
+            out = (out[0], np.sort(out[1]))
+        if name == "label_sums":
+            out = (out[0], out[1])
+        for got, want in zip(out if isinstance(out, tuple) else (out,), ref if isinstance(ref, tuple) else (ref,)):
+            _same_bits(got, want)
+
+
+def test_the_noisy_frames_exercise_the_kernels_paths(kernel_calls):
+    """The frames have shadows filled from the colour image, hidden pixels searched for, a
+    touching pair, and medians of even and odd pixel counts: the comparisons above mean something."""
+    names = [n for n, _, _ in kernel_calls]
+    assert names.count("nearest_rows") >= 1 and names.count("depth_along") >= 4
+    counts = np.concatenate([out[0] for n, _, out in kernel_calls if n == "object_depths"])
+    assert (counts % 2 == 0).any() and (counts % 2 == 1).any()
+    assert sum(len(out[0]) for n, _, out in kernel_calls if n == "missing_runs") > 100
+
+
+def test_object_depths_median_of_even_and_odd_counts_equals_numpy():
+    from scene.perception import kernels
+
+    rng = np.random.default_rng(5)
+    labels = rng.integers(0, 6, size=(40, 50)).astype(np.int32)
+    z = rng.choice(np.float32([0.5, 0.75, 0.7500001, 1.25, 3.0]), size=(40, 50))   # ties and neighbours
+    height = rng.random((40, 50), dtype=np.float32)
+    for got, want in zip(kernels.object_depths(labels, 5, z, height), _ref_object_depths(labels, 5, z, height)):
+        _same_bits(got, want)
+
+
+def test_noise_level_equals_the_numpy_median_formula(kernel_calls):
+    from scene.perception.depthfilter import noise_level
+
+    for n, args, out in kernel_calls:
+        if n == "second_differences":
+            depth, valid = args[0], args[1]
+            total, d2 = _ref_second_differences(depth, valid, 8, 0.02)
+            ref = float(1.4826 * np.median(d2) / np.sqrt(6.0)) if total >= 50 and len(d2) else 0.0
+            assert noise_level(depth, valid) == ref and ref > 0
