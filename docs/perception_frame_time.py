@@ -6,7 +6,10 @@ Renders the first frame of every built-in scene (seed 0, the Kinect model) once 
 CACHE_DIR (default /tmp/perception-frames, .npz files; reused when present), then times
 `Tracker.observe` + `world_model()` on each frame REPEATS times (default 3) and prints the
 median over the frames of each frame's minimum CPU time: with the rendering out of the way
-and the minimum taken, two versions of the code can be compared on a shared machine.
+and the minimum taken, two versions of the code can be compared on a shared machine; then,
+as `dishbot bench perception` reports them, the medians of all runs' CPU and wall times.
+The first frame (imports, the dirt colour table, loading or compiling the numba kernels of
+scene/perception/kernels.py) is run before the timing.
 """
 
 from __future__ import annotations
@@ -44,18 +47,21 @@ def main() -> None:
     fs = frames(cache)
     params = PerceptionParams(seed=0)
     Tracker(params, name="warm-up").observe(fs[0])      # imports and the colour table
-    best = []
+    best, cpu, wall = [], [], []
     for fr in fs:
         b = float("inf")
         for _ in range(repeats):
-            c0 = time.process_time()
+            t0, c0 = time.perf_counter(), time.process_time()
             tracker = Tracker(params, name="frame")
             tracker.observe(fr)
             tracker.world_model()
-            b = min(b, time.process_time() - c0)
+            cpu.append(time.process_time() - c0)
+            wall.append(time.perf_counter() - t0)
+            b = min(b, cpu[-1])
         best.append(b)
     print(f"{len(fs)} frames, CPU per frame (minimum of {repeats}), median {1000 * np.median(best):.1f} ms, "
-          f"max {1000 * max(best):.1f} ms; load average {os.getloadavg()[0]:.1f}")
+          f"max {1000 * max(best):.1f} ms; all runs (as the bench): CPU median {1000 * np.median(cpu):.1f} ms, "
+          f"wall median {1000 * np.median(wall):.1f} ms; load average {os.getloadavg()[0]:.1f}")
 
 
 if __name__ == "__main__":
