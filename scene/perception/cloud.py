@@ -107,9 +107,10 @@ def fit_table_plane(points: np.ndarray, rng: np.random.Generator, *, threshold: 
 
 
 def _inlier_counts(Q: np.ndarray, N: np.ndarray, O: np.ndarray, threshold: float) -> np.ndarray:
-    """The NumPy reference of kernels.inlier_counts (tests/test_perception_fastpaths.py): (M,) inliers of each plane (N[j], O[j]) among points Q (P, 3), float32: |((x nx + y ny)
-    + z nz) + o| < threshold, in place in that order (the same bits as written out), one row
-    per hypothesis over contiguous coordinate rows with one scratch buffer."""
+    """The NumPy reference of kernels.inlier_counts (tests/test_perception_fastpaths.py): (M,)
+    inliers of each plane (N[j], O[j]) among points Q (P, 3), float32: |((x nx + y ny) + z nz)
+    + o| < threshold, in place in that order (the same bits as written out), one row per
+    hypothesis over contiguous coordinate rows with one scratch buffer."""
     QT = np.ascontiguousarray(Q.T)
     dist = np.multiply.outer(N[:, 0], QT[0])
     tmp = np.empty_like(dist)

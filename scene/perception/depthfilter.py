@@ -60,7 +60,7 @@ class TableView:
         n = np.asarray(self.plane.normal, np.float64)
         num = -(float(n @ self.t_C) + self.plane.offset)
         # compiled: d = n . ray in float64, z = num / d where d < 0 and z > 0, else inf
-        return kernels.depth_along(*self.rays, r, c, n[0], n[1], n[2], num)
+        return kernels.depth_along(*self.rays, np.asarray(r, np.int64), np.asarray(c, np.int64), n[0], n[1], n[2], num)
 
 
 def fill_holes(depth: np.ndarray, valid: np.ndarray, max_run: int, same_rel: float, fb: float,
@@ -155,7 +155,8 @@ def nearest_valid_rows(valid: np.ndarray, r: np.ndarray, c: np.ndarray, reach: i
     nearest row of the same column, at most `reach` rows away and not the pixel's own, where
     `valid` holds (`ok` False: none; its row is then the pixel's neighbour, clipped). A
     compiled search, pixel by pixel (kernels.nearest_rows)."""
-    above, ok_above, below, ok_below = kernels.nearest_rows(valid, np.asarray(r), np.asarray(c), int(reach))
+    r, c = np.asarray(r, np.int64), np.asarray(c, np.int64)
+    above, ok_above, below, ok_below = kernels.nearest_rows(valid, r, c, int(reach))
     return [(above, ok_above), (below, ok_below)]
 
 
