@@ -46,6 +46,9 @@ def main() -> None:
     repeats = int(sys.argv[2]) if len(sys.argv) > 2 else 3
     fs = frames(cache)
     params = PerceptionParams(seed=0)
+    from scene.perception import kernels
+
+    kernels.load()                                      # the numba kernels (compiled or from the cache)
     Tracker(params, name="warm-up").observe(fs[0])      # imports and the colour table
     best, cpu, wall = [], [], []
     for fr in fs:

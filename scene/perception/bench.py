@@ -100,8 +100,11 @@ def measure(frames: list[BenchFrame], params: PerceptionParams | None = None, re
     clean_seen_dirty = hidden_dirt = hidden_dirt_seen_clean = 0
     warnings = []
     first = None
-    if frames:  # the first call pays for imports and the dirt colour table: timed apart
+    if frames:  # the first call pays for imports, the dirt colour table and the numba kernels
+        from scene.perception import kernels     # (compiled, or loaded from their cache): timed apart
+
         t0 = time.perf_counter()
+        kernels.load()                           # (also when the first frame shows no table)
         Tracker(params or PerceptionParams(seed=frames[0].seed), name="warm-up").observe(frames[0].frame)
         first = time.perf_counter() - t0
     for bf in frames:
