@@ -28,12 +28,13 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from scene.perception import kernels
 from scene.perception.cloud import Plane, fit_table_plane, plane_basis, world_rays
 from scene.perception.depthfilter import TableView, fill_holes, noise_level, smooth
-from scene.perception.dirt import green_pixels
+from scene.perception.dirt import GREEN_BITS, green_table
 from scene.perception.occlusion import OcclusionStats, merge_groups, occlusion_stats
 from scene.perception.params import PerceptionParams
-from scene.perception.split import split_touching, table_coordinates
+from scene.perception.split import split_touching
 
 
 @dataclass
@@ -174,34 +175,28 @@ def perceive(frame, params: PerceptionParams = PerceptionParams()) -> Perception
         changed = True
     # (no re-zeroing needed: the pixels left invalid were zeroed above, and neither the hole
     # filling nor the median writes a pixel it does not also mark valid)
-    X = t_C[0] + depth * rx                             # world coordinates of every pixel
-    Y = t_C[1] + depth * ry
-    Z = t_C[2] + depth * rz
-    timings["filter"] = time.perf_counter() - t0
     nx, ny, nz = (np.float32(c) for c in plane.normal)
-    hgt = nx * X                                        # ((nx X + ny Y) + nz Z) + offset, in place
-    tmp = ny * Y
-    hgt += tmp
-    np.multiply(nz, Z, out=tmp)
-    hgt += tmp
-    hgt += np.float32(plane.offset)
-    del tmp
+    f32 = np.float32
+    (x0, y0), (x1, y1) = params.workspace_min, params.workspace_max
+    # one compiled pass (scene.perception.kernels): the world point of every pixel, its height
+    # above the table ((nx X + ny Y) + nz Z) + offset, the candidates (valid, in the height
+    # band, inside the workspace) and their bounding rows and columns; float32, the NumPy
+    # operations' order
+    X, Y, Z, hgt, ok, r0, r1, c0, c1 = kernels.cloud_heights(
+        depth, valid, rx, ry, rz, t_C[0], t_C[1], t_C[2], nx, ny, nz, f32(plane.offset),
+        f32(params.min_height), f32(params.max_height), f32(x0), f32(x1), f32(y0), f32(y1))
+    timings["filter"] = time.perf_counter() - t0
     basis = plane_basis(plane.normal)
     on_plane = np.abs(plane.height(sub)) < params.plane_threshold
     inside_table = _hull_test(sub[on_plane] @ basis.T, params.table_margin)
-    (x0, y0), (x1, y1) = params.workspace_min, params.workspace_max
-    ok = valid & (hgt > params.min_height) & (hgt < params.max_height)
-    ok &= (X >= x0) & (X <= x1) & (Y >= y0) & (Y <= y1)
     timings["table"] = time.perf_counter() - t0
-    rows = np.flatnonzero(ok.any(axis=1))
-    if len(rows) == 0:
+    if r0 < 0:
         warnings.append("no objects on the table")
         return _empty((h, w), warnings, plane, timings)
 
     # ---- crop to the candidates' bounding box (1 pixel margin) ---------------------------
-    cols = np.flatnonzero(ok.any(axis=0))
-    ya, yb = max(0, int(rows[0]) - 1), min(h, int(rows[-1]) + 2)
-    xa, xb = max(0, int(cols[0]) - 1), min(w, int(cols[-1]) + 2)
+    ya, yb = max(0, int(r0) - 1), min(h, int(r1) + 2)
+    xa, xb = max(0, int(c0) - 1), min(w, int(c1) + 2)
     crop = (slice(ya, yb), slice(xa, xb))
     cand = ok[crop]
     Xc, Yc, Zc = X[crop], Y[crop], Z[crop]
@@ -217,24 +212,25 @@ def perceive(frame, params: PerceptionParams = PerceptionParams()) -> Perception
     keep = np.flatnonzero(counts[1:] >= min_px) + 1
     lut = np.zeros(nseg + 1, np.int32)
     lut[keep] = np.arange(1, len(keep) + 1)
-    labels = lut[seg]
     n = len(keep)
-    uv = table_coordinates(p_W, basis, labels > 0)          # only segments' pixels are ever read
+    # labels = lut[seg], and the table-plane coordinates of the segments' pixels (only those
+    # are ever read): split.table_coordinates(p_W, basis, labels > 0), compiled
+    labels, u, v = kernels.relabel_plane_coords(seg, lut, Xc, Yc, Zc, basis[0], basis[1])
+    uv = (u, v)
     import scipy.ndimage as ndi
 
     slices = ndi.find_objects(labels, max_label=n) if n else None
     n_seg = n
-    labels, n = split_touching(labels, n, p_W, basis, params, ~filled[crop], uv, slices)   # touching objects apart
+    extents = kernels.label_extents(labels, n, u, v)        # each segment's (u, v) bounding box
+    labels, n = split_touching(labels, n, p_W, basis, params, ~filled[crop], uv, slices, extents)  # touching apart
     # segments whose centroid is not over the table (its convex hull) are not table objects;
     # a segment wider than any graspable object (one huge object) is dropped with a warning
     centroids = None
     if n and n != n_seg:                # a segment was split: the labels changed
         slices = ndi.find_objects(labels, max_label=n)
+        extents = kernels.label_extents(labels, n, u, v)
     if n:
-        ext = np.zeros(n)
-        for j, sl in enumerate(slices):
-            m = labels[sl] == j + 1
-            ext[j] = max(float(np.ptp(c[sl][m])) for c in uv)
+        ext = np.maximum(extents[1] - extents[0], extents[3] - extents[2])   # max of np.ptp of u, of v
         cen = _centroids(labels, n, p_W)
         on_table = inside_table(cen @ basis.T)
         drop = ~on_table | (ext > params.max_object_extent)
@@ -272,10 +268,8 @@ def perceive(frame, params: PerceptionParams = PerceptionParams()) -> Perception
     timings["occlusion"] = time.perf_counter() - t0
 
     # ---- dirt --------------------------------------------------------------------------
-    inside = np.flatnonzero(labels)                     # the objects' pixels, flat in the crop
-    crop_rgb = rgb[ya:yb, xa:xb].reshape(-1, 3)         # (a view when the crop is the whole image)
-    green = green_pixels(crop_rgb[inside], params)
-    green_counts = np.bincount(labels.reshape(-1)[inside[green]], minlength=n + 1)[1:]
+    # each object's green pixels (dirt.green_pixels' look-up table, compiled)
+    green_counts = kernels.green_counts(labels, n, rgb[ya:yb, xa:xb], green_table(params), GREEN_BITS)[1:]
     dirty_min = params.scaled_pixels(params.dirty_pixels, h, w)
     timings["dirt"] = time.perf_counter() - t0
 
@@ -341,46 +335,21 @@ def _cluster(cand: np.ndarray, X: np.ndarray, Y: np.ndarray, Z: np.ndarray, z: n
     """Organised Euclidean clustering (as PCL's organised cluster extraction): 4-neighbours
     that are both candidates and closer in 3-D than `cluster_abs + cluster_rel * depth` are
     joined. The graph is laid out on a grid of twice the resolution (pixels on even cells,
-    the joins between them on the odd cells in between) so that OpenCV's connected components
-    label it in one pass."""
+    the joins between them on the odd cells in between: `kernels.cluster_grid`) so that
+    OpenCV's connected components label it in one pass."""
     import cv2
 
-    h, w = cand.shape
-    thr = np.where(cand, z, np.float32(0.0))          # abs + rel * z, squared, in place
-    thr *= params.cluster_rel
-    thr += params.cluster_abs
-    thr2 = thr
-    thr2 *= thr2
-
-    def d2(a, b):           # ((dx^2 + dy^2) + dz^2), in place: the same bits as written out
-        out = X[a] - X[b]
-        out *= out
-        for C in (Y, Z):
-            d = C[a] - C[b]
-            d *= d
-            out += d
-        return out
-
-    L, R = (slice(None), slice(0, w - 1)), (slice(None), slice(1, w))
-    U, D = (slice(0, h - 1), slice(None)), (slice(1, h), slice(None))
-    grid = np.zeros((2 * h - 1, 2 * w - 1), np.uint8)
-    cells = grid.view(bool)             # pixels on the even cells, the joins written in place
-    np.copyto(cells[::2, ::2], cand)
-    for A, B, out in ((L, R, cells[::2, 1::2]), (U, D, cells[1::2, ::2])):
-        near = np.less(d2(A, B), thr2[A])
-        near &= cand[A]
-        np.logical_and(near, cand[B], out=out)
+    grid = kernels.cluster_grid(cand, X, Y, Z, z, np.float32(params.cluster_rel), np.float32(params.cluster_abs))
     count, lab = cv2.connectedComponents(grid, connectivity=4, ltype=cv2.CV_32S)
     return lab[::2, ::2], count - 1
 
 
 def _centroids(labels: np.ndarray, n: int, p_W) -> np.ndarray:
     """Mean world point of each label 1..n; `p_W` is (H, W, 3) or the three (H, W) coordinate images."""
-    m = labels > 0
-    lm = labels[m]
-    cnt = np.maximum(np.bincount(lm, minlength=n + 1), 1)
     xyz = tuple(p_W[..., k] for k in range(3)) if isinstance(p_W, np.ndarray) else p_W
-    return np.stack([np.bincount(lm, weights=c[m], minlength=n + 1) / cnt for c in xyz], axis=1)[1:]
+    cnt, sums = kernels.label_sums(labels, n, *xyz)     # float64 sums in raster order, as np.bincount
+    cnt = np.maximum(cnt, 1)
+    return np.stack([sums[k] / cnt for k in range(3)], axis=1)[1:]
 
 
 def _objects(full, origin, labels, n, stats: OcclusionStats, centroids, green_counts, dirty_min, z,
@@ -392,10 +361,10 @@ def _objects(full, origin, labels, n, stats: OcclusionStats, centroids, green_co
     if slices is None:                  # (the caller's, when the labels did not change since)
         slices = ndi.find_objects(labels, max_label=n)
     ratios = stats.ratios()
+    pixels, depths, heights = kernels.object_depths(labels, n, z, height)   # np.median, np.max per label
     for i in range(n):
         sl = slices[i]
         sub = labels[sl] == i + 1
-        zi = z[sl][sub]
         gy, gx = slice(sl[0].start + ya, sl[0].stop + ya), slice(sl[1].start + xa, sl[1].stop + xa)
         mask = np.zeros(full.shape, bool)
         mask[gy, gx] = sub
@@ -408,9 +377,9 @@ def _objects(full, origin, labels, n, stats: OcclusionStats, centroids, green_co
             ratio=float(ratios[i]),
             green_pixels=int(green_counts[i]),
             observed="dirty" if green_counts[i] >= dirty_min else "clean",
-            pixels=len(zi),
+            pixels=int(pixels[i]),
             bbox=(gx.start, gy.start, gx.stop - 1, gy.stop - 1),
-            depth=float(np.median(zi)),
-            height=float(np.max(height[sl][sub])),
+            depth=float(depths[i]),
+            height=float(heights[i]),
         ))
     return out

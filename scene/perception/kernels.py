@@ -1,0 +1,419 @@
+"""Perception's full-image passes compiled with numba: one loop over the pixels where NumPy
+made a dozen passes (each a 640 x 480 temporary). Every kernel does the same IEEE float32
+operations in the same order as the NumPy it replaces (no fastmath, so no fused multiply-add
+and no reassociation): the results are bit for bit those of the NumPy code, which
+tests/test_perception_fastpaths.py keeps as the reference and compares against on real
+noisy frames.
+
+Set-up cost: the first call of any kernel in a process compiles all of them for their one
+signature each, or, once compiled, loads them from numba's cache next to this file
+(`cache=True`, `__pycache__`): measured here on 17 Dec 2026 at load average 4-5, about 30 s
+to compile (once per fresh checkout, or after this file changed) and about 1 s to load.
+`dishbot bench perception` times a process's first frame apart (`first_frame_s`), which is
+where either falls; tests/conftest.py loads them once before the tests.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit, types
+
+# Every kernel is compiled for one signature, its array arguments typed as read-only arrays of
+# any layout ('A'): C-contiguous arrays, views (the crop) and read-only frames all convert to
+# it, so no input ever triggers a second compilation in the middle of a run, and an argument
+# of another dtype is a TypeError rather than a silent new specialisation.
+f4, f8, i8 = types.float32, types.float64, types.int64
+A1f4, A2f4 = (types.Array(f4, d, "A", readonly=True) for d in (1, 2))
+A1f8, A2f8 = (types.Array(f8, d, "A", readonly=True) for d in (1, 2))
+A1i4, A2i4 = (types.Array(types.int32, d, "A", readonly=True) for d in (1, 2))
+A1i8 = types.Array(i8, 1, "A", readonly=True)
+A1b1, A2b1 = (types.Array(types.boolean, d, "A", readonly=True) for d in (1, 2))
+A3u1 = types.Array(types.uint8, 3, "A", readonly=True)
+
+
+_KERNELS: list["_Kernel"] = []
+
+
+class _Kernel:
+    """A kernel compiled (or loaded from numba's on-disk cache, `cache=True`) for its one
+    signature when any kernel is first called: importing perception costs nothing, and the
+    first frame of a process loads all of them at once (about a second from the cache here;
+    compiling, in a fresh checkout, half a minute), so no later frame pays for it."""
+
+    def __init__(self, fn, signature):
+        self.fn, self.signature, self.compiled = fn, signature, None
+        self.__doc__, self.__name__ = fn.__doc__, fn.__name__
+        _KERNELS.append(self)
+
+    def __call__(self, *args):
+        if self.compiled is None:
+            load()
+        return self.compiled(*args)
+
+
+def load() -> None:
+    """Compile (or load from the cache) every kernel now."""
+    for k in _KERNELS:
+        if k.compiled is None:
+            k.compiled = njit([k.signature], cache=True, nogil=True)(k.fn)
+
+
+def _kernel(*signature):
+    return lambda fn: _Kernel(fn, signature)
+
+
+@_kernel(A2f4, A2b1, A2f4, A2f4, A2f4, f4, f4, f4, f4, f4, f4, f4, f4, f4, f4, f4, f4, f4)
+def cloud_heights(depth, valid, rx, ry, rz, t0, t1, t2, nx, ny, nz, off, hmin, hmax, x0, x1, y0, y1):
+    """The world point of every pixel (X, Y, Z = t + depth * ray), its height above the plane
+    (((nx X + ny Y) + nz Z) + off) and the candidate mask: valid, min < height < max and
+    inside the workspace rectangle [x0, x1] x [y0, y1]; plus the candidates' bounding rows
+    and columns (rmin, rmax, cmin, cmax; rmin = -1 when there is none). All float32."""
+    h, w = depth.shape
+    X = np.empty((h, w), np.float32)
+    Y = np.empty((h, w), np.float32)
+    Z = np.empty((h, w), np.float32)
+    hgt = np.empty((h, w), np.float32)
+    ok = np.empty((h, w), np.bool_)
+    rmin, rmax, cmin, cmax = -1, -1, w, -1
+    for i in range(h):
+        row_any = False
+        for j in range(w):
+            d = depth[i, j]
+            x = t0 + d * rx[i, j]
+            y = t1 + d * ry[i, j]
+            z = t2 + d * rz[i, j]
+            g = nx * x
+            g += ny * y
+            g += nz * z
+            g += off
+            X[i, j] = x
+            Y[i, j] = y
+            Z[i, j] = z
+            hgt[i, j] = g
+            o = valid[i, j] and g > hmin and g < hmax and x >= x0 and x <= x1 and y >= y0 and y <= y1
+            ok[i, j] = o
+            if o:
+                row_any = True
+                if j < cmin:
+                    cmin = j
+                if j > cmax:
+                    cmax = j
+        if row_any:
+            if rmin < 0:
+                rmin = i
+            rmax = i
+    return X, Y, Z, hgt, ok, rmin, rmax, cmin, cmax
+
+
+@_kernel(A2b1, A2f4, A2f4, A2f4, A2f4, f4, f4)
+def cluster_grid(cand, X, Y, Z, z, rel, absolute):
+    """The clustering graph on the doubled grid (uint8, (2h - 1) x (2w - 1)): candidate pixels
+    on the even cells, and between two 4-neighbouring candidates a join where their squared
+    3-D distance ((dx^2 + dy^2) + dz^2) is below (rel z + abs)^2 of the left (upper) one."""
+    h, w = cand.shape
+    grid = np.zeros((2 * h - 1, 2 * w - 1), np.uint8)
+    for i in range(h):
+        for j in range(w):
+            if not cand[i, j]:
+                continue
+            grid[2 * i, 2 * j] = 1
+            t = z[i, j] * rel
+            t += absolute
+            t2 = t * t
+            if j + 1 < w and cand[i, j + 1]:
+                dx = X[i, j] - X[i, j + 1]
+                dy = Y[i, j] - Y[i, j + 1]
+                dz = Z[i, j] - Z[i, j + 1]
+                s = dx * dx
+                s += dy * dy
+                s += dz * dz
+                if s < t2:
+                    grid[2 * i, 2 * j + 1] = 1
+            if i + 1 < h and cand[i + 1, j]:
+                dx = X[i, j] - X[i + 1, j]
+                dy = Y[i, j] - Y[i + 1, j]
+                dz = Z[i, j] - Z[i + 1, j]
+                s = dx * dx
+                s += dy * dy
+                s += dz * dz
+                if s < t2:
+                    grid[2 * i + 1, 2 * j] = 1
+    return grid
+
+
+@_kernel(A2i4, i8, A2f4, A2f4, A2f4)
+def label_sums(labels, n, X, Y, Z):
+    """Per label 0..n: the pixel count and the float64 sums of X, Y, Z over its pixels, added
+    in raster order (as np.bincount with weights does)."""
+    cnt = np.zeros(n + 1, np.int64)
+    sums = np.zeros((3, n + 1), np.float64)
+    h, w = labels.shape
+    for i in range(h):
+        for j in range(w):
+            lb = labels[i, j]
+            if lb > 0:
+                cnt[lb] += 1
+                sums[0, lb] += np.float64(X[i, j])
+                sums[1, lb] += np.float64(Y[i, j])
+                sums[2, lb] += np.float64(Z[i, j])
+    return cnt, sums
+
+
+@_kernel(A2i4, A1i4, A2f4, A2f4, A2f4, A1f8, A1f8)
+def relabel_plane_coords(seg, lut, X, Y, Z, e0, e1):
+    """labels = lut[seg] (int32), and on the labelled pixels (labels > 0) the two float64
+    coordinates along the table plane's basis rows e0, e1: ((x e_x + y e_y) + z e_z) with
+    x, y, z the float32 world coordinates as float64 (0 elsewhere), as
+    split.table_coordinates computes them on a mask."""
+    h, w = seg.shape
+    labels = np.empty((h, w), np.int32)
+    u = np.zeros((h, w), np.float64)
+    v = np.zeros((h, w), np.float64)
+    for i in range(h):
+        for j in range(w):
+            lb = lut[seg[i, j]]
+            labels[i, j] = lb
+            if lb > 0:
+                x = np.float64(X[i, j])
+                y = np.float64(Y[i, j])
+                z = np.float64(Z[i, j])
+                u[i, j] = x * e0[0] + y * e0[1] + z * e0[2]
+                v[i, j] = x * e1[0] + y * e1[1] + z * e1[2]
+    return labels, u, v
+
+
+@_kernel(A2i4, i8, A3u1, A1b1, i8)
+def green_counts(labels, n, rgb, table, bits):
+    """Per label 1..n (index 0 unused): how many of its pixels' colours (rgb (h, w, 3) uint8,
+    quantised to `bits` per channel) the dirt look-up `table` calls green."""
+    out = np.zeros(n + 1, np.int64)
+    h, w = labels.shape
+    s = 8 - bits
+    for i in range(h):
+        for j in range(w):
+            lb = labels[i, j]
+            if lb > 0:
+                k = ((np.int32(rgb[i, j, 0]) >> s) << (2 * bits)) | ((np.int32(rgb[i, j, 1]) >> s) << bits) | \
+                    (np.int32(rgb[i, j, 2]) >> s)
+                if table[k]:
+                    out[lb] += 1
+    return out
+
+
+@_kernel(A2i4, i8, A2f4, A2f4)
+def object_depths(labels, n, z, height):
+    """Per label 1..n (index i - 1): pixel count, median of z over its pixels (as np.median of
+    a float32 array: the middle value, or for an even count the float32 mean of the two
+    middle values) and the maximum of `height`."""
+    cnt = np.zeros(n + 1, np.int64)
+    h, w = labels.shape
+    for i in range(h):
+        for j in range(w):
+            cnt[labels[i, j]] += 1
+    start = np.zeros(n + 2, np.int64)
+    for k in range(1, n + 1):
+        start[k + 1] = start[k] + cnt[k]
+    vals = np.empty(start[n + 1], np.float32)
+    fill = start.copy()
+    hmax = np.full(n, -np.inf, np.float32)
+    for i in range(h):
+        for j in range(w):
+            lb = labels[i, j]
+            if lb > 0:
+                vals[fill[lb]] = z[i, j]
+                fill[lb] += 1
+                if height[i, j] > hmax[lb - 1]:
+                    hmax[lb - 1] = height[i, j]
+    med = np.full(n, np.nan, np.float32)
+    for k in range(1, n + 1):
+        m = cnt[k]
+        if m == 0:
+            continue
+        g = vals[start[k]:start[k + 1]]
+        half = m // 2
+        p = np.partition(g, half)
+        if m % 2 == 1:
+            med[k - 1] = p[half]
+        else:
+            a = p[0]
+            for q in range(1, half):
+                if p[q] > a:
+                    a = p[q]
+            med[k - 1] = (a + p[half]) / np.float32(2.0)
+    return cnt[1:], med, hmax
+
+
+@_kernel(A2i4, i8, A2f8, A2f8)
+def label_extents(labels, n, u, v):
+    """(4, n) float64: per label 1..n (column i - 1) the minimum and maximum of u and of v over
+    its pixels (umin, umax, vmin, vmax; +inf / -inf for a label without pixels)."""
+    ext = np.empty((4, n), np.float64)
+    ext[0, :] = np.inf
+    ext[1, :] = -np.inf
+    ext[2, :] = np.inf
+    ext[3, :] = -np.inf
+    h, w = labels.shape
+    for i in range(h):
+        for j in range(w):
+            lb = labels[i, j] - 1
+            if lb >= 0:
+                a = u[i, j]
+                b = v[i, j]
+                if a < ext[0, lb]:
+                    ext[0, lb] = a
+                if a > ext[1, lb]:
+                    ext[1, lb] = a
+                if b < ext[2, lb]:
+                    ext[2, lb] = b
+                if b > ext[3, lb]:
+                    ext[3, lb] = b
+    return ext
+
+
+@_kernel(A2f4, A2f4, A2f4, A1i8, A1i8, f8, f8, f8, f8)
+def depth_along(rx, ry, rz, r, c, n0, n1, n2, num):
+    """Camera depth (float32) where the rays of pixels (r, c) meet the plane n . p + offset = 0
+    (`num` = -(n . t + offset), float64): num / d with d = ((n0 rx + n1 ry) + n2 rz) in float64,
+    inf where d >= 0 or the depth is not positive (depthfilter.TableView.depth_along)."""
+    out = np.empty(len(r), np.float32)
+    for k in range(len(r)):
+        i, j = r[k], c[k]
+        d = n0 * np.float64(rx[i, j])
+        d += n1 * np.float64(ry[i, j])
+        d += n2 * np.float64(rz[i, j])
+        out[k] = np.inf
+        if d < 0:
+            z = num / d
+            if z > 0:
+                out[k] = np.float32(z)
+    return out
+
+
+@_kernel(A2b1, A1i8, A1i8, i8)
+def nearest_rows(valid, r, c, reach):
+    """depthfilter.nearest_valid_rows pixel by pixel: for each (r, c) the nearest row above
+    (below) in its column, at most `reach` rows away, where `valid` holds, and whether there
+    is one (when not, the row is the pixel's neighbour, clipped to the image)."""
+    h = valid.shape[0]
+    m = len(r)
+    above = np.empty(m, np.int64)
+    below = np.empty(m, np.int64)
+    ok_above = np.zeros(m, np.bool_)
+    ok_below = np.zeros(m, np.bool_)
+    for k in range(m):
+        ri, ci = r[k], c[k]
+        above[k] = max(ri - 1, 0)
+        for s in range(1, reach + 1):
+            rr = ri - s
+            if rr < 0:
+                break
+            if valid[rr, ci]:
+                above[k] = rr
+                ok_above[k] = True
+                break
+        below[k] = min(ri + 1, h - 1)
+        for s in range(1, reach + 1):
+            rr = ri + s
+            if rr >= h:
+                break
+            if valid[rr, ci]:
+                below[k] = rr
+                ok_below[k] = True
+                break
+    return above, ok_above, below, ok_below
+
+
+@_kernel(A2f4, A2f4, A1f4)
+def weighted_distance(px, ref, wgt):
+    """np.linalg.norm((px - ref) * wgt, axis=1) for float32 px (N, 3), ref (N, 3) and wgt (3,):
+    the square root of ((x0^2 + x1^2) + x2^2) in float32 (ref (1, 3): the same row for all)."""
+    m = px.shape[0]
+    one = ref.shape[0] == 1
+    out = np.empty(m, np.float32)
+    for k in range(m):
+        q = 0 if one else k
+        a = (px[k, 0] - ref[q, 0]) * wgt[0]
+        b = (px[k, 1] - ref[q, 1]) * wgt[1]
+        e = (px[k, 2] - ref[q, 2]) * wgt[2]
+        s = a * a
+        s += b * b
+        s += e * e
+        out[k] = np.sqrt(s)
+    return out
+
+
+@_kernel(A2f4, A2f4, A1f4, f4)
+def inlier_counts(Q, N, O, threshold):
+    """(M,) int64: for each plane (N[j], O[j]) how many points Q (P, 3) lie within `threshold`
+    of it, |((nx x + ny y) + nz z) + o| < threshold, all float32 (cloud._inlier_counts)."""
+    m = N.shape[0]
+    p = Q.shape[0]
+    out = np.zeros(m, np.int64)
+    for j in range(m):
+        a, b, c, o = N[j, 0], N[j, 1], N[j, 2], O[j]
+        k = 0
+        for i in range(p):
+            d = a * Q[i, 0]
+            d += b * Q[i, 1]
+            d += c * Q[i, 2]
+            d += o
+            if abs(d) < threshold:
+                k += 1
+        out[j] = k
+    return out
+
+
+@_kernel(A2f4, A2b1, i8, f4)
+def second_differences(depth, valid, step, limit):
+    """Along every `step`-th row, |a - 2 b + c| (float32) of each run of three valid pixels
+    (a, b, c): (how many there are, those below `limit`) (depthfilter.noise_level)."""
+    h, w = depth.shape
+    out = np.empty(((h + step - 1) // step) * max(w - 2, 0), np.float32)
+    total = 0
+    k = 0
+    two = np.float32(2.0)
+    for i in range(0, h, step):
+        for j in range(w - 2):
+            if valid[i, j] and valid[i, j + 1] and valid[i, j + 2]:
+                total += 1
+                t = depth[i, j] - two * depth[i, j + 1]
+                t += depth[i, j + 2]
+                t = abs(t)
+                if t < limit:
+                    out[k] = t
+                    k += 1
+    return total, out[:k]
+
+
+@_kernel(A2b1, i8)
+def missing_runs(valid, max_run):
+    """The runs of missing (not `valid`) pixels along the rows that have a pixel on both sides
+    (they touch neither image border) and are at most `max_run` long, in raster order:
+    (row, first column, last column), int64 (depthfilter.fill_holes)."""
+    h, w = valid.shape
+    n = 0
+    for i in range(h):                      # count the runs' starts first: one allocation
+        prev = True
+        for j in range(w):
+            v = valid[i, j]
+            if prev and not v and j > 0:
+                n += 1
+            prev = v
+    row = np.empty(n, np.int64)
+    c0 = np.empty(n, np.int64)
+    c1 = np.empty(n, np.int64)
+    k = 0
+    for i in range(h):
+        s = -1
+        for j in range(w):
+            if not valid[i, j]:
+                if s < 0:
+                    s = j
+            elif s >= 0:
+                if s > 0 and j - s <= max_run:
+                    row[k] = i
+                    c0[k] = s
+                    c1[k] = j - 1
+                    k += 1
+                s = -1
+    return row[:k], c0[:k], c1[:k]
