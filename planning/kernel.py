@@ -296,19 +296,57 @@ if numba is not None:
     @njit(cache=True)
     def observation_probs(dirty, on, ns, nf, mem, done, w, a, n_obs, tab_i, tab_f, occ, occ_valid, offset, pow2,
                           cand, slot_prior, slot_pdd, slot_pcc, out):
-        """out[o] = sum_j w[j] P(o | particle j, a) for every observation code o."""
-        N, M = dirty.shape[1], mem.shape[1]
-        on1 = np.empty(N, dtype=np.bool_)
-        ns1 = np.empty(N)
-        nf1 = np.empty(N)
-        m1 = np.empty(M, dtype=np.int8)
-        dn1 = np.empty(1, dtype=np.bool_)
+        """out[o] = sum_j w[j] P(o | particle j, a) for every observation code o.
+
+        Bitwise `_likelihood` summed over every code, but only the codes it can give a
+        non-zero likelihood are visited: per particle and grasp outcome the ranked objects'
+        factors are found once, then each code's likelihood is their product in `_likelihood`'s
+        order (grasp factor, then rank 0, 1, ...); the codes skipped have likelihood 0 and would
+        add w * 0.0 = 0.0. Memory slots of different objects are distinct, so the factors of one
+        rank do not depend on the symbols of the others."""
+        n, k = tab_i[0], tab_i[1]
+        fac = np.empty((max(k, 1), 3))
         out[:] = 0.0
+        wash = a > n
+        tgt = a - 1 - n if wash else a - 1
         for j in range(dirty.shape[0]):
-            for o in range(n_obs):
-                _load(j, on, ns, nf, mem, done, on1, ns1, nf1, m1, dn1)
-                out[o] += w[j] * _likelihood(a, o, dirty, j, on1, ns1, nf1, m1, dn1, tab_i, tab_f, occ, occ_valid,
-                                             offset, pow2, cand, slot_prior, slot_pdd, slot_pcc)
+            if done[j] or a == 0 or not on[j, tgt]:
+                out[0] += w[j] * 1.0
+                continue
+            slot = _slot(tgt, -1, on[j], occ, occ_valid, offset, pow2)
+            pg = (slot_prior[slot] * tab_f[5] + ns[j, tgt]) / (tab_f[5] + ns[j, tgt] + nf[j, tgt])
+            for sc in range(2):
+                succ = sc == 1
+                g = pg if succ else 1.0 - pg
+                lifted = tgt if succ else -1  # a successful WASH removes tgt, a LIFT lifts it: not an occluder
+                nr = 0
+                for ci in range(cand.shape[1]):
+                    obj = cand[tgt, ci]
+                    if obj < 0 or nr >= k:
+                        break
+                    if not on[j, obj] or (succ and wash and obj == tgt):
+                        continue
+                    s2 = _slot(obj, lifted, on[j], occ, occ_valid, offset, pow2)
+                    m = mem[j, s2]
+                    if m >= 0:
+                        fac[nr, 1] = 0.0 if m == DIRTY else 1.0
+                        fac[nr, 2] = 1.0 if m == DIRTY else 0.0
+                    else:
+                        pds = slot_pdd[s2] if dirty[j, obj] else 1.0 - slot_pcc[s2]
+                        fac[nr, 1] = 1.0 - pds
+                        fac[nr, 2] = pds
+                    nr += 1
+                for combo in range(1 << nr):
+                    lik = 1.0
+                    lik *= g
+                    code = sc
+                    p3 = 2
+                    for r in range(nr):
+                        want = 2 if (combo >> r) & 1 else 1
+                        lik *= fac[r, want]
+                        code += want * p3
+                        p3 *= 3
+                    out[code] += w[j] * lik
 
     @njit(cache=True)
     def accumulate(rkey, gkey, w, r, vals, R, G):
