@@ -34,6 +34,8 @@ import numpy as np
 
 from planning.pomdp import WORK
 
+TOL = 1e-12  # planning.pgi.TOL (ties keep the current action and edge)
+
 try:  # numba is a dependency (pyproject.toml); the NumPy path is the reference implementation
     import numba
     from numba import njit, prange
@@ -361,6 +363,164 @@ if numba is not None:
             for c in range(W):
                 G[k, c] += w[i] * vals[i, c]
 
+    @njit(cache=True)
+    def candidate_rows(node, weight, mask, on_table, feasible, old, t, pin, nA):
+        """`improve_nodes`'s candidates and rows (its NumPy lines, the same order): cand [W, nA]
+        and the rows (particle j, action aa), particles in order, actions ascending."""
+        P, N = on_table.shape
+        W = mask.shape[0]
+        on_any = np.zeros((W, N), dtype=np.bool_)
+        for p in range(P):
+            q = node[p]
+            if mask[q] and weight[p] > 0:
+                for i in range(N):
+                    if on_table[p, i]:
+                        on_any[q, i] = True
+        cand = np.zeros((W, nA), dtype=np.bool_)
+        for q in range(W):
+            cand[q, 0] = True
+            for i in range(N):
+                v = on_any[q, i] and feasible[i]
+                cand[q, 1 + i] = v
+                cand[q, 1 + N + i] = v
+            if t > 0:
+                cand[q, old[q]] = True
+        if t == 0 and pin >= 0:
+            cand[0, :] = False
+            cand[0, pin] = True
+        for q in range(W):
+            if not mask[q]:
+                cand[q, :] = False
+        ncand = np.zeros(W, dtype=np.int64)
+        for q in range(W):
+            for a in range(nA):
+                if cand[q, a]:
+                    ncand[q] += 1
+        R = 0
+        for p in range(P):
+            if mask[node[p]] and weight[p] > 0:
+                R += ncand[node[p]]
+        j = np.empty(R, dtype=np.int64)
+        aa = np.empty(R, dtype=np.int64)
+        r = 0
+        for p in range(P):
+            q = node[p]
+            if mask[q] and weight[p] > 0:
+                for a in range(nA):
+                    if cand[q, a]:
+                        j[r] = p
+                        aa[r] = a
+                        r += 1
+        return cand, j, aa
+
+    @njit(cache=True)
+    def _pairwise_sum(a, lo, n):
+        """NumPy's float64 add.reduce along a contiguous axis (pairwise_sum of
+        numpy/_core/src/umath/loops_utils.h): bitwise its result, for `decide`'s sums over
+        observations (tests/test_kernel.py checks it against np.sum)."""
+        if n < 8:
+            res = 0.0
+            for i in range(n):
+                res += a[lo + i]
+            return res
+        if n <= 128:
+            r0, r1, r2, r3 = a[lo], a[lo + 1], a[lo + 2], a[lo + 3]
+            r4, r5, r6, r7 = a[lo + 4], a[lo + 5], a[lo + 6], a[lo + 7]
+            i = 8
+            while i < n - (n % 8):
+                r0 += a[lo + i]
+                r1 += a[lo + i + 1]
+                r2 += a[lo + i + 2]
+                r3 += a[lo + i + 3]
+                r4 += a[lo + i + 4]
+                r5 += a[lo + i + 5]
+                r6 += a[lo + i + 6]
+                r7 += a[lo + i + 7]
+                i += 8
+            res = ((r0 + r1) + (r2 + r3)) + ((r4 + r5) + (r6 + r7))
+            while i < n:
+                res += a[lo + i]
+                i += 1
+            return res
+        n2 = n // 2
+        n2 -= n2 % 8
+        return _pairwise_sum(a, lo, n2) + _pairwise_sum(a, lo + n2, n - n2)
+
+    @njit(cache=True)
+    def np_sum(a):
+        """np.sum of a 1-D float64 array, bitwise (the identity 0.0 plus the pairwise sum)."""
+        return 0.0 + _pairwise_sum(a, 0, a.shape[0])
+
+    @njit(cache=True)
+    def decide(j, aa, o, r, vals, node, weight, cand, mask, last, old_next, actions_t, next_t, tol,
+               Q, choice, changed):
+        """The rest of `improve_nodes` (without cross-fitting), the same floating-point operations
+        as its NumPy lines: the sums per (node, action[, observation]) serially in row order (as
+        np.bincount), the best edge per observation (the current one on ties within tol), the
+        values Q [W, nA] (-inf for non-candidates), and the monotonic acceptance per node of
+        `mask`, which writes actions_t [W] and next_t [W, nO] in place; changed [W] is set."""
+        W, nA = cand.shape
+        nO = choice.shape[2]
+        Rs = np.zeros((W, nA))
+        Wv = vals.shape[1]
+        G = np.zeros((W, nA, nO if not last else 1, Wv))
+        for i in range(j.shape[0]):
+            q, a = node[j[i]], aa[i]
+            w = weight[j[i]]
+            Rs[q, a] += w * r[i]
+            ob = 0 if last else o[i]
+            for c in range(Wv):
+                G[q, a, ob, c] += w * vals[i, c]
+        Q_old = np.empty((W, nA))
+        new_s = np.empty(nO)
+        old_s = np.empty(nO)
+        for q in range(W):
+            for a in range(nA):
+                if last:
+                    v = Rs[q, a] + G[q, a, 0, 0]
+                    Q_old[q, a] = v
+                else:
+                    for ob in range(nO):
+                        go = G[q, a, ob, old_next[q, ob]]
+                        best = 0
+                        for c in range(1, Wv):
+                            if G[q, a, ob, c] > G[q, a, ob, best]:
+                                best = c
+                        gb = G[q, a, ob, best]
+                        keep = go >= gb - tol
+                        choice[q, a, ob] = old_next[q, ob] if keep else best
+                        new_s[ob] = go if keep else gb
+                        old_s[ob] = go
+                    v = Rs[q, a] + np_sum(new_s)
+                    Q_old[q, a] = Rs[q, a] + np_sum(old_s)
+                Q[q, a] = v if cand[q, a] else -np.inf
+        for qq in range(W):
+            if not mask[qq]:
+                continue
+            a_old = actions_t[qq]
+            v_old = Q_old[qq, a_old] if cand[qq, a_old] else -np.inf
+            a_new = 0
+            for a in range(1, nA):
+                if Q[qq, a] > Q[qq, a_new]:
+                    a_new = a
+            if cand[qq, a_old] and Q[qq, a_old] >= Q[qq, a_new] - tol:
+                a_new = a_old
+            if a_new != a_old and not Q[qq, a_new] >= v_old:
+                a_new = a_old
+                if not cand[qq, a_old]:
+                    continue
+            if not Q[qq, a_new] >= v_old:
+                continue
+            diff = a_new != a_old
+            if not last:
+                for ob in range(nO):
+                    if choice[qq, a_new, ob] != next_t[qq, ob]:
+                        diff = True
+                    next_t[qq, ob] = choice[qq, a_new, ob]
+            if diff:
+                changed[qq] = True
+            actions_t[qq] = a_new
+
     @njit(cache=True, parallel=True)
     def forward_returns(dirty, on, ns, nf, mem, done, U, g_actions, g_next, tab_i, tab_f, occ, occ_valid,
                         offset, pow2, cand, slot_prior, slot_pdd, slot_pcc, out):
@@ -486,6 +646,34 @@ def step(model, states, actions, u: np.ndarray):
     step_rows(nxt.dirty, nxt.on_table, nxt.n_succ, nxt.n_fail, nxt.memory, nxt.done, acts,
               np.ascontiguousarray(u, dtype=np.float64)[None], 0, obs, rew, *tables(model).args)
     return nxt, obs, rew
+
+
+def improve_nodes(model, graph, t, states, node, weight, pid, U, mask, table=None, pin=None):
+    """`planning.pgi.improve_nodes` without cross-fitting, compiled: three calls (the rows,
+    `row_values`, `decide`) instead of its NumPy bookkeeping; bitwise the same graph changes
+    and values (tests/test_kernel.py)."""
+    nA, nO = model.n_actions, model.n_obs
+    W = graph.width
+    changed = np.zeros(W, dtype=bool)
+    old = graph.actions[t]
+    cand, j, aa = candidate_rows(node, weight, mask, states.on_table, model.feasible, old, int(t),
+                                 -1 if pin is None else int(pin), nA)
+    if len(j) == 0:
+        return changed
+    o, r, vals = values(model, states, j, aa, pid[j], t, U, graph)
+    last = t == graph.horizon - 1
+    Q = np.empty((W, nA))
+    choice = np.empty((W, nA, nO), dtype=np.int64)
+    if last:
+        old_next = next_t = np.zeros((W, nO), dtype=np.int64)
+    else:
+        next_t = graph.next[t]
+        old_next = next_t.copy()
+    decide(j, aa, o, r, vals, node, weight, cand, mask, last, old_next, old, next_t, TOL, Q, choice, changed)
+    if table is not None:
+        table["Q"] = table["Q_in_sample"] = Q
+        table["edges"] = None if last else choice
+    return changed
 
 
 def sums(rkey, gkey, w, r, vals, n_r: int, n_g: int):

@@ -312,6 +312,10 @@ def improve_nodes(model: CupsPOMDP, graph: PolicyGraph, t: int, states: States, 
     per action), and those edges, "edges" [W, actions, observations] (None at the last layer),
     as they were before the changes. `pin` (layer 0 only): the root keeps this action (its
     edges are still improved)."""
+    if kernel == "numba" and not crossfit:  # the same operations in three compiled calls (kernel.py)
+        from planning import kernel as K
+
+        return K.improve_nodes(model, graph, t, states, node, weight, pid, U, mask, table, pin)
     T, W, nA, nO, N = graph.horizon, graph.width, model.n_actions, model.n_obs, model.n_objects
     changed = np.zeros(W, dtype=bool)
     sel = np.nonzero(mask[node] & (weight > 0))[0]
