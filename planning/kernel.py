@@ -413,43 +413,73 @@ if numba is not None:
                         r += 1
         return cand, j, aa
 
-    @njit(cache=True)
-    def _pairwise_sum(a, lo, n):
-        """NumPy's float64 add.reduce along a contiguous axis (pairwise_sum of
-        numpy/_core/src/umath/loops_utils.h): bitwise its result, for `decide`'s sums over
-        observations (tests/test_kernel.py checks it against np.sum)."""
+    @njit(cache=True, inline="always")
+    def _pairwise_block(a, lo, n):
+        """NumPy's pairwise_sum (numpy/_core/src/umath/loops_utils.h) for n <= 128."""
         if n < 8:
             res = 0.0
             for i in range(n):
                 res += a[lo + i]
             return res
-        if n <= 128:
-            r0, r1, r2, r3 = a[lo], a[lo + 1], a[lo + 2], a[lo + 3]
-            r4, r5, r6, r7 = a[lo + 4], a[lo + 5], a[lo + 6], a[lo + 7]
-            i = 8
-            while i < n - (n % 8):
-                r0 += a[lo + i]
-                r1 += a[lo + i + 1]
-                r2 += a[lo + i + 2]
-                r3 += a[lo + i + 3]
-                r4 += a[lo + i + 4]
-                r5 += a[lo + i + 5]
-                r6 += a[lo + i + 6]
-                r7 += a[lo + i + 7]
-                i += 8
-            res = ((r0 + r1) + (r2 + r3)) + ((r4 + r5) + (r6 + r7))
-            while i < n:
-                res += a[lo + i]
-                i += 1
-            return res
-        n2 = n // 2
-        n2 -= n2 % 8
-        return _pairwise_sum(a, lo, n2) + _pairwise_sum(a, lo + n2, n - n2)
+        r0, r1, r2, r3 = a[lo], a[lo + 1], a[lo + 2], a[lo + 3]
+        r4, r5, r6, r7 = a[lo + 4], a[lo + 5], a[lo + 6], a[lo + 7]
+        i = 8
+        while i < n - (n % 8):
+            r0 += a[lo + i]
+            r1 += a[lo + i + 1]
+            r2 += a[lo + i + 2]
+            r3 += a[lo + i + 3]
+            r4 += a[lo + i + 4]
+            r5 += a[lo + i + 5]
+            r6 += a[lo + i + 6]
+            r7 += a[lo + i + 7]
+            i += 8
+        res = ((r0 + r1) + (r2 + r3)) + ((r4 + r5) + (r6 + r7))
+        while i < n:
+            res += a[lo + i]
+            i += 1
+        return res
 
     @njit(cache=True)
     def np_sum(a):
-        """np.sum of a 1-D float64 array, bitwise (the identity 0.0 plus the pairwise sum)."""
-        return 0.0 + _pairwise_sum(a, 0, a.shape[0])
+        """np.sum of a 1-D float64 array, bitwise: the identity 0.0 plus NumPy's pairwise sum
+        (blocks of at most 128 summed as above, longer runs halved at a multiple of 8 and the
+        halves' sums added), for `decide`'s sums over observations (tests/test_kernel.py checks
+        it against np.sum). The halving runs on an explicit stack: numba's cache does not load
+        recursive functions safely (a cached recursive version crashed the process)."""
+        n = a.shape[0]
+        if n <= 128:
+            return 0.0 + _pairwise_block(a, 0, n)
+        los = np.empty(64, dtype=np.int64)
+        ns = np.empty(64, dtype=np.int64)
+        left = np.empty(64)
+        waiting_right = np.zeros(64, dtype=np.bool_)
+        sp = 0
+        los[0], ns[0] = 0, n
+        while True:  # post-order walk of the halving tree
+            if ns[sp] > 128 and not waiting_right[sp]:
+                h = ns[sp] // 2
+                h -= h % 8
+                los[sp + 1], ns[sp + 1] = los[sp], h
+                waiting_right[sp + 1] = False
+                sp += 1
+                continue
+            v = _pairwise_block(a, los[sp], ns[sp])
+            sp -= 1
+            while True:  # hand v up: a left half starts its right sibling, a right half adds
+                if sp < 0:
+                    return 0.0 + v
+                if not waiting_right[sp]:
+                    left[sp] = v
+                    waiting_right[sp] = True
+                    h = ns[sp] // 2
+                    h -= h % 8
+                    los[sp + 1], ns[sp + 1] = los[sp] + h, ns[sp] - h
+                    waiting_right[sp + 1] = False
+                    sp += 1
+                    break
+                v = left[sp] + v
+                sp -= 1
 
     @njit(cache=True)
     def decide(j, aa, o, r, vals, node, weight, cand, mask, last, old_next, actions_t, next_t, tol,
