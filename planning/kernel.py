@@ -296,9 +296,10 @@ if numba is not None:
                                  occ_valid, offset, pow2, cand, slot_prior, slot_pdd, slot_pcc)
 
     @njit(cache=True)
-    def observation_probs(dirty, on, ns, nf, mem, done, w, a, n_obs, tab_i, tab_f, occ, occ_valid, offset, pow2,
-                          cand, slot_prior, slot_pdd, slot_pcc, out):
-        """out[o] = sum_j w[j] P(o | particle j, a) for every observation code o.
+    def observation_probs(dirty, on, ns, nf, mem, done, w, idx, a, n_obs, tab_i, tab_f, occ, occ_valid, offset,
+                          pow2, cand, slot_prior, slot_pdd, slot_pcc, out):
+        """out[o] = sum_j w[j] P(o | particle j, a) for every observation code o, over the
+        particles j in idx (in its order).
 
         Bitwise `_likelihood` summed over every code, but only the codes it can give a
         non-zero likelihood are visited: per particle and grasp outcome the ranked objects'
@@ -311,7 +312,8 @@ if numba is not None:
         out[:] = 0.0
         wash = a > n
         tgt = a - 1 - n if wash else a - 1
-        for j in range(dirty.shape[0]):
+        for jj in range(idx.shape[0]):
+            j = idx[jj]
             if done[j] or a == 0 or not on[j, tgt]:
                 out[0] += w[j] * 1.0
                 continue
@@ -551,6 +553,36 @@ if numba is not None:
                 changed[qq] = True
             actions_t[qq] = a_new
 
+    @njit(cache=True)
+    def project_layers(dirty, on, ns, nf, mem, done, U, g_actions, g_next, tab_i, tab_f, occ, occ_valid, offset,
+                       pow2, cand, slot_prior, slot_pdd, slot_pcc, L_on, L_ns, L_nf, L_mem, L_done, node, reward,
+                       obs):
+        """The forward pass (`planning.pgi.project`): layer t + 1 of the L_* arrays [T + 1, P, ...]
+        is layer t stepped (layer 0: a copy of the particles), particle j with action
+        g_actions[t, node[t, j]] and U[t, j]; node [T, P], reward and obs are filled."""
+        P = dirty.shape[0]
+        T = g_actions.shape[0]
+        L_on[0] = on
+        L_ns[0] = ns
+        L_nf[0] = nf
+        L_mem[0] = mem
+        L_done[0] = done
+        node[0, :] = 0
+        for t in range(T):
+            L_on[t + 1] = L_on[t]
+            L_ns[t + 1] = L_ns[t]
+            L_nf[t + 1] = L_nf[t]
+            L_mem[t + 1] = L_mem[t]
+            L_done[t + 1] = L_done[t]
+            for j in range(P):
+                o, r = _step(g_actions[t, node[t, j]], U, t, j, dirty, j, L_on[t + 1, j], L_ns[t + 1, j],
+                             L_nf[t + 1, j], L_mem[t + 1, j], L_done[t + 1, j:j + 1], tab_i, tab_f, occ, occ_valid,
+                             offset, pow2, cand, slot_prior, slot_pdd, slot_pcc)
+                obs[t, j] = o
+                reward[t, j] = r
+                if t < T - 1:
+                    node[t + 1, j] = g_next[t, node[t, j], o]
+
     @njit(cache=True, parallel=True)
     def forward_returns(dirty, on, ns, nf, mem, done, U, g_actions, g_next, tab_i, tab_f, occ, occ_valid,
                         offset, pow2, cand, slot_prior, slot_pdd, slot_pcc, out):
@@ -645,6 +677,29 @@ def returns(model, states, U, graph) -> np.ndarray:
     return out
 
 
+def project(model, graph, states, U):
+    """(layers [States] * (T + 1), node [T, P], reward [T, P], obs [T, P]): the forward pass in
+    one compiled call (bitwise `planning.pgi.project` stepping layer by layer). The layers share
+    the particles' `dirty` (no step changes it)."""
+    T, P = graph.horizon, len(states)
+    N, M = states.dirty.shape[1], states.memory.shape[1]
+    WORK.rows += P * T
+    L_on = np.empty((T + 1, P, N), dtype=bool)
+    L_ns = np.empty((T + 1, P, N))
+    L_nf = np.empty((T + 1, P, N))
+    L_mem = np.empty((T + 1, P, M), dtype=np.int8)
+    L_done = np.empty((T + 1, P), dtype=bool)
+    node = np.empty((T, P), dtype=np.int64)
+    reward = np.empty((T, P))
+    obs = np.empty((T, P), dtype=np.int64)
+    g_next = graph.next if T > 1 else np.zeros((1, graph.width, model.n_obs), dtype=np.int64)
+    project_layers(states.dirty, states.on_table, states.n_succ, states.n_fail, states.memory, states.done,
+                   np.ascontiguousarray(U, dtype=np.float64), graph.actions, g_next, *tables(model).args,
+                   L_on, L_ns, L_nf, L_mem, L_done, node, reward, obs)
+    layers = [type(states)(states.dirty, L_on[t], L_ns[t], L_nf[t], L_mem[t], L_done[t]) for t in range(T + 1)]
+    return layers, node, reward, obs
+
+
 def likelihood(model, states, action: int, obs: int):
     """(next States, P(obs | state, action) per particle): `CupsPOMDP.likelihood` for one
     action and one observation, compiled."""
@@ -656,11 +711,11 @@ def likelihood(model, states, action: int, obs: int):
     return nxt, lik
 
 
-def observation_distribution(model, states, weights, action: int) -> np.ndarray:
-    """[n_obs] sum_j weights[j] P(o | particle j, action)."""
+def observation_distribution(model, states, weights, action: int, idx: np.ndarray) -> np.ndarray:
+    """[n_obs] sum over j in idx of weights[j] P(o | particle j, action)."""
     out = np.empty(model.n_obs)
     observation_probs(states.dirty, states.on_table, states.n_succ, states.n_fail, states.memory, states.done,
-                      np.ascontiguousarray(weights, dtype=np.float64), int(action), model.n_obs,
+                      np.ascontiguousarray(weights, dtype=np.float64), idx, int(action), model.n_obs,
                       *tables(model).args, out)
     return out
 

@@ -182,12 +182,12 @@ def project(model: CupsPOMDP, graph: PolicyGraph, states: States, weights: np.nd
             U: np.ndarray, kernel: str = "numpy") -> Projection:
     """Forward pass: every particle starts at the root and follows the graph (weights kept).
     `kernel="numba"` steps the particles with the compiled model (bitwise the same)."""
-    if kernel == "numba":
+    if kernel == "numba":  # all layers in one compiled call
         from planning import kernel as K
 
-        step = functools.partial(K.step, model)
-    else:
-        step = model.step
+        layers, node, reward, obs = K.project(model, graph, states, U)
+        return Projection(layers[:-1], node, reward, obs, layers[-1], model.terminal_value(layers[-1]), weights)
+    step = model.step
     T, P = graph.horizon, len(states)
     node = np.zeros((T, P), dtype=np.int64)
     reward = np.zeros((T, P))
@@ -454,6 +454,14 @@ def belief_update(model: CupsPOMDP, states: States, weights: np.ndarray, action:
     return nxt, w
 
 
+@functools.lru_cache(maxsize=64)
+def _spread(n: int, most: int) -> np.ndarray:
+    """Up to `most` evenly spaced distinct indices of range(n) (read-only, cached per n)."""
+    out = np.unique(np.linspace(0, n - 1, min(n, most)).astype(np.int64))
+    out.flags.writeable = False
+    return out
+
+
 def random_belief(model: CupsPOMDP, states: States, weights: np.ndarray, length: int, n: int,
                   rng: np.random.Generator, greedy: float = 0.0,
                   temperature: float = 1.0,
@@ -477,9 +485,9 @@ def random_belief(model: CupsPOMDP, states: States, weights: np.ndarray, length:
         a = int(acts[min(np.searchsorted(np.cumsum(pa), rng.random() * pa.sum(), side="right"), len(acts) - 1)])
         if observations == "uniform":
             # which observations the belief can produce (at most 64 evenly spaced particles)
-            some = np.unique(np.linspace(0, len(bs) - 1, min(len(bs), 64)).astype(np.int64))
+            some = _spread(len(bs), 64)
             if kernel == "numba":
-                po = K.observation_distribution(model, bs.take(some), bw[some], a)
+                po = K.observation_distribution(model, bs, bw, a, some)
             else:
                 rep = np.repeat(some, model.n_obs)
                 codes = np.tile(np.arange(model.n_obs), len(some))
