@@ -62,3 +62,66 @@ def test_without_numba_the_planner_says_so(monkeypatch):
     with pytest.raises(UsageError, match="needs the numba package"):
         PolicyGraphPlanner(kernel="numba")
     PolicyGraphPlanner(kernel="numpy")  # the reference path needs no numba
+
+
+def test_np_sum_is_bitwise_numpys_sum():
+    # `decide` sums over observations as np.sum does (pairwise, blocks of 8): every length up to
+    # past the 128 block and the halving, values of mixed magnitude and sign
+    rng = np.random.default_rng(1)
+    for n in list(range(0, 300)) + [511, 1000, 4097]:
+        x = rng.normal(size=n) * rng.choice([1e-3, 1.0, 1e3], size=n)
+        assert K.np_sum(x) == np.sum(x), n
+
+
+def test_observation_distribution_is_the_sum_of_the_likelihoods_of_every_code():
+    """Only the codes with non-zero likelihood are visited: bitwise the serial sum over all codes."""
+    from planning.pomdp import CupsPOMDP
+
+    for name in ("eight-cups", "worked-example"):
+        w = load_world(name)
+        m = CupsPOMDP(w)
+        rng = np.random.default_rng(4)
+        s = m.states_from_world(w, 40, rng)
+        s, _, _ = m.step(s, rng.integers(1, m.n_actions, 40), m.random_numbers(rng, 40))  # varied histories
+        wt = rng.random(40)
+        idx = np.array([0, 3, 7, 8, 20, 39])
+        for a in range(m.n_actions):
+            got = K.observation_distribution(m, s, wt, a, idx)
+            lik = np.stack([K.likelihood(m, s, a, o)[1] for o in range(m.n_obs)], axis=1)
+            want = np.zeros(m.n_obs)
+            for j in idx:
+                for o in range(m.n_obs):
+                    want[o] += wt[j] * lik[j, o]
+            assert got.tobytes() == want.tobytes(), (name, a)
+            ref = np.zeros(m.n_obs)  # and the same support as the NumPy model's likelihoods
+            for o in range(m.n_obs):
+                ref[o] = wt[idx] @ m.likelihood(s.take(idx), a, o)[1]
+            assert np.array_equal(got > 1e-9, ref > 1e-9)
+
+
+@pytest.mark.parametrize("name", ["eight-cups", "worked-example"])
+def test_compiled_improve_nodes_is_bitwise_the_numpy_one(name):
+    """Every layer of random graphs: the same changes, graphs and candidate values."""
+    from planning.pgi import improve_nodes, project, random_numbers
+    from planning.policy_graph import PolicyGraph
+    from planning.pomdp import CupsPOMDP
+
+    w = load_world(name)
+    m = CupsPOMDP(w)
+    rng = np.random.default_rng(7)
+    for trial in range(6):
+        g = PolicyGraph.random(m, 3, 3, rng)
+        s = m.states_from_world(w, 50, rng)
+        wt = np.full(50, 1 / 50)
+        U = random_numbers(m, rng, 3, 50)
+        proj = project(m, g, s, wt, U)
+        for t in (2, 1, 0):
+            out = {}
+            for kernel in ("numba", "numpy"):
+                gg, table = g.copy(), {}
+                mask = np.bincount(proj.node[t], minlength=3) > 0 if t else np.arange(3) == 0
+                ch = improve_nodes(m, gg, t, proj.states[t], proj.node[t], wt, np.arange(50), U, mask, kernel,
+                                   table, pin=(1 + trial % (m.n_actions - 1) if t == 0 and trial % 2 else None))
+                out[kernel] = (ch.tobytes(), gg.actions.tobytes(), gg.next.tobytes(), table["Q"].tobytes(),
+                               None if table["edges"] is None else table["edges"].tobytes())
+            assert out["numba"] == out["numpy"], (name, trial, t)
