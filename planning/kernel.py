@@ -583,6 +583,35 @@ if numba is not None:
                 if t < T - 1:
                     node[t + 1, j] = g_next[t, node[t, j], o]
 
+    @njit(cache=True)
+    def grasp_probs(on, ns, nf, occ, occ_valid, offset, pow2, slot_prior, n_prior, out):
+        """out[j, i] = P(grasp of object i succeeds | particle j) x on_table[j, i]
+        (`CupsPOMDP.grasp_prob` times the on-table mask, the same operations)."""
+        P, N = on.shape
+        for j in range(P):
+            for i in range(N):
+                slot = _slot(i, -1, on[j], occ, occ_valid, offset, pow2)
+                pg = (slot_prior[slot] * n_prior + ns[j, i]) / (n_prior + ns[j, i] + nf[j, i])
+                out[j, i] = pg * (1.0 if on[j, i] else 0.0)
+
+    @njit(cache=True)
+    def belief_weights(dirty, on, ns, nf, mem, done, weights, a, fo, tab_i, tab_f, occ, occ_valid, offset, pow2,
+                       cand, slot_prior, slot_pdd, slot_pcc, lik):
+        """`planning.pgi.belief_update`'s arithmetic after the likelihoods, bitwise its NumPy
+        lines: the particles (in place) take action a forced to fo, lik[j] = P(fo | j, a);
+        returns (w = weights lik / sum, its effective sample size), or (w, -1.0) when the sum
+        is not positive."""
+        P = dirty.shape[0]
+        for j in range(P):
+            lik[j] = _likelihood(a, fo, dirty, j, on[j], ns[j], nf[j], mem[j], done[j:j + 1], tab_i, tab_f, occ,
+                                 occ_valid, offset, pow2, cand, slot_prior, slot_pdd, slot_pcc)
+        w = weights * lik
+        if np_sum(w) <= 0:
+            return w, -1.0
+        w /= np_sum(w)
+        wn = w / np_sum(w)
+        return w, 1.0 / np_sum(wn * wn)
+
     @njit(cache=True, parallel=True)
     def forward_returns(dirty, on, ns, nf, mem, done, U, g_actions, g_next, tab_i, tab_f, occ, occ_valid,
                         offset, pow2, cand, slot_prior, slot_pdd, slot_pcc, out):
@@ -698,6 +727,26 @@ def project(model, graph, states, U):
                    L_on, L_ns, L_nf, L_mem, L_done, node, reward, obs)
     layers = [type(states)(states.dirty, L_on[t], L_ns[t], L_nf[t], L_mem[t], L_done[t]) for t in range(T + 1)]
     return layers, node, reward, obs
+
+
+def grasp_probabilities(model, states) -> np.ndarray:
+    """[P, N] each object's grasp success probability per particle, 0 where it is off the table."""
+    out = np.empty(states.on_table.shape)
+    grasp_probs(states.on_table, states.n_succ, states.n_fail, model.occ_idx, model.occ_valid, model.offset,
+                model.pow2, model.slot_grasp_prior, float(model.params.n_prior), out)
+    return out
+
+
+def belief_weights_update(model, states, weights, action: int, obs: int):
+    """(next States, normalised weights, their effective sample size or -1 when no particle
+    explains obs): `planning.pgi.belief_update` before its resampling, compiled."""
+    nxt = states.copy()
+    lik = np.empty(len(states))
+    WORK.rows += len(states)
+    w, ess = belief_weights(nxt.dirty, nxt.on_table, nxt.n_succ, nxt.n_fail, nxt.memory, nxt.done,
+                            np.ascontiguousarray(weights, dtype=np.float64), int(action), int(obs),
+                            *tables(model).args, lik)
+    return nxt, w, ess
 
 
 def likelihood(model, states, action: int, obs: int):

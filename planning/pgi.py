@@ -253,7 +253,12 @@ def annotate(model: CupsPOMDP, graph: PolicyGraph, states: States, weights: np.n
         value[t] = np.bincount(nd, weights=weights * G[t], minlength=W)
         Z = np.zeros((W, P))
         Z[nd, np.arange(P)] = weights
-        pg = model.grasp_prob(s, rows, tgt).reshape(P, N) * s.on_table
+        if kernel == "numba":
+            from planning import kernel as K
+
+            pg = K.grasp_probabilities(model, s)
+        else:
+            pg = model.grasp_prob(s, rows, tgt).reshape(P, N) * s.on_table
         with np.errstate(invalid="ignore", divide="ignore"):
             inv = np.where(visit[t] > 0, 1.0 / visit[t], 0.0)[:, None]
         p_dirty[t] = Z @ s.dirty * inv
@@ -438,12 +443,17 @@ def belief_update(model: CupsPOMDP, states: States, weights: np.ndarray, action:
                   rng: np.random.Generator, kernel: str = "numba", ess_threshold: float = 0.1):
     """`ParticleBelief.update` (section 3.2's SIR update, resampling below 0.1 ESS) on arrays:
     returns the new (states, weights), or None when no particle explains the observation."""
-    if kernel == "numba":
+    if kernel == "numba":  # the likelihoods, weights and effective sample size in one compiled call
         from planning import kernel as K
 
-        nxt, lik = K.likelihood(model, states, action, obs)
-    else:
-        nxt, lik, _ = model.likelihood(states, action, obs)
+        nxt, w, ess = K.belief_weights_update(model, states, weights, action, obs)
+        if ess < 0:
+            return None
+        if ess < ess_threshold * len(w):
+            idx = systematic_resample(w, rng)
+            return nxt.take(idx), np.full(len(idx), 1.0 / len(idx))
+        return nxt, w
+    nxt, lik, _ = model.likelihood(states, action, obs)
     w = weights * lik
     if w.sum() <= 0:
         return None

@@ -125,3 +125,33 @@ def test_compiled_improve_nodes_is_bitwise_the_numpy_one(name):
                 out[kernel] = (ch.tobytes(), gg.actions.tobytes(), gg.next.tobytes(), table["Q"].tobytes(),
                                None if table["edges"] is None else table["edges"].tobytes())
             assert out["numba"] == out["numpy"], (name, trial, t)
+
+
+def test_compiled_annotate_and_belief_update_are_bitwise_the_numpy_ones():
+    from planning.pgi import annotate, belief_update, random_numbers
+    from planning.policy_graph import PolicyGraph
+    from planning.pomdp import CupsPOMDP
+
+    w = load_world("eight-cups")
+    m = CupsPOMDP(w)
+    rng = np.random.default_rng(2)
+    s = m.states_from_world(w, 300, rng)
+    wt = rng.random(300)
+    g = PolicyGraph.random(m, 3, 3, rng)
+    U = random_numbers(m, rng, 3, 300)
+    stats = []
+    for kernel in ("numba", "numpy"):
+        gg = g.copy()
+        annotate(m, gg, s, wt, U, kernel)
+        stats.append([a.tobytes() for a in (gg.visit, gg.value, gg.p_dirty, gg.p_grasp, gg.p_on_table,
+                                             gg.edge_prob)] + [gg.value_se])
+    assert stats[0] == stats[1]
+    for a in range(1, m.n_actions):
+        for o in (0, 1, 3, 7):
+            out = [belief_update(m, s, wt / wt.sum(), a, o, np.random.default_rng(a), kernel, ess_threshold=0.5)
+                   for kernel in ("numba", "numpy")]
+            if out[0] is None or out[1] is None:
+                assert out[0] is None and out[1] is None
+                continue
+            (s0, w0), (s1, w1) = out
+            assert w0.tobytes() == w1.tobytes() and s0.on_table.tobytes() == s1.on_table.tobytes()
