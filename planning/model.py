@@ -11,6 +11,8 @@ theta_1, clipped to [0, 1], and the clean-cup formula gives P(seen CLEAN | clean
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 
 from planning.actions import Action, FINISH
@@ -89,6 +91,17 @@ def grasp_probability(world: WorldModel, object_id: str, history: bool = True) -
     return grasp_success_prob(prior, ns, nf, world.params.n_prior)
 
 
+@functools.lru_cache(maxsize=4096)
+def _memory_factors(perimeter, tou, seen_dirty: bool, params: ModelParams):
+    """(log P(symbol | dirty), log P(symbol | clean)) of one remembered symbol (cached: the
+    planner's belief recomputes them every step for the same memories)."""
+    r = occlusion_ratio(perimeter, tou)
+    pd = p_seen_dirty(True, r, params)
+    pc = p_seen_dirty(False, r, params)
+    return (np.log(max(pd if seen_dirty else 1.0 - pd, 1e-300)),
+            np.log(max(pc if seen_dirty else 1.0 - pc, 1e-300)))
+
+
 def dirty_probability(world: WorldModel) -> np.ndarray:
     """The current belief over dirtiness from the real history (eq. attribute_probability).
 
@@ -100,12 +113,9 @@ def dirty_probability(world: WorldModel) -> np.ndarray:
         log_d = log_c = 0.0
         for entry in obj.memory:
             tou = sum(obj.occluders[a] for a in entry.occluders)
-            r = occlusion_ratio(obj.perimeter, tou)
-            seen_dirty = entry.observed == "dirty"
-            pd = p_seen_dirty(True, r, world.params)
-            pc = p_seen_dirty(False, r, world.params)
-            log_d += np.log(max(pd if seen_dirty else 1.0 - pd, 1e-300))
-            log_c += np.log(max(pc if seen_dirty else 1.0 - pc, 1e-300))
+            f_d, f_c = _memory_factors(obj.perimeter, tou, entry.observed == "dirty", world.params)
+            log_d += f_d
+            log_c += f_c
         m = max(log_d, log_c)
         out[i] = np.exp(log_d - m) / (np.exp(log_d - m) + np.exp(log_c - m))
     return out
