@@ -18,12 +18,19 @@ Determinism: every row writes only its own outputs and reads only its own random
 so the results do not depend on the number of threads (`set_workers`); the reductions over
 rows are done afterwards, serially, by the caller.
 
+Besides `row_values`, the planner's bookkeeping around it is compiled here too (issue 16): the
+candidate rows and decisions of `improve_nodes` (`candidate_rows`, `decide`, with NumPy's
+pairwise summation reproduced by `np_sum`), the forward pass (`project_layers`), the re-seeding
+paths' observation support (`observation_probs`) and belief updates (`belief_weights`), and
+`annotate`'s grasp probabilities (`grasp_probs`); each is bitwise its NumPy counterpart in
+planning/pgi.py (tests/test_kernel.py, tests/test_planner_reference.py).
+
 Set-up cost: the first call in a fresh checkout compiles the kernel; the machine code is then
 cached next to this file (`cache=True`, numba's `__pycache__`). Measured on this 2-core machine
-under a load average of about 15 (a fresh venv with only numpy, scipy and numba, a fresh copy
-of planning/): the first plan in a fresh copy took 225 s (compiling), the second process 5.3 s
-(import, cache load and the plan); `dishbot bench planner` reports the load time
-(`kernel_load_s`). On an idle machine expect a fraction of that.
+(a fresh copy of planning/ without the cache, load average 4-7): the first compile took 63 s of
+CPU (66 s wall), loading the cache in a fresh process 1.7 s (`kernel.warm()`);
+`dishbot bench planner` reports the load time (`kernel_load_s`). No function here may be
+recursive: numba's cache loaded a recursive one into a crashing process.
 """
 
 from __future__ import annotations
