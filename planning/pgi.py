@@ -188,12 +188,12 @@ def project(model: CupsPOMDP, graph: PolicyGraph, states: States, weights: np.nd
             U: np.ndarray, kernel: str = "numpy") -> Projection:
     """Forward pass: every particle starts at the root and follows the graph (weights kept).
     `kernel="numba"` steps the particles with the compiled model (bitwise the same)."""
-    if kernel == "numba":
+    if kernel == "numba":  # all layers in one compiled call
         from planning import kernel as K
 
-        step = functools.partial(K.step, model)
-    else:
-        step = model.step
+        layers, node, reward, obs = K.project(model, graph, states, U)
+        return Projection(layers[:-1], node, reward, obs, layers[-1], model.terminal_value(layers[-1]), weights)
+    step = model.step
     T, P = graph.horizon, len(states)
     node = np.zeros((T, P), dtype=np.int64)
     reward = np.zeros((T, P))
@@ -259,7 +259,12 @@ def annotate(model: CupsPOMDP, graph: PolicyGraph, states: States, weights: np.n
         value[t] = np.bincount(nd, weights=weights * G[t], minlength=W)
         Z = np.zeros((W, P))
         Z[nd, np.arange(P)] = weights
-        pg = model.grasp_prob(s, rows, tgt).reshape(P, N) * s.on_table
+        if kernel == "numba":
+            from planning import kernel as K
+
+            pg = K.grasp_probabilities(model, s)
+        else:
+            pg = model.grasp_prob(s, rows, tgt).reshape(P, N) * s.on_table
         with np.errstate(invalid="ignore", divide="ignore"):
             inv = np.where(visit[t] > 0, 1.0 / visit[t], 0.0)[:, None]
         p_dirty[t] = Z @ s.dirty * inv
@@ -318,6 +323,10 @@ def improve_nodes(model: CupsPOMDP, graph: PolicyGraph, t: int, states: States, 
     per action), and those edges, "edges" [W, actions, observations] (None at the last layer),
     as they were before the changes. `pin` (layer 0 only): the root keeps this action (its
     edges are still improved)."""
+    if kernel == "numba" and not crossfit:  # the same operations in three compiled calls (kernel.py)
+        from planning import kernel as K
+
+        return K.improve_nodes(model, graph, t, states, node, weight, pid, U, mask, table, pin)
     T, W, nA, nO, N = graph.horizon, graph.width, model.n_actions, model.n_obs, model.n_objects
     changed = np.zeros(W, dtype=bool)
     sel = np.nonzero(mask[node] & (weight > 0))[0]
@@ -440,12 +449,17 @@ def belief_update(model: CupsPOMDP, states: States, weights: np.ndarray, action:
                   rng: np.random.Generator, kernel: str = "numba", ess_threshold: float = 0.1):
     """`ParticleBelief.update` (section 3.2's SIR update, resampling below 0.1 ESS) on arrays:
     returns the new (states, weights), or None when no particle explains the observation."""
-    if kernel == "numba":
+    if kernel == "numba":  # the likelihoods, weights and effective sample size in one compiled call
         from planning import kernel as K
 
-        nxt, lik = K.likelihood(model, states, action, obs)
-    else:
-        nxt, lik, _ = model.likelihood(states, action, obs)
+        nxt, w, ess = K.belief_weights_update(model, states, weights, action, obs)
+        if ess < 0:
+            return None
+        if ess < ess_threshold * len(w):
+            idx = systematic_resample(w, rng)
+            return nxt.take(idx), np.full(len(idx), 1.0 / len(idx))
+        return nxt, w
+    nxt, lik, _ = model.likelihood(states, action, obs)
     w = weights * lik
     if w.sum() <= 0:
         return None
@@ -454,6 +468,14 @@ def belief_update(model: CupsPOMDP, states: States, weights: np.ndarray, action:
         idx = systematic_resample(w, rng)
         return nxt.take(idx), np.full(len(idx), 1.0 / len(idx))
     return nxt, w
+
+
+@functools.lru_cache(maxsize=64)
+def _spread(n: int, most: int) -> np.ndarray:
+    """Up to `most` evenly spaced distinct indices of range(n) (read-only, cached per n)."""
+    out = np.unique(np.linspace(0, n - 1, min(n, most)).astype(np.int64))
+    out.flags.writeable = False
+    return out
 
 
 def random_belief(model: CupsPOMDP, states: States, weights: np.ndarray, length: int, n: int,
@@ -479,9 +501,9 @@ def random_belief(model: CupsPOMDP, states: States, weights: np.ndarray, length:
         a = int(acts[min(np.searchsorted(np.cumsum(pa), rng.random() * pa.sum(), side="right"), len(acts) - 1)])
         if observations == "uniform":
             # which observations the belief can produce (at most 64 evenly spaced particles)
-            some = np.unique(np.linspace(0, len(bs) - 1, min(len(bs), 64)).astype(np.int64))
+            some = _spread(len(bs), 64)
             if kernel == "numba":
-                po = K.observation_distribution(model, bs.take(some), bw[some], a)
+                po = K.observation_distribution(model, bs, bw, a, some)
             else:
                 rep = np.repeat(some, model.n_obs)
                 codes = np.tile(np.arange(model.n_obs), len(some))
