@@ -891,10 +891,7 @@ class PolicyGraphPlanner:
             for i in range(rounds):
                 if self.fresh_particles and (i > 0 or c > 0):  # a fresh sample of the belief every round
                     self._set_world(self.world, rng)
-                res = improve_round(self.model, graph, self.states, self.weights, rng,
-                                    reseed=self.reseed, path_greedy=self.path_greedy,
-                                    path_observations=self.path_observations, kernel=self.kernel,
-                                    stratified=self.stratified, pin=pin, crossfit=self.crossfit)
+                res = self._round(graph, rng, pin)
                 if c == 0:
                     out.append(res)
                 if ev is None:
@@ -954,12 +951,29 @@ class PolicyGraphPlanner:
         U = random_numbers(self.model, rng, self._look_ahead(), P, self.stratified)
         return states, U
 
-    def _evaluate(self, graph: PolicyGraph, ev) -> float:
+    def _round(self, graph: PolicyGraph, rng: np.random.Generator, pin: int | None = None) -> RoundResult:
+        """One of the paper's improvement rounds on `graph` (in place) with the planner's
+        particles and options; `pin`: the root keeps this action."""
+        return improve_round(self.model, graph, self.states, self.weights, rng,
+                             reseed=self.reseed, path_greedy=self.path_greedy,
+                             path_observations=self.path_observations, kernel=self.kernel,
+                             stratified=self.stratified, pin=pin, crossfit=self.crossfit)
+
+    def _sample_returns(self, graph: PolicyGraph, ev) -> np.ndarray:
+        """[P] the return of every sample of `ev` = (states, U) following `graph` from the root
+        (rewards summed layer by layer, then the terminal penalty: the kernel's order)."""
         states, U = ev
         if self.kernel == "numba":
             from planning import kernel as K
 
-            return float(np.mean(K.returns(self.model, states, U[: graph.horizon], graph)))
+            return K.returns(self.model, states, U[: graph.horizon], graph)
+        p = project(self.model, graph, states, np.full(len(states), 1.0 / len(states)), U[: graph.horizon])
+        return p.reward.sum(0) + p.terminal
+
+    def _evaluate(self, graph: PolicyGraph, ev) -> float:
+        if self.kernel == "numba":
+            return float(np.mean(self._sample_returns(graph, ev)))
+        states, U = ev
         return evaluate(self.model, graph, states, np.full(len(states), 1.0 / len(states)), U[: graph.horizon])
 
     def _look_ahead(self) -> int:

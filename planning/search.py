@@ -30,21 +30,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from planning.pgi import TOL, _graph_key, improve_round, root_candidates, with_root
+from planning.pgi import TOL, _graph_key, root_candidates, with_root
 from planning.policy_graph import PolicyGraph
-
-
-def sample_returns(planner, graph: PolicyGraph, ev) -> np.ndarray:
-    """[P] the return of every sample of `ev` = (states, U) following `graph` from the root."""
-    from planning.pgi import project
-
-    states, U = ev
-    if planner.kernel == "numba":
-        from planning import kernel as K
-
-        return K.returns(planner.model, states, U[: graph.horizon], graph)
-    p = project(planner.model, graph, states, np.full(len(states), 1.0 / len(states)), U[: graph.horizon])
-    return p.reward.sum(0) + p.terminal
 
 
 def pinned_chain(planner, start: PolicyGraph, action: int, rounds: int, rng: np.random.Generator, ev
@@ -55,9 +42,7 @@ def pinned_chain(planner, start: PolicyGraph, action: int, rounds: int, rng: np.
     graph = start.copy()
     best, best_v = start, planner._evaluate(start, ev)
     for _ in range(rounds):
-        improve_round(planner.model, graph, planner.states, planner.weights, rng, reseed=planner.reseed,
-                      path_greedy=planner.path_greedy, path_observations=planner.path_observations,
-                      kernel=planner.kernel, stratified=planner.stratified, pin=action, crossfit=planner.crossfit)
+        planner._round(graph, rng, action)
         v = planner._evaluate(graph, ev)
         if v > best_v + TOL:
             best, best_v = graph.copy(), v
@@ -110,7 +95,7 @@ def final_choice(planner, graph: PolicyGraph, ev) -> PolicyGraph:
         return graph
     rng = np.random.Generator(planner.rng.bit_generator.jumped())
     first = planner._evaluation_set(planner.final_particles, rng)
-    returns = [sample_returns(planner, g, first) for g in cands]
+    returns = [planner._sample_returns(g, first) for g in cands]
     if planner.refine_roots > 0 and planner.refine_rounds > 0 and T > 1:
         means = np.array([r.mean() for r in returns])
         starts, roots = [], set()  # the best candidate of each of the best `refine_roots` root actions
@@ -124,11 +109,11 @@ def final_choice(planner, graph: PolicyGraph, ev) -> PolicyGraph:
             if _graph_key(g) not in keys:
                 keys.add(_graph_key(g))
                 cands.append(g)
-                returns.append(sample_returns(planner, g, first))
+                returns.append(planner._sample_returns(g, first))
 
     def more(idx):
         batch = planner._evaluation_set(planner.final_particles, rng)
-        return [sample_returns(planner, cands[i], batch) for i in idx]
+        return [planner._sample_returns(cands[i], batch) for i in idx]
 
     best, info = race(returns, more, planner.race_batches, planner.race_z)
     planner.last_final = {"candidates": len(cands), **info}

@@ -1,7 +1,9 @@
 """The planner's decisions, values and graphs for fixed seeds, as the code of commit a2db0ff
 gave them (before the re-seeding and improve_nodes bookkeeping were compiled, issue 16): the
-optimality benchmark and the section 4.1 experiment in docs/planner.md were measured on that
-code, so a speed change must not change a single bit. Both kernels must give these.
+optimality benchmark and the section 4.1 experiment in docs/planner.md were measured without
+the compiled bookkeeping, so a speed change must not change a single bit. Both kernels must
+give these. (The offline plan's later refinement and racing, planning/search.py, keep the
+graph in these cases; a search change that does not is a change of these references.)
 
 Recorded with the function `episode` below on a2db0ff (values as float.hex, graphs as the first
 16 hex digits of sha256(actions bytes + next bytes)).
