@@ -66,6 +66,23 @@ class Rewards:
     failed_grasp: float = -0.5
     dirty_left: float = -5.0
 
+    def of_action(self, kind: str, washed_dirty=()) -> float:
+        """What one executed action earns (docs/model.md's table): LIFT `lift`; WASH, for each
+        object it put in the dishwasher, `wash_dirty` if that object is dirty and `wash_clean`
+        if not (`washed_dirty`: one bool per object), `failed_grasp` when it put none there;
+        FINISH 0 (its penalty is `left`)."""
+        if kind == "LIFT":
+            return float(self.lift)
+        if kind != "WASH":
+            return 0.0
+        if not washed_dirty:
+            return float(self.failed_grasp)
+        return float(sum(self.wash_dirty if dirty else self.wash_clean for dirty in washed_dirty))
+
+    def left(self, dirty_not_washed: int) -> float:
+        """The episode's end (FINISH or the last step): `dirty_left` per dirty object not washed."""
+        return float(self.dirty_left) * dirty_not_washed
+
 
 @dataclass(frozen=True)
 class MemoryEntry:

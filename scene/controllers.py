@@ -13,8 +13,8 @@ import math
 
 import numpy as np
 
-# Grasp point in link_6's frame: on the hand axis, where the closed fingertips meet.
-P_L6_GRASP = np.array([0.0, 0.0, -0.175])
+from scene.layout import ARM_JOINTS, FINGER_JOINTS, MODELS, P_L6_GRASP, PACKAGE
+
 ORIENT_TOL = 0.02          # rad: how far the hand axis may lean from vertical
 POS_TOL = 0.002            # m
 
@@ -32,8 +32,6 @@ class ArmKinematics:
         from pydrake.math import RigidTransform
         from pydrake.multibody.parsing import Parser
         from pydrake.multibody.plant import MultibodyPlant
-
-        from scene.diagram import MODELS, PACKAGE
 
         self.plant = MultibodyPlant(0.0)
         parser = Parser(self.plant)
@@ -169,8 +167,7 @@ def fallback_seeds(p_W) -> list[np.ndarray]:
 
 def arm_position_indices(plant, arm) -> np.ndarray:
     """Indices into the plant's position vector of j1..j6, finger_1..finger_3 (actuator order)."""
-    names = ("j1", "j2", "j3", "j4", "j5", "j6", "finger_1", "finger_2", "finger_3")
-    return np.array([plant.GetJointByName(n, arm).position_start() for n in names])
+    return np.array([plant.GetJointByName(n, arm).position_start() for n in ARM_JOINTS + FINGER_JOINTS])
 
 
 def smooth_trajectory(t0: float, waypoints: list[np.ndarray], durations: list[float]):
@@ -185,3 +182,10 @@ def smooth_trajectory(t0: float, waypoints: list[np.ndarray], durations: list[fl
     samples = np.column_stack(waypoints)
     slopes = np.zeros_like(samples)
     return PiecewisePolynomial.CubicHermite(breaks, samples, slopes)
+
+
+def grasp_point_of(plant, plant_context, arm) -> np.ndarray:
+    """Where the arm's grasp point is at the plant's joint positions (link_6's pose from the
+    arm's own joints - the arm is welded to the world - applied to P_L6_GRASP)."""
+    l6 = plant.GetFrameByName("link_6", arm)
+    return l6.CalcPoseInWorld(plant_context).multiply(P_L6_GRASP)

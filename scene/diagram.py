@@ -1,4 +1,7 @@
-"""One function, `build_diagram`, builds the Drake diagram of a scenario.
+"""`build_diagram` builds the Drake diagram of a scenario; `apply_sample` puts a seed's
+randomised world into a Context of it (scene/variation.py: friction, mass, arm gains, joint
+offsets, the camera's true pose, the lights are all parameters of the Context, so one diagram
+serves every seed: scene/station.py).
 
 Choices (the issue leaves them to us):
 - Contact: point contact with the SAP solver and `sap_near_rigid_threshold = 0`, step
@@ -19,22 +22,16 @@ from __future__ import annotations
 import dataclasses
 import math
 import xml.etree.ElementTree as ET
-from pathlib import Path
 
 import numpy as np
 
+from scene.camera import camera_pose, intrinsics
+from scene.command import make_command_source
+from scene.layout import ARM_JOINTS, DISHWASHER_XY, FINGER_JOINTS, HOME_Q, MODELS, PACKAGE, TABLE_CENTRE
+from scene.meshcat_server import set_default_view
+from scene.pose_log import add_pose_logger
 from scene.scenario import CUP_BOTTOM_RADIUS, CUP_HEIGHT, CUP_RADIUS, DEFAULT_MASS, Scenario
 
-MODELS = Path(__file__).resolve().parent.parent / "models"
-PACKAGE = "dishbot_models"
-
-TABLE_CENTRE = (0.45, 0.0)          # table top spans x [-0.25, 1.15], y [-0.8, 0.8], z = 0
-DISHWASHER_XY = (-0.04, -0.62)       # centre of the dishwasher's floor
-DISHWASHER_INNER = 0.24             # inner width (m)
-DISHWASHER_WALL = 0.13              # wall height (m)
-
-ARM_JOINTS = ("j1", "j2", "j3", "j4", "j5", "j6")
-FINGER_JOINTS = ("finger_1", "finger_2", "finger_3")
 # PD gains per joint (kp N m/rad, kd N m s/rad). Stiff arm (tracking within ~1 mrad), soft
 # fingers whose closed target lies past the object so their torque saturates at the cap.
 ARM_GAINS = {"j1": (800, 40), "j2": (1500, 60), "j3": (1000, 40),
@@ -45,7 +42,6 @@ FINGER_GAINS = (1.0, 0.02)
 # fingers are non-backdrivable worm drives; PD fingers with equal caps push the object out
 # towards the thumb). Overrides the URDF's 0.3 N m.
 FINGER_EFFORT = {"finger_1": 0.9, "finger_2": 0.6, "finger_3": 0.6}
-HOME_Q = np.array([0.321, 0.349, 2.047, 0.556, -1.747, 0.0])  # hand 40 cm up at x 0.15: out of view
 
 RENDERER = "dishbot_vtk"
 
@@ -64,59 +60,54 @@ class Handles:
     camera: object                  # RgbdSensor
     visualizer: object | None
     pose_logger: object             # scene.pose_log's sampler (the robot log's poses and joints)
-    X_WC: np.ndarray                # camera pose (4x4)
+    X_WC: np.ndarray                # camera pose (4x4): the nominal one the robot believes in
     K: np.ndarray                   # intrinsics (3x3)
+    scenario: object = None         # the Scenario it was built from
 
 
-def camera_pose(position, target) -> np.ndarray:
-    """X_WC of a camera at `position` looking at `target`, image x to the right, y down
-    (Drake's camera convention: z along the optical axis)."""
-    p = np.asarray(position, float)
-    f = np.asarray(target, float) - p
-    f /= np.linalg.norm(f)
-    up = np.array([0.0, 0.0, 1.0])
-    right = np.cross(f, up)
-    if np.linalg.norm(right) < 1e-6:
-        right = np.array([0.0, 1.0, 0.0])
-    right /= np.linalg.norm(right)
-    down = np.cross(f, right)
-    X = np.eye(4)
-    X[:3, 0], X[:3, 1], X[:3, 2], X[:3, 3] = right, down, f, p
-    return X
-
-
-def _object_sdf(o, friction: float | None = None, mass: float | None = None) -> str:
-    """The SDFormat text of one scenario object, with its hidden truths written in (`friction`
-    and `mass`, when given, replace the scenario's: a randomised world's draw)."""
-    friction = o.friction if friction is None else friction
+def _inertial(o, mass: float | None = None):
+    """(mass, {ixx, iyy, izz}) of a scenario object as its SDFormat text states them (6
+    significant digits): the scenario's mass (or the kind's default) unless `mass` is given."""
     if o.kind == "cup":
-        tree = ET.parse(MODELS / "objects" / "cup.sdf")
-        link = tree.getroot().find("model/link")
-        for el in list(link):
-            name = el.get("name", "")
-            if (name.startswith("dirt_") and not o.dirty) or (name.startswith("straw_") and not o.straws):
-                link.remove(el)
         if mass is None:
             mass = o.mass if o.mass is not None else DEFAULT_MASS["cup"]
         r, h = CUP_RADIUS, CUP_HEIGHT
         inertia = {"ixx": mass * (3 * r * r + h * h) / 12, "iyy": mass * (3 * r * r + h * h) / 12,
                    "izz": mass * r * r / 2}
     else:
-        tree = ET.parse(MODELS / "objects" / f"toy_{o.shape}.sdf")
-        link = tree.getroot().find("model/link")
+        link = _model_tree(o).getroot().find("model/link")
         if mass is None:
             mass = o.mass if o.mass is not None else DEFAULT_MASS[o.shape]
         base = float(link.find("inertial/mass").text)
         inertia = {k: float(link.find(f"inertial/inertia/{k}").text) * mass / base
                    for k in ("ixx", "iyy", "izz")}
+    return float(f"{mass:.6g}"), {k: float(f"{v:.6g}") for k, v in inertia.items()}
+
+
+def _model_tree(o):
+    """The object's model file, parsed (cups: models/objects/cup.sdf, toys: toy_SHAPE.sdf)."""
+    return ET.parse(MODELS / "objects" / ("cup.sdf" if o.kind == "cup" else f"toy_{o.shape}.sdf"))
+
+
+def _object_sdf(o) -> str:
+    """The SDFormat text of one scenario object with the scenario's friction and mass (a
+    randomised world's draws replace them in the Context: `apply_sample`)."""
+    tree = _model_tree(o)
+    link = tree.getroot().find("model/link")
+    if o.kind == "cup":
+        for el in list(link):
+            name = el.get("name", "")
+            if (name.startswith("dirt_") and not o.dirty) or (name.startswith("straw_") and not o.straws):
+                link.remove(el)
+    mass, inertia = _inertial(o)
     tree.getroot().find("model").set("name", o.name)
     link.find("inertial/mass").text = f"{mass:.6g}"
     for k, v in inertia.items():
         link.find(f"inertial/inertia/{k}").text = f"{v:.6g}"
     for mu in link.iter("mu"):
-        mu.text = f"{friction:.6g}"
+        mu.text = f"{o.friction:.6g}"
     for mu in link.iter("mu2"):
-        mu.text = f"{friction:.6g}"
+        mu.text = f"{o.friction:.6g}"
     return ET.tostring(tree.getroot(), encoding="unicode")
 
 
@@ -136,43 +127,6 @@ def object_pose(o):
         low = R.multiply(np.array([-CUP_BOTTOM_RADIUS, 0.0, 0.0]))   # bottom end of the lowest line
         return RigidTransform(R, [o.x, o.y, -low[2]])
     return RigidTransform(RollPitchYaw(0.0, 0.0, yaw).ToRotationMatrix(), [o.x, o.y, 0.0])
-
-
-def _make_command_source():
-    from pydrake.systems.framework import BasicVector, LeafSystem
-
-    class JointCommandSource(LeafSystem):
-        """Outputs the desired state [q; v] of the arm and finger actuators (actuator order)
-        from a piecewise polynomial that the controllers replace between simulation segments;
-        before the first trajectory (and after the last one ends) it holds its end value."""
-
-        def __init__(self, n: int, q0: np.ndarray):
-            super().__init__()
-            self.n = n
-            self.traj = None
-            self.hold = np.asarray(q0, float).copy()
-            self.offset = np.zeros(n)   # the joints' constant tracking offset (a randomised world's)
-            self.DeclareVectorOutputPort("desired_state", BasicVector(2 * n), self._calc)
-
-        def set_trajectory(self, traj) -> None:
-            self.traj = traj
-            self.hold = traj.value(traj.end_time()).ravel().copy()
-
-        def set_hold(self, q: np.ndarray) -> None:
-            self.traj = None
-            self.hold = np.asarray(q, float).copy()
-
-        def _calc(self, context, output):
-            t = context.get_time()
-            tr = self.traj
-            if tr is None or t >= tr.end_time():
-                output.SetFromVector(np.concatenate([self.hold + self.offset, np.zeros(self.n)]))
-            else:
-                t = max(t, tr.start_time())
-                output.SetFromVector(np.concatenate([tr.value(t).ravel() + self.offset,
-                                                     tr.EvalDerivative(t, 1).ravel()]))
-
-    return JointCommandSource
 
 
 def _make_gravity_feedforward():
@@ -211,19 +165,15 @@ def _make_gravity_feedforward():
     return GravityFeedforward
 
 
-def build_diagram(scenario: Scenario, meshcat=None, sample=None) -> Handles:
+def build_diagram(scenario: Scenario, meshcat=None) -> Handles:
     """Build the diagram of `scenario`: plant + scene graph, the welded table, dishwasher and
     arm, the free objects in their initial poses, the PD-actuated joints and their command
-    source, the RGB-D camera, and Meshcat visualisation when `meshcat` is given.
-
-    `sample` (scene.variation.WorldSample) is a randomised world's draw: object friction and
-    mass, arm gain factors and joint offsets, the camera's true pose (the sensor renders from
-    it; `Handles.X_WC` stays the nominal pose the robot believes in) and the lights. Without
-    it the scenario's nominal values and the renderer's default light are used."""
-    from pydrake.geometry import (ClippingRange, ColorRenderCamera, DepthRange, DepthRenderCamera,
-                                  LightParameter, MakeRenderEngineVtk, MeshcatVisualizer,
-                                  MeshcatVisualizerParams, RenderCameraCore, RenderEngineVtkParams, Role,
-                                  CollisionFilterDeclaration, GeometrySet)
+    source, the RGB-D camera, and Meshcat visualisation when `meshcat` is given. Its default
+    Context has the scenario's nominal values and the renderer's default light; `apply_sample`
+    puts a randomised world's draw into a Context."""
+    from pydrake.geometry import (ClippingRange, ColorRenderCamera, CollisionFilterDeclaration, DepthRange,
+                                  DepthRenderCamera, GeometrySet, MeshcatVisualizer, MeshcatVisualizerParams,
+                                  RenderCameraCore, Role)
     from pydrake.math import RigidTransform
     from pydrake.multibody.parsing import Parser
     from pydrake.multibody.plant import AddMultibodyPlant, MultibodyPlantConfig
@@ -249,9 +199,7 @@ def build_diagram(scenario: Scenario, meshcat=None, sample=None) -> Handles:
 
     objects, bodies = {}, {}
     for o in scenario.objects:
-        drawn = sample.object(o.name) if sample is not None else None
-        sdf = _object_sdf(o) if drawn is None else _object_sdf(o, drawn.friction, drawn.mass)
-        (mi,) = parser.AddModelsFromString(sdf, "sdf")
+        (mi,) = parser.AddModelsFromString(_object_sdf(o), "sdf")
         objects[o.name] = mi
         body = plant.GetBodyByName("cup" if o.kind == "cup" else o.shape, mi)
         bodies[o.name] = body
@@ -260,9 +208,6 @@ def build_diagram(scenario: Scenario, meshcat=None, sample=None) -> Handles:
     for name in ARM_JOINTS + FINGER_JOINTS:
         act = plant.GetJointActuatorByName(f"{name}_motor", arm)
         kp, kd = ARM_GAINS[name] if name in ARM_GAINS else FINGER_GAINS
-        if sample is not None and name in ARM_GAINS:      # a randomised world's tracking
-            g = float(sample.arm_gain_scale[ARM_JOINTS.index(name)])
-            kp, kd = kp * g, kd * g
         act.set_controller_gains(PdControllerGains(p=kp, d=kd))
         if name in FINGER_JOINTS:
             act.set_effort_limit(FINGER_EFFORT[name])
@@ -288,10 +233,8 @@ def build_diagram(scenario: Scenario, meshcat=None, sample=None) -> Handles:
     # Joint command source -> desired state input (actuator order = URDF transmission order).
     n_act = plant.num_actuated_dofs(arm)
     q0 = np.concatenate([HOME_Q, np.zeros(3)])
-    command = builder.AddSystem(_make_command_source()(n_act, q0))
+    command = builder.AddSystem(make_command_source(n_act, q0))
     command.set_name("joint_command")
-    if sample is not None:
-        command.offset[: len(ARM_JOINTS)] = sample.joint_offset
     builder.Connect(command.get_output_port(), plant.get_desired_state_input_port(arm))
 
     gravity = builder.AddSystem(_make_gravity_feedforward()(plant, arm))
@@ -301,24 +244,17 @@ def build_diagram(scenario: Scenario, meshcat=None, sample=None) -> Handles:
 
     # Camera.
     cam = scenario.camera
-    vtk = RenderEngineVtkParams()
-    if sample is not None and sample.lights:
-        vtk.lights = [LightParameter(type="directional", frame=li.frame, direction=list(li.direction),
-                                     intensity=float(li.intensity)) for li in sample.lights]
-    scene_graph.AddRenderer(RENDERER, MakeRenderEngineVtk(vtk))
+    scene_graph.AddRenderer(RENDERER, _renderer(None))
     info = CameraInfo(cam.width, cam.height, math.radians(cam.fov_y_deg))
     core = RenderCameraCore(RENDERER, info, ClippingRange(cam.near, cam.far), RigidTransform())
     color = ColorRenderCamera(core, False)
     depth = DepthRenderCamera(core, DepthRange(cam.near + 0.01, cam.far - 0.01))
     X_WC = camera_pose(cam.position, cam.target)
-    X_render = X_WC if sample is None else np.asarray(sample.X_WC_true, float)
-    sensor = builder.AddSystem(RgbdSensor(scene_graph.world_frame_id(), RigidTransform(X_render), color, depth))
+    sensor = builder.AddSystem(RgbdSensor(scene_graph.world_frame_id(), RigidTransform(X_WC), color, depth))
     sensor.set_name("camera")
     builder.Connect(scene_graph.get_query_output_port(), sensor.query_object_input_port())
-    f = cam.height / 2 / math.tan(math.radians(cam.fov_y_deg) / 2)
-    K = np.array([[f, 0, cam.width / 2 - 0.5], [0, f, cam.height / 2 - 0.5], [0, 0, 1.0]])
+    K = intrinsics(cam.width, cam.height, cam.fov_y_deg)
 
-    from scene.pose_log import add_pose_logger
     pose_logger = add_pose_logger(builder, plant, arm)
 
     vis = None
@@ -326,10 +262,68 @@ def build_diagram(scenario: Scenario, meshcat=None, sample=None) -> Handles:
         vis = MeshcatVisualizer.AddToBuilder(builder, scene_graph, meshcat,
                                              MeshcatVisualizerParams(role=Role.kIllustration,
                                                                      publish_period=1 / 30))
-        from scene.meshcat_server import set_default_view
         set_default_view(meshcat)
     diagram = builder.Build()
     diagram.set_name(f"dishbot_{scenario.name}")
     return Handles(diagram=diagram, plant=plant, scene_graph=scene_graph, arm=arm, objects=objects,
                    bodies=bodies, command=command, camera=sensor, visualizer=vis, pose_logger=pose_logger,
-                   X_WC=X_WC, K=K)
+                   X_WC=X_WC, K=K, scenario=scenario)
+
+
+def _renderer(lights):
+    """A VTK render engine with `lights` (scene.variation.Light; None or empty: VTK's default
+    headlight)."""
+    from pydrake.geometry import LightParameter, MakeRenderEngineVtk, RenderEngineVtkParams
+
+    vtk = RenderEngineVtkParams()
+    if lights:
+        vtk.lights = [LightParameter(type="directional", frame=li.frame, direction=list(li.direction),
+                                     intensity=float(li.intensity)) for li in lights]
+    return MakeRenderEngineVtk(vtk)
+
+
+def apply_sample(h: Handles, context, sample) -> None:
+    """Put the randomised world `sample` (scene.variation.WorldSample) into `context` (a root
+    Context of `h.diagram` holding the nominal values): every object's friction and mass, the
+    arm joints' PD gains and constant offsets, the camera's true pose (the sensor renders from
+    it; `Handles.X_WC` stays the nominal pose the robot believes in) and the lights. The
+    values are those a diagram built with the draw written into its model files would have
+    (the PD gains go into the model: see below)."""
+    from pydrake.geometry import RoleAssign
+    from pydrake.math import RigidTransform
+    from pydrake.multibody.plant import CoulombFriction
+    from pydrake.multibody.tree import PdControllerGains, RotationalInertia, SpatialInertia
+
+    plant, sg = h.plant, h.scene_graph
+    plant_context = plant.GetMyMutableContextFromRoot(context)
+    sg_context = sg.GetMyMutableContextFromRoot(context)
+    inspector = sg.model_inspector()
+    for o in h.scenario.objects:
+        drawn = sample.object(o.name)
+        body = h.bodies[o.name]
+        mass, inertia = _inertial(o, drawn.mass)
+        com = body.default_com()
+        I_Bcm = RotationalInertia(inertia["ixx"], inertia["iyy"], inertia["izz"], 0.0, 0.0, 0.0)
+        body.SetSpatialInertiaInBodyFrame(plant_context, SpatialInertia.MakeFromCentralInertia(mass, com, I_Bcm))
+        mu = float(f"{drawn.friction:.6g}")
+        for gid in plant.GetCollisionGeometriesForBody(body):
+            props = inspector.GetProximityProperties(gid)
+            if props is None or not props.HasProperty("material", "coulomb_friction"):
+                continue
+            props = type(props)(props)
+            props.UpdateProperty("material", "coulomb_friction", CoulombFriction(mu, mu))
+            sg.AssignRole(sg_context, plant.get_source_id(), gid, props, RoleAssign.kReplace)
+    # The PD gains are the one draw set on the model, not in the Context: pydrake (1.51) binds
+    # only JointActuator.set_controller_gains(gains), which the plant reads as it steps (the
+    # station resets every episode, so the gains are always its seed's).
+    for i, name in enumerate(ARM_JOINTS):
+        kp, kd = ARM_GAINS[name]
+        g = float(sample.arm_gain_scale[i])
+        plant.GetJointActuatorByName(f"{name}_motor", h.arm).set_controller_gains(PdControllerGains(p=kp * g, d=kd * g))
+    offset = np.zeros(plant.num_actuated_dofs(h.arm))
+    offset[: len(ARM_JOINTS)] = sample.joint_offset
+    h.command.set_offset(h.command.GetMyMutableContextFromRoot(context), offset)
+    h.camera.SetX_PB(h.camera.GetMyMutableContextFromRoot(context), RigidTransform(np.asarray(sample.X_WC_true, float)))
+    if sample.lights:
+        sg.RemoveRenderer(sg_context, RENDERER)
+        sg.AddRenderer(sg_context, RENDERER, _renderer(sample.lights))

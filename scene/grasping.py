@@ -43,11 +43,14 @@ import math
 
 import numpy as np
 
+from scene.camera import world_rays
+from scene.controllers import ArmKinematics, IKFailure, arm_position_indices, fallback_seeds
+from scene.layout import (APPROACH, CENTROID_BIAS, FINGER_OPEN, GRASP_MIN_Z, HOME, LIFT_HEIGHT, MODELS, PACKAGE,
+                          PUT_ABOVE, TABLE_CENTRE, TABLE_SIZE)
+from scene.reach_map import shipped_map
+
 TILTS_DEG = (0.0, 15.0, 30.0)
 TURNS_DEG = (0.0, 30.0, -30.0, 60.0, -60.0, 90.0, -90.0, 120.0, -120.0, 150.0, -150.0, 180.0)
-APPROACH = 0.14            # pre-grasp: this far back along the hand's axis from the grasp point
-LIFT_HEIGHT = 0.20         # the lifted pose: this far straight up
-PUT_ABOVE = 0.005          # LIFT puts the object back this far above where it was picked
 CLEARANCE_MIN = 0.005      # m: a candidate needs at least this much from every perceived obstacle
 CLEARANCE_ENOUGH = 0.02    # m: clearance beyond this counts the same (then the family's order decides)
 TABLE_CLEARANCE_MIN = 0.0  # m: the hand must not go into the table top
@@ -164,8 +167,6 @@ def hull_points(points: np.ndarray, n: int = CLOUD_POINTS) -> np.ndarray | None:
 def object_clouds(frame, perception, ids, stride: int = 2) -> dict:
     """World points of each perceived object (`ids[i]` names `perception.objects[i]`; None
     ids are skipped), from the frame's depth and the object's mask, every `stride`-th pixel."""
-    from scene.perception.cloud import world_rays
-
     depth = np.asarray(frame.depth, float)
     rx, ry, rz = world_rays(depth.shape, np.asarray(frame.K, float), np.asarray(frame.X_WC, float))
     t = np.asarray(frame.X_WC, float)[:3, 3]
@@ -195,9 +196,6 @@ class PlanningScene:
         from pydrake.multibody.plant import AddMultibodyPlantSceneGraph
         from pydrake.systems.framework import DiagramBuilder
 
-        from scene.controllers import arm_position_indices
-        from scene.diagram import MODELS, PACKAGE
-
         builder = DiagramBuilder()
         plant, sg = AddMultibodyPlantSceneGraph(builder, 0.0)
         parser = Parser(plant)
@@ -205,7 +203,8 @@ class PlanningScene:
         (arm,) = parser.AddModels(url=f"package://{PACKAGE}/jaco/j2n6s300.urdf")
         plant.WeldFrames(plant.world_frame(), plant.GetFrameByName("base", arm), RigidTransform())
         self._table_id = plant.RegisterCollisionGeometry(
-            plant.world_body(), RigidTransform([0.45, 0.0, -0.05]), Box(1.4, 1.6, 0.1), "table",
+            plant.world_body(), RigidTransform([TABLE_CENTRE[0], TABLE_CENTRE[1], -0.05]),
+            Box(TABLE_SIZE[0], TABLE_SIZE[1], 0.1), "table",
             ProximityProperties())
         plant.Finalize()
         arm_ids = [g for b in plant.GetBodyIndices(arm) for g in plant.GetCollisionGeometriesForBody(plant.get_body(b))]
@@ -279,14 +278,23 @@ class PlanningScene:
 
 # ----------------------------------------------------------------------------- the planner
 
+def standard_planner(camera_xy, reach_map="shipped") -> "GraspPlanner":
+    """The robot's grasp planner for a camera at `camera_xy`: the home pose, centroid bias and
+    limits of scene/layout.py; `reach_map` "shipped" prunes with the shipped map when it was
+    measured for this camera (scene/reach_map.py), None never prunes (to build the map)."""
+    if reach_map == "shipped":
+        m = shipped_map()
+        reach_map = m if m.measured_for(camera_xy) else None
+    return GraspPlanner(HOME, camera_xy, centroid_bias=CENTROID_BIAS, min_z=GRASP_MIN_Z, finger_open=FINGER_OPEN,
+                        reach_map=reach_map)
+
+
 class GraspPlanner:
     """Chooses a grasp for a target point among `CANDIDATES` (module docstring). One per
     DrakeWorld; IK chains are cached per (target, tilt), as they do not depend on obstacles."""
 
     def __init__(self, home_q: np.ndarray, camera_xy, *, centroid_bias: float, min_z: float,
                  finger_open: float, candidates=CANDIDATES, reach_map=None):
-        from scene.controllers import ArmKinematics
-
         self.home_q = np.asarray(home_q, float).copy()
         self.camera_xy = np.asarray(camera_xy, float)[:2].copy()
         self.centroid_bias = float(centroid_bias)
@@ -328,8 +336,6 @@ class GraspPlanner:
         previous one only and may not jump to another IK branch (`MAX_JOINT_JUMP`), so the
         joint-space moves between them follow the straight lines closely; a step that fails is
         split into 2 (the 20 cm lift starts at 4 steps of 5 cm)."""
-        from scene.controllers import IKFailure, fallback_seeds
-
         g = grasp_point(t, self.camera_xy, self.centroid_bias, self.min_z)
         a = hand_axis(g, tilt_deg)
         R = hand_rotation(g, self.camera_xy, tilt_deg)
@@ -358,8 +364,6 @@ class GraspPlanner:
     def _line(self, q0, p, R, steps, fingers):
         """Joint positions at `p` reached from `q0` along the straight line in `steps` (then
         twice as many) continuity-checked IK steps, or None."""
-        from scene.controllers import IKFailure
-
         p0 = self.kin.grasp_pose(q0)[:3, 3]
         for n in (steps, 2 * steps):
             qs = q0

@@ -1,5 +1,6 @@
-"""Running one LIFT or WASH on a `DrakeWorld`: the motion phases, progress reports and what the
-hand senses (docs/drake-world.md, "Physics and control" and "How a grasp is chosen").
+"""Running one LIFT or WASH through the robot's side of the station (scene/robot.py): the motion
+phases, progress reports and what the hand senses (docs/drake-world.md, "Physics and control"
+and "How a grasp is chosen").
 
 The grasp is chosen before the arm moves (`scene.grasping.GraspPlanner`); a grasp known
 infeasible is not attempted (`ActionOutcome.infeasible`). The controllers then track the
@@ -24,23 +25,35 @@ The simulation always advances in slices of at most `PROGRESS_SLICE_S` simulated
 the finger joint positions. A finger that closes on nothing runs to its stop near the closed
 command; fingers that all pass `FINGER_EMPTY` mean the hand is empty. The hand is read after the
 lift, after LIFT's hold and before WASH's release (`ActionOutcome.hand`); the motion goes on
-only while the hand holds something (an empty hand opens and retreats). The simulator's
-truth is reported beside it (`held`, `reason`) for rewards, metrics and tests, never used to
-steer the motion.
+only while the hand holds something (an empty hand opens and retreats).
+
+**Only the robot's side steers**: this module reads the joint encoders, the fingers, the
+wrist's load, the camera and the clock (`scene.robot.Robot`) and never imports the simulator's
+truth (scene/truth.py; tests/test_architecture.py checks it). The world judges what the motion
+did from the truth (`DrakeWorld.execute`: pushed or knocked neighbours, where the object ended)
+through `checkpoint(name, hand_holding)`, which the motion calls after the descent
+("descended") and after the lift ("lifted") and whose answer it ignores.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 
 import numpy as np
 
+from scene.controllers import IKFailure, smooth_trajectory
+from scene.grasping import GraspPlan, GraspPlanner, Infeasible
+from scene.layout import (BLOCKED_M, CARRY_Z, DISHWASHER_SLOTS, DISHWASHER_XY, FINGER_CLOSED, FINGER_OPEN, HOME,
+                          LIFT_HEIGHT, PUT_ABOVE, RELEASE_ABOVE_FLOOR, RELEASE_LAYER)
+from scene.robot import Robot
+from scene.types import Frame, Progress
+
 PROGRESS_SLICE_S = 0.25
 # A finger closing on nothing goes to its stop at about 1.5 rad (the closed command); on a cup
 # it stops near 0.7-1.1 rad (measured: docs/drake-world.md). Every finger past this: empty hand.
 FINGER_EMPTY = 1.3
-STILL_V = 0.02          # m/s: an object moving faster than this after the action "keeps moving"
 # Putting back (LIFT): fast to PUT_SLOW_FROM above the put pose, then at PUT_SPEED on to at most
 # PUT_BELOW below the pick point, stopping when the wrist's vertical load drops CONTACT_DROP_N
 # below its held value (the load jitters by about 1 N while moving; pressed on the table it
@@ -49,150 +62,161 @@ SENSE_SLICE_S = 0.01
 PUT_SLOW_FROM = 0.04
 PUT_BELOW = 0.02
 PUT_SPEED = 0.06        # m/s
-PUT_ABOVE_PICK = 0.005  # scene.grasping.PUT_ABOVE: the put pose above the pick point
 CONTACT_DROP_N = 6.0
 FINGER_OPENED_TOL = 0.25  # rad: a finger this far past the open command has not opened yet
 
+# Segment durations (s).
+T_APPROACH, T_DESCEND, T_CLOSE, T_RAISE = 1.6, 1.0, 0.6, 0.9
+T_CARRY, T_LOWER, T_OPEN, T_RETREAT, T_HOME = 1.6, 0.8, 0.4, 0.6, 1.4
+T_HOLD = 0.3
 
-def execute_action(w, kind: str, target_xyz=None, observe=None, *, obstacles=None, plan=None, progress=None):
-    """`DrakeWorld.execute` (see there). `w` is the DrakeWorld."""
-    from scene import world as W
-    from scene.grasping import Infeasible
-    from scene.world import ActionOutcome
 
-    wall0, sim0 = time.perf_counter(), w.time
-    kind = kind.upper()
-    extra: dict = {}
+@dataclasses.dataclass
+class MotionReport:
+    """What one LIFT or WASH came to, as the robot knows it."""
 
-    def done(ok, reason, held=False, frame=None, target=None, **kw):
-        fields = dict(extra)
-        fields.update(kw)
-        return ActionOutcome(ok=ok, reason=reason, held=held, frame_lifted=frame, sim_s=w.time - sim0,
-                             wall_s=time.perf_counter() - wall0, target=target, **fields)
+    fault: str | None                  # the first fault the robot sensed (None: it went through)
+    infeasible: bool = False           # known before moving: the arm did not move (fault says why)
+    grasp: dict | None = None          # the grasp's summary (GraspPlan / Infeasible .summary())
+    hand: dict | None = None           # the hand's readings and verdicts
+    frame: Frame | None = None         # LIFT: the frame taken while holding the object up
 
-    if kind == "FINISH":
-        return done(True, "finished")
-    if kind not in ("LIFT", "WASH"):
-        raise ValueError(f"unknown action kind {kind!r}")
-    try:
-        t = np.asarray(target_xyz, dtype=float).reshape(-1)
-    except (TypeError, ValueError):
-        t = np.empty(0)
-    if target_xyz is None or t.shape != (3,) or not np.all(np.isfinite(t)):
-        return done(False, f"no valid target point ({target_xyz!r})", infeasible=True)
-    target = w._nearest_object(t)
+
+def execute_action(robot: Robot, planner: GraspPlanner, kind: str, target, *, observe=None, obstacles=None,
+                   plan=None, progress=None, checkpoint=None, wall0: float | None = None) -> MotionReport:
+    """Run LIFT or WASH of the object at the `target` point (world, (3,), finite): the grasp
+    `plan`, or when None the planner's best among the perceived `obstacles`; `observe(frame)`
+    while a LIFT holds the object up; `progress(Progress)` (module docstring); `checkpoint`
+    (module docstring)."""
+    wall0 = time.perf_counter() if wall0 is None else wall0
     if plan is None:
-        plan = w.plan_grasp(t, obstacles)
-    extra["grasp"] = plan.summary()
+        plan = planner.plan(target, obstacles)
     if isinstance(plan, Infeasible):
-        return done(False, plan.reason, target=target, infeasible=True)
+        return MotionReport(plan.reason, infeasible=True, grasp=plan.summary())
+    grasp = plan.summary()
     if kind == "WASH":
-        carry = w._carry_waypoints(plan)
+        carry = carry_waypoints(robot, planner, plan)
         if isinstance(carry, str):
-            return done(False, carry, target=target, infeasible=True)
+            return MotionReport(carry, infeasible=True, grasp=grasp)
 
-    m = _Motion(w, progress, wall0)
-    before = w._poses()
+    def note(name, holding=None):
+        if checkpoint is not None:
+            checkpoint(name, holding)
+
+    m = _Motion(robot, progress, wall0)
     q = plan.q
     hand: dict = {}
-    extra["hand"] = hand
-    fault = m.run("approach", [q["pre"]], [W.T_APPROACH])
+    frame = None
+    fault = m.run("approach", [q["pre"]], [T_APPROACH])
     if fault is None:
-        fault = m.run("descend", [q["mid"], q["grasp"]], [W.T_DESCEND / 2, W.T_DESCEND / 2])
+        fault = m.run("descend", [q["mid"], q["grasp"]], [T_DESCEND / 2, T_DESCEND / 2])
     at = "table"                                          # where the hand is: table | up | dishwasher
     if fault is None:
-        extra["collided"] = w._arm_contacts(exclude=target)
-        fault = w._disturbed(before, exclude=None)
-        if fault:
-            fault = f"collision while descending: {fault}"
-    if fault is None:
-        miss = np.linalg.norm(w._grasp_point() - plan.grasp_point)
-        if miss > W.BLOCKED_M:
+        note("descended")
+        miss = np.linalg.norm(robot.grasp_point() - plan.grasp_point)
+        if miss > BLOCKED_M:
             fault = f"collision while descending: the hand stopped {miss * 100:.0f} cm short of the grasp point"
     if fault is None:
-        fault = m.run("close", [w._with_fingers(q["grasp"], W.FINGER_CLOSED)], [W.T_CLOSE])
-    held = False
-    frame = None
+        fault = m.run("close", [_with_fingers(q["grasp"], FINGER_CLOSED)], [T_CLOSE])
     if fault is None:
-        fault = m.run("lift", [w._with_fingers(q["up"], W.FINGER_CLOSED)], [W.T_RAISE])
+        fault = m.run("lift", [_with_fingers(q["up"], FINGER_CLOSED)], [T_RAISE])
         at = "up"
     if fault is None:
-        held = target is not None and w._location(target, w._poses()[target]) == "hand"   # truth
-        hand["after_lift"] = w._hand_reading()
+        hand["after_lift"] = hand_reading(robot)
+        note("lifted", hand["after_lift"]["holding"])
         if not hand["after_lift"]["holding"]:
             fault = "grasp failed: the fingers closed on nothing"
-        else:
-            fault = w._disturbed(before, exclude=target)
     if fault is None and kind == "LIFT":
         m.phase("observe")
         held_load: list = []
-        fault = m.run(None, [w._with_fingers(q["up"], W.FINGER_CLOSED)], [W.T_HOLD], slice_s=SENSE_SLICE_S,
-                      sample=lambda: held_load.append(w._wrist_load()))
+        fault = m.run(None, [_with_fingers(q["up"], FINGER_CLOSED)], [T_HOLD], slice_s=SENSE_SLICE_S,
+                      sample=lambda: held_load.append(robot.wrist_load()))
         if fault is None:
-            hand["after_hold"] = w._hand_reading()
+            hand["after_hold"] = hand_reading(robot)
             if not hand["after_hold"]["holding"]:
                 fault = "the hand lost the object while holding it up"
         if fault is None:
-            frame = w.render()
+            frame = robot.render()
             if observe is not None:
                 observe(frame)
-            fault = _put_down(w, m, plan, float(np.mean(held_load[len(held_load) // 2:])), hand)
+            fault = _put_down(robot, planner, m, plan, float(np.mean(held_load[len(held_load) // 2:])), hand)
             at = "table"
         if fault is None:
-            hand["after_place"] = w._hand_reading()
+            hand["after_place"] = hand_reading(robot)
             if not hand["after_place"]["holding"]:
                 fault = "the hand lost the object while putting it back"
         if fault is None:
-            fault = _release_on_table(w, m, hand)
+            fault = _release_on_table(robot, m, hand)
     if fault is None and kind == "WASH":
         q_via, q_over, q_low = carry
-        fault = m.run("carry", [w._with_fingers(q_via, W.FINGER_CLOSED), w._with_fingers(q_over, W.FINGER_CLOSED)],
-                      [W.T_CARRY / 2, W.T_CARRY / 2])
+        fault = m.run("carry", [_with_fingers(q_via, FINGER_CLOSED), _with_fingers(q_over, FINGER_CLOSED)],
+                      [T_CARRY / 2, T_CARRY / 2])
         if fault is None:
-            hand["after_carry"] = w._hand_reading()
+            hand["after_carry"] = hand_reading(robot)
             if not hand["after_carry"]["holding"]:
                 fault = "the hand lost the object while carrying"
         if fault is None:
-            fault = m.run(None, [w._with_fingers(q_low, W.FINGER_CLOSED)], [W.T_LOWER])
+            fault = m.run(None, [_with_fingers(q_low, FINGER_CLOSED)], [T_LOWER])
             at = "dishwasher"
         if fault is None:
-            hand["before_release"] = w._hand_reading()
-            fault = m.run("release", [w._with_fingers(q_low, W.FINGER_OPEN)], [W.T_OPEN])
+            hand["before_release"] = hand_reading(robot)
+            fault = m.run("release", [_with_fingers(q_low, FINGER_OPEN)], [T_OPEN])
     hand["holding"] = bool(_hand_verdict(kind, hand))
     # Retreat: open, back out, home (also after a fault, unless the physics diverged).
     if fault is None or not fault.startswith("diverging"):
-        back = _retreat(w, m, plan, at)
+        back = _retreat(robot, planner, m, plan, at)
         fault = fault or back
-    if kind == "WASH" and held:
-        w._washed += 1          # that spot is taken, whatever happened after the grasp
-    extra["left_table"] = w._left_table(before)
-    if fault is None and kind == "WASH":
-        loc = w._location(target, w._poses()[target])
-        if loc != "dishwasher":
-            fault = f"{target} ended on the {loc}, not in the dishwasher"
-    if fault is None and kind == "LIFT":
-        X0, X = before[target], w._poses()[target]
-        moved = np.linalg.norm(X[:2, 3] - X0[:2, 3])
-        if w._location(target, X) != "table":
-            fault = f"{target} not back on the table"
-        elif X[:3, 2] @ X0[:3, 2] < math.cos(math.radians(W.TIP_DEG)):    # leans from how it stood (or lay)
-            fault = f"{target} fell over when put back"
-        elif moved > 0.05:
-            fault = f"{target} put back {moved * 100:.1f} cm away"
-    moving = w._still_moving()
-    if moving:
-        extra["moving"] = moving
-        note = "; ".join(f"{n} still moving ({v * 100:.0f} cm/s)" for n, v in moving.items())
-        fault = f"{fault}; {note}" if fault else note
-    if fault is None:
-        fault2 = w._disturbed(before, exclude=target)
-        if fault2:
-            return done(False, fault2, held, frame, target)
-    return done(fault is None, fault or ("lifted and put back" if kind == "LIFT" else "in the dishwasher"),
-                held, frame, target)
+    if kind == "WASH" and hand.get("after_lift", {}).get("holding"):
+        robot.set_placed(robot.placed() + 1)   # that spot is taken, whatever happened after the grasp
+    return MotionReport(fault, grasp=grasp, hand=hand, frame=frame)
 
 
-def _put_down(w, m, plan, held_load: float, hand: dict) -> str | None:
+def hand_reading(robot: Robot) -> dict:
+    """What the hand senses now: finger joint positions (rad); holding = not every finger has
+    run past FINGER_EMPTY (a finger closing on nothing goes to its stop)."""
+    f = robot.fingers()
+    return {"fingers_rad": [round(float(v), 3) for v in f], "holding": bool(np.any(f < FINGER_EMPTY)),
+            "sim_time": round(robot.time, 3)}
+
+
+def carry_waypoints(robot: Robot, planner: GraspPlanner, plan: GraspPlan):
+    """(via, over, release) joint waypoints of a WASH after `plan`'s lift, or a reason.
+
+    Release spots: the four quarters of the dishwasher in turn (the robot remembers where it
+    put things: `Robot.placed`); from the fifth on, one layer higher. A tilted hand holds the
+    object tilted: release a little higher (its low side hangs lower)."""
+    placed = robot.placed()
+    slot, layer = placed % 4, placed // 4
+    dx, dy = DISHWASHER_SLOTS[slot]
+    dw = np.array([DISHWASHER_XY[0] + dx, DISHWASHER_XY[1] + dy, 0.0])
+    over = dw + [0, 0, CARRY_Z]
+    g = plan.grasp_point
+    mid = (g + [0, 0, LIFT_HEIGHT] + over) / 2
+    mid[2] = CARRY_Z
+    tilt = math.radians(plan.candidate.tilt_deg)
+    rel_z = 0.01 + RELEASE_ABOVE_FLOOR + g[2] + RELEASE_LAYER * min(layer, 1) + 0.04 * math.sin(tilt)
+    try:
+        q_via = _ik(planner, mid, plan.q["up"])
+        q_over = _ik(planner, over, q_via)
+        q_low = _ik(planner, dw + [0, 0, rel_z], q_over)
+    except IKFailure as exc:
+        return f"carry to the dishwasher: {exc}"
+    return q_via, q_over, q_low
+
+
+def _ik(planner: GraspPlanner, p, q_seed, yaw=None) -> np.ndarray:
+    """IK for the grasp point at `p` (fingers down), fingers kept at the seed's."""
+    q6 = planner.kin.solve(p, q_seed, yaw=yaw)
+    return np.concatenate([q6, q_seed[6:]])
+
+
+def _with_fingers(q, f):
+    q = q.copy()
+    q[6:] = f
+    return q
+
+
+def _put_down(robot: Robot, planner: GraspPlanner, m, plan, held_load: float, hand: dict) -> str | None:
     """LIFT's place: lower the object where it was picked until the wrist senses the table
     take it, then stop there (docs/drake-world.md, "Putting an object back").
 
@@ -203,16 +227,13 @@ def _put_down(w, m, plan, held_load: float, hand: dict) -> str | None:
     be. An object that slipped down in the hand meets the table early, and is neither pushed
     into it nor are the fingers wedged against it; one that did not reaches the put pose and
     is set down as before."""
-    from scene import world as W
-    from scene.controllers import IKFailure
-
     q = plan.q
-    up, put = w._with_fingers(q["up"], W.FINGER_CLOSED), w._with_fingers(q["put"], W.FINGER_CLOSED)
-    above = up + (put - up) * (1.0 - PUT_SLOW_FROM / (W.LIFT_HEIGHT - PUT_ABOVE_PICK))
-    R = w.grasp_planner.kin.grasp_pose(q["put"])[:3, :3]
+    up, put = _with_fingers(q["up"], FINGER_CLOSED), _with_fingers(q["put"], FINGER_CLOSED)
+    above = up + (put - up) * (1.0 - PUT_SLOW_FROM / (LIFT_HEIGHT - PUT_ABOVE))
+    R = planner.kin.grasp_pose(q["put"])[:3, :3]
     try:
-        low6 = w.grasp_planner.kin.solve_pose(plan.grasp_point - [0.0, 0.0, PUT_BELOW], R, q["put"],
-                                              fallback=False, max_jump=0.3)
+        low6 = planner.kin.solve_pose(plan.grasp_point - [0.0, 0.0, PUT_BELOW], R, q["put"],
+                                      fallback=False, max_jump=0.3)
         low = np.concatenate([low6, put[6:]])
     except IKFailure:          # no pose lower down: the put pose is the lowest
         low = put
@@ -220,26 +241,24 @@ def _put_down(w, m, plan, held_load: float, hand: dict) -> str | None:
     loads: list = []
 
     def touched() -> bool:
-        loads.append(w._wrist_load())
+        loads.append(robot.wrist_load())
         return loads[-1] < held_load - CONTACT_DROP_N
 
-    fault = m.run("place", [above, low], [W.T_RAISE, slow_s], slice_s=SENSE_SLICE_S, stop=touched)
+    fault = m.run("place", [above, low], [T_RAISE, slow_s], slice_s=SENSE_SLICE_S, stop=touched)
     hand["put_down"] = {"held_load_n": round(held_load, 2), "stopped_on_contact": bool(m.stopped),
                         "load_n": round(loads[-1], 2) if loads else None,
-                        "grasp_point_dz_m": round(float(w._grasp_point()[2] - plan.grasp_point[2]), 4)}
+                        "grasp_point_dz_m": round(float(robot.grasp_point()[2] - plan.grasp_point[2]), 4)}
     return fault
 
 
-def _release_on_table(w, m, hand: dict) -> str | None:
+def _release_on_table(robot: Robot, m, hand: dict) -> str | None:
     """Open the fingers where the hand stands; if the finger joints say some finger has not
     opened yet (pressed against the object), give them as long again before the retreat."""
-    from scene import world as W
-
-    opened = w._with_fingers(w.h.command.hold, W.FINGER_OPEN)
-    fault = m.run("release", [opened], [W.T_OPEN])
-    if fault is None and np.max(w._finger_q()) > W.FINGER_OPEN + FINGER_OPENED_TOL:
-        fault = m.run(None, [opened], [W.T_OPEN])
-    hand["after_release"] = w._hand_reading()
+    opened = _with_fingers(robot.commanded(), FINGER_OPEN)
+    fault = m.run("release", [opened], [T_OPEN])
+    if fault is None and np.max(robot.fingers()) > FINGER_OPEN + FINGER_OPENED_TOL:
+        fault = m.run(None, [opened], [T_OPEN])
+    hand["after_release"] = hand_reading(robot)
     return fault
 
 
@@ -250,31 +269,27 @@ def _hand_verdict(kind: str, hand: dict) -> bool:
     return all(k in hand and hand[k]["holding"] for k in keys)
 
 
-def _retreat(w, m, plan, at: str):
+def _retreat(robot: Robot, planner: GraspPlanner, m, plan, at: str):
     """Open the fingers and get the hand out: back along the (checked) descent when it is at
     the table, straight up elsewhere; then home. Returns a fault or None."""
-    from scene import world as W
-    from scene.controllers import IKFailure
-
-    hold = w.h.command.hold
-    opened = w._with_fingers(hold, W.FINGER_OPEN)
+    opened = _with_fingers(robot.commanded(), FINGER_OPEN)
     if at == "table":
-        return m.run("retreat", [opened, plan.q["mid"], plan.q["pre"]], [W.T_OPEN, W.T_RETREAT / 2,
-                                                                         W.T_RETREAT / 2]) or \
-            m.run("home", [w.home_q], [W.T_HOME])
+        return m.run("retreat", [opened, plan.q["mid"], plan.q["pre"]], [T_OPEN, T_RETREAT / 2,
+                                                                         T_RETREAT / 2]) or \
+            m.run("home", [HOME], [T_HOME])
     try:
-        q_ret = w._ik(w._grasp_point() + [0, 0, 0.12], opened)
+        q_ret = _ik(planner, robot.grasp_point() + [0, 0, 0.12], opened)
     except IKFailure:   # no straight retreat: open and go home in joint space
-        return m.run("retreat", [opened], [W.T_OPEN]) or m.run("home", [w.home_q], [W.T_HOME])
-    return m.run("retreat", [opened, q_ret], [W.T_OPEN, W.T_RETREAT]) or \
-        m.run("home", [w.home_q], [W.T_HOME])
+        return m.run("retreat", [opened], [T_OPEN]) or m.run("home", [HOME], [T_HOME])
+    return m.run("retreat", [opened, q_ret], [T_OPEN, T_RETREAT]) or \
+        m.run("home", [HOME], [T_HOME])
 
 
 class _Motion:
-    """Tracks joint trajectories on the world in fixed slices, reporting progress."""
+    """Tracks joint trajectories through the robot in fixed slices, reporting progress."""
 
-    def __init__(self, w, progress, wall0: float):
-        self.w = w
+    def __init__(self, robot: Robot, progress, wall0: float):
+        self.robot = robot
         self.progress = progress
         self.wall0 = wall0
         self.current = None
@@ -286,11 +301,9 @@ class _Motion:
     def _report(self) -> None:
         if self.progress is None:
             return
-        from scene.world import Progress
-
-        w = self.w
-        self.progress(Progress(phase=self.current, sim_time=w.time, wall_s=time.perf_counter() - self.wall0,
-                               _render=w._render_rgb))
+        r = self.robot
+        self.progress(Progress(phase=self.current, sim_time=r.time, wall_s=time.perf_counter() - self.wall0,
+                               _render=r.render_rgb))
 
     def run(self, phase: str | None, waypoints: list, durations: list, *, slice_s: float = PROGRESS_SLICE_S,
             stop=None, sample=None) -> str | None:
@@ -299,36 +312,31 @@ class _Motion:
         advances in slices of `slice_s`; after each, `sample()` is called and, if `stop()` says
         so, the arm holds where it measures itself to be and the trajectory ends there
         (`self.stopped`). Progress is reported at least every PROGRESS_SLICE_S."""
-        from scene import world as W
-        from scene.controllers import smooth_trajectory
-
-        w = self.w
+        r = self.robot
         self.stopped = False
         if phase is not None:
             self.phase(phase)
-        start = w.h.command.hold
-        traj = smooth_trajectory(w.time, [start] + list(waypoints), durations)
-        w.h.command.set_trajectory(traj)
+        start = r.commanded()
+        traj = smooth_trajectory(r.time, [start] + list(waypoints), durations)
+        r.track(traj)
         end = traj.end_time()
-        last = w.time
+        last = r.time
         try:
-            while w.time < end - 1e-9:
-                w.simulator.AdvanceTo(min(end, w.time + slice_s))
+            while r.time < end - 1e-9:
+                r.wait_until(min(end, r.time + slice_s))
                 if sample is not None:
                     sample()
                 if stop is not None and stop():
-                    q = w._arm_q()           # the joint encoders
-                    q[6:] = traj.value(w.time).ravel()[6:]
-                    w.h.command.set_hold(q)
+                    q = r.joints()           # the joint encoders
+                    q[6:] = traj.value(r.time).ravel()[6:]
+                    r.hold(q)
                     self.stopped = True
                     self._report()
                     break
-                if w.time - last >= PROGRESS_SLICE_S - 1e-9 or w.time >= end - 1e-9:
-                    last = w.time
+                if r.time - last >= PROGRESS_SLICE_S - 1e-9 or r.time >= end - 1e-9:
+                    last = r.time
                     self._report()
         except RuntimeError as exc:  # solver failure = diverged physics
             return f"diverging state (simulator: {str(exc).splitlines()[0][:120]})"
-        v = w.plant.GetVelocities(w.plant_context)
-        if not np.all(np.isfinite(v)) or np.max(np.abs(v)) > W.DIVERGE_V:
-            return "diverging state (velocities out of bounds)"
-        return None
+        fault = r.fault()
+        return None if fault is None else f"diverging state ({fault})"

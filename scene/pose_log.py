@@ -98,6 +98,11 @@ def add_pose_logger(builder, plant, arm, rate_hz: float = RATE_HZ):
         def sample_now(self, root_context) -> None:
             self._sample(self.GetMyContextFromRoot(root_context))
 
+        def clear(self) -> None:
+            """Forget the samples (a station's reset starts a new episode at time 0)."""
+            self.samples = []
+            self.last_time = -np.inf
+
     logger = builder.AddSystem(PoseLogger())
     logger.set_name("pose_logger")
     builder.Connect(plant.get_body_poses_output_port(), logger.poses_port)
@@ -109,6 +114,8 @@ class PoseLog:
     """What a recording of the Drake world takes from it (see the module docstring)."""
 
     def __init__(self, world, logger, rate_hz: float = RATE_HZ) -> None:
+        """`world`: what holds the simulation (scene.station.Station: `plant`, `h`, `context`,
+        `time`)."""
         plant = world.plant
         self._world = world
         self._logger = logger

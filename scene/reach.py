@@ -1,156 +1,32 @@
-"""The measured reach map: where the arm can grasp, shipped as data (`scene/reach_map.json`).
+"""Building the reach map (scene/reach_map.py): `python -m scene.reach build`.
 
-For every node of a grid of target points over the table (x, y every 2 cm, three heights) the
-map holds which tilts of the grasp family (scene/grasping.py: 0, 15 or 30 degrees from
-vertical) have a whole IK chain - pre-grasp, half-way, grasp, lifted and put-back poses -
-with solutions, with the same IK, seeds and order as the robot uses before it moves
-(`GraspPlanner.chain`, seeded from the home pose). A turn of the hand about its axis is joint
-j6 alone, so reach does not depend on the turn. The planner skips a tilt's IK where the map
-says it fails at every node around the target (a failing chain costs up to ~40 solves).
-
-Regenerate (about 50 minutes with 2 workers on the shared 2 cores; the map depends on the arm model, the home pose,
-the grasp family and the camera position, which sets the centroid bias direction):
+Every node of the map's grid (scene/reach_map.py: x, y every 2 cm, three heights) is measured
+with the same IK, seeds and order as the robot uses before it moves (`GraspPlanner.chain`,
+seeded from the home pose), for every tilt of the grasp family. Regenerate (about 50 minutes
+with 2 workers on the shared 2 cores; the map depends on the arm model, the home pose, the
+grasp family and the camera position, which sets the centroid bias direction):
 
     python -m scene.reach build [--workers 2] [--out scene/reach_map.json] [--figure docs/reach-map.png]
 
-`tests/test_reach.py` spot-checks the shipped map against fresh IK. The scenario loader uses
-`ReachMap.check(x, y, z)` to refuse objects no candidate can grasp (unless `reachable: false`).
-Lookups are conservative: a point counts as reachable only when every grid node around it (the
-four corners of its cell, at the two bracketing heights) is.
+`tests/test_reach.py` spot-checks the shipped map against fresh IK.
 """
 
 from __future__ import annotations
 
 import argparse
-import functools
 import json
-import math
 import sys
 import time
 from pathlib import Path
 
 import numpy as np
 
-MAP_PATH = Path(__file__).resolve().parent / "reach_map.json"
-FORMAT = "dishbot-reach-map"
-GRID_X = (0.10, 0.86, 0.02)        # start, stop (inclusive), step (m)
-GRID_Y = (-0.36, 0.36, 0.02)
-HEIGHTS = (0.03, 0.075, 0.12)      # target heights (m): a lying cup's or toy's centroid ... a tall object's
-DEFAULT_CAMERA_XY = (0.95, 0.0)
-
-
-def _axis(spec) -> np.ndarray:
-    a, b, s = spec
-    return np.round(np.arange(a, b + s / 2, s), 4)
-
-
-class ReachMap:
-    """The reach map: `bits[iz, iy, ix]` has bit k set when tilt `tilts_deg[k]`'s IK chain
-    solves at that node; `min_tilt` is the index of the least such tilt, or -1 (unreachable)."""
-
-    def __init__(self, xs, ys, zs, tilts_deg, bits, meta=None):
-        self.xs, self.ys, self.zs = (np.asarray(v, float) for v in (xs, ys, zs))
-        self.tilts_deg = tuple(float(t) for t in tilts_deg)
-        self.bits = np.asarray(bits, dtype=np.int16)
-        low = np.full(self.bits.shape, -1, dtype=np.int8)
-        for k in reversed(range(len(self.tilts_deg))):
-            low[(self.bits >> k) & 1 == 1] = k
-        self.min_tilt = low
-        self.meta = dict(meta or {})
-
-    # ---- data ---------------------------------------------------------------------------
-    def to_json(self) -> dict:
-        return {"format": FORMAT, "version": 2, **self.meta,
-                "x": self.xs.tolist(), "y": self.ys.tolist(), "z": self.zs.tolist(),
-                "tilts_deg": list(self.tilts_deg), "bits": self.bits.tolist()}
-
-    @classmethod
-    def from_json(cls, d: dict) -> "ReachMap":
-        if d.get("format") != FORMAT:
-            raise ValueError(f"not a reach map (format {d.get('format')!r})")
-        meta = {k: v for k, v in d.items() if k not in ("format", "version", "x", "y", "z", "tilts_deg", "bits")}
-        return cls(d["x"], d["y"], d["z"], d["tilts_deg"], d["bits"], meta)
-
-    # ---- lookups ------------------------------------------------------------------------
-    def _bracket(self, axis: np.ndarray, v: float):
-        if v < axis[0] - 1e-9 or v > axis[-1] + 1e-9:
-            return None
-        i = int(np.clip(np.searchsorted(axis, v, side="right") - 1, 0, len(axis) - 1))
-        j = min(i + 1, len(axis) - 1)
-        if abs(axis[i] - v) < 1e-9:
-            j = i
-        return (i, j)
-
-    def _cell(self, arr, x, y, z):
-        z = float(np.clip(z, self.zs[0], self.zs[-1]))
-        bx, by, bz = self._bracket(self.xs, x), self._bracket(self.ys, y), self._bracket(self.zs, z)
-        if bx is None or by is None or bz is None:
-            return None
-        return arr[np.ix_(sorted(set(bz)), sorted(set(by)), sorted(set(bx)))]
-
-    def min_tilt_at(self, x: float, y: float, z: float) -> float | None:
-        """The least tilt (degrees) reaching every grid node around (x, y, z) (else the
-        largest of the nodes' least tilts); None when some node is unreachable or the point
-        is off the grid."""
-        cell = self._cell(self.bits, x, y, z)
-        if cell is None or (cell == 0).any():
-            return None
-        for k, tilt in enumerate(self.tilts_deg):
-            if ((cell >> k) & 1 == 1).all():
-                return tilt
-        return self.tilts_deg[int(self._cell(self.min_tilt, x, y, z).max())]
-
-    def reachable(self, x: float, y: float, z: float) -> bool:
-        return self.min_tilt_at(x, y, z) is not None
-
-    def tilt_fails_around(self, x: float, y: float, z: float, tilt_deg: float) -> bool:
-        """Does `tilt_deg`'s chain fail at every grid node around (x, y, z) (both bracketing
-        heights)? Then the planner need not try it there (off the grid: False, try it)."""
-        if tilt_deg not in self.tilts_deg:
-            return False
-        cell = self._cell(self.bits, x, y, z)
-        return cell is not None and bool(((cell >> self.tilts_deg.index(tilt_deg)) & 1 == 0).all())
-
-    def radial_bounds(self, x: float, y: float, z: float) -> tuple[float, float] | None:
-        """The reachable interval [r_min, r_max] (m from the arm's base) along the azimuth of
-        (x, y) at height z, from the map (None: nothing reachable on that ray)."""
-        psi = math.atan2(y, x)
-        rs = np.arange(0.05, 1.0, 0.005)
-        ok = [r for r in rs if self.reachable(r * math.cos(psi), r * math.sin(psi), z)]
-        if not ok:
-            return None
-        return float(min(ok)), float(max(ok))
-
-    def describe(self, x: float, y: float, z: float) -> str:
-        """The reachable bound at (x, y, z) in words, for error messages."""
-        psi = math.degrees(math.atan2(y, x))
-        b = self.radial_bounds(x, y, z)
-        r = math.hypot(x, y)
-        if b is None:
-            return f"nothing is reachable at azimuth {psi:.0f} deg"
-        return (f"at azimuth {psi:.0f} deg the arm grasps from r = {b[0]:.2f} to {b[1]:.2f} m from its base "
-                f"(this object's grasp target: r = {r:.2f} m)")
-
-
-@functools.lru_cache(maxsize=1)
-def shipped_map() -> ReachMap:
-    """The reach map shipped with dishbot (`scene/reach_map.json`)."""
-    return ReachMap.from_json(json.loads(MAP_PATH.read_text(encoding="utf-8")))
-
+from scene.camera import project
+from scene.grasping import TILTS_DEG, standard_planner
+from scene.layout import CAMERA_POSITION
+from scene.reach_map import GRID_X, GRID_Y, HEIGHTS, MAP_PATH, ReachMap, _axis, shipped_map
 
 # ----------------------------------------------------------------------------- building
-
-def make_planner(camera_xy=DEFAULT_CAMERA_XY, use_map: bool = True):
-    """A GraspPlanner configured as DrakeWorld's (the same home pose, bias and limits);
-    `use_map=False`: without the shipped map's pruning (to build the map)."""
-    from scene.diagram import HOME_Q
-    from scene.grasping import GraspPlanner
-    from scene.world import CENTROID_BIAS, FINGER_OPEN, GRASP_MIN_Z
-
-    home = np.concatenate([HOME_Q, np.full(3, FINGER_OPEN)])
-    return GraspPlanner(home, camera_xy, centroid_bias=CENTROID_BIAS, min_z=GRASP_MIN_Z, finger_open=FINGER_OPEN,
-                        reach_map=shipped_map() if use_map else None)
-
 
 def node_bits(planner, x: float, y: float, z: float, tilts_deg, known_min: int | None = None) -> int:
     """Bit k set when tilt k's IK chain for the target (x, y, z) solves. `known_min`: the
@@ -173,12 +49,10 @@ _WORKER: dict = {}
 
 def _row(args) -> tuple[int, int, list[int]]:
     """One grid row (a worker process keeps its own planner)."""
-    from scene.grasping import TILTS_DEG
-
     iz, iy, z, y, xs, known = args
     planner = _WORKER.get("planner")
     if planner is None:
-        planner = _WORKER["planner"] = make_planner(use_map=False)
+        planner = _WORKER["planner"] = standard_planner(CAMERA_POSITION[:2], reach_map=None)
     out = [node_bits(planner, float(x), float(y), float(z), TILTS_DEG, None if known is None else known[i])
            for i, x in enumerate(xs)]
     planner._chains.clear()
@@ -188,8 +62,6 @@ def _row(args) -> tuple[int, int, list[int]]:
 def build(progress: bool = True, workers: int = 1, known: dict | None = None) -> ReachMap:
     """Measure the map (every node, every tilt), in `workers` processes. `known`: a version-1
     map (JSON, `min_tilt` per node, same grid) whose failures are taken as measured."""
-    from scene.grasping import TILTS_DEG
-
     xs, ys, zs = _axis(GRID_X), _axis(GRID_Y), np.array(HEIGHTS)
     out = np.zeros((len(zs), len(ys), len(xs)), dtype=np.int16)
     prior = None
@@ -215,7 +87,7 @@ def build(progress: bool = True, workers: int = 1, known: dict | None = None) ->
         pool.join()
     if progress:
         print(file=sys.stderr)
-    meta = {"camera_xy": list(DEFAULT_CAMERA_XY), "built_s": round(time.perf_counter() - t0, 1),
+    meta = {"camera_xy": list(CAMERA_POSITION[:2]), "built_s": round(time.perf_counter() - t0, 1),
             "workers": workers, "command": "python -m scene.reach build" + (" --known V1MAP" if known else "")}
     return ReachMap(xs, ys, zs, TILTS_DEG, out, meta)
 
@@ -238,10 +110,6 @@ def draw_figure(m: ReachMap, path: Path, z: float = 0.075) -> None:
     X, K = h.X_WC, h.K
     hgt, wid = img.shape[:2]
 
-    def project(p):
-        pc = (np.asarray(p, float) - X[:3, 3]) @ X[:3, :3]
-        return int(round(K[0, 0] * pc[0] / pc[2] + K[0, 2])), int(round(K[1, 1] * pc[1] / pc[2] + K[1, 2]))
-
     colours = {0.0: (60, 200, 60), 15.0: (40, 220, 230), 30.0: (30, 140, 255), None: (60, 60, 220)}
     overlay = img.copy()
     iz = int(np.argmin(np.abs(m.zs - z)))
@@ -249,13 +117,13 @@ def draw_figure(m: ReachMap, path: Path, z: float = 0.075) -> None:
         for ix, x in enumerate(m.xs):
             k = int(m.min_tilt[iz, iy, ix])
             col = colours[m.tilts_deg[k] if k >= 0 else None]
-            u, v = project([x, y, 0.0])
+            u, v = project([x, y, 0.0], K, X)
             if 0 <= u < wid and 0 <= v < hgt:
                 cv2.circle(overlay, (u, v), 4, col, -1)
     img = cv2.addWeighted(overlay, 0.75, img, 0.25, 0)
     box = [(WORKSPACE_X[0], WORKSPACE_Y[0]), (WORKSPACE_X[1], WORKSPACE_Y[0]),
            (WORKSPACE_X[1], WORKSPACE_Y[1]), (WORKSPACE_X[0], WORKSPACE_Y[1])]
-    pts = np.array([project([x, y, 0.0]) for x, y in box], np.int32)
+    pts = np.array([project([x, y, 0.0], K, X) for x, y in box], np.int32)
     cv2.polylines(img, [pts], True, (255, 255, 255), 2)
     legend = [("vertical grasp", colours[0.0]), ("tilted 15 deg", colours[15.0]),
               ("tilted 30 deg", colours[30.0]), ("out of reach", colours[None]),

@@ -20,6 +20,8 @@ import typing
 from pathlib import Path
 
 from planning.errors import InputError
+from scene.layout import CAMERA_POSITION, CAMERA_TARGET, CENTROID_BIAS
+from scene.reach_map import shipped_map
 
 SCENARIO_DIR = Path(__file__).resolve().parent / "scenarios"
 
@@ -32,7 +34,7 @@ DEFAULT_MASS = {"cup": 0.15, "block": 0.12, "duck": 0.08, "tower": 0.10}
 
 # Where objects may be placed (the region of the table the default camera sees; a cup is
 # fully in view in the trapezoid of docs/drake-world.md). Within it, the measured reach map
-# (scene/reach.py) decides whether the arm can grasp the object; see `_check_reach`.
+# (scene/reach_map.py) decides whether the arm can grasp the object; see `_check_reach`.
 WORKSPACE_X = (0.30, 0.72)
 WORKSPACE_Y = (-0.25, 0.25)
 # An object marked `reachable: false` (out of reach on purpose) may stand up to here: beyond the
@@ -40,9 +42,9 @@ WORKSPACE_Y = (-0.25, 0.25)
 UNREACHABLE_X_MAX = 0.80
 # Where perception puts an object's centroid (the target point of its grasp), relative to its
 # base: the camera sees its top and near side, so the centroid lies high and nearer the camera
-# (measured for the default camera: a standing cup 7.5 cm up and 1.9 cm nearer the camera).
+# (measured for the default camera: a standing cup 7.5 cm up; nearer the camera by
+# scene.layout.CENTROID_BIAS).
 CENTROID_HEIGHT = {"cup": 0.075, "lying": 0.065, "block": 0.035, "duck": 0.04, "tower": 0.05}
-CENTROID_TOWARDS_CAMERA = 0.019
 MAX_SEED = 2 ** 32 - 1  # as the command line's --seed
 NOISE_MODELS = ("kinect", "none")
 MIN_GAP_M = 0.001                  # objects may stand this close (rims touching, nearly)
@@ -109,8 +111,8 @@ class CameraSpec:
     """A Kinect-like RGB-D camera: pinhole looking from `position` at `target`. `noise` is
     `kinect` (the sensor model with the parameters in `kinect`) or `none` (exact images)."""
 
-    position: typing.List[float] = dataclasses.field(default_factory=lambda: [0.95, 0.0, 0.50])
-    target: typing.List[float] = dataclasses.field(default_factory=lambda: [0.55, 0.0, 0.0])
+    position: typing.List[float] = dataclasses.field(default_factory=lambda: list(CAMERA_POSITION))
+    target: typing.List[float] = dataclasses.field(default_factory=lambda: list(CAMERA_TARGET))
     width: int = 640
     height: int = 480
     fov_y_deg: float = 43.0            # Kinect v1: about 43 degrees vertical, 57 horizontal
@@ -247,13 +249,11 @@ def expected_target(o: ObjectSpec, camera_position) -> tuple[float, float, float
     kind = o.shape if o.kind == "toy" else ("lying" if o.lying else "cup")
     dx, dy = camera_position[0] - cx, camera_position[1] - cy
     d = math.hypot(dx, dy) or 1.0
-    return (cx + CENTROID_TOWARDS_CAMERA * dx / d, cy + CENTROID_TOWARDS_CAMERA * dy / d, CENTROID_HEIGHT[kind])
+    return (cx + CENTROID_BIAS * dx / d, cy + CENTROID_BIAS * dy / d, CENTROID_HEIGHT[kind])
 
 
 def _check_reach(o: ObjectSpec, key: str, sc: Scenario, source: str) -> None:
-    """Refuse an object no grasp candidate can reach (the shipped reach map, scene/reach.py)."""
-    from scene.reach import shipped_map
-
+    """Refuse an object no grasp candidate can reach (the shipped reach map, scene/reach_map.py)."""
     m = shipped_map()
     x, y, z = expected_target(o, sc.camera.position)
     if not m.reachable(x, y, z):

@@ -26,11 +26,12 @@ import math
 
 import numpy as np
 
+from scene.camera import camera_pose
+from scene.layout import ARM_JOINTS
 from scene.scenario import DEFAULT_MASS, MIN_GAP_M, Scenario, VariationSpec, footprint_centre, footprint_radius
 
 # stream ids of default_rng([seed, k]); the sensor model uses its own (scene/sensor.py)
 STREAM_PHYSICS, STREAM_CAMERA, STREAM_CONTROL, STREAM_LIGHT = 1, 2, 3, 4
-ARM_JOINTS = 6
 
 # The world as it was before randomisation grew: 1 mm and 2 degrees of pose jitter, nothing
 # else varied, the renderer's default light. `dishbot capture` uses it for the planning worlds.
@@ -140,8 +141,6 @@ def _rotation(axis: int, angle: float) -> np.ndarray:
 
 def sample_world(scenario: Scenario, seed: int, X_WC_nominal: np.ndarray | None = None) -> WorldSample:
     """The seed's draw of everything `scenario.variation` varies."""
-    from scene.diagram import camera_pose
-
     v = scenario.variation
     seed = int(seed)
     poses = _sample_poses(scenario, v, seed)
@@ -164,8 +163,8 @@ def sample_world(scenario: Scenario, seed: int, X_WC_nominal: np.ndarray | None 
     X_true[:3, :3] = X_nom[:3, :3] @ _rotation(0, da[0]) @ _rotation(1, da[1]) @ _rotation(2, da[2])
 
     ctl = np.random.default_rng([seed, STREAM_CONTROL])
-    gains = ctl.uniform(1 - v.arm_gain_fraction, 1 + v.arm_gain_fraction, ARM_JOINTS)
-    offset = np.radians(ctl.uniform(-v.joint_offset_deg, v.joint_offset_deg, ARM_JOINTS))
+    gains = ctl.uniform(1 - v.arm_gain_fraction, 1 + v.arm_gain_fraction, len(ARM_JOINTS))
+    offset = np.radians(ctl.uniform(-v.joint_offset_deg, v.joint_offset_deg, len(ARM_JOINTS)))
 
     lights: list[Light] = []
     if v.room_light:

@@ -5,14 +5,12 @@ tracked (`scene.perception.Tracker`), and the tracker's world model is the belie
 real history. Actions go to `DrakeWorld.execute(kind, centroid of the tracked object)`; a
 LIFT's frame taken while the object is held up is the frame the observation is made in.
 
-The reward comes from the simulation's ground truth (model.md's table), not from what the
-robot believes:
-- LIFT: `rewards.lift`, whatever happened;
-- WASH: for each object that entered the dishwasher during the action, `wash_dirty` if it is
-  truly dirty and `wash_clean` if not; `failed_grasp` when nothing entered it;
-- at FINISH or after the last step: `dirty_left` for each truly dirty object that is not in
-  the dishwasher. The paper says "on the table"; an object knocked onto the floor is counted
-  too (it was not washed, and knocking dirty cups off the table must not pay).
+The reward is planning's (`planning.world.Rewards.of_action` and `.left`: model.md's table),
+counted on the simulation's ground truth, not on what the robot believes: a WASH is paid for
+each object that entered the dishwasher during the action, as truly dirty or clean; at FINISH
+or after the last step each truly dirty object not in the dishwasher is charged. The paper says
+"on the table"; an object knocked onto the floor is counted too (it was not washed, and
+knocking dirty cups off the table must not pay).
 
 Feasibility (contract 1 and 3 of the helpers' contracts; docs/world-model.md): after every
 frame, each object on the table gets a grasp plan (`DrakeWorld.plan_grasp`: the candidates of
@@ -97,6 +95,9 @@ class DrakeEnvironment:
     (scene.perception.params.PerceptionParams), `model_params`, `rewards` (planning.world),
     `aim_noise_mm`. `names` maps each tracked id to the simulator's name of that object
     (sessions/naming.py: for people, never for the robot's decisions).
+
+    `scenario` may also be a `scene.world.DrakeWorld`: it is reset to `seed` and this episode
+    runs in it (one world serves many episodes: the same bits as a world built afresh).
     """
 
     def __init__(self, scenario, seed: int, *, steps: int = 10, meshcat=None,
@@ -113,7 +114,12 @@ class DrakeEnvironment:
         self.aim_noise_m = float(aim_noise_mm) / 1000.0
         self._aim_rng = np.random.default_rng(np.random.SeedSequence(int(seed)).spawn(1)[0])
         self.rewards = rewards if rewards is not None else Rewards()
-        self.sim, build_s = _timed(DrakeWorld, scenario, seed, meshcat=meshcat)
+        if isinstance(scenario, DrakeWorld):
+            if meshcat is not None and scenario.meshcat is not meshcat:
+                raise EpisodeError("a reused Drake world keeps the Meshcat it was built with")
+            self.sim, build_s = scenario, _timed(scenario.reset, seed)[1]
+        else:
+            self.sim, build_s = _timed(DrakeWorld, scenario, seed, meshcat=meshcat)
         self.scenario = self.sim.scenario
         self.tracker = Tracker(perception_params if perception_params is not None else PerceptionParams(),
                                name=self.scenario.name, model_params=model_params,
@@ -141,7 +147,7 @@ class DrakeEnvironment:
         return self._world
 
     def execute(self, action: Action, progress=None) -> StepResult:
-        """Execute `action` (see the module docstring); `progress(scene.world.Progress)` is
+        """Execute `action` (see the module docstring); `progress(scene.types.Progress)` is
         called while the arm moves (contract 2)."""
         if self.done:
             raise EpisodeError("the episode is over: no more steps")
@@ -266,20 +272,13 @@ class DrakeEnvironment:
         return out
 
     def _reward(self, action: Action, before: dict, after: list) -> tuple[float, list[str]]:
-        r = self.rewards
-        if action.kind == "FINISH":
-            return 0.0, []
-        if action.kind == "LIFT":
-            return float(r.lift), []
-        washed = [o.name for o in after
-                  if o.location == "dishwasher" and before[o.name].location != "dishwasher"]
-        if not washed:
-            return float(r.failed_grasp), []
-        return float(sum(r.wash_dirty if before[n].dirty else r.wash_clean for n in washed)), washed
+        """The action's reward and the objects it put in the dishwasher (truth)."""
+        washed = [o.name for o in after if action.kind == "WASH"
+                  and o.location == "dishwasher" and before[o.name].location != "dishwasher"]
+        return self.rewards.of_action(action.kind, [before[n].dirty for n in washed]), washed
 
     def _terminal(self, truth: list) -> float:
-        left = sum(1 for o in truth if o.dirty and o.location != "dishwasher")
-        return float(self.rewards.dirty_left) * left
+        return self.rewards.left(sum(1 for o in truth if o.dirty and o.location != "dishwasher"))
 
     @staticmethod
     def _fault(outcome, events: list[dict]) -> str | None:

@@ -88,12 +88,13 @@ def build_simulated(world_source: str | dict, *, seed: int | None, steps: int,
 
 
 def build_drake(scenario_source: str | dict, *, seed: int | None, steps: int, meshcat=None,
-                env_params: dict | None = None, params_file: dict | None = None):
+                env_params: dict | None = None, params_file: dict | None = None, world=None):
     """The Drake world + perception + tracking (sessions.drake_env.DrakeEnvironment).
 
     `scenario_source` is a scenario name/file, or the scenario data recorded in a session;
     with `params_file` (a --params record) the tracker's world models carry its parameters.
-    `seed` None means the scenario's own `seed` (its default run seed).
+    `seed` None means the scenario's own `seed` (its default run seed). `world`: a
+    `scene.world.DrakeWorld` of that scenario to reset and reuse instead of building one.
     Returns (environment, meta fields, "seed" among them: the seed used).
     """
     from sessions.drake_env import DrakeEnvironment, load_scenario_source
@@ -107,7 +108,9 @@ def build_drake(scenario_source: str | dict, *, seed: int | None, steps: int, me
     params = _model_params(params_file)
     if params is not None:
         extra["model_params"] = params
-    env = DrakeEnvironment(scenario, env_seed, steps=steps, meshcat=meshcat, **extra)
+    if world is not None and world.scenario != scenario:
+        raise UsageError(f"the Drake world given is of scenario {world.scenario.name!r}, not of {name!r}")
+    env = DrakeEnvironment(scenario if world is None else world, env_seed, steps=steps, meshcat=meshcat, **extra)
     sensor = env.sim.sensor
     return env, {"env": "drake", "scenario": name, "world": None, "scenario_data": data,
                  "env_params": dict(env_params or {}),
@@ -120,20 +123,23 @@ def build_drake(scenario_source: str | dict, *, seed: int | None, steps: int, me
 
 
 def build_environment(env: str, source: str | dict, *, seed: int | None, steps: int, meshcat=None,
-                      env_params: dict | None = None, params_file: dict | None = None):
+                      env_params: dict | None = None, params_file: dict | None = None, world=None):
     if env == "simulated":
         return build_simulated(source, seed=seed, steps=steps, params_file=params_file)
     if env == "drake":
         return build_drake(source, seed=seed, steps=steps, meshcat=meshcat, env_params=env_params,
-                           params_file=params_file)
+                           params_file=params_file, world=world)
     raise UsageError(f"unknown environment {env!r} (choose from {', '.join(ENVIRONMENTS)})")
 
 
 def open_episode(*, env: str, source: str | dict, planner: str, params: dict, seed: int | None,
                  steps: int, record: str | None = None, meshcat=None, command: str | None = None,
                  env_params: dict | None = None, force: bool = False, inputs=(),
-                 params_file: dict | None = None):
+                 params_file: dict | None = None, world=None):
     """An Episode ready to run (and its Recorder, if `record` names a file).
+
+    `world`: a `scene.world.DrakeWorld` of the scenario, reset to the run's world and reused
+    (one world serves many episodes; `--env drake` only).
 
     `seed` None: the scenario's `seed` in the Drake world, 0 for a world model.
     `record` must not exist unless `force`; it is never one of the run's input files
@@ -151,8 +157,8 @@ def open_episode(*, env: str, source: str | dict, planner: str, params: dict, se
     inputs = [*inputs, source if isinstance(source, str) else None, (params_file or {}).get("path")]
     if record is not None:
         check_output(record, option="--record", force=force, inputs=inputs)
-    environment, env_meta = build_environment(env, source, seed=seed, steps=steps,
-                                              meshcat=meshcat, env_params=env_params, params_file=params_file)
+    environment, env_meta = build_environment(env, source, seed=seed, steps=steps, meshcat=meshcat,
+                                              env_params=env_params, params_file=params_file, world=world)
     the_planner = make_planner(planner, params)
     seed = env_meta.pop("seed")
     meta: dict[str, Any] = {

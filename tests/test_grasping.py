@@ -10,8 +10,8 @@ import pytest
 pytest.importorskip("pydrake")
 
 from scene.grasping import (CANDIDATES, CLEARANCE_ENOUGH, CLEARANCE_MIN, Infeasible, GraspPlan,  # noqa: E402
-                            hand_axis, hand_rotation, hull_points)
-from scene.reach import make_planner  # noqa: E402
+                            hand_axis, hand_rotation, hull_points, standard_planner)
+from scene.layout import CAMERA_POSITION  # noqa: E402
 
 PITCH = 0.084          # cup centres 8.4 cm apart: 4 mm between the rims
 
@@ -32,7 +32,7 @@ def centroid_of(x, y):
 
 @pytest.fixture(scope="module")
 def planner():
-    return make_planner()
+    return standard_planner(CAMERA_POSITION[:2])
 
 
 def test_family_and_orientations():

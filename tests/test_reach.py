@@ -41,14 +41,16 @@ def test_shipped_nodes_match_fresh_ik(k):
     height, recomputed with the robot's own IK chain (every tilt)."""
     pytest.importorskip("pydrake")
     from scene.grasping import TILTS_DEG
-    from scene.reach import make_planner, node_bits
+    from scene.grasping import standard_planner
+    from scene.layout import CAMERA_POSITION
+    from scene.reach import node_bits
 
     m = shipped_map()
     edge = np.argwhere(np.diff(m.bits, axis=2) != 0)
     rng = np.random.default_rng(11)
     iz, iy, ix = edge[rng.integers(len(edge), size=6)[k]] if k < 4 else \
         (k - 4, rng.integers(8, 30), rng.integers(5, 25))
-    planner = _PLANNER.setdefault("p", make_planner(use_map=False))
+    planner = _PLANNER.setdefault("p", standard_planner(CAMERA_POSITION[:2], reach_map=None))
     x, y, z = float(m.xs[ix]), float(m.ys[iy]), float(m.zs[iz])
     fresh, shipped = node_bits(planner, x, y, z, TILTS_DEG), int(m.bits[iz, iy, ix])
     if "unmeasured" in m.meta:      # measured up to each node's least reaching tilt only

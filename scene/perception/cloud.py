@@ -1,7 +1,7 @@
 """The organised point cloud and the table plane.
 
-`world_rays` gives every pixel's ray, so the organised cloud is `t + depth * ray`: it keeps
-the image's H x W layout and every point keeps its pixel. `fit_table_plane` is a RANSAC over
+`scene.camera.world_rays` gives every pixel's ray, so the organised cloud is `t + depth * ray`:
+it keeps the image's H x W layout and every point keeps its pixel. `fit_table_plane` is a RANSAC over
 a subsample of the valid points (the caller's, seeded), restricted to planes whose normal is
 within `max_tilt` of the world's +z (the table is horizontal in the world frame; a wall or
 the dishwasher's side is not a table), followed by a least-squares refit on the inliers.
@@ -16,26 +16,6 @@ import numpy as np
 from scene.perception import kernels
 
 _FINALISTS = 16          # RANSAC hypotheses scored on all points (see fit_table_plane)
-_RAY_CACHE: dict[bytes, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
-
-
-def world_rays(shape: tuple[int, int], K: np.ndarray, X_WC: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Three (H, W) float32 images: the world-frame direction d of every pixel's ray, scaled so
-    that p_W = t + depth * d (depth is the camera-frame z, as in the depth image). Cached per
-    camera (the camera rarely moves)."""
-    key = np.asarray(shape, np.int64).tobytes() + np.asarray(K, np.float64).tobytes() + \
-        np.asarray(X_WC[:3, :3], np.float64).tobytes()
-    rays = _RAY_CACHE.get(key)
-    if rays is None:
-        h, w = shape
-        u, v = np.meshgrid(np.arange(w, dtype=np.float64), np.arange(h, dtype=np.float64))
-        d_C = np.stack([(u - K[0, 2]) / K[0, 0], (v - K[1, 2]) / K[1, 1], np.ones_like(u)], -1)
-        d_W = d_C @ np.asarray(X_WC[:3, :3], np.float64).T
-        rays = tuple(np.ascontiguousarray(d_W[..., k], dtype=np.float32) for k in range(3))
-        if len(_RAY_CACHE) >= 4:
-            _RAY_CACHE.pop(next(iter(_RAY_CACHE)))
-        _RAY_CACHE[key] = rays
-    return rays
 
 
 @dataclass(frozen=True)

@@ -28,8 +28,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from scene.camera import world_rays
 from scene.perception import kernels
-from scene.perception.cloud import Plane, fit_table_plane, plane_basis, world_rays
+from scene.perception.cloud import Plane, fit_table_plane, plane_basis
 from scene.perception.depthfilter import TableView, fill_holes, noise_level, smooth
 from scene.perception.dirt import GREEN_BITS, green_table
 from scene.perception.occlusion import OcclusionStats, merge_groups, occlusion_stats

@@ -12,7 +12,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from scene.diagram import camera_pose  # pure NumPy; the Drake camera uses the same convention
+from scene.camera import camera_pose, camera_rays, intrinsics  # the Drake camera's model (scene/camera.py)
 
 TABLE_LABEL = 1
 
@@ -50,11 +50,6 @@ class Box:
     colour: tuple[int, int, int] = (200, 120, 60)
 
 
-def intrinsics(width: int, height: int, fov_y_deg: float = 45.0) -> np.ndarray:
-    f = height / 2.0 / np.tan(np.radians(fov_y_deg) / 2.0)
-    return np.array([[f, 0, width / 2 - 0.5], [0, f, height / 2 - 0.5], [0, 0, 1.0]])
-
-
 def render(objects, *, width=640, height=480, fov_y_deg=45.0, eye=(-0.25, 0.0, 0.75),
            target=(0.55, 0.0, 0.0), table=((0.0, -0.6), (1.2, 0.6)), table_z=0.0,
            table_colour=(110, 110, 105), floor_z: float | None = None) -> SyntheticFrame:
@@ -62,7 +57,7 @@ def render(objects, *, width=640, height=480, fov_y_deg=45.0, eye=(-0.25, 0.0, 0
     K = intrinsics(width, height, fov_y_deg)
     X_WC = camera_pose(eye, target)
     u, v = np.meshgrid(np.arange(width, dtype=float), np.arange(height, dtype=float))
-    d_C = np.stack([(u - K[0, 2]) / K[0, 0], (v - K[1, 2]) / K[1, 1], np.ones_like(u)], -1)
+    d_C = camera_rays(u, v, K)
     d = d_C.reshape(-1, 3) @ X_WC[:3, :3].T      # t along d = camera-frame depth
     o = X_WC[:3, 3]
     n = len(d)
