@@ -1,11 +1,12 @@
 """`dishbot bench sim`: speed of the Drake world; `python -m scene.bench rates`: grasp rates.
 
 Speed (run_bench): on `isolated-cup`, the wall time and simulated time of one WASH and one
-LIFT (each in a fresh world; the realtime factor is simulated / wall time of the WASH,
-IK included; also the process's CPU time, which other load on the machine does not
-inflate), and the time of one RGB-D frame (colour + depth + label, after the first
-frame, which also builds the renderer's pipeline; reported separately). Repetitions:
-3 (1 with --quick), the median is reported.
+LIFT (the WASH in a freshly built world, the LIFT in the same world reset to the seed -
+bit for bit a fresh one, scene/station.py; the realtime factor is simulated / wall time of
+the WASH, IK included; also the process's CPU time, which other load on the machine does not
+inflate), the time to build a world and to reset one, and the time of one RGB-D frame
+(colour + depth + label, after the first frame, which also builds the renderer's pipeline;
+reported separately). Repetitions: 3 (1 with --quick), the median is reported.
 
 Grasp rates (grasp_rates): WASH success over seeded trials with 5 mm centroid noise, for a
 plain cup, a cup with straws, a cup lying on its side, a low-friction cup and a heavy cup,
@@ -21,6 +22,9 @@ import time
 
 import numpy as np
 
+from scene.scenario import parse_scenario
+from scene.world import DrakeWorld
+
 
 def _noisy(world, name, rng, mm):
     c = world.object_centroid(name)
@@ -31,11 +35,9 @@ def _noisy(world, name, rng, mm):
 
 
 def run_bench(args) -> dict:
-    from scene.world import DrakeWorld
-
     seed = int(getattr(args, "seed", 0))
     reps = 1 if getattr(args, "quick", False) else 3
-    build, first, render, wash_wall, wash_sim, lift_wall, lift_sim = [], [], [], [], [], [], []
+    build, reset, first, render, wash_wall, wash_sim, lift_wall, lift_sim = [], [], [], [], [], [], [], []
     wash_cpu, lift_cpu = [], []
     ok = {"WASH": 0, "LIFT": 0}
     load0 = os.getloadavg()[0]
@@ -58,7 +60,9 @@ def run_bench(args) -> dict:
         wash_wall.append(out.wall_s)
         wash_sim.append(out.sim_s)
         ok["WASH"] += out.ok
-        w = DrakeWorld("isolated-cup", seed=seed + r)
+        t = time.perf_counter()
+        w.reset(seed + r)
+        reset.append(time.perf_counter() - t)
         c0 = time.process_time()
         out = w.execute("LIFT", w.object_centroid("cup1"), observe=lambda f: None)
         lift_cpu.append(time.process_time() - c0)
@@ -77,6 +81,7 @@ def run_bench(args) -> dict:
         "render_s": round(med(render), 4),
         "first_render_s": round(med(first), 3),
         "world_build_s": round(med(build), 3),
+        "world_reset_s": round(med(reset), 3),
         "wash_cpu_s": round(med(wash_cpu), 3),
         "lift_cpu_s": round(med(lift_cpu), 3),
         "load_average": round(max(load0, os.getloadavg()[0]), 2),
@@ -95,7 +100,7 @@ def format_bench(result: dict) -> str:
         f"succeeded {r['lift_ok']}/{r['repetitions']}",
         f"  frame  {r['render_s'] * 1000:.0f} ms (RGB + depth + label, 640x480); first frame "
         f"{r['first_render_s'] * 1000:.0f} ms",
-        f"  world  {r['world_build_s']:.2f} s to build and settle",
+        f"  world  {r['world_build_s']:.2f} s to build and settle, {r['world_reset_s']:.2f} s to reset to a seed",
         f"  (CPU time of this process: WASH {r['wash_cpu_s']:.2f} s, LIFT {r['lift_cpu_s']:.2f} s; "
         f"machine load average {r['load_average']:.1f} on {os.cpu_count()} cores)",
     ])
@@ -113,17 +118,18 @@ RATE_CASES = {
 
 def grasp_rates(trials: int = 10, noise_mm: float = 5.0, seed: int = 0, cases=None) -> dict:
     """WASH success rate per case over `trials` seeded worlds (5 mm centroid noise)."""
-    from scene.scenario import parse_scenario
-    from scene.world import DrakeWorld
-
     out = {}
     for label in cases or RATE_CASES:
         sc = parse_scenario(f"name: rate\nobjects:\n  - {RATE_CASES[label]}\n", f"rate case {label}")
         rng = np.random.default_rng(np.random.SeedSequence(seed).spawn(1)[0])
         reasons: dict[str, int] = {}
         ok = 0
+        w = None                           # one world per case, reset to each trial's seed
         for s in range(trials):
-            w = DrakeWorld(sc, seed=seed + s)
+            if w is None:
+                w = DrakeWorld(sc, seed=seed + s)
+            else:
+                w.reset(seed + s)
             r = w.execute("WASH", _noisy(w, "cup1", rng, noise_mm))
             ok += r.ok
             if not r.ok:

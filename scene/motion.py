@@ -48,7 +48,7 @@ from scene.grasping import GraspPlan, GraspPlanner, Infeasible
 from scene.layout import (BLOCKED_M, CARRY_Z, DISHWASHER_SLOTS, DISHWASHER_XY, FINGER_CLOSED, FINGER_OPEN, HOME,
                           LIFT_HEIGHT, PUT_ABOVE, RELEASE_ABOVE_FLOOR, RELEASE_LAYER)
 from scene.robot import Robot
-from scene.types import Frame, Progress
+from scene.datatypes import Frame, Progress
 
 PROGRESS_SLICE_S = 0.25
 # A finger closing on nothing goes to its stop at about 1.5 rad (the closed command); on a cup

@@ -22,9 +22,11 @@ from pathlib import Path
 import numpy as np
 
 from scene.camera import project
+from scene.diagram import build_diagram
 from scene.grasping import TILTS_DEG, standard_planner
 from scene.layout import CAMERA_POSITION
 from scene.reach_map import GRID_X, GRID_Y, HEIGHTS, MAP_PATH, ReachMap, _axis, shipped_map
+from scene.scenario import WORKSPACE_X, WORKSPACE_Y, Scenario
 
 # ----------------------------------------------------------------------------- building
 
@@ -97,9 +99,6 @@ def draw_figure(m: ReachMap, path: Path, z: float = 0.075) -> None:
     coloured by the least tilt that reaches a target at height `z` there (none: red), with
     the scenario placement box and the region where a cup is fully in view outlined."""
     import cv2
-
-    from scene.diagram import build_diagram
-    from scene.scenario import WORKSPACE_X, WORKSPACE_Y, Scenario
 
     sc = Scenario(name="empty table", objects=[])
     h = build_diagram(sc)

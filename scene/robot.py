@@ -14,7 +14,7 @@ from __future__ import annotations
 import numpy as np
 
 from scene.controllers import grasp_point_of
-from scene.types import Frame
+from scene.datatypes import Frame
 
 
 class Robot:

@@ -19,7 +19,7 @@ from scene.controllers import grasp_point_of
 from scene.layout import (DISHWASHER_INNER, DISHWASHER_WALL, DISHWASHER_XY, FINGER_JOINTS, KNOCK_MOVE_M, STILL_V,
                           TABLE_X, TABLE_Y, TIP_DEG)
 from scene.scenario import CUP_HEIGHT
-from scene.types import ObjectTruth
+from scene.datatypes import ObjectTruth
 
 
 class Truth:

@@ -21,11 +21,12 @@ import numpy as np
 from scene.grasping import standard_planner
 from scene.layout import TIP_DEG
 from scene.motion import execute_action
+from scene.pose_log import PoseLog
 from scene.robot import Robot
 from scene.scenario import Scenario
 from scene.station import SETTLE_S, Station
 from scene.truth import Truth
-from scene.types import ActionOutcome, Frame, ObjectTruth
+from scene.datatypes import ActionOutcome, Frame, ObjectTruth
 
 
 class DrakeWorld:
@@ -35,8 +36,6 @@ class DrakeWorld:
         """The world of `scenario` randomised by `seed` (scene.variation: object poses, friction,
         mass, camera pose, arm tracking, light) and seen through the scenario's camera model
         (`camera.noise`: scene.sensor's Kinect model, or exact images)."""
-        from scene.pose_log import PoseLog
-
         self.station = Station(scenario, meshcat)
         self.scenario = self.station.scenario
         self.meshcat = meshcat

@@ -31,3 +31,30 @@ def chromium():
         return find_chromium()
     except Unavailable as exc:
         pytest.skip(f"no headless browser: {exc}")
+
+
+@pytest.fixture(scope="session")
+def drake_world():
+    """One Drake world per scenario for the session's tests (a station, scene/station.py):
+    `drake_world(scenario, seed)` is that world reset to `seed` - bit for bit a world built
+    afresh (tests/test_station.py) - without building the diagram again. The last few
+    scenarios' worlds are kept."""
+    from collections import OrderedDict
+
+    from scene.world import DrakeWorld
+
+    worlds: OrderedDict = OrderedDict()
+
+    def get(scenario, seed: int = 0):
+        key = scenario if isinstance(scenario, str) else repr(scenario)
+        w = worlds.pop(key, None)
+        if w is None:
+            w = DrakeWorld(scenario, seed)
+        else:
+            w.reset(seed)
+        worlds[key] = w
+        while len(worlds) > 3:
+            worlds.popitem(last=False)
+        return w
+
+    return get

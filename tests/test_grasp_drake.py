@@ -32,9 +32,9 @@ def tracked(env, name):
     return next(t for t, n in env.track_truth().items() if n == name)
 
 
-def test_progress_reports_every_phase_and_does_not_change_the_physics():
+def test_progress_reports_every_phase_and_does_not_change_the_physics(drake_world):
     def run(with_progress):
-        w = DrakeWorld("isolated-cup", seed=1)
+        w = drake_world("isolated-cup", 1)
         events = []
         cb = events.append if with_progress else None
         out = w.execute("LIFT", w.object_centroid("cup1"), observe=lambda f: None, progress=cb)
@@ -55,8 +55,8 @@ def test_progress_reports_every_phase_and_does_not_change_the_physics():
     assert rgb.dtype == np.uint8 and rgb.shape == (480, 640, 3)
 
 
-def test_the_hand_says_empty_when_the_fingers_close_on_nothing():
-    w = DrakeWorld("isolated-cup", seed=0)
+def test_the_hand_says_empty_when_the_fingers_close_on_nothing(drake_world):
+    w = drake_world("isolated-cup", 0)
     out = w.execute("LIFT", np.array([0.40, 0.20, 0.05]))           # nothing there
     assert not out.ok and "closed on nothing" in out.reason
     assert out.hand["holding"] is False and min(out.hand["after_lift"]["fingers_rad"]) > 1.3
@@ -66,11 +66,11 @@ def test_the_hand_says_empty_when_the_fingers_close_on_nothing():
 
 
 @pytest.mark.parametrize("seed", [0, 9])
-def test_blocked_cup_becomes_reachable_after_its_neighbour_is_washed(seed):
+def test_blocked_cup_becomes_reachable_after_its_neighbour_is_washed(seed, drake_world):
     """boxed-in in its randomised world (1 cm, 10 degrees, Kinect noise): the dirty cup is
     known infeasible, blocked by a neighbour it names; the operator washes the named blocker
     (in physics) until the re-check frees the cup, which is then washed."""
-    env = DrakeEnvironment("boxed-in", seed=seed, steps=8)
+    env = DrakeEnvironment(drake_world("boxed-in"), seed=seed, steps=8)
     target = tracked(env, "target")
     w0 = env.world_model()
     assert w0.object(target).infeasible and w0.object(target).infeasible.startswith("blocked by")
@@ -130,7 +130,7 @@ def test_a_cup_that_slides_off_the_table_is_reported_with_where_it_went():
 
 
 @pytest.mark.parametrize("seed", [0, 3, 4])
-def test_put_back_toys_stay_put_in_randomised_worlds(seed):
+def test_put_back_toys_stay_put_in_randomised_worlds(seed, drake_world):
     """The randomised world (scene/variation.py: 1 cm, 10 degrees, friction and mass, arm
     gains). Before the put-down sensed the table (seeds 0 and 4), the duck, slipped down in
     the hand, was pushed into the table, a fingertip jammed under its head and the retreat
@@ -139,7 +139,7 @@ def test_put_back_toys_stay_put_in_randomised_worlds(seed):
                   "{name: lying, kind: cup, x: 0.48, y: 0.15, lying: true, yaw_deg: 90}")
     assert sc.variation.object_position_m == 0.01 and sc.variation.friction_fraction > 0
     for name in ("duck", "lying"):
-        w = DrakeWorld(sc, seed=seed)
+        w = drake_world(sc, seed)
         X0 = {t.name: t.pose for t in w.ground_truth()}
         out = w.execute("LIFT", w.object_centroid(name), observe=lambda f: None)
         assert out.ok and not out.moving, (name, out.reason)           # nothing still moving at the end
@@ -162,11 +162,11 @@ def test_a_put_back_that_meets_the_table_early_stops_there():
 
 
 @pytest.mark.parametrize("planner", ["pomdp", "heuristic"])
-def test_closed_loop_on_clutter_never_steps_into_a_knowably_infeasible_action(planner):
+def test_closed_loop_on_clutter_never_steps_into_a_knowably_infeasible_action(planner, drake_world):
     from sessions.setup import open_episode
 
     episode = open_episode(env="drake", source="clutter-10", planner=planner, params={"horizon": 2},
-                           seed=0, steps=4, record=None)
+                           seed=0, steps=4, record=None, world=drake_world("clutter-10"))
     with episode:
         blocked_seen = any(o.infeasible for o in episode.world.objects)
         episode.run_auto()

@@ -74,12 +74,11 @@ def test_every_first_frame_gives_a_valid_world_model(frames):
         assert WorldModel.from_json(w.to_json()).to_json() == w.to_json()
 
 
-def test_lifting_the_front_cup_reveals_the_dirt_behind_it_then_washing_it():
+def test_lifting_the_front_cup_reveals_the_dirt_behind_it_then_washing_it(drake_world):
     from planning.actions import Observation
     from scene.perception import Tracker
-    from scene.world import DrakeWorld
 
-    world = DrakeWorld("dirty-behind-clean", 0)
+    world = drake_world("dirty-behind-clean", 0)
     tr = Tracker(name="dirty-behind-clean")
     rep = tr.observe(world.render())
     w = tr.world_model()

@@ -27,8 +27,8 @@ def noisy_centroid(world, name, rng, mm=5.0):
     return c + d / np.linalg.norm(d) * mm / 1000
 
 
-def test_frame_contract_and_labels():
-    w = DrakeWorld(exact("dirty-behind-clean"), seed=0)
+def test_frame_contract_and_labels(drake_world):
+    w = drake_world(exact("dirty-behind-clean"), 0)
     f = w.render()
     assert f.rgb.shape == (480, 640, 3) and f.rgb.dtype == np.uint8
     assert f.depth.shape == (480, 640) and f.depth.dtype == np.float32
@@ -52,7 +52,7 @@ def test_frame_contract_and_labels():
 
 
 @pytest.mark.slow
-def test_dirt_hidden_behind_clean_cup_until_lifted():
+def test_dirt_hidden_behind_clean_cup_until_lifted(drake_world):
     import cv2
 
     def green(frame, label):
@@ -64,7 +64,7 @@ def test_dirt_hidden_behind_clean_cup_until_lifted():
 
     # the nominal scene: in a randomised world the put-back cup may land about 1 cm off,
     # enough to uncover part of the patch (docs/drake-world.md, "Randomised worlds")
-    w = DrakeWorld(exact("dirty-behind-clean").with_variation(MINIMAL), seed=0)
+    w = drake_world(exact("dirty-behind-clean").with_variation(MINIMAL), 0)
     lab = {v: k for k, v in w.label_to_object.items()}
     f = w.render()
     assert green(f, lab["back"]) < 20 and green(f, lab["front"]) == 0
@@ -98,9 +98,9 @@ def test_builtin_settles(name):
 
 
 @pytest.mark.slow
-def test_same_seed_same_trajectory():
+def test_same_seed_same_trajectory(drake_world):
     def run(seed):
-        w = DrakeWorld("isolated-cup", seed=seed)
+        w = drake_world("isolated-cup", seed)
         out = w.execute("WASH", w.object_centroid("cup1"))
         return out.ok, w.plant.GetPositions(w.plant_context)
     a, b, c = run(3), run(3), run(4)
@@ -109,11 +109,11 @@ def test_same_seed_same_trajectory():
 
 
 @pytest.mark.slow
-def test_wash_isolated_cup_19_of_20():
+def test_wash_isolated_cup_19_of_20(drake_world):
     rng = np.random.default_rng(2024)
     results = []
     for seed in range(20):
-        w = DrakeWorld("isolated-cup", seed=seed)
+        w = drake_world("isolated-cup", seed)
         out = w.execute("WASH", noisy_centroid(w, "cup1", rng))
         truth = {t.name: t for t in w.ground_truth()}
         results.append(out.ok)
@@ -124,10 +124,10 @@ def test_wash_isolated_cup_19_of_20():
 
 
 @pytest.mark.slow
-def test_lift_puts_back_within_2cm():
+def test_lift_puts_back_within_2cm(drake_world):
     rng = np.random.default_rng(7)
     for seed in range(4):
-        w = DrakeWorld("isolated-cup", seed=seed)
+        w = drake_world("isolated-cup", seed)
         X0 = w.ground_truth()[0].pose
         frames = []
         out = w.execute("LIFT", noisy_centroid(w, "cup1", rng), observe=frames.append)
@@ -143,8 +143,8 @@ def test_lift_puts_back_within_2cm():
 
 
 @pytest.mark.slow
-def test_faults_end_the_action_not_the_episode():
-    w = DrakeWorld("isolated-cup", seed=0)
+def test_faults_end_the_action_not_the_episode(drake_world):
+    w = drake_world("isolated-cup", 0)
     out = w.execute("WASH", np.array([0.5, 0.9, 0.05]))           # out of reach: no IK solution
     assert not out.ok and "IK" in out.reason and not out.held
     out = w.execute("WASH", np.array([np.nan, 0, 0]))
@@ -168,14 +168,14 @@ def test_knocked_neighbour_is_a_fault():
 
 
 @pytest.mark.slow
-def test_straws_make_the_grasp_fail():
+def test_straws_make_the_grasp_fail(drake_world):
     """The palm lands on the straws: the descent is blocked and the action aborts (rates for
     straws and lying cups over more trials: `python -m scene.bench rates`, docs/drake-world.md)."""
     sc = parse_scenario("name: t\nobjects:\n  - {name: c, x: 0.52, y: 0.0, dirty: true, straws: true}\n", "t.yaml")
     rng = np.random.default_rng(5)
     fails = 0
     for seed in range(3):
-        w = DrakeWorld(sc, seed=seed)
+        w = drake_world(sc, seed)
         out = w.execute("WASH", noisy_centroid(w, "c", rng))
         fails += not out.ok
         if not out.ok:
@@ -185,19 +185,22 @@ def test_straws_make_the_grasp_fail():
 
 
 @pytest.mark.slow
-def test_seeded_worlds_repeat_bit_for_bit_and_differ_between_seeds():
+def test_seeded_worlds_repeat_bit_for_bit_and_differ_between_seeds(drake_world):
     """The randomised world and the sensor model: the same seed gives the same frames, another
     seed other poses, light, camera pose and noise (scene/variation.py, scene/sensor.py)."""
-    a, b, c = (DrakeWorld("dirty-behind-clean", seed=s) for s in (3, 3, 4))
-    fa, fb, fc = a.render(), b.render(), c.render()
-    assert np.array_equal(fa.rgb, fb.rgb) and np.array_equal(fa.depth, fb.depth)
+    def world(seed):
+        w = drake_world("dirty-behind-clean", seed)
+        return w, w.render(), w.sample.to_json(), {t.name: t.pose[:3, 3] for t in w.ground_truth()}
+
+    a, fa, sa, pa = world(3)
     assert np.array_equal(fa.rgb, a.render().rgb)                     # rendering again: the same frame
-    assert not np.array_equal(fa.rgb, fc.rgb) and not np.array_equal(fa.depth, fc.depth)
-    assert a.sample.to_json() == b.sample.to_json() != c.sample.to_json()
-    pa = {t.name: t.pose[:3, 3] for t in a.ground_truth()}
-    pc = {t.name: t.pose[:3, 3] for t in c.ground_truth()}
-    assert max(np.linalg.norm(pa[n] - pc[n]) for n in pa) > 0.002       # centimetre-scale variation
     exact = a.render(noise=False)                                        # the sensor model's effect
+    _, fc, sc, pc = world(4)
+    _, fb, sb, _ = world(3)
+    assert np.array_equal(fa.rgb, fb.rgb) and np.array_equal(fa.depth, fb.depth)
+    assert not np.array_equal(fa.rgb, fc.rgb) and not np.array_equal(fa.depth, fc.depth)
+    assert sa == sb != sc
+    assert max(np.linalg.norm(pa[n] - pc[n]) for n in pa) > 0.002       # centimetre-scale variation
     lost = np.isfinite(exact.depth) & ~np.isfinite(fa.depth)
     assert 0.002 < lost.mean() < 0.1                                     # shadow bands, grazing edges
     table = (exact.label == 1) & np.isfinite(fa.depth)

@@ -13,9 +13,15 @@ from sessions.verify import verify_session
 pytestmark = pytest.mark.slow
 
 
-def run(scenario: str, planner: str, *, steps: int = 10, params=None, record=None, seed: int = 0):
+@pytest.fixture
+def run(drake_world):
+    """An episode run to its end in the scenario's shared world (reset to the run's seed)."""
+    return lambda scenario, planner, **kw: _run(drake_world(scenario), scenario, planner, **kw)
+
+
+def _run(world, scenario: str, planner: str, *, steps: int = 10, params=None, record=None, seed: int = 0):
     episode = open_episode(env="drake", source=scenario, planner=planner, params=params or {},
-                           seed=seed, steps=steps, record=record)
+                           seed=seed, steps=steps, record=record, world=world)
     ids = dict(episode.env.track_truth())  # tracked id -> true object, at the start
     with episode:
         episode.run_auto()
@@ -23,7 +29,7 @@ def run(scenario: str, planner: str, *, steps: int = 10, params=None, record=Non
     return episode, truth_of
 
 
-def test_heuristic_washes_both_unoccluded_dirty_cups():
+def test_heuristic_washes_both_unoccluded_dirty_cups(run):
     episode, truth_of = run("two-dirty-unoccluded", "heuristic")
     final = episode.final_summary()
     assert sorted(final["in_dishwasher"]) == ["cup1", "cup2"], [r.summary_line() for r in episode.records]
@@ -34,7 +40,7 @@ def test_heuristic_washes_both_unoccluded_dirty_cups():
     assert episode.total_reward == pytest.approx(10.0)
 
 
-def test_pomdp_lifts_the_front_cup_and_washes_the_dirty_one_heuristic_finishes():
+def test_pomdp_lifts_the_front_cup_and_washes_the_dirty_one_heuristic_finishes(run):
     episode, truth_of = run("dirty-behind-clean", "pomdp", params={"horizon": 3})
     lines = [r.summary_line() for r in episode.records]
     first = episode.records[0]
@@ -51,7 +57,7 @@ def test_pomdp_lifts_the_front_cup_and_washes_the_dirty_one_heuristic_finishes()
     assert heuristic.final_summary()["dirty_on_table"] == ["back"]
 
 
-def test_history_heuristic_turns_to_the_other_cup_after_a_failed_grasp():
+def test_history_heuristic_turns_to_the_other_cup_after_a_failed_grasp(run):
     history, truth_of = run("straws", "heuristic-history", steps=4)
     lines = [r.summary_line() for r in history.records]
     first, second = history.records[0], history.records[1]
@@ -66,7 +72,7 @@ def test_history_heuristic_turns_to_the_other_cup_after_a_failed_grasp():
     assert second.action == first.action, lines  # the same cup again
 
 
-def test_drake_session_replays_and_verifies(tmp_path):
+def test_drake_session_replays_and_verifies(tmp_path, run):
     path = tmp_path / "drake.mcap"
     episode, _ = run("dirty-behind-clean", "heuristic-history", steps=3, record=str(path))
     session = read_session(str(path))

@@ -62,10 +62,14 @@ def render_frames(sources=None, seeds=(0,), noise: str | None = None, progress=N
     out = []
     total = len(scenarios) * len(seeds)
     for sc in scenarios:
+        world = None                       # one world per scenario, reset to each seed
         for seed in seeds:
             if progress:
                 progress(len(out), total, f"{sc.name} seed {seed}")
-            world = DrakeWorld(sc, seed)
+            if world is None:
+                world = DrakeWorld(sc, seed)
+            else:
+                world.reset(seed)
             frame = world.render()
             truth = world.render(noise=False)
             truths = {t.name: t for t in world.ground_truth()}

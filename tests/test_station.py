@@ -1,0 +1,81 @@
+"""The station (scene/station.py): its state is in the Drake Context, and `reset(seed)` gives the
+world a fresh build would give, bit for bit; the robot's side (scene/robot.py) never hands out
+the truth."""
+
+import numpy as np
+import pytest
+
+pytest.importorskip("pydrake")
+
+from scene.layout import HOME  # noqa: E402
+from scene.world import DrakeWorld  # noqa: E402
+
+
+def test_the_command_and_the_robots_memory_live_in_the_context(drake_world):
+    w = drake_world("isolated-cup", 0)
+    robot = w.robot
+    assert np.array_equal(robot.commanded(), HOME) and robot.placed() == 0
+    saved = w.context.Clone()
+    q = HOME + 0.1
+    robot.hold(q)
+    robot.set_placed(3)
+    assert np.array_equal(robot.commanded(), q) and robot.placed() == 3
+    w.context.SetTimeStateAndParametersFrom(saved)          # the Context is all there is
+    assert np.array_equal(robot.commanded(), HOME) and robot.placed() == 0
+    robot.hold(q)
+    robot.set_placed(2)
+    w.reset(5)
+    assert np.array_equal(robot.commanded(), HOME) and robot.placed() == 0 and w.seed == 5
+    frame = robot.render()
+    assert frame.label is None and w.render().label is not None     # the label image is the truth's
+
+
+def _fingerprint(w, actions):
+    out = {"sample": w.sample.to_json(), "q0": w.plant.GetPositions(w.plant_context).copy()}
+    f = w.render()
+    out["frame0"] = (f.rgb.copy(), f.depth.copy(), f.label.copy())
+    for kind, name in actions:
+        seen = []
+        o = w.execute(kind, w.object_centroid(name), observe=seen.append if kind == "LIFT" else None)
+        out[kind, name] = (o.ok, o.reason, o.held, o.target, o.sim_s, o.hand, o.grasp, o.collided, o.left_table,
+                           [(s.rgb.copy(), s.depth.copy(), s.label.copy()) for s in seen],
+                           w.plant.GetPositions(w.plant_context).copy(), w.plant.GetVelocities(w.plant_context).copy())
+        log = w.robot_log.take()
+        out[kind, name, "log"] = ([s.time for s in log], np.concatenate([s.poses.ravel() for s in log]))
+    f = w.render()
+    out["frame1"] = (f.rgb.copy(), f.depth.copy(), f.label.copy())
+    return out
+
+
+def _same(a, b, where=""):
+    if isinstance(a, dict):
+        assert a.keys() == b.keys(), where
+        for k in a:
+            _same(a[k], b[k], f"{where}.{k}")
+    elif isinstance(a, (tuple, list)):
+        assert len(a) == len(b), where
+        for i, (x, y) in enumerate(zip(a, b)):
+            _same(x, y, f"{where}[{i}]")
+    elif isinstance(a, np.ndarray):
+        assert a.dtype == b.dtype and np.array_equal(a, b), where
+    else:
+        assert a == b, where
+
+
+@pytest.mark.slow
+def test_a_reset_world_is_a_fresh_one_bit_for_bit():
+    """A world that ran other episodes (other seeds: other friction, mass, gains, joint offsets,
+    camera pose and light; objects washed, its dishwasher memory used), reset to seed 4, runs
+    the same LIFT and WASH to the same bits as a world built for seed 4: frames, joints, the
+    outcomes, the robot log."""
+    actions = [("LIFT", "front"), ("WASH", "back")]
+    used = DrakeWorld("dirty-behind-clean", 3)
+    used.execute("WASH", used.object_centroid("front"))
+    assert used.robot.placed() == 1                   # the robot remembers a dishwasher spot taken
+    used.reset(7)
+    used.execute("LIFT", used.object_centroid("back"), observe=lambda f: None)
+    used.reset(4)
+    again = _fingerprint(used, actions)
+    fresh = _fingerprint(DrakeWorld("dirty-behind-clean", 4), actions)
+    assert fresh["LIFT", "front"][0] and fresh["WASH", "back"][0], (fresh["LIFT", "front"][1], fresh["WASH", "back"][1])
+    _same(again, fresh)
