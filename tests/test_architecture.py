@@ -21,8 +21,8 @@ Run against another checkout: `python tests/test_architecture.py /path/to/checko
 from __future__ import annotations
 
 import ast
+import functools
 import sys
-from collections import defaultdict
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -91,6 +91,7 @@ def imports(name: str, path: Path, known: set[str]) -> list[tuple[str, int]]:
     return out
 
 
+@functools.lru_cache(maxsize=4)
 def graph(root: Path = ROOT):
     """(edges: module -> {imported project module: first line}, external: module -> {top-level
     name of a non-project import: first line})."""
@@ -191,13 +192,13 @@ def closure(edges, start: str) -> dict[str, str | None]:
 
 # ----------------------------------------------------------------------------- the checks
 
-def circle_problems(root: Path = ROOT) -> list[str]:
+def circle_problems(root: Path = ROOT, pending=PENDING) -> list[str]:
     edges, _ = graph(root)
     out = []
     for comp in circles(edges):
-        if any(comp <= p for p in PENDING):
+        if any(comp <= p for p in pending):
             continue
-        grown = [p for p in PENDING if p < comp]
+        grown = [p for p in pending if p < comp]
         what = "a pending circle has grown" if grown else "an import circle"
         out.append(f"{what} ({len(comp)} modules: {', '.join(sorted(comp))}): {chain(edges, comp)}")
     return out
@@ -270,6 +271,14 @@ def test_the_graph_sees_imports_inside_functions_and_relative_ones(tmp_path):
     assert edges["scene.b"] == {"scene.a": 1} and edges["scene.sub"] == {"scene.c": 1}
     assert circles(edges) == [frozenset({"scene.a", "scene.b"})]
     assert chain(edges, frozenset({"scene.a", "scene.b"})) == "scene.a (line 2) -> scene.b (line 1) -> scene.a"
+    assert circle_problems(tmp_path, pending={frozenset({"scene.a", "scene.b"})}) == []
+    assert circle_problems(tmp_path, pending={frozenset({"scene.a", "scene.b", "scene.c"})}) == []   # shrunk: fine
+    (pkg / "c.py").write_text("X = 1\nimport scene.b\n")                                          # b -> a -> c -> b
+    graph.cache_clear()
+    grown = circle_problems(tmp_path, pending={frozenset({"scene.a", "scene.b"})})
+    assert len(grown) == 1 and grown[0].startswith("a pending circle has grown (3 modules")
+    other = circle_problems(tmp_path, pending={frozenset({"scene.x", "scene.y"})})
+    assert len(other) == 1 and other[0].startswith("an import circle (3 modules: scene.a, scene.b, scene.c)")
 
 
 def test_no_import_circle_but_the_pending_ones():

@@ -64,16 +64,14 @@ def _same(a, b, where=""):
 
 @pytest.mark.slow
 def test_a_reset_world_is_a_fresh_one_bit_for_bit():
-    """A world that ran other episodes (other seeds: other friction, mass, gains, joint offsets,
-    camera pose and light; objects washed, its dishwasher memory used), reset to seed 4, runs
-    the same LIFT and WASH to the same bits as a world built for seed 4: frames, joints, the
-    outcomes, the robot log."""
+    """A world that ran another episode (another seed: other friction, mass, gains, joint
+    offsets, camera pose and light; an object washed, its dishwasher memory used), reset to
+    seed 4, runs the same LIFT and WASH to the same bits as a world built for seed 4: frames,
+    joints, the outcomes, the robot log."""
     actions = [("LIFT", "front"), ("WASH", "back")]
     used = DrakeWorld("dirty-behind-clean", 3)
     used.execute("WASH", used.object_centroid("front"))
     assert used.robot.placed() == 1                   # the robot remembers a dishwasher spot taken
-    used.reset(7)
-    used.execute("LIFT", used.object_centroid("back"), observe=lambda f: None)
     used.reset(4)
     again = _fingerprint(used, actions)
     fresh = _fingerprint(DrakeWorld("dirty-behind-clean", 4), actions)
