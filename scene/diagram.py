@@ -1,7 +1,7 @@
 """`build_diagram` builds the Drake diagram of a scenario; `apply_sample` puts a seed's
-randomised world into a Context of it (scene/variation.py: friction, mass, arm gains, joint
-offsets, the camera's true pose, the lights are all parameters of the Context, so one diagram
-serves every seed: scene/station.py).
+randomised world into a Context of it (scene/variation.py: friction, mass, joint offsets, the
+camera's true pose and the lights are parameters of the Context, the arm's PD gains are set on
+the model; so one diagram serves every seed: scene/station.py).
 
 Choices (the issue leaves them to us):
 - Contact: point contact with the SAP solver and `sap_near_rigid_threshold = 0`, step

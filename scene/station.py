@@ -3,7 +3,8 @@
 In Drake's hardware-station style, everything that changes while the world runs is in the
 Context: the plant's state, the joint command source's command and memory
 (scene/command.py), and a seed's randomised world as parameters (scene/diagram.py,
-`apply_sample`: friction, mass, arm gains, joint offsets, the camera's true pose, the lights).
+`apply_sample`: friction, mass, joint offsets, the camera's true pose, the lights; the arm's
+PD gains, which pydrake lets one set on the model only, are set there at every reset).
 So one station serves every episode of its scenario: `reset(seed)` restores the Context the
 diagram was built with, applies the seed's draw (scene/variation.py), puts the arm home and
 the objects where the seed drew them and lets them settle - the same world, bit for bit, as a
