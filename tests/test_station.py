@@ -66,14 +66,15 @@ def _same(a, b, where=""):
 def test_a_reset_world_is_a_fresh_one_bit_for_bit():
     """A world that ran another episode (another seed: other friction, mass, gains, joint
     offsets, camera pose and light; an object washed, its dishwasher memory used), reset to
-    seed 4, runs the same LIFT and WASH to the same bits as a world built for seed 4: frames,
-    joints, the outcomes, the robot log."""
-    actions = [("LIFT", "front"), ("WASH", "back")]
+    seed 4, runs the same LIFT to the same bits as a world built for seed 4: frames (the one
+    taken while holding the cup up too), joints, the outcome, the robot log. (That the reset
+    empties the robot's memory: the test above.)"""
+    actions = [("LIFT", "front")]
     used = DrakeWorld("dirty-behind-clean", 3)
     used.execute("WASH", used.object_centroid("front"))
     assert used.robot.placed() == 1                   # the robot remembers a dishwasher spot taken
     used.reset(4)
     again = _fingerprint(used, actions)
     fresh = _fingerprint(DrakeWorld("dirty-behind-clean", 4), actions)
-    assert fresh["LIFT", "front"][0] and fresh["WASH", "back"][0], (fresh["LIFT", "front"][1], fresh["WASH", "back"][1])
+    assert fresh["LIFT", "front"][0] and len(fresh["LIFT", "front"][9]) == 1, fresh["LIFT", "front"][1]
     _same(again, fresh)
