@@ -72,6 +72,17 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _innermost(parser: argparse.ArgumentParser, args) -> argparse.ArgumentParser:
+    """The parser of the subcommand `args` chose (`dishbot experiment robot`'s, ...), so that
+    its errors point to `dishbot experiment robot --help`, not to `dishbot --help`."""
+    while True:
+        sub = next((a for a in parser._actions if isinstance(a, argparse._SubParsersAction)), None)
+        chosen = getattr(args, sub.dest, None) if sub is not None else None
+        if chosen not in getattr(sub, "choices", {}):
+            return parser
+        parser = sub.choices[chosen]
+
+
 class _GuardedStream:
     """stdout/stderr whose write failures (a closed pipe, a full disk) raise `OutputClosed`,
     a one-line error, instead of a traceback or a silent exit 0."""
@@ -139,7 +150,9 @@ def _say(text: str) -> None:
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     try:
-        args = parser.parse_args(argv)
+        args, extras = parser.parse_known_args(argv)
+        if extras:  # reported by the (sub)command they were given to, which names its own --help
+            _innermost(parser, args).error(f"unrecognized arguments: {' '.join(extras)}")
     except BadArguments as exc:
         return int(exc.code)
     args.argv = list(sys.argv[1:] if argv is None else argv)  # as given (`console --web` re-runs it)

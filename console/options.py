@@ -145,8 +145,8 @@ def add_executor(parser, *, workers_default: str) -> None:
     parser.add_argument("--executor", default="local", choices=("local", "dask"),
                         help="local: processes on this machine; dask: a Dask distributed scheduler "
                              "(default: local)")
-    parser.add_argument("--scheduler", default=None,
+    parser.add_argument("--scheduler", default=None, metavar="ADDR",
                         help="Dask scheduler address, e.g. tcp://10.0.0.5:8786 (only a scheduler you trust: "
                              "Dask runs the code it is sent)")
-    parser.add_argument("--workers", type=WORKERS, default=None,
+    parser.add_argument("--workers", type=WORKERS, default=None, metavar="N",
                         help=f"local worker processes; 1 runs in this process (default: {workers_default})")

@@ -62,3 +62,58 @@ def test_replay_json_needs_no_terminal(tmp_path, capsys):
     assert main(["replay", path, "--json"]) == 0  # implies --headless
     data = json.loads(capsys.readouterr().out)
     assert data["steps"] and data["complete"]
+
+
+def _parsers_below(parser, prefix="dishbot"):
+    import argparse
+
+    for action in parser._actions:
+        if isinstance(action, argparse._SubParsersAction):
+            for name, sub in action.choices.items():
+                yield f"{prefix} {name}", sub
+                yield from _parsers_below(sub, f"{prefix} {name}")
+
+
+def test_one_metavar_per_option_across_every_subcommand():
+    """`--width W` everywhere, never `--width WIDTH` in one command and `W` in another; every
+    option that takes a value names it (no metavar made up from the option's own name), and
+    choices are listed in one order."""
+    import argparse
+    from collections import defaultdict
+
+    shown = defaultdict(set)   # option -> {(metavar or choices, command)}
+    for command, parser in _parsers_below(build_parser()):
+        for action in parser._actions:
+            if action.nargs == 0 or isinstance(action, (argparse._SubParsersAction, argparse._HelpAction)):
+                continue
+            key = action.option_strings[-1] if action.option_strings else f"<{action.dest}>"
+            if action.metavar is None and action.choices is None:
+                raise AssertionError(f"{command} {key}: no metavar (argparse would show "
+                                     f"{action.dest.upper()!r})")
+            shown[key].add((action.metavar or tuple(action.choices), command))
+    assert len(shown) > 40
+    differ = {k: sorted(v) for k, v in shown.items() if len({m for m, _ in v}) > 1}
+    assert not differ, differ
+    assert {m for m, _ in shown["--width"]} == {"W"} and {m for m, _ in shown["--steps"]} == {"N"}
+    assert {m for m, _ in shown["--runs"]} == {"N"} and {m for m, _ in shown["<scenario>"]} == {"SCENARIO"}
+
+
+def test_experiment_robot_scenes_take_numbers_either_way():
+    parser = build_parser()
+    for argv in (["experiment", "robot", "--scenes", "1", "3"], ["experiment", "robot", "--scenes", "1,3"]):
+        args = parser.parse_args(argv)
+        from sessions.experiment_robot import parse_scenes
+
+        assert parse_scenes(",".join(args.scenes)) == [1, 3]
+
+
+@pytest.mark.parametrize("argv, command", [
+    (["plan", "eight-cups", "--widht", "3"], "dishbot plan"),
+    (["simulate", "eight-cups", "--runs", "x"], "dishbot simulate"),
+    (["experiment", "robot", "--bogus"], "dishbot experiment robot"),
+])
+def test_an_option_error_points_to_the_subcommands_help(argv, command, capsys):
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert len(err.strip().splitlines()) == 1, err
+    assert err.rstrip().endswith(f"(see {command} --help)"), err

@@ -27,23 +27,23 @@ def add_arguments(parser) -> None:
 
     parser.add_argument("--seed", type=SEED, default=0, metavar="S", help="random seed, 0..4294967295 (default: 0)")
     parser.add_argument("--quick", action="store_true", help="fewer repetitions (a smoke run)")
-    parser.add_argument("--objects", metavar="N,N,...",
+    parser.add_argument("--objects", metavar="N,...",
                         help="planner: object counts of the sweep (default 8,16,32; --quick 8,16)")
-    parser.add_argument("--horizons", metavar="T,T,...",
+    parser.add_argument("--horizons", metavar="T,...",
                         help="planner: horizons of the sweep (default 2,3,4,5; --quick 2); "
                              "optimality: horizons (default 1,2,3,4)")
     parser.add_argument("--sweep", action="store_true",
                         help="planner: also the sweep over object counts and horizons (minutes)")
     parser.add_argument("--trials", type=int_in(1, 10_000), metavar="N",
                         help="grasps: seeded trials per case, 1..10000 (default 20; --quick 4)")
-    parser.add_argument("--cases", metavar="NAME,NAME,...", type=_cases,
+    parser.add_argument("--cases", metavar="CASE,...", type=_cases,
                         help="grasps: only these cases (default all: " + ", ".join(_grasp_cases()) + ")")
     parser.add_argument("--noise", choices=("kinect", "none"),
                         help="perception: the camera model for every scene (default: as each scenario says)")
     parser.add_argument("--seeds", type=int_in(1, 1000), metavar="N",
                         help="perception: worlds of seeds --seed .. --seed+N-1 for every scene, 1..1000 "
                              "(default 1); optimality: planner seeds per world and horizon (default 4)")
-    parser.add_argument("--scenes", nargs="+", metavar="NAME|FILE",
+    parser.add_argument("--scenes", nargs="+", metavar="SCENE",
                         help="perception: built-in scenario names or scenario YAML files (default: every built-in)")
     parser.add_argument("--worlds", type=int_in(1, 10_000), default=None, metavar="N",
                         help="optimality: tiny worlds from the generator, 1..10000 (default 30)")

@@ -21,19 +21,19 @@ HELP = "estimate the model's grasp and observation parameters from trials in the
 def add_arguments(parser) -> None:
     from console.options import SEED, add_executor, int_in
 
-    parser.add_argument("--trials", type=int_in(1, 100_000), default=200, help="trials per family (default: 200)")
-    parser.add_argument("--families", default="grasp,dirty,clean",
+    parser.add_argument("--trials", type=int_in(1, 100_000), default=200, metavar="N", help="trials per family (default: 200)")
+    parser.add_argument("--families", default="grasp,dirty,clean", metavar="FAMILY,...",
                         help="trial families, comma-separated: grasp (theta_grasp), dirty (theta_dirty), "
                              "clean (theta_clean) (default: all three)")
     parser.add_argument("--seed", type=SEED, default=0, metavar="S",
                         help="seed of the trial scenes and worlds, 0..4294967295 (default: 0)")
-    parser.add_argument("--out", default="calibration",
+    parser.add_argument("--out", default="calibration", metavar="DIR",
                         help="output folder: params.json, report.md, <family>.png, runs.csv, timings.csv, "
                              "results.json; rerunning with the same folder resumes (default: ./calibration)")
     add_executor(parser, workers_default="2")
     parser.add_argument("--noise", default="kinect", choices=("kinect", "none"),
                         help="the camera's sensor noise in the trial scenes (default: kinect)")
-    parser.add_argument("--bootstrap", type=int_in(10, 1_000_000), default=1000, help="bootstrap resamples of the fit (default: 1000)")
+    parser.add_argument("--bootstrap", type=int_in(10, 1_000_000), default=1000, metavar="N", help="bootstrap resamples of the fit (default: 1000)")
     parser.add_argument("--log-every", type=int_in(1, 1_000_000), default=10, metavar="N",
                         help="without a terminal, a progress line every N trials (default: 10)")
     parser.add_argument("--json", action="store_true", help="print one JSON object")

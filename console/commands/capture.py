@@ -11,14 +11,14 @@ SIM_CONFIGURATIONS = [f"sim-{i}" for i in range(1, 11)]
 def add_arguments(parser) -> None:
     from console.options import SEED
 
-    parser.add_argument("scenario", nargs="?", help="built-in scenario name or scenario YAML file")
+    parser.add_argument("scenario", nargs="?", metavar="SCENARIO", help="built-in scenario name or scenario YAML file")
     parser.add_argument("-o", "--output", metavar="FILE", help="write the world model here (default: stdout)")
     parser.add_argument("--force", action="store_true", help="let -o replace an existing file")
     parser.add_argument("--all", action="store_true",
                         help="capture the ten simulation configurations sim-1..sim-10 into planning/worlds/")
     parser.add_argument("--seed", type=SEED, default=None, metavar="S",
                         help="world and perception seed, 0..4294967295 (default: the scenario's `seed`)")
-    parser.add_argument("--noise", choices=("none", "kinect"), default="none",
+    parser.add_argument("--noise", choices=("kinect", "none"), default="none",
                         help="camera model (default none: the planning worlds come from exact images)")
 
 

@@ -8,7 +8,7 @@ HELP = "perceive a scenario's first camera frame: objects, occlusion ratios, occ
 def add_arguments(parser) -> None:
     from console.options import SEED
 
-    parser.add_argument("scenario", help="built-in scenario name or scenario YAML file")
+    parser.add_argument("scenario", metavar="SCENARIO", help="built-in scenario name or scenario YAML file")
     parser.add_argument("--png", metavar="FILE", help="write the annotated camera image (PNG) here")
     parser.add_argument("--force", action="store_true", help="let --png replace an existing file")
     parser.add_argument("--json", action="store_true", help="print one JSON object")
