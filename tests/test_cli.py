@@ -39,3 +39,19 @@ def test_python_dash_m_console_runs_plan():
                           cwd=ROOT, capture_output=True, text=True, timeout=120)
     assert proc.returncode == 0, proc.stderr
     assert '"action"' in proc.stdout
+
+
+def test_run_sh_keeps_relative_paths_relative_to_where_it_was_started(tmp_path):
+    """`./run.sh ... --record run.mcap` writes run.mcap where the user is, not in the checkout,
+    and a relative input file is read from there too."""
+    import json
+
+    from planning.world import load_world
+
+    (tmp_path / "w.json").write_text(json.dumps(load_world("worked-example").to_json()))
+    proc = subprocess.run(["bash", str(ROOT / "run.sh"), "run", "w.json", "--env", "simulated",
+                           "--planner", "heuristic", "--record", "rel.mcap"],
+                          cwd=tmp_path, capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    assert (tmp_path / "rel.mcap").is_file()
+    assert not (ROOT / "rel.mcap").exists()
