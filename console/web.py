@@ -67,11 +67,10 @@ def serve(argv: list[str], port: int, meshcat_port: int | None = None) -> int:
     url = f"http://localhost:{port}"
     print(f"dishbot console: serving the console at {url} (each browser tab is its own episode); "
           "Ctrl-C stops", file=sys.stderr)
-    tunnel = f"-L {port}:localhost:{port}"
-    if meshcat_port:  # each tab's Meshcat is a localhost server too: the first tab's takes this port
-        tunnel += f" -L {meshcat_port}:localhost:{meshcat_port}"
-    print(f"dishbot console: from another machine: ssh {tunnel} "
-          f"{os.environ.get('USER', 'user')}@{socket.gethostname()}  then open {url}", file=sys.stderr)
+    from scene.meshcat_server import ssh_hint
+
+    # each tab's Meshcat is a localhost server too: the first tab's takes meshcat_port
+    print(f"dishbot console: from another machine: {ssh_hint([port, meshcat_port])}", file=sys.stderr)
     if meshcat_port is not None:
         print("dishbot console: each tab's Meshcat address is in its console's status panel"
               + ("" if meshcat_port else " (--port 0: tunnel the port shown there)"), file=sys.stderr)

@@ -79,14 +79,26 @@ def reach_lines(meshcat, host: str = DEFAULT_HOST) -> list[str]:
     if not is_local(host):
         return [f"Meshcat at http://{socket.gethostname()}:{port} (listening on {host}: "
                 "anyone who can reach this machine's port sees the scene)"]
+    return [f"Meshcat at {meshcat.web_url()}", f"from another machine: {ssh_hint([port])}"]
+
+
+def ssh_hint(ports, open_port: int | None = None) -> str:
+    """The one `ssh -L` line of every dishbot server on localhost (Meshcat, `console --web`):
+    `ssh -L P:localhost:P ... USER@HOST  then open http://localhost:P`, with this machine's
+    real user and host names where they are known (`$USER`/`$LOGNAME` or the password
+    database; the FQDN when the host has one)."""
+    ports = [int(p) for p in ports if p]
+    tunnels = " ".join(f"-L {p}:localhost:{p}" for p in ports)
+    shown = ports[0] if open_port is None else open_port
+    return f"ssh {tunnels} {user_name()}@{_machine_name()}  then open http://localhost:{shown}"
+
+
+def user_name() -> str:
+    """This process's user name as ssh wants it (`USER` when nothing knows it)."""
     try:
-        user = getpass.getuser()
-    except Exception:  # no user name in this environment
-        user = "USER"
-    machine = _machine_name()
-    return [f"Meshcat at {meshcat.web_url()}",
-            f"from another machine: ssh -L {port}:localhost:{port} {user}@{machine}  "
-            f"then open http://localhost:{port}"]
+        return getpass.getuser()
+    except Exception:  # noqa: BLE001 - no name in the environment nor in the password database
+        return "USER"
 
 
 def _machine_name() -> str:

@@ -139,3 +139,45 @@ def test_run_records_html_and_serves_until_ctrl_c(tmp_path):
             proc.wait()
     assert proc.returncode == 0, err
     assert "total reward" in out and "Meshcat closed" in err
+
+
+def test_one_ssh_hint_for_meshcat_and_the_web_console(monkeypatch, capsys):
+    """Meshcat and `console --web` print the same `ssh -L` line, from one function, with the
+    real user name even where $USER is not set (a root shell without a login)."""
+    import pwd
+
+    import textual_serve.server
+
+    from scene import meshcat_server
+    from scene.meshcat_server import reach_lines, ssh_hint
+
+    for name in ("USER", "LOGNAME", "LNAME", "USERNAME"):
+        monkeypatch.delenv(name, raising=False)
+    user = pwd.getpwuid(os.getuid()).pw_name
+    host = meshcat_server._machine_name()
+    assert ssh_hint([8000, 7000]) == (f"ssh -L 8000:localhost:8000 -L 7000:localhost:7000 "
+                                      f"{user}@{host}  then open http://localhost:8000")
+
+    class FakeMeshcat:
+        def port(self):
+            return 7001
+
+        def web_url(self):
+            return "http://localhost:7001"
+
+    assert reach_lines(FakeMeshcat())[1] == f"from another machine: {ssh_hint([7001])}"
+
+    class FakeServer:  # textual-serve's Server, not started
+        def __init__(self, command, host, port, title):
+            pass
+
+        def serve(self):
+            return None
+
+    monkeypatch.setattr(textual_serve.server, "Server", FakeServer)
+    with socket.socket() as s:
+        s.bind(("localhost", 0))
+        port = s.getsockname()[1]
+    assert main(["console", "dirty-behind-clean", "--web", "--web-port", str(port)]) == 0
+    err = capsys.readouterr().err
+    assert f"dishbot console: from another machine: {ssh_hint([port])}\n" in err, err
