@@ -87,19 +87,26 @@ def finish(meshcat, world, args, command: str) -> None:
               "opens in a browser without a server)", file=sys.stderr)
 
 
-def linger(meshcat, args, command: str) -> None:
-    """At the end of a command: with --serve keep the server (and its page, with the run's
-    animation) up until Ctrl-C; otherwise say that it closes."""
+def linger(meshcat, args, command: str) -> int:
+    """At the end of a command whose run is complete: with --serve keep the server (and its
+    page, with the run's animation) up until Ctrl-C or SIGTERM; otherwise say that it closes.
+    The exit status, 0 either way: the signal that ends the wait is the only way out of
+    --serve, and the run it follows was complete (an interrupt during the run itself is the
+    command's 130 / 143, and it does not linger)."""
     if meshcat is None:
-        return
+        return 0
     if not getattr(args, "serve", False):
         print(f"dishbot {command}: Meshcat closes now (--serve keeps it open)", file=sys.stderr)
-        return
+        return 0
     sys.stdout.flush()
     print(f"dishbot {command}: serving Meshcat at {meshcat.web_url()} until Ctrl-C "
           "(replay the run under Animations in the page's controls)", file=sys.stderr, flush=True)
     try:
         while True:
             time.sleep(3600)
-    except KeyboardInterrupt:
-        print(f"dishbot {command}: Meshcat closed", file=sys.stderr)
+    except KeyboardInterrupt as exc:  # Ctrl-C, or SIGTERM / SIGHUP (planning.errors.Terminated)
+        from planning.errors import describe_interrupt
+
+        print(f"dishbot {command}: Meshcat closed ({describe_interrupt(exc)}; the run was "
+              "complete: exit status 0)", file=sys.stderr)
+    return 0

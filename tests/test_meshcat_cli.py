@@ -181,3 +181,31 @@ def test_one_ssh_hint_for_meshcat_and_the_web_console(monkeypatch, capsys):
     assert main(["console", "dirty-behind-clean", "--web", "--web-port", str(port)]) == 0
     err = capsys.readouterr().err
     assert f"dishbot console: from another machine: {ssh_hint([port])}\n" in err, err
+
+
+@pytest.mark.parametrize("signame", ["SIGINT", "SIGTERM"])
+def test_the_signal_that_ends_a_serve_wait_after_a_complete_run_exits_0(signame, capsys):
+    """`--serve` has no way out but Ctrl-C (or SIGTERM): ending its wait after a complete run
+    is exit status 0, not 130 / 143 (a script must not read it as a failure). The run itself
+    interrupted keeps 130 / 143: `run` returns before it lingers (tests/test_adversarial.py)."""
+    import argparse
+    import threading
+
+    from console import cli, meshcat_cli
+
+    class FakeMeshcat:
+        def web_url(self):
+            return "http://localhost:7001"
+
+    signum = getattr(signal, signame)
+    before = signal.signal(signum, signal.default_int_handler if signame == "SIGINT" else cli._raise_terminated)
+    timer = threading.Timer(0.3, signal.pthread_kill, (threading.main_thread().ident, signum))
+    try:
+        timer.start()
+        code = meshcat_cli.linger(FakeMeshcat(), argparse.Namespace(serve=True), "run")
+    finally:
+        timer.cancel()
+        signal.signal(signum, before)
+    assert code == 0
+    err = capsys.readouterr().err
+    assert "Meshcat closed" in err and "exit status 0" in err, err

@@ -140,8 +140,7 @@ def run(args) -> int:
             p = o["position"]
             state = "" if o["upright"] or o["lying"] else ", fallen over"
             print(f"  {truth_label(o['name'], env.names):<24} {o['location']:<10} at ({p[0]:.3f}, {p[1]:.3f}, {p[2]:.3f}){state}")
-    meshcat_cli.linger(meshcat, args, "act")
-    return 0
+    return meshcat_cli.linger(meshcat, args, "act")
 
 
 def _robot_id(name: str, names: dict) -> str | None:

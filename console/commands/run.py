@@ -180,5 +180,4 @@ def run(args) -> int:
             print(f"session recorded in {args.record}")
     if stopped is not None:
         return stopped
-    meshcat_cli.linger(meshcat, args, "run")
-    return 0
+    return meshcat_cli.linger(meshcat, args, "run")
