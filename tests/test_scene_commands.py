@@ -61,3 +61,30 @@ def test_act_saves_a_standalone_meshcat_recording(tmp_path, capsys):
     html = out.read_text()
     assert 0 < len(html) < 5_000_000
     assert "set_animation" in html and "<script src=\"http" not in html
+
+
+def test_an_action_on_a_robot_id_that_does_not_exist_is_refused():
+    """The rule `act` applies before any action runs (one line: the id, the ids there are,
+    the scenario's names)."""
+    from planning.errors import UsageError
+
+    from console.commands.act import check_targets, parse_actions
+
+    actions = parse_actions(["LIFT:obj2", "WASH:back", "FINISH"], {"front", "back"})
+    check_targets(actions, ["obj1", "obj2"], {"front", "back"})  # all known: nothing said
+    with pytest.raises(UsageError) as exc:
+        check_targets(parse_actions(["LIFT:obj1", "LIFT:obj9"], {"front", "back"}), ["obj2", "obj1"],
+                      {"front", "back"})
+    assert str(exc.value) == ("action 'LIFT:obj9': no object obj9 here: the robot's ids are obj1, obj2 "
+                              "(what perception sees in the first frame); the scenario's names work "
+                              "too: back, front")
+
+
+@pytest.mark.slow
+def test_act_on_an_unknown_id_exits_2_before_anything_moves(capsys):
+    assert main(["act", "dirty-behind-clean", "WASH:obj1", "LIFT:obj9"]) == 2
+    captured = capsys.readouterr()
+    assert captured.out == ""  # not even the first action ran
+    assert captured.err.strip().splitlines() == [
+        "dishbot act: error: action 'LIFT:obj9': no object obj9 here: the robot's ids are obj1, obj2 "
+        "(what perception sees in the first frame); the scenario's names work too: back, front"]

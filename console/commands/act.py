@@ -11,7 +11,9 @@ DESCRIPTION_EPILOG = """\
 Objects are named as everywhere in dishbot: by the robot's ids (obj1, obj2, ... in the
 order perception first sees them; `dishbot perceive SCENARIO` lists them), or by the
 scenario's own names (`dishbot scenes`), which are looked up among the objects tracked at
-that moment. Each action is executed as in the console: at the centroid perception found."""
+that moment. A robot id perception gives no object in the first frame is refused before
+anything moves (exit 2); an object first seen later is named by the scenario's name.
+Each action is executed as in the console: at the centroid perception found."""
 
 
 def add_arguments(parser) -> None:
@@ -63,6 +65,23 @@ def parse_actions(texts: list[str], objects: set[str]) -> list[tuple[str, str | 
     return out
 
 
+def check_targets(actions: list[tuple[str, str | None]], tracked: list[str], objects: set[str]) -> None:
+    """Refuse, before anything moves, an action on a robot id that perception did not give
+    any object in the first frame (UsageError, one line naming the id, the ids there are and
+    the scenario's names). An object first seen later has no id yet: name it by the
+    scenario's name, which is looked up when its action comes."""
+    from planning.errors import UsageError
+    from sessions.naming import _id_order
+
+    for kind, target in actions:
+        if target is None or target in tracked or target in objects:
+            continue
+        ids = ", ".join(sorted(tracked, key=_id_order)) or "none"
+        raise UsageError(f"action '{kind}:{target}': no object {target} here: the robot's ids are "
+                         f"{ids} (what perception sees in the first frame); the scenario's names "
+                         f"work too: {', '.join(sorted(objects))}")
+
+
 def resolve(target: str, env) -> str | None:
     """The robot id the target names now: itself if tracked, else the tracked object the
     simulator knows by that name (None: not tracked now)."""
@@ -95,6 +114,7 @@ def run(args) -> int:
     # dirty objects left).
     env = DrakeEnvironment(sc, seed, steps=len(actions) + 1, meshcat=meshcat,
                            aim_noise_mm=args.noise_mm)
+    check_targets(actions, list(env.world_model().ids), {o.name for o in sc.objects})  # before any moves
     world = env.sim
     steps = []
     for kind, target in actions:
