@@ -15,7 +15,9 @@ the field, the problem) and a saved file is never destroyed:
   device or one of the command's inputs, and - unless `force` - it does not exist yet.
 - `write_atomic(path, data)`: written to a temporary name in the same folder, synced and
   renamed over `path`, so a crash or a full disk never leaves a half-written file (and the
-  temporary is removed on failure).
+  temporary is removed on failure). A path that cannot take a file at all is the user's
+  input (`UsageError`, exit 2); a full disk or an I/O error once writing has begun is not
+  (`OutputError`, exit 1).
 
 (In `planning` because the world-model loader uses it and `planning` imports nothing else;
 `scene`, `sessions` and the commands use it too.)
@@ -173,6 +175,7 @@ def check_output(path: str | os.PathLike, *, option: str, force: bool = False,
         raise UsageError(f"{where}: the folder {folder} does not exist")
     if not os.access(folder, os.W_OK | os.X_OK):
         raise UsageError(f"{where}: the folder {folder} is not writable")
+    _probe_folder(folder, where)
     for source in inputs:
         if source is not None and Path(os.fspath(source)).exists() and _same_file(p, Path(os.fspath(source))):
             raise UsageError(f"{where}: that is an input of this command; refusing to write onto it")
@@ -185,6 +188,31 @@ def check_output(path: str | os.PathLike, *, option: str, force: bool = False,
         if not force:
             raise UsageError(f"{where}: the file exists; pass {force_option} to overwrite it")
     return p
+
+
+# errno values of a write that started and could not finish: the machine's fault, exit 1
+# (every other failure to create or write an output is the path the user named: exit 2).
+_MID_WRITE = {errno.ENOSPC, errno.EIO, errno.EDQUOT, errno.EFBIG}
+
+
+def _probe_folder(folder: Path, where: str) -> None:
+    """Create and remove a file in `folder`: the one sure test that an output can be made
+    there (os.access says yes to root for /proc and for a read-only mount)."""
+    probe = folder / f".dishbot-probe.{os.getpid()}.tmp"
+    try:
+        fd = os.open(probe, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600)
+    except FileExistsError:
+        return
+    except OSError as exc:
+        if exc.errno in _MID_WRITE:  # a full disk: the write itself will say so (exit 1)
+            return
+        why = "it does not take new files" if exc.errno == errno.ENOENT else _reason(exc)
+        raise UsageError(f"{where}: cannot create a file in the folder {folder} ({why})") from None
+    os.close(fd)
+    try:
+        os.unlink(probe)
+    except OSError:
+        pass
 
 
 def _temporary(path: Path) -> Path:
@@ -202,6 +230,11 @@ def write_atomic(path: str | os.PathLike, data: bytes | str, *, what: str = "the
     payload = data.encode("utf-8") if isinstance(data, str) else bytes(data)
     try:
         fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o644)
+    except OSError as exc:
+        if exc.errno not in _MID_WRITE:  # the path the user named cannot take a file: exit 2
+            raise UsageError(f"cannot write {what} {p}: {_reason(exc)}") from None
+        raise OutputError(f"cannot write {what} {p}: {_reason(exc)}") from None
+    try:
         try:
             view = memoryview(payload)
             while view:

@@ -192,6 +192,8 @@ def _output_rows(tmp: Path):
         ("name too long", str(tmp / LONG_NAME), "file name too long"),
         ("device", "/dev/full", "not a regular file"),
         ("empty name", "", "empty file name"),
+        # a folder that takes no files (os.access says yes to root): exit 2, not the full disk's 1
+        ("folder without files", "/proc/x.out", "cannot create a file in the folder /proc"),
     ]
 
 
@@ -640,3 +642,29 @@ def test_the_console_exits_1_when_recording_failed_mid_episode(monkeypatch, tmp_
     assert "session recorded" not in out
     assert len(read_session(str(partial_path(record))).steps) == 1
 
+
+
+def test_an_output_that_cannot_be_created_is_the_users_input_but_a_full_disk_is_not(tmp_path, monkeypatch):
+    """write_atomic: a path that cannot take a file at all (no permission, read-only, a folder
+    such as /proc) is exit 2; a write that began and could not finish (a full disk, an I/O
+    error) is exit 1, and neither leaves a file behind."""
+    import errno
+    import os as _os
+
+    from planning.errors import UsageError
+    from planning.safeio import OutputError, write_atomic
+
+    with pytest.raises(UsageError) as refused:
+        write_atomic("/proc/x.json", b"{}", what="the world model")
+    assert refused.value.exit_code == 2 and str(refused.value).startswith("cannot write the world model /proc/x.json")
+    real_write = _os.write
+
+    def full(fd, data):
+        raise OSError(errno.ENOSPC, "No space left on device")
+
+    monkeypatch.setattr(_os, "write", full)
+    with pytest.raises(OutputError) as failed:
+        write_atomic(tmp_path / "x.json", b"{}", what="the world model")
+    monkeypatch.setattr(_os, "write", real_write)
+    assert failed.value.exit_code == 1 and "No space left on device" in str(failed.value)
+    assert list(tmp_path.iterdir()) == []
