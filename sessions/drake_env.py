@@ -228,17 +228,29 @@ class DrakeEnvironment:
                           self.done, info)
 
     def final_summary(self) -> dict:
+        """Where the objects really are (ground truth, for the reward's record and people),
+        each listed under the robot's id as the steps name it, the simulator's names in
+        `names` (robot id -> name). A true object the robot never had an id for keeps its
+        simulator's name and is listed in `never_tracked`."""
+        from sessions.naming import robot_id
+
         truth = self.sim.ground_truth()
-        in_dw = [o.name for o in truth if o.location == "dishwasher"]
+        names = dict(self.names)
+        never = [o.name for o in truth if robot_id(o.name, names) is None]
+
+        def ids(objects) -> list[str]:
+            return [robot_id(o.name, names) or o.name for o in objects]
+
         return {
-            "in_dishwasher": in_dw,
-            "dirty_on_table": [o.name for o in truth if o.dirty and o.location == "table"],
-            "dirty_elsewhere": [o.name for o in truth if o.dirty and o.location not in ("table", "dishwasher")],
-            "clean_in_dishwasher": [o.name for o in truth if not o.dirty and o.location == "dishwasher"],
+            "in_dishwasher": ids(o for o in truth if o.location == "dishwasher"),
+            "dirty_on_table": ids(o for o in truth if o.dirty and o.location == "table"),
+            "dirty_elsewhere": ids(o for o in truth if o.dirty and o.location not in ("table", "dishwasher")),
+            "clean_in_dishwasher": ids(o for o in truth if not o.dirty and o.location == "dishwasher"),
             "dirty_total": sum(1 for o in truth if o.dirty),
             "total_reward": self.total_reward,
             "tracked": self.track_truth(truth),
-            "names": dict(self.names),
+            "names": names,
+            "never_tracked": never,
         }
 
     # ---- helpers ---------------------------------------------------------------------

@@ -34,10 +34,20 @@ def truth_label(truth_name: str, names: Mapping[str, str] | None = None) -> str:
     return f"{'/'.join(sorted(ids, key=_id_order))} ({truth_name})"
 
 
-def labels(truth_names: Iterable[str], names: Mapping[str, str] | None = None) -> str:
-    """A summary list as one line: `obj2 (back), obj3 (cup1)`, or `none`."""
-    items = [truth_label(n, names) for n in truth_names]
-    return ", ".join(items) if items else "none"
+def robot_id(truth_name: str, names: Mapping[str, str] | None) -> str | None:
+    """The robot's id of a true object: the latest track matched to it (a track lost and
+    found again gets a new id), or None when no track ever was."""
+    ids = [tid for tid, name in (names or {}).items() if name == truth_name]
+    return max(ids, key=_id_order) if ids else None
+
+
+def labels(items: Iterable[str], names: Mapping[str, str] | None = None) -> str:
+    """A summary list as one line: `obj2 (back), obj3 (cup1)`, or `none`. Its items are robot
+    ids (the final summaries since issue 25); a simulator's name (a true object that was never
+    tracked, or a session recorded before) is shown under the robot's id where there is one."""
+    names = names or {}
+    shown = [label(n, names) if n in names else truth_label(n, names) for n in items]
+    return ", ".join(shown) if shown else "none"
 
 
 def names_line(names: Mapping[str, str] | None) -> str:

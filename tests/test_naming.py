@@ -58,8 +58,36 @@ def test_act_accepts_the_robots_ids_and_the_scenarios_names():
 def test_run_and_replay_summaries_name_objects_by_the_robots_ids():
     from console.commands.run import final_lines
 
-    final = {"in_dishwasher": ["back"], "dirty_on_table": [], "dirty_total": 1, "total_reward": 5.0,
-             "tracked": {"obj2": "front"}, "names": {"obj1": "back", "obj2": "front"}}
-    assert final_lines(final) == [
-        "  in dishwasher: obj1 (back)", "  dirty on table: none", "  dirty total: 1",
-        "  names (robot id = simulator's object): obj1 = back, obj2 = front"]
+    final = {"in_dishwasher": ["obj1"], "dirty_on_table": [], "dirty_total": 1, "total_reward": 5.0,
+             "tracked": {"obj2": "front"}, "names": {"obj1": "back", "obj2": "front"}, "never_tracked": []}
+    expected = ["  in dishwasher: obj1 (back)", "  dirty on table: none", "  dirty total: 1",
+                "  names (robot id = simulator's object): obj1 = back, obj2 = front"]
+    assert final_lines(final) == expected
+    # a session recorded before the summaries listed robot ids reads the same
+    old = {**final, "in_dishwasher": ["back"]}
+    del old["never_tracked"]
+    assert final_lines(old) == expected
+    never = {**final, "dirty_on_table": ["cup9"], "never_tracked": ["cup9"]}
+    assert final_lines(never)[1:3] == ["  dirty on table: (cup9, never tracked)", "  dirty total: 1"]
+    assert "  never tracked (the simulator's names): cup9" in final_lines(never)
+
+
+def test_the_drake_final_summary_lists_the_robots_ids_with_the_names_beside():
+    """`run --json`'s `final` and the `/summary` channel name objects as the steps do."""
+    from types import SimpleNamespace
+
+    from sessions.drake_env import DrakeEnvironment
+
+    class Truth(SimpleNamespace):
+        pass
+
+    truth = [Truth(name="front", location="table", dirty=False), Truth(name="back", location="dishwasher", dirty=True),
+             Truth(name="cup3", location="table", dirty=True), Truth(name="cup4", location="floor", dirty=True)]
+    env = SimpleNamespace(sim=SimpleNamespace(ground_truth=lambda: truth),
+                          names={"obj1": "back", "obj2": "front", "obj3": "cup4", "obj5": "cup4"},
+                          total_reward=5.0, track_truth=lambda t: {"obj2": "front"})
+    final = DrakeEnvironment.final_summary(env)
+    assert final["in_dishwasher"] == ["obj1"] and final["clean_in_dishwasher"] == []
+    assert final["dirty_on_table"] == ["cup3"] and final["never_tracked"] == ["cup3"]
+    assert final["dirty_elsewhere"] == ["obj5"]   # the latest track of cup4
+    assert final["names"] == env.names and final["dirty_total"] == 3

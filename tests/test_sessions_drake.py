@@ -23,10 +23,16 @@ def run(scenario: str, planner: str, *, steps: int = 10, params=None, record=Non
     return episode, truth_of
 
 
+def truth(final: dict, key: str) -> list[str]:
+    """The simulator's names of a final-summary list, which holds the robot's ids (issue 25)."""
+    assert set(final[key]) <= set(final["names"]), final
+    return [final["names"][i] for i in final[key]]
+
+
 def test_heuristic_washes_both_unoccluded_dirty_cups():
     episode, truth_of = run("two-dirty-unoccluded", "heuristic")
     final = episode.final_summary()
-    assert sorted(final["in_dishwasher"]) == ["cup1", "cup2"], [r.summary_line() for r in episode.records]
+    assert sorted(truth(final, "in_dishwasher")) == ["cup1", "cup2"], [r.summary_line() for r in episode.records]
     assert final["dirty_on_table"] == []
     washes = [r for r in episode.records if r.action.kind == "WASH"]
     assert len(washes) == 2 and all(r.grasp for r in washes)
@@ -44,11 +50,11 @@ def test_pomdp_lifts_the_front_cup_and_washes_the_dirty_one_heuristic_finishes()
     washed = [truth_of(r.action) for r in episode.records if r.action.kind == "WASH" and r.grasp]
     assert "back" in washed, lines
     final = episode.final_summary()
-    assert "back" in final["in_dishwasher"] and "front" not in final["in_dishwasher"], lines
+    assert "back" in truth(final, "in_dishwasher") and "front" not in truth(final, "in_dishwasher"), lines
 
     heuristic, _ = run("dirty-behind-clean", "heuristic")
     assert [r.action for r in heuristic.records] == [Action("FINISH")]
-    assert heuristic.final_summary()["dirty_on_table"] == ["back"]
+    assert truth(heuristic.final_summary(), "dirty_on_table") == ["back"]
 
 
 def test_history_heuristic_turns_to_the_other_cup_after_a_failed_grasp():

@@ -97,7 +97,7 @@ def resolve(target: str, env) -> str | None:
 def run(args) -> int:
     from planning.actions import Action
     from scene.scenario import load_scenario
-    from sessions.naming import label, truth_label
+    from sessions.naming import label, robot_id, truth_label
 
     from console import meshcat_cli
     from planning.safeio import dumps_json
@@ -149,7 +149,7 @@ def run(args) -> int:
                   f"({s['sim_s']:.1f} s simulated, {s['wall_s']:.2f} s wall)")
         if env.done:
             break
-    objects = [{**t.to_json(), "robot_id": _robot_id(t.name, env.names)} for t in world.ground_truth()]
+    objects = [{**t.to_json(), "robot_id": robot_id(t.name, env.names)} for t in world.ground_truth()]
     meshcat_cli.finish(meshcat, world, args, "act")
     if args.json:
         print(dumps_json({"scenario": sc.name, "seed": seed, "steps": steps, "objects": objects,
@@ -162,7 +162,3 @@ def run(args) -> int:
             print(f"  {truth_label(o['name'], env.names):<24} {o['location']:<10} at ({p[0]:.3f}, {p[1]:.3f}, {p[2]:.3f}){state}")
     return meshcat_cli.linger(meshcat, args, "act")
 
-
-def _robot_id(name: str, names: dict) -> str | None:
-    ids = [tid for tid, n in names.items() if n == name]
-    return ids[-1] if ids else None

@@ -99,13 +99,17 @@ def episode_json(episode, meta: dict) -> dict:
 def final_lines(final: dict) -> list[str]:
     """The environment's final summary for people: each object list under the robot's ids
     with the simulator's names beside them (`obj2 (back)`), then which id is which object.
-    Mappings other than the names stay in --json."""
+    Mappings other than the names stay in --json. Sessions recorded before the summaries
+    listed robot ids (their lists hold the simulator's names) read the same."""
     from sessions.naming import labels, names_line
 
     names = final.get("names") or {}
     lines = []
     for key, value in final.items():
-        if isinstance(value, list):
+        if key == "never_tracked":
+            if value:
+                lines.append(f"  never tracked (the simulator's names): {', '.join(value)}")
+        elif isinstance(value, list):
             lines.append(f"  {key.replace('_', ' ')}: {labels(value, names)}")
         elif isinstance(value, (int, float)) and key != "total_reward":  # printed first
             lines.append(f"  {key.replace('_', ' ')}: {value}")
