@@ -79,24 +79,24 @@ async def test_the_legend_lists_what_perception_found_in_the_frame_on_screen(dra
     async with app.run_test(size=SIZE) as pilot:
         await pilot.pause()
         legend = app.query_one("#camera-legend")
-        assert legend.plain.splitlines() == ["front (cup-a) r=0.00 by - C",
-                                             "back (cup-b) r=0.47 by front C"]
+        assert legend.plain.splitlines() == ["front (cup-a) occl=0.00 by - C",
+                                             "back (cup-b) occl=0.47 by front C"]
         assert legend.region.width >= 20 and legend.region.height >= 3  # on screen, beside or below
         await pilot.press("right")  # after the LIFT: its observation frame, the dirt seen
         await pilot.pause()
         camera = app.query_one("#camera")
         assert "held up in LIFT:front" in camera.border_title
-        assert legend.plain.splitlines() == ["back (cup-b) r=0.00 by - D", "front (cup-a) held up"]
+        assert legend.plain.splitlines() == ["back (cup-b) occl=0.00 by - D", "front (cup-a) held up"]
         assert centre_colour(app) == (0, 200, 0)
         await pilot.press("v")  # the frame after the step, with its own legend
         await pilot.pause()
         assert camera.border_title.startswith("camera after step 1")
         assert centre_colour(app) == (200, 0, 0)
-        assert legend.plain.splitlines()[1] == "back (cup-b) r=0.26 by front C"
+        assert legend.plain.splitlines()[1] == "back (cup-b) occl=0.26 by front C"
         await pilot.press("right")  # a WASH has no held-up frame
         await pilot.pause()
         assert centre_colour(app) == (0, 0, 200) and "v: held up" not in camera.border_title
-        assert "back (cup-b) r=0.25 by front D" in legend.plain
+        assert "back (cup-b) occl=0.25 by front D" in legend.plain
 
 
 @run_async
@@ -151,7 +151,7 @@ async def test_in_the_drake_world_the_console_uses_the_robots_ids_with_the_true_
                 await app.workers.wait_for_complete()
                 await pilot.pause()
             legend = app.query_one("#camera-legend")
-            assert {line.split(" r=")[0] for line in legend.plain.splitlines()} == {
+            assert {line.split(" occl=")[0] for line in legend.plain.splitlines()} == {
                 f"{k} ({v})" for k, v in names.items()}
             assert str(app.decision.action) == f"LIFT:{front}"
             await pilot.press("a")

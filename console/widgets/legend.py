@@ -2,7 +2,7 @@
 
 The annotated image carries each object's id and `r=ratio D/C` label, but scaled into a
 terminal panel the labels are unreadable; the legend gives them as text: the robot's id (the
-simulator's name beside it), the occlusion ratio in this frame, the objects occluding it, and
+simulator's name beside it), the occlusion ratio in this frame (`occl`, the belief table's word), the objects occluding it, and
 what was observed (D dirt seen, C clean). In a LIFT's observation frame the object held up is
 listed last as "held up".
 """
@@ -25,7 +25,7 @@ def legend_table(rows: list[LegendRow]) -> Table | Text:
     table.add_column(justify="right", no_wrap=True)  # ratio
     table.add_column(no_wrap=True)  # occluders
     table.add_column(no_wrap=True)  # D/C
-    table.add_row(Text("id", style="bold"), Text("r", style="bold"), Text("by", style="bold"),
+    table.add_row(Text("id", style="bold"), Text("occl", style="bold"), Text("by", style="bold"),
                   Text("obs", style="bold"))
     for row in rows:
         if row.held:
@@ -40,7 +40,7 @@ def legend_text(rows: list[LegendRow]) -> str:
     """The legend as plain lines (tests, logs)."""
     return "\n".join(
         f"{r.label} held up" if r.held else
-        f"{r.label} r={r.ratio:.2f} by {','.join(r.occluders) or '-'} {r.observed}" for r in rows)
+        f"{r.label} occl={r.ratio:.2f} by {','.join(r.occluders) or '-'} {r.observed}" for r in rows)
 
 
 class Legend(VerticalScroll):
