@@ -3,50 +3,33 @@
 schema, encoding, count and rate; plus the session's own view (scenario, seed, planner, the
 steps that replay, warnings).
 
-The counts come from walking the file's records (MCAP messages, also those inside chunks),
-so a cut `FILE.partial` is described up to where it ends and a damaged file up to its first
-bad record; the session itself is read with `sessions.reader.read_session` (which refuses a
-foreign file with one line).
+The counts come from the same walk over the file's records that `read_session` makes
+(`sessions.mcap_walk.walk`: MCAP messages, also those inside chunks), so a cut
+`FILE.partial` is described up to where it ends and a damaged file without the records the
+damage cost (the warnings say which); a foreign file is refused with one line.
 """
 
 from __future__ import annotations
 
-import io
 import os
 from typing import Any
 
-from sessions.reader import read_session
-
-
-def _walk(data: bytes):
-    """(schemas, channels, per-channel [count, first, last log time], stopped early: str | None)."""
-    from mcap.records import Channel, Message, Schema
-    from mcap.stream_reader import StreamReader
-
-    schemas, channels, stats = {}, {}, {}
-    reader = StreamReader(io.BytesIO(data), validate_crcs=False)
-    try:
-        for record in reader.records:
-            if isinstance(record, Schema):
-                schemas[record.id] = record
-            elif isinstance(record, Channel):
-                channels[record.id] = record
-            elif isinstance(record, Message):
-                s = stats.setdefault(record.channel_id, [0, record.log_time, record.log_time])
-                s[0] += 1
-                s[1] = min(s[1], record.log_time)
-                s[2] = max(s[2], record.log_time)
-    except Exception as exc:  # noqa: BLE001 - a cut or damaged file: describe what came before
-        return schemas, channels, stats, type(exc).__name__
-    return schemas, channels, stats, None
+from sessions.reader import read_session_walk
 
 
 def session_info(path: str | os.PathLike) -> dict[str, Any]:
     path = str(path)
-    session = read_session(path)          # SessionError for what is not a dishbot session
-    with open(path, "rb") as f:
-        data = f.read()
-    schemas, channels, stats, stopped = _walk(data)
+    session, w, size = read_session_walk(path)   # SessionError for what is not a dishbot session
+    schemas, channels = w.schemas, w.channels
+    stats: dict[int, list] = {}
+    for it in w.messages():
+        if it.summary:
+            continue
+        m = it.record
+        s = stats.setdefault(m.channel_id, [0, m.log_time, m.log_time])
+        s[0] += 1
+        s[1] = min(s[1], m.log_time)
+        s[2] = max(s[2], m.log_time)
     topics = []
     for cid, ch in sorted(channels.items(), key=lambda kv: kv[1].topic):
         count, first, last = stats.get(cid, [0, None, None])
@@ -60,8 +43,9 @@ def session_info(path: str | os.PathLike) -> dict[str, Any]:
     meta = session.meta
     return {
         "file": path,
-        "size_bytes": len(data),
+        "size_bytes": size,
         "storage": "mcap",
+        "chunks": w.chunks,
         "clock": meta.get("clock", "wall"),
         "start_s": start,
         "end_s": end,
@@ -74,10 +58,11 @@ def session_info(path: str | os.PathLike) -> dict[str, Any]:
         "planner": meta.get("planner", {}).get("name"),
         "steps": len(session.steps),
         "steps_planned": meta.get("steps"),
+        "lost_steps": [i + 1 for i in session.lost_steps],
         "complete": session.complete,
         "ended": (session.summary or {}).get("ended"),
         "created": meta.get("created"),
-        "warnings": list(session.warnings) + ([f"the records end early ({stopped})"] if stopped and session.complete else []),
+        "warnings": list(session.warnings),
     }
 
 
@@ -91,7 +76,7 @@ def format_info(info: dict) -> str:
     status = "complete" if info["complete"] else "cut or damaged (see the warnings)"
     lines = [
         f"Files:             {os.path.basename(info['file'])}",
-        f"File size:         {human} ({size} bytes)",
+        f"File size:         {human} ({size} bytes, {info['chunks']} chunks)",
         f"Storage id:        {info['storage']}",
         f"Duration:          {info['duration_s']:.3f} s ({CLOCKS.get(info['clock'], info['clock'])})",
         f"Start:             {info['start_s']:.3f} s",

@@ -6,13 +6,17 @@ What is recorded is decided here; where and how safely the bytes land is the job
 `force`, an input of the run is never written onto, a second run recording to the same
 path is refused, and a full disk stops the recording with the finished steps kept.
 
-Each step is one uncompressed MCAP chunk (with its CRC and message index), put in the file
-at the end of the step (`SessionFile.checkpoint`). A run that is killed therefore leaves a
-valid MCAP prefix with every completed step; `sessions.reader.read_session` replays it
-with a warning, and a damaged byte is found in the step whose chunk CRC it breaks. A clean
-close writes a `/summary` message and MCAP's data-end (with a CRC of the whole data
-section), summary (chunk indexes, so indexed readers such as Foxglove seek by time) and
-footer.
+Chunks are small, so that a damaged byte costs little (uncompressed MCAP chunks, each with
+its CRC and message index): the first holds the schemas, channels and `/meta`; each step's
+own records (`/belief`, `/camera`, `/camera/lifted`, `/step`) are one chunk; `/scene` is one;
+the robot log the step took (`/tf`, `/joint_states`) goes before it in chunks of at most
+ROBOT_CHUNK_BYTES (about 1.4 s of simulated motion). A step's chunks are put in the file
+together at the end of the step (`SessionFile.checkpoint`), so a killed run leaves a valid
+MCAP prefix with every completed step; `sessions.reader.read_session` replays it with a
+warning. A damaged byte breaks the CRC of the one chunk it is in: the reader skips that
+chunk (one step, or a stretch of the robot log) and reads on. A clean close writes a
+`/summary` message and MCAP's data-end (with a CRC of the whole data section), summary
+(chunk indexes, so indexed readers such as Foxglove seek by time) and footer.
 
 Writing is protected against signals: a SIGINT, SIGTERM or SIGHUP that arrives while a
 step's records are being written is held back until they are complete, then delivered, so
@@ -43,6 +47,9 @@ STEP_CLOCK_S = 1.0   # without a simulation clock (the simulated dynamics): step
 
 PROFILE = ""  # no MCAP profile: JSON messages with JSON schemas
 LIBRARY = "dishbot-sessions"
+
+ROBOT_CHUNK_BYTES = 64 * 1024   # the robot log's chunks: a damaged byte loses at most this much
+ROBOT_TOPICS = ("/tf", "/joint_states")
 
 _VERSIONED_PACKAGES = ("dishbot", "numpy", "scipy", "drake", "opencv-python-headless",
                        "open3d", "mcap", "textual")
@@ -104,8 +111,8 @@ class Recorder:
             if key not in self.meta:
                 raise ValueError(f"Recorder meta needs {key!r}")
         self._file = SessionFile(self.path, force=force, inputs=inputs)
-        # One uncompressed chunk per step (closed by `_end_step`): each step's records carry
-        # the chunk's CRC, so the reader finds a damaged byte in the step it belongs to.
+        # Chunks are closed by this recorder (`_close_chunk`), never by size: see the module
+        # docstring. Each carries its CRC, so the reader finds a damaged byte in its chunk.
         self._writer = Writer(
             self._file,
             use_chunking=True,
@@ -117,6 +124,7 @@ class Recorder:
         self._closed = False
         self._steps = 0
         self._robot_log = robot_log
+        self._chunk_bytes = 0          # robot-log bytes in the chunk being built
         self._t_start = self._now()        # log time of the start (and of the initial belief)
         self._belief_written = False
         try:
@@ -149,6 +157,7 @@ class Recorder:
                         topic=topic, message_encoding=encoding, schema_id=sid)
                 self._robot = RobotLogWriter(self._robot_log, self._add_bytes)
             self._add("/meta", self.meta, sequence=0, log_time=0)
+            self._close_chunk()               # the metadata alone: nothing replays without it
             if self._robot is not None:
                 self._robot.start()
             self._end_step(0)
@@ -181,11 +190,22 @@ class Recorder:
     def _add_bytes(self, topic: str, data: bytes, sequence: int, log_time: int) -> None:
         self._writer.add_message(channel_id=self._channels[topic], log_time=log_time, data=data,
                                  publish_time=log_time, sequence=sequence)
+        if topic == "/scene":
+            self._close_chunk()           # the scene's entities (meshes): a chunk of their own
+        elif topic in ROBOT_TOPICS:
+            self._chunk_bytes += len(data)
+            if self._chunk_bytes >= ROBOT_CHUNK_BYTES and topic == ROBOT_TOPICS[-1]:
+                self._close_chunk()       # after a whole sample (its /tf and /joint_states)
+
+    def _close_chunk(self) -> None:
+        """End the chunk being built (its bytes stay pending until the step's checkpoint)."""
+        self._writer.flush()
+        self._chunk_bytes = 0
 
     def _end_step(self, steps_done: int) -> None:
         """Close the step's chunk and put it in the file (the crash-safe prefix grows by
         whole steps; a write failure keeps the `steps_done` steps before it)."""
-        self._writer.flush()
+        self._close_chunk()
         self._file.checkpoint(steps_done)
 
     @staticmethod
@@ -228,11 +248,12 @@ class Recorder:
         t_lifted = t if self._robot_log is None or not isinstance(held, (int, float)) else int(round(held * 1e9))
         lifted = None if record.lifted_png is None else self._image(record.lifted_png, t_lifted)
         with deferred_signals():
+            if self._robot is not None:
+                self._robot.write_motion()   # the poses and joints while the step moved the arm
+                self._close_chunk()          # the step's own records: a chunk of their own
             if first is not None:
                 self._add("/belief", first, sequence=record.index, log_time=self._t_start)
                 self._belief_written = True
-            if self._robot is not None:
-                self._robot.write_motion()   # the poses and joints while the step moved the arm
             self._add("/belief", belief, sequence=record.index + 1, log_time=t)
             if lifted is not None:
                 self._add("/camera/lifted", lifted, sequence=record.index + 1, log_time=t_lifted)

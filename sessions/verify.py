@@ -11,7 +11,7 @@ absorbs JSON's float printing).
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 from planning.errors import DishbotError
@@ -39,13 +39,21 @@ class Difference:
 
 @dataclass
 class VerifyResult:
+    """`ok`: every recorded step was re-run and gave the same result. Otherwise `difference`
+    is the first that differs, or `problem` says what could not be verified (a file with no
+    complete step, steps lost to damage). `warnings`: where what was re-run differs from what
+    the session recorded without changing a result (the scenario's recorded text)."""
+
     ok: bool
     steps_checked: int
     difference: Difference | None
+    problem: str | None = None
+    warnings: list[str] = field(default_factory=list)
 
     def to_json(self) -> dict:
         d = self.difference
-        return {"ok": self.ok, "steps_checked": self.steps_checked,
+        return {"ok": self.ok, "steps_checked": self.steps_checked, "problem": self.problem,
+                "warnings": list(self.warnings),
                 "difference": None if d is None else {
                     "step": d.step, "field": d.field, "recorded": d.recorded, "rerun": d.rerun}}
 
@@ -83,11 +91,20 @@ def first_difference(a: Any, b: Any, path: str = "") -> tuple[str, Any, Any] | N
     return None if a == b else (path, a, b)
 
 
-def check_rerunnable(meta: dict, path: str) -> None:
-    """The metadata a re-run needs, checked field by field (a hand-edited or foreign meta is
-    one line naming the file and the field, never a crash or a blamed command-line option)."""
+# The Drake environment's parameters a session may record in /meta.env_params, with their
+# ranges (the others - perception parameters, rewards, model parameters - are objects a
+# session records elsewhere or not at all).
+ENV_PARAMS = {"aim_noise_mm": (0.0, 100.0)}
+
+
+def check_rerunnable(meta: dict, path: str) -> list[str]:
+    """The metadata a re-run uses, checked field by field (a hand-edited or foreign meta is
+    one line naming the file and the field, never a crash or a blamed command-line option).
+    Returns warnings: where what is re-run differs from what the session recorded."""
     from planning.planner import REGISTRY
     from sessions.setup import ENVIRONMENTS
+
+    warnings: list[str] = []
 
     def bad(fld: str, problem: str):
         raise SessionError(path, f"/meta.{fld}", problem)
@@ -115,35 +132,89 @@ def check_rerunnable(meta: dict, path: str) -> None:
     for key, value in params.items():
         if key not in taken:
             bad(f"planner.params.{key}", f"not a parameter of the {name} planner")
-        if key in PARAM_MAX:
-            whole(f"planner.params.{key}", value, 1, PARAM_MAX[key])
+        if key not in PARAM_MAX:
+            bad(f"planner.params.{key}", f"not a parameter a session records (it records "
+                                         f"{', '.join(sorted(PARAM_MAX))})")
+        whole(f"planner.params.{key}", value, 1, PARAM_MAX[key])
+    params_file = meta.get("params_file")
+    if params_file is not None and not (isinstance(params_file, dict) and isinstance(params_file.get("params"), dict)):
+        bad("params_file", f"expected an object with the model's `params`, got {_short(params_file)}")
     if meta["env"] == "simulated":
         if not isinstance(meta.get("initial_world"), dict) and not isinstance(meta.get("world"), str):
             bad("initial_world", "missing (a simulated session records its initial world model)")
+        if meta.get("initial_world") is not None and not isinstance(meta.get("initial_world"), dict):
+            bad("initial_world", f"expected a world-model object, got {_short(meta.get('initial_world'))}")
     else:
         data = meta.get("scenario_data")
-        if not (isinstance(data, dict) and isinstance(data.get("yaml"), str)) \
-                and not isinstance(meta.get("scenario"), str):
-            bad("scenario_data", "missing (a Drake session records its scenario's YAML)")
+        if data is None and isinstance(meta.get("scenario"), str):
+            warnings.append(f"{path}: /meta has no scenario_data: the re-run loads the scenario "
+                            f"{meta['scenario']!r} as this installation has it, which may differ")
+        else:
+            warnings += _check_scenario_data(data, path)
     env_params = meta.get("env_params") or {}
     if not isinstance(env_params, dict):
         bad("env_params", f"expected an object, got {_short(env_params)}")
-    if env_params and meta["env"] == "drake":
-        import inspect
+    if env_params and meta["env"] != "drake":
+        bad("env_params", "only a Drake session has environment parameters")
+    for key, value in env_params.items():
+        if key not in ENV_PARAMS:
+            bad(f"env_params.{key}", "not a parameter a session records "
+                                     f"(it records {', '.join(sorted(ENV_PARAMS))})")
+        lo, hi = ENV_PARAMS[key]
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or not lo <= value <= hi:
+            bad(f"env_params.{key}", f"must be a number in {lo}..{hi}, got {_short(value)}")
+    return warnings
 
-        from sessions.drake_env import DrakeEnvironment
 
-        accepted = set(inspect.signature(DrakeEnvironment.__init__).parameters) - {"self", "scenario", "seed"}
-        for key in env_params:
-            if key not in accepted:
-                bad(f"env_params.{key}", "not a parameter of the Drake environment")
+def _check_scenario_data(data, path: str) -> list[str]:
+    """/meta.scenario_data: the scenario's YAML text as recorded (`yaml`) and with every
+    default written out (`resolved_yaml`, what a re-run uses when present). Both are parsed
+    with the scenario loader (safe YAML: no tag is ever executed; a bad one is one line
+    naming the field); a warning says so when they describe different scenarios."""
+    from scene.scenario import ScenarioError, parse_scenario
+
+    if not isinstance(data, dict) or not isinstance(data.get("yaml"), str):
+        raise SessionError(path, "/meta.scenario_data", "expected an object with the scenario's "
+                           f"YAML text in `yaml`, got {_short(data)}")
+    parsed = {}
+    for key in ("yaml", "resolved_yaml"):
+        if key not in data:
+            continue
+        if not isinstance(data[key], str):
+            raise SessionError(path, f"/meta.scenario_data.{key}", f"expected YAML text, got {_short(data[key])}")
+        try:
+            parsed[key] = parse_scenario(data[key], "scenario")
+        except ScenarioError as exc:
+            raise SessionError(path, f"/meta.scenario_data.{key}",
+                               str(exc).removeprefix("scenario: ")) from None
+    if "resolved_yaml" not in parsed:
+        return []
+    from pydrake.common.yaml import yaml_dump_typed
+
+    recorded, rerun = (yaml_dump_typed(parsed[k]) for k in ("yaml", "resolved_yaml"))
+    if recorded == rerun:
+        return []
+    import yaml
+
+    a, b = yaml.safe_load(recorded), yaml.safe_load(rerun)
+    diff = first_difference(a, b)
+    where = f" first in {diff[0]} ({_short(diff[1], 60)} against {_short(diff[2], 60)})" if diff else ""
+    return [f"{path}: the recorded scenario text (/meta.scenario_data.yaml) and the scenario "
+            f"the re-run uses (/meta.scenario_data.resolved_yaml) differ{where}: the re-run is "
+            "of resolved_yaml, the world the session recorded"]
 
 
 def verify_session(session) -> VerifyResult:
     """Re-run `session` (a sessions.reader.Session) and compare it step by step."""
+    from sessions.reader import step_numbers
+
+    notes = check_rerunnable(session.meta, session.path)
+    if not session.steps:
+        what = ("every step was lost to the damage" if session.lost_steps else
+                "the file holds no complete step (it was cut before its first step ended)")
+        return VerifyResult(False, 0, None, f"nothing was verified: {what}", notes)
     from sessions.setup import episode_from_meta
 
-    check_rerunnable(session.meta, session.path)
     try:
         episode = episode_from_meta(session.meta)
     except (DishbotError, TypeError, ValueError) as exc:  # values the checks above let through
@@ -154,27 +225,34 @@ def verify_session(session) -> VerifyResult:
         if sample is not None and env_sim is not None:   # the randomised world (scene.variation)
             diff = first_difference(sample, env_sim.sample.to_json())
             if diff:
-                return VerifyResult(False, 0, Difference(0, f"world_sample.{diff[0]}", diff[1], diff[2]))
+                return VerifyResult(False, 0, Difference(0, f"world_sample.{diff[0]}", diff[1], diff[2]), None, notes)
         initial = session.meta.get("initial_world")
         if initial is not None:
             diff = first_difference(initial, episode.world.to_json())
             if diff:
-                return VerifyResult(False, 0, Difference(0, f"world.{diff[0]}", diff[1], diff[2]))
+                return VerifyResult(False, 0, Difference(0, f"world.{diff[0]}", diff[1], diff[2]), None, notes)
         for rec in session.steps:
             n = rec.index + 1
+            if rec.index != len(episode.records):   # steps lost to damage come before this one
+                gap = list(range(len(episode.records), rec.index))
+                return VerifyResult(False, len(episode.records), None, (
+                    f"{len(episode.records)} steps re-ran identically; then step{'s' if len(gap) > 1 else ''} "
+                    f"{step_numbers(gap)} {'are' if len(gap) > 1 else 'is'} lost (the file is damaged), so "
+                    f"steps {step_numbers(list(range(rec.index, session.steps[-1].index + 1)))} cannot be "
+                    "re-run"), notes)
             if episode.done:
-                return VerifyResult(False, rec.index, Difference(n, "done", "a step", "episode over"))
+                return VerifyResult(False, rec.index, Difference(n, "done", "a step", "episode over"), None, notes)
             if rec.decision is not None:
                 decision = episode.plan()
                 for seed in rec.decision.get("replans") or []:  # the operator's `r`s
                     decision = episode.replan(int(seed))
                 if str(decision.action) != rec.decision.get("action"):
                     return VerifyResult(False, rec.index, Difference(
-                        n, "decision.action", rec.decision.get("action"), str(decision.action)))
+                        n, "decision.action", rec.decision.get("action"), str(decision.action)), None, notes)
                 diff = first_difference(rec.decision.get("value"), decision.value)
                 if diff:
                     return VerifyResult(False, rec.index, Difference(
-                        n, "decision.value", rec.decision.get("value"), decision.value))
+                        n, "decision.value", rec.decision.get("value"), decision.value), None, notes)
             try:
                 new = episode.step(rec.action, chooser=rec.chooser).to_json()
             except DishbotError as exc:  # e.g. a hand-edited action that is not legal there
@@ -183,7 +261,12 @@ def verify_session(session) -> VerifyResult:
             for name in STEP_FIELDS:
                 diff = first_difference(old[name], new[name], name)
                 if diff:
-                    return VerifyResult(False, rec.index, Difference(n, diff[0], diff[1], diff[2]))
-        return VerifyResult(True, len(session.steps), None)
+                    return VerifyResult(False, rec.index, Difference(n, diff[0], diff[1], diff[2]), None, notes)
+        after = [i for i in session.lost_steps if i > session.steps[-1].index]
+        if after:
+            return VerifyResult(False, len(session.steps), None, (
+                f"{len(session.steps)} steps re-ran identically; step{'s' if len(after) > 1 else ''} "
+                f"{step_numbers(after)} {'are' if len(after) > 1 else 'is'} lost (the file is damaged)"), notes)
+        return VerifyResult(True, len(session.steps), None, None, notes)
     finally:
         episode.close()

@@ -402,11 +402,11 @@ def _prefix_of(steps, reference) -> bool:
 
 
 def test_every_cut_of_a_session_replays_a_prefix(session_file, tmp_path):
-    from sessions.reader import _frames
+    from sessions.mcap_walk import walk
 
     data = session_file.read_bytes()
     reference = read_session(str(session_file)).steps
-    meta_end = next(f.end for f in _frames(data)[0] if f.opcode == 0x06)  # the first chunk: /meta
+    meta_end = walk(data).messages()[0].end  # the first chunk: the schemas, channels and /meta
     path = tmp_path / "cut.mcap"
     for cut in sorted({*range(0, len(data), max(1, len(data) // 60)), len(data) - 1, len(data) - 8}):
         path.write_bytes(data[:cut])
@@ -420,7 +420,9 @@ def test_every_cut_of_a_session_replays_a_prefix(session_file, tmp_path):
         assert session.warnings, cut
 
 
-def test_flipped_bytes_lose_only_what_follows_them(session_file, tmp_path):
+def test_a_flipped_byte_loses_at_most_the_step_it_is_in(session_file, tmp_path):
+    """Wherever one byte is flipped, what is read back is what was written, and at most the
+    one step whose chunk the byte is in is lost (said in `damage`); the steps after it stay."""
     data = session_file.read_bytes()
     reference = read_session(str(session_file)).steps
     path = tmp_path / "flip.mcap"
@@ -433,8 +435,11 @@ def test_flipped_bytes_lose_only_what_follows_them(session_file, tmp_path):
         except Exception as exc:  # noqa: BLE001
             assert type(exc).__name__ == "SessionError", (offset, exc)
             continue
-        assert _prefix_of(session.steps, reference), offset
+        assert [s.to_json() for s in session.steps] == [reference[s.index].to_json() for s in session.steps], offset
+        assert len(session.steps) >= len(reference) - 1, (offset, session.damage)
+        assert session.lost_steps == sorted(set(range(len(reference))) - {s.index for s in session.steps}), offset
         assert session.damage or session.warnings or len(session.steps) == len(reference), offset
+        assert bool(session.lost_steps) <= bool(session.damage), offset
 
 
 def test_replay_of_a_damaged_file_shows_what_was_recovered_and_exits_1(session_file, tmp_path, capsys):
@@ -445,8 +450,8 @@ def test_replay_of_a_damaged_file_shows_what_was_recovered_and_exits_1(session_f
     path.write_bytes(bytes(data))
     code, out, err = cli(capsys, ["replay", str(path), "--headless"])
     assert code == 1 and "Traceback" not in err
-    assert "step  3:" in out and "step  4:" not in out
-    assert "damaged at byte" in err and "lost: step" in err
+    assert "step  3:" in out and "step  4:" not in out and "step  5:" in out  # only step 4 is lost
+    assert "damaged at byte" in err and "lost step 4;" in err
 
 
 def _edited(session_file: Path, tmp_path: Path, edit) -> Path:
@@ -473,6 +478,11 @@ META_EDITS = [
     ("param foreign", lambda m: m["planner"]["params"].update(horizon=3), "/meta.planner.params.horizon"),
     ("param huge", lambda m: m["planner"].update(name="pomdp", params={"width": 10 ** 9}), "/meta.planner.params.width"),
     ("world broken", lambda m: m.update(initial_world={"objects": "x"}), "cannot be re-run"),
+    ("world not an object", lambda m: m.update(initial_world=[1]), "/meta.initial_world"),
+    ("env params here", lambda m: m.update(env_params={"rewards": 5}), "/meta.env_params"),
+    ("params file broken", lambda m: m.update(params_file=5), "/meta.params_file"),
+    ("param not recorded", lambda m: m["planner"].update(name="pomdp", params={"particles": 5, "seed": 3}),
+     "/meta.planner.params.seed"),
 ]
 
 
@@ -482,6 +492,59 @@ def test_verify_of_a_hand_edited_meta_names_the_field(label, edit, words, sessio
     code, out, err = cli(capsys, ["replay", str(path), "--verify"])
     assert_one_line_error(code, err, str(path), words)
     assert "--seed" not in err
+
+
+@pytest.fixture(scope="module")
+def drake_session(tmp_path_factory) -> Path:
+    path = tmp_path_factory.mktemp("drake-session") / "s.mcap"
+    assert main(["run", "isolated-cup", "--planner", "heuristic", "--steps", "1", "--record", str(path)]) == 0
+    return path
+
+
+def _scenario_yaml(meta: dict, **change) -> str:
+    import yaml
+
+    data = yaml.safe_load(meta["scenario_data"]["yaml"])
+    data.update(change)
+    return yaml.safe_dump(data)
+
+
+DRAKE_META_EDITS = [
+    ("rewards a number", lambda m: m.update(env_params={"rewards": 5}), "/meta.env_params.rewards"),
+    ("aim noise out of range", lambda m: m.update(env_params={"aim_noise_mm": 1e9}), "/meta.env_params.aim_noise_mm"),
+    ("no objects", lambda m: m["scenario_data"].update(yaml=_scenario_yaml(m, objects=[])),
+     "/meta.scenario_data.yaml: objects: empty"),
+    ("a python tag", lambda m: m["scenario_data"].update(
+        yaml='name: !!python/object/apply:os.system ["touch /tmp/dishbot-pwned"]\n'),
+     "/meta.scenario_data.yaml: line 1: not valid YAML (could not determine a constructor"),
+    ("resolved not text", lambda m: m["scenario_data"].update(resolved_yaml=3), "/meta.scenario_data.resolved_yaml"),
+    ("data not an object", lambda m: m.update(scenario_data=[]), "/meta.scenario_data"),
+]
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("label, edit, words", DRAKE_META_EDITS, ids=[r[0] for r in DRAKE_META_EDITS])
+def test_verify_of_a_hand_edited_drake_meta_names_the_field(label, edit, words, drake_session, tmp_path, capsys):
+    path = _edited(drake_session, tmp_path, edit)
+    code, out, err = cli(capsys, ["replay", str(path), "--verify"])
+    assert_one_line_error(code, err, str(path), words)
+    assert not Path("/tmp/dishbot-pwned").exists()
+
+
+@pytest.mark.slow
+def test_verify_says_when_the_recorded_scenario_text_differs_from_the_one_re_run(drake_session, tmp_path, capsys):
+    """The re-run is of `resolved_yaml` (the world recorded with its defaults); a `yaml` text
+    that describes another scenario is said, though the re-run matches."""
+    def move(m):
+        objects = [{**o, "x": 0.5} for o in __import__("yaml").safe_load(m["scenario_data"]["yaml"])["objects"]]
+        m["scenario_data"]["yaml"] = _scenario_yaml(m, objects=objects)
+
+    path = _edited(drake_session, tmp_path, move)
+    code, out, err = cli(capsys, ["replay", str(path), "--verify"])
+    assert code == 0 and "verify: OK, 1 steps" in out, out + err
+    (line,) = [l for l in err.splitlines() if "differ" in l]
+    assert ("the recorded scenario text (/meta.scenario_data.yaml) and the scenario the re-run uses "
+            "(/meta.scenario_data.resolved_yaml) differ first in objects[0].x (0.5 against 0.52)") in line, line
 
 
 # ---- Meshcat ports (H15b) -------------------------------------------------------------------------

@@ -113,6 +113,41 @@ def test_verify_of_a_cut_file_checks_its_prefix(recorded, tmp_path, capsys):
     assert "warning" in err and f"verify: OK, {n} steps" in out
 
 
+def test_verify_of_a_file_cut_before_its_first_step_verifies_nothing(recorded, tmp_path, capsys):
+    """Not "OK, 0 steps": nothing was re-run, so nothing was verified (exit 1, one line)."""
+    from sessions.mcap_walk import walk
+
+    path, _ = recorded
+    data = path.read_bytes()
+    cut = tmp_path / "cut.mcap"
+    cut.write_bytes(data[: walk(data).messages()[0].end + 20])   # the /meta, then a few bytes
+    assert read_session(str(cut)).steps == []
+    code, out, err = run_cli(capsys, "replay", str(cut), "--verify")
+    assert code == 1, out + err
+    assert out.strip().splitlines() == ["verify: NOT VERIFIED: nothing was verified: the file holds no "
+                                        "complete step (it was cut before its first step ended)"]
+    code, out, err = run_cli(capsys, "replay", str(cut), "--verify", "--json")
+    assert code == 1 and json.loads(out)["verify"]["ok"] is False
+
+
+def test_verify_of_a_damaged_file_re_runs_up_to_the_lost_step_and_says_so(recorded, tmp_path, capsys):
+    path, _ = recorded
+    data = bytearray(path.read_bytes())
+    at = data.index(b'"index":2,')
+    data[at + 3] ^= 0x01          # step 3's chunk
+    bad = tmp_path / "bad.mcap"
+    bad.write_bytes(bytes(data))
+    session = read_session(str(bad))
+    assert session.lost_steps == [2] and len(session.steps) >= 3
+    code, out, err = run_cli(capsys, "replay", str(bad), "--verify")
+    assert code == 1
+    last = session.steps[-1].index + 1
+    assert out.strip().splitlines() == [
+        f"verify: NOT VERIFIED: 2 steps re-ran identically; then step 3 is lost (the file is damaged), "
+        f"so steps 4{'' if last == 4 else f'-{last}'} cannot be re-run"]
+    assert "lost step 3;" in err
+
+
 def test_bad_input_gives_one_line_and_status_2(tmp_path, capsys):
     code, out, err = run_cli(capsys, "run", "no-such-world", "--auto", "--env", "simulated",
                              "--planner", "heuristic")

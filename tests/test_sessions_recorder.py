@@ -208,19 +208,19 @@ def test_an_ignored_sigint_stays_ignored_after_the_held_block():
         signal.signal(signal.SIGINT, before)
 
 
-def test_damaged_finished_file_recovers_the_steps_before_the_damage(tmp_path):
-    """A flipped byte in a step: the steps before it replay, the rest is reported lost (as
-    MCAP readers recover); a flipped byte in MCAP's indexes loses nothing."""
+def test_a_damaged_byte_loses_only_the_step_it_is_in(tmp_path):
+    """A flipped byte in a step's chunk costs that step, not the steps and the summary after
+    it; a flipped byte in MCAP's indexes loses nothing."""
     path = tmp_path / "good.mcap"
     sizes = write_session(path, 3)
     data = path.read_bytes()
     png_text = base64.b64encode(tiny_png(rgb=(2, 100, 200))).decode()
     other = base64.b64encode(tiny_png(rgb=(1, 100, 200))).decode()
     unique = next(i for i, (a, b) in enumerate(zip(png_text, other)) if a != b)  # step 3's image
-    targets = [(data.index(b'"note":"step 1"') + 9, 1, "steps 2-3 and the summary"),
-               (data.index(png_text[unique - 8: unique + 8].encode()), 2, "step 3 and the summary"),
-               (data.index(b'"ended":"closed"') + 10, 3, "the summary")]
-    for offset, recovered, lost in targets:
+    targets = [(data.index(b'"note":"step 1"') + 9, [0, 2], [1], "step 2", True),
+               (data.index(png_text[unique - 8: unique + 8].encode()), [0, 1], [2], "step 3", True),
+               (data.index(b'"ended":"closed"') + 10, [0, 1, 2], [], "the summary", False)]
+    for offset, kept, lost_steps, lost, has_summary in targets:
         bad = bytearray(data)
         bad[offset] ^= 0x01
         bad_path = tmp_path / f"bad{offset}.mcap"
@@ -229,10 +229,12 @@ def test_damaged_finished_file_recovers_the_steps_before_the_damage(tmp_path):
         assert session.damage and not session.complete, offset
         assert session.warnings[0] == session.damage
         assert "CRC does not match" in session.damage
-        assert len(session.steps) == recovered, session.damage
-        assert session.damage.endswith(f"lost: {lost}"), session.damage
-        assert [r.index for r in session.steps] == list(range(recovered))
-        assert session.summary is None
+        assert [r.index for r in session.steps] == kept, session.damage
+        assert session.lost_steps == lost_steps
+        assert session.damage.endswith(f"lost {lost}; replaying the {len(kept)} intact steps"), session.damage
+        assert (session.summary is not None) == has_summary
+        # what survives is what was written
+        assert [r.info for r in session.steps] == [{"note": f"step {i}"} for i in kept]
     for offset, where in ((sizes[-1] - 5, "message indexes"), (len(data) - 40, "summary section")):
         bad = bytearray(data)
         bad[offset] ^= 0x5A
@@ -242,9 +244,40 @@ def test_damaged_finished_file_recovers_the_steps_before_the_damage(tmp_path):
         assert any(where in w for w in session.warnings), session.warnings
 
 
-def test_damaged_message_in_a_cut_file_keeps_the_steps_before_it(tmp_path):
-    """No data CRC in a cut file: the step's own chunk CRC finds the broken byte, and the
-    step before it survives."""
+@pytest.mark.parametrize("close", [True, False], ids=["finished", "cut"])
+def test_a_broken_record_header_is_skipped_to_the_next_intact_chunk(tmp_path, close):
+    """A damaged chunk length (the framing itself) loses that chunk only: the walk finds the
+    next chunk whose CRC matches and reads on, in a finished file and in a killed run's."""
+    from sessions.mcap_walk import walk
+
+    path = tmp_path / "s.mcap"
+    write_session(path, 3, close=close)
+    source = path if close else partial_path(path)
+    data = bytearray(source.read_bytes())
+    step2 = next(it.offset for it in walk(bytes(data)).items
+                 if getattr(it.record, "data", b"").find(b'"note":"step 1"') >= 0)
+    for byte, value in ((8, 0x7F), (0, 0x80)):     # the length's top byte; the opcode
+        bad = bytearray(data)
+        bad[step2 + byte] ^= value
+        (tmp_path / "bad.mcap").write_bytes(bytes(bad))
+        session = read_session(str(tmp_path / "bad.mcap"))
+        assert [r.index for r in session.steps] == [0, 2], session.damage
+        assert session.lost_steps == [1] and "lost step 2" in session.damage, session.damage
+        assert (session.summary is not None) == close
+    # a length that is wrong but leads nowhere, while the chunk's own fields (CRC-checked)
+    # lead to the next record: read by the fields, nothing lost
+    bad = bytearray(data)
+    bad[step2 + 1] ^= 0xEE
+    (tmp_path / "bad.mcap").write_bytes(bytes(bad))
+    session = read_session(str(tmp_path / "bad.mcap"))
+    assert [r.index for r in session.steps] == [0, 1, 2] and session.damage is None
+    assert any(w.startswith(f"a damaged record length (") and f"at byte {step2}" in w
+               for w in session.warnings), session.warnings
+
+
+def test_damaged_message_in_a_cut_file_loses_only_its_step(tmp_path):
+    """No data CRC in a cut file: the step's own chunk CRC finds the broken byte; the steps
+    before and after it survive."""
     path = tmp_path / "cut.mcap"
     sizes = write_session(path, 3, close=False)
     data = bytearray(partial_path(path).read_bytes())
@@ -253,9 +286,10 @@ def test_damaged_message_in_a_cut_file_keeps_the_steps_before_it(tmp_path):
     damaged = tmp_path / "damaged.mcap"
     damaged.write_bytes(bytes(data))
     session = read_session(str(damaged))
-    assert len(session.steps) == 1
+    assert [r.index for r in session.steps] == [0, 2]
     assert "CRC does not match" in session.damage
-    assert "lost: steps 2-3" in session.damage, session.damage
+    assert "lost step 2;" in session.damage, session.damage
+    assert "ends without MCAP's footer" in session.warnings[1]
 
 
 def test_foreign_files_are_refused(tmp_path):

@@ -208,6 +208,47 @@ def test_a_cut_robot_log_keeps_every_finished_step(tmp_path):
         assert max(tf_times) / 1e9 >= times[steps - 1] - 1e-9
 
 
+def test_a_damaged_robot_log_chunk_costs_its_samples_not_the_steps(tmp_path, monkeypatch):
+    """The robot log goes in small chunks of its own (sessions.recorder.ROBOT_CHUNK_BYTES), the
+    step's records in one after them: a damaged byte in the robot log loses a stretch of
+    samples, every step replays, and `damage` says which samples and when."""
+    from mcap.records import Chunk
+
+    from sessions import recorder
+    from sessions.mcap_walk import walk
+
+    monkeypatch.setattr(recorder, "ROBOT_CHUNK_BYTES", 4000)
+    path = tmp_path / "run.mcap"
+    record(path, 3)
+    data = path.read_bytes()
+    w = walk(data)
+    topics = {cid: c.topic for cid, c in w.channels.items()}
+    chunks: dict[int, set] = {}
+    for it in w.messages():
+        chunks.setdefault(it.offset, set()).add(topics[it.record.channel_id])
+    kinds = list(chunks.values())
+    assert kinds[0] == {"/meta"} and kinds[1] == {"/scene"}
+    assert sum(k == {"/belief", "/camera", "/step"} for k in kinds) == 3            # a chunk per step
+    robot = [o for o, k in chunks.items() if k == {"/tf", "/joint_states"}]
+    assert len(robot) >= 6                                                     # several per step
+    for o in robot:
+        end = next(it.end for it in w.items if it.offset == o)
+        assert end - o < 4000 + 3000                                         # at most a sample over
+    target = robot[len(robot) // 2]
+    bad = bytearray(data)
+    bad[target + 200] ^= 0x10
+    (tmp_path / "bad.mcap").write_bytes(bytes(bad))
+    session = read_session(str(tmp_path / "bad.mcap"))
+    assert [r.index for r in session.steps] == [0, 1, 2] and session.summary is not None
+    lost = [it.record.sequence for it in w.messages() if it.offset == target and topics[it.record.channel_id] == "/tf"]
+    times = [it.record.log_time / 1e9 for it in w.messages() if topics[it.record.channel_id] == "/tf"]
+    before, after = times[lost[0] - 1], times[lost[-1] + 1]
+    assert session.damage == (f"damaged at byte {target} (a chunk whose CRC does not match its bytes): lost "
+                              f"{len(lost)} robot-log samples between {before:.2f} and {after:.2f} s; "
+                              "replaying the 3 intact steps"), session.damage
+    assert not session.complete
+
+
 @pytest.fixture(scope="module")
 def drake_run(tmp_path_factory):
     """A real two-step episode in the Drake world, recorded (both cups washed)."""

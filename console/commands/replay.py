@@ -107,6 +107,8 @@ def run(args) -> int:
             print(f"dishbot replay: warning: {k} {recorded[k]} recorded, {package_versions()[k]} "
                   "installed (a difference may come from that)", file=sys.stderr)
         result = verify_session(session)  # a meta that cannot be re-run: SessionError naming it
+        for w in result.warnings:
+            print(f"dishbot replay: warning: {w}", file=sys.stderr)
 
     if args.json:
         out = {"file": args.file, "meta": session.meta, "warnings": session.warnings,
@@ -122,11 +124,11 @@ def run(args) -> int:
         if result is not None:
             if result.ok:
                 print(f"verify: OK, {result.steps_checked} steps re-run identically")
-            else:
+            elif result.difference is not None:
                 print(f"verify: FAILED: {result.difference}")
-    if result is not None and not result.ok:
-        return 1
+            else:
+                print(f"verify: NOT VERIFIED: {result.problem}")
     if session.damage:
         print(f"dishbot replay: error: {args.file}: {session.damage}", file=sys.stderr)
-        return 1  # what was recovered is shown, but the file lost data
-    return 0
+        return 1  # what was recovered is shown (and verified), but the file lost data
+    return 1 if result is not None and not result.ok else 0
