@@ -450,7 +450,7 @@ def test_replay_of_a_damaged_file_shows_what_was_recovered_and_exits_1(session_f
     path.write_bytes(bytes(data))
     code, out, err = cli(capsys, ["replay", str(path), "--headless"])
     assert code == 1 and "Traceback" not in err
-    assert "step  3:" in out and "step  4:" not in out and "step  5:" in out  # only step 4 is lost
+    assert "step  3: WASH" in out and "step  4: (lost: the file is damaged here)" in out and "step  5:" in out
     assert "damaged at byte" in err and "lost step 4;" in err
 
 

@@ -51,10 +51,18 @@ def _print_session(session) -> None:
           f"planner {planner['name']}" + (f" ({params})" if params else ""))
     if meta.get("created"):
         print(f"  recorded {meta['created']} with dishbot {meta.get('versions', {}).get('dishbot', '?')}")
+    lost = set(session.lost_steps)
+    shown = 0
     for r in session.steps:
+        for i in range(shown, r.index):
+            if i in lost:
+                print(f"step {i + 1:2d}: (lost: the file is damaged here)")
+        shown = r.index + 1
         print(r.summary_line())
         if r.decision is not None and r.decision.get("action") != str(r.action):
             print(f"          (the planner proposed {r.decision.get('action')})")
+    for i in sorted(i for i in lost if i >= shown):
+        print(f"step {i + 1:2d}: (lost: the file is damaged here)")
     if session.summary is not None:
         s = session.summary
         print(f"total reward {s['total_reward'] + 0.0:+.2f} over {s['steps']} steps ({s['ended']})")
