@@ -31,6 +31,7 @@ COMMANDS: list[tuple[str, str]] = [
     ("experiment", "experiment"),
     ("calibrate", "calibrate"),
     ("bench", "bench"),
+    ("doctor", "doctor"),
 ]
 
 
