@@ -6,7 +6,9 @@ with particles x actions x width (the candidate rows of a layer). Measured on th
 reference machine (2 cores shared by several jobs; `python -m planning.budget` repeats the
 measurement):
 
-    seconds  ~ BASE_SECONDS + SECONDS_PER_UNIT x particles x horizon^2 x width x rounds / 10
+    first    ~ BASE_SECONDS + SECONDS_PER_UNIT x particles x horizon^2 x width x rounds / 10
+    online   ~ ONLINE_SHARE x first            (each later decision: 4 rounds on a shifted graph)
+    an episode of n steps ~ first + (n - 1) x online
     bytes    ~ BASE_BYTES + BYTES_PER_ROW x particles x (2 objects + 1) x width
 
 `check(...)` refuses (UsageError, exit 2) a setting whose memory estimate exceeds what the
@@ -20,10 +22,17 @@ import os
 
 from planning.errors import UsageError
 
-# From `dishbot plan` on rows worlds of 8 and 16 cups (T 3..6, W 3..12, 200..800 particles),
-# CPU seconds of reset + the first decision (10 offline rounds), machine shared (load ~12).
-SECONDS_PER_UNIT = 1.8e-4
-BASE_SECONDS = 2.0
+# CPU seconds (time.process_time) of reset + the first decision (10 offline rounds) on rows
+# worlds of 8 and 16 cups, T 3..10, W 3..64, 200..4000 particles, and of the online decisions
+# after it (`python -m planning.budget`; 2026-12-23, load 8-10, numba kernels loaded): the
+# first decision is mostly fixed cost at the default settings (1.8 s at 200 particles, 1.9 s at
+# 800) and grows with the work only for long settings (T 10, W 64: 42 s); an online decision is
+# a tenth of it. Checked against `dishbot simulate eight-cups --planner pomdp --runs 10`: 15.5 s
+# of CPU (31.7 s wall at load 10) where this estimates 17 s; the 2.3 s per run of the model
+# before (2 s fixed, online 0.4 x first) said 23 min for the 100 runs that take about 3.
+SECONDS_PER_UNIT = 2.5e-5
+BASE_SECONDS = 0.8
+ONLINE_SHARE = 0.1
 BYTES_PER_ROW = 280
 BASE_BYTES = 60e6
 LONG_S = 60.0              # warn above this
@@ -58,7 +67,8 @@ def _human_s(s: float) -> str:
 def check(n_objects: int, horizon: int, width: int, particles: int, *, what: str = "the planner",
           runs: int = 1, steps: int = 1) -> str | None:
     """Refuse settings that cannot fit in memory; a warning line if `runs` episodes of
-    `steps` decisions (the first offline, 10 rounds; the others online, 4) will take long."""
+    `steps` decisions (the first offline, 10 rounds; the others online, 4) will take long
+    (the estimate is CPU seconds: on a loaded machine the wall clock may be twice that)."""
     seconds, memory = estimate(n_objects, horizon, width, particles)
     avail = available_bytes()
     if memory > 0.8 * avail:
@@ -66,7 +76,7 @@ def check(n_objects: int, horizon: int, width: int, particles: int, *, what: str
             f"--particles {particles} --width {width} with {n_objects} objects would need about "
             f"{memory / 1e9:.1f} GB for {what}; this machine has {avail / 1e9:.1f} GB available "
             "(use fewer particles or a smaller width)")
-    total = seconds * max(runs, 1) * (1 + 0.4 * (max(steps, 1) - 1))
+    total = max(runs, 1) * seconds * (1 + ONLINE_SHARE * (max(steps, 1) - 1))
     if total > LONG_S:
         return (f"--horizon {horizon} --width {width} --particles {particles} with {n_objects} "
                 f"objects: {what} will take roughly {_human_s(total)} on this machine "
@@ -75,17 +85,33 @@ def check(n_objects: int, horizon: int, width: int, particles: int, *, what: str
 
 
 if __name__ == "__main__":  # pragma: no cover - the measurement behind the constants
+    import statistics
     import time
 
+    from planning import kernel
     from planning.bench import rows_world
     from planning.pgi import PolicyGraphPlanner
+    from planning.simulation import SimulatedEnvironment
 
-    for n, T, W, P in [(8, 3, 3, 200), (8, 3, 3, 800), (8, 6, 6, 200), (16, 3, 12, 200)]:
-        planner = PolicyGraphPlanner(horizon=T, width=W, particles=P, seed=0)
+    kernel.warm()
+    for n, T, W, P in [(8, 3, 3, 200), (8, 3, 3, 800), (8, 5, 3, 200), (8, 3, 9, 200), (16, 3, 3, 200),
+                       (8, 6, 12, 200), (8, 3, 3, 4000), (8, 8, 24, 400), (8, 10, 64, 200)]:
+        planner = PolicyGraphPlanner(horizon=T, width=W, particles=P)
+        world = rows_world(n)
         c0 = time.process_time()
-        planner.reset(rows_world(n), 0)
-        planner.choose()
+        planner.reset(world, 0)
+        d = planner.choose()
         cpu = time.process_time() - c0
+        env, online = SimulatedEnvironment(world, 0), []
+        for _ in range(3 if T * W <= 100 else 0):
+            r = env.execute(d.action)
+            if env.done:
+                break
+            c0 = time.process_time()
+            planner.update(d.action, r.observation, env.world_model())
+            d = planner.choose()
+            online.append(time.process_time() - c0)
         est, mem = estimate(n, T, W, P)
-        print(f"{n} objects T {T} W {W} {P} particles: {cpu:.2f} s CPU, estimate {est:.2f} s, "
-              f"{mem / 1e6:.0f} MB")
+        print(f"{n} objects T {T} W {W} {P} particles: first {cpu:.2f} s CPU (estimate {est:.2f} s), online "
+              f"{statistics.median(online) if online else float('nan'):.2f} s (estimate {ONLINE_SHARE * est:.2f} s), "
+              f"{mem / 1e6:.0f} MB", flush=True)

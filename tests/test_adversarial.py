@@ -731,3 +731,14 @@ def test_an_output_that_cannot_be_created_is_the_users_input_but_a_full_disk_is_
     monkeypatch.setattr(_os, "write", real_write)
     assert failed.value.exit_code == 1 and "No space left on device" in str(failed.value)
     assert list(tmp_path.iterdir()) == []
+
+
+def test_the_time_estimate_is_the_order_of_what_simulate_takes():
+    """planning/budget.py's estimate for `dishbot simulate eight-cups --planner pomdp` (100
+    runs of 10 steps) is minutes, not the 23 min it said for a run that took 3; long settings
+    are still warned about."""
+    from planning import budget
+
+    assert "roughly 3 min" in budget.check(8, 3, 3, 200, what="100 runs", runs=100, steps=10)
+    assert budget.check(8, 3, 3, 200, what="10 runs", runs=10, steps=10) is None   # about 17 s
+    assert "roughly 30 min" in budget.check(8, 3, 3, 200, what="1000 runs", runs=1000, steps=10)
