@@ -247,7 +247,7 @@ class Book:
             argv = [sys.executable, "-m", "scripts.figures._run", str(deps_file), "--", *fig.command]
             say(f"figures: {fig.name}: {' '.join(fig.command)}")
             proc = subprocess.run(argv, cwd=self.root, capture_output=True, text=True,
-                                  env={**os.environ, "PYTHONPATH": str(self.root)})
+                                  env={**os.environ, "PYTHONPATH": str(ROOT)})
             if proc.returncode != 0:
                 raise RuntimeError(f"figure {fig.name}: the command exited {proc.returncode}: "
                                    f"{proc.stderr.strip()[-2000:]}")
