@@ -90,21 +90,22 @@ class Walk:
     summary_crc_ok: bool | None = None       # the footer's CRC of the summary section
     repairs: list[tuple[int, str]] = field(default_factory=list)   # damage that cost nothing
 
-    @property
-    def schemas(self) -> dict[int, Schema]:
-        out: dict[int, Schema] = {}
+    def _by_id(self, kind) -> dict:
+        """The first record of `kind` (Schema, Channel) of each id: the data section's, or the
+        summary section's copy where a damaged chunk lost it."""
+        out: dict = {}
         for it in self.items:
-            if isinstance(it.record, Schema):
+            if isinstance(it.record, kind):
                 out.setdefault(it.record.id, it.record)
         return out
 
     @property
+    def schemas(self) -> dict[int, Schema]:
+        return self._by_id(Schema)
+
+    @property
     def channels(self) -> dict[int, Channel]:
-        out: dict[int, Channel] = {}
-        for it in self.items:
-            if isinstance(it.record, Channel):
-                out.setdefault(it.record.id, it.record)
-        return out
+        return self._by_id(Channel)
 
     def messages(self) -> list[Item]:
         return [it for it in self.items if isinstance(it.record, Message)]

@@ -55,12 +55,13 @@ _VERSIONED_PACKAGES = ("dishbot", "numpy", "scipy", "drake", "opencv-python-head
                        "open3d", "mcap", "textual")
 
 
-def package_versions() -> dict[str, str]:
-    """Installed versions of the packages a session's result may depend on (no imports)."""
+def package_versions(names=_VERSIONED_PACKAGES) -> dict[str, str]:
+    """Installed versions of `names` (default: the packages a session's result may depend
+    on), from their metadata (no imports); `python` first."""
     import platform
 
     out = {"python": platform.python_version()}
-    for name in _VERSIONED_PACKAGES:
+    for name in names:
         try:
             out[name] = _metadata.version(name)
         except _metadata.PackageNotFoundError:

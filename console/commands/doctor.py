@@ -42,14 +42,10 @@ def add_arguments(parser) -> None:
 
 
 def versions() -> dict[str, str]:
-    from importlib import metadata
+    from sessions.recorder import package_versions
 
-    out = {"python": f"{platform.python_version()} ({sys.executable})"}
-    for name in PACKAGES:
-        try:
-            out[name] = metadata.version(name)
-        except metadata.PackageNotFoundError:
-            out[name] = "not installed"
+    out = package_versions(PACKAGES)
+    out["python"] = f"{out['python']} ({sys.executable})"
     return out
 
 
