@@ -4,7 +4,8 @@ scripts/figures/_run.py).
 
 - `suite-time`: a fresh clone of the checkout's HEAD (committed files only) and its
   `./test.sh` from nothing - the virtual environment created, the packages installed, the
-  numba kernels compiled, the whole suite run - timed on the wall clock, as README promises.
+  numba kernels compiled, the whole suite run (but the one test that every figure is current,
+  which cannot pass while this figure is being measured) - timed on the wall clock.
 - `session-size`: `dishbot run robot-3 --auto --record FILE` (the POMDP, seed 0) and what its
   session file holds: bytes, chunks, and the bytes of the camera images and the robot log.
 """
@@ -21,6 +22,7 @@ import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[2]
+CURRENCY_TEST = "tests/test_figures.py::test_every_figure_in_readme_and_docs_is_current"
 
 
 def suite_time() -> dict:
@@ -29,7 +31,9 @@ def suite_time() -> dict:
         subprocess.run(["git", "clone", "--quiet", str(ROOT), str(clone)], check=True, timeout=600)
         env = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", "VIRTUAL_ENV")}
         t0 = time.perf_counter()
-        proc = subprocess.run(["./test.sh"], cwd=clone, capture_output=True, text=True, env=env)
+        # All of it but the check that every figure is current: this one is not, while it is measured.
+        proc = subprocess.run(["./test.sh", "--deselect", CURRENCY_TEST], cwd=clone, capture_output=True,
+                              text=True, env=env)
         wall = time.perf_counter() - t0
         tail = (proc.stdout + proc.stderr).strip().splitlines()[-1:] or [""]
         counts = {k: int(v) for v, k in re.findall(r"(\d+) (passed|failed|skipped|errors?|xfailed|deselected)", tail[0])}
