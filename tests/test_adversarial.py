@@ -64,6 +64,7 @@ BASE: dict[str, list[str]] = {
     "experiment simulated": ["experiment", "simulated"],
     "bench": ["bench", "planner"],
     "calibrate": ["calibrate"],
+    "doctor": ["doctor"],
 }
 
 # Numeric options whose checks are pending elsewhere: (command, option) -> reason.
