@@ -35,11 +35,14 @@ def suite_time() -> dict:
         proc = subprocess.run(["./test.sh", "--deselect", CURRENCY_TEST], cwd=clone, capture_output=True,
                               text=True, env=env)
         wall = time.perf_counter() - t0
-        tail = (proc.stdout + proc.stderr).strip().splitlines()[-1:] or [""]
+        lines = proc.stdout.strip().splitlines()
+        tail = [lines[-1]] if lines else [""]        # pytest's summary: "1200 passed, 1 deselected in 300.1s"
         counts = {k: int(v) for v, k in re.findall(r"(\d+) (passed|failed|skipped|errors?|xfailed|deselected)", tail[0])}
         pytest_s = re.search(r" in ([\d.]+)s", tail[0])
         if proc.returncode != 0 or counts.get("failed") or counts.get("error") or counts.get("errors"):
-            raise RuntimeError(f"the fresh clone's ./test.sh failed (exit {proc.returncode}): {tail[0]}")
+            failed = [line for line in lines if line.startswith(("FAILED", "ERROR"))]
+            raise RuntimeError(f"the fresh clone's ./test.sh failed (exit {proc.returncode}): {tail[0]}\n"
+                               + "\n".join(failed[:40]) + f"\n{proc.stderr.strip()[-1500:]}")
         commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=clone, capture_output=True,
                                 text=True).stdout.strip()
     return {"wall_s": round(wall, 1), "minutes": round(wall / 60, 1), "tests": counts.get("passed", 0),
