@@ -139,3 +139,73 @@ def test_run_records_html_and_serves_until_ctrl_c(tmp_path):
             proc.wait()
     assert proc.returncode == 0, err
     assert "total reward" in out and "Meshcat closed" in err
+
+
+def test_one_ssh_hint_for_meshcat_and_the_web_console(monkeypatch, capsys):
+    """Meshcat and `console --web` print the same `ssh -L` line, from one function, with the
+    real user name even where $USER is not set (a root shell without a login)."""
+    import pwd
+
+    import textual_serve.server
+
+    from scene import meshcat_server
+    from scene.meshcat_server import reach_lines, ssh_hint
+
+    for name in ("USER", "LOGNAME", "LNAME", "USERNAME"):
+        monkeypatch.delenv(name, raising=False)
+    user = pwd.getpwuid(os.getuid()).pw_name
+    host = meshcat_server._machine_name()
+    assert ssh_hint([8000, 7000]) == (f"ssh -L 8000:localhost:8000 -L 7000:localhost:7000 "
+                                      f"{user}@{host}  then open http://localhost:8000")
+
+    class FakeMeshcat:
+        def port(self):
+            return 7001
+
+        def web_url(self):
+            return "http://localhost:7001"
+
+    assert reach_lines(FakeMeshcat())[1] == f"from another machine: {ssh_hint([7001])}"
+
+    class FakeServer:  # textual-serve's Server, not started
+        def __init__(self, command, host, port, title):
+            pass
+
+        def serve(self):
+            return None
+
+    monkeypatch.setattr(textual_serve.server, "Server", FakeServer)
+    with socket.socket() as s:
+        s.bind(("localhost", 0))
+        port = s.getsockname()[1]
+    assert main(["console", "dirty-behind-clean", "--web", "--web-port", str(port)]) == 0
+    err = capsys.readouterr().err
+    assert f"dishbot console: from another machine: {ssh_hint([port])}\n" in err, err
+
+
+@pytest.mark.parametrize("signame", ["SIGINT", "SIGTERM"])
+def test_the_signal_that_ends_a_serve_wait_after_a_complete_run_exits_0(signame, capsys):
+    """`--serve` has no way out but Ctrl-C (or SIGTERM): ending its wait after a complete run
+    is exit status 0, not 130 / 143 (a script must not read it as a failure). The run itself
+    interrupted keeps 130 / 143: `run` returns before it lingers (tests/test_adversarial.py)."""
+    import argparse
+    import threading
+
+    from console import cli, meshcat_cli
+
+    class FakeMeshcat:
+        def web_url(self):
+            return "http://localhost:7001"
+
+    signum = getattr(signal, signame)
+    before = signal.signal(signum, signal.default_int_handler if signame == "SIGINT" else cli._raise_terminated)
+    timer = threading.Timer(0.3, signal.pthread_kill, (threading.main_thread().ident, signum))
+    try:
+        timer.start()
+        code = meshcat_cli.linger(FakeMeshcat(), argparse.Namespace(serve=True), "run")
+    finally:
+        timer.cancel()
+        signal.signal(signum, before)
+    assert code == 0
+    err = capsys.readouterr().err
+    assert "Meshcat closed" in err and "exit status 0" in err, err

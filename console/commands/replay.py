@@ -51,10 +51,18 @@ def _print_session(session) -> None:
           f"planner {planner['name']}" + (f" ({params})" if params else ""))
     if meta.get("created"):
         print(f"  recorded {meta['created']} with dishbot {meta.get('versions', {}).get('dishbot', '?')}")
+    lost = set(session.lost_steps)
+    shown = 0
     for r in session.steps:
+        for i in range(shown, r.index):
+            if i in lost:
+                print(f"step {i + 1:2d}: (lost: the file is damaged here)")
+        shown = r.index + 1
         print(r.summary_line())
         if r.decision is not None and r.decision.get("action") != str(r.action):
             print(f"          (the planner proposed {r.decision.get('action')})")
+    for i in sorted(i for i in lost if i >= shown):
+        print(f"step {i + 1:2d}: (lost: the file is damaged here)")
     if session.summary is not None:
         s = session.summary
         print(f"total reward {s['total_reward'] + 0.0:+.2f} over {s['steps']} steps ({s['ended']})")
@@ -107,6 +115,8 @@ def run(args) -> int:
             print(f"dishbot replay: warning: {k} {recorded[k]} recorded, {package_versions()[k]} "
                   "installed (a difference may come from that)", file=sys.stderr)
         result = verify_session(session)  # a meta that cannot be re-run: SessionError naming it
+        for w in result.warnings:
+            print(f"dishbot replay: warning: {w}", file=sys.stderr)
 
     if args.json:
         out = {"file": args.file, "meta": session.meta, "warnings": session.warnings,
@@ -122,11 +132,11 @@ def run(args) -> int:
         if result is not None:
             if result.ok:
                 print(f"verify: OK, {result.steps_checked} steps re-run identically")
-            else:
+            elif result.difference is not None:
                 print(f"verify: FAILED: {result.difference}")
-    if result is not None and not result.ok:
-        return 1
+            else:
+                print(f"verify: NOT VERIFIED: {result.problem}")
     if session.damage:
         print(f"dishbot replay: error: {args.file}: {session.damage}", file=sys.stderr)
-        return 1  # what was recovered is shown, but the file lost data
-    return 0
+        return 1  # what was recovered is shown (and verified), but the file lost data
+    return 1 if result is not None and not result.ok else 0
