@@ -7,5 +7,5 @@ set -euo pipefail
 source "$(dirname "${BASH_SOURCE[0]}")/scripts/bootstrap.sh"
 # Compile (first run: about 1.5 min) or load numba's caches of the planner's and perception's
 # kernels once, before the workers start, so that they do not compile them side by side.
-.venv/bin/python -c "from planning import kernel; kernel.warm(); from scene.perception import kernels; kernels.load()"
+.venv/bin/python -c "from planning import pomdp_planner; pomdp_planner.warm(); from scene.perception import kernels; kernels.load()"
 exec .venv/bin/python -m pytest -q -n auto --dist loadfile "$@"

@@ -212,7 +212,7 @@ def kernel_load_s() -> float | None:
     import subprocess
     import sys
 
-    code = "import time; t = time.perf_counter(); from planning import kernel; kernel.warm(); print(time.perf_counter() - t)"
+    code = "import time; t = time.perf_counter(); from planning import pomdp_planner; pomdp_planner.warm(); print(time.perf_counter() - t)"
     try:
         r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=600)
         return float(r.stdout.strip().splitlines()[-1])

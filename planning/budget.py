@@ -88,12 +88,12 @@ if __name__ == "__main__":  # pragma: no cover - the measurement behind the cons
     import statistics
     import time
 
-    from planning import kernel
+    from planning import pomdp_planner
     from planning.bench import rows_world
-    from planning.pgi import PolicyGraphPlanner
+    from planning.particle_planner import ParticlePolicyGraphPlanner as PolicyGraphPlanner
     from planning.simulation import SimulatedEnvironment
 
-    kernel.warm()
+    pomdp_planner.warm()
     for n, T, W, P in [(8, 3, 3, 200), (8, 3, 3, 800), (8, 5, 3, 200), (8, 3, 9, 200), (16, 3, 3, 200),
                        (8, 6, 12, 200), (8, 3, 3, 4000), (8, 8, 24, 400), (8, 10, 64, 200)]:
         planner = PolicyGraphPlanner(horizon=T, width=W, particles=P)

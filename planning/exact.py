@@ -13,12 +13,18 @@ Speed: every action of a belief is expanded in ONE `likelihood` call, and values
 memoised per (steps to go, belief): different action orders often reach the same belief
 (LIFT a then LIFT b, or b then a, leave the same memory and counts), and a value is linear
 in the belief's mass, so the memo stores the value per unit mass of the normalised
-belief. Feasible for up to 4 objects and horizon 4 (seconds; `dishbot bench optimality`
-solves hundreds of such worlds).
+belief. The belief has up to 2^N states, so the cost grows about as 2^N (N objects) x (2N + 1)^T:
+at horizon 3, 4 objects take a tenth of a second, 8 objects about 5 s, 10 objects about a
+minute on this machine. `budget_s` bounds the time of one solve (`OutOfBudget` when it runs
+out): the belief corpus bench (`dishbot bench beliefs`) counts the beliefs it cannot solve.
+The planner itself never calls this module: it is the planner's independent oracle (the
+planner's exact passes, planning/pgi_exact.py, use the factored belief of
+planning/belief_tree.py, which tests/test_belief_tree.py checks against this module).
 """
 
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass, field
 from typing import Callable, Hashable
 
@@ -27,8 +33,12 @@ import numpy as np
 from planning.pomdp import CupsPOMDP, States
 from planning.world import WorldModel
 
-MAX_OBJECTS = 4
+MAX_OBJECTS = 12  # 2^12 dirtiness vectors: the memory bound of the enumeration
 MAX_HORIZON = 4
+
+
+class OutOfBudget(Exception):
+    """The exact solution was not found within its time budget."""
 
 
 @dataclass
@@ -126,15 +136,19 @@ def _terminal(model: CupsPOMDP, b: Belief) -> float:
     return float(np.sum(b.weights * model.terminal_value(b.states)))
 
 
-def solve(world: WorldModel, horizon: int) -> Solution:
+def solve(world: WorldModel, horizon: int, budget_s: float | None = None) -> Solution:
     """Optimal first action and value of the T-step look-ahead from the world's belief
-    (ties between first actions go to the lower action index)."""
+    (ties between first actions go to the lower action index). `budget_s`: raise
+    `OutOfBudget` when the solve has taken longer (CPU time of this process)."""
     model = CupsPOMDP(world)
     _check_size(model, horizon)
     b0 = initial_belief(model, world)
     memo: dict[tuple[int, bytes], float] = {}
+    deadline = None if budget_s is None else time.process_time() + budget_s
 
     def q_values(b: Belief, h: int) -> dict[int, float]:
+        if deadline is not None and time.process_time() > deadline:
+            raise OutOfBudget(f"no exact solution within {budget_s:g} s")
         return {a: r + sum(value(c, h - 1) for c in children.values())
                 for a, (r, children) in expand_all(model, b, legal_actions(model, b), last=h == 1).items()}
 

@@ -28,7 +28,7 @@ planning/pgi.py (tests/test_kernel.py, tests/test_planner_reference.py).
 Set-up cost: the first call in a fresh checkout compiles the kernel; the machine code is then
 cached next to this file (`cache=True`, numba's `__pycache__`). Measured on this 2-core machine
 (a fresh copy of planning/ without the cache, load average 4-7): the first compile took 63 s of
-CPU (66 s wall), loading the cache in a fresh process 1.7 s (`kernel.warm()`);
+CPU (66 s wall), loading the cache in a fresh process 1.7 s (`planning.pomdp_planner.warm()`);
 `dishbot bench planner` reports the load time (`kernel_load_s`). No function here may be
 recursive: numba's cache loaded a recursive one into a crashing process.
 """
@@ -823,25 +823,3 @@ def sums(rkey, gkey, w, r, vals, n_r: int, n_g: int):
     G = np.empty((n_g, vals.shape[1]))
     accumulate(rkey, gkey, w, r, vals, R, G)
     return R, G
-
-
-def warm() -> None:
-    """Compile (or load from numba's cache) every kernel the planner uses, with one tiny plan
-    and one online step: the first call after kernel.py changed compiles for minutes on a busy
-    machine, so the test suite (tests/conftest.py) does it once before any test that starts a
-    fresh process."""
-    from planning.pgi import PolicyGraphPlanner
-    from planning.simulation import SimulatedEnvironment
-    from planning.world import load_world
-
-    if numba is None:
-        return
-    world = load_world("worked-example")
-    planner = PolicyGraphPlanner(particles=8, offline_rounds=1, online_rounds=1, workers=1)
-    planner.reset(world, 0)
-    d = planner.choose()
-    env = SimulatedEnvironment(world, 0)
-    r = env.execute(d.action)
-    if not env.done:
-        planner.update(d.action, r.observation, env.world_model())
-        planner.choose()

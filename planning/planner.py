@@ -44,9 +44,10 @@ class Planner(Protocol):
     def update(self, action: Action, observation: Observation | None, world: WorldModel) -> None: ...
 
 
-# name -> (module, class); imported lazily
+# name -> (module, class or factory function); imported lazily
 REGISTRY: dict[str, tuple[str, str]] = {
-    "pomdp": ("planning.pgi", "PolicyGraphPlanner"),
+    "pomdp": ("planning.pomdp_planner", "policy_graph_planner"),
+    "pomdp-paper": ("planning.pomdp_planner", "paper_planner"),
     "heuristic": ("planning.heuristics", "HeuristicPlanner"),
     "heuristic-history": ("planning.heuristics", "HistoryHeuristicPlanner"),
     "pomcp": ("planning.pomcp", "POMCPPlanner"),
@@ -57,15 +58,22 @@ def planner_names() -> list[str]:
     return list(REGISTRY)
 
 
+def planner_parameters(name: str) -> set[str]:
+    """The parameters planner `name` takes (its class's `__init__` or its factory's)."""
+    import inspect
+
+    if name not in REGISTRY:
+        raise UsageError(f"unknown planner {name!r} (choose from {', '.join(REGISTRY)})")
+    mod, attr = REGISTRY[name]
+    make = getattr(importlib.import_module(mod), attr)
+    sig = inspect.signature(make.__init__ if isinstance(make, type) else make)
+    return {p for p in sig.parameters if p != "self"}
+
+
 def make_planner(name: str, **params) -> Planner:
     """A planner by name. Parameters a planner does not take are ignored (so one command line
     can carry --horizon/--width for any planner), None values mean the planner's default."""
-    if name not in REGISTRY:
-        raise UsageError(f"unknown planner {name!r} (choose from {', '.join(REGISTRY)})")
-    mod, cls = REGISTRY[name]
-    klass = getattr(importlib.import_module(mod), cls)
-    import inspect
-
-    accepted = inspect.signature(klass.__init__).parameters
-    kwargs = {k: v for k, v in params.items() if k in accepted and v is not None}
-    return klass(**kwargs)
+    accepted = planner_parameters(name)
+    mod, attr = REGISTRY[name]
+    make = getattr(importlib.import_module(mod), attr)
+    return make(**{k: v for k, v in params.items() if k in accepted and v is not None})

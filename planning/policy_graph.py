@@ -96,6 +96,20 @@ class PolicyGraph:
         g.particles = self.particles
         return g
 
+    def key(self) -> bytes:
+        """Equal keys, equal graphs (actions and edges; statistics aside)."""
+        return self.actions.tobytes() + self.next.tobytes()
+
+    def with_root(self, action: int, edges: np.ndarray | None = None) -> "PolicyGraph":
+        """A copy (statistics cleared) whose root takes `action` and, if given, the root's edges
+        `edges` [observations] to the next layer."""
+        g = self.copy()
+        g.clear_statistics()
+        g.actions[0, 0] = action
+        if edges is not None:
+            g.next[0][0] = edges
+        return g
+
     def shift(self, obs_code: int, rng: np.random.Generator, action_pool: np.ndarray | None = None,
               horizon: int | None = None) -> "PolicyGraph":
         """The graph for the next time step (section 3.2.3): layers 2..T become 1..T-1, the
@@ -103,13 +117,21 @@ class PolicyGraph:
         index 0 of its layer), and a new last layer with random actions (from `action_pool`)
         and random edges into it is added. `horizon` (default: unchanged) lets the look-ahead
         shrink at the end of an episode: layers beyond it are dropped. Statistics are cleared."""
+        if self.horizon == 1:
+            return self.shift_to(0, rng, action_pool, horizon)
+        return self.shift_to(int(self.next[0][0, int(obs_code)]), rng, action_pool, horizon)
+
+    def shift_to(self, node: int, rng: np.random.Generator, action_pool: np.ndarray | None = None,
+                 horizon: int | None = None) -> "PolicyGraph":
+        """`shift` with node `node` of layer 1 as the new root (for a step the root's edges do
+        not cover: an operator's override, a missing observation)."""
         T, W = self.horizon, self.width
         horizon = T if horizon is None else int(horizon)
         if horizon < 1:
             raise ValueError("horizon must be >= 1")
         if T == 1:
             return PolicyGraph.random(self.model, horizon, W, rng, action_pool)
-        r = int(self.next[0][0, int(obs_code)])
+        r = int(node)
         perm = np.arange(W)
         perm[[0, r]] = perm[[r, 0]]  # new index -> old index in old layer 1
         actions = self.actions[1:].copy()

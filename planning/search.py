@@ -30,7 +30,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from planning.pgi import TOL, _graph_key, root_candidates, with_root
+from planning.pgi import TOL, root_candidates
 from planning.policy_graph import PolicyGraph
 
 
@@ -85,11 +85,11 @@ def final_choice(planner, graph: PolicyGraph, ev) -> PolicyGraph:
     P = len(states)
     T = graph.horizon
     q, edges = root_candidates(model, graph, states, np.full(P, 1.0 / P), U[:T], planner.kernel, planner.crossfit)
-    cands, keys = [graph], {_graph_key(graph)}
+    cands, keys = [graph], {graph.key()}
     for a in np.flatnonzero(np.isfinite(q)):
-        g = with_root(graph, int(a), None if edges is None else edges[a])
-        if _graph_key(g) not in keys:
-            keys.add(_graph_key(g))
+        g = graph.with_root(int(a), None if edges is None else edges[a])
+        if g.key() not in keys:
+            keys.add(g.key())
             cands.append(g)
     if len(cands) == 1:
         return graph
@@ -106,8 +106,8 @@ def final_choice(planner, graph: PolicyGraph, ev) -> PolicyGraph:
         for i in starts:
             chain_rng = np.random.default_rng(rng.integers(2**63))
             g = pinned_chain(planner, cands[i], cands[i].root_action, planner.refine_rounds, chain_rng, ev)
-            if _graph_key(g) not in keys:
-                keys.add(_graph_key(g))
+            if g.key() not in keys:
+                keys.add(g.key())
                 cands.append(g)
                 returns.append(planner._sample_returns(g, first))
 

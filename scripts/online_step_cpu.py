@@ -8,7 +8,7 @@ equal for runs that made the same decisions.
 """
 import sys, time, json, numpy as np
 from planning.world import load_world
-from planning.pgi import PolicyGraphPlanner
+from planning.particle_planner import ParticlePolicyGraphPlanner as PolicyGraphPlanner
 from planning.simulation import SimulatedEnvironment, run_seeds
 world = load_world('eight-cups')
 workers = int(sys.argv[1]) if len(sys.argv) > 1 else 1

@@ -21,22 +21,17 @@ from sessions.seeds import child_seeds  # noqa: F401  (re-exported: the seed spl
 ENVIRONMENTS = ("drake", "simulated")
 
 
-def planner_params(name: str, horizon: int | None = None, width: int | None = None) -> dict:
+def planner_params(name: str, horizon: int | None = None, width: int | None = None,
+                   particles: int | None = None, workers: int | None = None) -> dict:
     """The parameters recorded for (and passed to) planner `name`.
 
     Only the parameters the planner takes are kept (make_planner ignores the others), so the
     session's metadata says what was really used.
     """
-    import inspect
-    import importlib
+    from planning.planner import planner_parameters
 
-    from planning.planner import REGISTRY
-
-    if name not in REGISTRY:
-        raise UsageError(f"unknown planner {name!r} (choose from {', '.join(REGISTRY)})")
-    mod, cls = REGISTRY[name]
-    accepted = inspect.signature(getattr(importlib.import_module(mod), cls).__init__).parameters
-    given = {"horizon": horizon, "width": width}
+    accepted = planner_parameters(name)
+    given = {"horizon": horizon, "width": width, "particles": particles, "workers": workers}
     return {k: v for k, v in given.items() if v is not None and k in accepted}
 
 

@@ -14,10 +14,10 @@ def _compiled_planner_kernel():
     """Compile the planner's numba kernel once (or load its cache, about a second) before the
     tests, so that tests running `dishbot` in a fresh process with a timeout do not pay the
     compilation (minutes on a busy machine after planning/kernel.py changed)."""
-    from planning import kernel
+    from planning import pomdp_planner
     from scene.perception import kernels
 
-    kernel.warm()
+    pomdp_planner.warm()
     kernels.load()      # perception's compiled loops likewise (scene/perception/kernels.py)
 
 

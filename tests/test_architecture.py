@@ -39,9 +39,6 @@ TRUTH_CALLS = ("ground_truth", "EvalBodyPoseInWorld", "EvalBodySpatialVelocityIn
 # entry is the exact set of modules of one circle; the test fails on any other circle and on
 # one of these that has grown (a circle that shrank or went is fine).
 PENDING = {
-    # planning/kernel.py <-> pgi.py <-> search.py: search takes pgi's graph helpers, kernel.warm()
-    # builds a planner (to go: the shared helpers into policy_graph.py, the warm-up out of the kernel)
-    frozenset({"planning.kernel", "planning.pgi", "planning.search"}),
     # planning/experiments: simulated.py <-> pomcp_budget.py and simulated_report.py (to go: the
     # experiment spec apart from its orchestrator)
     frozenset({"planning.experiments.simulated", "planning.experiments.pomcp_budget",

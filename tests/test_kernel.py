@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from planning import kernel as K
-from planning.pgi import PolicyGraphPlanner
+from planning.particle_planner import ParticlePolicyGraphPlanner as PolicyGraphPlanner
 from planning.simulation import SimulatedEnvironment
 from planning.world import load_world
 from tests.test_pgi import TINY

@@ -136,7 +136,7 @@ def test_equal_distances_go_to_the_object_listed_first_whatever_the_names():
         sa, sb = solve(a, T), solve(b, T)
         assert sa.value == sb.value and sa.q == sb.q
     # the planner too: the same seed gives the same graph under either naming
-    from planning.pgi import PolicyGraphPlanner
+    from planning.particle_planner import ParticlePolicyGraphPlanner as PolicyGraphPlanner
 
     decisions = []
     for w in (a, b):

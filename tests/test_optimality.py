@@ -8,6 +8,7 @@ import numpy as np
 from console.cli import main
 from planning import exact
 from planning.optimality import bench_worlds, tiny_world
+from planning.particle_planner import ParticlePolicyGraphPlanner
 from planning.planner import make_planner
 from planning.pomdp import CupsPOMDP
 from tests.helpers import cup, world
@@ -46,7 +47,7 @@ def plans(w, seeds, **kw):
     model = CupsPOMDP(w)
     out = []
     for s in seeds:
-        p = make_planner("pomdp", horizon=3, seed=s, workers=1, **kw)
+        p = ParticlePolicyGraphPlanner(horizon=3, seed=s, workers=1, **kw)
         p.reset(w, s)
         d = p.choose()
         out.append((str(d.action), sol.value - d.graph.exact_value(w)))
@@ -106,7 +107,7 @@ def test_final_root_choice_replaces_a_poor_root_and_leaves_the_planner_stream_al
     # cup in view) must give way, and the planner's own random stream must not move
     w = wash_or_lift()
     sol = exact.solve(w, 2)
-    p = make_planner("pomdp", horizon=2, seed=0, workers=1, offline_rounds=1)
+    p = ParticlePolicyGraphPlanner(horizon=2, seed=0, workers=1, offline_rounds=1)
     p.reset(w, 0)
     p.choose()
     g = p.graph.copy()
@@ -117,7 +118,7 @@ def test_final_root_choice_replaces_a_poor_root_and_leaves_the_planner_stream_al
     assert kept.root_action != 0
     assert kept.exact_value(w) > g.exact_value(w) + 1.0
     assert sol.q[kept.root_action] >= sol.value - 0.25  # the best first actions are within 0.2 (2.427, 2.243)
-    p2 = make_planner("pomdp", horizon=2, seed=0, workers=1, offline_rounds=1)
+    p2 = ParticlePolicyGraphPlanner(horizon=2, seed=0, workers=1, offline_rounds=1)
     p2.reset(w, 0)
     p2.choose()
     p2._evaluation_set()
@@ -147,7 +148,7 @@ def test_racing_settles_a_near_tie_at_the_root():
     def optimal(**kw):
         out = []
         for s in range(10):
-            p = make_planner("pomdp", horizon=1, seed=s, workers=1, **kw)
+            p = ParticlePolicyGraphPlanner(horizon=1, seed=s, workers=1, **kw)
             p.reset(w, s)
             out.append(sol.q[p.choose().graph.root_action] >= sol.value - 1e-9)
         return out
@@ -193,7 +194,7 @@ def test_refinement_builds_lower_layers_for_another_root():
         a = next(i for i in range(model.n_actions) if str(model.action(i)) == poor)
         assert sol.q[a] < sol.value - 0.1
         for seed in range(3):
-            p = make_planner("pomdp", horizon=3, seed=seed, workers=1, offline_rounds=0)
+            p = ParticlePolicyGraphPlanner(horizon=3, seed=seed, workers=1, offline_rounds=0)
             p.reset(w, seed)
             g = PolicyGraph.random(p.model, 3, p.width, p.rng, p._action_pool())
             g.actions[0, 0] = a
@@ -216,4 +217,4 @@ def test_final_choice_options_are_checked():
                     (dict(race_batches=0), "race_batches must be a whole number >= 1, got 0"),
                     (dict(race_z=float("nan")), "race_z must be a number >= 0, got nan")):
         with pytest.raises(UsageError, match=msg.replace(".", r"\.")):
-            make_planner("pomdp", **kw)
+            ParticlePolicyGraphPlanner(**kw)

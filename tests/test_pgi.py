@@ -10,7 +10,8 @@ from planning import exact
 from planning.actions import Action, Observation
 from planning.model import observe
 from planning.planner import make_planner
-from planning.pgi import (PolicyGraphPlanner, annotate, evaluate, improve_round, project,
+from planning.particle_planner import ParticlePolicyGraphPlanner as PolicyGraphPlanner
+from planning.pgi import (annotate, evaluate, improve_round, project,
                           random_numbers)
 from planning.policy_graph import PolicyGraph
 from planning.pomdp import CupsPOMDP
@@ -244,7 +245,7 @@ def test_plan_command_text_json_and_dot(tmp_path, capsys):
     assert cli_main(["plan", "worked-example", "--particles", "200", "--json", "--seed", "3"]) == 0
     data = json.loads(capsys.readouterr().out)
     assert data["action"] == "LIFT:front" and data["graph"]["root"] == "0.0"
-    assert data["graph"]["horizon"] == 3 and data["particles"] == 200
+    assert data["graph"]["horizon"] == 3 and data["method"] == "exact" and data["particles"] is None
 
 
 def test_plan_command_bad_input_exit_2(tmp_path, capsys):
@@ -277,7 +278,7 @@ def test_reseeding_paths_prefer_promising_actions_but_keep_every_action_possible
 
 
 def test_step_times_reports_offline_and_online_steps():
-    from planning.pgi import step_times
+    from planning.particle_planner import step_times
 
     r = step_times(load_world("worked-example"), particles=30, episodes=1, seed=2)
     assert len(r["offline_s"]) == 1 and len(r["rewards"]) == 1

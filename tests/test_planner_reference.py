@@ -13,7 +13,7 @@ import hashlib
 
 import pytest
 
-from planning.pgi import PolicyGraphPlanner
+from planning.particle_planner import ParticlePolicyGraphPlanner as PolicyGraphPlanner
 from planning.simulation import SimulatedEnvironment
 from planning.world import load_world
 from tests.test_pgi import TINY
