@@ -109,24 +109,27 @@ def add_planner_options(parser, *, planner: bool = True, planner_choices=None, p
                         workers: bool = False) -> None:
     """The planner's options, one wording everywhere (plan, simulate, run, console):
     --planner NAME, --horizon T, --width W and, where asked, --particles N and --workers N.
-    None means the planner's default; the defaults named here are planning.pgi's (not imported,
-    so that building the parser stays light; tests/test_cli_help.py checks they agree)."""
+    None means the planner's default; the defaults named here are planning.pomdp_planner's (not
+    imported, so that building the parser stays light; tests/test_cli_help.py checks they agree)."""
     if planner:
         parser.add_argument("--planner", default="pomdp", choices=planner_choices, metavar="NAME",
-                            help="pomdp (default), heuristic, heuristic-history or pomcp")
+                            help="pomdp (default), pomdp-paper (the paper's algorithm as published), heuristic, "
+                                 "heuristic-history or pomcp")
     parser.add_argument("--horizon", type=HORIZON, default=None, metavar="T",
-                        help=f"planning horizon T (default: 3) of pomdp/pomcp, {HORIZON.range_text()}")
+                        help=f"planning horizon T (default: 3) of pomdp/pomcp, {HORIZON.range_text()}; pomdp "
+                             "plans on the exact belief up to T = 4, with particles beyond")
     parser.add_argument("--width", type=WIDTH, default=None, metavar="W",
-                        help=f"policy-graph width W (default: 3) of pomdp, {WIDTH.range_text()}")
+                        help=f"policy-graph width W (default: 5 on the exact belief, 3 with particles) of "
+                             f"pomdp, {WIDTH.range_text()}")
     if particles:
         parser.add_argument("--particles", type=PARTICLES, default=None, metavar="N",
-                            help=f"particles (default: 200) of pomdp, {PARTICLES.range_text()}; settings "
-                                 "that would not fit in memory are refused, long ones warned about with "
-                                 "an estimate")
+                            help=f"particles (default: 200) of pomdp beyond T = 4 and of pomdp-paper, "
+                                 f"{PARTICLES.range_text()}; settings that would not fit in memory are refused, "
+                                 "long ones warned about with an estimate")
     if workers:
         parser.add_argument("--workers", type=WORKERS, default=None, metavar="N",
-                            help="cores for the pomdp planner's compiled inner loop, 1..256 (default: all; "
-                                 "the same results whatever N)")
+                            help="threads for the particle planners' compiled inner loop, 1..256 (default: 1, "
+                                 "the faster on a busy machine; the same results whatever N)")
 
 
 def params_record(args) -> dict | None:

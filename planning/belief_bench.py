@@ -6,10 +6,12 @@ planner decided on - the robot's belief before each step, from perception, track
 real history. For each belief this bench
 
 - solves the T-step look-ahead exactly with the project's independent oracle, the enumerating
-  solver of planning/exact.py (every dirtiness vector, `CupsPOMDP.likelihood`), within a time
-  budget per belief (`--budget`); what it cannot solve is counted, never guessed. Solutions are
-  kept in `planning/corpora/drake-beliefs.exact.json` (keyed by the belief and the model's code),
-  so a rerun solves only what is new;
+  solver of planning/exact.py (every dirtiness vector, `CupsPOMDP.likelihood`), for beliefs of
+  up to 8 objects, and with exact.py's factored solver (the same expectimax on the product
+  belief, checked against the enumeration on every belief where both ran: `oracle_check_max`)
+  for the larger ones, within a CPU budget per belief (`--budget`); what neither solves is
+  counted, never guessed. Solutions are kept in `planning/corpora/drake-beliefs.exact.json`
+  (keyed by the belief and the model's code), so a rerun solves only what is new;
 - plans the first decision from scratch with each planner (`--planners`, default `pomdp`,
   `pomdp-paper`, `heuristic`) for every seed (`--seeds`, default 3; the planner's own seed),
   as `dishbot run` would (`make_planner(name, horizon=T, seed=s)`, one kernel thread);
@@ -44,6 +46,7 @@ DEFAULT_PLANNERS = ("pomdp", "pomdp-paper", "heuristic")
 DEFAULT_SEEDS = 3
 DEFAULT_HORIZON = 3
 DEFAULT_BUDGET_S = 300.0
+ENUMERATE_MAX = 8  # the enumerating oracle up to this many objects (2^8 dirtiness vectors)
 QUICK_BELIEFS = 24
 TOL = 1e-9
 TARGETS = {"optimal_share": 0.99, "mean_regret": 0.005, "value_error_mean": 0.05, "shown_error_max": 0.1}
@@ -59,7 +62,7 @@ def load_corpus(path: str | os.PathLike = CORPUS) -> dict:
     from planning.world import WorldModel
 
     src = str(path)
-    data = parse_json(read_text(path, what="the belief corpus"), src)
+    data = parse_json(read_text(path, src), src)
     if not isinstance(data, dict) or data.get("format") != CORPUS_FORMAT:
         raise InputError(src, "format", f"not a belief corpus (expected format {CORPUS_FORMAT!r})")
     beliefs = data.get("beliefs")
@@ -91,7 +94,7 @@ def load_oracle(path: str | os.PathLike = ORACLE) -> dict:
         return {}
     from planning.safeio import parse_json, read_text
 
-    data = parse_json(read_text(p, what="the oracle cache"), str(p))
+    data = parse_json(read_text(p, str(p)), str(p))
     if not isinstance(data, dict) or data.get("format") != ORACLE_FORMAT or data.get("code") != oracle_code():
         return {}
     sols = data.get("solutions")
@@ -138,30 +141,55 @@ def certain(world) -> bool:
     return bool(np.all((pd < 1e-12) | (pd > 1 - 1e-12)) and np.all((g < 1e-12) | (g > 1 - 1e-12)))
 
 
-def solve_oracle(world, horizon: int, budget_s: float) -> dict:
+def solve_oracle(world, horizon: int, budget_s: float, enumerate_max: int = ENUMERATE_MAX) -> dict:
+    """The exact optimum: the enumerating solver (every dirtiness vector) for beliefs of up to
+    `enumerate_max` objects within the budget, the factored solver (`exact.solve_factored`) for
+    larger ones; where both ran, the largest difference of their action values is kept
+    (`check`), so every table says how far the two exact solvers agree."""
     from planning import exact
     from planning.pomdp import CupsPOMDP
 
     model = CupsPOMDP(world)
     t0 = time.process_time()
     try:
-        sol = exact.solve(world, horizon, budget_s=budget_s)
+        fac = exact.solve_factored(world, horizon, budget_s=budget_s)
     except exact.OutOfBudget:
-        return {"solved": False, "reason": f"over the {budget_s:g} s budget", "s": time.process_time() - t0}
-    except ValueError as exc:  # too many objects for the enumeration
-        return {"solved": False, "reason": str(exc), "s": time.process_time() - t0}
-    return {"solved": True, "value": sol.value, "q": {str(model.action(a)): v for a, v in sol.q.items()},
-            "s": round(time.process_time() - t0, 4)}
+        fac = None
+    t1 = time.process_time()
+    sol, method, check = fac, "factored", None
+    if len(world.objects) <= enumerate_max:
+        try:
+            sol = exact.solve(world, horizon, budget_s=budget_s)
+            method = "enumerate"
+            if fac is not None:
+                check = max(abs(fac.q[a] - sol.q[a]) for a in sol.q)
+        except (exact.OutOfBudget, ValueError):
+            pass
+    if sol is None:
+        return {"solved": False, "reason": f"over the {budget_s:g} s budget", "s": round(time.process_time() - t0, 4)}
+    return {"solved": True, "method": method, "value": sol.value,
+            "q": {str(model.action(a)): v for a, v in sol.q.items()}, "check": check,
+            "s": round(time.process_time() - t1, 4), "factored_s": round(t1 - t0, 4)}
+
+
+_WARM = False
 
 
 def evaluate_chunk(chunk: dict) -> list[dict]:
     """The task function (plain data in and out): one belief, its oracle solution (cached or
-    solved now), and every planner x seed's first decision."""
+    solved now), and every planner x seed's first decision. The compiled kernels are loaded once
+    per process first, so no decision time includes numba's load."""
+    global _WARM
     from planning import exact
     from planning.actions import Action
     from planning.planner import make_planner
     from planning.world import WorldModel
 
+    if not _WARM:
+        from planning.pomdp_planner import warm
+
+        warm()
+        _WARM = True
     world = WorldModel.from_json(chunk["world"], source=chunk["id"])
     T = max(1, min(chunk["horizon"], world.steps_left))
     sol = chunk.get("oracle") or solve_oracle(world, T, chunk["budget_s"])
@@ -313,7 +341,10 @@ def summarise(results: list[dict], planners) -> dict:
             "by": by,
         }
     objs = [r["objects"] for r in results]
+    checks = [r["oracle"]["check"] for r in solved if r["oracle"].get("check") is not None]
     return {"planners": per, "solved": len(solved), "unsolved": len(results) - len(solved),
+            "oracle_methods": {m: sum(r["oracle"].get("method") == m for r in solved) for m in ("enumerate", "factored")},
+            "oracle_check_max": max(checks) if checks else None,
             "unsolved_ids": [r["id"] for r in results if not r["oracle"].get("solved")],
             "oracle_s_median": statistics.median([r["oracle"]["s"] for r in results]) if results else None,
             "objects": {str(n): objs.count(n) for n in sorted(set(objs))},
@@ -343,8 +374,11 @@ def run_bench(args) -> dict:
 
 
 def format_bench(r: dict) -> str:
+    om = r.get("oracle_methods", {})
     lines = [f"{r['beliefs']} beliefs of {r['corpus']} (horizon {r['horizon']}, {r['seeds']} planner seeds); "
-             f"oracle: {r['solved']} solved exactly, {r['unsolved']} not within the {r['budget_s']:g} s budget",
+             f"oracle: {r['solved']} solved exactly ({om.get('enumerate', 0)} enumerating, {om.get('factored', 0)} "
+             f"factored; the two agree within {r.get('oracle_check_max') or 0:.1e}), {r['unsolved']} not within "
+             f"the {r['budget_s']:g} s budget",
              "planner            | plans | optimal | mean regret | max regret | certain max | useless LIFTs | "
              "< heuristic | |value - graph| | max |shown - Q*| | decision median / p95"]
     for name, p in r["planners"].items():

@@ -166,6 +166,47 @@ def solve(world: WorldModel, horizon: int, budget_s: float | None = None) -> Sol
     return Solution(q[best], best, q)
 
 
+def solve_factored(world: WorldModel, horizon: int, budget_s: float | None = None) -> Solution:
+    """`solve` on the factored belief (planning/belief_tree.py: P(dirty) per object beside the
+    observed state) instead of the 2^N dirtiness vectors: the same values (tests/test_belief_tree.py
+    checks them against `solve` to 1e-10), in time that does not grow with 2^N, so it reaches the
+    10-object beliefs of the corpus. Expectimax with every action expanded and values memoised per
+    (steps to go, belief)."""
+    from planning import belief_tree as BT
+
+    model = CupsPOMDP(world)
+    if horizon > MAX_HORIZON:
+        raise ValueError(f"exact solver is for horizon at most {MAX_HORIZON} (got {horizon})")
+    deadline = None if budget_s is None else time.process_time() + budget_s
+    memo: dict[tuple[int, bytes], float] = {}
+
+    def q_values(b, h: int) -> dict[int, float]:
+        if deadline is not None and time.process_time() > deadline:
+            raise OutOfBudget(f"no exact solution within {budget_s:g} s")
+        acts = np.nonzero(model.legal_mask(b.on[0]))[0]
+        out = BT.expand(model, b.take(np.zeros(len(acts), dtype=np.int64)), acts, symbols=h > 1)
+        if h == 1:
+            tail = BT.terminal(model, out.beliefs)
+        else:
+            keys = out.beliefs.keys()
+            tail = np.array([value(out.beliefs, i, keys[i], h - 1) for i in range(len(out.row))])
+        q = np.bincount(out.row, weights=out.prob * (out.reward + tail), minlength=len(acts))
+        return {int(a): float(v) for a, v in zip(acts, q)}
+
+    def value(bs, i: int, key: bytes, h: int) -> float:
+        if bs.done[i]:
+            return 0.0
+        v = memo.get((h, key))
+        if v is None:
+            v = memo[(h, key)] = max(q_values(bs.take([i]), h).values())
+        return v
+
+    b0 = BT.root_belief(model, world)
+    q = q_values(b0, horizon)
+    best = max(q, key=lambda a: (q[a], -a))
+    return Solution(q[best], best, q)
+
+
 def evaluate_policy(world: WorldModel, horizon: int, root: Hashable,
                     action_of: Callable[[Hashable], int],
                     next_node: Callable[[Hashable, int], Hashable]) -> float:

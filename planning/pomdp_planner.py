@@ -244,8 +244,13 @@ class ExactPolicyGraphPlanner:
         """A fresh graph: the paper's heuristic, as a graph (planning/heuristics.py)."""
         from planning import pgi_exact as X
 
-        self.graph = X.policy_graph_of(self.model, self.root, self._look_ahead(), self.width,
-                                       X.heuristic_policy(self.model), kernel=self.kernel)
+        T, W = self._look_ahead(), self.width
+        if self.model.n_objects == 0:  # an empty table: FINISH is the only action
+            self.graph = PolicyGraph(self.model, np.zeros((T, W), dtype=np.int64),
+                                     np.zeros((T - 1, W, self.model.n_obs), dtype=np.int64))
+        else:
+            self.graph = X.policy_graph_of(self.model, self.root, T, W, X.heuristic_policy(self.model),
+                                           kernel=self.kernel)
         self._pending = self.offline_rounds
         self._decision = None
         self._rebuilt = True

@@ -1,6 +1,6 @@
 """The corpus of beliefs the robot met: decisions recorded from Drake episodes.
 
-`dishbot bench beliefs --record-corpus` runs headless Drake episodes of built-in scenes
+`dishbot bench beliefs --record` runs headless Drake episodes of built-in scenes
 (both theta sets, the `pomdp` and `heuristic` planners, several seeds) on the experiment
 harness (resumable: a run store in `--out`), and writes every belief a planner decided on -
 the world model before each step, exactly as the robot perceived it - with where it came from
@@ -85,8 +85,17 @@ def command(chunk: dict) -> str:
     argv = ["dishbot", "run", key["scene"], "--auto", "--planner", key["planner"], "--seed",
             str(chunk["run_seed"]), "--steps", str(chunk["steps"]), "--horizon", str(chunk["horizon"])]
     if chunk["params_path"]:
-        argv += ["--params", chunk["params_path"]]
+        argv += ["--params", _repo_relative(chunk["params_path"])]
     return " ".join(shlex.quote(a) for a in argv)
+
+
+def _repo_relative(path: str) -> str:
+    from planning.harness.provenance import ROOT
+
+    try:
+        return Path(path).resolve().relative_to(ROOT).as_posix()
+    except ValueError:
+        return path
 
 
 def run_task(chunk: dict) -> list[dict]:
@@ -115,6 +124,21 @@ def run_task(chunk: dict) -> list[dict]:
         row["error"] = f"{type(exc).__name__}: {exc}".replace("\n", " ")
     row["wall_s"] = f"{time.perf_counter() - t0:.3f}"
     return [row]
+
+
+def record_from_args(args) -> dict:
+    """`dishbot bench beliefs --record [--corpus FILE] [--out DIR] [--runs N] [--seed S] [--workers N]`."""
+    from planning.belief_bench import CORPUS
+    from planning.harness.provenance import ROOT
+    from planning.safeio import check_output
+
+    corpus = Path(args.corpus) if args.corpus else CORPUS
+    check_output(str(corpus), option="--corpus", force=True)
+    spec = CorpusSpec(out=Path(args.out or "corpus-run"), corpus=corpus, runs=args.runs or 3,
+                      seed=int(args.seed or 0), horizon=args.horizon or 3,
+                      params_path=str(ROOT / CALIBRATED),
+                      executor=ExecutorSpec("local", int(args.workers or 1)))
+    return record(spec)
 
 
 def record(spec: CorpusSpec, *, log=print) -> dict:
@@ -161,7 +185,10 @@ def write_corpus(spec: CorpusSpec, store: RunStore, chunks: list[dict]) -> dict:
     corpus = {"format": CORPUS_FORMAT, "version": 1,
               "settings": {"scenes": list(spec.scenes), "planners": list(spec.planners),
                            "thetas": list(spec.thetas), "runs": spec.runs, "seed": spec.seed,
-                           "steps": spec.steps, "horizon": spec.horizon, "params": spec.params_path},
+                           "steps": spec.steps, "horizon": spec.horizon, "params": _repo_relative(spec.params_path),
+                           "command": "dishbot bench beliefs --record"
+                                      + (f" --runs {spec.runs}" if spec.runs != 3 else "")
+                                      + (f" --seed {spec.seed}" if spec.seed else "")},
               "errors": errors, "beliefs": beliefs}
     write_atomic(spec.corpus, dumps_json(corpus, indent=None) + "\n")
     return {"corpus": str(spec.corpus), "beliefs": len(beliefs), "episodes": len(store.rows), "errors": errors}

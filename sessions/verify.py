@@ -19,7 +19,7 @@ from sessions.errors import SessionError
 
 TOLERANCE = 1e-9
 MAX_STEPS = 1000
-PARAM_MAX = {"horizon": 10, "width": 64, "particles": 100_000}  # as the command line allows
+PARAM_MAX = {"horizon": 10, "width": 64, "particles": 100_000, "workers": 256}  # as the command line allows
 # Fields of a step that must agree (timing never does; info may hold timings of its own).
 STEP_FIELDS = ("observation", "grasp", "reward", "fault", "done", "world_after")
 
@@ -124,11 +124,9 @@ def check_rerunnable(meta: dict, path: str) -> list[str]:
     params = planner.get("params")
     if not isinstance(params, dict):
         bad("planner.params", f"expected an object, got {_short(params)}")
-    import importlib
-    import inspect
+    from planning.planner import planner_parameters
 
-    module, cls = REGISTRY[name]
-    taken = set(inspect.signature(getattr(importlib.import_module(module), cls).__init__).parameters) - {"self"}
+    taken = planner_parameters(name)
     for key, value in params.items():
         if key not in taken:
             bad(f"planner.params.{key}", f"not a parameter of the {name} planner")

@@ -77,11 +77,13 @@ OUTPUTS = {("plan", "--dot"), ("act", "--html"), ("run", "--html"), ("console", 
 OTHER_PATHS = {("console", "--frames"),  # a folder, checked before the terminal is taken over
                ("experiment robot", "--out"), ("experiment simulated", "--out"), ("calibrate", "--out"),
                ("experiment simulated", "--configs"), ("experiment simulated", "--scheduler"),
-               ("experiment robot", "--scheduler"), ("calibrate", "--scheduler")}
+               ("experiment robot", "--scheduler"), ("calibrate", "--scheduler"),
+               ("bench", "--out")}  # bench beliefs --record's run store (the harness's, as --out above)
 # Input files given by option (the positional inputs are in INPUT_COMMANDS below).
 INPUTS = {("run", "--params"), ("simulate", "--params"), ("console", "--params"),
           ("experiment robot", "--params"), ("experiment simulated", "--params"),
-          ("bench", "--scenes")}  # scenario files (or built-in names), read as scenarios are
+          ("bench", "--scenes"),  # scenario files (or built-in names), read as scenarios are
+          ("bench", "--corpus")}  # bench beliefs' belief corpus (INPUT_COMMANDS "belief corpus")
 
 
 def commands() -> dict[str, argparse.ArgumentParser]:
@@ -267,6 +269,7 @@ INPUT_COMMANDS = {  # file format -> a command reading it (file last), and what 
     "params (run --params)": (lambda f: ["run", "single-cup", "--auto", "--env", "simulated",
                                          "--planner", "heuristic", "--params", f], ".json"),
     "params (simulate --params)": (lambda f: ["simulate", "single-cup", "--runs", "1", "--params", f], ".json"),
+    "belief corpus": (lambda f: ["bench", "beliefs", "--limit", "1", "--corpus", f], ".json"),
 }
 
 

@@ -21,17 +21,20 @@ def test_help_is_printed_as_written(capsys):
         main(["simulate", "--help"])
     out = capsys.readouterr().out
     assert "95% CI" in out and "%%" not in out
-    from planning.pgi import DEFAULT_HORIZON, DEFAULT_PARTICLES, DEFAULT_WIDTH
+    from planning.pomdp_planner import (DEFAULT_HORIZON, DEFAULT_PARTICLES, EXACT_MAX_HORIZON, EXACT_WIDTH,
+                                        PARTICLE_WIDTH)
 
     # one wording of the planner's options (console.options.add_planner_options), whose
     # defaults are written there without importing the planner: they must be the planner's
-    for command, has_particles in (("plan", True), ("simulate", True), ("run", False), ("console", False)):
+    for command in ("plan", "simulate", "run", "console"):
         with pytest.raises(SystemExit):
             main([command, "--help"])
         out = " ".join(capsys.readouterr().out.split())
         assert f"horizon T (default: {DEFAULT_HORIZON})" in out, command
-        assert f"width W (default: {DEFAULT_WIDTH})" in out, command
-        assert (f"particles (default: {DEFAULT_PARTICLES})" in out) == has_particles, command
+        assert f"exact belief up to T = {EXACT_MAX_HORIZON}" in out, command
+        assert f"width W (default: {EXACT_WIDTH} on the exact belief, {PARTICLE_WIDTH} with particles)" in out, command
+        assert f"particles (default: {DEFAULT_PARTICLES})" in out, command
+        assert "threads for the particle planners' compiled inner loop, 1..256 (default: 1," in out, command
 
 
 def all_parsers():

@@ -1,4 +1,4 @@
-"""`dishbot bench planner|optimality|sim|perception|grasps`: speed (and accuracy) numbers.
+"""`dishbot bench planner|optimality|beliefs|sim|perception|grasps`: speed (and accuracy) numbers.
 
 Each benchmark lives next to the code it measures and exposes
 `run_bench(args) -> dict` (the JSON object) and `format_bench(result) -> str`.
@@ -9,11 +9,13 @@ from __future__ import annotations
 import importlib
 
 HELP = ("measure speed and quality: planner step times, the planner's gap to the optimum on tiny "
-        "worlds, simulation realtime factor, perception frame time, grasp success")
+        "worlds and on the beliefs the robot met, simulation realtime factor, perception frame time, "
+        "grasp success")
 
 TARGETS = {
     "planner": "planning.bench",
     "optimality": "planning.optimality",
+    "beliefs": "planning.belief_bench",
     "sim": "scene.bench",
     "perception": "scene.perception.bench",
     "grasps": "scene.grasp_bench",
@@ -23,7 +25,7 @@ TARGETS = {
 def add_arguments(parser) -> None:
     parser.add_argument("target", choices=sorted(TARGETS), help="what to measure")
     parser.add_argument("--json", action="store_true", help="print one JSON object")
-    from console.options import SEED, WORKERS, int_in
+    from console.options import HORIZON, SEED, WORKERS, float_in, int_in
 
     parser.add_argument("--seed", type=SEED, default=0, metavar="S", help="random seed, 0..4294967295 (default: 0)")
     parser.add_argument("--quick", action="store_true", help="fewer repetitions (a smoke run)")
@@ -48,7 +50,26 @@ def add_arguments(parser) -> None:
     parser.add_argument("--worlds", type=int_in(1, 10_000), default=None, metavar="N",
                         help="optimality: tiny worlds from the generator, 1..10000 (default 30)")
     parser.add_argument("--workers", type=WORKERS, default=None, metavar="N",
-                        help="optimality: worker processes, 1..256 (default: the machine's cores)")
+                        help="optimality, beliefs: worker processes, 1..256 (default: optimality the machine's "
+                             "cores, beliefs 1)")
+    beliefs = parser.add_argument_group("beliefs (the planners on the beliefs the robot met, against the exact optimum)")
+    beliefs.add_argument("--corpus", metavar="FILE", default=None,
+                         help="the belief corpus (default: planning/corpora/drake-beliefs.json)")
+    beliefs.add_argument("--planners", metavar="NAME,...", default=None,
+                         help="planners to measure (default pomdp,pomdp-paper,heuristic)")
+    beliefs.add_argument("--limit", type=int_in(1, 100_000), metavar="N", default=None,
+                         help="an evenly spread slice of N beliefs (default all; --quick 24)")
+    beliefs.add_argument("--budget", type=float_in(0.1, 86_400), metavar="SECONDS", default=None,
+                         help="the exact oracle's CPU time per belief (default 300); beliefs over it are counted")
+    beliefs.add_argument("--horizon", type=HORIZON, metavar="T", default=None,
+                         help="the look-ahead the planners and the oracle use (default 3)")
+    beliefs.add_argument("--record", action="store_true",
+                         help="record the corpus anew from Drake episodes of the built-in scenes (hours; resumable "
+                              "with the same --out) and write it to --corpus")
+    beliefs.add_argument("--runs", type=int_in(1, 100), metavar="N", default=None,
+                         help="with --record: episodes per scene, theta set and planner (default 3)")
+    beliefs.add_argument("--out", metavar="DIR", default=None,
+                         help="with --record: the run store's folder (default: corpus-run)")
 
 
 def _grasp_cases() -> tuple:
@@ -66,8 +87,20 @@ def _cases(text: str) -> list[str]:
 
 
 def run(args) -> int:
+    from planning.errors import UsageError
     from planning.safeio import dumps_json
 
+    if getattr(args, "record", False):
+        if args.target != "beliefs":
+            raise UsageError("--record is for bench beliefs")
+        from sessions.belief_corpus import record_from_args
+
+        result = record_from_args(args)
+        print(dumps_json(result, indent=2, sort_keys=True) if args.json else
+              f"{result['beliefs']} beliefs from {result['episodes']} episodes written to {result['corpus']}"
+              + (f"; {len(result['errors'])} episodes failed (rerun with the same --out to retry)"
+                 if result["errors"] else ""))
+        return 0
     module = importlib.import_module(TARGETS[args.target])
     result = module.run_bench(args)
     if args.json:

@@ -31,7 +31,7 @@ def add_arguments(parser) -> None:
              f"{DEFAULT_SCENE}), or with --env simulated a world model (a built-in name or a JSON "
              f"file; default {DEFAULT_WORLD})",
     )
-    add_planner_options(parser)
+    add_planner_options(parser, particles=True, workers=True)
     parser.add_argument("--seed", type=SEED, default=None, metavar="S",
                         help=SEED_HELP + "; the same seed gives the same episode")
     parser.add_argument("--steps", type=STEPS, default=10, metavar="N",
@@ -85,7 +85,8 @@ def run(args) -> int:
         raise UsageError(f"--{'html' if args.html else 'meshcat'} needs the Drake environment (--env drake)")
     if args.frames is not None and not os.path.isdir(args.frames):
         raise UsageError(f"--frames {args.frames}: not a folder")
-    params = planner_params(args.planner, horizon=args.horizon, width=args.width)
+    params = planner_params(args.planner, horizon=args.horizon, width=args.width, particles=args.particles,
+                            workers=args.workers)
     params_file = params_record(args)  # a bad file is one line before the terminal is taken over
     _check_source(env, args.scenario)
     if args.record is not None:

@@ -31,7 +31,7 @@ def add_arguments(parser) -> None:
                              "optional: `dishbot console` is where a person decides)")
     parser.add_argument("--env", choices=("drake", "simulated"), default="drake",
                         help="the world to act in (default: drake)")
-    add_planner_options(parser)
+    add_planner_options(parser, particles=True, workers=True)
     parser.add_argument("--steps", type=STEPS, default=10, metavar="N",
                         help=f"episode length, {STEPS.range_text()} (default: 10)")
     parser.add_argument("--seed", type=SEED, default=None, metavar="S",
@@ -81,6 +81,7 @@ def episode_json(episode, meta: dict) -> dict:
         })
     timing = episode.timing_totals()
     return {
+        "decisions": decision_times(episode.records),
         "scenario": meta.get("scenario") or meta.get("world"),
         "env": meta["env"],
         "planner": meta["planner"],
@@ -94,6 +95,19 @@ def episode_json(episode, meta: dict) -> dict:
         "timing_total_s": timing,
         "timing_init_s": dict(getattr(episode.env, "init_timing", {}) or {}),
     }
+
+
+def decision_times(records) -> dict:
+    """The planner's time of every decision: its `choose()` (plan_s) and the `update` after the
+    step before it (update_s), in wall seconds; with the median and the 95th percentile."""
+    import statistics
+
+    import numpy as np
+
+    s = [r.timing.get("plan_s", 0.0) + (records[i - 1].timing.get("update_s", 0.0) if i else 0.0)
+         for i, r in enumerate(records)]
+    return {"s": s, "median_s": statistics.median(s) if s else None,
+            "p95_s": float(np.percentile(s, 95)) if s else None}
 
 
 def final_lines(final: dict) -> list[str]:
@@ -131,7 +145,7 @@ def run(args) -> int:
     from sessions.setup import open_episode, planner_params
 
     _validate(args)
-    params = planner_params(args.planner, args.horizon, args.width)
+    params = planner_params(args.planner, args.horizon, args.width, args.particles, args.workers)
     params_file = params_record(args)
     from console import meshcat_cli
 
@@ -144,7 +158,7 @@ def run(args) -> int:
                            force=args.force, params_file=params_file)
     for warning in getattr(episode.env, "init_warnings", []) or []:
         print(f"dishbot run: warning: first frame: {warning}", file=sys.stderr)
-    if args.planner == "pomdp":
+    if getattr(episode.planner, "method", None) == "particles":  # the exact method's cost is small at T <= 4
         from planning import budget
 
         p = episode.planner

@@ -44,7 +44,7 @@ def run(args) -> int:
         world = replace(world, params=params_from_json(params_file["params"], source=args.params))
     planner = make_planner(args.planner, horizon=args.horizon, width=args.width, particles=args.particles,
                            workers=args.workers)
-    if args.planner == "pomdp":
+    if getattr(planner, "method", None) == "particles":  # the exact method's cost is small at T <= 4
         warning = budget.check(len(world.objects), min(planner.horizon, args.steps), planner.width,
                                planner.particles, what=f"{args.runs} runs", runs=args.runs,
                                steps=args.steps)
