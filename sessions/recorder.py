@@ -249,26 +249,39 @@ class Recorder:
         if self._closed:
             return
         self._closed = True
-        if self._file.closed:  # a write failed: SessionWriteError said where the steps are
-            return
-        with deferred_signals():
-            try:
-                if summary is not None:
-                    self._add("/summary", to_jsonable(summary, "summary"), sequence=self._steps)
-                self._writer.finish()
-            except BaseException:
-                self._file.abandon()
-                raise
-            self._file.commit(self._steps)
+        try:
+            if self._file.closed:  # a write failed: SessionWriteError said where the steps are
+                return
+            with deferred_signals():
+                try:
+                    if summary is not None:
+                        self._add("/summary", to_jsonable(summary, "summary"), sequence=self._steps)
+                    self._writer.finish()
+                except BaseException:
+                    self._file.abandon()
+                    raise
+                self._file.commit(self._steps)
+        finally:
+            self._let_go_of_the_world()
+
+    def _let_go_of_the_world(self) -> None:
+        """A stopped recorder keeps no reference to the Drake world (its robot log holds the
+        world): the world is then freed when its owner lets go of it, on the owner's thread -
+        VTK frees its EGL context only from the thread that made it (kept alive by a closed
+        recorder until the interpreter exits, it printed a hundred eglMakeCurrent warnings)."""
+        self._robot_log = None
+        self._robot = None
 
     def abandon(self) -> str:
         """Stop without closing (the partial file keeps the finished steps); its path."""
         self._closed = True
+        self._let_go_of_the_world()
         return str(self._file.abandon())
 
     def discard(self) -> None:
         """Stop and remove the partial file (the run failed before its first step)."""
         self._closed = True
+        self._let_go_of_the_world()
         self._file.discard()
 
     def __enter__(self) -> "Recorder":

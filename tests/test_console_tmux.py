@@ -1,6 +1,8 @@
 """The console in a real terminal (tmux) at the documented minimum, 80x24: every panel's
 title on screen, a step approved, the summary printed after quitting an unrecorded console,
-and the screen drawn even when stderr is redirected (`dishbot console 2>log`)."""
+the screen drawn even when stderr is redirected (`dishbot console 2>log`), and a recording
+console in the Drake world that quits with the summary as the last thing it prints (no VTK
+warnings after it)."""
 
 from __future__ import annotations
 
@@ -25,8 +27,10 @@ class Tmux:
         subprocess.run(["tmux", "new-session", "-d", "-s", self.name, "-x", str(width), "-y", str(height),
                         command], check=True, cwd=ROOT)
 
-    def screen(self) -> str:
-        out = subprocess.run(["tmux", "capture-pane", "-p", "-t", self.name], capture_output=True, text=True)
+    def screen(self, history: bool = False) -> str:
+        """The pane as text; with `history` also every line scrolled off its top."""
+        start = ["-S", "-"] if history else []
+        out = subprocess.run(["tmux", "capture-pane", "-p", *start, "-t", self.name], capture_output=True, text=True)
         return out.stdout
 
     def keys(self, *keys: str) -> None:
@@ -83,5 +87,32 @@ def test_the_screen_is_drawn_with_stderr_redirected(tmp_path):
         term.keys("y")
         term.wait_for("EXIT=0")
         assert "\x1b[" not in log.read_text(errors="replace")  # the screen did not go to the log
+    finally:
+        term.close()
+
+
+@pytest.mark.slow
+def test_a_recording_drake_console_quits_with_the_summary_last(tmp_path):
+    """Quitting `dishbot console --record FILE` in the Drake world: the summary is the last
+    thing printed - no VTK or EGL line after it (a closed recorder used to keep the world
+    alive until the interpreter exited, when VTK freed its EGL context from the wrong thread
+    and printed a hundred `Unable to eglMakeCurrent` pairs)."""
+    record = tmp_path / "quit.mcap"
+    term = Tmux(f"{' '.join(DISHBOT)} console dirty-behind-clean --planner heuristic --record {record}; "
+                "echo EXIT=$?; sleep 60", width=120, height=40)
+    try:
+        term.wait_for("waiting for the operator", timeout=240)
+        term.keys("q")
+        term.wait_for("Quit the console?")
+        term.keys("y")
+        term.wait_for("EXIT=", timeout=120)
+        time.sleep(1.0)  # anything printed late by a destructor would land before EXIT= anyway
+        printed = term.screen(history=True)
+        after = printed[printed.rindex("episode on dirty-behind-clean"):]
+        lines = [line for line in after.splitlines() if line.strip()]
+        assert lines[0].startswith("episode on dirty-behind-clean: 0 steps (not finished)"), after
+        assert lines[-2:] == [f"session recorded to {record} (0 steps)", "EXIT=0"], after
+        assert not any(word in printed for word in ("vtk", "VTK", "eglMakeCurrent")), printed
+        assert record.exists()
     finally:
         term.close()
