@@ -21,7 +21,7 @@ from textual.widgets import Footer, Static
 
 from console.widgets.belief import BeliefTable
 from console.widgets.camera_panel import CameraPanel
-from console.widgets.dialogs import HelpScreen
+from console.widgets.dialogs import Confirm, HelpScreen
 from console.widgets.log import EventLog
 from console.widgets.plan import PlanPanel
 from console.widgets.reward import RewardPlot
@@ -51,16 +51,23 @@ class ConsoleApp(App[int]):
     (action, title, help) - the commands offered in the command palette (ctrl+p)."""
 
     CSS_PATH = "console.tcss"
+    AUTO_FOCUS = None  # nothing focused at first: the footer lists the app's keys in their order
     TITLE = "dishbot console"
     HELP_TEXT = ""
     PALETTE: list[tuple[str, str, str]] = []
-    # the keys and palette commands of the actions both modes share (subclasses append them)
-    SHARED_BINDINGS = [
+    # The keys both modes share. Quit and help come first (the footer shows the keys in this
+    # order, so a narrow terminal never hides them), then the mode's keys (BINDINGS =
+    # QUIT_AND_HELP + the mode's + CAMERA_BINDINGS). Ctrl-C is the same as q: Textual's own
+    # Ctrl-C only says "press ctrl+q".
+    QUIT_AND_HELP = [
+        Binding("q", "quit", "quit"),
+        Binding("question_mark", "help", "help", key_display="?"),
+        Binding("ctrl+c", "interrupt", "quit", show=False),
+    ]
+    CAMERA_BINDINGS = [
         Binding("z", "zoom_camera", "zoom"),
         Binding("v", "toggle_frame", "frame", show=False),
         Binding("s", "save_frame", "save frame", show=False),
-        Binding("q", "quit", "quit"),
-        Binding("question_mark", "help", "help", key_display="?"),
     ]
     SHARED_PALETTE = [
         ("zoom_camera", "Zoom the camera", "the camera panel on the whole screen, or back (z)"),
@@ -111,6 +118,9 @@ class ConsoleApp(App[int]):
         self.screen.set_class(small, "-too-small")
         self.screen.set_class(height < COMPACT_HEIGHT, "-compact")
         self.screen.set_class(width < NARROW_WIDTH, "-narrow")
+        footer = self.query_one(Footer)
+        footer.compact = width < NARROW_WIDTH  # every key that matters fits in 80 columns;
+        footer.show_command_palette = width >= NARROW_WIDTH  # ctrl+p still works (the help says so)
         if small:
             self.query_one("#too-small", Static).update(
                 f"terminal too small: {width}x{height}\n"
@@ -136,8 +146,8 @@ class ConsoleApp(App[int]):
         self.notify(text, severity=severity, timeout=3)
 
     def check_action(self, action: str, parameters: tuple[object, ...]) -> bool | None:
-        # While a dialog is open only the dialog's own keys work.
-        return not isinstance(self.screen, ModalScreen)
+        # While a dialog is open only the dialog's own keys work (and Ctrl-C).
+        return action == "interrupt" or not isinstance(self.screen, ModalScreen)
 
     # ---- the command palette ----------------------------------------------------------------
     def get_system_commands(self, screen: Screen) -> Iterable[SystemCommand]:
@@ -147,8 +157,24 @@ class ConsoleApp(App[int]):
         yield from super().get_system_commands(screen)
 
     # ---- shared actions ---------------------------------------------------------------------
+    async def action_interrupt(self) -> None:
+        """Ctrl-C, in the terminal and in the browser: the same as q. Pressed while the quit
+        question is open it answers yes (Ctrl-C twice quits); any other dialog is closed as
+        escape would close it, then the quit question is asked."""
+        screen = self.screen
+        if isinstance(screen, Confirm) and screen.role == "quit":
+            screen.dismiss(True)
+            return
+        if isinstance(screen, ModalScreen):
+            screen.dismiss(None)
+        await self.run_action("quit")
+
+    def help_text(self) -> str:
+        """The help screen's text (a mode may fill in numbers of its episode)."""
+        return self.HELP_TEXT
+
     def action_help(self) -> None:
-        self.push_screen(HelpScreen(self.HELP_TEXT))
+        self.push_screen(HelpScreen(self.help_text()))
 
     def action_zoom_camera(self) -> None:
         """Show the camera panel (or the scene map) on the whole screen, or back in its place."""

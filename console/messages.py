@@ -20,22 +20,17 @@ class WorkStarted(Message):
 
 
 class PlanReady(Message):
-    """The planner proposed an action (`decision` is a `planning.planner.Decision`);
-    `replan_seed` is the planner seed when the operator asked for a replan (`r`)."""
+    """The planner proposed an action (`decision` is a `planning.planner.Decision`) and
+    estimated every legal action (`values`: `Episode.action_values()`, action text -> (value,
+    standard error or None), or None) - the one source of the values the plan panel and the
+    override list show; `replan_seed` is the planner seed when the operator asked for a
+    replan (`r`)."""
 
-    def __init__(self, decision: Any, replan_seed: int | None = None) -> None:
+    def __init__(self, decision: Any, values: dict | None = None, replan_seed: int | None = None) -> None:
         super().__init__()
         self.decision = decision
-        self.replan_seed = replan_seed
-
-
-class ValuesReady(Message):
-    """The planner's estimate of every legal action (action text -> value, or None), for the
-    override list."""
-
-    def __init__(self, values: dict[str, float] | None) -> None:
-        super().__init__()
         self.values = values
+        self.replan_seed = replan_seed
 
 
 class Moving(Message):

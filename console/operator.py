@@ -23,12 +23,11 @@ from textual.screen import ModalScreen
 
 from console.base import ConsoleApp
 from console.episode_thread import EpisodeThread, MotionReporter
-from console.messages import (Moving, PlanReady, StepDone, ValuesReady, WorkFailed, WorkFinished,
-                              WorkStarted)
+from console.messages import Moving, PlanReady, StepDone, WorkFailed, WorkFinished, WorkStarted
 from console.widgets.camera_panel import CameraPanel
 from console.widgets.dialogs import Confirm
 from console.widgets.override import OverrideDialog
-from console.widgets.plan import PlanPanel
+from console.widgets.plan import PlanPanel, value_text
 from console.widgets.status import StatusPanel
 from console.widgets.view import action_choices, plan_view, rows_at, snapshot_at, step_line
 from planning.errors import DishbotError
@@ -39,18 +38,18 @@ FINISH_QUESTION = ("Finish the episode now (FINISH)? Objects left on the table a
                    "are: -5 for each dirty one.")
 
 
-def _value(value: float | None) -> str:
-    return "-" if value is None else f"{value:+.2f}"
+def _value(plan) -> str:
+    return value_text(plan.value, plan.value_se)
 
 
 class OperatorApp(ConsoleApp):
-    BINDINGS = [
+    BINDINGS = ConsoleApp.QUIT_AND_HELP + [
         Binding("a", "approve", "approve"),
         Binding("o", "override", "override"),
         Binding("r", "replan", "replan"),
         Binding("space", "toggle_auto", "auto", priority=True),
         Binding("f", "finish", "finish"),
-    ] + ConsoleApp.SHARED_BINDINGS
+    ] + ConsoleApp.CAMERA_BINDINGS
 
     PALETTE = [
         ("approve", "Approve the plan", "execute the planner's proposed action (a)"),
@@ -61,32 +60,44 @@ class OperatorApp(ConsoleApp):
     ] + ConsoleApp.SHARED_PALETTE
 
     HELP_TEXT = """\
-Operator mode: the planner proposes, you decide. Every decision is recorded.
+Operator mode: the planner proposes, you decide. Every decision
+is recorded.
 
-  a      approve: execute the planned action
-  o      override: choose another legal action from a list that opens on the
-         proposal and shows each action's estimated value and its object's
-         P(dirty), P(grasp) and occlusion
-  r      replan: plan again for the current belief with a new planner seed
-         (the log says which; the seed is recorded, so replay --verify repeats it)
-  space  auto on/off: the planner acts step after step until paused
-  f      finish: end the episode now (FINISH; asks first, also from the list)
-  z      zoom: the camera on the whole screen (z again to go back)
-  v      after a LIFT: the frame taken while the object was held up / after
-  s      save the camera frame on screen as a PNG file
-  ctrl+p the command palette: every command by name
-  tab    move the focus (plan tree, belief table, log); arrows scroll it
-  q      quit (asks; the session file is closed either way)
-  ?      this help
+  a       approve: execute the planned action
+  o       override: choose another legal action; the list opens
+          on the proposal and shows each action's value (± its
+          standard error) and its object's P(dirty), P(grasp)
+          and occlusion
+  r       replan: plan again with a new planner seed (the log
+          says which; replay --verify repeats it)
+  space   auto on/off: the planner acts until paused
+  f       finish: end the episode now (FINISH; asks first)
+  z       zoom: the camera and its legend on the whole screen
+  v       after a LIFT: the frame taken while held up / after
+  s       save the camera frame on screen as a PNG file
+  tab     move the focus (plan tree, belief table, log)
+  ctrl+p  the command palette: every command by name
+  q       quit (asks; the session file is closed either way);
+  ctrl+c  the same (twice: quit)
+  ?       this help
 
-While the planner thinks, one command key is queued and runs when the plan is
-ready; further keys are refused with a message. While the robot moves, command
-keys are refused (wait for the next plan); the status panel shows the motion's
-phase, the simulated time and the real-time factor, and the camera panel the
-live view about once a second. The plan panel's policy graph is a tree: arrow
-keys move, enter/space expand a node, each child is an observation edge leading
-to the next layer's node. Objects are named by the robot's ids (obj1, ...),
-with the simulator's name beside them where it knows it."""
+The value of an action is the planner's estimate of the reward
+of its look-ahead (T steps), {dirty_left:+g} for each dirty object still on
+the table at the end of it - so even a good action can have a
+negative value; compare it with FINISH now (the plan panel shows
+both). V in the policy graph is the graph's own estimate of the
+same from each node on.
+
+While the planner thinks, one command key is queued and runs
+when the plan is ready; more are refused with a message. While
+the robot moves, command keys are refused (wait for the next
+plan); the status panel shows the motion's phase, the simulated
+time and the real-time factor, the camera the live view about
+once a second. The policy graph is a tree: arrow keys move,
+enter expands a node; each child is an observation edge to the
+next layer's node (FINISH has none: it ends the episode).
+Objects go by the robot's ids (obj1, ...), with the simulator's
+name beside them where it knows it."""
 
     def __init__(self, episode: Any, *, planner: str, params: dict,
                  meshcat_url: str | None = None, record_path: str | None = None,
@@ -109,6 +120,7 @@ with the simulator's name beside them where it knows it."""
         self.initial_names: dict = dict(meta.get("names") or {})
         self.records: list = list(episode.records)
         self.decision = None
+        self.values: dict | None = None  # the decision's root action values (Episode.action_values)
         self.busy: str | None = None
         self.queued: str | None = None
         self.auto = False
@@ -155,10 +167,17 @@ with the simulator's name beside them where it knows it."""
     def _snapshot(self):
         return snapshot_at(
             self.initial_world, self.records, len(self.records),
-            plan=plan_view(self.decision), steps=self._steps, done=self.done,
+            plan=self._plan_view(), steps=self._steps, done=self.done,
             initial_frame=self.initial_frame, initial_perception=self.initial_perception,
             names=self.initial_names,
         )
+
+    def help_text(self) -> str:
+        return self.HELP_TEXT.format(dirty_left=self.episode.world.rewards.dirty_left)
+
+    def _plan_view(self):
+        world = self.episode.world if self.decision is not None else None
+        return plan_view(self.decision, values=self.values, world=world)
 
     def _refresh(self, plan_note: str = "") -> None:
         snap, previous = self._snapshot()
@@ -170,26 +189,19 @@ with the simulator's name beside them where it knows it."""
         self.query_one(StatusPanel).busy(label)
         worker(*args)
 
+    def _plan_and_values(self, replan: bool = False) -> PlanReady:
+        """On the episode thread: a plan (or a replan) and the planner's value of every legal
+        action for it (the plan panel and the override list show these same values)."""
+        decision = self.thread.call(self.episode.replan if replan else self.episode.plan)
+        values = self.thread.call(self.episode.action_values)
+        return PlanReady(decision, values, replan_seed=self.episode.replan_seeds[-1] if replan else None)
+
     @work(thread=True, group="episode")
     def _plan_worker(self, replan: bool = False) -> None:
         try:
-            if replan:
-                decision = self.thread.call(self.episode.replan)
-                seed = self.episode.replan_seeds[-1]
-                self.post_message(PlanReady(decision, replan_seed=seed))
-            else:
-                self.post_message(PlanReady(self.thread.call(self.episode.plan)))
+            self.post_message(self._plan_and_values(replan))
         except DishbotError as exc:
             self.post_message(WorkFailed("planning", str(exc)))
-        finally:
-            self.post_message(WorkFinished())
-
-    @work(thread=True, group="episode")
-    def _values_worker(self) -> None:
-        try:
-            self.post_message(ValuesReady(self.thread.call(self.episode.action_values)))
-        except DishbotError as exc:
-            self.post_message(WorkFailed("estimating the actions' values", str(exc)))
         finally:
             self.post_message(WorkFinished())
 
@@ -208,7 +220,7 @@ with the simulator's name beside them where it knows it."""
             self.post_message(StepDone(record, final))
             if not record.done and not self.quit_pending:
                 self.post_message(WorkStarted("planning"))
-                self.post_message(PlanReady(self.thread.call(self.episode.plan)))
+                self.post_message(self._plan_and_values())
         except DishbotError as exc:
             self.post_message(WorkFailed("the step", str(exc)))
         finally:
@@ -222,14 +234,15 @@ with the simulator's name beside them where it knows it."""
             self.query_one(PlanPanel).show(None, note="planning...")
 
     def on_plan_ready(self, message: PlanReady) -> None:
-        before, self.decision = self.decision, message.decision
-        d = message.decision
+        before = self._plan_view()
+        self.decision, self.values = message.decision, message.values
+        d, shown = message.decision, self._plan_view()
         if message.replan_seed is not None:
-            was = "" if before is None else f"; before: {before.action} ({_value(before.value)})"
+            was = "" if before is None else f"; before: {before.action} ({_value(before)})"
             self.log_line(f"replanned with planner seed {message.replan_seed}: {d.action} "
-                          f"(value {_value(d.value)}, {d.plan_s:.2f} s){was}", "bold")
+                          f"(value {_value(shown)}, {d.plan_s:.2f} s){was}", "bold")
         else:
-            self.log_line(f"plan: {d.action} (value {_value(d.value)}, {d.plan_s:.2f} s)", "dim")
+            self.log_line(f"plan: {d.action} (value {_value(shown)}, {d.plan_s:.2f} s)", "dim")
         self._refresh()
 
     def on_moving(self, message: Moving) -> None:
@@ -243,7 +256,7 @@ with the simulator's name beside them where it knows it."""
     def on_step_done(self, message: StepDone) -> None:
         record = message.record
         self.records.append(record)
-        self.decision = None
+        self.decision, self.values = None, None
         style = "bold red" if record.fault else ("green" if record.reward > 0 else "")
         self.log_line(step_line(record, self.names_after()), style)
         self._refresh(plan_note="" if record.done else "planning...")
@@ -328,19 +341,20 @@ with the simulator's name beside them where it knows it."""
         elif command == "finish":
             self._confirm_finish()
         elif command == "override":
-            self._start("estimating the actions' values", self._values_worker)
+            self._open_override()
 
-    def on_values_ready(self, message: ValuesReady) -> None:
-        """Open the override list (the values were estimated on the episode thread)."""
+    def _open_override(self) -> None:
+        """The override list, with the values estimated with the plan (the plan panel's)."""
         actions = [str(a) for a in self.episode.legal_actions()]
         planned = None if self.decision is None else str(self.decision.action)
         rows = rows_at(self.initial_world, self.records, len(self.records))
-        choices = action_choices(actions, rows, message.values, planned, self.names)
-        note = "" if message.values else "(this planner gives no estimate per action)"
-        self.push_screen(OverrideDialog(choices, note), self._override_chosen)
+        choices = action_choices(actions, rows, self.values, planned, self.names)
+        note = "" if self.values else "(this planner gives no estimate per action)"
+        self.push_screen(OverrideDialog(choices, note, dirty_left=self.episode.world.rewards.dirty_left),
+                         self._override_chosen)
 
     def _confirm_finish(self) -> None:
-        self.push_screen(Confirm(FINISH_QUESTION, yes="Finish", no="Cancel"), self._finish_answered)
+        self.push_screen(Confirm(FINISH_QUESTION, yes="Finish", no="Cancel", role="finish"), self._finish_answered)
 
     def _finish_answered(self, yes: bool | None) -> None:
         if not yes:

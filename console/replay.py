@@ -21,7 +21,7 @@ from console.widgets.dialogs import JumpDialog
 from console.widgets.log import EventLog
 from console.widgets.replay_bar import ReplayBar
 from console.widgets.timeline import Timeline
-from console.widgets.view import PlanView, plan_view, snapshot_at, step_line
+from console.widgets.view import PlanView, plan_view, snapshot_at, step_line, world_at
 from planning.errors import UsageError
 from planning.world import WorldModel
 
@@ -29,7 +29,7 @@ RATES = (0.25, 0.5, 1.0, 2.0, 4.0, 8.0, 16.0)  # steps per second offered by - a
 
 
 class ReplayApp(ConsoleApp):
-    BINDINGS = [
+    BINDINGS = ConsoleApp.QUIT_AND_HELP + [
         Binding("right", "replay_forward", "forward", priority=True),
         Binding("left", "replay_back", "back", priority=True),
         Binding("home", "replay_start", "start", show=False),
@@ -39,7 +39,7 @@ class ReplayApp(ConsoleApp):
         Binding("minus", "replay_slower", "slower", key_display="-"),
         Binding("plus,equals_sign", "replay_faster", "faster", key_display="+"),
         Binding("l", "replay_toggle_loop", "loop"),
-    ] + ConsoleApp.SHARED_BINDINGS
+    ] + ConsoleApp.CAMERA_BINDINGS
 
     PALETTE = [
         ("replay_toggle_play", "Play / pause", "play the steps at the current rate, or pause (space)"),
@@ -54,21 +54,23 @@ class ReplayApp(ConsoleApp):
     ] + ConsoleApp.SHARED_PALETTE
 
     HELP_TEXT = """\
-Replay mode: a recorded session, step by step (the buttons run the same actions).
+Replay mode: a recorded session, step by step (the buttons run
+the same actions).
 
-  right  forward one step         left   back one step
-  home   the start                end    the end
-  g      jump to a step           space  play / pause
-  +  -   faster / slower          l      loop on/off
-  z      zoom the camera          v      a LIFT's held-up frame / after
-  s      save the frame as PNG    ctrl+p the command palette
-  q      quit                     ?      this help
+  right  forward one step      left    back one step
+  home   the start             end     the end
+  g      jump to a step        space   play / pause
+  +  -   faster / slower       l       loop on/off
+  z      zoom the camera       v       LIFT frame / after
+  s      save the frame        ctrl+p  the command palette
+  q      quit (ctrl+c too)     ?       this help
 
-Click a step in the timeline to go there: L LIFT, W WASH, F FINISH; green earned
-a reward, red cost more than a LIFT, yellow underlined the operator overrode
-the planner, ! a fault. Position p shows the belief after p steps, the camera
-frame of step p, and in the plan panel the decision recorded for the next step
-and who took it. The log holds steps 1 .. p in order."""
+Click a step in the timeline to go there: L LIFT, W WASH,
+F FINISH; green earned a reward, red cost more than a LIFT,
+yellow underlined the operator overrode the planner, ! a fault.
+Position p shows the belief after p steps, the camera frame of
+step p, and in the plan panel the decision recorded for the next
+step and who took it. The log holds steps 1 .. p in order."""
 
     def __init__(self, session: Any, *, rate: float = 1.0, start_paused: bool = True,
                  loop: bool = False, pixels: str = "halfblock", frame_dir=None) -> None:
@@ -126,7 +128,8 @@ and who took it. The log holds steps 1 .. p in order."""
         self.position = max(0, min(self.last, position))
         steps = self.session.steps
         nxt = steps[self.position] if self.position < self.last else None
-        plan = plan_view(nxt.decision, chooser=nxt.chooser) if nxt is not None else None
+        plan = (plan_view(nxt.decision, chooser=nxt.chooser, world=world_at(self.initial_world, steps, self.position))
+                if nxt is not None else None)
         if nxt is not None and plan is None:
             plan = PlanView(action=str(nxt.action), value=None, plan_s=None, graph=None, chooser=nxt.chooser)
         snap, previous = snapshot_at(self.initial_world, steps, self.position, plan=plan,

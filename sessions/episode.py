@@ -67,6 +67,14 @@ def decision_json(decision: Any) -> dict | None:
     }, "decision")
 
 
+def _value_and_error(v) -> tuple[float, float | None]:
+    """A planner's estimate of an action: a float, or (value, standard error or None)."""
+    if isinstance(v, (tuple, list)):
+        value, se = v
+        return float(value), None if se is None else float(se)
+    return float(v), None
+
+
 class Episode:
     """An episode of at most `steps` steps in `env`, decided by `planner`.
 
@@ -141,16 +149,18 @@ class Episode:
         self.decision = None
         return self.plan()
 
-    def action_values(self) -> dict[str, float] | None:
-        """The planner's estimated value of each legal action now (action text -> value), for
-        the operator choosing an override; None when the planner has no such estimate.
-        `pomdp`: each legal root action with the current policy graph below it
-        (`PolicyGraphPlanner.action_values`); `pomcp`: its root Q values."""
+    def action_values(self) -> dict[str, tuple[float, float | None]] | None:
+        """The planner's estimated value of each legal action now, for the operator: action
+        text -> (value, its standard error or None when the planner gives none); None when
+        the planner has no such estimate. `pomdp`: each legal root action with the current
+        policy graph below it (`PolicyGraphPlanner.action_values`); `pomcp`: its root Q
+        values. A planner may give plain floats (v means (v, None)) or (v, se) pairs."""
         values = getattr(self.planner, "action_values", None)
         if callable(values):
-            return {str(a): float(v) for a, v in values().items()}
-        q = (getattr(self.decision, "info", None) or {}).get("q")
-        return {str(a): float(v) for a, v in q.items()} if q else None
+            found = values()
+        else:
+            found = (getattr(self.decision, "info", None) or {}).get("q")
+        return {str(a): _value_and_error(v) for a, v in found.items()} if found else None
 
     def step(self, action: Action | None = None, *, chooser: str = "planner",
              progress: Callable | None = None) -> StepRecord:

@@ -68,8 +68,8 @@ async def test_replay_jump_and_play_to_the_end(recorded):
         await pilot.press(*str(last - 1), "enter")
         await pilot.pause()
         assert app.position == last - 1
-        rewards = app.query_one("#reward").query_one("Sparkline").data
-        assert len(rewards) == last  # 0 and one cumulative value per step shown
+        rewards = app.query_one("#reward-bars").values
+        assert len(rewards) == last - 1  # one cumulative value per step shown
         assert rewards[-1] == pytest.approx(sum(s.reward for s in session.steps[: last - 1]))
         await pilot.press("g")
         await pilot.pause()

@@ -59,10 +59,11 @@ def test_the_console_at_80x24_in_a_real_terminal(tmp_path):
     term = Tmux(console_command(tmp_path))
     try:
         term.wait_for("plan: WASH:")
-        screen = term.wait_for("^p palette")
+        screen = term.wait_for("z zoom")
         for title in ("scene (world model)", "status", "plan", "belief", "log", "reward"):
             assert f" {title} " in screen, (title, screen)
-        assert "a approve" in screen and "^p palette" in screen
+        footer = screen.rstrip("\n").splitlines()[-1]
+        assert footer.startswith("q quit ? help a approve"), footer  # quit and help first, all of it
         term.keys("a")
         screen = term.wait_for(" 1 WASH:")
         term.keys("q")

@@ -44,8 +44,13 @@ class CameraPanel(Vertical):
     CameraPanel #camera-image { width: 1fr; height: 1fr; }
     CameraPanel.-legend-below #camera-body { layout: vertical; }
     CameraPanel.-legend-below #camera-legend { width: 100%; height: auto; max-height: 50%; padding: 0; }
+    CameraPanel.-legend-hidden #camera-legend { display: none; }
     """
     LEGEND_WIDTH = 30  # columns the legend takes beside the image
+    # In a small panel the legend is left to the zoom (`z`) when beside or below the image it
+    # would leave the image less than this share of the area it has alone (the belief table
+    # holds the same observations, and the title says where the legend is).
+    LEGEND_MIN_SHARE = 0.6
 
     def __init__(self, *, simulated: bool, pixels: str = "halfblock", **kw) -> None:
         super().__init__(**kw)
@@ -54,6 +59,7 @@ class CameraPanel(Vertical):
         self.view = "auto"  # "auto": a LIFT's observation frame when there is one; "after"
         self.frame: Frame | None = None  # the frame on screen (None: live, a map or nothing)
         self.caption = ""  # what the title says the image is
+        self._titles: tuple[str, ...] = ("camera",)  # the title, longest first (`_set_title`)
         self._snapshot: Snapshot | None = None
         self._shown_png: bytes | None = None
         self.live = False
@@ -74,8 +80,9 @@ class CameraPanel(Vertical):
         self._place_legend()
 
     def _place_legend(self) -> None:
-        """Beside the image, or below it when that leaves the image more room (the image keeps
-        its aspect ratio; a cell is two pixels high)."""
+        """Beside the image, or below it, whichever leaves the image more room (the image keeps
+        its aspect ratio; a cell is two pixels high) - or, in a panel too small for both, not
+        at all (zoom shows it)."""
         width, height = self.content_region.width, self.content_region.height
         rows = len(self.query_one(Legend).rows) + 1
         if width <= 0 or height <= 0:
@@ -89,7 +96,21 @@ class CameraPanel(Vertical):
 
         beside = image_area(width - self.LEGEND_WIDTH, height)
         below = image_area(width, height - min(rows, height // 2))
+        alone = image_area(width, height)
+        hidden = (rows > 1 and not self.is_maximized
+                  and max(beside, below) < self.LEGEND_MIN_SHARE * alone)
         self.set_class(below > beside, "-legend-below")
+        if hidden != self.has_class("-legend-hidden"):
+            self.set_class(hidden, "-legend-hidden")
+        self._fit_title()
+
+    @property
+    def is_maximized(self) -> bool:
+        return self.has_class("-maximized")
+
+    @property
+    def legend_shown(self) -> bool:
+        return not self.has_class("-legend-hidden")
 
     # ---- what is shown ----------------------------------------------------------------
     def show(self, snap: Snapshot, note: str = "no camera image") -> None:
@@ -102,7 +123,7 @@ class CameraPanel(Vertical):
         self.query_one(SceneMap).display = use_map
         if use_map:
             self.frame = None
-            self._set_title("scene (world model)")
+            self._set_title("scene (world model)", "scene")
             self.query_one(SceneMap).show_map(snap.rows, {o.id: o.centroid for o in snap.world.objects})
             return
         frame = snap.lifted if (snap.lifted is not None and self.view == "auto") else snap.frame
@@ -114,10 +135,15 @@ class CameraPanel(Vertical):
             legend.show([])
             return
         if frame.lifted:
-            self._set_title(f"camera: held up in {frame.lifted} (step {frame.step}; v: after)")
+            self._set_title(f"camera: held up in {frame.lifted} (step {frame.step}; v: after)",
+                            f"held up in {frame.lifted} (v: after)", f"held up: {frame.lifted}", "held up")
+        elif frame.step:
+            other = snap.lifted is not None
+            self._set_title(f"camera after step {frame.step}" + ("; v: held up" if other else ""),
+                            f"after step {frame.step}" + (" (v: held up)" if other else ""),
+                            f"step {frame.step}" + (" (v)" if other else ""))
         else:
-            other = "; v: held up" if snap.lifted is not None else ""
-            self._set_title(f"camera after step {frame.step}{other}" if frame.step else "camera: first frame")
+            self._set_title("camera: first frame", "first frame")
         legend.show(frame.legend)
         self._place_legend()
         if frame.png is not self._shown_png:
@@ -135,7 +161,7 @@ class CameraPanel(Vertical):
         self.frame = None
         self.query_one("#camera-body").display = True
         self.query_one(SceneMap).display = False
-        self._set_title(f"camera: live, {caption}")
+        self._set_title(f"camera: live, {caption}", f"live: {caption}", "live")
         self.query_one(Legend).show([])
         self._image(rgb)
         self._shown_png = None
@@ -150,9 +176,19 @@ class CameraPanel(Vertical):
         self.show(snap)
         return f"showing {self.caption}"
 
-    def _set_title(self, text: str) -> None:
-        self.caption = text
-        self.border_title = text
+    def _set_title(self, *variants: str) -> None:
+        """The title, longest first: the panel shows the longest that fits its border (with
+        "z: legend" when the legend is left to the zoom)."""
+        self.caption = variants[0]
+        self._titles = variants
+        self._fit_title()
+
+    def _fit_title(self) -> None:
+        titles = self._titles
+        room = self.size.width - 6  # the corners, the border's dashes and the title's spaces
+        hint = "" if self.legend_shown or not self.query_one(Legend).rows else " · z: legend"
+        candidates = [t + hint for t in titles] + list(titles)
+        self.border_title = next((t for t in candidates if len(t) <= room), titles[-1])
 
     def _image(self, rgb: np.ndarray | None, message: str = "") -> None:
         widget = self.query_one("#camera-image")

@@ -18,8 +18,9 @@ class Confirm(ModalScreen[bool]):
         Binding("n,escape", "answer(False)", "no"),
     ]
 
-    def __init__(self, question: str, yes: str = "Quit", no: str = "Stay") -> None:
+    def __init__(self, question: str, yes: str = "Quit", no: str = "Stay", role: str = "quit") -> None:
         super().__init__()
+        self.role = role  # "quit" or "finish": Ctrl-C answers yes to the quit question only
         self.question = question
         self.yes = yes
         self.no = no

@@ -1,10 +1,18 @@
 """The plan panel: the next action, its expected value, and the policy graph, browsable.
 
+The head gives the proposal and its value - the planner's estimate from the decision's root
+action values, the same number the override list shows - with its standard error and what
+it means: the expected reward of the look-ahead, counting the world's penalty (-5) for each
+dirty object still on the table at its end, beside the value of FINISH now (so that a
+negative value reads as "better than stopping by so much").
+
 The graph (a `PolicyGraph.to_json()` dict) is shown as a tree from the root node: each node
-line gives its action, visiting probability and expected reward; its children are its
-out-edges, one per observation (with the edge's probability), each leading to the node of
-the next layer. Nodes of a layered graph are shared between paths, so children are built
-lazily when a node is expanded; the depth is the horizon, so the tree is finite.
+line gives its action, visiting probability and expected reward V from that node to the end
+of the look-ahead (the same penalty counted); its children are its out-edges, one per
+observation (with the edge's probability), each leading to the node of the next layer. A
+FINISH node has none: FINISH ends the episode. Nodes of a layered graph are shared between
+paths, so children are built lazily when a node is expanded; the depth is the horizon, so
+the tree is finite.
 """
 
 from __future__ import annotations
@@ -53,6 +61,43 @@ def belief_lines(node: dict) -> list[Text]:
     return lines
 
 
+def node_edges(node: dict) -> list[dict]:
+    """The observation edges shown under a node: none after FINISH (it ends the episode; the
+    graph's edge table still has entries there, never followed)."""
+    return [] if node.get("action") == "FINISH" else list(node.get("edges") or [])
+
+
+def value_text(value: float | None, se: float | None) -> str:
+    """`+2.52 ± 0.04`, `+2.52` without a standard error, `-` without a value."""
+    if value is None:
+        return "-"
+    return f"{value:+.2f}" + ("" if se is None else f" ± {se:.2f}")
+
+
+def value_notes(plan: PlanView) -> list[str]:
+    """What the proposal's value means, longest first (the panel shows the longest that fits):
+    the reward the look-ahead counts, the penalty at its end, and FINISH now for comparison."""
+    steps = "the look-ahead" if plan.horizon is None else (
+        "the next step" if plan.horizon == 1 else f"the next {plan.horizon} steps")
+    short_steps = "look-ahead" if plan.horizon is None else f"{plan.horizon}-step"
+    penalty = "" if plan.dirty_left is None else f"{plan.dirty_left:+g}"
+    finish = "" if plan.finish_value is None or plan.action == "FINISH" else f"{plan.finish_value:+.2f}"
+    if plan.value is None:
+        return []
+    tail_long = f"; FINISH now: {finish}" if finish else ""
+    tail = f"; FINISH now {finish}" if finish else ""
+    tail_short = f"; FINISH {finish}" if finish else ""
+    if penalty:
+        return [f"value: the expected reward of {steps}, {penalty} for each dirty object still on the "
+                f"table after them{tail_long}",
+                f"value: expected reward of {steps}, {penalty} per dirty object left after them{tail}",
+                f"= {short_steps} reward, {penalty} per dirty object left{tail}",
+                f"{short_steps} reward, {penalty}/dirty left{tail}",
+                f"{short_steps} reward, {penalty}/dirty left{tail_short}"]
+    return [f"value: the expected reward of {steps}{tail_long}", f"= {short_steps} reward{tail}",
+            f"{short_steps} reward{tail_short}"]
+
+
 def edge_label(edge: dict, target: dict | None) -> Text:
     text = Text()
     text.append(f"{edge['observation']}", style="magenta")
@@ -81,39 +126,69 @@ class PlanPanel(Vertical):
 
     def on_mount(self) -> None:
         self._graph: dict[Any, dict] = {}
+        self._plan: PlanView | None = None
+        self._note = ""
+
+    def on_resize(self) -> None:
+        self._head()
+        self._tree_title()
+
+    def _tree_title(self) -> None:
+        """The tree's root line: the graph's shape, and what V is where it fits (the graph's
+        own forward-pass estimate, node by node - not the head's value)."""
+        plan = self._plan
+        if plan is None or not plan.graph:
+            return
+        title = f"policy graph  T={plan.graph.get('horizon', '?')} W={plan.graph.get('width', '?')}"
+        if plan.graph.get("particles"):
+            title += f"  {plan.graph['particles']} particles"
+        explained = title + "  (V: its own estimate of the reward from the node on)"
+        tree = self.query_one("#plan-tree", Tree)
+        tree.root.set_label(explained if len(explained) + 2 <= self.size.width - 2 else title)
 
     def show(self, plan: PlanView | None, *, note: str = "") -> None:
-        head = self.query_one("#plan-head", Static)
         tree = self.query_one("#plan-tree", Tree)
         tree.clear()
         self._graph = {}
+        self._plan, self._note = plan, note
+        self._head()
         if plan is None:
-            head.update(Text(note or "no plan", style="italic"))
             tree.root.set_label("policy graph: -")
             return
-        line = Text()
-        line.append("next ", style="bold")
-        line.append(plan.action, style="bold reverse")
-        line.append(f"   value {_fmt(plan.value)}")
-        if plan.chooser and plan.chooser != "planner":
-            line.append(f"   taken by {plan.chooser}", style="yellow")
-        if note:
-            line.append(f"\n{note}", style="italic")
-        head.update(line)
         if not plan.graph:
             tree.root.set_label("policy graph: none (this planner has no graph)")
             return
         root_id, self._graph = graph_nodes(plan.graph)
         root = self._graph.get(root_id)
-        title = f"policy graph  T={plan.graph.get('horizon', '?')} W={plan.graph.get('width', '?')}"
-        if plan.graph.get("particles"):
-            title += f"  {plan.graph['particles']} particles"
-        tree.root.set_label(title)
+        self._tree_title()
         if root is None:
             return
         first = tree.root.add(node_label(root), data=root_id)
         self._fill(first, expand_depth=2)
         tree.root.expand()
+
+    def _head(self) -> None:
+        """The proposal, its value and what the value means (the longest note that fits)."""
+        head = self.query_one("#plan-head", Static)
+        plan, note = self._plan, self._note
+        if plan is None:
+            head.update(Text(note or "no plan", style="italic"))
+            return
+        line = Text()
+        line.append("next ", style="bold")
+        line.append(plan.action, style="bold reverse")
+        line.append(f"   value {value_text(plan.value, plan.value_se)}")
+        if plan.chooser and plan.chooser != "planner":
+            line.append(f"   taken by {plan.chooser}", style="yellow")
+        width = max(1, head.content_region.width or self.size.width - 2)
+        lines = 2 if self.size.height >= 12 else 1  # a tall panel spares a second line
+        notes = value_notes(plan)
+        fitting = [n for n in notes if len(n) <= width * lines]
+        if notes:
+            line.append("\n" + (fitting[0] if fitting else notes[-1]), style="dim")
+        if note:
+            line.append(f"\n{note}", style="italic")
+        head.update(line)
 
     def _fill(self, tree_node: TreeNode, expand_depth: int = 0) -> None:
         node = self._graph.get(tree_node.data)
@@ -124,9 +199,9 @@ class PlanPanel(Vertical):
             holder = tree_node.add(Text("belief at this node", style="dim italic"), data=None)
             for line in beliefs:
                 holder.add_leaf(line)
-        for edge in node.get("edges", []):
+        for edge in node_edges(node):
             target = self._graph.get(edge["to"])
-            leaf = target is None or (not target.get("edges") and not belief_lines(target))
+            leaf = target is None or (not node_edges(target) and not belief_lines(target))
             child = tree_node.add(edge_label(edge, target), data=edge["to"], allow_expand=not leaf)
             if expand_depth > 1 and not leaf:
                 self._fill(child, expand_depth - 1)

@@ -48,13 +48,27 @@ class Frame:
     lifted: str | None = None  # a LIFT's observation frame: the action (e.g. "LIFT:obj1")
 
 
+ActionValues = dict  # action text -> (value, standard error or None): `Episode.action_values()`
+
+
 @dataclass(frozen=True)
 class PlanView:
+    """The proposal on screen. `value` is the planner's estimate of the proposal: its entry
+    in the decision's root action values when there is one (the override list shows the same
+    entry), else the decision's own value. It is the expected reward of the look-ahead
+    (`horizon` steps), counting `dirty_left` (the world's reward, -5) for each dirty object
+    still on the table after it; `finish_value` is the planner's value of FINISH now, the
+    baseline that makes a negative value readable."""
+
     action: str
     value: float | None
     plan_s: float | None
     graph: dict | None  # PolicyGraph.to_json()
     chooser: str | None = None  # in replay: who chose the action that was taken
+    value_se: float | None = None  # the value's standard error, when the planner gives one
+    finish_value: float | None = None  # the planner's value of FINISH now (None: not known)
+    dirty_left: float | None = None  # reward per dirty object left on the table (world.rewards)
+    horizon: int | None = None  # steps of the look-ahead the value counts (None: not known)
 
 
 @dataclass
@@ -172,25 +186,31 @@ def last_seen(steps: list[tuple[WorldModel, str, str | None]]) -> dict[str, str]
     return seen
 
 
-def plan_view(decision: Any, chooser: str | None = None) -> PlanView | None:
-    """A `planning.planner.Decision` (live) or a recorded decision's JSON as a `PlanView`."""
+def plan_view(decision: Any, chooser: str | None = None, values: ActionValues | None = None,
+              world: WorldModel | None = None) -> PlanView | None:
+    """A `planning.planner.Decision` (live) or a recorded decision's JSON as a `PlanView`.
+    `values`: the decision's root action values (`Episode.action_values()`), the one source of
+    the proposal's value when it has an entry; `world`: the belief planned on (its rewards)."""
     if decision is None:
         return None
     if isinstance(decision, dict):
-        return PlanView(
-            action=str(decision.get("action", "?")),
-            value=decision.get("value"),
-            plan_s=decision.get("plan_s"),
-            graph=decision.get("graph"),
-            chooser=chooser,
-        )
-    graph = getattr(decision, "graph", None)
+        action, value = str(decision.get("action", "?")), decision.get("value")
+        plan_s, graph = decision.get("plan_s"), decision.get("graph")
+    else:
+        graph = getattr(decision, "graph", None)
+        action, value = str(decision.action), decision.value
+        plan_s, graph = getattr(decision, "plan_s", None), None if graph is None else graph.to_json()
+    value_se = (graph or {}).get("value_se") if value is not None else None
+    if values and action in values:  # the same entry as the override list's
+        value, value_se = values[action]
+    finish = values.get("FINISH") if values else None
+    horizon = (graph or {}).get("horizon")  # the look-ahead (the planner cuts it at the episode's end)
     return PlanView(
-        action=str(decision.action),
-        value=None if decision.value is None else float(decision.value),
-        plan_s=getattr(decision, "plan_s", None),
-        graph=None if graph is None else graph.to_json(),
-        chooser=chooser,
+        action=action, value=None if value is None else float(value), plan_s=plan_s, graph=graph,
+        chooser=chooser, value_se=None if value_se is None else float(value_se),
+        finish_value=None if finish is None else float(finish[0]),
+        dirty_left=None if world is None else float(world.rewards.dirty_left),
+        horizon=None if horizon is None else int(horizon),
     )
 
 
@@ -315,29 +335,50 @@ class ActionChoice:
     action: str  # the action's text (LIFT:obj1)
     label: str  # with the simulator's name: LIFT:obj1 (back)
     value: float | None  # the planner's estimate (None: this planner gives none)
+    value_se: float | None  # its standard error (None: the planner gives none)
     p_dirty: float | None  # of the action's object (None for FINISH)
     p_grasp: float | None
     ratio: float | None  # its occlusion ratio now
     proposed: bool  # the planner's proposal
+    as_good: bool = False  # not the proposal, but within the estimates' noise of it
 
 
-def action_choices(actions: list[str], rows: list[BeliefRow], values: dict[str, float] | None,
+NOISE_SE = 2.0  # two values closer than this many standard errors of their difference are "equal"
+
+
+def within_noise(a: tuple[float, float | None], b: tuple[float, float | None]) -> bool:
+    """The planner cannot tell the two estimates apart: equal, or closer than NOISE_SE standard
+    errors of their difference (the errors taken as independent, which overstates the noise
+    of estimates made on common random numbers: a conservative "equal")."""
+    (va, sa), (vb, sb) = a, b
+    if va == vb:
+        return True
+    if sa is None or sb is None:
+        return False
+    return abs(va - vb) <= NOISE_SE * (sa * sa + sb * sb) ** 0.5
+
+
+def action_choices(actions: list[str], rows: list[BeliefRow], values: ActionValues | None,
                    proposed: str | None, names: dict[str, str] | None = None) -> list[ActionChoice]:
     """The override list's rows, in the order of `actions` (the legal actions)."""
     from sessions.naming import label
 
     by_id = {r.id: r for r in rows}
+    best = (values or {}).get(proposed) if proposed else None
     out = []
     for text in actions:
         kind, _, target = text.partition(":")
         row = by_id.get(target) if target else None
+        value = (values or {}).get(text)
         out.append(ActionChoice(
             action=text,
             label=f"{kind}:{label(target, names)}" if target else text,
-            value=None if not values or text not in values else float(values[text]),
+            value=None if value is None else float(value[0]),
+            value_se=None if value is None or value[1] is None else float(value[1]),
             p_dirty=None if row is None else row.p_dirty,
             p_grasp=None if row is None else row.p_grasp,
             ratio=None if row is None else row.ratio,
             proposed=text == proposed,
+            as_good=text != proposed and best is not None and value is not None and within_noise(value, best),
         ))
     return out
