@@ -25,7 +25,7 @@ from console.base import ConsoleApp
 from console.episode_thread import EpisodeThread, MotionReporter
 from console.messages import Moving, PlanReady, StepDone, WorkFailed, WorkFinished, WorkStarted
 from console.widgets.camera_panel import CameraPanel
-from console.widgets.dialogs import Confirm
+from console.widgets.dialogs import Confirm, SummaryScreen
 from console.widgets.override import OverrideDialog
 from console.widgets.plan import PlanPanel, value_text
 from console.widgets.status import StatusPanel
@@ -266,6 +266,20 @@ name beside them where it knows it."""
             self.final_summary = message.final
             self.log_line(f"episode finished after {len(self.records)} steps: total reward "
                           f"{record.total_reward:+.2f}" + self._final_text(message.final), "bold")
+            self._show_summary()
+
+    def summary_text(self) -> str:
+        """The episode's summary, as printed after the console quits."""
+        from console.summary import summary_lines
+
+        return "\n".join(summary_lines(self.initial_world.name, self.records, self.done, self.final_summary))
+
+    def _show_summary(self) -> None:
+        """At the end of the episode: the summary on screen (also in the browser with --web)."""
+        if isinstance(self.screen, ModalScreen):  # a dialog is open: once it is closed
+            self.set_timer(0.5, self._show_summary)
+            return
+        self.push_screen(SummaryScreen(self.summary_text()))
 
     def names_after(self) -> dict:
         snap, _ = self._snapshot()

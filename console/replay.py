@@ -35,7 +35,7 @@ class ReplayApp(ConsoleApp):
         Binding("home", "replay_start", "start", show=False),
         Binding("end", "replay_end", "end", show=False),
         Binding("g", "replay_jump", "jump"),
-        Binding("space", "replay_toggle_play", "play/pause", priority=True),
+        Binding("space", "replay_toggle_play", "play", priority=True),
         Binding("minus", "replay_slower", "slower", key_display="-"),
         Binding("plus,equals_sign", "replay_faster", "faster", key_display="+"),
         Binding("l", "replay_toggle_loop", "loop"),

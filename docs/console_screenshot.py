@@ -1,7 +1,17 @@
 """Make the console screenshots: docs/console.svg (Textual's own) and docs/console.png, the
-override list (docs/console-override.png) and the smallest terminal (docs/console-80x24.png).
+override list (docs/console-override.png) and the smallest terminal (docs/console-80x24.png
+and .svg); or, with --web, a screenshot of the web console in headless Chromium.
 
     .venv/bin/python docs/console_screenshot.py [--env drake|simulated] [--seed 1] [--steps-before 1]
+    .venv/bin/python docs/console_screenshot.py --web -o web.png [--keys a,o] [--wait REGEX]
+                     [--size 1200x800] [--url URL] [-- CONSOLE ARGUMENTS...]
+
+--web starts `dishbot console CONSOLE ARGUMENTS --web` on a free localhost port (or uses the
+one at --url), opens it in headless Chromium (tests/browser.py), waits until the console has
+drawn its first plan ("waiting for the operator" in its status panel: a plain `chromium
+--screenshot` only ever captures textual-serve's splash, since the console takes seconds to
+start), types the --keys one by one (each waited for: the console redraws), waits for --wait
+if given, and saves the page as a PNG.
 
 Runs the operator console headless on the built-in default scene (dirty-behind-clean),
 approves the planner's first actions (the LIFT of the front cup: the camera panel then shows
@@ -121,12 +131,62 @@ async def capture(env: str, seed: int, steps_before: int, size: tuple[int, int],
     thread.shutdown()
 
 
+def web_screenshot(out: Path, console_args: list[str], keys: list[str], wait: str | None,
+                   size: tuple[int, int], url: str | None = None) -> None:
+    """The web console in headless Chromium, once it is ready (and after `keys`), as a PNG."""
+    import sys
+    import tempfile
+    import time
+
+    if str(HERE.parent) not in sys.path:  # the repository's tests/browser.py, from any folder
+        sys.path.insert(0, str(HERE.parent))
+    from tests.browser import Browser, TerminalPage, WebConsole, find_chromium
+
+    server = None
+    try:
+        if url is None:
+            server = WebConsole(console_args, Path(tempfile.mkdtemp(prefix="dishbot-web-")))
+            server.wait_until_serving()
+            url = server.url
+        with Browser(find_chromium(), width=size[0], height=size[1]) as browser:
+            page = TerminalPage(browser, url)
+            page.wait_until_ready()
+            mark = 0
+            for key in keys:
+                mark = len(page.text())
+                page.key(key)
+                page.wait_for_text(r"\S", after=mark, timeout_s=60)  # the console answered
+                time.sleep(1.0)
+            if wait:
+                page.wait_for_text(wait, after=mark)
+                time.sleep(1.0)  # painted on the page's next frame
+            browser.screenshot(out)
+    finally:
+        if server is not None:
+            server.stop()
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--env", default="drake", choices=("simulated", "drake"))
     parser.add_argument("--seed", type=int, default=1)
     parser.add_argument("--steps-before", type=int, default=1)
+    parser.add_argument("--web", action="store_true", help="a screenshot of the web console instead")
+    parser.add_argument("-o", "--output", default="web-console.png", help="--web: the PNG to write")
+    parser.add_argument("--keys", default="", help="--web: keys to type first, comma-separated (ctrl+c too)")
+    parser.add_argument("--wait", default=None, help="--web: a regular expression to wait for before the shot")
+    parser.add_argument("--size", default="1200x800", help="--web: the browser's size, WIDTHxHEIGHT")
+    parser.add_argument("--url", default=None, help="--web: a console already served there")
+    parser.add_argument("console_args", nargs=argparse.REMAINDER,
+                        help="--web: after --, the arguments of `dishbot console`")
     args = parser.parse_args()
+    if args.web:
+        width, _, height = args.size.partition("x")
+        rest = args.console_args[1:] if args.console_args[:1] == ["--"] else args.console_args
+        web_screenshot(Path(args.output), rest, [k for k in args.keys.split(",") if k], args.wait,
+                       (int(width), int(height)), args.url)
+        print(f"wrote {args.output}")
+        return
     asyncio.run(capture(args.env, args.seed, args.steps_before, (120, 40), "console", "console-override"))
     asyncio.run(capture(args.env, args.seed, args.steps_before, (80, 24), "console-80x24"))
     print(f"wrote {HERE / 'console.svg'}, {HERE / 'console.png'}, console-override.png and the 80x24 versions")

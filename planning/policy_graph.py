@@ -245,18 +245,40 @@ class PolicyGraph:
     def _shown(self, t: int, q: int) -> bool:
         return self.reached(t, q) if self.has_statistics else (t > 0 or q == 0)
 
+    def _ends(self, t: int, q: int) -> bool:
+        """Node (t, q) is a FINISH: the episode ends there, its out-edges are never followed."""
+        return self.model.action(self.actions[t, q]).kind == "FINISH"
+
+    def _followed(self) -> set[tuple[int, int]]:
+        """The shown nodes an edge of the renderings leads to from the root (edges with
+        probability > 0, none out of a FINISH node): what `to_dot` and `render_text` draw."""
+        live = {(0, 0)} if self._shown(0, 0) else set()
+        for t in range(self.horizon - 1):
+            for q in [q for (tt, q) in live if tt == t]:
+                if self._ends(t, q):
+                    continue
+                for o in range(self.n_obs):
+                    if self.has_statistics and not self.edge_prob[t, q, o] > 0:
+                        continue
+                    nxt = (t + 1, int(self.next[t][q, o]))
+                    if self._shown(*nxt):
+                        live.add(nxt)
+        return live
+
     def to_dot(self, name: str = "policy_graph") -> str:
         """Graphviz dot: one box per reached node (action, visit probability P, expected reward
         V, V/P, and the per-object beliefs), edges labelled with the observation and its
-        probability; only edges with probability > 0 (all edges when there are no statistics)."""
+        probability; only edges with probability > 0 (all edges when there are no statistics),
+        none out of a FINISH node (it ends the episode), and only the nodes an edge leads to."""
         ids = list(self.model.ids)
         T, W = self.horizon, self.width
         stats = self.has_statistics
         lines = [f"digraph {_dot_id(name)} {{", "  rankdir=LR;",
                  '  node [shape=box, fontname="monospace", fontsize=10];',
                  '  edge [fontname="monospace", fontsize=9];']
+        live = self._followed()
         for t in range(T):
-            shown = [q for q in range(W) if self._shown(t, q)]
+            shown = [q for q in range(W) if (t, q) in live]
             lines.append(f"  {{ rank=same; {' '.join(_dot_id(node_id(t, q)) for q in shown)} }}" if shown else "")
             for q in shown:
                 label = [f"{node_id(t, q)}  {self.action_name(t, q)}"]
@@ -268,7 +290,7 @@ class PolicyGraph:
                 lines.append(f"  {_dot_id(node_id(t, q))} [label={_dot_str(chr(10).join(label))}];")
         for t in range(T - 1):
             for q in range(W):
-                if not self._shown(t, q):
+                if (t, q) not in live or self._ends(t, q):  # FINISH ends the episode: no edges
                     continue
                 for o in range(self.n_obs):
                     if stats and not self.edge_prob[t, q, o] > 0:
@@ -282,7 +304,8 @@ class PolicyGraph:
     def render_text(self) -> str:
         """A plain-text rendering for the terminal: layer by layer, every reached node with its
         action, visiting probability, expected reward and reward / visit, the per-object
-        beliefs, and its edges with probability > 0."""
+        beliefs, and its edges with probability > 0 (none out of a FINISH node: it ends the
+        episode; a node only FINISH leads to is not shown)."""
         ids = list(self.model.ids)
         T, W = self.horizon, self.width
         stats = self.has_statistics
@@ -295,10 +318,11 @@ class PolicyGraph:
                 head += f"  particles {self.particles}"
         out = [head]
         wid = max([len(i) for i in ids] + [4])
+        live = self._followed()
         for t in range(T):
             out.append(f"layer {t}")
             for q in range(W):
-                if not self._shown(t, q):
+                if (t, q) not in live:
                     continue
                 line = f"  [{node_id(t, q)}] {self.action_name(t, q):<{wid + 5}}"
                 if stats:
@@ -309,7 +333,9 @@ class PolicyGraph:
                     out.append("        " + " " * wid + " " + " ".join(f"{i:>{wid}}" for i in ids))
                     for title, arr in (("dirty", self.p_dirty), ("grasp", self.p_grasp), ("table", self.p_on_table)):
                         out.append(f"        {title:>{wid}} " + " ".join(f"{x:>{wid}.2f}" for x in arr[t, q]))
-                if t < T - 1:
+                if self._ends(t, q):
+                    out.append("        (FINISH ends the episode: no observation edges)")
+                elif t < T - 1:
                     for o in range(self.n_obs):
                         if stats and not self.edge_prob[t, q, o] > 0:
                             continue

@@ -6,6 +6,9 @@ with the reason, which the `chromium` fixture in conftest.py turns into a skip.
 `Browser(chromium)` drives it over the DevTools protocol (a pipe, no extra packages): open
 a page (a file:// recording or a live http://localhost server), wait until a JavaScript
 condition holds, take a screenshot. `load_png(path)` reads a PNG as an (H, W, 3) array.
+`TerminalPage(browser, url)` is a page of `dishbot console --web` (textual-serve): the text
+its terminal was sent, waiting for a pattern in it, keys typed into it (Ctrl-C too) - what
+the web console's tests and `docs/console_screenshot.py --web` use.
 
 Flags: swiftshader renders WebGL without a GPU or display (seen working in
 shared/notes/drake.md); the rest keep a test browser off the network and away from the
@@ -17,13 +20,18 @@ from __future__ import annotations
 import base64
 import json
 import os
+import re
 import select
 import shutil
 import subprocess
+import socket
+import sys
 import tempfile
 import time
+import urllib.request
 from pathlib import Path
 
+ROOT = Path(__file__).resolve().parents[1]
 PACKAGE = "chromium"
 NAMES = ("chromium", "chromium-browser")
 INSTALL_TIMEOUT_S = 600
@@ -241,3 +249,113 @@ def load_png(path: str | Path):
     if bgr is None:
         raise RuntimeError(f"{path}: not a readable PNG")
     return bgr[:, :, ::-1].copy()
+
+
+# Kept before the page's own scripts run: every byte the page's terminal (xterm.js) receives
+# on textual-serve's websocket, decoded, in window.dishbotTerminal.
+CAPTURE_TERMINAL = """(() => {
+    const Base = window.WebSocket, decoder = new TextDecoder();
+    window.dishbotTerminal = '';
+    window.WebSocket = class extends Base {
+        constructor(...args) {
+            super(...args);
+            this.addEventListener('message', e => {
+                if (typeof e.data !== 'string')
+                    window.dishbotTerminal += decoder.decode(new Uint8Array(e.data), {stream: true});
+            });
+        }
+    };
+})()"""
+ESCAPES = re.compile(r"\x1b(\[[0-9;?<>=]*[ -/]*[@-~]|\][^\x07\x1b]*(\x07|\x1b\\)|[PX^_][^\x1b]*\x1b\\|[@-Z\\-_])")
+
+
+class TerminalPage:
+    """The console's page in the browser: what its terminal shows, and keys typed into it."""
+
+    def __init__(self, browser, url: str) -> None:
+        self.b = browser
+        browser.call("Page.addScriptToEvaluateOnNewDocument", source=CAPTURE_TERMINAL)
+        browser.open(url)
+        # the page's terminal connects and the console draws (xterm.js renders into a canvas)
+        browser.wait_for("document.querySelector('canvas') !== null", timeout_s=120)
+
+    def text(self) -> str:
+        """Everything the terminal was sent so far, without the escape sequences."""
+        return ESCAPES.sub(" ", self.b.evaluate("window.dishbotTerminal") or "")
+
+    def wait_for_text(self, pattern: str, after: int = 0, timeout_s: float = 180.0) -> re.Match:
+        """The first match of `pattern` in the terminal's text from offset `after` on."""
+        deadline = time.monotonic() + timeout_s
+        rx = re.compile(pattern)
+        while True:
+            m = rx.search(self.text(), after)
+            if m:
+                return m
+            if time.monotonic() > deadline:
+                raise AssertionError(f"the console in the browser never showed {pattern!r}; "
+                                     f"its last text: {self.text()[-800:]!r}")
+            time.sleep(0.3)
+
+    def key(self, text: str) -> None:
+        """Type one key: a character (`a`), or `ctrl+X` for a control key (`ctrl+c`)."""
+        self.b.evaluate("document.querySelector('.xterm-helper-textarea').focus(), true")
+        ctrl = text.startswith("ctrl+")
+        char = text.removeprefix("ctrl+")
+        for kind in ("keyDown", "keyUp"):
+            params = {"type": kind, "key": char}
+            if ctrl:  # as a keyboard sends it: xterm.js turns ctrl+c into ^C (\x03) for the console
+                params.update(modifiers=2, code=f"Key{char.upper()}", windowsVirtualKeyCode=ord(char.upper()))
+            elif kind == "keyDown":
+                params["text"] = text
+            self.b.call("Input.dispatchKeyEvent", **params)
+
+    def wait_until_ready(self, pattern: str = r"waiting for the operator", timeout_s: float = 180.0) -> None:
+        """Until the console in the page has drawn `pattern` (by default its status panel's
+        "waiting for the operator": the first plan is on screen) and then a moment for the
+        page to paint it (xterm.js draws on its next animation frame)."""
+        self.wait_for_text(pattern, timeout_s=timeout_s)
+        time.sleep(1.0)
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("localhost", 0))
+        return s.getsockname()[1]
+
+
+class WebConsole:
+    """`dishbot console ... --web` on a free port, its output in a file (read on failure)."""
+
+    def __init__(self, args: list[str], folder: Path) -> None:
+        self.port = free_port()
+        self.url = f"http://localhost:{self.port}/"
+        self.log = Path(folder) / "server.log"
+        self._out = self.log.open("w")
+        self.proc = subprocess.Popen(
+            [sys.executable, "-m", "console", "console", *args, "--web", "--web-port", str(self.port)],
+            cwd=ROOT, stdout=self._out, stderr=subprocess.STDOUT, text=True)
+
+    def output(self) -> str:
+        return self.log.read_text()
+
+    def wait_until_serving(self, timeout: float = 120.0) -> None:
+        end = time.monotonic() + timeout
+        while time.monotonic() < end:
+            if self.proc.poll() is not None:
+                raise AssertionError(f"console --web exited ({self.proc.returncode}): {self.output()}")
+            try:
+                with urllib.request.urlopen(self.url, timeout=2) as r:
+                    if r.status == 200:
+                        return
+            except OSError:
+                time.sleep(0.3)
+        raise AssertionError(f"{self.url} never answered; console --web said: {self.output()}")
+
+    def stop(self) -> None:
+        self.proc.terminate()
+        try:
+            self.proc.wait(10)
+        except subprocess.TimeoutExpired:
+            self.proc.kill()
+            self.proc.wait()
+        self._out.close()

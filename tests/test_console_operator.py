@@ -95,6 +95,15 @@ async def test_auto_runs_to_the_end(tmp_path):
         assert {r.chooser for r in app.records} == {"planner"}
         assert app.records[-1].action == Action("FINISH") or len(app.records) == 10
         assert "episode finished" in app.query_one("#log").lines_text[-1]
+        # the summary on screen, the same text as printed after quitting
+        from console.widgets.dialogs import SummaryScreen
+
+        await pilot.pause()
+        assert isinstance(app.screen, SummaryScreen)
+        assert app.screen.text == app.summary_text()
+        assert f"total reward {app.records[-1].total_reward:+.2f}" in app.screen.text
+        await pilot.press("escape")
+        await pilot.pause()
         await pilot.press("a")  # nothing left to do: refused, visibly
         await pilot.pause()
         assert "the episode is over" in app.query_one("#log").lines_text[-1]

@@ -8,20 +8,14 @@ approved LIFT hold the cup up while the console shows the arm's phases."""
 from __future__ import annotations
 
 import re
-import socket
-import subprocess
-import sys
 import time
-import urllib.request
 from pathlib import Path
 
 import pytest
 
 from console.web import child_command
-from tests.browser import Browser
+from tests.browser import Browser, TerminalPage, WebConsole, free_port
 from sessions.reader import read_session
-
-ROOT = Path(__file__).resolve().parents[1]
 
 
 def test_each_browser_connection_runs_the_same_console_without_the_web_options():
@@ -67,104 +61,6 @@ def test_web_prints_the_tunnel_to_the_console_and_its_meshcat(monkeypatch, capsy
     expect = f"ssh -L {port}:localhost:{port}" + (f" -L {tunnel}:localhost:{tunnel}" if tunnel else "") + " "
     assert expect in ssh, ssh
     assert ("Meshcat address is in" in err) == (tunnel is not None)
-
-
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("localhost", 0))
-        return s.getsockname()[1]
-
-
-# Kept before the page's own scripts run: every byte the page's terminal (xterm.js) receives
-# on textual-serve's websocket, decoded, in window.dishbotTerminal.
-CAPTURE_TERMINAL = """(() => {
-    const Base = window.WebSocket, decoder = new TextDecoder();
-    window.dishbotTerminal = '';
-    window.WebSocket = class extends Base {
-        constructor(...args) {
-            super(...args);
-            this.addEventListener('message', e => {
-                if (typeof e.data !== 'string')
-                    window.dishbotTerminal += decoder.decode(new Uint8Array(e.data), {stream: true});
-            });
-        }
-    };
-})()"""
-ESCAPES = re.compile(r"\x1b(\[[0-9;?<>=]*[ -/]*[@-~]|\][^\x07\x1b]*(\x07|\x1b\\)|[PX^_][^\x1b]*\x1b\\|[@-Z\\-_])")
-
-
-class WebConsole:
-    """`dishbot console ... --web` on a free port, its output in a file (read on failure)."""
-
-    def __init__(self, args: list[str], tmp_path: Path) -> None:
-        self.port = free_port()
-        self.url = f"http://localhost:{self.port}/"
-        self.log = tmp_path / "server.log"
-        self._out = self.log.open("w")
-        self.proc = subprocess.Popen(
-            [sys.executable, "-m", "console", "console", *args, "--web", "--web-port", str(self.port)],
-            cwd=ROOT, stdout=self._out, stderr=subprocess.STDOUT, text=True)
-
-    def output(self) -> str:
-        return self.log.read_text()
-
-    def wait_until_serving(self, timeout: float = 120.0) -> None:
-        end = time.monotonic() + timeout
-        while time.monotonic() < end:
-            if self.proc.poll() is not None:
-                raise AssertionError(f"console --web exited ({self.proc.returncode}): {self.output()}")
-            try:
-                with urllib.request.urlopen(self.url, timeout=2) as r:
-                    if r.status == 200:
-                        return
-            except OSError:
-                time.sleep(0.3)
-        raise AssertionError(f"{self.url} never answered; console --web said: {self.output()}")
-
-    def stop(self) -> None:
-        self.proc.terminate()
-        try:
-            self.proc.wait(10)
-        except subprocess.TimeoutExpired:
-            self.proc.kill()
-            self.proc.wait()
-        self._out.close()
-
-
-class TerminalPage:
-    """The console's page in the browser: what its terminal shows, and keys typed into it."""
-
-    def __init__(self, browser, url: str) -> None:
-        self.b = browser
-        browser.call("Page.addScriptToEvaluateOnNewDocument", source=CAPTURE_TERMINAL)
-        browser.open(url)
-        # the page's terminal connects and the console draws (xterm.js renders into a canvas)
-        browser.wait_for("document.querySelector('canvas') !== null", timeout_s=120)
-
-    def text(self) -> str:
-        """Everything the terminal was sent so far, without the escape sequences."""
-        return ESCAPES.sub(" ", self.b.evaluate("window.dishbotTerminal") or "")
-
-    def wait_for_text(self, pattern: str, after: int = 0, timeout_s: float = 180.0) -> re.Match:
-        """The first match of `pattern` in the terminal's text from offset `after` on."""
-        deadline = time.monotonic() + timeout_s
-        rx = re.compile(pattern)
-        while True:
-            m = rx.search(self.text(), after)
-            if m:
-                return m
-            if time.monotonic() > deadline:
-                raise AssertionError(f"the console in the browser never showed {pattern!r}; "
-                                     f"its last text: {self.text()[-800:]!r}")
-            time.sleep(0.3)
-
-    def key(self, text: str) -> None:
-        self.b.evaluate("document.querySelector('.xterm-helper-textarea').focus(), true")
-        for kind in ("keyDown", "keyUp"):
-            params = {"type": kind, "key": text}
-            if kind == "keyDown":
-                params["text"] = text
-            self.b.call("Input.dispatchKeyEvent", **params)
 
 
 def wait_for_summary(record: Path, timeout_s: float = 60.0):

@@ -173,18 +173,10 @@ def run(args) -> int:
 
 def episode_summary(episode, app) -> str:
     """What is printed after the console quits, recorded or not: steps, reward, and the
-    environment's final summary when the episode ended."""
-    from console.commands.run import final_lines
+    environment's final summary when the episode ended (the text the console showed then)."""
+    from console.summary import summary_lines
 
-    state = "finished" if episode.done else "not finished"
-    n = len(episode.records)
-    lines = [f"episode on {episode.world.name}: {n} step{'' if n == 1 else 's'} ({state}), "
-             f"total reward {episode.total_reward:+.2f}"]
-    for r in episode.records:
-        lines.append("  " + r.summary_line())
-    if episode.done and app.final_summary is not None:
-        lines += final_lines(app.final_summary)
-    return "\n".join(lines)
+    return "\n".join(summary_lines(episode.world.name, episode.records, episode.done, app.final_summary))
 
 
 @contextlib.contextmanager

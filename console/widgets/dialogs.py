@@ -88,3 +88,29 @@ class HelpScreen(ModalScreen[None]):
 
     def action_close(self) -> None:
         self.dismiss(None)
+
+
+class SummaryScreen(ModalScreen[None]):
+    """The episode's summary when it ends (`console.summary.summary_lines`: each step, the total
+    reward, where the objects are) - on screen in the terminal and in the browser of `--web`,
+    where what is printed after quitting never reaches the page. Escape or enter closes it;
+    q closes it and asks to quit."""
+
+    BINDINGS = [Binding("escape,enter", "close", "close"), Binding("q", "quit", "quit")]
+
+    def __init__(self, text: str) -> None:
+        super().__init__()
+        self.text = text
+
+    def compose(self) -> ComposeResult:
+        with VerticalScroll(classes="dialog summary"):
+            yield Static("The episode is over.", classes="title")
+            yield Static(self.text, classes="question", id="summary-text")
+            yield Label("escape closes (the screen stays as it ended); q quits", classes="hint")
+
+    def action_close(self) -> None:
+        self.dismiss(None)
+
+    async def action_quit(self) -> None:
+        self.dismiss(None)
+        await self.app.run_action("quit")
