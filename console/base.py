@@ -62,7 +62,7 @@ class ConsoleApp(App[int]):
     QUIT_AND_HELP = [
         Binding("q", "quit", "quit"),
         Binding("question_mark", "help", "help", key_display="?"),
-        Binding("ctrl+c", "interrupt", "quit", show=False),
+        Binding("ctrl+c", "interrupt", "quit", show=False, priority=True),  # in dialogs too
     ]
     CAMERA_BINDINGS = [
         Binding("z", "zoom_camera", "zoom"),

@@ -132,8 +132,9 @@ async def capture(env: str, seed: int, steps_before: int, size: tuple[int, int],
 
 
 def web_screenshot(out: Path, console_args: list[str], keys: list[str], wait: str | None,
-                   size: tuple[int, int], url: str | None = None) -> None:
-    """The web console in headless Chromium, once it is ready (and after `keys`), as a PNG."""
+                   size: tuple[int, int], url: str | None = None) -> str:
+    """The web console in headless Chromium, once it is ready (and after `keys`), as a PNG;
+    returns the text the page's terminal was sent."""
     import sys
     import tempfile
     import time
@@ -161,6 +162,7 @@ def web_screenshot(out: Path, console_args: list[str], keys: list[str], wait: st
                 page.wait_for_text(wait, after=mark)
                 time.sleep(1.0)  # painted on the page's next frame
             browser.screenshot(out)
+            return page.text()
     finally:
         if server is not None:
             server.stop()

@@ -77,6 +77,26 @@ def test_the_console_at_80x24_in_a_real_terminal(tmp_path):
         term.close()
 
 
+def test_ctrl_c_in_a_real_terminal_asks_to_quit(tmp_path):
+    """Ctrl-C, as a terminal sends it (the byte 0x03 in raw mode), opens the console's own quit
+    question - not Textual's "press ctrl+q" notice; a second Ctrl-C answers yes."""
+    term = Tmux(console_command(tmp_path))
+    try:
+        term.wait_for("plan: WASH:")
+        term.keys("C-c")
+        screen = term.wait_for("Quit the console?")
+        assert "ctrl+q" not in screen.lower(), screen
+        term.keys("n")
+        term.wait_for("quit cancelled")
+        term.keys("C-c")
+        term.wait_for("Quit the console?")
+        term.keys("C-c")
+        screen = term.wait_for("EXIT=0")
+        assert "episode on eight-cups: 0 steps (not finished)" in screen, screen
+    finally:
+        term.close()
+
+
 def test_the_screen_is_drawn_with_stderr_redirected(tmp_path):
     log = tmp_path / "stderr.log"
     term = Tmux(console_command(tmp_path, redirect=f"2>{log}"))

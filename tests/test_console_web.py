@@ -105,16 +105,50 @@ def test_the_console_in_a_headless_browser(chromium, tmp_path):
             shot = browser.screenshot(tmp_path / "web.png")
             assert len({tuple(p) for p in shot.reshape(-1, 3)[::97]}) > 8, "the page stayed blank"
             mark = len(page.text())
+            page.key("ctrl+c")  # Ctrl-C in the browser: the console's own quit question
+            page.wait_for_text(r"Quit the console\?", after=mark, timeout_s=30)
+            assert "ctrl+q" not in page.text()[mark:]
+            time.sleep(0.5)
+            page.key("n")
+            page.wait_for_text(r"quit cancelled", after=mark, timeout_s=30)
+            mark = len(page.text())
             page.key("a")  # approve the proposal (FINISH here), typed in the browser
             page.wait_for_text(r"(?i)finish", after=mark, timeout_s=30)
             time.sleep(1.0)
             page.key("y")  # yes, finish (FINISH is always confirmed)
-            page.wait_for_text(r"episode over", after=mark, timeout_s=30)
-            quit_console(page)
+            # the episode's summary in the page (not only in the server's terminal)
+            page.wait_for_text(r"The episode is over", after=mark, timeout_s=30)
+            summary = page.wait_for_text(r"episode on worked-example: 1 step \(finished\), total reward "
+                                         r"[-+]\d+\.\d\d", after=mark, timeout_s=30)
+            page.wait_for_text(r"step  1: FINISH", after=summary.start(), timeout_s=30)
+            quit_console(page)  # q closes the summary and asks
             session = wait_for_summary(record)
         assert [(s.chooser, str(s.action)) for s in session.steps] == [("operator-approve", "FINISH")]
+        assert f"{session.steps[0].total_reward:+.2f}" in summary.group(0)
     finally:
         server.stop()
+
+
+@pytest.mark.slow
+def test_the_documented_web_screenshot_waits_for_the_console(chromium, tmp_path):
+    """docs/console.md's command for a screenshot of the web console: it waits until the
+    console is ready (a plain `chromium --screenshot` captures textual-serve's splash), types
+    the keys, and the PNG shows the console after them."""
+    import numpy as np
+
+    from docs.console_screenshot import web_screenshot
+    from tests.browser import load_png
+
+    out = tmp_path / "web.png"
+    console_text = web_screenshot(out, ["--env", "simulated", "eight-cups", "--planner", "heuristic"], ["a"],
+                                  r"1 WASH:cup1", (1000, 700))
+    shot = load_png(out)
+    assert shot.shape == (700, 1000, 3)
+    # textual-serve's splash is its two background colours (#0c181f, #12232d: 99.6 % of a
+    # plain `chromium --screenshot` of it); the console covers the page with its own
+    splash = np.all(shot == (12, 24, 31), axis=-1) | np.all(shot == (18, 35, 45), axis=-1)
+    assert splash.mean() < 0.1, f"the screenshot is textual-serve's splash ({splash.mean():.0%} of it)"
+    assert "1 WASH:cup1" in console_text and "waiting for the operator" in console_text
 
 
 def watch_height(viewer, model: str) -> float:
