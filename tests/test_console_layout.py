@@ -207,3 +207,31 @@ async def test_ctrl_c_quits_a_replay_as_q_does(tmp_path):
         await pilot.press("ctrl+c")
         await pilot.pause()
     assert app.return_code == 0
+
+
+@run_async
+async def test_the_summary_at_the_end_fits_each_line_on_one_row():
+    episode = open_episode(env="simulated", source="eight-cups", planner="heuristic", params={},
+                           seed=0, steps=10)
+    app = OperatorApp(episode, planner="heuristic", params={})
+    async with app.run_test(size=SIZES[0]) as pilot:
+        await settle(app, pilot)
+        await pilot.press("space")
+        for _ in range(40):
+            await settle(app, pilot)
+            if app.done:
+                break
+        await pilot.pause()
+        from console.widgets.dialogs import SummaryScreen
+
+        assert isinstance(app.screen, SummaryScreen) and app.screen.text == app.summary_text()
+        for size in SIZES:
+            await pilot.resize_terminal(*size)
+            await pilot.pause()
+            await pilot.pause()
+            body = app.screen.query_one("#summary-text")
+            shown = app.screen.fitted(body.size.width).splitlines()
+            assert len(shown) == len(app.screen.text.splitlines()) == body.size.height  # no re-wrap
+            rows = screen_rows(app)
+            for line in shown[: app.screen.query_one(".dialog").region.height - 6]:
+                assert any(line in row for row in rows), (line, "\n".join(rows))

@@ -143,7 +143,7 @@ class GatedPlanner:
         self.inner.reset(world, seed)
 
     def choose(self):
-        assert self.gate.wait(10), "test never opened the gate"
+        assert self.gate.wait(120), "test never opened the gate"  # long: a loaded machine is slow
         return self.inner.choose()
 
     def update(self, action, observation, world):
@@ -269,7 +269,7 @@ async def test_keys_while_the_robot_moves_are_refused_visibly(tmp_path):
     execute = env.execute
 
     def slow_execute(action):  # the robot takes its time
-        assert gate.wait(10), "test never opened the gate"
+        assert gate.wait(120), "test never opened the gate"
         return execute(action)
 
     env.execute = slow_execute

@@ -120,7 +120,7 @@ def test_the_console_in_a_headless_browser(chromium, tmp_path):
             page.wait_for_text(r"The episode is over", after=mark, timeout_s=30)
             summary = page.wait_for_text(r"episode on worked-example: 1 step \(finished\), total reward "
                                          r"[-+]\d+\.\d\d", after=mark, timeout_s=30)
-            page.wait_for_text(r"step  1: FINISH", after=summary.start(), timeout_s=30)
+            page.wait_for_text(r"step\s+1: FINISH", after=summary.start(), timeout_s=30)
             quit_console(page)  # q closes the summary and asks
             session = wait_for_summary(record)
         assert [(s.chooser, str(s.action)) for s in session.steps] == [("operator-approve", "FINISH")]

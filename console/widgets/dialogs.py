@@ -108,6 +108,20 @@ class SummaryScreen(ModalScreen[None]):
             yield Static(self.text, classes="question", id="summary-text")
             yield Label("escape closes (the screen stays as it ended); q quits", classes="hint")
 
+    def on_resize(self) -> None:
+        self.query_one("#summary-text", Static).update(self.fitted(self.query_one("#summary-text").size.width))
+
+    def fitted(self, width: int) -> str:
+        """The text for `width` columns: a line too long keeps its indent and loses the spaces
+        that align its columns, so that it still fits on one line where it can."""
+        out = []
+        for line in self.text.splitlines():
+            if width and len(line) > width:
+                indent = line[: len(line) - len(line.lstrip())]
+                line = indent + " ".join(line.split())
+            out.append(line)
+        return "\n".join(out)
+
     def action_close(self) -> None:
         self.dismiss(None)
 
