@@ -24,6 +24,7 @@ from textual.screen import ModalScreen
 from console.base import ConsoleApp
 from console.episode_thread import EpisodeThread, MotionReporter
 from console.messages import Moving, PlanReady, StepDone, WorkFailed, WorkFinished, WorkStarted
+from console.summary import summary_lines
 from console.widgets.camera_panel import CameraPanel
 from console.widgets.dialogs import Confirm, SummaryScreen
 from console.widgets.override import OverrideDialog
@@ -270,8 +271,6 @@ name beside them where it knows it."""
 
     def summary_text(self) -> str:
         """The episode's summary, as printed after the console quits."""
-        from console.summary import summary_lines
-
         return "\n".join(summary_lines(self.initial_world.name, self.records, self.done, self.final_summary))
 
     def _show_summary(self) -> None:

@@ -5,12 +5,12 @@ after the console quits (`console/commands/console.py`)."""
 
 from __future__ import annotations
 
+from console.commands.run import final_lines
+
 
 def summary_lines(name: str, records: list, done: bool, final: dict | None) -> list[str]:
     """`records` are the finished steps (StepRecords); `final` the environment's final summary
     (`Episode.final_summary()`), shown once the episode is `done`."""
-    from console.commands.run import final_lines
-
     state = "finished" if done else "not finished"
     n = len(records)
     total = records[-1].total_reward if records else 0.0

@@ -14,6 +14,7 @@ from textual.screen import ModalScreen
 from textual.widgets import Label, OptionList, Static
 from textual.widgets.option_list import Option
 
+from console.widgets.plan import value_text
 from console.widgets.view import ActionChoice
 
 
@@ -40,8 +41,6 @@ def _columns(width: int) -> Table:
 def choice_line(c: ActionChoice, width: int) -> Table:
     """One option: action, value ± standard error, P(dirty), P(grasp), occlusion, and a mark:
     `<-` the proposal, `=` as good as the proposal within the noise."""
-    from console.widgets.plan import value_text
-
     row = _columns(width)
     style = "bold" if c.proposed else ""
     mark = Text("<-", style="bold") if c.proposed else Text("=", style="cyan") if c.as_good else Text("")
