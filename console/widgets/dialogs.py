@@ -18,8 +18,9 @@ class Confirm(ModalScreen[bool]):
         Binding("n,escape", "answer(False)", "no"),
     ]
 
-    def __init__(self, question: str, yes: str = "Quit", no: str = "Stay") -> None:
+    def __init__(self, question: str, yes: str = "Quit", no: str = "Stay", role: str = "quit") -> None:
         super().__init__()
+        self.role = role  # "quit" or "finish": Ctrl-C answers yes to the quit question only
         self.question = question
         self.yes = yes
         self.no = no
@@ -87,3 +88,43 @@ class HelpScreen(ModalScreen[None]):
 
     def action_close(self) -> None:
         self.dismiss(None)
+
+
+class SummaryScreen(ModalScreen[None]):
+    """The episode's summary when it ends (`console.summary.summary_lines`: each step, the total
+    reward, where the objects are) - on screen in the terminal and in the browser of `--web`,
+    where what is printed after quitting never reaches the page. Escape or enter closes it;
+    q closes it and asks to quit."""
+
+    BINDINGS = [Binding("escape,enter", "close", "close"), Binding("q", "quit", "quit")]
+
+    def __init__(self, text: str) -> None:
+        super().__init__()
+        self.text = text
+
+    def compose(self) -> ComposeResult:
+        with VerticalScroll(classes="dialog summary"):
+            yield Static("The episode is over.", classes="title")
+            yield Static(self.text, classes="question", id="summary-text")
+            yield Label("escape closes (the screen stays as it ended); q quits", classes="hint")
+
+    def on_resize(self) -> None:
+        self.query_one("#summary-text", Static).update(self.fitted(self.query_one("#summary-text").size.width))
+
+    def fitted(self, width: int) -> str:
+        """The text for `width` columns: a line too long keeps its indent and loses the spaces
+        that align its columns, so that it still fits on one line where it can."""
+        out = []
+        for line in self.text.splitlines():
+            if width and len(line) > width:
+                indent = line[: len(line) - len(line.lstrip())]
+                line = indent + " ".join(line.split())
+            out.append(line)
+        return "\n".join(out)
+
+    def action_close(self) -> None:
+        self.dismiss(None)
+
+    async def action_quit(self) -> None:
+        self.dismiss(None)
+        await self.app.run_action("quit")
