@@ -109,10 +109,10 @@ def test_episode_action_values_take_floats_and_pairs():
     episode.plan()
     values = episode.action_values()
     assert values and all(isinstance(v, tuple) and len(v) == 2 for v in values.values())
-    real = episode.planner.action_values
-    episode.planner.action_values = lambda: {a: (v, 0.25) for a, v in real().items()}
+    real = {a: (v[0] if isinstance(v, tuple) else v) for a, v in episode.planner.action_values().items()}
+    episode.planner.action_values = lambda: {a: (v, 0.25) for a, v in real.items()}
     assert all(se == 0.25 for _, se in episode.action_values().values())
-    episode.planner.action_values = lambda: {a: float(v) for a, v in real().items()}
+    episode.planner.action_values = lambda: {a: float(v) for a, v in real.items()}
     assert all(se is None for _, se in episode.action_values().values())
 
 
