@@ -120,10 +120,12 @@ def make_chunks(spec: RobotSpec, done: set[tuple[str, ...]] = frozenset()) -> li
                            "seed": str(spec.seed), "steps": str(spec.steps), "run": str(run)}
                     if tuple(key[c] for c in KEY_COLUMNS) in done:
                         continue
-                    session = (spec.out / "sessions" / f"robot-{scene}_{theta.label}_{method}_run{run}.mcap"
-                               if spec.record else None)
+                    # the row (runs.csv, results.json) names the session relative to the
+                    # experiment's folder, so the folder can be moved or committed as it is
+                    rel = f"sessions/robot-{scene}_{theta.label}_{method}_run{run}.mcap" if spec.record else None
                     chunks.append({"key": key, "env": spec.env, "params_file": theta.params_file,
-                                   "session": str(session.resolve()) if session else None})
+                                   "session": str((spec.out / rel).resolve()) if rel else None,
+                                   "session_rel": rel})
     return chunks
 
 
@@ -141,7 +143,7 @@ def run_task(chunk: dict) -> list[dict]:
     seed = run_seed(int(key["seed"]), int(key["scene"]), int(key["run"]) - 1)
     row = {**key, "run_seed": str(seed), "total_reward": "", "n_steps": "0", "actions": "", "faults": "",
            "in_dishwasher": "", "dirty_on_table": "", "dirty_elsewhere": "", "clean_in_dishwasher": "",
-           "session": chunk["session"] or "", "error": "", "code": code_sha(),
+           "session": chunk.get("session_rel") or "", "error": "", "code": code_sha(),
            "plan_s_per_step": "", "timing": "{}", "host": socket.gethostname()}
     try:
         row.update(_episode(chunk, seed))
@@ -246,10 +248,11 @@ def write_results(spec: RobotSpec, store: RunStore, keys: set, *, ran: int, wall
         "experiment": "robot", "settings": settings, **a, "runs": runs, "wall_s": wall_s,
         "tasks": len(keys), "ran": ran, "reused": len(keys) - ran,
         "code": sorted({r["code"] for r in rows}),
-        "files": {n: str(spec.out / f) for n, f in (("results", "results.json"), ("table", "table.md"),
-                                                     ("boxplot", "boxplot.png"), ("runs", "runs.csv"),
-                                                     ("timings", "timings.csv"), ("progress", "progress.log"))}
-                 | {"sessions": str(spec.out / "sessions")},
+        # relative to this file's folder (no absolute path of the machine that ran it)
+        "files": {n: f for n, f in (("results", "results.json"), ("table", "table.md"),
+                                    ("boxplot", "boxplot.png"), ("runs", "runs.csv"),
+                                    ("timings", "timings.csv"), ("progress", "progress.log"))}
+                 | {"sessions": "sessions"},
     }
     from sessions.records import to_jsonable
 
@@ -303,12 +306,14 @@ def spec_from_args(args) -> RobotSpec:
 def run_experiment(args) -> dict:
     """`dishbot experiment robot`."""
     spec = spec_from_args(args)
-    return run_spec(spec, lines=not args.json)
+    # where it ran, for the caller (results.json itself names its files relative to its folder)
+    return {**run_spec(spec, lines=not args.json), "out": str(spec.out)}
 
 
 def format_result(summary: dict) -> str:
-    md = Path(summary["files"]["table"]).read_text()
-    return (md + "\n" + "\n".join(f"{k}: {v}" for k, v in summary["files"].items())
+    out = Path(summary.get("out", "."))
+    md = (out / summary["files"]["table"]).read_text()
+    return (md + "\n" + "\n".join(f"{k}: {out / v}" for k, v in summary["files"].items())
             + f"\n{summary['ran']} runs done, {summary['reused']} reused; wall time {summary['wall_s']:.0f} s")
 
 

@@ -51,7 +51,8 @@ def test_run_task_records_a_session(tmp_path):
     chunk = make_chunks(sim_spec(tmp_path, scenes=[1], runs=1))[0]
     row = run_task(chunk)[0]
     assert not row["error"]
-    session = read_session(row["session"])
+    assert not Path(row["session"]).is_absolute()  # relative to the experiment's folder
+    session = read_session(tmp_path / row["session"])
     assert float(row["total_reward"]) == pytest.approx(session.summary["total_reward"])
     assert int(row["n_steps"]) == len(session.steps) == len(row["plan_s_per_step"].split())
     assert session.meta["seed"] == int(row["run_seed"]) == run_seed(5, 1, 0)
@@ -82,6 +83,8 @@ def test_resume_and_retry(tmp_path):
         assert (tmp_path / name).stat().st_size > 0
     obj = json.loads((tmp_path / "results.json").read_text())
     assert obj["runs"][0]["rerun"].startswith("dishbot run eight-cups --auto --planner ")
+    # no path of the machine that ran it: everything relative to the results' folder
+    assert str(tmp_path) not in json.dumps(obj)
 
 
 def test_params_file_is_used_and_recorded(tmp_path):
@@ -94,7 +97,7 @@ def test_params_file_is_used_and_recorded(tmp_path):
     assert {c["key"]["theta"] for c in chunks} == {"paper", "calib"}
     calib = next(c for c in chunks if c["key"]["theta"] == "calib" and c["key"]["method"] == "pomdp")
     row = run_task(calib)[0]
-    meta = read_session(row["session"]).meta
+    meta = read_session(tmp_path / "o" / row["session"]).meta
     assert meta["params_file"]["sha256"] == thetas[1].params_file["sha256"] and len(meta["params_file"]["sha256"]) == 64
     assert meta["initial_world"]["params"]["theta_grasp"] == [-3.0, -0.2]
     assert row["params_sha"] == thetas[1].sha
