@@ -16,7 +16,8 @@ tested here (tests/test_console_pixels.py): the Sixel data the widget emits deco
 the camera image, and the Kitty mode transmits the image and lays out its placeholder cells.
 No Sixel or Kitty terminal is installed on the test machine, so what such a terminal shows
 has not been seen. (This module imports nothing heavy: the CLI reads MODES when it builds
-its parser; the widget is `console/widgets/pixel_image.py`.)
+its parser; the widget is `console/widgets/pixel_image.py`, and the camera panel,
+`console/widgets/camera_panel.py`, picks the widget for a mode.)
 """
 
 from __future__ import annotations
@@ -24,17 +25,6 @@ from __future__ import annotations
 import os
 
 MODES = ("auto", "halfblock", "sixel", "kitty")
-
-
-def image_widget(mode: str, **kw):
-    """The widget that draws the camera image in `mode` (it has `show_image(rgb, message)`)."""
-    if mode in ("sixel", "kitty"):
-        from console.widgets.pixel_image import PixelImage
-
-        return PixelImage(mode, **kw)
-    from console.widgets.camera import CameraView
-
-    return CameraView(**kw)
 
 
 def choose_mode(mode: str) -> str:

@@ -20,6 +20,7 @@ from textual.containers import Horizontal, Vertical
 
 from console.widgets.camera import CameraView
 from console.widgets.legend import Legend
+from console.widgets.pixel_image import PixelImage
 from console.widgets.scene_map import SceneMap
 from console.widgets.view import Frame, Snapshot
 
@@ -32,6 +33,14 @@ def decode_png(data: bytes) -> np.ndarray:
     if image is None:
         raise ValueError("the camera frame is not a readable PNG")
     return cv2.cvtColor(image, cv2.COLOR_BGR2RGB)
+
+
+def image_widget(mode: str, **kw):
+    """The widget that draws the camera image in `mode` (console/pixels.py: MODES; it has
+    `show_image(rgb, message)`): real pixels for `sixel` and `kitty`, half blocks else."""
+    if mode in ("sixel", "kitty"):
+        return PixelImage(mode, **kw)
+    return CameraView(**kw)
 
 
 class CameraPanel(Vertical):
@@ -65,8 +74,6 @@ class CameraPanel(Vertical):
         self.live = False
 
     def compose(self) -> ComposeResult:
-        from console.pixels import image_widget
-
         with Horizontal(id="camera-body"):
             yield image_widget(self.pixels, id="camera-image")
             yield Legend(id="camera-legend")
