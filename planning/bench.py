@@ -221,7 +221,7 @@ def kernel_load_s() -> float | None:
 
 
 def run_bench(args) -> dict:
-    from planning.experiments.simulated import parse_int_list
+    from planning.experiments.simulated_spec import parse_int_list
     from planning.pgi import DEFAULT_PARTICLES, DEFAULT_WIDTH, ONLINE_ROUNDS, OFFLINE_ROUNDS
     from planning.pomcp import DEFAULT_SIMULATIONS, POMCPPlanner
 

@@ -188,7 +188,7 @@ def measure(worlds: int = DEFAULT_WORLDS, seeds: int = DEFAULT_SEEDS, horizons=H
 
 def run_bench(args) -> dict:
     from planning.errors import UsageError
-    from planning.experiments.simulated import parse_int_list
+    from planning.experiments.simulated_spec import parse_int_list
 
     def count(name, value, default):
         if value is None:

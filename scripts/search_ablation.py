@@ -57,7 +57,7 @@ COLUMNS = ["variant", "config", "run", "env_seed", "planner_seed", "total_reward
 
 
 def run_one(task: tuple[str, str, int]) -> dict:
-    from planning.experiments.simulated import load_config
+    from planning.experiments.simulated_spec import load_config
     from planning.particle_planner import ParticlePolicyGraphPlanner as PolicyGraphPlanner
     from planning.simulation import SimulatedEnvironment, run_seeds
 

@@ -35,18 +35,10 @@ TRUTH = "scene.truth"
 TRUTH_CALLS = ("ground_truth", "EvalBodyPoseInWorld", "EvalBodySpatialVelocityInWorld", "GetFreeBodyPose",
                "get_body_poses_output_port", "get_contact_results_output_port", "label_image_output_port")
 
-# Circles that other changes of issue 23 cut (the lead empties this set when they land). Each
+# Circles that other changes of issue 23 cut (empty: every circle is cut). Each
 # entry is the exact set of modules of one circle; the test fails on any other circle and on
 # one of these that has grown (a circle that shrank or went is fine).
-PENDING = {
-    # planning/experiments: simulated.py <-> pomcp_budget.py and simulated_report.py (to go: the
-    # experiment spec apart from its orchestrator)
-    frozenset({"planning.experiments.simulated", "planning.experiments.pomcp_budget",
-               "planning.experiments.simulated_report"}),
-    # console/pixels.py <-> console/widgets/pixel_image.py (to go: the image widget factory
-    # beside its one caller)
-    frozenset({"console.pixels", "console.widgets.pixel_image"}),
-}
+PENDING: set[frozenset] = set()
 
 
 # ----------------------------------------------------------------------------- the graph

@@ -10,6 +10,7 @@ import pytest
 
 from console.cli import main
 from planning.experiments import simulated as E
+from planning.experiments import simulated_spec as S
 from planning.stats import paired_compare
 from planning.errors import UsageError
 
@@ -40,7 +41,7 @@ def reference(tmp_path_factory):
 
 def test_outputs_and_json(reference, capsys):
     text = (reference / "runs.csv").read_text().splitlines()
-    assert text[0].split(",") == E.RUN_COLUMNS
+    assert text[0].split(",") == S.RUN_COLUMNS
     # main 2 configs x 2 heuristics x 6 + rewards 6 scenarios x 2 configs x 6 (heuristic only; the default
     # scenario's runs are the main study's) + history 2 x 60 (its first 6 runs are the main study's)
     n_main, n_rew, n_hist = 2 * 2 * 6, 5 * 2 * 6, 2 * (60 - 6)
@@ -176,7 +177,7 @@ def test_unreadable_world_models(tmp_path, capsys):
 
 
 def test_configs_all_names_the_missing_capture(tmp_path, monkeypatch, capsys):
-    monkeypatch.setattr(E, "WORLDS_DIR", tmp_path)
+    monkeypatch.setattr(S, "WORLDS_DIR", tmp_path)
     from planning.world import load_world, save_world
 
     for n in (1, 2):
@@ -286,7 +287,7 @@ def test_committed_results_reproduce():
     from pathlib import Path
 
     path = Path(__file__).resolve().parents[1] / "docs" / "experiments-simulated" / "runs.csv"
-    rows = [r for r in csv.DictReader(path.open()) if r["method"] in E.HEURISTICS]
+    rows = [r for r in csv.DictReader(path.open()) if r["method"] in S.HEURISTICS]
     sample = rows[:: max(1, len(rows) // 40)][:40]
     assert len({r["config"] for r in sample}) >= 5 and len({r["scenario"] for r in sample}) >= 3
     assert E.rerun_rows(sample) == [], ("the committed simulated results no longer reproduce with this code: "

@@ -79,7 +79,7 @@ def _add_simulated(p) -> None:
 
 
 def _simulated_methods() -> list[str]:
-    from planning.experiments.simulated import METHODS
+    from planning.experiments.simulated_spec import METHODS
 
     return list(METHODS)
 

@@ -17,7 +17,7 @@ from typing import Callable
 import numpy as np
 
 from planning.errors import InputError
-from planning.experiments.simulated import KEY_COLUMNS, ExperimentSpec, _cell, world_sha
+from planning.experiments.simulated_spec import KEY_COLUMNS, METHODS, ExperimentSpec, _cell, world_sha
 from planning.harness import RunStore
 from planning.planner import make_planner
 from planning.simulation import run_episode, run_seeds
@@ -39,7 +39,6 @@ def calibrate_pomcp(spec: ExperimentSpec, store: RunStore, log: Callable[[str], 
     rollout: each is calibrated on its own, since its simulations cost differently) with the
     POMDP's median planning time per step; stored in calibration.json ("T=3" for `pomcp`,
     "pomcp-heuristic T=3" for another method) and reused when the POMDP parameters match."""
-    from planning.experiments.simulated import METHODS
     if spec.pomcp_simulations is not None:
         return {h: spec.pomcp_simulations for h in spec.horizons}
     path = spec.out / "calibration.json"

@@ -7,7 +7,7 @@ import json
 from pathlib import Path
 from typing import Callable
 
-from planning.experiments.simulated import (
+from planning.experiments.simulated_spec import (
     HEURISTICS, SCENARIO_HORIZON, ExperimentSpec, Group, Task,
 )
 from planning.harness import RunStore
