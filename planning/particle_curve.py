@@ -39,7 +39,7 @@ import numpy as np
 
 from planning.errors import DishbotError, UsageError
 from planning.stats import bootstrap_ci
-from planning.world import WorldModel, load_world
+from planning.world import WorldModel, load_world, world_sha
 
 DEFAULT_WORLDS = ("eight-cups", "worked-example")
 DEFAULT_COUNTS = (10, 25, 50, 100, 200, 400)
@@ -109,13 +109,6 @@ RUN_FIELDS = ("world", "world_sha", "code_sha", "particles", "seed", "horizon", 
               "total_reward", "steps")
 
 
-def _world_sha(world: WorldModel) -> str:
-    import hashlib
-    import json
-
-    return hashlib.sha256(json.dumps(world.to_json(), sort_keys=True).encode()).hexdigest()[:12]
-
-
 def _run_key(r: dict) -> tuple:
     return (str(r["world"]), str(r["world_sha"]), str(r["code_sha"]), int(r["particles"]), int(r["seed"]),
             int(r["horizon"]),
@@ -146,7 +139,7 @@ def run_curve(args, log=lambda s: None) -> dict:
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     runs_path = out / "particles.runs.csv"
-    shas = {label: _world_sha(w) for label, w in worlds.items()}
+    shas = {label: world_sha(w) for label, w in worlds.items()}
     import planning.pgi  # noqa: F401  loaded once here: the forked workers and the timing share this version
 
     code_at_start = code_version(PLANNER_SOURCES)

@@ -12,6 +12,7 @@ validates everything and raises `WorldModelError('file', 'field', 'problem')`.
 
 from __future__ import annotations
 
+import hashlib
 import json
 import math
 from dataclasses import dataclass, field, replace
@@ -546,6 +547,15 @@ def load_params(path: str | Path) -> ModelParams:
 def params_from_json(data: dict, source: str = "<params>") -> ModelParams:
     """ModelParams from a `params` object (as recorded in a session's metadata)."""
     return _parse_params(source, data, fld="")
+
+
+def world_sha(world: WorldModel) -> str:
+    """The world model's hash (16 hex digits of sha256 over its JSON form, keys sorted, no
+    spaces): the `world_sha` key of the experiments' run stores (simulated, particle curve)
+    and the `scenario_sha` of a robot experiment on the simulated environment. The one
+    formula: the values in docs/experiments-simulated*/runs.csv are this one's."""
+    text = json.dumps(world.to_json(), sort_keys=True, separators=(",", ":"))
+    return hashlib.sha256(text.encode()).hexdigest()[:16]
 
 
 def save_world(world: WorldModel, path: str | Path) -> None:

@@ -32,6 +32,7 @@ from pathlib import Path
 from planning.experiments import robot as analysis_mod
 from planning.harness import ExecutorSpec, Progress, RunStore, execute
 from planning.harness.executors import check_reachable, executor_from_args
+from planning.world import load_world, world_sha
 
 METHODS = ("simple", "pomdp")
 KEY_COLUMNS = ["scene", "source", "scenario_sha", "theta", "params_sha", "method", "planner",
@@ -84,15 +85,14 @@ def code_sha() -> str:
 
 
 def _source_sha(env: str, source: str) -> str:
+    """The `scenario_sha` key: the scenario YAML's hash (drake), the world model's
+    (`planning.world.world_sha`, simulated)."""
     if env == "drake":
         from sessions.drake_env import load_scenario_source
 
         data = load_scenario_source(source)[2]["yaml"]
-    else:
-        from planning.world import load_world
-
-        data = json.dumps(load_world(source).to_json(), sort_keys=True)
-    return hashlib.sha256(data.encode()).hexdigest()[:16]
+        return hashlib.sha256(data.encode()).hexdigest()[:16]
+    return world_sha(load_world(source))
 
 
 def _planner_params(spec: RobotSpec, method: str) -> tuple[str, dict]:

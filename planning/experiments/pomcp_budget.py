@@ -17,10 +17,11 @@ from typing import Callable
 import numpy as np
 
 from planning.errors import InputError
-from planning.experiments.simulated_spec import KEY_COLUMNS, METHODS, ExperimentSpec, _cell, world_sha
+from planning.experiments.simulated_spec import KEY_COLUMNS, METHODS, ExperimentSpec, _cell
 from planning.harness import RunStore
 from planning.planner import make_planner
 from planning.simulation import run_episode, run_seeds
+from planning.world import world_sha
 
 
 def _median_pomdp_step_s(store: RunStore, spec: ExperimentSpec, horizon: int, shas: set[str]) -> float | None:

@@ -69,14 +69,13 @@ from planning.experiments.simulated_spec import (
     HISTORY_METHODS, KEY_COLUMNS, METHODS, RESULT_COLUMNS, SCENARIO_HORIZON, SCENARIO_LIFT, SCENARIO_METHODS,
     SCENARIO_WASH_CLEAN, TIMING_FIELDS, Config, ExperimentSpec, Group, Task, _label_of, check_methods_available,
     load_config, parse_configs, parse_int_list, parse_methods, scenario_label, with_params, with_scenario,
-    world_sha,
 )
 from planning.harness import Progress, RunStore, run_into
 from planning.harness.executors import check_reachable, executor_from_args
 from planning.harness.spec import require_min
 from planning.planner import make_planner
 from planning.simulation import run_episode, run_seeds
-from planning.world import WorldModel
+from planning.world import WorldModel, world_sha
 
 
 def _planner_fields(spec: ExperimentSpec, method: str, horizon: int | None, simulations: dict[int, int]):

@@ -1,15 +1,13 @@
 """The simulated experiment's spec (planning/experiments/simulated.py runs it): the methods,
-the CSV columns, the configurations and their parsing, the reward scenarios, the world hash
-of a task's key, the task and its group. It imports nothing of the experiment's orchestrator,
+the CSV columns, the configurations and their parsing, the reward scenarios, the task (whose
+key holds `planning.world.world_sha`) and its group. It imports nothing of the experiment's orchestrator,
 so the calibration of POMCP's budget (pomcp_budget.py) and the report (simulated_report.py)
 read the spec without a circle.
 """
 
 from __future__ import annotations
 
-import hashlib
 import importlib.util
-import json
 import re
 from dataclasses import dataclass, field, replace
 from pathlib import Path
@@ -191,11 +189,6 @@ def scenario_label(world: WorldModel) -> str:
 
 def with_scenario(world: WorldModel, wash_clean: float, lift: float) -> WorldModel:
     return replace(world, rewards=replace(world.rewards, wash_clean=wash_clean, lift=lift, failed_grasp=lift))
-
-
-def world_sha(world: WorldModel) -> str:
-    text = json.dumps(world.to_json(), sort_keys=True, separators=(",", ":"))
-    return hashlib.sha256(text.encode()).hexdigest()[:16]
 
 
 @dataclass(frozen=True)
