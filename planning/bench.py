@@ -157,13 +157,11 @@ PLANNER_SOURCES = ("pgi.py", "search.py", "kernel.py", "policy_graph.py", "pomdp
 
 
 def code_version(names=PLANNER_SOURCES + ("pomcp.py", "heuristics.py")) -> dict:
-    """sha256 (first 12 hex digits) of the planning sources the numbers depend on."""
-    import hashlib
-    from pathlib import Path
+    """sha256 (first 12 hex digits) of each planning source the numbers depend on
+    (`planning.harness.provenance.file_shas`)."""
+    from planning.harness.provenance import file_shas
 
-    here = Path(__file__).parent
-    return {name: hashlib.sha256((here / name).read_bytes()).hexdigest()[:12]
-            for name in names if (here / name).exists()}
+    return file_shas([f"planning/{name}" for name in names])
 
 
 def _median(xs) -> float | None:

@@ -38,6 +38,7 @@ from pathlib import Path
 import numpy as np
 
 from planning.errors import DishbotError, UsageError
+from planning.harness.provenance import source_sha
 from planning.stats import bootstrap_ci
 from planning.world import WorldModel, load_world, world_sha
 
@@ -143,7 +144,7 @@ def run_curve(args, log=lambda s: None) -> dict:
     import planning.pgi  # noqa: F401  loaded once here: the forked workers and the timing share this version
 
     code_at_start = code_version(PLANNER_SOURCES)
-    code_sha = _digest(code_at_start)
+    code_sha = source_sha([f"planning/{name}" for name in PLANNER_SOURCES])
     have = {_run_key(r): r for r in _read_runs(runs_path)} if args.resume else {}
     tasks = []
     for label, w in worlds.items():
@@ -233,12 +234,6 @@ def run_curve(args, log=lambda s: None) -> dict:
             "worlds": list(worlds), "args": {k: getattr(args, k) for k in
                                              ("runs", "steps", "horizon", "width", "seed", "workers", "timing_steps")},
             "counts": list(args.counts)}
-
-
-def _digest(code: dict) -> str:
-    import hashlib
-
-    return hashlib.sha256(json.dumps(code, sort_keys=True).encode()).hexdigest()[:12]
 
 
 def pairwise(rows: list[dict], worlds: list[str], counts, seed: int) -> list[dict]:

@@ -54,8 +54,6 @@ output directory on another machine may calibrate a different count); pass
 
 from __future__ import annotations
 
-import functools
-import hashlib
 import os
 import time
 from dataclasses import asdict, replace
@@ -72,6 +70,7 @@ from planning.experiments.simulated_spec import (
 )
 from planning.harness import Progress, RunStore, run_into
 from planning.harness.executors import check_reachable, executor_from_args
+from planning.harness.provenance import planning_code_sha
 from planning.harness.spec import require_min
 from planning.planner import make_planner
 from planning.simulation import run_episode, run_seeds
@@ -141,7 +140,7 @@ def run_chunk(chunk: dict) -> list[dict]:
     Pure: the rows depend only on the chunk (timings aside). Returns one dict per task
     holding the RUN_COLUMNS and TIMING_COLUMNS values."""
     world = WorldModel.from_json(chunk["world"], source=chunk["config"])
-    code = planning_sha()
+    code = planning_code_sha()
     rows = []
     for fields in chunk["tasks"]:
         t = Task(**fields)
@@ -218,27 +217,6 @@ def format_result(result: dict) -> str:
     text = md.read_text() if md.exists() else ""
     return (text + f"\n{result['ran']} runs done, {result['reused']} reused from {result['out']}/runs.csv; "
             f"wall time {result['wall_s']:.1f} s\nfiles: " + ", ".join(result["files"]))
-
-
-NOT_CODE = {"experiments.py", "bench.py", "stats.py"}  # sources that do not change a run's result
-PLANNING_DIR = Path(__file__).resolve().parents[1]
-
-
-@functools.lru_cache(maxsize=None)
-def planning_sha() -> str:
-    """A hash of the planning sources that determine a run (the `code` column of runs.csv):
-    the modules directly in planning/ except NOT_CODE (the harness and the experiments are
-    packages below it and do not change a run's result).
-
-    Provenance, not part of the key: resuming after a code change reuses the old rows, and
-    the results then carry a warning that they mix code versions (delete runs.csv or use a
-    new --out to run everything with the new code). Computed once per process, when its
-    first task runs (about when the planner modules are imported)."""
-    h = hashlib.sha256()
-    for path in sorted(PLANNING_DIR.glob("*.py")):
-        if path.name not in NOT_CODE:
-            h.update(path.name.encode() + b"\0" + path.read_bytes())
-    return h.hexdigest()[:12]
 
 
 def run_spec(spec: ExperimentSpec, *, progress: bool = True, lines: bool = False,
