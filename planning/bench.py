@@ -43,7 +43,8 @@ import numpy as np
 from planning import model as M
 from planning.planner import make_planner
 from planning.pomdp import WORK
-from planning.simulation import SimulatedEnvironment, run_seeds
+from planning.seeds import run_seeds
+from planning.simulation import SimulatedEnvironment
 from planning.world import WorldModel, load_world
 
 TARGET_ONLINE_STEP_S = 0.025  # issue 16: one online step at T = 3, W = 3, 200 particles, 8 objects

@@ -52,7 +52,8 @@ CHUNK = 10  # runs per task
 def _run_chunk(task: dict) -> list[dict]:
     """Runs `task['runs']` of one (world, particle count): total reward and steps per run."""
     from planning.planner import make_planner
-    from planning.simulation import run_episode, run_seeds
+    from planning.seeds import run_seeds
+    from planning.simulation import run_episode
 
     world = WorldModel.from_json(task["world"], source=task["label"])
     out = []

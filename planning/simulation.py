@@ -114,12 +114,6 @@ class EpisodeResult:
     plan_s: list[float]
 
 
-def run_seeds(seed: int, run: int) -> tuple[int, int]:
-    """(environment seed, planner seed) of run number `run` of an experiment seeded `seed`."""
-    env_ss, plan_ss = np.random.SeedSequence([seed, run]).spawn(2)
-    return int(env_ss.generate_state(1)[0]), int(plan_ss.generate_state(1)[0])
-
-
 def run_episode(world: WorldModel, planner, env_seed: int, planner_seed: int,
                 steps: int | None = None) -> EpisodeResult:
     """One episode of `planner` in the simulated dynamics."""

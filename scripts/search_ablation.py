@@ -59,7 +59,8 @@ COLUMNS = ["variant", "config", "run", "env_seed", "planner_seed", "total_reward
 def run_one(task: tuple[str, str, int]) -> dict:
     from planning.experiments.simulated_spec import load_config
     from planning.particle_planner import ParticlePolicyGraphPlanner as PolicyGraphPlanner
-    from planning.simulation import SimulatedEnvironment, run_seeds
+    from planning.seeds import run_seeds
+    from planning.simulation import SimulatedEnvironment
 
     variant, config, run = task
     first, online = VARIANTS[variant]

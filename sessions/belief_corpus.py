@@ -22,6 +22,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from planning.harness import ExecutorSpec, Progress, RunStore, execute
+from planning.seeds import session_seed
 
 # The built-in scenes of the corpus: the paper's four robot scenes, the straws cup, the 10-object
 # clutter and five others with 4-8 objects (occlusion in rows, a boxed-in cup, corners, the
@@ -53,9 +54,7 @@ class CorpusSpec:
 
 
 def run_seed(seed: int, scene: int, theta: int, planner: int, run: int) -> int:
-    import numpy as np
-
-    return int(np.random.SeedSequence([seed, scene, theta, planner, run]).generate_state(1)[0] % 2**31)
+    return session_seed(seed, scene, theta, planner, run)
 
 
 def make_chunks(spec: CorpusSpec, done=frozenset()) -> list[dict]:

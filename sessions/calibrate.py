@@ -33,6 +33,7 @@ import numpy as np
 from planning.experiments import calibration as cal
 from planning.harness import ExecutorSpec, Progress, RunStore, run_into
 from planning.harness.executors import check_reachable
+from planning.seeds import split_seed
 
 GENERATOR = "v1"          # the scene generator's version (part of a trial's key)
 TARGET = "target"
@@ -49,8 +50,7 @@ TRIES = 30                # scene draws until one passes the scenario check
 def _seeds(seed: int, family: str, trial: int) -> tuple[int, int]:
     """(scene seed, world seed) of a trial."""
     fam = list(cal.FAMILIES).index(family)
-    a, b = np.random.SeedSequence([int(seed), fam, int(trial)]).spawn(2)
-    return int(a.generate_state(1)[0]), int(b.generate_state(1)[0])
+    return split_seed(seed, fam, trial)
 
 
 def _radius(kind: str, shape: str) -> float:

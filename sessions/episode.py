@@ -17,10 +17,10 @@ from typing import Any, Callable
 
 from planning.actions import Action
 from planning.model import legal_actions as _legal_actions
+from planning.seeds import child_seeds, derive_seed
 from sessions.errors import EpisodeError
 from sessions.records import CHOOSERS, StepRecord, to_jsonable
 from sessions.safefile import SessionWriteError, deferred_signals
-from sessions.seeds import child_seeds
 
 __all__ = ["Episode", "StepRecord", "decision_json", "replan_seed"]
 
@@ -43,9 +43,7 @@ def _takes_progress(execute) -> bool:
 def replan_seed(seed: int, step: int, n: int) -> int:
     """The planner seed of the n-th replan (1, 2, ...) before step `step` (0-based) of a run
     with seed `seed`: fixed by the three, so a re-run replans identically."""
-    import numpy as np
-
-    return int(np.random.SeedSequence([int(seed), int(step), int(n)]).generate_state(1)[0])
+    return derive_seed(seed, step, n)
 
 
 def decision_json(decision: Any) -> dict | None:
@@ -90,7 +88,7 @@ class Episode:
     plan for, and the POMDP's improvement rounds would cost time for nothing).
 
     `seed` is the run's seed; the planner is reset with its planner child seed
-    (`sessions.seeds.child_seeds`), the environment is built with the other child.
+    (`planning.seeds.child_seeds`), the environment is built with the other child.
     `frame_png` is the latest annotated camera image (the environment's initial one before
     the first step; None in the simulated environment).
     """
@@ -170,7 +168,7 @@ class Episode:
         "operator" (the operator chose with no proposal asked for). The pending decision,
         if any, is recorded with the step (so an override shows what it overrode).
         `progress` is passed to the environment's `execute` (docs/architecture.md, motion
-        progress): called while the robot moves with a `scene.world.Progress`.
+        progress): called while the robot moves with a `scene.datatypes.MotionProgress`.
         """
         if self.done:
             raise EpisodeError("the episode is over: no more steps")

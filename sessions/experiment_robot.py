@@ -32,6 +32,7 @@ from pathlib import Path
 from planning.experiments import robot as analysis_mod
 from planning.harness import ExecutorSpec, Progress, RunStore, execute
 from planning.harness.executors import check_reachable, executor_from_args
+from planning.seeds import session_seed
 from planning.world import load_world, world_sha
 
 METHODS = ("simple", "pomdp")
@@ -73,9 +74,7 @@ class RobotSpec:
 
 def run_seed(seed: int, scene: int, run_index: int) -> int:
     """The session seed of run `run_index` (0-based) of a scene."""
-    import numpy as np
-
-    return int(np.random.SeedSequence([seed, scene, run_index]).generate_state(1)[0] % 2**31)
+    return session_seed(seed, scene, run_index)
 
 
 def code_sha() -> str:

@@ -5,7 +5,7 @@ so that `dishbot run`, `dishbot replay --verify`, the experiments and the consol
 same episode from the same settings.
 
 Seeds: the run's seed S is split with `numpy.random.SeedSequence(S).spawn(2)` into the
-environment's seed and the planner's seed (`child_seeds`). The environment seed depends
+environment's seed and the planner's seed (`planning.seeds.child_seeds`). The environment seed depends
 only on S, so two planners run with the same S meet the same world (common random
 numbers in the experiments).
 """
@@ -16,7 +16,7 @@ import dataclasses
 from typing import Any
 
 from planning.errors import UsageError
-from sessions.seeds import child_seeds  # noqa: F401  (re-exported: the seed split lives there)
+from planning.seeds import child_seeds  # noqa: F401  (re-exported: the seed split lives there)
 
 ENVIRONMENTS = ("drake", "simulated")
 

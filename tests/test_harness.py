@@ -76,7 +76,7 @@ def test_progress_lines_without_a_terminal():
 
 def test_episode_and_setup_do_not_import_each_other():
     code = ("import sys, sessions.episode; assert 'sessions.setup' not in sys.modules, 'episode imports setup'; "
-            "import sessions.setup; from sessions.seeds import child_seeds; "
+            "import sessions.setup; from planning.seeds import child_seeds; "
             "assert sessions.setup.child_seeds is child_seeds")
     subprocess.run([sys.executable, "-c", code], check=True)
 

@@ -7,7 +7,8 @@ from planning.actions import Action, Observation
 from planning.heuristics import HeuristicPlanner, HistoryHeuristicPlanner
 from planning.model import observe
 from planning.planner import make_planner
-from planning.simulation import SimulatedEnvironment, run_episode, run_seeds
+from planning.seeds import run_seeds
+from planning.simulation import SimulatedEnvironment, run_episode
 from planning.world import load_world
 from tests.helpers import cup, world
 

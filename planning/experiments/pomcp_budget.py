@@ -20,7 +20,8 @@ from planning.errors import InputError
 from planning.experiments.simulated_spec import KEY_COLUMNS, METHODS, ExperimentSpec, _cell
 from planning.harness import RunStore
 from planning.planner import make_planner
-from planning.simulation import run_episode, run_seeds
+from planning.seeds import run_seeds
+from planning.simulation import run_episode
 from planning.world import world_sha
 
 

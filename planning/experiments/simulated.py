@@ -73,7 +73,8 @@ from planning.harness.executors import check_reachable, executor_from_args
 from planning.harness.provenance import planning_code_sha
 from planning.harness.spec import require_min
 from planning.planner import make_planner
-from planning.simulation import run_episode, run_seeds
+from planning.seeds import run_seeds
+from planning.simulation import run_episode
 from planning.world import WorldModel, world_sha
 
 
