@@ -48,7 +48,7 @@ class MotionReporter:
     """The `progress` callback given to `Episode.step` (docs/architecture.md, motion progress).
 
     It runs on the episode thread inside the environment's `execute`: it turns each
-    `scene.world.Progress` into a `console.messages.Moving` posted to the app - phase,
+    `scene.datatypes.MotionProgress` into a `console.messages.Moving` posted to the app - phase,
     simulated seconds and real-time factor since the first event of the action, at most every
     PROGRESS_EVERY_S wall seconds (every phase change at once) - and renders the camera (on
     this thread, where the renderer lives) every CAMERA_REFRESH_S wall seconds.

@@ -34,7 +34,7 @@ class PlanReady(Message):
 
 
 class Moving(Message):
-    """The arm's progress during an action (from `scene.world.Progress`, on the episode
+    """The arm's progress during an action (from `scene.datatypes.MotionProgress`, on the episode
     thread): phase, simulated seconds since the action started, the real-time factor, and now
     and then a camera render (`rgb`, else None)."""
 

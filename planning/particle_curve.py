@@ -132,7 +132,7 @@ def _read_runs(path: Path) -> list[dict]:
 
 def run_curve(args, log=lambda s: None) -> dict:
     from planning.bench import PLANNER_SOURCES, code_version, time_planner
-    from planning.simulation import Progress
+    from planning.harness import Progress
 
     worlds = {}
     for item in args.world_list:

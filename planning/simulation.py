@@ -14,7 +14,6 @@ counts grow from the world model's) and the observed symbols (`model.observe`).
 
 from __future__ import annotations
 
-import sys
 import time
 from dataclasses import dataclass, field
 
@@ -132,30 +131,3 @@ def run_episode(world: WorldModel, planner, env_seed: int, planner_seed: int,
         if not env.done:
             planner.update(decision.action, result.observation, env.world_model())
     return EpisodeResult(env.total_reward, log, env.final_summary(), plan_s)
-
-
-class Progress:
-    """A one-line progress bar with time left, on stderr and only when it is a terminal."""
-
-    def __init__(self, total: int, label: str = "", stream=None):
-        self.total, self.label, self.done = total, label, 0
-        self.stream = stream or sys.stderr
-        self.enabled = self.stream.isatty()
-        self.t0 = time.perf_counter()
-
-    def advance(self, n: int = 1) -> None:
-        self.done += n
-        if not self.enabled:
-            return
-        el = time.perf_counter() - self.t0
-        left = el / self.done * (self.total - self.done) if self.done else 0.0
-        width = 30
-        fill = int(width * self.done / max(self.total, 1))
-        self.stream.write(f"\r{self.label} [{'#' * fill}{'.' * (width - fill)}] {self.done}/{self.total}"
-                          f"  {el:5.0f}s elapsed, {left:5.0f}s left ")
-        self.stream.flush()
-
-    def close(self) -> None:
-        if self.enabled:
-            self.stream.write("\n")
-            self.stream.flush()

@@ -3,7 +3,7 @@ scene.layout only.
 
 - `Frame`: one camera frame (the robot's images, plus the renderer's label image: ground truth
   for tests and benchmarks, which the robot's code never reads);
-- `Progress`: one motion progress report;
+- `MotionProgress`: one motion progress report;
 - `ActionOutcome`: what one LIFT, WASH or FINISH came to - what the robot sensed (`hand`,
   `grasp`, `frame_lifted`) beside the simulator's truth (`held`, `target`, `collided`,
   `left_table`, `moving`; for rewards, metrics and tests);
@@ -49,7 +49,7 @@ class ActionOutcome:
 
 
 @dataclasses.dataclass
-class Progress:
+class MotionProgress:
     """One motion progress report (contract 2, docs/architecture.md): `phase` (scene.motion
     phases), `sim_time` (s, simulated), `wall_s` (s since the action started); `render()`
     renders the camera's RGB now (uint8 HxWx3, no perception, no sensor noise draw)."""

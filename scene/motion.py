@@ -19,7 +19,7 @@ plan's joint waypoints phase by phase:
 
 The simulation always advances in slices of at most `PROGRESS_SLICE_S` simulated seconds
 (whether or not a `progress` callback is given, so the same seed gives the same bits), and
-`progress(Progress)` is called at every phase start and after every slice.
+`progress(MotionProgress)` is called at every phase start and after every slice.
 
 **The hand** decides what was grasped, as a real Jaco can sense it: after closing and lifting,
 the finger joint positions. A finger that closes on nothing runs to its stop near the closed
@@ -48,7 +48,7 @@ from scene.grasping import GraspPlan, GraspPlanner, Infeasible
 from scene.layout import (BLOCKED_M, CARRY_Z, DISHWASHER_SLOTS, DISHWASHER_XY, FINGER_CLOSED, FINGER_OPEN, HOME,
                           LIFT_HEIGHT, PUT_ABOVE, RELEASE_ABOVE_FLOOR, RELEASE_LAYER)
 from scene.robot import Robot
-from scene.datatypes import Frame, Progress
+from scene.datatypes import Frame, MotionProgress
 
 PROGRESS_SLICE_S = 0.25
 # A finger closing on nothing goes to its stop at about 1.5 rad (the closed command); on a cup
@@ -86,7 +86,7 @@ def execute_action(robot: Robot, planner: GraspPlanner, kind: str, target, *, ob
                    plan=None, progress=None, checkpoint=None, wall0: float | None = None) -> MotionReport:
     """Run LIFT or WASH of the object at the `target` point (world, (3,), finite): the grasp
     `plan`, or when None the planner's best among the perceived `obstacles`; `observe(frame)`
-    while a LIFT holds the object up; `progress(Progress)` (module docstring); `checkpoint`
+    while a LIFT holds the object up; `progress(MotionProgress)` (module docstring); `checkpoint`
     (module docstring)."""
     wall0 = time.perf_counter() if wall0 is None else wall0
     if plan is None:
@@ -302,7 +302,7 @@ class _Motion:
         if self.progress is None:
             return
         r = self.robot
-        self.progress(Progress(phase=self.current, sim_time=r.time, wall_s=time.perf_counter() - self.wall0,
+        self.progress(MotionProgress(phase=self.current, sim_time=r.time, wall_s=time.perf_counter() - self.wall0,
                                _render=r.render_rgb))
 
     def run(self, phase: str | None, waypoints: list, durations: list, *, slice_s: float = PROGRESS_SLICE_S,

@@ -146,7 +146,7 @@ class DrakeWorld:
         and the arm does not move. Otherwise approach, descend, close, lift; LIFT holds the
         object up while `observe(frame)` is called and puts it back, WASH carries it over the
         dishwasher, lowers and releases it (scene/motion.py, which steers through `robot`
-        alone). `progress(Progress)` is called at every phase start and every 0.25 s of
+        alone). `progress(MotionProgress)` is called at every phase start and every 0.25 s of
         simulated time. The outcome is the first fault in time - one the robot sensed (an
         empty hand, a blocked descent, divergence) or one the truth saw (a neighbour pushed or
         knocked over, the object not where it should end) - with ok=False, else success; after

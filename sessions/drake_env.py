@@ -147,7 +147,7 @@ class DrakeEnvironment:
         return self._world
 
     def execute(self, action: Action, progress=None) -> StepResult:
-        """Execute `action` (see the module docstring); `progress(scene.datatypes.Progress)` is
+        """Execute `action` (see the module docstring); `progress(scene.datatypes.MotionProgress)` is
         called while the arm moves (contract 2)."""
         if self.done:
             raise EpisodeError("the episode is over: no more steps")

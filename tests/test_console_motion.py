@@ -1,6 +1,6 @@
 """While the arm moves: the phase, the simulated time, the real-time factor and a live camera
 view at a low rate - the console against the motion-progress contract (CONTRACTS.md 2), with
-a fake environment that emits Progress events and renders a known image."""
+a fake environment that emits MotionProgress events and renders a known image."""
 
 from __future__ import annotations
 
@@ -21,7 +21,7 @@ SIZE = (120, 40)
 
 @dataclass
 class FakeProgress:
-    """What `scene.world.Progress` carries (phase, sim_time, wall_s, render())."""
+    """What `scene.datatypes.MotionProgress` carries (phase, sim_time, wall_s, render())."""
 
     phase: str
     sim_time: float

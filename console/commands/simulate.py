@@ -34,8 +34,9 @@ def run(args) -> int:
     from planning.world import params_from_json
     from planning.planner import make_planner
     from planning.safeio import dumps_json
+    from planning.harness import Progress
     from planning.seeds import run_seeds
-    from planning.simulation import Progress, run_episode
+    from planning.simulation import run_episode
     from planning.stats import bootstrap_ci
     from sessions.naming import load_world_model as load_world
 

@@ -63,7 +63,7 @@ class StatusPanel(Static):
         self._redraw()
 
     def moving(self, phase: str, sim_s: float, rtf: float | None) -> None:
-        """The arm's progress (`scene.world.Progress`): phase, simulated seconds since the
+        """The arm's progress (`scene.datatypes.MotionProgress`): phase, simulated seconds since the
         action started, simulated / wall time."""
         self._motion = (phase, sim_s, rtf)
         self._redraw()
