@@ -28,6 +28,7 @@ from __future__ import annotations
 
 import argparse
 import csv
+import io
 import json
 import os
 import sys
@@ -39,6 +40,8 @@ import numpy as np
 
 from planning.errors import DishbotError, UsageError
 from planning.harness.provenance import source_sha
+from planning.harness.report import save_figure
+from planning.safeio import write_atomic
 from planning.stats import bootstrap_ci
 from planning.world import WorldModel, load_world, world_sha
 
@@ -111,6 +114,15 @@ RUN_FIELDS = ("world", "world_sha", "code_sha", "particles", "seed", "horizon", 
               "total_reward", "steps")
 
 
+def _csv_text(fields, rows) -> str:
+    """The CSV text (header and rows, csv's CRLF line ends) of dict rows."""
+    buf = io.StringIO()
+    w = csv.DictWriter(buf, fieldnames=fields)
+    w.writeheader()
+    w.writerows(rows)
+    return buf.getvalue()
+
+
 def _run_key(r: dict) -> tuple:
     return (str(r["world"]), str(r["world_sha"]), str(r["code_sha"]), int(r["particles"]), int(r["seed"]),
             int(r["horizon"]),
@@ -161,10 +173,7 @@ def run_curve(args, log=lambda s: None) -> dict:
     tasks.sort(key=lambda t: -t["cost"])  # the longest first: the workers finish together
     log(f"{sum(len(t['runs']) for t in tasks)} runs to do, {len(have)} kept from {runs_path}")
     # the runs file is appended to as chunks finish, so an interrupted curve resumes (--resume)
-    with runs_path.open("w", newline="") as f:
-        wr = csv.DictWriter(f, fieldnames=RUN_FIELDS)
-        wr.writeheader()
-        wr.writerows(have.values())
+    write_atomic(runs_path, _csv_text(RUN_FIELDS, have.values()), what="the runs")
     bar = Progress(len(tasks), "episodes")
     t0 = time.perf_counter()
 
@@ -271,22 +280,17 @@ def write_outputs(result: dict, out: Path, command: str) -> list[Path]:
     out.mkdir(parents=True, exist_ok=True)
     pts = result["points"]
     csv_path = out / "particles.csv"
-    with csv_path.open("w", newline="") as f:
-        w = csv.DictWriter(f, fieldnames=list(pts[0]))
-        w.writeheader()
-        w.writerows(pts)
+    write_atomic(csv_path, _csv_text(list(pts[0]), pts), what="the curve")
     runs_path = out / "particles.runs.csv"
-    with runs_path.open("w", newline="") as f:  # canonical order (the run appended as chunks finished)
-        w = csv.DictWriter(f, fieldnames=RUN_FIELDS)
-        w.writeheader()
-        w.writerows(result["rows"])
+    # canonical order (the run appended as chunks finished)
+    write_atomic(runs_path, _csv_text(RUN_FIELDS, result["rows"]), what="the runs")
     js = out / "particles.json"
-    js.write_text(json.dumps({**{k: v for k, v in result.items() if k != "rows"}, "command": command},
-                             indent=2, sort_keys=True) + "\n")
+    write_atomic(js, json.dumps({**{k: v for k, v in result.items() if k != "rows"}, "command": command},
+                                indent=2, sort_keys=True) + "\n", what="the results")
     png = out / "particles.png"
     plot(result, png)
     md = out / "particles.md"
-    md.write_text(markdown(result, command))
+    write_atomic(md, markdown(result, command), what="the page")
     return [csv_path, runs_path, js, png, md]
 
 
@@ -327,7 +331,7 @@ def plot(result: dict, path: Path) -> None:
     ax.legend(fontsize=8)
     ax.grid(alpha=0.3)
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    save_figure(fig, path, dpi=110)
     plt.close(fig)
 
 
@@ -414,9 +418,9 @@ def render(out: Path) -> int:
     rows = _read_runs(out / "particles.runs.csv")
     result["pairs"] = pairwise(rows, result["worlds"], result["counts"], result["args"]["seed"])
     result["recommended"] = recommend(result["pairs"], result["points"], result["worlds"], result["counts"])
-    path.write_text(json.dumps(result, indent=2, sort_keys=True) + "\n")
+    write_atomic(path, json.dumps(result, indent=2, sort_keys=True) + "\n", what="the results")
     plot(result, out / "particles.png")
-    (out / "particles.md").write_text(markdown(result, result["command"]))
+    write_atomic(out / "particles.md", markdown(result, result["command"]), what="the page")
     print(f"wrote {out / 'particles.png'}, {out / 'particles.md'}")
     return 0
 

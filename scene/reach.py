@@ -21,6 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
+from planning.safeio import write_atomic
 from scene.camera import project
 from scene.diagram import build_diagram
 from scene.grasping import TILTS_DEG, standard_planner
@@ -149,7 +150,7 @@ def main(argv=None) -> int:
     if args.cmd == "build":
         known = json.loads(Path(args.known).read_text(encoding="utf-8")) if args.known else None
         m = build(workers=max(1, args.workers), known=known)
-        Path(args.out).write_text(json.dumps(m.to_json(), separators=(",", ":")) + "\n", encoding="utf-8")
+        write_atomic(args.out, json.dumps(m.to_json(), separators=(",", ":")) + "\n", what="the reach map")
         print(f"wrote {args.out} ({m.meta['built_s']} s)")
         if args.figure:
             draw_figure(m, Path(args.figure))

@@ -32,6 +32,7 @@ from pathlib import Path
 from planning.experiments import robot as analysis_mod
 from planning.harness import ExecutorSpec, Progress, RunStore, execute
 from planning.harness.executors import check_reachable, executor_from_args
+from planning.safeio import write_atomic
 from planning.seeds import session_seed
 from planning.world import load_world, world_sha
 
@@ -238,7 +239,7 @@ def write_results(spec: RobotSpec, store: RunStore, keys: set, *, ran: int, wall
     paths = {t.label: (t.params_file or {}).get("path") for t in spec.thetas}
     runs = [{**r, "rerun": rerun_command(r, paths.get(r["theta"]))} for r in rows]
     md = analysis_mod.markdown(a, settings)
-    (spec.out / "table.md").write_text(md)
+    write_atomic(spec.out / "table.md", md, what="the table")
     mw = a["thetas"][thetas[0]]["overall"]["mann_whitney"]
     analysis_mod.box_plot(rows, spec.scenes, thetas, spec.out / "boxplot.png",
                           f"Robot experiment in simulation: {spec.runs} runs per scene and method "
@@ -256,7 +257,7 @@ def write_results(spec: RobotSpec, store: RunStore, keys: set, *, ran: int, wall
     from sessions.records import to_jsonable
 
     summary = to_jsonable(summary, "results")  # NaN (no runs) becomes null: strict JSON
-    (spec.out / "results.json").write_text(json.dumps(summary, indent=2, sort_keys=True) + "\n")
+    write_atomic(spec.out / "results.json", json.dumps(summary, indent=2, sort_keys=True) + "\n", what="the results")
     return summary
 
 

@@ -24,7 +24,8 @@ from pathlib import Path
 
 import numpy as np
 
-from planning.harness.report import markdown_table, pyplot
+from planning.harness.report import markdown_table, pyplot, save_figure
+from planning.safeio import write_atomic
 from planning.stats import bootstrap_fit, link_probability, wilson_interval
 from planning.world import PARAMS_FORMAT, ModelParams
 
@@ -209,7 +210,7 @@ def figure(f: dict, path: Path) -> Path:
     ax.grid(alpha=0.3)
     ax.legend(fontsize=7, loc="lower left")
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    save_figure(fig, path, dpi=110)
     plt.close(fig)
     return Path(path)
 
@@ -219,8 +220,8 @@ def write(rows: list[dict], out: Path, families: list[str], settings: dict, prov
     fits = {fam: fit_family(rows, fam, settings["seed"], settings["bootstrap"]) for fam in families}
     figures = {fam: figure(f, out / f"{fam}.png").name for fam, f in fits.items()}
     params = params_json(fits, provenance)
-    (out / "params.json").write_text(json.dumps(params, indent=2) + "\n")
-    (out / "report.md").write_text(markdown(fits, settings, figures))
+    write_atomic(out / "params.json", json.dumps(params, indent=2) + "\n", what="the parameters")
+    write_atomic(out / "report.md", markdown(fits, settings, figures), what="the report")
     for f in fits.values():
         f.pop("curve", None)
     obj = {"calibration": fits,
@@ -228,7 +229,7 @@ def write(rows: list[dict], out: Path, families: list[str], settings: dict, prov
            "settings": settings, "provenance": provenance,
            "files": {"params": str(out / "params.json"), "report": str(out / "report.md"),
                      "runs": str(out / "runs.csv"), "figures": [str(out / n) for n in figures.values()]}}
-    (out / "results.json").write_text(json.dumps(_finite(obj), indent=2, sort_keys=True) + "\n")
+    write_atomic(out / "results.json", json.dumps(_finite(obj), indent=2, sort_keys=True) + "\n", what="the results")
     return obj
 
 

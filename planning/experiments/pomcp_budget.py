@@ -20,6 +20,7 @@ from planning.errors import InputError
 from planning.experiments.simulated_spec import KEY_COLUMNS, METHODS, ExperimentSpec, _cell
 from planning.harness import RunStore
 from planning.planner import make_planner
+from planning.safeio import write_atomic
 from planning.seeds import run_seeds
 from planning.simulation import run_episode
 from planning.world import world_sha
@@ -83,5 +84,5 @@ def calibrate_pomcp(spec: ExperimentSpec, store: RunStore, log: Callable[[str], 
         cal[name] = {"horizon": h, **want, "pomdp_step_s": budget, "pomdp_step_source": source,
                      "simulations": sims, "pomcp_step_s_with_budget": float(np.median(times)),
                      "calibration_config": first.label}
-        path.write_text(json.dumps(cal, indent=2, sort_keys=True) + "\n")
+        write_atomic(path, json.dumps(cal, indent=2, sort_keys=True) + "\n", what="the calibration")
     return out

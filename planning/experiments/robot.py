@@ -16,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
-from planning.harness.report import markdown_table, pyplot
+from planning.harness.report import markdown_table, pyplot, save_figure
 from planning.stats import bootstrap_ci, mann_whitney, paired_compare, wilcoxon_paired
 
 # The paper's per-scene means (model.md): Simple vs POMDP, 5 runs each; Mann-Whitney U p = 0.00059.
@@ -186,6 +186,6 @@ def box_plot(rows: list[dict], scenes: list[int], thetas: list[str], path: Path,
             ax.grid(axis="y", color="0.9")
     fig.suptitle(title)
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    save_figure(fig, path, dpi=110)
     plt.close(fig)
     return Path(path)

@@ -12,6 +12,7 @@ from planning.experiments.simulated_spec import (
 )
 from planning.harness import RunStore
 from planning.harness.report import errorbar_figure, results_table
+from planning.safeio import write_atomic
 from planning.stats import bootstrap_ci, paired_compare
 
 
@@ -255,7 +256,7 @@ def write(studies: dict[str, list[Group]], store: RunStore, spec: ExperimentSpec
     claim_items = claims(studies, store, spec)
     behaviour_items = behaviour(studies, store)
     md = markdown(results, spec, calibration, claim_items, behaviour_items)
-    (spec.out / "results.md").write_text(md + "\n")
+    write_atomic(spec.out / "results.md", md + "\n", what="the results")
     plots = plot(results, spec.out)
     obj = {
         "results": [{k: e[k] for k in ("config", "method", "horizon", "runs", "mean", "ci_low", "ci_high",
@@ -283,5 +284,5 @@ def write(studies: dict[str, list[Group]], store: RunStore, spec: ExperimentSpec
     if obj["warnings"]:
         with open(spec.out / "results.md", "a") as f:
             f.write("".join(f"\n**Warning**: {w}.\n" for w in obj["warnings"]))
-    (spec.out / "results.json").write_text(json.dumps(obj, indent=2) + "\n")
+    write_atomic(spec.out / "results.json", json.dumps(obj, indent=2) + "\n", what="the results")
     return obj

@@ -4,6 +4,19 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from planning.safeio import write_atomic
+
+
+
+def save_figure(fig, path, *, dpi: int) -> Path:
+    """Save a matplotlib figure atomically (`planning.safeio.write_atomic`): the format from
+    the file's suffix; an interrupted run never leaves half a PNG."""
+    import io
+
+    buf = io.BytesIO()
+    fig.savefig(buf, format=Path(path).suffix.lstrip(".") or "png", dpi=dpi)
+    write_atomic(path, buf.getvalue(), what="the figure")
+    return Path(path)
 
 def fmt_ci(e: dict, digits: int = 2) -> str:
     """`mean [low, high]` of a result entry ({'runs', 'mean', 'ci_low', 'ci_high'}); '-' without runs."""
@@ -71,6 +84,6 @@ def errorbar_figure(entries: list[dict], row_field: str, title: str, path: Path,
     ax.grid(axis="y", alpha=0.3)
     ax.legend(fontsize=8, ncol=2)
     fig.tight_layout()
-    fig.savefig(path, dpi=120)
+    save_figure(fig, path, dpi=120)
     plt.close(fig)
     return Path(path)

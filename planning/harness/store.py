@@ -17,6 +17,7 @@ from pathlib import Path
 from typing import Callable
 
 from planning.errors import InputError, UsageError
+from planning.safeio import write_atomic
 
 
 def _natural(s: str):
@@ -72,7 +73,7 @@ class RunStore:
             raise InputError(str(path), None, f"cannot read: {exc}") from None
         if text and not text.endswith("\n"):  # a run killed mid-write: drop the partial row
             text = text[: text.rfind("\n") + 1]
-            path.write_text(text)
+            write_atomic(path, text, what="the run store")
         if not text:
             return {}
         reader = csv.DictReader(io.StringIO(text))
@@ -124,6 +125,4 @@ class RunStore:
             w.writeheader()
             for key in sorted(table, key=canonical_key):
                 w.writerow(table[key])
-            tmp = path.with_name(path.name + ".tmp")
-            tmp.write_text(buf.getvalue())
-            tmp.replace(path)
+            write_atomic(path, buf.getvalue(), what="the run store")
