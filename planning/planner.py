@@ -1,15 +1,18 @@
-"""The common planner interface and the registry of planners by name.
+"""The two contracts of an episode, and the registry of planners by name.
 
-Every planner implements `reset(world, seed)`, `choose() -> Decision` and
-`update(action, observation, world)`, so the simulated environment, the Drake loop and
-the console swap planners by name: `pomdp`, `heuristic`, `heuristic-history`, `pomcp`.
+- `Planner`: every planner implements `reset(world, seed)`, `choose() -> Decision` and
+  `update(action, observation, world)`, so the simulated environment, the Drake loop and
+  the console swap planners by name: `pomdp`, `heuristic`, `heuristic-history`, `pomcp`.
+- `Environment`: the world the agent acts in - `world_model()`, `execute(action,
+  progress=None) -> StepResult`, `final_summary()`, `done`, `total_reward`; implemented by
+  `planning.simulation.SimulatedEnvironment` and `sessions.drake_env.DrakeEnvironment`.
 """
 
 from __future__ import annotations
 
 import importlib
 from dataclasses import dataclass, field
-from typing import Any, Protocol
+from typing import Any, Callable, Protocol, runtime_checkable
 
 from planning.actions import Action, Observation
 from planning.errors import UsageError
@@ -32,6 +35,36 @@ class Decision:
             "graph": self.graph.to_json() if self.graph is not None else None,
             "info": self.info,
         }
+
+
+@dataclass
+class StepResult:
+    """What one executed action gave: the observation (None after FINISH or when nothing was
+    observed), the reward, whether a grasp held (None: no grasp), whether the episode is over,
+    and the environment's details (`info`: 'fault', 'frame', 'perception', 'hand', 'grasp',
+    'infeasible', ...)."""
+
+    observation: object  # Observation | None (None after FINISH)
+    reward: float
+    grasp: bool | None
+    done: bool
+    info: dict = field(default_factory=dict)
+
+
+@runtime_checkable
+class Environment(Protocol):
+    """The world the agent acts in, as the episode loops call it (planning.simulation.run_episode,
+    sessions.episode.Episode)."""
+
+    done: bool            # the episode is over (FINISH, or the step budget spent)
+    total_reward: float   # the rewards so far
+
+    def world_model(self) -> WorldModel: ...   # what the robot knows now
+
+    def execute(self, action: Action, progress: Callable[[Any], None] | None = None) -> StepResult: ...
+    # progress: called while the arm moves (Drake: scene.datatypes.MotionProgress; ignored by the simulation)
+
+    def final_summary(self) -> dict: ...   # in_dishwasher, dirty_on_table, clean_in_dishwasher, ...
 
 
 class Planner(Protocol):

@@ -15,27 +15,19 @@ counts grow from the world model's) and the observed symbols (`model.observe`).
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
 from planning.actions import Action
 from planning.model import observe, dirty_probability
+from planning.planner import Planner, StepResult
 from planning.pomdp import CupsPOMDP
 from planning.world import WorldModel
 
 
-@dataclass
-class StepResult:
-    observation: object  # Observation | None (None after FINISH)
-    reward: float
-    grasp: bool | None
-    done: bool
-    info: dict = field(default_factory=dict)
-
-
 class SimulatedEnvironment:
-    """Implements the Environment contract (docs/architecture.md) with the model's dynamics."""
+    """Implements the Environment contract (`planning.planner.Environment`) with the model's dynamics."""
 
     def __init__(self, world: WorldModel, seed: int, *, dirty: np.ndarray | None = None,
                  hidden_counts: tuple[np.ndarray, np.ndarray] | None = None):
@@ -113,7 +105,7 @@ class EpisodeResult:
     plan_s: list[float]
 
 
-def run_episode(world: WorldModel, planner, env_seed: int, planner_seed: int,
+def run_episode(world: WorldModel, planner: Planner, env_seed: int, planner_seed: int,
                 steps: int | None = None) -> EpisodeResult:
     """One episode of `planner` in the simulated dynamics."""
     if steps is not None:

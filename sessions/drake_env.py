@@ -43,7 +43,7 @@ from pathlib import Path
 import numpy as np
 
 from planning.actions import Action
-from planning.simulation import StepResult
+from planning.planner import StepResult
 from planning.world import Rewards
 from sessions.errors import EpisodeError
 

@@ -17,6 +17,7 @@ from typing import Any, Callable
 
 from planning.actions import Action
 from planning.model import legal_actions as _legal_actions
+from planning.planner import Environment, Planner
 from planning.seeds import child_seeds, derive_seed
 from sessions.errors import EpisodeError
 from sessions.records import CHOOSERS, StepRecord, to_jsonable
@@ -93,7 +94,7 @@ class Episode:
     the first step; None in the simulated environment).
     """
 
-    def __init__(self, env, planner, *, seed: int, steps: int = 10,
+    def __init__(self, env: Environment, planner: Planner, *, seed: int, steps: int = 10,
                  recorder=None, meta: dict | None = None):
         if steps < 1:
             raise EpisodeError(f"an episode needs at least one step (got steps={steps})")
