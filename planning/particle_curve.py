@@ -13,8 +13,11 @@ median), so the episodes' parallel workers do not inflate it.
 
 Outputs in `--out`: `particles.csv` (one row per world and count), `particles.runs.csv`
 (one row per run), `particles.png` and `particles.md` (the table, the command and the
-recommendation). The rewards are deterministic for the seed whatever `--workers`; the
-times depend on the machine.
+recommendation). The episodes run on the experiment harness's executor
+(`planning.harness.executors.execute`: this process or spawned workers); the runs file is the
+curve's own store (the columns of docs/particles.runs.csv; `--resume` keeps its matching
+rows). The rewards are deterministic for the seed whatever `--workers`; the times depend on
+the machine.
 
 Recommendation rule (stated in particles.md): the smallest count that no larger count beats,
 on any world, by a paired difference that is both significant (95% interval above 0) and
@@ -33,12 +36,12 @@ import json
 import os
 import sys
 import time
-from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 import numpy as np
 
 from planning.errors import DishbotError, UsageError
+from planning.harness.executors import execute, executor_from_args
 from planning.harness.provenance import source_sha
 from planning.harness.report import save_figure
 from planning.safeio import write_atomic
@@ -154,7 +157,7 @@ def run_curve(args, log=lambda s: None) -> dict:
     out.mkdir(parents=True, exist_ok=True)
     runs_path = out / "particles.runs.csv"
     shas = {label: world_sha(w) for label, w in worlds.items()}
-    import planning.pgi  # noqa: F401  loaded once here: the forked workers and the timing share this version
+    import planning.pgi  # noqa: F401  loaded before the code hash is taken (checked again at the end)
 
     code_at_start = code_version(PLANNER_SOURCES)
     code_sha = source_sha([f"planning/{name}" for name in PLANNER_SOURCES])
@@ -185,16 +188,10 @@ def run_curve(args, log=lambda s: None) -> dict:
         bar.advance()
         log(f"  {len(have)} runs done, {time.perf_counter() - t0:.0f} s")
 
-    if args.workers == 1:
-        for t in tasks:
-            keep(_run_chunk(t))
-    else:
-        import multiprocessing
-
-        ctx = multiprocessing.get_context("fork") if "fork" in multiprocessing.get_all_start_methods() else None
-        with ProcessPoolExecutor(max_workers=args.workers, mp_context=ctx) as ex:
-            for res in ex.map(_run_chunk, tasks):
-                keep(res)
+    # the experiment harness's executor: this process (1 worker) or spawned processes, each
+    # chunk's rows a pure function of the chunk (the runs file is rewritten sorted at the end)
+    for res in execute(_run_chunk, tasks, executor_from_args("local", args.workers, None)):
+        keep(res)
     bar.close()
     episodes_s = time.perf_counter() - t0
     log(f"episodes: {len(have)} in {episodes_s:.0f} s")
