@@ -36,7 +36,6 @@ import os
 import platform
 import statistics
 import time
-from typing import NamedTuple
 
 import numpy as np
 
@@ -44,7 +43,7 @@ from planning import model as M
 from planning.planner import make_planner
 from planning.pomdp import WORK
 from planning.seeds import run_seeds
-from planning.simulation import SimulatedEnvironment
+from planning.simulation import SimulatedEnvironment, play
 from planning.world import WorldModel, load_world
 
 TARGET_ONLINE_STEP_S = 0.025  # issue 16: one online step at T = 3, W = 3, 200 particles, 8 objects
@@ -92,33 +91,13 @@ def rows_world(n_objects: int, seed: int = 0, columns: int | None = None) -> Wor
     return WorldModel.from_json({"name": f"rows-{n_objects}", "objects": objects}, source=f"rows-{n_objects}")
 
 
-class _Step(NamedTuple):
-    now: WorldModel | None  # the world model the decision was made for; None: the offline decision
-    dt: float               # wall time of reset + choose (offline) or update + choose (online)
-    rows: int               # rows passed through the model meanwhile (`pomdp.WORK`)
-    decision: object
-
-
 def _play(world: WorldModel, name: str, params: dict, env_seed: int, plan_seed: int):
-    """One episode in the simulated dynamics, the planner deciding: yields the offline decision
-    (`reset` + first `choose`), then one `_Step` per `update` + `choose` after each executed
-    action, until the episode ends or the consumer stops asking. Only the planner's calls are
-    timed, not the environment's nor the consumer's."""
+    """One episode in the simulated dynamics, the planner deciding (`planning.simulation.play`):
+    the first decision (`now` None; `plan_s`: reset + first choose), then one per update +
+    choose after each executed action (`rows`: rows through the model meanwhile,
+    `pomdp.WORK`), until the episode ends or the consumer stops asking."""
     env = SimulatedEnvironment(world, env_seed)
-    planner = make_planner(name, **params)
-    t0 = time.perf_counter()
-    planner.reset(world, plan_seed)
-    decision = planner.choose()
-    yield _Step(None, time.perf_counter() - t0, 0, decision)
-    while True:
-        result = env.execute(decision.action)
-        if env.done:
-            return
-        now = env.world_model()
-        r0, t0 = WORK.rows, time.perf_counter()
-        planner.update(decision.action, result.observation, now)
-        decision = planner.choose()
-        yield _Step(now, time.perf_counter() - t0, WORK.rows - r0, decision)
+    return play(env, make_planner(name, **params), world, plan_seed, counter=lambda: WORK.rows)
 
 
 def time_planner(name: str, world: WorldModel, params: dict, steps: int, seed: int,
@@ -136,9 +115,9 @@ def time_planner(name: str, world: WorldModel, params: dict, steps: int, seed: i
         in_episode = 0
         for step in _play(world, name, params, env_seed, plan_seed):
             if step.now is None:
-                offline.append(step.dt)
+                offline.append(step.plan_s)
             elif full_horizon is None or step.now.steps_left >= full_horizon:
-                online.append(step.dt)
+                online.append(step.plan_s)
                 rows.append(step.rows)
                 in_episode += 1
                 if "simulations" in step.decision.info:
@@ -191,9 +170,9 @@ def time_workers(world: WorldModel, params: dict, workers: tuple[int, ...], step
             for step in _play(world, "pomdp", dict(params, workers=n), env_seed, plan_seed):
                 trace[n].append((str(step.decision.action), step.decision.value))
                 if step.now is None:
-                    o["offline_s"].append(step.dt)
+                    o["offline_s"].append(step.plan_s)
                 elif step.now.steps_left >= full_horizon:
-                    o["online_step_s"].append(step.dt)
+                    o["online_step_s"].append(step.plan_s)
                     o["rows"].append(step.rows)
                 if len(o["online_step_s"]) >= steps:
                     break

@@ -86,31 +86,25 @@ def check(n_objects: int, horizon: int, width: int, particles: int, *, what: str
 
 if __name__ == "__main__":  # pragma: no cover - the measurement behind the constants
     import statistics
-    import time
 
     from planning import pomdp_planner
     from planning.bench import rows_world
     from planning.particle_planner import ParticlePolicyGraphPlanner as PolicyGraphPlanner
-    from planning.simulation import SimulatedEnvironment
+    from planning.simulation import SimulatedEnvironment, play
 
     pomdp_planner.warm()
     for n, T, W, P in [(8, 3, 3, 200), (8, 3, 3, 800), (8, 5, 3, 200), (8, 3, 9, 200), (16, 3, 3, 200),
                        (8, 6, 12, 200), (8, 3, 3, 4000), (8, 8, 24, 400), (8, 10, 64, 200)]:
         planner = PolicyGraphPlanner(horizon=T, width=W, particles=P)
         world = rows_world(n)
-        c0 = time.process_time()
-        planner.reset(world, 0)
-        d = planner.choose()
-        cpu = time.process_time() - c0
-        env, online = SimulatedEnvironment(world, 0), []
-        for _ in range(3 if T * W <= 100 else 0):
-            r = env.execute(d.action)
-            if env.done:
+        cpu, online = 0.0, []
+        for turn in play(SimulatedEnvironment(world, 0), planner, world, 0):
+            if turn.now is None:
+                cpu = turn.plan_cpu_s  # reset + the first choose
+            else:
+                online.append(turn.plan_cpu_s)  # update + choose
+            if len(online) >= (3 if T * W <= 100 else 0):
                 break
-            c0 = time.process_time()
-            planner.update(d.action, r.observation, env.world_model())
-            d = planner.choose()
-            online.append(time.process_time() - c0)
         est, mem = estimate(n, T, W, P)
         print(f"{n} objects T {T} W {W} {P} particles: first {cpu:.2f} s CPU (estimate {est:.2f} s), online "
               f"{statistics.median(online) if online else float('nan'):.2f} s (estimate {ONLINE_SHARE * est:.2f} s), "

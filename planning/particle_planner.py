@@ -361,24 +361,16 @@ def step_times(world: WorldModel, *, particles: int = DEFAULT_PARTICLES, horizon
     the first decision of an episode is the offline initialisation (10 rounds), the others
     are online steps (shift + 4 rounds). Returns lists of seconds and the total rewards."""
     from planning.seeds import run_seeds
-    from planning.simulation import SimulatedEnvironment
+    from planning.simulation import SimulatedEnvironment, play
 
     out = {"offline_s": [], "offline_cpu_s": [], "online_s": [], "online_cpu_s": [], "rewards": []}
     for ep in range(episodes):
         env_seed, plan_seed = run_seeds(seed, ep)
         env = SimulatedEnvironment(world, env_seed)
         planner = ParticlePolicyGraphPlanner(horizon=horizon, width=width, particles=particles)
-        planner.reset(world, plan_seed)
-        first = True
-        while not env.done:
-            t0, c0 = time.perf_counter(), time.process_time()
-            decision = planner.choose()
-            wall, cpu = time.perf_counter() - t0, time.process_time() - c0
-            out["offline_s" if first else "online_s"].append(wall)
-            out["offline_cpu_s" if first else "online_cpu_s"].append(cpu)
-            first = False
-            result = env.execute(decision.action)
-            if not env.done:
-                planner.update(decision.action, result.observation, env.world_model())
+        for turn in play(env, planner, world, plan_seed):
+            first = turn.now is None
+            out["offline_s" if first else "online_s"].append(turn.choose_s)
+            out["offline_cpu_s" if first else "online_cpu_s"].append(turn.choose_cpu_s)
         out["rewards"].append(env.total_reward)
     return out

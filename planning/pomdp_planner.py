@@ -283,7 +283,7 @@ def warm() -> None:
     and one online step of each method: the first call after a kernel changed compiles for
     minutes on a busy machine, so ./test.sh does it once before the test workers start."""
     from planning import kernel as K
-    from planning.simulation import SimulatedEnvironment
+    from planning.simulation import SimulatedEnvironment, play
     from planning.world import load_world
 
     if not K.available():
@@ -291,10 +291,6 @@ def warm() -> None:
     world = load_world("worked-example")
     for planner in (ExactPolicyGraphPlanner(offline_rounds=1, online_rounds=1, pin_rounds=1),
                     policy_graph_planner(method="particles", particles=8, offline_rounds=1, online_rounds=1)):
-        planner.reset(world, 0)
-        d = planner.choose()
-        env = SimulatedEnvironment(world, 0)
-        r = env.execute(d.action)
-        if not env.done:
-            planner.update(d.action, r.observation, env.world_model())
-            planner.choose()
+        for i, _ in enumerate(play(SimulatedEnvironment(world, 0), planner, world, 0)):
+            if i == 1:  # the plan and one online step
+                break

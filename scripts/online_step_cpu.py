@@ -10,7 +10,7 @@ import sys, time, json, numpy as np
 from planning.world import load_world
 from planning.particle_planner import ParticlePolicyGraphPlanner as PolicyGraphPlanner
 from planning.seeds import run_seeds
-from planning.simulation import SimulatedEnvironment
+from planning.simulation import SimulatedEnvironment, play
 world = load_world('eight-cups')
 workers = int(sys.argv[1]) if len(sys.argv) > 1 else 1
 episodes = int(sys.argv[2]) if len(sys.argv) > 2 else 6
@@ -20,17 +20,11 @@ for ep in range(episodes):
     es, ps = run_seeds(0, ep)
     env = SimulatedEnvironment(world, es)
     pl = PolicyGraphPlanner(horizon=3, width=3, particles=200, workers=workers, **params)
-    c0 = time.process_time(); pl.reset(world, ps); d = pl.choose(); off_cpu.append(time.process_time() - c0)
-    trace.append((str(d.action), d.value))
-    while True:
-        r = env.execute(d.action)
-        if env.done: break
-        now = env.world_model()
-        c0, t0 = time.process_time(), time.perf_counter()
-        pl.update(d.action, r.observation, now); d = pl.choose()
-        c, w = time.process_time() - c0, time.perf_counter() - t0
-        trace.append((str(d.action), d.value))
-        if now.steps_left >= 3:
-            on_cpu.append(c); on_wall.append(w)
+    for turn in play(env, pl, world, ps):
+        trace.append((str(turn.decision.action), turn.decision.value))
+        if turn.now is None:
+            off_cpu.append(turn.plan_cpu_s)
+        elif turn.now.steps_left >= 3:
+            on_cpu.append(turn.plan_cpu_s); on_wall.append(turn.plan_s)
 import hashlib
 print(f"workers={workers} online steps {len(on_cpu)}: CPU median {1e3*np.median(on_cpu):.1f} ms p90 {1e3*np.percentile(on_cpu,90):.1f} ms; wall median {1e3*np.median(on_wall):.1f} ms; offline CPU median {1e3*np.median(off_cpu):.0f} ms; trace {hashlib.sha256(repr(trace).encode()).hexdigest()[:12]}")

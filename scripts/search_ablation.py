@@ -60,7 +60,7 @@ def run_one(task: tuple[str, str, int]) -> dict:
     from planning.experiments.simulated_spec import load_config
     from planning.particle_planner import ParticlePolicyGraphPlanner as PolicyGraphPlanner
     from planning.seeds import run_seeds
-    from planning.simulation import SimulatedEnvironment
+    from planning.simulation import SimulatedEnvironment, play
 
     variant, config, run = task
     first, online = VARIANTS[variant]
@@ -69,22 +69,16 @@ def run_one(task: tuple[str, str, int]) -> dict:
     env_seed, planner_seed = run_seeds(0, run)
     env = SimulatedEnvironment(world, env_seed)
     planner = PolicyGraphPlanner(horizon=3, width=3, workers=1, **first)
-    planner.reset(world, planner_seed)
     actions, plan_s = [], []
-    while not env.done:
-        t0 = time.perf_counter()
-        decision = planner.choose()
-        plan_s.append(time.perf_counter() - t0)
+    for turn in play(env, planner, world, planner_seed):
+        plan_s.append(turn.choose_s)
         if len(plan_s) == 1 and online is not first:  # the online steps' options from now on
             sampling = online["sampling"]
             planner.sampling, planner.stratified = sampling, sampling == "stratified"
             planner.eval_particles = online["eval_particles"]
             planner.alternatives = online["alternatives"]
             planner.chains = online["chains"]
-        result = env.execute(decision.action)
-        actions.append(str(decision.action))
-        if not env.done:
-            planner.update(decision.action, result.observation, env.world_model())
+        actions.append(str(turn.decision.action))
     return dict(variant=variant, config=config, run=run, env_seed=env_seed, planner_seed=planner_seed,
                 total_reward=repr(float(env.total_reward)), n_steps=len(actions), actions=" ".join(actions),
                 first_plan_s=f"{plan_s[0]:.4f}",
