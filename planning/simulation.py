@@ -124,7 +124,8 @@ def play(env: Environment, planner: Planner, world: WorldModel, planner_seed: in
          counter: Callable[[], int] | None = None) -> Iterator[Turn]:
     """The episode loop of the simulated dynamics' users (run_episode, the benches, the
     kernels' warm-up, scripts/): `planner.reset(world, planner_seed)`, then choose, execute,
-    and - while the episode runs - update with the environment's world model.
+    and - while the episode runs - update with the environment's world model (a world with
+    no step left: reset only).
 
     Yields each `Turn` right after its `choose`, before its action is executed, so that a
     consumer can stop (no further planner or environment call is made) or change the
@@ -138,6 +139,8 @@ def play(env: Environment, planner: Planner, world: WorldModel, planner_seed: in
         r0, t0, p0 = count(), wall(), cpu()
         if now is None:
             planner.reset(world, planner_seed)
+            if env.done:  # a world with no step left: nothing to decide
+                return
         else:
             planner.update(decision.action, turn.result.observation, now)
         c0, q0 = wall(), cpu()

@@ -8,7 +8,7 @@ from planning.heuristics import HeuristicPlanner, HistoryHeuristicPlanner
 from planning.model import observe
 from planning.planner import make_planner
 from planning.seeds import run_seeds
-from planning.simulation import SimulatedEnvironment, run_episode
+from planning.simulation import SimulatedEnvironment, play, run_episode
 from planning.world import load_world
 from tests.helpers import cup, world
 
@@ -64,3 +64,23 @@ def test_same_seed_same_episode():
     r1 = run_episode(w, make_planner("heuristic-history"), e, p)
     r2 = run_episode(w, make_planner("heuristic-history"), e, p)
     assert r1.total_reward == r2.total_reward and r1.steps == r2.steps
+
+
+def test_play_is_the_loop_of_run_episode_and_stops_when_asked():
+    """`play` (the one episode loop of the simulated dynamics): the turns of a full episode are
+    run_episode's steps; a consumer that stops after the first decision leaves the environment
+    untouched; a world with no step left is reset only."""
+    world = load_world("eight-cups")
+    e, p = run_seeds(3, 5)
+    res = run_episode(world, make_planner("heuristic"), e, p)
+    env = SimulatedEnvironment(world, e)
+    turns = list(play(env, make_planner("heuristic"), world, p))
+    assert [str(t.decision.action) for t in turns] == [s["action"] for s in res.steps]
+    assert [t.result.reward for t in turns] == [s["reward"] for s in res.steps]
+    assert turns[0].now is None and all(t.now is not None for t in turns[1:])
+    assert env.total_reward == res.total_reward
+    env = SimulatedEnvironment(world, e)
+    first = next(play(env, make_planner("heuristic"), world, p))
+    assert first.result is None and env.total_reward == 0.0 and not env.done
+    done = world.with_objects(world.objects, episode_steps=2, step=2)
+    assert list(play(SimulatedEnvironment(done, e), make_planner("heuristic"), done, p)) == []
