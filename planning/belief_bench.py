@@ -351,6 +351,29 @@ def summarise(results: list[dict], planners) -> dict:
             "certain_beliefs": sum(r["certain"] for r in results)}
 
 
+def misses(results: list[dict]) -> list[dict]:
+    """Every plan whose first action is not optimal: belief, planner, seed, action, the optimum's
+    action and the regret."""
+    out = []
+    for r in results:
+        if not r["oracle"].get("solved"):
+            continue
+        q, vstar = r["oracle"]["q"], r["oracle"]["value"]
+        best = max(q, key=q.get)
+        for p in r["plans"]:
+            rg = max(0.0, vstar - q[p["action"]])
+            if rg > TOL:
+                out.append({"id": r["id"], "planner": p["planner"], "seed": p["seed"], "action": p["action"],
+                            "best": best, "regret": rg, "objects": r["objects"], "certain": r["certain"]})
+    return out
+
+
+def brief(result: dict) -> dict:
+    """The bench's object without the per-belief results, with every non-optimal plan
+    (`--brief`: what docs/planner-beliefs.json keeps)."""
+    return {**{k: v for k, v in result.items() if k != "results"}, "misses": misses(result["results"])}
+
+
 def run_bench(args) -> dict:
     from planning.errors import UsageError
 
@@ -368,9 +391,10 @@ def run_bench(args) -> dict:
     limit = getattr(args, "limit", None) or (QUICK_BELIEFS if quick else None)
     workers = getattr(args, "workers", None) or 1
     corpus = getattr(args, "corpus", None) or CORPUS
-    return measure(corpus=corpus, planners=planners, seeds=seeds, horizon=getattr(args, "horizon", None) or DEFAULT_HORIZON,
-                   limit=limit, budget_s=getattr(args, "budget", None) or DEFAULT_BUDGET_S, workers=workers,
-                   oracle_path=ORACLE if corpus == CORPUS else None, progress=not getattr(args, "json", False))
+    out = measure(corpus=corpus, planners=planners, seeds=seeds, horizon=getattr(args, "horizon", None) or DEFAULT_HORIZON,
+                  limit=limit, budget_s=getattr(args, "budget", None) or DEFAULT_BUDGET_S, workers=workers,
+                  oracle_path=ORACLE if corpus == CORPUS else None, progress=not getattr(args, "json", False))
+    return brief(out) if getattr(args, "brief", False) else out
 
 
 def format_bench(r: dict) -> str:

@@ -2,8 +2,9 @@
 
 What is measured (wall time, `time.perf_counter`, on whatever else the machine is doing):
 
-- `online_step_s_median`: one online step of the `pomdp` planner on `eight-cups` (T = 3,
-  W = 3, 4 rounds, default particles): `update(action, observation, world)` after a real
+- `online_step_s_median`: one online step of the `pomdp` planner's particle method (the
+  paper's algorithm with the project's extras; `exact_online_step_s_median` is the default
+  exact method's) on `eight-cups` (T = 3, W = 3, 4 rounds, default particles): `update(action, observation, world)` after a real
   step plus the `choose()` that follows (the planners do their work lazily in `choose`).
   Steps come from episodes in the simulated dynamics (`SimulatedEnvironment`), executing
   the planner's own decisions; only steps with a full look-ahead (steps left >= T) count,
@@ -153,7 +154,8 @@ def time_planner(name: str, world: WorldModel, params: dict, steps: int, seed: i
     return out
 
 
-PLANNER_SOURCES = ("pgi.py", "search.py", "kernel.py", "policy_graph.py", "pomdp.py", "model.py", "simulation.py")
+PLANNER_SOURCES = ("pgi.py", "search.py", "kernel.py", "policy_graph.py", "pomdp.py", "model.py", "simulation.py",
+                   "pgi_exact.py", "kernel_exact.py", "belief_tree.py", "pomdp_planner.py", "particle_planner.py")
 
 
 def code_version(names=PLANNER_SOURCES + ("pomcp.py", "heuristics.py")) -> dict:
@@ -243,8 +245,11 @@ def run_bench(args) -> dict:
     load_before = list(os.getloadavg())
 
     cores = (1, 2) if (os.cpu_count() or 1) >= 2 else (1,)
-    main = time_workers(world, dict(horizon=horizon, width=width, particles=particles), cores, steps, seed,
-                        full_horizon=horizon)
+    # the particle method (the paper's algorithm, which the worker threads speed up) by cores; the
+    # default exact method (one thread) beside it
+    main = time_workers(world, dict(horizon=horizon, width=width, particles=particles, method="particles"), cores,
+                        steps, seed, full_horizon=horizon)
+    exact = time_planner("pomdp", world, dict(horizon=horizon), steps, seed, full_horizon=horizon)
     by = main["by_workers"]
     heur = _heuristic_step("heuristic", world, 5 if quick else 50, seed)
     heur_h = _heuristic_step("heuristic-history", world, 5 if quick else 50, seed)
@@ -264,7 +269,7 @@ def run_bench(args) -> dict:
         for n in objects_sweep:
             w = rows_world(n, seed)
             for t in horizons:
-                r = time_planner("pomdp", w, dict(horizon=t, width=width, particles=particles),
+                r = time_planner("pomdp", w, dict(horizon=t, width=width, particles=particles, method="particles"),
                                  sweep_steps, seed, full_horizon=t, max_episodes=20, steps_per_episode=2)
                 sweep.append({"objects": n, "horizon": t, "online_step_s_median": r["online_step_s_median"],
                               "offline_init_s": r["offline_init_s"], "steps": len(r["online_step_s"]),
@@ -288,6 +293,8 @@ def run_bench(args) -> dict:
         "by_workers": {str(n): v for n, v in by.items()},
         "same_results_whatever_workers": main["same_results"],
         "kernel_load_s": load_s,
+        "exact_online_step_s_median": exact["online_step_s_median"],
+        "exact_offline_init_s": exact["offline_init_s"],
         "heuristic_step_s_median": heur,
         "heuristic_history_step_s_median": heur_h,
         "pomcp_step_s_median": pomcp["online_step_s_median"],
@@ -337,8 +344,8 @@ def format_bench(r: dict) -> str:
     lines = [
         f"planner benchmark ({'quick, ' if r['quick'] else ''}seed {r['seed']}, {r['machine']['cpus']} cpus, "
         f"load average {r['load_average_before'][0]:.1f} before / {r['load_average'][0]:.1f} after)",
-        f"pomdp on {r['world']} ({r['objects']} objects), T={r['horizon']} W={r['width']} "
-        f"particles={r['particles']} rounds={r['rounds']}, by cores of the planner (--workers):",
+        f"pomdp, its particle method (the paper's; the default beyond T = 4), on {r['world']} ({r['objects']} objects), T={r['horizon']} "
+        f"W={r['width']} particles={r['particles']} rounds={r['rounds']}, by cores of the planner (--workers):",
         "  cores | online step median | p90 | offline initialisation",
     ]
     for n, v in by.items():
@@ -350,6 +357,8 @@ def format_bench(r: dict) -> str:
         f"{'met' if ok else 'NOT met'}]",
         f"  same decisions and values whatever the cores: {'yes' if r['same_results_whatever_workers'] else 'NO'}",
         f"  compiled kernel: a fresh process loads it in {_fmt_s(r['kernel_load_s'])}",
+        f"pomdp, the default exact method (T={r['horizon']}): online step {_fmt_s(r.get('exact_online_step_s_median'))}, "
+        f"first plan {_fmt_s(r.get('exact_offline_init_s'))}",
         f"heuristic step: {_fmt_s(r['heuristic_step_s_median'])}"
         f"  [target <= {r['target_heuristic_step_s'] * 1e3:.0f} ms: {'met' if hok else 'NOT met'}]",
         f"heuristic-history step: {_fmt_s(r['heuristic_history_step_s_median'])}",

@@ -120,7 +120,8 @@ class ExactPolicyGraphPlanner:
 
     def __init__(self, horizon: int = DEFAULT_HORIZON, width: int = EXACT_WIDTH,
                  offline_rounds: int = OFFLINE_ROUNDS, online_rounds: int = ONLINE_ROUNDS,
-                 pin_rounds: int = PIN_ROUNDS, patience: int = PATIENCE,
+                 pin_rounds: int = PIN_ROUNDS, patience: int = PATIENCE, tie_break: bool = True,
+                 restart: bool = True,
                  seed: int = 0, kernel: str = "numba"):
         self.horizon = _positive_int("horizon", horizon)
         self.width = _positive_int("width", width)
@@ -130,6 +131,8 @@ class ExactPolicyGraphPlanner:
         self.offline_rounds, self.online_rounds = int(offline_rounds), int(online_rounds)
         self.pin_rounds = _positive_int("pin_rounds", pin_rounds)
         self.patience = _positive_int("patience", patience)
+        self.tie_break = bool(tie_break)
+        self.restart = bool(restart)
         self.seed = int(seed)
         if kernel not in ("numba", "numpy"):
             raise UsageError(f"kernel must be 'numba' or 'numpy', got {kernel!r}")
@@ -166,10 +169,22 @@ class ExactPolicyGraphPlanner:
         t0 = time.perf_counter()
         rounds = self._pending
         n_rounds = 0
+        tie = None
+        start = "fresh" if self._rebuilt else "reused"
         if self.model.n_actions > 1 and rounds > 0:
             res = X.search(self.model, self.root, self.graph, rounds, self.rng, self.patience, self.kernel)
+            if not self._rebuilt and self.restart:
+                # the shifted graph is one start; the heuristic's graph for the new belief is
+                # another (a shifted graph can sit in a local optimum the fresh one avoids):
+                # improved alike, the better exact value is kept (ties keep the shifted one)
+                fresh = X.search(self.model, self.root, self._heuristic_graph(), rounds, self.rng, self.patience,
+                                 self.kernel)
+                if fresh.value > res.value + X.TOL:
+                    res, start = fresh, "fresh start won"
             self.graph, n_rounds = res.graph, res.rounds
             self.last_search = res
+            if self.tie_break:
+                tie = self._break_tie(res)
         X.annotate(self.model, self.graph, self.root)
         value = float(self.graph.root_value)
         self._values = None  # the root actions' values: computed when asked (`action_values`)
@@ -178,8 +193,41 @@ class ExactPolicyGraphPlanner:
         self._decision = Decision(
             action=self.model.action(self.graph.root_action), value=value, plan_s=plan_s, graph=self.graph,
             info={"method": "exact", "rounds": n_rounds, "horizon": self.graph.horizon, "width": self.graph.width,
-                  "value_se": 0.0, "rebuilt": self._rebuilt, "reused": not self._rebuilt})
+                  "value_se": 0.0, "rebuilt": self._rebuilt, "reused": not self._rebuilt, "start": start,
+                  **({"tie": tie} if tie else {})})
         return self._decision
+
+    def _break_tie(self, res) -> dict | None:
+        """Root actions of equal T-step value are equal in the look-ahead but not in the
+        episode, which goes on after it: the one whose gain comes first is better there (trying
+        the cup most likely to be grasped before the one that just slipped, not the other way
+        round). Among the legal root actions whose value (`res.root_values`: the exact value of a
+        graph the search built with it) is within TOL of the graph's, take the one with the best
+        one-step value (expected reward and terminal penalty of that step alone), with its own
+        graph (improvement rounds with the root pinned to it); kept only if that graph's exact
+        value is the graph's within TOL. Returns what was tied, or None."""
+        from planning import exact
+        from planning import pgi_exact as X
+
+        best = float(res.value)
+        tied = [a for a, v in res.root_values.items() if v >= best - X.TOL]
+        if len(tied) < 2:
+            return None
+        q1 = exact.solve_factored(self.world, 1).q
+        first = max(tied, key=lambda a: (q1.get(a, -np.inf), -a))
+        root = self.graph.root_action
+        info = {"actions": sorted(str(self.model.action(a)) for a in tied), "chose": str(self.model.action(first))}
+        if first == root or q1.get(first, -np.inf) <= q1.get(root, -np.inf) + X.TOL:
+            info["chose"] = str(self.model.action(root))
+            return info
+        graph = self.graph.with_root(first)
+        value, _, _ = X.refine(self.model, graph, self.root, self.pin_rounds, self.rng, pin=first,
+                               patience=self.patience, kernel=self.kernel)
+        if value >= best - X.TOL:
+            self.graph = graph
+        else:
+            info["chose"] = str(self.model.action(root))
+        return info
 
     def update(self, action: Action, observation: Observation | None, world: WorldModel) -> None:
         if self.graph is None:
@@ -249,11 +297,17 @@ class ExactPolicyGraphPlanner:
             self.graph = PolicyGraph(self.model, np.zeros((T, W), dtype=np.int64),
                                      np.zeros((T - 1, W, self.model.n_obs), dtype=np.int64))
         else:
-            self.graph = X.policy_graph_of(self.model, self.root, T, W, X.heuristic_policy(self.model),
-                                           kernel=self.kernel)
+            self.graph = self._heuristic_graph()
         self._pending = self.offline_rounds
         self._decision = None
         self._rebuilt = True
+
+    def _heuristic_graph(self) -> PolicyGraph:
+        """The paper's heuristic for the current belief, as a graph (planning/heuristics.py)."""
+        from planning import pgi_exact as X
+
+        return X.policy_graph_of(self.model, self.root, self._look_ahead(), self.width,
+                                 X.heuristic_policy(self.model), kernel=self.kernel)
 
     def _best_next(self, graph: PolicyGraph) -> int:
         """The node of layer 1 whose plan is worth most on the current belief."""

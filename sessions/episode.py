@@ -15,6 +15,8 @@ from __future__ import annotations
 import time
 from typing import Any, Callable
 
+import numpy as np
+
 from planning.actions import Action
 from planning.model import legal_actions as _legal_actions
 from sessions.errors import EpisodeError
@@ -43,8 +45,6 @@ def _takes_progress(execute) -> bool:
 def replan_seed(seed: int, step: int, n: int) -> int:
     """The planner seed of the n-th replan (1, 2, ...) before step `step` (0-based) of a run
     with seed `seed`: fixed by the three, so a re-run replans identically."""
-    import numpy as np
-
     return int(np.random.SeedSequence([int(seed), int(step), int(n)]).generate_state(1)[0])
 
 
@@ -65,6 +65,17 @@ def decision_json(decision: Any) -> dict | None:
         "info": dict(getattr(decision, "info", None) or {}),
         "graph": graph,
     }, "decision")
+
+
+def decision_times(records) -> dict:
+    """The planner's time of every decision: its `choose()` (plan_s) and the `update` after the
+    step before it (update_s), in wall seconds; with the median and the 95th percentile."""
+    import statistics
+
+    s = [r.timing.get("plan_s", 0.0) + (records[i - 1].timing.get("update_s", 0.0) if i else 0.0)
+         for i, r in enumerate(records)]
+    return {"s": s, "median_s": statistics.median(s) if s else None,
+            "p95_s": float(np.percentile(s, 95)) if s else None}
 
 
 def _value_and_error(v) -> tuple[float, float | None]:
@@ -107,6 +118,7 @@ class Episode:
         self.meta = dict(meta if meta is not None else getattr(recorder, "meta", None) or {})
         self.world = env.world_model()
         self.decision = None
+        self._shown = None  # (decision, the action values shown for it), see action_values()
         self.records: list[StepRecord] = []
         self.done = False
         self.total_reward = 0.0
@@ -160,7 +172,10 @@ class Episode:
             found = values()
         else:
             found = (getattr(self.decision, "info", None) or {}).get("q")
-        return {str(a): _value_and_error(v) for a, v in found.items()} if found else None
+        out = {str(a): _value_and_error(v) for a, v in found.items()} if found else None
+        if out is not None and self.decision is not None:
+            self._shown = (self.decision, out)  # recorded with the step (`decision["action_values"]`)
+        return out
 
     def step(self, action: Action | None = None, *, chooser: str = "planner",
              progress: Callable | None = None) -> StepRecord:
@@ -229,6 +244,10 @@ class Episode:
         recorded_decision = decision_json(decision)
         if recorded_decision is not None and self.replan_seeds:
             recorded_decision["replans"] = list(self.replan_seeds)
+        if recorded_decision is not None and self._shown is not None and self._shown[0] is decision:
+            # the root action values the operator was shown for this decision, in the session too
+            recorded_decision["action_values"] = {a: [v, se] for a, (v, se) in self._shown[1].items()}
+        self._shown = None
         self.replan_seeds = []
         record = StepRecord(
             index=index,

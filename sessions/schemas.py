@@ -103,10 +103,12 @@ STEP_SCHEMA: dict[str, Any] = {
         "decision": {
             "type": ["object", "null"],
             "description": "the planner's proposal: action, value, plan_s, info, graph; replans: "
-                           "the planner seeds of the operator's replans before it (console `r`)",
+                           "the planner seeds of the operator's replans before it (console `r`); "
+                           "action_values: the root action values the operator was shown, "
+                           "action -> [value, standard error or null]",
             "properties": {"action": _STRING, "value": {"type": ["number", "null"]},
                            "plan_s": _NUMBER, "graph": {"type": ["object", "null"]},
-                           "info": _OBJECT, "replans": {"type": "array"}},
+                           "info": _OBJECT, "replans": {"type": "array"}, "action_values": _OBJECT},
         },
         "observation": {"type": ["string", "null"], "description": "e.g. S,D,C"},
         "grasp": {"type": ["boolean", "null"]},

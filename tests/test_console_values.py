@@ -210,3 +210,22 @@ async def test_a_negative_total_reward_draws_red_below_zero():
             assert colours == {LOSS} and bars.size.height >= 2
             label = str(app.query_one("#reward-label").render())
             assert f"total {app.records[-1].total_reward:+.2f}" in label
+
+
+def test_the_values_shown_are_recorded_with_the_step(tmp_path):
+    """The session log holds the root action values the operator saw for a decision (and none
+    for a decision nobody asked values of)."""
+    from sessions.reader import read_session
+
+    path = tmp_path / "s.mcap"
+    episode = open_episode(env="simulated", source="worked-example", planner="pomdp", params={}, seed=0, steps=10,
+                           record=str(path))
+    with episode:
+        episode.plan()
+        shown = episode.action_values()
+        episode.step()
+        episode.plan()
+        episode.step()
+    steps = read_session(path).steps
+    assert steps[0].decision["action_values"] == {a: [v, se] for a, (v, se) in shown.items()}
+    assert "action_values" not in steps[1].decision

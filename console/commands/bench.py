@@ -1,4 +1,4 @@
-"""`dishbot bench planner|optimality|beliefs|sim|perception|grasps`: speed (and accuracy) numbers.
+"""`dishbot bench planner|optimality|beliefs|loop|sim|perception|grasps`: speed (and accuracy) numbers.
 
 Each benchmark lives next to the code it measures and exposes
 `run_bench(args) -> dict` (the JSON object) and `format_bench(result) -> str`.
@@ -9,13 +9,14 @@ from __future__ import annotations
 import importlib
 
 HELP = ("measure speed and quality: planner step times, the planner's gap to the optimum on tiny "
-        "worlds and on the beliefs the robot met, simulation realtime factor, perception frame time, "
+        "worlds and on the beliefs the robot met, decision time in Drake episodes, simulation realtime factor, perception frame time, "
         "grasp success")
 
 TARGETS = {
     "planner": "planning.bench",
     "optimality": "planning.optimality",
     "beliefs": "planning.belief_bench",
+    "loop": "sessions.loop_bench",
     "sim": "scene.bench",
     "perception": "scene.perception.bench",
     "grasps": "scene.grasp_bench",
@@ -44,9 +45,11 @@ def add_arguments(parser) -> None:
                         help="perception: the camera model for every scene (default: as each scenario says)")
     parser.add_argument("--seeds", type=int_in(1, 1000), metavar="N",
                         help="perception: worlds of seeds --seed .. --seed+N-1 for every scene, 1..1000 "
-                             "(default 1); optimality: planner seeds per world and horizon (default 4)")
+                             "(default 1); optimality: planner seeds per world and horizon (default 4); loop: episodes "
+                             "of seeds --seed .. --seed+N-1 a scene (default 3; --quick 1)")
     parser.add_argument("--scenes", nargs="+", metavar="SCENE",
-                        help="perception: built-in scenario names or scenario YAML files (default: every built-in)")
+                        help="perception: built-in scenario names or scenario YAML files (default: every built-in); "
+                             "loop: the scenes of its episodes (default robot-1 robot-2 robot-3 robot-4)")
     parser.add_argument("--worlds", type=int_in(1, 10_000), default=None, metavar="N",
                         help="optimality: tiny worlds from the generator, 1..10000 (default 30)")
     parser.add_argument("--workers", type=WORKERS, default=None, metavar="N",
@@ -56,13 +59,17 @@ def add_arguments(parser) -> None:
     beliefs.add_argument("--corpus", metavar="FILE", default=None,
                          help="the belief corpus (default: planning/corpora/drake-beliefs.json)")
     beliefs.add_argument("--planners", metavar="NAME,...", default=None,
-                         help="planners to measure (default pomdp,pomdp-paper,heuristic)")
+                         help="planners to measure (default pomdp,pomdp-paper,heuristic); loop: the planner of its "
+                              "episodes (default pomdp)")
     beliefs.add_argument("--limit", type=int_in(1, 100_000), metavar="N", default=None,
                          help="an evenly spread slice of N beliefs (default all; --quick 24)")
     beliefs.add_argument("--budget", type=float_in(0.1, 86_400), metavar="SECONDS", default=None,
                          help="the exact oracle's CPU time per belief (default 300); beliefs over it are counted")
     beliefs.add_argument("--horizon", type=HORIZON, metavar="T", default=None,
-                         help="the look-ahead the planners and the oracle use (default 3)")
+                         help="the look-ahead the planners and the oracle use (default 3); loop: the planner's "
+                              "(default the planner's own)")
+    beliefs.add_argument("--brief", action="store_true",
+                         help="with --json: the summary and every non-optimal plan, without the per-belief results")
     beliefs.add_argument("--record", action="store_true",
                          help="record the corpus anew from Drake episodes of the built-in scenes (hours; resumable "
                               "with the same --out) and write it to --corpus")

@@ -30,6 +30,7 @@ ROOT = Path(__file__).resolve().parents[2]
 # line number in numba's cache file name; `inline="always"` ones are inlined, not cached).
 KERNELS = {
     "planner": (ROOT / "planning" / "kernel.py", re.compile(r"^\s*@njit\(cache=True(?!.*inline=\"always\")")),
+    "planner-exact": (ROOT / "planning" / "kernel_exact.py", re.compile(r"^\s*@njit\(cache=True(?!.*inline=\"always\")")),
     "perception": (ROOT / "scene" / "perception" / "kernels.py", re.compile(r"^@_kernel\(")),
 }
 

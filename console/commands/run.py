@@ -66,6 +66,8 @@ def _validate(args) -> None:
 def episode_json(episode, meta: dict) -> dict:
     """The `--json` object: total_reward, steps (action, target, grasp, observation, reward),
     final (in_dishwasher, dirty_on_table, ...), and the run's settings and timings."""
+    from sessions.episode import decision_times
+
     steps = []
     for r in episode.records:
         steps.append({
@@ -95,19 +97,6 @@ def episode_json(episode, meta: dict) -> dict:
         "timing_total_s": timing,
         "timing_init_s": dict(getattr(episode.env, "init_timing", {}) or {}),
     }
-
-
-def decision_times(records) -> dict:
-    """The planner's time of every decision: its `choose()` (plan_s) and the `update` after the
-    step before it (update_s), in wall seconds; with the median and the 95th percentile."""
-    import statistics
-
-    import numpy as np
-
-    s = [r.timing.get("plan_s", 0.0) + (records[i - 1].timing.get("update_s", 0.0) if i else 0.0)
-         for i, r in enumerate(records)]
-    return {"s": s, "median_s": statistics.median(s) if s else None,
-            "p95_s": float(np.percentile(s, 95)) if s else None}
 
 
 def final_lines(final: dict) -> list[str]:

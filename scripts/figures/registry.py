@@ -52,6 +52,32 @@ def _optimality(out: dict) -> dict:
             "plans": len(out["plans"]), "worlds": out["worlds"], "seeds": out["seeds"]}
 
 
+def _loop(out: dict) -> dict:
+    o = out["overall"]
+    return {"median_ms": o["median_s"] * 1000, "p95_ms": o["p95_s"] * 1000, "max_ms": o["max_s"] * 1000,
+            "decisions": o["n"], "episodes": o["episodes"], "first_ms": o["first"]["median_s"] * 1000,
+            "later_ms": o["later"]["median_s"] * 1000, "rebuilt": o["later_rebuilt"], "later": o["later"]["n"]}
+
+
+def _beliefs(out: dict) -> dict:
+    values = {"beliefs": out["beliefs"], "solved": out["solved"], "seeds": out["seeds"],
+              "certain": out["certain_beliefs"], "misses": len(out["misses"])}
+    for name, p in out["planners"].items():
+        key = name.replace("-", "_")
+        values[key] = {"optimal_pct": 100 * p["optimal_share"], "mean_regret": p["mean_regret"],
+                       "max_regret": p["max_regret"], "certain_max": p["certain_max_regret"],
+                       "useless_lifts": p["uninformative_lifts"], "worse": p["worse_than_heuristic"],
+                       "value_err": p["value_error_mean"] if p["value_error_mean"] is not None else float("nan"),
+                       "shown_max": p["shown_error_max"] if p["shown_error_max"] is not None else float("nan"),
+                       "ms": 1000 * p["decision_s_median"], "plans": p["plans"]}
+    return values
+
+
+_BELIEF_ROW = ("{{{p}[plans]}} | {{{p}[optimal_pct]:.1f}} % | {{{p}[mean_regret]:.4f}} | {{{p}[max_regret]:.3f}} | "
+               "{{{p}[certain_max]:.3f}} | {{{p}[useless_lifts]}} | {{{p}[worse]}} | {{{p}[value_err]:.3f}} | "
+               "{{{p}[shown_max]:.3f}} | {{{p}[ms]:.0f}} ms")
+
+
 def _bench_sim(out: dict) -> dict:
     return {"wash_wall_s": out["wash_wall_s"], "realtime_factor": out["realtime_factor"]}
 
@@ -111,6 +137,16 @@ FIGURES: list[Figure] = [
                "two": "{step_ms_2:.0f} ms with two cores (" + STAMP + "; target 25 ms)"},
         note="`dishbot bench planner`: the pomdp planner's online step on eight cups, T = 3, W = 3, 200 particles"),
     Figure(
+        name="bench-loop",
+        command=("dishbot", "bench", "loop", "--json"),
+        read=_loop, kind="timing", data=("scene/scenarios/robot-*.yaml",), minutes=3,
+        views={"": "median {median_ms:.0f} ms, 95th percentile {p95_ms:.0f} ms, at most {max_ms:.0f} ms over "
+                   "{decisions} decisions of {episodes} Drake episodes (" + STAMP + ")",
+               "short": "{median_ms:.0f} ms median, {p95_ms:.0f} ms p95 (" + STAMP + ")",
+               "split": "the first plan of an episode {first_ms:.0f} ms, a later decision {later_ms:.0f} ms (the "
+                        "graph shifted and improved; rebuilt {rebuilt} times in {later})"},
+        note="`dishbot bench loop`: the pomdp planner's decision time in `dishbot run robot-1..4 --auto` (3 seeds each)"),
+    Figure(
         name="bench-sim",
         command=("dishbot", "bench", "sim", "--json"),
         read=_bench_sim, kind="timing", minutes=2,
@@ -142,6 +178,20 @@ FIGURES: list[Figure] = [
                    "({samples} samples of `/tf` and `/joint_states`, about {kb_per_sample} KB per sample, "
                    "uncompressed; " + STAMP + ")"},
         note="what a recorded Drake session holds: `dishbot run robot-3 --auto --record FILE`"),
+    Figure(
+        name="bench-beliefs",
+        command=("dishbot", "bench", "beliefs", "--planners", "pomdp,pomdp-paper,heuristic,heuristic-history",
+                 "--json", "--brief"),
+        source="docs/planner-beliefs.json", read=_beliefs, kind="archived", minutes=40,
+        views={"": "the first action is optimal in {pomdp[optimal_pct]:.1f} % of {pomdp[plans]} plans (mean regret "
+                   "{pomdp[mean_regret]:.4f}; the paper's algorithm {pomdp_paper[optimal_pct]:.1f} %, mean regret "
+                   "{pomdp_paper[mean_regret]:.3f}; the heuristic {heuristic[optimal_pct]:.1f} %) on {beliefs} beliefs "
+                   "the robot met in Drake episodes, each solved exactly",
+               "scope": "{beliefs} beliefs ({solved} solved exactly, {certain} certain), {seeds} planner seeds",
+               **{f"row-{n}": _BELIEF_ROW.format(p=n.replace("-", "_"))
+                  for n in ("pomdp", "pomdp-paper", "heuristic", "heuristic-history")}},
+        note="`dishbot bench beliefs`: the planners on the shipped corpus of beliefs the robot met, against the exact "
+             "T = 3 optimum (its stored results: docs/planner-beliefs.json)"),
     Figure(
         name="experiment-simulated",
         command=("dishbot", "experiment", "simulated", "--configs", "all", "--runs", "100", "--horizons", "2,3,4,5",
