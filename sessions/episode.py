@@ -15,6 +15,8 @@ from __future__ import annotations
 import time
 from typing import Any, Callable
 
+import numpy as np
+
 from planning.actions import Action
 from planning.model import legal_actions as _legal_actions
 from planning.planner import Environment, Planner
@@ -66,6 +68,17 @@ def decision_json(decision: Any) -> dict | None:
     }, "decision")
 
 
+def decision_times(records) -> dict:
+    """The planner's time of every decision: its `choose()` (plan_s) and the `update` after the
+    step before it (update_s), in wall seconds; with the median and the 95th percentile."""
+    import statistics
+
+    s = [r.timing.get("plan_s", 0.0) + (records[i - 1].timing.get("update_s", 0.0) if i else 0.0)
+         for i, r in enumerate(records)]
+    return {"s": s, "median_s": statistics.median(s) if s else None,
+            "p95_s": float(np.percentile(s, 95)) if s else None}
+
+
 def _value_and_error(v) -> tuple[float, float | None]:
     """A planner's estimate of an action: a float, or (value, standard error or None)."""
     if isinstance(v, (tuple, list)):
@@ -106,6 +119,7 @@ class Episode:
         self.meta = dict(meta if meta is not None else getattr(recorder, "meta", None) or {})
         self.world = env.world_model()
         self.decision = None
+        self._shown = None  # (decision, the action values shown for it), see action_values()
         self.records: list[StepRecord] = []
         self.done = False
         self.total_reward = 0.0
@@ -159,7 +173,10 @@ class Episode:
             found = values()
         else:
             found = (getattr(self.decision, "info", None) or {}).get("q")
-        return {str(a): _value_and_error(v) for a, v in found.items()} if found else None
+        out = {str(a): _value_and_error(v) for a, v in found.items()} if found else None
+        if out is not None and self.decision is not None:
+            self._shown = (self.decision, out)  # recorded with the step (`decision["action_values"]`)
+        return out
 
     def step(self, action: Action | None = None, *, chooser: str = "planner",
              progress: Callable | None = None) -> StepRecord:
@@ -228,6 +245,10 @@ class Episode:
         recorded_decision = decision_json(decision)
         if recorded_decision is not None and self.replan_seeds:
             recorded_decision["replans"] = list(self.replan_seeds)
+        if recorded_decision is not None and self._shown is not None and self._shown[0] is decision:
+            # the root action values the operator was shown for this decision, in the session too
+            recorded_decision["action_values"] = {a: [v, se] for a, (v, se) in self._shown[1].items()}
+        self._shown = None
         self.replan_seeds = []
         record = StepRecord(
             index=index,
