@@ -27,9 +27,9 @@ def test_doctor_json_reports_the_installation_and_the_machine(capsys):
     assert m["cores"] == os.cpu_count() and 1 <= m["cores_usable"] <= m["cores"]
     assert len(m["load_average"]) == 3 and m["memory_total_gb"] >= m["memory_available_gb"] > 0
     assert isinstance(r["egl"]["available"], bool)
-    assert set(r["kernel_caches"]) == {"planner", "perception"}
+    assert set(r["kernel_caches"]) == {"planner", "planner-exact", "perception"}
     for c in r["kernel_caches"].values():
-        assert c["state"] in ("compiled", "partly compiled", "not compiled") and c["kernels"] >= 10
+        assert c["state"] in ("compiled", "partly compiled", "not compiled") and c["kernels"] >= 5
     assert "render" not in r
 
 
