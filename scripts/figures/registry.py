@@ -67,15 +67,16 @@ def _beliefs(out: dict) -> dict:
         values[key] = {"optimal_pct": 100 * p["optimal_share"], "mean_regret": p["mean_regret"],
                        "max_regret": p["max_regret"], "certain_max": p["certain_max_regret"],
                        "useless_lifts": p["uninformative_lifts"], "worse": p["worse_than_heuristic"],
-                       "value_err": p["value_error_mean"] if p["value_error_mean"] is not None else float("nan"),
-                       "shown_max": p["shown_error_max"] if p["shown_error_max"] is not None else float("nan"),
+                       # the heuristics give no values: "-" (text, so the record compares equal to itself)
+                       "value_err": "-" if p["value_error_mean"] is None else f"{p['value_error_mean']:.3f}",
+                       "shown_max": "-" if p["shown_error_max"] is None else f"{p['shown_error_max']:.3f}",
                        "ms": 1000 * p["decision_s_median"], "plans": p["plans"]}
     return values
 
 
-_BELIEF_ROW = ("{{{p}[plans]}} | {{{p}[optimal_pct]:.1f}} % | {{{p}[mean_regret]:.4f}} | {{{p}[max_regret]:.3f}} | "
-               "{{{p}[certain_max]:.3f}} | {{{p}[useless_lifts]}} | {{{p}[worse]}} | {{{p}[value_err]:.3f}} | "
-               "{{{p}[shown_max]:.3f}} | {{{p}[ms]:.0f}} ms")
+_BELIEF_ROW = ("{{{p}[plans]}} | {{{p}[optimal_pct]:.2f}} % | {{{p}[mean_regret]:.4f}} | {{{p}[max_regret]:.3f}} | "
+               "{{{p}[certain_max]:.3f}} | {{{p}[useless_lifts]}} | {{{p}[worse]}} | {{{p}[value_err]}} | "
+               "{{{p}[shown_max]}} | {{{p}[ms]:.1f}} ms")
 
 
 def _bench_sim(out: dict) -> dict:
@@ -183,7 +184,7 @@ FIGURES: list[Figure] = [
         command=("dishbot", "bench", "beliefs", "--planners", "pomdp,pomdp-paper,heuristic,heuristic-history",
                  "--json", "--brief"),
         source="docs/planner-beliefs.json", read=_beliefs, kind="archived", minutes=40,
-        views={"": "the first action is optimal in {pomdp[optimal_pct]:.1f} % of {pomdp[plans]} plans (mean regret "
+        views={"": "the first action is optimal in {pomdp[optimal_pct]:.2f} % of {pomdp[plans]} plans (mean regret "
                    "{pomdp[mean_regret]:.4f}; the paper's algorithm {pomdp_paper[optimal_pct]:.1f} %, mean regret "
                    "{pomdp_paper[mean_regret]:.3f}; the heuristic {heuristic[optimal_pct]:.1f} %) on {beliefs} beliefs "
                    "the robot met in Drake episodes, each solved exactly",
