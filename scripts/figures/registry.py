@@ -102,8 +102,8 @@ def _robot(out: dict) -> dict:
     return {"pomdp": paper["pomdp"]["mean"], "simple": paper["simple"]["mean"], "diff": paper["diff"]["mean"],
             "diff_low": paper["diff"]["ci_low"], "diff_high": paper["diff"]["ci_high"],
             "wilcoxon_p": paper["wilcoxon"]["p_value"], "mann_whitney_p": paper["mann_whitney"]["p_value"],
-            "paper_p": paper["paper_p_value"], "calibrated_less": -calib["diff"]["mean"],
-            "calibrated_less_low": -calib["diff"]["ci_high"], "calibrated_less_high": -calib["diff"]["ci_low"],
+            "paper_p": paper["paper_p_value"], "calibrated_diff": calib["diff"]["mean"],
+            "calibrated_low": calib["diff"]["ci_low"], "calibrated_high": calib["diff"]["ci_high"],
             "calibrated_over_simple": calib_overall["diff"]["mean"], "code": out["code"][0]}
 
 
@@ -208,12 +208,12 @@ FIGURES: list[Figure] = [
         name="experiment-robot",
         command=("dishbot", "experiment", "robot", "--runs", "20", "--params", "paper", "--params",
                  "docs/calibration/params.json", "--workers", "2", "--out", "docs/robot-experiment"),
-        source="docs/robot-experiment/results.json", read=_robot, kind="archived", minutes=600,
+        source="docs/robot-experiment/results.json", read=_robot, kind="archived", minutes=35,
         views={"": "POMDP {pomdp:.2f} against Simple {simple:.2f} with the paper's θ, paired difference "
                    "{diff:+.2f} [{diff_low:.2f}, {diff_high:.2f}] (Wilcoxon signed-rank p = {wilcoxon_p:.4f}; the "
                    "paper's unpaired Mann-Whitney p = {mann_whitney_p:.2f} here, {paper_p:.5f} in the paper)",
-               "calibrated": "{calibrated_less:.2f} [{calibrated_less_low:.2f}, {calibrated_less_high:.2f}] less than "
-                             "with the paper's θ ({calibrated_over_simple:+.2f} over Simple)"},
+               "calibrated": "{calibrated_diff:+.2f} [{calibrated_low:.2f}, {calibrated_high:.2f}] against the "
+                             "paper's θ on the same runs ({calibrated_over_simple:+.2f} over Simple)"},
         note="section 4.2 in the Drake world (its stored results: docs/robot-experiment/)"),
     Figure(
         name="calibration",
