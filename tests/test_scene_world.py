@@ -109,18 +109,18 @@ def test_same_seed_same_trajectory(drake_world):
 
 
 @pytest.mark.slow
-def test_wash_isolated_cup_19_of_20(drake_world):
+def test_wash_puts_the_isolated_cup_in_the_dishwasher(drake_world):
+    """Three seeded worlds, each WASH from a noisy centroid succeeds and the physics agrees (the
+    success rate over many worlds is `dishbot bench grasps`' isolated-cup case, not a test's)."""
     rng = np.random.default_rng(2024)
-    results = []
-    for seed in range(20):
+    for seed in range(3):
         w = drake_world("isolated-cup", seed)
         out = w.execute("WASH", noisy_centroid(w, "cup1", rng))
         truth = {t.name: t for t in w.ground_truth()}
-        results.append(out.ok)
-        if out.ok:   # success is the physics' verdict: the cup is really in the dishwasher
-            assert truth["cup1"].location == "dishwasher"
-            assert out.held and out.frame_lifted is None
-    assert sum(results) >= 19, results
+        assert out.ok, (seed, out.reason)
+        # success is the physics' verdict: the cup is really in the dishwasher
+        assert truth["cup1"].location == "dishwasher"
+        assert out.held and out.frame_lifted is None
 
 
 @pytest.mark.slow
