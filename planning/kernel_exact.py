@@ -263,6 +263,15 @@ if numba is not None:
             d += 1
 
     @njit(cache=True)
+    def _stack(D, B, N, M):
+        """The explicit stack of `_value_from`: D levels of at most B outcomes (beliefs of N
+        objects with M memory slots), and per level its count, position, sum and node."""
+        return (np.empty((D, B, N)), np.empty((D, B, N), dtype=np.bool_), np.empty((D, B, N)),
+                np.empty((D, B, N)), np.empty((D, B, M), dtype=np.int8), np.empty((D, B), dtype=np.bool_),
+                np.empty((D, B)), np.empty((D, B), dtype=np.int64), np.empty((D, B)),
+                np.empty(D, dtype=np.int64), np.empty(D, dtype=np.int64), np.empty(D), np.empty(D, dtype=np.int64))
+
+    @njit(cache=True)
     def values_at(P, ON, NS, NF, MEM, DONE, nodes, t, g_actions, g_next, tab_i, tab_f, occ, occ_valid, offset,
                   pow2, cand, slot_prior, slot_pdd, slot_pcc, out):
         """out[r] = V_t(belief r, nodes[r])."""
@@ -271,19 +280,7 @@ if numba is not None:
         N = P.shape[1]
         M = MEM.shape[1]
         B = 1 << (1 + tab_i[1])
-        sp = np.empty((D, B, N))
-        son = np.empty((D, B, N), dtype=np.bool_)
-        sns = np.empty((D, B, N))
-        snf = np.empty((D, B, N))
-        smem = np.empty((D, B, M), dtype=np.int8)
-        sdone = np.empty((D, B), dtype=np.bool_)
-        sprob = np.empty((D, B))
-        sobs = np.empty((D, B), dtype=np.int64)
-        srew = np.empty((D, B))
-        cnt = np.empty(D, dtype=np.int64)
-        pos = np.empty(D, dtype=np.int64)
-        acc = np.empty(D)
-        nds = np.empty(D, dtype=np.int64)
+        sp, son, sns, snf, smem, sdone, sprob, sobs, srew, cnt, pos, acc, nds = _stack(D, B, N, M)
         for r in range(P.shape[0]):
             out[r] = _value_from(P[r], ON[r], NS[r], NF[r], MEM[r], DONE[r], nodes[r], t, g_actions, g_next,
                                  tab_i, tab_f, occ, occ_valid, offset, pow2, cand, slot_prior, slot_pdd, slot_pcc,
@@ -310,19 +307,7 @@ if numba is not None:
         omem = np.empty((B, M), dtype=np.int8)
         odone = np.empty(B, dtype=np.bool_)
         D = max(T - t - 1, 1)
-        sp = np.empty((D, B, N))
-        son = np.empty((D, B, N), dtype=np.bool_)
-        sns = np.empty((D, B, N))
-        snf = np.empty((D, B, N))
-        smem = np.empty((D, B, M), dtype=np.int8)
-        sdone = np.empty((D, B), dtype=np.bool_)
-        sprob = np.empty((D, B))
-        sobs = np.empty((D, B), dtype=np.int64)
-        srew = np.empty((D, B))
-        cnt = np.empty(D, dtype=np.int64)
-        pos = np.empty(D, dtype=np.int64)
-        acc = np.empty(D)
-        nds = np.empty(D, dtype=np.int64)
+        sp, son, sns, snf, smem, sdone, sprob, sobs, srew, cnt, pos, acc, nds = _stack(D, B, N, M)
         c = 0
         for r in range(P.shape[0]):
             if last:  # one pseudo-outcome: the expected reward and penalty after it, no branching
