@@ -79,7 +79,8 @@ def oracle_code() -> str:
     """The code the exact solutions depend on: the model and the oracle."""
     from planning.harness.provenance import source_sha
 
-    return source_sha(["planning/exact.py", "planning/pomdp.py", "planning/model.py", "planning/world.py"])
+    return source_sha(["planning/exact.py", "planning/belief_tree.py", "planning/pomdp.py", "planning/model.py",
+                       "planning/world.py"])
 
 
 def belief_key(world_json: dict, horizon: int) -> str:

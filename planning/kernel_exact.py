@@ -24,6 +24,9 @@ if numba is not None:
     DIRTY = 1
     CLEAN = 0
 
+    # planning/kernel.py has the same `_slot` for the particle kernels. It is not imported from
+    # there on purpose: numba's on-disk cache of these kernels is invalidated only by changes to
+    # this file, so a kernel inlining a function of another module could keep a stale copy of it.
     @njit(cache=True, inline="always")
     def _slot(obj, lifted, on, occ, occ_valid, offset, pow2):
         s = offset[obj]

@@ -543,16 +543,18 @@ class SearchResult:
     rounds: int  # improvement rounds run in all (chains included)
 
 
-def refine(model: CupsPOMDP, graph: PolicyGraph, root: Beliefs, rounds: int, rng: np.random.Generator,
-           pin: int | None = None, patience: int = 2, kernel: str = "numba") -> tuple[float, int, RoundResult | None]:
+def refine(model: CupsPOMDP, graph: PolicyGraph, root: Beliefs, rounds: int, rng: np.random.Generator | None,
+           pin: int | None = None, patience: int = 2, kernel: str = "numba", split: bool = True,
+           joint: bool = True) -> tuple[float, int, RoundResult | None]:
     """Improvement rounds on `graph` (in place) until its exact value has not risen for
     `patience` rounds in a row, at most `rounds`. Returns (exact value after, rounds run, the
-    last round's result)."""
+    last round's result). `rng` None (no re-seeding), `split` and `joint` switch parts of the
+    round off (`improve_round`; scripts/belief_ablation.py measures each)."""
     res = None
     value = forward(model, graph, root, kernel).value
     still = n = 0
     while n < rounds and still < patience:
-        res = improve_round(model, graph, root, rng, pin, kernel=kernel)
+        res = improve_round(model, graph, root, rng, pin, split=split, joint=joint, kernel=kernel)
         n += 1
         v = forward(model, graph, root, kernel).value
         still = still + 1 if not v > value + TOL else 0

@@ -53,14 +53,8 @@ def first_action(world, variant: dict, seed: int) -> str:
         graph = PolicyGraph.random(model, HORIZON, WIDTH, rng, action_pool=legal)
     else:
         graph = X.policy_graph_of(model, root, HORIZON, WIDTH, X.heuristic_policy(model))
-    value, still, n = X.forward(model, graph, root).value, 0, 0
-    while n < ROUNDS and still < PATIENCE:
-        X.improve_round(model, graph, root, rng if variant["reseed"] else None, None,
-                        split=variant["split"], joint=variant["joint"])
-        n += 1
-        v = X.forward(model, graph, root).value
-        still = still + 1 if not v > value + X.TOL else 0
-        value = max(value, v)
+    X.refine(model, graph, root, ROUNDS, rng if variant["reseed"] else None, patience=PATIENCE,
+             split=variant["split"], joint=variant["joint"])
     return str(model.action(graph.root_action))
 
 
@@ -108,6 +102,9 @@ def main(argv=None) -> int:
         print(f"{result['beliefs']} beliefs x {args.seeds} seeds, T = {HORIZON}, W = {WIDTH} "
               f"({skipped} not in the oracle cache, skipped)")
         print("variant            | optimal first actions | mean regret | CPU per plan")
+        if not result["beliefs"]:
+            print("no belief has a cached exact solution: run `dishbot bench beliefs` first (it fills the cache)")
+            return 1
         for name, d in out.items():
             print(f"{name:<18} | {d['optimal_share']:>21.1%} | {d['mean_regret']:>11.4f} | {d['cpu_ms_per_plan']:.0f} ms")
     return 0

@@ -28,9 +28,10 @@ PACKAGES = ("dishbot", "numpy", "scipy", "numba", "llvmlite", "drake", "open3d",
 ROOT = Path(__file__).resolve().parents[2]
 # The numba kernels and how their source declares a cached one (the decorator's line is the
 # line number in numba's cache file name; `inline="always"` ones are inlined, not cached).
+_NJIT_CACHED = re.compile(r"^\s*@njit\(cache=True(?!.*inline=\"always\")")
 KERNELS = {
-    "planner": (ROOT / "planning" / "kernel.py", re.compile(r"^\s*@njit\(cache=True(?!.*inline=\"always\")")),
-    "planner-exact": (ROOT / "planning" / "kernel_exact.py", re.compile(r"^\s*@njit\(cache=True(?!.*inline=\"always\")")),
+    "planner": (ROOT / "planning" / "kernel.py", _NJIT_CACHED),
+    "planner-exact": (ROOT / "planning" / "kernel_exact.py", _NJIT_CACHED),
     "perception": (ROOT / "scene" / "perception" / "kernels.py", re.compile(r"^@_kernel\(")),
 }
 
