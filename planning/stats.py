@@ -1,4 +1,4 @@
-"""Statistics for the experiments: bootstrap intervals, paired comparisons, the Mann-Whitney
+"""Statistics for the experiments: bootstrap intervals (of single values and of clusters), paired comparisons, the Mann-Whitney
 U test, the Wilcoxon signed-rank test of paired runs, Wilson intervals of rates, and the maximum-likelihood fit of the model's
 probability link p(r) = clip(exp(theta_1 r + theta_2), 0, 1) with bootstrap intervals.
 
@@ -21,14 +21,44 @@ def bootstrap_ci(values, seed: int = 0, n_boot: int = 10_000, level: float = 0.9
     return float(x.mean()), float(np.quantile(means, a)), float(np.quantile(means, 1.0 - a))
 
 
-def paired_compare(a: dict, b: dict, seed: int) -> dict:
+def cluster_bootstrap_ci(values, clusters, seed: int = 0, n_boot: int = 10_000,
+                         level: float = 0.95) -> tuple[float, float, float]:
+    """(mean, low, high) of the mean of `values` with the bootstrap resampling whole clusters
+    (`clusters[i]` is the cluster of `values[i]`): the interval to use when values share their
+    random numbers in groups, e.g. run r of every configuration of an experiment faces the same
+    seeds (`planning.seeds.run_seeds`), so the runs, not the run-configuration pairs, are the
+    independent draws. With one value per cluster it is `bootstrap_ci`'s resampling."""
+    x = np.asarray(values, dtype=float)
+    if x.size == 0:
+        return (float("nan"),) * 3
+    _, inverse = np.unique(np.asarray(clusters), return_inverse=True)
+    sums = np.bincount(inverse, weights=x)
+    counts = np.bincount(inverse).astype(float)
+    rng = np.random.default_rng(seed)
+    pick = rng.integers(0, sums.size, size=(n_boot, sums.size))
+    means = sums[pick].sum(axis=1) / counts[pick].sum(axis=1)
+    a = (1.0 - level) / 2.0
+    return float(x.mean()), float(np.quantile(means, a)), float(np.quantile(means, 1.0 - a))
+
+
+def paired_compare(a: dict, b: dict, seed: int, cluster=None) -> dict:
     """A against B on the keys both have: each mean with its bootstrap interval, whether the
     intervals overlap, and the paired bootstrap interval of the mean difference A - B (for
-    runs that share their random truth: common random numbers)."""
+    runs that share their random truth: common random numbers). `cluster(key)`: the keys
+    that share random numbers beyond the pairing (run r of every configuration) are resampled
+    together (`cluster_bootstrap_ci`); None: every key is its own draw."""
     keys = sorted(set(a) & set(b))
     xa, xb = [a[k] for k in keys], [b[k] for k in keys]
-    ma, mb = bootstrap_ci(xa, seed=seed), bootstrap_ci(xb, seed=seed)
-    d = bootstrap_ci([x - y for x, y in zip(xa, xb)], seed=seed)
+    if cluster is None:
+        def ci(v):
+            return bootstrap_ci(v, seed=seed)
+    else:
+        groups = [cluster(k) for k in keys]
+
+        def ci(v):
+            return cluster_bootstrap_ci(v, groups, seed=seed)
+    ma, mb = ci(xa), ci(xb)
+    d = ci([x - y for x, y in zip(xa, xb)])
     return {"runs": len(keys), "a": ma, "b": mb, "diff": d,
             "overlap": not (ma[1] > mb[2] or mb[1] > ma[2])}
 

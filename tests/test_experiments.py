@@ -292,3 +292,22 @@ def test_committed_results_reproduce():
     assert len({r["config"] for r in sample}) >= 5 and len({r["scenario"] for r in sample}) >= 3
     assert E.rerun_rows(sample) == [], ("the committed simulated results no longer reproduce with this code: "
                                         "rerun the command in docs/experiments-simulated.md")
+
+
+def test_cluster_bootstrap_resamples_whole_clusters():
+    import numpy as np
+
+    from planning.stats import bootstrap_ci, cluster_bootstrap_ci
+
+    x = np.random.default_rng(1).normal(size=40)
+    # one value per cluster: the plain bootstrap, draw for draw
+    assert cluster_bootstrap_ci(x, np.arange(40), seed=3) == bootstrap_ci(x, seed=3)
+    # ten configurations sharing each run's random numbers: the same 40 values repeated
+    # 10 times are 40 draws, not 400, so the interval is that of the 40 (not sqrt(10) narrower)
+    rep, runs = np.tile(x, 10), np.tile(np.arange(40), 10)
+    m, lo, hi = cluster_bootstrap_ci(rep, runs, seed=3)
+    m1, lo1, hi1 = bootstrap_ci(x, seed=3)
+    naive = bootstrap_ci(rep, seed=3)
+    assert m == pytest.approx(m1)
+    assert hi - lo == pytest.approx(hi1 - lo1, rel=0.15)
+    assert naive[2] - naive[1] < 0.5 * (hi - lo)

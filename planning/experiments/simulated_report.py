@@ -73,7 +73,12 @@ def _rewards_of(groups: list[Group], store: RunStore, method: str, horizon: int 
     return out
 
 
-compare = paired_compare  # the paired comparison of two methods (planning.stats)
+def compare(a: dict, b: dict, seed: int) -> dict:
+    """The paired comparison of two methods (planning.stats) on keys (config, scenario, run),
+    resampling whole runs: run r of every configuration and scenario faces the same seeds
+    (`planning.seeds.run_seeds`), so pooled over configurations the runs are the independent
+    draws (within one configuration this is the plain paired bootstrap)."""
+    return paired_compare(a, b, seed, cluster=lambda key: key[2])
 
 
 def claims(studies: dict[str, list[Group]], store: RunStore, spec: ExperimentSpec) -> list[dict]:
