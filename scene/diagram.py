@@ -30,7 +30,8 @@ from scene.command import make_command_source
 from scene.layout import ARM_JOINTS, DISHWASHER_XY, FINGER_JOINTS, HOME_Q, MODELS, PACKAGE, TABLE_CENTRE
 from scene.meshcat_server import set_default_view
 from scene.pose_log import add_pose_logger
-from scene.scenario import CUP_BOTTOM_RADIUS, CUP_HEIGHT, CUP_RADIUS, DEFAULT_MASS, Scenario
+from scene.scenario import CUP_HEIGHT, CUP_RADIUS, DEFAULT_MASS, Scenario, dirt_patch_default
+from scene.shapes import dirt_boxes, rest_pose
 
 # PD gains per joint (kp N m/rad, kd N m s/rad). Stiff arm (tracking within ~1 mrad), soft
 # fingers whose closed target lies past the object so their torque saturates at the cap.
@@ -44,6 +45,7 @@ FINGER_GAINS = (1.0, 0.02)
 FINGER_EFFORT = {"finger_1": 0.9, "finger_2": 0.6, "finger_3": 0.6}
 
 RENDERER = "dishbot_vtk"
+DIRT_DIFFUSE = "0.118 0.667 0.157 1"      # the patch's green (models/objects/cup.sdf's dirt_*)
 
 
 @dataclasses.dataclass
@@ -95,10 +97,21 @@ def _object_sdf(o) -> str:
     tree = _model_tree(o)
     link = tree.getroot().find("model/link")
     if o.kind == "cup":
+        own_patch = dirt_patch_default(o)
         for el in list(link):
             name = el.get("name", "")
-            if (name.startswith("dirt_") and not o.dirty) or (name.startswith("straw_") and not o.straws):
+            if ((name.startswith("dirt_") and not (o.dirty and own_patch)) or (name.startswith("straw_") and not o.straws)
+                    or (name.startswith("handle_") and not o.handle)):
                 link.remove(el)
+        if o.dirty and not own_patch:       # the scenario's patch instead of the file's
+            first = next(i for i, el in enumerate(link) if el.tag == "collision")
+            for k, b in enumerate(dirt_boxes(o.dirt_arc_deg, o.dirt_azimuth_deg, o.dirt_bottom, o.dirt_top)):
+                v = ET.Element("visual", name=f"dirt_{k}")
+                ET.SubElement(v, "pose").text = "{:.6f} {:.6f} {:.6f} 0 {:.6f} {:.6f}".format(*b["xyz"], b["pitch"], b["yaw"])
+                ET.SubElement(ET.SubElement(ET.SubElement(v, "geometry"), "box"), "size").text = \
+                    "{:.6f} {:.6f} {:.6f}".format(*b["size"])
+                ET.SubElement(ET.SubElement(v, "material"), "diffuse").text = DIRT_DIFFUSE
+                link.insert(first + k, v)
     mass, inertia = _inertial(o)
     tree.getroot().find("model").set("name", o.name)
     link.find("inertial/mass").text = f"{mass:.6g}"
@@ -112,21 +125,11 @@ def _object_sdf(o) -> str:
 
 
 def object_pose(o):
-    """The initial pose X_WO of a scenario object resting on the table."""
-    from pydrake.math import RigidTransform, RollPitchYaw
+    """The initial pose X_WO of a scenario object resting on the table (scene/shapes.py
+    `rest_pose`: a lying cup on its wall, the lowest line of its frustum flat)."""
+    from pydrake.math import RigidTransform
 
-    yaw = math.radians(o.yaw_deg)
-    if o.kind == "cup" and o.lying:
-        # Cup axis (its +z) along the yaw direction, lying on its wall, the dirt side (+x) up;
-        # the cup is a frustum, so its axis rises towards the wide rim until the wall's
-        # lowest line (cup -x side) lies flat on the table.
-        from pydrake.math import RotationMatrix
-        tilt = math.atan((CUP_RADIUS - CUP_BOTTOM_RADIUS) / CUP_HEIGHT)
-        R = (RotationMatrix.MakeZRotation(yaw) @ RotationMatrix.MakeYRotation(-tilt)
-             @ RotationMatrix.MakeYRotation(math.pi / 2) @ RotationMatrix.MakeZRotation(math.pi))
-        low = R.multiply(np.array([-CUP_BOTTOM_RADIUS, 0.0, 0.0]))   # bottom end of the lowest line
-        return RigidTransform(R, [o.x, o.y, -low[2]])
-    return RigidTransform(RollPitchYaw(0.0, 0.0, yaw).ToRotationMatrix(), [o.x, o.y, 0.0])
+    return RigidTransform(rest_pose(o.x, o.y, o.yaw_deg, lying=o.kind == "cup" and o.lying))
 
 
 def _make_gravity_feedforward():

@@ -20,16 +20,16 @@ import typing
 from pathlib import Path
 
 from planning.errors import InputError
+from scene import shapes
 from scene.layout import CAMERA_POSITION, CAMERA_TARGET, CENTROID_BIAS
 from scene.reach_map import shipped_map
+from scene.shapes import CUP_BOTTOM_RADIUS, CUP_HEIGHT, CUP_RADIUS, TOY_SHAPES  # noqa: F401 - re-exported
 
 SCENARIO_DIR = Path(__file__).resolve().parent / "scenarios"
 
-CUP_RADIUS = 0.04                  # at the rim (the cup is a frustum, like a real cup)
-CUP_BOTTOM_RADIUS = 0.033
-CUP_HEIGHT = 0.095
-TOY_SHAPES = ("block", "duck", "tower")
-TOY_RADIUS = {"block": 0.043, "duck": 0.035, "tower": 0.035}  # footprint radius (m)
+# The objects' dimensions live in scene/shapes.py (one home, held to the model files); the
+# overlap test uses their outlines (`object_footprint`).
+TOY_RADIUS = {"block": 0.043, "duck": 0.035, "tower": 0.035}  # the toys' body radius (m), for placing them
 DEFAULT_MASS = {"cup": 0.15, "block": 0.12, "duck": 0.08, "tower": 0.10}
 
 # Where objects may be placed (the region of the table the default camera sees; a cup is
@@ -48,6 +48,14 @@ CENTROID_HEIGHT = {"cup": 0.075, "lying": 0.065, "block": 0.035, "duck": 0.04, "
 MAX_SEED = 2 ** 32 - 1  # as the command line's --seed
 NOISE_MODELS = ("kinect", "none")
 MIN_GAP_M = 0.001                  # objects may stand this close (rims touching, nearly)
+# A dirty cup's patch (models/objects/cup.sdf: three boxes on the side facing the cup's +x): an
+# arc of DIRT_ARC_DEG about the azimuth, from DIRT_BOTTOM to DIRT_TOP above the cup's bottom.
+# Scenarios may move and size it (`dirt_*`); these defaults are the model file's patch itself.
+DIRT_ARC_DEG = 54.0
+DIRT_BOTTOM = 0.008
+DIRT_TOP = 0.040
+DIRT_LIMITS = {"dirt_arc_deg": (5.0, 360.0), "dirt_azimuth_deg": (-360.0, 360.0),
+               "dirt_bottom": (0.002, 0.088), "dirt_top": (0.007, 0.093)}
 
 
 class ScenarioError(InputError):
@@ -56,8 +64,10 @@ class ScenarioError(InputError):
 
 @dataclasses.dataclass
 class ObjectSpec:
-    """One object on the table; `dirty`, `straws`, `mass`, `friction`, `lying` are hidden
-    truths the robot does not know (perception must find out what it can)."""
+    """One object on the table; `dirty`, `straws`, `handle`, `mass`, `friction`, `lying` are
+    hidden truths the robot does not know (perception must find out what it can). A cup with
+    a `handle` is a mug (the handle on the cup's +y side, scene/shapes.py); a dirty cup's patch
+    is where `dirt_*` say (default: the model file's, facing the cup's +x)."""
 
     name: str = ""
     kind: str = "cup"                  # "cup" or "toy"
@@ -68,6 +78,11 @@ class ObjectSpec:
     dirty: bool = False
     straws: bool = False               # cups only: two drinking straws leaning out of the cup
     lying: bool = False                # cups only: lying on its side, axis along the yaw direction
+    handle: bool = False               # cups only: a mug's handle on the cup's +y side (standing cups)
+    dirt_arc_deg: float = DIRT_ARC_DEG     # dirty cups: the patch's width around the cup (degrees) ...
+    dirt_azimuth_deg: float = 0.0          # ... its middle's direction from the cup's +x (about its axis)
+    dirt_bottom: float = DIRT_BOTTOM       # ... and its height on the side (m above the cup's bottom)
+    dirt_top: float = DIRT_TOP
     mass: typing.Optional[float] = None      # kg; None = the kind's default
     friction: float = 0.8              # Coulomb friction of the object's surfaces
     reachable: bool = True             # false: out of the arm's reach on purpose (not checked; x up to 0.80)
@@ -228,10 +243,55 @@ def _check_raw(value, schema, source: str, path: str) -> None:
         raise ScenarioError(source, path, f"at most {MAX_TEXT} printable characters, got {_short(value)}")
 
 
-def footprint_radius(o: ObjectSpec) -> float:
-    if o.kind == "toy":
-        return TOY_RADIUS[o.shape]
-    return CUP_HEIGHT / 2 if o.lying else CUP_RADIUS
+def object_solid(o: ObjectSpec, *, straws: bool = True, collision: bool = False) -> "shapes.Solid":
+    """The object's solid where the scenario puts it (scene/shapes.py); `straws` False leaves
+    a cup's straws out (they lean out above every object: the outline on the table ignores
+    them); `collision`: the solid that holds its collision shape."""
+    kind = o.shape if o.kind == "toy" else "cup"
+    return shapes.solid(kind, o.x, o.y, o.yaw_deg, lying=o.lying, handle=o.handle, straws=o.straws and straws,
+                        collision=collision)
+
+
+_OUTLINES: dict = {}
+
+
+def object_footprint(o: ObjectSpec, collision: bool = False) -> list:
+    """The object's outline on the table as convex parts (scene/shapes.py `footprint`), from
+    the outline of its kind at the origin turned and moved (computed once per kind); of the
+    visual solid, or with `collision` of the one holding the collision shape."""
+    key = (o.kind, o.shape, o.lying, o.handle, collision)
+    if key not in _OUTLINES:
+        _OUTLINES[key] = shapes.footprint(object_solid(dataclasses.replace(o, x=0.0, y=0.0, yaw_deg=0.0),
+                                                       straws=False, collision=collision))
+    return shapes.moved_footprint(_OUTLINES[key], o.x, o.y, o.yaw_deg)
+
+
+def footprint_gap(a: ObjectSpec, b: ObjectSpec, fa: list | None = None, fb: list | None = None) -> float:
+    """The smallest distance (m) between the (visual) outlines of two objects on the table,
+    negative when they overlap: the loader's and the randomised worlds' test of `MIN_GAP_M`.
+    `fa`, `fb`: the outlines when the caller has them (the scene generator passes the
+    collision shapes' outlines). A cup's collision shape reaches 0.8 mm beyond its rim
+    (scene/shapes.py), so two cups the loader lets stand 1 mm apart may start with their
+    collision shapes 0.6 mm into each other (Drake pushes them apart as they settle)."""
+    if fa is None or fb is None:        # far apart: the bounding circles say enough
+        d = math.dist(footprint_centre(a), footprint_centre(b)) - footprint_bound(a) - footprint_bound(b)
+        if d > 0.01:
+            return d
+    fa = object_footprint(a) if fa is None else fa
+    fb = object_footprint(b) if fb is None else fb
+    return shapes.footprint_gap(fa, fb)
+
+
+_BOUNDS: dict = {}
+
+
+def footprint_bound(o: ObjectSpec) -> float:
+    """The radius about `footprint_centre(o)` that holds the object's whole outline (visual)."""
+    key = (o.kind, o.shape, o.lying, o.handle)
+    if key not in _BOUNDS:
+        at = dataclasses.replace(o, x=0.0, y=0.0, yaw_deg=0.0)
+        _BOUNDS[key] = shapes.footprint_reach(object_footprint(at), footprint_centre(at)) + 1e-6
+    return _BOUNDS[key]
 
 
 def footprint_centre(o: ObjectSpec) -> tuple[float, float]:
@@ -252,11 +312,16 @@ def expected_target(o: ObjectSpec, camera_position) -> tuple[float, float, float
     return (cx + CENTROID_BIAS * dx / d, cy + CENTROID_BIAS * dy / d, CENTROID_HEIGHT[kind])
 
 
+def reachable(o: ObjectSpec, camera_position) -> bool:
+    """Whether some grasp candidate reaches the object's expected target (the shipped reach map)."""
+    return shipped_map().reachable(*expected_target(o, camera_position))
+
+
 def _check_reach(o: ObjectSpec, key: str, sc: Scenario, source: str) -> None:
     """Refuse an object no grasp candidate can reach (the shipped reach map, scene/reach_map.py)."""
     m = shipped_map()
     x, y, z = expected_target(o, sc.camera.position)
-    if not m.reachable(x, y, z):
+    if not reachable(o, sc.camera.position):
         raise ScenarioError(source, f"{key}", f"{o.name!r} at ({o.x:.3f}, {o.y:.3f}) is out of the arm's reach: "
                             f"{m.describe(x, y, z)}; no grasp candidate (tilt 0-{max(m.tilts_deg):.0f} deg) has "
                             f"IK solutions (set `reachable: false` to place it there on purpose)")
@@ -293,6 +358,11 @@ def _validate(sc: Scenario, source: str) -> None:
             raise ScenarioError(source, f"{key}.shape", f"cups have no shape, got {o.shape!r}")
         if o.straws and o.lying:
             raise ScenarioError(source, f"{key}.straws", "a lying cup cannot hold straws")
+        if o.handle and o.kind != "cup":
+            raise ScenarioError(source, f"{key}.handle", "only cups (mugs) have a handle")
+        if o.handle and o.lying:
+            raise ScenarioError(source, f"{key}.handle", "a mug stands: the lying pose is the bare cup's")
+        _validate_dirt(o, key, source)
         x_range = WORKSPACE_X if o.reachable else (WORKSPACE_X[0], UNREACHABLE_X_MAX)
         if not (x_range[0] <= o.x <= x_range[1]):
             raise ScenarioError(source, f"{key}.x", f"{o.x} is outside the workspace {x_range} m"
@@ -305,14 +375,17 @@ def _validate(sc: Scenario, source: str) -> None:
             raise ScenarioError(source, f"{key}.friction", f"must be in [0.05, 2], got {o.friction}")
         if o.reachable:
             _check_reach(o, key, sc, source)
+    outlines = [object_footprint(o) for o in sc.objects]
     for i, a in enumerate(sc.objects):
         for j in range(i):
             b = sc.objects[j]
-            (ax, ay), (bx, by) = footprint_centre(a), footprint_centre(b)
-            d = math.hypot(ax - bx, ay - by)
-            if d < footprint_radius(a) + footprint_radius(b) + MIN_GAP_M:
+            gap = footprint_gap(a, b, outlines[i], outlines[j])
+            if gap < MIN_GAP_M:
+                d = math.dist(footprint_centre(a), footprint_centre(b))
+                what = "overlaps" if gap < 0 else f"stands {gap * 1000:.1f} mm from"
                 raise ScenarioError(source, f"objects[{i}]",
-                                    f"{a.name!r} overlaps {b.name!r} (centres {d:.3f} m apart)")
+                                    f"{a.name!r} {what} {b.name!r} (centres {d:.3f} m apart; objects need "
+                                    f"{MIN_GAP_M * 1000:.0f} mm between their outlines)")
     cam = sc.camera
     if len(cam.position) != 3:
         raise ScenarioError(source, "camera.position", f"needs 3 numbers, got {cam.position}")
@@ -332,6 +405,25 @@ def _validate(sc: Scenario, source: str) -> None:
         raise ScenarioError(source, "camera.noise", f"must be one of {', '.join(NOISE_MODELS)}, got {cam.noise!r}")
     _validate_kinect(cam.kinect, source)
     _validate_variation(sc.variation, source)
+
+
+def dirt_patch_default(o: ObjectSpec) -> bool:
+    """Whether the object's dirt patch is the model file's own (no `dirt_*` changed)."""
+    return (o.dirt_arc_deg, o.dirt_azimuth_deg, o.dirt_bottom, o.dirt_top) == (DIRT_ARC_DEG, 0.0, DIRT_BOTTOM,
+                                                                             DIRT_TOP)
+
+
+def _validate_dirt(o: ObjectSpec, key: str, source: str) -> None:
+    if dirt_patch_default(o):
+        return
+    if not o.dirty:
+        field = next(f for f in DIRT_LIMITS if getattr(o, f) != getattr(ObjectSpec, f))
+        raise ScenarioError(source, f"{key}.{field}", "only a dirty cup has a dirt patch (set `dirty: true`)")
+    for name, (lo, hi) in DIRT_LIMITS.items():
+        _check_range(source, f"{key}.{name}", getattr(o, name), lo, hi, " degrees" if name.endswith("deg") else " m")
+    if o.dirt_top < o.dirt_bottom + 0.005:
+        raise ScenarioError(source, f"{key}.dirt_top", f"must be at least 5 mm above dirt_bottom "
+                            f"({o.dirt_bottom}), got {o.dirt_top}")
 
 
 def _check_range(source: str, key: str, value: float, lo: float, hi: float, unit: str = "") -> None:

@@ -28,7 +28,7 @@ import numpy as np
 
 from scene.camera import camera_pose
 from scene.layout import ARM_JOINTS
-from scene.scenario import DEFAULT_MASS, MIN_GAP_M, Scenario, VariationSpec, footprint_centre, footprint_radius
+from scene.scenario import DEFAULT_MASS, MIN_GAP_M, Scenario, VariationSpec, footprint_gap
 
 # stream ids of default_rng([seed, k]); the sensor model uses its own (scene/sensor.py)
 STREAM_PHYSICS, STREAM_CAMERA, STREAM_CONTROL, STREAM_LIGHT = 1, 2, 3, 4
@@ -98,11 +98,10 @@ class WorldSample:
 def _overlaps(objs: list[tuple], i: int) -> bool:
     """Whether object i of (spec, x, y, yaw) overlaps an earlier one."""
     a, ax, ay, ayaw = objs[i]
-    ca = footprint_centre(dataclasses.replace(a, x=ax, y=ay, yaw_deg=ayaw))
+    sa = dataclasses.replace(a, x=ax, y=ay, yaw_deg=ayaw)
     for j in range(i):
         b, bx, by, byaw = objs[j]
-        cb = footprint_centre(dataclasses.replace(b, x=bx, y=by, yaw_deg=byaw))
-        if math.dist(ca, cb) < footprint_radius(a) + footprint_radius(b) + MIN_GAP_M:
+        if footprint_gap(sa, dataclasses.replace(b, x=bx, y=by, yaw_deg=byaw)) < MIN_GAP_M:
             return True
     return False
 

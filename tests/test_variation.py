@@ -6,7 +6,7 @@ import math
 import numpy as np
 import pytest
 
-from scene.scenario import MIN_GAP_M, footprint_centre, footprint_radius, load_scenario, parse_scenario
+from scene.scenario import MIN_GAP_M, footprint_gap, load_scenario, parse_scenario
 from scene.variation import MINIMAL, NOMINAL, sample_world
 
 
@@ -34,9 +34,9 @@ def test_ranges_are_respected_and_documented_defaults():
         for i, a in enumerate(s.objects):
             for b in s.objects[:i]:
                 sa, sb = sc.object(a.name), sc.object(b.name)
-                ca = footprint_centre(type(sa)(**{**sa.__dict__, "x": a.x, "y": a.y, "yaw_deg": a.yaw_deg}))
-                cb = footprint_centre(type(sb)(**{**sb.__dict__, "x": b.x, "y": b.y, "yaw_deg": b.yaw_deg}))
-                assert math.dist(ca, cb) >= footprint_radius(sa) + footprint_radius(sb) + MIN_GAP_M - 1e-12
+                pa = type(sa)(**{**sa.__dict__, "x": a.x, "y": a.y, "yaw_deg": a.yaw_deg})
+                pb = type(sb)(**{**sb.__dict__, "x": b.x, "y": b.y, "yaw_deg": b.yaw_deg})
+                assert footprint_gap(pa, pb) >= MIN_GAP_M - 1e-12
 
 
 def test_same_seed_same_world_other_seeds_differ():
