@@ -167,7 +167,7 @@ def hull_points(points: np.ndarray, n: int = CLOUD_POINTS) -> np.ndarray | None:
 def object_clouds(frame, perception, ids, stride: int = 2) -> dict:
     """World points of each perceived object (`ids[i]` names `perception.objects[i]`; None
     ids are skipped), from the frame's depth and the object's mask, every `stride`-th pixel."""
-    depth = np.asarray(frame.depth, float)
+    depth = np.asarray(frame.depth if getattr(perception, "depth", None) is None else perception.depth, float)
     rx, ry, rz = world_rays(depth.shape, np.asarray(frame.K, float), np.asarray(frame.X_WC, float))
     t = np.asarray(frame.X_WC, float)[:3, 3]
     out = {}

@@ -41,6 +41,9 @@ def add_arguments(parser) -> None:
                         help="grasps: seeded trials per case, 1..10000 (default 20; --quick 4)")
     parser.add_argument("--cases", metavar="CASE,...", type=_cases,
                         help="grasps: only these cases (default all: " + ", ".join(_grasp_cases()) + ")")
+    parser.add_argument("--generated", type=int_in(1, 10_000), metavar="N",
+                        help="perception: N generated scenes (`dishbot scenes generate --count N --seed S`) under the "
+                             "Kinect model instead of the built-ins, 1..10000")
     parser.add_argument("--noise", choices=("kinect", "none"),
                         help="perception: the camera model for every scene (default: as each scenario says)")
     parser.add_argument("--seeds", type=int_in(1, 1000), metavar="N",

@@ -33,6 +33,21 @@ class BenchFrame:
     label_to_object: dict
     dirty: dict
     off_table: set
+    solids: dict | None = None      # name -> the true solid where it rests (scene/shapes.py), scoring only
+
+
+def true_solids(world, scenario) -> dict:
+    """Every object's solid (scene/shapes.py) placed by its true pose in `world` (truth: for
+    scoring hulls only)."""
+    from scene import shapes
+
+    poses = world.truth.poses()
+    out = {}
+    for o in scenario.objects:
+        if o.name in poses:
+            kind = o.shape if o.kind == "toy" else "cup"
+            out[o.name] = shapes.Solid(shapes.parts(kind, handle=o.handle, straws=o.straws), poses[o.name])
+    return out
 
 
 def scenario_with_noise(scenario, noise: str | None):
@@ -53,15 +68,30 @@ def render_frames(sources=None, seeds=(0,), noise: str | None = None, progress=N
     in the world of every seed; `noise` and `variation` (a VariationSpec) override the
     scenarios' camera model and variation ranges."""
     from scene.scenario import builtin_names, load_scenario
-    from scene.world import DrakeWorld
 
     sources = list(sources) if sources else builtin_names()
     scenarios = [scenario_with_noise(load_scenario(s), noise) for s in sources]
     if variation is not None:
         scenarios = [sc.with_variation(variation) for sc in scenarios]
+    return render_scenarios([(sc, seeds) for sc in scenarios], progress)
+
+
+def render_generated(count: int, seed: int, progress=None) -> list[BenchFrame]:
+    """The first frame of `count` generated scenes (scene/generate.py, generator seed `seed`)
+    under the Kinect model, each in the world of its own seed."""
+    from scene.generate import generate
+
+    return render_scenarios([(g.scenario.with_noise("kinect"), (g.scenario.seed,)) for g in generate(count, seed)],
+                            progress)
+
+
+def render_scenarios(jobs, progress=None) -> list[BenchFrame]:
+    """The first frame of each (scenario, seeds) job in the world of each seed."""
+    from scene.world import DrakeWorld
+
     out = []
-    total = len(scenarios) * len(seeds)
-    for sc in scenarios:
+    total = sum(len(seeds) for _, seeds in jobs)
+    for sc, seeds in jobs:
         world = None                       # one world per scenario, reset to each seed
         for seed in seeds:
             if progress:
@@ -75,7 +105,8 @@ def render_frames(sources=None, seeds=(0,), noise: str | None = None, progress=N
             truths = {t.name: t for t in world.ground_truth()}
             out.append(BenchFrame(sc.name, int(seed), frame, truth, dict(world.label_to_object),
                                   {n: t.dirty for n, t in truths.items()},
-                                  {n for n, t in truths.items() if t.location != "table"}))
+                                  {n for n, t in truths.items() if t.location != "table"},
+                                  true_solids(world, sc)))
     return out
 
 
@@ -103,6 +134,8 @@ def measure(frames: list[BenchFrame], params: PerceptionParams | None = None, re
     acc_agree = acc_total = 0
     clean_seen_dirty = hidden_dirt = hidden_dirt_seen_clean = 0
     warnings = []
+    split = merged = seg_exact = 0
+    geometry = []
     first = None
     if frames:  # the first call pays for imports, the dirt colour table and the numba kernels
         from scene.perception import kernels     # (compiled, or loaded from their cache): timed apart
@@ -143,6 +176,11 @@ def measure(frames: list[BenchFrame], params: PerceptionParams | None = None, re
             f_acc += d["observed"] == ("dirty" if dirty else "clean")
         acc_agree += f_acc
         acc_total += f_tot
+        split += len(sc.split)
+        merged += len(sc.merged)
+        seg_exact += not sc.split and not sc.merged
+        geo = hull_scores(bf, p, sc) if bf.solids else []
+        geometry += geo
         warnings += [f"{bf.name} seed {bf.seed}: {w}" for w in p.warnings]
         per_frame.append({"scenario": bf.name, "seed": bf.seed, "objects_truth": sc.truth_count,
                           "objects_perceived": sc.perceived_count, "count_exact": sc.count_exact,
@@ -152,6 +190,7 @@ def measure(frames: list[BenchFrame], params: PerceptionParams | None = None, re
                           "ratio_max_error": round(max(sc.ratio_errors), 4) if sc.ratio_errors else 0.0,
                           "dirt_agree": sc.dirt_agree, "dirt_total": sc.dirt_total,
                           "dirt_accurate": f_acc, "dirt_in_view": f_tot,
+                          "split": sc.split, "merged": sc.merged, "geometry": geo,
                           "frame_s_median": round(statistics.median(times[-repeats:]), 5) if repeats else None,
                           "objects": sc.details})
     n = len(frames)
@@ -177,11 +216,72 @@ def measure(frames: list[BenchFrame], params: PerceptionParams | None = None, re
         "clean_seen_dirty": clean_seen_dirty,
         "hidden_dirt": hidden_dirt,
         "hidden_dirt_seen_clean": hidden_dirt_seen_clean,
+        "segments_exact_fraction": round(seg_exact / n, 4) if n else None,
+        "split_objects": split,
+        "merged_segments": merged,
+        "geometry": geometry_summary(geometry),
         "repeats": repeats,
         "warnings": warnings,
         "per_scenario": _per_scenario(per_frame),
         "per_frame": per_frame,
     }
+
+
+def hull_scores(bf: BenchFrame, p, sc) -> list[dict]:
+    """Every perceived object matched to a true one: its obstacle hull (the points perception
+    hands the grasp checks, scene/grasping.py `object_clouds` and `hull_points`, as
+    sessions/drake_env.py does) and its centroid against the true solids
+    (scene/perception/hulltruth.py)."""
+    from scene.grasping import hull_points, object_clouds
+    from scene.perception.hulltruth import score_hull
+
+    solids = {n: s for n, s in bf.solids.items() if n not in bf.off_table}
+    clouds = object_clouds(bf.frame, p, list(range(len(p.objects))))
+    out = []
+    for d in sc.details:
+        name = d.get("truth")
+        if name is None or name not in solids:
+            continue
+        i = d["perceived"]
+        hv = hull_points(clouds[i]) if i in clouds else None
+        r = score_hull(hv, p.objects[i].centroid, solids[name], {n: s for n, s in solids.items() if n != name})
+        out.append({"truth": name, "ratio_truth": d["ratio_truth"], "hull": r["hull"], "iou": round(r["iou"], 4),
+                    "centroid_m": round(r["centroid_m"], 4), "centroid_xy_m": round(r["centroid_xy_m"], 4),
+                    "miss_m": round(r["miss_m"], 4), "excess_m": round(r["excess_m"], 4),
+                    "overlaps": {k: round(v, 4) for k, v in sorted(r["overlaps"].items())}})
+    return out
+
+
+OVERLAP_TOL_M = 0.002   # a hull reaching deeper into another true object blocks that object's grasps
+EXCESS_TOL_M = 0.010    # a hull reaching further beyond its own object into free space
+
+
+def geometry_summary(rows: list[dict]) -> dict:
+    """The hulls' and centroids' scores over all matched objects and over the partly hidden
+    ones (true occlusion ratio above 0), and the failure counts: hulls reaching more than
+    `OVERLAP_TOL_M` into another true object (its grasps refused as blocked), more than
+    `EXCESS_TOL_M` beyond their own into free space, and hulls the true object reaches more than
+    the grasp checks' clearance (`CLEARANCE_MIN`) outside of (a grasp checked against them could
+    touch it)."""
+    from scene.grasping import CLEARANCE_MIN
+
+    def stats(rs):
+        if not rs:
+            return {"objects": 0}
+        return {"objects": len(rs),
+                "iou_median": round(statistics.median(r["iou"] for r in rs), 4),
+                "iou_mean": round(statistics.fmean(r["iou"] for r in rs), 4),
+                "centroid_median_m": round(statistics.median(r["centroid_m"] for r in rs), 4),
+                "centroid_xy_median_m": round(statistics.median(r["centroid_xy_m"] for r in rs), 4),
+                "centroid_p90_m": round(sorted(r["centroid_m"] for r in rs)[int(0.9 * (len(rs) - 1))], 4),
+                "overlapping_hulls": sum(any(v > OVERLAP_TOL_M for v in r["overlaps"].values()) for r in rs),
+                "overlap_max_m": round(max((v for r in rs for v in r["overlaps"].values()), default=0.0), 4),
+                "excess_hulls": sum(r["excess_m"] > EXCESS_TOL_M for r in rs),
+                "missing_hulls": sum(r["miss_m"] > CLEARANCE_MIN for r in rs),
+                "no_hull": sum(not r["hull"] for r in rs)}
+
+    return {"all": stats(rows), "hidden": stats([r for r in rows if r["ratio_truth"] > 0.0]),
+            "overlap_tol_m": OVERLAP_TOL_M, "excess_tol_m": EXCESS_TOL_M, "miss_tol_m": CLEARANCE_MIN}
 
 
 def _per_scenario(per_frame: list[dict]) -> list[dict]:
@@ -191,12 +291,14 @@ def _per_scenario(per_frame: list[dict]) -> list[dict]:
                                            "objects_truth": 0, "objects_perceived": 0, "relations_tp": 0,
                                            "relations_fp": 0, "relations_fn": 0, "_errors": [],
                                            "dirt_agree": 0, "dirt_total": 0, "dirt_accurate": 0,
-                                           "dirt_in_view": 0, "_times": []})
+                                           "dirt_in_view": 0, "split": 0, "merged": 0, "_times": []})
         r["frames"] += 1
         r["count_exact"] += bool(f["count_exact"])
         for k in ("objects_truth", "objects_perceived", "relations_tp", "relations_fp", "relations_fn",
                   "dirt_agree", "dirt_total", "dirt_accurate", "dirt_in_view"):
             r[k] += f[k]
+        r["split"] += len(f.get("split", ()))
+        r["merged"] += len(f.get("merged", ()))
         r["_errors"] += [abs(o["ratio"] - o["ratio_truth"]) for o in f["objects"] if o.get("truth")]
         if f["frame_s_median"] is not None:
             r["_times"].append(f["frame_s_median"])
@@ -228,12 +330,29 @@ def run_bench(args) -> dict:
     if sys.stderr.isatty():
         def progress(k, n, name):
             print(f"\rrendering {k + 1}/{n}: {name:<32}", end="" if k + 1 < n else "\n", file=sys.stderr)
+    generated = getattr(args, "generated", None)
+    if generated is not None:
+        if getattr(args, "scenes", None) or noise not in (None, "kinect") or n_seeds != 1:
+            raise UsageError("--generated takes --seed (the generator's) and --quick only: its scenes are generated, "
+                             "under the Kinect model, each in the world of its own seed")
+        frames = render_generated(int(generated), seed, progress)
+        result = measure(frames, None, repeats=1 if quick else 2)
+        result.update(seed=seed, noise="kinect", generated={"count": int(generated), "seed": seed,
+                                                             "command": f"dishbot scenes generate --count {generated} "
+                                                                        f"--seed {seed}"})
+        return result
     seeds = tuple(range(seed, seed + n_seeds))
     frames = render_frames(getattr(args, "scenes", None) or None, seeds, noise, progress)
     result = measure(frames, None, repeats=2 if quick else (7 if n_seeds == 1 else 3))
     result["seed"] = seed
     result["noise"] = noise or "as each scenario says"
     return result
+
+
+def _wrong(p: dict) -> bool:
+    """A scenario row with any error (the rows a generated bench lists)."""
+    return (p["count_exact"] < p["frames"] or p["relations_fp"] or p["relations_fn"] or p["ratio_max_error"] > 0.05
+            or p.get("split") or p.get("merged") or p["dirt_accurate"] < p["dirt_in_view"])
 
 
 def format_bench(r: dict) -> str:
@@ -253,12 +372,31 @@ def format_bench(r: dict) -> str:
         f"with the patch in view)",
         f"  dirt vs visible green {r['dirt_agreement']:.2%} agree; clean seen dirty {r['clean_seen_dirty']}; "
         f"hidden dirt seen clean {r['hidden_dirt_seen_clean']}/{r['hidden_dirt']}",
+        f"  segments              {r['segments_exact_fraction']:.2%} of frames with no split or merged object "
+        f"({r['split_objects']} split, {r['merged_segments']} merged)" if r.get("segments_exact_fraction") is not None
+        else None,
+    ]
+    geo = r.get("geometry") or {}
+    for key, what in (("all", "every matched object"), ("hidden", "partly hidden ones")):
+        g = geo.get(key) or {}
+        if g.get("objects"):
+            lines.append(
+                f"  hulls, {what + ':':<22} {g['objects']} objects, IoU median {g['iou_median']:.3f}, centroid error median "
+                f"{g['centroid_median_m'] * 1000:.1f} mm (on the table {g['centroid_xy_median_m'] * 1000:.1f} mm, 90 % "
+                f"{g['centroid_p90_m'] * 1000:.1f} mm); into another object {g['overlapping_hulls']} (deepest "
+                f"{g['overlap_max_m'] * 1000:.0f} mm), into free space {g['excess_hulls']}, missing part "
+                f"{g['missing_hulls']} (no hull {g['no_hull']})")
+    rows = r["per_scenario"]
+    if r.get("generated"):
+        rows = [p for p in rows if _wrong(p)]
+        lines.append(f"  generated: `{r['generated']['command']}`; the {len(rows)} scenes with an error:")
+    lines += [
         "",
         f"  {'scenario':<24} {'exact':>6} {'objects':>9} {'rel tp/fp/fn':>13} {'ratio mae':>10} {'dirt':>8} {'ms':>7}",
     ]
     if r.get("first_frame_s") is not None:
         lines.insert(2, f"  first frame of a process {r['first_frame_s'] * 1000:.0f} ms (imports, colour table)")
-    for p in r["per_scenario"]:
+    for p in rows:
         ms = f"{p['frame_s_median'] * 1000:>7.1f}" if p.get("frame_s_median") is not None else "      -"
         lines.append(f"  {p['scenario']:<24} {p['count_exact']:>3}/{p['frames']:<2} {p['objects_perceived']:>4}/{p['objects_truth']:<4} "
                      f"{p['relations_tp']:>5}/{p['relations_fp']}/{p['relations_fn']:<5} {p['ratio_mae']:>10.4f} "

@@ -8,6 +8,8 @@ label image's objects and measures the issue's accuracy figures on one frame:
   that object also has most of its visible pixels inside the perceived mask (one-to-one);
 - ground-truth TOT/TOU/ratios are measured with the same code (scene.perception.occlusion)
   on the label image's masks and the rendered depth;
+- segments per object: split (one object, two or more segments) and merged (one segment
+  holding much of two or more objects), `segments`;
 - dirt: the ground-truth observation is "dirty" when the object's visible pixels in the
   label image hold at least the threshold of green pixels (visible green).
 """
@@ -21,6 +23,8 @@ import numpy as np
 from scene.perception.dirt import green_pixels
 from scene.perception.occlusion import occlusion_stats
 from scene.perception.params import PerceptionParams
+
+MERGED_SHARE = 0.25     # a segment holding this share of each of two objects' visible pixels merges them
 
 
 @dataclass
@@ -46,6 +50,31 @@ class FrameScore:
     dirt_agree: int = 0
     dirt_total: int = 0
     details: list[dict] = field(default_factory=list)
+    split: list[str] = field(default_factory=list)       # true objects seen as two or more segments
+    merged: list[list[str]] = field(default_factory=list)  # segments holding much of two or more objects
+
+
+def segments(perception, t: FrameTruth) -> tuple[list[str], list[list[str]]]:
+    """Split and merged objects: a true object is split when two or more perceived segments
+    each hold most of their pixels in it; a segment is merged when it holds at least
+    `MERGED_SHARE` of the visible pixels of two or more true objects."""
+    n = len(t.names)
+    sizes = np.bincount(t.labels.reshape(-1), minlength=n + 1)
+    owners: dict[int, int] = {}
+    merged = []
+    for o in perception.objects:
+        vals = t.labels[o.mask]
+        if len(vals) == 0:
+            continue
+        counts = np.bincount(vals, minlength=n + 1)
+        counts[0] = 0
+        j = int(np.argmax(counts))
+        if j and counts[j] * 2 > len(vals):
+            owners[j] = owners.get(j, 0) + 1
+        held = [t.names[k - 1] for k in range(1, n + 1) if sizes[k] and counts[k] >= MERGED_SHARE * sizes[k]]
+        if len(held) >= 2:
+            merged.append(held)
+    return sorted(t.names[j - 1] for j, c in owners.items() if c >= 2), merged
 
 
 def truth(frame, label_to_object: dict[int, str], params: PerceptionParams,
@@ -109,6 +138,7 @@ def compare(frame, label_to_object, perception, params: PerceptionParams = Perce
         truth_count=len(t.names), perceived_count=len(perception.objects), matched=len(m),
         count_exact=len(perception.objects) == len(t.names) == len(m),
         true_positive=tp, false_positive=len(pred_rel) - tp, false_negative=len(t.relations) - tp)
+    score.split, score.merged = segments(perception, t)
     for o in perception.objects:
         if o.index not in m:
             score.details.append({"perceived": o.index, "truth": None})

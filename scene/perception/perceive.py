@@ -78,6 +78,7 @@ class Perception:
     timings: dict[str, float] = field(default_factory=dict)  # seconds from the start to the end of each stage
     shape: tuple[int, int] = (0, 0)
     usable: bool = True                # False: the frame could not be analysed (no depth, no table, ...)
+    depth: np.ndarray | None = None    # (H, W) the cleaned depth the masks were cut from (0: none)
 
     def summary(self) -> dict:
         return {
@@ -278,7 +279,7 @@ def perceive(frame, params: PerceptionParams = PerceptionParams()) -> Perception
     full[ya:yb, xa:xb] = labels
     objects = _objects(full, (ya, xa), labels, n, stats, centroids, green_counts, dirty_min, z, height, slices)
     timings["total"] = time.perf_counter() - t0
-    return Perception(objects, warnings, full, plane, timings, (h, w))
+    return Perception(objects, warnings, full, plane, timings, (h, w), depth=depth)
 
 
 def _table_chroma(rgb: np.ndarray, sub: np.ndarray, si: np.ndarray, plane: Plane, params: PerceptionParams):
