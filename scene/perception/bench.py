@@ -357,8 +357,10 @@ def _wrong(p: dict) -> bool:
 
 def format_bench(r: dict) -> str:
     res = r.get("resolution")
+    what = (f"{r['frames']} generated scenes (seed {r['generated']['seed']}, one frame each)" if r.get("generated") else
+            f"{r['scenarios']} scenarios x {len(r.get('seeds', [0]))} seeds ({r.get('frames', r['scenarios'])} frames)")
     lines = [
-        f"perception over {r['scenarios']} scenarios x {len(r.get('seeds', [0]))} seeds ({r.get('frames', r['scenarios'])} frames)"
+        f"perception over {what}"
         + (f" at {res[0]}x{res[1]}" if res else "") + f", camera noise: {r.get('noise', '?')}",
         f"  frame -> world model  median {r['frame_s_median'] * 1000:.1f} ms   max {r['frame_s_max'] * 1000:.1f} ms"
         if r.get("frame_s_median") is not None else "  no frames",
