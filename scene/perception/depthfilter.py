@@ -6,7 +6,10 @@ object (the "shadow"), and it gets no return from surfaces seen at grazing angle
 lie along image rows. `fill_holes` looks at every run of missing pixels of a row, at most
 `fill_max_px` long (scaled with the image width), with depth at both ends (z_l left, z_r
 right):
-- ends on one surface (within `fill_same_rel`): the line between them (a small hole);
+- ends on one surface (within `fill_same_rel`): the line between them (a small hole), except
+  the pixels the colour camera sees as table (nearer the table's colour than either end's: two
+  objects side by side at one depth with the table between), which get the table plane's depth
+  or stay empty;
 - the left end farther (z_l > z_r): the projector's shadow of the near surface on the right.
   If the left surface continued behind the near one, the shadow on it would be
   f b (1/z_r - 1/z_l) pixels wide. A run no longer than that (+ 2 px for ragged edges) is
@@ -112,10 +115,29 @@ def fill_holes(depth: np.ndarray, valid: np.ndarray, max_run: int, same_rel: flo
             use_table = is_table & np.isfinite(zt) & (zt > zr[ks])
             fill[sp] = np.where(use_table, zt, zl[ks])
             ok[sp] = use_table | ~left_is_table
+        # a hole between two surfaces at one depth is one surface's small hole, unless the
+        # colour camera sees the table in it (two objects side by side, the table between):
+        # those pixels get the table's depth, or stay empty, and never join the two
+        gp = np.flatnonzero(same[k])
+        if len(gp):
+            kg = k[gp]
+            pos = np.searchsorted(runs, kg)
+            rgb_gp = rgb[r[gp], c[gp]]
+            gx = lab(rgb_gp)
+            wgt = np.array([params.dirt_lightness_weight, 1.0, 1.0], np.float32)
+            d_table = _distance(gx, np.asarray(table.chroma).reshape(1, 3), wgt)
+            d_ends = np.minimum(_distance(gx, _end_colour(rgb, row[runs], lc[runs])[pos], wgt),
+                                _distance(gx, _start_colour(rgb, row[runs], rc[runs])[pos], wgt))
+            gap = (d_table < d_ends) & ~green_pixels(rgb_gp, params)
+            if gap.any():
+                zt = table.depth_along(r[gp][gap], c[gp][gap])
+                far = np.isfinite(zt) & (zt > np.maximum(zl[kg][gap], zr[kg][gap]))
+                fill[gp[gap]] = np.where(far, zt, fill[gp[gap]])
+                ok[gp[gap]] = far
     out = depth.copy()
     out[r[ok], c[ok]] = fill[ok]
     filled[r[ok], c[ok]] = True
-    if colour and not ok.all():
+    if colour and len(sp) and not ok[sp].all():
         hidden = ~ok[sp]                                    # only shadow pixels can be left out
         _fill_hidden(out, valid | filled, filled, r[sp][hidden], c[sp][hidden], rgb, table, params, same_rel,
                      px[hidden])
@@ -125,6 +147,11 @@ def fill_holes(depth: np.ndarray, valid: np.ndarray, max_run: int, same_rel: flo
 def _end_colour(rgb: np.ndarray, lr: np.ndarray, lc: np.ndarray) -> np.ndarray:
     """The colour (Lab) of a run's left end: the mean of its last two pixels (lr, lc), (lr, lc - 1)."""
     return 0.5 * (lab(rgb[lr, lc]) + lab(rgb[lr, np.maximum(lc - 1, 0)]))
+
+
+def _start_colour(rgb: np.ndarray, rr: np.ndarray, rc: np.ndarray) -> np.ndarray:
+    """The colour (Lab) of a run's right end: the mean of its first two pixels (rr, rc), (rr, rc + 1)."""
+    return 0.5 * (lab(rgb[rr, rc]) + lab(rgb[rr, np.minimum(rc + 1, rgb.shape[1] - 1)]))
 
 
 def _fill_hidden(depth: np.ndarray, valid: np.ndarray, filled: np.ndarray, r: np.ndarray, c: np.ndarray,

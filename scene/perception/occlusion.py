@@ -112,9 +112,12 @@ def occlusion_stats(labels: np.ndarray, n: int, depth: np.ndarray, margin: float
     return OcclusionStats(tot=tot, touch=touch, nearer=nearer, tou=tou)
 
 
-def merge_groups(stats: OcclusionStats, centroids: np.ndarray, ratio_min: float, distance_max: float) -> list[list[int]]:
+def merge_groups(stats: OcclusionStats, centroids: np.ndarray, ratio_min: float, distance_max: float,
+                 parts: np.ndarray | None = None) -> list[list[int]]:
     """The paper's merge rule: segments i and a become one object when the occlusion ratio
     of i by a alone is above `ratio_min` and their centroids are closer than `distance_max`.
+    A segment marked in `parts` (it cannot be a whole object: perceive's `_parts`) joins the
+    nearer segment it touches most (largest TOU) when their centroids are that close too.
     Returns the groups (union-find), each sorted, in order of their smallest member."""
     n = len(stats.tot)
     parent = list(range(n))
@@ -131,6 +134,15 @@ def merge_groups(stats: OcclusionStats, centroids: np.ndarray, ratio_min: float,
             ri, ra = find(int(i)), find(int(a))
             if ri != ra:
                 parent[max(ri, ra)] = min(ri, ra)
+    if parts is not None:
+        for i in np.flatnonzero(parts):
+            row = stats.tou[i].astype(np.int64)
+            near = np.linalg.norm(centroids - centroids[i], axis=1) < distance_max
+            row[~near] = 0
+            if row.max() > 0:
+                ri, ra = find(int(i)), find(int(np.argmax(row)))
+                if ri != ra:
+                    parent[max(ri, ra)] = min(ri, ra)
     groups: dict[int, list[int]] = {}
     for i in range(n):
         groups.setdefault(find(i), []).append(i)

@@ -79,6 +79,10 @@ class PerceptionParams:
     occlusion_margin: float = 0.005     # the occluder's touching pixels must be this much nearer
     merge_ratio: float = 0.5            # the paper's merge rule
     merge_distance: float = 0.08
+    # a segment that cannot be a whole object (its footprint this small, its lowest point this
+    # far above the table: a mug's handle seen apart from its body) joins the object in front of it
+    part_max_extent: float = 0.03
+    part_min_lift: float = 0.012
     # dirt: a pixel is green when its nearest colour prototype (CIE Lab) is a dirt prototype
     dirt_colours: tuple[tuple[int, int, int], ...] = DEFAULT_DIRT_COLOURS
     clean_colours: tuple[tuple[int, int, int], ...] = DEFAULT_CLEAN_COLOURS
@@ -113,6 +117,8 @@ class PerceptionParams:
             ("workspace_max", all(b > a for a, b in zip(self.workspace_min, self.workspace_max))),
             ("merge_ratio", 0 <= self.merge_ratio <= 1),
             ("merge_distance", self.merge_distance >= 0),
+            ("part_max_extent", self.part_max_extent >= 0),
+            ("part_min_lift", self.part_min_lift >= 0),
             ("dirt_colours", len(self.dirt_colours) >= 1),
             ("dirt_max_distance", self.dirt_max_distance > 0),
             ("dirty_pixels", self.dirty_pixels >= 1),

@@ -258,7 +258,8 @@ def perceive(frame, params: PerceptionParams = PerceptionParams()) -> Perception
         if centroids is None:
             centroids = _centroids(labels, n, p_W)
         stats = occlusion_stats(labels, n, z, params.occlusion_margin)
-        groups = merge_groups(stats, centroids, params.merge_ratio, params.merge_distance)
+        groups = merge_groups(stats, centroids, params.merge_ratio, params.merge_distance,
+                              _parts(labels, n, u, v, height, params))
         if len(groups) == n:
             break
         lut = np.zeros(n + 1, np.int32)
@@ -344,6 +345,21 @@ def _cluster(cand: np.ndarray, X: np.ndarray, Y: np.ndarray, Z: np.ndarray, z: n
     grid = kernels.cluster_grid(cand, X, Y, Z, z, np.float32(params.cluster_rel), np.float32(params.cluster_abs))
     count, lab = cv2.connectedComponents(grid, connectivity=4, ltype=cv2.CV_32S)
     return lab[::2, ::2], count - 1
+
+
+def _parts(labels: np.ndarray, n: int, u: np.ndarray, v: np.ndarray, height: np.ndarray, params) -> np.ndarray:
+    """Segments that cannot be whole objects: every object stands on the table, so a segment
+    whose footprint fits in `part_max_extent` and whose lowest point is more than
+    `part_min_lift` above the table is a part of one seen apart from the rest (a mug's handle
+    behind its body, a straw)."""
+    out = np.zeros(n, bool)
+    if n == 0:
+        return out
+    ext = kernels.label_extents(labels, n, u, v)
+    size = np.maximum(ext[1] - ext[0], ext[3] - ext[2])
+    for s in np.flatnonzero(size < params.part_max_extent):
+        out[s] = height[labels == s + 1].min() > params.part_min_lift
+    return out
 
 
 def _centroids(labels: np.ndarray, n: int, p_W) -> np.ndarray:
