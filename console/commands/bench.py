@@ -30,8 +30,8 @@ def add_arguments(parser) -> None:
 
     parser.add_argument("--seed", type=SEED, default=0, metavar="S", help="random seed, 0..4294967295 (default: 0)")
     parser.add_argument("--quick", action="store_true", help="fewer repetitions (a smoke run)")
-    parser.add_argument("--objects", metavar="N,...",
-                        help="planner: object counts of the sweep (default 8,16,32; --quick 8,16)")
+    parser.add_argument("--objects", metavar="COUNTS",
+                        help="planner: object counts of the sweep, N,... (default 8,16,32; --quick 8,16)")
     parser.add_argument("--horizons", metavar="T,...",
                         help="planner: horizons of the sweep (default 2,3,4,5; --quick 2); "
                              "optimality: horizons (default 1,2,3,4)")

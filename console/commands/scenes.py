@@ -37,8 +37,8 @@ def add_arguments(parser) -> None:
     g.add_argument("--count", type=int_in(1, 10_000), default=10, metavar="N",
                    help="how many scenes, 1..10000 (default: 10)")
     g.add_argument("--seed", type=SEED, default=0, metavar="S", help="generator seed, 0..4294967295 (default: 0)")
-    g.add_argument("--objects", type=_objects, default=(2, 16), metavar="LO-HI",
-                   help="objects per scene, within 1..20 (default: 2-16)")
+    g.add_argument("--objects", type=_objects, default=(2, 16), metavar="COUNTS",
+                   help="objects per scene: LO-HI or N, within 1..20 (default: 2-16)")
     g.add_argument("--out", default="generated-scenes", metavar="DIR",
                    help="folder for the scenario files gen-SEED-K.yaml, created if missing "
                         "(default: ./generated-scenes)")
