@@ -253,7 +253,8 @@ def hull_scores(bf: BenchFrame, p, sc) -> list[dict]:
 
 
 OVERLAP_TOL_M = 0.002   # a hull reaching deeper into another true object blocks that object's grasps
-EXCESS_TOL_M = 0.010    # a hull reaching further beyond its own object into free space
+EXCESS_TOL_M = 0.015    # a hull reaching further beyond its own object into free space (a cup's rim dropped
+#                         onto the table alone reaches 7 mm past its foot, the camera pose's error a few mm)
 
 
 def geometry_summary(rows: list[dict]) -> dict:
