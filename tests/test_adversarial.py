@@ -55,6 +55,7 @@ BASE: dict[str, list[str]] = {
     "plan": ["plan", "single-cup"],
     "simulate": ["simulate", "single-cup", "--planner", "heuristic", "--runs", "1"],
     "scenes": ["scenes"],
+    "scenes generate": ["scenes", "generate", "--count", "1"],
     "act": ["act", "isolated-cup", "FINISH"],
     "perceive": ["perceive", "isolated-cup"],
     "capture": ["capture", "isolated-cup"],
@@ -78,7 +79,8 @@ OTHER_PATHS = {("console", "--frames"),  # a folder, checked before the terminal
                ("experiment robot", "--out"), ("experiment simulated", "--out"), ("calibrate", "--out"),
                ("experiment simulated", "--configs"), ("experiment simulated", "--scheduler"),
                ("experiment robot", "--scheduler"), ("calibrate", "--scheduler"),
-               ("bench", "--out")}  # bench beliefs --record's run store (the harness's, as --out above)
+               ("bench", "--out"),
+               ("scenes generate", "--out")}  # a folder of scenario files, checked (each file too) before any is written  # bench beliefs --record's run store (the harness's, as --out above)
 # Input files given by option (the positional inputs are in INPUT_COMMANDS below).
 INPUTS = {("run", "--params"), ("simulate", "--params"), ("console", "--params"),
           ("experiment robot", "--params"), ("experiment simulated", "--params"),
