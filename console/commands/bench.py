@@ -30,8 +30,8 @@ def add_arguments(parser) -> None:
 
     parser.add_argument("--seed", type=SEED, default=0, metavar="S", help="random seed, 0..4294967295 (default: 0)")
     parser.add_argument("--quick", action="store_true", help="fewer repetitions (a smoke run)")
-    parser.add_argument("--objects", metavar="N,...",
-                        help="planner: object counts of the sweep (default 8,16,32; --quick 8,16)")
+    parser.add_argument("--objects", metavar="COUNTS",
+                        help="planner: object counts of the sweep, N,... (default 8,16,32; --quick 8,16)")
     parser.add_argument("--horizons", metavar="T,...",
                         help="planner: horizons of the sweep (default 2,3,4,5; --quick 2); "
                              "optimality: horizons (default 1,2,3,4)")
@@ -41,6 +41,9 @@ def add_arguments(parser) -> None:
                         help="grasps: seeded trials per case, 1..10000 (default 20; --quick 4)")
     parser.add_argument("--cases", metavar="CASE,...", type=_cases,
                         help="grasps: only these cases (default all: " + ", ".join(_grasp_cases()) + ")")
+    parser.add_argument("--generated", type=int_in(1, 10_000), metavar="N",
+                        help="perception: N generated scenes (`dishbot scenes generate --count N --seed S`) under the "
+                             "Kinect model instead of the built-ins, 1..10000")
     parser.add_argument("--noise", choices=("kinect", "none"),
                         help="perception: the camera model for every scene (default: as each scenario says)")
     parser.add_argument("--seeds", type=int_in(1, 1000), metavar="N",
