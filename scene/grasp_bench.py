@@ -2,7 +2,8 @@
 
 Per case, over N seeded trials (default 20): build the world, render one RGB-D frame, perceive
 it (the real perception), take the perceived object nearest the case's target as the target
-(its centroid is the target point), the other perceived objects' point clouds as obstacles,
+(its centroid is the target point), the other perceived objects' completed extents
+(scene/perception/shape.py) as obstacles,
 choose a grasp (scene/grasping.py) and execute the WASH (scene/motion.py). A trial succeeds
 when the simulator has the target in the dishwasher at the end. Failures are grouped by reason
 (numbers replaced by N); "infeasible: ..." means the pre-check refused the grasp (the arm did
@@ -86,8 +87,8 @@ def case_scenario(case: str, trial: int, rng: np.random.Generator):
 def perceived_target(world, frame, target: str):
     """(target point, obstacles) from perception: the perceived object nearest the true
     target's footprint centre is the target; every other perceived object is an obstacle."""
-    from scene.grasping import object_clouds
     from scene.perception import PerceptionParams, perceive
+    from scene.perception.shape import completed_clouds
     from scene.scenario import footprint_centre
 
     p = perceive(frame, PerceptionParams())
@@ -103,7 +104,7 @@ def perceived_target(world, frame, target: str):
     if i is None:
         return None, {}, {}
     ids = [f"p{k}" for k in range(len(p.objects))]
-    clouds = object_clouds(frame, p, ids)
+    clouds = completed_clouds(frame, p, ids)         # the objects' completed extents
     # truth names perceived as objects of their own (not merged into the target's segment)
     separate = {o.name for o in world.scenario.objects if o.name != target and nearest(o.name) not in (None, i)}
     return p.objects[i].centroid, {k: v for k, v in clouds.items() if k != ids[i]}, separate

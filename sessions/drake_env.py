@@ -126,7 +126,7 @@ class DrakeEnvironment:
                                rewards=self.rewards, episode_steps=self.steps)
         frame, render_s = _timed(self.sim.render)
         report, perceive_s = _timed(self.tracker.observe, frame)
-        self._clouds: dict = {}                 # track id -> its perceived points (last seen)
+        self._clouds: dict = {}                 # track id -> its completed extent's points (last seen)
         self._plans: dict = {}                  # track id -> GraspPlan | Infeasible (this step)
         _, feasibility_s = _timed(self._update_feasibility, frame, report)
         self.frame_png, draw_s = _timed(self._annotate, frame, report)
@@ -318,10 +318,11 @@ class DrakeEnvironment:
         docstring): the plans are kept for execution, the infeasible reasons go into the model."""
         from dataclasses import replace as dc_replace
 
-        from scene.grasping import Infeasible, object_clouds
+        from scene.grasping import Infeasible
+        from scene.perception.shape import completed_clouds
 
         if report is not None and report.perception.usable and report.lifted is None:
-            self._clouds.update(object_clouds(frame, report.perception, report.ids))
+            self._clouds.update(completed_clouds(frame, report.perception, report.ids))  # extents: shape.py
         world = self.tracker.world_model()
         on_table = [o.id for o in world.objects if o.on_table]
         self._clouds = {k: v for k, v in self._clouds.items() if k in on_table}

@@ -1,0 +1,464 @@
+"""The shape of partly hidden objects: each perceived object's extent and centroid completed
+from its visible part, the shape prior of its kind and the free space the depth image proves.
+
+What the camera gives of an object is its visible surface: the hull of those points (what the
+grasp check used before) is too small for an object half hidden behind another (its hidden
+part is missing: a descent pushed the duck in robot-4) and too large when its segment took a
+neighbour's pixels (a toy block's top face joined to the cup behind it: the cup's hull then
+held the whole block and the block's grasp was refused as "blocked by" the cup). `complete`
+fits the object's kind's solid (scene/shapes.py, the one home of the dimensions) to the
+visible points and keeps it out of the space the camera proves empty:
+
+1. **kind** (`classify`): by colour, the votes of the segment's pixels in CIE Lab - neutral
+   white and grey (the cups' walls), green (dirt) and blue (a straw) are a cup's, red the
+   block's, yellow the duck's, purple the tower's (orange, on the duck's beak and the tower's
+   middle disc, does not vote). Perception does not otherwise tell cups from toys.
+2. **pose** (`fit`): the kind's solid resting on the table (a cup upright or lying) at the
+   (x, y, yaw) that minimises a robust cost: the mean truncated squared distance of the
+   visible points to the solid's surface (`TRUNCATE`: a point farther than that, a
+   neighbour's pixel or a flying pixel at a depth edge, costs the same wherever the solid
+   is) plus `FREE_WEIGHT` times the fraction of the solid's surface samples in proven free
+   space: a sample whose pixel's depth is more than `FREE_TOLERANCE` beyond it (the camera
+   sees through it, to the table or another object) is not inside any object. A coarse grid
+   around the visible points, then two finer ones around the best pose; all vectorised over
+   poses x points.
+3. **extent**: the convex hull of the fitted solid's surface samples that are not in free
+   space and of the visible points the solid explains (within `INLIER` of its surface, or
+   within `EXPLAINED` and of the kind's colour: a mug's handle, noise); the points it does
+   not explain (a neighbour's pixels) are left out. **centroid**: the fitted solid's volume
+   centroid.
+
+An object whose colour votes for no kind, or whose best fit explains fewer than
+`MIN_INLIER_FRACTION` of its points, keeps the hull of its visible points and their drop onto
+the table (`Completion.fitted` is False, `reason` says why): nothing is invented for a shape
+perception does not know.
+
+Only what the robot senses decides (the frame's depth, colour, K and camera pose, perception's
+masks and table plane); `score` compares a completion with the simulator's true solid (for
+benchmarks and tests only): hull IoU, centroid error, and how deep the hull reaches into each
+other object's true solid (a hull overlapping another object is what refuses a feasible grasp
+as blocked).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from functools import lru_cache
+
+import numpy as np
+
+from scene import shapes
+from scene.camera import world_rays
+
+TRUNCATE = 0.01            # m: a visible point's surface distance is capped here in the fit's cost
+FREE_TOLERANCE = 0.01      # m: a surface sample is in free space when the camera sees this far beyond it
+FREE_WEIGHT = 1.5          # the free-space term's weight (a whole solid in free space costs 1.5 x all points off)
+INLIER = 0.008             # m: a visible point this near the fitted surface is the object's
+MIN_INLIER_FRACTION = 0.6  # below this the fit is not trusted (Completion.fitted False)
+SAME_OBJECT = 0.02         # m: fitted solids of one kind with centroids this near are one object
+OTHER_DEPTH = 0.003        # m: a sample this deep inside another object's fitted solid is not this one's
+MAX_POINTS = 250           # visible points used in the fit (a deterministic subsample)
+SAMPLE_STEP = 0.01         # m: the prior's surface samples (free-space test and hull)
+CHROMA_NEUTRAL = 25.0      # Lab chroma below this is white or grey (a cup's wall)
+# hue ranges (degrees, Lab) of the colours that vote: (lo, hi, kind)
+HUE_VOTES = ((20.0, 48.0, "block"), (72.0, 110.0, "duck"), (110.0, 170.0, "cup"), (280.0, 306.0, "cup"),
+             (306.0, 345.0, "tower"))
+YAWS = {"block": 90.0, "duck": 360.0, "lying": 360.0}       # symmetry period of the yaw (none: round)
+
+
+@dataclass
+class Completion:
+    """One perceived object's completed shape (world frame)."""
+
+    kind: str                    # "cup" | "block" | "duck" | "tower" | "unknown"
+    fitted: bool                 # the kind's solid was fitted (else the visible hull, `reason`)
+    hull: np.ndarray             # (M, 3) the extent: points whose convex hull the checks use
+    centroid: np.ndarray         # (3,) volume centroid of the fitted solid (else of the visible points)
+    visible_centroid: np.ndarray  # (3,) mean of the visible points
+    pose: np.ndarray | None = None   # X_WO of the fitted solid
+    lying: bool = False
+    cost: float = math.inf
+    inliers: float = 0.0         # fraction of the visible points the solid explains
+    votes: dict = field(default_factory=dict)
+    reason: str = ""
+    same_as: int | None = None   # another segment of the same object carries the extent (its index)
+
+    def solid(self) -> shapes.Solid | None:
+        if self.pose is None:
+            return None
+        return shapes.Solid(_prims(self.kind), self.pose)
+
+    def summary(self) -> dict:
+        out = {"kind": self.kind, "fitted": self.fitted, "lying": self.lying,
+               "centroid": [round(float(c), 4) for c in self.centroid],
+               "inliers": round(float(self.inliers), 3)}
+        if self.pose is not None:
+            out["xy"] = [round(float(self.pose[0, 3]), 4), round(float(self.pose[1, 3]), 4)]
+            out["yaw_deg"] = round(math.degrees(math.atan2(self.pose[1, 0], self.pose[0, 0])), 1)
+        if self.reason:
+            out["reason"] = self.reason
+        return out
+
+
+# ----------------------------------------------------------------------------- the kind
+
+def colour_votes(rgb: np.ndarray) -> dict[str, int]:
+    """Per kind, how many of the pixels (N, 3 uint8) have its colour (module docstring)."""
+    from scene.perception.dirt import lab
+
+    if len(rgb) == 0:
+        return {}
+    c = lab(np.asarray(rgb, np.uint8).reshape(-1, 3))
+    chroma = np.hypot(c[:, 1], c[:, 2])
+    hue = np.degrees(np.arctan2(c[:, 2], c[:, 1])) % 360.0
+    votes = {"cup": int(np.count_nonzero((chroma < CHROMA_NEUTRAL) & (c[:, 0] > 30.0)))}
+    strong = chroma >= CHROMA_NEUTRAL
+    for lo, hi, kind in HUE_VOTES:
+        votes[kind] = votes.get(kind, 0) + int(np.count_nonzero(strong & (hue >= lo) & (hue < hi)))
+    return votes
+
+
+def classify(rgb: np.ndarray) -> tuple[str, dict]:
+    """(kind, votes) of an object from its pixels' colours: the kind with most votes, or
+    "unknown" when fewer than a quarter of the pixels vote at all."""
+    votes = colour_votes(rgb)
+    total = sum(votes.values())
+    if total == 0 or total < 0.25 * len(rgb):
+        return "unknown", votes
+    return max(sorted(votes), key=lambda k: votes[k]), votes
+
+
+def _colour_mask(rgb: np.ndarray, kind: str) -> np.ndarray:
+    """(N,) whether each pixel has a colour of `kind` (as `colour_votes` counts them)."""
+    from scene.perception.dirt import lab
+
+    c = lab(np.asarray(rgb, np.uint8).reshape(-1, 3))
+    chroma = np.hypot(c[:, 1], c[:, 2])
+    hue = np.degrees(np.arctan2(c[:, 2], c[:, 1])) % 360.0
+    out = np.zeros(len(c), bool)
+    if kind == "cup":
+        out |= (chroma < CHROMA_NEUTRAL) & (c[:, 0] > 30.0)
+    for lo, hi, k in HUE_VOTES:
+        if k == kind:
+            out |= (chroma >= CHROMA_NEUTRAL) & (hue >= lo) & (hue < hi)
+    return out
+
+
+# ----------------------------------------------------------------------------- the priors
+
+def _prims(kind: str) -> tuple:
+    return shapes.parts(kind)
+
+
+@lru_cache(maxsize=None)
+def _prior(kind: str, lying: bool):
+    """(surface samples (M, 3), volume centroid (3,)) of the kind's solid in its own frame
+    (`lying` is part of the key only: the pose decides how it rests)."""
+    s = shapes.Solid(_prims(kind), np.eye(4))
+    return s.samples(SAMPLE_STEP), s.centroid(0.003)
+
+
+def _poses(x, y, yaw_deg, X0: np.ndarray, z0: float) -> np.ndarray:
+    """(P, 4, 4) poses: the rest pose `X0` (at the origin, yaw 0) turned by each yaw and moved
+    to (x, y) on a table at height z0 (rest_pose is that turn and move)."""
+    a = np.radians(yaw_deg)
+    c, s = np.cos(a), np.sin(a)
+    P = len(a)
+    Rz = np.zeros((P, 3, 3))
+    Rz[:, 0, 0], Rz[:, 0, 1], Rz[:, 1, 0], Rz[:, 1, 1], Rz[:, 2, 2] = c, -s, s, c, 1.0
+    X = np.zeros((P, 4, 4))
+    X[:, :3, :3] = Rz @ X0[:3, :3]
+    X[:, :3, 3] = (Rz @ X0[:3, 3]) + np.stack([x, y, np.full(P, z0)], axis=1)
+    X[:, 3, 3] = 1.0
+    return X
+
+
+def _sdf_many(prims, X: np.ndarray, p_W: np.ndarray) -> np.ndarray:
+    """(P, N) signed distance of the points p_W (N, 3) to the solid at each pose X (P, 4, 4)."""
+    local = (p_W[None, :, :] - X[:, None, :3, 3]) @ X[:, :3, :3]      # R^T (p - t), batched
+    flat = local.reshape(-1, 3)
+    d = np.min(np.stack([q.sdf(flat) for q in prims]), axis=0)
+    return d.reshape(len(X), len(p_W))
+
+
+class FreeSpace:
+    """What the depth image proves empty: a world point is free when its pixel's depth lies
+    more than `FREE_TOLERANCE` beyond it (the camera sees through it). Pixels without a
+    return, and points outside the image or behind the camera, prove nothing."""
+
+    def __init__(self, depth: np.ndarray, K: np.ndarray, X_WC: np.ndarray):
+        d = np.asarray(depth, np.float32)
+        self.h, self.w = d.shape
+        # one flat image with a last pixel that proves nothing (what points off the image read)
+        self.flat = np.append(np.where(np.isfinite(d) & (d > 0), d, np.float32(-np.inf)).ravel(),
+                              np.float32(-np.inf))
+        K = np.asarray(K, float)
+        X_WC = np.asarray(X_WC, float)
+        # pixel coordinates straight from world points: P = K R_CW, q = -K R_CW t
+        R_CW = X_WC[:3, :3].T
+        self.P = (K @ R_CW).astype(np.float32)
+        self.q = (-(K @ R_CW) @ X_WC[:3, 3]).astype(np.float32)
+        self.zrow = R_CW[2].astype(np.float32)
+        self.z0 = np.float32(-R_CW[2] @ X_WC[:3, 3])
+
+    def free(self, p_W: np.ndarray) -> np.ndarray:
+        """(...,) whether each world point (..., 3) is proven free."""
+        shape = p_W.shape[:-1]
+        p = np.asarray(p_W, np.float32).reshape(-1, 3)
+        uvw = p @ self.P.T + self.q                      # homogeneous pixel coordinates
+        z = uvw[:, 2]                                    # the camera depth (K's last row is 0 0 1)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            u = np.floor(uvw[:, 0] / z + 0.5)
+            v = np.floor(uvw[:, 1] / z + 0.5)
+        ok = (z > 1e-3) & (u >= 0) & (u < self.w) & (v >= 0) & (v < self.h)
+        idx = np.where(ok, v * self.w + u, len(self.flat) - 1).astype(np.int64)
+        return (self.flat[idx] > z + np.float32(FREE_TOLERANCE)).reshape(shape)
+
+
+def _cost(prims, X, pts, samples_local, free: FreeSpace) -> np.ndarray:
+    """(P,) the fit's cost of each pose (module docstring, step 2)."""
+    d = _sdf_many(prims, X, pts)
+    fit = np.minimum(d * d, TRUNCATE * TRUNCATE).mean(axis=1) / (TRUNCATE * TRUNCATE)
+    s_W = samples_local[None, :, :] @ X[:, :3, :3].transpose(0, 2, 1) + X[:, None, :3, 3]
+    return fit + FREE_WEIGHT * free.free(s_W).mean(axis=1)
+
+
+def fit(kind: str, pts: np.ndarray, free: FreeSpace, z0: float, towards_camera: np.ndarray):
+    """(cost, pose X_WO, lying) of the kind's solid best explaining the visible points `pts`
+    (N, 3) without entering free space; `towards_camera` is the unit (x, y) direction from the
+    points to the camera (the hidden part lies away from it)."""
+    prims = _prims(kind)
+    best = (math.inf, None, False)
+    for lying in ((False, True) if kind == "cup" else (False,)):
+        samples, _ = _prior(kind, lying)
+        X0 = shapes.rest_pose(0.0, 0.0, 0.0, lying=lying)
+        period = YAWS.get("lying" if lying else kind)
+        centre = np.median(pts[:, :2], axis=0) - 0.02 * towards_camera
+        span, step = 0.05, 0.0125
+        yaws = np.arange(0.0, period, 30.0 if period > 90 else 15.0) if period else np.zeros(1)
+        yaw_step = (yaws[1] - yaws[0]) if len(yaws) > 1 else 0.0
+        for level in range(3):
+            g = np.arange(-span, span + 1e-9, step)
+            gx, gy, gyaw = np.meshgrid(centre[0] + g, centre[1] + g, yaws, indexing="ij")
+            X = _poses(gx.ravel(), gy.ravel(), gyaw.ravel(), X0, z0)
+            thin = 3 if level == 0 else 1          # the coarse grid on a third of the points and samples
+            costs = _cost(prims, X, pts[::thin], samples[::thin], free)
+            k = int(np.argmin(costs))
+            if costs[k] < best[0]:
+                best = (float(costs[k]), X[k], lying)
+            centre = np.array([gx.ravel()[k], gy.ravel()[k]])
+            yaw_c = gyaw.ravel()[k]
+            span, step = step, step / 4
+            if yaw_step:
+                yaw_step /= 4
+                yaws = yaw_c + np.array([-2, -1, 0, 1, 2]) * yaw_step
+    return best
+
+
+# ----------------------------------------------------------------------------- completion
+
+def object_points(depth, K, X_WC, mask: np.ndarray, stride: int = 2):
+    """(points (N, 3) world, flat pixel indices (N,)) of the mask's pixels with a depth, every
+    `stride`-th row and column."""
+    depth = np.asarray(depth, float)
+    m = np.zeros_like(mask)
+    m[::stride, ::stride] = mask[::stride, ::stride]
+    m &= np.isfinite(depth) & (depth > 0)
+    rx, ry, rz = world_rays(depth.shape, np.asarray(K, float), np.asarray(X_WC, float))
+    t = np.asarray(X_WC, float)[:3, 3]
+    d = depth[m]
+    return np.stack([t[0] + d * rx[m], t[1] + d * ry[m], t[2] + d * rz[m]], axis=1), np.flatnonzero(m)
+
+
+def table_height(plane) -> float:
+    """The table top's height (world z) from perception's plane (n . p + offset = 0)."""
+    if plane is None:
+        return 0.0
+    return float(-plane.offset / plane.normal[2])
+
+
+def visible_hull(pts: np.ndarray, z0: float) -> np.ndarray:
+    """The visible points and their drop onto the table (what the checks used before)."""
+    drop = pts.copy()
+    drop[:, 2] = z0
+    return np.vstack([pts, drop])
+
+
+def complete(frame, perception) -> list[Completion]:
+    """Each of `perception.objects` completed (module docstring), in order."""
+    free = FreeSpace(frame.depth, frame.K, frame.X_WC)
+    z0 = table_height(perception.plane)
+    cam_xy = np.asarray(frame.X_WC, float)[:2, 3]
+    rgb = np.asarray(frame.rgb)[:, :, :3].reshape(-1, 3)
+    out = [complete_one(o.mask, frame, rgb, free, z0, cam_xy) for o in perception.objects]
+    # one object seen as two segments (a block's front face and its top face at a grazing
+    # view): fitted solids of one kind whose centroids lie within SAME_OBJECT are refitted to
+    # the segments' union, which the largest segment carries (the others' `same_as`)
+    groups: dict[int, list[int]] = {}
+    for i, c in enumerate(out):
+        if not c.fitted:
+            continue
+        for root, members in groups.items():
+            r = out[root]
+            if r.kind == c.kind and any(np.linalg.norm(out[m].centroid - c.centroid) < SAME_OBJECT for m in members):
+                members.append(i)
+                break
+        else:
+            groups[i] = [i]
+    for members in groups.values():
+        if len(members) < 2:
+            continue
+        carrier = max(members, key=lambda m: perception.objects[m].pixels)
+        mask = np.logical_or.reduce([perception.objects[m].mask for m in members])
+        merged = complete_one(mask, frame, rgb, free, z0, cam_xy)
+        if not merged.fitted:
+            continue
+        out[carrier] = merged
+        for m in members:
+            if m != carrier:
+                out[m].same_as = carrier
+    # space another object fills is not this one's: a fitted extent loses the samples that lie
+    # inside another fitted solid (the visible hulls of unfitted objects stay as they are)
+    solids = [c.solid() if c.fitted and c.same_as is None else None for c in out]
+    for i, c in enumerate(out):
+        if not c.fitted or c.same_as is not None:
+            continue
+        keep = np.ones(len(c.hull), bool)
+        for j, s in enumerate(solids):
+            if j != i and s is not None and out[j].same_as is None:
+                keep &= s.sdf(c.hull) > -OTHER_DEPTH
+        if len(c.hull) and keep.sum() >= 4:
+            c.hull = c.hull[keep]
+    return out
+
+
+def complete_one(mask, frame, rgb_flat, free: FreeSpace, z0: float, cam_xy) -> Completion:
+    pts, pix = object_points(frame.depth, frame.K, frame.X_WC, mask)
+    if len(pts) == 0:
+        return Completion("unknown", False, np.zeros((0, 3)), np.zeros(3), np.zeros(3), reason="no points")
+    colours = rgb_flat[pix]
+    vis_c = pts.mean(axis=0)
+    kind, votes = classify(colours)
+    if kind == "unknown":
+        return Completion(kind, False, visible_hull(pts, z0), vis_c, vis_c, votes=votes,
+                          reason="its colour is no known kind's")
+    sel = np.linspace(0, len(pts) - 1, min(MAX_POINTS, len(pts))).astype(int)
+    to_cam = cam_xy - vis_c[:2]
+    to_cam = to_cam / max(float(np.linalg.norm(to_cam)), 1e-9)
+    cost, X, lying = fit(kind, pts[sel], free, z0, to_cam)
+    solid = shapes.Solid(_prims(kind), X)
+    d = solid.sdf(pts)
+    inliers = float(np.mean(np.abs(d) <= INLIER))
+    if inliers < MIN_INLIER_FRACTION:
+        return Completion(kind, False, visible_hull(pts, z0), vis_c, vis_c, X, lying, cost, inliers, votes,
+                          reason=f"the {kind} fits only {inliers:.0%} of its points")
+    samples, c_local = _prior(kind, lying)
+    s_W = samples @ X[:3, :3].T + X[:3, 3]
+    centroid = X[:3, :3] @ c_local + X[:3, 3]
+    hull = s_W[~free.free(s_W)]
+    return Completion(kind, True, hull, centroid, vis_c, X, lying, cost, inliers, votes)
+
+
+def completed_clouds(frame, perception, ids) -> dict:
+    """Track id -> the completed extent's points of each perceived object (`ids[i]` names
+    `perception.objects[i]`; None ids are skipped): what the grasp check's obstacles are built
+    from (scene/grasping.py takes the convex hull of these points and their drop). A segment
+    whose object another segment carries (`Completion.same_as`) gets none: it is no obstacle
+    of its own."""
+    out = {}
+    for c, tid in zip(complete(frame, perception), ids):
+        if tid is not None and len(c.hull) and c.same_as is None:
+            out[tid] = c.hull
+    return out
+
+
+# ----------------------------------------------------------------------------- scoring (truth)
+
+def _inside_hull(points: np.ndarray, hull_pts: np.ndarray) -> np.ndarray:
+    from scipy.spatial import ConvexHull, QhullError
+
+    try:
+        eq = ConvexHull(hull_pts).equations
+    except (QhullError, ValueError):
+        return np.zeros(len(points), bool)
+    return (points @ eq[:, :3].T + eq[:, 3]).max(axis=1) <= 0.0
+
+
+def hull_depth_into(hull_pts: np.ndarray, solid: shapes.Solid, step: float = 0.003) -> float:
+    """How deep (m) the convex hull of `hull_pts` reaches into `solid`: the largest depth
+    below the solid's surface of a grid point inside both (0 when they do not overlap)."""
+    from scipy.spatial import ConvexHull, QhullError
+
+    try:
+        h = ConvexHull(hull_pts)
+    except (QhullError, ValueError):
+        return 0.0
+    lo, hi = solid.bounds()
+    lo = np.maximum(lo, hull_pts.min(axis=0))
+    hi = np.minimum(hi, hull_pts.max(axis=0))
+    if np.any(hi <= lo):
+        return 0.0
+    g = shapes.grid_in_box(lo, hi, step)
+    if len(g) == 0:
+        return 0.0
+    g = g[(g @ h.equations[:, :3].T + h.equations[:, 3]).max(axis=1) <= 0.0]
+    if len(g) == 0:
+        return 0.0
+    return float(max(0.0, -solid.sdf(g).min()))
+
+
+def score(c: Completion, truth: shapes.Solid, others: dict | None = None, step: float = 0.003) -> dict:
+    """One completion against the simulator's true solid of its object (tests and benches):
+    `iou` of the extent's convex hull with the true solid (on a grid `step` apart),
+    `centroid_error_m` (the completed centroid to the true volume centroid) and
+    `visible_centroid_error_m` (the mean of the visible points, for comparison), and
+    `overlap_m`: name -> how deep the hull reaches into each of `others` (name -> true solid),
+    only those it reaches into."""
+    true_c = truth.centroid(0.003)
+    out = {"kind": c.kind, "fitted": c.fitted,
+           "centroid_error_m": float(np.linalg.norm(c.centroid - true_c)),
+           "visible_centroid_error_m": float(np.linalg.norm(c.visible_centroid - true_c))}
+    if len(c.hull) >= 4:
+        lo, hi = truth.bounds()
+        lo, hi = np.minimum(lo, c.hull.min(axis=0)), np.maximum(hi, c.hull.max(axis=0))
+        g = shapes.grid_in_box(lo, hi, step)
+        a = _inside_hull(g, c.hull)
+        b = truth.inside(g)
+        union = int(np.count_nonzero(a | b))
+        out["iou"] = float(np.count_nonzero(a & b) / union) if union else 0.0
+    else:
+        out["iou"] = 0.0
+    overlap = {}
+    for name, s in (others or {}).items():
+        d = hull_depth_into(c.hull, s) if len(c.hull) >= 4 else 0.0
+        if d > 0:
+            overlap[name] = d
+    out["overlap_m"] = overlap
+    return out
+
+
+def true_solid(kind: str, pose: np.ndarray, *, straws: bool = False, handle: bool = False) -> shapes.Solid:
+    """The simulator's solid of an object (truth, for scoring): `kind` as the ground truth
+    names it ('cup' or 'toy:<shape>'), at its true pose."""
+    return shapes.Solid(shapes.parts(kind.split(":")[-1], straws=straws, handle=handle), np.asarray(pose, float))
+
+
+def score_frame(frame, perception, truth, label_to_object: dict, completions=None) -> list[dict]:
+    """Each perceived object matched to the true object holding most of its pixels (the label
+    image) and scored (`score`) against it, the other true objects on the table as the
+    overlap's candidates; `truth` is the simulator's ObjectTruth list. Rows carry `name`."""
+    comps = complete(frame, perception) if completions is None else completions
+    solids = {o.name: true_solid(o.kind, o.pose, straws=o.straws) for o in truth if o.location == "table"}
+    rows = []
+    for o, c in zip(perception.objects, comps):
+        vals, cnt = np.unique(np.asarray(frame.label)[o.mask], return_counts=True)
+        names = [label_to_object.get(int(v)) for v in vals]
+        cand = [(int(k), n) for k, n in zip(cnt, names) if n in solids]
+        if not cand:
+            continue
+        name = max(cand)[1]
+        row = score(c, solids[name], {n: s for n, s in solids.items() if n != name})
+        row["name"] = name
+        rows.append(row)
+    return rows

@@ -1,0 +1,108 @@
+"""The shape of partly hidden objects (scene/perception/shape.py): kinds by colour, the
+prior's fit, the free space the depth image proves, scores against the true solids."""
+
+import numpy as np
+import pytest
+
+from scene import shapes
+from scene.perception import PerceptionParams, perceive
+from scene.perception import shape
+from scene.perception import synthetic as syn
+
+RED = (217, 31, 26)
+
+
+def _cylinder_solid(x, y):
+    return shapes.Solid((shapes.Frustum(0.04, 0.04, 0.0, 0.095),), shapes.rest_pose(x, y, 0.0))
+
+
+def _scene():
+    """A low camera; a red 6 cm block in front of a white cup, a tall red wall (no kind's
+    shape) in front of another cup: both cups mostly hidden."""
+    objs = [syn.Cylinder("cup", 0.50, 0.0), syn.Box("block", (0.56, -0.03, 0.0), (0.62, 0.03, 0.06), colour=RED),
+            syn.Box("wall", (0.56, 0.06, 0.0), (0.58, 0.16, 0.085), colour=RED), syn.Cylinder("cup2", 0.50, 0.11)]
+    frame = syn.render(objs, eye=(0.95, 0.0, 0.25), target=(0.55, 0.0, 0.03))
+    truth = {"cup": _cylinder_solid(0.5, 0.0), "cup2": _cylinder_solid(0.5, 0.11),
+             "block": shapes.solid("block", 0.59, 0.0, 0.0),
+             "wall": shapes.Solid((shapes.Box((0.57, 0.11, 0.0425), (0.02, 0.1, 0.085)),), np.eye(4))}
+    return frame, truth
+
+
+@pytest.fixture(scope="module")
+def scene():
+    frame, truth = _scene()
+    p = perceive(frame, PerceptionParams())
+    comps = shape.complete(frame, p)
+    names = [frame.label_to_object[int(np.bincount(frame.label[o.mask]).argmax())] for o in p.objects]
+    return frame, truth, p, dict(zip(names, comps))
+
+
+def test_kinds_by_colour():
+    assert shape.classify(np.array([[242, 242, 237]] * 10 + [[30, 170, 40]] * 3, np.uint8))[0] == "cup"
+    assert shape.classify(np.array([[217, 31, 26]] * 10, np.uint8))[0] == "block"
+    assert shape.classify(np.array([[250, 209, 26]] * 8 + [[242, 115, 13]] * 2, np.uint8))[0] == "duck"
+    assert shape.classify(np.array([[128, 51, 178]] * 6 + [[242, 115, 13]] * 3, np.uint8))[0] == "tower"
+    # the orange alone votes for nothing: no kind is invented
+    assert shape.classify(np.array([[242, 115, 13]] * 10, np.uint8))[0] == "unknown"
+
+
+def test_hidden_cups_centroids_within_a_centimetre(scene):
+    frame, truth, p, comps = scene
+    for name in ("cup", "cup2"):
+        s = shape.score(comps[name], truth[name])
+        assert comps[name].kind == "cup" and comps[name].fitted
+        assert s["visible_centroid_error_m"] > 0.03          # the visible part's mean is far off ...
+        assert s["centroid_error_m"] < 0.01                  # ... the completed centroid is not
+        assert s["iou"] > 0.75                               # (a cylinder scored against the cup's frustum)
+
+
+def test_completed_block_has_its_hidden_back(scene):
+    frame, truth, p, comps = scene
+    s = shape.score(comps["block"], truth["block"])
+    assert s["centroid_error_m"] < 0.003 < 0.02 < s["visible_centroid_error_m"]
+    assert s["iou"] > 0.9
+
+
+def test_no_extent_reaches_into_another_object(scene):
+    frame, truth, p, comps = scene
+    for name, c in comps.items():
+        s = shape.score(c, truth[name], {n: t for n, t in truth.items() if n != name})
+        assert max(s["overlap_m"].values(), default=0.0) < 0.003, (name, s["overlap_m"])
+
+
+def test_a_shape_no_kind_fits_keeps_its_visible_hull(scene):
+    """The red wall votes "block" but a 6 cm cube explains too few of its points: it is not
+    completed (a block pushed behind it would reach into the cup there: 18 mm)."""
+    frame, truth, p, comps = scene
+    c = comps["wall"]
+    assert c.kind == "block" and not c.fitted and "fits only" in c.reason
+    pts = shape.object_points(frame.depth, frame.K, frame.X_WC, p.objects[0].mask)[0]
+    assert len(pts)
+
+
+def test_extent_stays_out_of_proven_free_space(scene):
+    frame, truth, p, comps = scene
+    free = shape.FreeSpace(frame.depth, frame.K, frame.X_WC)
+    for c in comps.values():
+        if c.fitted:
+            assert not free.free(c.hull).any()
+    # a point in front of the block, on the camera's side, is seen through; one behind the cup is hidden
+    assert free.free(np.array([[0.70, 0.0, 0.03]]))[0]
+    assert not free.free(np.array([[0.47, 0.0, 0.03]]))[0]
+
+
+def test_score_of_the_truth_itself():
+    s = shapes.solid("block", 0.5, 0.0, 20.0)
+    c = shape.Completion("block", True, s.samples(0.004), s.centroid(), s.centroid())
+    r = shape.score(c, s, {"near": shapes.solid("block", 0.55, 0.0, 20.0)})
+    assert r["iou"] > 0.95 and r["centroid_error_m"] < 2e-3
+    # the two 6 cm cubes 5 cm apart (turned 20 degrees) overlap: the depth is measured
+    assert r["overlap_m"]["near"] > 0.003
+
+
+def test_same_frame_same_completion(scene):
+    frame, truth, p, comps = scene
+    again = dict(zip(comps, shape.complete(frame, p)))
+    for name, x in comps.items():
+        y = again[name]
+        assert np.array_equal(x.hull, y.hull) and np.array_equal(x.centroid, y.centroid)
