@@ -9,8 +9,9 @@ perceived centroid) three times: against the true solids of the other objects, t
 extents and the visible hulls; "refused as blocked when it is not" counts the objects refused
 as blocked with an extent and feasible with the truth; each grasp that passes is then measured against the true solids
 ("within 5 mm", "touching": below 0, an object it was checked against touched). SCENE is a built-in scenario's name, a
-YAML file, or `block-cup` (a toy block 6 cm in front of a cup seen from a camera 25 cm above
-the table, the issue-24 case). Truth is for scoring only.
+YAML file, `block-cup` (a toy block 6 cm in front of a cup seen from a camera 25 cm above
+the table, the issue-24 case) or `mug-duck` (a mug half hidden behind a duck, a cup with
+straws beside them, a camera 32 cm up). Truth is for scoring only.
 """
 
 from __future__ import annotations
@@ -29,7 +30,17 @@ objects:
   - {name: block, kind: toy, shape: block, x: 0.59, y: 0.0}
 camera: {position: [0.95, 0.0, 0.25], target: [0.55, 0.0, 0.03]}
 """
-DEFAULT_SCENES = ("robot-1", "robot-2", "robot-3", "robot-4", "clutter-10", "block-cup")
+MUG_DUCK = """name: mug-duck
+description: "a mug (handle to the side) half hidden behind a duck, and a cup with straws"
+objects:
+  - {name: mug, kind: cup, handle: true, x: 0.50, y: -0.05, yaw_deg: 0}
+  - {name: duck, kind: toy, shape: duck, x: 0.60, y: -0.04, yaw_deg: 40}
+  - {name: straws, kind: cup, straws: true, x: 0.52, y: 0.12}
+camera: {position: [0.95, 0.0, 0.32], target: [0.55, 0.0, 0.03]}
+"""
+HAND_MADE = {"block-cup": BLOCK_CUP, "mug-duck": MUG_DUCK}
+DEFAULT_SCENES = ("robot-1", "robot-2", "robot-3", "robot-4", "clutter-10", "straws", "fallen-cup", "block-cup",
+                  "mug-duck", "scene/scenarios/hard/lying-behind-standing.yaml", "scene/scenarios/hard/touching-cups.yaml")
 HIDDEN_RATIO = 0.05        # an object with a larger occlusion ratio counts as hidden
 OVERLAP_COUNTED = 0.005    # m: an extent reaching this deep into another object counts (the grasp check's margin)
 
@@ -37,8 +48,8 @@ OVERLAP_COUNTED = 0.005    # m: an extent reaching this deep into another object
 def scenario(name: str):
     from scene.scenario import load_scenario, parse_scenario
 
-    if name == "block-cup":
-        return parse_scenario(BLOCK_CUP, "block-cup")
+    if name in HAND_MADE:
+        return parse_scenario(HAND_MADE[name], name)
     return load_scenario(name)
 
 
