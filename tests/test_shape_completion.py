@@ -106,3 +106,13 @@ def test_same_frame_same_completion(scene):
     for name, x in comps.items():
         y = again[name]
         assert np.array_equal(x.hull, y.hull) and np.array_equal(x.centroid, y.centroid)
+
+
+def test_a_speck_is_not_given_a_shape(scene):
+    frame, truth, p, comps = scene
+    mask = np.zeros(frame.depth.shape, bool)
+    ys, xs = np.nonzero(p.objects[0].mask)
+    mask[ys[0], xs[0]] = True
+    free = shape.FreeSpace(frame.depth, frame.K, frame.X_WC)
+    c = shape.complete_one(mask, frame, frame.rgb.reshape(-1, 3), free, 0.0, frame.X_WC[:2, 3])
+    assert not c.fitted and len(c.hull) <= 2     # (grasping drops obstacles of under 10 points)

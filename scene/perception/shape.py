@@ -28,8 +28,8 @@ visible points and keeps it out of the space the camera proves empty:
    not explain (a neighbour's pixels) are left out. **centroid**: the fitted solid's volume
    centroid.
 
-An object whose colour votes for no kind, or whose best fit explains fewer than
-`MIN_INLIER_FRACTION` of its points, keeps the hull of its visible points and their drop onto
+An object with fewer than `MIN_POINTS` points, whose colour votes for no kind, or whose best
+fit explains fewer than `MIN_INLIER_FRACTION` of its points, keeps the hull of its visible points and their drop onto
 the table (`Completion.fitted` is False, `reason` says why): nothing is invented for a shape
 perception does not know.
 
@@ -58,6 +58,7 @@ INLIER = 0.008             # m: a visible point this near the fitted surface is 
 MIN_INLIER_FRACTION = 0.6  # below this the fit is not trusted (Completion.fitted False)
 SAME_OBJECT = 0.02         # m: fitted solids of one kind with centroids this near are one object
 OTHER_DEPTH = 0.003        # m: a sample this deep inside another object's fitted solid is not this one's
+MIN_POINTS = 10            # fewer visible points (every 2nd row and column): nothing is fitted
 MAX_POINTS = 250           # visible points used in the fit (a deterministic subsample)
 SAMPLE_STEP = 0.01         # m: the prior's surface samples (free-space test and hull)
 CHROMA_NEUTRAL = 25.0      # Lab chroma below this is white or grey (a cup's wall)
@@ -339,6 +340,8 @@ def complete_one(mask, frame, rgb_flat, free: FreeSpace, z0: float, cam_xy) -> C
         return Completion("unknown", False, np.zeros((0, 3)), np.zeros(3), np.zeros(3), reason="no points")
     colours = rgb_flat[pix]
     vis_c = pts.mean(axis=0)
+    if len(pts) < MIN_POINTS:          # a speck: no shape is fitted to it (nor is it an obstacle)
+        return Completion("unknown", False, visible_hull(pts, z0), vis_c, vis_c, reason=f"only {len(pts)} points")
     kind, votes = classify(colours)
     if kind == "unknown":
         return Completion(kind, False, visible_hull(pts, z0), vis_c, vis_c, votes=votes,
