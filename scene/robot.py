@@ -47,10 +47,21 @@ class Robot:
         """The vertical force (N, world z) the arm carries at its last joint - the hand and
         whatever it holds - as a Jaco estimates it from its joint torque sensors (here the
         joint's reaction force)."""
+        return float(self.wrist_wrench()[0][2])
+
+    def wrist_wrench(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(force (3,), torque (3,), point (3,)), world frame: what the arm's last joint carries
+        - the hand, what it holds and what pushes on it - as a Jaco estimates its end-effector
+        wrench from its joint torque sensors (here the joint's reaction wrench), the torque
+        about `point`, the wrist joint's centre. The reaction holds no torque about the
+        joint's own axis (the hand's axis: that is the joint's motor torque), so the torque's
+        component along the hand's axis is not measured."""
         plant, ctx, j = self._s.plant, self._s.plant_context, self._wrist_joint
         F = plant.get_reaction_forces_output_port().Eval(ctx)[int(j.index())]
-        R = j.frame_on_child().CalcPoseInWorld(ctx).rotation()
-        return float(R.multiply(F.translational())[2])
+        X = j.frame_on_child().CalcPoseInWorld(ctx)
+        R = X.rotation()
+        return (np.asarray(R.multiply(F.translational()), float), np.asarray(R.multiply(F.rotational()), float),
+                np.asarray(X.translation(), float))
 
     def render(self, noise: bool = True) -> Frame:
         """The camera frame now, as the robot gets it (`label` None: no ground truth)."""
