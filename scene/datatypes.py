@@ -43,6 +43,7 @@ class ActionOutcome:
     infeasible: bool = False   # known infeasible before moving: the arm did not move (reason says why)
     grasp: dict | None = None  # the chosen grasp candidate (GraspPlan.summary()) or why none passed
     hand: dict | None = None   # what the hand sensed: finger positions and verdicts (scene/motion.py)
+    sensed: dict | None = None  # a failure's cause the robot sensed, with where (scene.motion.felt_contact)
     collided: list = dataclasses.field(default_factory=list)    # truth: objects the arm touched in the descent
     left_table: dict = dataclasses.field(default_factory=dict)  # truth: name -> {location, position}
     moving: dict = dataclasses.field(default_factory=dict)      # truth: name -> speed (m/s) at the end

@@ -224,13 +224,19 @@ class PlanningScene:
         self._key = None
         self._ProximityProperties = ProximityProperties
 
-    def set_obstacles(self, obstacles: dict) -> None:
-        """Replace the obstacles: name -> (N, 3) perceived points (world)."""
+    def set_obstacles(self, obstacles: dict, felt: dict | None = None) -> None:
+        """Replace the obstacles: name -> (N, 3) perceived points (world), each the hull of its
+        points and their drop onto the table; and `felt` (name -> (N, 3) points): what the hand
+        felt (scene.motion.felt_contact), the hull of its points as they are (something touched
+        the hand there; nothing says what is below)."""
         from pydrake.geometry import Convex, GeometryInstance
         from pydrake.math import RigidTransform
 
+        felt = felt or {}
         raw = {n: np.ascontiguousarray(obstacles[n], dtype=float) for n in sorted(obstacles)}
-        key = tuple((n, p.shape, hash(p.tobytes())) for n, p in raw.items())
+        rawf = {n: np.ascontiguousarray(felt[n], dtype=float).reshape(-1, 3) for n in sorted(felt)}
+        key = tuple((n, p.shape, hash(p.tobytes())) for n, p in raw.items()) + \
+            tuple(("felt", n, p.shape, hash(p.tobytes())) for n, p in rawf.items())
         if key == self._key:
             return
         prepared = {}
@@ -238,6 +244,10 @@ class PlanningScene:
             hp = hull_points(pts)
             if hp is not None:
                 prepared[name] = hp
+        for name, pts in rawf.items():
+            pts = pts[np.all(np.isfinite(pts), axis=1)]
+            if len(pts) >= 4:
+                prepared[name] = pts
         for gid in list(self._obstacles):
             self.scene_graph.RemoveGeometry(self.sg_context, self._source, gid)
         self._obstacles = {}
@@ -393,12 +403,17 @@ class GraspPlanner:
         return out
 
     # ---- choosing ----------------------------------------------------------------------
-    def plan(self, target, obstacles: dict | None = None, exclude: str | None = None) -> GraspPlan | Infeasible:
+    def plan(self, target, obstacles: dict | None = None, exclude: str | None = None,
+             felt: dict | None = None) -> GraspPlan | Infeasible:
         """The best candidate grasp of `target` (world point) among the perceived `obstacles`
-        (name -> (N, 3) points), the one named `exclude` (the target's own points) ignored."""
+        (name -> (N, 3) points), the one named `exclude` (the target's own points) ignored, and
+        clear of what the hand `felt` on earlier attempts at this object (name -> (N, 3)
+        points, `PlanningScene.set_obstacles`): a felt obstacle is checked as any other, so a
+        candidate that would meet it again is rejected, and when none avoids it the grasp is
+        known infeasible, "blocked by <its name>"."""
         t = np.asarray(target, float)
         scene = self.scene
-        scene.set_obstacles(obstacles or {})
+        scene.set_obstacles(obstacles or {}, felt)
         self._exclude = () if exclude is None else (exclude,)
         best, best_key = None, None
         rejected: dict[str, int] = {}

@@ -64,6 +64,11 @@ PUT_BELOW = 0.02
 PUT_SPEED = 0.06        # m/s
 CONTACT_DROP_N = 6.0
 FINGER_OPENED_TOL = 0.25  # rad: a finger this far past the open command has not opened yet
+# A blocked descent: where the hand was touched, from the wrist's wrench (`felt_contact`).
+FELT_MIN_N = 5.0        # N: a smaller change of the wrist's force localises nothing (the whole hand front is felt)
+FELT_RADIUS = 0.012     # m: the felt contact line thickened by this (the lever's error: about 1 cm, see felt_contact)
+HAND_RADIUS = 0.06      # m: the open hand's reach from its axis (fingers open), for an unlocalised contact
+FINGERTIP_BEYOND = 0.03  # m: the open fingertips reach this far past the grasp point along the hand's axis
 
 # Segment durations (s).
 T_APPROACH, T_DESCEND, T_CLOSE, T_RAISE = 1.6, 1.0, 0.6, 0.9
@@ -77,6 +82,7 @@ class MotionReport:
 
     fault: str | None                  # the first fault the robot sensed (None: it went through)
     infeasible: bool = False           # known before moving: the arm did not move (fault says why)
+    sensed: dict | None = None         # a failure's cause the robot sensed, with where (felt_contact)
     grasp: dict | None = None          # the grasp's summary (GraspPlan / Infeasible .summary())
     hand: dict | None = None           # the hand's readings and verdicts
     frame: Frame | None = None         # LIFT: the frame taken while holding the object up
@@ -107,7 +113,9 @@ def execute_action(robot: Robot, planner: GraspPlanner, kind: str, target, *, ob
     q = plan.q
     hand: dict = {}
     frame = None
+    sensed = None
     fault = m.run("approach", [q["pre"]], [T_APPROACH])
+    free = robot.wrist_wrench()                           # the hand's own load, before anything touches it
     if fault is None:
         fault = m.run("descend", [q["mid"], q["grasp"]], [T_DESCEND / 2, T_DESCEND / 2])
     at = "table"                                          # where the hand is: table | up | dishwasher
@@ -116,6 +124,7 @@ def execute_action(robot: Robot, planner: GraspPlanner, kind: str, target, *, ob
         miss = np.linalg.norm(robot.grasp_point() - plan.grasp_point)
         if miss > BLOCKED_M:
             fault = f"collision while descending: the hand stopped {miss * 100:.0f} cm short of the grasp point"
+            sensed = felt_contact(robot, plan, free, float(miss))
     if fault is None:
         fault = m.run("close", [_with_fingers(q["grasp"], FINGER_CLOSED)], [T_CLOSE])
     if fault is None:
@@ -168,7 +177,52 @@ def execute_action(robot: Robot, planner: GraspPlanner, kind: str, target, *, ob
         fault = fault or back
     if kind == "WASH" and hand.get("after_lift", {}).get("holding"):
         robot.set_placed(robot.placed() + 1)   # that spot is taken, whatever happened after the grasp
-    return MotionReport(fault, grasp=grasp, hand=hand, frame=frame)
+    return MotionReport(fault, grasp=grasp, hand=hand, frame=frame, sensed=sensed)
+
+
+def felt_contact(robot: Robot, plan: GraspPlan, free, short_m: float) -> dict:
+    """Where a blocked descent was touched, from what the wrist senses (`Robot.wrist_wrench`).
+
+    `free` is the wrist's wrench before the descent (the hand's own load); the change since is
+    the contact's force on the hand, dF = -(F - F_free), and its torque about the wrist point,
+    r x dF = -(T - T_free) (the hand's own load moves with the hand: its wrench about the wrist
+    is the same). The contact lies on the line through the wrist point + r_perp, r_perp =
+    dF x dT / |dF|^2, along dF; where along it is not measured, so the felt obstacle is that
+    line's stretch within the hand's length (wrist to just past the open fingertips), thickened
+    by `FELT_RADIUS`. The wrist does not sense the torque about the hand's own axis (that is
+    joint 6's motor torque), which puts the line up to about 1 cm off for a contact force 20-30
+    degrees from the axis (the straws': 29 N across, 84 N along). A change below `FELT_MIN_N`
+    localises nothing: then the whole front of the hand (its axis out to `HAND_RADIUS`) is felt.
+
+    Returns {"cause", "short_m", "force_n", "localised", "points" (N, 3 world)}: the obstacle
+    any other grasp of this object must keep clear of (scene/grasping.py, `felt`)."""
+    F0, T0, _ = free
+    F1, T1, w = robot.wrist_wrench()
+    dF, dT = -(F1 - F0), -(T1 - T0)
+    a = plan.axis / np.linalg.norm(plan.axis)               # wrist -> fingers
+    length = float((robot.grasp_point() - w) @ a) + FINGERTIP_BEYOND
+    f = float(np.linalg.norm(dF))
+    localised = f >= FELT_MIN_N
+    if localised:
+        u = dF / f
+        p0 = w + np.cross(dF, dT) / f ** 2
+        ua = float(u @ a)
+        if abs(ua) > 0.3:        # the line crosses the hand's length: its stretch from wrist to fingertips
+            s0, s1 = (0.0 - (p0 - w) @ a) / ua, (length - (p0 - w) @ a) / ua
+        else:                    # nearly across the hand: a hand's width either side of the nearest point
+            s0 = float(-(p0 - w) @ u)
+            s0, s1 = s0 - HAND_RADIUS, s0 + HAND_RADIUS
+        ends, radius = [p0 + s0 * u, p0 + s1 * u], FELT_RADIUS
+    else:
+        ends, radius = [w, w + length * a], HAND_RADIUS
+    e = np.cross(a, [1.0, 0.0, 0.0] if abs(a[0]) < 0.9 else [0.0, 1.0, 0.0])
+    e /= np.linalg.norm(e)
+    e2 = np.cross(a, e)
+    ring = [radius * (math.cos(k * math.pi / 4) * e + math.sin(k * math.pi / 4) * e2) for k in range(8)]
+    points = np.array([p + d for p in ends for d in ring])
+    return {"cause": f"the descent stopped {short_m * 100:.0f} cm short ({plan.candidate})",
+            "short_m": round(short_m, 4), "force_n": round(f, 1), "localised": bool(localised),
+            "points": points}
 
 
 def hand_reading(robot: Robot) -> dict:

@@ -130,11 +130,13 @@ class DrakeWorld:
             self._grasp_planner = standard_planner(self.h.X_WC[:2, 3])
         return self._grasp_planner
 
-    def plan_grasp(self, target_xyz, obstacles: dict | None = None, exclude: str | None = None):
+    def plan_grasp(self, target_xyz, obstacles: dict | None = None, exclude: str | None = None,
+                   felt: dict | None = None):
         """The best grasp candidate for `target_xyz` among the perceived `obstacles` (name ->
-        (N, 3) points; `exclude` names the target's own), a `GraspPlan`, or
+        (N, 3) points; `exclude` names the target's own) and what the hand `felt` on earlier
+        attempts (name -> (N, 3) points, scene.motion.felt_contact), a `GraspPlan`, or
         `Infeasible(reason)`; the arm does not move."""
-        return self.grasp_planner.plan(np.asarray(target_xyz, float), obstacles or {}, exclude=exclude)
+        return self.grasp_planner.plan(np.asarray(target_xyz, float), obstacles or {}, exclude=exclude, felt=felt)
 
     def execute(self, kind: str, target_xyz: np.ndarray | None = None, observe=None, *,
                 obstacles: dict | None = None, plan=None, progress=None) -> ActionOutcome:
@@ -185,7 +187,8 @@ class DrakeWorld:
         fault, extra = referee.judge(kind, report.fault)
         frame = lifted[0] if lifted else None
         return outcome(fault is None, fault or ("lifted and put back" if kind == "LIFT" else "in the dishwasher"),
-                       held=referee.held, frame=frame, target=target, grasp=report.grasp, hand=report.hand, **extra)
+                       held=referee.held, frame=frame, target=target, grasp=report.grasp, hand=report.hand,
+                       sensed=report.sensed, **extra)
 
     # ------------------------------------------------------------------ Meshcat
 

@@ -25,6 +25,20 @@ is None and the step counts. Otherwise the plan found for the target is the one 
 Grasp success comes from the hand (finger positions after closing, `info["hand"]`) checked
 against vision (`Tracker.after_action(..., hand=...)`).
 
+What the hand felt (docs/drake-world.md, "Learning from what the hand senses"): a grasp whose
+descent stopped short is a failure whose cause the robot sensed (`info["sensed"]`, from the
+wrist's wrench: scene.motion.felt_contact). It is recorded for that object as an obstacle
+("what the hand felt in step N") that every later grasp check of the object keeps clear of,
+so the next attempt uses another candidate, or none avoids it and the object is known
+infeasible, "blocked by what the hand felt in step N"; the failure is reported in the step's
+events ("grasp-failed" with "sensed") but not counted in the grasp counts. It holds while the
+scene there is unchanged: when a tracked neighbour within `FELT_NEAR_M` moves (more than
+`FELT_MOVED_M`), leaves the table or appears, or the object leaves the table or moves more
+than `FELT_CARRY_M`, it is forgotten ("felt-forgotten") and the object is checked afresh.
+When only the object moved (the hand pressed on what it felt and pushed the object: the
+straws' cup slides 3-4 cm), what was felt is the object's own and moves with it
+("felt-moved").
+
 Faults - the action aborted (a collision, a drop, diverging physics), an object knocked over
 or pushed, the target neither in the hand nor at its place ("lost"), the hand and vision
 disagreeing, an object lost from view or appearing, an object still moving - are reported in
@@ -50,6 +64,11 @@ from sessions.errors import EpisodeError
 # Tracker events that are faults of the step (others - "hidden", "washed" - are expected).
 FAULT_EVENTS = ("vanished", "moved", "appeared", "unknown-target", "lost", "hand-vision-mismatch")
 TRUTH_MATCH_M = 0.06   # a track and a true object are the same when this close in (x, y)
+# What the hand felt at an object (a blocked descent) holds while the scene there is the same:
+# the object and every tracked object within FELT_NEAR_M of it (x, y) stay within FELT_MOVED_M.
+FELT_NEAR_M = 0.2
+FELT_MOVED_M = 0.03
+FELT_CARRY_M = 0.1     # the object itself moved up to this: what was felt moved with it (it is its own)
 
 
 def load_scenario_source(source):
@@ -128,6 +147,8 @@ class DrakeEnvironment:
         report, perceive_s = _timed(self.tracker.observe, frame)
         self._clouds: dict = {}                 # track id -> its perceived points (last seen)
         self._plans: dict = {}                  # track id -> GraspPlan | Infeasible (this step)
+        self._felt: dict = {}                   # track id -> [what the hand felt there (_record_felt)]
+        self._felt_events: list = []            # felt obstacles forgotten in the last feasibility update
         _, feasibility_s = _timed(self._update_feasibility, frame, report)
         self.frame_png, draw_s = _timed(self._annotate, frame, report)
         self.init_timing = {"build_s": build_s, "render_s": render_s, "perceive_s": perceive_s,
@@ -183,8 +204,13 @@ class DrakeEnvironment:
                 return self._refuse(action, outcome.reason)
         frame, render_s = _timed(self.sim.render)
         hand = outcome.hand if action.kind != "FINISH" else None
+        sensed = outcome.sensed if action.kind != "FINISH" and not outcome.ok else None
+        before = None if action.kind == "FINISH" else self._felt_scene(action.target, self._world)
         step_report, perceive_s = _timed(self.tracker.after_action, action, frame,
-                                         lifted[0] if lifted else None, hand)
+                                         lifted[0] if lifted else None, hand,
+                                         sensed["cause"] if sensed else None)
+        if sensed and step_report.grasp is False:
+            self._record_felt(action.target, sensed, before)
         after_report = step_report.reports[-1] if step_report.reports else None
         _, feasibility_s = _timed(self._update_feasibility, frame, after_report)
         self.frame_png, draw_s = _timed(self._annotate, frame, after_report)
@@ -202,7 +228,7 @@ class DrakeEnvironment:
             reward += self._terminal(truth_after)
         self.total_reward += reward
 
-        events = list(step_report.events)
+        events = list(step_report.events) + self._felt_events
         fault = self._fault(outcome, events)
         info = {
             "outcome": {"ok": bool(outcome.ok), "reason": outcome.reason, "held": bool(outcome.held),
@@ -213,6 +239,8 @@ class DrakeEnvironment:
                         "lifted_time": float(lifted[0].time) if lifted else None},  # simulated s
             "grasp": outcome.grasp,
             "hand": outcome.hand,
+            "sensed": None if not sensed else {k: (np.round(v, 4).tolist() if k == "points" else v)
+                                               for k, v in sensed.items()},
             "events": events,
             "observed": list(step_report.observed),
             "washed": washed,
@@ -325,16 +353,74 @@ class DrakeEnvironment:
         world = self.tracker.world_model()
         on_table = [o.id for o in world.objects if o.on_table]
         self._clouds = {k: v for k, v in self._clouds.items() if k in on_table}
+        self._forget_felt(world)
         self._plans = {}
         objects = []
         for o in world.objects:
             if o.on_table:
-                plan = self.sim.plan_grasp(np.asarray(o.centroid, float), self._clouds, exclude=o.id)
+                felt = {f["name"]: f["points"] for f in self._felt.get(o.id, [])}
+                plan = self.sim.plan_grasp(np.asarray(o.centroid, float), self._clouds, exclude=o.id, felt=felt)
                 self._plans[o.id] = plan
                 if isinstance(plan, Infeasible):
                     o = dc_replace(o, infeasible=plan.reason)
             objects.append(o)
         self._world = world.with_objects(objects)
+
+    @staticmethod
+    def _felt_scene(tid: str, world) -> dict | None:
+        """Where the object `tid` and its tracked neighbours within FELT_NEAR_M are (id -> (x,
+        y)), in the world model `world`: the scene what the hand feels at `tid` holds in."""
+        objs = {o.id: np.asarray(o.centroid, float)[:2] for o in world.objects if o.on_table}
+        if tid not in objs:
+            return None
+        return {k: p for k, p in objs.items() if np.linalg.norm(p - objs[tid]) < FELT_NEAR_M}
+
+    def _record_felt(self, tid: str, sensed: dict, scene: dict | None) -> None:
+        """Keep what the hand felt at `tid` (module docstring) with the scene it was felt in."""
+        if scene is None:
+            return
+        self._felt.setdefault(tid, []).append({"name": f"what the hand felt in step {self.step_count}",
+                                               "points": np.asarray(sensed["points"], float), "scene": scene})
+
+    def _forget_felt(self, world) -> None:
+        """Forget what the hand felt at an object whose scene changed, or move it with the
+        object (module docstring)."""
+        self._felt_events = []
+        objs = {o.id: np.asarray(o.centroid, float)[:2] for o in world.objects if o.on_table}
+        for tid in sorted(self._felt):
+            keep = []
+            for f in self._felt[tid]:
+                why = self._felt_changed(tid, f["scene"], objs)
+                shift = None if tid not in objs else objs[tid] - f["scene"][tid]
+                if why is None and np.linalg.norm(shift) > FELT_MOVED_M:
+                    if np.linalg.norm(shift) > FELT_CARRY_M:
+                        why = "it moved"
+                    else:            # pushed by the hand and moved: what was felt is its own (straws)
+                        f = dict(f, points=f["points"] + [shift[0], shift[1], 0.0],
+                                 scene=dict(f["scene"], **{tid: objs[tid]}))
+                        self._felt_events.append({"event": "felt-moved", "id": tid, "step": self.step_count,
+                                                  "detail": f"{f['name']}: moved with it "
+                                                            f"{np.linalg.norm(shift) * 100:.0f} cm"})
+                if why is None:
+                    keep.append(f)
+                else:
+                    self._felt_events.append({"event": "felt-forgotten", "id": tid, "step": self.step_count,
+                                              "detail": f"{f['name']}: {why}"})
+            if keep:
+                self._felt[tid] = keep
+            else:
+                del self._felt[tid]
+
+    def _felt_changed(self, tid: str, scene: dict, objs: dict) -> str | None:
+        """Why the scene what was felt at `tid` holds in has changed (its neighbours moved, left
+        the table or appeared; the object itself left the table), or None."""
+        for k, p in sorted(scene.items()):
+            if k not in objs:
+                return f"{k} left the table" if k != tid else "it left the table"
+            if k != tid and np.linalg.norm(objs[k] - p) > FELT_MOVED_M:
+                return f"{k} moved"
+        new = {k for k, p in objs.items() if np.linalg.norm(p - scene[tid]) < FELT_NEAR_M} - set(scene)
+        return f"{min(new)} appeared near it" if new else None
 
     def _refuse(self, action: Action, reason: str) -> StepResult:
         """An action known infeasible: not executed (contract 3)."""

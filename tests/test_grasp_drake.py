@@ -206,3 +206,27 @@ def test_low_friction_washes_that_slip_are_not_believed_washed():
     # the robot believes in the dishwasher exactly what the WASHes the simulator confirmed put there
     believed = {o.id for o in episode.world.objects if o.location == "dishwasher"}
     assert believed == {r.action.target for r in attempts if r.grasp}, believed
+
+
+def test_a_descent_the_straws_stop_is_felt_and_not_tried_again_the_same_way():
+    """Issue 24, item 3, at its smallest: one cup with straws. The palm lands on the straws;
+    the wrist's wrench says where; the failure is shown but not counted, and the next grasp
+    of the cup keeps clear of what was felt - here no candidate does, so it is known
+    infeasible and no planner chooses it."""
+    sc = scenario("{name: straws, kind: cup, x: 0.52, y: 0.12, dirty: true, straws: true}")
+    env = DrakeEnvironment(sc, seed=0, steps=3)
+    tid = tracked(env, "straws")
+    first = env._plans[tid].candidate
+    r = env.execute(Action("WASH", tid))
+    assert r.grasp is False and "stopped" in r.info["fault"]
+    sensed = r.info["sensed"]
+    assert sensed["localised"] and sensed["force_n"] > 20 and "short" in sensed["cause"]
+    failed = [e for e in r.info["events"] if e["event"] == "grasp-failed"]
+    assert failed and failed[0]["sensed"] == sensed["cause"]
+    cup = env.world_model().object(tid)
+    assert (cup.grasp_success, cup.grasp_failure) == (0, 0)          # not the chance the counts estimate
+    if cup.infeasible is None:                                       # another candidate avoids it
+        assert env._plans[tid].candidate != first
+    else:
+        assert cup.infeasible.startswith("blocked by what the hand felt in step 0")
+        assert Action("WASH", tid) not in legal_actions(env.world_model())

@@ -230,3 +230,20 @@ def test_holding_hand_but_target_still_there_is_a_mismatch(frames):
     rep = tr.after_action(f"LIFT:{ids['side']}", frames["start"], lifted_frame=frames["start"], hand=HOLDING)
     assert rep.grasp is False
     assert [e["event"] for e in rep.events if e["event"] == "hand-vision-mismatch"] == ["hand-vision-mismatch"]
+
+
+def test_a_failure_whose_cause_was_sensed_is_reported_but_not_counted(frames):
+    """Issue 24, item 3: a blocked descent (the hand felt it) is not the chance the grasp
+    counts estimate; the session log still shows it."""
+    tr, ids = started(frames)
+    hand = {"holding": False}
+    step = tr.after_action(f"WASH:{ids['front']}", frame=frames["start"], hand=hand,
+                           sensed="the descent stopped 5 cm short (tilt 0 deg, turn +0 deg)")
+    assert step.grasp is False
+    failed = [e for e in step.events if e["event"] == "grasp-failed"]
+    assert failed and failed[0]["sensed"].startswith("the descent stopped")
+    front = tr.world_model().object(ids["front"])
+    assert (front.grasp_success, front.grasp_failure) == (0, 0)
+    # an unexplained failure still counts
+    tr.after_action(f"WASH:{ids['front']}", frame=frames["start"], hand=hand)
+    assert tr.world_model().object(ids["front"]).grasp_failure == 1

@@ -26,7 +26,10 @@ the grasp failed"):
   over, off the table or out of view), with where vision last saw it. A hand holding with a
   frame perception cannot use trusts the hand. Without a hand reading (vision only): success
   when the target is no longer at its place; no lifted frame, or a frame perception cannot
-  use, counts as a failure: success is never assumed without seeing it.
+  use, counts as a failure: success is never assumed without seeing it. A failure whose cause
+  the robot sensed (`after_action(..., sensed=...)`: the descent stopped short on something) is
+  not counted in the object's grasp counts: it is not the chance the counts estimate, and the
+  next grasp of it keeps clear of what was felt (sessions/drake_env.py).
 - A frame perception cannot use at all (no depth, no table, malformed) changes nothing: the
   tracks stay as they were and a "frame-unusable" event is reported.
 - A vanished object is removed from the other objects' occluders together with the
@@ -321,7 +324,8 @@ class Tracker:
 
     # ------------------------------------------------------------------ actions
 
-    def after_action(self, action, frame=None, lifted_frame=None, hand: dict | None = None) -> StepReport:
+    def after_action(self, action, frame=None, lifted_frame=None, hand: dict | None = None,
+                     sensed: str | None = None) -> StepReport:
         """Book-keep one executed action and return what the robot observed.
 
         `action` is a planning Action (or text like 'LIFT:obj1'); `lifted_frame` the frame taken
@@ -392,14 +396,18 @@ class Tracker:
                 where = "not seen" if t is None or t.last_index is None else "seen elsewhere"
                 extra.append({"event": "lost", "id": tid, "step": self.step, "last_position": last,
                               "detail": f"neither in the hand nor at its place ({where})"})
+        explained = None if grasp else sensed
         if not grasp:
-            extra.append({"event": "grasp-failed", "id": tid, "step": self.step})
+            failed = {"event": "grasp-failed", "id": tid, "step": self.step}
+            if explained:
+                failed["sensed"] = explained
+            extra.append(failed)
         self.events.extend(extra)
         t = self.tracks.get(tid) or self.gone.get(tid)
         if t is not None:
             if grasp:
                 t.success += 1
-            else:
+            elif not explained:
                 t.failure += 1
         symbols = tuple(self._symbol(oid, lifted) for oid in observed)
         self.step += 1

@@ -1,0 +1,118 @@
+"""What the hand felt (issue 24, item 3) without running the physics: the contact line from the
+wrist's wrench (scene.motion.felt_contact) and when the environment forgets what was felt
+(sessions/drake_env.py)."""
+
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+
+from scene.motion import FELT_RADIUS, HAND_RADIUS, felt_contact
+from sessions.drake_env import FELT_CARRY_M, FELT_MOVED_M, DrakeEnvironment
+
+
+class FakeRobot:
+    """A wrist at `w` with the hand pointing straight down; `load(F_c, p_c)` applies a contact
+    force F_c at p_c on the hand (the joint then carries its opposite)."""
+
+    def __init__(self, w, grasp_point):
+        self.w, self.gp = np.asarray(w, float), np.asarray(grasp_point, float)
+        self.F, self.T = np.array([0.0, 0.0, 8.0]), np.array([0.01, -0.02, 0.0])   # the hand's own load
+
+    def free(self):
+        return self.F.copy(), self.T.copy(), self.w.copy()
+
+    def load(self, F_c, p_c):
+        F_c = np.asarray(F_c, float)
+        self.F = self.F - F_c
+        self.T = self.T - np.cross(np.asarray(p_c, float) - self.w, F_c)
+
+    def wrist_wrench(self):
+        return self.F.copy(), self.T.copy(), self.w.copy()
+
+    def grasp_point(self):
+        return self.gp.copy()
+
+
+def plan_down():
+    return SimpleNamespace(axis=np.array([0.0, 0.0, -1.0]), candidate="tilt 0 deg, turn +0 deg")
+
+
+def _dist_to_segment(p, a, b):
+    t = np.clip((p - a) @ (b - a) / ((b - a) @ (b - a)), 0, 1)
+    return float(np.linalg.norm(a + t * (b - a) - p))
+
+
+@pytest.mark.parametrize("F_c", [(0.0, 0.0, 80.0), (25.0, 14.0, 84.0), (-10.0, 5.0, 40.0)])
+def test_the_felt_line_passes_through_the_contact(F_c):
+    robot = FakeRobot([0.5, 0.1, 0.30], [0.5, 0.1, 0.16])
+    free = robot.free()
+    p_c = np.array([0.45, 0.07, 0.21])           # a straw under the palm's edge, 6 cm off the axis
+    robot.load(F_c, p_c)
+    felt = felt_contact(robot, plan_down(), free, 0.05)
+    assert felt["localised"] and felt["force_n"] == pytest.approx(np.linalg.norm(F_c), abs=0.1)
+    pts = felt["points"]
+    ends = pts.reshape(2, 8, 3).mean(axis=1)     # the line's two ends (rings of FELT_RADIUS around them)
+    assert _dist_to_segment(p_c, *ends) < 1e-6
+    assert np.allclose(np.linalg.norm(pts.reshape(2, 8, 3) - ends[:, None], axis=2), FELT_RADIUS)
+    # the stretch lies within the hand's length (wrist to past the open fingertips)
+    assert ends[:, 2].max() <= 0.30 + 1e-6 and ends[:, 2].min() >= 0.16 - 0.03 - 1e-6
+    assert "5 cm short" in felt["cause"]
+
+
+def test_a_weak_touch_localises_nothing_and_the_whole_hand_front_is_felt():
+    robot = FakeRobot([0.5, 0.1, 0.30], [0.5, 0.1, 0.16])
+    free = robot.free()
+    robot.load((0.0, 0.0, 2.0), (0.45, 0.07, 0.21))
+    felt = felt_contact(robot, plan_down(), free, 0.03)
+    assert not felt["localised"]
+    radial = np.linalg.norm(felt["points"][:, :2] - [0.5, 0.1], axis=1)
+    assert np.allclose(radial, HAND_RADIUS)
+
+
+def _env_with_felt(objects):
+    env = DrakeEnvironment.__new__(DrakeEnvironment)
+    env._felt, env._felt_events, env.step_count = {}, [], 1
+    world = SimpleNamespace(objects=[SimpleNamespace(id=i, centroid=c, on_table=True) for i, c in objects.items()])
+    env._record_felt("obj2", {"points": np.zeros((16, 3))}, env._felt_scene("obj2", world))
+    return env
+
+
+def _world(objects, off_table=()):
+    return SimpleNamespace(objects=[SimpleNamespace(id=i, centroid=c, on_table=i not in off_table)
+                                    for i, c in objects.items()])
+
+
+def test_what_was_felt_holds_while_the_scene_there_is_the_same():
+    objs = {"obj1": (0.50, 0.0, 0.07), "obj2": (0.52, 0.12, 0.07), "obj3": (0.9, 0.3, 0.07)}
+    env = _env_with_felt(objs)
+    assert set(env._felt["obj2"][0]["scene"]) == {"obj1", "obj2"}        # obj3 is far: not part of it
+    env._forget_felt(_world(dict(objs, obj3=(0.7, 0.3, 0.07))))          # far away: no matter
+    assert "obj2" in env._felt and env._felt_events == []
+    jitter = dict(objs, obj2=(0.52 + FELT_MOVED_M / 2, 0.12, 0.07))
+    env._forget_felt(_world(jitter))
+    assert "obj2" in env._felt
+    env._forget_felt(_world(objs, off_table=("obj1",)))                  # a neighbour was washed
+    assert "obj2" not in env._felt
+    assert env._felt_events[0]["event"] == "felt-forgotten" and "obj1 left the table" in env._felt_events[0]["detail"]
+
+
+def test_what_was_felt_moves_with_the_object_the_hand_pushed():
+    """The straws' cup slides 3-4 cm under the pressing hand: the straws go with it."""
+    objs = {"obj1": (0.50, 0.0, 0.07), "obj2": (0.52, 0.12, 0.07)}
+    env = _env_with_felt(objs)
+    env._forget_felt(_world(dict(objs, obj2=(0.50, 0.09, 0.07))))
+    assert np.allclose(env._felt["obj2"][0]["points"], [-0.02, -0.03, 0.0])
+    assert env._felt_events[0]["event"] == "felt-moved"
+    env._forget_felt(_world(dict(objs, obj2=(0.50, 0.09, 0.07))))       # and then holds there
+    assert np.allclose(env._felt["obj2"][0]["points"], [-0.02, -0.03, 0.0]) and env._felt_events == []
+
+
+@pytest.mark.parametrize("change, why", [({"obj2": (0.52 + FELT_CARRY_M * 1.2, 0.12, 0.07)}, "it moved"),
+                                         ({"obj1": (0.50, 0.07, 0.07)}, "obj1 moved"),
+                                         ({"obj4": (0.55, 0.2, 0.07)}, "obj4 appeared near it")])
+def test_what_was_felt_is_forgotten_when_the_scene_there_changes(change, why):
+    objs = {"obj1": (0.50, 0.0, 0.07), "obj2": (0.52, 0.12, 0.07)}
+    env = _env_with_felt(objs)
+    env._forget_felt(_world(dict(objs, **change)))
+    assert "obj2" not in env._felt and why in env._felt_events[0]["detail"]
