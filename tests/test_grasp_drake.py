@@ -230,3 +230,17 @@ def test_a_descent_the_straws_stop_is_felt_and_not_tried_again_the_same_way():
     else:
         assert cup.infeasible.startswith("blocked by what the hand felt in step 0")
         assert Action("WASH", tid) not in legal_actions(env.world_model())
+
+
+def test_a_cup_beside_the_held_one_keeps_its_id_through_a_lift():
+    """Issue 24, item 4: in clutter-10 (seed 0) the LIFT of the cup behind the tower holds it up
+    beside the back row; perception does not segment back_right apart in that frame. It was
+    'vanished' and came back as a new id (its memory restarted); the camera still sees
+    something where it was, so it is hidden, and keeps its id."""
+    env = DrakeEnvironment("clutter-10", seed=0, steps=3)
+    before = env.track_truth()
+    right = next(t for t, n in before.items() if n == "back_right")
+    r = env.execute(Action("LIFT", tracked(env, "behind_tower")))
+    assert not [e for e in r.info["events"] if e["event"] in ("vanished", "appeared")], r.info["fault"]
+    assert r.info["tracked"].get(right) == "back_right"
+    assert {n: t for t, n in r.info["tracked"].items()} == {n: t for t, n in before.items()}

@@ -247,3 +247,61 @@ def test_a_failure_whose_cause_was_sensed_is_reported_but_not_counted(frames):
     # an unexplained failure still counts
     tr.after_action(f"WASH:{ids['front']}", frame=frames["start"], hand=hand)
     assert tr.world_model().object(ids["front"]).grasp_failure == 1
+
+
+def test_an_undetected_object_has_gone_only_when_the_camera_sees_past_it():
+    """Issue 24, item 4: an object perception did not segment apart (beside a held one) is
+    still there by the depth at its place; it vanishes only when the camera sees past it."""
+    from types import SimpleNamespace
+
+    from scene.perception.tracker import GONE_BEYOND_M, Track
+
+    K = np.array([[300.0, 0, 160], [0, 300.0, 120], [0, 0, 1]])
+    X = np.eye(4)                                   # the camera at the origin looking along +z
+    t = Track("obj1", np.array([0.0, 0.0, 0.8]), 0.8, 100)
+    tr = Tracker(name="synthetic")
+
+    def at(d):
+        depth = np.full((240, 320), 2.0)
+        depth[115:126, 155:166] = d
+        return SimpleNamespace(K=K, X_WC=X, depth=depth)
+
+    assert tr._covered(t, at(0.78))                               # its own surface: still there
+    assert tr._covered(t, at(0.5))                                # something in front: covered
+    assert tr._covered(t, at(np.nan))                             # no depth (a shadow): cannot tell
+    assert not tr._covered(t, at(0.8 + GONE_BEYOND_M + 0.05))      # the table behind: gone
+
+
+def test_a_small_piece_beside_a_tracked_object_is_not_a_new_object(frames):
+    """Issue 24, item 4: a toy's foot perception cut off (126 pixels beside a 4500-pixel block
+    in robot-4) became a phantom second object; a segment touching a tracked one with a tenth
+    of its pixels or less is a piece of it."""
+    from scene.perception.tracker import FRAGMENT_FRACTION
+
+    tr, ids = started(frames)
+    # a small low stub right against SIDE, on the camera's side (a segment of its own)
+    stub = Cylinder("stub", SIDE.x + 0.058, SIDE.y, radius=0.01, height=0.02)
+    rep = tr.observe(frame(FRONT, BACK, SIDE, stub))
+    big = {o.index: o.pixels for o in rep.perception.objects}
+    assert len(rep.perception.objects) == 4, "the stub must be a segment of its own for this test"
+    piece = min(big, key=big.get)
+    assert big[piece] < FRAGMENT_FRACTION * big[rep.ids.index(ids["side"])]
+    assert rep.ids[piece] is None and sorted(i for i in rep.ids if i) == sorted(ids.values())
+    ev = [e for e in rep.events if e["event"] == "fragment"]
+    assert ev and ev[0]["id"] == ids["side"] and not [e for e in rep.events if e["event"] == "appeared"]
+    assert set(tr.world_model().ids) == set(ids.values())
+    # a separate object of the stub's size, away from everything, is a new object
+    rep = tr.observe(frame(FRONT, BACK, SIDE, dataclasses.replace(stub, x=0.45, y=0.2)))
+    assert [e for e in rep.events if e["event"] == "appeared"]
+
+
+def test_a_vanished_object_seen_again_at_its_place_keeps_its_id(frames):
+    tr, ids = started(frames)
+    tr.tracks[ids["side"]].memory[frozenset()] = "dirty"          # what it was seen as, to keep
+    rep = tr.observe(frames["side-gone"])
+    assert any(e["event"] == "vanished" and e["id"] == ids["side"] for e in rep.events)
+    rep = tr.observe(frames["start"])
+    assert any(e["event"] == "reappeared" and e["id"] == ids["side"] for e in rep.events)
+    assert not [e for e in rep.events if e["event"] == "appeared"]
+    assert sorted(tr.world_model().ids) == sorted(ids.values())
+    assert tr.world_model().object(ids["side"]).remembered([]) == "dirty"

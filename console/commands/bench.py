@@ -1,4 +1,4 @@
-"""`dishbot bench planner|optimality|beliefs|loop|sim|perception|grasps`: speed (and accuracy) numbers.
+"""`dishbot bench planner|optimality|beliefs|loop|sim|perception|grasps|tracking`: speed (and accuracy) numbers.
 
 Each benchmark lives next to the code it measures and exposes
 `run_bench(args) -> dict` (the JSON object) and `format_bench(result) -> str`.
@@ -10,7 +10,7 @@ import importlib
 
 HELP = ("measure speed and quality: planner step times, the planner's gap to the optimum on tiny "
         "worlds and on the beliefs the robot met, decision time in Drake episodes, simulation realtime factor, perception frame time, "
-        "grasp success")
+        "grasp success, tracking (id switches, phantoms, losses)")
 
 TARGETS = {
     "planner": "planning.bench",
@@ -20,6 +20,7 @@ TARGETS = {
     "sim": "scene.bench",
     "perception": "scene.perception.bench",
     "grasps": "scene.grasp_bench",
+    "tracking": "sessions.tracking_bench",
 }
 
 

@@ -14,9 +14,15 @@ the grasp failed"):
 - Association is greedy by distance (deterministic): first pairs closer than `match_distance`
   (same object), then leftover pairs closer than `moved_distance` (the object moved: knocked,
   dropped, put back elsewhere; reported as "moved").
-- A tracked object that is not seen is *hidden* when something nearer the camera covers the
-  pixel of its last centroid (it stays, fully occluded by the object covering it: TOU = TOT);
-  otherwise it *vanished* (off the table, e.g. on the floor) and leaves the world model.
+- A tracked object that is not detected is *hidden* unless the camera sees past where it was:
+  when the depth at the pixel of its last centroid is nearer than that centroid (plus
+  `GONE_BEYOND_M`) something covers it or it is still there but not segmented apart (beside
+  the held object in a lifted frame, merged with a neighbour), and with no depth there (a
+  Kinect shadow) the camera cannot tell; it stays, fully occluded by the object covering that
+  pixel, if any (TOU = TOT). Only when the camera sees past it (the table behind) has it
+  *vanished* (off the table, e.g. on the floor) and it leaves the world model. (Before issue
+  24 any undetected object the pixel did not show covered vanished: in `clutter-10` a back-row
+  cup beside the held one in a LIFT's frame vanished and came back under a new id.)
 - Grasp success, when the hand's reading is given (`after_action(..., hand=...)`, what the
   Jaco's fingers sensed: scene/motion.py): the hand held the object through the lift (and a
   WASH's carry) AND vision no longer finds the target at its place (LIFT: in the frame taken
@@ -43,6 +49,14 @@ the grasp failed"):
   threshold of green pixels) are stored, unless that setting is already remembered (the model
   says observing again in a remembered setting gives no new information).
 - Ids are `obj1`, `obj2`, ... in order of first sighting, objects of one frame sorted by x then y.
+  A new detection within `match_distance` of where a vanished object was last seen, with a
+  perimeter within a factor 2 of its, is that object seen again ("reappeared"): it gets its id
+  back with its observation memory and grasp counts (the settings of other objects that named
+  it were forgotten when it vanished).
+- A new segment that touches a tracked object's segment in the image and has under
+  `FRAGMENT_FRACTION` of its pixels is a piece of it (a toy's foot perception cut off: 126
+  pixels beside a 4500-pixel block in `robot-4`), not a new object: its id is None and a
+  "fragment" event names the object (before issue 24 it became a phantom second object).
 - Kinds: perception does not tell cups from toys; every object is reported as a "cup".
 """
 
@@ -56,6 +70,13 @@ from scene.perception.params import PerceptionParams
 from scene.perception.perceive import Perception, perceive
 
 MAX_OCCLUDERS = 8
+# An undetected object has gone only when the camera sees this far past its last centroid
+# (the table behind it): a cup's centroid lies 1-3 cm behind its front surface, so its own
+# unsegmented surface reads nearer than the centroid.
+GONE_BEYOND_M = 0.02
+# A new segment under this fraction of the pixels of a tracked object's segment it touches in
+# the image is a piece of that object (a foot or edge perception cut off), not a new object.
+FRAGMENT_FRACTION = 0.1
 
 
 @dataclass
@@ -177,9 +198,19 @@ class Tracker:
             t.location = "dishwasher"
             t.last_index = None
             events.append({"event": "washed", "id": washed})
-        # new objects: ids in x-then-y order of their centroids
+        # new objects: ids in x-then-y order of their centroids; a piece of a tracked one is none
         new = sorted((oi for oi in range(len(objs)) if oi not in used_o),
                      key=lambda oi: (round(float(objs[oi].centroid[0]), 3), round(float(objs[oi].centroid[1]), 3)))
+        pieces = {oi: whole for oi in new if (whole := self._fragment_of(oi, objs)) is not None}
+        new = [oi for oi in new if oi not in pieces]
+        for oi in list(new):
+            back = self._returned(objs[oi])
+            if back is not None:
+                new.remove(oi)
+                self.tracks[back] = self.gone.pop(back)
+                ids[oi] = back
+                events.append({"event": "reappeared", "id": back,
+                               "centroid": [round(float(c), 3) for c in objs[oi].centroid]})
         for oi in new:
             tid = f"obj{self._next}"
             self._next += 1
@@ -188,7 +219,12 @@ class Tracker:
             if self.frames > 0:
                 events.append({"event": "appeared", "id": tid,
                                "centroid": [round(float(c), 3) for c in objs[oi].centroid]})
+        for oi, whole in sorted(pieces.items()):
+            events.append({"event": "fragment", "id": ids[whole], "pixels": int(objs[oi].pixels),
+                           "centroid": [round(float(c), 3) for c in objs[oi].centroid]})
         for oi, tid in enumerate(ids):
+            if tid is None:
+                continue
             t = self.tracks[tid]
             o = objs[oi]
             t.position = o.centroid.copy()
@@ -216,6 +252,39 @@ class Tracker:
         self.frames += 1
         return TrackReport(perception, ids, events, lifted, target_found)
 
+    def _returned(self, o) -> str | None:
+        """The vanished object a new detection `o` is, seen again at its place: within
+        match_distance (x, y) of where it was last seen, with a perimeter within a factor 2 of
+        its last (the nearest such), or None."""
+        best, bd = None, self.match_distance
+        for t in self.gone.values():
+            d = float(np.linalg.norm(_xy(t.position) - _xy(o.centroid)))
+            if d < bd and t.location == "table" and 0.5 <= o.perimeter / max(t.perimeter, 1) <= 2.0:
+                best, bd = t.id, d
+        return best
+
+    @staticmethod
+    def _fragment_of(oi: int, objs) -> int | None:
+        """The index of the segment the segment `oi` is a piece of (module docstring), or None:
+        it touches that segment in the image (within 2 pixels) and has under FRAGMENT_FRACTION
+        of its pixels (the largest such segment)."""
+        o = objs[oi]
+        x0, y0, x1, y1 = o.bbox
+        ys, xs = np.nonzero(o.mask)
+        best = None
+        for oj, other in enumerate(objs):
+            if oj == oi or o.pixels >= FRAGMENT_FRACTION * other.pixels:
+                continue
+            a0, b0, a1, b1 = other.bbox
+            if a0 > x1 + 2 or x0 > a1 + 2 or b0 > y1 + 2 or y0 > b1 + 2:
+                continue
+            h, w = other.mask.shape
+            touch = any(other.mask[np.clip(ys + dy, 0, h - 1), np.clip(xs + dx, 0, w - 1)].any()
+                        for dy in (-2, 0, 2) for dx in (-2, 0, 2))
+            if touch and (best is None or other.pixels > objs[best].pixels):
+                best = oj
+        return best
+
     def _forget(self, gone: str) -> int:
         """Remove a vanished object from the other objects' occluders, with the remembered
         settings that contain it (their occlusion ratio needs its TOU; the world model only
@@ -230,7 +299,11 @@ class Tracker:
         return n
 
     def _covered(self, t: Track, frame) -> bool:
-        """Is the pixel of the track's last centroid covered by something nearer the camera?"""
+        """May the undetected track still be at its place? Yes unless the camera sees past it:
+        the median depth around the pixel of its last centroid is nearer than the centroid plus
+        `GONE_BEYOND_M` (something covers it, or it is still there but not segmented apart -
+        beside the held object in a lifted frame, or merged with a neighbour), or there is no
+        depth there (a shadow of the Kinect: the camera cannot tell). Out of the image: gone."""
         try:
             K = np.asarray(frame.K, float)
             X = np.asarray(frame.X_WC, float)
@@ -247,17 +320,19 @@ class Tracker:
             return False
         win = depth[max(0, v - 2):v + 3, max(0, u - 2):u + 3]
         win = win[np.isfinite(win)]
-        return bool(len(win)) and float(np.median(win)) < p_C[2] - 0.02
+        return not len(win) or float(np.median(win)) < p_C[2] + GONE_BEYOND_M
 
     def _measure_occlusion(self, perception: Perception, ids, frame) -> None:
         objs = perception.objects
         labels = perception.labels
         for oi, tid in enumerate(ids):
+            if tid is None:
+                continue
             t = self.tracks[tid]
             o = objs[oi]
             t.perimeter = o.perimeter
             t.ratio = o.ratio
-            measured = {ids[a]: tou for a, tou in o.occluders.items()}
+            measured = {ids[a]: tou for a, tou in o.occluders.items() if ids[a] is not None and ids[a] != tid}
             remembered = set().union(*t.memory) if t.memory else set()
             new = {}
             for a, tou in t.occluders.items():
@@ -317,6 +392,8 @@ class Tracker:
 
     def _remember(self, perception: Perception, ids, lifted) -> None:
         for oi, tid in enumerate(ids):
+            if tid is None:
+                continue
             t = self.tracks[tid]
             s = self.setting(tid, lifted)
             if s not in t.memory:
