@@ -16,6 +16,12 @@ the descent), pushed or knocked over an object that perception had as an object 
 physical, and a neighbour merged into the target's segment by perception's merge rule is
 beyond the check: neither counts.
 
+After a failure whose cause the hand sensed (`ActionOutcome.sensed`: the descent stopped
+short), the trial goes on as the robot would: perceive again and choose a grasp that keeps
+clear of what was felt (`after_sensed`: "known infeasible" - no candidate does -, "second
+grasp ok" / "second grasp failed", or "same grasp", which must not happen). `success_rate`
+counts the first attempt, as before.
+
 Cases:
 - isolated cup: one cup, the first 8 trials at the corners and edge midpoints of the placement
   box (where the loader accepts it: the reach map), the others uniformly inside it;
@@ -109,6 +115,29 @@ def perceived_target(world, frame, target: str):
     return p.objects[i].centroid, {k: v for k, v in clouds.items() if k != ids[i]}, separate
 
 
+def _after_sensed(w, target: str, point, out) -> str:
+    """The next attempt after a failure whose cause the hand sensed (docs/drake-world.md,
+    "Learning from what the hand senses"): perceive again, keep clear of what was felt (moved
+    with the target if perception finds it moved, as sessions/drake_env.py does), choose again.
+    "known infeasible", "same grasp" (must not happen), or the second WASH's "ok" / "failed"."""
+    from scene.grasping import Infeasible
+
+    frame = w.render()
+    point2, obstacles, _ = perceived_target(w, frame, target)
+    if point2 is None:
+        return "target not perceived"
+    shift = np.asarray(point2, float)[:2] - np.asarray(point, float)[:2]
+    felt = out.sensed["points"] + [shift[0], shift[1], 0.0]
+    plan = w.plan_grasp(point2, obstacles, felt={"felt": felt})
+    if isinstance(plan, Infeasible):
+        return "known infeasible"
+    if out.grasp and str(plan.candidate) == out.grasp.get("candidate"):
+        return "same grasp"
+    w.execute("WASH", point2, plan=plan)
+    return "second grasp ok" if {t.name: t for t in w.ground_truth()}[target].location == "dishwasher" \
+        else "second grasp failed"
+
+
 def _knowable(out, separate: set) -> bool:
     """Did an attempt fail in a way the pre-check could have known (module docstring)? The
     arm touched, pushed or knocked over an object perception had as one of its own
@@ -126,8 +155,9 @@ def run_case(case: str, trials: int, seed: int = 0, log=None) -> dict:
     from scene.world import DrakeWorld
 
     rng = np.random.default_rng(np.random.SeedSequence([seed, CASES.index(case)]))
-    ok, failures, knowable, infeasible = 0, {}, 0, 0
+    ok, failures, knowable, infeasible, sensed = 0, {}, 0, 0, 0
     tilts: dict[str, int] = {}
+    after: dict[str, int] = {}
     t0 = time.perf_counter()
     for trial in range(trials):
         objs, target = case_scenario(case, trial, rng)
@@ -153,12 +183,17 @@ def run_case(case: str, trials: int, seed: int = 0, log=None) -> dict:
             failures[reason] = failures.get(reason, 0) + 1
         if not out.infeasible and _knowable(out, separate):
             knowable += 1
+        if out.sensed is not None and not success:
+            sensed += 1
+            again = _after_sensed(w, target, point, out)
+            after[again] = after.get(again, 0) + 1
         if log is not None:
             log(f"{case} {trial + 1}/{trials}: {'ok' if success else out.reason}"
                 f"{' (collided: ' + ', '.join(out.collided) + ')' if out.collided else ''}")
     return {"name": case, "trials": trials, "success_rate": round(ok / trials, 3) if trials else 0.0,
             "failures": dict(sorted(failures.items(), key=lambda kv: -kv[1])),
             "infeasible": infeasible, "grasps_by_tilt": tilts, "knowable_infeasible_attempts": knowable,
+            "sensed_failures": sensed, "after_sensed": dict(sorted(after.items())),
             "wall_s": round(time.perf_counter() - t0, 1)}
 
 
@@ -179,6 +214,9 @@ def format_bench(result: dict) -> str:
     for c in result["cases"]:
         fails = "; ".join(f"{k} x{v}" for k, v in c["failures"].items()) or "-"
         lines.append(f"  {c['name']:<18} {c['success_rate']:.2f}  ({c['wall_s']:.0f} s)  failures: {fails}")
+        if c.get("sensed_failures"):
+            then = ", ".join(f"{k} x{v}" for k, v in c["after_sensed"].items())
+            lines.append(f"  {'':<18} sensed failures: {c['sensed_failures']}, the next attempt: {then}")
     lines.append(f"knowable infeasible attempts (arm started, pre-check could have known): "
                  f"{result['knowable_infeasible_attempts']}")
     return "\n".join(lines)
