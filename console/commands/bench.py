@@ -47,10 +47,11 @@ def add_arguments(parser) -> None:
     parser.add_argument("--seeds", type=int_in(1, 1000), metavar="N",
                         help="perception: worlds of seeds --seed .. --seed+N-1 for every scene, 1..1000 "
                              "(default 1); optimality: planner seeds per world and horizon (default 4); loop: episodes "
-                             "of seeds --seed .. --seed+N-1 a scene (default 3; --quick 1)")
+                             "of seeds --seed .. --seed+N-1 a scene (default 3; --quick 1); tracking: the same (default 2; --quick 1)")
     parser.add_argument("--scenes", nargs="+", metavar="SCENE",
                         help="perception: built-in scenario names or scenario YAML files (default: every built-in); "
-                             "loop: the scenes of its episodes (default robot-1 robot-2 robot-3 robot-4)")
+                             "loop: the scenes of its episodes (default robot-1 robot-2 robot-3 robot-4); tracking: "
+                             "the same (default clutter-10 robot-4 straws dirty-behind-clean boxed-in)")
     parser.add_argument("--worlds", type=int_in(1, 10_000), default=None, metavar="N",
                         help="optimality: tiny worlds from the generator, 1..10000 (default 30)")
     parser.add_argument("--workers", type=WORKERS, default=None, metavar="N",
@@ -60,8 +61,8 @@ def add_arguments(parser) -> None:
     beliefs.add_argument("--corpus", metavar="FILE", default=None,
                          help="the belief corpus (default: planning/corpora/drake-beliefs.json)")
     beliefs.add_argument("--planners", metavar="NAME,...", default=None,
-                         help="planners to measure (default pomdp,pomdp-paper,heuristic); loop: the planner of its "
-                              "episodes (default pomdp)")
+                         help="planners to measure (default pomdp,pomdp-paper,heuristic); loop, tracking: the planner of "
+                              "their episodes (default pomdp)")
     beliefs.add_argument("--limit", type=int_in(1, 100_000), metavar="N", default=None,
                          help="an evenly spread slice of N beliefs (default all; --quick 24)")
     beliefs.add_argument("--budget", type=float_in(0.1, 86_400), metavar="SECONDS", default=None,
