@@ -71,11 +71,16 @@ def test_history_heuristic_turns_to_the_other_cup_after_a_failed_grasp(run):
     assert first.grasp is False, lines
     assert second.action.kind == "WASH" and truth_of(second.action) == "cup1", lines
 
+    # the plain heuristic tried the same cup again (9 times in 10 steps, issue 24) until the
+    # hand's sensing of the blocked descent made it known infeasible: now it turns too
     plain, truth_of = run("straws", "heuristic", steps=4)
     lines = [r.summary_line() for r in plain.records]
     first, second = plain.records[0], plain.records[1]
     assert truth_of(first.action) == "straws" and first.grasp is False, lines
-    assert second.action == first.action, lines  # the same cup again
+    straws = next(o for o in first.world_after["objects"] if o["id"] == first.action.target)
+    assert straws["infeasible"].startswith("blocked by what the hand felt"), straws
+    assert straws["grasps"]["failure"] == 0                      # shown, not counted
+    assert truth_of(second.action) == "cup1", lines
 
 
 def test_drake_session_replays_and_verifies(tmp_path, run):
