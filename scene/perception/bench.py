@@ -228,23 +228,28 @@ def measure(frames: list[BenchFrame], params: PerceptionParams | None = None, re
 
 
 def hull_scores(bf: BenchFrame, p, sc) -> list[dict]:
-    """Every perceived object matched to a true one: its obstacle hull (the points perception
-    hands the grasp checks, scene/grasping.py `object_clouds` and `hull_points`, as
-    sessions/drake_env.py does) and its centroid against the true solids
-    (scene/perception/hulltruth.py)."""
-    from scene.grasping import hull_points, object_clouds
+    """Every perceived object matched to a true one: its obstacle hull and its centroid as the
+    grasp checks get them (the completed extent of scene/perception/shape.py, as
+    sessions/drake_env.py hands it over through `completed_clouds`, and scene/grasping.py's
+    `hull_points` of it) against the true solids (scene/perception/hulltruth.py). A segment whose
+    object another segment carries (`same_as`: a split object) is no obstacle of its own and is
+    counted by the split figures, not here."""
+    from scene.grasping import hull_points
     from scene.perception.hulltruth import score_hull
+    from scene.perception.shape import complete
 
     solids = {n: s for n, s in bf.solids.items() if n not in bf.off_table}
-    clouds = object_clouds(bf.frame, p, list(range(len(p.objects))))
+    comps = complete(bf.frame, p)
     out = []
     for d in sc.details:
         name = d.get("truth")
         if name is None or name not in solids:
             continue
-        i = d["perceived"]
-        hv = hull_points(clouds[i]) if i in clouds else None
-        r = score_hull(hv, p.objects[i].centroid, solids[name], {n: s for n, s in solids.items() if n != name})
+        c = comps[d["perceived"]]
+        if c.same_as is not None:
+            continue
+        hv = hull_points(c.hull) if len(c.hull) else None
+        r = score_hull(hv, c.centroid, solids[name], {n: s for n, s in solids.items() if n != name})
         out.append({"truth": name, "ratio_truth": d["ratio_truth"], "hull": r["hull"], "iou": round(r["iou"], 4),
                     "centroid_m": round(r["centroid_m"], 4), "centroid_xy_m": round(r["centroid_xy_m"], 4),
                     "miss_m": round(r["miss_m"], 4), "excess_m": round(r["excess_m"], 4),

@@ -378,67 +378,21 @@ def completed_clouds(frame, perception, ids) -> dict:
 
 # ----------------------------------------------------------------------------- scoring (truth)
 
-def _inside_hull(points: np.ndarray, hull_pts: np.ndarray) -> np.ndarray:
-    from scipy.spatial import ConvexHull, QhullError
-
-    try:
-        eq = ConvexHull(hull_pts).equations
-    except (QhullError, ValueError):
-        return np.zeros(len(points), bool)
-    return (points @ eq[:, :3].T + eq[:, 3]).max(axis=1) <= 0.0
-
-
-def hull_depth_into(hull_pts: np.ndarray, solid: shapes.Solid, step: float = 0.003) -> float:
-    """How deep (m) the convex hull of `hull_pts` reaches into `solid`: the largest depth
-    below the solid's surface of a grid point inside both (0 when they do not overlap)."""
-    from scipy.spatial import ConvexHull, QhullError
-
-    try:
-        h = ConvexHull(hull_pts)
-    except (QhullError, ValueError):
-        return 0.0
-    lo, hi = solid.bounds()
-    lo = np.maximum(lo, hull_pts.min(axis=0))
-    hi = np.minimum(hi, hull_pts.max(axis=0))
-    if np.any(hi <= lo):
-        return 0.0
-    g = shapes.grid_in_box(lo, hi, step)
-    if len(g) == 0:
-        return 0.0
-    g = g[(g @ h.equations[:, :3].T + h.equations[:, 3]).max(axis=1) <= 0.0]
-    if len(g) == 0:
-        return 0.0
-    return float(max(0.0, -solid.sdf(g).min()))
-
-
-def score(c: Completion, truth: shapes.Solid, others: dict | None = None, step: float = 0.003) -> dict:
-    """One completion against the simulator's true solid of its object (tests and benches):
-    `iou` of the extent's convex hull with the true solid (on a grid `step` apart),
+def score(c: Completion, truth: shapes.Solid, others: dict | None = None) -> dict:
+    """One completion against the simulator's true solid of its object (tests and benches),
+    measured by the one home of that scoring (scene/perception/hulltruth.py `score_hull`, which
+    `dishbot bench perception` uses too): `iou` of the extent's convex hull with the true solid,
     `centroid_error_m` (the completed centroid to the true volume centroid) and
     `visible_centroid_error_m` (the mean of the visible points, for comparison), and
     `overlap_m`: name -> how deep the hull reaches into each of `others` (name -> true solid),
     only those it reaches into."""
-    true_c = truth.centroid(0.003)
-    out = {"kind": c.kind, "fitted": c.fitted,
-           "centroid_error_m": float(np.linalg.norm(c.centroid - true_c)),
-           "visible_centroid_error_m": float(np.linalg.norm(c.visible_centroid - true_c))}
-    if len(c.hull) >= 4:
-        lo, hi = truth.bounds()
-        lo, hi = np.minimum(lo, c.hull.min(axis=0)), np.maximum(hi, c.hull.max(axis=0))
-        g = shapes.grid_in_box(lo, hi, step)
-        a = _inside_hull(g, c.hull)
-        b = truth.inside(g)
-        union = int(np.count_nonzero(a | b))
-        out["iou"] = float(np.count_nonzero(a & b) / union) if union else 0.0
-    else:
-        out["iou"] = 0.0
-    overlap = {}
-    for name, s in (others or {}).items():
-        d = hull_depth_into(c.hull, s) if len(c.hull) >= 4 else 0.0
-        if d > 0:
-            overlap[name] = d
-    out["overlap_m"] = overlap
-    return out
+    from scene.perception.hulltruth import score_hull
+
+    true_c = truth.centroid()
+    r = score_hull(c.hull if len(c.hull) >= 4 else None, c.centroid, truth, others or {}, true_centroid=true_c)
+    return {"kind": c.kind, "fitted": c.fitted, "centroid_error_m": r["centroid_m"],
+            "visible_centroid_error_m": float(np.linalg.norm(c.visible_centroid - true_c)),
+            "iou": r["iou"], "overlap_m": r["overlaps"]}
 
 
 def true_solid(kind: str, pose: np.ndarray, *, straws: bool = False, handle: bool = False) -> shapes.Solid:
