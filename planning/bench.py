@@ -44,7 +44,8 @@ from planning import model as M
 from planning.planner import make_planner
 from planning.pomdp import WORK
 from planning.seeds import run_seeds
-from planning.simulation import SimulatedEnvironment, play
+from planning.loop import play
+from planning.simulation import SimulatedEnvironment
 from planning.world import WorldModel, load_world
 
 TARGET_ONLINE_STEP_S = 0.025  # issue 16: one online step at T = 3, W = 3, 200 particles, 8 objects
@@ -93,7 +94,7 @@ def rows_world(n_objects: int, seed: int = 0, columns: int | None = None) -> Wor
 
 
 def _play(world: WorldModel, name: str, params: dict, env_seed: int, plan_seed: int):
-    """One episode in the simulated dynamics, the planner deciding (`planning.simulation.play`):
+    """One episode in the simulated dynamics, the planner deciding (`planning.loop.play`):
     the first decision (`now` None; `plan_s`: reset + first choose), then one per update +
     choose after each executed action (`rows`: rows through the model meanwhile,
     `pomdp.WORK`), until the episode ends or the consumer stops asking."""

@@ -90,7 +90,8 @@ if __name__ == "__main__":  # pragma: no cover - the measurement behind the cons
     from planning import pomdp_planner
     from planning.bench import rows_world
     from planning.particle_planner import ParticlePolicyGraphPlanner as PolicyGraphPlanner
-    from planning.simulation import SimulatedEnvironment, play
+    from planning.loop import play
+    from planning.simulation import SimulatedEnvironment
 
     pomdp_planner.warm()
     for n, T, W, P in [(8, 3, 3, 200), (8, 3, 3, 800), (8, 5, 3, 200), (8, 3, 9, 200), (16, 3, 3, 200),

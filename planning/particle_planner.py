@@ -361,7 +361,8 @@ def step_times(world: WorldModel, *, particles: int = DEFAULT_PARTICLES, horizon
     the first decision of an episode is the offline initialisation (10 rounds), the others
     are online steps (shift + 4 rounds). Returns lists of seconds and the total rewards."""
     from planning.seeds import run_seeds
-    from planning.simulation import SimulatedEnvironment, play
+    from planning.loop import play
+    from planning.simulation import SimulatedEnvironment
 
     out = {"offline_s": [], "offline_cpu_s": [], "online_s": [], "online_cpu_s": [], "rewards": []}
     for ep in range(episodes):

@@ -337,7 +337,8 @@ def warm() -> None:
     and one online step of each method: the first call after a kernel changed compiles for
     minutes on a busy machine, so ./test.sh does it once before the test workers start."""
     from planning import kernel as K
-    from planning.simulation import SimulatedEnvironment, play
+    from planning.loop import play
+    from planning.simulation import SimulatedEnvironment
     from planning.world import load_world
 
     if not K.available():

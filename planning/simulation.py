@@ -14,15 +14,14 @@ counts grow from the world model's) and the observed symbols (`model.observe`).
 
 from __future__ import annotations
 
-import time
 from dataclasses import dataclass
-from typing import Callable, Iterator
 
 import numpy as np
 
 from planning.actions import Action
 from planning.model import observe, dirty_probability
-from planning.planner import Decision, Environment, Planner, StepResult
+from planning.loop import play
+from planning.planner import Planner, StepResult
 from planning.pomdp import CupsPOMDP
 from planning.world import WorldModel
 
@@ -104,54 +103,6 @@ class EpisodeResult:
     steps: list[dict]
     final: dict
     plan_s: list[float]
-
-
-@dataclass
-class Turn:
-    """One decision of an episode (`play`)."""
-
-    decision: Decision
-    now: WorldModel | None  # the world model the planner was updated with; None: the first decision
-    plan_s: float           # wall time of the planner's calls that made it: reset + choose, or update + choose
-    choose_s: float         # wall time of its `choose` alone
-    plan_cpu_s: float       # the same two in this process's CPU time (`time.process_time`)
-    choose_cpu_s: float
-    rows: int               # `counter()` growth over those calls (0 without a counter)
-    result: StepResult | None = None  # what executing the decision gave (set when the loop goes on)
-
-
-def play(env: Environment, planner: Planner, world: WorldModel, planner_seed: int,
-         counter: Callable[[], int] | None = None) -> Iterator[Turn]:
-    """The episode loop of the simulated dynamics' users (run_episode, the benches, the
-    kernels' warm-up, scripts/): `planner.reset(world, planner_seed)`, then choose, execute,
-    and - while the episode runs - update with the environment's world model (a world with
-    no step left: reset only).
-
-    Yields each `Turn` right after its `choose`, before its action is executed, so that a
-    consumer can stop (no further planner or environment call is made) or change the
-    planner's options; `turn.result` is filled in when the loop goes on. Only the planner's
-    calls are timed. (The Drake sessions' loop, with recording, overrides and replans, is
-    `sessions.episode.Episode`.)"""
-    count = counter or (lambda: 0)
-    wall, cpu = time.perf_counter, time.process_time
-    now = None
-    while True:
-        r0, t0, p0 = count(), wall(), cpu()
-        if now is None:
-            planner.reset(world, planner_seed)
-            if env.done:  # a world with no step left: nothing to decide
-                return
-        else:
-            planner.update(decision.action, turn.result.observation, now)
-        c0, q0 = wall(), cpu()
-        decision = planner.choose()
-        t1, p1 = wall(), cpu()
-        turn = Turn(decision, now, t1 - t0, t1 - c0, p1 - p0, p1 - q0, count() - r0)
-        yield turn
-        turn.result = env.execute(decision.action)
-        if env.done:
-            return
-        now = env.world_model()
 
 
 def run_episode(world: WorldModel, planner: Planner, env_seed: int, planner_seed: int,

@@ -10,7 +10,8 @@ import sys, time, json, numpy as np
 from planning.world import load_world
 from planning.particle_planner import ParticlePolicyGraphPlanner as PolicyGraphPlanner
 from planning.seeds import run_seeds
-from planning.simulation import SimulatedEnvironment, play
+from planning.loop import play
+from planning.simulation import SimulatedEnvironment
 world = load_world('eight-cups')
 workers = int(sys.argv[1]) if len(sys.argv) > 1 else 1
 episodes = int(sys.argv[2]) if len(sys.argv) > 2 else 6

@@ -60,7 +60,8 @@ def run_one(task: tuple[str, str, int]) -> dict:
     from planning.experiments.simulated_spec import load_config
     from planning.particle_planner import ParticlePolicyGraphPlanner as PolicyGraphPlanner
     from planning.seeds import run_seeds
-    from planning.simulation import SimulatedEnvironment, play
+    from planning.loop import play
+    from planning.simulation import SimulatedEnvironment
 
     variant, config, run = task
     first, online = VARIANTS[variant]

@@ -1,5 +1,10 @@
 """`Episode`: the closed loop - belief from the real history, plan, act, observe, record.
 
+The loop itself is `planning.loop.Loop` (the one episode loop, shared with the simulated
+dynamics' `play`); the episode adds what a session needs around it: the legality check, the
+operator's replans with recorded seeds, the step's record and its MCAP recording, and
+signals held while a step is acted and recorded.
+
 One step: the environment's current world model (for the Drake world: render, perceive,
 track) is the belief; the planner proposes an action (`plan`); someone executes it or
 another one (`step`); the environment acts and observes; the planner is told what happened
@@ -12,12 +17,12 @@ proposal in between); `dishbot run --auto` calls `run_auto`. See docs/architectu
 
 from __future__ import annotations
 
-import time
 from typing import Any, Callable
 
 import numpy as np
 
 from planning.actions import Action
+from planning.loop import Loop
 from planning.model import legal_actions as _legal_actions
 from planning.planner import Environment, Planner
 from planning.seeds import child_seeds, derive_seed
@@ -30,17 +35,6 @@ __all__ = ["Episode", "StepRecord", "decision_json", "replan_seed"]
 # Keys of StepResult.info that the episode takes out of `info` into the record's own fields
 # (or drops: the raw frame is large and not JSON; the annotated PNG is kept as frame_png).
 _INFO_TAKEN = ("frame", "frame_png", "lifted_png", "timing", "fault")
-
-
-def _takes_progress(execute) -> bool:
-    """Whether an environment's `execute` takes the motion-progress callback (contract 2;
-    environments without motion, and test doubles, may not)."""
-    import inspect
-
-    try:
-        return "progress" in inspect.signature(execute).parameters
-    except (TypeError, ValueError):
-        return False
 
 
 def replan_seed(seed: int, step: int, n: int) -> int:
@@ -112,16 +106,13 @@ class Episode:
         if steps < 1:
             raise EpisodeError(f"an episode needs at least one step (got steps={steps})")
         self.env = env
-        self.planner = planner
         self.seed = int(seed)
         self.steps = int(steps)
         self.recorder = recorder
         self.meta = dict(meta if meta is not None else getattr(recorder, "meta", None) or {})
-        self.world = env.world_model()
         self.decision = None
         self._shown = None  # (decision, the action values shown for it), see action_values()
         self.records: list[StepRecord] = []
-        self.done = False
         self.total_reward = 0.0
         self.interrupted = False
         self._closed = False
@@ -132,7 +123,26 @@ class Episode:
         self.frame_png: bytes | None = getattr(env, "frame_png", None)
         if recorder is not None and self.frame_png is not None:
             recorder.write_initial_frame(self.frame_png)
-        planner.reset(self.world, child_seeds(self.seed)[1])
+        # the loop resets the planner on the environment's world model now
+        self.loop = Loop(env, planner, env.world_model(), child_seeds(self.seed)[1], steps=self.steps)
+
+    @property
+    def planner(self) -> Planner:
+        return self.loop.planner
+
+    @planner.setter
+    def planner(self, planner: Planner) -> None:
+        """Swap the planner from the next call on (the tests wrap the reset planner)."""
+        self.loop.planner = planner
+
+    @property
+    def world(self):
+        """The current belief: the environment's world model after the last step."""
+        return self.loop.world
+
+    @property
+    def done(self) -> bool:
+        return self.loop.done
 
     # ---- queries -----------------------------------------------------------------------
     def legal_actions(self) -> list[Action]:
@@ -144,7 +154,7 @@ class Episode:
         """Ask the planner for its proposal for the current world (`self.decision`)."""
         if self.done:
             raise EpisodeError("the episode is over: nothing left to plan")
-        decision = self.planner.choose()
+        decision = self.loop.plan().decision
         self.decision = decision
         return decision
 
@@ -158,9 +168,9 @@ class Episode:
         if seed is None:
             seed = replan_seed(self.seed, len(self.records), len(self.replan_seeds) + 1)
         self.replan_seeds.append(int(seed))
-        self.planner.reset(self.world, int(seed))
         self.decision = None
-        return self.plan()
+        self.decision = self.loop.replan(int(seed)).decision
+        return self.decision
 
     def action_values(self) -> dict[str, tuple[float, float | None]] | None:
         """The planner's estimated value of each legal action now, for the operator: action
@@ -212,22 +222,10 @@ class Episode:
         index = len(self.records)
         decision = self.decision
         world_before = self.world.to_json()
-        t0 = time.perf_counter()
-        if progress is not None and _takes_progress(self.env.execute):
-            result = self.env.execute(action, progress=progress)
-        else:
-            result = self.env.execute(action)
-        world_after = self.env.world_model()
-        act_s = time.perf_counter() - t0
-
+        acted = self.loop.act(action, progress)
+        result, world_after, done = acted.result, acted.world, acted.done
         reward = float(result.reward)
         self.total_reward += reward
-        done = bool(result.done) or action.kind == "FINISH" or index + 1 >= self.steps
-        update_s = 0.0
-        if not done:
-            t1 = time.perf_counter()
-            self.planner.update(action, result.observation, world_after)
-            update_s = time.perf_counter() - t1
 
         info = dict(result.info or {})
         env_timing = info.get("timing") or {}
@@ -238,8 +236,8 @@ class Episode:
             info.pop(key, None)
         timing = {
             "plan_s": float(getattr(decision, "plan_s", 0.0) or 0.0) if decision is not None else 0.0,
-            "update_s": update_s,
-            "act_s": act_s,
+            "update_s": acted.update_s,
+            "act_s": acted.act_s,
             **{k: float(v) for k, v in env_timing.items()},
         }
         recorded_decision = decision_json(decision)
@@ -268,9 +266,7 @@ class Episode:
             done=done,
             lifted_png=lifted_png,
         )
-        self.world = world_after
         self.decision = None
-        self.done = done
         if frame_png is not None:
             self.frame_png = frame_png
         self.records.append(record)

@@ -8,7 +8,8 @@ from planning.heuristics import HeuristicPlanner, HistoryHeuristicPlanner
 from planning.model import observe
 from planning.planner import make_planner
 from planning.seeds import run_seeds
-from planning.simulation import SimulatedEnvironment, play, run_episode
+from planning.loop import play
+from planning.simulation import SimulatedEnvironment, run_episode
 from planning.world import load_world
 from tests.helpers import cup, world
 

@@ -86,6 +86,10 @@ class _InterruptingEnv:
     def __init__(self, env, at: int):
         self.env, self.at, self.n = env, at, 0
 
+    @property
+    def done(self):
+        return self.env.done
+
     def world_model(self):
         return self.env.world_model()
 
