@@ -332,10 +332,15 @@ def _remap(graph: PolicyGraph, old: CupsPOMDP, new: CupsPOMDP) -> PolicyGraph:
     return PolicyGraph(new, code[graph.actions], graph.next.copy())
 
 
-def warm() -> None:
+WARM_METHODS = ("exact", "particles")
+
+
+def warm(methods=WARM_METHODS) -> None:
     """Compile (or load from numba's cache) every kernel the planners use, with one tiny plan
     and one online step of each method: the first call after a kernel changed compiles for
-    minutes on a busy machine, so ./test.sh does it once before the test workers start."""
+    minutes on a busy machine, so ./test.sh does it once before the test workers start.
+    `methods`: a part of WARM_METHODS (their kernels are disjoint - kernel_exact.py and
+    kernel.py - so ./test.sh warms them in processes side by side)."""
     from planning import kernel as K
     from planning.loop import play
     from planning.simulation import SimulatedEnvironment
@@ -343,9 +348,14 @@ def warm() -> None:
 
     if not K.available():
         return
+    unknown = set(methods) - set(WARM_METHODS)
+    if unknown:
+        raise ValueError(f"warm: unknown method(s) {sorted(unknown)} (choose from {', '.join(WARM_METHODS)})")
     world = load_world("worked-example")
-    for planner in (ExactPolicyGraphPlanner(offline_rounds=1, online_rounds=1, pin_rounds=1),
-                    policy_graph_planner(method="particles", particles=8, offline_rounds=1, online_rounds=1)):
+    make = {"exact": lambda: ExactPolicyGraphPlanner(offline_rounds=1, online_rounds=1, pin_rounds=1),
+            "particles": lambda: policy_graph_planner(method="particles", particles=8, offline_rounds=1,
+                                                      online_rounds=1)}
+    for planner in (make[m]() for m in WARM_METHODS if m in methods):
         for i, _ in enumerate(play(SimulatedEnvironment(world, 0), planner, world, 0)):
             if i == 1:  # the plan and one online step
                 break
