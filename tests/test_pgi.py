@@ -94,31 +94,32 @@ def test_dirty_behind_clean_first_action(horizon, expected):
     assert d.graph.horizon == horizon
 
 
+# The gaps over seeds (the statistic: mean and worst of 5 seeds per case, docs/planner.md's
+# table) are `python -m scripts.pgi_gaps`; the tests keep one seed of each case.
+
+
 @pytest.mark.parametrize("name", sorted(TINY))
 def test_width_that_represents_the_optimal_tree_reaches_the_optimum_t2(name):
     w = TINY[name]()
     opt = exact.solve(w, 2).value
-    for seed in range(3):
-        p = PolicyGraphPlanner(horizon=2, width=5, particles=1000)
-        p.reset(w, seed)
-        g = p.choose().graph
-        assert opt - g.exact_value(w) <= 0.05, (name, seed)
+    p = PolicyGraphPlanner(horizon=2, width=5, particles=1000)
+    p.reset(w, 0)
+    gap = opt - p.choose().graph.exact_value(w)
+    assert -1e-9 <= gap <= 0.05, (name, gap)
 
 
 def test_width_that_represents_the_optimal_tree_reaches_the_optimum_t3():
     # T = 3, W = 7 >= the distinct sub-policies of a 2-object optimal tree. The improvement is a
-    # local search, so single seeds can end in a local optimum: the median must be within 0.05
-    # of the optimum and no seed far from it (docs/planner.md lists the gaps).
+    # local search, so a seed can end in a local optimum (every seed of docs/planner.md's table is
+    # within 0.006 of the optimum).
     w = load_world("worked-example")
     opt = exact.solve(w, 3).value
-    gaps = []
-    for seed in range(3):
-        p = PolicyGraphPlanner(horizon=3, width=7, particles=1000)
-        p.reset(w, seed)
-        gaps.append(opt - p.choose().graph.exact_value(w))
-    print("T=3 W=7 gaps", np.round(gaps, 3))
-    assert min(gaps) >= -1e-9  # nothing beats the optimum: the oracle and the planner agree on the model
-    assert np.median(gaps) <= 0.05 and max(gaps) <= 0.15, gaps
+    p = PolicyGraphPlanner(horizon=3, width=7, particles=1000)
+    p.reset(w, 0)
+    gap = opt - p.choose().graph.exact_value(w)
+    print(f"T=3 W=7 gap {gap:.3f}")
+    assert gap >= -1e-9  # nothing beats the optimum: the oracle and the planner agree on the model
+    assert gap <= 0.05, gap
 
 
 @pytest.mark.parametrize("name", sorted(TINY))
