@@ -105,7 +105,6 @@ class Episode:
                  recorder=None, meta: dict | None = None):
         if steps < 1:
             raise EpisodeError(f"an episode needs at least one step (got steps={steps})")
-        self.env = env
         self.seed = int(seed)
         self.steps = int(steps)
         self.recorder = recorder
@@ -125,6 +124,16 @@ class Episode:
             recorder.write_initial_frame(self.frame_png)
         # the loop resets the planner on the environment's world model now
         self.loop = Loop(env, planner, env.world_model(), child_seeds(self.seed)[1], steps=self.steps)
+
+    @property
+    def env(self) -> Environment | None:
+        return self.loop.env
+
+    @env.setter
+    def env(self, env: Environment | None) -> None:
+        """`episode.env = None` frees the environment (the console does it on the episode's
+        thread after close: VTK frees its EGL context only from the thread that made it)."""
+        self.loop.env = env
 
     @property
     def planner(self) -> Planner:

@@ -217,7 +217,7 @@ def test_the_web_console_beside_its_live_meshcat_page(chromium, tmp_path):
         assert highest > rest + 0.05, (f"the Meshcat page never showed the cup held up ({rest:.3f} -> {highest:.3f} m; "
                                        f"grasp {step.grasp}, {step.info.get('outcome')})")
         from sessions.drake_env import DrakeEnvironment
-        from sessions.episode import _takes_progress
+        from planning.loop import _takes_progress
 
         if _takes_progress(DrakeEnvironment.execute):  # the motion-progress contract (CONTRACTS 2)
             assert {"approach", "lift"} <= phases, f"the console in the browser showed the phases {phases}"

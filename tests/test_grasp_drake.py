@@ -161,11 +161,15 @@ def test_a_put_back_that_meets_the_table_early_stops_there():
     assert put["grasp_point_dz_m"] > 0.005 and put["load_n"] < put["held_load_n"] - 6.0, put
 
 
-@pytest.mark.parametrize("planner", ["pomdp", "heuristic"])
-def test_closed_loop_on_clutter_never_steps_into_a_knowably_infeasible_action(planner, drake_world):
+def test_closed_loop_on_clutter_never_steps_into_a_knowably_infeasible_action(drake_world):
+    """The pre-check against the physics, in a closed loop of the default planner. (That no
+    planner chooses a known infeasible action is tests/test_feasibility.py's, for every planner;
+    `heuristic` ran here too, but took the same four actions on clutter-10 seed 0 - `dishbot run
+    clutter-10 --auto --planner heuristic --horizon 2 --steps 4 --seed 0` - so the same Drake
+    episode twice.)"""
     from sessions.setup import open_episode
 
-    episode = open_episode(env="drake", source="clutter-10", planner=planner, params={"horizon": 2},
+    episode = open_episode(env="drake", source="clutter-10", planner="pomdp", params={"horizon": 2},
                            seed=0, steps=4, record=None, world=drake_world("clutter-10"))
     with episode:
         blocked_seen = any(o.infeasible for o in episode.world.objects)
