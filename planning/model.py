@@ -35,6 +35,44 @@ def occlusion_ratio(tot, tou):
     return float(r) if r.ndim == 0 else r
 
 
+def setting_table(obj, inheritance: bool):
+    """An object's occlusion settings as tables: (members, direct[m], inherited[m, m]) with
+    `members` = `obj.setting_members(inheritance)`, direct[j] the TOU of member j when it is
+    present (0 for a member that is only an inherited occluder) and inherited[j, c] the TOU
+    member c adds when it is present and member j is gone (all 0 without inheritance)."""
+    members = obj.setting_members(inheritance)
+    pos = {a: j for j, a in enumerate(members)}
+    m = len(members)
+    direct = np.zeros(m)
+    inherited = np.zeros((m, m))
+    for a, t in obj.occluders.items():
+        direct[pos[a]] = t
+    if inheritance:
+        for a, by in obj.inherited.items():
+            for c, t in by.items():
+                inherited[pos[a], pos[c]] = t
+    return members, direct, inherited
+
+
+def setting_tou(direct, inherited, masks):
+    """TOU of an object in the occlusion settings `masks` (bit j: member j present, on the
+    table and not lifted), the one implementation of the setting's touching edge: the TOU of
+    its occluders present, plus, with occlusion inheritance, for every occluder A that is gone
+    the TOU inherited by the objects present that hid A (`setting_table`). Without inheritance
+    (inherited all 0) this is the paper's sum over the occluders present."""
+    masks = np.asarray(masks, dtype=np.int64)
+    m = len(direct)
+    bits = ((masks[..., None] >> np.arange(m)) & 1).astype(float)
+    tou = (bits * direct).sum(-1)
+    if m and np.any(inherited):
+        tou = tou + (((1.0 - bits) @ inherited) * bits).sum(-1)
+    return tou
+
+
+def _setting_mask(members, setting) -> int:
+    return sum(1 << j for j, a in enumerate(members) if a in setting)
+
+
 def _exp_prob(theta: tuple[float, float], r):
     p = np.clip(np.exp(theta[0] * np.asarray(r, dtype=float) + theta[1]), 0.0, 1.0)
     return float(p) if p.ndim == 0 else p
@@ -79,7 +117,8 @@ def ratio_of(world: WorldModel, object_id: str, setting=None) -> float:
     obj = world.object(object_id)
     if setting is None:
         setting = world.present_occluders(object_id)
-    tou = sum(obj.occluders[a] for a in setting)
+    members, direct, inherited = setting_table(obj, world.params.occlusion_inheritance)
+    tou = float(setting_tou(direct, inherited, _setting_mask(members, setting)))
     return occlusion_ratio(obj.perimeter, tou)
 
 
@@ -111,8 +150,10 @@ def dirty_probability(world: WorldModel) -> np.ndarray:
     out = np.empty(len(world.objects))
     for i, obj in enumerate(world.objects):
         log_d = log_c = 0.0
+        if obj.memory:
+            members, direct, inherited = setting_table(obj, world.params.occlusion_inheritance)
         for entry in obj.memory:
-            tou = sum(obj.occluders[a] for a in entry.occluders)
+            tou = float(setting_tou(direct, inherited, _setting_mask(members, entry.occluders)))
             f_d, f_c = _memory_factors(obj.perimeter, tou, entry.observed == "dirty", world.params)
             log_d += f_d
             log_c += f_c

@@ -40,9 +40,7 @@ def graph_key(graph: PolicyGraph) -> bytes:
 
 
 def _geometry(world: WorldModel):
-    return (tuple((o.id, o.perimeter, tuple(sorted(o.occluders.items())), tuple(o.centroid), o.infeasible)
-                  for o in world.objects),
-            world.params, world.rewards)
+    return world.geometry_key()
 
 
 def _positive_int(name: str, value) -> int:

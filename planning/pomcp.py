@@ -351,9 +351,7 @@ class POMCPPlanner:
 def _geometry(world: WorldModel):
     """What the compiled model depends on besides the history: objects, occlusion, feasibility,
     parameters."""
-    return (tuple((o.id, o.perimeter, tuple(sorted(o.occluders.items())), tuple(o.centroid), o.infeasible)
-                  for o in world.objects),
-            world.params, world.rewards)
+    return world.geometry_key()
 
 
 def _same_history(a: States, b: States) -> bool:

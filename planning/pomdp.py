@@ -272,22 +272,23 @@ class CupsPOMDP:
         self.n_obs = 2 * 3**self.k
         idx = {oid: i for i, oid in enumerate(self.ids)}
 
-        m = np.array([len(o.occluders) for o in world.objects], dtype=np.int64)
+        # the members of each object's occlusion setting (its occluders; with occlusion
+        # inheritance also its inherited occluders): slot = offset + mask of members present
+        inh = world.params.occlusion_inheritance
+        tables = [M.setting_table(o, inh) for o in world.objects]
+        m = np.array([len(t[0]) for t in tables], dtype=np.int64)
         mo = max(1, int(m.max(initial=0)))
         self.occ = np.full((n, mo), -1, dtype=np.int64)
-        tou = np.zeros((n, mo))
-        for i, o in enumerate(world.objects):
-            for j, (a, t) in enumerate(o.occluders.items()):
+        for i, (members, _, _) in enumerate(tables):
+            for j, a in enumerate(members):
                 self.occ[i, j] = idx[a]
-                tou[i, j] = t
         self.pow2 = (1 << np.arange(mo)).astype(np.int64)
         self.offset = np.concatenate([[0], np.cumsum(1 << m)[:-1]]).astype(np.int64)
         self.n_slots = int((1 << m).sum())
         # per slot: the occlusion ratio of its object in that setting and the probabilities
         slot_obj = np.repeat(np.arange(n), 1 << m)
-        slot_mask = np.arange(self.n_slots) - self.offset[slot_obj]
-        bits = (slot_mask[:, None] >> np.arange(mo)[None, :]) & 1
-        slot_tou = (bits * tou[slot_obj]).sum(1)
+        slot_tou = np.concatenate([M.setting_tou(d, t, np.arange(1 << len(d))) for _, d, t in tables]) \
+            if n else np.zeros(0)
         tot = np.array([o.perimeter for o in world.objects], dtype=float)
         self.slot_object = slot_obj
         self.slot_ratio = np.asarray(M.occlusion_ratio(tot[slot_obj], slot_tou), dtype=float).reshape(-1)
@@ -300,7 +301,7 @@ class CupsPOMDP:
         cent = np.array([o.centroid for o in world.objects], dtype=float).reshape(n, 3)
         cands = []
         for a in range(n):
-            c = [i for i in range(n) if a in self.occ[i]]
+            c = [i for i in range(n) if self.ids[a] in world.objects[i].occluders]
             c.sort(key=lambda i: (float(np.linalg.norm(cent[i] - cent[a])), i))
             cands.append(c)
         mc = max(1, max((len(c) for c in cands), default=0))
@@ -370,7 +371,7 @@ class CupsPOMDP:
         nf = np.tile(np.array([o.grasp_failure for o in world.objects], dtype=float), (n, 1))
         mem = np.full(self.n_slots, UNKNOWN, dtype=np.int8)
         for i, o in enumerate(world.objects):
-            order = {a: j for j, a in enumerate(o.occluders)}
+            order = {a: j for j, a in enumerate(o.setting_members(world.params.occlusion_inheritance))}
             for e in o.memory:
                 mask = sum(1 << order[a] for a in e.occluders)
                 mem[self.offset[i] + mask] = DIRTY if e.observed == "dirty" else CLEAN

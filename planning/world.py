@@ -54,7 +54,9 @@ class ModelParams:
     n_prior: float = 0.5
     k: int = 2
     sample_beta: bool = False  # sample p_succ from the Beta instead of its mean (paper: off)
-    occlusion_inheritance: bool = False  # the paper ignores it; not implemented yet (must be False)
+    # the paper ignores it: when an occluder A of B is gone, an object C that hid A may hide B
+    # (ObjectModel.inherited); off: `inherited` is kept but never used (the paper's model)
+    occlusion_inheritance: bool = False
 
 
 @dataclass(frozen=True)
@@ -100,6 +102,9 @@ class ObjectModel:
     perimeter: int = 0  # TOT
     occluders: Mapping[str, int] = field(default_factory=dict)  # occluder id -> TOU
     memory: tuple[MemoryEntry, ...] = ()
+    # occlusion inheritance (used only with params.occlusion_inheritance): occluder A -> {C:
+    # TOU}: this object's pixels that C (nearer the camera) would touch once A is gone
+    inherited: Mapping[str, Mapping[str, int]] = field(default_factory=dict)
     grasp_success: int = 0
     grasp_failure: int = 0
     # Why LIFT/WASH of this object is known infeasible now ("out of reach ...", "blocked by
@@ -114,6 +119,16 @@ class ObjectModel:
     def actionable(self) -> bool:
         """LIFT/WASH of it are legal: on the table and not known infeasible."""
         return self.location == "table" and self.infeasible is None
+
+    def setting_members(self, inheritance: bool) -> tuple[str, ...]:
+        """The objects whose presence decides this object's occlusion setting: its occluders
+        (in their order), then, with inheritance, the inherited occluders that are not
+        occluders already (in order of first mention). A setting is a subset of these."""
+        members = list(self.occluders)
+        if inheritance:
+            for by in self.inherited.values():
+                members += [c for c in by if c not in members]
+        return tuple(members)
 
     def remembered(self, setting: Iterable[str]) -> str | None:
         key = frozenset(setting)
@@ -147,11 +162,21 @@ class WorldModel:
         return self.objects[self.index(object_id)]
 
     def present_occluders(self, object_id: str, lifted: str | None = None) -> frozenset[str]:
-        """The occlusion setting of an object now: its occluders on the table, not lifted."""
+        """The occlusion setting of an object now: its occluders (with occlusion inheritance:
+        and its inherited occluders) on the table, not lifted."""
         obj = self.object(object_id)
         return frozenset(
-            a for a in obj.occluders if a != lifted and self.object(a).on_table
+            a for a in obj.setting_members(self.params.occlusion_inheritance)
+            if a != lifted and self.object(a).on_table
         )
+
+    def geometry_key(self) -> tuple:
+        """What a compiled model (`planning.pomdp.CupsPOMDP`) depends on besides the history:
+        objects, occlusion (with the inherited occluders), feasibility, parameters, rewards."""
+        return (tuple((o.id, o.perimeter, tuple(sorted(o.occluders.items())), tuple(o.centroid), o.infeasible,
+                       tuple(sorted((a, tuple(sorted(by.items()))) for a, by in o.inherited.items())))
+                      for o in self.objects),
+                self.params, self.rewards)
 
     @property
     def steps_left(self) -> int:
@@ -179,6 +204,8 @@ class WorldModel:
                         for e in o.memory
                     ],
                     "grasps": {"success": int(o.grasp_success), "failure": int(o.grasp_failure)},
+                    **({"inherited": {a: {c: int(n) for c, n in by.items()} for a, by in o.inherited.items()}}
+                       if o.inherited else {}),
                     **({"infeasible": o.infeasible} if o.infeasible is not None else {}),
                 }
                 for o in self.objects
@@ -290,9 +317,6 @@ def _parse_params(source, data, fld: str = "params") -> ModelParams:
         occlusion_inheritance=_boolean(source, f"{pre}occlusion_inheritance",
                                        data.get("occlusion_inheritance", d.occlusion_inheritance)),
     )
-    if p.occlusion_inheritance:
-        raise _err(source, f"{pre}occlusion_inheritance",
-                   "occlusion inheritance is not implemented; set it to false")
     return p
 
 
@@ -319,7 +343,8 @@ def _parse_object(source, i, data) -> ObjectModel:
     oid = _name(source, f"{fld}.id", data.get("id"), what="id", strict=True)
     fld = f"objects[{oid}]"
     _check_keys(source, fld, data, ("id", "kind", "location", "centroid", "perimeter",
-                                    "occluders", "memory", "grasps", "ratio", "infeasible"))
+                                    "occluders", "memory", "grasps", "ratio", "infeasible",
+                                    "inherited"))
     kind = data.get("kind", "cup")
     if kind not in KINDS:
         raise _err(source, f"{fld}.kind", f"expected one of {', '.join(KINDS)}, got {_short(kind)}")
@@ -346,6 +371,24 @@ def _parse_object(source, i, data) -> ObjectModel:
         raise _err(source, f"{fld}.occluders", f"at most {MAX_OCCLUDERS} occluders per object, got {len(occluders)}")
     if "ratio" in data:
         _number(source, f"{fld}.ratio", data["ratio"], minimum=0.0, maximum=1.0)
+    inh = _mapping(source, f"{fld}.inherited", data.get("inherited", {}))
+    inherited = {}
+    for a, by in inh.items():
+        if a not in occluders:
+            raise _err(source, f"{fld}.inherited.{a}", f"{a!r} is not one of this object's occluders")
+        by = _mapping(source, f"{fld}.inherited.{a}", by)
+        inherited[a] = {}
+        for c, n in by.items():
+            _name(source, f"{fld}.inherited.{a}", c, what="occluder id", strict=True)
+            if c in (oid, a):
+                raise _err(source, f"{fld}.inherited.{a}.{c}",
+                           "an inherited occluder is neither the object itself nor the occluder that is gone")
+            inherited[a][c] = _number(source, f"{fld}.inherited.{a}.{c}", n, integer=True, minimum=0,
+                                      maximum=max(perimeter, 0))
+    members = set(occluders).union(*inherited.values()) if inherited else set(occluders)
+    if len(members) > MAX_OCCLUDERS:
+        raise _err(source, f"{fld}.inherited", f"at most {MAX_OCCLUDERS} occluders and inherited occluders "
+                   f"per object together, got {len(members)}")
     mem_raw = data.get("memory", [])
     if not isinstance(mem_raw, list):
         raise _err(source, f"{fld}.memory", "expected a list of {occluders, observed}")
@@ -359,7 +402,7 @@ def _parse_object(source, i, data) -> ObjectModel:
         if not isinstance(setting, list) or not all(isinstance(a, str) for a in setting):
             raise _err(source, f"{efld}.occluders", f"expected a list of occluder ids, got {setting!r}")
         for a in setting:
-            if a not in occluders:
+            if a not in members:
                 raise _err(source, f"{efld}.occluders", f"{a!r} is not one of this object's occluders")
         sym = e.get("observed")
         if sym not in SYMBOLS:
@@ -376,7 +419,7 @@ def _parse_object(source, i, data) -> ObjectModel:
     _check_keys(source, f"{fld}.grasps", grasps, ("success", "failure"))
     return ObjectModel(
         id=oid, kind=kind, location=loc, centroid=centroid, perimeter=perimeter,
-        occluders=occluders, memory=tuple(memory),
+        occluders=occluders, memory=tuple(memory), inherited=inherited,
         grasp_success=_number(source, f"{fld}.grasps.success", grasps.get("success", 0), integer=True,
                               minimum=0, maximum=MAX_COUNT),
         grasp_failure=_number(source, f"{fld}.grasps.failure", grasps.get("failure", 0), integer=True,
@@ -385,10 +428,11 @@ def _parse_object(source, i, data) -> ObjectModel:
     )
 
 
-def _occlusion_cycle(objects: list[ObjectModel]) -> list[str] | None:
+def _occlusion_cycle(objects: list[ObjectModel], inheritance: bool = False) -> list[str] | None:
     """A cycle a -> b -> ... -> a of "is occluded by" (None if there is none), as ids with
-    the first repeated at the end; mutual occlusion (length two) is reported before this."""
-    occluders = {o.id: sorted(o.occluders) for o in objects}
+    the first repeated at the end; mutual occlusion (length two) is reported before this.
+    With inheritance, inherited occluders count as occluders (each is nearer the camera)."""
+    occluders = {o.id: sorted(o.setting_members(inheritance)) for o in objects}
     state: dict[str, int] = {}  # 1: on the current path, 2: done
     for start in occluders:
         if state.get(start):
@@ -438,7 +482,22 @@ def _parse_world(data: Any, source: str) -> WorldModel:
             if o.id in by_id[a].occluders:
                 raise _err(source, f"objects[{o.id}].occluders.{a}",
                            f"mutual occlusion: {a!r} occludes {o.id!r} and {o.id!r} occludes {a!r}")
-    cycle = _occlusion_cycle(objects)
+    params = _parse_params(source, data.get("params", {}))
+    for o in objects:
+        for a, by in o.inherited.items():
+            for c in by:
+                if c not in by_id:
+                    raise _err(source, f"objects[{o.id}].inherited.{a}.{c}", "unknown object id")
+                if params.occlusion_inheritance and o.id in by_id[c].setting_members(True):
+                    raise _err(source, f"objects[{o.id}].inherited.{a}.{c}",
+                               f"mutual occlusion: {c!r} would occlude {o.id!r} and {o.id!r} occludes {c!r}")
+        if not params.occlusion_inheritance:
+            for j, e in enumerate(o.memory):
+                extra = sorted(e.occluders - set(o.occluders))
+                if extra:
+                    raise _err(source, f"objects[{o.id}].memory[{j}].occluders",
+                               f"{extra[0]!r} is an inherited occluder, used only with params.occlusion_inheritance true")
+    cycle = _occlusion_cycle(objects, params.occlusion_inheritance)
     if cycle:
         raise _err(source, f"objects[{cycle[0]}].occluders.{cycle[1]}",
                    f"occlusion cycle {' -> '.join(map(repr, cycle))} (each occluder is nearer "
@@ -450,7 +509,7 @@ def _parse_world(data: Any, source: str) -> WorldModel:
                  what="name", strict=False)
     return WorldModel(
         name=name, objects=tuple(objects),
-        params=_parse_params(source, data.get("params", {})),
+        params=params,
         rewards=_parse_rewards(source, data.get("rewards", {})),
         episode_steps=steps, step=step,
     )

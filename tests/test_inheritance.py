@@ -1,0 +1,147 @@
+"""Occlusion inheritance (params.occlusion_inheritance, objects[].inherited): when an occluder A
+of B is gone, an object C that hid A may hide B. One implementation (planning.model.setting_tou)
+used by the model, the particle kernels and the exact solvers; off, nothing changes."""
+
+import json
+
+import numpy as np
+import pytest
+
+from planning import belief_tree as BT
+from planning import exact, kernel_exact as KX, model as M, pgi_exact as X
+from planning.actions import Action, Observation
+from planning.errors import WorldModelError
+from planning.policy_graph import PolicyGraph
+from planning.pomdp import CupsPOMDP
+from planning.world import WorldModel
+from tests.helpers import cup
+from tests.test_belief_tree import solve_factored
+from tests.test_kernel import _episode
+
+
+def handoff_json(inherit=True, inherited=True):
+    """C in front of A, A in front of B; once A is gone, C touches B along 45 pixels."""
+    b = cup("b", x=0.56, per=190, occ={"a": 80},
+            mem=[{"occluders": ["a", "c"] if inherit else ["a"], "observed": "clean"}])
+    if inherited:
+        b["inherited"] = {"a": {"c": 45}}
+    return {"name": "handoff", "params": {"occlusion_inheritance": inherit},
+            "objects": [cup("c", x=0.40, mem=[{"occluders": [], "observed": "clean"}]),
+                        cup("a", x=0.47, y=0.01, occ={"c": 50}, mem=[{"occluders": ["c"], "observed": "dirty"}]),
+                        b]}
+
+
+def handoff(inherit=True, inherited=True) -> WorldModel:
+    return WorldModel.from_json(handoff_json(inherit, inherited), source="handoff.json")
+
+
+def test_the_ratio_of_every_setting():
+    w = handoff()
+    r = lambda s: M.ratio_of(w, "b", frozenset(s))  # noqa: E731
+    assert w.present_occluders("b") == {"a", "c"}
+    assert r({"a", "c"}) == pytest.approx(80 / 110)       # A in place: C's share is hidden behind A
+    assert r({"a"}) == pytest.approx(80 / 110)            # C lifted: A alone
+    assert r({"c"}) == pytest.approx(45 / 145)            # A gone: C inherits its share
+    assert r(set()) == 0.0
+    off = handoff(inherit=False)
+    assert off.present_occluders("b") == {"a"}
+    assert M.ratio_of(off, "b", frozenset()) == 0.0       # the paper: A's share is just taken away
+
+
+def test_compiled_slots_are_the_models_ratios():
+    w = handoff()
+    model = CupsPOMDP(w)
+    members = w.object("b").setting_members(True)
+    assert members == ("a", "c")
+    i = w.index("b")
+    for mask in range(4):
+        setting = {a for j, a in enumerate(members) if mask >> j & 1}
+        assert model.slot_ratio[model.offset[i] + mask] == M.ratio_of(w, "b", frozenset(setting))
+    # the observed objects stay those the target really occludes: C does not occlude B
+    assert list(model.cand[w.index("c")][model.cand_valid[w.index("c")]]) == [w.index("a")]
+    assert M.observed_objects(w, "c") == ["a"]
+
+
+def test_washing_a_leaves_b_in_a_new_setting_seen_through_c():
+    w = handoff()
+    after = M.observe(w, Action("WASH", "a"), Observation(True, ("D", "-")))
+    assert after.present_occluders("b") == {"c"}
+    assert M.ratio_of(after, "b") == pytest.approx(45 / 145)
+    off = M.observe(handoff(False), Action("WASH", "a"), Observation(True, ("D", "-")))
+    assert M.ratio_of(off, "b") == 0.0
+
+
+def test_off_the_field_is_kept_and_ignored_bitwise():
+    plain, kept = handoff(False, inherited=False), handoff(False, inherited=True)
+    a, b = CupsPOMDP(plain), CupsPOMDP(kept)
+    for f in ("occ", "offset", "pow2", "cand", "slot_ratio", "slot_grasp_prior", "slot_p_dd", "slot_p_cc"):
+        assert getattr(a, f).tobytes() == getattr(b, f).tobytes(), f
+    assert exact.solve(plain, 3).q == exact.solve(kept, 3).q
+    assert kept.geometry_key() != plain.geometry_key()     # the planners' caches tell them apart
+    assert WorldModel.from_json(kept.to_json()).to_json() == kept.to_json()
+
+
+def test_on_it_changes_the_exact_values():
+    on, off = exact.solve(handoff(), 3), exact.solve(handoff(False), 3)
+    assert on.q != off.q
+    # with inheritance B stays partly hidden after A is washed: its dirt is seen less surely
+    # and grasping it is less likely to succeed, so every plan is worth less
+    assert on.value < off.value
+
+
+@pytest.mark.parametrize("inherit", [True, False])
+def test_factored_exact_and_its_kernel_agree_with_the_enumeration(inherit):
+    w = handoff(inherit)
+    for T in (1, 2, 3):
+        sol = exact.solve(w, T)
+        q = solve_factored(w, T)
+        for a in q:
+            assert q[a] == pytest.approx(sol.q[a], abs=1e-10), (T, a)
+    model = CupsPOMDP(w)
+    root = BT.root_belief(model, w)
+    rng = np.random.default_rng(2)
+    for _ in range(3):
+        g = PolicyGraph.random(model, 3, 3, rng)
+        want = exact.evaluate_policy(w, 3, *g.as_plan())
+        for kernel in ("numpy", "numba"):
+            assert X.forward(model, g, root, kernel).value == pytest.approx(want, abs=1e-10)
+    for layer in X.forward(model, g, root, "numpy").layers:
+        acts = rng.integers(0, model.n_actions, len(layer.node))
+        a, b = BT.expand(model, layer.beliefs, acts, True), KX.expand(model, layer.beliefs, acts, True)
+        assert np.array_equal(a.obs, b.obs)
+        np.testing.assert_allclose(a.prob, b.prob, rtol=0, atol=1e-12)
+
+
+def test_particle_kernel_is_bitwise_the_numpy_model_with_inheritance():
+    kw = dict(horizon=3, particles=60, offline_rounds=3, online_rounds=2)
+    assert _episode(handoff(), 3, kernel="numba", **kw) == _episode(handoff(), 3, kernel="numpy", **kw)
+
+
+def _error(data) -> str:
+    with pytest.raises(WorldModelError) as e:
+        WorldModel.from_json(json.loads(json.dumps(data)), source="w.json")
+    return str(e.value)
+
+
+@pytest.mark.parametrize("edit, words", [
+    (lambda d: d["objects"][2].update(memory=[], inherited={"c": {"a": 5}}), "objects[b].inherited.c: 'c' is not one of"),
+    (lambda d: d["objects"][2].update(memory=[], inherited={"a": {"zz": 5}}), "objects[b].inherited.a.zz: unknown object id"),
+    (lambda d: d["objects"][2].update(memory=[], inherited={"a": {"c": 500}}), "objects[b].inherited.a.c"),
+    (lambda d: d["objects"][2].update(memory=[], inherited={"a": {"c": -1}}), "objects[b].inherited.a.c"),
+    (lambda d: d["objects"][2].update(memory=[], inherited={"a": {"b": 5}}), "objects[b].inherited.a.b: an inherited"),
+    (lambda d: d["objects"][2].update(memory=[], inherited={"a": ["c"]}), "objects[b].inherited.a: expected an object"),
+    (lambda d: d["objects"][0].update(occluders={"b": 3}), "mutual occlusion"),
+    (lambda d: d["params"].update(occlusion_inheritance=False), "objects[b].memory[0].occluders: 'c' is an inherited"),
+])
+def test_bad_inherited_fields_are_one_line_errors(edit, words):
+    d = handoff_json()
+    edit(d)
+    msg = _error(d)
+    assert words in msg and "\n" not in msg
+
+
+def test_at_most_eight_members():
+    objs = [cup(f"o{i}", x=0.3 + 0.01 * i) for i in range(10)]
+    objs.append(cup("b", x=0.6, occ={"o0": 5}))
+    objs[-1]["inherited"] = {"o0": {f"o{i}": 1 for i in range(1, 9)}}
+    assert "at most 8 occluders and inherited occluders" in _error({"objects": objs})
