@@ -428,7 +428,7 @@ def _parse_object(source, i, data) -> ObjectModel:
     )
 
 
-def _occlusion_cycle(objects: list[ObjectModel], inheritance: bool = False) -> list[str] | None:
+def occlusion_cycle(objects: list[ObjectModel], inheritance: bool = False) -> list[str] | None:
     """A cycle a -> b -> ... -> a of "is occluded by" (None if there is none), as ids with
     the first repeated at the end; mutual occlusion (length two) is reported before this.
     With inheritance, inherited occluders count as occluders (each is nearer the camera)."""
@@ -497,7 +497,7 @@ def _parse_world(data: Any, source: str) -> WorldModel:
                 if extra:
                     raise _err(source, f"objects[{o.id}].memory[{j}].occluders",
                                f"{extra[0]!r} is an inherited occluder, used only with params.occlusion_inheritance true")
-    cycle = _occlusion_cycle(objects, params.occlusion_inheritance)
+    cycle = occlusion_cycle(objects, params.occlusion_inheritance)
     if cycle:
         raise _err(source, f"objects[{cycle[0]}].occluders.{cycle[1]}",
                    f"occlusion cycle {' -> '.join(map(repr, cycle))} (each occluder is nearer "

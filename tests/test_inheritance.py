@@ -145,3 +145,76 @@ def test_at_most_eight_members():
     objs.append(cup("b", x=0.6, occ={"o0": 5}))
     objs[-1]["inherited"] = {"o0": {f"o{i}": 1 for i in range(1, 9)}}
     assert "at most 8 occluders and inherited occluders" in _error({"objects": objs})
+
+
+# ---- perception's prediction (scene.perception.inheritance) -------------------------------
+
+def _synthetic(names, eye_z=0.3):
+    from scene.perception.synthetic import Cylinder, render
+
+    cyl = {"b": Cylinder("b", 0.50, 0.0), "a": Cylinder("a", 0.41, 0.005), "c": Cylinder("c", 0.32, -0.04)}
+    return render([cyl[n] for n in names], eye=(0.0, 0.0, eye_z))
+
+
+def _named(frame):
+    from scene.perception.groundtruth import match
+    from scene.perception.inheritance_bench import _truth_with_tou
+    from scene.perception.params import PerceptionParams
+    from scene.perception.perceive import perceive
+
+    pp = PerceptionParams(seed=0)
+    p = perceive(frame, pp)
+    t, tou = _truth_with_tou(frame, frame, pp)
+    return p, match(p, t), tou
+
+
+def test_the_prediction_is_what_the_camera_sees_after_the_removal():
+    """A ray-cast scene (scene.perception.synthetic): C hides part of A, A hides B; predicted from
+    the frame with A, C's TOU on B is within 10 % of the label image's and perception's once A is
+    gone (75 and 69 px; predicted 72 when written)."""
+    from scene.perception.inheritance import predict
+
+    before = _synthetic("bac")
+    p, name, tou = _named(before)
+    assert ("c", "b") not in tou and ("a", "b") in tou and ("c", "a") in tou
+    pred = {name[b]: {name[a]: {name[c]: n for c, n in cs.items()} for a, cs in by.items()}
+            for b, by in predict(p, before).items()}
+    assert set(pred) == {"b"} and set(pred["b"]) == {"a"} and set(pred["b"]["a"]) == {"c"}
+    after = _synthetic("bc")
+    p1, name1, tou1 = _named(after)
+    seen = next(o for i, o in enumerate(p1.objects) if name1[i] == "b")
+    seen_tou = seen.occluders[next(i for i, n in name1.items() if n == "c")]
+    assert tou1[("c", "b")] > 40
+    for want in (tou1[("c", "b")], seen_tou):
+        assert abs(pred["b"]["a"]["c"] - want) <= 0.1 * want
+
+
+def test_no_inheritance_predicted_where_the_camera_sees_none():
+    from scene.perception.inheritance import predict
+
+    before = _synthetic("bac", eye_z=0.4)          # a higher camera: C's top stays below B
+    p, name, _ = _named(before)
+    assert predict(p, before) == {}
+    assert ("c", "b") not in _named(_synthetic("bc", eye_z=0.4))[2]
+
+
+def test_the_tracker_hands_inheritance_to_the_world_model_only_when_asked():
+    from planning.world import ModelParams
+    from scene.perception.params import PerceptionParams
+    from scene.perception.tracker import Tracker
+
+    frame = _synthetic("bac")
+    off = Tracker(PerceptionParams(seed=0), name="t")
+    off.observe(frame)
+    on = Tracker(PerceptionParams(seed=0), name="t", model_params=ModelParams(occlusion_inheritance=True))
+    on.observe(frame)
+    w_off, w_on = off.world_model(), on.world_model()
+    assert all(not o.inherited for o in w_off.objects) and "inherited" not in json.dumps(off.world_json())
+    back = next(o for o in w_on.objects if o.inherited)
+    (a, by), = back.inherited.items()
+    (c, n), = by.items()
+    assert a in back.occluders and c not in back.occluders and n > 40
+    # the setting it was seen in names the inherited occluder, and the model reads it back
+    assert w_on.present_occluders(back.id) == {a, c} and back.remembered({a, c}) is not None
+    gone = M.observe(w_on, Action("WASH", a), Observation(True, ("C", "-")))
+    assert M.ratio_of(gone, back.id) > 0.1 and M.ratio_of(w_off, back.id, frozenset()) == 0.0

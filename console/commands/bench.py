@@ -1,4 +1,4 @@
-"""`dishbot bench planner|optimality|beliefs|loop|sim|perception|grasps`: speed (and accuracy) numbers.
+"""`dishbot bench planner|optimality|beliefs|loop|sim|perception|inheritance|grasps`: speed (and accuracy) numbers.
 
 Each benchmark lives next to the code it measures and exposes
 `run_bench(args) -> dict` (the JSON object) and `format_bench(result) -> str`.
@@ -19,6 +19,7 @@ TARGETS = {
     "loop": "sessions.loop_bench",
     "sim": "scene.bench",
     "perception": "scene.perception.bench",
+    "inheritance": "scene.perception.inheritance_bench",
     "grasps": "scene.grasp_bench",
 }
 
@@ -42,13 +43,13 @@ def add_arguments(parser) -> None:
     parser.add_argument("--cases", metavar="CASE,...", type=_cases,
                         help="grasps: only these cases (default all: " + ", ".join(_grasp_cases()) + ")")
     parser.add_argument("--noise", choices=("kinect", "none"),
-                        help="perception: the camera model for every scene (default: as each scenario says)")
+                        help="perception, inheritance: the camera model for every scene (default: as each scenario says)")
     parser.add_argument("--seeds", type=int_in(1, 1000), metavar="N",
-                        help="perception: worlds of seeds --seed .. --seed+N-1 for every scene, 1..1000 "
+                        help="perception, inheritance: worlds of seeds --seed .. --seed+N-1 for every scene, 1..1000 "
                              "(default 1); optimality: planner seeds per world and horizon (default 4); loop: episodes "
                              "of seeds --seed .. --seed+N-1 a scene (default 3; --quick 1)")
     parser.add_argument("--scenes", nargs="+", metavar="SCENE",
-                        help="perception: built-in scenario names or scenario YAML files (default: every built-in); "
+                        help="perception, inheritance: built-in scenario names or scenario YAML files (default: every built-in); "
                              "loop: the scenes of its episodes (default robot-1 robot-2 robot-3 robot-4)")
     parser.add_argument("--worlds", type=int_in(1, 10_000), default=None, metavar="N",
                         help="optimality: tiny worlds from the generator, 1..10000 (default 30)")

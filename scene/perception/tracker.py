@@ -49,6 +49,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from scene.perception.inheritance import predict as predict_inheritance
 from scene.perception.params import PerceptionParams
 from scene.perception.perceive import Perception, perceive
 
@@ -64,6 +65,10 @@ class Track:
     location: str = "table"         # 'table' | 'dishwasher'
     occluders: dict[str, int] = field(default_factory=dict)
     memory: dict[frozenset, str] = field(default_factory=dict)   # setting -> 'dirty'|'clean'
+    # occlusion inheritance (only with model_params.occlusion_inheritance): occluder -> {the
+    # object that would touch this one once that occluder is gone: TOU}, predicted on the
+    # last frame taken with nothing held (scene.perception.inheritance)
+    inherited: dict[str, dict[str, int]] = field(default_factory=dict)
     success: int = 0
     failure: int = 0
     seen: int = 0                   # frames in which it was detected
@@ -268,6 +273,8 @@ class Tracker:
                     new[a] = 0               # on the table, not touching now
             new.update(measured)
             t.occluders = new
+        if self.model_params.occlusion_inheritance:
+            self._predict_inheritance(perception, ids, frame)
         # hidden tracks: fully occluded by the object now covering their last centroid
         if frame is not None and hasattr(frame, "X_WC") and hasattr(frame, "K"):
             X = np.asarray(frame.X_WC, float)
@@ -306,10 +313,30 @@ class Tracker:
                 t.occluders = dict(keep)
                 t.memory = {s: v for s, v in t.memory.items() if s <= set(t.occluders)}
 
+    def _predict_inheritance(self, perception: Perception, ids, frame) -> None:
+        """Every track's inherited occluders, predicted on this frame (only for occluders seen
+        in it: once an occluder is gone, the frame measures the inheriting object directly)."""
+        pred = predict_inheritance(perception, frame) if frame is not None and hasattr(frame, "K") else {}
+        for t in self.tracks.values():
+            t.inherited = {}
+        for b, by in pred.items():
+            t = self.tracks[ids[b]]
+            for a, cs in by.items():
+                t.inherited[ids[a]] = {ids[c]: n for c, n in cs.items() if ids[c] != t.id}
+
+    def _members(self, t: Track) -> list[str]:
+        """The objects whose presence decides a track's occlusion setting (ObjectModel.setting_members)."""
+        members = list(t.occluders)
+        if self.model_params.occlusion_inheritance:
+            for by in t.inherited.values():
+                members += [c for c in by if c not in members]
+        return members
+
     def setting(self, tid: str, lifted: str | None = None) -> frozenset:
-        """The occlusion setting of a tracked object now: its occluders on the table, not held."""
+        """The occlusion setting of a tracked object now: its occluders (with inheritance: and
+        its inherited occluders) on the table, not held."""
         t = self.tracks[tid]
-        return frozenset(a for a in t.occluders
+        return frozenset(a for a in self._members(t)
                          if a != lifted and a in self.tracks and self.tracks[a].location == "table")
 
     def _remember(self, perception: Perception, ids, lifted) -> None:
@@ -436,6 +463,18 @@ class Tracker:
             for a in [a for a in t.occluders if a not in self.tracks]:
                 del t.occluders[a]
                 t.memory = {s: v for s, v in t.memory.items() if a not in s}
+            # inherited occluders: of occluders it has, by tracked objects it does not hide,
+            # at most MAX_OCCLUDERS setting members in all (the largest TOU first)
+            inh = {a: {c: n for c, n in by.items() if c in self.tracks and t.id not in self.tracks[c].occluders}
+                   for a, by in t.inherited.items() if a in t.occluders}
+            extra = sorted({(n, c) for by in inh.values() for c, n in by.items() if c not in t.occluders},
+                           key=lambda nc: (-nc[0], nc[1]))
+            room, keep = MAX_OCCLUDERS - len(t.occluders), []
+            for _, c in extra:
+                if c not in keep and len(keep) < room:
+                    keep.append(c)
+            t.inherited = {a: d for a, d in ((a, {c: n for c, n in by.items() if c in t.occluders or c in keep})
+                                            for a, by in inh.items()) if d}
         for t in sorted(self.tracks.values(), key=lambda t: (len(t.id), t.id)):
             for a in sorted(t.occluders):
                 other = self.tracks[a]
@@ -445,10 +484,31 @@ class Tracker:
                     del loser.occluders[drop]
                     loser.memory = {s: v for s, v in loser.memory.items() if drop not in s}
 
+    def _acyclic_inheritance(self) -> None:
+        """Inherited occluders never close an occlusion cycle (each occluder is nearer the
+        camera): an inherited relation on a cycle is dropped, the cycle's first one first."""
+        from planning.world import ObjectModel, occlusion_cycle
+
+        while True:
+            objs = [ObjectModel(id=t.id, occluders=t.occluders, inherited=t.inherited) for t in self.tracks.values()]
+            cycle = occlusion_cycle(objs, True)
+            if not cycle:
+                return
+            for x, y in zip(cycle, cycle[1:]):
+                t = self.tracks[x]
+                if y not in t.occluders:
+                    t.inherited = {a: d for a, d in ((a, {c: n for c, n in by.items() if c != y})
+                                                    for a, by in t.inherited.items()) if d}
+                    break
+            else:
+                return                          # a cycle of measured occluders: not ours to break
+
     def world_json(self) -> dict:
         from planning.world import FORMAT, VERSION
 
         self._sanitise()
+        if self.model_params.occlusion_inheritance:
+            self._acyclic_inheritance()
         objects = []
         for tid in sorted(self.tracks, key=lambda s: (len(s), s)):
             t = self.tracks[tid]
@@ -459,10 +519,14 @@ class Tracker:
                 "occluders": {a: int(min(n, t.perimeter)) for a, n in sorted(t.occluders.items())},
                 "memory": [{"occluders": sorted(s), "observed": v}
                            for s, v in sorted(t.memory.items(), key=lambda kv: (len(kv[0]), sorted(kv[0])))
-                           if s <= set(t.occluders)],
+                           if s <= set(self._members(t))],
                 "grasps": {"success": t.success, "failure": t.failure},
+                **({"inherited": {a: {c: int(min(n, t.perimeter)) for c, n in sorted(by.items())}
+                                  for a, by in sorted(t.inherited.items())}}
+                   if t.inherited and self.model_params.occlusion_inheritance else {}),
             })
         wm = {"format": FORMAT, "version": VERSION, "name": self.name, "objects": objects,
+              **({"params": {"occlusion_inheritance": True}} if self.model_params.occlusion_inheritance else {}),
               "episode_steps": self.episode_steps, "step": min(self.step, self.episode_steps)}
         return wm
 

@@ -1,0 +1,201 @@
+"""`dishbot bench inheritance`: the predicted occlusion inheritance against what the camera sees
+after the removal, in Drake.
+
+For every scene and seed: perceive the first frame and predict the inheritance
+(scene.perception.inheritance); then, for every perceived object A that occludes another, take
+A off the table (the simulator moves it far away without stepping the physics, so nothing else
+moves: what a WASH leaves in view), render, perceive again, and put it back. Scored against
+the label image of the frame after the removal (exact depth, scene.perception.groundtruth):
+
+- relations: a triple (A, C, B) is truly inherited when C's TOU on B after A's removal exceeds
+  C's TOU on B before it by at least `min_pixels`; precision and recall of the predicted
+  triples (predicted TOU >= `min_pixels`) against them;
+- ratios: for every B that A occluded, the occlusion ratio after the removal predicted from the
+  frame before (planning.model's formula with B's occluders but A, plus the inherited TOU)
+  against the ratio perception measures on the frame after and against the label image's
+  ratio after (the MAEs, and the same for the paper's prediction without inheritance: A's
+  share taken away). The prediction keeps B's TOT of the frame before (the world model has
+  one TOT per object), while B's edge grows once A is gone: part of the ratio error.
+
+Objects are named through the label image (the ground truth's matching); objects perception
+does not match to a true one are left out of the scores. This is a measurement (the simulator
+moves A): never a path the robot's decisions take.
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+import time
+
+import numpy as np
+
+from scene.perception.inheritance import predict
+from scene.perception.params import PerceptionParams
+
+FAR = (0.0, 6.0, -3.0)   # where a removed object goes: out of every camera's view
+
+
+def _truth_with_tou(frame, world, params):
+    """The ground truth of a frame with its TOU matrix (occlusion_stats on the label masks)."""
+    from scene.perception.groundtruth import truth
+    from scene.perception.occlusion import occlusion_stats
+
+    t = truth(frame, world.label_to_object, params)
+    n = len(t.names)
+    depth = np.where(np.isfinite(frame.depth), frame.depth, np.inf)
+    stats = occlusion_stats(t.labels, n, depth, params.occlusion_margin)
+    tou = {(t.names[a], t.names[i]): int(stats.tou[i, a]) for i in range(n) for a in range(n) if stats.tou[i, a] > 0}
+    return t, tou
+
+
+def _remove(world, name):
+    """Move object `name` far away (no physics step); returns its pose to put it back."""
+    from pydrake.math import RigidTransform
+
+    st = world.station
+    body = st.h.bodies[name]
+    X = st.plant.GetFreeBodyPose(st.plant_context, body)
+    st.plant.SetFreeBodyPose(st.plant_context, body, RigidTransform(np.array(FAR)))
+    return X
+
+
+def _restore(world, name, X) -> None:
+    st = world.station
+    st.plant.SetFreeBodyPose(st.plant_context, st.h.bodies[name], X)
+
+
+def measure_scene(world, params: PerceptionParams, min_pixels: int = 3) -> dict:
+    """One world (its current state): every removal's predicted and seen inheritance."""
+    from planning.model import occlusion_ratio
+    from scene.perception.groundtruth import match
+    from scene.perception.perceive import perceive
+
+    frame = world.render()
+    exact = world.render(noise=False)
+    p0 = perceive(frame, params)
+    t0, tou0 = _truth_with_tou(exact, world, params)
+    name0 = match(p0, t0)
+    cpu = time.process_time()
+    pred = predict(p0, frame)
+    predict_s = time.process_time() - cpu
+    removals = []
+    for a_idx, a_name in sorted(name0.items()):
+        hidden = [b for b, o in enumerate(p0.objects) if a_idx in o.occluders and b in name0]
+        if not hidden:
+            continue
+        X = _remove(world, a_name)
+        try:
+            f1, e1 = world.render(), world.render(noise=False)
+        finally:
+            _restore(world, a_name, X)
+        p1 = perceive(f1, params)
+        t1, tou1 = _truth_with_tou(e1, world, params)
+        name1 = match(p1, t1)
+        index1 = {n: i for i, n in name1.items()}
+        predicted = {}
+        for b in hidden:
+            for c, n in pred.get(b, {}).get(a_idx, {}).items():
+                if c in name0 and n >= min_pixels:
+                    predicted[(name0[c], name0[b])] = n
+        true = {}
+        for (c, b), n in tou1.items():
+            if c != a_name and n - tou0.get((c, b), 0) >= min_pixels and (a_name, b) in tou0:
+                true[(c, b)] = n - tou0.get((c, b), 0)
+        ratios = []
+        for b in hidden:
+            bn = name0[b]
+            o = p0.objects[b]
+            rest = sum(v for c, v in o.occluders.items() if c != a_idx)
+            inh = sum(pred.get(b, {}).get(a_idx, {}).values())
+            if bn not in index1:
+                continue
+            seen = float(p1.objects[index1[bn]].ratio)
+            truth_after = float(t1.ratio[t1.names.index(bn)]) if bn in t1.names else None
+            ratios.append({"object": bn, "seen": seen, "truth": truth_after,
+                           "predicted": float(occlusion_ratio(o.perimeter, rest + inh)),
+                           "paper": float(occlusion_ratio(o.perimeter, rest))})
+        removals.append({"removed": a_name, "predicted": {f"{c}>{b}": n for (c, b), n in sorted(predicted.items())},
+                         "true": {f"{c}>{b}": n for (c, b), n in sorted(true.items())}, "ratios": ratios})
+    return {"removals": removals, "predict_cpu_s": predict_s}
+
+
+def measure(sources=None, seeds=(0,), noise: str | None = None, min_pixels: int = 3, progress=None) -> dict:
+    from scene.perception.bench import scenario_with_noise
+    from scene.scenario import builtin_names, load_scenario
+    from scene.world import DrakeWorld
+
+    t_start = time.process_time()
+    sources = list(sources) if sources else builtin_names()
+    per = []
+    tp = fp = fn = 0
+    err_inh, err_paper, cpu = [], [], []
+    terr_inh, terr_paper = [], []
+    for s in sources:
+        sc = scenario_with_noise(load_scenario(s), noise)
+        world = None
+        for seed in seeds:
+            if progress:
+                progress(f"{sc.name} seed {seed}")
+            world = DrakeWorld(sc, seed) if world is None else (world.reset(seed) or world)
+            r = measure_scene(world, PerceptionParams(seed=seed), min_pixels)
+            cpu.append(r["predict_cpu_s"])
+            for rem in r["removals"]:
+                pk, tk = set(rem["predicted"]), set(rem["true"])
+                tp += len(pk & tk)
+                fp += len(pk - tk)
+                fn += len(tk - pk)
+                for x in rem["ratios"]:
+                    err_inh.append(abs(x["predicted"] - x["seen"]))
+                    err_paper.append(abs(x["paper"] - x["seen"]))
+                    if x["truth"] is not None:
+                        terr_inh.append(abs(x["predicted"] - x["truth"]))
+                        terr_paper.append(abs(x["paper"] - x["truth"]))
+            per.append({"scenario": sc.name, "seed": int(seed), **r})
+    return {
+        "scenarios": len(sources), "seeds": list(seeds), "noise": noise, "min_pixels": min_pixels,
+        "removals": sum(len(p["removals"]) for p in per),
+        "true_inherited": tp + fn, "predicted_inherited": tp + fp,
+        "precision": tp / (tp + fp) if tp + fp else None, "recall": tp / (tp + fn) if tp + fn else None,
+        "ratio_mae_inheritance": float(np.mean(err_inh)) if err_inh else None,
+        "ratio_mae_paper": float(np.mean(err_paper)) if err_paper else None,
+        "ratios": len(err_inh),
+        "ratio_mae_truth_inheritance": float(np.mean(terr_inh)) if terr_inh else None,
+        "ratio_mae_truth_paper": float(np.mean(terr_paper)) if terr_paper else None,
+        "predict_cpu_ms_median": 1e3 * float(np.median(cpu)) if cpu else None,
+        "bench_cpu_s": time.process_time() - t_start,
+        "load_average": list(os.getloadavg()),
+        "per_scene": per,
+    }
+
+
+def run_bench(args) -> dict:
+    """`dishbot bench inheritance [--noise kinect|none] [--seeds N] [--scenes NAME|FILE ...]`."""
+    seed = int(getattr(args, "seed", 0) or 0)
+    n_seeds = int(getattr(args, "seeds", None) or 1)
+    progress = None
+    if sys.stderr.isatty():
+        def progress(text):
+            print(f"\rmeasuring {text:<40}", end="", file=sys.stderr)
+    r = measure(getattr(args, "scenes", None) or None, tuple(range(seed, seed + n_seeds)),
+                getattr(args, "noise", None), progress=progress)
+    if progress:
+        print(file=sys.stderr)
+    r["seed"] = seed
+    return r
+
+
+def format_bench(r: dict) -> str:
+    f = lambda x, spec: "-" if x is None else format(x, spec)  # noqa: E731
+    return "\n".join([
+        f"occlusion inheritance over {r['scenarios']} scene(s) x {len(r['seeds'])} seed(s), "
+        f"{r['removals']} removals (noise: {r['noise'] or 'the scenes own camera model'})",
+        f"inherited relations: {r['true_inherited']} seen after the removals, {r['predicted_inherited']} predicted; "
+        f"precision {f(r['precision'], '.3f')}, recall {f(r['recall'], '.3f')} (at least {r['min_pixels']} px)",
+        f"ratio after the removal, MAE over {r['ratios']} objects: with inheritance "
+        f"{f(r['ratio_mae_inheritance'], '.4f')}, without (the paper) {f(r['ratio_mae_paper'], '.4f')} against "
+        f"perception after; {f(r['ratio_mae_truth_inheritance'], '.4f')} and {f(r['ratio_mae_truth_paper'], '.4f')} "
+        "against the label image after",
+        f"prediction: median {f(r['predict_cpu_ms_median'], '.2f')} ms CPU per frame; bench {r['bench_cpu_s']:.0f} s CPU, "
+        f"load {r['load_average'][0]:.1f}",
+    ])
