@@ -218,3 +218,24 @@ def test_the_tracker_hands_inheritance_to_the_world_model_only_when_asked():
     assert w_on.present_occluders(back.id) == {a, c} and back.remembered({a, c}) is not None
     gone = M.observe(w_on, Action("WASH", a), Observation(True, ("C", "-")))
     assert M.ratio_of(gone, back.id) > 0.1 and M.ratio_of(w_off, back.id, frozenset()) == 0.0
+
+
+@pytest.mark.parametrize("planner", ["pomdp", "pomdp-paper", "heuristic", "heuristic-history", "pomcp"])
+def test_every_planner_runs_an_episode_with_inheritance(planner):
+    from planning.planner import make_planner
+    from planning.simulation import run_episode
+
+    kw = {"particles": 60} if planner != "heuristic" and planner != "heuristic-history" else {}
+    r = run_episode(handoff(), make_planner(planner, **kw), env_seed=1, planner_seed=1)
+    assert r.steps and np.isfinite(r.total_reward)
+
+
+def test_the_paper_view_and_the_paired_measurement():
+    from planning.inheritance_effect import measure, paper_view
+
+    view = paper_view(handoff())
+    assert not view.params.occlusion_inheritance
+    assert [e.occluders for e in view.object("b").memory] == [frozenset({"a"})]
+    WorldModel.from_json(view.to_json())                  # a valid world model of the paper's
+    r = measure({"handoff": handoff()}, runs=2, planner="heuristic")
+    assert r["worlds"]["handoff"]["inherited"] == 1 and r["pooled"]["runs"] == 2

@@ -75,7 +75,8 @@ def add_arguments(parser) -> None:
                          help="record the corpus anew from Drake episodes of the built-in scenes (hours; resumable "
                               "with the same --out) and write it to --corpus")
     beliefs.add_argument("--runs", type=int_in(1, 100), metavar="N", default=None,
-                         help="with --record: episodes per scene, theta set and planner (default 3)")
+                         help="with --record: episodes per scene, theta set and planner (default 3); inheritance: "
+                              "paired simulated episodes per world for the reward effect (default 0: none)")
     beliefs.add_argument("--out", metavar="DIR", default=None,
                          help="with --record: the run store's folder (default: corpus-run)")
 

@@ -169,6 +169,35 @@ def measure(sources=None, seeds=(0,), noise: str | None = None, min_pixels: int 
     }
 
 
+def capture(source, seed: int = 0, noise: str | None = None):
+    """The world model the tracker builds from a scene's first frame with occlusion inheritance
+    on (its `inherited` predicted from that frame): the truth of the reward measurement."""
+    from planning.world import ModelParams
+    from scene.perception.bench import scenario_with_noise
+    from scene.perception.tracker import Tracker
+    from scene.scenario import load_scenario
+    from scene.world import DrakeWorld
+
+    sc = scenario_with_noise(load_scenario(source), noise)
+    world = DrakeWorld(sc, seed)
+    tr = Tracker(PerceptionParams(seed=seed), name=sc.name, model_params=ModelParams(occlusion_inheritance=True))
+    tr.observe(world.render())
+    return tr.world_model()
+
+
+def reward_effect(sources, runs: int, seed: int = 0, noise: str | None = None, planner: str = "pomdp") -> dict:
+    """`planning.inheritance_effect.measure` on the captures of the scenes whose world model
+    has inherited occluders (the others would give the same episodes with and without)."""
+    from planning.inheritance_effect import measure as effect
+
+    worlds = {}
+    for s in sources:
+        w = capture(s, seed, noise)
+        if any(o.inherited for o in w.objects):
+            worlds[w.name] = w
+    return effect(worlds, runs, seed, planner)
+
+
 def run_bench(args) -> dict:
     """`dishbot bench inheritance [--noise kinect|none] [--seeds N] [--scenes NAME|FILE ...]`."""
     seed = int(getattr(args, "seed", 0) or 0)
@@ -182,7 +211,17 @@ def run_bench(args) -> dict:
     if progress:
         print(file=sys.stderr)
     r["seed"] = seed
+    runs = int(getattr(args, "runs", None) or 0)
+    if runs:
+        r["reward"] = reward_effect(getattr(args, "scenes", None) or builtin_scenes(), runs, seed,
+                                    getattr(args, "noise", None))
     return r
+
+
+def builtin_scenes() -> list[str]:
+    from scene.scenario import builtin_names
+
+    return builtin_names()
 
 
 def format_bench(r: dict) -> str:
@@ -198,4 +237,17 @@ def format_bench(r: dict) -> str:
         "against the label image after",
         f"prediction: median {f(r['predict_cpu_ms_median'], '.2f')} ms CPU per frame; bench {r['bench_cpu_s']:.0f} s CPU, "
         f"load {r['load_average'][0]:.1f}",
-    ])
+    ] + _format_reward(r.get("reward")))
+
+
+def _format_reward(e: dict | None) -> list[str]:
+    if not e:
+        return []
+    out = [f"reward in the simulated dynamics with inheritance ({e['planner']}, {e['runs']} paired runs per world; "
+           "mean [95% CI]: inheritance model, the paper's model, difference):"]
+    rows = list(e["worlds"].items()) + [("pooled", e["pooled"])]
+    for name, c in rows:
+        a, b, d = c["a"], c["b"], c["diff"]
+        out.append(f"  {name:<22} {a[0]:7.2f} [{a[1]:.2f}, {a[2]:.2f}]  {b[0]:7.2f} [{b[1]:.2f}, {b[2]:.2f}]  "
+                   f"{d[0]:+.2f} [{d[1]:+.2f}, {d[2]:+.2f}]")
+    return out
