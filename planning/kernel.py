@@ -55,12 +55,12 @@ CLEAN = 0
 if numba is not None:
 
     @njit(cache=True, inline="always")
-    def _slot(obj, lifted, on, occ, occ_valid, offset, pow2):
+    def _slot(obj, lifted, on, occ, occ_valid, offset, pow2, canon):
         s = offset[obj]
         for j in range(occ.shape[1]):
             if occ_valid[obj, j] and on[occ[obj, j]] and occ[obj, j] != lifted:
                 s += pow2[j]
-        return s
+        return canon[s]
 
     @njit(cache=True, inline="always")
     def _terminal(dirty, jd, on, done, dirty_left_reward):
@@ -85,7 +85,7 @@ if numba is not None:
         dn1[0] = done[j]
 
     @njit(cache=True, inline="always")
-    def _step(a, U, t, p, dirty, jd, on, ns, nf, mem, done, tab_i, tab_f, occ, occ_valid, offset, pow2, cand,
+    def _step(a, U, t, p, dirty, jd, on, ns, nf, mem, done, tab_i, tab_f, occ, occ_valid, offset, pow2, canon, cand,
               slot_prior, slot_pdd, slot_pcc):
         """One transition of one particle (dirtiness dirty[jd], the rest in the 1-D arrays, changed
         in place) with the uniforms U[t, p]; returns (observation code, reward).
@@ -103,7 +103,7 @@ if numba is not None:
         wash = a > n
         tgt = a - 1 - n if wash else a - 1
         valid = on[tgt]
-        slot = _slot(tgt, -1, on, occ, occ_valid, offset, pow2)
+        slot = _slot(tgt, -1, on, occ, occ_valid, offset, pow2, canon)
         pg = (slot_prior[slot] * tab_f[5] + ns[tgt]) / (tab_f[5] + ns[tgt] + nf[tgt])
         succ = valid and U[t, p, 0] < pg
         if valid:
@@ -135,7 +135,7 @@ if numba is not None:
                     continue
                 if rank >= k:
                     break
-                s2 = _slot(obj, lifted, on, occ, occ_valid, offset, pow2)
+                s2 = _slot(obj, lifted, on, occ, occ_valid, offset, pow2, canon)
                 m = mem[s2]
                 if m >= 0:
                     seen = m == DIRTY
@@ -153,7 +153,7 @@ if numba is not None:
 
     @njit(cache=True, parallel=True)
     def row_values(dirty, on, ns, nf, mem, done, src, acts, pid, t, U, g_actions, g_next,
-                   tab_i, tab_f, occ, occ_valid, offset, pow2, cand, slot_prior, slot_pdd, slot_pcc,
+                   tab_i, tab_f, occ, occ_valid, offset, pow2, canon, cand, slot_prior, slot_pdd, slot_pcc,
                    out_obs, out_rew, out_val, out_steps):
         """For every row r: particle src[r] takes action acts[r] at layer t with U[t, pid[r]]
         (out_obs[r], out_rew[r]); then out_val[r, c] is the return from node c of layer t + 1
@@ -182,7 +182,7 @@ if numba is not None:
                 p = pid[r]
                 _load(j, on, ns, nf, mem, done, on1, ns1, nf1, m1, dn1)
                 o, rw = _step(acts[r], U, t, p, dirty, j, on1, ns1, nf1, m1, dn1, tab_i, tab_f, occ, occ_valid,
-                              offset, pow2, cand, slot_prior, slot_pdd, slot_pcc)
+                              offset, pow2, canon, cand, slot_prior, slot_pdd, slot_pcc)
                 out_obs[r] = o
                 out_rew[r] = rw
                 steps = 1
@@ -205,7 +205,7 @@ if numba is not None:
                             break
                         steps += 1
                         o2, r2 = _step(g_actions[tt, node], U, tt, p, dirty, j, on2, ns2, nf2, m2, dn2, tab_i, tab_f,
-                                       occ, occ_valid, offset, pow2, cand, slot_prior, slot_pdd, slot_pcc)
+                                       occ, occ_valid, offset, pow2, canon, cand, slot_prior, slot_pdd, slot_pcc)
                         total += r2
                         if tt < T - 1:
                             node = g_next[tt, node, o2]
@@ -214,7 +214,7 @@ if numba is not None:
                 out_steps[r] = steps
 
     @njit(cache=True, inline="always")
-    def _likelihood(a, fo, dirty, jd, on, ns, nf, mem, done, tab_i, tab_f, occ, occ_valid, offset, pow2, cand,
+    def _likelihood(a, fo, dirty, jd, on, ns, nf, mem, done, tab_i, tab_f, occ, occ_valid, offset, pow2, canon, cand,
                     slot_prior, slot_pdd, slot_pcc):
         """The transition of one particle forced to produce observation `fo` (in place):
         returns P(fo | state, action) (`CupsPOMDP.likelihood`, the same operations)."""
@@ -228,7 +228,7 @@ if numba is not None:
         wash = a > n
         tgt = a - 1 - n if wash else a - 1
         valid = on[tgt]
-        slot = _slot(tgt, -1, on, occ, occ_valid, offset, pow2)
+        slot = _slot(tgt, -1, on, occ, occ_valid, offset, pow2, canon)
         pg = (slot_prior[slot] * tab_f[5] + ns[tgt]) / (tab_f[5] + ns[tgt] + nf[tgt])
         succ = valid and (fo & 1) == 1
         if valid:
@@ -266,7 +266,7 @@ if numba is not None:
                 continue
             if want == 0:
                 lik = 0.0
-            s2 = _slot(obj, lifted, on, occ, occ_valid, offset, pow2)
+            s2 = _slot(obj, lifted, on, occ, occ_valid, offset, pow2, canon)
             m = mem[s2]
             seen = want == 2
             if dirty[jd, obj]:
@@ -285,26 +285,26 @@ if numba is not None:
 
     @njit(cache=True)
     def step_rows(dirty, on, ns, nf, mem, done, acts, U, t, out_obs, out_rew, tab_i, tab_f, occ, occ_valid,
-                  offset, pow2, cand, slot_prior, slot_pdd, slot_pcc):
+                  offset, pow2, canon, cand, slot_prior, slot_pdd, slot_pcc):
         """Every particle j (the arrays, in place) takes action acts[j] with the uniforms U[t, j]."""
         for j in range(dirty.shape[0]):
             o, r = _step(acts[j], U, t, j, dirty, j, on[j], ns[j], nf[j], mem[j], done[j:j + 1], tab_i, tab_f, occ,
-                         occ_valid, offset, pow2, cand, slot_prior, slot_pdd, slot_pcc)
+                         occ_valid, offset, pow2, canon, cand, slot_prior, slot_pdd, slot_pcc)
             out_obs[j] = o
             out_rew[j] = r
 
     @njit(cache=True)
-    def belief_step(dirty, on, ns, nf, mem, done, a, fo, tab_i, tab_f, occ, occ_valid, offset, pow2, cand,
+    def belief_step(dirty, on, ns, nf, mem, done, a, fo, tab_i, tab_f, occ, occ_valid, offset, pow2, canon, cand,
                     slot_prior, slot_pdd, slot_pcc, lik):
         """Every particle (the arrays, in place) takes action a forced to observation fo; lik[j]
         receives P(fo | particle j, a)."""
         for j in range(dirty.shape[0]):
             lik[j] = _likelihood(a, fo, dirty, j, on[j], ns[j], nf[j], mem[j], done[j:j + 1], tab_i, tab_f, occ,
-                                 occ_valid, offset, pow2, cand, slot_prior, slot_pdd, slot_pcc)
+                                 occ_valid, offset, pow2, canon, cand, slot_prior, slot_pdd, slot_pcc)
 
     @njit(cache=True)
     def observation_probs(dirty, on, ns, nf, mem, done, w, idx, a, n_obs, tab_i, tab_f, occ, occ_valid, offset,
-                          pow2, cand, slot_prior, slot_pdd, slot_pcc, out):
+                          pow2, canon, cand, slot_prior, slot_pdd, slot_pcc, out):
         """out[o] = sum_j w[j] P(o | particle j, a) for every observation code o, over the
         particles j in idx (in its order).
 
@@ -324,7 +324,7 @@ if numba is not None:
             if done[j] or a == 0 or not on[j, tgt]:
                 out[0] += w[j] * 1.0
                 continue
-            slot = _slot(tgt, -1, on[j], occ, occ_valid, offset, pow2)
+            slot = _slot(tgt, -1, on[j], occ, occ_valid, offset, pow2, canon)
             pg = (slot_prior[slot] * tab_f[5] + ns[j, tgt]) / (tab_f[5] + ns[j, tgt] + nf[j, tgt])
             for sc in range(2):
                 succ = sc == 1
@@ -337,7 +337,7 @@ if numba is not None:
                         break
                     if not on[j, obj] or (succ and wash and obj == tgt):
                         continue
-                    s2 = _slot(obj, lifted, on[j], occ, occ_valid, offset, pow2)
+                    s2 = _slot(obj, lifted, on[j], occ, occ_valid, offset, pow2, canon)
                     m = mem[j, s2]
                     if m >= 0:
                         fac[nr, 1] = 0.0 if m == DIRTY else 1.0
@@ -562,7 +562,7 @@ if numba is not None:
 
     @njit(cache=True)
     def project_layers(dirty, on, ns, nf, mem, done, U, g_actions, g_next, tab_i, tab_f, occ, occ_valid, offset,
-                       pow2, cand, slot_prior, slot_pdd, slot_pcc, L_on, L_ns, L_nf, L_mem, L_done, node, reward,
+                       pow2, canon, cand, slot_prior, slot_pdd, slot_pcc, L_on, L_ns, L_nf, L_mem, L_done, node, reward,
                        obs):
         """The forward pass (`planning.pgi.project`): layer t + 1 of the L_* arrays [T + 1, P, ...]
         is layer t stepped (layer 0: a copy of the particles), particle j with action
@@ -584,25 +584,25 @@ if numba is not None:
             for j in range(P):
                 o, r = _step(g_actions[t, node[t, j]], U, t, j, dirty, j, L_on[t + 1, j], L_ns[t + 1, j],
                              L_nf[t + 1, j], L_mem[t + 1, j], L_done[t + 1, j:j + 1], tab_i, tab_f, occ, occ_valid,
-                             offset, pow2, cand, slot_prior, slot_pdd, slot_pcc)
+                             offset, pow2, canon, cand, slot_prior, slot_pdd, slot_pcc)
                 obs[t, j] = o
                 reward[t, j] = r
                 if t < T - 1:
                     node[t + 1, j] = g_next[t, node[t, j], o]
 
     @njit(cache=True)
-    def grasp_probs(on, ns, nf, occ, occ_valid, offset, pow2, slot_prior, n_prior, out):
+    def grasp_probs(on, ns, nf, occ, occ_valid, offset, pow2, canon, slot_prior, n_prior, out):
         """out[j, i] = P(grasp of object i succeeds | particle j) x on_table[j, i]
         (`CupsPOMDP.grasp_prob` times the on-table mask, the same operations)."""
         P, N = on.shape
         for j in range(P):
             for i in range(N):
-                slot = _slot(i, -1, on[j], occ, occ_valid, offset, pow2)
+                slot = _slot(i, -1, on[j], occ, occ_valid, offset, pow2, canon)
                 pg = (slot_prior[slot] * n_prior + ns[j, i]) / (n_prior + ns[j, i] + nf[j, i])
                 out[j, i] = pg * (1.0 if on[j, i] else 0.0)
 
     @njit(cache=True)
-    def belief_weights(dirty, on, ns, nf, mem, done, weights, a, fo, tab_i, tab_f, occ, occ_valid, offset, pow2,
+    def belief_weights(dirty, on, ns, nf, mem, done, weights, a, fo, tab_i, tab_f, occ, occ_valid, offset, pow2, canon,
                        cand, slot_prior, slot_pdd, slot_pcc, lik):
         """`planning.pgi.belief_update`'s arithmetic after the likelihoods, bitwise its NumPy
         lines: the particles (in place) take action a forced to fo, lik[j] = P(fo | j, a);
@@ -611,7 +611,7 @@ if numba is not None:
         P = dirty.shape[0]
         for j in range(P):
             lik[j] = _likelihood(a, fo, dirty, j, on[j], ns[j], nf[j], mem[j], done[j:j + 1], tab_i, tab_f, occ,
-                                 occ_valid, offset, pow2, cand, slot_prior, slot_pdd, slot_pcc)
+                                 occ_valid, offset, pow2, canon, cand, slot_prior, slot_pdd, slot_pcc)
         w = weights * lik
         if np_sum(w) <= 0:
             return w, -1.0
@@ -621,7 +621,7 @@ if numba is not None:
 
     @njit(cache=True, parallel=True)
     def forward_returns(dirty, on, ns, nf, mem, done, U, g_actions, g_next, tab_i, tab_f, occ, occ_valid,
-                        offset, pow2, cand, slot_prior, slot_pdd, slot_pcc, out):
+                        offset, pow2, canon, cand, slot_prior, slot_pdd, slot_pcc, out):
         """out[j]: the return of particle j following the graph from the root with U[:, j]
         (the forward pass's value per particle, terminal penalty included)."""
         P, N, M = dirty.shape[0], dirty.shape[1], mem.shape[1]
@@ -641,7 +641,7 @@ if numba is not None:
                     if dn1[0]:
                         break
                     o, r = _step(g_actions[t, node], U, t, j, dirty, j, on1, ns1, nf1, m1, dn1, tab_i, tab_f,
-                                 occ, occ_valid, offset, pow2, cand, slot_prior, slot_pdd, slot_pcc)
+                                 occ, occ_valid, offset, pow2, canon, cand, slot_prior, slot_pdd, slot_pcc)
                     total += r
                     if t < T - 1:
                         node = g_next[t, node, o]
@@ -680,7 +680,7 @@ class Tables:
             np.array([model.n_objects, model.k], dtype=np.int64),
             np.array([r.wash_dirty, r.wash_clean, r.lift, r.failed_grasp, r.dirty_left, model.params.n_prior],
                      dtype=np.float64),
-            model.occ_idx, model.occ_valid, model.offset, model.pow2, model.cand,
+            model.occ_idx, model.occ_valid, model.offset, model.pow2, model.slot_canon, model.cand,
             model.slot_grasp_prior, model.slot_p_dd, model.slot_p_cc,
         )
 
@@ -740,7 +740,7 @@ def grasp_probabilities(model, states) -> np.ndarray:
     """[P, N] each object's grasp success probability per particle, 0 where it is off the table."""
     out = np.empty(states.on_table.shape)
     grasp_probs(states.on_table, states.n_succ, states.n_fail, model.occ_idx, model.occ_valid, model.offset,
-                model.pow2, model.slot_grasp_prior, float(model.params.n_prior), out)
+                model.pow2, model.slot_canon, model.slot_grasp_prior, float(model.params.n_prior), out)
     return out
 
 

@@ -28,12 +28,12 @@ if numba is not None:
     # there on purpose: numba's on-disk cache of these kernels is invalidated only by changes to
     # this file, so a kernel inlining a function of another module could keep a stale copy of it.
     @njit(cache=True, inline="always")
-    def _slot(obj, lifted, on, occ, occ_valid, offset, pow2):
+    def _slot(obj, lifted, on, occ, occ_valid, offset, pow2, canon):
         s = offset[obj]
         for j in range(occ.shape[1]):
             if occ_valid[obj, j] and on[occ[obj, j]] and occ[obj, j] != lifted:
                 s += pow2[j]
-        return s
+        return canon[s]
 
     @njit(cache=True, inline="always")
     def _copy_to(r, p, on, ns, nf, mem, done, op, oon, ons, onf, omem, odone):
@@ -47,7 +47,7 @@ if numba is not None:
         odone[r] = done
 
     @njit(cache=True)
-    def _expand1(p, on, ns, nf, mem, done, a, symbols, tab_i, tab_f, occ, occ_valid, offset, pow2, cand,
+    def _expand1(p, on, ns, nf, mem, done, a, symbols, tab_i, tab_f, occ, occ_valid, offset, pow2, canon, cand,
                  slot_prior, slot_pdd, slot_pcc, op, oon, ons, onf, omem, odone, oprob, oobs, orew, start):
         """The outcomes of action a from one belief (1-D arrays), written to rows start.. of the
         output arrays in belief_tree.expand's order (branch = grasp bit + 2 * symbol bits);
@@ -80,7 +80,7 @@ if numba is not None:
             oobs[start] = 0
             orew[start] = tab_f[3]
             return 1
-        slot0 = _slot(tgt, -1, on, occ, occ_valid, offset, pow2)
+        slot0 = _slot(tgt, -1, on, occ, occ_valid, offset, pow2, canon)
         pg = (slot_prior[slot0] * tab_f[5] + ns[tgt]) / (tab_f[5] + ns[tgt] + nf[tgt])
         count = 0
         obj_j = np.empty(max(k, 1), dtype=np.int64)
@@ -122,6 +122,7 @@ if numba is not None:
                     o2 = occ[obj, jj]
                     if occ_valid[obj, jj] and on[o2] and o2 != lifted and not (removed and o2 == tgt):
                         s += pow2[jj]
+                s = canon[s]
                 slot_j[j] = s
                 mm = mem[s]
                 if mm >= 0:
@@ -174,7 +175,7 @@ if numba is not None:
         return count
 
     @njit(cache=True)
-    def _leaf_value(p, on, ns, nf, done, a, tab_i, tab_f, occ, occ_valid, offset, pow2, slot_prior):
+    def _leaf_value(p, on, ns, nf, done, a, tab_i, tab_f, occ, occ_valid, offset, pow2, canon, slot_prior):
         """The expected reward of action a from one belief plus the expected terminal penalty after
         it: the value of a last-layer node, without branching (the posterior P(dirty) of a seen
         object averages to its prior, so the symbols do not change the expected penalty)."""
@@ -193,26 +194,26 @@ if numba is not None:
             return tab_f[3] + tab_f[4] * s
         if not wash:
             return tab_f[2] + tab_f[4] * s
-        slot0 = _slot(tgt, -1, on, occ, occ_valid, offset, pow2)
+        slot0 = _slot(tgt, -1, on, occ, occ_valid, offset, pow2, canon)
         pg = (slot_prior[slot0] * tab_f[5] + ns[tgt]) / (tab_f[5] + ns[tgt] + nf[tgt])
         return (pg * (tab_f[0] * p[tgt] + tab_f[1] * (1.0 - p[tgt])) + (1.0 - pg) * tab_f[3]
                 + tab_f[4] * (s - pg * p[tgt]))
 
     @njit(cache=True)
-    def leaf_values(P, ON, NS, NF, DONE, acts, tab_i, tab_f, occ, occ_valid, offset, pow2, cand, slot_prior, slot_pdd,
+    def leaf_values(P, ON, NS, NF, DONE, acts, tab_i, tab_f, occ, occ_valid, offset, pow2, canon, cand, slot_prior, slot_pdd,
                     slot_pcc, out):
         for r in range(P.shape[0]):
             out[r] = _leaf_value(P[r], ON[r], NS[r], NF[r], DONE[r], acts[r], tab_i, tab_f, occ, occ_valid, offset,
-                                 pow2, slot_prior)
+                                 pow2, canon, slot_prior)
 
     @njit(cache=True)
-    def expand_rows(P, ON, NS, NF, MEM, DONE, acts, symbols, tab_i, tab_f, occ, occ_valid, offset, pow2, cand,
+    def expand_rows(P, ON, NS, NF, MEM, DONE, acts, symbols, tab_i, tab_f, occ, occ_valid, offset, pow2, canon, cand,
                     slot_prior, slot_pdd, slot_pcc, op, oon, ons, onf, omem, odone, oprob, oobs, orew, orow):
         """Every outcome of acts[r] from belief row r; returns the number of outcome rows."""
         c = 0
         for r in range(P.shape[0]):
             cnt = _expand1(P[r], ON[r], NS[r], NF[r], MEM[r], DONE[r], acts[r], symbols, tab_i, tab_f, occ,
-                           occ_valid, offset, pow2, cand, slot_prior, slot_pdd, slot_pcc,
+                           occ_valid, offset, pow2, canon, cand, slot_prior, slot_pdd, slot_pcc,
                            op, oon, ons, onf, omem, odone, oprob, oobs, orew, c)
             for j in range(c, c + cnt):
                 orow[j] = r
@@ -221,16 +222,16 @@ if numba is not None:
 
     @njit(cache=True)
     def _value_from(p, on, ns, nf, mem, done, q, t, g_actions, g_next, tab_i, tab_f, occ, occ_valid, offset,
-                    pow2, cand, slot_prior, slot_pdd, slot_pcc, sp, son, sns, snf, smem, sdone, sprob, sobs, srew,
+                    pow2, canon, cand, slot_prior, slot_pdd, slot_pcc, sp, son, sns, snf, smem, sdone, sprob, sobs, srew,
                     cnt, pos, acc, nodes):
         """V_t(b, q) on an explicit stack: level d holds the outcomes of layer t + d (scratch
         arrays [depth, 8, ...])."""
         T = g_actions.shape[0]
         if t == T - 1:
-            return _leaf_value(p, on, ns, nf, done, g_actions[t, q], tab_i, tab_f, occ, occ_valid, offset, pow2,
+            return _leaf_value(p, on, ns, nf, done, g_actions[t, q], tab_i, tab_f, occ, occ_valid, offset, pow2, canon,
                                slot_prior)
         cnt[0] = _expand1(p, on, ns, nf, mem, done, g_actions[t, q], t < T - 1, tab_i, tab_f, occ, occ_valid,
-                          offset, pow2, cand, slot_prior, slot_pdd, slot_pcc, sp[0], son[0], sns[0], snf[0],
+                          offset, pow2, canon, cand, slot_prior, slot_pdd, slot_pcc, sp[0], son[0], sns[0], snf[0],
                           smem[0], sdone[0], sprob[0], sobs[0], srew[0], 0)
         pos[0] = 0
         acc[0] = 0.0
@@ -251,14 +252,14 @@ if numba is not None:
             nq = g_next[layer, nodes[d], sobs[d, j]]
             if layer + 1 == T - 1:  # the child's node is in the last layer: its value without branching
                 v = _leaf_value(sp[d, j], son[d, j], sns[d, j], snf[d, j], sdone[d, j], g_actions[layer + 1, nq],
-                                tab_i, tab_f, occ, occ_valid, offset, pow2, slot_prior)
+                                tab_i, tab_f, occ, occ_valid, offset, pow2, canon, slot_prior)
                 acc[d] += sprob[d, j] * (srew[d, j] + v)
                 pos[d] += 1
                 continue
             nodes[d + 1] = nq
             cnt[d + 1] = _expand1(sp[d, j], son[d, j], sns[d, j], snf[d, j], smem[d, j], sdone[d, j],
                                   g_actions[layer + 1, nq], layer + 1 < T - 1, tab_i, tab_f, occ, occ_valid,
-                                  offset, pow2, cand, slot_prior, slot_pdd, slot_pcc, sp[d + 1], son[d + 1],
+                                  offset, pow2, canon, cand, slot_prior, slot_pdd, slot_pcc, sp[d + 1], son[d + 1],
                                   sns[d + 1], snf[d + 1], smem[d + 1], sdone[d + 1], sprob[d + 1], sobs[d + 1],
                                   srew[d + 1], 0)
             pos[d + 1] = 0
@@ -276,7 +277,7 @@ if numba is not None:
 
     @njit(cache=True)
     def values_at(P, ON, NS, NF, MEM, DONE, nodes, t, g_actions, g_next, tab_i, tab_f, occ, occ_valid, offset,
-                  pow2, cand, slot_prior, slot_pdd, slot_pcc, out):
+                  pow2, canon, cand, slot_prior, slot_pdd, slot_pcc, out):
         """out[r] = V_t(belief r, nodes[r])."""
         T = g_actions.shape[0]
         D = T - t
@@ -286,12 +287,12 @@ if numba is not None:
         sp, son, sns, snf, smem, sdone, sprob, sobs, srew, cnt, pos, acc, nds = _stack(D, B, N, M)
         for r in range(P.shape[0]):
             out[r] = _value_from(P[r], ON[r], NS[r], NF[r], MEM[r], DONE[r], nodes[r], t, g_actions, g_next,
-                                 tab_i, tab_f, occ, occ_valid, offset, pow2, cand, slot_prior, slot_pdd, slot_pcc,
+                                 tab_i, tab_f, occ, occ_valid, offset, pow2, canon, cand, slot_prior, slot_pdd, slot_pcc,
                                  sp, son, sns, snf, smem, sdone, sprob, sobs, srew, cnt, pos, acc, nds)
 
     @njit(cache=True)
     def outcome_values(P, ON, NS, NF, MEM, DONE, acts, t, g_actions, g_next, tab_i, tab_f, occ, occ_valid,
-                       offset, pow2, cand, slot_prior, slot_pdd, slot_pcc, oprob, oobs, orew, orow, oval):
+                       offset, pow2, canon, cand, slot_prior, slot_pdd, slot_pcc, oprob, oobs, orew, orow, oval):
         """For every outcome of acts[r] from belief r at layer t: its probability, observation,
         reward, row, and oval[j, c] = the value of the outcome's belief at node c of layer t + 1
         (W columns). At the last layer, one outcome per row: probability 1, observation 0, the
@@ -317,19 +318,19 @@ if numba is not None:
                 oprob[c] = 1.0
                 oobs[c] = 0
                 orew[c] = _leaf_value(P[r], ON[r], NS[r], NF[r], DONE[r], acts[r], tab_i, tab_f, occ, occ_valid,
-                                      offset, pow2, slot_prior)
+                                      offset, pow2, canon, slot_prior)
                 orow[c] = r
                 oval[c, 0] = 0.0
                 c += 1
                 continue
             m = _expand1(P[r], ON[r], NS[r], NF[r], MEM[r], DONE[r], acts[r], True, tab_i, tab_f, occ,
-                         occ_valid, offset, pow2, cand, slot_prior, slot_pdd, slot_pcc, op, oon, ons, onf, omem,
+                         occ_valid, offset, pow2, canon, cand, slot_prior, slot_pdd, slot_pcc, op, oon, ons, onf, omem,
                          odone, oprob[c:], oobs[c:], orew[c:], 0)
             for j in range(m):
                 orow[c + j] = r
                 for q in range(W):
                     oval[c + j, q] = _value_from(op[j], oon[j], ons[j], onf[j], omem[j], odone[j], q, t + 1,
-                                                 g_actions, g_next, tab_i, tab_f, occ, occ_valid, offset, pow2,
+                                                 g_actions, g_next, tab_i, tab_f, occ, occ_valid, offset, pow2, canon,
                                                  cand, slot_prior, slot_pdd, slot_pcc, sp, son, sns, snf, smem,
                                                  sdone, sprob, sobs, srew, cnt, pos, acc, nds)
             c += m

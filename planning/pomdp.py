@@ -290,6 +290,18 @@ class CupsPOMDP:
         slot_tou = np.concatenate([M.setting_tou(d, t, np.arange(1 << len(d))) for _, d, t in tables]) \
             if n else np.zeros(0)
         tot = np.array([o.perimeter for o in world.objects], dtype=float)
+        # slot -> the slot of the same setting as the camera sees it (ObjectModel.canonical: an
+        # inherited occluder's bit counts only while an occluder it inherits from is absent);
+        # the memory is read and written through it. Without inheritance: every slot itself.
+        self.slot_canon = np.arange(self.n_slots, dtype=np.int64)
+        if inh:
+            for i, (o, (members, _, _)) in enumerate(zip(world.objects, tables)):
+                if not o.inherited:
+                    continue
+                pos = {a: j for j, a in enumerate(members)}
+                for mask in range(1 << len(members)):
+                    key = o.canonical({a for j, a in enumerate(members) if mask >> j & 1}, True)
+                    self.slot_canon[self.offset[i] + mask] = self.offset[i] + sum(1 << pos[a] for a in key)
         self.slot_object = slot_obj
         self.slot_ratio = np.asarray(M.occlusion_ratio(tot[slot_obj], slot_tou), dtype=float).reshape(-1)
         self.slot_grasp_prior = np.asarray(M.grasp_prior(self.slot_ratio, self.params)).reshape(-1)
@@ -355,7 +367,7 @@ class CupsPOMDP:
         occluders are on the table), with object `lifted[i]` (-1 for none) held up."""
         occ = self.occ[obj]  # [B, mo]
         present = self.occ_valid[obj] & states.on_table_at(rows[:, None], self.occ_idx[obj]) & (occ != lifted[:, None])
-        return self.offset[obj] + (present * self.pow2[None, :]).sum(1)
+        return self.slot_canon[self.offset[obj] + (present * self.pow2[None, :]).sum(1)]
 
     def states_from_world(self, world: WorldModel, n: int, rng: np.random.Generator,
                           dirty_p: np.ndarray | None = None, uniforms: np.ndarray | None = None) -> States:

@@ -130,6 +130,20 @@ class ObjectModel:
                 members += [c for c in by if c not in members]
         return tuple(members)
 
+    def canonical(self, setting: Iterable[str], inheritance: bool) -> frozenset[str]:
+        """The occlusion setting as the camera sees it: the occluders in `setting`, plus - with
+        inheritance - the inherited occluders in it that inherit from an occluder absent from
+        it. An inherited occluder changes nothing while the occluder it inherits from is in
+        place, so two settings that differ only in it are one setting (one memory entry)."""
+        setting = frozenset(setting)
+        if not inheritance or not self.inherited:
+            return setting
+        out = {a for a in setting if a in self.occluders}
+        for a, by in self.inherited.items():
+            if a not in setting:
+                out.update(c for c in by if c in setting)
+        return frozenset(out)
+
     def remembered(self, setting: Iterable[str]) -> str | None:
         key = frozenset(setting)
         for entry in self.memory:
@@ -165,10 +179,8 @@ class WorldModel:
         """The occlusion setting of an object now: its occluders (with occlusion inheritance:
         and its inherited occluders) on the table, not lifted."""
         obj = self.object(object_id)
-        return frozenset(
-            a for a in obj.setting_members(self.params.occlusion_inheritance)
-            if a != lifted and self.object(a).on_table
-        )
+        inh = self.params.occlusion_inheritance
+        return obj.canonical((a for a in obj.setting_members(inh) if a != lifted and self.object(a).on_table), inh)
 
     def geometry_key(self) -> tuple:
         """What a compiled model (`planning.pomdp.CupsPOMDP`) depends on besides the history:
@@ -483,7 +495,7 @@ def _parse_world(data: Any, source: str) -> WorldModel:
                 raise _err(source, f"objects[{o.id}].occluders.{a}",
                            f"mutual occlusion: {a!r} occludes {o.id!r} and {o.id!r} occludes {a!r}")
     params = _parse_params(source, data.get("params", {}))
-    for o in objects:
+    for i, o in enumerate(objects):
         for a, by in o.inherited.items():
             for c in by:
                 if c not in by_id:
@@ -491,6 +503,17 @@ def _parse_world(data: Any, source: str) -> WorldModel:
                 if params.occlusion_inheritance and o.id in by_id[c].setting_members(True):
                     raise _err(source, f"objects[{o.id}].inherited.{a}.{c}",
                                f"mutual occlusion: {c!r} would occlude {o.id!r} and {o.id!r} occludes {c!r}")
+        if params.occlusion_inheritance and o.inherited:
+            seen: set = set()
+            for j, e in enumerate(o.memory):
+                key = o.canonical(e.occluders, True)
+                if key in seen:
+                    raise _err(source, f"objects[{o.id}].memory[{j}].occluders",
+                               f"setting {sorted(e.occluders)} is setting {sorted(key)}, which appears before "
+                               "(an inherited occluder counts only while the occluder it inherits from is gone)")
+                seen.add(key)
+            objects[i] = replace(o, memory=tuple(MemoryEntry(o.canonical(e.occluders, True), e.observed)
+                                                                for e in o.memory))
         if not params.occlusion_inheritance:
             for j, e in enumerate(o.memory):
                 extra = sorted(e.occluders - set(o.occluders))

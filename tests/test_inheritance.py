@@ -38,7 +38,7 @@ def handoff(inherit=True, inherited=True) -> WorldModel:
 def test_the_ratio_of_every_setting():
     w = handoff()
     r = lambda s: M.ratio_of(w, "b", frozenset(s))  # noqa: E731
-    assert w.present_occluders("b") == {"a", "c"}
+    assert w.present_occluders("b") == {"a"}               # C counts only once A is gone
     assert r({"a", "c"}) == pytest.approx(80 / 110)       # A in place: C's share is hidden behind A
     assert r({"a"}) == pytest.approx(80 / 110)            # C lifted: A alone
     assert r({"c"}) == pytest.approx(45 / 145)            # A gone: C inherits its share
@@ -60,6 +60,31 @@ def test_compiled_slots_are_the_models_ratios():
     # the observed objects stay those the target really occludes: C does not occlude B
     assert list(model.cand[w.index("c")][model.cand_valid[w.index("c")]]) == [w.index("a")]
     assert M.observed_objects(w, "c") == ["a"]
+
+
+def test_lifting_c_while_a_hides_b_is_no_new_setting_of_b():
+    """Found in a Drake episode: lifting C (which only hides A) showed B in 'another' setting,
+    counted as a second independent look, and the robot FINISHed with B dirty. B's view does
+    not change while A is in place: one setting, no new information (here and compiled)."""
+    w = handoff()
+    after = M.observe(w, Action("LIFT", "c"), Observation(True, ("C", "-")))
+    assert [e.occluders for e in after.object("b").memory] == [frozenset({"a"})]
+    assert M.dirty_probability(after)[2] == M.dirty_probability(w)[2]
+    model = CupsPOMDP(w)
+    i, j_a, j_c = w.index("b"), 0, 1
+    assert model.slot_canon[model.offset[i] + (1 << j_a) + (1 << j_c)] == model.offset[i] + (1 << j_a)
+    assert model.slot_canon[model.offset[i] + (1 << j_c)] == model.offset[i] + (1 << j_c)   # A gone: C counts
+    s = model.states_from_world(w, 4, np.random.default_rng(0))
+    nxt, lik, _ = model.likelihood(s, model.action_index(Action("LIFT", "c")), model.obs_code(Observation(True, ("C", "-"))))
+    b_slots = slice(model.offset[i], model.offset[i] + 4)
+    assert np.array_equal(nxt.memory[:, b_slots], s.memory[:, b_slots])   # nothing new of B (A is seen anew)
+
+
+def test_a_setting_named_twice_is_one_line_error():
+    d = handoff_json()
+    d["objects"][2]["memory"] = [{"occluders": ["a"], "observed": "clean"}, {"occluders": ["a", "c"], "observed": "dirty"}]
+    msg = _error(d)
+    assert "objects[b].memory[1].occluders" in msg and "appears before" in msg
 
 
 def test_washing_a_leaves_b_in_a_new_setting_seen_through_c():
@@ -215,7 +240,7 @@ def test_the_tracker_hands_inheritance_to_the_world_model_only_when_asked():
     (c, n), = by.items()
     assert a in back.occluders and c not in back.occluders and n > 40
     # the setting it was seen in names the inherited occluder, and the model reads it back
-    assert w_on.present_occluders(back.id) == {a, c} and back.remembered({a, c}) is not None
+    assert w_on.present_occluders(back.id) == {a} and back.remembered({a}) is not None
     gone = M.observe(w_on, Action("WASH", a), Observation(True, ("C", "-")))
     assert M.ratio_of(gone, back.id) > 0.1 and M.ratio_of(w_off, back.id, frozenset()) == 0.0
 

@@ -334,10 +334,15 @@ class Tracker:
 
     def setting(self, tid: str, lifted: str | None = None) -> frozenset:
         """The occlusion setting of a tracked object now: its occluders (with inheritance: and
-        its inherited occluders) on the table, not held."""
+        its inherited occluders) on the table, not held, as the camera sees it
+        (`planning.world.ObjectModel.canonical`)."""
         t = self.tracks[tid]
-        return frozenset(a for a in self._members(t)
-                         if a != lifted and a in self.tracks and self.tracks[a].location == "table")
+        present = [a for a in self._members(t) if a != lifted and a in self.tracks and self.tracks[a].location == "table"]
+        if not (self.model_params.occlusion_inheritance and t.inherited):
+            return frozenset(present)
+        from planning.world import ObjectModel
+
+        return ObjectModel(id=t.id, occluders=t.occluders, inherited=t.inherited).canonical(present, True)
 
     def _remember(self, perception: Perception, ids, lifted) -> None:
         for oi, tid in enumerate(ids):
@@ -503,6 +508,23 @@ class Tracker:
             else:
                 return                          # a cycle of measured occluders: not ours to break
 
+    def _memory_json(self, t: Track) -> list[dict]:
+        """The remembered settings the world model can name; with inheritance each as the
+        camera sees it (`ObjectModel.canonical`), a setting that became another remembered one
+        dropped (the smaller one kept)."""
+        members = set(self._members(t))
+        entries = [(s, v) for s, v in sorted(t.memory.items(), key=lambda kv: (len(kv[0]), sorted(kv[0])))
+                   if s <= members]
+        if self.model_params.occlusion_inheritance and t.inherited:
+            from planning.world import ObjectModel
+
+            canon = ObjectModel(id=t.id, occluders=t.occluders, inherited=t.inherited).canonical
+            kept: dict = {}
+            for s, v in entries:
+                kept.setdefault(canon(s, True), v)   # the smaller setting first
+            entries = list(kept.items())
+        return [{"occluders": sorted(s), "observed": v} for s, v in entries]
+
     def world_json(self) -> dict:
         from planning.world import FORMAT, VERSION
 
@@ -517,9 +539,7 @@ class Tracker:
                 "centroid": [round(float(c), 4) for c in t.position],
                 "perimeter": int(t.perimeter),
                 "occluders": {a: int(min(n, t.perimeter)) for a, n in sorted(t.occluders.items())},
-                "memory": [{"occluders": sorted(s), "observed": v}
-                           for s, v in sorted(t.memory.items(), key=lambda kv: (len(kv[0]), sorted(kv[0])))
-                           if s <= set(self._members(t))],
+                "memory": self._memory_json(t),
                 "grasps": {"success": t.success, "failure": t.failure},
                 **({"inherited": {a: {c: int(min(n, t.perimeter)) for c, n in sorted(by.items())}
                                   for a, by in sorted(t.inherited.items())}}
