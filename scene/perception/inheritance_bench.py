@@ -17,7 +17,9 @@ the label image of the frame after the removal (exact depth, scene.perception.gr
   share taken away). The prediction keeps B's TOT of the frame before (the world model has
   one TOT per object), while B's edge grows once A is gone: part of the ratio error.
 
-Objects are named through the label image (the ground truth's matching); objects perception
+A true triple whose C was not seen at all in the frame before (wholly hidden, e.g. behind A)
+cannot be predicted from that frame: a physical limit, counted apart (`missed_unseen`,
+`recall_seen`). Objects are named through the label image (the ground truth's matching); objects perception
 does not match to a true one are left out of the scores. This is a measurement (the simulator
 moves A): never a path the robot's decisions take.
 """
@@ -115,8 +117,11 @@ def measure_scene(world, params: PerceptionParams, min_pixels: int = 3) -> dict:
             ratios.append({"object": bn, "seen": seen, "truth": truth_after,
                            "predicted": float(occlusion_ratio(o.perimeter, rest + inh)),
                            "paper": float(occlusion_ratio(o.perimeter, rest))})
+        seen_before = set(name0.values())
         removals.append({"removed": a_name, "predicted": {f"{c}>{b}": n for (c, b), n in sorted(predicted.items())},
-                         "true": {f"{c}>{b}": n for (c, b), n in sorted(true.items())}, "ratios": ratios})
+                         "true": {f"{c}>{b}": n for (c, b), n in sorted(true.items())},
+                         "unseen": sorted(f"{c}>{b}" for (c, b) in true if c not in seen_before),
+                         "ratios": ratios})
     return {"removals": removals, "predict_cpu_s": predict_s}
 
 
@@ -128,7 +133,7 @@ def measure(sources=None, seeds=(0,), noise: str | None = None, min_pixels: int 
     t_start = time.process_time()
     sources = list(sources) if sources else builtin_names()
     per = []
-    tp = fp = fn = 0
+    tp = fp = fn = unseen = 0
     err_inh, err_paper, cpu = [], [], []
     terr_inh, terr_paper = [], []
     for s in sources:
@@ -145,6 +150,7 @@ def measure(sources=None, seeds=(0,), noise: str | None = None, min_pixels: int 
                 tp += len(pk & tk)
                 fp += len(pk - tk)
                 fn += len(tk - pk)
+                unseen += len(set(rem["unseen"]) - pk)
                 for x in rem["ratios"]:
                     err_inh.append(abs(x["predicted"] - x["seen"]))
                     err_paper.append(abs(x["paper"] - x["seen"]))
@@ -157,6 +163,8 @@ def measure(sources=None, seeds=(0,), noise: str | None = None, min_pixels: int 
         "removals": sum(len(p["removals"]) for p in per),
         "true_inherited": tp + fn, "predicted_inherited": tp + fp,
         "precision": tp / (tp + fp) if tp + fp else None, "recall": tp / (tp + fn) if tp + fn else None,
+        "missed_unseen": unseen,
+        "recall_seen": tp / (tp + fn - unseen) if tp + fn - unseen else None,
         "ratio_mae_inheritance": float(np.mean(err_inh)) if err_inh else None,
         "ratio_mae_paper": float(np.mean(err_paper)) if err_paper else None,
         "ratios": len(err_inh),
@@ -230,7 +238,9 @@ def format_bench(r: dict) -> str:
         f"occlusion inheritance over {r['scenarios']} scene(s) x {len(r['seeds'])} seed(s), "
         f"{r['removals']} removals (noise: {r['noise'] or 'the scenes own camera model'})",
         f"inherited relations: {r['true_inherited']} seen after the removals, {r['predicted_inherited']} predicted; "
-        f"precision {f(r['precision'], '.3f')}, recall {f(r['recall'], '.3f')} (at least {r['min_pixels']} px)",
+        f"precision {f(r['precision'], '.3f')}, recall {f(r['recall'], '.3f')} (at least {r['min_pixels']} px); "
+        f"{r['missed_unseen']} missed with an occluder not seen before the removal (a physical limit: "
+        f"recall without them {f(r['recall_seen'], '.3f')})",
         f"ratio after the removal, MAE over {r['ratios']} objects: with inheritance "
         f"{f(r['ratio_mae_inheritance'], '.4f')}, without (the paper) {f(r['ratio_mae_paper'], '.4f')} against "
         f"perception after; {f(r['ratio_mae_truth_inheritance'], '.4f')} and {f(r['ratio_mae_truth_paper'], '.4f')} "
