@@ -116,3 +116,29 @@ def test_a_speck_is_not_given_a_shape(scene):
     free = shape.FreeSpace(frame.depth, frame.K, frame.X_WC)
     c = shape.complete_one(mask, frame, frame.rgb.reshape(-1, 3), free, 0.0, frame.X_WC[:2, 3])
     assert not c.fitted and len(c.hull) <= 2     # (grasping drops obstacles of under 10 points)
+
+
+def test_branch_and_bound_finds_the_lowest_cost_pose(scene):
+    """`_best` (partial costs as lower bounds) picks the pose costing every pose would."""
+    frame, truth, p, comps = scene
+    free = shape.FreeSpace(frame.depth, frame.K, frame.X_WC)
+    pts = shape.object_points(frame.depth, frame.K, frame.X_WC, p.objects[0].mask)[0].astype(np.float32)
+    samples = shape._prior("cup", False)[0].astype(np.float32)
+    rng = np.random.default_rng(0)
+    c = pts.mean(axis=0)
+    for _ in range(3):
+        X = shape._poses(c[0] + rng.uniform(-0.04, 0.04, 300), c[1] + rng.uniform(-0.04, 0.04, 300),
+                         rng.uniform(0, 360, 300), np.eye(4), 0.0).astype(np.float32)
+        prims = shape._prims("cup")
+        full = shape._cost(prims, X, pts, samples, free)
+        k, cost = shape._best(prims, X, pts, samples, free)
+        assert k == int(np.argmin(full)) and cost == pytest.approx(float(full.min()), abs=1e-5)
+
+
+def test_unrefined_rest_changes_no_fit(scene, monkeypatch):
+    """A cup's rest left unrefined (REFINE_MARGIN) would not have won: refining both gives the same."""
+    frame, truth, p, comps = scene
+    monkeypatch.setattr(shape, "REFINE_MARGIN", np.inf)
+    again = dict(zip(comps, shape.complete(frame, p)))
+    for name in ("cup", "cup2", "block"):
+        assert np.array_equal(again[name].pose, comps[name].pose)

@@ -21,7 +21,8 @@ visible points and keeps it out of the space the camera proves empty:
    space: a sample whose pixel's depth is more than `FREE_TOLERANCE` beyond it (the camera
    sees through it, to the table or another object) is not inside any object. A coarse grid
    around the visible points, then two finer ones around the best pose; all vectorised over
-   poses x points.
+   poses x points in float32, each grid costed by branch and bound (`_best`), a cup's rest
+   that is coarsely far worse than the other's refined fit not refined (`REFINE_MARGIN`).
 3. **extent**: the convex hull of the fitted solid's surface samples that are not in free
    space and of the visible points the solid explains (within `INLIER` of its surface, or
    within `EXPLAINED` and of the kind's colour: a mug's handle, noise); the points it does
@@ -42,6 +43,7 @@ as blocked).
 
 from __future__ import annotations
 
+import itertools
 import math
 from dataclasses import dataclass, field
 from functools import lru_cache
@@ -60,6 +62,8 @@ SAME_OBJECT = 0.02         # m: fitted solids of one kind with centroids this ne
 OTHER_DEPTH = 0.003        # m: a sample this deep inside another object's fitted solid is not this one's
 MIN_POINTS = 10            # fewer visible points (every 2nd row and column): nothing is fitted
 MAX_POINTS = 250           # visible points used in the fit (a deterministic subsample)
+CHUNKS, PROBES = 3, 4      # the fit's branch and bound (`_best`): parts of the cost, poses costed first
+REFINE_MARGIN = 0.4        # a cup's rest coarsely this much costlier than the other's refined fit is not refined
 SAMPLE_STEP = 0.01         # m: the prior's surface samples (free-space test and hull)
 CHROMA_NEUTRAL = 25.0      # Lab chroma below this is white or grey (a cup's wall)
 # hue ranges (degrees, Lab) of the colours that vote: (lo, hi, kind)
@@ -176,11 +180,26 @@ def _poses(x, y, yaw_deg, X0: np.ndarray, z0: float) -> np.ndarray:
 
 
 def _sdf_many(prims, X: np.ndarray, p_W: np.ndarray) -> np.ndarray:
-    """(P, N) signed distance of the points p_W (N, 3) to the solid at each pose X (P, 4, 4)."""
+    """(P, N) signed distance of the points p_W (N, 3) to the solid at each pose X (P, 4, 4),
+    in the inputs' float type (the fit's: float32)."""
     local = (p_W[None, :, :] - X[:, None, :3, 3]) @ X[:, :3, :3]      # R^T (p - t), batched
     flat = local.reshape(-1, 3)
-    d = np.min(np.stack([q.sdf(flat) for q in prims]), axis=0)
+    d = np.min(np.stack([_prim_sdf(q, flat) for q in prims]), axis=0)
     return d.reshape(len(X), len(p_W))
+
+
+def _prim_sdf(q, p: np.ndarray) -> np.ndarray:
+    """A primitive's signed distance (scene/shapes.py) at object-frame points (N, 3), in
+    their float type. A frustum's frame change is done here: its own `local` is a matmul of
+    (N, 3) by (3, 3), which NumPy hands to the threaded BLAS (five to ten times an einsum's CPU
+    on a busy machine), and most frusta of the priors are not turned."""
+    if not isinstance(q, shapes.Frustum):
+        return q.sdf(p)
+    R = np.asarray(q.R)
+    loc = p - np.asarray(q.t, p.dtype)
+    if not np.array_equal(R, np.eye(3)):
+        loc = np.einsum("nj,jk->nk", loc, R.astype(p.dtype))
+    return shapes._trapezoid_sdf(np.hypot(loc[:, 0], loc[:, 1]), loc[:, 2], q.r0, q.r1, q.z0, q.z1)
 
 
 class FreeSpace:
@@ -207,53 +226,110 @@ class FreeSpace:
         """(...,) whether each world point (..., 3) is proven free."""
         shape = p_W.shape[:-1]
         p = np.asarray(p_W, np.float32).reshape(-1, 3)
-        uvw = p @ self.P.T + self.q                      # homogeneous pixel coordinates
-        z = uvw[:, 2]                                    # the camera depth (K's last row is 0 0 1)
+        return self.free_uvw(np.einsum("nj,kj->nk", p, self.P) + self.q).reshape(shape)
+
+    def free_uvw(self, uvw: np.ndarray) -> np.ndarray:
+        """(...,) `free` of points given by their homogeneous pixel coordinates (..., 3) (K R_CW p + q)."""
+        z = uvw[..., 2]                                  # the camera depth (K's last row is 0 0 1)
         with np.errstate(divide="ignore", invalid="ignore"):
-            u = np.floor(uvw[:, 0] / z + 0.5)
-            v = np.floor(uvw[:, 1] / z + 0.5)
+            u = np.floor(uvw[..., 0] / z + 0.5)
+            v = np.floor(uvw[..., 1] / z + 0.5)
         ok = (z > 1e-3) & (u >= 0) & (u < self.w) & (v >= 0) & (v < self.h)
         idx = np.where(ok, v * self.w + u, len(self.flat) - 1).astype(np.int64)
-        return (self.flat[idx] > z + np.float32(FREE_TOLERANCE)).reshape(shape)
+        return self.flat[idx] > z + np.float32(FREE_TOLERANCE)
+
+
+def _terms(prims, X, pts, samples_local, free: FreeSpace) -> tuple[np.ndarray, np.ndarray]:
+    """(P,) and (P,): per pose X (P, 4, 4), the sum over the points `pts` (N, 3) of their
+    truncated squared distances to the solid's surface (in units of TRUNCATE^2) and how many
+    of the samples (M, 3, the solid's frame) are in free space. All float32."""
+    d = _sdf_many(prims, X, pts)
+    fit = np.minimum(d * d, np.float32(TRUNCATE * TRUNCATE)).sum(axis=1) / np.float32(TRUNCATE * TRUNCATE)
+    # the samples straight to pixel coordinates: K R_CW (R s + t) + q = (P R) s + (P t + q)
+    # (batched matmuls: NumPy's small-matrix loop, not the threaded BLAS)
+    PR_T = (free.P @ X[:, :3, :3]).transpose(0, 2, 1)
+    b = X[:, None, :3, 3] @ free.P.T + free.q
+    return fit, free.free_uvw(samples_local[None] @ PR_T + b).sum(axis=1)
 
 
 def _cost(prims, X, pts, samples_local, free: FreeSpace) -> np.ndarray:
     """(P,) the fit's cost of each pose (module docstring, step 2)."""
-    d = _sdf_many(prims, X, pts)
-    fit = np.minimum(d * d, TRUNCATE * TRUNCATE).mean(axis=1) / (TRUNCATE * TRUNCATE)
-    s_W = samples_local[None, :, :] @ X[:, :3, :3].transpose(0, 2, 1) + X[:, None, :3, 3]
-    return fit + FREE_WEIGHT * free.free(s_W).mean(axis=1)
+    fit, n_free = _terms(prims, X, pts, samples_local, free)
+    return fit / len(pts) + FREE_WEIGHT * n_free / len(samples_local)
+
+
+def _best(prims, X, pts, samples_local, free: FreeSpace) -> tuple[int, float]:
+    """(index, cost) of the pose of X with the lowest `_cost` (the first of equal ones), by
+    branch and bound: both terms are sums of non-negative parts, so a pose's cost summed over
+    the first c of `CHUNKS` interleaved parts of the points and samples is a lower bound of
+    its cost. The `PROBES` poses lowest on the first part's bound are costed in full, and a
+    pose whose bound exceeds the best of them is dropped before its next part is summed. It
+    finds the pose costing all of them would (to float32 rounding: the cost is summed in
+    parts), for about a tenth less CPU (on the fine grids most poses cost within a few times
+    the best, so few are dropped early)."""
+    n, m = len(pts), len(samples_local)
+    bound = np.zeros(len(X))
+    alive = np.arange(len(X))
+    best = math.inf
+    for c in range(CHUNKS):
+        fit, n_free = _terms(prims, X[alive], pts[c::CHUNKS], samples_local[c::CHUNKS], free)
+        bound[alive] += fit / n + FREE_WEIGHT * n_free / m
+        if c == 0:
+            probes = alive[np.argsort(bound[alive], kind="stable")[:PROBES]]
+            best = float(_cost(prims, X[probes], pts, samples_local, free).min())
+        alive = alive[bound[alive] <= best + 1e-5]        # (the margin: float32 rounding of the sums)
+    k = int(alive[np.argmin(bound[alive])])
+    return k, float(bound[k])
+
+
+def _levels(kind: str, lying: bool, pts32: np.ndarray, free: FreeSpace, z0: float, centre: np.ndarray):
+    """One rest (upright or lying) of the kind's solid searched coarse to fine: yields the
+    (cost, pose) of each level's best pose. A coarse grid around `centre` (a third of the
+    points and samples), then two finer ones around the best pose so far."""
+    prims = _prims(kind)
+    samples = _prior(kind, lying)[0].astype(np.float32)
+    X0 = shapes.rest_pose(0.0, 0.0, 0.0, lying=lying)
+    period = YAWS.get("lying" if lying else kind)
+    span, step = 0.05, 0.0125
+    yaws = np.arange(0.0, period, 30.0 if period > 90 else 15.0) if period else np.zeros(1)
+    yaw_step = (yaws[1] - yaws[0]) if len(yaws) > 1 else 0.0
+    for level in range(3):
+        g = np.arange(-span, span + 1e-9, step)
+        gx, gy, gyaw = np.meshgrid(centre[0] + g, centre[1] + g, yaws, indexing="ij")
+        X = _poses(gx.ravel(), gy.ravel(), gyaw.ravel(), X0, z0)
+        thin = 3 if level == 0 else 1          # the coarse grid on a third of the points and samples
+        k, cost = _best(prims, X.astype(np.float32), pts32[::thin], samples[::thin], free)
+        yield cost, X[k]
+        centre = np.array([gx.ravel()[k], gy.ravel()[k]])
+        yaw_c = gyaw.ravel()[k]
+        span, step = step, step / 4
+        if yaw_step:
+            yaw_step /= 4
+            yaws = yaw_c + np.array([-2, -1, 0, 1, 2]) * yaw_step
 
 
 def fit(kind: str, pts: np.ndarray, free: FreeSpace, z0: float, towards_camera: np.ndarray):
     """(cost, pose X_WO, lying) of the kind's solid best explaining the visible points `pts`
     (N, 3) without entering free space; `towards_camera` is the unit (x, y) direction from the
-    points to the camera (the hidden part lies away from it)."""
-    prims = _prims(kind)
+    points to the camera (the hidden part lies away from it). The lowest cost of every level
+    of every rest (`_levels`); a cup's rests are searched coarsely first, and one whose coarse
+    cost exceeds the other's refined cost by more than `REFINE_MARGIN` is not refined (the
+    refinement lowered a cost by at most 0.31 on the bench's frames, and the coarse costs of
+    the rests a cup is not in were at least 0.59 above the refined one). The cost is computed
+    in float32 (its terms are means of values in [0, 1]; on the bench's frames the poses are
+    those of float64)."""
+    pts32 = np.asarray(pts, np.float32)
+    centre = np.median(pts[:, :2], axis=0) - 0.02 * towards_camera
+    searches = {lying: _levels(kind, lying, pts32, free, z0, centre)
+                for lying in ((False, True) if kind == "cup" else (False,))}
+    coarse = {lying: next(s) for lying, s in searches.items()}
     best = (math.inf, None, False)
-    for lying in ((False, True) if kind == "cup" else (False,)):
-        samples, _ = _prior(kind, lying)
-        X0 = shapes.rest_pose(0.0, 0.0, 0.0, lying=lying)
-        period = YAWS.get("lying" if lying else kind)
-        centre = np.median(pts[:, :2], axis=0) - 0.02 * towards_camera
-        span, step = 0.05, 0.0125
-        yaws = np.arange(0.0, period, 30.0 if period > 90 else 15.0) if period else np.zeros(1)
-        yaw_step = (yaws[1] - yaws[0]) if len(yaws) > 1 else 0.0
-        for level in range(3):
-            g = np.arange(-span, span + 1e-9, step)
-            gx, gy, gyaw = np.meshgrid(centre[0] + g, centre[1] + g, yaws, indexing="ij")
-            X = _poses(gx.ravel(), gy.ravel(), gyaw.ravel(), X0, z0)
-            thin = 3 if level == 0 else 1          # the coarse grid on a third of the points and samples
-            costs = _cost(prims, X, pts[::thin], samples[::thin], free)
-            k = int(np.argmin(costs))
-            if costs[k] < best[0]:
-                best = (float(costs[k]), X[k], lying)
-            centre = np.array([gx.ravel()[k], gy.ravel()[k]])
-            yaw_c = gyaw.ravel()[k]
-            span, step = step, step / 4
-            if yaw_step:
-                yaw_step /= 4
-                yaws = yaw_c + np.array([-2, -1, 0, 1, 2]) * yaw_step
+    for lying in sorted(coarse, key=lambda r: coarse[r][0]):
+        if coarse[lying][0] > best[0] + REFINE_MARGIN:
+            continue
+        for cost, X in itertools.chain([coarse[lying]], searches[lying]):
+            if cost < best[0]:
+                best = (cost, X, lying)
     return best
 
 
