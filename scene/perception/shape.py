@@ -337,15 +337,16 @@ def fit(kind: str, pts: np.ndarray, free: FreeSpace, z0: float, towards_camera: 
 
 def object_points(depth, K, X_WC, mask: np.ndarray, stride: int = 2):
     """(points (N, 3) world, flat pixel indices (N,)) of the mask's pixels with a depth, every
-    `stride`-th row and column."""
-    depth = np.asarray(depth, float)
-    m = np.zeros_like(mask)
-    m[::stride, ::stride] = mask[::stride, ::stride]
-    m &= np.isfinite(depth) & (depth > 0)
-    rx, ry, rz = world_rays(depth.shape, np.asarray(K, float), np.asarray(X_WC, float))
+    `stride`-th row and column (only those rows and columns are read)."""
+    depth = np.asarray(depth)
+    d = depth[::stride, ::stride]
+    m = mask[::stride, ::stride] & np.isfinite(d) & (d > 0)
+    rx, ry, rz = (r[::stride, ::stride][m] for r in world_rays(depth.shape, np.asarray(K, float), np.asarray(X_WC, float)))
     t = np.asarray(X_WC, float)[:3, 3]
-    d = depth[m]
-    return np.stack([t[0] + d * rx[m], t[1] + d * ry[m], t[2] + d * rz[m]], axis=1), np.flatnonzero(m)
+    d = d[m].astype(float)
+    rows, cols = np.nonzero(m)
+    pix = rows * (stride * depth.shape[1]) + cols * stride
+    return np.stack([t[0] + d * rx, t[1] + d * ry, t[2] + d * rz], axis=1), pix
 
 
 def table_height(plane) -> float:
