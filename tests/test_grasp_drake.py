@@ -248,3 +248,28 @@ def test_a_cup_beside_the_held_one_keeps_its_id_through_a_lift():
     assert not [e for e in r.info["events"] if e["event"] in ("vanished", "appeared")], r.info["fault"]
     assert r.info["tracked"].get(right) == "back_right"
     assert {n: t for t, n in r.info["tracked"].items()} == {n: t for t, n in before.items()}
+
+
+def test_a_cup_cut_in_two_in_a_lift_frame_keeps_one_id(drake_world):
+    """Issue 24, item 4: `dishbot run clutter-10 --auto --seed 0` (the world seed below) washes
+    cup5, cup7 and cup8, then lifts the tower: in the frame taken while it is held up the tower
+    and the arm cut back_right in two (467 and 307 pixels, neither a small fragment of a
+    neighbour). The track took the nearer piece and the other became 'obj11 appeared', hidden
+    behind back_right for the rest of the episode (two ids for one cup). It is a piece of
+    back_right now, and the tracked objects stay one per cup."""
+    from planning.seeds import child_seeds
+
+    env = DrakeEnvironment(drake_world("clutter-10"), seed=child_seeds(0)[0], steps=5)
+    before = env.track_truth()
+    for name in ("cup5", "cup7", "cup8"):
+        r = env.execute(Action("WASH", tracked(env, name)))
+        assert r.grasp and name in r.info["washed"], r.info.get("fault")
+    right = tracked(env, "back_right")
+    r = env.execute(Action("LIFT", tracked(env, "tower")))
+    assert r.grasp, r.info.get("fault")
+    events = r.info["events"]
+    assert not [e for e in events if e["event"] in ("appeared", "vanished")], r.info.get("fault")
+    assert any(e["event"] == "fragment" and e["id"] == right for e in events), events
+    names = [n for n in r.info["tracked"].values()]
+    assert len(names) == len(set(names)) and r.info["tracked"].get(right) == "back_right"
+    assert set(r.info["tracked"]) <= set(before)                   # no new id for anyone

@@ -305,3 +305,31 @@ def test_a_vanished_object_seen_again_at_its_place_keeps_its_id(frames):
     assert not [e for e in rep.events if e["event"] == "appeared"]
     assert sorted(tr.world_model().ids) == sorted(ids.values())
     assert tr.world_model().object(ids["side"]).remembered([]) == "dirty"
+
+
+def test_an_object_cut_in_two_by_something_in_front_keeps_one_id(frames):
+    """Issue 24, item 4: in clutter-10 (seed 0) the held tower and the arm cut back_right in
+    two in the LIFT's frame (467 and 307 pixels); the piece the track did not take became a
+    phantom second object, hidden behind back_right ever after. A thin post between the camera
+    and SIDE cuts it in two pieces of similar size (neither a small fragment): one is SIDE, the
+    other a piece of it; only the post is new."""
+    from scene.perception.synthetic import Box
+    from scene.perception.tracker import FRAGMENT_FRACTION
+
+    tr, ids = started(frames)
+    post = Box("post", (0.695, -0.14, 0.0), (0.705, -0.128, 0.3))
+    rep = tr.observe(frame(FRONT, BACK, SIDE, post))
+    side = [o for o in rep.perception.objects if o.centroid[1] < -0.15]
+    assert len(side) == 2, "the post must cut SIDE in two segments for this test"
+    a, b = sorted(o.pixels for o in side)
+    assert a >= FRAGMENT_FRACTION * b * 5                         # both sizeable: not a fragment
+    side_ids = [rep.ids[o.index] for o in side]
+    assert sorted(side_ids, key=str) == sorted([ids["side"], None], key=str)
+    assert [e["id"] for e in rep.events if e["event"] == "fragment"] == [ids["side"]]
+    appeared = [e for e in rep.events if e["event"] == "appeared"]
+    assert len(appeared) == 1 and appeared[0]["centroid"][0] > 0.65    # the post, nothing else
+    assert len(tr.world_model().ids) == 4
+    # the post taken away: SIDE is whole again under its id, the post has vanished, and no
+    # phantom is left hidden behind SIDE
+    rep = tr.observe(frames["start"])
+    assert ids["side"] in rep.ids and set(tr.world_model().ids) == set(ids.values())

@@ -57,6 +57,11 @@ the grasp failed"):
   `FRAGMENT_FRACTION` of its pixels is a piece of it (a toy's foot perception cut off: 126
   pixels beside a 4500-pixel block in `robot-4`), not a new object: its id is None and a
   "fragment" event names the object (before issue 24 it became a phantom second object).
+  So is a new segment whose centroid lies within `match_distance` of where an object matched
+  in the same frame was last seen: one object cut in two by something in front of it (in
+  `clutter-10`, seed 0, the held tower and the arm split back_right into 467 and 307 pixels in
+  the LIFT's frame; the farther piece became a phantom `obj11`, hidden behind back_right for
+  the rest of the episode). Two objects' centroids are never that close.
 - Kinds: perception does not tell cups from toys; every object is reported as a "cup".
 """
 
@@ -201,7 +206,9 @@ class Tracker:
         # new objects: ids in x-then-y order of their centroids; a piece of a tracked one is none
         new = sorted((oi for oi in range(len(objs)) if oi not in used_o),
                      key=lambda oi: (round(float(objs[oi].centroid[0]), 3), round(float(objs[oi].centroid[1]), 3)))
-        pieces = {oi: whole for oi in new if (whole := self._fragment_of(oi, objs)) is not None}
+        pieces = {oi: whole for oi in new
+                  if (whole := self._split_piece_of(objs[oi], ids, used_t)) is not None
+                  or (whole := self._fragment_of(oi, objs)) is not None}
         new = [oi for oi in new if oi not in pieces]
         for oi in list(new):
             back = self._returned(objs[oi])
@@ -261,6 +268,20 @@ class Tracker:
             d = float(np.linalg.norm(_xy(t.position) - _xy(o.centroid)))
             if d < bd and t.location == "table" and 0.5 <= o.perimeter / max(t.perimeter, 1) <= 2.0:
                 best, bd = t.id, d
+        return best
+
+    def _split_piece_of(self, o, ids, used_t) -> int | None:
+        """The index of the segment the new segment `o` is another piece of (module docstring),
+        or None: its centroid is within match_distance (x, y) of where a track matched in this
+        frame was last seen (the nearest such). Two objects' centroids are never that close
+        (a cup is 8 cm across); one object cut in two by something in front of it is."""
+        best, bd = None, self.match_distance
+        for oj, tid in enumerate(ids):
+            if tid is None or tid not in used_t:
+                continue
+            d = float(np.linalg.norm(_xy(self.tracks[tid].position) - _xy(o.centroid)))
+            if d < bd:
+                best, bd = oj, d
         return best
 
     @staticmethod
