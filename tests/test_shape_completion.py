@@ -6,7 +6,7 @@ import pytest
 
 from scene import shapes
 from scene.perception import PerceptionParams, perceive
-from scene.perception import shape
+from scene.perception import hulltruth, shape
 from scene.perception import synthetic as syn
 
 RED = (217, 31, 26)
@@ -49,7 +49,7 @@ def test_kinds_by_colour():
 def test_hidden_cups_centroids_within_a_centimetre(scene):
     frame, truth, p, comps = scene
     for name in ("cup", "cup2"):
-        s = shape.score(comps[name], truth[name])
+        s = hulltruth.score_completion(comps[name], truth[name])
         assert comps[name].kind == "cup" and comps[name].fitted
         assert s["visible_centroid_error_m"] > 0.03          # the visible part's mean is far off ...
         assert s["centroid_error_m"] < 0.01                  # ... the completed centroid is not
@@ -58,7 +58,7 @@ def test_hidden_cups_centroids_within_a_centimetre(scene):
 
 def test_completed_block_has_its_hidden_back(scene):
     frame, truth, p, comps = scene
-    s = shape.score(comps["block"], truth["block"])
+    s = hulltruth.score_completion(comps["block"], truth["block"])
     assert s["centroid_error_m"] < 0.003 < 0.02 < s["visible_centroid_error_m"]
     assert s["iou"] > 0.9
 
@@ -66,7 +66,7 @@ def test_completed_block_has_its_hidden_back(scene):
 def test_no_extent_reaches_into_another_object(scene):
     frame, truth, p, comps = scene
     for name, c in comps.items():
-        s = shape.score(c, truth[name], {n: t for n, t in truth.items() if n != name})
+        s = hulltruth.score_completion(c, truth[name], {n: t for n, t in truth.items() if n != name})
         assert max(s["overlap_m"].values(), default=0.0) < 0.003, (name, s["overlap_m"])
 
 
@@ -94,7 +94,7 @@ def test_extent_stays_out_of_proven_free_space(scene):
 def test_score_of_the_truth_itself():
     s = shapes.solid("block", 0.5, 0.0, 20.0)
     c = shape.Completion("block", True, s.samples(0.004), s.centroid(), s.centroid())
-    r = shape.score(c, s, {"near": shapes.solid("block", 0.55, 0.0, 20.0)})
+    r = hulltruth.score_completion(c, s, {"near": shapes.solid("block", 0.55, 0.0, 20.0)})
     assert r["iou"] > 0.95 and r["centroid_error_m"] < 2e-3
     # the two 6 cm cubes 5 cm apart (turned 20 degrees) overlap: the depth is measured
     assert r["overlap_m"]["near"] > 0.003

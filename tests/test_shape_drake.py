@@ -21,10 +21,10 @@ def world_frame():
 
 
 def test_completed_extents_and_centroids(world_frame):
-    from scene.perception import shape
+    from scene.perception import hulltruth
 
     world, frame, p = world_frame
-    rows = shape.score_frame(frame, p, world.ground_truth(), world.label_to_object)
+    rows = hulltruth.score_frame(frame, p, world.ground_truth(), world.label_to_object)
     assert {r["name"] for r in rows} == {"cup1", "block"}
     for r in rows:
         assert r["fitted"] and r["centroid_error_m"] < 0.01 and r["iou"] > 0.7, r
@@ -32,7 +32,7 @@ def test_completed_extents_and_centroids(world_frame):
     # the old extents: a visible hull reaches into the cup by centimetres
     from scene.perception.shape_bench import visible_completions
 
-    old = shape.score_frame(frame, p, world.ground_truth(), world.label_to_object, visible_completions(frame, p))
+    old = hulltruth.score_frame(frame, p, world.ground_truth(), world.label_to_object, visible_completions(frame, p))
     assert max(max(r["overlap_m"].values(), default=0.0) for r in old) > 0.02
 
 

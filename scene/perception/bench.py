@@ -39,15 +39,11 @@ class BenchFrame:
 def true_solids(world, scenario) -> dict:
     """Every object's solid (scene/shapes.py) placed by its true pose in `world` (truth: for
     scoring hulls only)."""
-    from scene import shapes
+    from scene.perception.hulltruth import true_solid
 
     poses = world.truth.poses()
-    out = {}
-    for o in scenario.objects:
-        if o.name in poses:
-            kind = o.shape if o.kind == "toy" else "cup"
-            out[o.name] = shapes.Solid(shapes.parts(kind, handle=o.handle, straws=o.straws), poses[o.name])
-    return out
+    return {o.name: true_solid(o.shape if o.kind == "toy" else "cup", poses[o.name], straws=o.straws, handle=o.handle)
+            for o in scenario.objects if o.name in poses}
 
 
 def scenario_with_noise(scenario, noise: str | None):

@@ -54,22 +54,33 @@ class FrameScore:
     merged: list[list[str]] = field(default_factory=list)  # segments holding much of two or more objects
 
 
-def segments(perception, t: FrameTruth) -> tuple[list[str], list[list[str]]]:
-    """Split and merged objects: a true object is split when two or more perceived segments
-    each hold most of their pixels in it; a segment is merged when it holds at least
-    `MERGED_SHARE` of the visible pixels of two or more true objects."""
+def _overlaps(perception, t: FrameTruth):
+    """(perceived object, its pixel count, counts (n + 1,) of the true labels under its mask,
+    the background's count set to 0, the label holding most of them) for every perceived
+    object with pixels, and the true objects' visible sizes (n + 1,)."""
     n = len(t.names)
     sizes = np.bincount(t.labels.reshape(-1), minlength=n + 1)
-    owners: dict[int, int] = {}
-    merged = []
+    rows = []
     for o in perception.objects:
         vals = t.labels[o.mask]
         if len(vals) == 0:
             continue
         counts = np.bincount(vals, minlength=n + 1)
         counts[0] = 0
-        j = int(np.argmax(counts))
-        if j and counts[j] * 2 > len(vals):
+        rows.append((o, len(vals), counts, int(np.argmax(counts))))
+    return rows, sizes
+
+
+def segments(perception, t: FrameTruth) -> tuple[list[str], list[list[str]]]:
+    """Split and merged objects: a true object is split when two or more perceived segments
+    each hold most of their pixels in it; a segment is merged when it holds at least
+    `MERGED_SHARE` of the visible pixels of two or more true objects."""
+    n = len(t.names)
+    rows, sizes = _overlaps(perception, t)
+    owners: dict[int, int] = {}
+    merged = []
+    for _, npix, counts, j in rows:
+        if j and counts[j] * 2 > npix:
             owners[j] = owners.get(j, 0) + 1
         held = [t.names[k - 1] for k in range(1, n + 1) if sizes[k] and counts[k] >= MERGED_SHARE * sizes[k]]
         if len(held) >= 2:
@@ -105,21 +116,9 @@ def truth(frame, label_to_object: dict[int, str], params: PerceptionParams,
 
 def match(perception, t: FrameTruth) -> dict[int, str]:
     """Perceived index -> ground-truth name (one-to-one majority overlap)."""
-    out = {}
-    n = len(t.names)
-    sizes = np.bincount(t.labels.reshape(-1), minlength=n + 1)
-    for o in perception.objects:
-        vals = t.labels[o.mask]
-        if len(vals) == 0:
-            continue
-        counts = np.bincount(vals, minlength=n + 1)
-        counts[0] = 0
-        j = int(np.argmax(counts))
-        if j == 0:
-            continue
-        if counts[j] * 2 > len(vals) and counts[j] * 2 > sizes[j]:
-            out[o.index] = t.names[j - 1]
-    return out
+    rows, sizes = _overlaps(perception, t)
+    return {o.index: t.names[j - 1] for o, npix, counts, j in rows
+            if j and counts[j] * 2 > npix and counts[j] * 2 > sizes[j]}
 
 
 def compare(frame, label_to_object, perception, params: PerceptionParams = PerceptionParams(),

@@ -26,6 +26,9 @@ from __future__ import annotations
 
 import numpy as np
 
+from scene import shapes
+from scene.perception.shape import Completion, complete
+
 GRID_M = 0.003          # the IoU's grid
 SURFACE_STEP_M = 0.004  # the true solids' surface samples
 
@@ -86,3 +89,46 @@ def score_hull(vertices: np.ndarray | None, centroid, own, others: dict, true_ce
     out["overlaps"] = overlaps
     out["hull"] = True
     return out
+
+
+# ---- a perceived object's completed shape (scene/perception/shape.py) against the truth
+
+
+def score_completion(c: Completion, truth: shapes.Solid, others: dict | None = None) -> dict:
+    """One completion against the simulator's true solid of its object (tests and benches),
+    measured by `score_hull` (which `dishbot bench perception` uses too): `iou` of the extent's convex hull with the true solid,
+    `centroid_error_m` (the completed centroid to the true volume centroid) and
+    `visible_centroid_error_m` (the mean of the visible points, for comparison), and
+    `overlap_m`: name -> how deep the hull reaches into each of `others` (name -> true solid),
+    only those it reaches into."""
+    true_c = truth.centroid()
+    r = score_hull(c.hull if len(c.hull) >= 4 else None, c.centroid, truth, others or {}, true_centroid=true_c)
+    return {"kind": c.kind, "fitted": c.fitted, "centroid_error_m": r["centroid_m"],
+            "visible_centroid_error_m": float(np.linalg.norm(c.visible_centroid - true_c)),
+            "iou": r["iou"], "overlap_m": r["overlaps"]}
+
+
+def true_solid(kind: str, pose: np.ndarray, *, straws: bool = False, handle: bool = False) -> shapes.Solid:
+    """The simulator's solid of an object (truth, for scoring): `kind` as the ground truth
+    names it ('cup' or 'toy:<shape>'), at its true pose."""
+    return shapes.Solid(shapes.parts(kind.split(":")[-1], straws=straws, handle=handle), np.asarray(pose, float))
+
+
+def score_frame(frame, perception, truth, label_to_object: dict, completions=None) -> list[dict]:
+    """Each perceived object matched to the true object holding most of its pixels (the label
+    image) and scored (`score_completion`) against it, the other true objects on the table as the
+    overlap's candidates; `truth` is the simulator's ObjectTruth list. Rows carry `name`."""
+    comps = complete(frame, perception) if completions is None else completions
+    solids = {o.name: true_solid(o.kind, o.pose, straws=o.straws) for o in truth if o.location == "table"}
+    rows = []
+    for o, c in zip(perception.objects, comps):
+        vals, cnt = np.unique(np.asarray(frame.label)[o.mask], return_counts=True)
+        names = [label_to_object.get(int(v)) for v in vals]
+        cand = [(int(k), n) for k, n in zip(cnt, names) if n in solids]
+        if not cand:
+            continue
+        name = max(cand)[1]
+        row = score_completion(c, solids[name], {n: s for n, s in solids.items() if n != name})
+        row["name"] = name
+        rows.append(row)
+    return rows

@@ -2,7 +2,7 @@
 
 `python -m scene.perception.shape_bench [SCENE ...] [--seeds N] [--grasps] [--json]`: per scene
 and seed, build the world, render one frame, perceive it, complete every object and score it
-against the simulator's true solid (`shape.score_frame`), next to the old extent (the hull of
+against the simulator's true solid (`hulltruth.score_frame`), next to the old extent (the hull of
 the visible points and their drop onto the table, and their mean as the centroid). With
 `--grasps`, every perceived object's grasp is also checked (scene/grasping.py, at its
 perceived centroid) three times: against the true solids of the other objects, the completed
@@ -67,7 +67,7 @@ def visible_completions(frame, perception) -> list:
 
 
 def run_scene(name: str, seed: int, grasps: bool = False) -> dict:
-    from scene.perception import PerceptionParams, perceive, shape
+    from scene.perception import PerceptionParams, hulltruth, perceive, shape
     from scene.world import DrakeWorld
 
     world = DrakeWorld(scenario(name), seed=seed)
@@ -77,8 +77,8 @@ def run_scene(name: str, seed: int, grasps: bool = False) -> dict:
     comps = shape.complete(frame, p)
     cpu = time.process_time() - t0
     truth = world.ground_truth()
-    rows = shape.score_frame(frame, p, truth, world.label_to_object, comps)
-    old = shape.score_frame(frame, p, truth, world.label_to_object, visible_completions(frame, p))
+    rows = hulltruth.score_frame(frame, p, truth, world.label_to_object, comps)
+    old = hulltruth.score_frame(frame, p, truth, world.label_to_object, visible_completions(frame, p))
     ratio = {}
     for o, r in zip(p.objects, rows):
         ratio[id(r)] = o.ratio
@@ -98,13 +98,13 @@ def run_scene(name: str, seed: int, grasps: bool = False) -> dict:
 
 def _grasps(world, frame, p, comps, truth) -> dict:
     from scene.grasping import Infeasible
-    from scene.perception import shape
+    from scene.perception import hulltruth, shape
 
     ids = [f"obj{i + 1}" for i in range(len(p.objects))]
     completed = shape.completed_clouds(frame, p, ids)
     visible = {ids[i]: c.hull for i, c in enumerate(visible_completions(frame, p))}
-    solids = {o.name: shape.true_solid(o.kind, o.pose, straws=o.straws) for o in truth if o.location == "table"}
-    rows = shape.score_frame(frame, p, truth, world.label_to_object, comps)
+    solids = {o.name: hulltruth.true_solid(o.kind, o.pose, straws=o.straws) for o in truth if o.location == "table"}
+    rows = hulltruth.score_frame(frame, p, truth, world.label_to_object, comps)
     names = [r["name"] for r in rows]
     out = {"checked": 0, "refused_completed_not_truth": 0, "refused_visible_not_truth": 0, "cases": []}
     for i, o in enumerate(p.objects):
