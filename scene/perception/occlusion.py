@@ -112,12 +112,51 @@ def occlusion_stats(labels: np.ndarray, n: int, depth: np.ndarray, margin: float
     return OcclusionStats(tot=tot, touch=touch, nearer=nearer, tou=tou)
 
 
+def bridge_gaps(labels: np.ndarray, depth: np.ndarray, passable: np.ndarray,
+                radius: float = 1.0) -> tuple[np.ndarray, np.ndarray]:
+    """(labels, depth) with every unlabelled `passable` pixel at most `radius` steps (to a
+    4-neighbour) from an object given that object's label and the depth of the pixel it grew
+    from (the first of up, down, left, right). A depth sensor leaves a pixel or two between an
+    occluder and what it hides without a segment: the shadow's and the silhouette's holes,
+    mixed depths at the edge that join neither side. Those pixels are neither object, so the
+    hidden object's edge would not touch its occluder there and its TOU would come out short.
+    `passable` excludes what the camera sees as table: an object beside another with the
+    table visible between stays apart."""
+    steps = int(radius)
+    if steps <= 0 or not (labels == 0).any():
+        return labels, depth
+    out = labels.copy()
+    z = depth.copy()
+    for _ in range(steps):
+        grown = out.copy()
+        gz = z.copy()
+        free = (grown == 0) & passable
+        for dy, dx in ((-1, 0), (1, 0), (0, -1), (0, 1)):
+            # the neighbour (y + dy, x + dx) of every pixel (y, x), 0 beyond the image
+            nb = np.zeros_like(out)
+            nz = np.zeros_like(z)
+            ys = slice(max(dy, 0), out.shape[0] + min(dy, 0))
+            yd = slice(max(-dy, 0), out.shape[0] + min(-dy, 0))
+            xs = slice(max(dx, 0), out.shape[1] + min(dx, 0))
+            xd = slice(max(-dx, 0), out.shape[1] + min(-dx, 0))
+            nb[yd, xd] = out[ys, xs]
+            nz[yd, xd] = z[ys, xs]
+            take = free & (nb > 0)
+            grown[take] = nb[take]
+            gz[take] = nz[take]
+            free &= ~take
+        out, z = grown, gz
+    return out, z
+
+
 def merge_groups(stats: OcclusionStats, centroids: np.ndarray, ratio_min: float, distance_max: float,
-                 parts: np.ndarray | None = None) -> list[list[int]]:
+                 parts: np.ndarray | None = None, can_join=None) -> list[list[int]]:
     """The paper's merge rule: segments i and a become one object when the occlusion ratio
     of i by a alone is above `ratio_min` and their centroids are closer than `distance_max`.
     A segment marked in `parts` (it cannot be a whole object: perceive's `_parts`) joins the
     nearer segment it touches most (largest TOU) when their centroids are that close too.
+    `can_join(members)`, when given, must hold for the union of two groups' members before
+    they are joined (perception: the union still fits one object, scene.perception.oversize).
     Returns the groups (union-find), each sorted, in order of their smallest member."""
     n = len(stats.tot)
     parent = list(range(n))
@@ -128,21 +167,24 @@ def merge_groups(stats: OcclusionStats, centroids: np.ndarray, ratio_min: float,
             x = parent[x]
         return x
 
+    def join(ri: int, ra: int) -> None:
+        if ri == ra:
+            return
+        if can_join is not None and not can_join([k for k in range(n) if find(k) in (ri, ra)]):
+            return
+        parent[max(ri, ra)] = min(ri, ra)
+
     for i, a in zip(*np.nonzero(stats.tou > 0)):
         if occlusion_ratio(stats.tot[i], stats.tou[i, a]) > ratio_min and \
                 np.linalg.norm(centroids[i] - centroids[a]) < distance_max:
-            ri, ra = find(int(i)), find(int(a))
-            if ri != ra:
-                parent[max(ri, ra)] = min(ri, ra)
+            join(find(int(i)), find(int(a)))
     if parts is not None:
         for i in np.flatnonzero(parts):
             row = stats.tou[i].astype(np.int64)
             near = np.linalg.norm(centroids - centroids[i], axis=1) < distance_max
             row[~near] = 0
             if row.max() > 0:
-                ri, ra = find(int(i)), find(int(np.argmax(row)))
-                if ri != ra:
-                    parent[max(ri, ra)] = min(ri, ra)
+                join(find(int(i)), find(int(np.argmax(row))))
     groups: dict[int, list[int]] = {}
     for i in range(n):
         groups.setdefault(find(i), []).append(i)

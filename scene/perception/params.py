@@ -77,6 +77,7 @@ class PerceptionParams:
     split_core_cells: int = 24
     # occlusion
     occlusion_margin: float = 0.005     # the occluder's touching pixels must be this much nearer
+    gap_bridge_px: float = 1.0          # TOU/TOT on segments grown this far across the sensor's gaps
     merge_ratio: float = 0.5            # the paper's merge rule
     merge_distance: float = 0.08
     # a segment that cannot be a whole object (its footprint this small, its lowest point this
@@ -116,6 +117,7 @@ class PerceptionParams:
             ("split_core_cells", self.split_core_cells >= 1),
             ("workspace_max", all(b > a for a, b in zip(self.workspace_min, self.workspace_max))),
             ("merge_ratio", 0 <= self.merge_ratio <= 1),
+            ("gap_bridge_px", 0 <= self.gap_bridge_px <= 8),
             ("merge_distance", self.merge_distance >= 0),
             ("part_max_extent", self.part_max_extent >= 0),
             ("part_min_lift", self.part_min_lift >= 0),

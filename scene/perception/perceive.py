@@ -33,8 +33,10 @@ from scene.perception import kernels
 from scene.perception.cloud import Plane, fit_table_plane, plane_basis
 from scene.perception.depthfilter import TableView, fill_holes, noise_level, smooth
 from scene.perception.dirt import GREEN_BITS, green_table
-from scene.perception.occlusion import OcclusionStats, merge_groups, occlusion_stats
+from scene.perception.occlusion import OcclusionStats, bridge_gaps, merge_groups, occlusion_stats
 from scene.perception.params import PerceptionParams
+from scene.perception.oversize import Footprints, fragment_groups, split_by_colour, split_oversized
+from scene.perception.shape import kind_codes
 from scene.perception.split import split_touching
 
 
@@ -252,14 +254,24 @@ def perceive(frame, params: PerceptionParams = PerceptionParams()) -> Perception
         warnings.append("no objects on the table")
         return _empty((h, w), warnings, plane, timings)
 
+    # segments wider than any one object of their kind: two touching objects (oversize.py)
+    codes = np.zeros(cand.shape, np.int8)            # each pixel's kind by colour (shape.kind_codes)
+    on = labels > 0
+    codes[on] = kind_codes(rgb[crop][on])
+    labels, n_split = split_oversized(labels, n, cand, Xc, Yc, Zc, z, height, codes, params, min_px)
+    labels, n_split = split_by_colour(labels, n_split, codes, z, float(K[0, 0]), min_px)
+    if n_split != n:
+        n = n_split
+        centroids = slices = None
     timings["segments"] = time.perf_counter() - t0
     # ---- occlusion and the merge rule ------------------------------------------------
     while True:
         if centroids is None:
             centroids = _centroids(labels, n, p_W)
         stats = occlusion_stats(labels, n, z, params.occlusion_margin)
+        feet = Footprints(labels, n, Xc, Yc, height, codes)
         groups = merge_groups(stats, centroids, params.merge_ratio, params.merge_distance,
-                              _parts(labels, n, u, v, height, params))
+                              _parts(labels, n, u, v, height, params), can_join=feet.fits)
         if len(groups) == n:
             break
         lut = np.zeros(n + 1, np.int32)
@@ -268,6 +280,24 @@ def perceive(frame, params: PerceptionParams = PerceptionParams()) -> Perception
         labels = lut[labels]
         n = len(groups)
         centroids = slices = None
+    # the objects' TOT and TOU: on the segments grown across the sensor's gaps between them,
+    # never into what the camera sees as table (occlusion.bridge_gaps); then the pieces of
+    # one object that a nearer one cuts in two are joined (oversize.fragment_groups)
+    passable = ~(valid[crop] & (height < np.float32(params.min_height)))
+    while True:                         # (each pass joins at least two segments, or ends)
+        bridged, bz = bridge_gaps(labels, z, passable, params.gap_bridge_px)
+        stats = occlusion_stats(bridged, n, bz, params.occlusion_margin)
+        groups = fragment_groups(stats.tou, Footprints(labels, n, Xc, Yc, height, codes))
+        if len(groups) == n:
+            break
+        lut = np.zeros(n + 1, np.int32)
+        for j, g in enumerate(groups, 1):
+            lut[np.asarray(g) + 1] = j
+        labels = lut[labels]
+        n = len(groups)
+        centroids = slices = None
+    if centroids is None:
+        centroids = _centroids(labels, n, p_W)
     timings["occlusion"] = time.perf_counter() - t0
 
     # ---- dirt --------------------------------------------------------------------------

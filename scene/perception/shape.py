@@ -108,46 +108,59 @@ class Completion:
 
 # ----------------------------------------------------------------------------- the kind
 
-def colour_votes(rgb: np.ndarray) -> dict[str, int]:
-    """Per kind, how many of the pixels (N, 3 uint8) have its colour (module docstring)."""
+KINDS = ("cup", "block", "duck", "tower")     # kind_codes: 1 + the index here, 0 = no kind's colour
+
+
+def kind_codes(rgb: np.ndarray) -> np.ndarray:
+    """(N,) int8: the kind each pixel's colour (N, 3 uint8) votes for (module docstring), as
+    1 + its index in `KINDS`, or 0 for no kind's colour."""
     from scene.perception.dirt import lab
 
+    out = np.zeros(len(rgb), np.int8)
     if len(rgb) == 0:
-        return {}
+        return out
     c = lab(np.asarray(rgb, np.uint8).reshape(-1, 3))
     chroma = np.hypot(c[:, 1], c[:, 2])
     hue = np.degrees(np.arctan2(c[:, 2], c[:, 1])) % 360.0
-    votes = {"cup": int(np.count_nonzero((chroma < CHROMA_NEUTRAL) & (c[:, 0] > 30.0)))}
+    out[(chroma < CHROMA_NEUTRAL) & (c[:, 0] > 30.0)] = 1 + KINDS.index("cup")
     strong = chroma >= CHROMA_NEUTRAL
     for lo, hi, kind in HUE_VOTES:
-        votes[kind] = votes.get(kind, 0) + int(np.count_nonzero(strong & (hue >= lo) & (hue < hi)))
-    return votes
+        out[strong & (hue >= lo) & (hue < hi)] = 1 + KINDS.index(kind)
+    return out
+
+
+def votes_of(codes: np.ndarray) -> dict[str, int]:
+    """Per kind, how many of the `kind_codes` vote for it."""
+    counts = np.bincount(np.asarray(codes, np.int64), minlength=len(KINDS) + 1)
+    return {k: int(counts[i + 1]) for i, k in enumerate(KINDS)}
+
+
+def colour_votes(rgb: np.ndarray) -> dict[str, int]:
+    """Per kind, how many of the pixels (N, 3 uint8) have its colour (module docstring)."""
+    if len(rgb) == 0:
+        return {}
+    return votes_of(kind_codes(rgb))
 
 
 def classify(rgb: np.ndarray) -> tuple[str, dict]:
     """(kind, votes) of an object from its pixels' colours: the kind with most votes, or
     "unknown" when fewer than a quarter of the pixels vote at all."""
     votes = colour_votes(rgb)
+    return kind_of(votes, len(rgb)), votes
+
+
+def kind_of(votes: dict[str, int], pixels: int) -> str:
+    """The kind with most `votes` among `pixels` pixels, or "unknown" when fewer than a
+    quarter of them vote at all (`classify`'s rule)."""
     total = sum(votes.values())
-    if total == 0 or total < 0.25 * len(rgb):
-        return "unknown", votes
-    return max(sorted(votes), key=lambda k: votes[k]), votes
+    if total == 0 or total < 0.25 * pixels:
+        return "unknown"
+    return max(sorted(votes), key=lambda k: votes[k])
 
 
-def _colour_mask(rgb: np.ndarray, kind: str) -> np.ndarray:
+def kind_mask(rgb: np.ndarray, kind: str) -> np.ndarray:
     """(N,) whether each pixel has a colour of `kind` (as `colour_votes` counts them)."""
-    from scene.perception.dirt import lab
-
-    c = lab(np.asarray(rgb, np.uint8).reshape(-1, 3))
-    chroma = np.hypot(c[:, 1], c[:, 2])
-    hue = np.degrees(np.arctan2(c[:, 2], c[:, 1])) % 360.0
-    out = np.zeros(len(c), bool)
-    if kind == "cup":
-        out |= (chroma < CHROMA_NEUTRAL) & (c[:, 0] > 30.0)
-    for lo, hi, k in HUE_VOTES:
-        if k == kind:
-            out |= (chroma >= CHROMA_NEUTRAL) & (hue >= lo) & (hue < hi)
-    return out
+    return kind_codes(rgb) == 1 + KINDS.index(kind)
 
 
 # ----------------------------------------------------------------------------- the priors

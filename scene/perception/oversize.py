@@ -1,0 +1,351 @@
+"""Segments larger than any one object: split them, and never merge into one.
+
+Every object on the table is of a known kind (scene/shapes.py): a cup (upright or lying, with
+or without a handle) or one of the toys. None is wider than its kind's solid, so a segment whose
+footprint on the table is wider than the widest pose of its kind (the kind told by colour,
+scene.perception.shape.classify) holds two objects that Euclidean clustering joined where
+they touch: a cup behind another, seen over its rim; a toy pressed against a cup. Its pixels
+are clustered again with a tighter threshold (the link distance scaled by each of
+`TIGHTER` in turn) until it falls apart into two or more parts; the pixels of the small
+pieces that tightening also cuts off go to the nearest part, and touching parts are joined
+again while their union still fits one object. The segment is split only when every part
+then fits one object of its kind: a segment that does not fall apart so is something no
+known kind is (a big box) and is left as it is.
+
+The width is measured robustly: the extent of the segment's points along the principal axes
+of their footprint, between the 2nd and 98th percentiles (a few flying pixels at a depth edge
+do not widen it). `fits_one` is the same test for a union of segments (the merge rules ask
+it before joining two segments into one object).
+"""
+
+from __future__ import annotations
+
+from functools import lru_cache
+
+import numpy as np
+
+from scene import shapes
+from scene.perception import kernels
+
+SLACK = 0.012             # m: the sensor's noise and a rim's edge widen a segment this much at most
+TIGHTER = (0.6, 0.4, 0.25)  # the link distance's scale factors tried in turn on a too-wide segment
+STRIDE = 2                # every 2nd pixel of a segment measures its width
+
+
+@lru_cache(maxsize=None)
+def kind_width(kind: str, lying: bool = False, top: float = 0.15) -> tuple[float, float]:
+    """(width, height) of `kind` resting on the table (upright, or a cup `lying`): the largest
+    distance between two points of its footprint and its top above the table (m), from the
+    solids of scene/shapes.py (a cup with a handle, and straws up to `top`, perception's
+    height band; a lying cup has no straws)."""
+    from scipy.spatial import ConvexHull
+
+    extra = dict(handle=True, straws=not lying) if kind == "cup" else {}
+    s = shapes.solid(kind, 0.0, 0.0, 0.0, lying=lying, **extra)
+    pts = np.concatenate([q.samples(0.003) @ s.X[:3, :3].T + s.X[:3, 3] for q in s.prims])
+    pts = pts[pts[:, 2] <= top]
+    h = pts[ConvexHull(pts[:, :2]).vertices, :2]
+    body = shapes.solid(kind, 0.0, 0.0, 0.0, lying=lying)
+    top_z = max(float((q.samples(0.003) @ body.X[:3, :3].T + body.X[:3, 3])[:, 2].max()) for q in body.prims)
+    return float(np.linalg.norm(h[:, None] - h[None], axis=2).max()), top_z
+
+
+def rank(x: np.ndarray, frac: float, axis: int = 0) -> np.ndarray:
+    """The `frac` quantile of `x` along `axis` by nearest rank (np.partition: no sort)."""
+    k = int(round(frac * (x.shape[axis] - 1)))
+    return np.take(np.partition(x, k, axis=axis), k, axis=axis)
+
+
+def extent(xy: np.ndarray) -> float:
+    """The larger extent of the points `xy` (N, 2) along their principal axes, between their
+    2nd and 98th percentiles (by nearest rank)."""
+    if len(xy) < 3:
+        return 0.0
+    c = xy - xy.mean(axis=0)
+    _, V = np.linalg.eigh(c.T @ c)
+    q = c @ V
+    return float((rank(q, 0.98) - rank(q, 0.02)).max())
+
+
+def limit(kind: str, top: float) -> float:
+    """The widest a segment of `kind` whose points reach `top` above the table may be and
+    still be one object (m). A cup is wider lying than standing, but a lying cup is lower:
+    a cup segment reaching above a lying cup's top is a standing cup's. Unknown kinds: a cup's."""
+    kind = kind if kind in ("cup", "block", "duck", "tower") else "cup"
+    width, _ = kind_width(kind)
+    if kind == "cup":
+        lying_width, lying_top = kind_width(kind, lying=True)
+        if top <= lying_top + SLACK / 2:
+            width = max(width, lying_width)
+    return width + SLACK
+
+
+def segment_kind(codes: np.ndarray) -> str:
+    """The kind the pixels' colour codes (scene.perception.shape.kind_codes) vote for."""
+    from scene.perception.shape import kind_of, votes_of
+
+    return kind_of(votes_of(codes), len(codes))
+
+
+def fits_one(xy: np.ndarray, kind: str, top: float) -> bool:
+    """Whether points `xy` (N, 2) on the table reaching `top` above it can be one object of `kind`."""
+    return extent(xy) <= limit(kind, top)
+
+
+def split_oversized(labels: np.ndarray, n: int, cand: np.ndarray, X, Y, Z, z, height, codes: np.ndarray, params,
+                    min_px: int) -> tuple[np.ndarray, int]:
+    """(labels, n) with every segment wider than one object of its kind split (module
+    docstring). `labels` (h, w) 0..n over the crop, `cand` the candidate pixels, X, Y, Z the
+    world coordinates, `z` the depth (inf off the candidates), `height` above the table,
+    `codes` the pixels' colour kinds (scene.perception.shape.kind_codes).
+    A split segment keeps its label for its largest part; new labels follow n."""
+    import cv2
+    import scipy.ndimage as ndi
+
+    if n == 0:
+        return labels, n
+    out = labels
+    nxt = n
+    slices = ndi.find_objects(labels, max_label=n)
+    for j, sl in enumerate(slices):
+        if sl is None:
+            continue
+        m = labels[sl] == j + 1
+        ys, xs = np.nonzero(m[::STRIDE, ::STRIDE])
+        ys, xs = ys * STRIDE, xs * STRIDE
+        if len(ys) < 10:
+            continue
+        xy = np.stack([X[sl][ys, xs], Y[sl][ys, xs]], axis=1).astype(np.float64)
+        kind = segment_kind(codes[sl][ys, xs])
+        top = float(rank(height[sl][ys, xs], 0.98))
+        if extent(xy) <= limit(kind, top):
+            continue
+        for f in TIGHTER:
+            grid = kernels.cluster_grid(m, X[sl], Y[sl], Z[sl], np.where(m, z[sl], np.float32(np.inf)),
+                                        np.float32(params.cluster_rel * f), np.float32(params.cluster_abs * f))
+            count, lab = cv2.connectedComponents(grid, connectivity=4, ltype=cv2.CV_32S)
+            lab = lab[::2, ::2]
+            sizes = np.bincount(lab.reshape(-1), minlength=count)
+            sizes[0] = 0
+            big = np.flatnonzero(sizes >= min_px)
+            if len(big) >= 2:
+                break
+        else:
+            continue
+        keep = np.isin(lab, big)
+        # the small pieces (and the pixels between) go to the nearest big part
+        _, (iy, ix) = ndi.distance_transform_edt(~keep, return_indices=True)
+        owner = np.where(m, lab[iy, ix], 0)
+        groups = _regroup(owner, [int(b) for b in big], m, xy_of=lambda mask: _xy(mask, X[sl], Y[sl]),
+                          top_of=lambda mask: _top(mask, height[sl]), kind=kind)
+        if len(groups) < 2 or not all(_fits(np.isin(owner, g) & m, X[sl], Y[sl], height[sl], codes[sl])
+                                      for g in groups):
+            continue                    # not touching objects: something no known kind is, left whole
+        groups.sort(key=lambda g: -int(sizes[g].sum()))
+        new = np.zeros(count, np.int32)
+        new[groups[0]] = j + 1
+        for k, g in enumerate(groups[1:], 1):
+            new[g] = nxt + k
+        nxt += len(groups) - 1
+        owner_new = new[owner]
+        if out is labels:
+            out = labels.copy()
+        sub = out[sl]
+        sub[m] = owner_new[m]
+    return out, nxt
+
+
+def _fits(mask: np.ndarray, X, Y, height, codes) -> bool:
+    ys, xs = np.nonzero(mask[::STRIDE, ::STRIDE])
+    ys, xs = ys * STRIDE, xs * STRIDE
+    return fits_one(np.stack([X[ys, xs], Y[ys, xs]], axis=1).astype(np.float64), segment_kind(codes[ys, xs]),
+                    _top(mask, height))
+
+
+def _xy(mask: np.ndarray, X, Y) -> np.ndarray:
+    ys, xs = np.nonzero(mask[::STRIDE, ::STRIDE])
+    ys, xs = ys * STRIDE, xs * STRIDE
+    return np.stack([X[ys, xs], Y[ys, xs]], axis=1).astype(np.float64)
+
+
+def _top(mask: np.ndarray, height) -> float:
+    h = height[mask]
+    return float(rank(h, 0.98)) if len(h) else 0.0
+
+
+def _regroup(owner: np.ndarray, parts: list[int], m: np.ndarray, xy_of, top_of, kind: str) -> list[list[int]]:
+    """The parts of a tightened segment joined again as long as the union still fits one
+    object: the two parts that share the longest border first. Returns groups of part labels."""
+    import cv2
+
+    groups = [[p] for p in parts]
+
+    def border(a: list[int], b: list[int]) -> int:
+        ma = np.isin(owner, a).astype(np.uint8)
+        mb = np.isin(owner, b)
+        return int(np.count_nonzero(cv2.dilate(ma, np.ones((3, 3), np.uint8)).astype(bool) & mb))
+
+    while len(groups) > 1:
+        best = None
+        for i in range(len(groups)):
+            for k in range(i + 1, len(groups)):
+                b = border(groups[i], groups[k])
+                if b and (best is None or b > best[0]):
+                    union = np.isin(owner, groups[i] + groups[k]) & m
+                    if fits_one(xy_of(union), kind, top_of(union)):
+                        best = (b, i, k)
+        if best is None:
+            break
+        _, i, k = best
+        groups[i] = groups[i] + groups[k]
+        del groups[k]
+    return groups
+
+
+class Footprints:
+    """Each segment's footprint points, top and colour votes (every `STRIDE`-th pixel), to ask
+    whether a union of segments still fits one object (`fits`)."""
+
+    def __init__(self, labels: np.ndarray, n: int, X, Y, height, codes: np.ndarray):
+        from scene.perception.shape import votes_of
+
+        sub = labels[::STRIDE, ::STRIDE]
+        ys, xs = np.nonzero(sub)
+        lab = sub[ys, xs]
+        ys, xs = ys * STRIDE, xs * STRIDE
+        order = np.argsort(lab, kind="stable")
+        lab, ys, xs = lab[order], ys[order], xs[order]
+        cuts = np.searchsorted(lab, np.arange(1, n + 2))
+        self.xy, self.top, self.votes, self.count = [], [], [], []
+        for k in range(n):
+            a, b = cuts[k], cuts[k + 1]
+            yy, xx = ys[a:b], xs[a:b]
+            self.xy.append(np.stack([X[yy, xx], Y[yy, xx]], axis=1).astype(np.float64))
+            self.top.append(float(rank(height[yy, xx], 0.98)) if b > a else 0.0)
+            self.votes.append(votes_of(codes[yy, xx]))
+            self.count.append(int(b - a))
+
+    def kind(self, members) -> str:
+        """The kind the members' pixels vote for together (shape.classify's rule)."""
+        from scene.perception.shape import kind_of
+
+        votes: dict[str, int] = {}
+        for k in members:
+            for key, v in self.votes[k].items():
+                votes[key] = votes.get(key, 0) + v
+        return kind_of(votes, sum(self.count[k] for k in members))
+
+    def fits(self, members) -> bool:
+        """Whether the members together can be one object: of one kind each (unknown aside),
+        and no wider than that kind (`fits_one`)."""
+        if len({self.kind([k]) for k in members} - {"unknown"}) > 1:
+            return False
+        xy = np.concatenate([self.xy[k] for k in members])
+        return fits_one(xy, self.kind(members), max(self.top[k] for k in members))
+
+
+def fragment_groups(tou: np.ndarray, feet: Footprints) -> list[list[int]]:
+    """Pieces of one object that a nearer object cuts in two (a cup behind a straw, a toy
+    behind a narrower one): two segments of one kind that the same nearer segment occludes
+    (TOU > 0 on both, `tou[i, a]`: occluder a on i) are joined when their union still fits one
+    object of that kind. Pairs are tried nearest first (by their footprints' mean points).
+    Returns the groups (each sorted, in order of their smallest member)."""
+    n = len(feet.xy)
+    parent = list(range(n))
+
+    def find(x):
+        while parent[x] != x:
+            parent[x] = parent[parent[x]]
+            x = parent[x]
+        return x
+
+    kinds = [feet.kind([k]) for k in range(n)]
+    means = [xy.mean(axis=0) if len(xy) else np.zeros(2) for xy in feet.xy]
+    pairs = set()
+    for a in range(n):
+        cut = np.flatnonzero(tou[:, a] > 0)
+        for x in range(len(cut)):
+            for y in range(x + 1, len(cut)):
+                i, k = int(cut[x]), int(cut[y])
+                if kinds[i] == kinds[k] != "unknown":
+                    pairs.add((i, k))
+    for i, k in sorted(pairs, key=lambda p: (float(np.linalg.norm(means[p[0]] - means[p[1]])), p)):
+        ri, rk = find(i), find(k)
+        if ri == rk:
+            continue
+        members = [m for m in range(n) if find(m) in (ri, rk)]
+        if feet.fits(members):
+            parent[max(ri, rk)] = min(ri, rk)
+    groups: dict[int, list[int]] = {}
+    for m in range(n):
+        groups.setdefault(find(m), []).append(m)
+    return [sorted(g) for _, g in sorted(groups.items())]
+
+
+BLOB_RADIUS = 0.008      # m: a colour blob at least this thick (a toy's face; a straw's 3.5 mm radius is not)
+
+
+def split_by_colour(labels: np.ndarray, n: int, codes: np.ndarray, z: np.ndarray, fx: float,
+                    min_px: int) -> tuple[np.ndarray, int]:
+    """(labels, n) with every segment that holds two kinds' colours split between them: a toy
+    (yellow duck, red block, purple tower) pressed against a cup (white and grey) at one depth
+    is one segment to the clustering, but no object has both colours. Each kind's pixels
+    (`codes`: scene.perception.shape.kind_codes of each pixel) that form a blob of at least `min_px` pixels and at
+    least `BLOB_RADIUS` thick at its depth (`z`, the camera's focal length `fx` in pixels: a
+    red straw's thin line is no blob and stays its cup's) seed one segment per kind; every pixel goes to
+    the nearest seed, and a seed left with fewer than `min_px` pixels to the largest. New
+    labels follow n."""
+    import cv2
+    import scipy.ndimage as ndi
+
+    from scene.perception.shape import KINDS
+
+    if n == 0:
+        return labels, n
+    out = labels
+    nxt = n
+    for j, sl in enumerate(ndi.find_objects(labels, max_label=n)):
+        if sl is None:
+            continue
+        m = labels[sl] == j + 1
+        if np.count_nonzero(m) < 2 * min_px:
+            continue
+        cs = np.where(m, codes[sl], 0)
+        zs = z[sl]
+        seeds = np.zeros(m.shape, np.int32)
+        nseed = 0
+        for kind in ("duck", "block", "tower", "cup"):
+            img = (cs == 1 + KINDS.index(kind)).astype(np.uint8)
+            if np.count_nonzero(img) < min_px:
+                continue
+            count, comp = cv2.connectedComponents(img, connectivity=8)
+            dist = cv2.distanceTransform(img, cv2.DIST_L2, 5)
+            blob = np.zeros(m.shape, bool)
+            for c in range(1, count):
+                cm = comp == c
+                if np.count_nonzero(cm) < min_px:
+                    continue
+                zc = zs[cm]
+                zc = zc[np.isfinite(zc)]
+                if len(zc) and float(dist[cm].max()) * float(np.median(zc)) / fx >= BLOB_RADIUS:
+                    blob |= cm
+            if blob.any():                  # one seed per kind: all its blobs
+                nseed += 1
+                seeds[blob] = nseed
+        if nseed < 2:
+            continue
+        _, (iy, ix) = ndi.distance_transform_edt(seeds == 0, return_indices=True)
+        owner = np.where(m, seeds[iy, ix], 0)
+        sizes = np.bincount(owner[m], minlength=nseed + 1)
+        keep = sorted((b for b in range(1, nseed + 1) if sizes[b] >= min_px), key=lambda b: -sizes[b])
+        if len(keep) < 2:
+            continue
+        new = np.full(nseed + 1, j + 1, np.int32)     # (a seed too small to stand alone: the largest's)
+        for i, b in enumerate(keep[1:], 1):
+            new[b] = nxt + i
+        nxt += len(keep) - 1
+        if out is labels:
+            out = labels.copy()
+        sub = out[sl]
+        sub[m] = new[owner[m]]
+    return out, nxt
