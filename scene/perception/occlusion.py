@@ -149,12 +149,36 @@ def bridge_gaps(labels: np.ndarray, depth: np.ndarray, passable: np.ndarray,
     return out, z
 
 
+def overhang(labels: np.ndarray, links: np.ndarray, above: np.ndarray) -> np.ndarray:
+    """`labels` with the pixels `above` the height band (a straw's top end rising over the
+    object behind its cup) that are linked (`links`: the connected components of the
+    clustering run over the segments' pixels and those above) to exactly one segment given
+    that segment's label. An object's part above the band is no pixel of its segment (the
+    band keeps the arm and a lifted object out), but it hides what lies behind it all the
+    same. A component linked to two segments or none (the arm) is left out."""
+    if not above.any():
+        return labels
+    seg = labels > 0
+    comp_seg = np.stack([links[seg], labels[seg]], axis=1)
+    pairs = np.unique(comp_seg, axis=0)
+    comps, counts = np.unique(pairs[:, 0], return_counts=True)
+    single = comps[counts == 1]
+    owner = np.zeros(int(links.max()) + 1, labels.dtype)
+    one = np.isin(pairs[:, 0], single)
+    owner[pairs[one, 0]] = pairs[one, 1]
+    out = labels.copy()
+    grow = above & (labels == 0)
+    out[grow] = owner[links[grow]]
+    return out
+
+
 def merge_groups(stats: OcclusionStats, centroids: np.ndarray, ratio_min: float, distance_max: float,
                  parts: np.ndarray | None = None, can_join=None) -> list[list[int]]:
     """The paper's merge rule: segments i and a become one object when the occlusion ratio
     of i by a alone is above `ratio_min` and their centroids are closer than `distance_max`.
     A segment marked in `parts` (it cannot be a whole object: perceive's `_parts`) joins the
-    nearer segment it touches most (largest TOU) when their centroids are that close too.
+    segment it shares the longest border with (in front of it or behind) when their centroids
+    are that close too.
     `can_join(members)`, when given, must hold for the union of two groups' members before
     they are joined (perception: the union still fits one object, scene.perception.oversize).
     Returns the groups (union-find), each sorted, in order of their smallest member."""
@@ -180,9 +204,12 @@ def merge_groups(stats: OcclusionStats, centroids: np.ndarray, ratio_min: float,
             join(find(int(i)), find(int(a)))
     if parts is not None:
         for i in np.flatnonzero(parts):
-            row = stats.tou[i].astype(np.int64)
+            # the segment it shares the longest border with, in front of it or behind (a
+            # handle seen beside its mug's body occludes it or is occluded by it)
+            row = (stats.touch[i] + stats.touch[:, i]).astype(np.int64)
             near = np.linalg.norm(centroids - centroids[i], axis=1) < distance_max
             row[~near] = 0
+            row[i] = 0
             if row.max() > 0:
                 join(find(int(i)), find(int(np.argmax(row))))
     groups: dict[int, list[int]] = {}

@@ -65,6 +65,7 @@ class PerceptionParams:
     # the band above the table in which table objects live
     min_height: float = 0.006           # below: the table itself (and noise)
     max_height: float = 0.15            # above: the arm, the hand and a lifted object
+    overhang_max_height: float = 0.25   # an object's part up to this high (a straw) still hides what is behind
     # organised Euclidean clustering: neighbours closer than abs + rel * depth are connected
     cluster_abs: float = 0.004
     cluster_rel: float = 0.006
@@ -108,6 +109,7 @@ class PerceptionParams:
             ("plane_min_inliers", 0 <= self.plane_min_inliers <= 1),
             ("min_height", self.min_height >= 0),
             ("max_height", self.max_height > self.min_height),
+            ("overhang_max_height", self.overhang_max_height >= self.max_height),
             ("cluster_abs", self.cluster_abs > 0),
             ("cluster_rel", self.cluster_rel >= 0),
             ("min_cluster_pixels", self.min_cluster_pixels >= 1),

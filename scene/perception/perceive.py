@@ -33,7 +33,7 @@ from scene.perception import kernels
 from scene.perception.cloud import Plane, fit_table_plane, plane_basis
 from scene.perception.depthfilter import TableView, fill_holes, noise_level, smooth
 from scene.perception.dirt import GREEN_BITS, green_table
-from scene.perception.occlusion import OcclusionStats, bridge_gaps, merge_groups, occlusion_stats
+from scene.perception.occlusion import OcclusionStats, bridge_gaps, merge_groups, occlusion_stats, overhang
 from scene.perception.params import PerceptionParams
 from scene.perception.oversize import Footprints, fragment_groups, split_by_colour, split_oversized
 from scene.perception.shape import kind_codes
@@ -284,8 +284,11 @@ def perceive(frame, params: PerceptionParams = PerceptionParams()) -> Perception
     # never into what the camera sees as table (occlusion.bridge_gaps); then the pieces of
     # one object that a nearer one cuts in two are joined (oversize.fragment_groups)
     passable = ~(valid[crop] & (height < np.float32(params.min_height)))
+    links, above, za = _overhang_links(cand, valid[crop], height, Xc, Yc, Zc, depth[crop], params)
     while True:                         # (each pass joins at least two segments, or ends)
-        bridged, bz = bridge_gaps(labels, z, passable, params.gap_bridge_px)
+        grown = overhang(labels, links, above) if above is not None else labels
+        zg = np.where(grown != labels, za, z) if above is not None else z
+        bridged, bz = bridge_gaps(grown, zg, passable, params.gap_bridge_px)
         stats = occlusion_stats(bridged, n, bz, params.occlusion_margin)
         groups = fragment_groups(stats.tou, Footprints(labels, n, Xc, Yc, height, codes))
         if len(groups) == n:
@@ -375,6 +378,22 @@ def _cluster(cand: np.ndarray, X: np.ndarray, Y: np.ndarray, Z: np.ndarray, z: n
     grid = kernels.cluster_grid(cand, X, Y, Z, z, np.float32(params.cluster_rel), np.float32(params.cluster_abs))
     count, lab = cv2.connectedComponents(grid, connectivity=4, ltype=cv2.CV_32S)
     return lab[::2, ::2], count - 1
+
+
+def _overhang_links(cand, valid, height, X, Y, Z, depth, params):
+    """(links, above, depth) for `occlusion.overhang`: the pixels of the crop above the height
+    band (up to `overhang_max_height`), and the connected components of the clustering over
+    them and the candidates; (None, None, None) when no pixel is above the band."""
+    import cv2
+
+    above = valid & (height >= np.float32(params.max_height)) & (height < np.float32(params.overhang_max_height))
+    if not above.any():
+        return None, None, None
+    both = cand | above
+    za = np.where(both, depth, np.float32(np.inf))
+    grid = kernels.cluster_grid(both, X, Y, Z, za, np.float32(params.cluster_rel), np.float32(params.cluster_abs))
+    _, lab = cv2.connectedComponents(grid, connectivity=4, ltype=cv2.CV_32S)
+    return lab[::2, ::2], above, za
 
 
 def _parts(labels: np.ndarray, n: int, u: np.ndarray, v: np.ndarray, height: np.ndarray, params) -> np.ndarray:
