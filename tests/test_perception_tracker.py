@@ -312,11 +312,16 @@ def test_an_object_cut_in_two_by_something_in_front_keeps_one_id(frames):
     two in the LIFT's frame (467 and 307 pixels); the piece the track did not take became a
     phantom second object, hidden behind back_right ever after. A thin post between the camera
     and SIDE cuts it in two pieces of similar size (neither a small fragment): one is SIDE, the
-    other a piece of it; only the post is new."""
+    other a piece of it; only the post is new. (Perception itself joins such pieces now, when
+    the post hides part of both: `PerceptionParams.join_fragments`, off here so that the
+    tracker's own rule, for pieces perception leaves apart, is what is tested.)"""
+    from scene.perception.params import PerceptionParams
     from scene.perception.synthetic import Box
     from scene.perception.tracker import FRAGMENT_FRACTION
 
-    tr, ids = started(frames)
+    tr = Tracker(PerceptionParams(join_fragments=False), name="synthetic")
+    rep = tr.observe(frames["start"])
+    ids = {n: i for n, i in zip(("front", "back", "side"), _names(rep))}
     post = Box("post", (0.695, -0.14, 0.0), (0.705, -0.128, 0.3))
     rep = tr.observe(frame(FRONT, BACK, SIDE, post))
     side = [o for o in rep.perception.objects if o.centroid[1] < -0.15]
@@ -333,3 +338,6 @@ def test_an_object_cut_in_two_by_something_in_front_keeps_one_id(frames):
     # phantom is left hidden behind SIDE
     rep = tr.observe(frames["start"])
     assert ids["side"] in rep.ids and set(tr.world_model().ids) == set(ids.values())
+    from scene.perception.perceive import perceive
+
+    assert len([o for o in perceive(frame(FRONT, BACK, SIDE, post)).objects if o.centroid[1] < -0.15]) == 1

@@ -120,39 +120,108 @@ def split_oversized(labels: np.ndarray, n: int, cand: np.ndarray, X, Y, Z, z, he
         top = float(rank(height[sl][ys, xs], 0.98))
         if extent(xy) <= limit(kind, top):
             continue
-        for f in TIGHTER:
-            grid = kernels.cluster_grid(m, X[sl], Y[sl], Z[sl], np.where(m, z[sl], np.float32(np.inf)),
-                                        np.float32(params.cluster_rel * f), np.float32(params.cluster_abs * f))
-            count, lab = cv2.connectedComponents(grid, connectivity=4, ltype=cv2.CV_32S)
-            lab = lab[::2, ::2]
-            sizes = np.bincount(lab.reshape(-1), minlength=count)
-            sizes[0] = 0
-            big = np.flatnonzero(sizes >= min_px)
-            if len(big) >= 2:
-                break
-        else:
-            continue
-        keep = np.isin(lab, big)
-        # the small pieces (and the pixels between) go to the nearest big part
-        _, (iy, ix) = ndi.distance_transform_edt(~keep, return_indices=True)
-        owner = np.where(m, lab[iy, ix], 0)
-        groups = _regroup(owner, [int(b) for b in big], m, xy_of=lambda mask: _xy(mask, X[sl], Y[sl]),
-                          top_of=lambda mask: _top(mask, height[sl]), kind=kind)
-        if len(groups) < 2 or not all(_fits(np.isin(owner, g) & m, X[sl], Y[sl], height[sl], codes[sl])
-                                      for g in groups):
-            continue                    # not touching objects: something no known kind is, left whole
-        groups.sort(key=lambda g: -int(sizes[g].sum()))
-        new = np.zeros(count, np.int32)
-        new[groups[0]] = j + 1
-        for k, g in enumerate(groups[1:], 1):
+        owner = _tighter(m, X[sl], Y[sl], Z[sl], z[sl], height[sl], kind, params, min_px)
+        if owner is None or not _all_fit(owner, X[sl], Y[sl], height[sl], codes[sl]):
+            owner = _footprint_clusters(m, X[sl], Y[sl], min_px,
+                                        lambda o: _all_fit(o, X[sl], Y[sl], height[sl], codes[sl]))
+            if owner is None:
+                continue                # not touching objects: something no known kind is, left whole
+        parts = np.bincount(owner[m])
+        order = np.argsort(-parts, kind="stable")
+        order = order[parts[order] > 0]
+        new = np.zeros(len(parts), np.int32)
+        new[order[0]] = j + 1
+        for k, g in enumerate(order[1:], 1):
             new[g] = nxt + k
-        nxt += len(groups) - 1
-        owner_new = new[owner]
+        nxt += len(order) - 1
         if out is labels:
             out = labels.copy()
         sub = out[sl]
-        sub[m] = owner_new[m]
+        sub[m] = new[owner[m]]
     return out, nxt
+
+
+def _tighter(m, X, Y, Z, z, height, kind, params, min_px) -> np.ndarray | None:
+    """The segment `m`'s parts (an image of part numbers, 0 off `m`) when clustering its
+    pixels with a tighter link distance cuts it into two or more parts of `min_px` or more
+    (the small pieces go to the nearest part; touching parts joined again while they fit one
+    object), or None."""
+    import cv2
+    import scipy.ndimage as ndi
+
+    for f in TIGHTER:
+        grid = kernels.cluster_grid(m, X, Y, Z, np.where(m, z, np.float32(np.inf)),
+                                    np.float32(params.cluster_rel * f), np.float32(params.cluster_abs * f))
+        count, lab = cv2.connectedComponents(grid, connectivity=4, ltype=cv2.CV_32S)
+        lab = lab[::2, ::2]
+        sizes = np.bincount(lab.reshape(-1), minlength=count)
+        sizes[0] = 0
+        big = np.flatnonzero(sizes >= min_px)
+        if len(big) >= 2:
+            break
+    else:
+        return None
+    keep = np.isin(lab, big)
+    _, (iy, ix) = ndi.distance_transform_edt(~keep, return_indices=True)
+    owner = np.where(m, lab[iy, ix], 0)
+    groups = _regroup(owner, [int(b) for b in big], m, xy_of=lambda mask: _xy(mask, X, Y),
+                      top_of=lambda mask: _top(mask, height), kind=kind)
+    if len(groups) < 2:
+        return None
+    lut = np.zeros(count, np.int32)
+    for k, g in enumerate(groups, 1):
+        lut[g] = k
+    return np.where(m, lut[owner], 0)
+
+
+def _footprint_clusters(m, X, Y, min_px, accept, iterations: int = 12) -> np.ndarray | None:
+    """The segment `m`'s parts when the footprint of its points falls into k = 2 or 3 groups
+    around k centres (Lloyd's k-means on the table plane, started from the points farthest
+    apart): two cups side by side, or a cup and the band of the one behind it that
+    tightening does not cut apart. Every pixel goes to its nearest centre; a piece of a part
+    cut off from the part's largest piece and smaller than `min_px` goes to the nearest other
+    part. The first k whose parts have `min_px` pixels or more each and that `accept`s, or None."""
+    import scipy.ndimage as ndi
+
+    ys, xs = np.nonzero(m)
+    pts = np.stack([X[ys, xs], Y[ys, xs]], axis=1).astype(np.float64)
+    sub = pts[::STRIDE * STRIDE] if len(pts) > 4000 else pts
+    for k in (2, 3):
+        # deterministic start: the point farthest from the mean, then each next the farthest
+        # from the centres chosen so far
+        c = [sub[np.argmax(((sub - sub.mean(axis=0)) ** 2).sum(axis=1))]]
+        for _ in range(k - 1):
+            d = np.min([((sub - q) ** 2).sum(axis=1) for q in c], axis=0)
+            c.append(sub[np.argmax(d)])
+        c = np.array(c)
+        for _ in range(iterations):
+            a = np.argmin(((sub[:, None, :] - c[None]) ** 2).sum(axis=2), axis=1)
+            c = np.array([sub[a == i].mean(axis=0) if np.any(a == i) else c[i] for i in range(k)])
+        a = np.argmin(((pts[:, None, :] - c[None]) ** 2).sum(axis=2), axis=1)
+        owner = np.zeros(m.shape, np.int32)
+        owner[ys, xs] = a + 1
+        # a part's pieces apart from its largest piece: the small ones to the nearest other part
+        for i in range(1, k + 1):
+            lab, cnt = ndi.label(owner == i)
+            if cnt > 1:
+                sizes = np.bincount(lab.reshape(-1))
+                sizes[0] = 0
+                main = int(np.argmax(sizes))
+                stray = (lab > 0) & (lab != main) & (sizes[lab] < min_px)
+                if stray.any():
+                    others = (owner > 0) & (owner != i)
+                    if others.any():
+                        _, (iy, ix) = ndi.distance_transform_edt(~others, return_indices=True)
+                        owner[stray] = owner[iy[stray], ix[stray]]
+        sizes = np.bincount(owner[m], minlength=k + 1)[1:]
+        if (sizes >= min_px).all() and accept(owner):
+            return owner
+    return None
+
+
+def _all_fit(owner: np.ndarray, X, Y, height, codes) -> bool:
+    """Whether every part of `owner` fits one object of its kind."""
+    return all(_fits(owner == k, X, Y, height, codes) for k in np.unique(owner[owner > 0]))
 
 
 def _fits(mask: np.ndarray, X, Y, height, codes) -> bool:

@@ -79,6 +79,7 @@ class PerceptionParams:
     # occlusion
     occlusion_margin: float = 0.005     # the occluder's touching pixels must be this much nearer
     gap_bridge_px: float = 1.0          # TOU/TOT on segments grown this far across the sensor's gaps
+    join_fragments: bool = True         # pieces of one object a nearer one cuts in two are joined (oversize.py)
     merge_ratio: float = 0.5            # the paper's merge rule
     merge_distance: float = 0.08
     # a segment that cannot be a whole object (its footprint this small, its lowest point this

@@ -290,6 +290,8 @@ def perceive(frame, params: PerceptionParams = PerceptionParams()) -> Perception
         zg = np.where(grown != labels, za, z) if above is not None else z
         bridged, bz = bridge_gaps(grown, zg, passable, params.gap_bridge_px)
         stats = occlusion_stats(bridged, n, bz, params.occlusion_margin)
+        if not params.join_fragments:
+            break
         groups = fragment_groups(stats.tou, Footprints(labels, n, Xc, Yc, height, codes))
         if len(groups) == n:
             break
