@@ -156,18 +156,21 @@ def overhang(labels: np.ndarray, links: np.ndarray, above: np.ndarray) -> np.nda
     that segment's label. An object's part above the band is no pixel of its segment (the
     band keeps the arm and a lifted object out), but it hides what lies behind it all the
     same. A component linked to two segments or none (the arm) is left out."""
-    if not above.any():
-        return labels
-    seg = labels > 0
-    comp_seg = np.stack([links[seg], labels[seg]], axis=1)
-    pairs = np.unique(comp_seg, axis=0)
-    comps, counts = np.unique(pairs[:, 0], return_counts=True)
-    single = comps[counts == 1]
-    owner = np.zeros(int(links.max()) + 1, labels.dtype)
-    one = np.isin(pairs[:, 0], single)
-    owner[pairs[one, 0]] = pairs[one, 1]
-    out = labels.copy()
     grow = above & (labels == 0)
+    if not grow.any():
+        return labels
+    top = int(links.max()) + 1
+    reaches = np.zeros(top, bool)                   # the components that hold a pixel above the band
+    reaches[links[grow]] = True
+    seg = (labels > 0) & reaches[links]
+    span = int(labels.max()) + 1
+    key = np.unique(links[seg].astype(np.int64) * span + labels[seg])   # (component, segment) pairs
+    comp, lab = key // span, key % span
+    count = np.bincount(comp, minlength=top)
+    owner = np.zeros(top, labels.dtype)
+    one = count[comp] == 1
+    owner[comp[one]] = lab[one]
+    out = labels.copy()
     out[grow] = owner[links[grow]]
     return out
 

@@ -380,6 +380,8 @@ def split_by_colour(labels: np.ndarray, n: int, codes: np.ndarray, z: np.ndarray
         if np.count_nonzero(m) < 2 * min_px:
             continue
         cs = np.where(m, codes[sl], 0)
+        if np.count_nonzero(np.bincount(cs[m], minlength=len(KINDS) + 1)[1:] >= min_px) < 2:
+            continue                        # fewer than two kinds with a blob's worth of pixels
         zs = z[sl]
         seeds = np.zeros(m.shape, np.int32)
         nseed = 0
