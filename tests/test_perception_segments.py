@@ -54,6 +54,8 @@ def test_the_widest_pose_of_each_kind_comes_from_its_solid():
     # a low cup segment may be a lying cup's, a tall one only a standing cup's
     assert limit("cup", lying_top) > limit("cup", cup_top)
     assert limit("unknown", cup_top) == limit("cup", cup_top)
+    face = np.c_[np.linspace(0.0, 0.05, 40), np.zeros(40)]      # half of a red wall 8.5 cm high
+    assert fits_one(face, "block", 0.06) and not fits_one(face, "block", 0.085)
 
 
 def test_a_segment_two_cups_wide_does_not_fit_one():

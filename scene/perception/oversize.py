@@ -9,8 +9,9 @@ are clustered again with a tighter threshold (the link distance scaled by each o
 `TIGHTER` in turn) until it falls apart into two or more parts; the pixels of the small
 pieces that tightening also cuts off go to the nearest part, and touching parts are joined
 again while their union still fits one object. The segment is split only when every part
-then fits one object of its kind: a segment that does not fall apart so is something no
-known kind is (a big box) and is left as it is.
+then fits one object of its kind (no wider, and a toy no higher, than that kind): a
+segment that does not fall apart so is something no known kind is (a big box, a wall) and
+is left as it is.
 
 The width is measured robustly: the extent of the segment's points along the principal axes
 of their footprint, between the 2nd and 98th percentiles (a few flying pixels at a depth edge
@@ -88,7 +89,11 @@ def segment_kind(codes: np.ndarray) -> str:
 
 
 def fits_one(xy: np.ndarray, kind: str, top: float) -> bool:
-    """Whether points `xy` (N, 2) on the table reaching `top` above it can be one object of `kind`."""
+    """Whether points `xy` (N, 2) on the table reaching `top` above it can be one object of
+    `kind`: no wider than `limit`, and no higher than a toy of that kind (a cup's straws
+    reach the top of perception's band, so a cup has no height limit here)."""
+    if kind in ("block", "duck", "tower") and top > kind_width(kind)[1] + SLACK:
+        return False
     return extent(xy) <= limit(kind, top)
 
 
