@@ -174,7 +174,8 @@ def perceive(frame, params: PerceptionParams = PerceptionParams()) -> Perception
                                float(K[0, 0]) * params.sensor_baseline, rgb, params, table)
     changed = bool(filled.any())
     valid = valid | filled
-    if params.smooth_ksize > 1 and noise_level(depth, valid) > params.smooth_min_noise:
+    noisy = noise_level(depth, valid) > params.smooth_min_noise     # (a sensor's frame, not an exact one)
+    if params.smooth_ksize > 1 and noisy:
         depth = smooth(depth, valid, params.smooth_ksize)
         changed = True
     # (no re-zeroing needed: the pixels left invalid were zeroed above, and neither the hole
@@ -280,15 +281,16 @@ def perceive(frame, params: PerceptionParams = PerceptionParams()) -> Perception
         labels = lut[labels]
         n = len(groups)
         centroids = slices = None
-    # the objects' TOT and TOU: on the segments grown across the sensor's gaps between them,
-    # never into what the camera sees as table (occlusion.bridge_gaps); then the pieces of
+    # the objects' TOT and TOU: on the segments grown across the sensor's gaps between them
+    # (a noisy frame's: an exact one has none), never into what the camera sees as table
+    # (occlusion.bridge_gaps), and over their parts above the band; then the pieces of
     # one object that a nearer one cuts in two are joined (oversize.fragment_groups)
     passable = ~(valid[crop] & (height < np.float32(params.min_height)))
     links, above, za = _overhang_links(cand, valid[crop], height, Xc, Yc, Zc, depth[crop], params)
     while True:                         # (each pass joins at least two segments, or ends)
         grown = overhang(labels, links, above) if above is not None else labels
         zg = np.where(grown != labels, za, z) if above is not None else z
-        bridged, bz = bridge_gaps(grown, zg, passable, params.gap_bridge_px)
+        bridged, bz = bridge_gaps(grown, zg, passable, params.gap_bridge_px if noisy else 0)
         stats = occlusion_stats(bridged, n, bz, params.occlusion_margin)
         if not params.join_fragments:
             break
