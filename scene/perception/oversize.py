@@ -63,8 +63,12 @@ def extent(xy: np.ndarray) -> float:
     if len(xy) < 3:
         return 0.0
     c = xy - xy.mean(axis=0)
-    _, V = np.linalg.eigh(c.T @ c)
-    q = c @ V
+    # the principal axes of the 2 x 2 scatter in closed form (no BLAS call: its threads cost
+    # more than this tiny product)
+    sxx, syy, sxy = float(np.dot(c[:, 0], c[:, 0])), float(np.dot(c[:, 1], c[:, 1])), float(np.dot(c[:, 0], c[:, 1]))
+    a = 0.5 * np.arctan2(2.0 * sxy, sxx - syy)
+    e0, e1 = np.cos(a), np.sin(a)
+    q = np.stack([c[:, 0] * e0 + c[:, 1] * e1, c[:, 1] * e0 - c[:, 0] * e1], axis=1)
     return float((rank(q, 0.98) - rank(q, 0.02)).max())
 
 
