@@ -11,12 +11,21 @@ import pytest
 pytestmark = pytest.mark.slow
 
 
+def without_solids(frames):
+    """The frames without the true solids: measure() then skips the hull scores (`geometry`,
+    about 95 % of its time here), which these tests do not check - the scoring of hulls against
+    the true solids is tests/test_perception_scoring.py's."""
+    import dataclasses
+
+    return [dataclasses.replace(bf, solids=None) for bf in frames]
+
+
 @pytest.fixture(scope="module")
 def frames():
     """Seed 0's first frame of every built-in, through the Kinect model, with its exact twin."""
     from scene.perception.bench import render_first_frames
 
-    return render_first_frames(seed=0, noise="kinect")
+    return without_solids(render_first_frames(seed=0, noise="kinect"))
 
 
 @pytest.fixture(scope="module")
@@ -26,7 +35,7 @@ def bench():
     from scene.perception.bench import measure, render_first_frames
     from scene.variation import MINIMAL
 
-    exact = render_first_frames(seed=0, noise="none", variation=MINIMAL)
+    exact = without_solids(render_first_frames(seed=0, noise="none", variation=MINIMAL))
     return exact, measure(exact, repeats=0)
 
 
