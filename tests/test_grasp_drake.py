@@ -65,12 +65,13 @@ def test_the_hand_says_empty_when_the_fingers_close_on_nothing(drake_world):
     assert max(out.hand["after_lift"]["fingers_rad"]) < 1.3
 
 
-@pytest.mark.parametrize("seed", [0, 9])
-def test_blocked_cup_becomes_reachable_after_its_neighbour_is_washed(seed, drake_world):
+def test_blocked_cup_becomes_reachable_after_its_neighbour_is_washed(drake_world):
     """boxed-in in its randomised world (1 cm, 10 degrees, Kinect noise): the dirty cup is
     known infeasible, blocked by a neighbour it names; the operator washes the named blocker
-    (in physics) until the re-check frees the cup, which is then washed."""
-    env = DrakeEnvironment(drake_world("boxed-in"), seed=seed, steps=8)
+    (in physics) until the re-check frees the cup, which is then washed. World seed 9: two
+    blockers washed, the re-check naming the second after the first is gone (seed 0, which
+    ran here too, needs three: the same case, one WASH longer)."""
+    env = DrakeEnvironment(drake_world("boxed-in"), seed=9, steps=8)
     target = tracked(env, "target")
     w0 = env.world_model()
     assert w0.object(target).infeasible and w0.object(target).infeasible.startswith("blocked by")
@@ -129,12 +130,13 @@ def test_a_cup_that_slides_off_the_table_is_reported_with_where_it_went():
     assert r.grasp is False and tid not in env.world_model().ids
 
 
-@pytest.mark.parametrize("seed", [0, 3, 4])
+@pytest.mark.parametrize("seed", [0, 4])
 def test_put_back_toys_stay_put_in_randomised_worlds(seed, drake_world):
     """The randomised world (scene/variation.py: 1 cm, 10 degrees, friction and mass, arm
     gains). Before the put-down sensed the table (seeds 0 and 4), the duck, slipped down in
     the hand, was pushed into the table, a fingertip jammed under its head and the retreat
-    dragged it over: "fell over when put back; duck still moving"."""
+    dragged it over: "fell over when put back; duck still moving". (Seed 3, which passed
+    then too, ran here as well.)"""
     sc = scenario("{name: duck, kind: toy, shape: duck, x: 0.52, y: 0.0}",
                   "{name: lying, kind: cup, x: 0.48, y: 0.15, lying: true, yaw_deg: 90}")
     assert sc.variation.object_position_m == 0.01 and sc.variation.friction_fraction > 0

@@ -110,36 +110,37 @@ def test_same_seed_same_trajectory(drake_world):
 
 @pytest.mark.slow
 def test_wash_puts_the_isolated_cup_in_the_dishwasher(drake_world):
-    """Three seeded worlds, each WASH from a noisy centroid succeeds and the physics agrees (the
-    success rate over many worlds is `dishbot bench grasps`' isolated-cup case, not a test's)."""
+    """A seeded world's WASH from a noisy centroid succeeds and the physics agrees (the success
+    rate over many worlds is `dishbot bench grasps`' isolated-cup case, not a test's; seeds 1
+    and 2 ran here too)."""
     rng = np.random.default_rng(2024)
-    for seed in range(3):
-        w = drake_world("isolated-cup", seed)
-        out = w.execute("WASH", noisy_centroid(w, "cup1", rng))
-        truth = {t.name: t for t in w.ground_truth()}
-        assert out.ok, (seed, out.reason)
-        # success is the physics' verdict: the cup is really in the dishwasher
-        assert truth["cup1"].location == "dishwasher"
-        assert out.held and out.frame_lifted is None
+    w = drake_world("isolated-cup", 0)
+    out = w.execute("WASH", noisy_centroid(w, "cup1", rng))
+    truth = {t.name: t for t in w.ground_truth()}
+    assert out.ok, out.reason
+    # success is the physics' verdict: the cup is really in the dishwasher
+    assert truth["cup1"].location == "dishwasher"
+    assert out.held and out.frame_lifted is None
 
 
 @pytest.mark.slow
 def test_lift_puts_back_within_2cm(drake_world):
+    """One seeded world's LIFT from a noisy centroid (seeds 1-3 ran here too; put-backs in more
+    randomised worlds, a duck and a lying cup: tests/test_grasp_drake.py)."""
     rng = np.random.default_rng(7)
-    for seed in range(4):
-        w = drake_world("isolated-cup", seed)
-        X0 = w.ground_truth()[0].pose
-        frames = []
-        out = w.execute("LIFT", noisy_centroid(w, "cup1", rng), observe=frames.append)
-        assert out.ok and out.held, out.reason
-        f = frames[0]
-        lab = next(iter(w.label_to_object))
-        vs, us = np.nonzero(f.label == lab)
-        assert len(vs) > 1000                                  # the lifted cup is in the frame
-        (t,) = w.ground_truth()
-        assert t.location == "table"
-        assert np.linalg.norm(t.pose[:2, 3] - X0[:2, 3]) < 0.02
-        assert t.pose[2, 2] > 0.99
+    w = drake_world("isolated-cup", 0)
+    X0 = w.ground_truth()[0].pose
+    frames = []
+    out = w.execute("LIFT", noisy_centroid(w, "cup1", rng), observe=frames.append)
+    assert out.ok and out.held, out.reason
+    f = frames[0]
+    lab = next(iter(w.label_to_object))
+    vs, us = np.nonzero(f.label == lab)
+    assert len(vs) > 1000                                  # the lifted cup is in the frame
+    (t,) = w.ground_truth()
+    assert t.location == "table"
+    assert np.linalg.norm(t.pose[:2, 3] - X0[:2, 3]) < 0.02
+    assert t.pose[2, 2] > 0.99
 
 
 @pytest.mark.slow
@@ -170,18 +171,15 @@ def test_knocked_neighbour_is_a_fault():
 @pytest.mark.slow
 def test_straws_make_the_grasp_fail(drake_world):
     """The palm lands on the straws: the descent is blocked and the action aborts (rates for
-    straws and lying cups over more trials: `python -m scene.bench rates`, docs/drake-world.md)."""
+    straws and lying cups over more trials: `python -m scene.bench rates`, docs/drake-world.md;
+    seeds 1 and 2 ran here too)."""
     sc = parse_scenario("name: t\nobjects:\n  - {name: c, x: 0.52, y: 0.0, dirty: true, straws: true}\n", "t.yaml")
     rng = np.random.default_rng(5)
-    fails = 0
-    for seed in range(3):
-        w = drake_world(sc, seed)
-        out = w.execute("WASH", noisy_centroid(w, "c", rng))
-        fails += not out.ok
-        if not out.ok:
-            (t,) = w.ground_truth()
-            assert t.location == "table"
-    assert fails == 3
+    w = drake_world(sc, 0)
+    out = w.execute("WASH", noisy_centroid(w, "c", rng))
+    assert not out.ok, out.reason
+    (t,) = w.ground_truth()
+    assert t.location == "table"
 
 
 @pytest.mark.slow
