@@ -27,6 +27,8 @@ want="$(sha256sum pyproject.toml | cut -d' ' -f1)"
 if [ ! -f "$stamp" ] || [ "$(cat "$stamp")" != "$want" ]; then
   echo "dishbot setup: installing Python packages into .venv (first time takes a few minutes)" >&2
   .venv/bin/python -m pip install -q --upgrade pip >/dev/null
-  .venv/bin/python -m pip install -q -e . 
+  # --no-compile: pip would byte-compile every module of every package (about half of its
+  # time, ~30 s of CPU); Python compiles the few hundred modules dishbot imports on first use.
+  .venv/bin/python -m pip install -q --no-compile -e .
   echo "$want" > "$stamp"
 fi

@@ -163,32 +163,44 @@ def test_a_put_back_that_meets_the_table_early_stops_there():
     assert put["grasp_point_dz_m"] > 0.005 and put["load_n"] < put["held_load_n"] - 6.0, put
 
 
-def test_closed_loop_on_clutter_never_steps_into_a_knowably_infeasible_action(drake_world):
-    """The pre-check against the physics, in a closed loop of the default planner. (That no
-    planner chooses a known infeasible action is tests/test_feasibility.py's, for every planner;
-    `heuristic` ran here too, but took the same four actions on clutter-10 seed 0 - `dishbot run
-    clutter-10 --auto --planner heuristic --horizon 2 --steps 4 --seed 0` - so the same Drake
-    episode twice.)"""
+@pytest.fixture(scope="module")
+def clutter_run(drake_world):
+    """`dishbot run clutter-10 --auto --seed 0` with the default planner (horizon 2): its first
+    three steps wash cup5, cup7 and cup8; then the operator lifts the tower. One episode for the
+    two tests below (each ran these three WASHes in the same world before)."""
     from sessions.setup import open_episode
 
     episode = open_episode(env="drake", source="clutter-10", planner="pomdp", params={"horizon": 2},
-                           seed=0, steps=4, record=None, world=drake_world("clutter-10"))
+                           seed=0, steps=5, record=None, world=drake_world("clutter-10"))
     with episode:
-        blocked_seen = any(o.infeasible for o in episode.world.objects)
-        episode.run_auto()
-    assert blocked_seen                                   # the scene has a known-infeasible cup
-    for r in episode.records:
+        env = episode.env
+        start = {"blocked_seen": any(o.infeasible for o in episode.world.objects), "tracked": env.track_truth()}
+        planned = [episode.step() for _ in range(3)]
+        start["back_right"] = tracked(env, "back_right")
+        lift = episode.step(Action("LIFT", tracked(env, "tower")), chooser="operator")
+    return start, planned, lift
+
+
+def test_closed_loop_on_clutter_never_steps_into_a_knowably_infeasible_action(clutter_run):
+    """The pre-check against the physics, in a closed loop of the default planner. (That no
+    planner chooses a known infeasible action is tests/test_feasibility.py's, for every planner;
+    `heuristic` ran here too, but took the same actions on clutter-10 seed 0 - `dishbot run
+    clutter-10 --auto --planner heuristic --horizon 2 --steps 4 --seed 0` - so the same Drake
+    episode twice.)"""
+    start, planned, _ = clutter_run
+    assert start["blocked_seen"]                          # the scene has a known-infeasible cup
+    for r in planned:
         before = {o["id"]: o for o in r.world_before["objects"]}
-        if r.action.kind != "FINISH":
-            assert "infeasible" not in before[r.action.target], r.summary_line()
-            assert "infeasible" not in r.info, r.summary_line()
-            out = r.info["outcome"]
-            # no attempt the pre-check could have known: no IK failure, the arm touched no object
-            # the robot had perceived as separate from the target (objects merged with the
-            # target by perception's merge rule are beyond the check), none pushed over
-            assert out["collided_tracked"] == [] and "no IK solution" not in out["reason"], r.summary_line()
-            pushed = re.match(r"collision while descending: (?:pushed|knocked over) (\S+)", out["reason"])
-            assert not pushed or pushed.group(1) not in out["tracked_separately"], r.summary_line()
+        assert r.chooser == "planner" and r.action.kind != "FINISH", r.summary_line()
+        assert "infeasible" not in before[r.action.target], r.summary_line()
+        assert "infeasible" not in r.info, r.summary_line()
+        out = r.info["outcome"]
+        # no attempt the pre-check could have known: no IK failure, the arm touched no object
+        # the robot had perceived as separate from the target (objects merged with the
+        # target by perception's merge rule are beyond the check), none pushed over
+        assert out["collided_tracked"] == [] and "no IK solution" not in out["reason"], r.summary_line()
+        pushed = re.match(r"collision while descending: (?:pushed|knocked over) (\S+)", out["reason"])
+        assert not pushed or pushed.group(1) not in out["tracked_separately"], r.summary_line()
 
 
 def test_low_friction_washes_that_slip_are_not_believed_washed():
@@ -252,25 +264,22 @@ def test_a_cup_beside_the_held_one_keeps_its_id_through_a_lift():
     assert {n: t for t, n in r.info["tracked"].items()} == {n: t for t, n in before.items()}
 
 
-def test_a_cup_cut_in_two_in_a_lift_frame_keeps_one_id(drake_world):
-    """Issue 24, item 4: `dishbot run clutter-10 --auto --seed 0` (the world seed below) washes
-    cup5, cup7 and cup8, then lifts the tower: in the frame taken while it is held up the tower
-    and the arm cut back_right in two (467 and 307 pixels, neither a small fragment of a
-    neighbour). The track took the nearer piece and the other became 'obj11 appeared', hidden
-    behind back_right for the rest of the episode (two ids for one cup). It is a piece of
-    back_right now, and the tracked objects stay one per cup."""
-    from planning.seeds import child_seeds
-
-    env = DrakeEnvironment(drake_world("clutter-10"), seed=child_seeds(0)[0], steps=5)
-    before = env.track_truth()
-    for name in ("cup5", "cup7", "cup8"):
-        r = env.execute(Action("WASH", tracked(env, name)))
-        assert r.grasp and name in r.info["washed"], r.info.get("fault")
-    right = tracked(env, "back_right")
-    r = env.execute(Action("LIFT", tracked(env, "tower")))
-    assert r.grasp, r.info.get("fault")
+def test_a_cup_cut_in_two_in_a_lift_frame_keeps_one_id(clutter_run):
+    """Issue 24, item 4: `dishbot run clutter-10 --auto --seed 0` washes cup5, cup7 and cup8,
+    then lifts the tower: in the frame taken while it is held up the tower and the arm cut
+    back_right in two (467 and 307 pixels, neither a small fragment of a neighbour). The track
+    took the nearer piece and the other became 'obj11 appeared', hidden behind back_right for
+    the rest of the episode (two ids for one cup). It is a piece of back_right now, and the
+    tracked objects stay one per cup."""
+    start, planned, r = clutter_run
+    before = start["tracked"]
+    for rec, name in zip(planned, ("cup5", "cup7", "cup8")):
+        assert before[rec.action.target] == name and rec.action.kind == "WASH", rec.summary_line()
+        assert rec.grasp and name in rec.info["washed"], rec.fault
+    right = start["back_right"]
+    assert r.grasp, r.fault
     events = r.info["events"]
-    assert not [e for e in events if e["event"] in ("appeared", "vanished")], r.info.get("fault")
+    assert not [e for e in events if e["event"] in ("appeared", "vanished")], r.fault
     assert any(e["event"] == "fragment" and e["id"] == right for e in events), events
     names = [n for n in r.info["tracked"].values()]
     assert len(names) == len(set(names)) and r.info["tracked"].get(right) == "back_right"
