@@ -15,7 +15,6 @@ pytest.importorskip("pydrake")
 from planning.actions import Action  # noqa: E402
 from planning.model import legal_actions  # noqa: E402
 from scene.scenario import parse_scenario  # noqa: E402
-from scene.world import DrakeWorld  # noqa: E402
 from sessions.drake_env import DrakeEnvironment  # noqa: E402
 
 pytestmark = pytest.mark.slow
@@ -136,7 +135,8 @@ def test_put_back_toys_stay_put_in_randomised_worlds(seed, drake_world):
     gains). Before the put-down sensed the table (seeds 0 and 4), the duck, slipped down in
     the hand, was pushed into the table, a fingertip jammed under its head and the retreat
     dragged it over: "fell over when put back; duck still moving". (Seed 3, which passed
-    then too, ran here as well.)"""
+    then too, ran here as well; so did the duck alone, seed 0, for the put-down's stop on
+    contact, which both worlds here show.)"""
     sc = scenario("{name: duck, kind: toy, shape: duck, x: 0.52, y: 0.0}",
                   "{name: lying, kind: cup, x: 0.48, y: 0.15, lying: true, yaw_deg: 90}")
     assert sc.variation.object_position_m == 0.01 and sc.variation.friction_fraction > 0
@@ -145,22 +145,17 @@ def test_put_back_toys_stay_put_in_randomised_worlds(seed, drake_world):
         X0 = {t.name: t.pose for t in w.ground_truth()}
         out = w.execute("LIFT", w.object_centroid(name), observe=lambda f: None)
         assert out.ok and not out.moving, (name, out.reason)           # nothing still moving at the end
+        if name == "duck":
+            # the wrist senses the table take it: the hand stops above the put pose (the duck
+            # slipped down in the hand, 1.8 and 2.3 cm here), not pushing it in
+            put = out.hand["put_down"]
+            assert put["stopped_on_contact"], out.hand
+            assert put["grasp_point_dz_m"] > 0.005 and put["load_n"] < put["held_load_n"] - 6.0, put
         assert max(out.hand["after_release"]["fingers_rad"]) < 0.6, out.hand   # every finger opened
         w.simulator.AdvanceTo(w.time + 1.0)
         X = {t.name: t.pose for t in w.ground_truth()}
         assert np.linalg.norm(X[name][:2, 3] - X0[name][:2, 3]) < 0.05, (name, out.reason)
         assert X[name][:3, 2] @ X0[name][:3, 2] > np.cos(np.radians(20)), name   # stands (lies) as before
-
-
-def test_a_put_back_that_meets_the_table_early_stops_there():
-    """The wrist senses the table take the object: the hand stops above the put pose when the
-    object slipped down in the hand (randomised world of seed 0: 1.5 cm), not pushing it in."""
-    sc = scenario("{name: duck, kind: toy, shape: duck, x: 0.52, y: 0.0}")
-    w = DrakeWorld(sc, seed=0)
-    out = w.execute("LIFT", w.object_centroid("duck"), observe=lambda f: None)
-    put = out.hand["put_down"]
-    assert out.ok and put["stopped_on_contact"], out.hand
-    assert put["grasp_point_dz_m"] > 0.005 and put["load_n"] < put["held_load_n"] - 6.0, put
 
 
 @pytest.fixture(scope="module")
