@@ -1,7 +1,7 @@
 """Perception on the Drake world's frames (slow): accuracy on every built-in scenario with exact
 images and through the Kinect model (the benchmark, `dishbot bench perception --noise kinect
---seeds 5`, measures the issue's targets over more seeds), a LIFT that reveals hidden dirt,
-and the perceive/capture commands."""
+--seeds 5`, measures the issue's targets over more seeds), the captured planning worlds up
+to date, a LIFT that reveals hidden dirt, and the perceive/capture commands."""
 
 import json
 
@@ -68,6 +68,21 @@ def test_every_builtin_scenario_meets_the_accuracy_targets(bench):
             assert o["observed"] == o["observed_truth"], (p["scenario"], o)   # dirt vs visible green
     assert r["clean_seen_dirty"] == 0
     assert r["hidden_dirt"] > 0 and r["hidden_dirt_seen_clean"] == r["hidden_dirt"]
+
+
+def test_captured_configurations_are_up_to_date(bench):
+    """`dishbot capture --all` would write the same files (perception or scenes changed?): the
+    bench's exact frames of the nominal scenes are the frames `capture` perceives (the same
+    scenario, camera model, variation and seed, each the first frame of a fresh world)."""
+    from console.commands.capture import SIM_CONFIGURATIONS, perceived_world
+    from planning.world import load_world
+
+    sims = {bf.name: bf for bf in bench[0] if bf.name in SIM_CONFIGURATIONS}
+    assert sorted(sims) == sorted(SIM_CONFIGURATIONS)
+    for name, bf in sims.items():
+        fresh, warnings = perceived_world(bf.frame, bf.seed, name)
+        assert warnings == []
+        assert fresh.to_json() == load_world(name).to_json(), f"{name}: run `dishbot capture --all`"
 
 
 def test_every_first_frame_gives_a_valid_world_model(frames):

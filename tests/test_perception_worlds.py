@@ -1,4 +1,5 @@
-"""The ten simulation configurations captured by perception (planning/worlds/sim-N.json)."""
+"""The ten simulation configurations captured by perception (planning/worlds/sim-N.json).
+(That `dishbot capture --all` would write the same files: tests/test_perception_drake.py.)"""
 
 import pytest
 
@@ -16,15 +17,3 @@ def test_captured_configuration_loads_with_eight_cups_on_the_table(name):
     assert all(o.memory for o in w.objects)                # every cup was observed once
     seen = [o.memory[0].observed for o in w.objects]
     assert 1 <= seen.count("dirty") <= 4                   # 4 dirty cups, some dirt hidden
-
-
-@pytest.mark.slow
-def test_captured_configurations_are_up_to_date():
-    """`dishbot capture --all` would write the same files (perception or scenes changed?)."""
-    from console.commands.capture import capture
-    from scene.scenario import load_scenario
-
-    for name in SIMS:
-        fresh, warnings = capture(load_scenario(name), 0)
-        assert warnings == []
-        assert fresh.to_json() == load_world(name).to_json(), f"{name}: run `dishbot capture --all`"

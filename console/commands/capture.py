@@ -26,14 +26,21 @@ def capture(scenario, seed: int | None = None, noise: str = "none"):
     """(WorldModel, Perception warnings) of the scenario's first frame, in the nominal scene
     (scene.variation.MINIMAL: 1 mm and 2 degrees of pose jitter, nothing else varied) seen
     through the camera model `noise` (seed None: the scenario's own)."""
-    from scene.perception import PerceptionParams, Tracker
     from scene.variation import MINIMAL
     from scene.world import DrakeWorld
 
     seed = scenario.seed if seed is None else seed
     world = DrakeWorld(scenario.with_noise(noise).with_variation(MINIMAL), seed)
-    tracker = Tracker(PerceptionParams(seed=seed), name=scenario.name)
-    report = tracker.observe(world.render())
+    return perceived_world(world.render(), seed, scenario.name)
+
+
+def perceived_world(frame, seed: int, name: str):
+    """(WorldModel, Perception warnings) that perception, seeded with `seed`, builds of one
+    frame of the scenario `name`."""
+    from scene.perception import PerceptionParams, Tracker
+
+    tracker = Tracker(PerceptionParams(seed=seed), name=name)
+    report = tracker.observe(frame)
     return tracker.world_model(), report.warnings
 
 
