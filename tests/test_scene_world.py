@@ -99,13 +99,14 @@ def test_builtin_settles(name):
 
 @pytest.mark.slow
 def test_same_seed_same_trajectory(drake_world):
+    """(That another seed gives another world - poses, frames - is
+    test_seeded_worlds_repeat_bit_for_bit_and_differ_between_seeds'; a WASH in it ran here too.)"""
     def run(seed):
         w = drake_world("isolated-cup", seed)
         out = w.execute("WASH", w.object_centroid("cup1"))
         return out.ok, w.plant.GetPositions(w.plant_context)
-    a, b, c = run(3), run(3), run(4)
+    a, b = run(3), run(3)
     assert a[0] and np.array_equal(a[1], b[1])
-    assert not np.array_equal(a[1], c[1])
 
 
 @pytest.mark.slow
