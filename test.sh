@@ -20,4 +20,6 @@ for code in "${warm[@]}"; do .venv/bin/python -c "$code" & pids+=($!); done
 failed=0
 for pid in "${pids[@]}"; do wait "$pid" || failed=1; done
 [ "$failed" = 0 ] || { echo "test.sh: compiling the numba kernels failed (see above)" >&2; exit 1; }
-exec .venv/bin/python -m pytest -q -n auto --dist loadfile "$@"
+# -p no:dash: the pytest plugin Dash (an open3d dependency) registers, unused here; loading it
+# costs each pytest process about a second of CPU.
+exec .venv/bin/python -m pytest -q -n auto --dist loadfile -p no:dash "$@"
