@@ -175,11 +175,11 @@ async def test_the_help_is_written_for_the_width(size, tmp_path):
                 assert any(line in row for row in rows), (line, "\n".join(rows))
 
 
-@pytest.mark.parametrize("size", SIZES)
 @run_async
-async def test_ctrl_c_opens_the_consoles_quit_dialog(size):
+async def test_ctrl_c_opens_the_consoles_quit_dialog():
+    """Keys, not layout: at the smallest size only (160x45 ran here too, the same keys)."""
     app = camera_app()
-    async with app.run_test(size=size) as pilot:
+    async with app.run_test(size=SIZES[0]) as pilot:
         await settle(app, pilot)
         await pilot.press("ctrl+c")
         await pilot.pause()
