@@ -1,9 +1,11 @@
 """Perception on the Drake world's frames (slow): accuracy on every built-in scenario with exact
 images and through the Kinect model (the benchmark, `dishbot bench perception --noise kinect
 --seeds 5`, measures the issue's targets over more seeds), the captured planning worlds up
-to date, a LIFT that reveals hidden dirt, and the perceive/capture commands."""
+to date, a LIFT that reveals hidden dirt, and the perceive/capture commands; and, in the same
+seed-0 worlds, that every built-in scene settles."""
 
 import json
+import math
 
 import numpy as np
 import pytest
@@ -20,12 +22,54 @@ def without_solids(frames):
     return [dataclasses.replace(bf, solids=None) for bf in frames]
 
 
-@pytest.fixture(scope="module")
-def frames():
-    """Seed 0's first frame of every built-in, through the Kinect model, with its exact twin."""
-    from scene.perception.bench import render_first_frames
+def one_second_later(world):
+    """(poses, the deepest interpenetration) of the world's objects one simulated second on."""
+    world.simulator.AdvanceTo(world.time + 1.0)
+    res = world.plant.get_contact_results_output_port().Eval(world.plant_context)
+    depth = max([res.point_pair_contact_info(i).point_pair().depth for i in range(res.num_point_pair_contacts())]
+                or [0.0])
+    return {t.name: t for t in world.ground_truth()}, depth
 
-    return without_solids(render_first_frames(seed=0, noise="kinect"))
+
+@pytest.fixture(scope="module")
+def builtin_worlds():
+    """Seed 0's world of every built-in: its first frame through the Kinect model (the
+    built-ins' camera model: the frames of `dishbot bench perception --noise kinect`) with its
+    exact twin, the objects' truth then, and one simulated second later."""
+    from scene.perception.bench import bench_frame
+    from scene.scenario import builtin_names, load_scenario
+    from scene.world import DrakeWorld
+
+    frames, rest = [], {}
+    for name in builtin_names():
+        sc = load_scenario(name)
+        assert sc.camera.noise == "kinect", name
+        world = DrakeWorld(sc, 0)
+        frames.append(bench_frame(world, sc))
+        rest[name] = ({t.name: t for t in world.ground_truth()}, *one_second_later(world))
+    return without_solids(frames), rest
+
+
+@pytest.fixture(scope="module")
+def frames(builtin_worlds):
+    """Seed 0's first frame of every built-in, through the Kinect model, with its exact twin."""
+    return builtin_worlds[0]
+
+
+def test_every_builtin_scene_settles(builtin_worlds):
+    """Every object in the camera's view, resting on the table without interpenetration, and
+    still there, upright as it was, one simulated second later."""
+    frames, rest = builtin_worlds
+    for bf in frames:
+        for lab, obj in bf.label_to_object.items():
+            assert (bf.truth.label == lab).sum() > 300, (bf.name, obj)
+        before, after, depth = rest[bf.name]
+        assert depth < 0.001, f"{bf.name}: interpenetration {depth * 1000:.1f} mm"
+        for name, t in after.items():
+            X0 = before[name].pose
+            assert np.linalg.norm(t.pose[:3, 3] - X0[:3, 3]) < 0.002, (bf.name, name)
+            assert t.pose[:3, 2] @ X0[:3, 2] > math.cos(math.radians(1.0)), (bf.name, name)
+            assert t.location == "table", (bf.name, name)
 
 
 @pytest.fixture(scope="module")

@@ -1,18 +1,17 @@
-"""The Drake world: settling, frames, ground truth, determinism, and the physical top grasp.
+"""The Drake world: frames, ground truth, determinism, and the physical top grasp. (That every
+built-in scene settles: tests/test_perception_drake.py, in the worlds it renders anyway.)
 
 Noise model for the grasp tests: the target point is the centroid of the object's visible
 points (label image + depth: the stand-in for perception's centroid) plus a random offset
 of exactly 5 mm in a uniformly random 3-D direction (the issue's "centroid noise of 5 mm").
 """
 
-import math
-
 import numpy as np
 import pytest
 
 pytest.importorskip("pydrake")
 
-from scene.scenario import builtin_names, load_scenario, parse_scenario  # noqa: E402
+from scene.scenario import load_scenario, parse_scenario  # noqa: E402
 from scene.world import DrakeWorld  # noqa: E402
 
 
@@ -75,26 +74,6 @@ def test_dirt_hidden_behind_clean_cup_until_lifted(drake_world):
     assert green(frames[0], lab["back"]) > 300          # the patch shows while the front cup is up
     # put back (within a couple of cm, so the patch is mostly hidden again)
     assert green(w.render(), lab["back"]) < green(frames[0], lab["back"]) / 3
-
-
-@pytest.mark.slow
-@pytest.mark.parametrize("name", builtin_names())
-def test_builtin_settles(name):
-    w = DrakeWorld(name, seed=0)
-    f = w.render()
-    for lab, obj in w.label_to_object.items():       # every object is in the camera's view
-        assert (f.label == lab).sum() > 300, obj
-    before = {t.name: t.pose for t in w.ground_truth()}
-    w.simulator.AdvanceTo(w.time + 1.0)
-    res = w.plant.get_contact_results_output_port().Eval(w.plant_context)
-    depth = max([res.point_pair_contact_info(i).point_pair().depth for i in range(res.num_point_pair_contacts())]
-                or [0.0])
-    assert depth < 0.001, f"interpenetration {depth * 1000:.1f} mm"
-    for t in w.ground_truth():
-        X0 = before[t.name]
-        assert np.linalg.norm(t.pose[:3, 3] - X0[:3, 3]) < 0.002, t.name
-        assert t.pose[:3, 2] @ X0[:3, 2] > math.cos(math.radians(1.0)), t.name
-        assert t.location == "table"
 
 
 @pytest.mark.slow

@@ -96,14 +96,19 @@ def render_scenarios(jobs, progress=None) -> list[BenchFrame]:
                 world = DrakeWorld(sc, seed)
             else:
                 world.reset(seed)
-            frame = world.render()
-            truth = world.render(noise=False)
-            truths = {t.name: t for t in world.ground_truth()}
-            out.append(BenchFrame(sc.name, int(seed), frame, truth, dict(world.label_to_object),
-                                  {n: t.dirty for n, t in truths.items()},
-                                  {n for n, t in truths.items() if t.location != "table"},
-                                  true_solids(world, sc)))
+            out.append(bench_frame(world, sc))
     return out
+
+
+def bench_frame(world, scenario) -> BenchFrame:
+    """The benchmark frame of `world` (the DrakeWorld of `scenario`) as it is now."""
+    frame = world.render()
+    truth = world.render(noise=False)
+    truths = {t.name: t for t in world.ground_truth()}
+    return BenchFrame(scenario.name, int(world.seed), frame, truth, dict(world.label_to_object),
+                      {n: t.dirty for n, t in truths.items()},
+                      {n for n, t in truths.items() if t.location != "table"},
+                      true_solids(world, scenario))
 
 
 def render_first_frames(names=None, seed: int = 0, progress=None, noise: str | None = None,
