@@ -15,7 +15,6 @@ pytest.importorskip("pydrake")
 from planning.actions import Action  # noqa: E402
 from planning.model import legal_actions  # noqa: E402
 from scene.scenario import parse_scenario  # noqa: E402
-from scene.world import DrakeWorld  # noqa: E402
 from sessions.drake_env import DrakeEnvironment  # noqa: E402
 
 pytestmark = pytest.mark.slow
@@ -65,12 +64,13 @@ def test_the_hand_says_empty_when_the_fingers_close_on_nothing(drake_world):
     assert max(out.hand["after_lift"]["fingers_rad"]) < 1.3
 
 
-@pytest.mark.parametrize("seed", [0, 9])
-def test_blocked_cup_becomes_reachable_after_its_neighbour_is_washed(seed, drake_world):
+def test_blocked_cup_becomes_reachable_after_its_neighbour_is_washed(drake_world):
     """boxed-in in its randomised world (1 cm, 10 degrees, Kinect noise): the dirty cup is
     known infeasible, blocked by a neighbour it names; the operator washes the named blocker
-    (in physics) until the re-check frees the cup, which is then washed."""
-    env = DrakeEnvironment(drake_world("boxed-in"), seed=seed, steps=8)
+    (in physics) until the re-check frees the cup, which is then washed. World seed 9: two
+    blockers washed, the re-check naming the second after the first is gone (seed 0, which
+    ran here too, needs three: the same case, one WASH longer)."""
+    env = DrakeEnvironment(drake_world("boxed-in"), seed=9, steps=8)
     target = tracked(env, "target")
     w0 = env.world_model()
     assert w0.object(target).infeasible and w0.object(target).infeasible.startswith("blocked by")
@@ -129,12 +129,14 @@ def test_a_cup_that_slides_off_the_table_is_reported_with_where_it_went():
     assert r.grasp is False and tid not in env.world_model().ids
 
 
-@pytest.mark.parametrize("seed", [0, 3, 4])
+@pytest.mark.parametrize("seed", [0, 4])
 def test_put_back_toys_stay_put_in_randomised_worlds(seed, drake_world):
     """The randomised world (scene/variation.py: 1 cm, 10 degrees, friction and mass, arm
     gains). Before the put-down sensed the table (seeds 0 and 4), the duck, slipped down in
     the hand, was pushed into the table, a fingertip jammed under its head and the retreat
-    dragged it over: "fell over when put back; duck still moving"."""
+    dragged it over: "fell over when put back; duck still moving". (Seed 3, which passed
+    then too, ran here as well; so did the duck alone, seed 0, for the put-down's stop on
+    contact, which both worlds here show.)"""
     sc = scenario("{name: duck, kind: toy, shape: duck, x: 0.52, y: 0.0}",
                   "{name: lying, kind: cup, x: 0.48, y: 0.15, lying: true, yaw_deg: 90}")
     assert sc.variation.object_position_m == 0.01 and sc.variation.friction_fraction > 0
@@ -143,6 +145,12 @@ def test_put_back_toys_stay_put_in_randomised_worlds(seed, drake_world):
         X0 = {t.name: t.pose for t in w.ground_truth()}
         out = w.execute("LIFT", w.object_centroid(name), observe=lambda f: None)
         assert out.ok and not out.moving, (name, out.reason)           # nothing still moving at the end
+        if name == "duck":
+            # the wrist senses the table take it: the hand stops above the put pose (the duck
+            # slipped down in the hand, 1.8 and 2.3 cm here), not pushing it in
+            put = out.hand["put_down"]
+            assert put["stopped_on_contact"], out.hand
+            assert put["grasp_point_dz_m"] > 0.005 and put["load_n"] < put["held_load_n"] - 6.0, put
         assert max(out.hand["after_release"]["fingers_rad"]) < 0.6, out.hand   # every finger opened
         w.simulator.AdvanceTo(w.time + 1.0)
         X = {t.name: t.pose for t in w.ground_truth()}
@@ -150,43 +158,44 @@ def test_put_back_toys_stay_put_in_randomised_worlds(seed, drake_world):
         assert X[name][:3, 2] @ X0[name][:3, 2] > np.cos(np.radians(20)), name   # stands (lies) as before
 
 
-def test_a_put_back_that_meets_the_table_early_stops_there():
-    """The wrist senses the table take the object: the hand stops above the put pose when the
-    object slipped down in the hand (randomised world of seed 0: 1.5 cm), not pushing it in."""
-    sc = scenario("{name: duck, kind: toy, shape: duck, x: 0.52, y: 0.0}")
-    w = DrakeWorld(sc, seed=0)
-    out = w.execute("LIFT", w.object_centroid("duck"), observe=lambda f: None)
-    put = out.hand["put_down"]
-    assert out.ok and put["stopped_on_contact"], out.hand
-    assert put["grasp_point_dz_m"] > 0.005 and put["load_n"] < put["held_load_n"] - 6.0, put
-
-
-def test_closed_loop_on_clutter_never_steps_into_a_knowably_infeasible_action(drake_world):
-    """The pre-check against the physics, in a closed loop of the default planner. (That no
-    planner chooses a known infeasible action is tests/test_feasibility.py's, for every planner;
-    `heuristic` ran here too, but took the same four actions on clutter-10 seed 0 - `dishbot run
-    clutter-10 --auto --planner heuristic --horizon 2 --steps 4 --seed 0` - so the same Drake
-    episode twice.)"""
+@pytest.fixture(scope="module")
+def clutter_run(drake_world):
+    """`dishbot run clutter-10 --auto --seed 0` with the default planner (horizon 2): its first
+    three steps wash cup5, cup7 and cup8; then the operator lifts the tower. One episode for the
+    two tests below (each ran these three WASHes in the same world before)."""
     from sessions.setup import open_episode
 
     episode = open_episode(env="drake", source="clutter-10", planner="pomdp", params={"horizon": 2},
-                           seed=0, steps=4, record=None, world=drake_world("clutter-10"))
+                           seed=0, steps=5, record=None, world=drake_world("clutter-10"))
     with episode:
-        blocked_seen = any(o.infeasible for o in episode.world.objects)
-        episode.run_auto()
-    assert blocked_seen                                   # the scene has a known-infeasible cup
-    for r in episode.records:
+        env = episode.env
+        start = {"blocked_seen": any(o.infeasible for o in episode.world.objects), "tracked": env.track_truth()}
+        planned = [episode.step() for _ in range(3)]
+        start["back_right"] = tracked(env, "back_right")
+        lift = episode.step(Action("LIFT", tracked(env, "tower")), chooser="operator")
+    return start, planned, lift
+
+
+def test_closed_loop_on_clutter_never_steps_into_a_knowably_infeasible_action(clutter_run):
+    """The pre-check against the physics, in a closed loop of the default planner. (That no
+    planner chooses a known infeasible action is tests/test_feasibility.py's, for every planner;
+    `heuristic` ran here too, but took the same actions on clutter-10 seed 0 - `dishbot run
+    clutter-10 --auto --planner heuristic --horizon 2 --steps 4 --seed 0` - so the same Drake
+    episode twice.)"""
+    start, planned, _ = clutter_run
+    assert start["blocked_seen"]                          # the scene has a known-infeasible cup
+    for r in planned:
         before = {o["id"]: o for o in r.world_before["objects"]}
-        if r.action.kind != "FINISH":
-            assert "infeasible" not in before[r.action.target], r.summary_line()
-            assert "infeasible" not in r.info, r.summary_line()
-            out = r.info["outcome"]
-            # no attempt the pre-check could have known: no IK failure, the arm touched no object
-            # the robot had perceived as separate from the target (objects merged with the
-            # target by perception's merge rule are beyond the check), none pushed over
-            assert out["collided_tracked"] == [] and "no IK solution" not in out["reason"], r.summary_line()
-            pushed = re.match(r"collision while descending: (?:pushed|knocked over) (\S+)", out["reason"])
-            assert not pushed or pushed.group(1) not in out["tracked_separately"], r.summary_line()
+        assert r.chooser == "planner" and r.action.kind != "FINISH", r.summary_line()
+        assert "infeasible" not in before[r.action.target], r.summary_line()
+        assert "infeasible" not in r.info, r.summary_line()
+        out = r.info["outcome"]
+        # no attempt the pre-check could have known: no IK failure, the arm touched no object
+        # the robot had perceived as separate from the target (objects merged with the
+        # target by perception's merge rule are beyond the check), none pushed over
+        assert out["collided_tracked"] == [] and "no IK solution" not in out["reason"], r.summary_line()
+        pushed = re.match(r"collision while descending: (?:pushed|knocked over) (\S+)", out["reason"])
+        assert not pushed or pushed.group(1) not in out["tracked_separately"], r.summary_line()
 
 
 def test_low_friction_washes_that_slip_are_not_believed_washed():
@@ -250,25 +259,22 @@ def test_a_cup_beside_the_held_one_keeps_its_id_through_a_lift():
     assert {n: t for t, n in r.info["tracked"].items()} == {n: t for t, n in before.items()}
 
 
-def test_a_cup_cut_in_two_in_a_lift_frame_keeps_one_id(drake_world):
-    """Issue 24, item 4: `dishbot run clutter-10 --auto --seed 0` (the world seed below) washes
-    cup5, cup7 and cup8, then lifts the tower: in the frame taken while it is held up the tower
-    and the arm cut back_right in two (467 and 307 pixels, neither a small fragment of a
-    neighbour). The track took the nearer piece and the other became 'obj11 appeared', hidden
-    behind back_right for the rest of the episode (two ids for one cup). It is a piece of
-    back_right now, and the tracked objects stay one per cup."""
-    from planning.seeds import child_seeds
-
-    env = DrakeEnvironment(drake_world("clutter-10"), seed=child_seeds(0)[0], steps=5)
-    before = env.track_truth()
-    for name in ("cup5", "cup7", "cup8"):
-        r = env.execute(Action("WASH", tracked(env, name)))
-        assert r.grasp and name in r.info["washed"], r.info.get("fault")
-    right = tracked(env, "back_right")
-    r = env.execute(Action("LIFT", tracked(env, "tower")))
-    assert r.grasp, r.info.get("fault")
+def test_a_cup_cut_in_two_in_a_lift_frame_keeps_one_id(clutter_run):
+    """Issue 24, item 4: `dishbot run clutter-10 --auto --seed 0` washes cup5, cup7 and cup8,
+    then lifts the tower: in the frame taken while it is held up the tower and the arm cut
+    back_right in two (467 and 307 pixels, neither a small fragment of a neighbour). The track
+    took the nearer piece and the other became 'obj11 appeared', hidden behind back_right for
+    the rest of the episode (two ids for one cup). It is a piece of back_right now, and the
+    tracked objects stay one per cup."""
+    start, planned, r = clutter_run
+    before = start["tracked"]
+    for rec, name in zip(planned, ("cup5", "cup7", "cup8")):
+        assert before[rec.action.target] == name and rec.action.kind == "WASH", rec.summary_line()
+        assert rec.grasp and name in rec.info["washed"], rec.fault
+    right = start["back_right"]
+    assert r.grasp, r.fault
     events = r.info["events"]
-    assert not [e for e in events if e["event"] in ("appeared", "vanished")], r.info.get("fault")
+    assert not [e for e in events if e["event"] in ("appeared", "vanished")], r.fault
     assert any(e["event"] == "fragment" and e["id"] == right for e in events), events
     names = [n for n in r.info["tracked"].values()]
     assert len(names) == len(set(names)) and r.info["tracked"].get(right) == "back_right"

@@ -1,9 +1,11 @@
 """Perception on the Drake world's frames (slow): accuracy on every built-in scenario with exact
 images and through the Kinect model (the benchmark, `dishbot bench perception --noise kinect
---seeds 5`, measures the issue's targets over more seeds), a LIFT that reveals hidden dirt,
-and the perceive/capture commands."""
+--seeds 5`, measures the issue's targets over more seeds), the captured planning worlds up
+to date, a LIFT that reveals hidden dirt, and the perceive/capture commands; and, in the same
+seed-0 worlds, that every built-in scene settles."""
 
 import json
+import math
 
 import numpy as np
 import pytest
@@ -11,12 +13,63 @@ import pytest
 pytestmark = pytest.mark.slow
 
 
-@pytest.fixture(scope="module")
-def frames():
-    """Seed 0's first frame of every built-in, through the Kinect model, with its exact twin."""
-    from scene.perception.bench import render_first_frames
+def without_solids(frames):
+    """The frames without the true solids: measure() then skips the hull scores (`geometry`,
+    about 95 % of its time here), which these tests do not check - the scoring of hulls against
+    the true solids is tests/test_perception_scoring.py's."""
+    import dataclasses
 
-    return render_first_frames(seed=0, noise="kinect")
+    return [dataclasses.replace(bf, solids=None) for bf in frames]
+
+
+def one_second_later(world):
+    """(poses, the deepest interpenetration) of the world's objects one simulated second on."""
+    world.simulator.AdvanceTo(world.time + 1.0)
+    res = world.plant.get_contact_results_output_port().Eval(world.plant_context)
+    depth = max([res.point_pair_contact_info(i).point_pair().depth for i in range(res.num_point_pair_contacts())]
+                or [0.0])
+    return {t.name: t for t in world.ground_truth()}, depth
+
+
+@pytest.fixture(scope="module")
+def builtin_worlds():
+    """Seed 0's world of every built-in: its first frame through the Kinect model (the
+    built-ins' camera model: the frames of `dishbot bench perception --noise kinect`) with its
+    exact twin, the objects' truth then, and one simulated second later."""
+    from scene.perception.bench import bench_frame
+    from scene.scenario import builtin_names, load_scenario
+    from scene.world import DrakeWorld
+
+    frames, rest = [], {}
+    for name in builtin_names():
+        sc = load_scenario(name)
+        assert sc.camera.noise == "kinect", name
+        world = DrakeWorld(sc, 0)
+        frames.append(bench_frame(world, sc))
+        rest[name] = ({t.name: t for t in world.ground_truth()}, *one_second_later(world))
+    return without_solids(frames), rest
+
+
+@pytest.fixture(scope="module")
+def frames(builtin_worlds):
+    """Seed 0's first frame of every built-in, through the Kinect model, with its exact twin."""
+    return builtin_worlds[0]
+
+
+def test_every_builtin_scene_settles(builtin_worlds):
+    """Every object in the camera's view, resting on the table without interpenetration, and
+    still there, upright as it was, one simulated second later."""
+    frames, rest = builtin_worlds
+    for bf in frames:
+        for lab, obj in bf.label_to_object.items():
+            assert (bf.truth.label == lab).sum() > 300, (bf.name, obj)
+        before, after, depth = rest[bf.name]
+        assert depth < 0.001, f"{bf.name}: interpenetration {depth * 1000:.1f} mm"
+        for name, t in after.items():
+            X0 = before[name].pose
+            assert np.linalg.norm(t.pose[:3, 3] - X0[:3, 3]) < 0.002, (bf.name, name)
+            assert t.pose[:3, 2] @ X0[:3, 2] > math.cos(math.radians(1.0)), (bf.name, name)
+            assert t.location == "table", (bf.name, name)
 
 
 @pytest.fixture(scope="module")
@@ -26,7 +79,7 @@ def bench():
     from scene.perception.bench import measure, render_first_frames
     from scene.variation import MINIMAL
 
-    exact = render_first_frames(seed=0, noise="none", variation=MINIMAL)
+    exact = without_solids(render_first_frames(seed=0, noise="none", variation=MINIMAL))
     return exact, measure(exact, repeats=0)
 
 
@@ -59,6 +112,21 @@ def test_every_builtin_scenario_meets_the_accuracy_targets(bench):
             assert o["observed"] == o["observed_truth"], (p["scenario"], o)   # dirt vs visible green
     assert r["clean_seen_dirty"] == 0
     assert r["hidden_dirt"] > 0 and r["hidden_dirt_seen_clean"] == r["hidden_dirt"]
+
+
+def test_captured_configurations_are_up_to_date(bench):
+    """`dishbot capture --all` would write the same files (perception or scenes changed?): the
+    bench's exact frames of the nominal scenes are the frames `capture` perceives (the same
+    scenario, camera model, variation and seed, each the first frame of a fresh world)."""
+    from console.commands.capture import SIM_CONFIGURATIONS, perceived_world
+    from planning.world import load_world
+
+    sims = {bf.name: bf for bf in bench[0] if bf.name in SIM_CONFIGURATIONS}
+    assert sorted(sims) == sorted(SIM_CONFIGURATIONS)
+    for name, bf in sims.items():
+        fresh, warnings = perceived_world(bf.frame, bf.seed, name)
+        assert warnings == []
+        assert fresh.to_json() == load_world(name).to_json(), f"{name}: run `dishbot capture --all`"
 
 
 def test_every_first_frame_gives_a_valid_world_model(frames):

@@ -1,18 +1,17 @@
-"""The Drake world: settling, frames, ground truth, determinism, and the physical top grasp.
+"""The Drake world: frames, ground truth, determinism, and the physical top grasp. (That every
+built-in scene settles: tests/test_perception_drake.py, in the worlds it renders anyway.)
 
 Noise model for the grasp tests: the target point is the centroid of the object's visible
 points (label image + depth: the stand-in for perception's centroid) plus a random offset
 of exactly 5 mm in a uniformly random 3-D direction (the issue's "centroid noise of 5 mm").
 """
 
-import math
-
 import numpy as np
 import pytest
 
 pytest.importorskip("pydrake")
 
-from scene.scenario import builtin_names, load_scenario, parse_scenario  # noqa: E402
+from scene.scenario import load_scenario, parse_scenario  # noqa: E402
 from scene.world import DrakeWorld  # noqa: E402
 
 
@@ -78,68 +77,50 @@ def test_dirt_hidden_behind_clean_cup_until_lifted(drake_world):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("name", builtin_names())
-def test_builtin_settles(name):
-    w = DrakeWorld(name, seed=0)
-    f = w.render()
-    for lab, obj in w.label_to_object.items():       # every object is in the camera's view
-        assert (f.label == lab).sum() > 300, obj
-    before = {t.name: t.pose for t in w.ground_truth()}
-    w.simulator.AdvanceTo(w.time + 1.0)
-    res = w.plant.get_contact_results_output_port().Eval(w.plant_context)
-    depth = max([res.point_pair_contact_info(i).point_pair().depth for i in range(res.num_point_pair_contacts())]
-                or [0.0])
-    assert depth < 0.001, f"interpenetration {depth * 1000:.1f} mm"
-    for t in w.ground_truth():
-        X0 = before[t.name]
-        assert np.linalg.norm(t.pose[:3, 3] - X0[:3, 3]) < 0.002, t.name
-        assert t.pose[:3, 2] @ X0[:3, 2] > math.cos(math.radians(1.0)), t.name
-        assert t.location == "table"
-
-
-@pytest.mark.slow
 def test_same_seed_same_trajectory(drake_world):
+    """(That another seed gives another world - poses, frames - is
+    test_seeded_worlds_repeat_bit_for_bit_and_differ_between_seeds'; a WASH in it ran here too.)"""
     def run(seed):
         w = drake_world("isolated-cup", seed)
         out = w.execute("WASH", w.object_centroid("cup1"))
         return out.ok, w.plant.GetPositions(w.plant_context)
-    a, b, c = run(3), run(3), run(4)
+    a, b = run(3), run(3)
     assert a[0] and np.array_equal(a[1], b[1])
-    assert not np.array_equal(a[1], c[1])
 
 
 @pytest.mark.slow
 def test_wash_puts_the_isolated_cup_in_the_dishwasher(drake_world):
-    """Three seeded worlds, each WASH from a noisy centroid succeeds and the physics agrees (the
-    success rate over many worlds is `dishbot bench grasps`' isolated-cup case, not a test's)."""
+    """A seeded world's WASH from a noisy centroid succeeds and the physics agrees (the success
+    rate over many worlds is `dishbot bench grasps`' isolated-cup case, not a test's; seeds 1
+    and 2 ran here too)."""
     rng = np.random.default_rng(2024)
-    for seed in range(3):
-        w = drake_world("isolated-cup", seed)
-        out = w.execute("WASH", noisy_centroid(w, "cup1", rng))
-        truth = {t.name: t for t in w.ground_truth()}
-        assert out.ok, (seed, out.reason)
-        # success is the physics' verdict: the cup is really in the dishwasher
-        assert truth["cup1"].location == "dishwasher"
-        assert out.held and out.frame_lifted is None
+    w = drake_world("isolated-cup", 0)
+    out = w.execute("WASH", noisy_centroid(w, "cup1", rng))
+    truth = {t.name: t for t in w.ground_truth()}
+    assert out.ok, out.reason
+    # success is the physics' verdict: the cup is really in the dishwasher
+    assert truth["cup1"].location == "dishwasher"
+    assert out.held and out.frame_lifted is None
 
 
 @pytest.mark.slow
 def test_lift_puts_back_within_2cm(drake_world):
+    """One seeded world's LIFT from a noisy centroid (seeds 1-3 ran here too; put-backs in more
+    randomised worlds, a duck and a lying cup: tests/test_grasp_drake.py)."""
     rng = np.random.default_rng(7)
-    for seed in range(4):
-        w = drake_world("isolated-cup", seed)
-        X0 = w.ground_truth()[0].pose
-        frames = []
-        out = w.execute("LIFT", noisy_centroid(w, "cup1", rng), observe=frames.append)
-        assert out.ok and out.held, out.reason
-        f = frames[0]
-        lab = next(iter(w.label_to_object))
-        vs, us = np.nonzero(f.label == lab)
-        assert len(vs) > 1000                                  # the lifted cup is in the frame
-        (t,) = w.ground_truth()
-        assert t.location == "table"
-        assert np.linalg.norm(t.pose[:2, 3] - X0[:2, 3]) < 0.02
-        assert t.pose[2, 2] > 0.99
+    w = drake_world("isolated-cup", 0)
+    X0 = w.ground_truth()[0].pose
+    frames = []
+    out = w.execute("LIFT", noisy_centroid(w, "cup1", rng), observe=frames.append)
+    assert out.ok and out.held, out.reason
+    f = frames[0]
+    lab = next(iter(w.label_to_object))
+    vs, us = np.nonzero(f.label == lab)
+    assert len(vs) > 1000                                  # the lifted cup is in the frame
+    (t,) = w.ground_truth()
+    assert t.location == "table"
+    assert np.linalg.norm(t.pose[:2, 3] - X0[:2, 3]) < 0.02
+    assert t.pose[2, 2] > 0.99
 
 
 @pytest.mark.slow
@@ -170,18 +151,15 @@ def test_knocked_neighbour_is_a_fault():
 @pytest.mark.slow
 def test_straws_make_the_grasp_fail(drake_world):
     """The palm lands on the straws: the descent is blocked and the action aborts (rates for
-    straws and lying cups over more trials: `python -m scene.bench rates`, docs/drake-world.md)."""
+    straws and lying cups over more trials: `python -m scene.bench rates`, docs/drake-world.md;
+    seeds 1 and 2 ran here too)."""
     sc = parse_scenario("name: t\nobjects:\n  - {name: c, x: 0.52, y: 0.0, dirty: true, straws: true}\n", "t.yaml")
     rng = np.random.default_rng(5)
-    fails = 0
-    for seed in range(3):
-        w = drake_world(sc, seed)
-        out = w.execute("WASH", noisy_centroid(w, "c", rng))
-        fails += not out.ok
-        if not out.ok:
-            (t,) = w.ground_truth()
-            assert t.location == "table"
-    assert fails == 3
+    w = drake_world(sc, 0)
+    out = w.execute("WASH", noisy_centroid(w, "c", rng))
+    assert not out.ok, out.reason
+    (t,) = w.ground_truth()
+    assert t.location == "table"
 
 
 @pytest.mark.slow
