@@ -16,6 +16,14 @@ the robot never sees it. Counted:
   although it is still there; an object washed, held or off the table is not lost).
 
 Target (issue 24): 0 per 100 steps, at most 1 in clutter.
+
+`--generated N --seed S`: the first N generated scenes instead (scene/generate.py, the
+generator's seed S; `dishbot scenes generate --count N --seed S --out generated-scenes` writes
+them), each one episode with the seed the scene carries (its `seed:`, what `dishbot run FILE
+--auto` uses without --seed), at most STEPS steps (`--quick`: QUICK_STEPS); the rates overall
+and by the scene's object count (SIZES: 11-16 objects is "clutter"), and every event with the
+`dishbot run` command that replays its episode. Events at the first frame (step 0) are the
+first frame's segmentation (a split object is a second id: a phantom), counted apart too.
 """
 
 from __future__ import annotations
@@ -23,9 +31,14 @@ from __future__ import annotations
 import os
 import time
 
+from planning.errors import WorldModelError
+
 DEFAULT_SCENES = ("clutter-10", "robot-4", "straws", "dirty-behind-clean", "boxed-in")
 DEFAULT_SEEDS = 2
 STEPS = 10
+QUICK_STEPS = 3          # --generated --quick: the episodes' length
+SIZES = (("2-5", 2, 5), ("6-10", 6, 10), ("11-16", 11, 16))   # generated scenes by object count
+KINDS = {"id": "switches", "phantom": "phantoms", "lost": "losses"}   # an event's first word -> its count
 
 
 def score_step(prev: dict, tracked: dict, on_table: set, seen_phantoms: set) -> dict:
@@ -64,15 +77,18 @@ def score_step(prev: dict, tracked: dict, on_table: set, seen_phantoms: set) -> 
     return {"switches": switches, "phantoms": phantoms, "losses": losses, "now": keep, "detail": detail}
 
 
-def episode_tracking(scene: str, seed: int, planner: str, steps: int = STEPS) -> dict:
-    """One Drake episode, auto, scored step by step (module docstring)."""
+def episode_tracking(scene: str, seed: int | None, planner: str, steps: int = STEPS,
+                     source: str | dict | None = None) -> dict:
+    """One Drake episode, auto, scored step by step (module docstring). `source`: the scenario
+    (a name, a file, or {"name", "yaml"}; default `scene`); `seed` None: the scenario's own."""
     from sessions.setup import open_episode, planner_params
 
     t0 = time.process_time()
-    episode = open_episode(env="drake", source=scene, planner=planner, params=planner_params(planner, None),
-                           seed=seed, steps=steps)
+    episode = open_episode(env="drake", source=scene if source is None else source, planner=planner,
+                           params=planner_params(planner, None), seed=seed, steps=steps)
     totals = {"switches": 0, "phantoms": 0, "losses": 0}
     detail: list[str] = []
+    events: list[dict] = []
     seen: set = set()
     with episode:
         env = episode.env
@@ -84,25 +100,43 @@ def episode_tracking(scene: str, seed: int, planner: str, steps: int = STEPS) ->
             for k in totals:
                 totals[k] += s[k]
             detail.extend(f"step {step}: {d}" for d in s["detail"])
+            events.extend({"step": step, "kind": KINDS[d.split()[0]], "what": d} for d in s["detail"])
+            if step == 0:
+                state["untracked"] = sorted(on_table - set(s["now"]))
             state["prev"] = s["now"]
 
         state = {"prev": {}}
         score(0)
-        episode.run_auto(on_step=lambda record: score(len(episode.records)))
+        error = None
+        try:
+            episode.run_auto(on_step=lambda record: score(len(episode.records)))
+        except WorldModelError as exc:      # the tracker's world model refused (a failure to report, not to hide)
+            error = f"step {len(episode.records) + 1}: {exc}"
     n = len(episode.records)
-    return {"scene": scene, "seed": seed, "steps": n, **totals, "detail": detail,
+    return {"scene": scene, "seed": int(episode.meta["seed"]), "steps": n, **totals, "detail": detail,
+            "events": events, "untracked_at_start": state["untracked"], "error": error,
             "actions": [str(r.action) for r in episode.records], "total_reward": float(episode.total_reward),
             "cpu_s": time.process_time() - t0}
 
 
 def _per100(eps: list[dict]) -> dict:
     steps = sum(e["steps"] for e in eps)
-    out = {"episodes": len(eps), "steps": steps}
+    out = {"episodes": len(eps), "steps": steps, "failed_episodes": sum(1 for e in eps if e.get("error"))}
     for k in ("switches", "phantoms", "losses"):
         n = sum(e[k] for e in eps)
         out[k] = n
         out[f"{k}_per_100"] = round(100.0 * n / steps, 2) if steps else None
+        # the first frame's (step 0: its segmentation), and the rest: what the tracking did
+        out[f"{k}_first_frame"] = sum(1 for e in eps for ev in e.get("events", ()) if ev["kind"] == k and ev["step"] == 0)
     return out
+
+
+def size_class(objects: int) -> str:
+    """The SIZES row of a scene of `objects` objects."""
+    for name, lo, hi in SIZES:
+        if lo <= objects <= hi:
+            return name
+    return f"{objects}"
 
 
 def measure(*, scenes=DEFAULT_SCENES, seeds: int = DEFAULT_SEEDS, seed: int = 0, planner: str = "pomdp",
@@ -124,18 +158,58 @@ def measure(*, scenes=DEFAULT_SCENES, seeds: int = DEFAULT_SEEDS, seed: int = 0,
             "cpu_s": time.process_time(), "bench_s": time.perf_counter() - t0}
 
 
+def measure_generated(count: int, seed: int = 0, *, planner: str = "pomdp", steps: int = STEPS,
+                      progress=None) -> dict:
+    """One episode of each of the first `count` generated scenes of generator seed `seed`, in
+    the world of the seed the scene carries (module docstring)."""
+    from scene.generate import generate_one
+    from scene.perception.bench import generated_command, generated_file
+
+    t0 = time.perf_counter()
+    load = list(os.getloadavg())
+    episodes = []
+    for k in range(count):
+        g = generate_one(seed, k)
+        path = generated_file(g.name)
+        e = episode_tracking(g.name, None, planner, steps, source={"name": path, "yaml": g.text})
+        e.update(objects=len(g.scenario.objects), size=size_class(len(g.scenario.objects)), layout=g.layout,
+                 low_camera=g.low_camera, rerun=f"dishbot run {path} --auto --seed {e['seed']} --steps {steps}"
+                 + (f" --planner {planner}" if planner != "pomdp" else ""))
+        episodes.append(e)
+        if progress:
+            progress(f"{g.name} ({e['objects']} objects) seed {e['seed']}: {e['steps']} steps, {e['switches']} "
+                     f"switches, {e['phantoms']} phantoms, {e['losses']} losses"
+                     + (f"; error at {e['error']}" if e["error"] else ""))
+    sizes = [name for name, _, _ in SIZES]
+    return {"planner": planner, "steps": steps, "seed": seed,
+            "generated": {"count": count, "seed": seed, "command": generated_command(count, seed)},
+            "overall": _per100(episodes),
+            "by_size": {s: _per100([e for e in episodes if e["size"] == s]) for s in sizes},
+            "by_scene": {e["scene"]: _per100([e]) for e in episodes},
+            "episodes": episodes, "load_average_start": load, "load_average_end": list(os.getloadavg()),
+            "cpu_s": time.process_time(), "bench_s": time.perf_counter() - t0}
+
+
 def run_bench(args) -> dict:
     import sys
 
-    scenes = tuple(getattr(args, "scenes", None) or DEFAULT_SCENES)
-    seeds = getattr(args, "seeds", None) or (1 if getattr(args, "quick", False) else DEFAULT_SEEDS)
+    from scene.perception.bench import generated_option
+
     planners = getattr(args, "planners", None)
     planner = planners.split(",")[0].strip() if planners else "pomdp"
-    return measure(scenes=scenes, seeds=seeds, seed=args.seed, planner=planner,
-                   progress=lambda m: print(m, file=sys.stderr, flush=True))
+    progress = lambda m: print(m, file=sys.stderr, flush=True)  # noqa: E731
+    generated = generated_option(args)
+    if generated is not None:
+        return measure_generated(generated["count"], generated["seed"], planner=planner,
+                                 steps=QUICK_STEPS if getattr(args, "quick", False) else STEPS, progress=progress)
+    scenes = tuple(getattr(args, "scenes", None) or DEFAULT_SCENES)
+    seeds = getattr(args, "seeds", None) or (1 if getattr(args, "quick", False) else DEFAULT_SEEDS)
+    return measure(scenes=scenes, seeds=seeds, seed=args.seed, planner=planner, progress=progress)
 
 
 def format_bench(r: dict) -> str:
+    if r.get("generated"):
+        return _format_generated(r)
     lines = [f"tracking in Drake episodes (`{r['planner']}`, {r['seeds']} seed{'s' if r['seeds'] != 1 else ''} a scene, "
              f"at most {r['steps']} steps; truth for the score only), per 100 steps:",
              f"{'scene':<14} {'steps':>5} {'switches':>9} {'phantoms':>9} {'losses':>7}"]
@@ -145,5 +219,40 @@ def format_bench(r: dict) -> str:
     for e in r["episodes"]:
         for d in e["detail"]:
             lines.append(f"  {e['scene']} seed {e['seed']} {d}")
+        if e.get("error"):
+            lines.append(f"  {e['scene']} seed {e['seed']} ended by an error at {e['error']}")
+    lines.append("target (issue 24): 0 per 100 steps, at most 1 in clutter")
+    return "\n".join(lines)
+
+
+def _format_generated(r: dict) -> str:
+    g = r["generated"]
+    lines = [f"tracking in Drake episodes of {g['count']} generated scenes (`{g['command']}`; `{r['planner']}`, "
+             f"one episode a scene in the world of its own seed, at most {r['steps']} steps; truth for the score only), "
+             "per 100 steps (in brackets: how many of them at the first frame, the start's segmentation):",
+             f"{'objects':<16} {'scenes':>6} {'steps':>5} {'switches':>12} {'phantoms':>12} {'losses':>12}"]
+
+    def cell(s, k):
+        rate = s[k + "_per_100"]
+        return f"{'-' if rate is None else rate} ({s[k + '_first_frame']})"
+
+    for name, s in [*r["by_size"].items(), ("all", r["overall"])]:
+        label = name + (" (clutter)" if name == SIZES[-1][0] else "")
+        lines.append(f"{label:<16} {s['episodes']:>6} {s['steps']:>5} {cell(s, 'switches'):>12} "
+                     f"{cell(s, 'phantoms'):>12} {cell(s, 'losses'):>12}")
+    o = r["overall"]
+    lines.append(f"events: {o['switches']} switches, {o['phantoms']} phantoms, {o['losses']} losses; "
+                 f"true objects without an id at the start (merged or hidden; not scored): "
+                 f"{sum(len(e['untracked_at_start']) for e in r['episodes'])}")
+    if o["failed_episodes"]:
+        lines.append(f"episodes ended by an error (their steps until it counted): {o['failed_episodes']}")
+    for e in r["episodes"]:
+        if not e["events"] and not e.get("error"):
+            continue
+        lines.append(f"  {e['scene']} ({e['objects']} objects, {e['layout']}{', low camera' if e['low_camera'] else ''}, "
+                     f"seed {e['seed']}): `{e['rerun']}`")
+        lines += [f"    step {ev['step']}: {ev['what']}" for ev in e["events"]]
+        if e.get("error"):
+            lines.append(f"    error at {e['error']}")
     lines.append("target (issue 24): 0 per 100 steps, at most 1 in clutter")
     return "\n".join(lines)

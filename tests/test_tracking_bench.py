@@ -1,6 +1,8 @@
 """The tracking bench's score (sessions/tracking_bench.py) without Drake: id switches, phantoms
 and losses from the tracker's ids matched to the truth."""
 
+import pytest
+
 from sessions.tracking_bench import _per100, score_step
 
 
@@ -26,3 +28,82 @@ def test_rates_are_per_100_steps():
            {"steps": 30, "switches": 1, "phantoms": 2, "losses": 0}]
     r = _per100(eps)
     assert r["steps"] == 40 and r["switches_per_100"] == 5.0 and r["phantoms_per_100"] == 5.0
+
+
+def test_generated_rows_split_by_size_and_list_every_event_with_its_rerun():
+    from sessions.tracking_bench import SIZES, _format_generated, size_class
+
+    assert [size_class(n) for n in (2, 5, 6, 10, 11, 16)] == ["2-5", "2-5", "6-10", "6-10", "11-16", "11-16"]
+    assert [s[0] for s in SIZES] == ["2-5", "6-10", "11-16"]
+    ev = [{"step": 0, "kind": "phantoms", "what": "phantom obj6 (no object there)"},
+          {"step": 2, "kind": "switches", "what": "id switch: cup3 obj3 -> obj9"}]
+    eps = [{"scene": "gen-0-002", "steps": 4, "switches": 1, "phantoms": 1, "losses": 0, "events": ev, "objects": 13,
+            "size": "11-16", "layout": "rows", "low_camera": True, "seed": 7, "untracked_at_start": ["toy4"],
+            "rerun": "dishbot run generated-scenes/gen-0-002.yaml --auto --seed 7 --steps 10"},
+           {"scene": "gen-0-007", "steps": 6, "switches": 0, "phantoms": 0, "losses": 0, "events": [], "objects": 2,
+            "size": "2-5", "layout": "pairs", "low_camera": False, "seed": 3, "untracked_at_start": [],
+            "rerun": "dishbot run generated-scenes/gen-0-007.yaml --auto --seed 3 --steps 10"}]
+    clutter = _per100([eps[0]])
+    assert clutter["phantoms_first_frame"] == 1 and clutter["switches_first_frame"] == 0
+    assert clutter["switches_per_100"] == 25.0
+    r = {"planner": "pomdp", "steps": 10, "generated": {"count": 2, "seed": 0, "command": "dishbot scenes generate "
+                                                          "--count 2 --seed 0 --out generated-scenes"},
+         "overall": _per100(eps), "by_size": {s: _per100([e for e in eps if e["size"] == s]) for s, _, _ in SIZES},
+         "episodes": eps}
+    text = _format_generated(r)
+    assert "dishbot scenes generate --count 2 --seed 0 --out generated-scenes" in text
+    assert "`dishbot run generated-scenes/gen-0-002.yaml --auto --seed 7 --steps 10`" in text
+    assert "step 2: id switch: cup3 obj3 -> obj9" in text and "gen-0-007" not in text   # only scenes with events
+    assert "6-10" in text and "-" in text.split("6-10")[1].split("\n")[0]           # no scene of that size
+    assert "without an id at the start (merged or hidden; not scored): 1" in text
+
+
+def test_generated_refuses_the_options_of_the_built_in_scenes(capsys):
+    from console.cli import main
+
+    for argv, option in ((["tracking", "--generated", "2", "--scenes", "straws"], "--scenes"),
+                         (["tracking", "--generated", "2", "--seeds", "2"], "--seeds"),
+                         (["inheritance", "--generated", "2", "--runs", "3"], "--runs"),
+                         (["inheritance", "--generated", "2", "--noise", "none"], "--noise")):
+        assert main(["bench", *argv]) == 2
+        err = capsys.readouterr().err
+        assert f"--generated does not take {option}" in err and len(err.strip().splitlines()) == 1
+
+
+@pytest.mark.slow
+def test_generated_tracking_bench_runs_the_scene_its_rerun_command_runs(tmp_path, monkeypatch, capsys):
+    """One generated scene (generator seed 20, scene 0: a block and a cup), --quick: the
+    episode is the one the printed commands give (write the scenes, `dishbot run` the file)."""
+    import json
+
+    from console.cli import main
+    from scene.generate import generate_one
+
+    monkeypatch.chdir(tmp_path)
+    assert main(["bench", "tracking", "--generated", "1", "--seed", "20", "--quick", "--json"]) == 0
+    r = json.loads(capsys.readouterr().out)
+    (e,) = r["episodes"]
+    g = generate_one(20, 0)
+    assert e["scene"] == "gen-20-000" and e["seed"] == g.scenario.seed and e["objects"] == 2
+    assert 1 <= e["steps"] <= 3 and r["by_size"]["2-5"]["steps"] == e["steps"] == r["overall"]["steps"]
+    assert e["switches"] + e["phantoms"] + e["losses"] == len(e["events"])
+    assert main(r["generated"]["command"].split()[1:]) == 0
+    capsys.readouterr()
+    assert main([*e["rerun"].split()[1:], "--json"]) == 0
+    run = json.loads(capsys.readouterr().out)
+    assert [s["action"] if s["target"] is None else f"{s['action']}:{s['target']}" for s in run["steps"]] == e["actions"]
+    assert run["total_reward"] == e["total_reward"] and run["seed"] == e["seed"]
+
+
+@pytest.mark.slow
+def test_generated_inheritance_bench_scores_a_generated_scene(capsys):
+    import json
+
+    from console.cli import main
+
+    assert main(["bench", "inheritance", "--generated", "1", "--seed", "20", "--json"]) == 0
+    r = json.loads(capsys.readouterr().out)
+    assert r["generated"]["command"] == "dishbot scenes generate --count 1 --seed 20 --out generated-scenes"
+    (p,) = r["per_scene"]
+    assert p["scenario"] == "gen-20-000" and p["objects"] == 2 and r["noise"] == "kinect"
+    assert r["removals"] == len(p["removals"]) >= 1        # the cup hides the block's side (or the block the cup's)

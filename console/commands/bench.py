@@ -44,8 +44,10 @@ def add_arguments(parser) -> None:
     parser.add_argument("--cases", metavar="CASE,...", type=_cases,
                         help="grasps: only these cases (default all: " + ", ".join(_grasp_cases()) + ")")
     parser.add_argument("--generated", type=int_in(1, 10_000), metavar="N",
-                        help="perception: N generated scenes (`dishbot scenes generate --count N --seed S`) under the "
-                             "Kinect model instead of the built-ins, 1..10000")
+                        help="perception, inheritance, tracking: the first N generated scenes (`dishbot scenes generate "
+                             "--count N --seed S`; --seed is the generator's) under the Kinect model, each in the world of "
+                             "its own seed, instead of the built-ins, 1..10000; tracking: one episode a scene, by object "
+                             "count (--quick: 3 steps)")
     parser.add_argument("--noise", choices=("kinect", "none"),
                         help="perception, inheritance: the camera model for every scene (default: as each scenario says)")
     parser.add_argument("--seeds", type=int_in(1, 1000), metavar="N",

@@ -81,6 +81,41 @@ def render_generated(count: int, seed: int, progress=None) -> list[BenchFrame]:
                             progress)
 
 
+def generated_option(args, also_refused=()) -> dict | None:
+    """`--generated N` of a `dishbot bench` target: None without it, else {"count", "seed" (the
+    generator's: --seed), "command" (the `dishbot scenes generate` that writes those scenes)}.
+    It refuses --scenes, --seeds and a --noise but kinect: the scenes are generated, under the
+    Kinect model, each in the world of its own seed (`also_refused`: more options of the
+    target, as (attribute, option) pairs, refused with it). UsageError otherwise."""
+    from planning.errors import UsageError
+
+    count = getattr(args, "generated", None)
+    if count is None:
+        return None
+    refused = (("scenes", "--scenes"), ("seeds", "--seeds"), *also_refused)
+    given = [opt for attr, opt in refused if getattr(args, attr, None)]
+    if getattr(args, "noise", None) not in (None, "kinect"):
+        given.append("--noise")
+    if given:
+        raise UsageError(f"--generated does not take {given[0]}: its scenes are generated (--seed is the "
+                         "generator's), under the Kinect model, each in the world of its own seed")
+    seed = int(getattr(args, "seed", 0) or 0)
+    return {"count": int(count), "seed": seed, "command": generated_command(int(count), seed)}
+
+
+GENERATED_DIR = "generated-scenes"   # where `generated_command` writes the scenes
+
+
+def generated_command(count: int, seed: int) -> str:
+    """The command that writes the generated scenes a bench used, as GENERATED_DIR/gen-SEED-K.yaml."""
+    return f"dishbot scenes generate --count {count} --seed {seed} --out {GENERATED_DIR}"
+
+
+def generated_file(name: str) -> str:
+    """The file `generated_command` writes generated scene `name` to (what `dishbot run` takes)."""
+    return f"{GENERATED_DIR}/{name}.yaml"
+
+
 def render_scenarios(jobs, progress=None) -> list[BenchFrame]:
     """The first frame of each (scenario, seeds) job in the world of each seed."""
     from scene.world import DrakeWorld
@@ -332,16 +367,11 @@ def run_bench(args) -> dict:
     if sys.stderr.isatty():
         def progress(k, n, name):
             print(f"\rrendering {k + 1}/{n}: {name:<32}", end="" if k + 1 < n else "\n", file=sys.stderr)
-    generated = getattr(args, "generated", None)
+    generated = generated_option(args)
     if generated is not None:
-        if getattr(args, "scenes", None) or noise not in (None, "kinect") or n_seeds != 1:
-            raise UsageError("--generated takes --seed (the generator's) and --quick only: its scenes are generated, "
-                             "under the Kinect model, each in the world of its own seed")
-        frames = render_generated(int(generated), seed, progress)
+        frames = render_generated(generated["count"], seed, progress)
         result = measure(frames, None, repeats=1 if quick else 2)
-        result.update(seed=seed, noise="kinect", generated={"count": int(generated), "seed": seed,
-                                                             "command": f"dishbot scenes generate --count {generated} "
-                                                                        f"--seed {seed}"})
+        result.update(seed=seed, noise="kinect", generated=generated)
         return result
     seeds = tuple(range(seed, seed + n_seeds))
     frames = render_frames(getattr(args, "scenes", None) or None, seeds, noise, progress)

@@ -125,21 +125,26 @@ def measure_scene(world, params: PerceptionParams, min_pixels: int = 3) -> dict:
     return {"removals": removals, "predict_cpu_s": predict_s}
 
 
-def measure(sources=None, seeds=(0,), noise: str | None = None, min_pixels: int = 3, progress=None) -> dict:
+def measure(sources=None, seeds=(0,), noise: str | None = None, min_pixels: int = 3, progress=None,
+            jobs=None) -> dict:
+    """Every removal of every scene and seed, pooled. `sources`: built-in names or YAML files
+    (default every built-in), each in the worlds of `seeds` under `noise`; or `jobs`: a list of
+    (Scenario, seeds) instead (the generated scenes, each in the world of its own seed)."""
     from scene.perception.bench import scenario_with_noise
     from scene.scenario import builtin_names, load_scenario
     from scene.world import DrakeWorld
 
     t_start = time.process_time()
-    sources = list(sources) if sources else builtin_names()
+    if jobs is None:
+        sources = list(sources) if sources else builtin_names()
+        jobs = [(scenario_with_noise(load_scenario(s), noise), seeds) for s in sources]
     per = []
     tp = fp = fn = unseen = 0
     err_inh, err_paper, cpu = [], [], []
     terr_inh, terr_paper = [], []
-    for s in sources:
-        sc = scenario_with_noise(load_scenario(s), noise)
+    for sc, sc_seeds in jobs:
         world = None
-        for seed in seeds:
+        for seed in sc_seeds:
             if progress:
                 progress(f"{sc.name} seed {seed}")
             world = DrakeWorld(sc, seed) if world is None else (world.reset(seed) or world)
@@ -159,7 +164,8 @@ def measure(sources=None, seeds=(0,), noise: str | None = None, min_pixels: int 
                         terr_paper.append(abs(x["paper"] - x["truth"]))
             per.append({"scenario": sc.name, "seed": int(seed), **r})
     return {
-        "scenarios": len(sources), "seeds": list(seeds), "noise": noise, "min_pixels": min_pixels,
+        "scenarios": len(jobs), "seeds": sorted({int(x) for _, sd in jobs for x in sd}), "noise": noise,
+        "min_pixels": min_pixels,
         "removals": sum(len(p["removals"]) for p in per),
         "true_inherited": tp + fn, "predicted_inherited": tp + fp,
         "precision": tp / (tp + fp) if tp + fp else None, "recall": tp / (tp + fn) if tp + fn else None,
@@ -207,15 +213,29 @@ def reward_effect(sources, runs: int, seed: int = 0, noise: str | None = None, p
 
 
 def run_bench(args) -> dict:
-    """`dishbot bench inheritance [--noise kinect|none] [--seeds N] [--scenes NAME|FILE ...]`."""
+    """`dishbot bench inheritance [--noise kinect|none] [--seeds N] [--scenes NAME|FILE ...]`, or
+    `--generated N [--seed S]`: the first N generated scenes of generator seed S (scene/generate.py),
+    under the Kinect model, each in the world of its own seed."""
+    from scene.perception.bench import generated_option
+
     seed = int(getattr(args, "seed", 0) or 0)
     n_seeds = int(getattr(args, "seeds", None) or 1)
+    generated = generated_option(args, also_refused=(("runs", "--runs"),))
     progress = None
     if sys.stderr.isatty():
         def progress(text):
             print(f"\rmeasuring {text:<40}", end="", file=sys.stderr)
-    r = measure(getattr(args, "scenes", None) or None, tuple(range(seed, seed + n_seeds)),
-                getattr(args, "noise", None), progress=progress)
+    if generated is not None:
+        from scene.generate import generate_one
+
+        scenes = [generate_one(seed, k) for k in range(generated["count"])]
+        r = measure(jobs=[(g.scenario.with_noise("kinect"), (g.scenario.seed,)) for g in scenes], progress=progress)
+        r.update(noise="kinect", generated=generated)
+        for p, g in zip(r["per_scene"], scenes):
+            p.update(objects=len(g.scenario.objects), layout=g.layout, low_camera=g.low_camera)
+    else:
+        r = measure(getattr(args, "scenes", None) or None, tuple(range(seed, seed + n_seeds)),
+                    getattr(args, "noise", None), progress=progress)
     if progress:
         print(file=sys.stderr)
     r["seed"] = seed
@@ -234,8 +254,11 @@ def builtin_scenes() -> list[str]:
 
 def format_bench(r: dict) -> str:
     f = lambda x, spec: "-" if x is None else format(x, spec)  # noqa: E731
+    g = r.get("generated")
+    what = (f"{r['scenarios']} generated scenes (`{g['command']}`, each in the world of its own seed)" if g else
+            f"{r['scenarios']} scene(s) x {len(r['seeds'])} seed(s)")
     return "\n".join([
-        f"occlusion inheritance over {r['scenarios']} scene(s) x {len(r['seeds'])} seed(s), "
+        f"occlusion inheritance over {what}, "
         f"{r['removals']} removals (noise: {r['noise'] or 'the scenes own camera model'})",
         f"inherited relations: {r['true_inherited']} seen after the removals, {r['predicted_inherited']} predicted; "
         f"precision {f(r['precision'], '.3f')}, recall {f(r['recall'], '.3f')} (at least {r['min_pixels']} px); "
@@ -247,7 +270,25 @@ def format_bench(r: dict) -> str:
         "against the label image after",
         f"prediction: median {f(r['predict_cpu_ms_median'], '.2f')} ms CPU per frame; bench {r['bench_cpu_s']:.0f} s CPU, "
         f"load {r['load_average'][0]:.1f}",
-    ] + _format_reward(r.get("reward")))
+    ] + (_format_wrong(r) if g else []) + _format_reward(r.get("reward")))
+
+
+def _format_wrong(r: dict) -> list[str]:
+    """Every removal of a generated bench with a relation predicted and not seen, or seen and not
+    predicted (C>B: C's TOU on B, in px), with the scene's file to look at it."""
+    from scene.perception.bench import generated_file
+
+    out = []
+    for p in r["per_scene"]:
+        for rem in p["removals"]:
+            wrong = [f"{k} predicted {n} px, not seen" for k, n in rem["predicted"].items() if k not in rem["true"]]
+            wrong += [f"{k} seen {n} px, not predicted" + (" (C unseen before the removal)" if k in rem["unseen"] else "")
+                      for k, n in rem["true"].items() if k not in rem["predicted"]]
+            if wrong:
+                out.append(f"  {generated_file(p['scenario'])} seed {p['seed']} ({p.get('objects', '?')} objects, "
+                           f"{p.get('layout', '?')}{', low camera' if p.get('low_camera') else ''}), removing "
+                           f"{rem['removed']}: " + "; ".join(wrong))
+    return [f"removals with a wrong prediction: {len(out)}"] + out if out else []
 
 
 def _format_reward(e: dict | None) -> list[str]:
