@@ -333,3 +333,24 @@ def test_an_object_cut_in_two_by_something_in_front_keeps_one_id(frames):
     # phantom is left hidden behind SIDE
     rep = tr.observe(frames["start"])
     assert ids["side"] in rep.ids and set(tr.world_model().ids) == set(ids.values())
+
+
+def test_a_stale_relation_closing_an_occlusion_cycle_is_dropped():
+    """Issue 24, item 4 (generated scene gen-0-002 of seed 0, step 4): a cup (B) that hid the
+    side of C moved behind A after a failed grasp; C kept B as an occluder at TOU 0 (a setting
+    of C names it), and the frame measured A hiding B and C hiding A: C -> B -> A -> C, a
+    world model the planner refused, ending the episode. The weakest relation (the stale one)
+    goes with the settings naming it; the measured ones stay."""
+    from scene.perception.tracker import Track
+
+    tr = Tracker(name="cycle")
+    p = np.zeros(3)
+    tr.tracks = {"a": Track("a", p, 0.6, 300, occluders={"c": 119}, memory={frozenset({"c"}): "clean"}),
+                 "b": Track("b", p, 0.64, 200, occluders={"a": 90}),
+                 "c": Track("c", p, 0.53, 300, occluders={"b": 0, "d": 40},
+                            memory={frozenset({"b"}): "dirty", frozenset({"d"}): "clean"}),
+                 "d": Track("d", p, 0.45, 300)}
+    w = tr.world_model()            # raised "occlusion cycle 'c' -> 'b' -> 'a' -> 'c'" before
+    occ = {o.id: dict(o.occluders) for o in w.objects}
+    assert occ == {"a": {"c": 119}, "b": {"a": 90}, "c": {"d": 40}, "d": {}}
+    assert tr.tracks["c"].memory == {frozenset({"d"}): "clean"}

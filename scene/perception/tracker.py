@@ -569,7 +569,8 @@ class Tracker:
     def _sanitise(self) -> None:
         """Last guard before the world model: occluders name tracked objects only, and a pair
         never occludes both ways (after objects moved, an old relation can meet a new one in
-        the other direction; the larger TOU wins, then the smaller id)."""
+        the other direction; the larger TOU wins, then the smaller id), nor does a longer cycle
+        (`_acyclic_occluders`)."""
         for t in self.tracks.values():
             for a in [a for a in t.occluders if a not in self.tracks]:
                 del t.occluders[a]
@@ -592,8 +593,29 @@ class Tracker:
                 if t.id in other.occluders and a in t.occluders:
                     mine, theirs = t.occluders[a], other.occluders[t.id]
                     loser, drop = (other, t.id) if (mine, -len(a)) >= (theirs, -len(t.id)) else (t, a)
-                    del loser.occluders[drop]
-                    loser.memory = {s: v for s, v in loser.memory.items() if drop not in s}
+                    self._drop_occluder(loser, drop)
+        self._acyclic_occluders()
+
+    def _drop_occluder(self, t: Track, a: str) -> None:
+        """`a` no longer occludes `t`: with the remembered settings naming it."""
+        del t.occluders[a]
+        t.inherited.pop(a, None)
+        t.memory = {s: v for s, v in t.memory.items() if a not in s}
+
+    def _acyclic_occluders(self) -> None:
+        """No longer cycle of occluders either (a -> b -> c -> a): a relation kept from an older
+        frame (TOU 0: its occluder no longer touches, kept while a setting names it) meets
+        newer ones after an object moved. The weakest relation of the cycle goes (the smallest
+        TOU, then the first on the cycle), as the larger TOU wins between two."""
+        from planning.world import ObjectModel, occlusion_cycle
+
+        while True:
+            cycle = occlusion_cycle([ObjectModel(id=t.id, occluders=t.occluders) for t in self.tracks.values()])
+            if not cycle:
+                return
+            edges = list(zip(cycle, cycle[1:]))          # (x, y): y occludes x
+            x, y = min(edges, key=lambda e: (self.tracks[e[0]].occluders[e[1]], edges.index(e)))
+            self._drop_occluder(self.tracks[x], y)
 
     def _acyclic_inheritance(self) -> None:
         """Inherited occluders never close an occlusion cycle (each occluder is nearer the
