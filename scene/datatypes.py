@@ -18,6 +18,7 @@ import math
 import numpy as np
 
 from scene.layout import TIP_DEG
+from scene.shapes import CUP_HEIGHT
 
 
 @dataclasses.dataclass
@@ -73,6 +74,13 @@ class ObjectTruth:
     location: str              # 'table' | 'dishwasher' | 'floor' | 'hand'
     straws: bool = False
     lying: bool = False
+
+    def centre(self) -> np.ndarray:
+        """The middle of the object's body (world): a cup's the middle of its axis - a lying
+        cup's lies half its height along the table from its pose's origin, the base centre -,
+        a toy's its pose's origin (its base centre)."""
+        X = np.asarray(self.pose, dtype=float)
+        return X[:3, 3] + (X[:3, 2] * (CUP_HEIGHT / 2) if self.kind == "cup" else 0.0)
 
     def to_json(self) -> dict:
         return {"name": self.name, "kind": self.kind, "dirty": self.dirty, "location": self.location,

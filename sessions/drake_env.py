@@ -451,15 +451,18 @@ class DrakeEnvironment:
 
 def track_truth(tracker, truth: list) -> dict:
     """tracked id -> the name of the true object within TRUTH_MATCH_M of it in the table plane
-    (None if none), for the tracks on the table: for people reading reports, never the robot."""
+    (None if none), for the tracks on the table: for people reading reports, never the robot.
+    Measured to the middle of the true object's body (`ObjectTruth.centre`: a lying cup's
+    pose origin is its base, 4.7 cm from its middle)."""
     out = {}
+    centres = [(o.name, o.centre()[:2]) for o in truth]
     for tid, t in tracker.tracks.items():
         if t.location != "table":
             continue
         best, bd = None, TRUTH_MATCH_M
-        for o in truth:
-            d = float(np.linalg.norm(np.asarray(o.pose)[:2, 3] - np.asarray(t.position)[:2]))
+        for name, c in centres:
+            d = float(np.linalg.norm(c - np.asarray(t.position)[:2]))
             if d < bd:
-                best, bd = o.name, d
+                best, bd = name, d
         out[tid] = best
     return out

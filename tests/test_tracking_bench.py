@@ -107,3 +107,24 @@ def test_generated_inheritance_bench_scores_a_generated_scene(capsys):
     (p,) = r["per_scene"]
     assert p["scenario"] == "gen-20-000" and p["objects"] == 2 and r["noise"] == "kinect"
     assert r["removals"] == len(p["removals"]) >= 1        # the cup hides the block's side (or the block the cup's)
+
+
+def test_a_lying_cup_is_matched_at_the_middle_of_its_body():
+    """Generated scenes gen-0-000 and gen-0-004 of seed 0: a lying cup's track 6.5 cm from its
+    pose's origin (its base; its middle lies 4.7 cm along the table from it, and the seen side's
+    centroid nearer the camera) was scored a phantom, and the cup as having no id."""
+    import numpy as np
+
+    from scene.datatypes import ObjectTruth
+    from scene.perception.tracker import Track, Tracker
+    from scene.shapes import rest_pose
+    from sessions.drake_env import track_truth
+
+    lying = ObjectTruth("cup1", "cup", False, rest_pose(0.5, 0.0, 0.0, lying=True), "table", lying=True)
+    standing = ObjectTruth("cup2", "cup", False, rest_pose(0.5, 0.2, 30.0), "table")
+    assert abs(lying.centre()[0] - 0.547) < 0.003 and np.allclose(standing.centre()[:2], (0.5, 0.2))
+    tr = Tracker(name="lying")
+    tr.tracks = {"obj1": Track("obj1", np.array([0.565, 0.0, 0.05]), 0.6, 300),
+                 "obj2": Track("obj2", np.array([0.52, 0.21, 0.07]), 0.6, 300),
+                 "obj3": Track("obj3", np.array([0.5, -0.2, 0.05]), 0.6, 300)}
+    assert track_truth(tr, [lying, standing]) == {"obj1": "cup1", "obj2": "cup2", "obj3": None}
