@@ -53,6 +53,8 @@ CAMERA_RANGE = {
 MIN_RANGE_M = 0.45          # every point of every object at least this far from the camera
 IMAGE_MARGIN_PX = 4         # and this far inside the image's edges
 OBJECTS = (2, 16)
+# the benches' rows of generated scenes by object count (11-16: "clutter", issue 24)
+SIZES = (("2-5", 2, 5), ("6-10", 6, 10), ("11-16", 11, 16))
 LAYOUTS = ("scatter", "pairs", "rows")
 LAYOUT_WEIGHTS = (0.35, 0.40, 0.25)
 # (what, weight): the mix of objects
@@ -74,6 +76,14 @@ class Generated:
     scenario: Scenario       # as the loader reads the text
     layout: str
     low_camera: bool
+
+
+def size_class(objects: int) -> str:
+    """The SIZES row of a scene of `objects` objects (its count itself outside them)."""
+    for name, lo, hi in SIZES:
+        if lo <= objects <= hi:
+            return name
+    return f"{objects}"
 
 
 def generate(count: int, seed: int, objects: tuple[int, int] = OBJECTS) -> list[Generated]:

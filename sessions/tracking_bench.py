@@ -32,12 +32,12 @@ import os
 import time
 
 from planning.errors import WorldModelError
+from scene.generate import SIZES, size_class
 
 DEFAULT_SCENES = ("clutter-10", "robot-4", "straws", "dirty-behind-clean", "boxed-in")
 DEFAULT_SEEDS = 2
 STEPS = 10
 QUICK_STEPS = 3          # --generated --quick: the episodes' length
-SIZES = (("2-5", 2, 5), ("6-10", 6, 10), ("11-16", 11, 16))   # generated scenes by object count
 KINDS = {"id": "switches", "phantom": "phantoms", "lost": "losses"}   # an event's first word -> its count
 
 
@@ -131,12 +131,6 @@ def _per100(eps: list[dict]) -> dict:
     return out
 
 
-def size_class(objects: int) -> str:
-    """The SIZES row of a scene of `objects` objects."""
-    for name, lo, hi in SIZES:
-        if lo <= objects <= hi:
-            return name
-    return f"{objects}"
 
 
 def measure(*, scenes=DEFAULT_SCENES, seeds: int = DEFAULT_SEEDS, seed: int = 0, planner: str = "pomdp",

@@ -31,7 +31,8 @@ def test_rates_are_per_100_steps():
 
 
 def test_generated_rows_split_by_size_and_list_every_event_with_its_rerun():
-    from sessions.tracking_bench import SIZES, _format_generated, size_class
+    from scene.generate import SIZES, size_class
+    from sessions.tracking_bench import _format_generated
 
     assert [size_class(n) for n in (2, 5, 6, 10, 11, 16)] == ["2-5", "2-5", "6-10", "6-10", "11-16", "11-16"]
     assert [s[0] for s in SIZES] == ["2-5", "6-10", "11-16"]

@@ -36,6 +36,7 @@ from scene.perception.inheritance import predict
 from scene.perception.params import PerceptionParams
 
 FAR = (0.0, 6.0, -3.0)   # where a removed object goes: out of every camera's view
+WRONG_LISTED = 20        # a generated bench's text lists this many removals with a wrong prediction
 
 
 def _truth_with_tou(frame, world, params):
@@ -233,6 +234,7 @@ def run_bench(args) -> dict:
         r.update(noise="kinect", generated=generated)
         for p, g in zip(r["per_scene"], scenes):
             p.update(objects=len(g.scenario.objects), layout=g.layout, low_camera=g.low_camera)
+        r["by_size"] = by_size(r["per_scene"])
     else:
         r = measure(getattr(args, "scenes", None) or None, tuple(range(seed, seed + n_seeds)),
                     getattr(args, "noise", None), progress=progress)
@@ -270,7 +272,34 @@ def format_bench(r: dict) -> str:
         "against the label image after",
         f"prediction: median {f(r['predict_cpu_ms_median'], '.2f')} ms CPU per frame; bench {r['bench_cpu_s']:.0f} s CPU, "
         f"load {r['load_average'][0]:.1f}",
-    ] + (_format_wrong(r) if g else []) + _format_reward(r.get("reward")))
+    ] + (_format_sizes(r) + _format_wrong(r) if g else []) + _format_reward(r.get("reward")))
+
+
+def _format_sizes(r: dict) -> list[str]:
+    f = lambda x: "-" if x is None else f"{x:.3f}"  # noqa: E731
+    return ["by object count: " + "; ".join(
+        f"{name}{' (clutter)' if name == '11-16' else ''}: {s['removals']} removals, {s['true_inherited']} seen, "
+        f"{s['predicted_inherited']} predicted, P {f(s['precision'])} R {f(s['recall'])}"
+        for name, s in r.get("by_size", {}).items())]
+
+
+def by_size(per_scene: list[dict]) -> dict:
+    """Precision and recall of the inherited relations by the scenes' object count (the
+    tracking bench's SIZES rows)."""
+    from scene.generate import SIZES, size_class
+
+    out = {}
+    for name, _, _ in SIZES:
+        tp = fp = fn = removals = 0
+        for p in per_scene:
+            if size_class(p["objects"]) != name:
+                continue
+            for rem in p["removals"]:
+                pk, tk = set(rem["predicted"]), set(rem["true"])
+                tp, fp, fn, removals = tp + len(pk & tk), fp + len(pk - tk), fn + len(tk - pk), removals + 1
+        out[name] = {"removals": removals, "true_inherited": tp + fn, "predicted_inherited": tp + fp,
+                     "precision": tp / (tp + fp) if tp + fp else None, "recall": tp / (tp + fn) if tp + fn else None}
+    return out
 
 
 def _format_wrong(r: dict) -> list[str]:
@@ -288,7 +317,10 @@ def _format_wrong(r: dict) -> list[str]:
                 out.append(f"  {generated_file(p['scenario'])} seed {p['seed']} ({p.get('objects', '?')} objects, "
                            f"{p.get('layout', '?')}{', low camera' if p.get('low_camera') else ''}), removing "
                            f"{rem['removed']}: " + "; ".join(wrong))
-    return [f"removals with a wrong prediction: {len(out)}"] + out if out else []
+    if not out:
+        return []
+    more = [f"  ... and {len(out) - WRONG_LISTED} more (--json has every removal)"] if len(out) > WRONG_LISTED else []
+    return [f"removals with a wrong prediction: {len(out)}"] + out[:WRONG_LISTED] + more
 
 
 def _format_reward(e: dict | None) -> list[str]:
