@@ -13,7 +13,8 @@ the robot never sees it. Counted:
 - **phantom**: a tracked object on the table that is no true object (none within 6 cm), or a
   second id on a true object that already has one (a duplicate); counted once per id;
 - **loss**: a true object on the table that had an id and has none now (the tracker dropped it
-  although it is still there; an object washed, held or off the table is not lost).
+  although it is still there; an object washed, held or off the table is not lost); counted
+  once, not again at every step it stays without one (again only after it had an id again).
 
 Target (issue 24): 0 per 100 steps, at most 1 in clutter.
 
@@ -41,11 +42,12 @@ QUICK_STEPS = 3          # --generated --quick: the episodes' length
 KINDS = {"id": "switches", "phantom": "phantoms", "lost": "losses"}   # an event's first word -> its count
 
 
-def score_step(prev: dict, tracked: dict, on_table: set, seen_phantoms: set) -> dict:
+def score_step(prev: dict, tracked: dict, on_table: set, seen_phantoms: set, lost: set) -> dict:
     """Compare one step's `tracked` (track id -> true name or None, for the tracks on the table)
     with `prev` (true name -> the id it had); `on_table`: the true objects on the table now.
     Returns {"switches", "phantoms", "losses", "now" (true name -> id), "detail": [...]},
-    updating `seen_phantoms` (ids counted as phantoms already)."""
+    updating `seen_phantoms` (ids counted as phantoms already) and `lost` (true objects counted
+    lost and without an id since: a loss is counted once, again only after it had an id again)."""
     def num(tid):
         return int(tid[3:]) if tid.startswith("obj") and tid[3:].isdigit() else 10 ** 9
 
@@ -67,9 +69,13 @@ def score_step(prev: dict, tracked: dict, on_table: set, seen_phantoms: set) -> 
         if name not in on_table:
             continue
         if name not in now:
-            losses += 1
-            detail.append(f"lost {name} (was {old})")
-        elif now[name] != old:
+            if name not in lost:
+                lost.add(name)
+                losses += 1
+                detail.append(f"lost {name} (was {old})")
+            continue
+        lost.discard(name)
+        if now[name] != old:
             switches += 1
             detail.append(f"id switch: {name} {old} -> {now[name]}")
     keep = {n: t for n, t in prev.items() if n in on_table and n not in now}   # lost ones keep their old id
@@ -90,13 +96,14 @@ def episode_tracking(scene: str, seed: int | None, planner: str, steps: int = ST
     detail: list[str] = []
     events: list[dict] = []
     seen: set = set()
+    lost: set = set()
     with episode:
         env = episode.env
 
         def score(step):
             truth = env.sim.ground_truth()
             on_table = {o.name for o in truth if o.location == "table"}
-            s = score_step(state["prev"], env.track_truth(truth), on_table, seen)
+            s = score_step(state["prev"], env.track_truth(truth), on_table, seen, lost)
             for k in totals:
                 totals[k] += s[k]
             detail.extend(f"step {step}: {d}" for d in s["detail"])

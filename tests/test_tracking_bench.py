@@ -8,18 +8,27 @@ from sessions.tracking_bench import _per100, score_step
 
 def test_switches_phantoms_and_losses_are_counted_once():
     seen: set = set()
-    s0 = score_step({}, {"obj1": "a", "obj2": "b", "obj3": "c"}, {"a", "b", "c"}, seen)
+    lost: set = set()
+    s0 = score_step({}, {"obj1": "a", "obj2": "b", "obj3": "c"}, {"a", "b", "c"}, seen, lost)
     assert (s0["switches"], s0["phantoms"], s0["losses"]) == (0, 0, 0)
     # b re-identified as a new id, a second id on c, and a track on nothing
     s1 = score_step(s0["now"], {"obj1": "a", "obj4": "b", "obj3": "c", "obj5": "c", "obj6": None},
-                    {"a", "b", "c"}, seen)
+                    {"a", "b", "c"}, seen, lost)
     assert (s1["switches"], s1["phantoms"], s1["losses"]) == (1, 2, 0)
     assert "id switch: b obj2 -> obj4" in s1["detail"]
     # the same phantoms the next step: not counted again; a lost (obj1 gone while a is on the table)
-    s2 = score_step(s1["now"], {"obj4": "b", "obj3": "c", "obj5": "c", "obj6": None}, {"a", "b", "c"}, seen)
+    s2 = score_step(s1["now"], {"obj4": "b", "obj3": "c", "obj5": "c", "obj6": None}, {"a", "b", "c"}, seen, lost)
     assert (s2["switches"], s2["phantoms"], s2["losses"]) == (0, 0, 1)
+    # a still without an id the step after: the same loss, not counted again (gen-0-013: 10
+    # "losses" in 6 steps were 4 objects); found again under its old id, then lost again: again
+    s2b = score_step(s2["now"], {"obj4": "b", "obj3": "c"}, {"a", "b", "c"}, seen, lost)
+    assert s2b["losses"] == 0 and s2b["now"]["a"] == "obj1"
+    s2c = score_step(s2b["now"], {"obj1": "a", "obj4": "b", "obj3": "c"}, {"a", "b", "c"}, seen, lost)
+    assert (s2c["switches"], s2c["losses"]) == (0, 0)
+    s2d = score_step(s2c["now"], {"obj4": "b", "obj3": "c"}, {"a", "b", "c"}, seen, lost)
+    assert s2d["losses"] == 1
     # washed (off the table): neither lost nor switched
-    s3 = score_step(s2["now"], {"obj3": "c"}, {"c"}, seen)
+    s3 = score_step(s2d["now"], {"obj3": "c"}, {"c"}, seen, lost)
     assert (s3["switches"], s3["phantoms"], s3["losses"]) == (0, 0, 0)
 
 
