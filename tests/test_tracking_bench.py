@@ -20,7 +20,7 @@ def test_switches_phantoms_and_losses_are_counted_once():
     s2 = score_step(s1["now"], {"obj4": "b", "obj3": "c", "obj5": "c", "obj6": None}, {"a", "b", "c"}, seen, lost)
     assert (s2["switches"], s2["phantoms"], s2["losses"]) == (0, 0, 1)
     # a still without an id the step after: the same loss, not counted again (gen-0-013: 10
-    # "losses" in 6 steps were 4 objects); found again under its old id, then lost again: again
+    # "losses" in 6 steps were 2 objects); found again under its old id, then lost again: again
     s2b = score_step(s2["now"], {"obj4": "b", "obj3": "c"}, {"a", "b", "c"}, seen, lost)
     assert s2b["losses"] == 0 and s2b["now"]["a"] == "obj1"
     s2c = score_step(s2b["now"], {"obj1": "a", "obj4": "b", "obj3": "c"}, {"a", "b", "c"}, seen, lost)
