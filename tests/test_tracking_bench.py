@@ -82,20 +82,22 @@ def test_generated_refuses_the_options_of_the_built_in_scenes(capsys):
 
 @pytest.mark.slow
 def test_generated_tracking_bench_runs_the_scene_its_rerun_command_runs(tmp_path, monkeypatch, capsys):
-    """One generated scene (generator seed 20, scene 0: a block and a cup), --quick: the
-    episode is the one the printed commands give (write the scenes, `dishbot run` the file)."""
+    """One generated scene (generator seed 14, scene 0: two dirty cups and a duck; a WASH and
+    FINISH), --quick: the episode is the one the printed commands give (write the scenes,
+    `dishbot run` the file)."""
     import json
 
     from console.cli import main
     from scene.generate import generate_one
 
     monkeypatch.chdir(tmp_path)
-    assert main(["bench", "tracking", "--generated", "1", "--seed", "20", "--quick", "--json"]) == 0
+    assert main(["bench", "tracking", "--generated", "1", "--seed", "14", "--quick", "--json"]) == 0
     r = json.loads(capsys.readouterr().out)
     (e,) = r["episodes"]
-    g = generate_one(20, 0)
-    assert e["scene"] == "gen-20-000" and e["seed"] == g.scenario.seed and e["objects"] == 2
-    assert 1 <= e["steps"] <= 3 and r["by_size"]["2-5"]["steps"] == e["steps"] == r["overall"]["steps"]
+    g = generate_one(14, 0)
+    assert e["scene"] == "gen-14-000" and e["seed"] == g.scenario.seed and e["objects"] == 3
+    assert 2 <= e["steps"] <= 3 and e["actions"][0] != "FINISH" and e["error"] is None
+    assert r["by_size"]["2-5"]["steps"] == e["steps"] == r["overall"]["steps"]
     assert e["switches"] + e["phantoms"] + e["losses"] == len(e["events"])
     assert main(r["generated"]["command"].split()[1:]) == 0
     capsys.readouterr()
