@@ -138,8 +138,6 @@ def _per100(eps: list[dict]) -> dict:
     return out
 
 
-
-
 def measure(*, scenes=DEFAULT_SCENES, seeds: int = DEFAULT_SEEDS, seed: int = 0, planner: str = "pomdp",
             progress=None) -> dict:
     t0 = time.perf_counter()
