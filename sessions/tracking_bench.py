@@ -235,7 +235,7 @@ def _format_generated(r: dict) -> str:
         rate = s[k + "_per_100"]
         return f"{'-' if rate is None else rate} ({s[k + '_first_frame']})"
 
-    for name, s in [*r["by_size"].items(), ("all", r["overall"])]:
+    for name, s in [*((n, r["by_size"][n]) for n, _, _ in SIZES), ("all", r["overall"])]:   # (--json sorts keys)
         label = name + (" (clutter)" if name == SIZES[-1][0] else "")
         lines.append(f"{label:<16} {s['episodes']:>6} {s['steps']:>5} {cell(s, 'switches'):>12} "
                      f"{cell(s, 'phantoms'):>12} {cell(s, 'losses'):>12}")

@@ -58,9 +58,11 @@ def test_generated_rows_split_by_size_and_list_every_event_with_its_rerun():
     assert clutter["switches_per_100"] == 25.0
     r = {"planner": "pomdp", "steps": 10, "generated": {"count": 2, "seed": 0, "command": "dishbot scenes generate "
                                                           "--count 2 --seed 0 --out generated-scenes"},
-         "overall": _per100(eps), "by_size": {s: _per100([e for e in eps if e["size"] == s]) for s, _, _ in SIZES},
+         "overall": _per100(eps),          # keys sorted as `--json` writes them: "11-16" first
+         "by_size": dict(sorted((s, _per100([e for e in eps if e["size"] == s])) for s, _, _ in SIZES)),
          "episodes": eps}
     text = _format_generated(r)
+    assert text.index("\n2-5 ") < text.index("\n6-10 ") < text.index("\n11-16 (clutter)")   # in size order
     assert "dishbot scenes generate --count 2 --seed 0 --out generated-scenes" in text
     assert "`dishbot run generated-scenes/gen-0-002.yaml --auto --seed 7 --steps 10`" in text
     assert "step 2: id switch: cup3 obj3 -> obj9" in text and "gen-0-007" not in text   # only scenes with events

@@ -276,11 +276,13 @@ def format_bench(r: dict) -> str:
 
 
 def _format_sizes(r: dict) -> list[str]:
+    from scene.generate import SIZES
+
     f = lambda x: "-" if x is None else f"{x:.3f}"  # noqa: E731
+    rows = [(name, r["by_size"][name]) for name, _, _ in SIZES if name in r.get("by_size", {})]   # in SIZES order
     return ["by object count: " + "; ".join(
-        f"{name}{' (clutter)' if name == '11-16' else ''}: {s['removals']} removals, {s['true_inherited']} seen, "
-        f"{s['predicted_inherited']} predicted, P {f(s['precision'])} R {f(s['recall'])}"
-        for name, s in r.get("by_size", {}).items())]
+        f"{name}{' (clutter)' if name == SIZES[-1][0] else ''}: {s['removals']} removals, {s['true_inherited']} seen, "
+        f"{s['predicted_inherited']} predicted, P {f(s['precision'])} R {f(s['recall'])}" for name, s in rows)]
 
 
 def by_size(per_scene: list[dict]) -> dict:
