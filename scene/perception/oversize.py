@@ -106,7 +106,8 @@ def split_oversized(labels: np.ndarray, n: int, cand: np.ndarray, X, Y, Z, z, he
     """(labels, n) with every segment wider than one object of its kind split (module
     docstring). `labels` (h, w) 0..n over the crop, `cand` the candidate pixels, X, Y, Z the
     world coordinates, `z` the depth (inf off the candidates), `height` above the table,
-    `codes` the pixels' colour kinds (scene.perception.shape.kind_codes).
+    `codes` the colour kinds (scene.perception.shape.kind_codes) of every STRIDE-th pixel of
+    every STRIDE-th row (the others 0).
     A split segment keeps its label for its largest part; new labels follow n."""
     import cv2
     import scipy.ndimage as ndi
@@ -119,6 +120,8 @@ def split_oversized(labels: np.ndarray, n: int, cand: np.ndarray, X, Y, Z, z, he
     for j, sl in enumerate(slices):
         if sl is None:
             continue
+        # (the slice from an even row and column: `codes` holds every STRIDE-th pixel's)
+        sl = tuple(slice(q.start - q.start % STRIDE, q.stop) for q in sl)
         m = labels[sl] == j + 1
         ys, xs = np.nonzero(m[::STRIDE, ::STRIDE])
         ys, xs = ys * STRIDE, xs * STRIDE
@@ -363,12 +366,13 @@ def fragment_groups(tou: np.ndarray, feet: Footprints) -> list[list[int]]:
 BLOB_RADIUS = 0.008      # m: a colour blob at least this thick (a toy's face; a straw's 3.5 mm radius is not)
 
 
-def split_by_colour(labels: np.ndarray, n: int, codes: np.ndarray, z: np.ndarray, fx: float,
+def split_by_colour(labels: np.ndarray, n: int, codes: np.ndarray, rgb: np.ndarray, z: np.ndarray, fx: float,
                     min_px: int) -> tuple[np.ndarray, int]:
     """(labels, n) with every segment that holds two kinds' colours split between them: a toy
     (yellow duck, red block, purple tower) pressed against a cup (white and grey) at one depth
     is one segment to the clustering, but no object has both colours. Each kind's pixels
-    (`codes`: scene.perception.shape.kind_codes of each pixel) that form a blob of at least `min_px` pixels and at
+    (scene.perception.shape.kind_codes of `rgb`; `codes` holds them for every STRIDE-th pixel
+    of every STRIDE-th row, which tells the segments worth looking at) that form a blob of at least `min_px` pixels and at
     least `BLOB_RADIUS` thick at its depth (`z`, the camera's focal length `fx` in pixels: a
     red straw's thin line is no blob and stays its cup's) seed one segment per kind; every pixel goes to
     the nearest seed, and a seed left with fewer than `min_px` pixels to the largest. New
@@ -376,21 +380,25 @@ def split_by_colour(labels: np.ndarray, n: int, codes: np.ndarray, z: np.ndarray
     import cv2
     import scipy.ndimage as ndi
 
-    from scene.perception.shape import KINDS
+    from scene.perception.shape import KINDS, kind_codes
 
     if n == 0:
         return labels, n
     out = labels
     nxt = n
+    # fewer than two kinds with a blob's worth of pixels among the sampled ones: nothing to split
+    sub = labels[::STRIDE, ::STRIDE]
+    counts = np.zeros((n + 1, len(KINDS) + 1), np.int64)
+    np.add.at(counts, (sub.reshape(-1), codes[::STRIDE, ::STRIDE].reshape(-1).astype(np.int64)), 1)
+    worth = np.count_nonzero(counts[1:, 1:] * STRIDE * STRIDE >= min_px, axis=1) >= 2
     for j, sl in enumerate(ndi.find_objects(labels, max_label=n)):
-        if sl is None:
+        if sl is None or not worth[j]:
             continue
         m = labels[sl] == j + 1
         if np.count_nonzero(m) < 2 * min_px:
             continue
-        cs = np.where(m, codes[sl], 0)
-        if np.count_nonzero(np.bincount(cs[m], minlength=len(KINDS) + 1)[1:] >= min_px) < 2:
-            continue                        # fewer than two kinds with a blob's worth of pixels
+        cs = np.zeros(m.shape, np.int8)
+        cs[m] = kind_codes(rgb[sl][m])
         zs = z[sl]
         seeds = np.zeros(m.shape, np.int32)
         nseed = 0

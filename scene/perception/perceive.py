@@ -35,7 +35,7 @@ from scene.perception.depthfilter import TableView, fill_holes, noise_level, smo
 from scene.perception.dirt import GREEN_BITS, green_table
 from scene.perception.occlusion import OcclusionStats, bridge_gaps, merge_groups, occlusion_stats, overhang
 from scene.perception.params import PerceptionParams
-from scene.perception.oversize import Footprints, fragment_groups, split_by_colour, split_oversized
+from scene.perception.oversize import STRIDE, Footprints, fragment_groups, split_by_colour, split_oversized
 from scene.perception.shape import kind_codes
 from scene.perception.split import split_touching
 
@@ -256,11 +256,12 @@ def perceive(frame, params: PerceptionParams = PerceptionParams()) -> Perception
         return _empty((h, w), warnings, plane, timings)
 
     # segments wider than any one object of their kind: two touching objects (oversize.py)
-    codes = np.zeros(cand.shape, np.int8)            # each pixel's kind by colour (shape.kind_codes)
-    on = labels > 0
-    codes[on] = kind_codes(rgb[crop][on])
+    # the kind by colour (shape.kind_codes) of every STRIDE-th pixel of every STRIDE-th row of the segments
+    codes = np.zeros(cand.shape, np.int8)
+    on = labels[::STRIDE, ::STRIDE] > 0
+    codes[::STRIDE, ::STRIDE][on] = kind_codes(rgb[crop][::STRIDE, ::STRIDE][on])
     labels, n_split = split_oversized(labels, n, cand, Xc, Yc, Zc, z, height, codes, params, min_px)
-    labels, n_split = split_by_colour(labels, n_split, codes, z, float(K[0, 0]), min_px)
+    labels, n_split = split_by_colour(labels, n_split, codes, rgb[crop], z, float(K[0, 0]), min_px)
     if n_split != n:
         n = n_split
         centroids = slices = None
@@ -270,9 +271,15 @@ def perceive(frame, params: PerceptionParams = PerceptionParams()) -> Perception
         if centroids is None:
             centroids = _centroids(labels, n, p_W)
         stats = occlusion_stats(labels, n, z, params.occlusion_margin)
-        feet = Footprints(labels, n, Xc, Yc, height, codes)
+        feet = []                       # (built when a join is first asked about: most frames have none)
+
+        def can_join(members, labels=labels, n=n):
+            if not feet:
+                feet.append(Footprints(labels, n, Xc, Yc, height, codes))
+            return feet[0].fits(members)
+
         groups = merge_groups(stats, centroids, params.merge_ratio, params.merge_distance,
-                              _parts(labels, n, u, v, height, params), can_join=feet.fits)
+                              _parts(labels, n, u, v, height, params), can_join=can_join)
         if len(groups) == n:
             break
         lut = np.zeros(n + 1, np.int32)
@@ -293,6 +300,9 @@ def perceive(frame, params: PerceptionParams = PerceptionParams()) -> Perception
         bridged, bz = bridge_gaps(grown, zg, passable, params.gap_bridge_px if noisy else 0)
         stats = occlusion_stats(bridged, n, bz, params.occlusion_margin)
         if not params.join_fragments:
+            break
+        shared = (stats.tou > 0).sum(axis=0) >= 2        # an occluder of two segments or more
+        if not shared.any():
             break
         groups = fragment_groups(stats.tou, Footprints(labels, n, Xc, Yc, height, codes))
         if len(groups) == n:

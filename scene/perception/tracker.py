@@ -296,7 +296,7 @@ class Tracker:
         of its pixels (the largest such segment)."""
         o = objs[oi]
         x0, y0, x1, y1 = o.bbox
-        ys, xs = np.nonzero(o.mask)
+        ys = xs = None                  # (its pixels, found once a segment could be its whole)
         best = None
         for oj, other in enumerate(objs):
             if oj == oi or o.pixels >= FRAGMENT_FRACTION * other.pixels:
@@ -304,6 +304,9 @@ class Tracker:
             a0, b0, a1, b1 = other.bbox
             if a0 > x1 + 2 or x0 > a1 + 2 or b0 > y1 + 2 or y0 > b1 + 2:
                 continue
+            if ys is None:
+                ys, xs = np.nonzero(o.mask[y0:y1 + 1, x0:x1 + 1])
+                ys, xs = ys + y0, xs + x0
             h, w = other.mask.shape
             touch = any(other.mask[np.clip(ys + dy, 0, h - 1), np.clip(xs + dx, 0, w - 1)].any()
                         for dy in (-2, 0, 2) for dx in (-2, 0, 2))
