@@ -175,6 +175,38 @@ def overhang(labels: np.ndarray, links: np.ndarray, above: np.ndarray) -> np.nda
     return out
 
 
+class Groups:
+    """Union-find over n segments, the one home of how perception's rules join segments:
+    `join(i, k, can_join)` joins the groups of i and k when `can_join` (given the members of
+    both) holds, the smaller root kept; `groups()` lists them, each sorted, in order of their
+    smallest member."""
+
+    def __init__(self, n: int):
+        self.parent = list(range(n))
+
+    def find(self, x: int) -> int:
+        parent = self.parent
+        while parent[x] != x:
+            parent[x] = parent[parent[x]]
+            x = parent[x]
+        return x
+
+    def join(self, i: int, k: int, can_join=None) -> bool:
+        ri, rk = self.find(i), self.find(k)
+        if ri == rk:
+            return False
+        if can_join is not None and not can_join([m for m in range(len(self.parent)) if self.find(m) in (ri, rk)]):
+            return False
+        self.parent[max(ri, rk)] = min(ri, rk)
+        return True
+
+    def groups(self) -> list[list[int]]:
+        out: dict[int, list[int]] = {}
+        for m in range(len(self.parent)):
+            out.setdefault(self.find(m), []).append(m)
+        return [sorted(g) for _, g in sorted(out.items())]
+
+
 def merge_groups(stats: OcclusionStats, centroids: np.ndarray, ratio_min: float, distance_max: float,
                  parts: np.ndarray | None = None, can_join=None) -> list[list[int]]:
     """The paper's merge rule: segments i and a become one object when the occlusion ratio
@@ -185,26 +217,12 @@ def merge_groups(stats: OcclusionStats, centroids: np.ndarray, ratio_min: float,
     `can_join(members)`, when given, must hold for the union of two groups' members before
     they are joined (perception: the union still fits one object, scene.perception.oversize).
     Returns the groups (union-find), each sorted, in order of their smallest member."""
-    n = len(stats.tot)
-    parent = list(range(n))
-
-    def find(x):
-        while parent[x] != x:
-            parent[x] = parent[parent[x]]
-            x = parent[x]
-        return x
-
-    def join(ri: int, ra: int) -> None:
-        if ri == ra:
-            return
-        if can_join is not None and not can_join([k for k in range(n) if find(k) in (ri, ra)]):
-            return
-        parent[max(ri, ra)] = min(ri, ra)
+    groups = Groups(len(stats.tot))
 
     for i, a in zip(*np.nonzero(stats.tou > 0)):
         if occlusion_ratio(stats.tot[i], stats.tou[i, a]) > ratio_min and \
                 np.linalg.norm(centroids[i] - centroids[a]) < distance_max:
-            join(find(int(i)), find(int(a)))
+            groups.join(int(i), int(a), can_join)
     if parts is not None:
         for i in np.flatnonzero(parts):
             # the segment it shares the longest border with, in front of it or behind (a
@@ -214,8 +232,5 @@ def merge_groups(stats: OcclusionStats, centroids: np.ndarray, ratio_min: float,
             row[~near] = 0
             row[i] = 0
             if row.max() > 0:
-                join(find(int(i)), find(int(np.argmax(row))))
-    groups: dict[int, list[int]] = {}
-    for i in range(n):
-        groups.setdefault(find(i), []).append(i)
-    return [sorted(g) for _, g in sorted(groups.items())]
+                groups.join(int(i), int(np.argmax(row)), can_join)
+    return groups.groups()

@@ -140,17 +140,29 @@ def split_oversized(labels: np.ndarray, n: int, cand: np.ndarray, X, Y, Z, z, he
                 continue                # not touching objects: something no known kind is, left whole
         parts = np.bincount(owner[m])
         order = np.argsort(-parts, kind="stable")
-        order = order[parts[order] > 0]
-        new = np.zeros(len(parts), np.int32)
-        new[order[0]] = j + 1
-        for k, g in enumerate(order[1:], 1):
-            new[g] = nxt + k
-        nxt += len(order) - 1
-        if out is labels:
-            out = labels.copy()
-        sub = out[sl]
-        sub[m] = new[owner[m]]
+        new, nxt = _numbered(order[parts[order] > 0], len(parts), j + 1, nxt)
+        out = _written(out, labels, sl, m, new[owner[m]])
     return out, nxt
+
+
+def _numbered(order, size: int, label: int, nxt: int, rest: int = 0) -> tuple[np.ndarray, int]:
+    """(a label for each part number 0..size-1, the last label used): the parts in `order`
+    get `label` for the first (the largest) and nxt + 1, nxt + 2, ... for the others; the
+    part numbers not in it get `rest`."""
+    new = np.full(size, rest, np.int32)
+    new[order[0]] = label
+    for k, g in enumerate(order[1:], 1):
+        new[g] = nxt + k
+    return new, nxt + len(order) - 1
+
+
+def _written(out: np.ndarray, labels: np.ndarray, sl, m: np.ndarray, values: np.ndarray) -> np.ndarray:
+    """`out` (a copy of `labels` made the first time) with the pixels `m` of slice `sl` set to `values`."""
+    if out is labels:
+        out = labels.copy()
+    sub = out[sl]
+    sub[m] = values
+    return out
 
 
 def _tighter(m, X, Y, Z, z, height, kind, params, min_px) -> np.ndarray | None:
@@ -331,15 +343,10 @@ def fragment_groups(tou: np.ndarray, feet: Footprints) -> list[list[int]]:
     (TOU > 0 on both, `tou[i, a]`: occluder a on i) are joined when their union still fits one
     object of that kind. Pairs are tried nearest first (by their footprints' mean points).
     Returns the groups (each sorted, in order of their smallest member)."""
+    from scene.perception.occlusion import Groups
+
     n = len(feet.xy)
-    parent = list(range(n))
-
-    def find(x):
-        while parent[x] != x:
-            parent[x] = parent[parent[x]]
-            x = parent[x]
-        return x
-
+    groups = Groups(n)
     kinds = [feet.kind([k]) for k in range(n)]
     means = [xy.mean(axis=0) if len(xy) else np.zeros(2) for xy in feet.xy]
     pairs = set()
@@ -351,16 +358,8 @@ def fragment_groups(tou: np.ndarray, feet: Footprints) -> list[list[int]]:
                 if kinds[i] == kinds[k] != "unknown":
                     pairs.add((i, k))
     for i, k in sorted(pairs, key=lambda p: (float(np.linalg.norm(means[p[0]] - means[p[1]])), p)):
-        ri, rk = find(i), find(k)
-        if ri == rk:
-            continue
-        members = [m for m in range(n) if find(m) in (ri, rk)]
-        if feet.fits(members):
-            parent[max(ri, rk)] = min(ri, rk)
-    groups: dict[int, list[int]] = {}
-    for m in range(n):
-        groups.setdefault(find(m), []).append(m)
-    return [sorted(g) for _, g in sorted(groups.items())]
+        groups.join(i, k, feet.fits)
+    return groups.groups()
 
 
 BLOB_RADIUS = 0.008      # m: a colour blob at least this thick (a toy's face; a straw's 3.5 mm radius is not)
@@ -428,12 +427,7 @@ def split_by_colour(labels: np.ndarray, n: int, codes: np.ndarray, rgb: np.ndarr
         keep = sorted((b for b in range(1, nseed + 1) if sizes[b] >= min_px), key=lambda b: -sizes[b])
         if len(keep) < 2:
             continue
-        new = np.full(nseed + 1, j + 1, np.int32)     # (a seed too small to stand alone: the largest's)
-        for i, b in enumerate(keep[1:], 1):
-            new[b] = nxt + i
-        nxt += len(keep) - 1
-        if out is labels:
-            out = labels.copy()
-        sub = out[sl]
-        sub[m] = new[owner[m]]
+        # (a seed too small to stand alone: the largest's)
+        new, nxt = _numbered(np.asarray(keep), nseed + 1, j + 1, nxt, rest=j + 1)
+        out = _written(out, labels, sl, m, new[owner[m]])
     return out, nxt

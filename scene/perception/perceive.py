@@ -282,11 +282,7 @@ def perceive(frame, params: PerceptionParams = PerceptionParams()) -> Perception
                               _parts(labels, n, u, v, height, params), can_join=can_join)
         if len(groups) == n:
             break
-        lut = np.zeros(n + 1, np.int32)
-        for j, g in enumerate(groups, 1):
-            lut[np.asarray(g) + 1] = j
-        labels = lut[labels]
-        n = len(groups)
+        labels, n = _joined(labels, n, groups)
         centroids = slices = None
     # the objects' TOT and TOU: on the segments grown across the sensor's gaps between them
     # (a noisy frame's: an exact one has none), never into what the camera sees as table
@@ -307,11 +303,7 @@ def perceive(frame, params: PerceptionParams = PerceptionParams()) -> Perception
         groups = fragment_groups(stats.tou, Footprints(labels, n, Xc, Yc, height, codes))
         if len(groups) == n:
             break
-        lut = np.zeros(n + 1, np.int32)
-        for j, g in enumerate(groups, 1):
-            lut[np.asarray(g) + 1] = j
-        labels = lut[labels]
-        n = len(groups)
+        labels, n = _joined(labels, n, groups)
         centroids = slices = None
     if centroids is None:
         centroids = _centroids(labels, n, p_W)
@@ -392,6 +384,14 @@ def _cluster(cand: np.ndarray, X: np.ndarray, Y: np.ndarray, Z: np.ndarray, z: n
     grid = kernels.cluster_grid(cand, X, Y, Z, z, np.float32(params.cluster_rel), np.float32(params.cluster_abs))
     count, lab = cv2.connectedComponents(grid, connectivity=4, ltype=cv2.CV_32S)
     return lab[::2, ::2], count - 1
+
+
+def _joined(labels: np.ndarray, n: int, groups: list[list[int]]) -> tuple[np.ndarray, int]:
+    """The labels with each group of segments (indices 0..n-1) one label, in the groups' order."""
+    lut = np.zeros(n + 1, np.int32)
+    for j, g in enumerate(groups, 1):
+        lut[np.asarray(g) + 1] = j
+    return lut[labels], len(groups)
 
 
 def _overhang_links(cand, valid, height, X, Y, Z, depth, params):
