@@ -101,15 +101,13 @@ def fits_one(xy: np.ndarray, kind: str, top: float) -> bool:
     return extent(xy) <= limit(kind, top)
 
 
-def split_oversized(labels: np.ndarray, n: int, cand: np.ndarray, X, Y, Z, z, height, codes: np.ndarray, params,
+def split_oversized(labels: np.ndarray, n: int, X, Y, Z, z, height, codes: np.ndarray, params,
                     min_px: int) -> tuple[np.ndarray, int]:
     """(labels, n) with every segment wider than one object of its kind split (module
-    docstring). `labels` (h, w) 0..n over the crop, `cand` the candidate pixels, X, Y, Z the
-    world coordinates, `z` the depth (inf off the candidates), `height` above the table,
+    docstring). `labels` (h, w) 0..n over the crop, X, Y, Z the world coordinates, `z` the depth (inf off the candidates), `height` above the table,
     `codes` the colour kinds (scene.perception.shape.kind_codes) of every STRIDE-th pixel of
     every STRIDE-th row (the others 0).
     A split segment keeps its label for its largest part; new labels follow n."""
-    import cv2
     import scipy.ndimage as ndi
 
     if n == 0:
