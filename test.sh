@@ -4,22 +4,28 @@
 # file's tests stay in one worker). Extra arguments go to pytest, e.g. ./test.sh -m "not slow",
 # or ./test.sh -n 0 for a single process.
 set -euo pipefail
-source "$(dirname "${BASH_SOURCE[0]}")/scripts/bootstrap.sh"
-# Compile (first run: about 75 s of CPU) or load numba's caches of the planner's and
-# perception's kernels once, before the workers start, so that the workers do not compile them
-# side by side. The three sets of kernels are disjoint (planning/kernel.py, the particle method,
-# about 40 s; planning/kernel_exact.py, about 18 s; scene/perception/kernels.py, about 14 s),
-# so three processes compile them at once, one set each.
-warm=(
+# numba's caches of the planner's and perception's kernels are compiled (first run: about 60 s
+# of CPU) or loaded once, before the test workers start, so that the workers do not compile
+# them side by side. The three sets of kernels are disjoint (planning/kernel.py, the particle
+# method, about 33 s; planning/kernel_exact.py, about 16 s; scene/perception/kernels.py, about
+# 14 s), so three processes compile them at once, one set each. bootstrap.sh starts them as soon
+# as their packages are installed (on a first install, while pip installs the rest).
+DISHBOT_WARM=(
   "from planning import pomdp_planner; pomdp_planner.warm(['particles'])"
   "from planning import pomdp_planner; pomdp_planner.warm(['exact'])"
   "from scene.perception import kernels; kernels.load()"
 )
-pids=()
-for code in "${warm[@]}"; do .venv/bin/python -c "$code" & pids+=($!); done
+source "$(dirname "${BASH_SOURCE[0]}")/scripts/bootstrap.sh"
 failed=0
-for pid in "${pids[@]}"; do wait "$pid" || failed=1; done
-[ "$failed" = 0 ] || { echo "test.sh: compiling the numba kernels failed (see above)" >&2; exit 1; }
+for pid in "${DISHBOT_WARM_PIDS[@]}"; do wait "$pid" || failed=1; done
+if [ "$failed" != 0 ]; then
+  # A kernel's module may import a package that was not installed yet when its compilation
+  # started; everything is installed now, so compile again, one after another.
+  echo "test.sh: compiling the numba kernels again, now that every package is installed" >&2
+  for code in "${DISHBOT_WARM[@]}"; do
+    .venv/bin/python -c "$code" || { echo "test.sh: compiling the numba kernels failed (see above)" >&2; exit 1; }
+  done
+fi
 # -p no:dash: the pytest plugin Dash (an open3d dependency) registers, unused here; loading it
 # costs each pytest process about a second of CPU.
 exec .venv/bin/python -m pytest -q -n auto --dist loadfile -p no:dash "$@"

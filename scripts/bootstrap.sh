@@ -22,6 +22,18 @@ if [ ! -x .venv/bin/python ]; then
   echo "dishbot setup: creating .venv with $($PY --version)" >&2
   "$PY" -m venv .venv
 fi
+# A caller may set DISHBOT_WARM, an array of Python snippets that compile numba's kernels
+# (test.sh does): they need only the packages in KERNEL_PACKAGES, so on a first install they
+# start as soon as those are in, and compile while pip installs the rest (Drake, Open3D, ...).
+# Their process ids are left in DISHBOT_WARM_PIDS for the caller to wait for.
+KERNEL_PACKAGES=(numpy numba scipy pyyaml opencv-python-headless)
+DISHBOT_WARM_PIDS=()
+start_warm() {
+  local code
+  for code in ${DISHBOT_WARM[@]+"${DISHBOT_WARM[@]}"}; do
+    .venv/bin/python -c "$code" & DISHBOT_WARM_PIDS+=($!)
+  done
+}
 stamp=".venv/.dishbot-installed"
 want="$(sha256sum pyproject.toml | cut -d' ' -f1)"
 if [ ! -f "$stamp" ] || [ "$(cat "$stamp")" != "$want" ]; then
@@ -29,6 +41,21 @@ if [ ! -f "$stamp" ] || [ "$(cat "$stamp")" != "$want" ]; then
   .venv/bin/python -m pip install -q --upgrade pip >/dev/null
   # --no-compile: pip would byte-compile every module of every package (about half of its
   # time, ~30 s of CPU); Python compiles the few hundred modules dishbot imports on first use.
-  .venv/bin/python -m pip install -q --no-compile -e .
+  # First the kernels' packages, with pyproject.toml's version ranges; the rest is then
+  # installed with those versions held, so nothing changes under a kernel being compiled.
+  mapfile -t kernel_reqs < <("$PY" - "${KERNEL_PACKAGES[@]}" <<'PYEOF'
+import re, sys, tomllib
+deps = tomllib.load(open("pyproject.toml", "rb"))["project"]["dependencies"]
+names = {re.match(r"[A-Za-z0-9_.-]+", d).group(0).lower(): d for d in deps}
+for name in sys.argv[1:]:
+    print(names[name])
+PYEOF
+  )
+  .venv/bin/python -m pip install -q --no-compile "${kernel_reqs[@]}"
+  .venv/bin/python -m pip freeze > .venv/.dishbot-kernel-packages
+  start_warm
+  .venv/bin/python -m pip install -q --no-compile -c .venv/.dishbot-kernel-packages -e .
   echo "$want" > "$stamp"
+else
+  start_warm
 fi
