@@ -7,13 +7,13 @@ set -euo pipefail
 # numba's caches of the planner's and perception's kernels are compiled (first run: about 60 s
 # of CPU) or loaded once, before the test workers start, so that the workers do not compile
 # them side by side. The three sets of kernels are disjoint: planning/kernel.py (the particle
-# method, about 33 s), scene/perception/kernels.py (about 14 s) and planning/kernel_exact.py
-# (about 16 s). bootstrap.sh starts them as soon as their packages are installed: on a first
-# install, while pip installs the rest, the exact solver's beside pip on one core and the other
-# two one after the other on the other core.
+# method, about 33 s), planning/kernel_exact.py (about 16 s) and scene/perception/kernels.py
+# (about 14 s). Two processes compile them, the particle method's in one and the other two in
+# the other; bootstrap.sh starts them as soon as their packages are installed (on a first
+# install, while pip installs the rest).
 DISHBOT_WARM=(
-  "from planning import pomdp_planner; pomdp_planner.warm(['particles']); from scene.perception import kernels; kernels.load()"
-  "from planning import pomdp_planner; pomdp_planner.warm(['exact'])"
+  "from planning import pomdp_planner; pomdp_planner.warm(['particles'])"
+  "from planning import pomdp_planner; pomdp_planner.warm(['exact']); from scene.perception import kernels; kernels.load()"
 )
 source "$(dirname "${BASH_SOURCE[0]}")/scripts/bootstrap.sh"
 failed=0
