@@ -54,8 +54,7 @@ PYEOF
   .venv/bin/python -m pip install -q --no-compile "${kernel_reqs[@]}"
   .venv/bin/python -m pip freeze > .venv/.dishbot-kernel-packages
   start_warm
-  # pip waits on the disk much of the time; the compilers running beside it come first.
-  nice -n 10 .venv/bin/python -m pip install -q --no-compile -c .venv/.dishbot-kernel-packages -e .
+  .venv/bin/python -m pip install -q --no-compile -c .venv/.dishbot-kernel-packages -e .
   echo "$want" > "$stamp"
 else
   start_warm
