@@ -26,6 +26,14 @@ if [ "$failed" != 0 ]; then
     .venv/bin/python -c "$code" || { echo "test.sh: compiling the numba kernels failed (see above)" >&2; exit 1; }
   done
 fi
-# -p no:dash: the pytest plugin Dash (an open3d dependency) registers, unused here; loading it
-# costs each pytest process about a second of CPU.
-exec .venv/bin/python -m pytest -q -n auto --dist loadfile -p no:dash "$@"
+# The suite starts some hundred Python processes (workers, `dishbot` runs, servers); each
+# imports Drake, Open3D, Textual and dishbot's own modules, and without bytecode caches each
+# would compile them from source again. So the caches are written here, even where the
+# caller's environment says not to (PYTHONDONTWRITEBYTECODE).
+unset PYTHONDONTWRITEBYTECODE
+# Workers: one more than the cores, since part of the suite waits on browsers, terminals and
+# subprocesses. --no-loadscope-reorder keeps the order tests/conftest.py gives: files with
+# slow tests first. -p no:dash: the pytest plugin Dash (an open3d dependency) registers,
+# unused here; loading it costs each pytest process about a second of CPU.
+workers=$(( $(nproc) + 1 ))
+exec .venv/bin/python -m pytest -q -n "$workers" --dist loadfile --no-loadscope-reorder -p no:dash "$@"

@@ -58,3 +58,12 @@ def drake_world():
         return w
 
     return get
+
+
+def pytest_collection_modifyitems(config, items):
+    """The files with slow tests (Drake end to end, browsers, subprocesses) first: pytest-xdist
+    hands whole files to its workers in this order (./test.sh: --dist loadfile), so the long
+    files start at once and the many short ones fill the workers' last minutes evenly, rather
+    than one worker finishing a long file alone at the end. Each file keeps its own order."""
+    slow = {item.path for item in items if item.get_closest_marker("slow")}
+    items.sort(key=lambda item: item.path not in slow)
