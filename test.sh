@@ -1,9 +1,14 @@
 #!/usr/bin/env bash
 # The tests: sets up what is missing, then runs the whole suite (the slow Drake
-# end-to-end tests included) in one pytest worker process per core (pytest-xdist; a test
-# file's tests stay in one worker). Extra arguments go to pytest, e.g. ./test.sh -m "not slow",
-# or ./test.sh -n 0 for a single process.
+# end-to-end tests included) in pytest worker processes, one more than the cores
+# (pytest-xdist; a test file's tests stay in one worker). Extra arguments go to pytest, e.g.
+# ./test.sh -m "not slow", or ./test.sh -n 0 for a single process.
 set -euo pipefail
+# The suite starts some hundred Python processes (workers, `dishbot` runs, servers); each
+# imports Drake, Open3D, Textual and dishbot's own modules, and without bytecode caches each
+# would compile them from source again. So the caches are written here, even where the
+# caller's environment says not to (PYTHONDONTWRITEBYTECODE).
+unset PYTHONDONTWRITEBYTECODE
 # numba's caches of the planner's and perception's kernels are compiled (first run: about 60 s
 # of CPU) or loaded once, before the test workers start, so that the workers do not compile
 # them side by side. The three sets of kernels are disjoint: planning/kernel.py (the particle
@@ -26,11 +31,6 @@ if [ "$failed" != 0 ]; then
     .venv/bin/python -c "$code" || { echo "test.sh: compiling the numba kernels failed (see above)" >&2; exit 1; }
   done
 fi
-# The suite starts some hundred Python processes (workers, `dishbot` runs, servers); each
-# imports Drake, Open3D, Textual and dishbot's own modules, and without bytecode caches each
-# would compile them from source again. So the caches are written here, even where the
-# caller's environment says not to (PYTHONDONTWRITEBYTECODE).
-unset PYTHONDONTWRITEBYTECODE
 # Workers: one more than the cores, since part of the suite waits on browsers, terminals and
 # subprocesses. --no-loadscope-reorder keeps the order tests/conftest.py gives: files with
 # slow tests first. -p no:dash: the pytest plugin Dash (an open3d dependency) registers,
