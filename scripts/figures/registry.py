@@ -165,7 +165,7 @@ FIGURES: list[Figure] = [
         command=("measure", "suite-time"),
         read=lambda out: {"minutes": out["minutes"], "tests": out["tests"]}, kind="timing",
         data=("test.sh", "scripts/bootstrap.sh", "pyproject.toml", "tests/conftest.py"), minutes=15,
-        views={"": "{minutes:.0f} min for {tests} tests on this {_cores}-core machine from a fresh clone, set-up and "
+        views={"": "{minutes:.1f} min for {tests} tests on this {_cores}-core machine from a fresh clone, set-up and "
                    "the first numba compile included (" + STAMP + ")"},
         note="a fresh clone's ./test.sh, from nothing (how the suite is run: its set-up and runner files)"),
     Figure(
