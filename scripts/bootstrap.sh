@@ -43,7 +43,7 @@ if [ ! -f "$stamp" ] || [ "$(cat "$stamp")" != "$want" ]; then
   # time, ~30 s of CPU); Python compiles the few hundred modules dishbot imports on first use.
   # First the kernels' packages, with pyproject.toml's version ranges; the rest is then
   # installed with those versions held, so nothing changes under a kernel being compiled.
-  mapfile -t kernel_reqs < <("$PY" - "${KERNEL_PACKAGES[@]}" <<'PYEOF'
+  mapfile -t kernel_reqs < <(.venv/bin/python - "${KERNEL_PACKAGES[@]}" <<'PYEOF'
 import re, sys, tomllib
 deps = tomllib.load(open("pyproject.toml", "rb"))["project"]["dependencies"]
 names = {re.match(r"[A-Za-z0-9_.-]+", d).group(0).lower(): d for d in deps}
@@ -51,8 +51,11 @@ for name in sys.argv[1:]:
     print(names[name])
 PYEOF
   )
+  .venv/bin/python -m pip freeze --exclude-editable | sort > .venv/.dishbot-before
   .venv/bin/python -m pip install -q --no-compile "${kernel_reqs[@]}"
-  .venv/bin/python -m pip freeze > .venv/.dishbot-kernel-packages
+  # What that installed or changed is held (other packages may still be upgraded).
+  .venv/bin/python -m pip freeze --exclude-editable | sort | comm -13 .venv/.dishbot-before - \
+    > .venv/.dishbot-kernel-packages
   start_warm
   .venv/bin/python -m pip install -q --no-compile -c .venv/.dishbot-kernel-packages -e .
   echo "$want" > "$stamp"
