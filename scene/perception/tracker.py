@@ -83,6 +83,16 @@ GONE_BEYOND_M = 0.02
 # A new segment under this fraction of the pixels of a tracked object's segment it touches in
 # the image is a piece of that object (a foot or edge perception cut off), not a new object.
 FRAGMENT_FRACTION = 0.1
+# A new segment of a matched object's kind, touching its segment in the image or a nearer object
+# that touches both (one object cut in two by something in front of it), its centroid within
+# PIECE_M of where that object was last seen (x, y), is a piece of it when the two joined (the
+# mean of their points) lie within PIECE_JOINED_M of that place: a lying cup cut in the middle
+# leaves pieces at its ends, 4-6 cm from its middle; a whole neighbour of its kind (8 cm off for
+# cups) would move the joined centroid by more unless it were a third of the object's size.
+PIECE_M = 0.075
+PIECE_JOINED_M = 0.02
+# Every KIND_STRIDE-th pixel of every KIND_STRIDE-th row votes for its segment's kind (colour).
+KIND_STRIDE = 2
 
 
 @dataclass
@@ -104,6 +114,8 @@ class Track:
     last_index: int | None = None   # index in the last perception it was detected in
     ratio: float = 0.0
     green_pixels: int = 0
+    kind: str = "unknown"           # by colour (shape.kind_of): the first known kind it was seen as
+    pixels: int = 0                 # its segment's pixels when last detected
 
 
 @dataclass
@@ -133,6 +145,24 @@ class StepReport:
 
 def _xy(p) -> np.ndarray:
     return np.asarray(p, float)[:2]
+
+
+def _same_kind(a: str, b: str) -> bool:
+    """May an object seen as kind `a` be a segment of kind `b`? Unless both are known and differ."""
+    return a == "unknown" or b == "unknown" or a == b
+
+
+def _touch(o, other, margin: int = 2) -> bool:
+    """Do two segments touch in the image (within `margin` pixels)?"""
+    x0, y0, x1, y1 = o.bbox
+    a0, b0, a1, b1 = other.bbox
+    if a0 > x1 + margin or x0 > a1 + margin or b0 > y1 + margin or y0 > b1 + margin:
+        return False
+    ys, xs = np.nonzero(o.mask[y0:y1 + 1, x0:x1 + 1])
+    ys, xs = ys + y0, xs + x0
+    h, w = other.mask.shape
+    return any(other.mask[np.clip(ys + dy, 0, h - 1), np.clip(xs + dx, 0, w - 1)].any()
+               for dy in (-margin, 0, margin) for dx in (-margin, 0, margin))
 
 
 class Tracker:
@@ -180,19 +210,35 @@ class Tracker:
         ids: list[str | None] = [None] * len(objs)
         target = held or washed
         active = [t for t in self.tracks.values() if t.location == "table"]
+        kinds = self._kinds(perception, frame)
         pairs = []
-        for t in active:
-            # the action's target only counts as found at its own place (the paper's rule); a
-            # farther detection is more likely an object it used to hide
-            limit = self.match_distance if t.id == target else self.moved_distance
-            for oi, o in enumerate(objs):
-                d = float(np.linalg.norm(_xy(t.position) - _xy(o.centroid)))
-                if d < limit:
-                    pairs.append((d, t.id, oi))
+        if active and objs:
+            # (tracks x segments) distances in the table plane, vectorised
+            tp = np.array([_xy(t.position) for t in active])
+            op = np.array([_xy(o.centroid) for o in objs])
+            dist = np.linalg.norm(tp[:, None, :] - op[None, :, :], axis=2)
+            for ti, t in enumerate(active):
+                # the action's target only counts as found at its own place (the paper's rule); a
+                # farther detection is more likely an object it used to hide
+                limit = self.match_distance if t.id == target else self.moved_distance
+                for oi in np.flatnonzero(dist[ti] < limit):
+                    # never a segment of another kind than the object was seen as (a fallen cup
+                    # beside a toy does not take the toy's id)
+                    if _same_kind(t.kind, kinds[oi]):
+                        pairs.append((float(dist[ti, oi]), t.id, int(oi)))
         pairs.sort()
         used_t: set[str] = set()
         used_o: set[int] = set()
+        pieces: dict[int, int] = {}
+        cut: dict[int, int] = {}        # pieces of objects cut in two (`_cut_piece_of`)
         for limit, kind in ((self.match_distance, None), (self.moved_distance, "moved")):
+            if kind:
+                # before an object is judged moved: the pieces of the objects found at their
+                # place (a piece of one is not another object that moved there)
+                for oi in range(len(objs)):
+                    if oi not in used_o and (whole := self._cut_piece_of(oi, objs, ids, kinds, held)) is not None:
+                        pieces[oi] = cut[oi] = whole
+                        used_o.add(oi)
             for d, tid, oi in pairs:
                 if d >= limit or tid in used_t or oi in used_o:
                     continue
@@ -211,12 +257,12 @@ class Tracker:
         # new objects: ids in x-then-y order of their centroids; a piece of a tracked one is none
         new = sorted((oi for oi in range(len(objs)) if oi not in used_o),
                      key=lambda oi: (round(float(objs[oi].centroid[0]), 3), round(float(objs[oi].centroid[1]), 3)))
-        pieces = {oi: whole for oi in new
-                  if (whole := self._split_piece_of(objs[oi], ids, used_t)) is not None
-                  or (whole := self._fragment_of(oi, objs)) is not None}
+        pieces.update({oi: whole for oi in new
+                       if (whole := self._split_piece_of(objs[oi], ids, used_t)) is not None
+                       or (whole := self._fragment_of(oi, objs)) is not None})
         new = [oi for oi in new if oi not in pieces]
         for oi in list(new):
-            back = self._returned(objs[oi])
+            back = self._returned(objs[oi], kinds[oi])
             if back is not None:
                 new.remove(oi)
                 self.tracks[back] = self.gone.pop(back)
@@ -240,10 +286,19 @@ class Tracker:
             t = self.tracks[tid]
             o = objs[oi]
             t.position = o.centroid.copy()
+            parts = [oj for oj, whole in cut.items() if whole == oi]
+            if parts:
+                # an object cut in two is where its pieces' points are (their mean)
+                w = np.array([o.pixels] + [objs[oj].pixels for oj in parts], float)
+                c = np.array([o.centroid] + [objs[oj].centroid for oj in parts], float)
+                t.position = (w[:, None] * c).sum(axis=0) / max(w.sum(), 1.0)
             t.depth = o.depth
             t.seen += 1
             t.last_index = oi
             t.green_pixels = o.green_pixels
+            t.pixels = o.pixels
+            if t.kind == "unknown":
+                t.kind = kinds[oi]
         # undetected tracks: held, hidden or vanished
         for t in active:
             if t.id in used_t or t.id == lifted or t.location != "table":
@@ -264,15 +319,81 @@ class Tracker:
         self.frames += 1
         return TrackReport(perception, ids, events, lifted, target_found)
 
-    def _returned(self, o) -> str | None:
+    def _returned(self, o, kind: str = "unknown") -> str | None:
         """The vanished object a new detection `o` is, seen again at its place: within
         match_distance (x, y) of where it was last seen, with a perimeter within a factor 2 of
-        its last (the nearest such), or None."""
+        its last, not of another kind (the nearest such), or None."""
         best, bd = None, self.match_distance
         for t in self.gone.values():
             d = float(np.linalg.norm(_xy(t.position) - _xy(o.centroid)))
-            if d < bd and t.location == "table" and 0.5 <= o.perimeter / max(t.perimeter, 1) <= 2.0:
+            if d < bd and t.location == "table" and 0.5 <= o.perimeter / max(t.perimeter, 1) <= 2.0 \
+                    and _same_kind(t.kind, kind):
                 best, bd = t.id, d
+        return best
+
+    def _kinds(self, perception: Perception, frame) -> list[str]:
+        """Each segment's kind by colour (`shape.kind_codes` / `kind_of`, the votes of every
+        KIND_STRIDE-th pixel of every KIND_STRIDE-th row), "unknown" without a colour image."""
+        from scene.perception.shape import KINDS, kind_codes, kind_of
+
+        objs = perception.objects
+        rgb = getattr(frame, "rgb", None) if frame is not None else None
+        labels = perception.labels
+        if rgb is None or not objs:
+            return ["unknown"] * len(objs)
+        rgb = np.asarray(rgb)
+        if rgb.ndim != 3 or rgb.shape[:2] != labels.shape:
+            return ["unknown"] * len(objs)
+        ys = [o.bbox[1] for o in objs]
+        xs = [o.bbox[0] for o in objs]
+        y0, x0 = min(ys), min(xs)
+        y1 = max(o.bbox[3] for o in objs) + 1
+        x1 = max(o.bbox[2] for o in objs) + 1
+        lab = labels[y0:y1:KIND_STRIDE, x0:x1:KIND_STRIDE]
+        on = lab > 0
+        col = rgb[y0:y1:KIND_STRIDE, x0:x1:KIND_STRIDE, :3][on]
+        if col.dtype != np.uint8:
+            col = np.clip(col, 0, 255).astype(np.uint8)
+        codes = kind_codes(col).astype(np.int64)
+        seg = lab[on].astype(np.int64)
+        k = len(KINDS) + 1
+        counts = np.bincount(seg * k + codes, minlength=(len(objs) + 1) * k).reshape(-1, k)
+        sizes = counts.sum(axis=1)
+        return [kind_of({kd: int(counts[i + 1, j + 1]) for j, kd in enumerate(KINDS)}, int(sizes[i + 1]))
+                for i in range(len(objs))]
+
+    def _cut_piece_of(self, oi: int, objs, ids, kinds, held: str | None = None) -> int | None:
+        """The index of the matched segment the unmatched segment `oi` is another piece of, or
+        None: one object cut in two by something in front of it (module docstring). The
+        segment is not of another kind, its centroid lies within PIECE_M (x, y) of where that
+        object was last seen, it touches that object's segment in the image or a nearer object
+        touches both, and the two joined (their points' mean) lie within PIECE_JOINED_M of where
+        the object was last seen (the nearest such). In a frame taken while `held` is held up
+        the arm, which is no segment, cuts objects too: there a segment farther than
+        moved_distance from where the held object was (it can have revealed no object there) needs
+        only its kind and PIECE_M."""
+        o = objs[oi]
+        best, bd = None, PIECE_M
+        arm = held is not None and held in self.tracks and \
+            float(np.linalg.norm(_xy(self.tracks[held].position) - _xy(o.centroid))) >= self.moved_distance
+        for oj, tid in enumerate(ids):
+            if tid is None or oj == oi or not _same_kind(kinds[oj], kinds[oi]) \
+                    or not _same_kind(self.tracks[tid].kind, kinds[oi]):
+                continue
+            last = _xy(self.tracks[tid].position)
+            d = float(np.linalg.norm(last - _xy(o.centroid)))
+            if d >= bd:
+                continue
+            other = objs[oj]
+            if arm:
+                best, bd = oj, d
+                continue
+            joined = (other.pixels * _xy(other.centroid) + o.pixels * _xy(o.centroid)) / max(other.pixels + o.pixels, 1)
+            if np.linalg.norm(joined - last) >= PIECE_JOINED_M:
+                continue
+            if set(o.occluders) & set(other.occluders) or oj in o.occluders or oi in other.occluders \
+                    or _touch(o, other):
+                best, bd = oj, d
         return best
 
     def _split_piece_of(self, o, ids, used_t) -> int | None:
@@ -295,22 +416,11 @@ class Tracker:
         it touches that segment in the image (within 2 pixels) and has under FRAGMENT_FRACTION
         of its pixels (the largest such segment)."""
         o = objs[oi]
-        x0, y0, x1, y1 = o.bbox
-        ys = xs = None                  # (its pixels, found once a segment could be its whole)
         best = None
         for oj, other in enumerate(objs):
             if oj == oi or o.pixels >= FRAGMENT_FRACTION * other.pixels:
                 continue
-            a0, b0, a1, b1 = other.bbox
-            if a0 > x1 + 2 or x0 > a1 + 2 or b0 > y1 + 2 or y0 > b1 + 2:
-                continue
-            if ys is None:
-                ys, xs = np.nonzero(o.mask[y0:y1 + 1, x0:x1 + 1])
-                ys, xs = ys + y0, xs + x0
-            h, w = other.mask.shape
-            touch = any(other.mask[np.clip(ys + dy, 0, h - 1), np.clip(xs + dx, 0, w - 1)].any()
-                        for dy in (-2, 0, 2) for dx in (-2, 0, 2))
-            if touch and (best is None or other.pixels > objs[best].pixels):
+            if (best is None or other.pixels > objs[best].pixels) and _touch(o, other):
                 best = oj
         return best
 
