@@ -362,3 +362,105 @@ def test_a_stale_relation_closing_an_occlusion_cycle_is_dropped():
     occ = {o.id: dict(o.occluders) for o in w.objects}
     assert occ == {"a": {"c": 119}, "b": {"a": 90}, "c": {"d": 40}, "d": {}}
     assert tr.tracks["c"].memory == {frozenset({"d"}): "clean"}
+
+
+# ------------------------------------------------------------------ stable identities (issue 24, item 4)
+
+WHITE, RED = (242, 242, 237), (200, 40, 30)          # a cup's wall, a block's red (shape.kind_codes)
+
+
+def test_a_track_never_takes_a_segment_of_another_colour_kind():
+    """gen-0-006 step 3 (12 objects): a lying cup fell 7 cm towards a toy and pushed it 4 cm;
+    matched by position only, the toy's track took the cup's segment (2.5 cm from where the toy
+    was) and the cup's track the toy's: two id switches. A track keeps the kind it was seen as."""
+    cup, toy = Cylinder("cup", 0.50, 0.12), Cylinder("toy", 0.50, 0.0, colour=RED)
+    tr = Tracker(name="synthetic")
+    rep = tr.observe(frame(cup, toy))
+    start = {("cup" if o.centroid[1] > 0.06 else "toy"): tid for o, tid in zip(rep.perception.objects, rep.ids)}
+    rep = tr.observe(frame(dataclasses.replace(cup, y=0.025), dataclasses.replace(toy, y=-0.06)))
+    now = {("cup" if o.centroid[1] > -0.02 else "toy"): tid for o, tid in zip(rep.perception.objects, rep.ids)}
+    cup_seg = next(o for o in rep.perception.objects if o.centroid[1] > -0.02)
+    # the cup now lies within match_distance of where the toy was: position alone swaps them
+    assert np.linalg.norm(cup_seg.centroid[:2] - tr.gone.get(start["toy"], tr.tracks[start["toy"]]).position[:2]) \
+        < 0.15 and abs(cup_seg.centroid[1] - 0.0) < tr.match_distance
+    assert now == start
+    assert sorted(e["id"] for e in rep.events if e["event"] == "moved") == sorted(start.values())
+    assert not [e for e in rep.events if e["event"] in ("appeared", "vanished")]
+    assert {tr.tracks[t].kind for t in start.values()} == {"cup", "block"}
+
+
+def _perception(rects):
+    """A hand-made Perception and colour frame (no depth: nothing is judged covered) from
+    rects [(x0, y0, x1, y1, centroid (x, y), colour, occluders {index: TOU})] on a 200 x 200
+    image: what perception would report, for the tracker's association rules alone."""
+    from scene.perception.perceive import PerceivedObject, Perception
+
+    h = w = 200
+    labels = np.zeros((h, w), np.int32)
+    rgb = np.zeros((h, w, 3), np.uint8)
+    objs = []
+    for i, (x0, y0, x1, y1, xy, colour, occ) in enumerate(rects):
+        labels[y0:y1 + 1, x0:x1 + 1] = i + 1
+        rgb[y0:y1 + 1, x0:x1 + 1] = colour
+    for i, (x0, y0, x1, y1, xy, colour, occ) in enumerate(rects):
+        mask = labels == i + 1
+        objs.append(PerceivedObject(i, mask, np.array([xy[0], xy[1], 0.05]), 2 * (x1 - x0 + y1 - y0), dict(occ),
+                                    0.1, 0, "clean", int(mask.sum()), (x0, y0, x1, y1), 1.0, 0.09))
+    return Perception(objs, [], labels, None, {}, (h, w)), type("Frame", (), {"rgb": rgb})()
+
+
+def test_an_object_cut_in_two_keeps_one_id_though_the_far_piece_is_beyond_match_distance():
+    """gen-0-006 step 2 and gen-0-013 (12 and 16 objects): a cup cut in two by a nearer object,
+    its farther piece's centroid 5.1 (a lying cup's: 6.4) cm from where the cup's track was,
+    beyond the 4 cm of the split-piece rule, became a phantom. A piece of the object's kind that
+    a nearer object touching both cuts off, joined to the rest where the object was seen, is a
+    piece of it; the track is where both pieces' points are."""
+    tr = Tracker(name="synthetic")
+    p, f = _perception([(20, 20, 59, 69, (0.50, 0.0), WHITE, {})])
+    (cup,) = tr.update(p, f).ids
+    # a post in front (index 1) cuts it: 1200 pixels 1.5 cm to one side, 400 pixels 5 cm to the other
+    p, f = _perception([(20, 20, 59, 49, (0.50, -0.015), WHITE, {1: 20}),
+                        (60, 10, 64, 90, (0.56, 0.01), (90, 90, 90), {}),
+                        (20, 60, 59, 69, (0.50, 0.05), WHITE, {1: 20})])
+    rep = tr.update(p, f)
+    assert rep.ids[0] == cup and rep.ids[2] is None and rep.ids[1] not in (None, cup)
+    assert [e["id"] for e in rep.events if e["event"] == "fragment"] == [cup]
+    assert np.linalg.norm(tr.tracks[cup].position[:2] - (0.50, -0.015 * 0.75 + 0.05 * 0.25)) < 1e-9
+    assert len(tr.world_model().ids) == 2                                  # the cup and the post
+    # not a piece: another kind, or a whole neighbour (the joined centroid far off)
+    for colour, rows in ((RED, (60, 69)), (WHITE, (60, 99))):
+        tr = Tracker(name="synthetic")
+        tr.update(*_perception([(20, 20, 59, 49, (0.50, 0.0), WHITE, {})]))
+        rep = tr.update(*_perception([(20, 20, 59, 49, (0.50, 0.0), WHITE, {1: 20}),
+                                      (60, 10, 64, 110, (0.56, 0.01), (90, 90, 90), {}),
+                                      (20, rows[0], 59, rows[1], (0.50, 0.07), colour, {1: 20})]))
+        assert rep.ids[2] is not None and rep.ids[2] != rep.ids[0]
+
+
+def test_a_track_not_found_at_its_place_does_not_take_a_piece_of_another_object():
+    """gen-0-013 step 1 (16 objects): an unmoved cup not segmented at its place, its track took
+    (the "moved" rule, up to 15 cm) a piece of a lying cup 10 cm away that a nearer object cut
+    off: a phantom and a loss. The pieces of the objects found at their places go first."""
+    tr = Tracker(name="synthetic")
+    ids = tr.update(*_perception([(20, 20, 59, 69, (0.50, 0.0), WHITE, {}),
+                                  (120, 20, 159, 69, (0.50, 0.15), WHITE, {})])).ids
+    rep = tr.update(*_perception([(20, 20, 59, 49, (0.50, -0.015), WHITE, {1: 20}),
+                                  (60, 10, 64, 90, (0.56, 0.01), (90, 90, 90), {}),
+                                  (20, 60, 59, 69, (0.50, 0.05), WHITE, {1: 20})]))
+    assert rep.ids[0] == ids[0] and rep.ids[2] is None
+    assert not [e for e in rep.events if e["event"] == "moved"]
+
+
+def test_a_piece_the_arm_cuts_off_in_a_lifted_frame_is_no_new_object():
+    """gen-0-013 step 5 (16 objects): in the frame taken while a toy was held up, the arm (no
+    segment) cut a cup: a 700-pixel piece 6.5 cm from the cup's place, touching nothing,
+    became a phantom. Held up, the target reveals objects only near its own place."""
+    start = [(20, 20, 59, 69, (0.50, 0.0), WHITE, {}), (150, 150, 189, 189, (0.80, -0.2), RED, {})]
+    cut = [(20, 20, 59, 49, (0.50, -0.02), WHITE, {}), (20, 55, 59, 64, (0.50, 0.065), WHITE, {})]
+    for held, piece in ((True, None), (False, "new")):
+        tr = Tracker(name="synthetic")
+        cup, toy = tr.update(*_perception(start)).ids
+        rep = tr.update(*_perception(cut), held=toy if held else None)
+        assert rep.ids[0] == cup
+        assert (rep.ids[1] is None) == (piece is None)
+        assert rep.lifted == (toy if held else None)

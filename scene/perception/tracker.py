@@ -365,9 +365,9 @@ class Tracker:
     def _cut_piece_of(self, oi: int, objs, ids, kinds, held: str | None = None) -> int | None:
         """The index of the matched segment the unmatched segment `oi` is another piece of, or
         None: one object cut in two by something in front of it (module docstring). The
-        segment is not of another kind, its centroid lies within PIECE_M (x, y) of where that
-        object was last seen, it touches that object's segment in the image or a nearer object
-        touches both, and the two joined (their points' mean) lie within PIECE_JOINED_M of where
+        segment is not of another kind, nor in front of that object's segment (what cuts it),
+        its centroid lies within PIECE_M (x, y) of where that object was last seen, it touches
+        that object's segment in the image or a nearer object touches both, and the two joined (their points' mean) lie within PIECE_JOINED_M of where
         the object was last seen (the nearest such). In a frame taken while `held` is held up
         the arm, which is no segment, cuts objects too: there a segment farther than
         moved_distance from where the held object was (it can have revealed no object there) needs
@@ -385,14 +385,15 @@ class Tracker:
             if d >= bd:
                 continue
             other = objs[oj]
+            if oi in other.occluders:
+                continue                # in front of it: what cuts it, not a piece of it
             if arm:
                 best, bd = oj, d
                 continue
             joined = (other.pixels * _xy(other.centroid) + o.pixels * _xy(o.centroid)) / max(other.pixels + o.pixels, 1)
             if np.linalg.norm(joined - last) >= PIECE_JOINED_M:
                 continue
-            if set(o.occluders) & set(other.occluders) or oj in o.occluders or oi in other.occluders \
-                    or _touch(o, other):
+            if set(o.occluders) & set(other.occluders) or oj in o.occluders or _touch(o, other):
                 best, bd = oj, d
         return best
 
