@@ -62,7 +62,23 @@ the grasp failed"):
   `clutter-10`, seed 0, the held tower and the arm split back_right into 467 and 307 pixels in
   the LIFT's frame; the farther piece became a phantom `obj11`, hidden behind back_right for
   the rest of the episode). Two objects' centroids are never that close.
-- Kinds: perception does not tell cups from toys; every object is reported as a "cup".
+- A new segment of an object's kind that a nearer object touching both cuts off from it (or
+  that touches it, behind or beside it), whose centroid is within `PIECE_M` of where the object
+  was last seen and which, joined to the object's segment (their points' mean), lies within
+  `PIECE_JOINED_M` of that place, is a piece of it too (issue 24: in gen-0-006, 12 objects, a
+  cup cut in two by a nearer one left its farther piece 5.1 cm off, a phantom; a lying cup cut
+  in the middle leaves its pieces 4-6 cm from its middle). Then the object is where both
+  pieces' points are. These pieces are judged before the "moved" rule: in gen-0-013 (16
+  objects) an unmoved cup not segmented at its place took, as "moved", a piece of a lying cup
+  10 cm off (a phantom and a loss); it stays unmatched instead (hidden, with its memory). In a
+  frame taken while an object is held up the arm, which is no segment, cuts objects too: there
+  a new segment farther than `moved_distance` from the held object's place (which it cannot
+  have revealed) needs only the kind and `PIECE_M`.
+- Kinds: each segment's kind by colour (`shape.kind_codes` / `kind_of`: cup, block, duck,
+  tower or unknown); a track keeps the first known kind it was seen as and is matched only
+  to segments not of another kind (and a vanished one is seen again only so): in gen-0-006 a
+  lying cup fell against a toy and, matched by position alone, took the toy's id and the toy
+  its. The world model still reports every object as a "cup" (the planner's kind).
 """
 
 from __future__ import annotations
