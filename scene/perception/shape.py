@@ -26,8 +26,9 @@ visible points and keeps it out of the space the camera proves empty:
 3. **extent**: the convex hull of the fitted solid's surface samples that are not in free
    space and of the visible points the solid explains (within `INLIER` of its surface, or
    within `EXPLAINED` and of the kind's colour: a mug's handle, noise); the points it does
-   not explain (a neighbour's pixels) are left out. **centroid**: the fitted solid's volume
-   centroid.
+   not explain (a neighbour's pixels) are left out; two fitted solids that enter each other
+   are cut apart by vertical planes (`_cut_overlaps`: objects do not interpenetrate).
+   **centroid**: the fitted solid's volume centroid.
 
 An object with fewer than `MIN_POINTS` points, whose colour votes for no kind, or whose best
 fit explains fewer than `MIN_INLIER_FRACTION` of its points, keeps the hull of its visible points and their drop onto
@@ -421,7 +422,44 @@ def complete(frame, perception) -> list[Completion]:
                 keep &= s.sdf(c.hull) > -OTHER_DEPTH
         if len(c.hull) and keep.sum() >= 4:
             c.hull = c.hull[keep]
+    _cut_overlaps(out, solids)
     return out
+
+
+def _cut_overlaps(out: list[Completion], solids: list) -> None:
+    """Fitted solids that enter each other more than `OTHER_DEPTH` (objects do not): the space
+    both claim is neither's for sure, and dropping one extent's samples inside the other solid
+    (above) is not enough, since a hull is convex and spans the samples left on either side of
+    it (a lying cup's hull reached 34 mm into the block it was fitted through). Each extent of
+    such a pair is cut by the vertical plane of the other solid's face towards it (normal to the
+    line between their centroids on the table, through the other's surface sample farthest
+    towards it): its hull then stays on its own side, its drop onto the table too (the plane is
+    vertical). In place."""
+    idx = [i for i, s in enumerate(solids) if s is not None]
+    if len(idx) < 2:
+        return
+    surf = {i: _prior(out[i].kind, out[i].lying)[0] @ out[i].pose[:3, :3].T + out[i].pose[:3, 3] for i in idx}
+    reach = {i: float(np.linalg.norm(surf[i][:, :2] - out[i].centroid[:2], axis=1).max()) for i in idx}
+    cuts: dict[int, list] = {i: [] for i in idx}
+    for a, b in itertools.combinations(idx, 2):
+        n = out[b].centroid[:2] - out[a].centroid[:2]
+        dist = float(np.linalg.norm(n))
+        if dist > reach[a] + reach[b] or dist < 1e-9:
+            continue
+        if not (solids[a].sdf(surf[b]).min() < -OTHER_DEPTH or solids[b].sdf(surf[a]).min() < -OTHER_DEPTH):
+            continue
+        n = n / dist
+        cuts[a].append((n, float((surf[b][:, :2] @ n).min())))       # b's face towards a
+        cuts[b].append((-n, float((-surf[a][:, :2] @ n).min())))     # a's face towards b
+    for i, planes in cuts.items():
+        c = out[i]
+        if not planes or not len(c.hull):
+            continue
+        keep = np.ones(len(c.hull), bool)
+        for n, face in planes:
+            keep &= c.hull[:, :2] @ n <= face
+        if keep.sum() >= 4:
+            c.hull = c.hull[keep]
 
 
 def complete_one(mask, frame, rgb_flat, free: FreeSpace, z0: float, cam_xy) -> Completion:

@@ -1,0 +1,80 @@
+"""Completed extents that reach into another object (issue 24: "no grasp refused as blocked by a
+hull that overlaps another object"). `dishbot bench perception --generated 200` counted 36
+hulls more than 2 mm into another true object; most were fitted solids set a few mm to 5 cm
+off (a lying cup's axis, a block's corner) through a neighbour's fitted solid, and the samples
+of one extent dropped inside the other did not keep its convex hull out, since the hull spans
+the samples left on either side (scene/perception/shape.py `_cut_overlaps`)."""
+
+import numpy as np
+import pytest
+
+from scene import shapes
+from scene.perception import shape
+from scene.perception.hulltruth import hull_planes, outside_distance
+
+
+def _completion(x, y, yaw=0.0, lying=False):
+    X = shapes.rest_pose(x, y, yaw, lying=lying)
+    samples, c_local = shape._prior("cup", lying)
+    return shape.Completion("cup", True, samples @ X[:3, :3].T + X[:3, 3], X[:3, :3] @ c_local + X[:3, 3],
+                            np.zeros(3), X, lying)
+
+
+def _depth_into(c, other: shapes.Solid) -> float:
+    """How deep the convex hull of `c`'s extent and its drop onto the table reaches into `other`."""
+    drop = c.hull.copy()
+    drop[:, 2] = 0.0
+    planes = hull_planes(np.vstack([c.hull, drop]))
+    return float(max(0.0, -outside_distance(planes, other.samples(0.004)).min()))
+
+
+def test_fitted_solids_that_enter_each_other_are_cut_apart():
+    # a lying cup fitted 2 cm through an upright one beside it; a third cup far off
+    lying, upright, far = _completion(0.46, 0.0, 0.0, lying=True), _completion(0.58, 0.0), _completion(0.80, 0.2)
+    out = [lying, upright, far]
+    solids = [c.solid() for c in out]
+    before = [_depth_into(lying, solids[1]), _depth_into(upright, solids[0])]
+    assert min(before) > 0.01                       # each hull well inside the other solid
+    far_hull = far.hull.copy()
+    shape._cut_overlaps(out, solids)
+    assert _depth_into(lying, solids[1]) < 0.002 and _depth_into(upright, solids[0]) < 0.002
+    assert np.array_equal(far.hull, far_hull)       # a solid entering no other keeps its extent
+    assert len(lying.hull) >= 4 and len(upright.hull) >= 4
+
+
+def test_solids_that_only_touch_are_not_cut():
+    a, b = _completion(0.50, 0.0), _completion(0.50 + 2 * shapes.CUP_RADIUS + 0.004, 0.0)   # rims 4 mm apart
+    ha, hb = a.hull.copy(), b.hull.copy()
+    shape._cut_overlaps([a, b], [a.solid(), b.solid()])
+    assert np.array_equal(a.hull, ha) and np.array_equal(b.hull, hb)
+
+
+# generated scene (generator seed 0) -> what the code before the cut got wrong there
+CASES = {126: "a lying cup's completed hull reached 25 mm into the duck its fit went through"}
+
+
+@pytest.fixture(scope="module")
+def generated():
+    from scene.generate import generate_one
+    from scene.perception.bench import render_scenarios
+
+    scenarios = [generate_one(0, k).scenario.with_noise("kinect") for k in CASES]
+    frames = render_scenarios([(sc, (sc.seed,)) for sc in scenarios])
+    return dict(zip(CASES, frames))
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("k", list(CASES), ids=[f"gen-0-{k:03d}" for k in CASES])
+def test_no_hull_of_the_generated_scene_reaches_into_another_object(generated, k):
+    from scene.perception.bench import OVERLAP_TOL_M, hull_scores
+    from scene.perception.groundtruth import compare
+    from scene.perception.params import PerceptionParams
+    from scene.perception.perceive import perceive
+
+    bf = generated[k]
+    pp = PerceptionParams(seed=bf.seed)
+    p = perceive(bf.frame, pp)
+    rows = hull_scores(bf, p, compare(bf.truth, bf.label_to_object, p, pp, exclude=bf.off_table))
+    assert rows
+    deepest = {r["truth"]: max(r["overlaps"].values(), default=0.0) for r in rows}
+    assert max(deepest.values()) <= OVERLAP_TOL_M, (CASES[k], deepest)
