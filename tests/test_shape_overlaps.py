@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 from scene import shapes
+from scene.grasping import hull_points
 from scene.perception import shape
 from scene.perception.hulltruth import hull_planes, outside_distance
 
@@ -21,10 +22,9 @@ def _completion(x, y, yaw=0.0, lying=False):
 
 
 def _depth_into(c, other: shapes.Solid) -> float:
-    """How deep the convex hull of `c`'s extent and its drop onto the table reaches into `other`."""
-    drop = c.hull.copy()
-    drop[:, 2] = 0.0
-    planes = hull_planes(np.vstack([c.hull, drop]))
+    """How deep the obstacle the grasp checks build from `c`'s extent (`grasping.hull_points`:
+    its hull and their drop onto the table) reaches into `other`."""
+    planes = hull_planes(hull_points(c.hull))
     return float(max(0.0, -outside_distance(planes, other.samples(0.004)).min()))
 
 
