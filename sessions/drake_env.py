@@ -31,10 +31,17 @@ wrist's wrench: scene.motion.felt_contact). It is recorded for that object as an
 ("what the hand felt in step N") that every later grasp check of the object keeps clear of,
 so the next attempt uses another candidate, or none avoids it and the object is known
 infeasible, "blocked by what the hand felt in step N"; the failure is reported in the step's
-events ("grasp-failed" with "sensed") but not counted in the grasp counts. It holds while the
-scene there is unchanged: when a tracked neighbour within `FELT_NEAR_M` moves (more than
-`FELT_MOVED_M`), leaves the table or appears, or the object leaves the table or moves more
-than `FELT_CARRY_M`, it is forgotten ("felt-forgotten") and the object is checked afresh.
+events ("grasp-failed" with "sensed") but not counted in the grasp counts. After
+`FELT_MAX_STOPS` such stops held at one object it is known infeasible whatever the candidates
+("the hand was stopped short on 2 approaches ..."): a third approach into what stopped two is
+a step thrown away. What was felt holds while the scene there is unchanged. It is forgotten
+("felt-forgotten") and the object checked afresh when a neighbour that could have been what
+the hand felt moves (more than `FELT_MOVED_M`) or leaves the table: a tracked neighbour within
+`FELT_NEAR_M` whose perceived extent comes within `FELT_CAUSE_M` of the felt points in the
+table plane, or one with no extent yet; when an object appears within `FELT_NEAR_M`; or when
+the object leaves the table or moves more than `FELT_CARRY_M`. A neighbour whose extent is
+far from what was felt cannot have stopped the hand: washing it changes nothing there (a
+cup's own straws, which the camera sees only in part, stop every top grasp of it).
 When only the object moved (the hand pressed on what it felt and pushed the object: the
 straws' cup slides 3-4 cm), what was felt is the object's own and moves with it
 ("felt-moved").
@@ -68,6 +75,8 @@ TRUTH_MATCH_M = 0.06   # a track and a true object are the same when this close 
 # the object and every tracked object within FELT_NEAR_M of it (x, y) stay within FELT_MOVED_M.
 FELT_NEAR_M = 0.2
 FELT_MOVED_M = 0.03
+FELT_CAUSE_M = 0.05    # a neighbour whose extent comes this close to the felt points (x, y) may be what was felt
+FELT_MAX_STOPS = 2     # sensed stops held at one object that make it known infeasible
 FELT_CARRY_M = 0.1     # the object itself moved up to this: what was felt moved with it (it is its own)
 
 
@@ -359,8 +368,14 @@ class DrakeEnvironment:
         objects = []
         for o in world.objects:
             if o.on_table:
-                felt = {f["name"]: f["points"] for f in self._felt.get(o.id, [])}
-                plan = self.sim.plan_grasp(np.asarray(o.centroid, float), self._clouds, exclude=o.id, felt=felt)
+                held = self._felt.get(o.id, [])
+                if len(held) >= FELT_MAX_STOPS:
+                    steps = ", ".join(str(f["step"]) for f in held)
+                    plan = Infeasible(f"the hand was stopped short on {len(held)} approaches (steps {steps}) "
+                                      "by something the camera does not show")
+                else:
+                    felt = {f["name"]: f["points"] for f in held}
+                    plan = self.sim.plan_grasp(np.asarray(o.centroid, float), self._clouds, exclude=o.id, felt=felt)
                 self._plans[o.id] = plan
                 if isinstance(plan, Infeasible):
                     o = dc_replace(o, infeasible=plan.reason)
@@ -377,11 +392,17 @@ class DrakeEnvironment:
         return {k: p for k, p in objs.items() if np.linalg.norm(p - objs[tid]) < FELT_NEAR_M}
 
     def _record_felt(self, tid: str, sensed: dict, scene: dict | None) -> None:
-        """Keep what the hand felt at `tid` (module docstring) with the scene it was felt in."""
+        """Keep what the hand felt at `tid` (module docstring) with the scene it was felt in:
+        where `tid` is and where the neighbours are that could have been what was felt."""
         if scene is None:
             return
-        self._felt.setdefault(tid, []).append({"name": f"what the hand felt in step {self.step_count}",
-                                               "points": np.asarray(sensed["points"], float), "scene": scene})
+        points = np.asarray(sensed["points"], float)
+        clouds = getattr(self, "_clouds", {})
+        causes = {k: p for k, p in scene.items() if k == tid or k not in clouds
+                  or _xy_gap(clouds[k], points) < FELT_CAUSE_M}
+        self._felt.setdefault(tid, []).append({"name": f"what the hand felt in step {self.step_count + 1}",
+                                               "step": self.step_count + 1, "points": points,
+                                               "scene": causes, "near": sorted(scene)})
 
     def _forget_felt(self, world) -> None:
         """Forget what the hand felt at an object whose scene changed, or move it with the
@@ -391,7 +412,7 @@ class DrakeEnvironment:
         for tid in sorted(self._felt):
             keep = []
             for f in self._felt[tid]:
-                why = self._felt_changed(tid, f["scene"], objs)
+                why = self._felt_changed(tid, f, objs)
                 shift = None if tid not in objs else objs[tid] - f["scene"][tid]
                 if why is None and np.linalg.norm(shift) > FELT_MOVED_M:
                     if np.linalg.norm(shift) > FELT_CARRY_M:
@@ -412,15 +433,17 @@ class DrakeEnvironment:
             else:
                 del self._felt[tid]
 
-    def _felt_changed(self, tid: str, scene: dict, objs: dict) -> str | None:
-        """Why the scene what was felt at `tid` holds in has changed (its neighbours moved, left
-        the table or appeared; the object itself left the table), or None."""
+    def _felt_changed(self, tid: str, felt: dict, objs: dict) -> str | None:
+        """Why the scene what was felt at `tid` holds in has changed (a neighbour that could
+        have been what was felt moved or left the table; an object appeared near it; the object
+        itself left the table), or None."""
+        scene = felt["scene"]
         for k, p in sorted(scene.items()):
             if k not in objs:
                 return f"{k} left the table" if k != tid else "it left the table"
             if k != tid and np.linalg.norm(objs[k] - p) > FELT_MOVED_M:
                 return f"{k} moved"
-        new = {k for k, p in objs.items() if np.linalg.norm(p - scene[tid]) < FELT_NEAR_M} - set(scene)
+        new = {k for k, p in objs.items() if np.linalg.norm(p - scene[tid]) < FELT_NEAR_M} - set(felt["near"])
         return f"{min(new)} appeared near it" if new else None
 
     def _refuse(self, action: Action, reason: str) -> StepResult:
@@ -466,3 +489,12 @@ def track_truth(tracker, truth: list) -> dict:
                 best, bd = name, d
         out[tid] = best
     return out
+
+
+def _xy_gap(cloud, points) -> float:
+    """The least distance in the table plane between the points of an extent and felt points."""
+    a = np.asarray(cloud, float).reshape(-1, 3)[:, :2]
+    b = np.asarray(points, float).reshape(-1, 3)[:, :2]
+    if not len(a) or not len(b):
+        return float("inf")
+    return float(np.sqrt(((a[:, None, :] - b[None, :, :]) ** 2).sum(axis=2).min()))

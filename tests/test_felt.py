@@ -116,3 +116,59 @@ def test_what_was_felt_is_forgotten_when_the_scene_there_changes(change, why):
     env = _env_with_felt(objs)
     env._forget_felt(_world(dict(objs, **change)))
     assert "obj2" not in env._felt and why in env._felt_events[0]["detail"]
+
+
+def _cloud(x, y, r=0.04):
+    """An upright cup's extent: its rim circle of radius r at (x, y), 9 cm high."""
+    a = np.linspace(0, 2 * np.pi, 16, endpoint=False)
+    ring = np.stack([x + r * np.cos(a), y + r * np.sin(a), np.full(16, 0.09)], axis=1)
+    return np.vstack([ring, ring * [1, 1, 0]])
+
+
+def test_a_neighbour_far_from_what_was_felt_is_not_its_cause():
+    """gen-0-013 at its smallest: the hand stopped on a cup's own straws (the felt points are
+    over the cup itself); washing a cup 18 cm away must not make the robot forget that and
+    try the straws again. A neighbour whose extent reaches the felt points may have been it."""
+    objs = {"obj1": (0.50, 0.0, 0.07), "obj2": (0.52, 0.12, 0.07), "obj3": (0.62, 0.19, 0.07)}
+    env = DrakeEnvironment.__new__(DrakeEnvironment)
+    env._felt, env._felt_events, env.step_count = {}, [], 0
+    env._clouds = {"obj1": _cloud(0.50, 0.0), "obj2": _cloud(0.52, 0.12), "obj3": _cloud(0.62, 0.19)}
+    world = SimpleNamespace(objects=[SimpleNamespace(id=i, centroid=c, on_table=True) for i, c in objs.items()])
+    felt = np.array([[0.53, 0.13, 0.12], [0.54, 0.13, 0.30]])      # over obj2 itself, 6 cm from obj3's rim
+    env._record_felt("obj2", {"points": felt}, env._felt_scene("obj2", world))
+    assert set(env._felt["obj2"][0]["scene"]) == {"obj2"} and env._felt["obj2"][0]["step"] == 1
+    env._forget_felt(_world(objs, off_table=("obj1",)))                 # obj1 washed: not what was felt
+    assert "obj2" in env._felt and env._felt_events == []
+    env._clouds["obj3"] = _cloud(0.58, 0.16)                            # obj3's extent reaches the felt points
+    env._record_felt("obj2", {"points": felt}, env._felt_scene("obj2", world))
+    assert set(env._felt["obj2"][1]["scene"]) == {"obj2", "obj3"}
+    env._forget_felt(_world(dict(objs, obj3=(0.62, 0.25, 0.07)), off_table=("obj1",)))
+    assert [f["step"] for f in env._felt["obj2"]] == [1]                # only the one obj3 may have caused
+    assert "obj3 moved" in env._felt_events[0]["detail"]
+
+
+def test_two_sensed_stops_at_one_object_make_it_known_infeasible():
+    """After FELT_MAX_STOPS stops held at an object its grasp is not planned again: the reason
+    names the steps, and no planner may choose it."""
+    from planning.actions import Action
+    from planning.model import legal_actions
+    from planning.world import ObjectModel, WorldModel
+    from sessions.drake_env import FELT_MAX_STOPS
+
+    model = WorldModel("felt", (ObjectModel("obj1", centroid=(0.5, 0.0, 0.05)),
+                                ObjectModel("obj2", centroid=(0.5, 0.12, 0.05))))
+    planned = []
+    env = DrakeEnvironment.__new__(DrakeEnvironment)
+    env._felt, env._felt_events, env.step_count, env._clouds = {}, [], 3, {}
+    env.tracker = SimpleNamespace(world_model=lambda: model)
+    env.sim = SimpleNamespace(plan_grasp=lambda c, clouds, exclude, felt: planned.append((exclude, dict(felt))) or "plan")
+    scene = {"obj1": np.array([0.5, 0.0]), "obj2": np.array([0.5, 0.12])}
+    for step in range(FELT_MAX_STOPS):
+        env.step_count = step * 2
+        env._record_felt("obj2", {"points": np.array([[0.5, 0.12, 0.2]])}, scene)
+    env._update_feasibility(None, None)
+    assert [e for e, _ in planned] == ["obj1"]                          # obj2 not planned at all
+    reason = env._world.object("obj2").infeasible
+    assert reason.startswith(f"the hand was stopped short on {FELT_MAX_STOPS} approaches (steps 1, 3)")
+    assert Action("WASH", "obj2") not in legal_actions(env._world)
+    assert env._world.object("obj1").infeasible is None

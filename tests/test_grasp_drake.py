@@ -241,7 +241,7 @@ def test_a_descent_the_straws_stop_is_felt_and_not_tried_again_the_same_way():
     if cup.infeasible is None:                                       # another candidate avoids it
         assert env._plans[tid].candidate != first
     else:
-        assert cup.infeasible.startswith("blocked by what the hand felt in step 0")
+        assert cup.infeasible.startswith("blocked by what the hand felt in step 1")
         assert Action("WASH", tid) not in legal_actions(env.world_model())
 
 
