@@ -18,7 +18,7 @@ import math
 import numpy as np
 
 from scene.layout import TIP_DEG
-from scene.shapes import CUP_HEIGHT
+from scene.shapes import HEIGHT
 
 
 @dataclasses.dataclass
@@ -76,11 +76,11 @@ class ObjectTruth:
     lying: bool = False
 
     def centre(self) -> np.ndarray:
-        """The middle of the object's body (world): a cup's the middle of its axis - a lying
-        cup's lies half its height along the table from its pose's origin, the base centre -,
-        a toy's its pose's origin (its base centre)."""
+        """The middle of the object's body (world): the middle of its axis, half its height up
+        the axis from its pose's origin, the base centre. A lying cup's, or a toy's knocked
+        over, lies half that height along the table from its base (a duck's 4.8 cm)."""
         X = np.asarray(self.pose, dtype=float)
-        return X[:3, 3] + (X[:3, 2] * (CUP_HEIGHT / 2) if self.kind == "cup" else 0.0)
+        return X[:3, 3] + X[:3, 2] * (HEIGHT.get(self.kind.split(":")[-1], 0.0) / 2)
 
     def to_json(self) -> dict:
         return {"name": self.name, "kind": self.kind, "dirty": self.dirty, "location": self.location,

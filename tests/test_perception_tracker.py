@@ -444,8 +444,11 @@ def test_a_track_not_found_at_its_place_does_not_take_a_piece_of_another_object(
     tr = Tracker(name="synthetic")
     ids = tr.update(*_perception([(20, 20, 59, 69, (0.50, 0.0), WHITE, {}),
                                   (120, 20, 159, 69, (0.50, 0.15), WHITE, {})])).ids
+    # the post in front is a toy (red): a grey one would be of the cups' colour kind, and the
+    # one new cup segment with the one cup not found (the far cup, gone from this hand-made
+    # frame) would be that cup knocked 15 cm (`KNOCKED_M`)
     rep = tr.update(*_perception([(20, 20, 59, 49, (0.50, -0.015), WHITE, {1: 20}),
-                                  (60, 10, 64, 90, (0.56, 0.01), (90, 90, 90), {}),
+                                  (60, 10, 64, 90, (0.56, 0.01), RED, {}),
                                   (20, 60, 59, 69, (0.50, 0.05), WHITE, {1: 20})]))
     assert rep.ids[0] == ids[0] and rep.ids[2] is None
     assert not [e for e in rep.events if e["event"] == "moved"]
@@ -464,3 +467,28 @@ def test_a_piece_the_arm_cuts_off_in_a_lifted_frame_is_no_new_object():
         assert rep.ids[0] == cup
         assert (rep.ids[1] is None) == (piece is None)
         assert rep.lifted == (toy if held else None)
+
+
+def test_an_object_knocked_far_keeps_its_id_when_it_is_the_one_of_its_kind():
+    """gen-1-000 step 4 (8 objects): a toy the arm knocked over rolled 33 cm, beyond the 15 cm
+    of the moved rule: it was lost and came back as a phantom under a new id. The one track of
+    a kind not found, whose place the camera sees past, and the one new segment of that kind
+    are the same object knocked far; with two of a kind, or the action's own target, no guess."""
+    toy, cup = (20, 20, 59, 59, (0.50, 0.0), RED, {}), (120, 20, 159, 69, (0.50, 0.20), WHITE, {})
+    tr = Tracker(name="synthetic")
+    ids = tr.update(*_perception([toy, cup])).ids
+    rolled = (20, 120, 59, 159, (0.62, -0.31), RED, {})
+    rep = tr.update(*_perception([rolled, cup]))
+    assert rep.ids == [ids[0], ids[1]]
+    assert [(e["id"], e["distance_m"]) for e in rep.events if e["event"] == "moved"] == [(ids[0], 0.332)]
+    assert not [e for e in rep.events if e["event"] in ("appeared", "vanished")]
+    # beyond KNOCKED_M, another kind, two of the kind, or the target: a new object
+    far = (20, 120, 59, 159, (0.50, 0.50), RED, {})
+    other = (20, 120, 59, 159, (0.62, -0.31), WHITE, {})
+    second = (100, 120, 139, 159, (0.45, -0.25), RED, {})
+    for after, target in (([far, cup], None), ([other, cup], None), ([rolled, second, cup], None),
+                          ([rolled, cup], "toy")):
+        tr = Tracker(name="synthetic")
+        ids = tr.update(*_perception([toy, cup])).ids
+        rep = tr.update(*_perception(after), washed=ids[0] if target else None)
+        assert ids[0] not in rep.ids and not [e for e in rep.events if e["event"] == "moved"]

@@ -142,3 +142,21 @@ def test_a_lying_cup_is_matched_at_the_middle_of_its_body():
                  "obj2": Track("obj2", np.array([0.52, 0.21, 0.07]), 0.6, 300),
                  "obj3": Track("obj3", np.array([0.5, -0.2, 0.05]), 0.6, 300)}
     assert track_truth(tr, [lying, standing]) == {"obj1": "cup1", "obj2": "cup2", "obj3": None}
+
+
+def test_a_toy_knocked_over_is_matched_at_the_middle_of_its_body():
+    """gen-1-000 step 3 (6 objects): a duck knocked over lay with its base 7 cm from the track
+    that followed it: its middle lies half its height (4.75 cm) along the table from its base,
+    as a lying cup's does; scored at the base it was a phantom and a loss."""
+    import numpy as np
+
+    from scene.datatypes import ObjectTruth
+    from scene.shapes import HEIGHT
+
+    down = np.eye(4)
+    down[:3, :3] = [[1, 0, 0], [0, 0, -1], [0, 1, 0]]       # its axis along -y: fallen over
+    down[:3, 3] = (0.34, -0.32, 0.03)
+    duck = ObjectTruth("toy3", "toy:duck", False, down, "table")
+    assert np.allclose(duck.centre(), (0.34, -0.32 - HEIGHT["duck"] / 2, 0.03))
+    up = ObjectTruth("toy6", "toy:duck", False, np.eye(4), "table")
+    assert np.allclose(up.centre()[:2], (0.0, 0.0))

@@ -13,7 +13,11 @@ the grasp failed"):
   visible points moves up and down by several centimetres as an object's occlusion changes.
 - Association is greedy by distance (deterministic): first pairs closer than `match_distance`
   (same object), then leftover pairs closer than `moved_distance` (the object moved: knocked,
-  dropped, put back elsewhere; reported as "moved").
+  dropped, put back elsewhere; reported as "moved"). Farther, up to `KNOCKED_M`: when exactly
+  one track of a known colour kind is not found and the camera sees past its place, and
+  exactly one new segment of that kind appears, with a perimeter within a factor 3 of the
+  track's (`KNOCKED_SIZE`), it is that object knocked far (a toy that rolled 33 cm in gen-1-000), "moved" too.
+  The action's target is never matched so: not found at its place it is held, washed or lost.
 - A tracked object that is not detected is *hidden* unless the camera sees past where it was:
   when the depth at the pixel of its last centroid is nearer than that centroid (plus
   `GONE_BEYOND_M`) something covers it or it is still there but not segmented apart (beside
@@ -107,6 +111,13 @@ FRAGMENT_FRACTION = 0.1
 # cups) would move the joined centroid by more unless it were a third of the object's size.
 PIECE_M = 0.075
 PIECE_JOINED_M = 0.02
+# The farthest an object may be knocked and keep its id when it is the one of its kind not found
+# and the one new segment of its kind (module docstring): the table's reach in front of the arm.
+KNOCKED_M = 0.45
+# ... with a perimeter within this factor of the track's: a knocked object lands fallen over and
+# often partly hidden (gen-1-000: a duck seen with 158 of its 348 edge pixels); the one of its
+# kind is what decides.
+KNOCKED_SIZE = 3.0
 # Every KIND_STRIDE-th pixel of every KIND_STRIDE-th row votes for its segment's kind (colour).
 KIND_STRIDE = 2
 
@@ -285,6 +296,11 @@ class Tracker:
                 ids[oi] = back
                 events.append({"event": "reappeared", "id": back,
                                "centroid": [round(float(c), 3) for c in objs[oi].centroid]})
+        for oi, tid, d in self._knocked(new, objs, kinds, active, used_t, target, frame):
+            new.remove(oi)
+            used_t.add(tid)
+            ids[oi] = tid
+            events.append({"event": "moved", "id": tid, "distance_m": round(d, 3)})
         for oi in new:
             tid = f"obj{self._next}"
             self._next += 1
@@ -334,6 +350,24 @@ class Tracker:
         self.events.extend(events)
         self.frames += 1
         return TrackReport(perception, ids, events, lifted, target_found)
+
+    def _knocked(self, new, objs, kinds, active, used_t, target, frame) -> list[tuple[int, str, float]]:
+        """(segment, track id, distance) of each object knocked far (module docstring): per
+        known kind, the one track not found whose place the camera sees past, and the one new
+        segment of that kind, within `KNOCKED_M` and a factor `KNOCKED_SIZE` in perimeter."""
+        missing = [t for t in active if t.id not in used_t and t.id != target and t.kind != "unknown"]
+        out = []
+        for kind in sorted({t.kind for t in missing}):
+            ts = [t for t in missing if t.kind == kind]
+            segs = [oi for oi in new if kinds[oi] == kind]
+            if len(ts) != 1 or len(segs) != 1:
+                continue
+            t, oi = ts[0], segs[0]
+            d = float(np.linalg.norm(_xy(t.position) - _xy(objs[oi].centroid)))
+            if d < KNOCKED_M and 1 / KNOCKED_SIZE <= objs[oi].perimeter / max(t.perimeter, 1) <= KNOCKED_SIZE \
+                    and not (frame is not None and self._covered(t, frame)):
+                out.append((oi, t.id, d))
+        return out
 
     def _returned(self, o, kind: str = "unknown") -> str | None:
         """The vanished object a new detection `o` is, seen again at its place: within
