@@ -172,7 +172,7 @@ def test_lifting_the_front_cup_reveals_the_dirt_behind_it_then_washing_it(drake_
     assert [e["event"] for e in step.events] == ["washed"]
 
 
-def test_perceive_and_capture_commands(tmp_path, capsys):
+def test_perceive_and_capture_commands(tmp_path, capsys, monkeypatch):
     from console.cli import main
     from planning.world import load_world
 
@@ -190,3 +190,14 @@ def test_perceive_and_capture_commands(tmp_path, capsys):
     assert main(["capture", "no-such-scene"]) == 2
     assert "no-such-scene" in capsys.readouterr().err
     assert main(["capture"]) == 2
+    # a segment the tracker takes for a piece of another object has no id: it is listed as that
+    # object's piece (it crashed the command: gen-1-001's first frame); here the hidden cup is
+    # made a "piece" of the front one by a fragment fraction no real rule has
+    import scene.perception.tracker as tracker
+
+    monkeypatch.setattr(tracker, "FRAGMENT_FRACTION", 0.99)
+    assert main(["perceive", "dirty-behind-clean", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert [(o["id"], o["shown"]) for o in out["objects"]][-1] == (None, "piece of obj1")
+    assert main(["perceive", "dirty-behind-clean"]) == 0
+    assert "piece of obj1" in capsys.readouterr().out

@@ -492,3 +492,15 @@ def test_an_object_knocked_far_keeps_its_id_when_it_is_the_one_of_its_kind():
         ids = tr.update(*_perception([toy, cup])).ids
         rep = tr.update(*_perception(after), washed=ids[0] if target else None)
         assert ids[0] not in rep.ids and not [e for e in rep.events if e["event"] == "moved"]
+
+
+def test_a_toy_mostly_hidden_behind_a_cup_is_no_piece_of_it():
+    """gen-1-001 (13 objects), the first frame: a tower behind a cup with straws showed 1064
+    pixels beside the cup's 13740, under FRAGMENT_FRACTION and touching it: taken for a piece
+    of the cup, it had no id. A piece is of its object's colour kind; a white piece still is."""
+    for colour, piece in ((RED, False), (WHITE, True)):
+        tr = Tracker(name="synthetic")
+        rep = tr.update(*_perception([(20, 20, 139, 139, (0.55, -0.12), WHITE, {}),
+                                      (140, 60, 149, 149, (0.47, -0.16), colour, {0: 20})]))
+        assert rep.ids[0] is not None and (rep.ids[1] is None) == piece
+        assert [e["id"] for e in rep.events if e["event"] == "fragment"] == ([rep.ids[0]] if piece else [])

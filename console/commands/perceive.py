@@ -42,20 +42,27 @@ def run(args) -> int:
     from sessions.naming import label
 
     names = {k: v for k, v in track_truth(tracker, world.ground_truth()).items() if v}
+    # a segment the tracker judged a piece of another object has no id of its own: it is named
+    # by the object it is a piece of (its "fragment" event, at the segment's centroid)
+    pieces = {tuple(e["centroid"]): e["id"] for e in report.events if e["event"] == "fragment"}
+    shown = [oid if oid is not None else
+             f"piece of {pieces.get(tuple(round(float(c), 3) for c in o.centroid), 'an object')}"
+             for o, oid in zip(p.objects, report.ids)]
     objects = []
-    for o, oid in zip(p.objects, report.ids):
+    for o, oid, shown_id in zip(p.objects, report.ids, shown):
         objects.append({
             "id": oid,
+            "shown": shown_id,
             "name": names.get(oid),  # the simulator's name of it (for people, not the robot)
             "centroid": [round(float(c), 4) for c in o.centroid],
             "pixels": o.pixels,
             "perimeter": o.perimeter,
-            "occluders": {report.ids[a]: tou for a, tou in sorted(o.occluders.items())},
+            "occluders": {shown[a]: tou for a, tou in sorted(o.occluders.items())},
             "ratio": round(o.ratio, 4),
             "green_pixels": o.green_pixels,
             "observed": o.observed,
         })
-    objects.sort(key=lambda d: (len(d["id"]), d["id"]))
+    objects.sort(key=lambda d: (d["id"] is None, len(d["shown"]), d["shown"]))
     if args.json:
         print(dumps_json({"scenario": scenario.name, "seed": seed, "objects": objects,
                           "warnings": p.warnings, "timings_s": {k: round(v, 5) for k, v in p.timings.items()},
@@ -67,7 +74,7 @@ def run(args) -> int:
     for d in objects:
         cen = "(" + ", ".join(f"{c:.3f}" for c in d["centroid"]) + ")"
         occ = ", ".join(f"{a} {n}" for a, n in d["occluders"].items()) or "-"
-        print(f"  {label(d['id'], names):<14} {cen:<24} {d['pixels']:>6} {d['perimeter']:>5} {d['ratio']:>6.2f} "
+        print(f"  {label(d['id'], names) if d['id'] else d['shown']:<14} {cen:<24} {d['pixels']:>6} {d['perimeter']:>5} {d['ratio']:>6.2f} "
               f"{d['green_pixels']:>6} {d['observed']:<6} {occ}")
     for w in p.warnings:
         print(f"  warning: {w}")

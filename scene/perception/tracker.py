@@ -57,6 +57,8 @@ the grasp failed"):
   perimeter within a factor 2 of its, is that object seen again ("reappeared"): it gets its id
   back with its observation memory and grasp counts (the settings of other objects that named
   it were forgotten when it vanished).
+- A piece is never of another colour kind than the object it is a piece of (gen-1-001: a
+  tower mostly hidden behind a cup with straws was taken for a piece of the cup and had no id).
 - A new segment that touches a tracked object's segment in the image and has under
   `FRAGMENT_FRACTION` of its pixels is a piece of it (a toy's foot perception cut off: 126
   pixels beside a 4500-pixel block in `robot-4`), not a new object: its id is None and a
@@ -285,8 +287,8 @@ class Tracker:
         new = sorted((oi for oi in range(len(objs)) if oi not in used_o),
                      key=lambda oi: (round(float(objs[oi].centroid[0]), 3), round(float(objs[oi].centroid[1]), 3)))
         pieces.update({oi: whole for oi in new
-                       if (whole := self._split_piece_of(objs[oi], ids, used_t)) is not None
-                       or (whole := self._fragment_of(oi, objs)) is not None})
+                       if (whole := self._split_piece_of(oi, objs, ids, used_t, kinds)) is not None
+                       or (whole := self._fragment_of(oi, objs, kinds)) is not None})
         new = [oi for oi in new if oi not in pieces]
         for oi in list(new):
             back = self._returned(objs[oi], kinds[oi])
@@ -447,14 +449,16 @@ class Tracker:
                 best, bd = oj, d
         return best
 
-    def _split_piece_of(self, o, ids, used_t) -> int | None:
-        """The index of the segment the new segment `o` is another piece of (module docstring),
-        or None: its centroid is within match_distance (x, y) of where a track matched in this
-        frame was last seen (the nearest such). Two objects' centroids are never that close
-        (a cup is 8 cm across); one object cut in two by something in front of it is."""
+    def _split_piece_of(self, oi: int, objs, ids, used_t, kinds) -> int | None:
+        """The index of the segment the new segment `oi` is another piece of (module docstring),
+        or None: not of another colour kind, its centroid is within match_distance (x, y) of
+        where a track matched in this frame was last seen (the nearest such). Two objects'
+        centroids are never that close (a cup is 8 cm across); one object cut in two by
+        something in front of it is."""
+        o = objs[oi]
         best, bd = None, self.match_distance
         for oj, tid in enumerate(ids):
-            if tid is None or tid not in used_t:
+            if tid is None or tid not in used_t or not _same_kind(kinds[oj], kinds[oi]):
                 continue
             d = float(np.linalg.norm(_xy(self.tracks[tid].position) - _xy(o.centroid)))
             if d < bd:
@@ -462,14 +466,16 @@ class Tracker:
         return best
 
     @staticmethod
-    def _fragment_of(oi: int, objs) -> int | None:
+    def _fragment_of(oi: int, objs, kinds) -> int | None:
         """The index of the segment the segment `oi` is a piece of (module docstring), or None:
-        it touches that segment in the image (within 2 pixels) and has under FRAGMENT_FRACTION
-        of its pixels (the largest such segment)."""
+        not of another colour kind, it touches that segment in the image (within 2 pixels) and
+        has under FRAGMENT_FRACTION of its pixels (the largest such segment). A toy mostly
+        hidden behind a cup is no piece of it (gen-1-001: a tower's 1064 pixels behind a
+        13740-pixel cup with straws had no id)."""
         o = objs[oi]
         best = None
         for oj, other in enumerate(objs):
-            if oj == oi or o.pixels >= FRAGMENT_FRACTION * other.pixels:
+            if oj == oi or o.pixels >= FRAGMENT_FRACTION * other.pixels or not _same_kind(kinds[oj], kinds[oi]):
                 continue
             if (best is None or other.pixels > objs[best].pixels) and _touch(o, other):
                 best = oj
