@@ -3,7 +3,8 @@ smallest generated scene that shows it (a Drake render under the Kinect model, s
 the label image), and the rules that fixed them on small arrays (fast): segments wider than
 one object split (scene/perception/oversize.py), toys against cups split by colour, the merge
 rule kept to one object, the pieces of a cut object joined, TOT/TOU across the sensor's gaps and
-over a straw's top (scene/perception/occlusion.py)."""
+over a straw's top (scene/perception/occlusion.py), parts seen apart (a handle, a straw's top)
+joined, a row of touching cups split at their axes."""
 
 import numpy as np
 import pytest
@@ -18,6 +19,15 @@ CASES = {
     155: "the paper's merge rule joined a cup and a toy in front of it (a union wider than one object)",
     23: "a cup cut in two by its neighbour's straw, whose top rises above the height band",
     10: "a duck pressed against a cup at one depth was one object with it (split by colour)",
+    58: "a mug's handle seen apart, its box widened past 3 cm by flying pixels, was an object",
+    78: "a cup cut in two by a toy in front, one piece in shadow (no kind's colour), was two",
+    51: "a red straw's top seen apart from its cup (a block's colour, above any block) was an object",
+    62: "a mug's handle seen apart that also borders the toy seen through its loop was an object",
+}
+# generated scene -> what the code before got wrong there, and what is scored: the segments only
+# (a cup of the row is seen in pieces too small to be segments, so the count stays one short)
+SEGMENT_CASES = {
+    103: "a row of eight touching cups seen from a low camera was one segment (split at the cups' axes)",
 }
 
 
@@ -26,9 +36,10 @@ def generated():
     from scene.generate import generate_one
     from scene.perception.bench import render_scenarios
 
-    jobs = [(generate_one(0, k).scenario.with_noise("kinect"), None) for k in CASES]
+    cases = list(CASES) + list(SEGMENT_CASES)
+    jobs = [(generate_one(0, k).scenario.with_noise("kinect"), None) for k in cases]
     frames = render_scenarios([(sc, (sc.seed,)) for sc, _ in jobs])
-    return {k: bf for k, bf in zip(CASES, frames)}
+    return {k: bf for k, bf in zip(cases, frames)}
 
 
 @pytest.mark.slow
@@ -43,6 +54,19 @@ def test_every_object_of_the_generated_scene_is_one_segment(generated, k):
     sc = compare(bf.truth, bf.label_to_object, perceive(bf.frame, pp), pp, exclude=bf.off_table)
     assert (sc.split, sc.merged) == ([], []), CASES[k]
     assert sc.count_exact, CASES[k]
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("k", list(SEGMENT_CASES), ids=[f"gen-0-{k:03d}" for k in SEGMENT_CASES])
+def test_no_object_of_the_generated_scene_is_split_or_merged(generated, k):
+    from scene.perception.groundtruth import compare
+    from scene.perception.params import PerceptionParams
+    from scene.perception.perceive import perceive
+
+    bf = generated[k]
+    pp = PerceptionParams(seed=bf.seed)
+    sc = compare(bf.truth, bf.label_to_object, perceive(bf.frame, pp), pp, exclude=bf.off_table)
+    assert (sc.split, sc.merged) == ([], []), SEGMENT_CASES[k]
 
 
 def test_the_widest_pose_of_each_kind_comes_from_its_solid():
@@ -108,6 +132,7 @@ class _Feet(Footprints):
         self.top = [0.095] * len(xy)
         self.count = [len(p) for p in xy]
         self.votes = [{k: len(p)} for p, k in zip(xy, kinds)]
+        self.low = [0.0] * len(xy)
 
 
 def test_pieces_behind_one_occluder_are_joined_when_they_fit_one_object_of_one_kind():
@@ -121,3 +146,136 @@ def test_pieces_behind_one_occluder_are_joined_when_they_fit_one_object_of_one_k
     assert groups == [[0, 1], [2], [3]]          # 2 would make it two cups wide
     assert fragment_groups(tou, _Feet([left, right, far, post], ["cup", "duck", "cup", "cup"])) == [[0], [1], [2], [3]]
     assert fragment_groups(np.zeros((4, 4), int), _Feet([left, right, far, post], ["cup"] * 4)) == [[0], [1], [2], [3]]
+
+
+def test_a_piece_of_no_kinds_colour_joins_a_piece_behind_the_same_occluder():
+    left = np.c_[np.linspace(-0.04, -0.01, 50), np.zeros(50)]
+    right = np.c_[np.linspace(0.01, 0.04, 50), np.zeros(50)]
+    post = np.c_[np.zeros(20), np.linspace(0.0, 0.01, 20)]
+    tou = np.zeros((3, 3), int)
+    tou[0, 2] = tou[1, 2] = 5
+    shaded = _Feet([left, right, post], ["cup", "cup", "cup"])
+    shaded.votes[1] = {}                          # a piece in shadow: no kind's colour
+    assert shaded.kind([1]) == "unknown"
+    assert fragment_groups(tou, shaded) == [[0, 1], [2]]
+    both = _Feet([left, right, post], ["cup", "cup", "cup"])
+    both.votes[0] = both.votes[1] = {}            # two pieces of no colour: nothing tells they are one
+    assert fragment_groups(tou, both) == [[0], [1], [2]]
+
+
+def test_a_toys_colour_above_that_toys_top_is_no_toy():
+    body = np.c_[np.linspace(-0.035, 0.035, 60), np.zeros(60)]
+    straw = np.c_[np.zeros(10), np.linspace(0.0, 0.01, 10)]
+    feet = _Feet([body, straw], ["cup", "block"])
+    feet.low[1] = 0.11                            # a red straw's top end, above any block
+    assert feet.member_kind(1) == "unknown" and feet.fits([0, 1])
+    feet.low[1] = 0.03                            # as low as a block's face: a block it may be
+    assert feet.member_kind(1) == "block" and not feet.fits([0, 1])
+
+
+def test_a_part_joins_the_next_longest_border_when_the_longest_does_not_fit():
+    from types import SimpleNamespace
+
+    from scene.perception.oversize import part_groups
+
+    touch = np.zeros((3, 3), int)
+    touch[0, 1] = touch[1, 0] = 40               # the handle (0) borders the toy in its loop (1) most
+    touch[0, 2] = 25                             # and its cup's body (2)
+    stats = SimpleNamespace(tot=np.array([50, 300, 900]), touch=touch)
+    centroids = np.array([[0.0, 0.0, 0.05], [0.01, 0.0, 0.04], [0.04, 0.0, 0.05]])
+    parts = np.array([True, False, False])
+    same_kind = lambda members: 1 not in members or members == [1]      # noqa: E731 (the toy joins nothing)
+    assert part_groups([[0], [1], [2]], stats, centroids, parts, 0.08, same_kind) == [[0, 2], [1]]
+    far = centroids.copy()
+    far[2, 0] = 0.2                              # its body too far: it stays alone
+    assert part_groups([[0], [1], [2]], stats, far, parts, 0.08, same_kind) == [[0], [1], [2]]
+    assert part_groups([[0, 1], [2]], stats, centroids, np.zeros(3, bool), 0.08, same_kind) == [[0, 1], [2]]
+
+
+def test_a_handle_with_a_few_flying_pixels_is_still_a_part():
+    from scene.perception.params import PerceptionParams
+    from scene.perception.perceive import _parts
+
+    labels = np.zeros((20, 20), np.int32)
+    labels[2:18, 8:12] = 1                       # a handle: 2.3 x 1.2 cm, 2-8 cm above the table
+    ys, xs = np.nonzero(labels)
+    u = np.zeros(labels.shape)
+    v = np.zeros(labels.shape)
+    u[ys, xs] = (xs - 8) * 0.004
+    v[ys, xs] = (ys - 2) * 0.0015
+    height = np.where(labels > 0, 0.02 + 0.003 * (17 - np.arange(20))[:, None], 0.0).astype(np.float32)
+    u[17, 11] = 0.04                             # one flying pixel: its box 4 cm wide
+    pp = PerceptionParams()
+    assert _parts(labels, 1, u, v, height, pp).tolist() == [True]
+    height[17, 8] = 0.005                        # it reaches down to the table: a whole object
+    assert _parts(labels, 1, u, v, height, pp).tolist() == [False]
+
+
+def _cups_image(axes, rng, per_cup=1200, camera=(0.0, -1.0)):
+    """(mask, X, Y, height) of an image of upright cups at `axes`, each pixel a point of a cup's
+    wall facing `camera` (its xy) or of its flat top."""
+    from scene.shapes import CUP_BOTTOM_RADIUS, CUP_HEIGHT, CUP_RADIUS
+
+    pts = []
+    for c in axes:
+        toward = np.arctan2(camera[1] - c[1], camera[0] - c[0])
+        a = toward + rng.uniform(-np.pi / 2, np.pi / 2, per_cup)
+        h = rng.uniform(0.0, CUP_HEIGHT, per_cup)
+        r = CUP_BOTTOM_RADIUS + (CUP_RADIUS - CUP_BOTTOM_RADIUS) * h / CUP_HEIGHT
+        top = rng.random(per_cup) < 0.3
+        r = np.where(top, CUP_RADIUS * np.sqrt(rng.random(per_cup)), r)
+        a = np.where(top, rng.uniform(0, 2 * np.pi, per_cup), a)
+        h = np.where(top, CUP_HEIGHT, h)
+        pts.append(np.c_[c[0] + r * np.cos(a), c[1] + r * np.sin(a), h + rng.normal(0, 0.0015, per_cup)])
+    p = np.vstack(pts)
+    side = int(np.ceil(np.sqrt(len(p))))
+    img = np.zeros((side * side, 3))
+    img[:len(p)] = p
+    mask = np.zeros(side * side, bool)
+    mask[:len(p)] = True
+    img = img.reshape(side, side, 3)
+    return mask.reshape(side, side), img[..., 0], img[..., 1], img[..., 2].astype(np.float32)
+
+
+def test_a_row_of_touching_cups_is_split_at_their_axes():
+    from scene.perception.oversize import _cup_axes
+
+    rng = np.random.default_rng(0)
+    axes = np.array([[0.0, 0.0], [0.08, 0.0], [0.16, 0.0], [0.04, 0.08]])      # touching at their rims
+    m, X, Y, h = _cups_image(axes, rng)
+    owner = _cup_axes(m, X, Y, h, 120, lambda o: True)
+    assert owner is not None and owner.max() == 4
+    # every part is one cup's: its pixels' xy around one true axis
+    cup = np.repeat(np.arange(4), 1200)
+    got = owner[m]
+    for k in range(1, 5):
+        assert np.bincount(cup[got == k], minlength=4).max() > 0.9 * np.count_nonzero(got == k)
+    one, X1, Y1, h1 = _cups_image(axes[:1], rng)
+    assert _cup_axes(one, X1, Y1, h1, 120, lambda o: True) is None         # one cup: one axis
+    assert _cup_axes(m, X, Y, h, 120, lambda o: False) is None              # the parts must fit
+
+
+def _drum_image(rng, radius, height, n=4000, camera=(0.0, -1.0)):
+    """(mask, X, Y, height) of one wide cylinder (no known kind) seen from `camera`."""
+    a = np.arctan2(camera[1], camera[0]) + rng.uniform(-np.pi / 2, np.pi / 2, n)
+    h = rng.uniform(0.0, height, n)
+    top = rng.random(n) < 0.3
+    r = np.where(top, radius * np.sqrt(rng.random(n)), radius)
+    a = np.where(top, rng.uniform(0, 2 * np.pi, n), a)
+    h = np.where(top, height, h) + rng.normal(0, 0.0015, n)
+    side = int(np.ceil(np.sqrt(n)))
+    img = np.zeros((side * side, 3))
+    img[:n] = np.c_[r * np.cos(a), r * np.sin(a), h]
+    mask = np.zeros(side * side, bool)
+    mask[:n] = True
+    img = img.reshape(side, side, 3)
+    return mask.reshape(side, side), img[..., 0], img[..., 1], img[..., 2].astype(np.float32)
+
+
+def test_an_object_wider_than_a_cup_is_no_row_of_cups():
+    from scene.perception.oversize import _cup_axes
+
+    rng = np.random.default_rng(1)
+    for radius, height in ((0.07, 0.14), (0.07, 0.085)):      # taller than a cup; its top not a cup's
+        m, X, Y, h = _drum_image(rng, radius, height)
+        assert _cup_axes(m, X, Y, h, 120, lambda o: True) is None, (radius, height)

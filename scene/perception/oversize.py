@@ -8,10 +8,12 @@ they touch: a cup behind another, seen over its rim; a toy pressed against a cup
 are clustered again with a tighter threshold (the link distance scaled by each of
 `TIGHTER` in turn) until it falls apart into two or more parts; the pixels of the small
 pieces that tightening also cuts off go to the nearest part, and touching parts are joined
-again while their union still fits one object. The segment is split only when every part
-then fits one object of its kind (no wider, and a toy no higher, than that kind): a
-segment that does not fall apart so is something no known kind is (a big box, a wall) and
-is left as it is.
+again while their union still fits one object. When that gives no parts that fit, the
+footprint is grouped around 2 or 3 centres (k-means), and a cup segment at its cups' axes
+(`_cup_axes`: a row of touching cups from a low camera). The segment is split only when
+every part then fits one object of its kind (no wider, and a toy no higher, than that
+kind): a segment that does not fall apart so is something no known kind is (a big box, a
+wall) and is left as it is.
 
 The width is measured robustly: the extent of the segment's points along the principal axes
 of their footprint, between the 2nd and 98th percentiles (a few flying pixels at a depth edge
@@ -132,8 +134,10 @@ def split_oversized(labels: np.ndarray, n: int, X, Y, Z, z, height, codes: np.nd
             continue
         owner = _tighter(m, X[sl], Y[sl], Z[sl], z[sl], height[sl], kind, params, min_px)
         if owner is None or not _all_fit(owner, X[sl], Y[sl], height[sl], codes[sl]):
-            owner = _footprint_clusters(m, X[sl], Y[sl], min_px,
-                                        lambda o: _all_fit(o, X[sl], Y[sl], height[sl], codes[sl]))
+            accept = lambda o: _all_fit(o, X[sl], Y[sl], height[sl], codes[sl])     # noqa: E731
+            owner = _footprint_clusters(m, X[sl], Y[sl], min_px, accept)
+            if owner is None and kind == "cup":
+                owner = _cup_axes(m, X[sl], Y[sl], height[sl], min_px, accept)
             if owner is None:
                 continue                # not touching objects: something no known kind is, left whole
         parts = np.bincount(owner[m])
@@ -241,6 +245,118 @@ def _footprint_clusters(m, X, Y, min_px, accept, iterations: int = 12) -> np.nda
     return None
 
 
+AXIS_BIN = 0.004          # m: the grid of the cups' axis votes on the table
+AXIS_TOL = 0.006          # m: a wall point this near its cup's wall (its radius at its height) is that cup's
+AXIS_INSIDE = 0.1         # no more than this fraction of the wall points inside one of the cups found
+AXIS_ABOVE = 0.2          # no more than this fraction of the points above a cup's top (straws)
+AXIS_POINTS = 1500        # at most about this many of a segment's points vote
+AXIS_MAX = 8              # at most this many cups in one segment
+AXIS_APART = 2 * shapes.CUP_RADIUS - AXIS_TOL  # m: two upright cups' axes are at least a rim's diameter apart (less the tolerance)
+WALL_TOP = 0.088          # m: points below this are a cup's wall (above: its flat top, 9.5 cm, and straws)
+
+
+def _cup_axes(m, X, Y, height, min_px, accept) -> np.ndarray | None:
+    """The segment `m`'s parts when its points fall on two or more upright cups (a row of
+    cups seen from a low camera, each touching the next at its rim, that no tighter link
+    distance cuts and no two or three footprint groups fit). A point of a cup's wall lies at
+    the frustum's radius at its height from the cup's axis (scene/shapes.py: 3.3 cm at the
+    foot, 4 cm at the rim), a point of its flat top (9.5 cm) within the rim's radius: each
+    point votes for the axes on that circle around it, or in that disc (a Hough transform on
+    the table plane, `AXIS_BIN` grid). The axis with most votes is taken, the points it
+    explains (within `AXIS_TOL` of its wall, or of its top) are removed, and so on while an
+    axis explains `min_px` pixels' worth of points, no two axes nearer than `AXIS_APART`.
+    Every pixel goes to the axis it is nearest to be on. No row of cups (None): more than
+    `AXIS_ABOVE` of the points above a cup's top (something taller than a cup), an axis's flat
+    top not at a cup's height, more than `AXIS_INSIDE` of the wall points inside one of the
+    cups found (a flat top lower than a cup's), or a part that does not fit one object
+    (`accept`)."""
+    import scipy.ndimage as ndi
+
+    from scene.shapes import CUP_BOTTOM_RADIUS, CUP_HEIGHT, CUP_RADIUS
+
+    def radius(hh):
+        return CUP_BOTTOM_RADIUS + (CUP_RADIUS - CUP_BOTTOM_RADIUS) * np.clip(hh / CUP_HEIGHT, 0.0, 1.0)
+
+    def off_cup(p, hh, axes):
+        """(N, k) how far each point is from being on the cup of each axis (m)."""
+        dist = np.linalg.norm(p[:, None, :] - axes[None], axis=2)
+        top = (hh >= WALL_TOP)[:, None]
+        return np.where(top, np.maximum(dist - CUP_RADIUS, 0.0), np.abs(dist - radius(hh)[:, None]))
+
+    sub = m.copy()
+    sub[1::STRIDE] = False
+    sub[:, 1::STRIDE] = False
+    ys, xs = np.nonzero(sub)
+    hh = height[ys, xs].astype(np.float64)
+    keep = hh < CUP_HEIGHT + AXIS_TOL              # (a straw's points above the top: no vote)
+    if np.count_nonzero(~keep) > AXIS_ABOVE * len(keep):
+        return None                     # (more than straws rise above a cup's top: something taller)
+    hh = hh[keep]
+    pts = np.stack([X[ys, xs], Y[ys, xs]], axis=1).astype(np.float64)[keep]
+    step = max(1, -(-len(pts) // AXIS_POINTS))      # (at most about AXIS_POINTS points vote)
+    pts, hh = pts[::step], hh[::step]
+    need = min_px / (STRIDE * STRIDE * step)
+    if len(pts) < 2 * need:
+        return None
+    lo = pts.min(axis=0) - CUP_RADIUS - AXIS_BIN
+    nb = np.ceil((pts.max(axis=0) + CUP_RADIUS + AXIS_BIN - lo) / AXIS_BIN).astype(int)
+
+    def circle(k):
+        a = np.linspace(0.0, 2.0 * np.pi, k, endpoint=False)
+        return np.stack([np.cos(a), np.sin(a)], axis=1)
+
+    ring = circle(48)                   # (a 4 cm circle's votes about 5 mm apart: the 3 x 3 filter joins them)
+    disc = np.concatenate([np.zeros((1, 2))] + [f * CUP_RADIUS * circle(k) for f, k in
+                                                ((0.25, 6), (0.5, 12), (0.75, 18), (1.0, 24))])
+    wall = hh < WALL_TOP
+    votes = []
+    for which, offs in ((wall, radius(hh[wall])[:, None, None] * ring[None]),
+                        (~wall, np.broadcast_to(disc[None], (int(np.count_nonzero(~wall)),) + disc.shape))):
+        idx = np.flatnonzero(which)
+        q = pts[idx][:, None, :] + offs
+        cell = (np.floor((q[..., 0] - lo[0]) / AXIS_BIN).astype(np.int64) * nb[1]
+                + np.floor((q[..., 1] - lo[1]) / AXIS_BIN).astype(np.int64))
+        votes.append(np.unique(idx[:, None] * (nb[0] * nb[1]) + cell))          # one vote per point and bin
+    votes = np.concatenate(votes)
+    voter, cell = votes // (nb[0] * nb[1]), votes % (nb[0] * nb[1])
+    gx, gy = np.meshgrid(lo[0] + (np.arange(nb[0]) + 0.5) * AXIS_BIN, lo[1] + (np.arange(nb[1]) + 0.5) * AXIS_BIN,
+                         indexing="ij")
+    left = np.ones(len(pts), bool)
+    axes = []
+    while len(axes) < AXIS_MAX:
+        acc = np.bincount(cell[left[voter]], minlength=nb[0] * nb[1]).reshape(nb).astype(np.float64)
+        acc = ndi.uniform_filter(acc, 3, mode="constant")
+        for c in axes:                  # two upright cups' rims do not overlap: axes 8 cm apart
+            acc[np.hypot(gx - c[0], gy - c[1]) < AXIS_APART] = 0.0
+        b = int(np.argmax(acc))
+        c = lo + (np.array([b // nb[1], b % nb[1]]) + 0.5) * AXIS_BIN
+        near = left & (off_cup(pts, hh, c[None])[:, 0] < AXIS_TOL)
+        if np.count_nonzero(near) < need:
+            break
+        top = near & (hh >= WALL_TOP)
+        if np.count_nonzero(top) >= need and abs(float(np.median(hh[top])) - CUP_HEIGHT) > AXIS_TOL / 2:
+            return None                 # (a flat top, but not at a cup's height: no cup's)
+        axes.append(c)
+        left &= ~near
+    if len(axes) < 2:
+        return None
+    axes = np.array(axes)
+    # a point seen inside a cup's solid is none of these cups' (a flat top lower than a cup's)
+    inside = np.linalg.norm(pts[wall][:, None, :] - axes[None], axis=2) < radius(hh[wall])[:, None] - AXIS_TOL
+    if np.count_nonzero(inside.any(axis=1)) > AXIS_INSIDE * max(1, np.count_nonzero(wall)):
+        return None
+    ys, xs = np.nonzero(m)
+    p = np.stack([X[ys, xs], Y[ys, xs]], axis=1).astype(np.float64)
+    off = off_cup(p, height[ys, xs].astype(np.float64), axes)
+    off += 1e-3 * np.linalg.norm(p[:, None, :] - axes[None], axis=2)      # (ties: the nearest axis)
+    owner = np.zeros(m.shape, np.int32)
+    owner[ys, xs] = np.argmin(off, axis=1) + 1
+    sizes = np.bincount(owner[m], minlength=len(axes) + 1)[1:]
+    if (sizes >= min_px).all() and accept(owner):
+        return owner
+    return None
+
+
 def _all_fit(owner: np.ndarray, X, Y, height, codes) -> bool:
     """Whether every part of `owner` fits one object of its kind."""
     return all(_fits(owner == k, X, Y, height, codes) for k in np.unique(owner[owner > 0]))
@@ -307,12 +423,13 @@ class Footprints:
         order = np.argsort(lab, kind="stable")
         lab, ys, xs = lab[order], ys[order], xs[order]
         cuts = np.searchsorted(lab, np.arange(1, n + 2))
-        self.xy, self.top, self.votes, self.count = [], [], [], []
+        self.xy, self.top, self.low, self.votes, self.count = [], [], [], [], []
         for k in range(n):
             a, b = cuts[k], cuts[k + 1]
             yy, xx = ys[a:b], xs[a:b]
             self.xy.append(np.stack([X[yy, xx], Y[yy, xx]], axis=1).astype(np.float64))
             self.top.append(float(rank(height[yy, xx], 0.98)) if b > a else 0.0)
+            self.low.append(float(rank(height[yy, xx], 0.02)) if b > a else 0.0)
             self.votes.append(votes_of(codes[yy, xx]))
             self.count.append(int(b - a))
 
@@ -326,10 +443,19 @@ class Footprints:
                 votes[key] = votes.get(key, 0) + v
         return kind_of(votes, sum(self.count[k] for k in members))
 
+    def member_kind(self, k: int) -> str:
+        """Segment k's own kind: its colour's (`kind`), but "unknown" for a toy's colour on a
+        segment whose lowest point is above that toy's top: no part of the toy is up there
+        (a red straw's top end seen apart from its cup is no block)."""
+        kind = self.kind([k])
+        if kind in ("block", "duck", "tower") and self.low[k] > kind_width(kind)[1] + SLACK:
+            return "unknown"
+        return kind
+
     def fits(self, members) -> bool:
-        """Whether the members together can be one object: of one kind each (unknown aside),
-        and no wider than that kind (`fits_one`)."""
-        if len({self.kind([k]) for k in members} - {"unknown"}) > 1:
+        """Whether the members together can be one object: of one kind each (unknown aside,
+        `member_kind`), and no wider than that kind (`fits_one`)."""
+        if len({self.member_kind(k) for k in members} - {"unknown"}) > 1:
             return False
         xy = np.concatenate([self.xy[k] for k in members])
         return fits_one(xy, self.kind(members), max(self.top[k] for k in members))
@@ -345,7 +471,7 @@ def fragment_groups(tou: np.ndarray, feet: Footprints) -> list[list[int]]:
 
     n = len(feet.xy)
     groups = Groups(n)
-    kinds = [feet.kind([k]) for k in range(n)]
+    kinds = [feet.member_kind(k) for k in range(n)]
     means = [xy.mean(axis=0) if len(xy) else np.zeros(2) for xy in feet.xy]
     pairs = set()
     for a in range(n):
@@ -353,11 +479,40 @@ def fragment_groups(tou: np.ndarray, feet: Footprints) -> list[list[int]]:
         for x in range(len(cut)):
             for y in range(x + 1, len(cut)):
                 i, k = int(cut[x]), int(cut[y])
-                if kinds[i] == kinds[k] != "unknown":
+                # of one kind, or one of them of no kind's colour (a cup's piece in shadow):
+                # the union's colour then decides the kind it must fit
+                if kinds[i] == kinds[k] != "unknown" or (kinds[i] == "unknown") != (kinds[k] == "unknown"):
                     pairs.add((i, k))
     for i, k in sorted(pairs, key=lambda p: (float(np.linalg.norm(means[p[0]] - means[p[1]])), p)):
         groups.join(i, k, feet.fits)
     return groups.groups()
+
+
+def part_groups(groups: list[list[int]], stats, centroids: np.ndarray, parts: np.ndarray, distance_max: float,
+                can_join) -> list[list[int]]:
+    """`groups` (occlusion.merge_groups') with each segment marked in `parts` (it cannot be a
+    whole object: perceive's `_parts`, a mug's handle or a straw's top seen apart) joined to
+    the segment it shares the longest border with, in front of it or behind, whose centroid is
+    closer than `distance_max` and with which `can_join` holds; when it does not hold with the
+    longest border's segment (a handle also borders the toy seen through its loop) the next
+    longest is tried. Returns the groups, each sorted, in order of their smallest member."""
+    from scene.perception.occlusion import Groups
+
+    n = len(stats.tot)
+    out = Groups(n)
+    for g in groups:
+        for k in g[1:]:
+            out.join(g[0], k)
+    for i in np.flatnonzero(parts):
+        row = (stats.touch[i] + stats.touch[:, i]).astype(np.int64)
+        row[np.linalg.norm(centroids - centroids[i], axis=1) >= distance_max] = 0
+        row[i] = 0
+        for a in np.argsort(-row, kind="stable"):
+            if row[a] <= 0:
+                break
+            if out.find(int(a)) == out.find(int(i)) or out.join(int(i), int(a), can_join):
+                break
+    return out.groups()
 
 
 BLOB_RADIUS = 0.008      # m: a colour blob at least this thick (a toy's face; a straw's 3.5 mm radius is not)

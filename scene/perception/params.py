@@ -82,9 +82,10 @@ class PerceptionParams:
     join_fragments: bool = True         # pieces of one object a nearer one cuts in two are joined (oversize.py)
     merge_ratio: float = 0.5            # the paper's merge rule
     merge_distance: float = 0.08
-    # a segment that cannot be a whole object (its footprint this small, its lowest point this
-    # far above the table: a mug's handle seen apart from its body) joins the object in front of it
-    part_max_extent: float = 0.03
+    # a segment that cannot be a whole object (its footprint this small, 2nd to 98th percentile,
+    # its lowest point this far above the table: a mug's handle seen apart from its body, a
+    # straw's top) joins the object it borders most that it fits one object with
+    part_max_extent: float = 0.035
     part_min_lift: float = 0.012
     # dirt: a pixel is green when its nearest colour prototype (CIE Lab) is a dirt prototype
     dirt_colours: tuple[tuple[int, int, int], ...] = DEFAULT_DIRT_COLOURS

@@ -35,7 +35,8 @@ from scene.perception.depthfilter import TableView, fill_holes, noise_level, smo
 from scene.perception.dirt import GREEN_BITS, green_table
 from scene.perception.occlusion import OcclusionStats, bridge_gaps, merge_groups, occlusion_stats, overhang
 from scene.perception.params import PerceptionParams
-from scene.perception.oversize import STRIDE, Footprints, fragment_groups, split_by_colour, split_oversized
+from scene.perception.oversize import (STRIDE, Footprints, extent, fragment_groups, part_groups, split_by_colour,
+                                      split_oversized)
 from scene.perception.shape import kind_codes
 from scene.perception.split import split_touching
 
@@ -278,8 +279,9 @@ def perceive(frame, params: PerceptionParams = PerceptionParams()) -> Perception
                 feet.append(Footprints(labels, n, Xc, Yc, height, codes))
             return feet[0].fits(members)
 
-        groups = merge_groups(stats, centroids, params.merge_ratio, params.merge_distance,
-                              _parts(labels, n, u, v, height, params), can_join=can_join)
+        groups = merge_groups(stats, centroids, params.merge_ratio, params.merge_distance, can_join=can_join)
+        groups = part_groups(groups, stats, centroids, _parts(labels, n, u, v, height, params),
+                             params.merge_distance, can_join)
         if len(groups) == n:
             break
         labels, n = _joined(labels, n, groups)
@@ -420,8 +422,20 @@ def _parts(labels: np.ndarray, n: int, u: np.ndarray, v: np.ndarray, height: np.
         return out
     ext = kernels.label_extents(labels, n, u, v)
     size = np.maximum(ext[1] - ext[0], ext[3] - ext[2])
-    for s in np.flatnonzero(size < params.part_max_extent):
-        out[s] = height[labels == s + 1].min() > params.part_min_lift
+    # the footprint measured as oversize.extent does (2nd to 98th percentile along its
+    # principal axes): a few flying pixels at a handle's edge widen its bounding box past the
+    # limit (generated scenes: a handle 3.1-3.6 cm by its box, 2.1-3.1 cm so)
+    small = np.flatnonzero(size < 2 * params.part_max_extent)
+    if len(small) == 0:
+        return out
+    import scipy.ndimage as ndi
+
+    slices = ndi.find_objects(labels, max_label=n)
+    for s in small:
+        sl = slices[s]
+        m = labels[sl] == s + 1
+        if height[sl][m].min() > params.part_min_lift:
+            out[s] = extent(np.stack([u[sl][m], v[sl][m]], axis=1).astype(np.float64)) < params.part_max_extent
     return out
 
 
