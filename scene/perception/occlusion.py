@@ -53,8 +53,14 @@ class OcclusionStats:
         return np.asarray(ratio(self.tot, self.tou.sum(axis=1)), dtype=np.float64).reshape(-1)
 
 
-def occlusion_stats(labels: np.ndarray, n: int, depth: np.ndarray, margin: float = 0.005) -> OcclusionStats:
+def occlusion_stats(labels: np.ndarray, n: int, depth: np.ndarray, margin: float = 0.005,
+                    inward_px: int = 0, inward_margin: float = 0.01) -> OcclusionStats:
     """Measure TOT and TOU for the n objects of `labels`.
+
+    With `inward_px` > 0 (a sensor's frame), a touching pair that the edge's depths leave
+    undecided (neither side `margin` nearer: the sensor mixes the two depths along the edge)
+    is decided `inward_px` pixels into each object, away from the other, where the depths are
+    each object's own: a is nearer when its median there is `inward_margin` less than i's.
 
     A pixel has fewer than 8 of its 8 neighbours in its own object exactly when the minimum or
     the maximum label of its 3x3 neighbourhood (outside the image: 0) differs from its own, so
@@ -85,31 +91,57 @@ def occlusion_stats(labels: np.ndarray, n: int, depth: np.ndarray, margin: float
         k = np.arange(len(ey), dtype=np.int64)
         other = (nbrs > 0) & (nbrs != own[:, None])
         # one entry per (edge pixel, neighbouring object): a pixel counts once per occluder
-        key = np.unique((k[:, None] * (n + 1) + nbrs)[other])
+        if inward_px > 0:
+            kk, oo = np.nonzero(other)              # (row-major: each pixel's offsets in order)
+            key, first = np.unique(kk * (n + 1) + nbrs[kk, oo], return_index=True)
+        else:
+            key = np.unique((k[:, None] * (n + 1) + nbrs)[other])
         upix = key // (n + 1)
         unbr = key % (n + 1)
         uown = own[upix]
         np.add.at(touch, (uown - 1, unbr - 1), 1)
-        z = np.asarray(depth, dtype=np.float64)[ey[upix], ex[upix]]
-        order = np.lexsort((z, unbr, uown))  # group by (own, nbr), depth ascending inside
-        uown, unbr, z = uown[order], unbr[order], z[order]
-        pair = (uown - 1) * n + (unbr - 1)
-        starts = np.flatnonzero(np.r_[True, pair[1:] != pair[:-1]]) if len(pair) else np.zeros(0, int)
-        # each group is sorted by depth with its non-finite depths (inf) last: the median of
-        # its finite ones is its middle element, or the mean of the middle two (as np.median)
-        group = np.cumsum(np.r_[False, pair[1:] != pair[:-1]]) if len(pair) else np.zeros(0, int)
-        nfin = np.bincount(group, weights=np.isfinite(z), minlength=len(starts)).astype(np.int64)
-        med = np.full((n, n), np.nan)
-        has = nfin > 0
-        s, c = starts[has], nfin[has]
-        hi = z[s + c // 2]
-        lo = z[s + np.maximum(c // 2 - 1, 0)]
-        med[uown[s] - 1, unbr[s] - 1] = np.where(c % 2 == 1, hi, (lo + hi) / 2)
+        zimg = np.asarray(depth, dtype=np.float64)
+        z_edge = z = zimg[ey[upix], ex[upix]]
+        if inward_px > 0:
+            # the depth `inward_px` pixels into the object, away from the neighbour it touches
+            # (the edge pixels themselves hold the sensor's mixed depths)
+            off = np.asarray(OFFSETS)[oo[first]]
+            yi = ey[upix] - inward_px * off[:, 0]
+            xi = ex[upix] - inward_px * off[:, 1]
+            inside = (yi >= 0) & (yi < h) & (xi >= 0) & (xi < w)
+            yi, xi = np.where(inside, yi, 0), np.where(inside, xi, 0)
+            inside &= labels[yi, xi] == uown
+            zi = zimg[yi, xi]
+            z = np.where(inside & np.isfinite(zi), zi, z)
+        med = _pair_medians(uown, unbr, z_edge, n)
         with np.errstate(invalid="ignore"):
             nearer = med.T < med - margin  # nearer[i, a]: a's edge pixels in front of i's
+            if inward_px > 0:
+                inner = _pair_medians(uown, unbr, z, n)
+                undecided = ~nearer & ~nearer.T
+                nearer |= undecided & (inner.T < inner - inward_margin)
         nearer &= touch > 0
     tou = np.where(nearer, touch, 0)
     return OcclusionStats(tot=tot, touch=touch, nearer=nearer, tou=tou)
+
+
+def _pair_medians(uown, unbr, z, n):
+    """(n, n): the median of the finite depths z of each (own, neighbour) group (NaN: none)."""
+    order = np.lexsort((z, unbr, uown))  # group by (own, nbr), depth ascending inside
+    uown, unbr, z = uown[order], unbr[order], z[order]
+    pair = (uown - 1) * n + (unbr - 1)
+    starts = np.flatnonzero(np.r_[True, pair[1:] != pair[:-1]]) if len(pair) else np.zeros(0, int)
+    # each group is sorted by depth with its non-finite depths (inf) last: the median of
+    # its finite ones is its middle element, or the mean of the middle two (as np.median)
+    group = np.cumsum(np.r_[False, pair[1:] != pair[:-1]]) if len(pair) else np.zeros(0, int)
+    nfin = np.bincount(group, weights=np.isfinite(z), minlength=len(starts)).astype(np.int64)
+    med = np.full((n, n), np.nan)
+    has = nfin > 0
+    s, c = starts[has], nfin[has]
+    hi = z[s + c // 2]
+    lo = z[s + np.maximum(c // 2 - 1, 0)]
+    med[uown[s] - 1, unbr[s] - 1] = np.where(c % 2 == 1, hi, (lo + hi) / 2)
+    return med
 
 
 def bridge_gaps(labels: np.ndarray, depth: np.ndarray, passable: np.ndarray,

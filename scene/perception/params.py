@@ -79,6 +79,8 @@ class PerceptionParams:
     # occlusion
     occlusion_margin: float = 0.005     # the occluder's touching pixels must be this much nearer
     gap_bridge_px: float = 1.0          # TOU/TOT on segments grown this far across the sensor's gaps
+    edge_inward_px: int = 3             # a pair the edge's depths leave undecided: compared this far inside
+    edge_inward_margin: float = 0.01    # ... where the occluder must be this much nearer
     join_fragments: bool = True         # pieces of one object a nearer one cuts in two are joined (oversize.py)
     merge_ratio: float = 0.5            # the paper's merge rule
     merge_distance: float = 0.08
@@ -121,6 +123,8 @@ class PerceptionParams:
             ("workspace_max", all(b > a for a, b in zip(self.workspace_min, self.workspace_max))),
             ("merge_ratio", 0 <= self.merge_ratio <= 1),
             ("gap_bridge_px", 0 <= self.gap_bridge_px <= 8),
+            ("edge_inward_px", self.edge_inward_px >= 0),
+            ("edge_inward_margin", self.edge_inward_margin >= 0),
             ("merge_distance", self.merge_distance >= 0),
             ("part_max_extent", self.part_max_extent >= 0),
             ("part_min_lift", self.part_min_lift >= 0),

@@ -294,7 +294,8 @@ def perceive(frame, params: PerceptionParams = PerceptionParams()) -> Perception
         grown = overhang(labels, links, above) if above is not None else labels
         zg = np.where(grown != labels, za, z) if above is not None else z
         bridged, bz = bridge_gaps(grown, zg, passable, params.gap_bridge_px if noisy else 0)
-        stats = occlusion_stats(bridged, n, bz, params.occlusion_margin)
+        stats = occlusion_stats(bridged, n, bz, params.occlusion_margin, params.edge_inward_px if noisy else 0,
+                                params.edge_inward_margin)
         if not params.join_fragments:
             break
         shared = (stats.tou > 0).sum(axis=0) >= 2        # an occluder of two segments or more
