@@ -21,7 +21,8 @@ and the point clouds of the other objects as perceived (never the simulator's po
 2. **Clearance**: an arm-only planning `MultibodyPlant` + `SceneGraph` holds the arm, the
    table top and, as anchored `Convex` geometry, each other perceived object: the convex hull
    of its points and of their drop onto the table (the camera sees an object's top and near
-   side; the body below the seen points is assumed solid). Drake's signed-distance query
+   side; the body below the seen points is assumed solid), or of its base's drop alone where
+   the whole drop would reach into another obstacle (`obstacle_hulls`). Drake's signed-distance query
    (`QueryObject.ComputeSignedDistancePairwiseClosestPoints`) gives the distance between every
    arm/hand/finger geometry and each obstacle along the approach (home to pre-grasp), the
    descent and the lift, sampled along the joint-space path the controllers follow (fingers
@@ -59,6 +60,9 @@ TARGET_GRID = 0.002        # m: target points are rounded to this grid (IK chain
 MAX_JOINT_JUMP = 0.6       # rad: a waypoint's IK solution may differ this much per joint from the previous
 CLOUD_POINTS = 400         # points per obstacle hull (a deterministic subsample)
 OBSTACLE_MIN_POINTS = 10   # fewer perceived points: not an obstacle (a speck)
+BASE_BAND = 0.005          # m: an obstacle cloud's points this close above its lowest are its base (dropped)
+BASE_REACH = 0.01          # m: a cloud whose lowest point is higher shows no base: all of it is dropped
+DROP_INTO = 0.002          # m: an obstacle's drop reaching deeper into another's points is wrong (base alone)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -144,16 +148,20 @@ def grasp_point(target, camera_xy, centroid_bias: float, min_z: float) -> np.nda
     return np.array([t[0] + centroid_bias * away[0], t[1] + centroid_bias * away[1], max(t[2], min_z)])
 
 
-def hull_points(points: np.ndarray, n: int = CLOUD_POINTS) -> np.ndarray | None:
+def hull_points(points: np.ndarray, n: int = CLOUD_POINTS, base_only: bool = False) -> np.ndarray | None:
     """The points an obstacle's convex hull is built from: a deterministic subsample of the
-    perceived points, plus their drop onto the table (z = 0). None when too few points."""
+    perceived points, plus their drop onto the table (z = 0); with `base_only`, the drop of
+    its base alone: the points within `BASE_BAND` of its lowest (a cloud whose lowest point is
+    more than `BASE_REACH` up shows no base and is dropped whole). `obstacle_hulls` decides
+    which. None when too few points."""
     p = np.asarray(points, float).reshape(-1, 3)
     p = p[np.all(np.isfinite(p), axis=1)]
     if len(p) < OBSTACLE_MIN_POINTS:
         return None
     if len(p) > n:
         p = p[np.linspace(0, len(p) - 1, n).astype(int)]
-    drop = p.copy()
+    low = float(p[:, 2].min())
+    drop = p[p[:, 2] <= low + BASE_BAND] if base_only and low <= BASE_REACH else p.copy()
     drop[:, 2] = 0.0
     pts = np.vstack([p, drop])
     try:      # only the hull's vertices (Drake would compute the same hull, much slower on many points)
@@ -162,6 +170,44 @@ def hull_points(points: np.ndarray, n: int = CLOUD_POINTS) -> np.ndarray | None:
     except Exception:  # noqa: BLE001 - degenerate (flat) clouds: Drake decides below
         pass
     return pts
+
+
+def obstacle_hulls(obstacles: dict) -> dict:
+    """name -> `hull_points` of each obstacle's points (name -> (N, 3)), dropped whole onto the
+    table (the body below the seen points is assumed solid) unless that drop reaches more than
+    `DROP_INTO` into another obstacle's points: objects do not enter each other, so the drop is
+    wrong there (a cup's 4 cm rim dropped reaches 7 mm past its 3.3 cm foot, into the duck or
+    lying cup against it); that obstacle's base alone is dropped (the points show it down to
+    the table: a completed extent, scene/perception/shape.py). Obstacles with too few points
+    are left out."""
+    from scipy.spatial import ConvexHull
+
+    clouds = {}
+    for name, pts in obstacles.items():
+        p = np.asarray(pts, float).reshape(-1, 3)
+        p = p[np.all(np.isfinite(p), axis=1)]
+        if len(p) >= OBSTACLE_MIN_POINTS:
+            clouds[name] = p
+    out = {}
+    for name, p in clouds.items():
+        hp = hull_points(p)
+        if hp is None:
+            continue
+        try:
+            eq = ConvexHull(hp).equations                   # (F, 4): n . x + d <= 0 inside
+        except Exception:  # noqa: BLE001 - a flat hull enters nothing
+            out[name] = hp
+            continue
+        lo, hi = hp.min(axis=0) - DROP_INTO, hp.max(axis=0) + DROP_INTO
+        for other, q in clouds.items():
+            if other == name:
+                continue
+            q = q[np.all((q >= lo) & (q <= hi), axis=1)]
+            if len(q) and float((q @ eq[:, :3].T + eq[:, 3]).max(axis=1).min()) < -DROP_INTO:
+                hp = hull_points(p, base_only=True)
+                break
+        out[name] = hp
+    return out
 
 
 def object_clouds(frame, perception, ids, stride: int = 2) -> dict:
@@ -226,9 +272,9 @@ class PlanningScene:
 
     def set_obstacles(self, obstacles: dict, felt: dict | None = None) -> None:
         """Replace the obstacles: name -> (N, 3) perceived points (world), each the hull of its
-        points and their drop onto the table; and `felt` (name -> (N, 3) points): what the hand
-        felt (scene.motion.felt_contact), the hull of its points as they are (something touched
-        the hand there; nothing says what is below)."""
+        points and their drop onto the table (`obstacle_hulls`); and `felt` (name -> (N, 3)
+        points): what the hand felt (scene.motion.felt_contact), the hull of its points as they
+        are (something touched the hand there; nothing says what is below)."""
         from pydrake.geometry import Convex, GeometryInstance
         from pydrake.math import RigidTransform
 
@@ -239,11 +285,7 @@ class PlanningScene:
             tuple(("felt", n, p.shape, hash(p.tobytes())) for n, p in rawf.items())
         if key == self._key:
             return
-        prepared = {}
-        for name, pts in raw.items():
-            hp = hull_points(pts)
-            if hp is not None:
-                prepared[name] = hp
+        prepared = obstacle_hulls(raw)
         for name, pts in rawf.items():
             pts = pts[np.all(np.isfinite(pts), axis=1)]
             if len(pts) >= 4:

@@ -3,13 +3,16 @@ hull that overlaps another object"). `dishbot bench perception --generated 200` 
 hulls more than 2 mm into another true object; most were fitted solids set a few mm to 5 cm
 off (a lying cup's axis, a block's corner) through a neighbour's fitted solid, and the samples
 of one extent dropped inside the other did not keep its convex hull out, since the hull spans
-the samples left on either side (scene/perception/shape.py `_cut_overlaps`)."""
+the samples left on either side (scene/perception/shape.py `_cut_overlaps`). Others were the
+obstacle's drop onto the table (scene/grasping.py `hull_points`): a cup's 4 cm rim dropped
+reaches 7 mm past its 3.3 cm foot, into a low neighbour against the foot; an obstacle whose
+drop reaches into another's points has its base alone dropped (`obstacle_hulls`)."""
 
 import numpy as np
 import pytest
 
 from scene import shapes
-from scene.grasping import hull_points
+from scene.grasping import hull_points, obstacle_hulls
 from scene.perception import shape
 from scene.perception.hulltruth import hull_planes, outside_distance
 
@@ -24,7 +27,7 @@ def _completion(x, y, yaw=0.0, lying=False):
 def _depth_into(c, other: shapes.Solid) -> float:
     """How deep the obstacle the grasp checks build from `c`'s extent (`grasping.hull_points`:
     its hull and their drop onto the table) reaches into `other`."""
-    planes = hull_planes(hull_points(c.hull))
+    planes = hull_planes(hull_points(c.hull))    # alone (no neighbour): every point dropped
     return float(max(0.0, -outside_distance(planes, other.samples(0.004)).min()))
 
 
@@ -49,8 +52,29 @@ def test_solids_that_only_touch_are_not_cut():
     assert np.array_equal(a.hull, ha) and np.array_equal(b.hull, hb)
 
 
-# generated scene (generator seed 0) -> what the code before the cut got wrong there
-CASES = {126: "a lying cup's completed hull reached 25 mm into the duck its fit went through"}
+def test_a_drop_that_reaches_into_another_obstacle_is_the_base_alone():
+    cup = _completion(0.50, 0.0)
+    # a low box 1.5 mm clear of the cup's wall, under its rim (a lying cup's side, a duck's body)
+    low = shapes.Solid((shapes.Box((0.0, 0.0, 0.01), (0.04, 0.04, 0.02)),),
+                       shapes.rest_pose(0.50 + shapes.cup_radius_at(0.02) + 0.0015 + 0.02, 0.0, 0.0))
+    assert float(cup.solid().sdf(low.samples(0.002)).min()) > 0.001
+    alone = obstacle_hulls({"cup": cup.hull})["cup"]
+    assert np.array_equal(alone, hull_points(cup.hull))           # nothing against it: dropped whole
+    assert _depth_into(cup, low) > 0.003                          # ... the rim's drop 4 mm into the box
+    hp = obstacle_hulls({"cup": cup.hull, "low": low.samples(0.01)})["cup"]
+    assert hp[:, 2].min() == 0.0                                  # still standing on the table,
+    foot = np.linalg.norm(hp[hp[:, 2] < 0.001, :2] - [0.50, 0.0], axis=1)
+    assert foot.max() <= shapes.CUP_BOTTOM_RADIUS + 0.001         # ... on its foot, not under its rim
+    assert -outside_distance(hull_planes(hp), low.samples(0.004)).min() < 0.001
+    # a cloud that shows no base (its lowest point 5 cm up: what is below is unknown) is dropped whole
+    top = cup.hull[cup.hull[:, 2] > 0.05]
+    assert np.array_equal(hull_points(top, base_only=True), hull_points(top))
+
+
+# generated scene (generator seed 0) -> what the code before the fix got wrong there
+CASES = {126: "a lying cup's completed hull reached 25 mm into the duck its fit went through",
+         18: "a cup's completed solid stays out of the duck beside it (1.6 mm), but its rim dropped onto the "
+             "table reached 6 mm into the duck's body (and into its fitted extent)"}
 
 
 @pytest.fixture(scope="module")

@@ -267,15 +267,16 @@ def hull_scores(bf: BenchFrame, p, sc) -> list[dict]:
     """Every perceived object matched to a true one: its obstacle hull and its centroid as the
     grasp checks get them (the completed extent of scene/perception/shape.py, as
     sessions/drake_env.py hands it over through `completed_clouds`, and scene/grasping.py's
-    `hull_points` of it) against the true solids (scene/perception/hulltruth.py). A segment whose
+    `obstacle_hulls` of the frame's extents) against the true solids (scene/perception/hulltruth.py). A segment whose
     object another segment carries (`same_as`: a split object) is no obstacle of its own and is
     counted by the split figures, not here."""
-    from scene.grasping import hull_points
+    from scene.grasping import obstacle_hulls
     from scene.perception.hulltruth import score_hull
     from scene.perception.shape import complete
 
     solids = {n: s for n, s in bf.solids.items() if n not in bf.off_table}
     comps = complete(bf.frame, p)
+    hulls = obstacle_hulls({i: c.hull for i, c in enumerate(comps) if len(c.hull) and c.same_as is None})
     out = []
     for d in sc.details:
         name = d.get("truth")
@@ -284,7 +285,7 @@ def hull_scores(bf: BenchFrame, p, sc) -> list[dict]:
         c = comps[d["perceived"]]
         if c.same_as is not None:
             continue
-        hv = hull_points(c.hull) if len(c.hull) else None
+        hv = hulls.get(d["perceived"])
         r = score_hull(hv, c.centroid, solids[name], {n: s for n, s in solids.items() if n != name})
         out.append({"truth": name, "ratio_truth": d["ratio_truth"], "hull": r["hull"], "iou": round(r["iou"], 4),
                     "centroid_m": round(r["centroid_m"], 4), "centroid_xy_m": round(r["centroid_xy_m"], 4),

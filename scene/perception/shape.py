@@ -494,7 +494,8 @@ def complete_one(mask, frame, rgb_flat, free: FreeSpace, z0: float, cam_xy) -> C
 def completed_clouds(frame, perception, ids) -> dict:
     """Track id -> the completed extent's points of each perceived object (`ids[i]` names
     `perception.objects[i]`; None ids are skipped): what the grasp check's obstacles are built
-    from (scene/grasping.py takes the convex hull of these points and their drop). A segment
+    from (scene/grasping.py `obstacle_hulls`: the convex hull of these points and their drop
+    onto the table, or their base's drop alone where the whole drop reaches into another). A segment
     whose object another segment carries (`Completion.same_as`) gets none: it is no obstacle
     of its own."""
     out = {}
