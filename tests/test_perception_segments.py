@@ -148,6 +148,28 @@ def test_pieces_behind_one_occluder_are_joined_when_they_fit_one_object_of_one_k
     assert fragment_groups(np.zeros((4, 4), int), _Feet([left, right, far, post], ["cup"] * 4)) == [[0], [1], [2], [3]]
 
 
+def test_pieces_behind_something_nearer_that_is_no_segment_are_joined(monkeypatch):
+    """gen-1-001 in its episode's world (13 objects), the first frame: a cup cut in two by the
+    straw of a cup in front of it, the straw's top above the height band and in no segment:
+    its 197-pixel piece got a second id (a phantom). What is nearer but no segment occludes
+    too, for joining the pieces of one object: here a thin bar above the band, in front of a
+    cup, cuts it in two halves that are joined; without that rule they stay two segments."""
+    import importlib
+
+    from scene.perception.params import PerceptionParams
+    from scene.perception.synthetic import Box, Cylinder, render
+
+    perceive = importlib.import_module("scene.perception.perceive")
+    bar = Box("bar", (0.80, -0.004, 0.16), (0.808, 0.004, 0.45), colour=(150, 20, 20))
+    f = render([Cylinder("cup", 0.5, 0.0), bar], eye=(1.0, 0.0, 0.55), target=(0.6, 0.0, 0.0),
+               fov_y_deg=43.0, width=320, height=240)
+    cup = f.label == next(k for k, v in f.label_to_object.items() if v == "cup")
+    p = perceive.perceive(f, PerceptionParams())
+    assert len(p.objects) == 1 and abs(p.objects[0].pixels - cup.sum()) < 0.1 * cup.sum()
+    monkeypatch.setattr(perceive, "_unsegmented_tou", lambda labels, n, *a, **k: np.zeros((n, 0), np.int64))
+    assert len(perceive.perceive(f, PerceptionParams()).objects) == 2
+
+
 def test_a_piece_of_no_kinds_colour_joins_a_piece_behind_the_same_occluder():
     left = np.c_[np.linspace(-0.04, -0.01, 50), np.zeros(50)]
     right = np.c_[np.linspace(0.01, 0.04, 50), np.zeros(50)]

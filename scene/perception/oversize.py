@@ -463,10 +463,11 @@ class Footprints:
 
 def fragment_groups(tou: np.ndarray, feet: Footprints) -> list[list[int]]:
     """Pieces of one object that a nearer object cuts in two (a cup behind a straw, a toy
-    behind a narrower one): two segments of one kind that the same nearer segment occludes
-    (TOU > 0 on both, `tou[i, a]`: occluder a on i) are joined when their union still fits one
-    object of that kind. Pairs are tried nearest first (by their footprints' mean points).
-    Returns the groups (each sorted, in order of their smallest member)."""
+    behind a narrower one): two segments of one kind that the same nearer occluder occludes
+    (TOU > 0 on both, `tou[i, a]`: occluder a on i; the columns past the segments' own are
+    nearer things that are no segment) are joined when their union still fits one object of
+    that kind. Pairs are tried nearest first (by their footprints' mean points). Returns the
+    groups (each sorted, in order of their smallest member)."""
     from scene.perception.occlusion import Groups
 
     n = len(feet.xy)
@@ -474,7 +475,7 @@ def fragment_groups(tou: np.ndarray, feet: Footprints) -> list[list[int]]:
     kinds = [feet.member_kind(k) for k in range(n)]
     means = [xy.mean(axis=0) if len(xy) else np.zeros(2) for xy in feet.xy]
     pairs = set()
-    for a in range(n):
+    for a in range(tou.shape[1]):
         cut = np.flatnonzero(tou[:, a] > 0)
         for x in range(len(cut)):
             for y in range(x + 1, len(cut)):

@@ -300,10 +300,15 @@ def perceive(frame, params: PerceptionParams = PerceptionParams()) -> Perception
                                 params.edge_inward_margin)
         if not params.join_fragments:
             break
-        shared = (stats.tou > 0).sum(axis=0) >= 2        # an occluder of two segments or more
+        # the occluders: the segments, and the pieces of what is nearer but no segment (a
+        # straw's top above the band that the clustering links to no segment, the arm)
+        tou = np.hstack([stats.tou, _unsegmented_tou(labels, n, np.where(labels > 0, z, depth[crop]), valid[crop],
+                                                     height, params,
+                                                     params.edge_inward_px if noisy else 0)])
+        shared = (tou > 0).sum(axis=0) >= 2              # an occluder of two segments or more
         if not shared.any():
             break
-        groups = fragment_groups(stats.tou, Footprints(labels, n, Xc, Yc, height, codes))
+        groups = fragment_groups(tou, Footprints(labels, n, Xc, Yc, height, codes))
         if len(groups) == n:
             break
         labels, n = _joined(labels, n, groups)
@@ -395,6 +400,24 @@ def _joined(labels: np.ndarray, n: int, groups: list[list[int]]) -> tuple[np.nda
     for j, g in enumerate(groups, 1):
         lut[np.asarray(g) + 1] = j
     return lut[labels], len(groups)
+
+
+def _unsegmented_tou(labels, n, depth, valid, height, params, inward_px: int = 0) -> np.ndarray:
+    """(n, m): the TOU on each of the n segments of `labels` (not grown across the gaps: a
+    grown edge takes the depth of what it grew into) of each of the m connected pieces of what
+    the camera sees above the table that is no segment (depth, at least `min_height` up, label
+    0), where that piece is nearer (`occlusion.occlusion_stats`). For joining the
+    pieces of one object that such a thing cuts in two (gen-1-001: a cup cut by the straw of a
+    cup in front of it, the straw's top above the band and in no segment)."""
+    import cv2
+
+    free = (valid & (height >= np.float32(params.min_height)) & (labels == 0)).astype(np.uint8)
+    m, comp = cv2.connectedComponents(free, connectivity=8)
+    if m <= 1:
+        return np.zeros((n, 0), np.int64)
+    ext = np.where(free > 0, comp + n, labels)
+    return occlusion_stats(ext, n + m - 1, depth, params.occlusion_margin, inward_px,
+                           params.edge_inward_margin).tou[:n, n:]
 
 
 def _overhang_links(cand, valid, height, X, Y, Z, depth, params):
