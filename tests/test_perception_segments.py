@@ -4,7 +4,8 @@ the label image), and the rules that fixed them on small arrays (fast): segments
 one object split (scene/perception/oversize.py), toys against cups split by colour, the merge
 rule kept to one object, the pieces of a cut object joined, TOT/TOU across the sensor's gaps and
 over a straw's top (scene/perception/occlusion.py), parts seen apart (a handle, a straw's top)
-joined, a row of touching cups split at their axes."""
+joined, a row of touching cups split at their axes, pieces under the minimum size behind a
+straw given to the segment they were cut from."""
 
 import numpy as np
 import pytest
@@ -23,9 +24,9 @@ CASES = {
     78: "a cup cut in two by a toy in front, one piece in shadow (no kind's colour), was two",
     51: "a red straw's top seen apart from its cup (a block's colour, above any block) was an object",
     62: "a mug's handle seen apart that also borders the toy seen through its loop was an object",
+    103: "a cup behind two crossing straws, cut into pieces under the minimum size, was not found",
 }
 # generated scene -> what the code before got wrong there, and what is scored: the segments only
-# (a cup of the row is seen in pieces too small to be segments, so the count stays one short)
 SEGMENT_CASES = {
     103: "a row of eight touching cups seen from a low camera was one segment (split at the cups' axes)",
 }
@@ -36,7 +37,7 @@ def generated():
     from scene.generate import generate_one
     from scene.perception.bench import render_scenarios
 
-    cases = list(CASES) + list(SEGMENT_CASES)
+    cases = list(dict.fromkeys(list(CASES) + list(SEGMENT_CASES)))
     jobs = [(generate_one(0, k).scenario.with_noise("kinect"), None) for k in cases]
     frames = render_scenarios([(sc, (sc.seed,)) for sc, _ in jobs])
     return {k: bf for k, bf in zip(cases, frames)}
@@ -279,3 +280,53 @@ def test_an_object_wider_than_a_cup_is_no_row_of_cups():
     for radius, height in ((0.07, 0.14), (0.07, 0.085)):      # taller than a cup; its top not a cup's
         m, X, Y, h = _drum_image(rng, radius, height)
         assert _cup_axes(m, X, Y, h, 120, lambda o: True) is None, (radius, height)
+
+
+def _pieces_scene():
+    """A cup's wall (segment 1) with a straw in front of it (segment 2, 10 cm nearer), and
+    beyond the straw three pieces under the minimum size: A grey (the wall's), B red (a
+    block's colour); C grey against another segment (3) with nothing nearer between them."""
+    from scene.perception.shape import kind_codes
+
+    h, w = 40, 64
+    seg = np.zeros((h, w), np.int32)
+    seg[5:35, 5:25] = 1                  # the wall, 600 px
+    seg[:, 25:29] = 2                    # the straw
+    seg[10:20, 29:35] = 3                # piece A, 60 px
+    seg[22:32, 29:35] = 4                # piece B, 60 px
+    seg[10:20, 40:46] = 5                # piece C, 60 px
+    seg[5:35, 46:56] = 6                 # another segment, 300 px
+    labels = np.zeros((h, w), np.int32)
+    labels[seg == 1], labels[seg == 2], labels[seg == 6] = 1, 2, 3
+    rgb = np.full((h, w, 3), 200, np.uint8)
+    rgb[seg == 4] = (200, 30, 30)
+    rows, cols = np.mgrid[0:h, 0:w].astype(np.float32)
+    X, Y, Z = cols * 0.001, rows * 0.001, np.full((h, w), 0.05, np.float32)
+    depth = np.where(seg > 0, np.float32(0.8), np.float32(0.0))
+    depth[seg == 2] = 0.7
+    Y[seg == 2] -= 0.1                  # (the straw's points 10 cm nearer the camera)
+    height = np.full((h, w), 0.09, np.float32)       # (above a lying cup's top: a standing cup)
+    codes = np.zeros((h, w), np.int8)
+    codes[labels > 0] = kind_codes(rgb[labels > 0])
+    return seg, labels, X, Y, Z, depth, height, codes, rgb
+
+
+def test_a_piece_under_the_minimum_size_behind_a_straw_joins_the_segment_it_was_cut_from():
+    from scene.perception.params import PerceptionParams
+    from scene.perception.perceive import _attach_small
+
+    seg, labels, X, Y, Z, depth, height, codes, rgb = _pieces_scene()
+    counts = np.bincount(seg.ravel())
+    out = _attach_small(labels, seg, counts, 120, X, Y, Z, depth, height, PerceptionParams(), (480, 640), codes, rgb)
+    assert out is not None
+    assert (out[seg == 3] == 1).all()                   # A: the wall's, across the straw
+    assert (out[seg == 4] == 0).all()                   # B: a block's colour is no cup's
+    assert (out[seg == 5] == 0).all()                   # C: nothing nearer between it and segment 3
+    keep = (seg != 3)
+    assert (out[keep] == labels[keep]).all()
+    # a piece that would make the wall wider than a standing cup (10 cm) stays out: the wall
+    # 9.9 cm wide, the piece 5-10 mm beyond its edge
+    X2 = X.copy()
+    X2[seg == 1] = 0.024 - (24 - X[seg == 1] * 1000) * 0.0052
+    assert _attach_small(labels, seg, counts, 120, X2, Y, Z, depth, height, PerceptionParams(), (480, 640), codes,
+                         rgb) is None

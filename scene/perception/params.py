@@ -70,6 +70,15 @@ class PerceptionParams:
     cluster_abs: float = 0.004
     cluster_rel: float = 0.006
     min_cluster_pixels: int = 120       # at 640x480
+    # a piece under the minimum size (at least attach_min_pixels) is the segment's it was cut from
+    # by something nearer (perceive._attach_small): its pixels within attach_max_gap in 3-D (0:
+    # off) of the segment's, looked for up to attach_reach_px away (at 640 px wide) beyond a
+    # pixel at least attach_behind nearer than the piece (0: anywhere); attach_rounds times
+    attach_max_gap: float = 0.015
+    attach_reach_px: float = 10.0
+    attach_rounds: int = 2
+    attach_behind: float = 0.01
+    attach_min_pixels: int = 30         # at 640x480
     max_object_extent: float = 0.30     # wider (in x or y) is not a graspable object
     # touching objects (split.py): a segment's footprint on the table, on a grid of split_grid,
     # is split when it holds two or more cores (cells split_core from its edge) of split_core_cells
@@ -115,6 +124,11 @@ class PerceptionParams:
             ("cluster_abs", self.cluster_abs > 0),
             ("cluster_rel", self.cluster_rel >= 0),
             ("min_cluster_pixels", self.min_cluster_pixels >= 1),
+            ("attach_max_gap", self.attach_max_gap >= 0),
+            ("attach_reach_px", self.attach_reach_px >= 1),
+            ("attach_rounds", self.attach_rounds >= 0),
+            ("attach_behind", self.attach_behind >= 0),
+            ("attach_min_pixels", self.attach_min_pixels >= 1),
             ("max_object_extent", self.max_object_extent > 0),
             ("split_grid", self.split_grid > 0),
             ("split_core", self.split_core > 0),

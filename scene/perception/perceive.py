@@ -12,7 +12,9 @@ Pipeline (`perceive`):
    `cluster_abs + cluster_rel * depth` are one segment. Small segments are dropped; a segment
    whose footprint on the table is two object-sized blobs joined by a neck is split
    (touching objects, scene.perception.split); segments whose centroid is off the table are
-   dropped. Segments wider than `max_object_extent` are dropped with a warning;
+   dropped. Segments wider than `max_object_extent` are dropped with a warning. After the
+   merge rule, a dropped piece cut off by a thin nearer object (a straw) is given back to the
+   segment it was cut from (`_attach_small`);
 5. TOT/TOU/occlusion ratios on the segments' masks (scene.perception.occlusion), then the
    paper's merge rule, re-measured after merging;
 6. dirt: green pixels of each object (scene.perception.dirt).
@@ -35,9 +37,9 @@ from scene.perception.depthfilter import TableView, fill_holes, noise_level, smo
 from scene.perception.dirt import GREEN_BITS, green_table
 from scene.perception.occlusion import OcclusionStats, bridge_gaps, merge_groups, occlusion_stats, overhang
 from scene.perception.params import PerceptionParams
-from scene.perception.oversize import (STRIDE, Footprints, extent, fragment_groups, part_groups, split_by_colour,
-                                      split_oversized)
-from scene.perception.shape import kind_codes
+from scene.perception.oversize import (SLACK, STRIDE, Footprints, extent, fits_one, fragment_groups, limit,
+                                      part_groups, split_by_colour, split_oversized)
+from scene.perception.shape import KINDS, kind_codes
 from scene.perception.split import split_touching
 
 
@@ -286,6 +288,16 @@ def perceive(frame, params: PerceptionParams = PerceptionParams()) -> Perception
             break
         labels, n = _joined(labels, n, groups)
         centroids = slices = None
+    # the pieces under the minimum size cut off a segment by something nearer (an object cut
+    # into slivers by straws in front of it) are that segment's
+    if params.attach_max_gap > 0:
+        for _ in range(params.attach_rounds):     # (a piece next to a piece given in the round before)
+            att = _attach_small(labels, seg, counts, min_px, Xc, Yc, Zc, depth[crop], height, params, (h, w),
+                                codes, rgb[crop])
+            if att is None:
+                break
+            labels = att
+            centroids = slices = None
     # the objects' TOT and TOU: on the segments grown across the sensor's gaps between them
     # (a noisy frame's: an exact one has none), never into what the camera sees as table
     # (occlusion.bridge_gaps), and over their parts above the band; then the pieces of
@@ -436,6 +448,99 @@ def _parts(labels: np.ndarray, n: int, u: np.ndarray, v: np.ndarray, height: np.
         m = labels[sl] == s + 1
         if height[sl][m].min() > params.part_min_lift:
             out[s] = extent(np.stack([u[sl][m], v[sl][m]], axis=1).astype(np.float64)) < params.part_max_extent
+    return out
+
+
+def _attach_small(labels, seg, counts, min_px, X, Y, Z, depth, height, params, labels_shape, codes, rgb):
+    """The labels with each cluster the size cut dropped (`seg`'s clusters of fewer than
+    `min_px` but at least `attach_min_pixels`) given to the segment it was cut from by
+    something nearer: sampled along 8 directions up to `attach_reach_px` (at 640 px wide) from
+    its pixels, the segment with most pixels within `attach_max_gap` in 3-D of them that lie
+    beyond a pixel at least `attach_behind` nearer the camera than the piece; never to a
+    segment of another kind's colour, nor when the two together are wider than that kind
+    (`oversize.limit` without its slack for the sensor). `labels_shape` is the full frame's
+    (h, w), `codes` the kind codes of every STRIDE-th pixel (`shape.kind_codes`). None when
+    no piece is given."""
+    small = (counts < min_px) & (counts >= params.scaled_pixels(params.attach_min_pixels, *labels_shape))
+    small[0] = False
+    if not small.any():
+        return None
+    pix = small[seg] & (labels == 0)
+    ys, xs = np.nonzero(pix)
+    if len(ys) == 0:
+        return None
+    h, w = labels.shape
+    reach = max(1, int(round(params.attach_reach_px * labels_shape[1] / 640)))
+    steps = np.arange(1, reach + 1)
+    dirs = np.array([(0, 1), (0, -1), (1, 0), (-1, 0), (1, 1), (1, -1), (-1, 1), (-1, -1)])
+    off = (dirs[:, None, :] * steps[None, :, None]).reshape(-1, 2)          # (8 reach, 2)
+    yy = np.clip(ys[:, None] + off[None, :, 0], 0, h - 1)
+    xx = np.clip(xs[:, None] + off[None, :, 1], 0, w - 1)
+    lab = labels[yy, xx]
+    hit = lab > 0
+    if params.attach_behind:
+        # only across something nearer: a sample counts when a pixel between it and the
+        # piece is at least `attach_behind` nearer the camera than the piece (a straw in front)
+        zp = depth[ys, xs]
+        zz = depth[yy, xx].reshape(len(ys), 8, reach)
+        nearer = (zz > 0) & (zz < (zp - np.float32(params.attach_behind))[:, None, None])
+        cum = np.maximum.accumulate(nearer, axis=2)
+        hit &= np.concatenate([np.zeros((len(ys), 8, 1), bool), cum[..., :-1]], axis=2).reshape(hit.shape)
+    if not hit.any():
+        return None
+    pi, oi = np.nonzero(hit)
+    ty, tx = yy[pi, oi], xx[pi, oi]
+    sy, sx = ys[pi], xs[pi]
+    d2 = (X[ty, tx] - X[sy, sx]) ** 2 + (Y[ty, tx] - Y[sy, sx]) ** 2 + (Z[ty, tx] - Z[sy, sx]) ** 2
+    near = d2 < np.float32(params.attach_max_gap ** 2)
+    if not near.any():
+        return None
+    cl = seg[sy[near], sx[near]].astype(np.int64)
+    lb = lab[pi[near], oi[near]].astype(np.int64)
+    # of one kind: no piece of one kind's colour goes to a segment of another's (a red block's
+    # sliver is no blue block's), by the most common kind colour of each (`shape.kind_codes`)
+    nk = len(KINDS) + 1
+    nl = int(labels.max()) + 1
+    sk = np.bincount((labels[::STRIDE, ::STRIDE].astype(np.int64) * nk + codes[::STRIDE, ::STRIDE]).ravel(),
+                     minlength=nl * nk).reshape(nl, nk)
+    seg_kind = np.argmax(sk[:, 1:], axis=1) + 1
+    seg_kind[sk[:, 1:].max(axis=1) * 4 < sk.sum(axis=1)] = 0               # (a quarter votes, or no kind)
+    pk = np.bincount(seg[ys, xs].astype(np.int64) * nk + kind_codes(rgb[ys, xs]), minlength=len(counts) * nk)
+    pk = pk.reshape(len(counts), nk)
+    piece_kind = np.argmax(pk[:, 1:], axis=1) + 1
+    piece_kind[pk[:, 1:].max(axis=1) * 4 < pk.sum(axis=1)] = 0
+    same = (piece_kind[cl] == 0) | (seg_kind[lb] == 0) | (piece_kind[cl] == seg_kind[lb])
+    cl, lb = cl[same], lb[same]
+    if len(cl) == 0:
+        return None
+    key = cl * (int(labels.max()) + 1) + lb
+    uk, votes = np.unique(key, return_counts=True)
+    order = np.lexsort((-votes, uk // (int(labels.max()) + 1)))            # per cluster, most votes first
+    uk = uk[order]
+    cls = uk // (int(labels.max()) + 1)
+    first = np.ones(len(uk), bool)
+    first[1:] = cls[1:] != cls[:-1]
+    to = np.zeros(len(counts), np.int32)
+    to[cls[first]] = (uk[first] % (int(labels.max()) + 1)).astype(np.int32)
+    # and the segment with the piece still fits one object of its kind (oversize.fits_one: two
+    # blocks side by side, one seen whole and the other as a sliver, stay apart)
+    for c in np.flatnonzero(to):
+        t = to[c]
+        sm = labels[::STRIDE, ::STRIDE] == t
+        pm = pix & (seg == c)
+        xy = np.concatenate([np.stack([X[::STRIDE, ::STRIDE][sm], Y[::STRIDE, ::STRIDE][sm]], axis=1),
+                             np.stack([X[pm], Y[pm]], axis=1)]).astype(np.float64)
+        k = int(seg_kind[t]) or int(piece_kind[c])
+        top = float(np.percentile(np.concatenate([height[::STRIDE, ::STRIDE][sm], height[pm]]), 98))
+        kind = KINDS[k - 1] if k else "unknown"
+        # (no slack for the sensor here: the union must fit the kind's own width)
+        if not fits_one(xy, kind, top) or extent(xy) > limit(kind, top) - SLACK:
+            to[c] = 0
+    give = pix & (to[seg] > 0)
+    if not give.any():
+        return None
+    out = labels.copy()
+    out[give] = to[seg[give]]
     return out
 
 
