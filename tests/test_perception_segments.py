@@ -43,16 +43,20 @@ def generated():
     return {k: bf for k, bf in zip(cases, frames)}
 
 
-@pytest.mark.slow
-@pytest.mark.parametrize("k", list(CASES), ids=[f"gen-0-{k:03d}" for k in CASES])
-def test_every_object_of_the_generated_scene_is_one_segment(generated, k):
+def _scored(bf):
+    """Perception's score on the rendered generated frame `bf` (the bench's)."""
     from scene.perception.groundtruth import compare
     from scene.perception.params import PerceptionParams
     from scene.perception.perceive import perceive
 
-    bf = generated[k]
     pp = PerceptionParams(seed=bf.seed)
-    sc = compare(bf.truth, bf.label_to_object, perceive(bf.frame, pp), pp, exclude=bf.off_table)
+    return compare(bf.truth, bf.label_to_object, perceive(bf.frame, pp), pp, exclude=bf.off_table)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("k", list(CASES), ids=[f"gen-0-{k:03d}" for k in CASES])
+def test_every_object_of_the_generated_scene_is_one_segment(generated, k):
+    sc = _scored(generated[k])
     assert (sc.split, sc.merged) == ([], []), CASES[k]
     assert sc.count_exact, CASES[k]
 
@@ -60,13 +64,7 @@ def test_every_object_of_the_generated_scene_is_one_segment(generated, k):
 @pytest.mark.slow
 @pytest.mark.parametrize("k", list(SEGMENT_CASES), ids=[f"gen-0-{k:03d}" for k in SEGMENT_CASES])
 def test_no_object_of_the_generated_scene_is_split_or_merged(generated, k):
-    from scene.perception.groundtruth import compare
-    from scene.perception.params import PerceptionParams
-    from scene.perception.perceive import perceive
-
-    bf = generated[k]
-    pp = PerceptionParams(seed=bf.seed)
-    sc = compare(bf.truth, bf.label_to_object, perceive(bf.frame, pp), pp, exclude=bf.off_table)
+    sc = _scored(generated[k])
     assert (sc.split, sc.merged) == ([], []), SEGMENT_CASES[k]
 
 
