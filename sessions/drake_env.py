@@ -34,7 +34,12 @@ infeasible, "blocked by what the hand felt in step N"; the failure is reported i
 events ("grasp-failed" with "sensed") but not counted in the grasp counts. After
 `FELT_MAX_STOPS` such stops held at one object it is known infeasible whatever the candidates
 ("the hand was stopped short on 2 approaches ..."): a third approach into what stopped two is
-a step thrown away. What was felt holds while the scene there is unchanged. It is forgotten
+a step thrown away. What was felt holds while the scene there is unchanged. When the front
+of the hand was over the object's own perceived extent (within `FELT_OWN_M`, nearer to it
+than to any other), the hand felt a part of the object itself that the camera does not show
+in full (its straws): only the object itself leaving or moving changes that (generated scene
+gen-1-005: the same straws stopped five descents while the LIFTs between them moved a duck
+beside the cup). Otherwise it is forgotten
 ("felt-forgotten") and the object checked afresh when a neighbour that could have been what
 the hand felt moves (more than `FELT_MOVED_M`) or leaves the table: a tracked neighbour within
 `FELT_NEAR_M` whose perceived extent comes within `FELT_CAUSE_M` of the felt points in the
@@ -76,6 +81,7 @@ TRUTH_MATCH_M = 0.06   # a track and a true object are the same when this close 
 FELT_NEAR_M = 0.2
 FELT_MOVED_M = 0.03
 FELT_CAUSE_M = 0.05    # a neighbour whose extent comes this close to the felt points (x, y) may be what was felt
+FELT_OWN_M = 0.01      # the hand's front this close (x, y) to the object's own extent, nearer than to any other: its own part
 FELT_MAX_STOPS = 2     # sensed stops held at one object that make it known infeasible
 FELT_CARRY_M = 0.1     # the object itself moved up to this: what was felt moved with it (it is its own)
 
@@ -398,10 +404,11 @@ class DrakeEnvironment:
             return
         points = np.asarray(sensed["points"], float)
         clouds = getattr(self, "_clouds", {})
-        causes = {k: p for k, p in scene.items() if k == tid or k not in clouds
-                  or _xy_gap(clouds[k], points) < FELT_CAUSE_M}
+        own = _felt_on_own(tid, points, clouds)
+        causes = {k: p for k, p in scene.items() if k == tid or not own and (
+            k not in clouds or _xy_gap(clouds[k], points) < FELT_CAUSE_M)}
         self._felt.setdefault(tid, []).append({"name": f"what the hand felt in step {self.step_count + 1}",
-                                               "step": self.step_count + 1, "points": points,
+                                               "step": self.step_count + 1, "points": points, "own": own,
                                                "scene": causes, "near": sorted(scene)})
 
     def _forget_felt(self, world) -> None:
@@ -443,6 +450,8 @@ class DrakeEnvironment:
                 return f"{k} left the table" if k != tid else "it left the table"
             if k != tid and np.linalg.norm(objs[k] - p) > FELT_MOVED_M:
                 return f"{k} moved"
+        if felt.get("own"):             # the object's own part: only the object itself matters
+            return None
         new = {k for k, p in objs.items() if np.linalg.norm(p - scene[tid]) < FELT_NEAR_M} - set(felt["near"])
         return f"{min(new)} appeared near it" if new else None
 
@@ -489,6 +498,18 @@ def track_truth(tracker, truth: list) -> dict:
                 best, bd = name, d
         out[tid] = best
     return out
+
+
+def _felt_on_own(tid: str, points, clouds: dict) -> bool:
+    """Did the hand feel a part of the object `tid` itself (a cup's straws)? The front of the
+    hand (the felt points' lowest ring) is over the object's own perceived extent (within
+    FELT_OWN_M in the table plane) and nearer to it than to any other extent."""
+    if tid not in clouds:
+        return False
+    p = np.asarray(points, float).reshape(-1, 3)
+    front = p[p[:, 2] <= p[:, 2].min() + 0.01]
+    d_own = _xy_gap(clouds[tid], front)
+    return d_own <= FELT_OWN_M and all(d_own < _xy_gap(c, front) for k, c in clouds.items() if k != tid)
 
 
 def _xy_gap(cloud, points) -> float:

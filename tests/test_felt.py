@@ -172,3 +172,27 @@ def test_two_sensed_stops_at_one_object_make_it_known_infeasible():
     assert reason.startswith(f"the hand was stopped short on {FELT_MAX_STOPS} approaches (steps 1, 3)")
     assert Action("WASH", "obj2") not in legal_actions(env._world)
     assert env._world.object("obj1").infeasible is None
+
+
+def test_what_the_hand_felt_over_the_object_itself_is_its_own():
+    """gen-1-005 (8 objects): the same straws stopped five descents on their cup; each LIFT
+    between them moved the duck beside it (its extent within 5 cm of what was felt) or showed
+    an object near it, and the robot forgot the straws and tried again. The hand's front was
+    over the cup's own extent, nearer to it than to the duck's: a part of the cup itself,
+    forgotten only when the cup moves."""
+    objs = {"obj2": (0.56, 0.10, 0.07), "obj6": (0.52, 0.16, 0.04)}
+    env = DrakeEnvironment.__new__(DrakeEnvironment)
+    env._felt, env._felt_events, env.step_count = {}, [], 0
+    disc = np.array([[0.56 + dx, 0.10 + dy, z] for dx in (-0.02, 0, 0.02) for dy in (-0.02, 0, 0.02) for z in (0, 0.09)])
+    env._clouds = {"obj2": np.vstack([_cloud(0.56, 0.10), disc]), "obj6": _cloud(0.52, 0.16, r=0.035)}
+    world = SimpleNamespace(objects=[SimpleNamespace(id=i, centroid=c, on_table=True) for i, c in objs.items()])
+    felt = np.array([[0.562, 0.101, 0.098], [0.565, 0.104, 0.30]])     # the hand's front ring, its back
+    env._record_felt("obj2", {"points": felt}, env._felt_scene("obj2", world))
+    assert env._felt["obj2"][0]["own"] and set(env._felt["obj2"][0]["scene"]) == {"obj2"}
+    env._forget_felt(_world(dict(objs, obj6=(0.67, 0.19, 0.04), obj9=(0.60, 0.15, 0.04))))
+    assert "obj2" in env._felt and env._felt_events == []               # the duck moved, a toy appeared
+    env._forget_felt(_world(dict(objs, obj2=(0.56 + FELT_CARRY_M * 1.2, 0.10, 0.07))))
+    assert "obj2" not in env._felt and "it moved" in env._felt_events[0]["detail"]
+    # the hand's front over the gap between them, nearer the duck: not the cup's own
+    env._record_felt("obj2", {"points": felt - [0.03, -0.04, 0.0]}, env._felt_scene("obj2", world))
+    assert not env._felt["obj2"][0]["own"] and "obj6" in env._felt["obj2"][0]["scene"]
