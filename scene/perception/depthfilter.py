@@ -114,7 +114,13 @@ def fill_holes(depth: np.ndarray, valid: np.ndarray, max_run: int, same_rel: flo
             is_table = _table_like(rgb_sp, px, end, left_is_table, table.chroma, params)
             use_table = is_table & np.isfinite(zt) & (zt > zr[ks])
             fill[sp] = np.where(use_table, zt, zl[ks])
-            ok[sp] = use_table | ~left_is_table
+            # past a table pixel the left end's surface has ended: an object's pixels farther
+            # right are another object the shadow hides, found as beside a table end (gen-0-156)
+            seen = np.cumsum(use_table)
+            first = np.r_[0, np.flatnonzero(ks[1:] != ks[:-1]) + 1]      # each run's first pixel
+            before = np.repeat(seen[first] - use_table[first], np.diff(np.r_[first, len(ks)]))
+            past_table = seen - before - use_table > 0
+            ok[sp] = use_table | (~left_is_table & ~past_table)
         # a hole between two surfaces at one depth is one surface's small hole, unless the
         # colour camera sees the table in it (two objects side by side, the table between):
         # those pixels get the table's depth, or stay empty, and never join the two
@@ -139,8 +145,15 @@ def fill_holes(depth: np.ndarray, valid: np.ndarray, max_run: int, same_rel: flo
     filled[r[ok], c[ok]] = True
     if colour and len(sp) and not ok[sp].all():
         hidden = ~ok[sp]                                    # only shadow pixels can be left out
-        _fill_hidden(out, valid | filled, filled, r[sp][hidden], c[sp][hidden], rgb, table, params, same_rel,
-                     px[hidden])
+        # past a table pixel, the projector lights a pixel j px left of the near surface (depth
+        # zr) unless it shows something at least fb / (fb / zr - j) away: a nearer depth above
+        # or below is another surface, not this pixel's (gen-0-080)
+        hs = sp[hidden]
+        j = np.maximum((rc[k[hs]] - c[hs]).astype(np.float32) - np.float32(slack_px), 0)
+        inv = np.float32(1) / zr[k[hs]] - j / np.float32(fb)
+        z_min = np.where(inv > 0, np.float32(1) / np.maximum(inv, np.float32(1e-6)), np.float32(np.inf))
+        z_min = np.where(left_is_table[hidden], np.float32(0), z_min)
+        _fill_hidden(out, valid | filled, filled, r[hs], c[hs], rgb, table, params, same_rel, px[hidden], z_min)
     return out, filled
 
 
@@ -155,11 +168,13 @@ def _start_colour(rgb: np.ndarray, rr: np.ndarray, rc: np.ndarray) -> np.ndarray
 
 
 def _fill_hidden(depth: np.ndarray, valid: np.ndarray, filled: np.ndarray, r: np.ndarray, c: np.ndarray,
-                 rgb: np.ndarray, table: TableView, params, same_rel: float, px: np.ndarray | None = None) -> None:
+                 rgb: np.ndarray, table: TableView, params, same_rel: float, px: np.ndarray | None = None,
+                 z_min: np.ndarray | None = None) -> None:
     """Shadow pixels (r, c) of an object hidden in the shadow, with the table on their left:
     each takes the depth of the nearest pixel above or below it in its column that has depth,
     is not table and is nearest in colour (weighted Lab, within 2 `fill_chroma`). In place.
-    `px`: the pixels' Lab colours when the caller has them."""
+    `px`: the pixels' Lab colours when the caller has them; `z_min`: the least depth each
+    may take (nearer would not be in the projector's shadow)."""
     wgt = np.array([params.dirt_lightness_weight, 1.0, 1.0], np.float32)
     if px is None:
         px = lab(rgb[r, c])
@@ -169,6 +184,8 @@ def _fill_hidden(depth: np.ndarray, valid: np.ndarray, filled: np.ndarray, r: np
         zc = depth[cand, c]
         zt = table.depth_along(cand, c)
         ok &= ~(np.abs(zc - zt) <= np.float32(same_rel) * zt)   # not the table
+        if z_min is not None:
+            ok &= zc >= z_min                                   # far enough to lie in the shadow
         d = _distance(lab(rgb[cand, c]), px, wgt)
         better = ok & (d < best_d) & (d <= np.float32(2 * params.fill_chroma))
         best_d[better], best_z[better] = d[better], zc[better]
