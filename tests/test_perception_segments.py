@@ -25,6 +25,7 @@ CASES = {
     51: "a red straw's top seen apart from its cup (a block's colour, above any block) was an object",
     62: "a mug's handle seen apart that also borders the toy seen through its loop was an object",
     103: "a cup behind two crossing straws, cut into pieces under the minimum size, was not found",
+    156: "a toy in a cup's shadow, past a table strip, took the depth of the toy left of it: a second object",
 }
 # generated scene -> what the code before got wrong there, and what is scored: the segments only
 SEGMENT_CASES = {

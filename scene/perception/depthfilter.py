@@ -23,7 +23,10 @@ right):
   the left end is the table itself, a pixel within `fill_chroma` of the table's colour is
   table; any other is a part of an object the shadow hides: it takes the depth of the
   nearest pixel above or below it that has depth, is not table and matches its colour
-  (within 2 `fill_chroma`), or stays empty. So a shadow over a strip of table between two objects does not
+  (within 2 `fill_chroma`), or stays empty. So does an object's pixel past a table pixel of
+  the run (the left object ended there), and its depth must also lie in the near surface's
+  shadow: a pixel j px left of it (depth z_r) is shadowed only from f b / (f b / z_r - j)
+  away (`slack_px` slack). So a shadow over a strip of table between two objects does not
   join them, and a shadow over the back object's edge does not cut it short;
 - the left end nearer: the grazing silhouette of the left surface; up to 3 px are filled with
   its depth.

@@ -1,0 +1,62 @@
+"""The depth clean-up's shadow filling (scene/perception/depthfilter.py) on small arrays (fast):
+a camera looking straight down at a table 1 m away, rows with the projector's shadow of a near
+object on their right."""
+
+import numpy as np
+
+from scene.perception.cloud import Plane
+from scene.perception.depthfilter import TableView, fill_holes
+from scene.perception.dirt import lab
+from scene.perception.params import PerceptionParams
+
+H, W, FB = 10, 40, 45.7
+TABLE, ORANGE, WHITE = (150, 140, 120), (220, 120, 40), (240, 240, 240)
+SHADOW_ROWS = range(3, 7)
+
+
+def _scene(b_above: float):
+    """Object A (orange, 0.70 m) in cols 0-9, the table (1 m) in 10-15, object B (orange, the
+    same colour as A) in 16-24 and a near white object (0.545 m) from col 25. In rows 3-6 the
+    near object's shadow hides cols 10-24 (so the run's left end is A); in the other rows B has
+    depth `b_above`."""
+    rgb = np.zeros((H, W, 3), np.uint8)
+    depth = np.zeros((H, W), np.float32)
+    rgb[:, :10], depth[:, :10] = ORANGE, 0.70
+    rgb[:, 10:16], depth[:, 10:16] = TABLE, 1.0
+    rgb[:, 16:25], depth[:, 16:25] = ORANGE, b_above
+    rgb[:, 25:], depth[:, 25:] = WHITE, 0.545
+    valid = np.ones((H, W), bool)
+    valid[SHADOW_ROWS.start:SHADOW_ROWS.stop, 10:25] = False
+    rays = (np.zeros((H, W), np.float32), np.zeros((H, W), np.float32), -np.ones((H, W), np.float32))
+    table = TableView(Plane(np.array([0.0, 0.0, 1.0]), 0.0, 0), rays, np.array([0.0, 0.0, 1.0]),
+                      lab(np.array([TABLE], np.uint8))[0])
+    return np.where(valid, depth, 0).astype(np.float32), valid, rgb, table
+
+
+def _fill(depth, valid, rgb, table):
+    return fill_holes(depth, valid, 64, 0.02, FB, rgb, PerceptionParams(), table)
+
+
+def test_past_the_table_a_shadows_object_pixels_are_another_object_not_the_left_end():
+    """A shadow run whose left end is an object (A), then table, then object pixels (B, A's
+    colour): those took A's depth (gen-0-156: a toy hidden in a cup's shadow got the depth of
+    the toy left of the table strip, 8 cm too near, and was a second object). Past the table
+    A's surface has ended: B's pixels take B's depth from above and below."""
+    depth, valid, rgb, table = _scene(0.78)
+    out, filled = _fill(depth, valid, rgb, table)
+    rows = slice(SHADOW_ROWS.start, SHADOW_ROWS.stop)
+    assert filled[rows, 10:25].all()
+    assert np.allclose(out[rows, 10:16], 1.0)           # the table strip: the table's depth
+    assert np.allclose(out[rows, 16:25], 0.78)          # B: its own depth, not A's 0.70
+
+
+def test_a_hidden_pixel_takes_no_depth_nearer_than_the_projector_shadow_allows():
+    """The same, B's colour above and below at 0.50 m: a pixel j px left of the near surface
+    (0.545 m) lies in its shadow only if it is at least fb / (fb / 0.545 - j) away, so 0.50 m
+    is another surface (gen-0-080: a toy in a cup's shadow took the cup's depth through a dark
+    pixel of the cup and merged with it): those pixels stay empty."""
+    depth, valid, rgb, table = _scene(0.50)
+    out, filled = _fill(depth, valid, rgb, table)
+    rows = slice(SHADOW_ROWS.start, SHADOW_ROWS.stop)
+    assert not filled[rows, 16:25].any()
+    assert np.allclose(out[rows, 10:16], 1.0)
