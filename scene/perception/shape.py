@@ -23,11 +23,13 @@ visible points and keeps it out of the space the camera proves empty:
    around the visible points, then two finer ones around the best pose; all vectorised over
    poses x points in float32, each grid costed by branch and bound (`_best`), a cup's rest
    that is coarsely far worse than the other's refined fit not refined (`REFINE_MARGIN`).
-3. **extent**: the convex hull of the fitted solid's surface samples that are not in free
-   space and of the visible points the solid explains (within `INLIER` of its surface, or
-   within `EXPLAINED` and of the kind's colour: a mug's handle, noise); the points it does
-   not explain (a neighbour's pixels) are left out; two fitted solids that enter each other
-   are cut apart by vertical planes (`_cut_overlaps`: objects do not interpenetrate).
+3. **extent**: the fitted solid's surface samples that are not in free space (no visible
+   point is added to them: a neighbour's pixels, a mug's handle and noise alike stay out),
+   minus those more than `OTHER_DEPTH` inside another fitted solid; two fitted solids that
+   enter each other are cut apart by vertical planes (`_cut_overlaps`: objects do not
+   interpenetrate). An upright fitted cup's extent also holds its straws' visible points
+   (`_add_straws`: the points of a straw's colour above its rim within the straws' reach; the
+   prior has no straws, and a neighbour's grasp descended into them).
    **centroid**: the fitted solid's volume centroid.
 
 An object with fewer than `MIN_POINTS` points, whose colour votes for no kind, or whose best
@@ -70,6 +72,12 @@ CHROMA_NEUTRAL = 25.0      # Lab chroma below this is white or grey (a cup's wal
 # hue ranges (degrees, Lab) of the colours that vote: (lo, hi, kind)
 HUE_VOTES = ((20.0, 48.0, "block"), (72.0, 110.0, "duck"), (110.0, 170.0, "cup"), (280.0, 306.0, "cup"),
              (306.0, 345.0, "tower"))
+STRAW_HUES = ((20.0, 48.0), (280.0, 306.0))   # a straw's red and blue (Lab hue, chroma >= CHROMA_NEUTRAL)
+STRAW_ABOVE_RIM = 0.005    # m: a straw-coloured point this far above a fitted cup's rim can be its straw's
+STRAW_REACH = 0.015        # m: ... when it is at most this much farther from the cup's axis than the straws reach
+STRAW_MIN_POINTS = 3       # fewer such points: noise, not a straw
+STRAW_LINK = 0.012         # m: straw points this near are one piece of straw
+STRAW_LOW = 0.03           # m: a cup holds straws only when that many of them are this near above its rim
 YAWS = {"block": 90.0, "duck": 360.0, "lying": 360.0}       # symmetry period of the yaw (none: round)
 
 
@@ -423,7 +431,102 @@ def complete(frame, perception) -> list[Completion]:
         if len(c.hull) and keep.sum() >= 4:
             c.hull = c.hull[keep]
     _cut_overlaps(out, solids)
+    _add_straws(out, frame, z0)
     return out
+
+
+@lru_cache(maxsize=None)
+def _straw_reach() -> tuple[np.ndarray, np.ndarray]:
+    """(heights, radii): how far from a cup's axis its straws (scene/shapes.py STRAWS) reach at
+    each height above its base, in 1 cm bins (the cup is round: its yaw, so the straws'
+    direction, is unknown)."""
+    s = shapes.Solid(shapes.STRAWS, np.eye(4)).samples(0.003)
+    r = np.hypot(s[:, 0], s[:, 1])
+    edges = np.arange(0.0, float(s[:, 2].max()) + 0.01, 0.01)
+    idx = np.clip(np.digitize(s[:, 2], edges) - 1, 0, len(edges) - 1)
+    reach = np.zeros(len(edges))
+    np.maximum.at(reach, idx, r)
+    return edges, reach
+
+
+def straw_mask(rgb: np.ndarray) -> np.ndarray:
+    """(N,) whether each pixel (N, 3 uint8) has a straw's colour (`STRAW_HUES`)."""
+    from scene.perception.dirt import lab
+
+    if len(rgb) == 0:
+        return np.zeros(0, bool)
+    c = lab(np.asarray(rgb, np.uint8).reshape(-1, 3))
+    hue = np.degrees(np.arctan2(c[:, 2], c[:, 1])) % 360.0
+    out = np.hypot(c[:, 1], c[:, 2]) >= CHROMA_NEUTRAL
+    return out & np.logical_or.reduce([(hue >= lo) & (hue < hi) for lo, hi in STRAW_HUES])
+
+
+def _add_straws(out: list[Completion], frame, z0: float) -> None:
+    """A fitted cup's straws (issue 24): the cup's prior has none (a cup may hold them or not),
+    yet they stand up to 11 cm above its rim and 2 cm past it, where a neighbour's grasp
+    descends. The visible points of a straw's colour (anywhere in the image: a straw's top is
+    above perception's band, in no segment) more than `STRAW_ABOVE_RIM` above an upright
+    fitted cup's rim and within `STRAW_REACH` of where its straws can reach (at any yaw) join
+    that cup's extent, among the cups some of them are seen leaving (`STRAW_LOW`): each
+    connected piece the cup's it is seen leaving, a piece whose foot is hidden point by point
+    the nearest cup's; nothing but a straw is of those colours up
+    there (the block is 6 cm high). In place."""
+    cups = [i for i, c in enumerate(out) if c.fitted and c.same_as is None and c.kind == "cup"
+            and not c.lying and c.pose is not None]
+    if not cups:
+        return
+    depth = np.asarray(frame.depth)
+    rgb = np.asarray(frame.rgb)[::2, ::2, :3]
+    m = np.zeros(depth.shape, bool)
+    m[::2, ::2] = straw_mask(rgb.reshape(-1, 3)).reshape(rgb.shape[:2])
+    if not m.any():
+        return
+    pts, _ = object_points(depth, frame.K, frame.X_WC, m)
+    pts = pts[pts[:, 2] > z0 + shapes.CUP_HEIGHT + STRAW_ABOVE_RIM]
+    if not len(pts):
+        return
+    edges, reach = _straw_reach()
+    slack = np.full((len(cups), len(pts)), np.inf)
+    low = np.zeros((len(cups), len(pts)), bool)
+    for k, i in enumerate(cups):
+        X = out[i].pose
+        loc = (pts - X[:3, 3]) @ X[:3, :3]
+        b = np.digitize(loc[:, 2], edges) - 1
+        ok = (b >= 0) & (b < len(edges))
+        s = np.hypot(loc[:, 0], loc[:, 1]) - reach[np.clip(b, 0, len(edges) - 1)]
+        slack[k] = np.where(ok & (s <= STRAW_REACH), s, np.inf)
+        # straws leave the cup near its axis: a cup none are seen leaving has none (the tops of
+        # a neighbour's straws leaning over it are not its own)
+        low[k] = np.isfinite(slack[k]) & (loc[:, 2] < shapes.CUP_HEIGHT + STRAW_LOW)
+        if low[k].sum() < STRAW_MIN_POINTS:
+            slack[k] = np.inf
+            low[k] = False
+    # a straw is one piece from the rim up: each connected piece (points `STRAW_LINK` apart) is
+    # the cup's it is seen leaving (most of its points just above the rim), and only a piece
+    # seen leaving none (its foot hidden) goes point by point to the nearest cup's reach
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+    from scipy.spatial import cKDTree
+
+    pairs = cKDTree(pts).query_pairs(STRAW_LINK, output_type="ndarray")
+    graph = coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(len(pts), len(pts)))
+    _, piece = connected_components(graph, directed=False)
+    best = np.argmin(slack, axis=0)
+    for c in np.unique(piece):
+        sel = piece == c
+        feet = low[:, sel].sum(axis=1)
+        if feet.max() > 0:
+            best[sel] = int(np.argmax(feet))      # (its points within that cup's reach)
+    for k, i in enumerate(cups):
+        mine = pts[(best == k) & np.isfinite(slack[k])]
+        if len(mine) >= STRAW_MIN_POINTS:
+            try:        # only their hull's vertices: the extent's convex hull is the same
+                from scipy.spatial import ConvexHull
+
+                mine = mine[ConvexHull(mine).vertices]
+            except Exception:  # noqa: BLE001 - flat: all of them
+                pass
+            out[i].hull = np.vstack([out[i].hull, mine])
 
 
 def _cut_overlaps(out: list[Completion], solids: list) -> None:
