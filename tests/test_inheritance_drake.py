@@ -51,3 +51,17 @@ def test_a_tracked_episode_start_carries_the_inheritance():
     assert gone.present_occluders(back[0].id) == {c} and M.ratio_of(gone, back[0].id) > 0
     off = replace(wm, params=replace(wm.params, occlusion_inheritance=False))
     assert M.ratio_of(M.observe(off, Action("WASH", a), Observation(True, ("C", "-"))), back[0].id) == 0.0
+
+
+def test_a_generated_scene_whose_hidden_cup_is_drawn_as_its_fitted_solid():
+    """gen-0-023 (5 objects, pairs; the smallest generated scene where the frustum prior was
+    wrong): removing cup1 shows cup2 beside cup5 alone. The frustum drawn from cup2's visible
+    points also reached toy3 (predicted toy3 on cup2, not seen); cup2's fitted cup does not."""
+    from scene.generate import generate_one
+    from scene.perception.inheritance_bench import measure
+
+    g = generate_one(0, 23)
+    r = measure(jobs=[(g.scenario.with_noise("kinect"), (g.scenario.seed,))])
+    (scene,) = r["per_scene"]
+    rem = {x["removed"]: x for x in scene["removals"]}["cup1"]
+    assert set(rem["true"]) == {"cup5>cup2"} and set(rem["predicted"]) == {"cup5>cup2"}

@@ -142,3 +142,32 @@ def test_unrefined_rest_changes_no_fit(scene, monkeypatch):
     again = dict(zip(comps, shape.complete(frame, p)))
     for name in ("cup", "cup2", "block"):
         assert np.array_equal(again[name].pose, comps[name].pose)
+
+
+
+@pytest.mark.parametrize("kind,lying", [("cup", False), ("cup", True), ("duck", False), ("tower", False)])
+def test_image_silhouette_is_the_solid_seen(kind, lying):
+    """`image_silhouette` (occlusion inheritance's hidden silhouettes): the fitted solid's
+    primitives projected and filled are the pixels whose rays hit the solid (sphere-traced on
+    its signed distance), to within the outline's edge pixels; no fitted solid gives None."""
+    import cv2
+
+    from scene.camera import camera_pose, intrinsics, world_rays
+
+    K, X_WC, hw = intrinsics(160, 120, 45.0), camera_pose((0.85, 0.1, 0.3), (0.5, 0.0, 0.04)), (120, 160)
+    X = shapes.rest_pose(0.5, 0.0, 30.0, lying=lying)
+    c = shape.Completion(kind, True, np.zeros((0, 3)), np.zeros(3), np.zeros(3), pose=X, lying=lying)
+    sil = shape.image_silhouette(c, K, X_WC, hw)
+    solid = shapes.Solid(shapes.parts(kind), X)
+    rays = np.stack([r.ravel() for r in world_rays(hw, K, X_WC)], axis=1).astype(float)
+    t = np.full(len(rays), 0.2)                       # camera depth along each ray, sphere-traced
+    for _ in range(40):
+        d = solid.sdf(X_WC[:3, 3] + t[:, None] * rays)
+        t = np.where(d > 5e-4, np.minimum(t + d / np.linalg.norm(rays, axis=1), 2.0), t)
+    hit = (solid.sdf(X_WC[:3, 3] + t[:, None] * rays) <= 5e-4).reshape(hw).astype(np.uint8)
+    edge = cv2.dilate(hit, np.ones((3, 3), np.uint8)).astype(bool) & ~cv2.erode(hit, np.ones((3, 3), np.uint8)).astype(bool)
+    hit = hit.astype(bool)
+    assert hit.sum() > 150
+    assert not (sil & ~hit & ~edge).any() and not (hit & ~sil & ~edge).any()
+    assert shape.image_silhouette(shape.Completion(kind, False, np.zeros((0, 3)), np.zeros(3), np.zeros(3)),
+                                  K, X_WC, hw) is None

@@ -6,25 +6,30 @@ occludes B (docs/world-model.md, "Occlusion inheritance"). `predict(perception, 
 for every B, A and C of the current frame, how many of B's pixels C would touch once A is
 gone - from the frame's masks and depths only (what the robot sees, never the simulator):
 
-1. B's expected silhouette: a shape prior - an upright frustum standing on the table (the
-   fitted plane), as tall as B's top; its rim as wide as B's visible points in the top quarter
-   of its height across the line of sight (2nd-98th percentile), its axis one rim radius
-   behind their front; its base as wide as the visible bottom quarter (the rim's width when
-   too little of it is seen, never wider than the rim); projected through the camera (K, X_WC)
-   and filled (the projection of a convex body is the convex hull of its projected points).
+1. B's expected silhouette: its kind's solid fitted to its visible points and kept out of the
+   free space the depth proves (scene.perception.shape `complete_one`), each convex part of it
+   projected through the camera (K, X_WC) and filled (`shape.image_silhouette`). Without a
+   fitted solid, a shape prior: an upright frustum standing on the table (the fitted plane),
+   as tall as B's top; its rim as wide as B's visible points in the top quarter of its height
+   across the line of sight (2nd-98th percentile), its axis one rim radius behind their front;
+   its base as wide as the visible bottom quarter (the rim's width when too little of it is
+   seen, never wider than the rim); projected and filled (the projection of a convex body is
+   the convex hull of its projected points). Only objects whose prediction can be non-empty
+   are fitted (the fits are most of the time).
 2. The pixels A hides that would show B: A's mask inside B's expected silhouette. When two
    objects behind A both claim a pixel, the nearer one (median depth) gets it.
 3. The inherited TOU of C on B: those pixels with an 8-neighbour in C (TOU counts the occluded
    object's pixels that touch the occluder, scene.perception.occlusion), for every C nearer
    the camera than B (median depths): one that hides A, one beside it, or one that A hides
-   too (then C's own revealed pixels count as C).
+   too (then C's own revealed pixels count as C). Where B's solid is fitted, C must be nearer
+   along the contact too (`_nearer`: by `MARGIN`, as occlusion_stats decides it), from the
+   depths of C's pixels next to it and of B's solid there (`shape.image_depth`).
 
 Choices: a prediction is made only for occluders measured in this frame (an occluder that is
 already gone shows nothing to predict from: after its removal the frame measures C on B
-directly); C = B is skipped; counts of 0 are left out. Cups are upright frustums to within
-their handles; a lying cup or a toy is taken as the frustum around it, which overstates the
-silhouette where the object is narrow (the bench measures what that costs:
-`dishbot bench inheritance`).
+directly); C = B is skipped; counts of 0 are left out. The frustum prior, for objects with no
+fitted solid, overstates the silhouette where the object is narrow (the bench measures what
+the silhouettes cost: `dishbot bench inheritance`).
 """
 
 from __future__ import annotations
@@ -91,6 +96,40 @@ def expected_silhouette(obj, plane, depth, K, X_WC, shape) -> np.ndarray | None:
     return out.astype(bool)
 
 
+MARGIN = 0.005   # m: C occludes B along the contact when its edge is this much nearer (occlusion_stats)
+
+
+def _nearer(o, c, b, touch, span, claimed, fits, depth, K, X_WC) -> bool:
+    """Whether C is nearer the camera than B's revealed part along their contact `touch` (in
+    the box `span`): the median depth of C's pixels next to it (its visible ones from the
+    depth image, its revealed ones from its fitted solid) against the median depth of B's
+    fitted solid at the contact, by `MARGIN` (as occlusion_stats decides occlusion)."""
+    import cv2
+    from scene.perception import shape as shp
+
+    (y0, y1), (x0, x1) = span
+    v, u = np.nonzero(touch)
+    zb = shp.image_depth(fits[b], K, X_WC, v + y0, u + x0)
+    zb = zb[np.isfinite(zb)]
+    if not len(zb):
+        return True
+    h, w = depth.shape
+    ya, yb, xa, xb = max(y0 - 1, 0), min(y1 + 1, h), max(x0 - 1, 0), min(x1 + 1, w)
+    t = np.zeros((yb - ya, xb - xa), np.uint8)
+    t[y0 - ya:y1 - ya, x0 - xa:x1 - xa] = touch
+    near = cv2.dilate(t, np.ones((3, 3), np.uint8)).astype(bool)
+    seen = near & o.mask[ya:yb, xa:xb]
+    zc = depth[ya:yb, xa:xb][seen]
+    zc = list(zc[np.isfinite(zc) & (zc > 0)])
+    if c in claimed and fits.get(c) is not None:
+        rv, ru = np.nonzero(near & claimed[c][ya:yb, xa:xb])
+        zr = shp.image_depth(fits[c], K, X_WC, rv + ya, ru + xa)
+        zc += list(zr[np.isfinite(zr)])
+    if not zc:
+        return True
+    return float(np.median(zc)) < float(np.median(zb)) - MARGIN
+
+
 def predict(perception, frame) -> dict[int, dict[int, dict[int, int]]]:
     """{B: {A: {C: TOU}}} over perceived indices: the TOU C would have on B once A is gone."""
     import cv2
@@ -111,6 +150,22 @@ def predict(perception, frame) -> dict[int, dict[int, dict[int, int]]]:
             behind.setdefault(a, []).append(b)
     silhouettes: dict[int, np.ndarray | None] = {}
     h, w = shape
+    fitting = None                                     # what fitting a kind's solid needs (lazily)
+    fits: dict = {}                                    # b -> its fitted Completion (None: the frustum)
+
+    def silhouette(b):
+        """B's expected silhouette: its kind's fitted solid projected, else the frustum prior."""
+        nonlocal fitting
+        from scene.perception import shape as shp
+
+        if fitting is None:
+            fitting = (shp.FreeSpace(depth, K, X_WC), shp.table_height(perception.plane), X_WC[:2, 3],
+                       np.asarray(frame.rgb)[:, :, :3].reshape(-1, 3))
+        free, z0, cam_xy, rgb = fitting
+        c = shp.complete_one(objs[b].mask, frame, rgb, free, z0, cam_xy)
+        sil = shp.image_silhouette(c, K, X_WC, shape)
+        fits[b] = c if sil is not None else None
+        return sil if sil is not None else expected_silhouette(objs[b], perception.plane, depth, K, X_WC, shape)
 
     def grown(mask, box):
         """`mask` grown by one pixel (8-neighbours), inside `box` only."""
@@ -122,9 +177,15 @@ def predict(perception, frame) -> dict[int, dict[int, dict[int, int]]]:
     for a, bs in sorted(behind.items()):
         free = objs[a].mask.copy()                     # A's pixels not claimed yet
         claimed: dict[int, np.ndarray] = {}            # what A hides of each object behind it
-        for b in sorted(bs, key=lambda i: (objs[i].depth, i)):     # nearest first claims
+        order = sorted(bs, key=lambda i: (objs[i].depth, i))      # nearest first claims
+        ring = cv2.dilate(objs[a].mask.astype(np.uint8), kernel).astype(bool)
+        beside = set(np.unique(perception.labels[ring]).tolist()) - {0}     # labels: index + 1
+        for k, b in enumerate(order):
+            if k == len(order) - 1 and not any(c - 1 not in (a, b) and objs[c - 1].depth < objs[b].depth
+                                               for c in beside | {x + 1 for x in bs}):
+                continue                               # no C could touch it, nor does its claim matter
             if b not in silhouettes:
-                silhouettes[b] = expected_silhouette(objs[b], perception.plane, depth, K, X_WC, shape)
+                silhouettes[b] = silhouette(b)
             sil = silhouettes[b]
             if sil is None:
                 continue
@@ -143,7 +204,10 @@ def predict(perception, frame) -> dict[int, dict[int, dict[int, int]]]:
                 around = grown(o.mask, span)
                 if c in claimed and claimed[c].any():  # C was behind A too: its revealed part
                     around |= grown(claimed[c], span)
-                n = int((shown & around).sum())
+                touch = shown & around
+                n = int(touch.sum())
+                if n > 0 and fits.get(b) is not None and not _nearer(o, c, b, touch, span, claimed, fits, depth, K, X_WC):
+                    continue                           # B's revealed edge is not behind C's there
                 if n > 0:
                     out.setdefault(b, {}).setdefault(a, {})[c] = n
     return out

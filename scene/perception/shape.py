@@ -503,3 +503,72 @@ def completed_clouds(frame, perception, ids) -> dict:
         if tid is not None and len(c.hull) and c.same_as is None:
             out[tid] = c.hull
     return out
+
+
+# ----------------------------------------------------------------------------- the image
+
+OUTLINE_RING = 32          # points per circle of a frustum's outline (`image_silhouette`)
+OUTLINE_SPHERE = 96        # points on a sphere's outline samples
+
+
+def _outline(q) -> np.ndarray:
+    """Points (M, 3, object frame) whose convex hull is the primitive `q` (convex itself): a
+    frustum's two rims, a box's corners, points on a sphere."""
+    if isinstance(q, shapes.Frustum):
+        t = np.linspace(0.0, 2 * math.pi, OUTLINE_RING, endpoint=False)
+        ring = np.stack([np.cos(t), np.sin(t), np.zeros_like(t)], axis=1)
+        p = np.vstack([ring * [q.r0, q.r0, 0.0] + [0.0, 0.0, q.z0], ring * [q.r1, q.r1, 0.0] + [0.0, 0.0, q.z1]])
+        return p @ np.asarray(q.R).T + np.asarray(q.t)
+    if isinstance(q, shapes.Box):
+        corners = np.array(list(itertools.product((-0.5, 0.5), repeat=3)))
+        return np.asarray(q.c) + corners * np.asarray(q.size)
+    k = np.arange(OUTLINE_SPHERE) + 0.5                 # a Fibonacci sphere, as Sphere.samples
+    phi = np.arccos(1 - 2 * k / OUTLINE_SPHERE)
+    th = math.pi * (1 + 5 ** 0.5) * k
+    return np.asarray(q.c) + q.r * np.stack([np.cos(th) * np.sin(phi), np.sin(th) * np.sin(phi), np.cos(phi)], axis=1)
+
+
+def image_silhouette(c: Completion, K, X_WC, shape) -> np.ndarray | None:
+    """(H, W) bool: where the fitted solid of `c` would be seen if nothing hid it - each of its
+    primitives (convex) projected through the camera (K, X_WC) and filled as the convex hull
+    of its projected outline, their union. None when `c` has no fitted solid or a primitive
+    reaches behind the camera."""
+    import cv2
+
+    if not c.fitted or c.pose is None:
+        return None
+    K = np.asarray(K, np.float64)
+    X_WC = np.asarray(X_WC, np.float64)
+    X = np.asarray(c.pose, np.float64)
+    out = np.zeros(shape, np.uint8)
+    for q in _prims(c.kind):
+        p_W = _outline(q) @ X[:3, :3].T + X[:3, 3]
+        p_C = (p_W - X_WC[:3, 3]) @ X_WC[:3, :3]
+        if np.any(p_C[:, 2] <= 1e-6):
+            return None
+        uv = np.stack([K[0, 0] * p_C[:, 0] / p_C[:, 2] + K[0, 2], K[1, 1] * p_C[:, 1] / p_C[:, 2] + K[1, 2]], axis=1)
+        cv2.fillConvexPoly(out, cv2.convexHull(np.round(uv).astype(np.int32)), 1)
+    return out.astype(bool)
+
+
+def image_depth(c: Completion, K, X_WC, v: np.ndarray, u: np.ndarray, steps: int = 40) -> np.ndarray:
+    """(N,) the camera depth (z) at which the rays of pixels (v, u) enter the fitted solid of
+    `c` (sphere-traced on its signed distance), NaN where they miss it (or nothing is fitted)."""
+    s = c.solid()
+    out = np.full(len(v), np.nan)
+    if not c.fitted or s is None or not len(v):
+        return out
+    K = np.asarray(K, np.float64)
+    X_WC = np.asarray(X_WC, np.float64)
+    d_C = np.stack([(np.asarray(u, float) - K[0, 2]) / K[0, 0], (np.asarray(v, float) - K[1, 2]) / K[1, 1],
+                    np.ones(len(v))], axis=1)
+    d_W = np.einsum("nj,kj->nk", d_C, X_WC[:3, :3])     # world direction per unit camera depth
+    o = X_WC[:3, 3]
+    step = np.linalg.norm(d_W, axis=1)
+    z = np.full(len(v), max(float(np.linalg.norm(c.centroid - o)) - 0.2, 0.01))
+    for _ in range(steps):
+        dist = s.sdf(o + z[:, None] * d_W)
+        z = np.where(dist > 5e-4, z + dist / step, z)
+    hit = s.sdf(o + z[:, None] * d_W) <= 1e-3
+    out[hit] = z[hit]
+    return out
