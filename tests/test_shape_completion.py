@@ -149,7 +149,8 @@ def test_unrefined_rest_changes_no_fit(scene, monkeypatch):
 def test_image_silhouette_is_the_solid_seen(kind, lying):
     """`image_silhouette` (occlusion inheritance's hidden silhouettes): the fitted solid's
     primitives projected and filled are the pixels whose rays hit the solid (sphere-traced on
-    its signed distance), to within the outline's edge pixels; no fitted solid gives None."""
+    its signed distance), to within the outline's edge pixels, and `image_depth` is where those
+    rays enter it; no fitted solid gives None."""
     import cv2
 
     from scene.camera import camera_pose, intrinsics, world_rays
@@ -169,5 +170,11 @@ def test_image_silhouette_is_the_solid_seen(kind, lying):
     hit = hit.astype(bool)
     assert hit.sum() > 150
     assert not (sil & ~hit & ~edge).any() and not (hit & ~sil & ~edge).any()
+    # `image_depth`: where the rays enter the solid (the camera depth), NaN where they miss it
+    v, u = np.nonzero(hit & ~edge)
+    z = shape.image_depth(c, K, X_WC, v, u)
+    assert np.all(np.abs(z - t.reshape(hw)[v, u]) < 2e-3)
+    mv, mu = np.nonzero(~hit & ~edge)
+    assert np.isnan(shape.image_depth(c, K, X_WC, mv[::50], mu[::50])).all()
     assert shape.image_silhouette(shape.Completion(kind, False, np.zeros((0, 3)), np.zeros(3), np.zeros(3)),
                                   K, X_WC, hw) is None

@@ -565,10 +565,16 @@ def image_depth(c: Completion, K, X_WC, v: np.ndarray, u: np.ndarray, steps: int
     d_W = np.einsum("nj,kj->nk", d_C, X_WC[:3, :3])     # world direction per unit camera depth
     o = X_WC[:3, 3]
     step = np.linalg.norm(d_W, axis=1)
-    z = np.full(len(v), max(float(np.linalg.norm(c.centroid - o)) - 0.2, 0.01))
+    # from 0.25 m nearer than the solid's origin (the solid lies within 0.2 m of it) to 0.25 m
+    # beyond, along each ray (the distances along the ray are z * step)
+    reach = float(np.linalg.norm(np.asarray(c.pose)[:3, 3] - o))
+    z = np.maximum(reach - 0.25, 0.01) / step
     for _ in range(steps):
         dist = s.sdf(o + z[:, None] * d_W)
-        z = np.where(dist > 5e-4, z + dist / step, z)
+        going = (dist > 5e-4) & (z * step < reach + 0.25)
+        if not going.any():
+            break
+        z = np.where(going, z + dist / step, z)
     hit = s.sdf(o + z[:, None] * d_W) <= 1e-3
     out[hit] = z[hit]
     return out
