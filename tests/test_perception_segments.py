@@ -153,14 +153,15 @@ def test_pieces_behind_something_nearer_that_is_no_segment_are_joined(monkeypatc
     straw of a cup in front of it, the straw's top above the height band and in no segment:
     its 197-pixel piece got a second id (a phantom). What is nearer but no segment occludes
     too, for joining the pieces of one object: here a thin bar above the band, in front of a
-    cup, cuts it in two halves that are joined; without that rule they stay two segments."""
+    cup (a thin plate no higher than a straw's top, 16-24.5 cm up), cuts it in two halves that
+    are joined; without that rule they stay two segments."""
     import importlib
 
     from scene.perception.params import PerceptionParams
     from scene.perception.synthetic import Box, Cylinder, render
 
     perceive = importlib.import_module("scene.perception.perceive")
-    bar = Box("bar", (0.80, -0.004, 0.16), (0.808, 0.004, 0.45), colour=(150, 20, 20))
+    bar = Box("bar", (0.58, -0.004, 0.16), (0.76, 0.004, 0.245), colour=(150, 20, 20))
     f = render([Cylinder("cup", 0.5, 0.0), bar], eye=(1.0, 0.0, 0.55), target=(0.6, 0.0, 0.0),
                fov_y_deg=43.0, width=320, height=240)
     cup = f.label == next(k for k, v in f.label_to_object.items() if v == "cup")
@@ -351,3 +352,20 @@ def test_a_piece_under_the_minimum_size_behind_a_straw_joins_the_segment_it_was_
     X2[seg == 1] = 0.024 - (24 - X[seg == 1] * 1000) * 0.0052
     assert _attach_small(labels, seg, counts, 120, X2, Y, Z, depth, height, PerceptionParams(), (480, 640), codes,
                          rgb) is None
+
+
+def test_the_arm_in_front_of_two_cups_joins_no_piece_of_one_to_the_other():
+    """clutter-10 seed 0, the LIFT of the tower: in the frame taken while it is held up the arm
+    cuts back_right in two, and as an occluder that is no segment it joined one piece to the cup
+    beside it (back_right then had no segment and stayed hidden). What is higher than a straw's
+    top (the arm, from above) is no such occluder: the same plate reaching 45 cm up joins nothing."""
+    import importlib
+
+    from scene.perception.params import PerceptionParams
+    from scene.perception.synthetic import Box, Cylinder, render
+
+    perceive = importlib.import_module("scene.perception.perceive")
+    arm = Box("arm", (0.58, -0.004, 0.16), (0.80, 0.004, 0.45), colour=(150, 20, 20))
+    f = render([Cylinder("cup", 0.5, 0.0), arm], eye=(1.0, 0.0, 0.55), target=(0.6, 0.0, 0.0),
+               fov_y_deg=43.0, width=320, height=240)
+    assert len(perceive.perceive(f, PerceptionParams()).objects) == 2

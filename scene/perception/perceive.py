@@ -313,7 +313,7 @@ def perceive(frame, params: PerceptionParams = PerceptionParams()) -> Perception
         if not params.join_fragments:
             break
         # the occluders: the segments, and the pieces of what is nearer but no segment (a
-        # straw's top above the band that the clustering links to no segment, the arm)
+        # straw's top above the band that the clustering links to no segment; not the arm)
         tou = np.hstack([stats.tou, _unsegmented_tou(labels, n, np.where(labels > 0, z, depth[crop]), valid[crop],
                                                      height, params,
                                                      params.edge_inward_px if noisy else 0)])
@@ -420,14 +420,27 @@ def _unsegmented_tou(labels, n, depth, valid, height, params, inward_px: int = 0
     the camera sees above the table that is no segment (depth, at least `min_height` up, label
     0), where that piece is nearer (`occlusion.occlusion_stats`). For joining the
     pieces of one object that such a thing cuts in two (gen-1-001: a cup cut by the straw of a
-    cup in front of it, the straw's top above the band and in no segment)."""
+    cup in front of it, the straw's top above the band and in no segment); not the arm."""
     import cv2
 
     free = (valid & (height >= np.float32(params.min_height)) & (labels == 0)).astype(np.uint8)
     m, comp = cv2.connectedComponents(free, connectivity=8)
     if m <= 1:
         return np.zeros((n, 0), np.int64)
-    ext = np.where(free > 0, comp + n, labels)
+    # only pieces no higher than an object's part can be (a straw's top, `overhang_max_height`):
+    # the arm reaches higher, and it lies in front of several objects at once (in clutter-10's
+    # lifted frame it joined a piece of one cup to its neighbour)
+    top = np.zeros(m, np.float32)
+    on = free > 0
+    np.maximum.at(top, comp[on], height[on])
+    keep = np.flatnonzero((top < np.float32(params.overhang_max_height)) & (np.arange(m) > 0))
+    if not len(keep):
+        return np.zeros((n, 0), np.int64)
+    lut = np.zeros(m, np.int64)
+    lut[keep] = np.arange(1, len(keep) + 1)
+    comp = lut[comp]
+    m = len(keep) + 1
+    ext = np.where(comp > 0, comp + n, labels)
     return occlusion_stats(ext, n + m - 1, depth, params.occlusion_margin, inward_px,
                            params.edge_inward_margin).tou[:n, n:]
 
