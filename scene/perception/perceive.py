@@ -430,10 +430,9 @@ def _unsegmented_tou(labels, n, depth, valid, height, params, inward_px: int = 0
     # only pieces no higher than an object's part can be (a straw's top, `overhang_max_height`):
     # the arm reaches higher, and it lies in front of several objects at once (in clutter-10's
     # lifted frame it joined a piece of one cup to its neighbour)
-    top = np.zeros(m, np.float32)
-    on = free > 0
-    np.maximum.at(top, comp[on], height[on])
-    keep = np.flatnonzero((top < np.float32(params.overhang_max_height)) & (np.arange(m) > 0))
+    high = np.zeros(m, bool)
+    high[comp[(free > 0) & (height >= np.float32(params.overhang_max_height))]] = True
+    keep = np.flatnonzero(~high & (np.arange(m) > 0))
     if not len(keep):
         return np.zeros((n, 0), np.int64)
     lut = np.zeros(m, np.int64)
