@@ -80,6 +80,13 @@ the grasp failed"):
   frame taken while an object is held up the arm, which is no segment, cuts objects too: there
   a new segment farther than `moved_distance` from the held object's place (which it cannot
   have revealed) needs only the kind and `PIECE_M`.
+- A knocked-over cup's straws are its own, not a new object: a new segment of a straw's red
+  (the block's hue), no wider than `STRAW_WIDE_M` (a straw is 7 mm thick, a block 6 cm), within
+  `STRAW_FALLEN_M` of a cup matched in the frame that holds straws (`Track.straws`: its segment
+  showed `STRAWS_SEEN_VOTES` votes of that red and stood `STRAWS_TALLER_M` taller than a cup)
+  and under `FRAGMENT_FRACTION` of its pixels is a piece of that cup (issue 24: in gen-1-001 a
+  descent into cup12's straws knocked it over; its red straw, 338 pixels 9 mm wide lying 7 cm
+  from the cup's middle, became a phantom "block").
 - Kinds: each segment's kind by colour (`shape.kind_codes` / `kind_of`: cup, block, duck,
   tower or unknown); a track keeps the first known kind it was seen as and is matched only
   to segments not of another kind (and a vanished one is seen again only so): in gen-0-006 a
@@ -96,6 +103,7 @@ import numpy as np
 from scene.perception.inheritance import predict as predict_inheritance
 from scene.perception.params import PerceptionParams
 from scene.perception.perceive import Perception, perceive
+from scene.shapes import CUP_HEIGHT
 
 MAX_OCCLUDERS = 8
 # An undetected object has gone only when the camera sees this far past its last centroid
@@ -122,6 +130,16 @@ KNOCKED_M = 0.45
 KNOCKED_SIZE = 3.0
 # Every KIND_STRIDE-th pixel of every KIND_STRIDE-th row votes for its segment's kind (colour).
 KIND_STRIDE = 2
+# A cup holds straws (`Track.straws`) once its segment showed at least STRAWS_SEEN_VOTES votes
+# of a straw's red (the block's hue: a red straw stays its cup's segment, perceive.py step 6c)
+# and stood at least STRAWS_TALLER_M taller than a cup (the straws rise 11 cm above the rim).
+STRAWS_SEEN_VOTES = 25
+STRAWS_TALLER_M = 0.02
+# A new red segment no wider than STRAW_WIDE_M (a straw is 7 mm thick), within STRAW_FALLEN_M of
+# a cup that holds straws (the straws are 20 cm long) and under FRAGMENT_FRACTION of its pixels
+# is that cup's straws, fallen out with it (a knocked-over cup's straws lie apart from its body).
+STRAW_WIDE_M = 0.015
+STRAW_FALLEN_M = 0.2
 
 
 @dataclass
@@ -145,6 +163,7 @@ class Track:
     green_pixels: int = 0
     kind: str = "unknown"           # by colour (shape.kind_of): the first known kind it was seen as
     pixels: int = 0                 # its segment's pixels when last detected
+    straws: bool = False            # a cup seen holding straws (STRAWS_SEEN_VOTES): a red piece may be them
 
 
 @dataclass
@@ -239,7 +258,7 @@ class Tracker:
         ids: list[str | None] = [None] * len(objs)
         target = held or washed
         active = [t for t in self.tracks.values() if t.location == "table"]
-        kinds = self._kinds(perception, frame)
+        kinds, red = self._kinds(perception, frame)
         pairs = []
         if active and objs:
             # (tracks x segments) distances in the table plane, vectorised
@@ -288,7 +307,8 @@ class Tracker:
                      key=lambda oi: (round(float(objs[oi].centroid[0]), 3), round(float(objs[oi].centroid[1]), 3)))
         pieces.update({oi: whole for oi in new
                        if (whole := self._split_piece_of(oi, objs, ids, used_t, kinds)) is not None
-                       or (whole := self._fragment_of(oi, objs, kinds)) is not None})
+                       or (whole := self._fragment_of(oi, objs, kinds)) is not None
+                       or (whole := self._straws_of(oi, objs, ids, kinds, frame)) is not None})
         new = [oi for oi in new if oi not in pieces]
         for oi in list(new):
             back = self._returned(objs[oi], kinds[oi])
@@ -333,6 +353,9 @@ class Tracker:
             t.pixels = o.pixels
             if t.kind == "unknown":
                 t.kind = kinds[oi]
+            if t.kind == "cup" and kinds[oi] == "cup" and red[oi] >= STRAWS_SEEN_VOTES \
+                    and o.height >= CUP_HEIGHT + STRAWS_TALLER_M:
+                t.straws = True
         # undetected tracks: held, hidden or vanished
         for t in active:
             if t.id in used_t or t.id == lifted or t.location != "table":
@@ -383,19 +406,21 @@ class Tracker:
                 best, bd = t.id, d
         return best
 
-    def _kinds(self, perception: Perception, frame) -> list[str]:
+    def _kinds(self, perception: Perception, frame) -> tuple[list[str], list[int]]:
         """Each segment's kind by colour (`shape.kind_codes` / `kind_of`, the votes of every
-        KIND_STRIDE-th pixel of every KIND_STRIDE-th row), "unknown" without a colour image."""
+        KIND_STRIDE-th pixel of every KIND_STRIDE-th row), "unknown" without a colour image;
+        and each segment's votes for the block's red (a straw's red, in a cup's segment)."""
         from scene.perception.shape import KINDS, kind_codes, kind_of
 
         objs = perception.objects
         rgb = getattr(frame, "rgb", None) if frame is not None else None
         labels = perception.labels
+        none = (["unknown"] * len(objs), [0] * len(objs))
         if rgb is None or not objs:
-            return ["unknown"] * len(objs)
+            return none
         rgb = np.asarray(rgb)
         if rgb.ndim != 3 or rgb.shape[:2] != labels.shape:
-            return ["unknown"] * len(objs)
+            return none
         ys = [o.bbox[1] for o in objs]
         xs = [o.bbox[0] for o in objs]
         y0, x0 = min(ys), min(xs)
@@ -411,8 +436,9 @@ class Tracker:
         k = len(KINDS) + 1
         counts = np.bincount(seg * k + codes, minlength=(len(objs) + 1) * k).reshape(-1, k)
         sizes = counts.sum(axis=1)
-        return [kind_of({kd: int(counts[i + 1, j + 1]) for j, kd in enumerate(KINDS)}, int(sizes[i + 1]))
-                for i in range(len(objs))]
+        kinds = [kind_of({kd: int(counts[i + 1, j + 1]) for j, kd in enumerate(KINDS)}, int(sizes[i + 1]))
+                 for i in range(len(objs))]
+        return kinds, [int(v) for v in counts[1:len(objs) + 1, 1 + KINDS.index("block")]]
 
     def _cut_piece_of(self, oi: int, objs, ids, kinds, held: str | None = None) -> int | None:
         """The index of the matched segment the unmatched segment `oi` is another piece of, or
@@ -480,6 +506,28 @@ class Tracker:
             if (best is None or other.pixels > objs[best].pixels) and _touch(o, other):
                 best = oj
         return best
+
+    def _straws_of(self, oi: int, objs, ids, kinds, frame) -> int | None:
+        """The index of the cup segment whose straws the new segment `oi` is (module
+        docstring), or None: it is of a straw's red (the block's), no wider than STRAW_WIDE_M
+        (the shorter side of its pixels' tightest rectangle, at its depth), and within
+        STRAW_FALLEN_M (x, y) of a cup matched in this frame that holds straws, with under
+        FRAGMENT_FRACTION of its pixels (the nearest such cup). A block is 6 cm wide."""
+        o = objs[oi]
+        if kinds[oi] != "block" or frame is None or not hasattr(frame, "K"):
+            return None
+        cups = [(float(np.linalg.norm(_xy(objs[oj].centroid) - _xy(o.centroid))), oj) for oj, tid in enumerate(ids)
+                if tid is not None and self.tracks[tid].straws and o.pixels < FRAGMENT_FRACTION * objs[oj].pixels]
+        cups = [c for c in cups if c[0] < STRAW_FALLEN_M]
+        if not cups:
+            return None
+        import cv2
+
+        x0, y0, x1, y1 = o.bbox
+        ys, xs = np.nonzero(o.mask[y0:y1 + 1, x0:x1 + 1])
+        (_, _), (w, h), _ = cv2.minAreaRect(np.stack([xs, ys], axis=1).astype(np.float32))
+        wide = (min(w, h) + 1.0) * o.depth / float(np.asarray(frame.K)[0, 0])
+        return min(cups)[1] if wide <= STRAW_WIDE_M else None
 
     def _forget(self, gone: str) -> int:
         """Remove a vanished object from the other objects' occluders, with the remembered
