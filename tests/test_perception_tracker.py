@@ -509,9 +509,11 @@ def test_a_toy_mostly_hidden_behind_a_cup_is_no_piece_of_it():
 def test_a_knocked_over_cups_straws_are_no_new_object():
     """gen-1-001 step 4 (13 objects): a descent into cup12's straws knocked the cup over, and its
     red straw, lying apart from the cup (338 pixels, 9 mm wide, 7 cm from the cup's middle),
-    became a phantom "block". A cup seen holding straws (red in its segment, taller than a
-    cup) owns a thin red piece near it; a cup never seen with straws, a piece as wide as a
-    block, or one farther than the straws reach is a new object."""
+    became a phantom "block"; in gen-0-013 step 2 both straws of a fallen cup, crossed, became
+    one. A cup seen holding straws (their red in its segment, taller than a cup) that has moved
+    since owns a piece of a straw's colour no thicker than a straw near it; a cup never seen
+    with straws, one that has not moved, a piece as thick as a block, or one farther than
+    the straws reach is a new object."""
     from scene.perception.tracker import STRAW_FALLEN_M
 
     K = np.array([[525.0, 0.0, 100.0], [0.0, 525.0, 100.0], [0.0, 0.0, 1.0]])
@@ -526,21 +528,24 @@ def test_a_knocked_over_cups_straws_are_no_new_object():
         return p, f
 
     cup = (20, 20, 59, 99, (0.50, 0.0), WHITE, {})
-    fallen = (20, 40, 79, 79, (0.54, 0.0), WHITE, {})
-    straw = (100, 60, 139, 63, (0.54, 0.07), RED, {})        # 4 px (8 mm at 1 m) by 40 px
-    for stripe, height, piece, lie, out in ((( 38, 20, 41, 80), 0.15, straw, fallen, None),   # its straws
-                                            (None, 0.09, straw, fallen, "new"),               # never seen with straws
-                                            ((38, 20, 41, 80), 0.09, straw, fallen, "new"),   # red, but no taller than a cup
-                                            ((38, 20, 41, 80), 0.15, (100, 60, 139, 89, (0.54, 0.07), RED, {}),
-                                             fallen, "new"),                                # 6 cm wide: a block
-                                            ((38, 20, 41, 80), 0.15, (100, 60, 139, 63, (0.54, STRAW_FALLEN_M + 0.01),
-                                                                      RED, {}), fallen, "new")):  # beyond their reach
+    stripe = (38, 20, 41, 80)
+    fallen = (20, 40, 79, 79, (0.55, 0.0), WHITE, {})
+    straw = (100, 60, 139, 63, (0.55, 0.07), RED, {})        # 4 px (8 mm at 1 m) by 40 px
+    block = (100, 60, 139, 89, (0.55, 0.07), RED, {})        # 30 px: 6 cm
+    far = (100, 60, 139, 63, (0.55, STRAW_FALLEN_M + 0.01), RED, {})
+    unmoved = (20, 40, 79, 79, (0.51, 0.0), WHITE, {})
+    for stripe_, height, lie, piece, ok in ((stripe, 0.15, fallen, straw, True),      # its straws
+                                            (None, 0.09, fallen, straw, False),       # never seen with straws
+                                            (stripe, 0.09, fallen, straw, False),     # red, no taller than a cup
+                                            (stripe, 0.15, unmoved, straw, False),    # it has not moved
+                                            (stripe, 0.15, fallen, block, False),     # as thick as a block
+                                            (stripe, 0.15, fallen, far, False)):      # beyond their reach
         tr = Tracker(name="synthetic")
-        (tid,) = tr.update(*seen([cup], stripe, height)).ids
-        assert tr.tracks[tid].straws == (stripe is not None and height > 0.12)
+        (tid,) = tr.update(*seen([cup], stripe_, height)).ids
+        assert tr.tracks[tid].straws == (stripe_ is not None and height > 0.12)
         rep = tr.update(*seen([lie, piece]))
         assert rep.ids[0] == tid
-        if out is None:
+        if ok:
             assert rep.ids[1] is None and [e["id"] for e in rep.events if e["event"] == "fragment"] == [tid]
             assert not [e for e in rep.events if e["event"] == "appeared"]
         else:

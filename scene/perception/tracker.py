@@ -80,13 +80,18 @@ the grasp failed"):
   frame taken while an object is held up the arm, which is no segment, cuts objects too: there
   a new segment farther than `moved_distance` from the held object's place (which it cannot
   have revealed) needs only the kind and `PIECE_M`.
-- A knocked-over cup's straws are its own, not a new object: a new segment of a straw's red
-  (the block's hue), no wider than `STRAW_WIDE_M` (a straw is 7 mm thick, a block 6 cm), within
-  `STRAW_FALLEN_M` of a cup matched in the frame that holds straws (`Track.straws`: its segment
-  showed `STRAWS_SEEN_VOTES` votes of that red and stood `STRAWS_TALLER_M` taller than a cup)
-  and under `FRAGMENT_FRACTION` of its pixels is a piece of that cup (issue 24: in gen-1-001 a
-  descent into cup12's straws knocked it over; its red straw, 338 pixels 9 mm wide lying 7 cm
-  from the cup's middle, became a phantom "block").
+- A knocked-over cup's straws are its own, not a new object. A cup holds straws
+  (`Track.straws`) once its segment showed `STRAWS_SEEN_VOTES` votes of a straw's red (the
+  block's hue: a red straw stays its cup's segment) while standing `STRAWS_TALLER_M` taller
+  than a cup; it is `loose` once it has moved since (its straws may lie apart from it now).
+  A new segment lower than that, holding `STRAW_MIN_PX` pixels of a straw's colour all in
+  parts no thicker than `STRAW_WIDE_M` (a straw is 7 mm thick, a block 6 cm), within
+  `STRAW_FALLEN_M` of a loose cup matched in the frame, is a piece of that cup, with or
+  without a part of its body (issue 24: in gen-1-001 a descent into cup12's straws knocked it
+  over and its red straw, 338 pixels 9 mm wide 7 cm from the cup's middle, became a phantom
+  "block"; in gen-0-013 a fallen cup's two crossed straws, 1946 pixels, became one, and later
+  the straws with a part of the cup's body another). The rule is the one exception to the
+  colour kinds below: a straw votes block (red) or cup (blue).
 - Kinds: each segment's kind by colour (`shape.kind_codes` / `kind_of`: cup, block, duck,
   tower or unknown); a track keeps the first known kind it was seen as and is matched only
   to segments not of another kind (and a vanished one is seen again only so): in gen-0-006 a
@@ -135,11 +140,13 @@ KIND_STRIDE = 2
 # and stood at least STRAWS_TALLER_M taller than a cup (the straws rise 11 cm above the rim).
 STRAWS_SEEN_VOTES = 25
 STRAWS_TALLER_M = 0.02
-# A new red segment no wider than STRAW_WIDE_M (a straw is 7 mm thick), within STRAW_FALLEN_M of
-# a cup that holds straws (the straws are 20 cm long) and under FRAGMENT_FRACTION of its pixels
-# is that cup's straws, fallen out with it (a knocked-over cup's straws lie apart from its body).
+# A new segment lower than a cup with straws that holds STRAW_MIN_PX pixels of a straw's colour,
+# in parts no thicker than STRAW_WIDE_M (a straw is 7 mm thick), within STRAW_FALLEN_M of a cup
+# that holds straws and has moved since (the straws are 20 cm long), holds that cup's straws: a
+# knocked-over cup's straws lie apart from its body, with or without a part of the body.
 STRAW_WIDE_M = 0.015
 STRAW_FALLEN_M = 0.2
+STRAW_MIN_PX = 50
 
 
 @dataclass
@@ -163,7 +170,8 @@ class Track:
     green_pixels: int = 0
     kind: str = "unknown"           # by colour (shape.kind_of): the first known kind it was seen as
     pixels: int = 0                 # its segment's pixels when last detected
-    straws: bool = False            # a cup seen holding straws (STRAWS_SEEN_VOTES): a red piece may be them
+    straws: bool = False            # a cup seen holding straws (STRAWS_SEEN_VOTES)
+    loose: bool = False             # ... that has moved since: its straws may lie apart from it
 
 
 @dataclass
@@ -295,6 +303,7 @@ class Tracker:
                 ids[oi] = tid
                 if kind:
                     events.append({"event": "moved", "id": tid, "distance_m": round(d, 3)})
+                    self.tracks[tid].loose |= self.tracks[tid].straws
         target_found = None if target is None else target in used_t
         lifted = held if (held is not None and not target_found) else None
         if washed is not None and not target_found:
@@ -322,6 +331,7 @@ class Tracker:
             new.remove(oi)
             used_t.add(tid)
             ids[oi] = tid
+            self.tracks[tid].loose |= self.tracks[tid].straws
             events.append({"event": "moved", "id": tid, "distance_m": round(d, 3)})
         for oi in new:
             tid = f"obj{self._next}"
@@ -508,26 +518,36 @@ class Tracker:
         return best
 
     def _straws_of(self, oi: int, objs, ids, kinds, frame) -> int | None:
-        """The index of the cup segment whose straws the new segment `oi` is (module
-        docstring), or None: it is of a straw's red (the block's), no wider than STRAW_WIDE_M
-        (the shorter side of its pixels' tightest rectangle, at its depth), and within
-        STRAW_FALLEN_M (x, y) of a cup matched in this frame that holds straws, with under
-        FRAGMENT_FRACTION of its pixels (the nearest such cup). A block is 6 cm wide."""
+        """The index of the cup segment whose straws the new segment `oi` holds (module
+        docstring), or None: it holds at least STRAW_MIN_PX pixels of a straw's colour
+        (`shape.straw_mask`), all in parts no thicker than STRAW_WIDE_M at its depth (twice the
+        largest distance of such a pixel to the nearest other pixel: a straw is 7 mm thick, a
+        block 6 cm), it stands lower than a cup with straws, and it lies within STRAW_FALLEN_M
+        (x, y) of a cup matched in this frame that holds straws and has moved since it was seen
+        with them (`Track.loose`; the nearest such cup)."""
         o = objs[oi]
-        if kinds[oi] != "block" or frame is None or not hasattr(frame, "K"):
+        if frame is None or not hasattr(frame, "K") or getattr(frame, "rgb", None) is None \
+                or o.height >= CUP_HEIGHT + STRAWS_TALLER_M:
             return None
         cups = [(float(np.linalg.norm(_xy(objs[oj].centroid) - _xy(o.centroid))), oj) for oj, tid in enumerate(ids)
-                if tid is not None and self.tracks[tid].straws and o.pixels < FRAGMENT_FRACTION * objs[oj].pixels]
+                if tid is not None and self.tracks[tid].loose]
         cups = [c for c in cups if c[0] < STRAW_FALLEN_M]
         if not cups:
             return None
         import cv2
 
+        from scene.perception.shape import straw_mask
+
         x0, y0, x1, y1 = o.bbox
-        ys, xs = np.nonzero(o.mask[y0:y1 + 1, x0:x1 + 1])
-        (_, _), (w, h), _ = cv2.minAreaRect(np.stack([xs, ys], axis=1).astype(np.float32))
-        wide = (min(w, h) + 1.0) * o.depth / float(np.asarray(frame.K)[0, 0])
-        return min(cups)[1] if wide <= STRAW_WIDE_M else None
+        mask = o.mask[y0:y1 + 1, x0:x1 + 1]
+        rgb = np.asarray(frame.rgb)[y0:y1 + 1, x0:x1 + 1, :3]
+        straw = np.zeros(mask.shape, np.uint8)
+        straw[mask] = straw_mask(np.clip(rgb[mask], 0, 255).astype(np.uint8))
+        if int(straw.sum()) < STRAW_MIN_PX:
+            return None
+        inner = cv2.distanceTransform(np.pad(straw, 1), cv2.DIST_L2, 3)
+        thick = 2.0 * float(inner.max()) * o.depth / float(np.asarray(frame.K)[0, 0])
+        return min(cups)[1] if thick <= STRAW_WIDE_M else None
 
     def _forget(self, gone: str) -> int:
         """Remove a vanished object from the other objects' occluders, with the remembered
