@@ -33,6 +33,7 @@ from scene.perception import kernels
 SLACK = 0.012             # m: the sensor's noise and a rim's edge widen a segment this much at most
 TIGHTER = (0.6, 0.4, 0.25)  # the link distance's scale factors tried in turn on a too-wide segment
 STRIDE = 2                # every 2nd pixel of a segment measures its width
+BODY_WIDTH = 2 * shapes.CUP_RADIUS  # m: a cup's widest without its handle (its rim)
 
 
 @lru_cache(maxsize=None)
@@ -130,7 +131,19 @@ def split_oversized(labels: np.ndarray, n: int, X, Y, Z, z, height, codes: np.nd
         xy = np.stack([X[sl][ys, xs], Y[sl][ys, xs]], axis=1).astype(np.float64)
         kind = segment_kind(codes[sl][ys, xs])
         top = float(rank(height[sl][ys, xs], 0.98))
-        if extent(xy) <= limit(kind, top):
+        wide = extent(xy)
+        if wide <= limit(kind, top):
+            # a standing cup's segment wider than a cup's body: the rest is its handle, or the
+            # band of a cup beside it (gen-0-071); a handle never reaches the table
+            if kind == "cup" and wide > BODY_WIDTH + SLACK and top > kind_width("cup", lying=True)[1] + SLACK / 2:
+                owner = _cup_axes(m, X[sl], Y[sl], height[sl], min_px,
+                                  lambda o: _all_fit(o, X[sl], Y[sl], height[sl], codes[sl])
+                                  and _on_table(o, height[sl], params.part_min_lift))
+                if owner is not None:
+                    parts = np.bincount(owner[m])
+                    order = np.argsort(-parts, kind="stable")
+                    new, nxt = _numbered(order[parts[order] > 0], len(parts), j + 1, nxt)
+                    out = _written(out, labels, sl, m, new[owner[m]])
             continue
         owner = _tighter(m, X[sl], Y[sl], Z[sl], z[sl], height[sl], kind, params, min_px)
         if owner is None or not _all_fit(owner, X[sl], Y[sl], height[sl], codes[sl]):
@@ -145,6 +158,17 @@ def split_oversized(labels: np.ndarray, n: int, X, Y, Z, z, height, codes: np.nd
         new, nxt = _numbered(order[parts[order] > 0], len(parts), j + 1, nxt)
         out = _written(out, labels, sl, m, new[owner[m]])
     return out, nxt
+
+
+def _on_table(owner: np.ndarray, height: np.ndarray, lift: float) -> bool:
+    """Whether every part of `owner` (part numbers, 0 none) but the largest reaches the table:
+    its 2nd-percentile height (nearest rank) is below `lift` (no cup's handle does)."""
+    sizes = np.bincount(owner.reshape(-1))
+    sizes[0] = 0
+    for q in np.flatnonzero(sizes):
+        if q != int(np.argmax(sizes)) and rank(height[owner == q], 0.02) >= lift:
+            return False
+    return True
 
 
 def _numbered(order, size: int, label: int, nxt: int, rest: int = 0) -> tuple[np.ndarray, int]:
