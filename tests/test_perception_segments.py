@@ -4,7 +4,8 @@ the label image), and the rules that fixed them on small arrays (fast): segments
 one object split (scene/perception/oversize.py), toys against cups split by colour, the merge
 rule kept to one object, the pieces of a cut object joined, TOT/TOU across the sensor's gaps and
 over a straw's top (scene/perception/occlusion.py), parts seen apart (a handle, a straw's top)
-joined, a row of touching cups split at their axes, pieces under the minimum size behind a
+joined, a row of touching cups split at their axes (and a cup with the band of the next as
+wide as a mug, when the band reaches the table), pieces under the minimum size behind a
 straw given to the segment they were cut from."""
 
 import numpy as np
@@ -26,6 +27,7 @@ CASES = {
     62: "a mug's handle seen apart that also borders the toy seen through its loop was an object",
     103: "a cup behind two crossing straws, cut into pieces under the minimum size, was not found",
     156: "a toy in a cup's shadow, past a table strip, took the depth of the toy left of it: a second object",
+    71: "a cup and the band of the one beside it (cut off by a straw) were one segment as wide as a mug",
 }
 # generated scene -> what the code before got wrong there, and what is scored: the segments only
 SEGMENT_CASES = {
@@ -276,6 +278,44 @@ def test_a_row_of_touching_cups_is_split_at_their_axes():
     one, X1, Y1, h1 = _cups_image(axes[:1], rng)
     assert _cup_axes(one, X1, Y1, h1, 120, lambda o: True) is None         # one cup: one axis
     assert _cup_axes(m, X, Y, h, 120, lambda o: False) is None              # the parts must fit
+
+
+def _cup_and_band(lift):
+    """(labels, X, Y, height, codes) of one segment: a cup at the origin seen from -y, and beside
+    it (up to x 6.5 cm) the front wall of a cup touching it at x 8 cm, from `lift` up; the
+    union is as wide as a mug (wider than a cup's body, within a cup with its handle); and
+    which of its pixels are the second cup's."""
+    rng = np.random.default_rng(0)
+    m, X, Y, h = _cups_image(np.array([[0.0, 0.0], [0.08, 0.0]]), rng, per_cup=3000)
+    second = np.zeros(m.shape, bool)
+    second.reshape(-1)[3000:6000] = True
+    keep = m & (X < 0.065) & ~(second & (h < lift))
+    codes = np.zeros(m.shape, np.int8)
+    codes[::2, ::2] = 1                                 # a cup's colour (shape.kind_codes), every 2nd pixel
+    f = np.float32
+    return keep.astype(np.int32), X.astype(f), Y.astype(f), h.astype(f), codes, second
+
+
+def test_a_cup_and_the_band_of_the_next_as_wide_as_a_mug_are_split_when_the_band_reaches_the_table():
+    """gen-0-071: a cup and the band of the one beside it, cut off the rest of it by a straw,
+    were one segment as wide as a mug (a cup with its handle): not wider than one cup, so not
+    split. A part beside a cup's body that reaches the table is no handle (a handle never
+    does): split at the cups' axes. Lifted off the table, as a handle is, it stays."""
+    from scene.perception.oversize import BODY_WIDTH, SLACK, _cup_axes, split_oversized
+    from scene.perception.params import PerceptionParams
+
+    for lift, parts in ((0.0, 2), (0.022, 1)):
+        labels, X, Y, h, codes, second = _cup_and_band(lift)
+        m = labels > 0
+        assert BODY_WIDTH + SLACK < extent(np.c_[X[m], Y[m]].astype(np.float64)) <= limit("cup", 0.095)
+        z = np.where(m, np.float32(1.0), np.float32(np.inf))
+        out, n = split_oversized(labels, 1, X, Y, h, z, h, codes, PerceptionParams(), 120)
+        assert n == parts, lift
+        if parts == 2:                                  # each part one cup's
+            for k in (1, 2):
+                assert np.bincount(second[out == k], minlength=2).max() > 0.95 * np.count_nonzero(out == k)
+        else:                                           # (the axes alone would have split it)
+            assert _cup_axes(m, X, Y, h, 120, lambda o: True) is not None
 
 
 def _drum_image(rng, radius, height, n=4000, camera=(0.0, -1.0)):
