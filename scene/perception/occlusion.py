@@ -181,6 +181,54 @@ def bridge_gaps(labels: np.ndarray, depth: np.ndarray, passable: np.ndarray,
     return out, z
 
 
+def own_pieces(labels: np.ndarray, n: int, z: np.ndarray, free: np.ndarray, free_depth: np.ndarray,
+               max_gap: float) -> tuple[np.ndarray, np.ndarray]:
+    """(labels, z) with each 8-connected piece of `free` (what the camera sees above the table
+    in no segment) given to the segment it touches whose depth along their shared edge is
+    nearest to the piece's (the median over the touching 8-neighbour pairs of |piece's depth -
+    segment's depth|), when that median is under `max_gap`; its pixels keep their own depth
+    (`free_depth`). A straw's part that the size cut dropped is no pixel of its cup's segment
+    (its foot inside the cup is no 3-D neighbour of the rim), nor are the mixed depths along an
+    edge that join neither side, yet they hide what is behind them: without them the object
+    behind lost that TOU. A piece touching no segment, or only segments much farther or
+    nearer than it (something else: the arm), is left out. `z` holds the segments' depths."""
+    import cv2
+
+    if not free.any() or n == 0:
+        return labels, z
+    m, comp = cv2.connectedComponents(free.astype(np.uint8), connectivity=8)
+    if m <= 1:
+        return labels, z
+    h, w = labels.shape
+    pk, sk, dz = [], [], []
+    for dy, dx in OFFSETS:
+        # pixel (y, x) of a piece and its neighbour (y + dy, x + dx) in a segment
+        ys, yd = slice(max(dy, 0), h + min(dy, 0)), slice(max(-dy, 0), h + min(-dy, 0))
+        xs, xd = slice(max(dx, 0), w + min(dx, 0)), slice(max(-dx, 0), w + min(-dx, 0))
+        c, lab = comp[yd, xd], labels[ys, xs]
+        sel = (c > 0) & (lab > 0)
+        pk.append(c[sel])
+        sk.append(lab[sel])
+        dz.append(np.abs(free_depth[yd, xd][sel].astype(np.float64) - z[ys, xs][sel]))
+    pk, sk, dz = (np.concatenate(a) for a in (pk, sk, dz))
+    if not len(pk):
+        return labels, z
+    dz = np.where(np.isfinite(dz), dz, np.inf)
+    size = max(m - 1, n)
+    med = _pair_medians(pk.astype(np.int64), sk.astype(np.int64), dz, size)[:m - 1, :n]   # (piece, segment)
+    med = np.where(np.isfinite(med), med, np.inf)
+    best = np.argmin(med, axis=1)
+    gap = med[np.arange(m - 1), best]
+    owner = np.zeros(m, labels.dtype)
+    owner[1:] = np.where(gap < max_gap, best + 1, 0)
+    give = owner[comp] > 0
+    if not give.any():
+        return labels, z
+    out = labels.copy()
+    out[give] = owner[comp[give]]
+    return out, np.where(give, free_depth, z)
+
+
 def overhang(labels: np.ndarray, links: np.ndarray, above: np.ndarray) -> np.ndarray:
     """`labels` with the pixels `above` the height band (a straw's top end rising over the
     object behind its cup) that are linked (`links`: the connected components of the

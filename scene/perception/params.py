@@ -90,6 +90,7 @@ class PerceptionParams:
     gap_bridge_px: float = 1.0          # TOU/TOT on segments grown this far across the sensor's gaps
     edge_inward_px: int = 3             # a pair the edge's depths leave undecided: compared this far inside
     edge_inward_margin: float = 0.01    # ... where the occluder must be this much nearer
+    piece_max_gap: float = 0.02         # a piece above the table in no segment is the touching segment's this near in depth (0: off)
     join_fragments: bool = True         # pieces of one object a nearer one cuts in two are joined (oversize.py)
     merge_ratio: float = 0.5            # the paper's merge rule
     merge_distance: float = 0.08
@@ -140,6 +141,7 @@ class PerceptionParams:
             ("gap_bridge_px", 0 <= self.gap_bridge_px <= 8),
             ("edge_inward_px", self.edge_inward_px >= 0),
             ("edge_inward_margin", self.edge_inward_margin >= 0),
+            ("piece_max_gap", self.piece_max_gap >= 0),
             ("merge_distance", self.merge_distance >= 0),
             ("part_max_extent", self.part_max_extent >= 0),
             ("part_min_lift", self.part_min_lift >= 0),

@@ -35,7 +35,8 @@ from scene.perception import kernels
 from scene.perception.cloud import Plane, fit_table_plane, plane_basis
 from scene.perception.depthfilter import TableView, fill_holes, noise_level, smooth
 from scene.perception.dirt import GREEN_BITS, green_table
-from scene.perception.occlusion import OcclusionStats, bridge_gaps, merge_groups, occlusion_stats, overhang
+from scene.perception.occlusion import (OcclusionStats, bridge_gaps, merge_groups, occlusion_stats, overhang,
+                                        own_pieces)
 from scene.perception.params import PerceptionParams
 from scene.perception.oversize import (SLACK, STRIDE, Footprints, extent, fits_one, fragment_groups, limit,
                                       part_groups, split_by_colour, split_oversized)
@@ -304,9 +305,14 @@ def perceive(frame, params: PerceptionParams = PerceptionParams()) -> Perception
     # one object that a nearer one cuts in two are joined (oversize.fragment_groups)
     passable = ~(valid[crop] & (height < np.float32(params.min_height)))
     links, above, za = _overhang_links(cand, valid[crop], height, Xc, Yc, Zc, depth[crop], params)
+    # what the camera sees above the table, no higher than an object's part can be, that no
+    # segment holds: pieces given to the segment they continue (occlusion.own_pieces)
+    pieces = valid[crop] & (height >= np.float32(params.min_height)) & (height < np.float32(params.overhang_max_height))
     while True:                         # (each pass joins at least two segments, or ends)
         grown = overhang(labels, links, above) if above is not None else labels
         zg = np.where(grown != labels, za, z) if above is not None else z
+        if params.piece_max_gap > 0:
+            grown, zg = own_pieces(grown, n, zg, pieces & (grown == 0), depth[crop], params.piece_max_gap)
         bridged, bz = bridge_gaps(grown, zg, passable, params.gap_bridge_px if noisy else 0)
         stats = occlusion_stats(bridged, n, bz, params.occlusion_margin, params.edge_inward_px if noisy else 0,
                                 params.edge_inward_margin)
