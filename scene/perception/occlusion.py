@@ -194,39 +194,44 @@ def own_pieces(labels: np.ndarray, n: int, z: np.ndarray, free: np.ndarray, free
     nearer than it (something else: the arm), is left out. `z` holds the segments' depths."""
     import cv2
 
-    if not free.any() or n == 0:
+    if n == 0:
+        return labels, z
+    idx = np.flatnonzero(free)                      # (the pieces are thin: a few thousand pixels)
+    if not len(idx):
         return labels, z
     m, comp = cv2.connectedComponents(free.astype(np.uint8), connectivity=8)
-    if m <= 1:
-        return labels, z
     h, w = labels.shape
-    pk, sk, dz = [], [], []
-    for dy, dx in OFFSETS:
-        # pixel (y, x) of a piece and its neighbour (y + dy, x + dx) in a segment
-        ys, yd = slice(max(dy, 0), h + min(dy, 0)), slice(max(-dy, 0), h + min(-dy, 0))
-        xs, xd = slice(max(dx, 0), w + min(dx, 0)), slice(max(-dx, 0), w + min(-dx, 0))
-        c, lab = comp[yd, xd], labels[ys, xs]
-        sel = (c > 0) & (lab > 0)
-        pk.append(c[sel])
-        sk.append(lab[sel])
-        dz.append(np.abs(free_depth[yd, xd][sel].astype(np.float64) - z[ys, xs][sel]))
-    pk, sk, dz = (np.concatenate(a) for a in (pk, sk, dz))
-    if not len(pk):
+    piece = comp.reshape(-1)[idx]
+    py, px = np.divmod(idx, w)
+    # their 8 neighbours by flat index in a padded label image
+    padded = np.zeros((h + 2, w + 2), np.int32)
+    padded[1:-1, 1:-1] = labels
+    pw = w + 2
+    at = (py + 1) * pw + (px + 1)
+    nb = np.stack([padded.reshape(-1).take(at + (dy * pw + dx)) for dy, dx in OFFSETS], axis=1)   # (P, 8)
+    pi, oi = np.nonzero(nb > 0)
+    if not len(pi):
         return labels, z
+    off = np.asarray(OFFSETS)[oi]
+    there = (py[pi] + off[:, 0]) * w + (px[pi] + off[:, 1])
+    dz = np.abs(free_depth.reshape(-1)[idx[pi]].astype(np.float64) - z.reshape(-1)[there])
     dz = np.where(np.isfinite(dz), dz, np.inf)
-    size = max(m - 1, n)
-    med = _pair_medians(pk.astype(np.int64), sk.astype(np.int64), dz, size)[:m - 1, :n]   # (piece, segment)
+    med = _pair_medians(piece[pi].astype(np.int64), nb[pi, oi].astype(np.int64), dz, max(m - 1, n))
+    med = med[:m - 1, :n]                           # (piece, segment)
     med = np.where(np.isfinite(med), med, np.inf)
     best = np.argmin(med, axis=1)
     gap = med[np.arange(m - 1), best]
     owner = np.zeros(m, labels.dtype)
     owner[1:] = np.where(gap < max_gap, best + 1, 0)
-    give = owner[comp] > 0
+    to = owner[piece]
+    give = to > 0
     if not give.any():
         return labels, z
     out = labels.copy()
-    out[give] = owner[comp[give]]
-    return out, np.where(give, free_depth, z)
+    out.reshape(-1)[idx[give]] = to[give]
+    zo = z.copy()
+    zo.reshape(-1)[idx[give]] = free_depth.reshape(-1)[idx[give]]
+    return out, zo
 
 
 def overhang(labels: np.ndarray, links: np.ndarray, above: np.ndarray) -> np.ndarray:
