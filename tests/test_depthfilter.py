@@ -60,3 +60,33 @@ def test_a_hidden_pixel_takes_no_depth_nearer_than_the_projector_shadow_allows()
     rows = slice(SHADOW_ROWS.start, SHADOW_ROWS.stop)
     assert not filled[rows, 16:25].any()
     assert np.allclose(out[rows, 10:16], 1.0)
+
+
+def _beside(hole_colour):
+    """A near white object (0.55 m) in cols 0-9, a 3 px hole (cols 10-12) showing
+    `hole_colour`, an orange object (0.65 m) from col 13; the table 1 m away. The left end is
+    nearer: the hole is the white object's grazing silhouette, or the orange one's projector
+    shadow on the table between the two."""
+    rgb = np.zeros((H, W, 3), np.uint8)
+    depth = np.zeros((H, W), np.float32)
+    rgb[:, :10], depth[:, :10] = WHITE, 0.55
+    rgb[:, 10:13] = hole_colour
+    rgb[:, 13:], depth[:, 13:] = ORANGE, 0.65
+    valid = depth > 0
+    rays = (np.zeros((H, W), np.float32), np.zeros((H, W), np.float32), -np.ones((H, W), np.float32))
+    table = TableView(Plane(np.array([0.0, 0.0, 1.0]), 0.0, 0), rays, np.array([0.0, 0.0, 1.0]),
+                      lab(np.array([TABLE], np.uint8))[0])
+    return depth, valid, rgb, table
+
+
+def test_a_hole_right_of_a_near_object_that_shows_the_table_is_the_table():
+    """gen-0-058: the hole between a near cup (left) and a toy (right) is the toy's shadow on
+    the table between them; it took the cup's depth as a silhouette, so the cup touched the
+    toy and was its occluder (a false relation, the toy's TOU 41 px against 17)."""
+    depth, valid, rgb, table = _beside(TABLE)
+    out, filled = _fill(depth, valid, rgb, table)
+    assert filled[:, 10:13].all() and np.allclose(out[:, 10:13], 1.0)
+    # the white object's own colour in the hole: its silhouette, filled with its depth
+    depth, valid, rgb, table = _beside(WHITE)
+    out, filled = _fill(depth, valid, rgb, table)
+    assert filled[:, 10:13].all() and np.allclose(out[:, 10:13], 0.55)

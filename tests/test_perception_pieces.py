@@ -79,3 +79,20 @@ def test_a_cup_behind_a_straw_in_no_segment_is_seen_hidden_under_the_kinect_mode
     err_after, after = cup5(pp)
     assert err_before > 0.3 and err_after < 0.1
     assert after.false_positive <= before.false_positive and after.false_negative <= before.false_negative
+
+
+def test_a_piece_is_one_surface_not_a_near_pixel_and_the_background_past_it():
+    """gen-0-108: one pixel of a cup's rim (0.645 m) in no segment next to the background seen
+    past the cup (0.97 m, above the table band's floor, in no segment either): as one piece the
+    median over its one touching pixel gave the cup 512 px of background (its TOT 392 -> 525).
+    A 4-neighbour more than the gap away is a depth step: no piece across it."""
+    labels = np.zeros((12, 20), np.int32)
+    labels[2:10, 0:6] = 1
+    depth = np.where(labels == 1, 0.64, np.inf)
+    free = np.zeros(labels.shape, bool)
+    free[5, 6] = True                           # the rim's pixel, beside the cup
+    free[2:10, 7:16] = True                     # the background past it
+    fdepth = np.where(free, 0.97, depth)
+    fdepth[5, 6] = 0.645
+    own, _ = own_pieces(labels, 1, depth, free, fdepth, max_gap=0.02)
+    assert (own[2:10, 7:16] == 0).all()

@@ -28,8 +28,10 @@ right):
   shadow: a pixel j px left of it (depth z_r) is shadowed only from f b / (f b / z_r - j)
   away (`slack_px` slack). So a shadow over a strip of table between two objects does not
   join them, and a shadow over the back object's edge does not cut it short;
-- the left end nearer: the grazing silhouette of the left surface; up to 3 px are filled with
-  its depth.
+- the left end nearer: the grazing silhouette of the left surface, up to 3 px filled with its
+  depth - or the right end's shadow on what lies between them: with the table known, a pixel
+  the colour camera sees as table (as for a shadow with an object on its left) gets the table
+  plane's depth where that is farther than the right end, or stays empty.
 Longer runs (nothing behind: the floor, the sky) stay empty. The colour image is complete
 (the colour camera sees the background), so a filled pixel keeps its colour for the dirt count.
 
@@ -143,6 +145,25 @@ def fill_holes(depth: np.ndarray, valid: np.ndarray, max_run: int, same_rel: flo
                 far = np.isfinite(zt) & (zt > np.maximum(zl[kg][gap], zr[kg][gap]))
                 fill[gp[gap]] = np.where(far, zt, fill[gp[gap]])
                 ok[gp[gap]] = far
+    if colour:
+        # the left end nearer: the left surface's grazing silhouette, or the right end's
+        # projector shadow on what lies farther between them (the table beside an object
+        # right of a nearer one): the colour decides, as for a shadow with an object on its
+        # left; table pixels get the table's depth where it is farther than the right end,
+        # or stay empty, so the near object does not grow across the strip to touch the
+        # right one (gen-0-058)
+        sl = np.flatnonzero(silhouette[k])
+        if len(sl):
+            ksl = k[sl]
+            rgb_sl = rgb[r[sl], c[sl]]
+            end = _end_colour(rgb, row[runs], lc[runs])[np.searchsorted(runs, ksl)]
+            tab = _table_like(rgb_sl, lab(rgb_sl), end, np.zeros(len(sl), bool), table.chroma, params)
+            if tab.any():
+                st = sl[tab]
+                zt = table.depth_along(r[st], c[st])
+                far = np.isfinite(zt) & (zt > zr[k[st]])
+                fill[st] = np.where(far, zt, fill[st])
+                ok[st] = far
     out = depth.copy()
     out[r[ok], c[ok]] = fill[ok]
     filled[r[ok], c[ok]] = True

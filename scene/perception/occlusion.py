@@ -196,11 +196,25 @@ def own_pieces(labels: np.ndarray, n: int, z: np.ndarray, free: np.ndarray, free
 
     if n == 0:
         return labels, z
+    h, w = labels.shape
+    # a piece is one surface: a pixel with a 4-neighbour of the pieces more than `max_gap`
+    # farther or nearer lies on a depth step between two things (a near pixel's edge against
+    # the background seen past it) and belongs to no piece
+    free = free.copy()
+    fz = np.where(free, free_depth, np.float32(np.nan))
+    with np.errstate(invalid="ignore"):
+        step = np.zeros((h, w), bool)
+        jump = np.abs(fz[:, 1:] - fz[:, :-1]) > max_gap
+        step[:, 1:] |= jump
+        step[:, :-1] |= jump
+        jump = np.abs(fz[1:] - fz[:-1]) > max_gap
+        step[1:] |= jump
+        step[:-1] |= jump
+    free &= ~step
     idx = np.flatnonzero(free)                      # (the pieces are thin: a few thousand pixels)
     if not len(idx):
         return labels, z
-    m, comp = cv2.connectedComponents(free.astype(np.uint8), connectivity=8)
-    h, w = labels.shape
+    m, comp = cv2.connectedComponents(free.astype(np.uint8), connectivity=4)
     piece = comp.reshape(-1)[idx]
     py, px = np.divmod(idx, w)
     # their 8 neighbours by flat index in a padded label image
