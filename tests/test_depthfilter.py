@@ -82,7 +82,8 @@ def _beside(hole_colour):
 def test_a_hole_right_of_a_near_object_that_shows_the_table_is_the_table():
     """gen-0-058: the hole between a near cup (left) and a toy (right) is the toy's shadow on
     the table between them; it took the cup's depth as a silhouette, so the cup touched the
-    toy and was its occluder (a false relation, the toy's TOU 41 px against 17)."""
+    toy all along the strip (the toy's TOU 41 px against 17 in the label image; elsewhere the
+    same made false relations)."""
     depth, valid, rgb, table = _beside(TABLE)
     out, filled = _fill(depth, valid, rgb, table)
     assert filled[:, 10:13].all() and np.allclose(out[:, 10:13], 1.0)

@@ -151,7 +151,7 @@ def fill_holes(depth: np.ndarray, valid: np.ndarray, max_run: int, same_rel: flo
         # right of a nearer one): the colour decides, as for a shadow with an object on its
         # left; table pixels get the table's depth where it is farther than the right end,
         # or stay empty, so the near object does not grow across the strip to touch the
-        # right one (gen-0-058)
+        # right one (gen-0-058: a toy's TOU 41 px against 17)
         sl = np.flatnonzero(silhouette[k])
         if len(sl):
             ksl = k[sl]
