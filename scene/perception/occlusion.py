@@ -192,7 +192,7 @@ def own_pieces(labels: np.ndarray, n: int, z: np.ndarray, free: np.ndarray, free
     edge that join neither side, yet they hide what is behind them: without them the object
     behind lost that TOU. A piece touching no segment, or only segments much farther or
     nearer than it (something else: the arm), is left out. `z` holds the segments' depths."""
-    import cv2
+    import scipy.ndimage as ndi
 
     if n == 0:
         return labels, z
@@ -214,7 +214,8 @@ def own_pieces(labels: np.ndarray, n: int, z: np.ndarray, free: np.ndarray, free
     idx = np.flatnonzero(free)                      # (the pieces are thin: a few thousand pixels)
     if not len(idx):
         return labels, z
-    m, comp = cv2.connectedComponents(free.astype(np.uint8), connectivity=4)
+    comp, m = ndi.label(free)                       # 4-connected (single-threaded: OpenCV's spins threads)
+    m += 1
     piece = comp.reshape(-1)[idx]
     py, px = np.divmod(idx, w)
     # their 8 neighbours by flat index in a padded label image
