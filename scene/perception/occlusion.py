@@ -181,6 +181,74 @@ def bridge_gaps(labels: np.ndarray, depth: np.ndarray, passable: np.ndarray,
     return out, z
 
 
+def own_pieces(labels: np.ndarray, n: int, z: np.ndarray, free: np.ndarray, free_depth: np.ndarray,
+               max_gap: float) -> tuple[np.ndarray, np.ndarray]:
+    """(labels, z) with each 8-connected piece of `free` (what the camera sees above the table
+    in no segment) given to the segment it touches whose depth along their shared edge is
+    nearest to the piece's (the median over the touching 8-neighbour pairs of |piece's depth -
+    segment's depth|), when that median is under `max_gap`; its pixels keep their own depth
+    (`free_depth`). A straw's part that the size cut dropped is no pixel of its cup's segment
+    (its foot inside the cup is no 3-D neighbour of the rim), nor are the mixed depths along an
+    edge that join neither side, yet they hide what is behind them: without them the object
+    behind lost that TOU. A piece touching no segment, or only segments much farther or
+    nearer than it (something else: the arm), is left out. `z` holds the segments' depths."""
+    import scipy.ndimage as ndi
+
+    if n == 0:
+        return labels, z
+    h, w = labels.shape
+    # a piece is one surface: a pixel with a 4-neighbour of the pieces more than `max_gap`
+    # farther or nearer lies on a depth step between two things (a near pixel's edge against
+    # the background seen past it) and belongs to no piece
+    free = free.copy()
+    fz = np.where(free, free_depth, np.float32(np.nan))
+    with np.errstate(invalid="ignore"):
+        step = np.zeros((h, w), bool)
+        jump = np.abs(fz[:, 1:] - fz[:, :-1]) > max_gap
+        step[:, 1:] |= jump
+        step[:, :-1] |= jump
+        jump = np.abs(fz[1:] - fz[:-1]) > max_gap
+        step[1:] |= jump
+        step[:-1] |= jump
+    free &= ~step
+    idx = np.flatnonzero(free)                      # (the pieces are thin: a few thousand pixels)
+    if not len(idx):
+        return labels, z
+    comp, m = ndi.label(free)                       # 4-connected (single-threaded: OpenCV's spins threads)
+    m += 1
+    piece = comp.reshape(-1)[idx]
+    py, px = np.divmod(idx, w)
+    # their 8 neighbours by flat index in a padded label image
+    padded = np.zeros((h + 2, w + 2), np.int32)
+    padded[1:-1, 1:-1] = labels
+    pw = w + 2
+    at = (py + 1) * pw + (px + 1)
+    nb = np.stack([padded.reshape(-1).take(at + (dy * pw + dx)) for dy, dx in OFFSETS], axis=1)   # (P, 8)
+    pi, oi = np.nonzero(nb > 0)
+    if not len(pi):
+        return labels, z
+    off = np.asarray(OFFSETS)[oi]
+    there = (py[pi] + off[:, 0]) * w + (px[pi] + off[:, 1])
+    dz = np.abs(free_depth.reshape(-1)[idx[pi]].astype(np.float64) - z.reshape(-1)[there])
+    dz = np.where(np.isfinite(dz), dz, np.inf)
+    med = _pair_medians(piece[pi].astype(np.int64), nb[pi, oi].astype(np.int64), dz, max(m - 1, n))
+    med = med[:m - 1, :n]                           # (piece, segment)
+    med = np.where(np.isfinite(med), med, np.inf)
+    best = np.argmin(med, axis=1)
+    gap = med[np.arange(m - 1), best]
+    owner = np.zeros(m, labels.dtype)
+    owner[1:] = np.where(gap < max_gap, best + 1, 0)
+    to = owner[piece]
+    give = to > 0
+    if not give.any():
+        return labels, z
+    out = labels.copy()
+    out.reshape(-1)[idx[give]] = to[give]
+    zo = z.copy()
+    zo.reshape(-1)[idx[give]] = free_depth.reshape(-1)[idx[give]]
+    return out, zo
+
+
 def overhang(labels: np.ndarray, links: np.ndarray, above: np.ndarray) -> np.ndarray:
     """`labels` with the pixels `above` the height band (a straw's top end rising over the
     object behind its cup) that are linked (`links`: the connected components of the
