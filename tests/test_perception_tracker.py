@@ -547,6 +547,7 @@ def test_a_knocked_over_cups_straws_are_no_new_object():
         assert rep.ids[0] == tid
         if ok:
             assert rep.ids[1] is None and [e["id"] for e in rep.events if e["event"] == "fragment"] == [tid]
+            assert rep.pieces == {1: tid}
             assert not [e for e in rep.events if e["event"] == "appeared"]
         else:
-            assert rep.ids[1] not in (None, tid)
+            assert rep.ids[1] not in (None, tid) and rep.pieces == {}

@@ -43,11 +43,9 @@ def run(args) -> int:
 
     names = {k: v for k, v in track_truth(tracker, world.ground_truth()).items() if v}
     # a segment the tracker judged a piece of another object has no id of its own: it is named
-    # by the object it is a piece of (its "fragment" event, at the segment's centroid)
-    pieces = {tuple(e["centroid"]): e["id"] for e in report.events if e["event"] == "fragment"}
-    shown = [oid if oid is not None else
-             f"piece of {pieces.get(tuple(round(float(c), 3) for c in o.centroid), 'an object')}"
-             for o, oid in zip(p.objects, report.ids)]
+    # by the object it is a piece of (`TrackReport.pieces`)
+    shown = [oid if oid is not None else f"piece of {report.pieces.get(i, 'an object')}"
+             for i, oid in enumerate(report.ids)]
     objects = []
     for o, oid, shown_id in zip(p.objects, report.ids, shown):
         objects.append({

@@ -183,6 +183,7 @@ class TrackReport:
     events: list[dict]              # {"event": appeared|vanished|moved|hidden|washed|..., "id": ..., "step": n}
     lifted: str | None = None       # the object held up in this frame (not found at its place)
     target_found: bool | None = None  # the held/washed object was found at its place
+    pieces: dict[int, str] = field(default_factory=dict)  # segment index -> the id of the object it is a piece of
 
     @property
     def warnings(self) -> list[str]:
@@ -384,7 +385,8 @@ class Tracker:
             e.setdefault("step", self.step)
         self.events.extend(events)
         self.frames += 1
-        return TrackReport(perception, ids, events, lifted, target_found)
+        return TrackReport(perception, ids, events, lifted, target_found,
+                           {oi: ids[whole] for oi, whole in pieces.items() if ids[whole] is not None})
 
     def _knocked(self, new, objs, kinds, active, used_t, target, frame) -> list[tuple[int, str, float]]:
         """(segment, track id, distance) of each object knocked far (module docstring): per
