@@ -22,7 +22,9 @@ and the point clouds of the other objects as perceived (never the simulator's po
    table top and, as anchored `Convex` geometry, each other perceived object: the convex hull
    of its points and of their drop onto the table (the camera sees an object's top and near
    side; the body below the seen points is assumed solid), or of its base's drop alone where
-   the whole drop would reach into another obstacle (`obstacle_hulls`). Drake's signed-distance query
+   the whole drop would reach into, or within `DROP_NEAR` of, another obstacle's hull
+   (`obstacle_parts`), and, as geometries of the same name, the parts an `Extent` holds apart
+   (a cup's straws: each the hull of its points, not dropped). Drake's signed-distance query
    (`QueryObject.ComputeSignedDistancePairwiseClosestPoints`) gives the distance between every
    arm/hand/finger geometry and each obstacle along the approach (home to pre-grasp), the
    descent and the lift, sampled along the joint-space path the controllers follow (fingers
@@ -63,6 +65,7 @@ OBSTACLE_MIN_POINTS = 10   # fewer perceived points: not an obstacle (a speck)
 BASE_BAND = 0.005          # m: an obstacle cloud's points this close above its lowest are its base (dropped)
 BASE_REACH = 0.01          # m: a cloud whose lowest point is higher shows no base: all of it is dropped
 DROP_INTO = 0.002          # m: an obstacle's drop reaching deeper into another's points is wrong (base alone)
+DROP_NEAR = 0.003          # m: ... or whose hull comes nearer than this to another's whole hull (`hull_depth`: the fits are a few mm off)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -172,42 +175,127 @@ def hull_points(points: np.ndarray, n: int = CLOUD_POINTS, base_only: bool = Fal
     return pts
 
 
-def obstacle_hulls(obstacles: dict) -> dict:
-    """name -> `hull_points` of each obstacle's points (name -> (N, 3)), dropped whole onto the
-    table (the body below the seen points is assumed solid) unless that drop reaches more than
-    `DROP_INTO` into another obstacle's points: objects do not enter each other, so the drop is
-    wrong there (a cup's 4 cm rim dropped reaches 7 mm past its 3.3 cm foot, into the duck or
-    lying cup against it); that obstacle's base alone is dropped (the points show it down to
-    the table: a completed extent, scene/perception/shape.py). Obstacles with too few points
-    are left out."""
+class Extent(np.ndarray):
+    """An obstacle's points (N, 3) whose last rows are parts of their own (scene/perception/shape.py:
+    a cup's straws): `body` rows are the body (its hull is dropped onto the table, `obstacle_parts`),
+    each of `hung` (lengths of the rows after them) is a convex part held as it is seen (not
+    dropped, not in the body's hull: the space between a body and a straw leaning over a
+    neighbour is not the obstacle's). Any other array is all body. A slice or copy is a plain
+    array (all body)."""
+
+    def __new__(cls, points, body: int, hung=()):
+        obj = np.asarray(points, float).reshape(-1, 3).view(cls)
+        obj.body, obj.hung = int(body), tuple(int(n) for n in hung)
+        return obj
+
+    def __array_finalize__(self, obj):
+        self.body, self.hung = None, ()        # views, slices and arithmetic: no parts
+
+    def __reduce__(self):                      # pickled (a recorded session) with its parts
+        return (Extent, (np.asarray(self), self.body, self.hung))
+
+
+def cloud_parts(points) -> list[np.ndarray]:
+    """[body, hung part, ...] of an obstacle's points (`Extent`): the body alone for any other array."""
+    body, hung = getattr(points, "body", None), getattr(points, "hung", ())
+    p = np.asarray(points, float).reshape(-1, 3)
+    if body is None or body + sum(hung) != len(p):
+        return [p]
+    out, k = [p[:body]], body
+    for n in hung:
+        out.append(p[k:k + n])
+        k += n
+    return out
+
+
+def _finite(p) -> np.ndarray:
+    p = np.asarray(p, float).reshape(-1, 3)
+    return p[np.all(np.isfinite(p), axis=1)]
+
+
+def _hull_equations(pts):
     from scipy.spatial import ConvexHull
 
+    try:
+        return ConvexHull(pts).equations                  # (F, 4): n . x + d <= 0 inside, |n| = 1
+    except Exception:  # noqa: BLE001 - flat: no volume
+        return None
+
+
+def hull_depth(eq_a: np.ndarray, eq_b: np.ndarray) -> float:
+    """How deep the convex hull B (its face planes `eq_b`) reaches into the convex hull A
+    (`eq_a`): the largest distance inside A's faces of any point of B (a linear programme:
+    its deepest point may lie inside a face of B, between its vertices); negative when they
+    are apart."""
+    from scipy.optimize import linprog
+
+    A = np.vstack([np.hstack([eq_b[:, :3], np.zeros((len(eq_b), 1))]), np.hstack([eq_a[:, :3], np.ones((len(eq_a), 1))])])
+    b = np.concatenate([-eq_b[:, 3], -eq_a[:, 3]])
+    r = linprog([0.0, 0.0, 0.0, -1.0], A_ub=A, b_ub=b, bounds=[(None, None)] * 3 + [(None, 1.0)], method="highs")
+    return float(r.x[3]) if r.status == 0 else -np.inf
+
+
+def obstacle_parts(obstacles: dict) -> dict:
+    """name -> [the body's `hull_points`, each hung part's hull points] of each obstacle's points
+    (name -> (N, 3), or an `Extent`). The body is dropped whole onto the table (the body below
+    the seen points is assumed solid) unless that drop reaches more than `DROP_INTO` into
+    another obstacle's points, or comes within `DROP_NEAR` of another obstacle's part (its
+    points' convex hull: the deepest point anywhere in it, `hull_depth`, not only its points,
+    which a fitted extent has 1 cm apart): objects do not enter each other, so the drop is
+    wrong there (a cup's 4 cm rim dropped reaches 7 mm past its 3.3 cm foot, into the duck or
+    lying cup against it), and a neighbour's extent is a fit a few mm off (on the 200
+    generated frames the drops that reached into a true neighbour came within 0.2-2.4 mm of
+    its extent's hull without entering it); that obstacle's base alone is dropped (the points
+    show it down to the table: a completed extent, scene/perception/shape.py). A hung part (a
+    cup's straws) is the hull of its points as they are. Obstacles with too few points are
+    left out."""
     clouds = {}
     for name, pts in obstacles.items():
-        p = np.asarray(pts, float).reshape(-1, 3)
-        p = p[np.all(np.isfinite(p), axis=1)]
-        if len(p) >= OBSTACLE_MIN_POINTS:
-            clouds[name] = p
+        parts = [_finite(q) for q in cloud_parts(pts)]
+        if len(parts[0]) >= OBSTACLE_MIN_POINTS:
+            clouds[name] = parts
+    # the other obstacles' parts as they are (no drop), their boxes and face planes
+    solids = {name: [(q, q.min(axis=0), q.max(axis=0), _hull_equations(q) if len(q) >= 4 else None)
+                     for q in parts if len(q)] for name, parts in clouds.items()}
     out = {}
-    for name, p in clouds.items():
+    for name, parts in clouds.items():
+        p = parts[0]
         hp = hull_points(p)
         if hp is None:
             continue
-        try:
-            eq = ConvexHull(hp).equations                   # (F, 4): n . x + d <= 0 inside
-        except Exception:  # noqa: BLE001 - a flat hull enters nothing
-            out[name] = hp
-            continue
-        lo, hi = hp.min(axis=0) - DROP_INTO, hp.max(axis=0) + DROP_INTO
-        for other, q in clouds.items():
-            if other == name:
-                continue
-            q = q[np.all((q >= lo) & (q <= hi), axis=1)]
-            if len(q) and float((q @ eq[:, :3].T + eq[:, 3]).max(axis=1).min()) < -DROP_INTO:
+        eq = _hull_equations(hp)
+        if eq is not None:
+            lo, hi = hp.min(axis=0) - DROP_INTO, hp.max(axis=0) + DROP_INTO
+            into = False
+            for other, pieces in solids.items():
+                if other == name or into:
+                    continue
+                for q, qlo, qhi, qeq in pieces:
+                    if np.any(qlo > hi) or np.any(qhi < lo):
+                        continue
+                    near = q[np.all((q >= lo) & (q <= hi), axis=1)]
+                    if len(near) and float((near @ eq[:, :3].T + eq[:, 3]).max(axis=1).min()) < -DROP_INTO \
+                            or qeq is not None and hull_depth(eq, qeq) > -DROP_NEAR:
+                        into = True
+                        break
+            if into:
                 hp = hull_points(p, base_only=True)
-                break
-        out[name] = hp
+        out[name] = [hp] + [h for h in (_hung_hull(q) for q in parts[1:]) if h is not None]
     return out
+
+
+def _hung_hull(q: np.ndarray) -> np.ndarray | None:
+    """A hung part's hull points: its points' hull vertices, as they are (not dropped)."""
+    if len(q) < 4 or _hull_equations(q) is None:
+        return None
+    from scipy.spatial import ConvexHull
+
+    return q[ConvexHull(q).vertices]
+
+
+def obstacle_hulls(obstacles: dict) -> dict:
+    """name -> the body's hull points of each obstacle (`obstacle_parts`, its first part)."""
+    return {name: parts[0] for name, parts in obstacle_parts(obstacles).items()}
 
 
 def object_clouds(frame, perception, ids, stride: int = 2) -> dict:
@@ -279,24 +367,27 @@ class PlanningScene:
         from pydrake.math import RigidTransform
 
         felt = felt or {}
-        raw = {n: np.ascontiguousarray(obstacles[n], dtype=float) for n in sorted(obstacles)}
+        raw = {n: cloud_parts(obstacles[n]) for n in sorted(obstacles)}
         rawf = {n: np.ascontiguousarray(felt[n], dtype=float).reshape(-1, 3) for n in sorted(felt)}
-        key = tuple((n, p.shape, hash(p.tobytes())) for n, p in raw.items()) + \
+        key = tuple((n, tuple((q.shape, hash(np.ascontiguousarray(q).tobytes())) for q in p)) for n, p in raw.items()) + \
             tuple(("felt", n, p.shape, hash(p.tobytes())) for n, p in rawf.items())
         if key == self._key:
             return
-        prepared = obstacle_hulls(raw)
+        # an obstacle's parts (its body and a cup's straws, `obstacle_parts`): geometries of one name
+        prepared = [(name, hp) for name, parts in obstacle_parts(
+            {n: p[0] if len(p) == 1 else Extent(np.vstack(p), len(p[0]), [len(q) for q in p[1:]])
+             for n, p in raw.items()}).items() for hp in parts]
         for name, pts in rawf.items():
             pts = pts[np.all(np.isfinite(pts), axis=1)]
             if len(pts) >= 4:
-                prepared[name] = pts
+                prepared.append((name, pts))
         for gid in list(self._obstacles):
             self.scene_graph.RemoveGeometry(self.sg_context, self._source, gid)
         self._obstacles = {}
-        for name, hp in prepared.items():
+        for k, (name, hp) in enumerate(prepared):
             try:
                 shape = Convex(np.ascontiguousarray(hp.T), f"perceived {name}")
-                gi = GeometryInstance(RigidTransform(), shape, f"perceived_{name}")
+                gi = GeometryInstance(RigidTransform(), shape, f"perceived_{name}_{k}")
                 gi.set_proximity_properties(self._ProximityProperties())
                 gid = self.scene_graph.RegisterGeometry(self.sg_context, self._source,
                                                         self.scene_graph.world_frame_id(), gi)

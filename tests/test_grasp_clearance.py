@@ -54,7 +54,8 @@ def test_a_cups_visible_straws_join_its_extent_and_nothing_else_does():
     added = cup.hull[len(before[0]):]
     assert np.array_equal(cup.hull[:len(before[0])], before[0]) and len(added) >= 3
     assert added[:, 2].min() > shapes.CUP_HEIGHT and added[:, 2].max() > 0.185   # the straw up to its top
-    assert np.linalg.norm(added[:, :2] - (0.5, 0.0), axis=1).max() < 0.065      # not the far blue patch
+    assert np.linalg.norm(added[:, :2] - (0.5, 0.0), axis=1).max() < 0.065 + shape.STRAW_PAD * 2 ** 0.5  # not the far
+    #                                                                   blue patch (the seen points padded)
     # a lying cup (or an unfitted one) gets none
     lying = _cup(0.5, 0.0)
     lying.lying, h = True, lying.hull.copy()

@@ -45,6 +45,17 @@ def test_fitted_solids_that_enter_each_other_are_cut_apart():
     assert len(lying.hull) >= 4 and len(upright.hull) >= 4
 
 
+def test_fitted_solids_that_enter_each_other_less_than_the_sample_depth_are_cut_apart_too():
+    # gen-0-035: two cups 1 mm apart, each fitted 3-8 mm off; the fitted solids entered each
+    # other 1.3 mm (less than OTHER_DEPTH) and the hidden one's hull reached 5.7 mm into the
+    # other true cup, whose grasp was refused as blocked by it. Here: rims 2 mm into each other
+    a, b = _completion(0.50, 0.0), _completion(0.50 + 2 * shapes.CUP_RADIUS - 0.002, 0.0)
+    sa, sb = a.solid(), b.solid()
+    assert _depth_into(a, sb) > 0.001 and _depth_into(b, sa) > 0.001
+    shape._cut_overlaps([a, b], [sa, sb])
+    assert _depth_into(a, sb) < 0.0005 and _depth_into(b, sa) < 0.0005
+
+
 def test_solids_that_only_touch_are_not_cut():
     a, b = _completion(0.50, 0.0), _completion(0.50 + 2 * shapes.CUP_RADIUS + 0.004, 0.0)   # rims 4 mm apart
     ha, hb = a.hull.copy(), b.hull.copy()
@@ -102,3 +113,44 @@ def test_no_hull_of_the_generated_scene_reaches_into_another_object(generated, k
     assert rows
     deepest = {r["truth"]: max(r["overlaps"].values(), default=0.0) for r in rows}
     assert max(deepest.values()) <= OVERLAP_TOL_M, (CASES[k], deepest)
+
+
+def test_a_drop_into_another_hull_between_its_points_is_the_base_alone():
+    # the other obstacle given by its corners only (sparse samples: a fitted extent's are 1 cm
+    # apart): the rim's drop enters its hull 4 mm through a face, between the corners
+    cup = _completion(0.50, 0.0)
+    x0 = 0.50 + shapes.CUP_RADIUS - 0.004                # the box's near face, under the rim
+    box = shapes.Solid((shapes.Box((0.0, 0.0, 0.01), (0.04, 0.30, 0.02)),), shapes.rest_pose(x0 + 0.02, 0.0, 0.0))
+    corners = np.array([[x, y, z] for x in (x0, x0 + 0.04) for y in (-0.15, 0.15) for z in (0.0, 0.01, 0.02)])
+    assert float(cup.solid().sdf(box.samples(0.002)).min()) > 0.001     # the fitted solid is clear of it
+    full = hull_points(cup.hull)
+    eq = hull_planes(full)
+    assert float((corners @ eq[:, :3].T + eq[:, 3]).max(axis=1).min()) > 0.0   # every corner outside the drop
+    hp = obstacle_hulls({"cup": cup.hull, "box": corners})["cup"]
+    assert -outside_distance(hull_planes(hp), box.samples(0.002)).min() < 0.001
+
+
+def test_a_cups_straws_are_parts_of_their_own_not_in_its_hull():
+    # a straw leaning from a cup over a block beside it: the convex hull of the cup and the
+    # straw (and its drop) covered the space under the straw, 12 mm into the block
+    from scene import grasping
+    from tests.test_grasp_clearance import BLUE, RED, _cup, _frame
+
+    cup = _cup(0.5, 0.0)
+    block = shapes.Solid(shapes.parts("block"), shapes.rest_pose(0.5, 0.045 + 0.03, 0.0))
+    frame = _frame([((0.51, 0.0), 0.11, BLUE), ((0.50, 0.057), 0.19, RED)])   # the straw's foot and its top
+    body = cup.hull.copy()
+    shape._add_straws([cup], frame, 0.0)
+    assert len(cup.hull) > len(body)                                       # the straw is in the extent
+    obstacle_parts = getattr(grasping, "obstacle_parts", lambda o: {k: [v] for k, v in obstacle_hulls(o).items()})
+    for hp in obstacle_parts({"cup": cup.hull})["cup"]:                   # every geometry the checks build
+        assert -outside_distance(hull_planes(hp), block.samples(0.004)).min() < 0.001
+    parts = grasping.cloud_parts(cup.hull)
+    assert isinstance(cup.hull, grasping.Extent) and np.array_equal(parts[0], body) and len(parts) == 3
+    assert max(q[:, 2].max() for q in parts[1:]) > 0.19                    # the straw up to its top
+    # the parts travel with the points (a recorded session pickles them); a slice is all body
+    import pickle
+
+    again = pickle.loads(pickle.dumps(cup.hull))
+    assert [len(q) for q in grasping.cloud_parts(again)] == [len(q) for q in parts]
+    assert len(grasping.cloud_parts(cup.hull[:10])) == 1

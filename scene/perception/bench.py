@@ -270,13 +270,14 @@ def hull_scores(bf: BenchFrame, p, sc) -> list[dict]:
     `obstacle_hulls` of the frame's extents) against the true solids (scene/perception/hulltruth.py). A segment whose
     object another segment carries (`same_as`: a split object) is no obstacle of its own and is
     counted by the split figures, not here."""
-    from scene.grasping import obstacle_hulls
+    from scene.grasping import obstacle_parts
     from scene.perception.hulltruth import score_hull
     from scene.perception.shape import complete
 
     solids = {n: s for n, s in bf.solids.items() if n not in bf.off_table}
     comps = complete(bf.frame, p)
-    hulls = obstacle_hulls({i: c.hull for i, c in enumerate(comps) if len(c.hull) and c.same_as is None})
+    parts = obstacle_parts({i: c.hull for i, c in enumerate(comps) if len(c.hull) and c.same_as is None})
+    hulls = {i: q[0] for i, q in parts.items()}
     out = []
     for d in sc.details:
         name = d.get("truth")
@@ -286,7 +287,8 @@ def hull_scores(bf: BenchFrame, p, sc) -> list[dict]:
         if c.same_as is not None:
             continue
         hv = hulls.get(d["perceived"])
-        r = score_hull(hv, c.centroid, solids[name], {n: s for n, s in solids.items() if n != name})
+        r = score_hull(hv, c.centroid, solids[name], {n: s for n, s in solids.items() if n != name},
+                       parts=parts.get(d["perceived"], [])[1:])      # (a cup's straws: parts of their own)
         out.append({"truth": name, "ratio_truth": d["ratio_truth"], "hull": r["hull"], "iou": round(r["iou"], 4),
                     "centroid_m": round(r["centroid_m"], 4), "centroid_xy_m": round(r["centroid_xy_m"], 4),
                     "miss_m": round(r["miss_m"], 4), "excess_m": round(r["excess_m"], 4),

@@ -53,10 +53,12 @@ def _boxes_meet(lo_a, hi_a, lo_b, hi_b, margin=0.0) -> bool:
     return bool(np.all(lo_a - margin <= hi_b) and np.all(lo_b - margin <= hi_a))
 
 
-def score_hull(vertices: np.ndarray | None, centroid, own, others: dict, true_centroid=None) -> dict:
+def score_hull(vertices: np.ndarray | None, centroid, own, others: dict, true_centroid=None, parts=()) -> dict:
     """One perceived object's hull `vertices` (M, 3) (None: no obstacle) and `centroid` against
     its true solid `own` (a scene.shapes.Solid) and the other true solids (`others`: name ->
-    Solid). `true_centroid` saves computing the solid's centroid again."""
+    Solid). `true_centroid` saves computing the solid's centroid again. `parts`: the vertices
+    of the obstacle's other convex parts (a cup's straws, scene/grasping.py `obstacle_parts`):
+    the obstacle is the union of the hulls."""
     tc = own.centroid() if true_centroid is None else np.asarray(true_centroid, float)
     c = np.asarray(centroid, float)
     out = {"centroid_m": float(np.linalg.norm(c - tc)), "centroid_xy_m": float(np.linalg.norm(c[:2] - tc[:2]))}
@@ -67,17 +69,40 @@ def score_hull(vertices: np.ndarray | None, centroid, own, others: dict, true_ce
         out.update(iou=0.0, miss_m=size, excess_m=0.0, overlaps={}, hull=False)
         return out
     v = np.asarray(vertices, float)
+    extra = [(np.asarray(q, float), hull_planes(q)) for q in parts if len(q) >= 4]
+    extra = [(q, pl) for q, pl in extra if pl is not None]
     lo_s, hi_s = own.bounds()
-    lo_h, hi_h = v.min(axis=0), v.max(axis=0)
-    lo, hi = np.minimum(lo_s, lo_h), np.maximum(hi_s, hi_h)
+    every = np.vstack([v] + [q for q, _ in extra])
+    lo, hi = np.minimum(lo_s, every.min(axis=0)), np.maximum(hi_s, every.max(axis=0))
     axes = [np.arange(lo[k] + GRID_M * 0.5371, hi[k], GRID_M) for k in range(3)]
     g = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, 3)
     in_h = outside_distance(planes, g) <= 0.0
+    miss = outside_distance(planes, surface)
+    for q, pl in extra:
+        in_h |= outside_distance(pl, g) <= 0.0
+        miss = np.minimum(miss, outside_distance(pl, surface))
     in_s = own.inside(g)
     union = int(np.count_nonzero(in_h | in_s))
     out["iou"] = float(np.count_nonzero(in_h & in_s) / union) if union else 0.0
-    out["miss_m"] = max(0.0, float(outside_distance(planes, surface).max()))
-    out["excess_m"] = max(0.0, float(own.sdf(v).max()))
+    out["miss_m"] = max(0.0, float(miss.max()))
+    out["excess_m"] = max(0.0, max(float(own.sdf(q).max()) for q in [v] + [q for q, _ in extra]))
+    overlaps = hull_overlaps(v, others, planes)
+    for q, pl in extra:
+        for n, d in hull_overlaps(q, others, pl).items():
+            overlaps[n] = max(d, overlaps.get(n, 0.0))
+    out["overlaps"] = overlaps
+    out["hull"] = True
+    return out
+
+
+def hull_overlaps(vertices: np.ndarray, others: dict, planes: np.ndarray | None = None) -> dict:
+    """For every solid of `others` (name -> Solid) the hull of `vertices` reaches into, how
+    deep (m; the deepest of its surface samples inside the hull)."""
+    v = np.asarray(vertices, float)
+    planes = hull_planes(v) if planes is None else planes
+    if planes is None:
+        return {}
+    lo_h, hi_h = v.min(axis=0), v.max(axis=0)
     overlaps = {}
     for name, s in others.items():
         lo_o, hi_o = s.bounds()
@@ -86,9 +111,7 @@ def score_hull(vertices: np.ndarray | None, centroid, own, others: dict, true_ce
         d = outside_distance(planes, s.samples(SURFACE_STEP_M))
         if d.min() < 0.0:
             overlaps[name] = float(-d.min())
-    out["overlaps"] = overlaps
-    out["hull"] = True
-    return out
+    return overlaps
 
 
 # ---- a perceived object's completed shape (scene/perception/shape.py) against the truth

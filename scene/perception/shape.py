@@ -26,10 +26,12 @@ visible points and keeps it out of the space the camera proves empty:
 3. **extent**: the fitted solid's surface samples that are not in free space (no visible
    point is added to them: a neighbour's pixels, a mug's handle and noise alike stay out),
    minus those more than `OTHER_DEPTH` inside another fitted solid; two fitted solids that
-   enter each other are cut apart by vertical planes (`_cut_overlaps`: objects do not
-   interpenetrate). An upright fitted cup's extent also holds its straws' visible points
-   (`_add_straws`: the points of a straw's colour above its rim within the straws' reach; the
-   prior has no straws, and a neighbour's grasp descended into them).
+   enter each other at all (`CUT_DEPTH`) are cut apart by vertical planes (`_cut_overlaps`:
+   objects do not interpenetrate). An upright fitted cup's extent also holds its straws'
+   visible points (`_add_straws`: the points of a straw's colour above its rim within the
+   straws' reach; the prior has no straws, and a neighbour's grasp descended into them), each
+   piece of straw a part of its own (scene/grasping.py `Extent`: not in the body's convex hull,
+   not dropped onto the table).
    **centroid**: the fitted solid's volume centroid.
 
 An object with fewer than `MIN_POINTS` points, whose colour votes for no kind, or whose best
@@ -63,6 +65,7 @@ INLIER = 0.008             # m: a visible point this near the fitted surface is 
 MIN_INLIER_FRACTION = 0.6  # below this the fit is not trusted (Completion.fitted False)
 SAME_OBJECT = 0.02         # m: fitted solids of one kind with centroids this near are one object
 OTHER_DEPTH = 0.003        # m: a sample this deep inside another object's fitted solid is not this one's
+CUT_DEPTH = 0.0            # m: fitted solids entering each other deeper are cut apart (`_cut_overlaps`: objects do not)
 MIN_POINTS = 10            # fewer visible points (every 2nd row and column): nothing is fitted
 MAX_POINTS = 250           # visible points used in the fit (a deterministic subsample)
 CHUNKS, PROBES = 3, 4      # the fit's branch and bound (`_best`): parts of the cost, poses costed first
@@ -78,6 +81,8 @@ STRAW_REACH = 0.015        # m: ... when it is at most this much farther from th
 STRAW_MIN_POINTS = 3       # fewer such points: noise, not a straw
 STRAW_LINK = 0.012         # m: straw points this near are one piece of straw
 STRAW_LOW = 0.03           # m: a cup holds straws only when that many of them are this near above its rim
+STRAW_RADIUS = shapes.STRAWS[0].r0   # m: a straw's (3.5 mm): its seen points are its near side
+STRAW_PAD = 0.001          # m: a straw's seen points (and the straw's far side) padded by this every way
 YAWS = {"block": 90.0, "duck": 360.0, "lying": 360.0}       # symmetry period of the yaw (none: round)
 
 
@@ -435,6 +440,9 @@ def complete(frame, perception) -> list[Completion]:
     return out
 
 
+_PAD = STRAW_PAD * np.array(list(itertools.product((-1.0, 1.0), repeat=3)))   # a cube's corners
+
+
 @lru_cache(maxsize=None)
 def _straw_reach() -> tuple[np.ndarray, np.ndarray]:
     """(heights, radii): how far from a cup's axis its straws (scene/shapes.py STRAWS) reach at
@@ -470,7 +478,10 @@ def _add_straws(out: list[Completion], frame, z0: float) -> None:
     that cup's extent, among the cups some of them are seen leaving (`STRAW_LOW`): each
     connected piece the cup's it is seen leaving, a piece whose foot is hidden point by point
     the nearest cup's; nothing but a straw is of those colours up
-    there (the block is 6 cm high). In place."""
+    there (the block is 6 cm high). Each piece is a part of the extent of its own
+    (scene/grasping.py `Extent`): the convex hull of a cup and a straw leaning over a
+    neighbour covered the space under the straw, down into the neighbour (gen-0-071, -109,
+    -127). In place."""
     cups = [i for i, c in enumerate(out) if c.fitted and c.same_as is None and c.kind == "cup"
             and not c.lying and c.pose is not None]
     if not cups:
@@ -517,27 +528,47 @@ def _add_straws(out: list[Completion], frame, z0: float) -> None:
         feet = low[:, sel].sum(axis=1)
         if feet.max() > 0:
             best[sel] = int(np.argmax(feet))      # (its points within that cup's reach)
+    from scene.grasping import Extent
+
+    cam = np.asarray(frame.X_WC, float)[:3, 3]
     for k, i in enumerate(cups):
-        mine = pts[(best == k) & np.isfinite(slack[k])]
-        if len(mine) >= STRAW_MIN_POINTS:
-            try:        # only their hull's vertices: the extent's convex hull is the same
+        sel = (best == k) & np.isfinite(slack[k])
+        if sel.sum() < STRAW_MIN_POINTS:
+            continue
+        # each piece of straw a part of its own (grasping.Extent), not in the body's convex hull:
+        # the hull of a cup and a straw leaning over a neighbour covers the space under the
+        # straw, which the camera sees empty or as the neighbour. The visible points are the
+        # straw's near side: the straw is behind them, a diameter deep along the camera's rays
+        # (the space in front of them the camera sees empty), and each is padded by `STRAW_PAD`
+        # (a line of points one column wide is no solid)
+        parts = []
+        for c in np.unique(piece[sel]):
+            q = pts[sel & (piece == c)]
+            ray = q - cam
+            q = np.vstack([q, q + 2 * STRAW_RADIUS * ray / np.linalg.norm(ray, axis=1, keepdims=True)])
+            q = (q[:, None, :] + _PAD[None]).reshape(-1, 3)
+            try:        # only their hull's vertices: the part's convex hull is the same
                 from scipy.spatial import ConvexHull
 
-                mine = mine[ConvexHull(mine).vertices]
+                q = q[ConvexHull(q).vertices]
             except Exception:  # noqa: BLE001 - flat: all of them
                 pass
-            out[i].hull = np.vstack([out[i].hull, mine])
+            parts.append(q)
+        body = np.asarray(out[i].hull)
+        out[i].hull = Extent(np.vstack([body] + parts), len(body), [len(q) for q in parts])
 
 
 def _cut_overlaps(out: list[Completion], solids: list) -> None:
-    """Fitted solids that enter each other more than `OTHER_DEPTH` (objects do not): the space
+    """Fitted solids that enter each other more than `CUT_DEPTH` (objects do not): the space
     both claim is neither's for sure, and dropping one extent's samples inside the other solid
     (above) is not enough, since a hull is convex and spans the samples left on either side of
     it (a lying cup's hull reached 34 mm into the block it was fitted through). Each extent of
     such a pair is cut by the vertical plane of the other solid's face towards it (normal to the
     line between their centroids on the table, through the other's surface sample farthest
     towards it): its hull then stays on its own side, its drop onto the table too (the plane is
-    vertical). In place."""
+    vertical). Any entering counts: two cups 1 mm apart, each fitted a few mm off, entered each
+    other 1.3 mm, and the hull of the more hidden one reached 5.7 mm into the other true cup
+    (gen-0-035; its grasp refused as blocked). In place."""
     idx = [i for i, s in enumerate(solids) if s is not None]
     if len(idx) < 2:
         return
@@ -549,7 +580,7 @@ def _cut_overlaps(out: list[Completion], solids: list) -> None:
         dist = float(np.linalg.norm(n))
         if dist > reach[a] + reach[b] or dist < 1e-9:
             continue
-        if not (solids[a].sdf(surf[b]).min() < -OTHER_DEPTH or solids[b].sdf(surf[a]).min() < -OTHER_DEPTH):
+        if not (solids[a].sdf(surf[b]).min() < -CUT_DEPTH or solids[b].sdf(surf[a]).min() < -CUT_DEPTH):
             continue
         n = n / dist
         cuts[a].append((n, float((surf[b][:, :2] @ n).min())))       # b's face towards a
