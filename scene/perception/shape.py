@@ -81,8 +81,7 @@ STRAW_REACH = 0.015        # m: ... when it is at most this much farther from th
 STRAW_MIN_POINTS = 3       # fewer such points: noise, not a straw
 STRAW_LINK = 0.012         # m: straw points this near are one piece of straw
 STRAW_LOW = 0.03           # m: a cup holds straws only when that many of them are this near above its rim
-STRAW_RADIUS = shapes.STRAWS[0].r0   # m: a straw's (3.5 mm): its seen points are its near side
-STRAW_PAD = 0.001          # m: a straw's seen points (and the straw's far side) padded by this every way
+STRAW_PAD = 0.001          # m: a straw's seen points padded by this every way
 YAWS = {"block": 90.0, "duck": 360.0, "lying": 360.0}       # symmetry period of the yaw (none: round)
 
 
@@ -530,22 +529,23 @@ def _add_straws(out: list[Completion], frame, z0: float) -> None:
             best[sel] = int(np.argmax(feet))      # (its points within that cup's reach)
     from scene.grasping import Extent
 
-    cam = np.asarray(frame.X_WC, float)[:3, 3]
     for k, i in enumerate(cups):
         sel = (best == k) & np.isfinite(slack[k])
         if sel.sum() < STRAW_MIN_POINTS:
             continue
         # each piece of straw a part of its own (grasping.Extent), not in the body's convex hull:
         # the hull of a cup and a straw leaning over a neighbour covers the space under the
-        # straw, which the camera sees empty or as the neighbour. The visible points are the
-        # straw's near side: the straw is behind them, a diameter deep along the camera's rays
-        # (the space in front of them the camera sees empty), and each is padded by `STRAW_PAD`
-        # (a line of points one column wide is no solid)
+        # straw, which the camera sees empty or as the neighbour. A straw is straight and the
+        # cup holds it: a piece is continued down its line to the rim (`_straw_foot`: its part
+        # hidden between them, by the cup's rim or a neighbour, is there too), and each point is
+        # padded by `STRAW_PAD` (a line of points one column wide is no solid)
+        X = out[i].pose
         parts = []
         for c in np.unique(piece[sel]):
             q = pts[sel & (piece == c)]
-            ray = q - cam
-            q = np.vstack([q, q + 2 * STRAW_RADIUS * ray / np.linalg.norm(ray, axis=1, keepdims=True)])
+            foot = _straw_foot(q, X)
+            if foot is not None:
+                q = np.vstack([q, foot])
             q = (q[:, None, :] + _PAD[None]).reshape(-1, 3)
             try:        # only their hull's vertices: the part's convex hull is the same
                 from scipy.spatial import ConvexHull
@@ -556,6 +556,25 @@ def _add_straws(out: list[Completion], frame, z0: float) -> None:
             parts.append(q)
         body = np.asarray(out[i].hull)
         out[i].hull = Extent(np.vstack([body] + parts), len(body), [len(q) for q in parts])
+
+
+def _straw_foot(q: np.ndarray, X: np.ndarray) -> np.ndarray | None:
+    """Where the line of a piece of straw (its points `q`, their principal axis) meets the rim
+    plane of the upright cup at pose `X` (1, 3), or None when it leans less than 45 degrees
+    from the table or meets that plane outside the rim (not this cup's straw's line), or the
+    piece is too short to give a line."""
+    if len(q) < STRAW_MIN_POINTS:
+        return None
+    m = q.mean(axis=0)
+    w, v = np.linalg.eigh(np.cov((q - m).T))
+    d = v[:, -1]
+    if np.ptp((q - m) @ d) < 2 * STRAW_LINK or abs(d[2]) < math.sqrt(0.5):
+        return None
+    rim = X[2, 3] + shapes.CUP_HEIGHT
+    foot = m + d * (rim - m[2]) / d[2]
+    if np.hypot(*(foot[:2] - X[:2, 3])) > shapes.CUP_RADIUS:
+        return None
+    return foot[None]
 
 
 def _cut_overlaps(out: list[Completion], solids: list) -> None:
