@@ -154,3 +154,16 @@ def test_a_cups_straws_are_parts_of_their_own_not_in_its_hull():
     again = pickle.loads(pickle.dumps(cup.hull))
     assert [len(q) for q in grasping.cloud_parts(again)] == [len(q) for q in parts]
     assert len(grasping.cloud_parts(cup.hull[:10])) == 1
+
+
+def test_a_straw_piece_is_continued_down_its_line_to_the_rim():
+    X = shapes.rest_pose(0.5, 0.0, 0.0)
+    t = np.linspace(0.0, 1.0, 12)[:, None]
+    line = np.array([0.51, 0.0, 0.13]) + t * np.array([0.02, 0.0, 0.06])    # leaning 18 deg off vertical
+    foot = shape._straw_foot(line, X)
+    assert foot is not None and abs(foot[0, 2] - shapes.CUP_HEIGHT) < 1e-9
+    assert np.hypot(foot[0, 0] - 0.5, foot[0, 1]) < shapes.CUP_RADIUS                # inside the rim
+    flat = np.array([0.51, 0.0, 0.13]) + t * np.array([0.06, 0.0, 0.02])    # leaning 72 deg: no straw's line
+    assert shape._straw_foot(flat, X) is None
+    away = line + [0.06, 0.0, 0.0]                                           # its line misses the rim
+    assert shape._straw_foot(away, X) is None

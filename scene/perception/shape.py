@@ -81,7 +81,7 @@ STRAW_REACH = 0.015        # m: ... when it is at most this much farther from th
 STRAW_MIN_POINTS = 3       # fewer such points: noise, not a straw
 STRAW_LINK = 0.012         # m: straw points this near are one piece of straw
 STRAW_LOW = 0.03           # m: a cup holds straws only when that many of them are this near above its rim
-STRAW_PAD = 0.001          # m: a straw's seen points padded by this every way
+STRAW_PAD = 0.001          # m: a flat piece of straw's points padded by this every way
 YAWS = {"block": 90.0, "duck": 360.0, "lying": 360.0}       # symmetry period of the yaw (none: round)
 
 
@@ -537,8 +537,8 @@ def _add_straws(out: list[Completion], frame, z0: float) -> None:
         # the hull of a cup and a straw leaning over a neighbour covers the space under the
         # straw, which the camera sees empty or as the neighbour. A straw is straight and the
         # cup holds it: a piece is continued down its line to the rim (`_straw_foot`: its part
-        # hidden between them, by the cup's rim or a neighbour, is there too), and each point is
-        # padded by `STRAW_PAD` (a line of points one column wide is no solid)
+        # hidden between them, by the cup's rim or a neighbour, is there too); a flat piece (a
+        # line of points one column wide is no solid) has each point padded by `STRAW_PAD`
         X = out[i].pose
         parts = []
         for c in np.unique(piece[sel]):
@@ -546,13 +546,12 @@ def _add_straws(out: list[Completion], frame, z0: float) -> None:
             foot = _straw_foot(q, X)
             if foot is not None:
                 q = np.vstack([q, foot])
-            q = (q[:, None, :] + _PAD[None]).reshape(-1, 3)
-            try:        # only their hull's vertices: the part's convex hull is the same
-                from scipy.spatial import ConvexHull
+            from scipy.spatial import ConvexHull
 
+            try:        # only their hull's vertices: the part's convex hull is the same
                 q = q[ConvexHull(q).vertices]
-            except Exception:  # noqa: BLE001 - flat: all of them
-                pass
+            except Exception:  # noqa: BLE001 - flat (a line of points): padded, a solid
+                q = (q[:, None, :] + _PAD[None]).reshape(-1, 3)
             parts.append(q)
         body = np.asarray(out[i].hull)
         out[i].hull = Extent(np.vstack([body] + parts), len(body), [len(q) for q in parts])
