@@ -195,6 +195,12 @@ class Extent(np.ndarray):
         return (Extent, (np.asarray(self), self.body, self.hung))
 
 
+def straws_name(name: str) -> str:
+    """The name a cup's straws (an `Extent`'s hung parts) are checked under: not the cup's own,
+    so that a grasp of the cup, which leaves the cup's body out, keeps its hand off them."""
+    return f"the straws of {name}"
+
+
 def cloud_parts(points) -> list[np.ndarray]:
     """[body, hung part, ...] of an obstacle's points (`Extent`): the body alone for any other array."""
     body, hung = getattr(points, "body", None), getattr(points, "hung", ())
@@ -373,10 +379,12 @@ class PlanningScene:
             tuple(("felt", n, p.shape, hash(p.tobytes())) for n, p in rawf.items())
         if key == self._key:
             return
-        # an obstacle's parts (its body and a cup's straws, `obstacle_parts`): geometries of one name
-        prepared = [(name, hp) for name, parts in obstacle_parts(
+        # an obstacle's parts (`obstacle_parts`): its body under its name, a cup's straws under
+        # `straws_name` (the target's own body is left out of its checks, its straws are not:
+        # the palm comes down over its rim, where they stand)
+        prepared = [(name if k == 0 else straws_name(name), hp) for name, parts in obstacle_parts(
             {n: p[0] if len(p) == 1 else Extent(np.vstack(p), len(p[0]), [len(q) for q in p[1:]])
-             for n, p in raw.items()}).items() for hp in parts]
+             for n, p in raw.items()}).items() for k, hp in enumerate(parts)]
         for name, pts in rawf.items():
             pts = pts[np.all(np.isfinite(pts), axis=1)]
             if len(pts) >= 4:
@@ -589,8 +597,10 @@ class GraspPlanner:
         where = np.round(t, 3).tolist()
         if blockers:
             names = sorted(blockers, key=lambda n: (blockers[n], n))
-            worst = ", ".join(f"{n} ({blockers[n] * 1000:.0f} mm)" for n in names[:3])
-            return Infeasible(f"blocked by {names[0]}: every reachable grasp of the target at {where} "
+            own = straws_name(exclude) if exclude is not None else None
+            said = {n: "its own straws" if n == own else n for n in names}
+            worst = ", ".join(f"{said[n]} ({blockers[n] * 1000:.0f} mm)" for n in names[:3])
+            return Infeasible(f"blocked by {said[names[0]]}: every reachable grasp of the target at {where} "
                               f"comes closer than {CLEARANCE_MIN * 1000:.0f} mm to {worst}", checked, rejected)
         if unreachable and len(unreachable) == checked:
             return Infeasible(f"out of reach: no IK solution for any grasp (tilt 0-{max(TILTS_DEG):.0f} deg) "

@@ -84,7 +84,7 @@ def test_a_grasp_beside_a_cup_with_straws_does_not_touch_them():
     solids = {n: s for n, s in bf.solids.items() if n not in bf.off_table}
     truth_of = {d["perceived"]: d.get("truth") for d in score.details}
     pl = standard_planner(np.asarray(bf.frame.X_WC)[:2, 3])
-    checked = 0
+    checked = []
     for i, o in enumerate(p.objects):
         own = truth_of.get(i)
         if own not in solids:
@@ -98,5 +98,6 @@ def test_a_grasp_beside_a_cup_with_straws_does_not_touch_them():
         pl._exclude = ()
         clearance = float(pl._path_clearance(plan.q)[0])
         assert clearance >= 0.0, (ids[i], own, clearance)
-        checked += 1
-    assert checked >= 2
+        checked.append(own)
+    # cup2, the neighbour; cup1 itself is blocked by its own straws (grasping.straws_name)
+    assert "cup2" in checked and "cup1" not in checked, checked

@@ -221,12 +221,26 @@ def test_low_friction_washes_that_slip_are_not_believed_washed():
     assert believed == {r.action.target for r in attempts if r.grasp}, believed
 
 
-def test_a_descent_the_straws_stop_is_felt_and_not_tried_again_the_same_way():
-    """Issue 24, item 3, at its smallest: one cup with straws. The palm lands on the straws;
-    the wrist's wrench says where; the failure is shown but not counted, and the next grasp
-    of the cup keeps clear of what was felt - here no candidate does, so it is known
-    infeasible and no planner chooses it."""
+def test_a_descent_the_straws_stop_is_felt_and_not_tried_again_the_same_way(monkeypatch):
+    """Issue 24, item 3, at its smallest: one cup with straws. Seen, its straws are an obstacle
+    of its own grasp: every top grasp's palm comes down on them, so the cup is known infeasible
+    before the arm moves, "blocked by its own straws". Unseen (perception misses a cup's straws
+    in 10 of the 94 straws cups tracked on the 200 generated bench frames; here its straw
+    finder is switched off), the palm lands on them; the wrist's wrench says where; the failure
+    is shown but not counted, and the next grasp of the cup keeps clear of what was felt - here
+    no candidate does, so it is known infeasible and no planner chooses it."""
+    from scene.perception import shape
+
     sc = scenario("{name: straws, kind: cup, x: 0.52, y: 0.12, dirty: true, straws: true}")
+    env = DrakeEnvironment(sc, seed=0, steps=3)
+    tid = tracked(env, "straws")
+    cup = env.world_model().object(tid)
+    assert cup.infeasible is not None and cup.infeasible.startswith("blocked by its own straws")
+    assert Action("WASH", tid) not in legal_actions(env.world_model())
+    r = env.execute(Action("WASH", tid))
+    assert r.info["infeasible"] == cup.infeasible and r.grasp is None      # the arm did not move
+
+    monkeypatch.setattr(shape, "_add_straws", lambda out, frame, z0: None)
     env = DrakeEnvironment(sc, seed=0, steps=3)
     tid = tracked(env, "straws")
     first = env._plans[tid].candidate

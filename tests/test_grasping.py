@@ -87,11 +87,27 @@ def test_a_neighbour_turns_the_hand_and_the_target_is_excluded(planner):
     plan = planner.plan(t, front)
     assert isinstance(plan, GraspPlan) and plan.candidate.turn_deg != 0     # thumb turned off the neighbour
     assert plan.clearance >= CLEARANCE_MIN and plan.rejected.get("too close to a perceived object", 0) >= 1
-    # the target's own points are ignored when named as the excluded one (the fingers close on
-    # it; its own shape - straws - is for physics to judge)
+    # the target's own body is ignored when named as the excluded one (the fingers close on it)
     own = dict(front, t=cup_cloud(0.52, 0.0, seed=1))
     assert planner.plan(t, own, exclude="t").candidate == plan.candidate
     assert planner.plan(t, own).candidate != plan.candidate
+
+
+def test_a_cups_own_straws_block_its_grasp(planner):
+    """A cup's straws (an `Extent`'s hung part) stand up out of its mouth, where the palm comes
+    down: they are not left out with its body (the straws scene: the palm landed on them, 5 cm
+    short of the grasp point, before the straws were checked)."""
+    from scene.grasping import Extent
+
+    t = centroid_of(0.52, 0.0)
+    body = cup_cloud(0.52, 0.0, seed=1)
+    z = np.linspace(0.10, 0.20, 12)
+    straw = np.concatenate([np.stack([0.52 + dx + 0.0 * z, dy + 0.0 * z, z], axis=1)
+                            for dx in (-0.004, 0.004) for dy in (-0.004, 0.004)])
+    plain = planner.plan(t, {"t": body}, exclude="t")
+    assert isinstance(plain, GraspPlan)
+    blocked = planner.plan(t, {"t": Extent(np.vstack([body, straw]), len(body), [len(straw)])}, exclude="t")
+    assert isinstance(blocked, Infeasible) and blocked.reason.startswith("blocked by its own straws"), blocked
 
 
 def test_the_most_clearance_wins(planner):

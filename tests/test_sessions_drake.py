@@ -63,7 +63,17 @@ def test_pomdp_lifts_the_front_cup_and_washes_the_dirty_one_heuristic_finishes(r
     assert truth(heuristic.final_summary(), "dirty_on_table") == ["back"]
 
 
-def test_history_heuristic_turns_to_the_other_cup_after_a_failed_grasp(run):
+def test_history_heuristic_turns_to_the_other_cup_after_a_failed_grasp(run, monkeypatch):
+    # seen, the straws make their cup known infeasible before any attempt (grasping.straws_name):
+    # both heuristics wash cup1 and FINISH
+    for planner in ("heuristic-history", "heuristic"):
+        seen, truth_of = run("straws", planner, steps=4)
+        assert [(r.action.kind, truth_of(r.action)) for r in seen.records] == [("WASH", "cup1"), ("FINISH", None)]
+    # unseen (perception misses a cup's straws now and then; here its straw finder is off), the
+    # palm lands on them: a failed grasp to turn from
+    from scene.perception import shape
+
+    monkeypatch.setattr(shape, "_add_straws", lambda out, frame, z0: None)
     history, truth_of = run("straws", "heuristic-history", steps=4)
     lines = [r.summary_line() for r in history.records]
     first, second = history.records[0], history.records[1]
