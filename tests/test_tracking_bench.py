@@ -115,12 +115,15 @@ def test_generated_inheritance_bench_scores_a_generated_scene(capsys):
 
     from console.cli import main
 
-    assert main(["bench", "inheritance", "--generated", "1", "--seed", "20", "--json"]) == 0
+    # gen-14-000 (3 objects): cup2 hides a part of cup1 (the label image's relation too). The
+    # scene used before, gen-20-000, had a false relation (a cup and a block that do not touch in
+    # the label image), gone with the table in the projector's shadow (depthfilter.py)
+    assert main(["bench", "inheritance", "--generated", "1", "--seed", "14", "--json"]) == 0
     r = json.loads(capsys.readouterr().out)
-    assert r["generated"]["command"] == "dishbot scenes generate --count 1 --seed 20 --out generated-scenes"
+    assert r["generated"]["command"] == "dishbot scenes generate --count 1 --seed 14 --out generated-scenes"
     (p,) = r["per_scene"]
-    assert p["scenario"] == "gen-20-000" and p["objects"] == 2 and r["noise"] == "kinect"
-    assert r["removals"] == len(p["removals"]) >= 1        # the cup hides the block's side (or the block the cup's)
+    assert p["scenario"] == "gen-14-000" and p["objects"] == 3 and r["noise"] == "kinect"
+    assert r["removals"] == len(p["removals"]) >= 1        # cup2 removed, with cup1 behind it
 
 
 def test_a_lying_cup_is_matched_at_the_middle_of_its_body():
