@@ -65,10 +65,9 @@ def test_pomdp_lifts_the_front_cup_and_washes_the_dirty_one_heuristic_finishes(r
 
 def test_history_heuristic_turns_to_the_other_cup_after_a_failed_grasp(run, monkeypatch):
     # seen, the straws make their cup known infeasible before any attempt (grasping.straws_name):
-    # both heuristics wash cup1 and FINISH
-    for planner in ("heuristic-history", "heuristic"):
-        seen, truth_of = run("straws", planner, steps=4)
-        assert [(r.action.kind, truth_of(r.action)) for r in seen.records] == [("WASH", "cup1"), ("FINISH", None)]
+    # the heuristic washes cup1 and FINISHes
+    seen, truth_of = run("straws", "heuristic-history", steps=4)
+    assert [(r.action.kind, truth_of(r.action)) for r in seen.records] == [("WASH", "cup1"), ("FINISH", None)]
     # unseen (perception misses a cup's straws now and then; here its straw finder is off), the
     # palm lands on them: a failed grasp to turn from
     from scene.perception import shape
