@@ -101,3 +101,15 @@ def test_bench_sweep_options_are_validated(capsys):
 def test_bench_grasps_cases_are_validated(capsys):
     assert main(["bench", "grasps", "--cases", "tight row,nope"]) == 2
     assert "unknown case 'nope'" in capsys.readouterr().err
+
+
+@pytest.mark.slow
+def test_bench_grasps_checks_the_targets_own_straws():
+    """The grasp bench plans as the robot does (sessions/drake_env.py): the target's own
+    straws are an obstacle of its grasp, so the cup with straws is known infeasible before the
+    arm moves (it used to leave the target's whole extent out, and the palm landed on them)."""
+    from scene.grasp_bench import run_case
+
+    r = run_case("cup with straws", 1)
+    assert r["infeasible"] == 1 and r["sensed_failures"] == 0, r
+    assert all(k.startswith("infeasible: blocked by its own straws") for k in r["failures"]), r
