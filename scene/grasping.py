@@ -23,8 +23,9 @@ and the point clouds of the other objects as perceived (never the simulator's po
    of its points and of their drop onto the table (the camera sees an object's top and near
    side; the body below the seen points is assumed solid), or of its base's drop alone where
    the whole drop would reach into, or within `DROP_NEAR` of, another obstacle's hull
-   (`obstacle_parts`), and, as geometries of the same name, the parts an `Extent` holds apart
-   (a cup's straws: each the hull of its points, not dropped). Drake's signed-distance query
+   (`obstacle_parts`), and, under `straws_name` (so that the target's own are checked too: its
+   body alone is left out), the parts an `Extent` holds apart (a cup's straws: each the hull of
+   its points, not dropped). Drake's signed-distance query
    (`QueryObject.ComputeSignedDistancePairwiseClosestPoints`) gives the distance between every
    arm/hand/finger geometry and each obstacle along the approach (home to pre-grasp), the
    descent and the lift, sampled along the joint-space path the controllers follow (fingers
@@ -36,7 +37,8 @@ and the point clouds of the other objects as perceived (never the simulator's po
 When no candidate passes, the grasp is known infeasible before moving: `Infeasible(reason)`,
 "out of reach ..." (no tilt has IK solutions) or "blocked by obj3 ..." (every reachable
 candidate comes too close to a perceived object). Physics still decides what happens to a
-grasp that passes: the check knows nothing of friction, straws or the target's own shape.
+grasp that passes: the check knows nothing of friction, straws the camera does not show, or
+the target's own shape below its rim.
 """
 
 from __future__ import annotations
@@ -292,11 +294,14 @@ def obstacle_parts(obstacles: dict) -> dict:
 
 def _hung_hull(q: np.ndarray) -> np.ndarray | None:
     """A hung part's hull points: its points' hull vertices, as they are (not dropped)."""
-    if len(q) < 4 or _hull_equations(q) is None:
-        return None
     from scipy.spatial import ConvexHull
 
-    return q[ConvexHull(q).vertices]
+    if len(q) < 4:
+        return None
+    try:
+        return q[ConvexHull(q).vertices]
+    except Exception:  # noqa: BLE001 - flat: no volume
+        return None
 
 
 def obstacle_hulls(obstacles: dict) -> dict:
@@ -382,9 +387,9 @@ class PlanningScene:
         # an obstacle's parts (`obstacle_parts`): its body under its name, a cup's straws under
         # `straws_name` (the target's own body is left out of its checks, its straws are not:
         # the palm comes down over its rim, where they stand)
-        prepared = [(name if k == 0 else straws_name(name), hp) for name, parts in obstacle_parts(
-            {n: p[0] if len(p) == 1 else Extent(np.vstack(p), len(p[0]), [len(q) for q in p[1:]])
-             for n, p in raw.items()}).items() for k, hp in enumerate(parts)]
+        prepared = [(name if k == 0 else straws_name(name), hp)
+                    for name, parts in obstacle_parts({n: obstacles[n] for n in raw}).items()
+                    for k, hp in enumerate(parts)]
         for name, pts in rawf.items():
             pts = pts[np.all(np.isfinite(pts), axis=1)]
             if len(pts) >= 4:
@@ -547,7 +552,8 @@ class GraspPlanner:
     def plan(self, target, obstacles: dict | None = None, exclude: str | None = None,
              felt: dict | None = None) -> GraspPlan | Infeasible:
         """The best candidate grasp of `target` (world point) among the perceived `obstacles`
-        (name -> (N, 3) points), the one named `exclude` (the target's own points) ignored, and
+        (name -> (N, 3) points), the body of the one named `exclude` (the target's own) ignored
+        (its straws are not: `straws_name`), and
         clear of what the hand `felt` on earlier attempts at this object (name -> (N, 3)
         points, `PlanningScene.set_obstacles`): a felt obstacle is checked as any other, so a
         candidate that would meet it again is rejected, and when none avoids it the grasp is

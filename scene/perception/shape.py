@@ -527,6 +527,8 @@ def _add_straws(out: list[Completion], frame, z0: float) -> None:
         feet = low[:, sel].sum(axis=1)
         if feet.max() > 0:
             best[sel] = int(np.argmax(feet))      # (its points within that cup's reach)
+    from scipy.spatial import ConvexHull
+
     from scene.grasping import Extent
 
     for k, i in enumerate(cups):
@@ -546,8 +548,6 @@ def _add_straws(out: list[Completion], frame, z0: float) -> None:
             foot = _straw_foot(q, X)
             if foot is not None:
                 q = np.vstack([q, foot])
-            from scipy.spatial import ConvexHull
-
             try:        # only their hull's vertices: the part's convex hull is the same
                 q = q[ConvexHull(q).vertices]
             except Exception:  # noqa: BLE001 - flat (a line of points): padded, a solid

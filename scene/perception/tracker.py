@@ -318,7 +318,7 @@ class Tracker:
         pieces.update({oi: whole for oi in new
                        if (whole := self._split_piece_of(oi, objs, ids, used_t, kinds)) is not None
                        or (whole := self._fragment_of(oi, objs, kinds)) is not None
-                       or (whole := self._straws_of(oi, objs, ids, kinds, frame)) is not None})
+                       or (whole := self._straws_of(oi, objs, ids, frame)) is not None})
         new = [oi for oi in new if oi not in pieces]
         for oi in list(new):
             back = self._returned(objs[oi], kinds[oi])
@@ -519,7 +519,7 @@ class Tracker:
                 best = oj
         return best
 
-    def _straws_of(self, oi: int, objs, ids, kinds, frame) -> int | None:
+    def _straws_of(self, oi: int, objs, ids, frame) -> int | None:
         """The index of the cup segment whose straws the new segment `oi` holds (module
         docstring), or None: it holds at least STRAW_MIN_PX pixels of a straw's colour
         (`shape.straw_mask`), all in parts no thicker than STRAW_WIDE_M at its depth (twice the
