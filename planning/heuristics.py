@@ -4,7 +4,8 @@ Both take observations as accurate and deterministic: move the object observed d
 the highest grasp-success probability into the dishwasher; FINISH when none is observed
 dirty. `heuristic` computes grasp probability from the occlusion prior alone (no grasp
 history); `heuristic-history` uses the Beta mean with the object's grasp counts. Objects whose
-LIFT/WASH is known infeasible (`ObjectModel.infeasible`) are never chosen.
+LIFT/WASH is known infeasible (`ObjectModel.infeasible`) are never chosen, nor are toys
+(`ObjectModel.can_be_dirty`: only a cup can be dirty).
 Ties go to the object listed first in the world model.
 
 `heuristic_actions` is the same rule on particle states of the POMDP (`planning.pomdp.States`),
@@ -40,7 +41,7 @@ class HeuristicPlanner:
         scores = {
             o.id: grasp_probability(world, o.id, history=self.uses_history)
             for o in world.objects
-            if o.actionable and current_observation(world, o.id) == "dirty"
+            if o.actionable and o.can_be_dirty and current_observation(world, o.id) == "dirty"
         }
         if scores:
             best = max(scores, key=lambda i: (scores[i], -world.index(i)))
@@ -100,6 +101,7 @@ def heuristic_actions(model, states, rows: np.ndarray, history: bool = True) -> 
         seen[idx] = states.memory_at(rr[idx], order[obj[idx], f])
     dirty_seen = ((seen == DIRTY) & states.on_table_at(rr, obj)).reshape(R, N)
     dirty_seen &= model.feasible[None, :]  # contract 1: LIFT/WASH of infeasible objects are not legal
+    dirty_seen &= model.can_be_dirty[None, :]  # a toy is never washed as dirty (HeuristicPlanner)
     if history:
         pg = model.grasp_prob(states, rr, obj)
     else:

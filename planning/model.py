@@ -144,11 +144,15 @@ def _memory_factors(perimeter, tou, seen_dirty: bool, params: ModelParams):
 def dirty_probability(world: WorldModel) -> np.ndarray:
     """The current belief over dirtiness from the real history (eq. attribute_probability).
 
-    Uniform prior; each remembered occlusion setting contributes one likelihood factor.
+    Uniform prior; each remembered occlusion setting contributes one likelihood factor; an
+    object that cannot be dirty (a toy, `ObjectModel.can_be_dirty`) has P(dirty) 0.
     Returns P(dirty) per object, in world order.
     """
     out = np.empty(len(world.objects))
     for i, obj in enumerate(world.objects):
+        if not obj.can_be_dirty:
+            out[i] = 0.0
+            continue
         log_d = log_c = 0.0
         if obj.memory:
             members, direct, inherited = setting_table(obj, world.params.occlusion_inheritance)

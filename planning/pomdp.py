@@ -269,6 +269,8 @@ class CupsPOMDP:
         self.n_actions = 2 * n + 1
         # objects whose LIFT/WASH is not known infeasible (contract 1: not legal otherwise)
         self.feasible = np.array([o.infeasible is None for o in world.objects], dtype=bool)
+        # objects that can be dirty (cups: a toy's P(dirty) is 0, `ObjectModel.can_be_dirty`)
+        self.can_be_dirty = np.array([o.can_be_dirty for o in world.objects], dtype=bool)
         self.n_obs = 2 * 3**self.k
         idx = {oid: i for i, oid in enumerate(self.ids)}
 

@@ -116,6 +116,13 @@ class ObjectModel:
         return self.location == "table"
 
     @property
+    def can_be_dirty(self) -> bool:
+        """Only a cup can be dirty (a toy is no dish: the scenario loader's rule, and perception
+        tells a toy by its colour): a toy's P(dirty) is 0 in every planner's belief, while it
+        still occludes and can be LIFTed to look behind it (docs/world-model.md)."""
+        return self.kind == "cup"
+
+    @property
     def actionable(self) -> bool:
         """LIFT/WASH of it are legal: on the table and not known infeasible."""
         return self.location == "table" and self.infeasible is None

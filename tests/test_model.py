@@ -194,3 +194,34 @@ def test_likelihood_sums_to_one_over_observations():
             _, lik, _ = m.likelihood(s, a, code)
             total += lik
         assert np.allclose(total, 1.0)
+
+
+def test_a_toy_is_never_dirty_for_any_planner():
+    # a toy seen "dirty" in plain view (a green-looking patch), and a cup behind it seen clean
+    # through it: only a cup can be dirty (the scenario loader's rule; perception tells a toy
+    # by its colour), so no planner washes the toy or counts it at FINISH, but a toy still
+    # occludes and can be lifted to look behind it
+    from planning.heuristics import HeuristicPlanner, HistoryHeuristicPlanner, heuristic_actions
+    from planning.planner import make_planner
+
+    def scene(kind):
+        return world({**cup("duck", mem=[{"occluders": [], "observed": "dirty"}]), "kind": kind},
+                     cup("behind", x=0.6, occ={"duck": 120}, mem=[{"occluders": ["duck"], "observed": "clean"}]))
+
+    as_cup, as_toy = scene("cup"), scene("toy")
+    assert M.dirty_probability(as_cup)[0] > 0.9
+    p = M.dirty_probability(as_toy)
+    assert p[0] == 0.0 and p[1] == pytest.approx(M.dirty_probability(as_cup)[1])
+    assert Action("LIFT", "duck") in M.legal_actions(as_toy)
+    for planner in (HeuristicPlanner(), HistoryHeuristicPlanner(), make_planner("pomdp")):
+        planner.reset(as_cup, 0)
+        assert planner.choose().action == Action("WASH", "duck")
+        planner.reset(as_toy, 0)
+        assert planner.choose().action != Action("WASH", "duck")
+    model = CupsPOMDP(as_toy)
+    states = model.states_from_world(as_toy, 8, np.random.default_rng(0))
+    assert {str(model.action(int(a))) for a in heuristic_actions(model, states, np.arange(8))} == {"FINISH"}
+    # the exact value of FINISH at once: the cup behind may be dirty, the toy never
+    sol = solve(as_toy, 1)
+    assert sol.q[0] == pytest.approx(as_toy.rewards.dirty_left * p[1])
+    assert solve(as_cup, 1).q[0] < sol.q[0] + as_cup.rewards.dirty_left * 0.9

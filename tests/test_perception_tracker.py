@@ -387,6 +387,10 @@ def test_a_track_never_takes_a_segment_of_another_colour_kind():
     assert sorted(e["id"] for e in rep.events if e["event"] == "moved") == sorted(start.values())
     assert not [e for e in rep.events if e["event"] in ("appeared", "vanished")]
     assert {tr.tracks[t].kind for t in start.values()} == {"cup", "block"}
+    # the world model names the block a toy (which the planners know is never dirty)
+    kinds = {o["id"]: o["kind"] for o in tr.world_json()["objects"]}
+    assert (kinds[start["cup"]], kinds[start["toy"]]) == ("cup", "toy")
+    assert tr.world_model().object(start["toy"]).can_be_dirty is False
 
 
 def _perception(rects):

@@ -96,7 +96,9 @@ the grasp failed"):
   tower or unknown); a track keeps the first known kind it was seen as and is matched only
   to segments not of another kind (and a vanished one is seen again only so): in gen-0-006 a
   lying cup fell against a toy and, matched by position alone, took the toy's id and the toy
-  its. The world model still reports every object as a "cup" (the planner's kind).
+  its. The world model reports a track seen as a block, duck or tower as a "toy" (which the
+  planners know cannot be dirty, `ObjectModel.can_be_dirty`), any other as a "cup" (a
+  segment of no known colour may still be a dirty cup).
 """
 
 from __future__ import annotations
@@ -135,6 +137,7 @@ KNOCKED_M = 0.45
 KNOCKED_SIZE = 3.0
 # Every KIND_STRIDE-th pixel of every KIND_STRIDE-th row votes for its segment's kind (colour).
 KIND_STRIDE = 2
+TOY_KINDS = ("block", "duck", "tower")     # the colour kinds that are toys in the world model
 # A cup holds straws (`Track.straws`) once its segment showed at least STRAWS_SEEN_VOTES votes
 # of a straw's red (the block's hue: a red straw stays its cup's segment, perceive.py step 6c)
 # and stood at least STRAWS_TALLER_M taller than a cup (the straws rise 11 cm above the rim).
@@ -903,7 +906,7 @@ class Tracker:
         for tid in sorted(self.tracks, key=lambda s: (len(s), s)):
             t = self.tracks[tid]
             objects.append({
-                "id": t.id, "kind": "cup", "location": t.location,
+                "id": t.id, "kind": "toy" if t.kind in TOY_KINDS else "cup", "location": t.location,
                 "centroid": [round(float(c), 4) for c in t.position],
                 "perimeter": int(t.perimeter),
                 "occluders": {a: int(min(n, t.perimeter)) for a, n in sorted(t.occluders.items())},
