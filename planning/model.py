@@ -134,7 +134,12 @@ def grasp_probability(world: WorldModel, object_id: str, history: bool = True) -
 def _memory_factors(perimeter, tou, seen_dirty: bool, params: ModelParams):
     """(log P(symbol | dirty), log P(symbol | clean)) of one remembered symbol (cached: the
     planner's belief recomputes them every step for the same memories)."""
-    r = occlusion_ratio(perimeter, tou)
+    return _ratio_factors(occlusion_ratio(perimeter, tou), seen_dirty, params)
+
+
+@functools.lru_cache(maxsize=4096)
+def _ratio_factors(r: float, seen_dirty: bool, params: ModelParams):
+    """(log P(symbol | dirty), log P(symbol | clean)) of a symbol seen at occlusion ratio r."""
     pd = p_seen_dirty(True, r, params)
     pc = p_seen_dirty(False, r, params)
     return (np.log(max(pd if seen_dirty else 1.0 - pd, 1e-300)),
@@ -144,9 +149,10 @@ def _memory_factors(perimeter, tou, seen_dirty: bool, params: ModelParams):
 def dirty_probability(world: WorldModel) -> np.ndarray:
     """The current belief over dirtiness from the real history (eq. attribute_probability).
 
-    Uniform prior; each remembered occlusion setting contributes one likelihood factor; an
-    object that cannot be dirty (a toy, `ObjectModel.can_be_dirty`) has P(dirty) 0.
-    Returns P(dirty) per object, in world order.
+    Uniform prior; each remembered occlusion setting contributes one likelihood factor, at
+    the ratio of that setting now, and so does each `evidence` entry (a setting that moved
+    away), at the ratio it was seen at; an object that cannot be dirty (a toy,
+    `ObjectModel.can_be_dirty`) has P(dirty) 0. Returns P(dirty) per object, in world order.
     """
     out = np.empty(len(world.objects))
     for i, obj in enumerate(world.objects):
@@ -159,6 +165,10 @@ def dirty_probability(world: WorldModel) -> np.ndarray:
         for entry in obj.memory:
             tou = float(setting_tou(direct, inherited, _setting_mask(members, entry.occluders)))
             f_d, f_c = _memory_factors(obj.perimeter, tou, entry.observed == "dirty", world.params)
+            log_d += f_d
+            log_c += f_c
+        for ev in obj.evidence:
+            f_d, f_c = _ratio_factors(ev.ratio, ev.observed == "dirty", world.params)
             log_d += f_d
             log_c += f_c
         m = max(log_d, log_c)

@@ -33,6 +33,7 @@ MAX_OCCLUDERS = 8  # per object: the observation memory has 2^m settings
 MAX_OBJECTS = 500
 MAX_PERIMETER = 10 ** 8            # pixels (a 4096 x 4096 image has 1.7e7)
 MAX_COUNT = 10 ** 6                # grasp successes / failures
+MAX_EVIDENCE = 1000                # per object: observations kept from settings that no longer exist
 MAX_EPISODE_STEPS = 1000
 MAX_REWARD = 1e6                   # |reward|: 1000 steps of it stay far from overflow
 MAX_THETA = 1e3                    # |theta_i| of p = exp(theta_1 r + theta_2)
@@ -94,6 +95,17 @@ class MemoryEntry:
 
 
 @dataclass(frozen=True)
+class Evidence:
+    """An observation made in an occlusion setting that no longer exists as it was seen (the
+    object or an occluder of that setting has moved since): it still tells about the object's
+    dirtiness, at the occlusion ratio it was seen at, but no longer what a look in that
+    setting shows (docs/world-model.md, `objects[].evidence`)."""
+
+    ratio: float
+    observed: str  # "dirty" | "clean"
+
+
+@dataclass(frozen=True)
 class ObjectModel:
     id: str
     kind: str = "cup"
@@ -102,6 +114,7 @@ class ObjectModel:
     perimeter: int = 0  # TOT
     occluders: Mapping[str, int] = field(default_factory=dict)  # occluder id -> TOU
     memory: tuple[MemoryEntry, ...] = ()
+    evidence: tuple[Evidence, ...] = ()   # observations of settings that moved away (Evidence)
     # occlusion inheritance (used only with params.occlusion_inheritance): occluder A -> {C:
     # TOU}: this object's pixels that C (nearer the camera) would touch once A is gone
     inherited: Mapping[str, Mapping[str, int]] = field(default_factory=dict)
@@ -222,6 +235,8 @@ class WorldModel:
                         {"occluders": sorted(e.occluders), "observed": e.observed}
                         for e in o.memory
                     ],
+                    **({"evidence": [{"ratio": float(e.ratio), "observed": e.observed} for e in o.evidence]}
+                       if o.evidence else {}),
                     "grasps": {"success": int(o.grasp_success), "failure": int(o.grasp_failure)},
                     **({"inherited": {a: {c: int(n) for c, n in by.items()} for a, by in o.inherited.items()}}
                        if o.inherited else {}),
@@ -362,7 +377,7 @@ def _parse_object(source, i, data) -> ObjectModel:
     oid = _name(source, f"{fld}.id", data.get("id"), what="id", strict=True)
     fld = f"objects[{oid}]"
     _check_keys(source, fld, data, ("id", "kind", "location", "centroid", "perimeter",
-                                    "occluders", "memory", "grasps", "ratio", "infeasible",
+                                    "occluders", "memory", "evidence", "grasps", "ratio", "infeasible",
                                     "inherited"))
     kind = data.get("kind", "cup")
     if kind not in KINDS:
@@ -431,6 +446,21 @@ def _parse_object(source, i, data) -> ObjectModel:
             raise _err(source, f"{efld}.occluders", f"setting {sorted(key)} appears twice")
         seen.add(key)
         memory.append(MemoryEntry(key, sym))
+    ev_raw = data.get("evidence", [])
+    if not isinstance(ev_raw, list):
+        raise _err(source, f"{fld}.evidence", "expected a list of {ratio, observed}")
+    if len(ev_raw) > MAX_EVIDENCE:
+        raise _err(source, f"{fld}.evidence", f"at most {MAX_EVIDENCE} entries, got {len(ev_raw)}")
+    evidence = []
+    for j, e in enumerate(ev_raw):
+        efld = f"{fld}.evidence[{j}]"
+        e = _mapping(source, efld, e)
+        _check_keys(source, efld, e, ("ratio", "observed"))
+        r = _number(source, f"{efld}.ratio", _required(source, efld, e, "ratio"), minimum=0.0, maximum=1.0)
+        sym = e.get("observed")
+        if sym not in SYMBOLS:
+            raise _err(source, f"{efld}.observed", f"unknown symbol {_short(sym)} (expected 'dirty' or 'clean')")
+        evidence.append(Evidence(float(r), sym))
     infeasible = data.get("infeasible")
     if infeasible is not None and (not isinstance(infeasible, str) or not infeasible.strip()):
         raise _err(source, f"{fld}.infeasible", f"expected null or a reason (a non-empty string), got {infeasible!r}")
@@ -438,7 +468,7 @@ def _parse_object(source, i, data) -> ObjectModel:
     _check_keys(source, f"{fld}.grasps", grasps, ("success", "failure"))
     return ObjectModel(
         id=oid, kind=kind, location=loc, centroid=centroid, perimeter=perimeter,
-        occluders=occluders, memory=tuple(memory), inherited=inherited,
+        occluders=occluders, memory=tuple(memory), evidence=tuple(evidence), inherited=inherited,
         grasp_success=_number(source, f"{fld}.grasps.success", grasps.get("success", 0), integer=True,
                               minimum=0, maximum=MAX_COUNT),
         grasp_failure=_number(source, f"{fld}.grasps.failure", grasps.get("failure", 0), integer=True,

@@ -9,7 +9,7 @@ from planning import model as M
 from planning.actions import Action, Observation
 from planning.exact import solve
 from planning.pomdp import CupsPOMDP, ParticleBelief
-from planning.world import ModelParams, load_world
+from planning.world import ModelParams, WorldModel, load_world
 from tests.helpers import cup, world
 
 P = ModelParams()
@@ -225,3 +225,22 @@ def test_a_toy_is_never_dirty_for_any_planner():
     sol = solve(as_toy, 1)
     assert sol.q[0] == pytest.approx(as_toy.rewards.dirty_left * p[1])
     assert solve(as_cup, 1).q[0] < sol.q[0] + as_cup.rewards.dirty_left * 0.9
+
+
+def test_evidence_counts_at_its_own_ratio_and_leaves_the_setting_unobserved():
+    # a setting that moved away (the tracker's Evidence): its symbol counts in P(dirty) at the
+    # ratio it was seen at, and a look in that setting is no longer predicted to repeat it
+    from planning.pomdp import UNKNOWN
+
+    seen = [{"occluders": ["front"], "observed": "clean"}]
+    kept = world(cup("front"), cup("back", x=0.6, occ={"front": 20}, mem=seen))
+    moved = world(cup("front"), {**cup("back", x=0.6, occ={"front": 20}), "evidence": [{"ratio": 0.8, "observed": "clean"}]})
+    f_d, f_c = M._ratio_factors(0.8, False, moved.params)
+    assert M.dirty_probability(moved)[1] == pytest.approx(np.exp(f_d) / (np.exp(f_d) + np.exp(f_c)))
+    assert M.dirty_probability(moved)[1] > M.dirty_probability(kept)[1] > 0.0    # seen at 0.8, not at 20/170
+    assert moved.object("back").remembered(["front"]) is None
+    model = CupsPOMDP(moved)
+    states = model.states_from_world(moved, 4, np.random.default_rng(0))
+    slot = model.setting_slot(states, np.arange(4), np.full(4, 1), np.full(4, -1))
+    assert (states.memory_at(np.arange(4), slot) == UNKNOWN).all()
+    assert WorldModel.from_json(moved.to_json()).to_json() == moved.to_json()

@@ -555,3 +555,35 @@ def test_a_knocked_over_cups_straws_are_no_new_object():
             assert not [e for e in rep.events if e["event"] == "appeared"]
         else:
             assert rep.ids[1] not in (None, tid) and rep.pieces == {}
+
+
+def test_what_was_seen_behind_an_object_that_moved_stays_evidence_at_the_ratio_it_was_seen_at(frames):
+    """gen-1-000: cup1 was seen clean 79 % hidden behind cup2; cup2 was knocked 7 cm aside and
+    then touched cup1 with 19 pixels, so the remembered "clean" read as seen almost in plain
+    view, and the setting, remembered, kept the dirt seen since from counting: P(dirty) 0.34,
+    FINISH with it on the table. A setting an object moved out of becomes evidence at the ratio
+    it was seen at, and the setting is observed anew; a setting with no occluder stays."""
+    from planning import model as M
+
+    tr, ids = started(frames)
+    back = tr.world_model().object(ids["back"])
+    r_then = ratio_of(tr.world_model(), ids["back"])
+    assert back.remembered([ids["front"]]) == "clean" and r_then > 0.3
+    rep = tr.observe(frame(dataclasses.replace(FRONT, y=0.05), BACK, SIDE))   # the front cup pushed aside
+    assert [e["id"] for e in rep.events if e["event"] == "moved"] == [ids["front"]]
+    w = tr.world_model()
+    back = w.object(ids["back"])
+    assert 0 < ratio_of(w, ids["back"]) < r_then - 0.1          # it still touches, less
+    assert [(round(e.ratio, 4), e.observed) for e in back.evidence] == [(round(r_then, 4), "clean")]
+    assert back.remembered([ids["front"]]) == "dirty"            # the dirt it now shows counts
+    f_then = M._ratio_factors(back.evidence[0].ratio, False, w.params)
+    f_now = M._ratio_factors(ratio_of(w, ids["back"]), True, w.params)
+    odds = np.exp(f_then[0] + f_now[0] - f_then[1] - f_now[1])
+    assert M.dirty_probability(w)[w.index(ids["back"])] == pytest.approx(odds / (1 + odds)) and odds > 5
+    # the moved cup's own plain-view look stays a memory (no second independent look)
+    front = w.object(ids["front"])
+    assert front.remembered([]) == "clean" and front.evidence == ()
+    # the world model carries it through the planning core's validation
+    assert WorldModel.from_json(w.to_json()).to_json() == w.to_json()
+    assert tr.world_json()["objects"][w.index(ids["back"])]["evidence"] == [{"ratio": round(r_then, 4),
+                                                                             "observed": "clean"}]

@@ -51,7 +51,10 @@ the grasp failed"):
 - The observation memory: each time an object is seen, its occlusion setting (its occluders
   present: on the table and not held) and what was seen of it (dirty when at least the
   threshold of green pixels) are stored, unless that setting is already remembered (the model
-  says observing again in a remembered setting gives no new information).
+  says observing again in a remembered setting gives no new information). When an object
+  moves, its own settings and every setting with it in it no longer are what they were when
+  seen: they become evidence (the symbol at the ratio it was seen at, still counted in
+  P(dirty): `planning.world.Evidence`), and the setting may be observed anew.
 - Ids are `obj1`, `obj2`, ... in order of first sighting, objects of one frame sorted by x then y.
   A new detection within `match_distance` of where a vanished object was last seen, with a
   perimeter within a factor 2 of its, is that object seen again ("reappeared"): it gets its id
@@ -161,6 +164,10 @@ class Track:
     location: str = "table"         # 'table' | 'dishwasher'
     occluders: dict[str, int] = field(default_factory=dict)
     memory: dict[frozenset, str] = field(default_factory=dict)   # setting -> 'dirty'|'clean'
+    seen_at: dict[frozenset, float] = field(default_factory=dict)  # setting -> the ratio it was seen at
+    # observations of settings that moved away (the object or one of the setting's occluders
+    # moved since): (ratio then, 'dirty'|'clean'), planning.world.Evidence
+    evidence: list[tuple[float, str]] = field(default_factory=list)
     # occlusion inheritance (only with model_params.occlusion_inheritance): occluder -> {the
     # object that would touch this one once that occluder is gone: TOU}, predicted on the
     # last frame taken with nothing held (scene.perception.inheritance)
@@ -244,6 +251,10 @@ class Tracker:
         self._next = 1
         self.frames = 0                      # frames processed
         self.events: list[dict] = []         # every event so far
+        # within one action (after_action): what each track was seen as in each setting, and
+        # the tracks whose settings moved away (`_moved_away`, `_symbol`)
+        self._seen_this_step: dict[tuple[str, frozenset], str] = {}
+        self._moved_this_step: set[str] = set()
 
     # ------------------------------------------------------------------ frames
 
@@ -381,6 +392,7 @@ class Tracker:
                 self.gone[t.id] = self.tracks.pop(t.id)
                 events.append({"event": "vanished", "id": t.id, "forgotten_settings": self._forget(t.id),
                                "last_position": [round(float(c), 3) for c in t.position]})
+        self._moved_away({e["id"] for e in events if e["event"] == "moved"})
         if lifted is None:
             self._measure_occlusion(perception, ids, frame)
         self._remember(perception, ids, lifted)
@@ -692,8 +704,32 @@ class Tracker:
                 continue
             t = self.tracks[tid]
             s = self.setting(tid, lifted)
+            seen = perception.objects[oi].observed
+            self._seen_this_step[(tid, s)] = seen
             if s not in t.memory:
-                t.memory[s] = perception.objects[oi].observed
+                t.memory[s] = seen
+                t.seen_at[s] = float(perception.objects[oi].ratio)
+
+    def _moved_away(self, moved: set[str]) -> None:
+        """What was remembered before an object moved no longer tells what a look in its
+        setting shows: the object's own settings with occluders, and every setting that has
+        the moved object in it, become evidence (`Track.evidence`: the symbol at the ratio it was seen at, still
+        counted in P(dirty)), and the setting may be observed anew. (gen-1-000: cup1 seen clean
+        79 % hidden behind cup2; cup2, knocked 7 cm aside, then touched it with 19 pixels, and
+        the old "clean" read as seen almost in plain view held cup1's P(dirty) at 0.34 though it
+        had since been seen dirty: the robot FINISHed with it on the table.)"""
+        if not moved:
+            return
+        from planning.world import MAX_EVIDENCE
+
+        for t in self.tracks.values():
+            # (a setting with no occluder is plain view wherever the object stands: it stays)
+            stale = [s for s in t.memory if s and (t.id in moved or s & moved)]
+            for s in stale:
+                t.evidence.append((round(t.seen_at.pop(s, t.ratio), 4), t.memory.pop(s)))
+                self._moved_this_step.add(t.id)
+            if len(t.evidence) > MAX_EVIDENCE:
+                del t.evidence[:len(t.evidence) - MAX_EVIDENCE]
 
     # ------------------------------------------------------------------ actions
 
@@ -715,6 +751,7 @@ class Tracker:
 
         if isinstance(action, str):
             action = Action.parse(action)
+        self._seen_this_step, self._moved_this_step = {}, set()
         reports: list[TrackReport] = []
         if action.kind == "FINISH":
             if frame is not None:
@@ -803,8 +840,15 @@ class Tracker:
         s = self.setting(oid, lifted)
         seen = t.memory.get(s)
         if seen is None:
+            # seen in that setting in this step, which then moved away (`_moved_away`)
+            seen = self._seen_this_step.get((oid, s))
+        if seen is None:
             seen = "clean"  # not visible in that frame: no green seen
-            t.memory[s] = seen
+            if oid in self._moved_this_step:
+                t.evidence.append((1.0, seen))
+            else:
+                t.memory[s] = seen
+                t.seen_at[s] = 1.0
         return "D" if seen == "dirty" else "C"
 
     # ------------------------------------------------------------------ the world model
@@ -911,6 +955,7 @@ class Tracker:
                 "perimeter": int(t.perimeter),
                 "occluders": {a: int(min(n, t.perimeter)) for a, n in sorted(t.occluders.items())},
                 "memory": self._memory_json(t),
+                **({"evidence": [{"ratio": r, "observed": v} for r, v in t.evidence]} if t.evidence else {}),
                 "grasps": {"success": t.success, "failure": t.failure},
                 **({"inherited": {a: {c: int(min(n, t.perimeter)) for c, n in sorted(by.items())}
                                   for a, by in sorted(t.inherited.items())}}
