@@ -18,6 +18,10 @@ the robot never sees it. Counted:
 
 Target (issue 24): 0 per 100 steps, at most 1 in clutter.
 
+Beside them, the kinds the world model gives the planners (a toy is never dirty for them,
+`planning.world.ObjectModel.can_be_dirty`): the tracked ids of true cups reported as toys (a
+dirty cup the planners would leave) and of true toys reported as cups, each id counted once.
+
 `--generated N --seed S`: the first N generated scenes instead (scene/generate.py, the
 generator's seed S; `dishbot scenes generate --count N --seed S --out generated-scenes` writes
 them), each one episode with the seed the scene carries (its `seed:`, what `dishbot run FILE
@@ -34,6 +38,7 @@ import time
 
 from planning.errors import WorldModelError
 from scene.generate import SIZES, size_class
+from scene.perception.tracker import TOY_KINDS
 
 DEFAULT_SCENES = ("clutter-10", "robot-4", "straws", "dirty-behind-clean", "boxed-in")
 DEFAULT_SEEDS = 2
@@ -97,13 +102,25 @@ def episode_tracking(scene: str, seed: int | None, planner: str, steps: int = ST
     events: list[dict] = []
     seen: set = set()
     lost: set = set()
+    kind_errors: dict[str, set] = {"cups_as_toys": set(), "toys_as_cups": set()}
     with episode:
         env = episode.env
 
         def score(step):
             truth = env.sim.ground_truth()
             on_table = {o.name for o in truth if o.location == "table"}
-            s = score_step(state["prev"], env.track_truth(truth), on_table, seen, lost)
+            tracked = env.track_truth(truth)
+            s = score_step(state["prev"], tracked, on_table, seen, lost)
+            true_kind = {o.name: o.kind for o in truth}
+            for tid, name in tracked.items():
+                t = env.tracker.tracks.get(tid)
+                if name is None or t is None:
+                    continue
+                toy_now = t.kind in TOY_KINDS
+                if true_kind[name] == "cup" and toy_now:
+                    kind_errors["cups_as_toys"].add(tid)
+                elif true_kind[name] != "cup" and not toy_now:
+                    kind_errors["toys_as_cups"].add(tid)
             for k in totals:
                 totals[k] += s[k]
             detail.extend(f"step {step}: {d}" for d in s["detail"])
@@ -122,6 +139,7 @@ def episode_tracking(scene: str, seed: int | None, planner: str, steps: int = ST
     n = len(episode.records)
     return {"scene": scene, "seed": int(episode.meta["seed"]), "steps": n, **totals, "detail": detail,
             "events": events, "untracked_at_start": state["untracked"], "error": error,
+            **{k: len(v) for k, v in kind_errors.items()},
             "actions": [str(r.action) for r in episode.records], "total_reward": float(episode.total_reward),
             "cpu_s": time.process_time() - t0}
 
@@ -129,6 +147,8 @@ def episode_tracking(scene: str, seed: int | None, planner: str, steps: int = ST
 def _per100(eps: list[dict]) -> dict:
     steps = sum(e["steps"] for e in eps)
     out = {"episodes": len(eps), "steps": steps, "failed_episodes": sum(1 for e in eps if e.get("error"))}
+    for k in ("cups_as_toys", "toys_as_cups"):
+        out[k] = sum(e.get(k, 0) for e in eps)
     for k in ("switches", "phantoms", "losses"):
         n = sum(e[k] for e in eps)
         out[k] = n
@@ -220,8 +240,14 @@ def format_bench(r: dict) -> str:
             lines.append(f"  {e['scene']} seed {e['seed']} {d}")
         if e.get("error"):
             lines.append(f"  {e['scene']} seed {e['seed']} ended by an error at {e['error']}")
+    lines.append(_kinds_line(r["overall"]))
     lines.append("target (issue 24): 0 per 100 steps, at most 1 in clutter")
     return "\n".join(lines)
+
+
+def _kinds_line(o: dict) -> str:
+    return (f"kinds in the world model (a toy is never dirty for the planners): {o['cups_as_toys']} cup ids "
+            f"reported as toys, {o['toys_as_cups']} toy ids reported as cups")
 
 
 def _format_generated(r: dict) -> str:
@@ -243,6 +269,7 @@ def _format_generated(r: dict) -> str:
     lines.append(f"events: {o['switches']} switches, {o['phantoms']} phantoms, {o['losses']} losses; "
                  f"true objects without an id at the start (merged or hidden; not scored): "
                  f"{sum(len(e['untracked_at_start']) for e in r['episodes'])}")
+    lines.append(_kinds_line(o))
     if o["failed_episodes"]:
         lines.append(f"episodes ended by an error (their steps until it counted): {o['failed_episodes']}")
     for e in r["episodes"]:
