@@ -28,6 +28,8 @@ CASES = {
     103: "a cup behind two crossing straws, cut into pieces under the minimum size, was not found",
     156: "a toy in a cup's shadow, past a table strip, took the depth of the toy left of it: a second object",
     71: "a cup and the band of the one beside it (cut off by a straw) were one segment as wide as a mug",
+    52: "a red block's sliver behind a cup (125 px) cut by the sensor into pieces under the size cut was lost",
+    4: "a red block's top behind a cup, in pieces under the size cut either side of a straw, was lost",
 }
 # generated scene -> what the code before got wrong there, and what is scored: the segments only
 SEGMENT_CASES = {
@@ -148,6 +150,25 @@ def test_pieces_behind_one_occluder_are_joined_when_they_fit_one_object_of_one_k
     assert groups == [[0, 1], [2], [3]]          # 2 would make it two cups wide
     assert fragment_groups(tou, _Feet([left, right, far, post], ["cup", "duck", "cup", "cup"])) == [[0], [1], [2], [3]]
     assert fragment_groups(np.zeros((4, 4), int), _Feet([left, right, far, post], ["cup"] * 4)) == [[0], [1], [2], [3]]
+
+
+def test_a_toys_sliver_made_of_pieces_joins_a_piece_behind_the_same_occluder_only_within_the_toys_width():
+    """gen-0-004: two red blocks side by side behind two cups, the first one's top face seen
+    as a sliver under the size cut (a segment of pieces, perceive._toy_pieces), the other's as
+    a segment. Their union behind the same cup is 9.5 cm wide: within a block's 8.5 cm and the
+    sensor's 1.2 cm slack, so the pieces rule made them one block (two blocks in one segment).
+    A union with a sliver made of pieces must fit the kind's own width, as a sliver given to a
+    segment must (perceive._attach_small)."""
+    sliver = np.c_[np.linspace(-0.0475, -0.0225, 40), np.zeros(40)]
+    other = np.c_[np.linspace(0.0075, 0.0475, 60), np.zeros(60)]
+    cup = np.c_[np.zeros(20), np.linspace(0.0, 0.01, 20)]
+    tou = np.zeros((3, 3), int)
+    tou[0, 2] = tou[1, 2] = 5                    # the cup (2) occludes both
+    feet = _Feet([sliver, other, cup], ["block", "block", "cup"])
+    feet.top = [0.06, 0.06, 0.095]
+    assert fragment_groups(tou, feet) == [[0, 1], [2]]
+    feet.tight = np.array([True, False, False])
+    assert fragment_groups(tou, feet) == [[0], [1], [2]]
 
 
 def test_pieces_behind_something_nearer_that_is_no_segment_are_joined(monkeypatch):

@@ -437,8 +437,16 @@ class Footprints:
     """Each segment's footprint points, top and colour votes (every `STRIDE`-th pixel), to ask
     whether a union of segments still fits one object (`fits`)."""
 
-    def __init__(self, labels: np.ndarray, n: int, X, Y, height, codes: np.ndarray):
+    tight = None
+
+    def __init__(self, labels: np.ndarray, n: int, X, Y, height, codes: np.ndarray, tight=None):
         from scene.perception.shape import votes_of
+
+        # the segments (n,) bool made of pieces under the size cut (perceive._toy_pieces): a
+        # union with one must fit its kind's own width, with no slack for the sensor (as a
+        # sliver given to a segment, perceive._attach_small: two blocks side by side, one seen
+        # as a sliver, stay apart)
+        self.tight = tight
 
         sub = labels[::STRIDE, ::STRIDE]
         ys, xs = np.nonzero(sub)
@@ -482,7 +490,10 @@ class Footprints:
         if len({self.member_kind(k) for k in members} - {"unknown"}) > 1:
             return False
         xy = np.concatenate([self.xy[k] for k in members])
-        return fits_one(xy, self.kind(members), max(self.top[k] for k in members))
+        kind, top = self.kind(members), max(self.top[k] for k in members)
+        if not fits_one(xy, kind, top):
+            return False
+        return not (self.tight is not None and self.tight[list(members)].any()) or extent(xy) <= limit(kind, top) - SLACK
 
 
 def fragment_groups(tou: np.ndarray, feet: Footprints) -> list[list[int]]:

@@ -79,6 +79,9 @@ class PerceptionParams:
     attach_rounds: int = 2
     attach_behind: float = 0.01
     attach_min_pixels: int = 30         # at 640x480
+    # pieces under the size cut of one toy's colour, together this many (at 640x480) and one toy
+    # no segment holds, are a segment (perceive._toy_pieces; 0: off)
+    toy_piece_pixels: int = 80
     max_object_extent: float = 0.30     # wider (in x or y) is not a graspable object
     # touching objects (split.py): a segment's footprint on the table, on a grid of split_grid,
     # is split when it holds two or more cores (cells split_core from its edge) of split_core_cells
@@ -132,6 +135,7 @@ class PerceptionParams:
             ("attach_rounds", self.attach_rounds >= 0),
             ("attach_behind", self.attach_behind >= 0),
             ("attach_min_pixels", self.attach_min_pixels >= 1),
+            ("toy_piece_pixels", self.toy_piece_pixels >= 0),
             ("max_object_extent", self.max_object_extent > 0),
             ("split_grid", self.split_grid > 0),
             ("split_core", self.split_core > 0),

@@ -39,6 +39,7 @@ from scene.perception.occlusion import (OcclusionStats, bridge_gaps, merge_group
                                         own_pieces)
 from scene.perception.params import PerceptionParams
 from scene.perception.oversize import (SLACK, STRIDE, Footprints, extent, fits_one, fragment_groups, limit,
+                                      segment_kind,
                                       part_groups, split_by_colour, split_oversized)
 from scene.perception.shape import KINDS, kind_codes
 from scene.perception.split import split_touching
@@ -289,6 +290,16 @@ def perceive(frame, params: PerceptionParams = PerceptionParams()) -> Perception
             break
         labels, n = _joined(labels, n, groups)
         centroids = slices = None
+    # the pieces under the size cut of one toy's colour that together make a toy no segment
+    # holds (a block's sliver behind a cup cut into pieces by the sensor's noise) are one
+    made = None                         # (the pixels of the segments _toy_pieces made)
+    if params.toy_piece_pixels > 0:
+        tp = _toy_pieces(labels, seg, counts, min_px, Xc, Yc, height,
+                         valid[crop] & (height < np.float32(params.min_height)), rgb[crop], codes,
+                         params.scaled_pixels(params.toy_piece_pixels, h, w))
+        if tp is not None:
+            labels, n, made = tp
+            centroids = slices = None
     # the pieces under the minimum size cut off a segment by something nearer (an object cut
     # into slivers by straws in front of it) are that segment's
     if params.attach_max_gap > 0:
@@ -326,7 +337,11 @@ def perceive(frame, params: PerceptionParams = PerceptionParams()) -> Perception
         shared = (tou > 0).sum(axis=0) >= 2              # an occluder of two segments or more
         if not shared.any():
             break
-        groups = fragment_groups(tou, Footprints(labels, n, Xc, Yc, height, codes))
+        tight = None
+        if made is not None:
+            tight = np.zeros(n, bool)
+            tight[np.unique(labels[made & (labels > 0)]) - 1] = True
+        groups = fragment_groups(tou, Footprints(labels, n, Xc, Yc, height, codes, tight))
         if len(groups) == n:
             break
         labels, n = _joined(labels, n, groups)
@@ -584,6 +599,88 @@ def _attach_small(labels, seg, counts, min_px, X, Y, Z, depth, height, params, l
     out = labels.copy()
     out[give] = to[seg[give]]
     return out
+
+
+TOY_PIECE_GAP = 4       # px: a toy's pieces are joined across pixels of its colour this near them
+
+
+def _toy_pieces(labels, seg, counts, min_px, X, Y, height, table, rgb, codes, min_total):
+    """(labels, n, made) with each group of clusters the size cut dropped that is one toy no
+    segment holds made a segment of its own (`made`: their pixels), or None. A cluster is a
+    toy's piece when most of its pixels have that toy's colour (`shape.kind_codes`: the
+    block's red, the duck's yellow, the tower's purple); a toy's pieces that touch in the image
+    (8-neighbours across a pixel's gap, or across unsegmented pixels of its colour that the
+    depth does not prove table) are one group; a group is a toy when it holds `min_total`
+    pixels or more, fits one object of its kind (`oversize.fits_one`: no wider than the kind,
+    no higher than its top: a red straw's piece above a cup's rim is no block) and touches no
+    segment of its kind (within 2 px: then it is that object's piece). `codes` (the kind
+    codes of every STRIDE-th pixel) gets the new segments' codes."""
+    import cv2
+
+    small = counts < min_px
+    small[0] = False
+    ys, xs = np.nonzero((labels == 0) & (seg > 0))      # (the clusters' pixels in no segment)
+    cl = seg[ys, xs]
+    keep = small[cl]
+    ys, xs, cl = ys[keep], xs[keep], cl[keep].astype(np.int64)
+    if len(ys) < min_total:
+        return None
+    nk = len(KINDS) + 1
+    kc = kind_codes(rgb[ys, xs]).astype(np.int64)
+    pk = np.bincount(cl * nk + kc, minlength=len(counts) * nk).reshape(len(counts), nk)
+    piece_kind = np.argmax(pk[:, 1:], axis=1) + 1
+    piece_kind[pk[:, 1:].max(axis=1) * 2 < pk.sum(axis=1)] = 0           # (most of its pixels)
+    piece_kind[piece_kind < 2] = 0                                       # (toys only: not a cup's white)
+    pk_of = piece_kind[cl]
+    if np.count_nonzero(pk_of) < min_total:
+        return None
+    pkind = np.zeros(labels.shape, np.int8)
+    pkind[ys, xs] = pk_of
+    n = int(labels.max())
+    out = None
+    kernel = np.ones((3, 3), np.uint8)
+    near = np.ones((2 * TOY_PIECE_GAP + 1, 2 * TOY_PIECE_GAP + 1), np.uint8)
+    H, W = labels.shape
+    pad = TOY_PIECE_GAP + 3
+    for k in np.unique(pk_of[pk_of > 0]):
+        kind = KINDS[k - 1]
+        on = pk_of == k
+        if np.count_nonzero(on) < min_total:
+            continue
+        # (in the window of its pieces; its corner on the STRIDE grid of `codes`)
+        y0 = max(0, int(ys[on].min()) - pad) // STRIDE * STRIDE
+        x0 = max(0, int(xs[on].min()) - pad) // STRIDE * STRIDE
+        win = (slice(y0, min(H, int(ys[on].max()) + pad + 1)), slice(x0, min(W, int(xs[on].max()) + pad + 1)))
+        m = pkind[win] == k
+        lw = labels[win]
+        # (joined across the pixels of its colour between them that the depth does not prove
+        # table: no depth, or unsegmented; those up to TOY_PIECE_GAP px from the pieces)
+        conn = m.copy()
+        sub = (cv2.dilate(m.astype(np.uint8), near) > 0) & (lw == 0) & ~table[win] & ~m
+        if sub.any():
+            conn[sub] = kind_codes(rgb[win][sub]) == k
+        count, lab = cv2.connectedComponents(cv2.dilate(conn.astype(np.uint8), kernel), connectivity=8)
+        lab = np.where(m, lab, 0)
+        sizes = np.bincount(lab.ravel(), minlength=count)
+        for g in np.flatnonzero(sizes[1:] >= min_total) + 1:
+            gm = lab == g
+            xy = np.stack([X[win][gm], Y[win][gm]], axis=1).astype(np.float64)
+            top = float(np.percentile(height[win][gm], 98))
+            if not fits_one(xy, kind, top):
+                continue
+            # beside a segment of its kind (within 2 px) it is that object's piece (a toy's face in
+            # the projector's shadow beside the rest of it), not another toy
+            ring = cv2.dilate(gm.astype(np.uint8), np.ones((5, 5), np.uint8)).astype(bool) & (lw > 0)
+            if any(segment_kind(codes[::STRIDE, ::STRIDE][(labels == t)[::STRIDE, ::STRIDE]]) == kind
+                   for t in np.unique(lw[ring])):
+                continue
+            if out is None:
+                out = labels.copy()
+            n += 1
+            out[win][gm] = n
+            gs = gm[::STRIDE, ::STRIDE]             # (its colour codes, as every segment's: the kind)
+            codes[win][::STRIDE, ::STRIDE][gs] = kind_codes(rgb[win][::STRIDE, ::STRIDE][gs])
+    return None if out is None else (out, n, out > labels.max())
 
 
 def _centroids(labels: np.ndarray, n: int, p_W) -> np.ndarray:
