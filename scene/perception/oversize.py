@@ -493,7 +493,8 @@ class Footprints:
         kind, top = self.kind(members), max(self.top[k] for k in members)
         if not fits_one(xy, kind, top):
             return False
-        return not (self.tight is not None and self.tight[list(members)].any()) or extent(xy) <= limit(kind, top) - SLACK
+        tight = self.tight is not None and bool(self.tight[list(members)].any())
+        return not tight or extent(xy) <= limit(kind, top) - SLACK
 
 
 def fragment_groups(tou: np.ndarray, feet: Footprints) -> list[list[int]]:

@@ -39,8 +39,7 @@ from scene.perception.occlusion import (OcclusionStats, bridge_gaps, merge_group
                                         own_pieces)
 from scene.perception.params import PerceptionParams
 from scene.perception.oversize import (SLACK, STRIDE, Footprints, extent, fits_one, fragment_groups, limit,
-                                      segment_kind,
-                                      part_groups, split_by_colour, split_oversized)
+                                      part_groups, segment_kind, split_by_colour, split_oversized)
 from scene.perception.shape import KINDS, kind_codes
 from scene.perception.split import split_touching
 
