@@ -181,6 +181,29 @@ def bridge_gaps(labels: np.ndarray, depth: np.ndarray, passable: np.ndarray,
     return out, z
 
 
+def smooth_outlines(labels: np.ndarray, rounds: int = 2) -> np.ndarray:
+    """`labels` with every pixel given the label that holds the majority of its 3x3
+    neighbourhood, `rounds` times (a 3x3 median of the labels, kept only where it is the
+    neighbourhood's least or greatest label, which is the majority wherever two labels meet;
+    where three meet the pixel keeps its own). The sensor's lateral noise makes an edge
+    ragged by a pixel or so (spurs and notches, one-pixel holes and gaps) and every notch adds
+    pixels to the 8-neighbour boundary that TOT counts, and takes some from the TOU along an
+    occluder; the outline of what the camera sees is smooth (the clean render's is), so TOT
+    and TOU are measured on the outlines smoothed (a sensor's frame only). Labels up to 65535."""
+    import cv2
+
+    if rounds <= 0 or labels.size == 0:
+        return labels
+    lab = labels.astype(np.uint8 if int(labels.max()) < 256 else np.uint16)
+    kernel = np.ones((3, 3), np.uint8)
+    for _ in range(rounds):
+        med = cv2.medianBlur(lab, 3)
+        lo = cv2.erode(lab, kernel)
+        hi = cv2.dilate(lab, kernel)
+        lab = np.where((med == lo) | (med == hi), med, lab)
+    return lab.astype(labels.dtype)
+
+
 def own_pieces(labels: np.ndarray, n: int, z: np.ndarray, free: np.ndarray, free_depth: np.ndarray,
                max_gap: float) -> tuple[np.ndarray, np.ndarray]:
     """(labels, z) with each 8-connected piece of `free` (what the camera sees above the table

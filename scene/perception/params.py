@@ -88,6 +88,7 @@ class PerceptionParams:
     # occlusion
     occlusion_margin: float = 0.005     # the occluder's touching pixels must be this much nearer
     gap_bridge_px: float = 1.0          # TOU/TOT on segments grown this far across the sensor's gaps
+    outline_rounds: int = 2             # TOT/TOU on the segments' outlines smoothed by this many 3x3 majority rounds
     edge_inward_px: int = 3             # a pair the edge's depths leave undecided: compared this far inside
     edge_inward_margin: float = 0.01    # ... where the occluder must be this much nearer
     piece_max_gap: float = 0.02         # a piece above the table in no segment is the touching segment's this near in depth (0: off)
@@ -139,6 +140,7 @@ class PerceptionParams:
             ("workspace_max", all(b > a for a, b in zip(self.workspace_min, self.workspace_max))),
             ("merge_ratio", 0 <= self.merge_ratio <= 1),
             ("gap_bridge_px", 0 <= self.gap_bridge_px <= 8),
+            ("outline_rounds", self.outline_rounds >= 0),
             ("edge_inward_px", self.edge_inward_px >= 0),
             ("edge_inward_margin", self.edge_inward_margin >= 0),
             ("piece_max_gap", self.piece_max_gap >= 0),

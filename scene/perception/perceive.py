@@ -36,7 +36,7 @@ from scene.perception.cloud import Plane, fit_table_plane, plane_basis
 from scene.perception.depthfilter import TableView, fill_holes, noise_level, smooth
 from scene.perception.dirt import GREEN_BITS, green_table
 from scene.perception.occlusion import (OcclusionStats, bridge_gaps, merge_groups, occlusion_stats, overhang,
-                                        own_pieces)
+                                        own_pieces, smooth_outlines)
 from scene.perception.params import PerceptionParams
 from scene.perception.oversize import (SLACK, STRIDE, Footprints, extent, fits_one, fragment_groups, limit,
                                       part_groups, split_by_colour, split_oversized)
@@ -314,6 +314,8 @@ def perceive(frame, params: PerceptionParams = PerceptionParams()) -> Perception
         if params.piece_max_gap > 0:
             grown, zg = own_pieces(grown, n, zg, pieces & (grown == 0), depth[crop], params.piece_max_gap)
         bridged, bz = bridge_gaps(grown, zg, passable, params.gap_bridge_px if noisy else 0)
+        if noisy:                       # the sensor's ragged outlines smoothed (occlusion.smooth_outlines)
+            bridged = smooth_outlines(bridged, params.outline_rounds)
         stats = occlusion_stats(bridged, n, bz, params.occlusion_margin, params.edge_inward_px if noisy else 0,
                                 params.edge_inward_margin)
         if not params.join_fragments:
