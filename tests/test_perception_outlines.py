@@ -90,3 +90,76 @@ def test_a_partly_hidden_toy_s_ratio_is_nearer_the_truth_under_the_kinect_model(
     assert after.count_exact and before.count_exact
     assert (after.true_positive, after.false_positive, after.false_negative) == \
         (before.true_positive, before.false_positive, before.false_negative)
+
+
+def _strip_scene(strip_colour):
+    """Two objects (1 left, 2 right and nearer) whose masks touch along a column the depth
+    closed; in the colour image that column (the outline of 1) shows `strip_colour`."""
+    labels = np.zeros((20, 30), np.int32)
+    labels[4:16, 4:15] = 1
+    labels[4:16, 15:26] = 2
+    depth = np.where(labels == 1, 0.70, np.where(labels == 2, 0.60, np.inf))
+    table = (180, 160, 120)
+    rgb = np.zeros((20, 30, 3), np.uint8)
+    rgb[:] = table
+    rgb[labels == 1] = (235, 235, 235)                              # a white cup
+    rgb[labels == 2] = (200, 30, 30)                                # a red block
+    rgb[4:16, 14] = strip_colour
+    return labels, depth, rgb, table
+
+
+def test_a_contact_across_a_strip_of_table_colour_is_none():
+    """Two objects a pixel or two apart: the depth masks touch, the colour camera sees the
+    table between them (gen-0-132: cup4 and cup3, 2-3 px apart, were a false relation)."""
+    from scene.perception.dirt import lab
+    from scene.perception.params import PerceptionParams
+    from scene.perception.perceive import contacts_seen_in_colour
+
+    pp = PerceptionParams()
+    labels, depth, rgb, table = _strip_scene((180, 160, 120))
+    table_lab = lab(np.array([table], np.uint8))[0]
+    st = occlusion_stats(labels, 2, depth)
+    assert st.tou[0, 1] == 12                                       # the masks say: 2 hides 1
+    seen = contacts_seen_in_colour(st, labels, 2, rgb, table_lab, pp)
+    assert seen.tou.sum() == 0 and seen.touch.sum() == 0 and not seen.nearer.any()
+    assert (seen.tot == st.tot).all()
+    # the same strip in the object's own colour: a contact, kept as it was
+    labels, depth, rgb, _ = _strip_scene((235, 235, 235))
+    st = occlusion_stats(labels, 2, depth)
+    kept = contacts_seen_in_colour(st, labels, 2, rgb, table_lab, pp)
+    assert (kept.tou == st.tou).all() and (kept.touch == st.touch).all()
+    # a contact only partly across the table's colour: kept whole (TOU unchanged)
+    labels, depth, rgb, _ = _strip_scene((180, 160, 120))
+    rgb[10:16, 14] = (235, 235, 235)
+    st = occlusion_stats(labels, 2, depth)
+    part = contacts_seen_in_colour(st, labels, 2, rgb, table_lab, pp)
+    assert (part.tou == st.tou).all()
+
+
+@pytest.mark.slow
+def test_two_cups_apart_by_a_strip_of_table_are_no_occluder_relation_under_the_kinect_model():
+    """gen-0-132 (7 objects; generator seed 0): cup4 and cup3 stand 2-3 px apart in the image;
+    the depth closes the strip and cup4 was seen occluding cup3 (7 px of TOU)."""
+    from scene.generate import generate_one
+    from scene.perception.bench import render_scenarios
+    from scene.perception.groundtruth import compare, match, truth
+    from scene.perception.params import PerceptionParams
+    from scene.perception.perceive import perceive
+
+    sc = generate_one(0, 132).scenario.with_noise("kinect")
+    bf = render_scenarios([(sc, (sc.seed,))])[0]
+    pp = PerceptionParams(seed=bf.seed)
+    t = truth(bf.truth, bf.label_to_object, pp, bf.off_table)
+    assert ("cup4", "cup3") not in t.relations
+
+    def scored(params):
+        p = perceive(bf.frame, params)
+        m = match(p, t)
+        return {(m.get(a), m.get(o.index)) for o in p.objects for a in o.occluders}, \
+            compare(bf.truth, bf.label_to_object, p, params, exclude=bf.off_table)
+
+    before, sc_before = scored(pp.with_changes(contact_table_chroma=0))
+    after, sc_after = scored(pp)
+    assert ("cup4", "cup3") in before and ("cup4", "cup3") not in after
+    assert sc_after.false_positive < sc_before.false_positive
+    assert sc_after.true_positive == sc_before.true_positive

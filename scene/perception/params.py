@@ -89,6 +89,7 @@ class PerceptionParams:
     occlusion_margin: float = 0.005     # the occluder's touching pixels must be this much nearer
     gap_bridge_px: float = 1.0          # TOU/TOT on segments grown this far across the sensor's gaps
     outline_rounds: int = 2             # TOT/TOU on the segments' outlines smoothed by this many 3x3 majority rounds
+    contact_table_chroma: float = 5.0   # a contact only through outline pixels this near the table's colour (Lab) is none (0: off)
     edge_inward_px: int = 3             # a pair the edge's depths leave undecided: compared this far inside
     edge_inward_margin: float = 0.01    # ... where the occluder must be this much nearer
     piece_max_gap: float = 0.02         # a piece above the table in no segment is the touching segment's this near in depth (0: off)
@@ -141,6 +142,7 @@ class PerceptionParams:
             ("merge_ratio", 0 <= self.merge_ratio <= 1),
             ("gap_bridge_px", 0 <= self.gap_bridge_px <= 8),
             ("outline_rounds", self.outline_rounds >= 0),
+            ("contact_table_chroma", self.contact_table_chroma >= 0),
             ("edge_inward_px", self.edge_inward_px >= 0),
             ("edge_inward_margin", self.edge_inward_margin >= 0),
             ("piece_max_gap", self.piece_max_gap >= 0),

@@ -333,6 +333,9 @@ def perceive(frame, params: PerceptionParams = PerceptionParams()) -> Perception
             break
         labels, n = _joined(labels, n, groups)
         centroids = slices = None
+    # a contact across a strip of table the depth closed (under its lateral resolution) is none
+    if noisy and table.chroma is not None and params.contact_table_chroma > 0:
+        stats = contacts_seen_in_colour(stats, bridged, n, rgb[crop], table.chroma, params)
     if centroids is None:
         centroids = _centroids(labels, n, p_W)
     timings["occlusion"] = time.perf_counter() - t0
@@ -420,6 +423,41 @@ def _joined(labels: np.ndarray, n: int, groups: list[list[int]]) -> tuple[np.nda
     for j, g in enumerate(groups, 1):
         lut[np.asarray(g) + 1] = j
     return lut[labels], len(groups)
+
+
+def contacts_seen_in_colour(stats: OcclusionStats, labels: np.ndarray, n: int, rgb: np.ndarray,
+                            table_lab: np.ndarray, params: PerceptionParams) -> OcclusionStats:
+    """`stats` without the contacts that the colour image shows are none: two segments touch
+    only if they still touch once their outline pixels of the table's colour (CIE Lab,
+    lightness weighted by `dirt_lightness_weight`, within `contact_table_chroma`) are taken
+    out. Two objects 1-3 px apart in the image have a strip of table between them that the
+    depth sensor cannot resolve (its lateral noise moves edges by about a pixel, the 5x5
+    median closes the rest, and the masks are grown across its gaps), so their masks touch;
+    the colour camera sees the strip. TOT, and the TOU of the pairs that still touch, are
+    unchanged."""
+    import cv2
+
+    from scene.perception.dirt import lab
+
+    if n == 0 or not (stats.touch > 0).any():
+        return stats
+    lab16 = labels.astype(np.uint16)
+    kernel = np.ones((3, 3), np.uint8)
+    edge = (labels > 0) & ((cv2.erode(lab16, kernel) != lab16) | (cv2.dilate(lab16, kernel) != lab16))
+    ys, xs = np.nonzero(edge)
+    wgt = np.array([params.dirt_lightness_weight, 1.0, 1.0], np.float32)
+    d = np.linalg.norm((lab(rgb[ys, xs]) - np.asarray(table_lab, np.float32).reshape(1, 3)) * wgt, axis=1)
+    table_like = d <= np.float32(params.contact_table_chroma)
+    if not table_like.any():
+        return stats
+    peeled = labels.copy()
+    peeled[ys[table_like], xs[table_like]] = 0
+    keep = occlusion_stats(peeled, n, np.zeros(labels.shape, np.float32)).touch > 0
+    if keep[stats.touch > 0].all():
+        return stats
+    nearer = stats.nearer & keep
+    return OcclusionStats(tot=stats.tot, touch=np.where(keep, stats.touch, 0), nearer=nearer,
+                          tou=np.where(nearer, stats.tou, 0))
 
 
 def _unsegmented_tou(labels, n, depth, valid, height, params, inward_px: int = 0) -> np.ndarray:
