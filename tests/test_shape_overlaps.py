@@ -167,3 +167,44 @@ def test_a_straw_piece_is_continued_down_its_line_to_the_rim():
     assert shape._straw_foot(flat, X) is None
     away = line + [0.06, 0.0, 0.0]                                           # its line misses the rim
     assert shape._straw_foot(away, X) is None
+
+
+def test_a_hull_exact_in_the_robots_frame_is_scored_apart_from_the_cameras_calibration_error():
+    # gen-0-035: two cups 1.1 mm apart; the world's true camera is 1.2 mm and 0.38 degrees off the
+    # nominal pose the robot computes with, which moves everything it sees 6 mm at the cups. A hull
+    # exact in the robot's frame then reaches 3-5 mm into the true neighbour: the bench counted it
+    # (and the grasp of the neighbour refused as blocked by it, which the truth passed only because the
+    # hand, placed in the robot's frame too, is off by the same 6 mm). No rule of perception sees
+    # that error; the bench now scores the hull against the truth in the robot's frame as well
+    # (`overlaps_seen`, `seen_solids`), and the world's figure stays as it was.
+    import math
+
+    from scene.camera import camera_pose
+    from scene.perception.bench import OVERLAP_TOL_M, geometry_summary, seen_solids
+    from scene.perception.hulltruth import hull_overlaps
+
+    X_WC = camera_pose((0.94, 0.08, 0.47), (0.35, -0.05, 0.0))
+    a = math.radians(0.35)                                   # the true camera turned about its own y axis
+    R = np.array([[math.cos(a), 0.0, math.sin(a)], [0.0, 1.0, 0.0], [-math.sin(a), 0.0, math.cos(a)]])
+    X_true = X_WC.copy()
+    X_true[:3, :3] = X_WC[:3, :3] @ R
+    A = shapes.Solid(shapes.parts("cup"), shapes.rest_pose(0.33, -0.095, 0.0))
+    T = X_WC @ np.linalg.inv(X_true)
+    move = (T @ np.append(A.X[:3, 3], 1.0))[:2] - A.X[:2, 3]
+    assert 0.004 < np.linalg.norm(move) < 0.007              # what the robot sees of A is this far off
+    u = move / np.linalg.norm(move)
+    bx, by = A.X[:2, 3] + (2 * shapes.CUP_RADIUS + 0.0011) * u     # B beside A, rims 1.1 mm apart, on that side
+    B = shapes.Solid(shapes.parts("cup"), shapes.rest_pose(float(bx), float(by), 0.0))
+    truth = {"A": A, "B": B}
+    seen = seen_solids(truth, X_WC, X_true)
+    hull_A = hull_points(seen["A"].samples(0.01))            # A's hull exact in the robot's frame
+    world = hull_overlaps(hull_A, {"B": truth["B"]}).get("B", 0.0)
+    robot = hull_overlaps(hull_A, {"B": seen["B"]}).get("B", 0.0)
+    assert world > OVERLAP_TOL_M and robot < 0.0005
+    assert seen_solids(truth, X_WC, None) is None             # frames recorded without the true pose
+    row = {"ratio_truth": 0.6, "iou": 1.0, "centroid_m": 0.0, "centroid_xy_m": 0.0, "miss_m": 0.0, "excess_m": 0.0,
+           "hull": True, "overlaps": {"B": world}, "overlaps_seen": {"B": robot}}
+    g = geometry_summary([row])["all"]
+    assert g["overlapping_hulls"] == 1 and g["overlapping_hulls_seen"] == 0
+    del row["overlaps_seen"]
+    assert "overlapping_hulls_seen" not in geometry_summary([row])["all"]

@@ -34,6 +34,7 @@ class BenchFrame:
     dirty: dict
     off_table: set
     solids: dict | None = None      # name -> the true solid where it rests (scene/shapes.py), scoring only
+    X_WC_true: np.ndarray | None = None   # where the camera really is (the render; `frame.X_WC` is the nominal pose)
 
 
 def true_solids(world, scenario) -> dict:
@@ -137,13 +138,15 @@ def render_scenarios(jobs, progress=None) -> list[BenchFrame]:
 
 def bench_frame(world, scenario) -> BenchFrame:
     """The benchmark frame of `world` (the DrakeWorld of `scenario`) as it is now."""
+    import numpy as np
+
     frame = world.render()
     truth = world.render(noise=False)
     truths = {t.name: t for t in world.ground_truth()}
     return BenchFrame(scenario.name, int(world.seed), frame, truth, dict(world.label_to_object),
                       {n: t.dirty for n, t in truths.items()},
                       {n for n, t in truths.items() if t.location != "table"},
-                      true_solids(world, scenario))
+                      true_solids(world, scenario), np.asarray(world.sample.X_WC_true, float))
 
 
 def render_first_frames(names=None, seed: int = 0, progress=None, noise: str | None = None,
@@ -271,10 +274,11 @@ def hull_scores(bf: BenchFrame, p, sc) -> list[dict]:
     object another segment carries (`same_as`: a split object) is no obstacle of its own and is
     counted by the split figures, not here."""
     from scene.grasping import obstacle_parts
-    from scene.perception.hulltruth import score_hull
+    from scene.perception.hulltruth import hull_overlaps, score_hull
     from scene.perception.shape import complete
 
     solids = {n: s for n, s in bf.solids.items() if n not in bf.off_table}
+    seen = seen_solids(solids, bf.frame.X_WC, getattr(bf, "X_WC_true", None))
     comps = complete(bf.frame, p)
     parts = obstacle_parts({i: c.hull for i, c in enumerate(comps) if len(c.hull) and c.same_as is None})
     hulls = {i: q[0] for i, q in parts.items()}
@@ -289,11 +293,36 @@ def hull_scores(bf: BenchFrame, p, sc) -> list[dict]:
         hv = hulls.get(d["perceived"])
         r = score_hull(hv, c.centroid, solids[name], {n: s for n, s in solids.items() if n != name},
                        parts=parts.get(d["perceived"], [])[1:])      # (a cup's straws: parts of their own)
-        out.append({"truth": name, "ratio_truth": d["ratio_truth"], "hull": r["hull"], "iou": round(r["iou"], 4),
-                    "centroid_m": round(r["centroid_m"], 4), "centroid_xy_m": round(r["centroid_xy_m"], 4),
-                    "miss_m": round(r["miss_m"], 4), "excess_m": round(r["excess_m"], 4),
-                    "overlaps": {k: round(v, 4) for k, v in sorted(r["overlaps"].items())}})
+        row = {"truth": name, "ratio_truth": d["ratio_truth"], "hull": r["hull"], "iou": round(r["iou"], 4),
+               "centroid_m": round(r["centroid_m"], 4), "centroid_xy_m": round(r["centroid_xy_m"], 4),
+               "miss_m": round(r["miss_m"], 4), "excess_m": round(r["excess_m"], 4),
+               "overlaps": {k: round(v, 4) for k, v in sorted(r["overlaps"].items())}}
+        if seen is not None:           # the same hull against the truth as the robot's camera model places it
+            over = {}
+            for q in ([hv] + list(parts.get(d["perceived"], [])[1:]) if hv is not None and len(hv) >= 4 else []):
+                for n, v in hull_overlaps(q, {k: s for k, s in seen.items() if k != name}).items():
+                    over[n] = max(v, over.get(n, 0.0))
+            row["overlaps_seen"] = {k: round(v, 4) for k, v in sorted(over.items())}
+        out.append(row)
     return out
+
+
+def seen_solids(solids: dict, X_WC, X_WC_true) -> dict | None:
+    """The true solids where the robot's camera model places them (scoring only): a randomised
+    world renders from the camera's true pose `X_WC_true` while perception computes with the
+    nominal, calibrated `X_WC` (scene/variation.py), so everything the robot sees is moved by
+    X_WC X_WC_true^-1 (up to about 7 mm at the objects: 3 mm and 0.3 degrees). A perceived hull
+    exact in the robot's frame reaches that far into a true neighbour on the side it moves to
+    (and a grasp checked against it is that far off); no rule of perception can see it. None
+    without the true pose (frames recorded before it was kept)."""
+    if X_WC_true is None:
+        return None
+    import numpy as np
+
+    from scene import shapes
+
+    T = np.asarray(X_WC, float) @ np.linalg.inv(np.asarray(X_WC_true, float))
+    return {n: shapes.Solid(s.prims, T @ np.asarray(s.X, float)) for n, s in solids.items()}
 
 
 OVERLAP_TOL_M = 0.002   # a hull reaching deeper into another true object blocks that object's grasps
@@ -323,7 +352,10 @@ def geometry_summary(rows: list[dict]) -> dict:
                 "overlap_max_m": round(max((v for r in rs for v in r["overlaps"].values()), default=0.0), 4),
                 "excess_hulls": sum(r["excess_m"] > EXCESS_TOL_M for r in rs),
                 "missing_hulls": sum(r["miss_m"] > CLEARANCE_MIN for r in rs),
-                "no_hull": sum(not r["hull"] for r in rs)}
+                "no_hull": sum(not r["hull"] for r in rs),
+                **({"overlapping_hulls_seen": sum(any(v > OVERLAP_TOL_M for v in r.get("overlaps_seen", {}).values()) for r in rs),
+                    "overlap_seen_max_m": round(max((v for r in rs for v in r.get("overlaps_seen", {}).values()), default=0.0), 4)}
+                   if any("overlaps_seen" in r for r in rs) else {})}
 
     return {"all": stats(rows), "hidden": stats([r for r in rows if r["ratio_truth"] > 0.0]),
             "overlap_tol_m": OVERLAP_TOL_M, "excess_tol_m": EXCESS_TOL_M, "miss_tol_m": CLEARANCE_MIN}
@@ -422,11 +454,12 @@ def format_bench(r: dict) -> str:
     for key, what in (("all", "every matched object"), ("hidden", "partly hidden ones")):
         g = geo.get(key) or {}
         if g.get("objects"):
+            seen = f"; {g['overlapping_hulls_seen']} in the robot's camera frame" if "overlapping_hulls_seen" in g else ""
             lines.append(
                 f"  hulls, {what + ':':<22} {g['objects']} objects, IoU median {g['iou_median']:.3f}, centroid error median "
                 f"{g['centroid_median_m'] * 1000:.1f} mm (on the table {g['centroid_xy_median_m'] * 1000:.1f} mm, 90 % "
                 f"{g['centroid_p90_m'] * 1000:.1f} mm); into another object {g['overlapping_hulls']} (deepest "
-                f"{g['overlap_max_m'] * 1000:.0f} mm), into free space {g['excess_hulls']}, missing part "
+                f"{g['overlap_max_m'] * 1000:.0f} mm{seen}), into free space {g['excess_hulls']}, missing part "
                 f"{g['missing_hulls']} (no hull {g['no_hull']})")
     rows = r["per_scenario"]
     if r.get("generated"):
