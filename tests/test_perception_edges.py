@@ -43,26 +43,13 @@ def test_a_cup_behind_a_straw_cup_is_seen_occluded_under_the_kinect_model():
     """gen-0-109 (8 objects; generator seed 0): cup2 stands behind cup6 and its straws; along
     their shared edge the sensor gives cup2's edge pixels cup6's depth, so the edge left the
     pair undecided and the relation (and 60 px of cup2's TOU) was missed."""
-    from scene.generate import generate_one
-    from scene.perception.bench import render_scenarios
-    from scene.perception.groundtruth import compare, match, truth
-    from scene.perception.params import PerceptionParams
-    from scene.perception.perceive import perceive
+    from tests.helpers import generated_kinect_frame, perceived_relations
 
-    sc = generate_one(0, 109).scenario.with_noise("kinect")
-    bf = render_scenarios([(sc, (sc.seed,))])[0]
-    pp = PerceptionParams(seed=bf.seed)
-    t = truth(bf.truth, bf.label_to_object, pp, bf.off_table)
+    bf, pp, t = generated_kinect_frame(109)
     assert ("cup6", "cup2") in t.relations
 
-    def relations(params):
-        p = perceive(bf.frame, params)
-        m = match(p, t)
-        return {(m.get(a), m.get(o.index)) for o in p.objects for a in o.occluders}, \
-            compare(bf.truth, bf.label_to_object, p, params, exclude=bf.off_table)
-
-    before, sc_before = relations(pp.with_changes(edge_inward_px=0))
-    after, sc_after = relations(pp)
+    before, sc_before = perceived_relations(bf, t, pp.with_changes(edge_inward_px=0))
+    after, sc_after = perceived_relations(bf, t, pp)
     assert ("cup6", "cup2") not in before and ("cup6", "cup2") in after
     assert sc_after.false_negative < sc_before.false_negative
     assert sc_after.false_positive <= sc_before.false_positive

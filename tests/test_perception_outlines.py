@@ -69,18 +69,12 @@ def test_where_three_labels_meet_a_pixel_keeps_its_own():
 def test_a_partly_hidden_toy_s_ratio_is_nearer_the_truth_under_the_kinect_model():
     """gen-0-068 (3 objects; generator seed 0): toy2, partly hidden (true ratio 0.88), was seen
     at 0.67 with its ragged outline's TOT; measured on the smoothed outline, 0.72."""
-    from scene.generate import generate_one
-    from scene.perception.bench import render_scenarios
-    from scene.perception.groundtruth import compare
-    from scene.perception.params import PerceptionParams
-    from scene.perception.perceive import perceive
+    from tests.helpers import generated_kinect_frame, perceived_relations
 
-    sc = generate_one(0, 68).scenario.with_noise("kinect")
-    bf = render_scenarios([(sc, (sc.seed,))])[0]
-    pp = PerceptionParams(seed=bf.seed)
+    bf, pp, t = generated_kinect_frame(68)
 
     def scored(params):
-        s = compare(bf.truth, bf.label_to_object, perceive(bf.frame, params), params, exclude=bf.off_table)
+        s = perceived_relations(bf, t, params)[1]
         return s, {d["truth"]: abs(d["ratio"] - d["ratio_truth"]) for d in s.details if d["truth"]}
 
     before, err_before = scored(pp.with_changes(outline_rounds=0))
@@ -140,26 +134,13 @@ def test_a_contact_across_a_strip_of_table_colour_is_none():
 def test_two_cups_apart_by_a_strip_of_table_are_no_occluder_relation_under_the_kinect_model():
     """gen-0-132 (7 objects; generator seed 0): cup4 and cup3 stand 2-3 px apart in the image;
     the depth closes the strip and cup4 was seen occluding cup3 (7 px of TOU)."""
-    from scene.generate import generate_one
-    from scene.perception.bench import render_scenarios
-    from scene.perception.groundtruth import compare, match, truth
-    from scene.perception.params import PerceptionParams
-    from scene.perception.perceive import perceive
+    from tests.helpers import generated_kinect_frame, perceived_relations
 
-    sc = generate_one(0, 132).scenario.with_noise("kinect")
-    bf = render_scenarios([(sc, (sc.seed,))])[0]
-    pp = PerceptionParams(seed=bf.seed)
-    t = truth(bf.truth, bf.label_to_object, pp, bf.off_table)
+    bf, pp, t = generated_kinect_frame(132)
     assert ("cup4", "cup3") not in t.relations
 
-    def scored(params):
-        p = perceive(bf.frame, params)
-        m = match(p, t)
-        return {(m.get(a), m.get(o.index)) for o in p.objects for a in o.occluders}, \
-            compare(bf.truth, bf.label_to_object, p, params, exclude=bf.off_table)
-
-    before, sc_before = scored(pp.with_changes(contact_table_chroma=0))
-    after, sc_after = scored(pp)
+    before, sc_before = perceived_relations(bf, t, pp.with_changes(contact_table_chroma=0))
+    after, sc_after = perceived_relations(bf, t, pp)
     assert ("cup4", "cup3") in before and ("cup4", "cup3") not in after
     assert sc_after.false_positive < sc_before.false_positive
     assert sc_after.true_positive == sc_before.true_positive
