@@ -30,6 +30,16 @@ from scene.variation import sample_world
 SETTLE_S = 0.25                      # simulated time the objects get to settle at start
 
 
+def same_diagram(a: Scenario, b: Scenario) -> bool:
+    """Whether scenarios `a` and `b` build the same diagram (scene/diagram.py): they differ at
+    most in what only a reset reads - the camera model (`camera.noise`, `camera.kinect`:
+    scene/sensor.py) and the variation ranges (scene/variation.py)."""
+    import dataclasses
+
+    return dataclasses.replace(b, camera=dataclasses.replace(b.camera, noise=a.camera.noise, kinect=a.camera.kinect),
+                               variation=a.variation) == a
+
+
 class Station:
     """The Drake world of `scenario` (a Scenario or a built-in name / file); `reset(seed)`
     before use (DrakeWorld does)."""
@@ -55,13 +65,20 @@ class Station:
     def time(self) -> float:
         return self.context.get_time()
 
-    def reset(self, seed: int, settle_s: float = SETTLE_S) -> None:
+    def reset(self, seed: int, settle_s: float = SETTLE_S, scenario: Scenario | None = None) -> None:
         """The world of `seed`: the built Context restored, the seed's randomised world applied,
         the arm at home (plus the seed's joint offsets), the objects at their drawn poses,
         `settle_s` simulated seconds to settle; the robot log and a Meshcat recording start
-        afresh."""
+        afresh. `scenario`: from now on the station's scenario seen through another camera
+        model or varied by other ranges (`with_noise`, `with_variation`: the same diagram, so
+        the world is the one a station built for `scenario` gives); ValueError for any other."""
         from pydrake.math import RigidTransform, RollPitchYaw
 
+        if scenario is not None:
+            if not same_diagram(self.scenario, scenario):
+                raise ValueError(f"scenario {scenario.name!r} builds another diagram than {self.scenario.name!r}: "
+                                 "only its camera model (camera.noise, camera.kinect) and variation may differ")
+            self.scenario = scenario
         self.seed = int(seed)
         self.sample = sample_world(self.scenario, self.seed)
         self.sensor = make_sensor(self.scenario.camera, self.seed)

@@ -45,10 +45,12 @@ class DrakeWorld:
         self._grasp_planner = None
         self.reset(seed, settle_s)
 
-    def reset(self, seed: int, settle_s: float = SETTLE_S) -> None:
+    def reset(self, seed: int, settle_s: float = SETTLE_S, scenario: Scenario | None = None) -> None:
         """Start another episode in this world: the seed's randomised world, the arm at home,
-        the robot's memory empty (scene/station.py, `Station.reset`)."""
-        self.station.reset(seed, settle_s)
+        the robot's memory empty (scene/station.py, `Station.reset`); `scenario`: the world's
+        scenario through another camera model or variation from now on (the same diagram)."""
+        self.station.reset(seed, settle_s, scenario)
+        self.scenario = self.station.scenario
 
     # ---- what sessions, benches and tests reach for ------------------------------------
     @property

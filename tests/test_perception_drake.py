@@ -35,19 +35,27 @@ def one_second_later(world):
 def builtin_worlds():
     """Seed 0's world of every built-in: its first frame through the Kinect model (the
     built-ins' camera model: the frames of `dishbot bench perception --noise kinect`) with its
-    exact twin, the objects' truth then, and one simulated second later."""
+    exact twin, the objects' truth then, and one simulated second later; and the exact first
+    frame of its nominal scene (scene.variation.MINIMAL: the `bench` fixture's), from the same
+    world reset to that scenario (`DrakeWorld.reset(seed, scenario=...)`: the same diagram, so
+    the frames `render_first_frames(seed=0, noise="none", variation=MINIMAL)` renders in fresh
+    worlds, bit for bit: tests/test_station.py) rather than building every world twice."""
     from scene.perception.bench import bench_frame
     from scene.scenario import builtin_names, load_scenario
+    from scene.variation import MINIMAL
     from scene.world import DrakeWorld
 
-    frames, rest = [], {}
+    frames, rest, nominal = [], {}, []
     for name in builtin_names():
         sc = load_scenario(name)
         assert sc.camera.noise == "kinect", name
         world = DrakeWorld(sc, 0)
         frames.append(bench_frame(world, sc))
         rest[name] = ({t.name: t for t in world.ground_truth()}, *one_second_later(world))
-    return without_solids(frames), rest
+        exact = sc.with_noise("none").with_variation(MINIMAL)
+        world.reset(0, scenario=exact)
+        nominal.append(bench_frame(world, exact))
+    return without_solids(frames), rest, without_solids(nominal)
 
 
 @pytest.fixture(scope="module")
@@ -59,7 +67,7 @@ def frames(builtin_worlds):
 def test_every_builtin_scene_settles(builtin_worlds):
     """Every object in the camera's view, resting on the table without interpenetration, and
     still there, upright as it was, one simulated second later."""
-    frames, rest = builtin_worlds
+    frames, rest, _ = builtin_worlds
     for bf in frames:
         for lab, obj in bf.label_to_object.items():
             assert (bf.truth.label == lab).sum() > 300, (bf.name, obj)
@@ -73,13 +81,12 @@ def test_every_builtin_scene_settles(builtin_worlds):
 
 
 @pytest.fixture(scope="module")
-def bench():
+def bench(builtin_worlds):
     """Exact images of the nominal scenes (scene.variation.MINIMAL: the worlds before
     randomisation, from which the planning worlds are captured)."""
-    from scene.perception.bench import measure, render_first_frames
-    from scene.variation import MINIMAL
+    from scene.perception.bench import measure
 
-    exact = without_solids(render_first_frames(seed=0, noise="none", variation=MINIMAL))
+    exact = builtin_worlds[2]
     return exact, measure(exact, repeats=0)
 
 

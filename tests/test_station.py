@@ -78,3 +78,30 @@ def test_a_reset_world_is_a_fresh_one_bit_for_bit():
     fresh = _fingerprint(DrakeWorld("dirty-behind-clean", 4), actions)
     assert fresh["LIFT", "front"][0] and len(fresh["LIFT", "front"][9]) == 1, fresh["LIFT", "front"][1]
     _same(again, fresh)
+
+
+def test_a_world_reset_to_another_camera_model_and_variation_is_a_fresh_one():
+    """`reset(seed, scenario=...)` with the scenario through another camera model and varied by
+    other ranges (the same diagram) gives the world a station built for that scenario gives: the
+    same draw and frame, bit for bit (tests/test_perception_drake.py renders the nominal exact
+    frames so); a scenario that builds another diagram is refused."""
+    from scene.scenario import load_scenario
+    from scene.variation import MINIMAL
+
+    sc = load_scenario("isolated-cup")
+    exact = sc.with_noise("none").with_variation(MINIMAL)
+    used = DrakeWorld(sc, 3)
+    used.render()
+    used.simulator.AdvanceTo(used.time + 0.1)
+    used.reset(2, scenario=exact)
+    assert used.scenario is exact and used.sensor is None
+    fresh = DrakeWorld(exact, 2)
+    _same({"sample": used.sample.to_json(), "q": used.plant.GetPositions(used.plant_context)},
+          {"sample": fresh.sample.to_json(), "q": fresh.plant.GetPositions(fresh.plant_context)})
+    a, b = used.render(), fresh.render()
+    _same((a.rgb, a.depth, a.label, a.time), (b.rgb, b.depth, b.label, b.time))
+    moved = load_scenario("isolated-cup")
+    moved.objects[0].x += 0.01
+    with pytest.raises(ValueError, match="another diagram"):
+        used.reset(0, scenario=moved)
+    assert used.scenario is exact
