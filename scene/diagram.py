@@ -20,6 +20,7 @@ Choices (the issue leaves them to us):
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 import xml.etree.ElementTree as ET
 
@@ -84,6 +85,15 @@ def _inertial(o, mass: float | None = None):
         inertia = {k: float(link.find(f"inertial/inertia/{k}").text) * mass / base
                    for k in ("ixx", "iyy", "izz")}
     return float(f"{mass:.6g}"), {k: float(f"{v:.6g}") for k, v in inertia.items()}
+
+
+@functools.lru_cache(maxsize=None)
+def _model_text(name: str) -> str:
+    """The text of models/objects/`name`. The fixed models are parsed from their text, as the
+    objects are: pydrake's parser takes about 40 ms for an SDFormat *file* (its file path, on
+    every call) but a few ms for the same text (a tenth of building a world; neither model
+    refers to other files)."""
+    return (MODELS / "objects" / name).read_text()
 
 
 def _model_tree(o):
@@ -191,10 +201,10 @@ def build_diagram(scenario: Scenario, meshcat=None) -> Handles:
     parser = Parser(plant)
     parser.package_map().AddPackageXml(str(MODELS / "package.xml"))
 
-    (table,) = parser.AddModels(url=f"package://{PACKAGE}/objects/table.sdf")
+    (table,) = parser.AddModelsFromString(_model_text("table.sdf"), "sdf")
     plant.WeldFrames(plant.world_frame(), plant.GetFrameByName("table", table),
                      RigidTransform([TABLE_CENTRE[0], TABLE_CENTRE[1], 0.0]))
-    (dish,) = parser.AddModels(url=f"package://{PACKAGE}/objects/dishwasher.sdf")
+    (dish,) = parser.AddModelsFromString(_model_text("dishwasher.sdf"), "sdf")
     plant.WeldFrames(plant.world_frame(), plant.GetFrameByName("dishwasher", dish),
                      RigidTransform([DISHWASHER_XY[0], DISHWASHER_XY[1], 0.0]))
     (arm,) = parser.AddModels(url=f"package://{PACKAGE}/jaco/j2n6s300.urdf")
