@@ -182,8 +182,9 @@ def build_diagram(scenario: Scenario, meshcat=None) -> Handles:
     """Build the diagram of `scenario`: plant + scene graph, the welded table, dishwasher and
     arm, the free objects in their initial poses, the PD-actuated joints and their command
     source, the RGB-D camera, and Meshcat visualisation when `meshcat` is given. Its default
-    Context has the scenario's nominal values and the renderer's default light; `apply_sample`
-    puts a randomised world's draw into a Context."""
+    Context has the scenario's nominal values and no render engine (`model_renderer` adds the
+    default-light one); `apply_sample` puts a randomised world's draw into a Context, the
+    engine with the draw's lights included."""
     from pydrake.geometry import (ClippingRange, ColorRenderCamera, CollisionFilterDeclaration, DepthRange,
                                   DepthRenderCamera, GeometrySet, MeshcatVisualizer, MeshcatVisualizerParams,
                                   RenderCameraCore, Role)
@@ -256,8 +257,9 @@ def build_diagram(scenario: Scenario, meshcat=None) -> Handles:
     builder.Connect(gravity.get_output_port(), plant.get_actuation_input_port(arm))
 
     # Camera.
+    # No render engine in the model yet: a randomised world's is its lights' (`apply_sample`),
+    # the default-light one is added on first need (`model_renderer`).
     cam = scenario.camera
-    scene_graph.AddRenderer(RENDERER, _renderer(None))
     info = CameraInfo(cam.width, cam.height, math.radians(cam.fov_y_deg))
     core = RenderCameraCore(RENDERER, info, ClippingRange(cam.near, cam.far), RigidTransform())
     color = ColorRenderCamera(core, False)
@@ -301,7 +303,9 @@ def apply_sample(h: Handles, context, sample) -> None:
     arm joints' PD gains and constant offsets, the camera's true pose (the sensor renders from
     it; `Handles.X_WC` stays the nominal pose the robot believes in) and the lights. The
     values are those a diagram built with the draw written into its model files would have
-    (the PD gains go into the model: see below)."""
+    (the PD gains go into the model: see below). With lights, the camera's render engine with
+    them replaces the Context's (without: the Context keeps the default-light engine of the
+    model, `model_renderer`, scene/station.py)."""
     from pydrake.geometry import RoleAssign
     from pydrake.math import RigidTransform
     from pydrake.multibody.plant import CoulombFriction
@@ -338,5 +342,16 @@ def apply_sample(h: Handles, context, sample) -> None:
     h.command.set_offset(h.command.GetMyMutableContextFromRoot(context), offset)
     h.camera.SetX_PB(h.camera.GetMyMutableContextFromRoot(context), RigidTransform(np.asarray(sample.X_WC_true, float)))
     if sample.lights:
-        sg.RemoveRenderer(sg_context, RENDERER)
+        if sg.HasRenderer(sg_context, RENDERER):
+            sg.RemoveRenderer(sg_context, RENDERER)
         sg.AddRenderer(sg_context, RENDERER, _renderer(sample.lights))
+
+
+def model_renderer(h: Handles) -> None:
+    """The camera's render engine with the renderer's default light in the model of
+    `h.diagram` (once): Contexts made from then on render with it. `build_diagram` leaves
+    it out: a renderer in the model is copied into every Context made, cloned and restored
+    (about 0.15 s of a world's build), and a randomised world replaces it with its lights."""
+    sg = h.scene_graph
+    if not sg.HasRenderer(RENDERER):
+        sg.AddRenderer(RENDERER, _renderer(None))

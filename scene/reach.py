@@ -23,7 +23,7 @@ import numpy as np
 
 from planning.safeio import write_atomic
 from scene.camera import project
-from scene.diagram import build_diagram
+from scene.diagram import build_diagram, model_renderer
 from scene.grasping import TILTS_DEG, standard_planner
 from scene.layout import CAMERA_POSITION
 from scene.reach_map import GRID_X, GRID_Y, HEIGHTS, MAP_PATH, ReachMap, _axis, shipped_map
@@ -103,6 +103,7 @@ def draw_figure(m: ReachMap, path: Path, z: float = 0.075) -> None:
 
     sc = Scenario(name="empty table", objects=[])
     h = build_diagram(sc)
+    model_renderer(h)
     ctx = h.diagram.CreateDefaultContext()
     cam = h.camera
     rgb = np.array(cam.color_image_output_port().Eval(cam.GetMyContextFromRoot(ctx)).data[:, :, :3], dtype=np.uint8)

@@ -21,7 +21,7 @@ import math
 import numpy as np
 
 from scene.controllers import arm_position_indices
-from scene.diagram import apply_sample, build_diagram, object_pose
+from scene.diagram import apply_sample, build_diagram, model_renderer, object_pose
 from scene.layout import DIVERGE_V, HOME
 from scene.scenario import Scenario, load_scenario
 from scene.sensor import make_sensor
@@ -55,6 +55,7 @@ class Station:
         self.context = self.simulator.get_mutable_context()
         self.plant_context = self.plant.GetMyMutableContextFromRoot(self.context)
         self._built = self.context.Clone()           # the nominal Context every reset starts from
+        self._lit_by_default = None                  # the scene graph's, with the default-light engine
         self.arm_idx = arm_position_indices(self.plant, self.h.arm)
         self.label_to_object: dict[int, str] = {int(b.index()): n for n, b in self.h.bodies.items()}
         self.seed: int | None = None
@@ -84,6 +85,8 @@ class Station:
         self.sensor = make_sensor(self.scenario.camera, self.seed)
         ctx, plant, h = self.context, self.plant, self.h
         ctx.SetTimeStateAndParametersFrom(self._built)
+        if not self.sample.lights:
+            self._default_light(ctx)
         apply_sample(h, ctx, self.sample)
         command_ctx = h.command.GetMyMutableContextFromRoot(ctx)
         q = plant.GetPositions(self.plant_context, h.arm)
@@ -106,6 +109,20 @@ class Station:
         self.simulator.Initialize()
         if settle_s > 0:
             self.simulator.AdvanceTo(settle_s)
+
+    def _default_light(self, ctx) -> None:
+        """The scene graph's part of `ctx` (just restored) as a station whose model held the
+        default-light render engine from the start would have it: the engine copied from the
+        model into a Context, cloned, and restored into `ctx`. The same copies, since the
+        engine's order of geometries (which decides the few pixels where two surfaces lie at
+        one depth) changes as it is copied; lit worlds replace the engine (`apply_sample`)."""
+        sg = self.h.scene_graph
+        if self._lit_by_default is None:
+            model_renderer(self.h)
+            self._lit_by_default = sg.CreateDefaultContext().Clone()
+        target = sg.GetMyMutableContextFromRoot(ctx)
+        for i in range(target.num_abstract_parameters()):
+            target.get_mutable_abstract_parameter(i).SetFrom(self._lit_by_default.get_abstract_parameter(i))
 
     # ---- the simulation -------------------------------------------------------------
     def advance_to(self, t: float) -> None:
