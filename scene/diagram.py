@@ -20,6 +20,7 @@ Choices (the issue leaves them to us):
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 import xml.etree.ElementTree as ET
 
@@ -84,6 +85,15 @@ def _inertial(o, mass: float | None = None):
         inertia = {k: float(link.find(f"inertial/inertia/{k}").text) * mass / base
                    for k in ("ixx", "iyy", "izz")}
     return float(f"{mass:.6g}"), {k: float(f"{v:.6g}") for k, v in inertia.items()}
+
+
+@functools.lru_cache(maxsize=None)
+def _model_text(name: str) -> str:
+    """The text of models/objects/`name`. The fixed models are parsed from their text, as the
+    objects are: pydrake's parser takes about 40 ms for an SDFormat *file* (its file path, on
+    every call) but a few ms for the same text (a tenth of building a world; neither model
+    refers to other files)."""
+    return (MODELS / "objects" / name).read_text()
 
 
 def _model_tree(o):
@@ -172,8 +182,9 @@ def build_diagram(scenario: Scenario, meshcat=None) -> Handles:
     """Build the diagram of `scenario`: plant + scene graph, the welded table, dishwasher and
     arm, the free objects in their initial poses, the PD-actuated joints and their command
     source, the RGB-D camera, and Meshcat visualisation when `meshcat` is given. Its default
-    Context has the scenario's nominal values and the renderer's default light; `apply_sample`
-    puts a randomised world's draw into a Context."""
+    Context has the scenario's nominal values and no render engine (`model_renderer` adds the
+    default-light one); `apply_sample` puts a randomised world's draw into a Context, the
+    engine with the draw's lights included."""
     from pydrake.geometry import (ClippingRange, ColorRenderCamera, CollisionFilterDeclaration, DepthRange,
                                   DepthRenderCamera, GeometrySet, MeshcatVisualizer, MeshcatVisualizerParams,
                                   RenderCameraCore, Role)
@@ -191,10 +202,10 @@ def build_diagram(scenario: Scenario, meshcat=None) -> Handles:
     parser = Parser(plant)
     parser.package_map().AddPackageXml(str(MODELS / "package.xml"))
 
-    (table,) = parser.AddModels(url=f"package://{PACKAGE}/objects/table.sdf")
+    (table,) = parser.AddModelsFromString(_model_text("table.sdf"), "sdf")
     plant.WeldFrames(plant.world_frame(), plant.GetFrameByName("table", table),
                      RigidTransform([TABLE_CENTRE[0], TABLE_CENTRE[1], 0.0]))
-    (dish,) = parser.AddModels(url=f"package://{PACKAGE}/objects/dishwasher.sdf")
+    (dish,) = parser.AddModelsFromString(_model_text("dishwasher.sdf"), "sdf")
     plant.WeldFrames(plant.world_frame(), plant.GetFrameByName("dishwasher", dish),
                      RigidTransform([DISHWASHER_XY[0], DISHWASHER_XY[1], 0.0]))
     (arm,) = parser.AddModels(url=f"package://{PACKAGE}/jaco/j2n6s300.urdf")
@@ -246,8 +257,9 @@ def build_diagram(scenario: Scenario, meshcat=None) -> Handles:
     builder.Connect(gravity.get_output_port(), plant.get_actuation_input_port(arm))
 
     # Camera.
+    # No render engine in the model yet: a randomised world's is its lights' (`apply_sample`),
+    # the default-light one is added on first need (`model_renderer`).
     cam = scenario.camera
-    scene_graph.AddRenderer(RENDERER, _renderer(None))
     info = CameraInfo(cam.width, cam.height, math.radians(cam.fov_y_deg))
     core = RenderCameraCore(RENDERER, info, ClippingRange(cam.near, cam.far), RigidTransform())
     color = ColorRenderCamera(core, False)
@@ -291,7 +303,9 @@ def apply_sample(h: Handles, context, sample) -> None:
     arm joints' PD gains and constant offsets, the camera's true pose (the sensor renders from
     it; `Handles.X_WC` stays the nominal pose the robot believes in) and the lights. The
     values are those a diagram built with the draw written into its model files would have
-    (the PD gains go into the model: see below)."""
+    (the PD gains go into the model: see below). With lights, the camera's render engine with
+    them replaces the Context's (without: the Context keeps the default-light engine of the
+    model, `model_renderer`, scene/station.py)."""
     from pydrake.geometry import RoleAssign
     from pydrake.math import RigidTransform
     from pydrake.multibody.plant import CoulombFriction
@@ -328,5 +342,16 @@ def apply_sample(h: Handles, context, sample) -> None:
     h.command.set_offset(h.command.GetMyMutableContextFromRoot(context), offset)
     h.camera.SetX_PB(h.camera.GetMyMutableContextFromRoot(context), RigidTransform(np.asarray(sample.X_WC_true, float)))
     if sample.lights:
-        sg.RemoveRenderer(sg_context, RENDERER)
+        if sg.HasRenderer(sg_context, RENDERER):
+            sg.RemoveRenderer(sg_context, RENDERER)
         sg.AddRenderer(sg_context, RENDERER, _renderer(sample.lights))
+
+
+def model_renderer(h: Handles) -> None:
+    """The camera's render engine with the renderer's default light in the model of
+    `h.diagram` (once): Contexts made from then on render with it. `build_diagram` leaves
+    it out: a renderer in the model is copied into every Context made, cloned and restored
+    (about 0.15 s of a world's build), and a randomised world replaces it with its lights."""
+    sg = h.scene_graph
+    if not sg.HasRenderer(RENDERER):
+        sg.AddRenderer(RENDERER, _renderer(None))
