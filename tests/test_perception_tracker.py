@@ -395,7 +395,7 @@ def test_a_track_never_takes_a_segment_of_another_colour_kind():
 
 def _perception(rects):
     """A hand-made Perception and colour frame (no depth: nothing is judged covered) from
-    rects [(x0, y0, x1, y1, centroid (x, y), colour, occluders {index: TOU})] on a 200 x 200
+    rects [(x0, y0, x1, y1, centroid (x, y[, z]), colour, occluders {index: TOU})] on a 200 x 200
     image: what perception would report, for the tracker's association rules alone."""
     from scene.perception.perceive import PerceivedObject, Perception
 
@@ -408,7 +408,8 @@ def _perception(rects):
         rgb[y0:y1 + 1, x0:x1 + 1] = colour
     for i, (x0, y0, x1, y1, xy, colour, occ) in enumerate(rects):
         mask = labels == i + 1
-        objs.append(PerceivedObject(i, mask, np.array([xy[0], xy[1], 0.05]), 2 * (x1 - x0 + y1 - y0), dict(occ),
+        objs.append(PerceivedObject(i, mask, np.array([xy[0], xy[1], xy[2] if len(xy) > 2 else 0.05]),
+                                    2 * (x1 - x0 + y1 - y0), dict(occ),
                                     0.1, 0, "clean", int(mask.sum()), (x0, y0, x1, y1), 1.0, 0.09))
     return Perception(objs, [], labels, None, {}, (h, w)), type("Frame", (), {"rgb": rgb})()
 
@@ -587,3 +588,21 @@ def test_what_was_seen_behind_an_object_that_moved_stays_evidence_at_the_ratio_i
     assert WorldModel.from_json(w.to_json()).to_json() == w.to_json()
     assert tr.world_json()["objects"][w.index(ids["back"])]["evidence"] == [{"ratio": round(r_then, 4),
                                                                              "observed": "clean"}]
+
+
+def test_an_object_that_moved_never_takes_a_segment_held_above_the_table():
+    """gen-0-013 step 3 (16 objects): a lying cup put back rolled 13 cm; its id went, as
+    "moved", to its neighbour's straws (147 pixels whose mean lies 14.5 cm up, 9 cm from where
+    the cup lay) and the cup became a new id: two id switches and a phantom. A segment whose
+    points' mean lies above the tallest object's top rests on nothing: no object moved there."""
+    start = [(20, 100, 60, 140, (0.54, -0.03), WHITE, {}), (120, 60, 160, 120, (0.62, 0.075), WHITE, {})]
+    for z, cup_there in ((0.145, True), (0.05, False)):
+        tr = Tracker(name="synthetic")
+        rolled, neighbour = tr.update(*_perception(start)).ids
+        small = (100, 20, 112, 32, (0.58, 0.06, z), WHITE, {})     # 9.8 cm from where the cup lay
+        rects = [start[1], small] + ([(10, 150, 50, 190, (0.50, -0.13), WHITE, {})] if cup_there else [])
+        rep = tr.update(*_perception(rects))
+        assert rep.ids[0] == neighbour
+        assert [e["id"] for e in rep.events if e["event"] == "moved"] == [rolled]
+        # held up, the small segment is not the cup (which rolled 10.8 cm); resting, it is
+        assert (rep.ids[2] if cup_there else rep.ids[1]) == rolled

@@ -113,7 +113,7 @@ import numpy as np
 from scene.perception.inheritance import predict as predict_inheritance
 from scene.perception.params import PerceptionParams
 from scene.perception.perceive import Perception, perceive
-from scene.shapes import CUP_HEIGHT
+from scene.shapes import CUP_HEIGHT, HEIGHT
 
 MAX_OCCLUDERS = 8
 # An undetected object has gone only when the camera sees this far past its last centroid
@@ -141,6 +141,9 @@ KNOCKED_SIZE = 3.0
 # Every KIND_STRIDE-th pixel of every KIND_STRIDE-th row votes for its segment's kind (colour).
 KIND_STRIDE = 2
 TOY_KINDS = ("block", "duck", "tower")     # the colour kinds that are toys in the world model
+# The highest a segment's points' mean can lie when it is an object resting on the table, seen in
+# any part: the tallest object's top (scene/shapes.py HEIGHT) and a centimetre for the sensor.
+RESTING_TOP_M = max(HEIGHT.values()) + 0.01
 # A cup holds straws (`Track.straws`) once its segment showed at least STRAWS_SEEN_VOTES votes
 # of a straw's red (the block's hue: a red straw stays its cup's segment, perceive.py step 6c)
 # and stood at least STRAWS_TALLER_M taller than a cup (the straws rise 11 cm above the rim).
@@ -212,6 +215,15 @@ class StepReport:
 
 def _xy(p) -> np.ndarray:
     return np.asarray(p, float)[:2]
+
+
+def _could_rest(o) -> bool:
+    """Could the segment be a whole object resting on the table, seen in part? Its points' mean
+    is no higher than the tallest object's top (`RESTING_TOP_M`): a segment whose mean lies
+    higher is a part held above the table (a cup's straws above its rim), which an object that
+    moved cannot be (gen-0-013: a lying cup put back rolled 13 cm; its id went to its
+    neighbour's straws, 147 pixels 14.5 cm up, 9 cm from where it lay)."""
+    return float(o.centroid[2]) <= RESTING_TOP_M
 
 
 def _same_kind(a: str, b: str) -> bool:
@@ -294,8 +306,10 @@ class Tracker:
                 limit = self.match_distance if t.id == target else self.moved_distance
                 for oi in np.flatnonzero(dist[ti] < limit):
                     # never a segment of another kind than the object was seen as (a fallen cup
-                    # beside a toy does not take the toy's id)
-                    if _same_kind(t.kind, kinds[oi]):
+                    # beside a toy does not take the toy's id), nor, moved, one that rests on
+                    # nothing (`RESTING_TOP_M`)
+                    if _same_kind(t.kind, kinds[oi]) and (dist[ti, oi] < self.match_distance
+                                                          or _could_rest(objs[oi])):
                         pairs.append((float(dist[ti, oi]), t.id, int(oi)))
         pairs.sort()
         used_t: set[str] = set()
@@ -416,7 +430,8 @@ class Tracker:
                 continue
             t, oi = ts[0], segs[0]
             d = float(np.linalg.norm(_xy(t.position) - _xy(objs[oi].centroid)))
-            if d < KNOCKED_M and 1 / KNOCKED_SIZE <= objs[oi].perimeter / max(t.perimeter, 1) <= KNOCKED_SIZE \
+            if d < KNOCKED_M and _could_rest(objs[oi]) \
+                    and 1 / KNOCKED_SIZE <= objs[oi].perimeter / max(t.perimeter, 1) <= KNOCKED_SIZE \
                     and not (frame is not None and self._covered(t, frame)):
                 out.append((oi, t.id, d))
         return out
