@@ -13,7 +13,8 @@ the grasp failed"):
   visible points moves up and down by several centimetres as an object's occlusion changes.
 - Association is greedy by distance (deterministic): first pairs closer than `match_distance`
   (same object), then leftover pairs closer than `moved_distance` (the object moved: knocked,
-  dropped, put back elsewhere; reported as "moved"). Farther, up to `KNOCKED_M`: when exactly
+  dropped, put back elsewhere; reported as "moved"; never a segment that rests on nothing,
+  `_could_rest`: a cup's straws seen above its rim). Farther, up to `KNOCKED_M`: when exactly
   one track of a known colour kind is not found and the camera sees past its place, and
   exactly one new segment of that kind appears, with a perimeter within a factor 3 of the
   track's (`KNOCKED_SIZE`), it is that object knocked far (a toy that rolled 33 cm in gen-1-000), "moved" too.
