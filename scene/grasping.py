@@ -143,6 +143,33 @@ def hand_rotation(target_xy, camera_xy, tilt_deg: float, turn_deg: float = 0.0) 
     return R @ np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
 
 
+def _grasp_heights() -> dict:
+    from scene.shapes import DUCK
+    neck = DUCK[3]                       # the neck sphere: body, head, beak, neck
+    return {"duck": float(neck.c[2])}
+
+
+# Where a known kind (perception's, by colour: scene/perception/shape.py) is grasped, height
+# above the table (m), instead of at its perceived centroid's: a duck by its neck sphere's
+# equator (5.5 cm), where the fingers press square to its surface. At the centroid's height
+# (about 5 cm) they pressed the body sphere's upper half, 34 degrees above its equator, at the
+# edge of the friction cone (mu 0.7, less in the randomised world): the duck slipped and turned
+# in the hand during the lift and was put down tilted - "fell over when put back" in 4 of 8
+# duck LIFTs of generated scenes (docs/drake-world.md, "Putting an object back"). The body's
+# equator (3.2 cm) cannot be reached: the open hand meets the head first.
+GRASP_HEIGHT_BY_KIND = _grasp_heights()
+
+
+def grasp_target(centroid, kind: str | None) -> np.ndarray:
+    """The target point a grasp of a perceived object of `kind` aims at: its centroid, at the
+    kind's grasp height (`GRASP_HEIGHT_BY_KIND`) when it has one."""
+    t = np.asarray(centroid, float).copy()
+    z = GRASP_HEIGHT_BY_KIND.get(kind or "")
+    if z is not None and t.shape == (3,):
+        t[2] = z
+    return t
+
+
 def grasp_point(target, camera_xy, centroid_bias: float, min_z: float) -> np.ndarray:
     """Where the closed fingers should press: the target point moved `centroid_bias` away from
     the camera in the table plane (a centroid of visible points lies nearer the camera than the

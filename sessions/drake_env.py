@@ -206,7 +206,7 @@ class DrakeEnvironment:
         if action.kind == "FINISH":
             outcome = self.sim.execute("FINISH")
         else:
-            centroid = np.asarray(self._world.object(action.target).centroid, dtype=float)
+            centroid = self._grasp_target(self._world.object(action.target))
             plan, obstacles = self._plans.get(action.target), None
             if self.aim_noise_m > 0:
                 d = self._aim_rng.normal(size=3)
@@ -381,12 +381,20 @@ class DrakeEnvironment:
                                       "by something the camera does not show")
                 else:
                     felt = {f["name"]: f["points"] for f in held}
-                    plan = self.sim.plan_grasp(np.asarray(o.centroid, float), self._clouds, exclude=o.id, felt=felt)
+                    plan = self.sim.plan_grasp(self._grasp_target(o), self._clouds, exclude=o.id, felt=felt)
                 self._plans[o.id] = plan
                 if isinstance(plan, Infeasible):
                     o = dc_replace(o, infeasible=plan.reason)
             objects.append(o)
         self._world = world.with_objects(objects)
+
+    def _grasp_target(self, o) -> np.ndarray:
+        """Where a grasp of tracked object `o` aims: its centroid, at its perceived kind's grasp
+        height (scene.grasping.grasp_target: a duck by its neck)."""
+        from scene.grasping import grasp_target
+
+        track = self.tracker.tracks.get(o.id)
+        return grasp_target(np.asarray(o.centroid, dtype=float), None if track is None else track.kind)
 
     @staticmethod
     def _felt_scene(tid: str, world) -> dict | None:

@@ -158,6 +158,38 @@ def test_put_back_toys_stay_put_in_randomised_worlds(seed, drake_world):
         assert X[name][:3, 2] @ X0[name][:3, 2] > np.cos(np.radians(20)), name   # stands (lies) as before
 
 
+def test_a_duck_is_grasped_by_its_neck_and_put_back_standing(drake_world):
+    """gen-1-000's duck (`dishbot scenes generate --seed 1`, scene 0) alone, in that scene's
+    world (its camera, the world seed of its run) and grasped as that run's planner did, with
+    the hand turned -90 degrees. At its centroid's height (5 cm) the fingers pressed the body
+    sphere's upper half: the duck slipped and turned in the hand, the put-down met the table
+    3.5 cm above the put pose and released it tilted - "toy3 fell over when put back" (4 of 8
+    duck LIFTs of generated scenes). Grasped by its neck (`grasp_target`), it stands."""
+    from planning.seeds import child_seeds
+    from scene.grasping import Candidate, grasp_target
+
+    sc = parse_scenario("name: duck1\nseed: 558555015\n"
+                        "camera: {position: [1.1384, -0.2167, 0.2623], target: [0.5165, 0.0721, 0.0]}\n"
+                        "objects:\n  - {name: toy3, kind: toy, shape: duck, x: 0.5635, y: -0.0719, yaw_deg: 10.3}\n",
+                        "duck1.yaml")
+    w = drake_world(sc, int(child_seeds(sc.seed)[0]))
+    X0 = w.ground_truth()[0].pose
+    target = grasp_target(w.object_centroid("toy3"), "duck")
+    assert target[2] == pytest.approx(0.055)                       # the neck sphere's equator
+    planner = w.grasp_planner
+    family, planner.candidates = planner.candidates, (Candidate(0.0, -90.0),)
+    try:
+        plan = w.plan_grasp(target)
+    finally:
+        planner.candidates = family
+    out = w.execute("LIFT", target, observe=lambda f: None, plan=plan)
+    assert out.ok and not out.moving, out.reason
+    assert out.hand["put_down"]["grasp_point_dz_m"] < 0.02, out.hand   # it did not slip far
+    w.simulator.AdvanceTo(w.time + 1.0)
+    X = w.ground_truth()[0].pose
+    assert X[:3, 2] @ X0[:3, 2] > np.cos(np.radians(10)) and np.linalg.norm(X[:2, 3] - X0[:2, 3]) < 0.05
+
+
 @pytest.fixture(scope="module")
 def clutter_run(drake_world):
     """`dishbot run clutter-10 --auto --seed 0` with the default planner (horizon 2): its first

@@ -140,3 +140,15 @@ def test_hull_points_are_a_solid_down_to_the_table():
     p = hull_points(cup_cloud(0.5, 0.0))
     assert p.shape[1] == 3 and p[:, 2].min() == 0.0 and p[:, 2].max() == pytest.approx(0.095, abs=1e-3)
     assert hull_points(np.zeros((3, 3))) is None                 # a speck is not an obstacle
+
+
+def test_a_duck_is_aimed_at_by_its_neck_other_kinds_at_their_centroid():
+    """A perceived duck's grasp aims at its neck sphere's equator (5.5 cm up), not at its
+    centroid's height, where the fingers pressed its body's upper half and it slipped and
+    turned in the hand (tests/test_grasp_drake.py, the duck put back standing)."""
+    from scene.grasping import grasp_target
+
+    c = np.array([0.55, -0.07, 0.049])
+    assert np.allclose(grasp_target(c, "duck"), [0.55, -0.07, 0.055])
+    for kind in ("cup", "tower", "block", "unknown", None):
+        assert np.array_equal(grasp_target(c, kind), c)
