@@ -1,8 +1,8 @@
 """Grasp candidates, checked before the arm moves (docs/drake-world.md, "How a grasp is chosen").
 
 A grasp of an object is the hand closing around the target point (the centroid of the
-object's perceived points, the paper's grasp) with the hand in one of a family of
-orientations (`CANDIDATES`):
+object's perceived points, the paper's grasp; a perceived duck's at its neck's height,
+`grasp_target`) with the hand in one of a family of orientations (`CANDIDATES`):
 - **tilt**: the hand's axis leans 0, 15 or 30 degrees from vertical, radially away from the
   arm's base (a tilted hand reaches about 11 cm further: the wrist stays nearer the base);
 - **turn**: the hand is rotated about its own axis in 30-degree steps (12 turns) from the
