@@ -1,8 +1,8 @@
 """Grasp candidates, checked before the arm moves (docs/drake-world.md, "How a grasp is chosen").
 
 A grasp of an object is the hand closing around the target point (the centroid of the
-object's perceived points, the paper's grasp) with the hand in one of a family of
-orientations (`CANDIDATES`):
+object's perceived points, the paper's grasp; a perceived duck's at its neck's height,
+`grasp_target`) with the hand in one of a family of orientations (`CANDIDATES`):
 - **tilt**: the hand's axis leans 0, 15 or 30 degrees from vertical, radially away from the
   arm's base (a tilted hand reaches about 11 cm further: the wrist stays nearer the base);
 - **turn**: the hand is rotated about its own axis in 30-degree steps (12 turns) from the
@@ -141,6 +141,33 @@ def hand_rotation(target_xy, camera_xy, tilt_deg: float, turn_deg: float = 0.0) 
     R = np.column_stack([x, y, z])
     c, s = math.cos(math.radians(turn_deg)), math.sin(math.radians(turn_deg))
     return R @ np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
+def _grasp_heights() -> dict:
+    from scene.shapes import DUCK
+    neck = DUCK[3]                       # the neck sphere: body, head, beak, neck
+    return {"duck": float(neck.c[2])}
+
+
+# Where a known kind (perception's, by colour: scene/perception/shape.py) is grasped, height
+# above the table (m), instead of at its perceived centroid's: a duck by its neck sphere's
+# equator (5.5 cm), where the fingers press square to its surface. At the centroid's height
+# (about 5 cm) they pressed the body sphere's upper half, 34 degrees above its equator, at the
+# edge of the friction cone (mu 0.7, less in the randomised world): the duck slipped and turned
+# in the hand during the lift and was put down tilted - "fell over when put back" in 4 of 8
+# duck LIFTs of generated scenes (docs/drake-world.md, "Putting an object back"). The body's
+# equator (3.2 cm) cannot be reached: the open hand meets the head first.
+GRASP_HEIGHT_BY_KIND = _grasp_heights()
+
+
+def grasp_target(centroid, kind: str | None) -> np.ndarray:
+    """The target point a grasp of a perceived object of `kind` aims at: its centroid, at the
+    kind's grasp height (`GRASP_HEIGHT_BY_KIND`) when it has one."""
+    t = np.asarray(centroid, float).copy()
+    z = GRASP_HEIGHT_BY_KIND.get(kind or "")
+    if z is not None and t.shape == (3,):
+        t[2] = z
+    return t
 
 
 def grasp_point(target, camera_xy, centroid_bias: float, min_z: float) -> np.ndarray:
