@@ -230,6 +230,10 @@ class _Referee:
         t, target, before = self.truth, self.target, self.before
         fault = self.fault or robot_fault
         extra = {"collided": self.collided, "left_table": t.left_table(before)}
+        if fault is None and target is None and kind in ("WASH", "LIFT"):
+            # the robot aimed where no object is (a track left where its object was lost):
+            # nothing of the target's to judge, and nothing washed or lifted
+            fault = "no object at the target point (none within 8 cm)"
         if fault is None and kind == "WASH":
             loc = t.location(target, t.poses()[target])
             if loc != "dishwasher":

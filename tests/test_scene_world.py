@@ -137,6 +137,24 @@ def test_faults_end_the_action_not_the_episode(drake_world):
     assert out.ok, out.reason
 
 
+def test_an_action_aimed_where_no_object_is_is_a_fault_not_a_crash():
+    """gen-1-000, step 7 (after its duck stood when put back): a WASH aimed at the track of a
+    cup that had been lost, no true object within 8 cm of the target point, and the hand
+    holding something at the end: judging the target's truth raised KeyError (None) and ended
+    the episode. It is the action's fault."""
+    from types import SimpleNamespace
+
+    from scene.world import _Referee
+
+    truth = SimpleNamespace(poses=lambda: {"cup1": np.eye(4)}, left_table=lambda before: {},
+                            still_moving=lambda: {}, disturbed=lambda before, exclude: None,
+                            location=lambda name, X: "table")
+    for kind in ("WASH", "LIFT"):
+        fault, extra = _Referee(truth, None).judge(kind, None)
+        assert fault == "no object at the target point (none within 8 cm)" and extra["left_table"] == {}
+    assert _Referee(truth, "cup1").judge("LIFT", None)[0] is None
+
+
 @pytest.mark.slow
 def test_knocked_neighbour_is_a_fault():
     sc = parse_scenario("name: t\nobjects:\n  - {name: a, x: 0.52, y: 0.0}\n  - {name: b, x: 0.61, y: 0.0}\n",
