@@ -606,3 +606,26 @@ def test_an_object_that_moved_never_takes_a_segment_held_above_the_table():
         assert [e["id"] for e in rep.events if e["event"] == "moved"] == [rolled]
         # held up, the small segment is not the cup (which rolled 10.8 cm); resting, it is
         assert (rep.ids[2] if cup_there else rep.ids[1]) == rolled
+
+
+def test_a_hidden_objects_centroid_swinging_while_its_occluder_is_held_up_moves_nothing():
+    """gen-1-000 (6 objects): cup1 stands 60-75 % hidden behind cup2; while cup2 was held up
+    cup1's visible centroid lay 4.4 cm from where it was, and 4.2 cm back after the put-back:
+    two "moved" events, the settings seen turned into evidence, and the planner LIFTed cup2
+    again for a look it had just had. Only an occluder that moved between two frames taken
+    with nothing held up makes a setting evidence."""
+    front = (100, 60, 140, 120, (0.62, 0.0), WHITE, {})
+    tr = Tracker(name="synthetic")
+    rep = tr.update(*_perception([front, (60, 70, 99, 110, (0.51, 0.0), WHITE, {0: 30})]))
+    fid, bid = rep.ids
+    # held up: the back cup seen whole, its centroid 5 cm off
+    rep = tr.update(*_perception([(50, 40, 110, 110, (0.51, 0.05), WHITE, {})]), held=fid)
+    assert rep.lifted == fid and rep.ids == [bid]
+    rep = tr.update(*_perception([front, (60, 70, 99, 110, (0.51, 0.0), WHITE, {0: 30})]))
+    back = tr.world_model().object(bid)
+    assert back.evidence == () and back.remembered([]) == "clean" and back.remembered([fid]) == "clean"
+    # the front cup pushed 5 cm, seen so with nothing held: the setting with it is evidence
+    rep = tr.update(*_perception([(100, 60, 140, 120, (0.62, 0.05), WHITE, {}),
+                                  (60, 70, 99, 110, (0.51, 0.0), WHITE, {0: 20})]))
+    back = tr.world_model().object(bid)
+    assert [e.observed for e in back.evidence] == ["clean"] and back.remembered([]) == "clean"

@@ -53,8 +53,8 @@ the grasp failed"):
   present: on the table and not held) and what was seen of it (dirty when at least the
   threshold of green pixels) are stored, unless that setting is already remembered (the model
   says observing again in a remembered setting gives no new information). When an object
-  moves, its own settings and every setting with it in it no longer are what they were when
-  seen: they become evidence (the symbol at the ratio it was seen at, still counted in
+  moves (between two frames taken with nothing held up), every setting with it in it no
+  longer is what it was when seen: it becomes evidence (the symbol at the ratio it was seen at, still counted in
   P(dirty): `planning.world.Evidence`), and the setting may be observed anew.
 - Ids are `obj1`, `obj2`, ... in order of first sighting, objects of one frame sorted by x then y.
   A new detection within `match_distance` of where a vanished object was last seen, with a
@@ -186,6 +186,7 @@ class Track:
     pixels: int = 0                 # its segment's pixels when last detected
     straws: bool = False            # a cup seen holding straws (STRAWS_SEEN_VOTES)
     loose: bool = False             # ... that has moved since: its straws may lie apart from it
+    rest: np.ndarray | None = None  # its position in the last frame taken with nothing held up
 
 
 @dataclass
@@ -407,7 +408,17 @@ class Tracker:
                 self.gone[t.id] = self.tracks.pop(t.id)
                 events.append({"event": "vanished", "id": t.id, "forgotten_settings": self._forget(t.id),
                                "last_position": [round(float(c), 3) for c in t.position]})
-        self._moved_away({e["id"] for e in events if e["event"] == "moved"})
+        if lifted is None and held is None:
+            # (in a frame with nothing held up: a partly hidden object's centroid swings by
+            # centimetres while its occluder is held up, and back, without anything moving)
+            moved = set()
+            for oi, tid in enumerate(ids):
+                t = self.tracks.get(tid) if tid is not None else None
+                if t is not None:
+                    if t.rest is not None and np.linalg.norm(_xy(t.position) - _xy(t.rest)) >= self.match_distance:
+                        moved.add(tid)
+                    t.rest = t.position.copy()
+            self._moved_away(moved)
         if lifted is None:
             self._measure_occlusion(perception, ids, frame)
         self._remember(perception, ids, lifted)
@@ -727,20 +738,23 @@ class Tracker:
                 t.seen_at[s] = float(perception.objects[oi].ratio)
 
     def _moved_away(self, moved: set[str]) -> None:
-        """What was remembered before an object moved no longer tells what a look in its
-        setting shows: the object's own settings with occluders, and every setting that has
-        the moved object in it, become evidence (`Track.evidence`: the symbol at the ratio it was seen at, still
-        counted in P(dirty)), and the setting may be observed anew. (gen-1-000: cup1 seen clean
-        79 % hidden behind cup2; cup2, knocked 7 cm aside, then touched it with 19 pixels, and
-        the old "clean" read as seen almost in plain view held cup1's P(dirty) at 0.34 though it
-        had since been seen dirty: the robot FINISHed with it on the table.)"""
+        """What was remembered before an occluder moved no longer tells what a look in its
+        setting shows: every setting that has an object in it that moved (at least
+        `match_distance` between two frames taken with nothing held up) becomes evidence
+        (`Track.evidence`: the symbol at the ratio it was seen at, still counted in P(dirty)),
+        and the setting may be observed anew. (Not the moved object's own settings: its
+        centroid also moves when what hides it does, and a setting seen again would invite a
+        second look: gen-1-000 LIFTed cup2 twice so, cup1 behind it "moving" 4 cm each time.)
+        gen-1-000: cup1 seen clean 79 % hidden behind cup2; cup2, knocked 7 cm aside, then
+        touched it with 19 pixels, and the old "clean" read as seen almost in plain view held
+        cup1's P(dirty) at 0.34 though it had since been seen dirty: the robot FINISHed with it
+        on the table."""
         if not moved:
             return
         from planning.world import MAX_EVIDENCE
 
         for t in self.tracks.values():
-            # (a setting with no occluder is plain view wherever the object stands: it stays)
-            stale = [s for s in t.memory if s and (t.id in moved or s & moved)]
+            stale = [s for s in t.memory if s & moved]
             for s in stale:
                 t.evidence.append((round(t.seen_at.pop(s, t.ratio), 4), t.memory.pop(s)))
                 self._moved_this_step.add(t.id)
