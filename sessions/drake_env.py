@@ -393,7 +393,7 @@ class DrakeEnvironment:
         height (scene.grasping.grasp_target: a duck by its neck)."""
         from scene.grasping import grasp_target
 
-        track = getattr(self.tracker, "tracks", {}).get(o.id)      # (a stand-in tracker may have none)
+        track = self.tracker.tracks.get(o.id)
         return grasp_target(np.asarray(o.centroid, dtype=float), None if track is None else track.kind)
 
     @staticmethod
