@@ -91,17 +91,18 @@ def case_scenario(case: str, trial: int, rng: np.random.Generator):
 
 
 def perceived_target(world, frame, target: str):
-    """(target point, obstacles, separate, target id) from perception: the perceived object
+    """(target point, obstacles, separate, target id, along) from perception: the perceived object
     nearest the true target's footprint centre is the target; every perceived object's extent is
     an obstacle, the target's under the target id, which the grasp check leaves out but for its
-    straws (scene/grasping.py `straws_name`), as sessions/drake_env.py plans."""
+    straws (scene/grasping.py `straws_name`), and the target's axis if it is a lying cup (the
+    line its grasp closes along, `GraspPlanner.plan`), as sessions/drake_env.py plans."""
     from scene.perception import PerceptionParams, perceive
-    from scene.perception.shape import completed_clouds
+    from scene.perception.shape import completed_extents
     from scene.scenario import footprint_centre
 
     p = perceive(frame, PerceptionParams())
     if not p.objects:
-        return None, {}, {}, None
+        return None, {}, {}, None, None
     cents = np.array([o.centroid[:2] for o in p.objects])
 
     def nearest(name):
@@ -110,12 +111,12 @@ def perceived_target(world, frame, target: str):
 
     i = nearest(target)
     if i is None:
-        return None, {}, {}, None
+        return None, {}, {}, None, None
     ids = [f"p{k}" for k in range(len(p.objects))]
-    clouds = completed_clouds(frame, p, ids)         # the objects' completed extents
+    clouds, axes = completed_extents(frame, p, ids)  # the objects' completed extents, lying cups' axes
     # truth names perceived as objects of their own (not merged into the target's segment)
     separate = {o.name for o in world.scenario.objects if o.name != target and nearest(o.name) not in (None, i)}
-    return p.objects[i].centroid, clouds, separate, ids[i]
+    return p.objects[i].centroid, clouds, separate, ids[i], axes.get(ids[i])
 
 
 def _after_sensed(w, target: str, point, out) -> str:
@@ -126,12 +127,12 @@ def _after_sensed(w, target: str, point, out) -> str:
     from scene.grasping import Infeasible
 
     frame = w.render()
-    point2, obstacles, _, tid = perceived_target(w, frame, target)
+    point2, obstacles, _, tid, along = perceived_target(w, frame, target)
     if point2 is None:
         return "target not perceived"
     shift = np.asarray(point2, float)[:2] - np.asarray(point, float)[:2]
     felt = out.sensed["points"] + [shift[0], shift[1], 0.0]
-    plan = w.plan_grasp(point2, obstacles, exclude=tid, felt={"felt": felt})
+    plan = w.plan_grasp(point2, obstacles, exclude=tid, felt={"felt": felt}, along=along)
     if isinstance(plan, Infeasible):
         return "known infeasible"
     if out.grasp and str(plan.candidate) == out.grasp.get("candidate"):
@@ -169,11 +170,11 @@ def run_case(case: str, trials: int, seed: int = 0, log=None) -> dict:
         sc = parse_scenario(text, f"bench case {case!r} trial {trial}")
         w = DrakeWorld(sc, seed=seed + trial)
         frame = w.render()
-        point, obstacles, separate, tid = perceived_target(w, frame, target)
+        point, obstacles, separate, tid, along = perceived_target(w, frame, target)
         if point is None:
             failures["nothing perceived"] = failures.get("nothing perceived", 0) + 1
             continue
-        plan = w.plan_grasp(point, obstacles, exclude=tid)
+        plan = w.plan_grasp(point, obstacles, exclude=tid, along=along)
         if isinstance(plan, Infeasible):     # known before moving (the arm does not move)
             infeasible += 1
             reason = _reason("infeasible: " + plan.reason)

@@ -67,6 +67,12 @@ OBSTACLE_MIN_POINTS = 10   # fewer perceived points: not an obstacle (a speck)
 BASE_BAND = 0.005          # m: an obstacle cloud's points this close above its lowest are its base (dropped)
 BASE_REACH = 0.01          # m: a cloud whose lowest point is higher shows no base: all of it is dropped
 DROP_INTO = 0.002          # m: an obstacle's drop reaching deeper into another's points is wrong (base alone)
+# A lying cup is grasped with the fingers closing along its axis, on its bottom and its rim:
+# squeezed across, at its centroid's height (2 cm above the axis, on the upper half of the
+# round wall, 33 degrees above its equator), it rolled and slid down in the hand during the
+# lift (turning 20-70 degrees) and was put down rolling (docs/drake-world.md, "Putting an
+# object back"). Turns whose closing line is within this of the axis are preferred.
+ALONG_TOL_DEG = 30.0
 DROP_NEAR = 0.003          # m: ... or whose hull comes nearer than this to another's whole hull (`hull_depth`: the fits are a few mm off)
 
 
@@ -141,6 +147,30 @@ def hand_rotation(target_xy, camera_xy, tilt_deg: float, turn_deg: float = 0.0) 
     R = np.column_stack([x, y, z])
     c, s = math.cos(math.radians(turn_deg)), math.sin(math.radians(turn_deg))
     return R @ np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
+def closing_line(target_xy, camera_xy, cand: Candidate) -> np.ndarray:
+    """The line the fingers close along (unit (2,) in the table plane) for candidate `cand` at
+    `target_xy`: the thumb's side of the hand (link_6's +y), which faces the camera at turn 0."""
+    y = hand_rotation(target_xy, camera_xy, cand.tilt_deg, cand.turn_deg)[:2, 1]
+    return y / max(float(np.linalg.norm(y)), 1e-9)
+
+
+def along_order(candidates, target_xy, camera_xy, along) -> tuple[tuple, set]:
+    """(the candidates reordered, the preferred ones) for a grasp that should close along
+    `along` (a lying cup's axis): those whose closing line is within `ALONG_TOL_DEG` of it
+    (either sense) first, by tilt and then by how well they align, then the others in the
+    family's order."""
+    a = np.asarray(along, float)[:2]
+    a = a / max(float(np.linalg.norm(a)), 1e-9)
+
+    def off(c):
+        return math.degrees(math.acos(min(1.0, abs(float(closing_line(target_xy, camera_xy, c) @ a)))))
+
+    offs = {c: off(c) for c in candidates}
+    preferred = {c for c in candidates if offs[c] <= ALONG_TOL_DEG + 1e-6}
+    first = sorted(preferred, key=lambda c: (c.tilt_deg, round(offs[c], 3), candidates.index(c)))
+    return tuple(first) + tuple(c for c in candidates if c not in preferred), preferred
 
 
 def _grasp_heights() -> dict:
@@ -577,14 +607,19 @@ class GraspPlanner:
 
     # ---- choosing ----------------------------------------------------------------------
     def plan(self, target, obstacles: dict | None = None, exclude: str | None = None,
-             felt: dict | None = None) -> GraspPlan | Infeasible:
+             felt: dict | None = None, along=None) -> GraspPlan | Infeasible:
         """The best candidate grasp of `target` (world point) among the perceived `obstacles`
         (name -> (N, 3) points), the body of the one named `exclude` (the target's own) ignored
         (its straws are not: `straws_name`), and
         clear of what the hand `felt` on earlier attempts at this object (name -> (N, 3)
         points, `PlanningScene.set_obstacles`): a felt obstacle is checked as any other, so a
         candidate that would meet it again is rejected, and when none avoids it the grasp is
-        known infeasible, "blocked by <its name>"."""
+        known infeasible, "blocked by <its name>".
+
+        `along` ((2,) in the table plane, or None): the line the fingers should close along, a
+        perceived lying cup's axis (`scene.perception.shape.completed_extents`). Candidates whose
+        closing line lies within `ALONG_TOL_DEG` of it are tried first and win over any other
+        that passes (`along_order`)."""
         t = np.asarray(target, float)
         scene = self.scene
         scene.set_obstacles(obstacles or {}, felt)
@@ -594,7 +629,11 @@ class GraspPlanner:
         blockers: dict[str, float] = {}
         unreachable = []
         checked = 0
-        for ci, cand in enumerate(self.candidates):
+        family, preferred = self.candidates, set()
+        if along is not None:
+            g = grasp_point(t, self.camera_xy, self.centroid_bias, self.min_z)
+            family, preferred = along_order(self.candidates, g, self.camera_xy, along)
+        for ci, cand in enumerate(family):
             chain = self.chain(t, cand.tilt_deg)
             if isinstance(chain, str):
                 checked += 1
@@ -615,7 +654,7 @@ class GraspPlanner:
                 if near is not None:
                     blockers[near] = min(blockers.get(near, np.inf), clear)
                 continue
-            key = (min(clear, CLEARANCE_ENOUGH), -ci)
+            key = (cand in preferred, min(clear, CLEARANCE_ENOUGH), -ci)
             if best_key is None or key > best_key:
                 best_key = key
                 best = GraspPlan(candidate=cand, target=t.copy(), grasp_point=chain["grasp_point"].copy(),

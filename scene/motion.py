@@ -74,6 +74,10 @@ FINGERTIP_BEYOND = 0.03  # m: the open fingertips reach this far past the grasp 
 T_APPROACH, T_DESCEND, T_CLOSE, T_RAISE = 1.6, 1.0, 0.6, 0.9
 T_CARRY, T_LOWER, T_OPEN, T_RETREAT, T_HOME = 1.6, 0.8, 0.4, 0.6, 1.4
 T_HOLD = 0.3
+# LIFT's release on the table opens the fingers this slowly (s): opened in T_OPEN (0.4 s) the
+# fingers flicked a duck held tilted (12-15 degrees) over its ring of feet; opened in 1.2 s it
+# settles on them (docs/drake-world.md, "Putting an object back": ducks 7/40 -> 4/40 fell).
+T_PUT_OPEN = 1.2
 
 
 @dataclasses.dataclass
@@ -306,10 +310,11 @@ def _put_down(robot: Robot, planner: GraspPlanner, m, plan, held_load: float, ha
 
 
 def _release_on_table(robot: Robot, m, hand: dict) -> str | None:
-    """Open the fingers where the hand stands; if the finger joints say some finger has not
-    opened yet (pressed against the object), give them as long again before the retreat."""
+    """Open the fingers where the hand stands, slowly (`T_PUT_OPEN`); if the finger joints say
+    some finger has not opened yet (pressed against the object), give them `T_OPEN` more before
+    the retreat."""
     opened = _with_fingers(robot.commanded(), FINGER_OPEN)
-    fault = m.run("release", [opened], [T_OPEN])
+    fault = m.run("release", [opened], [T_PUT_OPEN])
     if fault is None and np.max(robot.fingers()) > FINGER_OPEN + FINGER_OPENED_TOL:
         fault = m.run(None, [opened], [T_OPEN])
     hand["after_release"] = hand_reading(robot)

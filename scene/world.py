@@ -133,12 +133,14 @@ class DrakeWorld:
         return self._grasp_planner
 
     def plan_grasp(self, target_xyz, obstacles: dict | None = None, exclude: str | None = None,
-                   felt: dict | None = None):
+                   felt: dict | None = None, along=None):
         """The best grasp candidate for `target_xyz` among the perceived `obstacles` (name ->
         (N, 3) points; `exclude` names the target's own) and what the hand `felt` on earlier
         attempts (name -> (N, 3) points, scene.motion.felt_contact), a `GraspPlan`, or
-        `Infeasible(reason)`; the arm does not move."""
-        return self.grasp_planner.plan(np.asarray(target_xyz, float), obstacles or {}, exclude=exclude, felt=felt)
+        `Infeasible(reason)`; the arm does not move. `along`: the line to close along (a
+        perceived lying cup's axis, `GraspPlanner.plan`)."""
+        return self.grasp_planner.plan(np.asarray(target_xyz, float), obstacles or {}, exclude=exclude, felt=felt,
+                                       along=along)
 
     def execute(self, kind: str, target_xyz: np.ndarray | None = None, observe=None, *,
                 obstacles: dict | None = None, plan=None, progress=None) -> ActionOutcome:

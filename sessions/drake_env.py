@@ -161,6 +161,7 @@ class DrakeEnvironment:
         frame, render_s = _timed(self.sim.render)
         report, perceive_s = _timed(self.tracker.observe, frame)
         self._clouds: dict = {}                 # track id -> its completed extent's points (last seen)
+        self._axes: dict = {}                   # track id -> a lying cup's perceived axis (last seen), to close along
         self._plans: dict = {}                  # track id -> GraspPlan | Infeasible (this step)
         self._felt: dict = {}                   # track id -> [what the hand felt there (_record_felt)]
         self._felt_events: list = []            # felt obstacles forgotten in the last feasibility update
@@ -362,13 +363,18 @@ class DrakeEnvironment:
         from dataclasses import replace as dc_replace
 
         from scene.grasping import Infeasible
-        from scene.perception.shape import completed_clouds
+        from scene.perception.shape import completed_extents
 
         if report is not None and report.perception.usable and report.lifted is None:
-            self._clouds.update(completed_clouds(frame, report.perception, report.ids))  # extents: shape.py
+            clouds, axes = completed_extents(frame, report.perception, report.ids)    # extents: shape.py
+            self._clouds.update(clouds)
+            for k in clouds:                    # seen again: its axis is this frame's (or none)
+                self._axes.pop(k, None)
+            self._axes.update(axes)
         world = self.tracker.world_model()
         on_table = [o.id for o in world.objects if o.on_table]
         self._clouds = {k: v for k, v in self._clouds.items() if k in on_table}
+        self._axes = {k: v for k, v in self._axes.items() if k in on_table}
         self._forget_felt(world)
         self._plans = {}
         objects = []
@@ -381,7 +387,8 @@ class DrakeEnvironment:
                                       "by something the camera does not show")
                 else:
                     felt = {f["name"]: f["points"] for f in held}
-                    plan = self.sim.plan_grasp(self._grasp_target(o), self._clouds, exclude=o.id, felt=felt)
+                    plan = self.sim.plan_grasp(self._grasp_target(o), self._clouds, exclude=o.id, felt=felt,
+                                               along=self._axes.get(o.id))
                 self._plans[o.id] = plan
                 if isinstance(plan, Infeasible):
                     o = dc_replace(o, infeasible=plan.reason)

@@ -159,9 +159,10 @@ def test_two_sensed_stops_at_one_object_make_it_known_infeasible():
                                 ObjectModel("obj2", centroid=(0.5, 0.12, 0.05))))
     planned = []
     env = DrakeEnvironment.__new__(DrakeEnvironment)
-    env._felt, env._felt_events, env.step_count, env._clouds = {}, [], 3, {}
+    env._felt, env._felt_events, env.step_count, env._clouds, env._axes = {}, [], 3, {}, {}
     env.tracker = SimpleNamespace(world_model=lambda: model, tracks={})
-    env.sim = SimpleNamespace(plan_grasp=lambda c, clouds, exclude, felt: planned.append((exclude, dict(felt))) or "plan")
+    env.sim = SimpleNamespace(plan_grasp=lambda c, clouds, exclude, felt, along=None:
+                              planned.append((exclude, dict(felt))) or "plan")
     scene = {"obj1": np.array([0.5, 0.0]), "obj2": np.array([0.5, 0.12])}
     for step in range(FELT_MAX_STOPS):
         env.step_count = step * 2

@@ -158,6 +158,35 @@ def test_put_back_toys_stay_put_in_randomised_worlds(seed, drake_world):
         assert X[name][:3, 2] @ X0[name][:3, 2] > np.cos(np.radians(20)), name   # stands (lies) as before
 
 
+@pytest.mark.parametrize("seed", [3, 8])
+def test_a_lying_cup_is_grasped_along_its_axis_and_put_back_as_it_lay(seed, drake_world):
+    """`python -m scripts.put_back --cases lying` (a lying cup alone, yaw 18 degrees x seed,
+    randomised world), seeds 3 and 8, through perception as sessions/drake_env.py plans: squeezed
+    across its round wall (the family's first turn), 2 cm above its axis, the cup rolled in the
+    hand during the lift and was put down turned 71 degrees (its axis 28) and 23 degrees, still
+    rolling ("cup1 still moving"). Closing along its perceived axis, on its bottom and its rim,
+    it lies as it lay."""
+    from scene.grasp_bench import perceived_target
+    from scene.grasping import ALONG_TOL_DEG, closing_line
+
+    sc = scenario(f"{{name: cup1, kind: cup, x: 0.50, y: 0.0, lying: true, yaw_deg: {18 * seed}}}",
+                  name=f"lying{seed}")
+    w = drake_world(sc, seed)
+    X0 = w.ground_truth()[0].pose
+    point, obstacles, _, tid, along = perceived_target(w, w.render(), "cup1")
+    a0 = X0[:2, 2] / np.linalg.norm(X0[:2, 2])
+    assert along is not None and abs(along @ a0) > np.cos(np.radians(10))      # the axis as perceived
+    plan = w.plan_grasp(point, obstacles, exclude=tid, along=along)
+    line = closing_line(plan.grasp_point[:2], w.grasp_planner.camera_xy, plan.candidate)
+    assert abs(line @ along) >= np.cos(np.radians(ALONG_TOL_DEG)), plan.candidate
+    out = w.execute("LIFT", point, plan=plan, observe=lambda f: None)
+    assert out.ok and not out.moving, out.reason
+    w.simulator.AdvanceTo(w.time + 1.0)
+    X = w.ground_truth()[0].pose
+    turned = np.degrees(np.arccos(np.clip((np.trace(X0[:3, :3].T @ X[:3, :3]) - 1) / 2, -1, 1)))
+    assert np.linalg.norm(X[:2, 3] - X0[:2, 3]) < 0.02 and turned < 10, (X[:3, 3], turned)
+
+
 def test_a_duck_is_grasped_by_its_neck_and_put_back_standing(drake_world):
     """gen-1-000's duck (`dishbot scenes generate --seed 1`, scene 0) alone, in that scene's
     world (its camera, the world seed of its run) and grasped as that run's planner did, with

@@ -9,8 +9,9 @@ import pytest
 
 pytest.importorskip("pydrake")
 
-from scene.grasping import (CANDIDATES, CLEARANCE_ENOUGH, CLEARANCE_MIN, Infeasible, GraspPlan,  # noqa: E402
-                            hand_axis, hand_rotation, hull_points, standard_planner)
+from scene.grasping import (ALONG_TOL_DEG, CANDIDATES, CLEARANCE_ENOUGH, CLEARANCE_MIN, Infeasible,  # noqa: E402
+                            GraspPlan, along_order, closing_line, hand_axis, hand_rotation, hull_points,
+                            standard_planner)
 from scene.layout import CAMERA_POSITION  # noqa: E402
 
 PITCH = 0.084          # cup centres 8.4 cm apart: 4 mm between the rims
@@ -79,6 +80,24 @@ def test_far_targets_need_a_tilted_hand_and_beyond_is_out_of_reach(planner):
     assert isinstance(plan, GraspPlan) and plan.candidate.tilt_deg > 0
     far = planner.plan(np.array([0.92, 0.0, 0.075]), {})
     assert isinstance(far, Infeasible) and far.reason.startswith("out of reach")
+
+
+def test_a_lying_cup_is_grasped_closing_along_its_axis(planner):
+    """A lying cup's perceived axis (`along`): the fingers close along it, on its bottom and
+    its rim (docs/drake-world.md, "Putting an object back"); without it the family's first."""
+    t = np.array([0.52, 0.04, 0.06])
+    cam = CAMERA_POSITION[:2]
+    assert np.allclose(closing_line((0.5, 0.0), (0.95, 0.0), CANDIDATES[0]), [1.0, 0.0])   # thumb to the camera
+    for yaw in (0.0, 54.0, 90.0, 144.0):
+        along = np.array([math.cos(math.radians(yaw)), math.sin(math.radians(yaw))])
+        order, preferred = along_order(CANDIDATES, t[:2], cam, along)
+        assert sorted(map(str, order)) == sorted(map(str, CANDIDATES)) and len(preferred) >= 6
+        assert list(order[:len(preferred)]) == sorted(preferred, key=order.index)
+        plan = planner.plan(t, {}, along=along)
+        line = closing_line(plan.grasp_point[:2], cam, plan.candidate)
+        assert plan.candidate in preferred and abs(line @ along) >= math.cos(math.radians(ALONG_TOL_DEG)), yaw
+        assert plan.candidate.tilt_deg == 0.0
+    assert planner.plan(t, {}).candidate == CANDIDATES[0]
 
 
 def test_a_neighbour_turns_the_hand_and_the_target_is_excluded(planner):

@@ -643,6 +643,23 @@ def complete_one(mask, frame, rgb_flat, free: FreeSpace, z0: float, cam_xy) -> C
     return Completion(kind, True, hull, centroid, vis_c, X, lying, cost, inliers, votes)
 
 
+def completed_extents(frame, perception, ids) -> tuple[dict, dict]:
+    """(`completed_clouds`, axes): track id -> the completed extent's points, and track id ->
+    the axis (unit (2,) in the table plane) of each object fitted as a lying cup, along which
+    a grasp closes (scene/grasping.py, `GraspPlanner.plan`'s `along`)."""
+    clouds, axes = {}, {}
+    for c, tid in zip(complete(frame, perception), ids):
+        if tid is None or c.same_as is not None:
+            continue
+        if len(c.hull):
+            clouds[tid] = c.hull
+        if c.fitted and c.lying and c.kind == "cup" and c.pose is not None:
+            a = np.asarray(c.pose, float)[:2, 2]
+            if np.linalg.norm(a) > 1e-6:
+                axes[tid] = a / np.linalg.norm(a)
+    return clouds, axes
+
+
 def completed_clouds(frame, perception, ids) -> dict:
     """Track id -> the completed extent's points of each perceived object (`ids[i]` names
     `perception.objects[i]`; None ids are skipped): what the grasp check's obstacles are built
