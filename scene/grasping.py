@@ -34,6 +34,8 @@ and the point clouds of the other objects as perceived (never the simulator's po
    most clearance wins, clearance above `CLEARANCE_ENOUGH` counting as equal, ties going to
    the first in the family's order (least tilt, then the smallest turn from the reference).
    The search stops at the first candidate with `CLEARANCE_ENOUGH` (nothing can beat it).
+   A perceived lying cup's axis (`along`) puts the turns closing along it first, and any of
+   them that passes wins over the others (`along_order`: the fingers on its bottom and rim).
 When no candidate passes, the grasp is known infeasible before moving: `Infeasible(reason)`,
 "out of reach ..." (no tilt has IK solutions) or "blocked by obj3 ..." (every reachable
 candidate comes too close to a perceived object). Physics still decides what happens to a
@@ -67,13 +69,13 @@ OBSTACLE_MIN_POINTS = 10   # fewer perceived points: not an obstacle (a speck)
 BASE_BAND = 0.005          # m: an obstacle cloud's points this close above its lowest are its base (dropped)
 BASE_REACH = 0.01          # m: a cloud whose lowest point is higher shows no base: all of it is dropped
 DROP_INTO = 0.002          # m: an obstacle's drop reaching deeper into another's points is wrong (base alone)
+DROP_NEAR = 0.003          # m: ... or whose hull comes nearer than this to another's whole hull (`hull_depth`: the fits are a few mm off)
 # A lying cup is grasped with the fingers closing along its axis, on its bottom and its rim:
 # squeezed across, at its centroid's height (2 cm above the axis, on the upper half of the
 # round wall, 33 degrees above its equator), it rolled and slid down in the hand during the
-# lift (turning 20-70 degrees) and was put down rolling (docs/drake-world.md, "Putting an
+# lift (turning 20-120 degrees) and was put down rolling (docs/drake-world.md, "Putting an
 # object back"). Turns whose closing line is within this of the axis are preferred.
 ALONG_TOL_DEG = 30.0
-DROP_NEAR = 0.003          # m: ... or whose hull comes nearer than this to another's whole hull (`hull_depth`: the fits are a few mm off)
 
 
 @dataclasses.dataclass(frozen=True)
