@@ -1,4 +1,4 @@
-"""The camera model: pose, intrinsics, rays (pure NumPy, no Drake; docs/drake-world.md).
+"""The camera model: pose, intrinsics, rays (NumPy and one compiled loop, no Drake; docs/drake-world.md).
 
 A pinhole camera in Drake's convention: z along the optical axis, x to the right, y down.
 `camera_pose` places it, `intrinsics` gives its K (the one formula for the Drake camera, the
@@ -49,10 +49,13 @@ def world_rays(shape: tuple[int, int], K: np.ndarray, X_WC: np.ndarray) -> tuple
         np.asarray(X_WC[:3, :3], np.float64).tobytes()
     rays = _RAY_CACHE.get(key)
     if rays is None:
+        from scene.perception import kernels
+
+        # compiled: `camera_rays(u, v, K) @ R.T` (float64, as OpenBLAS computes it) to float32
         h, w = shape
-        u, v = np.meshgrid(np.arange(w, dtype=np.float64), np.arange(h, dtype=np.float64))
-        d_W = camera_rays(u, v, K) @ np.asarray(X_WC[:3, :3], np.float64).T
-        rays = tuple(np.ascontiguousarray(d_W[..., k], dtype=np.float32) for k in range(3))
+        K = np.asarray(K, np.float64)
+        rays = kernels.world_rays(int(h), int(w), float(K[0, 0]), float(K[0, 2]), float(K[1, 1]), float(K[1, 2]),
+                                  np.ascontiguousarray(X_WC[:3, :3], np.float64))
         if len(_RAY_CACHE) >= 4:
             _RAY_CACHE.pop(next(iter(_RAY_CACHE)))
         _RAY_CACHE[key] = rays

@@ -452,3 +452,27 @@ def test_noise_level_equals_the_numpy_median_formula(kernel_calls):
             total, d2 = _ref_second_differences(depth, valid, 8, 0.02)
             ref = float(1.4826 * np.median(d2) / np.sqrt(6.0)) if total >= 50 and len(d2) else 0.0
             assert noise_level(depth, valid) == ref and ref > 0
+
+
+def test_world_rays_equal_the_numpy_matrix_product():
+    """scene.camera.world_rays (compiled, kernels.world_rays) against the NumPy it replaced,
+    `camera_rays(u, v, K) @ R.T` in float64 rounded to float32, bit for bit, for cameras
+    looking down at several angles and rolled."""
+    from scene.camera import _RAY_CACHE, camera_pose, camera_rays, intrinsics, world_rays
+
+    rng = np.random.default_rng(7)
+    for k in range(6):
+        eye = (1.0 + rng.normal(0, 0.2), rng.normal(0, 0.3), 0.4 + rng.random() * 0.5)
+        X_WC = camera_pose(eye, (0.55 + rng.normal(0, 0.05), rng.normal(0, 0.05), 0.0))
+        if k % 2:                                   # rolled about its axis
+            a = rng.normal(0, 0.1)
+            roll = np.array([[np.cos(a), -np.sin(a), 0], [np.sin(a), np.cos(a), 0], [0, 0, 1]])
+            X_WC[:3, :3] = X_WC[:3, :3] @ roll
+        h, w = (480, 640) if k < 3 else (97, 131)
+        K = intrinsics(w, h, 43.0 + k)
+        _RAY_CACHE.clear()
+        got = world_rays((h, w), K, X_WC)
+        u, v = np.meshgrid(np.arange(w, dtype=np.float64), np.arange(h, dtype=np.float64))
+        ref = camera_rays(u, v, K) @ X_WC[:3, :3].T
+        for j in range(3):
+            _same_bits(got[j], np.ascontiguousarray(ref[..., j], dtype=np.float32))

@@ -16,7 +16,10 @@ where either falls; tests/conftest.py loads them once before the tests.
 from __future__ import annotations
 
 import numpy as np
+from llvmlite import ir
 from numba import njit, types
+from numba.core import cgutils
+from numba.extending import intrinsic
 
 # Every kernel is compiled for one signature, its array arguments typed as read-only arrays of
 # any layout ('A'): C-contiguous arrays, views (the crop) and read-only frames all convert to
@@ -60,6 +63,39 @@ def load() -> None:
 
 def _kernel(*signature):
     return lambda fn: _Kernel(fn, signature)
+
+
+@intrinsic
+def _fma(typingctx, a, b, c):
+    """a b + c rounded once (LLVM's fma: the CPU's fused multiply-add), float64."""
+    sig = types.float64(types.float64, types.float64, types.float64)
+
+    def codegen(context, builder, signature, args):
+        d = ir.DoubleType()
+        fn = cgutils.get_or_insert_function(builder.module, ir.FunctionType(d, [d, d, d]), "llvm.fma.f64")
+        return builder.call(fn, args)
+    return sig, codegen
+
+
+@_kernel(i8, i8, f8, f8, f8, f8, A2f8)
+def world_rays(h, w, fx, cx, fy, cy, R):
+    """scene.camera.world_rays' three (h, w) float32 images: the camera-frame direction
+    d_C = ((u - cx) / fx, (v - cy) / fy, 1) of every pixel turned into the world frame, d_W = R
+    d_C, in float64 and then rounded to float32. The NumPy it replaces, `camera_rays(u, v, K) @
+    R.T`, is OpenBLAS's dgemm, whose kernel accumulates the three products with fused
+    multiply-adds: fma(d_2, R[j, 2], fma(d_1, R[j, 1], d_0 R[j, 0])); so is this (the same
+    float64 bits, measured on the 223 cameras of the generated and built-in bench frames)."""
+    rx = np.empty((h, w), np.float32)
+    ry = np.empty((h, w), np.float32)
+    rz = np.empty((h, w), np.float32)
+    for i in range(h):
+        b = (i - cy) / fy
+        for j in range(w):
+            a = (j - cx) / fx
+            rx[i, j] = np.float32(_fma(1.0, R[0, 2], _fma(b, R[0, 1], a * R[0, 0])))
+            ry[i, j] = np.float32(_fma(1.0, R[1, 2], _fma(b, R[1, 1], a * R[1, 0])))
+            rz[i, j] = np.float32(_fma(1.0, R[2, 2], _fma(b, R[2, 1], a * R[2, 0])))
+    return rx, ry, rz
 
 
 @_kernel(A2f4, A2b1, A2f4, A2f4, A2f4, f4, f4, f4, f4, f4, f4, f4, f4, f4, f4, f4, f4, f4)
