@@ -476,3 +476,20 @@ def test_world_rays_equal_the_numpy_matrix_product():
         ref = camera_rays(u, v, K) @ X_WC[:3, :3].T
         for j in range(3):
             _same_bits(got[j], np.ascontiguousarray(ref[..., j], dtype=np.float32))
+
+
+def test_lab_of_one_image_row_equals_the_column_image_conversion():
+    """dirt.lab converts its N pixels as one image row; OpenCV's conversion of an N x 1 image
+    (what it did before, 5-7 times slower) gives the same bytes (checked once on all 2^24
+    colours; here on random ones, odd counts included for the vector loops' tails)."""
+    import cv2
+
+    from scene.perception.dirt import lab
+
+    rng = np.random.default_rng(11)
+    for n in (1, 3, 7, 17, 33, 1001, 40000):
+        px = rng.integers(0, 256, (n, 3), dtype=np.uint8)
+        ref = cv2.cvtColor(px.reshape(-1, 1, 3), cv2.COLOR_RGB2LAB).reshape(-1, 3).astype(np.float32)
+        ref[:, 0] *= 100.0 / 255.0
+        ref[:, 1:] -= 128.0
+        _same_bits(lab(px), ref)

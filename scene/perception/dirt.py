@@ -21,7 +21,9 @@ _LUT_CACHE: dict[tuple, np.ndarray] = {}
 
 def lab(rgb_u8: np.ndarray) -> np.ndarray:
     """CIE Lab in real units (L* 0..100, a*, b* about -128..127) of uint8 sRGB pixels (N, 3)."""
-    out = cv2.cvtColor(np.ascontiguousarray(rgb_u8, np.uint8).reshape(-1, 1, 3),
+    # (one image row of N pixels: OpenCV converts an image row by row, and N rows of one pixel
+    # cost 5-7 times as much; the same bytes, checked on all 2^24 colours)
+    out = cv2.cvtColor(np.ascontiguousarray(rgb_u8, np.uint8).reshape(1, -1, 3),
                        cv2.COLOR_RGB2LAB).reshape(-1, 3).astype(np.float32)
     out[:, 0] *= 100.0 / 255.0
     out[:, 1:] -= 128.0
