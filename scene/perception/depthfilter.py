@@ -104,7 +104,16 @@ def fill_holes(depth: np.ndarray, valid: np.ndarray, max_run: int, same_rel: flo
     t = (c - lc[k] + 0).astype(np.float32) / (rc[k] - lc[k]).astype(np.float32)
     fill = np.where(same[k], zl[k] + (zr[k] - zl[k]) * t, zl[k])
     ok = np.ones(len(k), bool)
+    ends: list[np.ndarray] = []          # each run's left end's colour (`_end_colour`), once
+
+    def end_colour() -> np.ndarray:
+        if not ends:
+            ends.append(_end_colour(rgb, row[runs], lc[runs]))
+        return ends[0]
+
     if colour:
+        rgb_k = rgb[r, c]                                   # the run pixels' colours, and in Lab: once
+        lab_k = lab(rgb_k)
         sp = np.flatnonzero(shadow[k])
         if len(sp):
             ks = k[sp]
@@ -113,9 +122,9 @@ def fill_holes(depth: np.ndarray, valid: np.ndarray, max_run: int, same_rel: flo
             left_is_table_run = np.abs(zl[runs] - zt_left_run) <= np.float32(same_rel) * zt_left_run
             pos = np.searchsorted(runs, ks)                 # index of each pixel's run in `runs`
             left_is_table = left_is_table_run[pos]
-            rgb_sp = rgb[r[sp], c[sp]]
-            px = lab(rgb_sp)                                # each shadow pixel's colour, once
-            end = _end_colour(rgb, row[runs], lc[runs])[pos]   # each run's left end's, once per run
+            rgb_sp = rgb_k[sp]
+            px = lab_k[sp]                                  # each shadow pixel's colour, once
+            end = end_colour()[pos]                         # each run's left end's, once per run
             is_table = _table_like(rgb_sp, px, end, left_is_table, table.chroma, params)
             use_table = is_table & np.isfinite(zt) & (zt > zr[ks])
             fill[sp] = np.where(use_table, zt, zl[ks])
@@ -133,11 +142,11 @@ def fill_holes(depth: np.ndarray, valid: np.ndarray, max_run: int, same_rel: flo
         if len(gp):
             kg = k[gp]
             pos = np.searchsorted(runs, kg)
-            rgb_gp = rgb[r[gp], c[gp]]
-            gx = lab(rgb_gp)
+            rgb_gp = rgb_k[gp]
+            gx = lab_k[gp]
             wgt = np.array([params.dirt_lightness_weight, 1.0, 1.0], np.float32)
             d_table = _distance(gx, np.asarray(table.chroma).reshape(1, 3), wgt)
-            d_ends = np.minimum(_distance(gx, _end_colour(rgb, row[runs], lc[runs])[pos], wgt),
+            d_ends = np.minimum(_distance(gx, end_colour()[pos], wgt),
                                 _distance(gx, _start_colour(rgb, row[runs], rc[runs])[pos], wgt))
             gap = (d_table < d_ends) & ~green_pixels(rgb_gp, params)
             if gap.any():
@@ -155,9 +164,9 @@ def fill_holes(depth: np.ndarray, valid: np.ndarray, max_run: int, same_rel: flo
         sl = np.flatnonzero(silhouette[k])
         if len(sl):
             ksl = k[sl]
-            rgb_sl = rgb[r[sl], c[sl]]
-            end = _end_colour(rgb, row[runs], lc[runs])[np.searchsorted(runs, ksl)]
-            tab = _table_like(rgb_sl, lab(rgb_sl), end, np.zeros(len(sl), bool), table.chroma, params)
+            rgb_sl = rgb_k[sl]
+            end = end_colour()[np.searchsorted(runs, ksl)]
+            tab = _table_like(rgb_sl, lab_k[sl], end, np.zeros(len(sl), bool), table.chroma, params)
             if tab.any():
                 st = sl[tab]
                 zt = table.depth_along(r[st], c[st])
@@ -183,12 +192,14 @@ def fill_holes(depth: np.ndarray, valid: np.ndarray, max_run: int, same_rel: flo
 
 def _end_colour(rgb: np.ndarray, lr: np.ndarray, lc: np.ndarray) -> np.ndarray:
     """The colour (Lab) of a run's left end: the mean of its last two pixels (lr, lc), (lr, lc - 1)."""
-    return 0.5 * (lab(rgb[lr, lc]) + lab(rgb[lr, np.maximum(lc - 1, 0)]))
+    both = lab(np.concatenate([rgb[lr, lc], rgb[lr, np.maximum(lc - 1, 0)]]))     # (one conversion)
+    return 0.5 * (both[:len(lr)] + both[len(lr):])
 
 
 def _start_colour(rgb: np.ndarray, rr: np.ndarray, rc: np.ndarray) -> np.ndarray:
     """The colour (Lab) of a run's right end: the mean of its first two pixels (rr, rc), (rr, rc + 1)."""
-    return 0.5 * (lab(rgb[rr, rc]) + lab(rgb[rr, np.minimum(rc + 1, rgb.shape[1] - 1)]))
+    both = lab(np.concatenate([rgb[rr, rc], rgb[rr, np.minimum(rc + 1, rgb.shape[1] - 1)]]))
+    return 0.5 * (both[:len(rr)] + both[len(rr):])
 
 
 def _fill_hidden(depth: np.ndarray, valid: np.ndarray, filled: np.ndarray, r: np.ndarray, c: np.ndarray,
