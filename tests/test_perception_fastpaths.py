@@ -493,3 +493,19 @@ def test_lab_of_one_image_row_equals_the_column_image_conversion():
         ref[:, 0] *= 100.0 / 255.0
         ref[:, 1:] -= 128.0
         _same_bits(lab(px), ref)
+
+
+def test_kind_codes_by_look_up_equal_the_formula_on_lab():
+    """shape.kind_codes (a look-up on OpenCV's Lab bytes) against the formula it tabulates,
+    `lab_kind_codes(lab(rgb))` (checked once on all 2^24 colours; here on random ones and on
+    greys, whose lightness alone decides)."""
+    from scene.perception.dirt import lab
+    from scene.perception.shape import kind_codes, lab_kind_codes
+
+    rng = np.random.default_rng(12)
+    px = np.concatenate([rng.integers(0, 256, (200000, 3), dtype=np.uint8),
+                         np.repeat(np.arange(256, dtype=np.uint8), 3).reshape(-1, 3)])
+    codes = kind_codes(px)
+    assert codes.dtype == np.int8 and np.array_equal(codes, lab_kind_codes(lab(px)))
+    assert set(np.unique(codes)) == {0, 1, 2, 3, 4}
+    assert len(kind_codes(np.zeros((0, 3), np.uint8))) == 0

@@ -19,15 +19,24 @@ GREEN_BITS = _BITS          # bits per channel of the look-up table's index
 _LUT_CACHE: dict[tuple, np.ndarray] = {}
 
 
-def lab(rgb_u8: np.ndarray) -> np.ndarray:
-    """CIE Lab in real units (L* 0..100, a*, b* about -128..127) of uint8 sRGB pixels (N, 3)."""
+def lab_bytes(rgb_u8: np.ndarray) -> np.ndarray:
+    """OpenCV's 8-bit CIE Lab (N, 3) uint8 of uint8 sRGB pixels (N, 3): L* 255/100, a* and b* + 128."""
     # (one image row of N pixels: OpenCV converts an image row by row, and N rows of one pixel
     # cost 5-7 times as much; the same bytes, checked on all 2^24 colours)
-    out = cv2.cvtColor(np.ascontiguousarray(rgb_u8, np.uint8).reshape(1, -1, 3),
-                       cv2.COLOR_RGB2LAB).reshape(-1, 3).astype(np.float32)
+    return cv2.cvtColor(np.ascontiguousarray(rgb_u8, np.uint8).reshape(1, -1, 3), cv2.COLOR_RGB2LAB).reshape(-1, 3)
+
+
+def lab_units(lab_u8: np.ndarray) -> np.ndarray:
+    """`lab_bytes`' (N, 3) in real units, float32 (L* 0..100, a*, b* about -128..127)."""
+    out = lab_u8.astype(np.float32)
     out[:, 0] *= 100.0 / 255.0
     out[:, 1:] -= 128.0
     return out
+
+
+def lab(rgb_u8: np.ndarray) -> np.ndarray:
+    """CIE Lab in real units (L* 0..100, a*, b* about -128..127) of uint8 sRGB pixels (N, 3)."""
+    return lab_units(lab_bytes(rgb_u8))
 
 
 def classify(rgb_u8: np.ndarray, params: PerceptionParams) -> np.ndarray:

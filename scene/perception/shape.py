@@ -124,22 +124,50 @@ class Completion:
 KINDS = ("cup", "block", "duck", "tower")     # kind_codes: 1 + the index here, 0 = no kind's colour
 
 
-def kind_codes(rgb: np.ndarray) -> np.ndarray:
-    """(N,) int8: the kind each pixel's colour (N, 3 uint8) votes for (module docstring), as
-    1 + its index in `KINDS`, or 0 for no kind's colour."""
-    from scene.perception.dirt import lab
+LIGHT_MIN = 30.0            # Lab lightness above which a neutral colour is a cup's wall (white or grey)
 
-    out = np.zeros(len(rgb), np.int8)
-    if len(rgb) == 0:
-        return out
-    c = lab(np.asarray(rgb, np.uint8).reshape(-1, 3))
+
+def lab_kind_codes(c: np.ndarray) -> np.ndarray:
+    """(N,) int8: the kind each colour, CIE Lab (N, 3 float32, `dirt.lab`), votes for (module
+    docstring), as 1 + its index in `KINDS`, or 0 for no kind's colour."""
+    out = np.zeros(len(c), np.int8)
     chroma = np.hypot(c[:, 1], c[:, 2])
     hue = np.degrees(np.arctan2(c[:, 2], c[:, 1])) % 360.0
-    out[(chroma < CHROMA_NEUTRAL) & (c[:, 0] > 30.0)] = 1 + KINDS.index("cup")
+    out[(chroma < CHROMA_NEUTRAL) & (c[:, 0] > LIGHT_MIN)] = 1 + KINDS.index("cup")
     strong = chroma >= CHROMA_NEUTRAL
     for lo, hi, kind in HUE_VOTES:
         out[strong & (hue >= lo) & (hue < hi)] = 1 + KINDS.index(kind)
     return out
+
+
+@lru_cache(maxsize=1)
+def _kind_table() -> tuple[np.ndarray, np.ndarray]:
+    """`lab_kind_codes` tabulated on OpenCV's 8-bit Lab (`dirt.lab_bytes`): it depends on a
+    colour's lightness only through L* > LIGHT_MIN, so (whether each L byte is that light (256,),
+    the codes of every (a, b) byte pair for a dark and a light colour (2, 65536))."""
+    from scene.perception.dirt import lab_units
+
+    q = np.zeros((2, 65536, 3), np.uint8)
+    q[1, :, 0] = 255
+    q[:, :, 1] = np.arange(65536) >> 8
+    q[:, :, 2] = np.arange(65536) & 255
+    codes = lab_kind_codes(lab_units(q.reshape(-1, 3))).reshape(2, 65536)
+    lq = np.zeros((256, 3), np.uint8)
+    lq[:, 0] = np.arange(256)
+    return (lab_units(lq)[:, 0] > LIGHT_MIN).astype(np.intp), codes
+
+
+def kind_codes(rgb: np.ndarray) -> np.ndarray:
+    """(N,) int8: the kind each pixel's colour (N, 3 uint8) votes for (module docstring), as
+    1 + its index in `KINDS`, or 0 for no kind's colour: `lab_kind_codes(lab(rgb))`, by
+    look-up (the same codes, checked on all 2^24 colours)."""
+    from scene.perception.dirt import lab_bytes
+
+    if len(rgb) == 0:
+        return np.zeros(0, np.int8)
+    light, codes = _kind_table()
+    b = lab_bytes(np.asarray(rgb, np.uint8).reshape(-1, 3))
+    return codes[light[b[:, 0]], (b[:, 1].astype(np.intp) << 8) | b[:, 2]]
 
 
 def votes_of(codes: np.ndarray) -> dict[str, int]:
