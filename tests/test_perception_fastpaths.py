@@ -314,6 +314,13 @@ def _ref_object_depths(labels, n, z, height):
             np.array([np.max(height[m]) for m in masks], np.float32))
 
 
+def _ref_label_boxes(labels, n):
+    import scipy.ndimage as ndi
+
+    return np.array([[-1] * 4 if sl is None else [sl[0].start, sl[0].stop, sl[1].start, sl[1].stop]
+                     for sl in ndi.find_objects(labels, max_label=n)], np.int64).reshape(-1, 4)
+
+
 def _ref_label_extents(labels, n, u, v):
     return np.array([[f(c[labels == i]) for i in range(1, n + 1)] for c in (u, v) for f in (np.min, np.max)])
 
@@ -364,7 +371,7 @@ KERNEL_REFERENCES = {
     "nearest_rows": _ref_nearest_rows,
     "cloud_heights": _ref_cloud_heights, "cluster_grid": _ref_cluster_grid, "label_sums": _ref_label_sums,
     "relabel_plane_coords": _ref_relabel_plane_coords, "green_counts": _ref_green_counts,
-    "object_depths": _ref_object_depths, "label_extents": _ref_label_extents, "depth_along": _ref_depth_along,
+    "object_depths": _ref_object_depths, "label_extents": _ref_label_extents, "label_boxes": _ref_label_boxes, "depth_along": _ref_depth_along,
     "weighted_distance": _ref_weighted_distance, "inlier_counts": _ref_inlier_counts,
     "second_differences": _ref_second_differences, "missing_runs": _ref_missing_runs,
 }
@@ -509,3 +516,22 @@ def test_kind_codes_by_look_up_equal_the_formula_on_lab():
     assert codes.dtype == np.int8 and np.array_equal(codes, lab_kind_codes(lab(px)))
     assert set(np.unique(codes)) == {0, 1, 2, 3, 4}
     assert len(kind_codes(np.zeros((0, 3), np.uint8))) == 0
+
+
+def test_find_objects_equals_scipys():
+    """kernels.find_objects against scipy.ndimage.find_objects: labels absent, labels above n
+    (ignored), a label at the image's corners, and other integer types (scipy's then)."""
+    import scipy.ndimage as ndi
+
+    from scene.perception import kernels
+
+    rng = np.random.default_rng(13)
+    for trial in range(20):
+        labels = rng.integers(0, 7, size=(rng.integers(1, 40), rng.integers(1, 40))).astype(np.int32)
+        labels[labels == 3] = 0                                 # one label absent
+        for n in (0, 1, 5, 6, 9):
+            assert kernels.find_objects(labels, n) == ndi.find_objects(labels, max_label=n)
+    labels = np.zeros((5, 6), np.int32)
+    labels[0, 0] = labels[4, 5] = 2
+    assert kernels.find_objects(labels, 2) == [None, (slice(0, 5), slice(0, 6))]
+    assert kernels.find_objects(labels.astype(np.int64), 2) == ndi.find_objects(labels, max_label=2)

@@ -279,6 +279,42 @@ def object_depths(labels, n, z, height):
     return cnt[1:], med, hmax
 
 
+@_kernel(A2i4, i8)
+def label_boxes(labels, n):
+    """(n, 4) int64: per label 1..n (row i - 1) its first row, last row + 1, first column and
+    last column + 1 (all -1 for a label without pixels): scipy.ndimage.find_objects'."""
+    box = np.full((n, 4), -1, np.int64)
+    h, w = labels.shape
+    for i in range(h):
+        for j in range(w):
+            lb = labels[i, j] - 1
+            if lb >= 0 and lb < n:
+                if box[lb, 0] < 0:
+                    box[lb, 0] = i
+                    box[lb, 2] = j
+                    box[lb, 3] = j + 1
+                else:
+                    if j < box[lb, 2]:
+                        box[lb, 2] = j
+                    if j + 1 > box[lb, 3]:
+                        box[lb, 3] = j + 1
+                box[lb, 1] = i + 1
+    return box
+
+
+def find_objects(labels: np.ndarray, n: int) -> list:
+    """scipy.ndimage.find_objects(labels, max_label=n), the same list (per label 1..n its
+    bounding (row, column) slices, or None), from one compiled pass over int32 labels."""
+    if labels.dtype != np.int32 or labels.ndim != 2:
+        import scipy.ndimage as ndi
+
+        return ndi.find_objects(labels, max_label=n)
+    if n < 1:                           # (as scipy: every label then)
+        n = int(labels.max()) if labels.size else 0
+    return [None if r0 < 0 else (slice(int(r0), int(r1)), slice(int(c0), int(c1)))
+            for r0, r1, c0, c1 in label_boxes(labels, int(n)).tolist()]
+
+
 @_kernel(A2i4, i8, A2f8, A2f8)
 def label_extents(labels, n, u, v):
     """(4, n) float64: per label 1..n (column i - 1) the minimum and maximum of u and of v over

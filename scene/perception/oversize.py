@@ -111,13 +111,11 @@ def split_oversized(labels: np.ndarray, n: int, X, Y, Z, z, height, codes: np.nd
     `codes` the colour kinds (scene.perception.shape.kind_codes) of every STRIDE-th pixel of
     every STRIDE-th row (the others 0).
     A split segment keeps its label for its largest part; new labels follow n."""
-    import scipy.ndimage as ndi
-
     if n == 0:
         return labels, n
     out = labels
     nxt = n
-    slices = ndi.find_objects(labels, max_label=n)
+    slices = kernels.find_objects(labels, n)
     for j, sl in enumerate(slices):
         if sl is None:
             continue
@@ -580,7 +578,7 @@ def split_by_colour(labels: np.ndarray, n: int, codes: np.ndarray, rgb: np.ndarr
     counts = np.zeros((n + 1, len(KINDS) + 1), np.int64)
     np.add.at(counts, (sub.reshape(-1), codes[::STRIDE, ::STRIDE].reshape(-1).astype(np.int64)), 1)
     worth = np.count_nonzero(counts[1:, 1:] * STRIDE * STRIDE >= min_px, axis=1) >= 2
-    for j, sl in enumerate(ndi.find_objects(labels, max_label=n)):
+    for j, sl in enumerate(kernels.find_objects(labels, n)):
         if sl is None or not worth[j]:
             continue
         m = labels[sl] == j + 1

@@ -226,9 +226,7 @@ def perceive(frame, params: PerceptionParams = PerceptionParams()) -> Perception
     # are ever read): split.table_coordinates(p_W, basis, labels > 0), compiled
     labels, u, v = kernels.relabel_plane_coords(seg, lut, Xc, Yc, Zc, basis[0], basis[1])
     uv = (u, v)
-    import scipy.ndimage as ndi
-
-    slices = ndi.find_objects(labels, max_label=n) if n else None
+    slices = kernels.find_objects(labels, n) if n else None
     n_seg = n
     extents = kernels.label_extents(labels, n, u, v)        # each segment's (u, v) bounding box
     labels, n = split_touching(labels, n, p_W, basis, params, ~filled[crop], uv, slices, extents)  # touching apart
@@ -236,7 +234,7 @@ def perceive(frame, params: PerceptionParams = PerceptionParams()) -> Perception
     # a segment wider than any graspable object (one huge object) is dropped with a warning
     centroids = None
     if n and n != n_seg:                # a segment was split: the labels changed
-        slices = ndi.find_objects(labels, max_label=n)
+        slices = kernels.find_objects(labels, n)
         extents = kernels.label_extents(labels, n, u, v)
     if n:
         ext = np.maximum(extents[1] - extents[0], extents[3] - extents[2])   # max of np.ptp of u, of v
@@ -536,9 +534,7 @@ def _parts(labels: np.ndarray, n: int, u: np.ndarray, v: np.ndarray, height: np.
     small = np.flatnonzero(size < 2 * params.part_max_extent)
     if len(small) == 0:
         return out
-    import scipy.ndimage as ndi
-
-    slices = ndi.find_objects(labels, max_label=n)
+    slices = kernels.find_objects(labels, n)
     for s in small:
         sl = slices[s]
         m = labels[sl] == s + 1
@@ -732,12 +728,10 @@ def _centroids(labels: np.ndarray, n: int, p_W) -> np.ndarray:
 
 def _objects(full, origin, labels, n, stats: OcclusionStats, centroids, green_counts, dirty_min, z,
              height, slices=None) -> list[PerceivedObject]:
-    import scipy.ndimage as ndi
-
     out = []
     ya, xa = origin
     if slices is None:                  # (the caller's, when the labels did not change since)
-        slices = ndi.find_objects(labels, max_label=n)
+        slices = kernels.find_objects(labels, n)
     ratios = stats.ratios()
     pixels, depths, heights = kernels.object_depths(labels, n, z, height)   # np.median, np.max per label
     for i in range(n):

@@ -18,6 +18,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from scene.perception import kernels
+
 
 def table_coordinates(p_W, basis: np.ndarray, mask: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Two (h, w) float64 images: every point's coordinates along the table plane's `basis`.
@@ -44,7 +46,7 @@ def split_touching(labels: np.ndarray, n: int, p_W, basis: np.ndarray, params,
     `measured` (h, w) marks the pixels with measured depth: only they draw the footprint (a
     filled hole's depth is a guess: a shadow filled with its left end's depth is a flat
     curtain that would bridge two touching cups), while every pixel is assigned. `uv`:
-    `table_coordinates(p_W, basis)` and `slices` `ndi.find_objects(labels, max_label=n)` when
+    `table_coordinates(p_W, basis)` and `slices` `kernels.find_objects(labels, n)` when
     the caller has them, and `extents` (4, n) each label's minimum and maximum of U and of V
     (kernels.label_extents) to pass over the segments too small to split without gathering
     their pixels. A segment that is split keeps its label and the new ones follow n, so
@@ -58,7 +60,7 @@ def split_touching(labels: np.ndarray, n: int, p_W, basis: np.ndarray, params,
     core_cells = max(1.0, params.split_core / g)
     U, V = uv if uv is not None else table_coordinates(p_W, basis, labels > 0)
     if slices is None:
-        slices = ndi.find_objects(labels, max_label=n)
+        slices = kernels.find_objects(labels, n)
     out = labels.copy()
     nxt = n
     for j, sl in enumerate(slices):
