@@ -535,3 +535,26 @@ def test_find_objects_equals_scipys():
     labels[0, 0] = labels[4, 5] = 2
     assert kernels.find_objects(labels, 2) == [None, (slice(0, 5), slice(0, 6))]
     assert kernels.find_objects(labels.astype(np.int64), 2) == ndi.find_objects(labels, max_label=2)
+
+
+@pytest.mark.parametrize("inward", [0, 2])
+def test_compiled_occlusion_stats_equal_the_numpy_ones(inward):
+    """occlusion_stats on int32 labels and float32 depths (compiled, kernels.occlusion_pairs)
+    against its NumPy and OpenCV reference: random labels and blobs, with depth ties, inf and
+    NaN (the medians of the finite depths decide who is nearer)."""
+    from scene.perception.occlusion import occlusion_stats_numpy
+
+    rng = np.random.default_rng(14 + inward)
+    for t in range(60):
+        h, w = rng.integers(1, 50, 2)
+        n = int(rng.integers(0, 7))
+        labels = rng.integers(0, n + 1, (h, w)).astype(np.int32)
+        if t % 3 == 0:
+            blocks = rng.integers(0, n + 1, (h // 4 + 1, w // 4 + 1))
+            labels = np.kron(blocks, np.ones((4, 4), int))[:h, :w].astype(np.int32)
+        depth = (rng.choice(np.float32([0.5, 0.6, 0.61, 0.7, np.inf, np.nan, 1.0, 0.55]), (h, w)) if t % 2
+                 else rng.random((h, w), dtype=np.float32))
+        got = occlusion_stats(labels, n, depth, 0.005, inward, 0.01)
+        want = occlusion_stats_numpy(labels, n, depth, 0.005, inward, 0.01)
+        for f in ("tot", "touch", "nearer", "tou"):
+            _same_bits(getattr(got, f), getattr(want, f))

@@ -65,7 +65,27 @@ def occlusion_stats(labels: np.ndarray, n: int, depth: np.ndarray, margin: float
     A pixel has fewer than 8 of its 8 neighbours in its own object exactly when the minimum or
     the maximum label of its 3x3 neighbourhood (outside the image: 0) differs from its own, so
     the edge comes from one 3x3 erosion and one dilation (OpenCV); the touching counts then look
-    at the 8 neighbours of the edge pixels only."""
+    at the 8 neighbours of the edge pixels only. Int32 labels with float32 depths (perception's)
+    are measured in one compiled pass (kernels.occlusion_pairs, the same tables)."""
+    labels = np.asarray(labels)
+    if labels.ndim == 2 and labels.dtype == np.int32 and isinstance(depth, np.ndarray) \
+            and depth.dtype == np.float32 and depth.shape == labels.shape:
+        from scene.perception import kernels
+
+        tot, touch, med, inner = kernels.occlusion_pairs(labels, int(n), depth, int(max(inward_px, 0)))
+        with np.errstate(invalid="ignore"):
+            nearer = med.T < med - margin
+            if inward_px > 0:
+                undecided = ~nearer & ~nearer.T
+                nearer |= undecided & (inner.T < inner - inward_margin)
+        nearer &= touch > 0
+        return OcclusionStats(tot=tot, touch=touch, nearer=nearer, tou=np.where(nearer, touch, 0))
+    return occlusion_stats_numpy(labels, n, depth, margin, inward_px, inward_margin)
+
+
+def occlusion_stats_numpy(labels: np.ndarray, n: int, depth: np.ndarray, margin: float = 0.005,
+                          inward_px: int = 0, inward_margin: float = 0.01) -> OcclusionStats:
+    """`occlusion_stats` in NumPy and OpenCV (any label and depth types; the compiled pass's reference)."""
     import cv2
 
     labels = np.asarray(labels)
