@@ -65,9 +65,12 @@ def occlusion_stats(labels: np.ndarray, n: int, depth: np.ndarray, margin: float
     A pixel has fewer than 8 of its 8 neighbours in its own object exactly when the minimum or
     the maximum label of its 3x3 neighbourhood (outside the image: 0) differs from its own, so
     the edge comes from one 3x3 erosion and one dilation (OpenCV); the touching counts then look
-    at the 8 neighbours of the edge pixels only. Int32 labels with float32 depths (perception's)
+    at the 8 neighbours of the edge pixels only. Integer labels with float32 depths (perception's)
     are measured in one compiled pass (kernels.occlusion_pairs, the same tables)."""
     labels = np.asarray(labels)
+    if labels.ndim == 2 and labels.dtype.kind in "iu" and labels.dtype != np.int32 and labels.size \
+            and 0 <= labels.min() and labels.max() < 2 ** 31:
+        labels = labels.astype(np.int32)            # (the same labels)
     if labels.ndim == 2 and labels.dtype == np.int32 and isinstance(depth, np.ndarray) \
             and depth.dtype == np.float32 and depth.shape == labels.shape:
         from scene.perception import kernels
