@@ -558,3 +558,21 @@ def test_compiled_occlusion_stats_equal_the_numpy_ones(inward):
         want = occlusion_stats_numpy(labels, n, depth, 0.005, inward, 0.01)
         for f in ("tot", "touch", "nearer", "tou"):
             _same_bits(getattr(got, f), getattr(want, f))
+
+
+def test_compiled_bridge_gaps_equal_the_numpy_steps():
+    """occlusion.bridge_gaps on int32 labels and float32 depths (compiled, kernels.grow_once)
+    against its NumPy steps (run on int64 labels): labels and depths equal, 1 and 3 steps."""
+    from scene.perception.occlusion import bridge_gaps
+
+    rng = np.random.default_rng(15)
+    for t in range(30):
+        h, w = rng.integers(1, 40, 2)
+        labels = np.where(rng.random((h, w)) < 0.3, rng.integers(1, 5, (h, w)), 0).astype(np.int32)
+        depth = rng.random((h, w), dtype=np.float32)
+        passable = rng.random((h, w)) < 0.8
+        for steps in (1, 3):
+            got, gz = bridge_gaps(labels, depth, passable, steps)
+            want, wz = bridge_gaps(labels.astype(np.int64), depth, passable, steps)
+            assert got.dtype == np.int32 and np.array_equal(got, want)
+            _same_bits(gz, wz)

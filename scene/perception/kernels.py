@@ -315,6 +315,33 @@ def find_objects(labels: np.ndarray, n: int) -> list:
             for r0, r1, c0, c1 in label_boxes(labels, int(n)).tolist()]
 
 
+@_kernel(A2i4, A2f4, A2b1)
+def grow_once(labels, z, passable):
+    """occlusion.bridge_gaps' one step: every pixel without a label that is `passable` takes
+    the label and the depth of the first of its 4-neighbours up, down, left, right (in the
+    image) that has one; (labels, depths) copies."""
+    h, w = labels.shape
+    out = labels.copy()
+    oz = z.copy()
+    for i in range(h):
+        for j in range(w):
+            if labels[i, j] != 0 or not passable[i, j]:
+                continue
+            if i > 0 and labels[i - 1, j] > 0:
+                out[i, j] = labels[i - 1, j]
+                oz[i, j] = z[i - 1, j]
+            elif i + 1 < h and labels[i + 1, j] > 0:
+                out[i, j] = labels[i + 1, j]
+                oz[i, j] = z[i + 1, j]
+            elif j > 0 and labels[i, j - 1] > 0:
+                out[i, j] = labels[i, j - 1]
+                oz[i, j] = z[i, j - 1]
+            elif j + 1 < w and labels[i, j + 1] > 0:
+                out[i, j] = labels[i, j + 1]
+                oz[i, j] = z[i, j + 1]
+    return out, oz
+
+
 _DY = np.array([-1, -1, -1, 0, 0, 1, 1, 1], np.int64)      # occlusion.OFFSETS, in its order
 _DX = np.array([-1, 0, 1, -1, 1, -1, 0, 1], np.int64)
 

@@ -180,6 +180,14 @@ def bridge_gaps(labels: np.ndarray, depth: np.ndarray, passable: np.ndarray,
     steps = int(radius)
     if steps <= 0 or not (labels == 0).any():
         return labels, depth
+    if labels.dtype == np.int32 and depth.dtype == np.float32 and passable.dtype == bool \
+            and labels.ndim == 2 and labels.shape == depth.shape == passable.shape:
+        from scene.perception import kernels
+
+        out, z = labels, depth
+        for _ in range(steps):                      # (compiled: the same steps)
+            out, z = kernels.grow_once(out, z, passable)
+        return out, z
     out = labels.copy()
     z = depth.copy()
     for _ in range(steps):
