@@ -453,14 +453,15 @@ class Footprints:
         order = np.argsort(lab, kind="stable")
         lab, ys, xs = lab[order], ys[order], xs[order]
         cuts = np.searchsorted(lab, np.arange(1, n + 2))
+        # (every image gathered once, in the segments' order; each segment's a slice of it)
+        xs_, ys_, hs, cs = X[ys, xs], Y[ys, xs], height[ys, xs], codes[ys, xs]
         self.xy, self.top, self.low, self.votes, self.count = [], [], [], [], []
         for k in range(n):
             a, b = cuts[k], cuts[k + 1]
-            yy, xx = ys[a:b], xs[a:b]
-            self.xy.append(np.stack([X[yy, xx], Y[yy, xx]], axis=1).astype(np.float64))
-            self.top.append(float(rank(height[yy, xx], 0.98)) if b > a else 0.0)
-            self.low.append(float(rank(height[yy, xx], 0.02)) if b > a else 0.0)
-            self.votes.append(votes_of(codes[yy, xx]))
+            self.xy.append(np.stack([xs_[a:b], ys_[a:b]], axis=1).astype(np.float64))
+            self.top.append(float(rank(hs[a:b], 0.98)) if b > a else 0.0)
+            self.low.append(float(rank(hs[a:b], 0.02)) if b > a else 0.0)
+            self.votes.append(votes_of(cs[a:b]))
             self.count.append(int(b - a))
 
     def kind(self, members) -> str:
