@@ -346,73 +346,78 @@ _DY = np.array([-1, -1, -1, 0, 0, 1, 1, 1], np.int64)      # occlusion.OFFSETS, 
 _DX = np.array([-1, 0, 1, -1, 1, -1, 0, 1], np.int64)
 
 
-@_kernel(A2i4, i8, A2f4, i8)
-def occlusion_pairs(labels, n, depth, inward_px):
-    """occlusion.occlusion_stats' tables for labels 1..n (index i - 1): TOT (n,) (the pixels
-    with an 8-neighbour of another label, outside the image counting as 0), touch (n, n)
-    (the pixels of i with an 8-neighbour of label a, each pixel once per a), and per touching
-    pair (i, a) the median of the finite depths (as float64) of i's pixels touching a (n, n;
-    NaN: none): the middle of the group's depths sorted ascending, or the mean of the middle
-    two. With `inward_px` > 0 also the medians `inward_px` pixels into i away from a, along
-    the first of the 8 offsets that reaches a (the edge pixel's own depth where that pixel is
-    outside the image, not of label i or not finite); NaN otherwise. Labels above n are skipped."""
+@_kernel(A2i4, A1i8, i8, A2f4, i8)
+def occlusion_pairs(labels, edge, n, depth, inward_px):
+    """occlusion.occlusion_stats' tables for labels 1..n (index i - 1) from its edge pixels
+    (`edge`: their flat indices, the pixels with an 8-neighbour of another label, outside the
+    image counting as 0): TOT (n,), touch (n, n) (the pixels of i with an 8-neighbour of label
+    a, each pixel once per a), and per touching pair (i, a) the median of the finite depths
+    (as float64) of i's pixels touching a (n, n; NaN: none): the middle of the group's depths
+    sorted ascending, or the mean of the middle two. With `inward_px` > 0 also the medians
+    `inward_px` pixels into i away from a, along the first of the 8 offsets that reaches a (the
+    edge pixel's own depth where that pixel is outside the image, not of label i or not
+    finite); NaN otherwise. Labels above n are skipped."""
     h, w = labels.shape
     tot = np.zeros(n, np.int64)
     touch = np.zeros((n, n), np.int64)
-    nb = np.zeros(8, np.int64)
-    nq = np.zeros(8, np.int64)
-    for rnd in range(2):                # (1: count the pairs' pixels; 2: gather their depths)
-        if rnd == 1:
-            start = np.zeros(n * n + 1, np.int64)
-            for p in range(n * n):
-                start[p + 1] = start[p] + touch.reshape(-1)[p]
-            fill = start[:-1].copy()
-            ze = np.empty(start[n * n], np.float64)
-            zi = np.empty(start[n * n], np.float64)
-        for i in range(h):
-            for j in range(w):
-                lb = labels[i, j]
-                if lb <= 0 or lb > n:
-                    continue
-                edge = False
-                cnt = 0
-                for q in range(8):
-                    y = i + _DY[q]
-                    x = j + _DX[q]
-                    a = labels[y, x] if (y >= 0 and y < h and x >= 0 and x < w) else 0
-                    if a != lb:
-                        edge = True
-                        if a > 0 and a <= n:
-                            dup = False
-                            for t in range(cnt):
-                                if nb[t] == a:
-                                    dup = True
-                                    break
-                            if not dup:
-                                nb[cnt] = a
-                                nq[cnt] = q
-                                cnt += 1
-                if rnd == 0:
-                    if edge:
-                        tot[lb - 1] += 1
-                    for t in range(cnt):
-                        touch[lb - 1, nb[t] - 1] += 1
-                    continue
-                z0 = np.float64(depth[i, j])
+    m = len(edge)
+    # each edge pixel's distinct neighbouring labels (at most 8) and the first offset to each
+    nbs = np.zeros((m, 8), np.int64)
+    nqs = np.zeros((m, 8), np.int64)
+    cnts = np.zeros(m, np.int64)
+    for e in range(m):
+        i = edge[e] // w
+        j = edge[e] % w
+        lb = labels[i, j]
+        if lb <= 0 or lb > n:
+            continue
+        tot[lb - 1] += 1
+        cnt = 0
+        for q in range(8):
+            y = i + _DY[q]
+            x = j + _DX[q]
+            if y < 0 or y >= h or x < 0 or x >= w:
+                continue
+            a = labels[y, x]
+            if a != lb and a > 0 and a <= n:
+                dup = False
                 for t in range(cnt):
-                    p = (lb - 1) * n + (nb[t] - 1)
-                    k = fill[p]
-                    fill[p] += 1
-                    ze[k] = z0
-                    zz = z0
-                    if inward_px > 0:
-                        y = i - inward_px * _DY[nq[t]]
-                        x = j - inward_px * _DX[nq[t]]
-                        if y >= 0 and y < h and x >= 0 and x < w and labels[y, x] == lb:
-                            d = np.float64(depth[y, x])
-                            if np.isfinite(d):
-                                zz = d
-                    zi[k] = zz
+                    if nbs[e, t] == a:
+                        dup = True
+                        break
+                if not dup:
+                    nbs[e, cnt] = a
+                    nqs[e, cnt] = q
+                    cnt += 1
+                    touch[lb - 1, a - 1] += 1
+        cnts[e] = cnt
+    start = np.zeros(n * n + 1, np.int64)
+    for p in range(n * n):
+        start[p + 1] = start[p] + touch[p // n, p % n]
+    fill = start[:-1].copy()
+    ze = np.empty(start[n * n], np.float64)
+    zi = np.empty(start[n * n], np.float64)
+    for e in range(m):
+        if cnts[e] == 0:
+            continue
+        i = edge[e] // w
+        j = edge[e] % w
+        lb = labels[i, j]
+        z0 = np.float64(depth[i, j])
+        for t in range(cnts[e]):
+            p = (lb - 1) * n + (nbs[e, t] - 1)
+            k = fill[p]
+            fill[p] += 1
+            ze[k] = z0
+            zz = z0
+            if inward_px > 0:
+                y = i - inward_px * _DY[nqs[e, t]]
+                x = j - inward_px * _DX[nqs[e, t]]
+                if y >= 0 and y < h and x >= 0 and x < w and labels[y, x] == lb:
+                    d = np.float64(depth[y, x])
+                    if np.isfinite(d):
+                        zz = d
+            zi[k] = zz
     med = np.full((n, n), np.nan)
     inner = np.full((n, n), np.nan)
     for p in range(n * n):
@@ -428,11 +433,11 @@ def occlusion_pairs(labels, n, depth, inward_px):
             if c == 0:
                 continue
             hi = g[c // 2]
-            m = hi if c % 2 == 1 else (g[max(c // 2 - 1, 0)] + hi) / 2
+            md = hi if c % 2 == 1 else (g[max(c // 2 - 1, 0)] + hi) / 2
             if which == 0:
-                med[p // n, p % n] = m
+                med[p // n, p % n] = md
             else:
-                inner[p // n, p % n] = m
+                inner[p // n, p % n] = md
     return tot, touch, med, inner
 
 

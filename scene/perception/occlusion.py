@@ -73,9 +73,18 @@ def occlusion_stats(labels: np.ndarray, n: int, depth: np.ndarray, margin: float
         labels = labels.astype(np.int32)            # (the same labels)
     if labels.ndim == 2 and labels.dtype == np.int32 and isinstance(depth, np.ndarray) \
             and depth.dtype == np.float32 and depth.shape == labels.shape:
+        import cv2
+
         from scene.perception import kernels
 
-        tot, touch, med, inner = kernels.occlusion_pairs(labels, int(n), depth, int(max(inward_px, 0)))
+        # the edge as below (OpenCV's erosion and dilation), the rest compiled
+        top = max(n, int(labels.max()) if labels.size else 0)
+        lab = labels.astype(np.uint8 if top < 256 else np.uint16 if top < 65536 else np.float32)
+        kernel = np.ones((3, 3), np.uint8)
+        lo = cv2.erode(lab, kernel, borderType=cv2.BORDER_CONSTANT, borderValue=0)
+        hi = cv2.dilate(lab, kernel, borderType=cv2.BORDER_CONSTANT, borderValue=0)
+        edge = np.flatnonzero((lab > 0) & ((lo != lab) | (hi != lab)))
+        tot, touch, med, inner = kernels.occlusion_pairs(labels, edge, int(n), depth, int(max(inward_px, 0)))
         with np.errstate(invalid="ignore"):
             nearer = med.T < med - margin
             if inward_px > 0:
