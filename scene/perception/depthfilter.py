@@ -112,7 +112,7 @@ def fill_holes(depth: np.ndarray, valid: np.ndarray, max_run: int, same_rel: flo
         return ends[0]
 
     if colour:
-        rgb_k = rgb[r, c]                                   # the run pixels' colours, and in Lab: once
+        rgb_k = _pixels(rgb, r, c)                          # the run pixels' colours, and in Lab: once
         lab_k = lab(rgb_k)
         sp = np.flatnonzero(shadow[k])
         if len(sp):
@@ -190,15 +190,23 @@ def fill_holes(depth: np.ndarray, valid: np.ndarray, max_run: int, same_rel: flo
     return out, filled
 
 
+def _pixels(rgb: np.ndarray, r: np.ndarray, c: np.ndarray) -> np.ndarray:
+    """rgb[r, c] (N, 3) of an (H, W, 3) image: by flat index when it is contiguous (several
+    times faster than NumPy's two-index gather on a 3-D array; the same pixels)."""
+    if rgb.ndim == 3 and rgb.flags.c_contiguous:
+        return np.take(rgb.reshape(-1, rgb.shape[2]), np.asarray(r) * rgb.shape[1] + np.asarray(c), axis=0)
+    return rgb[r, c]
+
+
 def _end_colour(rgb: np.ndarray, lr: np.ndarray, lc: np.ndarray) -> np.ndarray:
     """The colour (Lab) of a run's left end: the mean of its last two pixels (lr, lc), (lr, lc - 1)."""
-    both = lab(np.concatenate([rgb[lr, lc], rgb[lr, np.maximum(lc - 1, 0)]]))     # (one conversion)
+    both = lab(_pixels(rgb, np.concatenate([lr, lr]), np.concatenate([lc, np.maximum(lc - 1, 0)])))
     return 0.5 * (both[:len(lr)] + both[len(lr):])
 
 
 def _start_colour(rgb: np.ndarray, rr: np.ndarray, rc: np.ndarray) -> np.ndarray:
     """The colour (Lab) of a run's right end: the mean of its first two pixels (rr, rc), (rr, rc + 1)."""
-    both = lab(np.concatenate([rgb[rr, rc], rgb[rr, np.minimum(rc + 1, rgb.shape[1] - 1)]]))
+    both = lab(_pixels(rgb, np.concatenate([rr, rr]), np.concatenate([rc, np.minimum(rc + 1, rgb.shape[1] - 1)])))
     return 0.5 * (both[:len(rr)] + both[len(rr):])
 
 
@@ -212,7 +220,7 @@ def _fill_hidden(depth: np.ndarray, valid: np.ndarray, filled: np.ndarray, r: np
     may take (nearer would not be in the projector's shadow)."""
     wgt = np.array([params.dirt_lightness_weight, 1.0, 1.0], np.float32)
     if px is None:
-        px = lab(rgb[r, c])
+        px = lab(_pixels(rgb, r, c))
     best_d = np.full(len(r), np.inf, np.float32)
     best_z = np.zeros(len(r), np.float32)
     for cand, ok in nearest_valid_rows(valid, r, c, max(1, int(params.fill_max_px))):
@@ -221,7 +229,7 @@ def _fill_hidden(depth: np.ndarray, valid: np.ndarray, filled: np.ndarray, r: np
         ok &= ~(np.abs(zc - zt) <= np.float32(same_rel) * zt)   # not the table
         if z_min is not None:
             ok &= zc >= z_min                                   # far enough to lie in the shadow
-        d = _distance(lab(rgb[cand, c]), px, wgt)
+        d = _distance(lab(_pixels(rgb, cand, c)), px, wgt)
         better = ok & (d < best_d) & (d <= np.float32(2 * params.fill_chroma))
         best_d[better], best_z[better] = d[better], zc[better]
     got = np.isfinite(best_d)
