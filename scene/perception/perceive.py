@@ -493,11 +493,11 @@ def _unsegmented_tou(labels, n, depth, valid, height, params, inward_px: int = 0
     keep = np.flatnonzero(~high & (np.arange(m) > 0))
     if not len(keep):
         return np.zeros((n, 0), np.int64)
-    lut = np.zeros(m, np.int64)
+    lut = np.zeros(m, np.int32)                     # (int32 as the labels: the compiled occlusion_stats)
     lut[keep] = np.arange(1, len(keep) + 1)
     comp = lut[comp]
     m = len(keep) + 1
-    ext = np.where(comp > 0, comp + n, labels)
+    ext = np.where(comp > 0, comp + np.int32(n), labels)
     return occlusion_stats(ext, n + m - 1, depth, params.occlusion_margin, inward_px,
                            params.edge_inward_margin).tou[:n, n:]
 
