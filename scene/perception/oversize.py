@@ -576,8 +576,9 @@ def split_by_colour(labels: np.ndarray, n: int, codes: np.ndarray, rgb: np.ndarr
     nxt = n
     # fewer than two kinds with a blob's worth of pixels among the sampled ones: nothing to split
     sub = labels[::STRIDE, ::STRIDE]
-    counts = np.zeros((n + 1, len(KINDS) + 1), np.int64)
-    np.add.at(counts, (sub.reshape(-1), codes[::STRIDE, ::STRIDE].reshape(-1).astype(np.int64)), 1)
+    nk = len(KINDS) + 1                 # (the (label, code) pairs counted: np.add.at's counts, by bincount)
+    counts = np.bincount(sub.reshape(-1).astype(np.int64) * nk + codes[::STRIDE, ::STRIDE].reshape(-1),
+                         minlength=(n + 1) * nk).reshape(n + 1, nk)
     worth = np.count_nonzero(counts[1:, 1:] * STRIDE * STRIDE >= min_px, axis=1) >= 2
     for j, sl in enumerate(kernels.find_objects(labels, n)):
         if sl is None or not worth[j]:
