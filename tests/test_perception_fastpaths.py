@@ -576,3 +576,18 @@ def test_compiled_bridge_gaps_equal_the_numpy_steps():
             want, wz = bridge_gaps(labels.astype(np.int64), depth, passable, steps)
             assert got.dtype == np.int32 and np.array_equal(got, want)
             _same_bits(gz, wz)
+
+
+def test_pixels_by_flat_index_equal_the_two_index_gather():
+    """dirt.pixels against rgb[r, c]: a whole image, crops of it (perception's), one row, a
+    three-channel view of a four-channel image (then NumPy's gather), and no pixels."""
+    from scene.perception.dirt import pixels
+
+    rng = np.random.default_rng(16)
+    full = rng.integers(0, 256, (48, 64, 3), dtype=np.uint8)
+    four = rng.integers(0, 256, (20, 30, 4), dtype=np.uint8)
+    for img in (full, full[5:40, 7:50], full[:, 3:], full[10:11, :], four[:, :, :3], four[2:9, 4:20, :3]):
+        h, w = img.shape[:2]
+        r, c = rng.integers(0, h, 500), rng.integers(0, w, 500)
+        assert np.array_equal(pixels(img, r, c), img[r, c])
+    assert pixels(full, np.zeros(0, int), np.zeros(0, int)).shape == (0, 3)

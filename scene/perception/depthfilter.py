@@ -51,6 +51,7 @@ import numpy as np
 
 from scene.perception import kernels
 from scene.perception.dirt import green_pixels, lab
+from scene.perception.dirt import pixels as _pixels
 
 
 @dataclass
@@ -188,14 +189,6 @@ def fill_holes(depth: np.ndarray, valid: np.ndarray, max_run: int, same_rel: flo
         z_min = np.where(left_is_table[hidden], np.float32(0), z_min)
         _fill_hidden(out, valid | filled, filled, r[hs], c[hs], rgb, table, params, same_rel, px[hidden], z_min)
     return out, filled
-
-
-def _pixels(rgb: np.ndarray, r: np.ndarray, c: np.ndarray) -> np.ndarray:
-    """rgb[r, c] (N, 3) of an (H, W, 3) image: by flat index when it is contiguous (several
-    times faster than NumPy's two-index gather on a 3-D array; the same pixels)."""
-    if rgb.ndim == 3 and rgb.flags.c_contiguous:
-        return np.take(rgb.reshape(-1, rgb.shape[2]), np.asarray(r) * rgb.shape[1] + np.asarray(c), axis=0)
-    return rgb[r, c]
 
 
 def _end_colour(rgb: np.ndarray, lr: np.ndarray, lc: np.ndarray) -> np.ndarray:

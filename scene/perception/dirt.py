@@ -19,6 +19,21 @@ GREEN_BITS = _BITS          # bits per channel of the look-up table's index
 _LUT_CACHE: dict[tuple, np.ndarray] = {}
 
 
+def pixels(rgb: np.ndarray, r: np.ndarray, c: np.ndarray) -> np.ndarray:
+    """rgb[r, c] (N, 3) of an (H, W, 3) image or a crop of one (rows and columns of a
+    contiguous image): by flat index into the image's pixels, several times faster than
+    NumPy's two-index gather on a 3-D array (the same pixels)."""
+    r, c = np.asarray(r), np.asarray(c)
+    s0, s1, s2 = rgb.strides if rgb.ndim == 3 else (0, 0, 0)
+    k = rgb.shape[2] if rgb.ndim == 3 else 0
+    if rgb.ndim != 3 or r.ndim != 1 or c.ndim != 1 or s2 != rgb.itemsize or s1 != k * s2 or s0 % s1 or s0 < s1 * rgb.shape[1] or not len(r):
+        return rgb[r, c]
+    row = s0 // s1                      # (pixels from one row's start to the next's)
+    h, w = rgb.shape[:2]
+    flat = np.lib.stride_tricks.as_strided(rgb, shape=((h - 1) * row + w, k), strides=(s1, s2), writeable=False)
+    return np.take(flat, r * row + c, axis=0)
+
+
 def lab_bytes(rgb_u8: np.ndarray) -> np.ndarray:
     """OpenCV's 8-bit CIE Lab (N, 3) uint8 of uint8 sRGB pixels (N, 3): L* 255/100, a* and b* + 128."""
     # (one image row of N pixels: OpenCV converts an image row by row, and N rows of one pixel

@@ -34,7 +34,7 @@ from scene.camera import world_rays
 from scene.perception import kernels
 from scene.perception.cloud import Plane, fit_table_plane, plane_basis
 from scene.perception.depthfilter import TableView, fill_holes, noise_level, smooth
-from scene.perception.dirt import GREEN_BITS, green_table
+from scene.perception.dirt import GREEN_BITS, green_table, pixels
 from scene.perception.occlusion import (OcclusionStats, bridge_gaps, merge_groups, occlusion_stats, overhang,
                                         own_pieces, smooth_outlines)
 from scene.perception.params import PerceptionParams
@@ -458,7 +458,7 @@ def contacts_seen_in_colour(stats: OcclusionStats, labels: np.ndarray, n: int, r
     edge = (labels > 0) & ((cv2.erode(lab16, kernel) != lab16) | (cv2.dilate(lab16, kernel) != lab16))
     ys, xs = np.nonzero(edge)
     wgt = np.array([params.dirt_lightness_weight, 1.0, 1.0], np.float32)
-    d = np.linalg.norm((lab(rgb[ys, xs]) - np.asarray(table_lab, np.float32).reshape(1, 3)) * wgt, axis=1)
+    d = np.linalg.norm((lab(pixels(rgb, ys, xs)) - np.asarray(table_lab, np.float32).reshape(1, 3)) * wgt, axis=1)
     table_like = d <= np.float32(params.contact_table_chroma)
     if not table_like.any():
         return stats
@@ -597,7 +597,7 @@ def _attach_small(labels, seg, counts, min_px, X, Y, Z, depth, height, params, l
                      minlength=nl * nk).reshape(nl, nk)
     seg_kind = np.argmax(sk[:, 1:], axis=1) + 1
     seg_kind[sk[:, 1:].max(axis=1) * 4 < sk.sum(axis=1)] = 0               # (a quarter votes, or no kind)
-    pk = np.bincount(seg[ys, xs].astype(np.int64) * nk + kind_codes(rgb[ys, xs]), minlength=len(counts) * nk)
+    pk = np.bincount(seg[ys, xs].astype(np.int64) * nk + kind_codes(pixels(rgb, ys, xs)), minlength=len(counts) * nk)
     pk = pk.reshape(len(counts), nk)
     piece_kind = np.argmax(pk[:, 1:], axis=1) + 1
     piece_kind[pk[:, 1:].max(axis=1) * 4 < pk.sum(axis=1)] = 0
@@ -661,7 +661,7 @@ def _toy_pieces(labels, seg, counts, min_px, X, Y, height, table, rgb, codes, mi
     if len(ys) < min_total:
         return None
     nk = len(KINDS) + 1
-    kc = kind_codes(rgb[ys, xs]).astype(np.int64)
+    kc = kind_codes(pixels(rgb, ys, xs)).astype(np.int64)
     pk = np.bincount(cl * nk + kc, minlength=len(counts) * nk).reshape(len(counts), nk)
     piece_kind = np.argmax(pk[:, 1:], axis=1) + 1
     piece_kind[pk[:, 1:].max(axis=1) * 2 < pk.sum(axis=1)] = 0           # (most of its pixels)
