@@ -1,14 +1,16 @@
 """Perception's full-image passes compiled with numba: one loop over the pixels where NumPy
 made a dozen passes (each a 640 x 480 temporary). Every kernel does the same IEEE float32
 operations in the same order as the NumPy it replaces (no fastmath, so no fused multiply-add
-and no reassociation): the results are bit for bit those of the NumPy code, which
+and no reassociation; `world_rays`' fused multiply-adds are explicit, those of the OpenBLAS
+product it replaces): the results are bit for bit those of the NumPy code, which
 tests/test_perception_fastpaths.py keeps as the reference and compares against on real
-noisy frames.
+noisy frames and random inputs.
 
 Set-up cost: the first call of any kernel in a process compiles all of them for their one
 signature each, or, once compiled, loads them from numba's cache next to this file
 (`cache=True`, `__pycache__`): measured here on 17 Dec 2026 at load average 4-5, about 30 s
-to compile (once per fresh checkout, or after this file changed) and about 1 s to load.
+to compile (once per fresh checkout, or after this file changed; 34 s with the kernels added
+on 24 Dec, load 3) and about 1 s to load (1.9 s then).
 `dishbot bench perception` times a process's first frame apart (`first_frame_s`), which is
 where either falls; tests/conftest.py loads them once before the tests.
 """
