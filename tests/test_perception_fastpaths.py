@@ -314,6 +314,13 @@ def _ref_object_depths(labels, n, z, height):
             np.array([np.max(height[m]) for m in masks], np.float32))
 
 
+def _ref_label_boxes(labels, n):
+    import scipy.ndimage as ndi
+
+    return np.array([[-1] * 4 if sl is None else [sl[0].start, sl[0].stop, sl[1].start, sl[1].stop]
+                     for sl in ndi.find_objects(labels, max_label=n)], np.int64).reshape(-1, 4)
+
+
 def _ref_label_extents(labels, n, u, v):
     return np.array([[f(c[labels == i]) for i in range(1, n + 1)] for c in (u, v) for f in (np.min, np.max)])
 
@@ -364,7 +371,7 @@ KERNEL_REFERENCES = {
     "nearest_rows": _ref_nearest_rows,
     "cloud_heights": _ref_cloud_heights, "cluster_grid": _ref_cluster_grid, "label_sums": _ref_label_sums,
     "relabel_plane_coords": _ref_relabel_plane_coords, "green_counts": _ref_green_counts,
-    "object_depths": _ref_object_depths, "label_extents": _ref_label_extents, "depth_along": _ref_depth_along,
+    "object_depths": _ref_object_depths, "label_extents": _ref_label_extents, "label_boxes": _ref_label_boxes, "depth_along": _ref_depth_along,
     "weighted_distance": _ref_weighted_distance, "inlier_counts": _ref_inlier_counts,
     "second_differences": _ref_second_differences, "missing_runs": _ref_missing_runs,
 }
@@ -452,3 +459,135 @@ def test_noise_level_equals_the_numpy_median_formula(kernel_calls):
             total, d2 = _ref_second_differences(depth, valid, 8, 0.02)
             ref = float(1.4826 * np.median(d2) / np.sqrt(6.0)) if total >= 50 and len(d2) else 0.0
             assert noise_level(depth, valid) == ref and ref > 0
+
+
+def test_world_rays_equal_the_numpy_matrix_product():
+    """scene.camera.world_rays (compiled, kernels.world_rays) against the NumPy it replaced,
+    `camera_rays(u, v, K) @ R.T` in float64 rounded to float32, bit for bit, for cameras
+    looking down at several angles and rolled."""
+    from scene.camera import _RAY_CACHE, camera_pose, camera_rays, intrinsics, world_rays
+
+    rng = np.random.default_rng(7)
+    for k in range(6):
+        eye = (1.0 + rng.normal(0, 0.2), rng.normal(0, 0.3), 0.4 + rng.random() * 0.5)
+        X_WC = camera_pose(eye, (0.55 + rng.normal(0, 0.05), rng.normal(0, 0.05), 0.0))
+        if k % 2:                                   # rolled about its axis
+            a = rng.normal(0, 0.1)
+            roll = np.array([[np.cos(a), -np.sin(a), 0], [np.sin(a), np.cos(a), 0], [0, 0, 1]])
+            X_WC[:3, :3] = X_WC[:3, :3] @ roll
+        h, w = (480, 640) if k < 3 else (97, 131)
+        K = intrinsics(w, h, 43.0 + k)
+        _RAY_CACHE.clear()
+        got = world_rays((h, w), K, X_WC)
+        u, v = np.meshgrid(np.arange(w, dtype=np.float64), np.arange(h, dtype=np.float64))
+        ref = camera_rays(u, v, K) @ X_WC[:3, :3].T
+        for j in range(3):
+            _same_bits(got[j], np.ascontiguousarray(ref[..., j], dtype=np.float32))
+
+
+def test_lab_of_one_image_row_equals_the_column_image_conversion():
+    """dirt.lab converts its N pixels as one image row; OpenCV's conversion of an N x 1 image
+    (what it did before, 5-7 times slower) gives the same bytes (checked once on all 2^24
+    colours; here on random ones, odd counts included for the vector loops' tails)."""
+    import cv2
+
+    from scene.perception.dirt import lab
+
+    rng = np.random.default_rng(11)
+    for n in (1, 3, 7, 17, 33, 1001, 40000):
+        px = rng.integers(0, 256, (n, 3), dtype=np.uint8)
+        ref = cv2.cvtColor(px.reshape(-1, 1, 3), cv2.COLOR_RGB2LAB).reshape(-1, 3).astype(np.float32)
+        ref[:, 0] *= 100.0 / 255.0
+        ref[:, 1:] -= 128.0
+        _same_bits(lab(px), ref)
+
+
+def test_kind_codes_by_look_up_equal_the_formula_on_lab():
+    """shape.kind_codes (a look-up on OpenCV's Lab bytes) against the formula it tabulates,
+    `lab_kind_codes(lab(rgb))` (checked once on all 2^24 colours; here on random ones and on
+    greys, whose lightness alone decides)."""
+    from scene.perception.dirt import lab
+    from scene.perception.shape import kind_codes, lab_kind_codes
+
+    rng = np.random.default_rng(12)
+    px = np.concatenate([rng.integers(0, 256, (200000, 3), dtype=np.uint8),
+                         np.repeat(np.arange(256, dtype=np.uint8), 3).reshape(-1, 3)])
+    codes = kind_codes(px)
+    assert codes.dtype == np.int8 and np.array_equal(codes, lab_kind_codes(lab(px)))
+    assert set(np.unique(codes)) == {0, 1, 2, 3, 4}
+    assert len(kind_codes(np.zeros((0, 3), np.uint8))) == 0
+
+
+def test_find_objects_equals_scipys():
+    """kernels.find_objects against scipy.ndimage.find_objects: labels absent, labels above n
+    (ignored), a label at the image's corners, and other integer types (scipy's then)."""
+    import scipy.ndimage as ndi
+
+    from scene.perception import kernels
+
+    rng = np.random.default_rng(13)
+    for trial in range(20):
+        labels = rng.integers(0, 7, size=(rng.integers(1, 40), rng.integers(1, 40))).astype(np.int32)
+        labels[labels == 3] = 0                                 # one label absent
+        for n in (0, 1, 5, 6, 9):
+            assert kernels.find_objects(labels, n) == ndi.find_objects(labels, max_label=n)
+    labels = np.zeros((5, 6), np.int32)
+    labels[0, 0] = labels[4, 5] = 2
+    assert kernels.find_objects(labels, 2) == [None, (slice(0, 5), slice(0, 6))]
+    assert kernels.find_objects(labels.astype(np.int64), 2) == ndi.find_objects(labels, max_label=2)
+
+
+@pytest.mark.parametrize("inward", [0, 2])
+def test_compiled_occlusion_stats_equal_the_numpy_ones(inward):
+    """occlusion_stats on int32 labels and float32 depths (compiled, kernels.occlusion_pairs)
+    against its NumPy and OpenCV reference: random labels and blobs, with depth ties, inf and
+    NaN (the medians of the finite depths decide who is nearer)."""
+    from scene.perception.occlusion import occlusion_stats_numpy
+
+    rng = np.random.default_rng(14 + inward)
+    for t in range(60):
+        h, w = rng.integers(1, 50, 2)
+        n = int(rng.integers(0, 7))
+        labels = rng.integers(0, n + 1, (h, w)).astype(np.int32)
+        if t % 3 == 0:
+            blocks = rng.integers(0, n + 1, (h // 4 + 1, w // 4 + 1))
+            labels = np.kron(blocks, np.ones((4, 4), int))[:h, :w].astype(np.int32)
+        depth = (rng.choice(np.float32([0.5, 0.6, 0.61, 0.7, np.inf, np.nan, 1.0, 0.55]), (h, w)) if t % 2
+                 else rng.random((h, w), dtype=np.float32))
+        got = occlusion_stats(labels, n, depth, 0.005, inward, 0.01)
+        want = occlusion_stats_numpy(labels, n, depth, 0.005, inward, 0.01)
+        for f in ("tot", "touch", "nearer", "tou"):
+            _same_bits(getattr(got, f), getattr(want, f))
+
+
+def test_compiled_bridge_gaps_equal_the_numpy_steps():
+    """occlusion.bridge_gaps on int32 labels and float32 depths (compiled, kernels.grow_once)
+    against its NumPy steps (run on int64 labels): labels and depths equal, 1 and 3 steps."""
+    from scene.perception.occlusion import bridge_gaps
+
+    rng = np.random.default_rng(15)
+    for t in range(30):
+        h, w = rng.integers(1, 40, 2)
+        labels = np.where(rng.random((h, w)) < 0.3, rng.integers(1, 5, (h, w)), 0).astype(np.int32)
+        depth = rng.random((h, w), dtype=np.float32)
+        passable = rng.random((h, w)) < 0.8
+        for steps in (1, 3):
+            got, gz = bridge_gaps(labels, depth, passable, steps)
+            want, wz = bridge_gaps(labels.astype(np.int64), depth, passable, steps)
+            assert got.dtype == np.int32 and np.array_equal(got, want)
+            _same_bits(gz, wz)
+
+
+def test_pixels_by_flat_index_equal_the_two_index_gather():
+    """dirt.pixels against rgb[r, c]: a whole image, crops of it (perception's), one row, a
+    three-channel view of a four-channel image (then NumPy's gather), and no pixels."""
+    from scene.perception.dirt import pixels
+
+    rng = np.random.default_rng(16)
+    full = rng.integers(0, 256, (48, 64, 3), dtype=np.uint8)
+    four = rng.integers(0, 256, (20, 30, 4), dtype=np.uint8)
+    for img in (full, full[5:40, 7:50], full[:, 3:], full[10:11, :], four[:, :, :3], four[2:9, 4:20, :3]):
+        h, w = img.shape[:2]
+        r, c = rng.integers(0, h, 500), rng.integers(0, w, 500)
+        assert np.array_equal(pixels(img, r, c), img[r, c])
+    assert pixels(full, np.zeros(0, int), np.zeros(0, int)).shape == (0, 3)

@@ -1,14 +1,16 @@
 """Perception's full-image passes compiled with numba: one loop over the pixels where NumPy
 made a dozen passes (each a 640 x 480 temporary). Every kernel does the same IEEE float32
 operations in the same order as the NumPy it replaces (no fastmath, so no fused multiply-add
-and no reassociation): the results are bit for bit those of the NumPy code, which
+and no reassociation; `world_rays`' fused multiply-adds are explicit, those of the OpenBLAS
+product it replaces): the results are bit for bit those of the NumPy code, which
 tests/test_perception_fastpaths.py keeps as the reference and compares against on real
-noisy frames.
+noisy frames and random inputs.
 
 Set-up cost: the first call of any kernel in a process compiles all of them for their one
 signature each, or, once compiled, loads them from numba's cache next to this file
 (`cache=True`, `__pycache__`): measured here on 17 Dec 2026 at load average 4-5, about 30 s
-to compile (once per fresh checkout, or after this file changed) and about 1 s to load.
+to compile (once per fresh checkout, or after this file changed; 34 s with the kernels added
+on 24 Dec, load 3) and about 1 s to load (1.9 s then).
 `dishbot bench perception` times a process's first frame apart (`first_frame_s`), which is
 where either falls; tests/conftest.py loads them once before the tests.
 """
@@ -16,7 +18,10 @@ where either falls; tests/conftest.py loads them once before the tests.
 from __future__ import annotations
 
 import numpy as np
+from llvmlite import ir
 from numba import njit, types
+from numba.core import cgutils
+from numba.extending import intrinsic
 
 # Every kernel is compiled for one signature, its array arguments typed as read-only arrays of
 # any layout ('A'): C-contiguous arrays, views (the crop) and read-only frames all convert to
@@ -60,6 +65,39 @@ def load() -> None:
 
 def _kernel(*signature):
     return lambda fn: _Kernel(fn, signature)
+
+
+@intrinsic
+def _fma(typingctx, a, b, c):
+    """a b + c rounded once (LLVM's fma: the CPU's fused multiply-add), float64."""
+    sig = types.float64(types.float64, types.float64, types.float64)
+
+    def codegen(context, builder, signature, args):
+        d = ir.DoubleType()
+        fn = cgutils.get_or_insert_function(builder.module, ir.FunctionType(d, [d, d, d]), "llvm.fma.f64")
+        return builder.call(fn, args)
+    return sig, codegen
+
+
+@_kernel(i8, i8, f8, f8, f8, f8, A2f8)
+def world_rays(h, w, fx, cx, fy, cy, R):
+    """scene.camera.world_rays' three (h, w) float32 images: the camera-frame direction
+    d_C = ((u - cx) / fx, (v - cy) / fy, 1) of every pixel turned into the world frame, d_W = R
+    d_C, in float64 and then rounded to float32. The NumPy it replaces, `camera_rays(u, v, K) @
+    R.T`, is OpenBLAS's dgemm, whose kernel accumulates the three products with fused
+    multiply-adds: fma(d_2, R[j, 2], fma(d_1, R[j, 1], d_0 R[j, 0])); so is this (the same
+    float64 bits, measured on the 223 cameras of the generated and built-in bench frames)."""
+    rx = np.empty((h, w), np.float32)
+    ry = np.empty((h, w), np.float32)
+    rz = np.empty((h, w), np.float32)
+    for i in range(h):
+        b = (i - cy) / fy
+        for j in range(w):
+            a = (j - cx) / fx
+            rx[i, j] = np.float32(_fma(1.0, R[0, 2], _fma(b, R[0, 1], a * R[0, 0])))
+            ry[i, j] = np.float32(_fma(1.0, R[1, 2], _fma(b, R[1, 1], a * R[1, 0])))
+            rz[i, j] = np.float32(_fma(1.0, R[2, 2], _fma(b, R[2, 1], a * R[2, 0])))
+    return rx, ry, rz
 
 
 @_kernel(A2f4, A2b1, A2f4, A2f4, A2f4, f4, f4, f4, f4, f4, f4, f4, f4, f4, f4, f4, f4, f4)
@@ -241,6 +279,168 @@ def object_depths(labels, n, z, height):
                     a = p[q]
             med[k - 1] = (a + p[half]) / np.float32(2.0)
     return cnt[1:], med, hmax
+
+
+@_kernel(A2i4, i8)
+def label_boxes(labels, n):
+    """(n, 4) int64: per label 1..n (row i - 1) its first row, last row + 1, first column and
+    last column + 1 (all -1 for a label without pixels): scipy.ndimage.find_objects'."""
+    box = np.full((n, 4), -1, np.int64)
+    h, w = labels.shape
+    for i in range(h):
+        for j in range(w):
+            lb = labels[i, j] - 1
+            if lb >= 0 and lb < n:
+                if box[lb, 0] < 0:
+                    box[lb, 0] = i
+                    box[lb, 2] = j
+                    box[lb, 3] = j + 1
+                else:
+                    if j < box[lb, 2]:
+                        box[lb, 2] = j
+                    if j + 1 > box[lb, 3]:
+                        box[lb, 3] = j + 1
+                box[lb, 1] = i + 1
+    return box
+
+
+def find_objects(labels: np.ndarray, n: int) -> list:
+    """scipy.ndimage.find_objects(labels, max_label=n), the same list (per label 1..n its
+    bounding (row, column) slices, or None), from one compiled pass over int32 labels."""
+    if labels.dtype != np.int32 or labels.ndim != 2:
+        import scipy.ndimage as ndi
+
+        return ndi.find_objects(labels, max_label=n)
+    if n < 1:                           # (as scipy: every label then)
+        n = int(labels.max()) if labels.size else 0
+    return [None if r0 < 0 else (slice(int(r0), int(r1)), slice(int(c0), int(c1)))
+            for r0, r1, c0, c1 in label_boxes(labels, int(n)).tolist()]
+
+
+@_kernel(A2i4, A2f4, A2b1)
+def grow_once(labels, z, passable):
+    """occlusion.bridge_gaps' one step: every pixel without a label that is `passable` takes
+    the label and the depth of the first of its 4-neighbours up, down, left, right (in the
+    image) that has one; (labels, depths) copies."""
+    h, w = labels.shape
+    out = labels.copy()
+    oz = z.copy()
+    for i in range(h):
+        for j in range(w):
+            if labels[i, j] != 0 or not passable[i, j]:
+                continue
+            if i > 0 and labels[i - 1, j] > 0:
+                out[i, j] = labels[i - 1, j]
+                oz[i, j] = z[i - 1, j]
+            elif i + 1 < h and labels[i + 1, j] > 0:
+                out[i, j] = labels[i + 1, j]
+                oz[i, j] = z[i + 1, j]
+            elif j > 0 and labels[i, j - 1] > 0:
+                out[i, j] = labels[i, j - 1]
+                oz[i, j] = z[i, j - 1]
+            elif j + 1 < w and labels[i, j + 1] > 0:
+                out[i, j] = labels[i, j + 1]
+                oz[i, j] = z[i, j + 1]
+    return out, oz
+
+
+_DY = np.array([-1, -1, -1, 0, 0, 1, 1, 1], np.int64)      # occlusion.OFFSETS, in its order
+_DX = np.array([-1, 0, 1, -1, 1, -1, 0, 1], np.int64)
+
+
+@_kernel(A2i4, A1i8, i8, A2f4, i8)
+def occlusion_pairs(labels, edge, n, depth, inward_px):
+    """occlusion.occlusion_stats' tables for labels 1..n (index i - 1) from its edge pixels
+    (`edge`: their flat indices, the pixels with an 8-neighbour of another label, outside the
+    image counting as 0): TOT (n,), touch (n, n) (the pixels of i with an 8-neighbour of label
+    a, each pixel once per a), and per touching pair (i, a) the median of the finite depths
+    (as float64) of i's pixels touching a (n, n; NaN: none): the middle of the group's depths
+    sorted ascending, or the mean of the middle two. With `inward_px` > 0 also the medians
+    `inward_px` pixels into i away from a, along the first of the 8 offsets that reaches a (the
+    edge pixel's own depth where that pixel is outside the image, not of label i or not
+    finite); NaN otherwise. Labels above n are skipped."""
+    h, w = labels.shape
+    tot = np.zeros(n, np.int64)
+    touch = np.zeros((n, n), np.int64)
+    m = len(edge)
+    # each edge pixel's distinct neighbouring labels (at most 8) and the first offset to each
+    nbs = np.zeros((m, 8), np.int64)
+    nqs = np.zeros((m, 8), np.int64)
+    cnts = np.zeros(m, np.int64)
+    for e in range(m):
+        i = edge[e] // w
+        j = edge[e] % w
+        lb = labels[i, j]
+        if lb <= 0 or lb > n:
+            continue
+        tot[lb - 1] += 1
+        cnt = 0
+        for q in range(8):
+            y = i + _DY[q]
+            x = j + _DX[q]
+            if y < 0 or y >= h or x < 0 or x >= w:
+                continue
+            a = labels[y, x]
+            if a != lb and a > 0 and a <= n:
+                dup = False
+                for t in range(cnt):
+                    if nbs[e, t] == a:
+                        dup = True
+                        break
+                if not dup:
+                    nbs[e, cnt] = a
+                    nqs[e, cnt] = q
+                    cnt += 1
+                    touch[lb - 1, a - 1] += 1
+        cnts[e] = cnt
+    start = np.zeros(n * n + 1, np.int64)
+    for p in range(n * n):
+        start[p + 1] = start[p] + touch[p // n, p % n]
+    fill = start[:-1].copy()
+    ze = np.empty(start[n * n], np.float64)
+    zi = np.empty(start[n * n], np.float64)
+    for e in range(m):
+        if cnts[e] == 0:
+            continue
+        i = edge[e] // w
+        j = edge[e] % w
+        lb = labels[i, j]
+        z0 = np.float64(depth[i, j])
+        for t in range(cnts[e]):
+            p = (lb - 1) * n + (nbs[e, t] - 1)
+            k = fill[p]
+            fill[p] += 1
+            ze[k] = z0
+            zz = z0
+            if inward_px > 0:
+                y = i - inward_px * _DY[nqs[e, t]]
+                x = j - inward_px * _DX[nqs[e, t]]
+                if y >= 0 and y < h and x >= 0 and x < w and labels[y, x] == lb:
+                    d = np.float64(depth[y, x])
+                    if np.isfinite(d):
+                        zz = d
+            zi[k] = zz
+    med = np.full((n, n), np.nan)
+    inner = np.full((n, n), np.nan)
+    for p in range(n * n):
+        s0, s1 = start[p], start[p + 1]
+        if s1 == s0:
+            continue
+        for which in range(2 if inward_px > 0 else 1):
+            g = np.sort(ze[s0:s1] if which == 0 else zi[s0:s1])   # (non-finite depths last: inf, NaN)
+            c = 0
+            for v in g:
+                if np.isfinite(v):
+                    c += 1
+            if c == 0:
+                continue
+            hi = g[c // 2]
+            md = hi if c % 2 == 1 else (g[max(c // 2 - 1, 0)] + hi) / 2
+            if which == 0:
+                med[p // n, p % n] = md
+            else:
+                inner[p // n, p % n] = md
+    return tot, touch, med, inner
 
 
 @_kernel(A2i4, i8, A2f8, A2f8)

@@ -65,7 +65,39 @@ def occlusion_stats(labels: np.ndarray, n: int, depth: np.ndarray, margin: float
     A pixel has fewer than 8 of its 8 neighbours in its own object exactly when the minimum or
     the maximum label of its 3x3 neighbourhood (outside the image: 0) differs from its own, so
     the edge comes from one 3x3 erosion and one dilation (OpenCV); the touching counts then look
-    at the 8 neighbours of the edge pixels only."""
+    at the 8 neighbours of the edge pixels only. Integer labels with float32 depths (perception's)
+    are measured in one compiled pass (kernels.occlusion_pairs, the same tables)."""
+    labels = np.asarray(labels)
+    if labels.ndim == 2 and labels.dtype.kind in "iu" and labels.dtype != np.int32 and labels.size \
+            and 0 <= labels.min() and labels.max() < 2 ** 31:
+        labels = labels.astype(np.int32)            # (the same labels)
+    if labels.ndim == 2 and labels.dtype == np.int32 and isinstance(depth, np.ndarray) \
+            and depth.dtype == np.float32 and depth.shape == labels.shape:
+        import cv2
+
+        from scene.perception import kernels
+
+        # the edge as below (OpenCV's erosion and dilation), the rest compiled
+        top = max(n, int(labels.max()) if labels.size else 0)
+        lab = labels.astype(np.uint8 if top < 256 else np.uint16 if top < 65536 else np.float32)
+        kernel = np.ones((3, 3), np.uint8)
+        lo = cv2.erode(lab, kernel, borderType=cv2.BORDER_CONSTANT, borderValue=0)
+        hi = cv2.dilate(lab, kernel, borderType=cv2.BORDER_CONSTANT, borderValue=0)
+        edge = np.flatnonzero((lab > 0) & ((lo != lab) | (hi != lab)))
+        tot, touch, med, inner = kernels.occlusion_pairs(labels, edge, int(n), depth, int(max(inward_px, 0)))
+        with np.errstate(invalid="ignore"):
+            nearer = med.T < med - margin
+            if inward_px > 0:
+                undecided = ~nearer & ~nearer.T
+                nearer |= undecided & (inner.T < inner - inward_margin)
+        nearer &= touch > 0
+        return OcclusionStats(tot=tot, touch=touch, nearer=nearer, tou=np.where(nearer, touch, 0))
+    return occlusion_stats_numpy(labels, n, depth, margin, inward_px, inward_margin)
+
+
+def occlusion_stats_numpy(labels: np.ndarray, n: int, depth: np.ndarray, margin: float = 0.005,
+                          inward_px: int = 0, inward_margin: float = 0.01) -> OcclusionStats:
+    """`occlusion_stats` in NumPy and OpenCV (any label and depth types; the compiled pass's reference)."""
     import cv2
 
     labels = np.asarray(labels)
@@ -157,6 +189,14 @@ def bridge_gaps(labels: np.ndarray, depth: np.ndarray, passable: np.ndarray,
     steps = int(radius)
     if steps <= 0 or not (labels == 0).any():
         return labels, depth
+    if labels.dtype == np.int32 and depth.dtype == np.float32 and passable.dtype == bool \
+            and labels.ndim == 2 and labels.shape == depth.shape == passable.shape:
+        from scene.perception import kernels
+
+        out, z = labels, depth
+        for _ in range(steps):                      # (compiled: the same steps)
+            out, z = kernels.grow_once(out, z, passable)
+        return out, z
     out = labels.copy()
     z = depth.copy()
     for _ in range(steps):

@@ -111,13 +111,11 @@ def split_oversized(labels: np.ndarray, n: int, X, Y, Z, z, height, codes: np.nd
     `codes` the colour kinds (scene.perception.shape.kind_codes) of every STRIDE-th pixel of
     every STRIDE-th row (the others 0).
     A split segment keeps its label for its largest part; new labels follow n."""
-    import scipy.ndimage as ndi
-
     if n == 0:
         return labels, n
     out = labels
     nxt = n
-    slices = ndi.find_objects(labels, max_label=n)
+    slices = kernels.find_objects(labels, n)
     for j, sl in enumerate(slices):
         if sl is None:
             continue
@@ -455,14 +453,15 @@ class Footprints:
         order = np.argsort(lab, kind="stable")
         lab, ys, xs = lab[order], ys[order], xs[order]
         cuts = np.searchsorted(lab, np.arange(1, n + 2))
+        # (every image gathered once, in the segments' order; each segment's a slice of it)
+        xs_, ys_, hs, cs = X[ys, xs], Y[ys, xs], height[ys, xs], codes[ys, xs]
         self.xy, self.top, self.low, self.votes, self.count = [], [], [], [], []
         for k in range(n):
             a, b = cuts[k], cuts[k + 1]
-            yy, xx = ys[a:b], xs[a:b]
-            self.xy.append(np.stack([X[yy, xx], Y[yy, xx]], axis=1).astype(np.float64))
-            self.top.append(float(rank(height[yy, xx], 0.98)) if b > a else 0.0)
-            self.low.append(float(rank(height[yy, xx], 0.02)) if b > a else 0.0)
-            self.votes.append(votes_of(codes[yy, xx]))
+            self.xy.append(np.stack([xs_[a:b], ys_[a:b]], axis=1).astype(np.float64))
+            self.top.append(float(rank(hs[a:b], 0.98)) if b > a else 0.0)
+            self.low.append(float(rank(hs[a:b], 0.02)) if b > a else 0.0)
+            self.votes.append(votes_of(cs[a:b]))
             self.count.append(int(b - a))
 
     def kind(self, members) -> str:
@@ -577,10 +576,11 @@ def split_by_colour(labels: np.ndarray, n: int, codes: np.ndarray, rgb: np.ndarr
     nxt = n
     # fewer than two kinds with a blob's worth of pixels among the sampled ones: nothing to split
     sub = labels[::STRIDE, ::STRIDE]
-    counts = np.zeros((n + 1, len(KINDS) + 1), np.int64)
-    np.add.at(counts, (sub.reshape(-1), codes[::STRIDE, ::STRIDE].reshape(-1).astype(np.int64)), 1)
+    nk = len(KINDS) + 1                 # (the (label, code) pairs counted: np.add.at's counts, by bincount)
+    counts = np.bincount(sub.reshape(-1).astype(np.int64) * nk + codes[::STRIDE, ::STRIDE].reshape(-1),
+                         minlength=(n + 1) * nk).reshape(n + 1, nk)
     worth = np.count_nonzero(counts[1:, 1:] * STRIDE * STRIDE >= min_px, axis=1) >= 2
-    for j, sl in enumerate(ndi.find_objects(labels, max_label=n)):
+    for j, sl in enumerate(kernels.find_objects(labels, n)):
         if sl is None or not worth[j]:
             continue
         m = labels[sl] == j + 1

@@ -34,7 +34,7 @@ from scene.camera import world_rays
 from scene.perception import kernels
 from scene.perception.cloud import Plane, fit_table_plane, plane_basis
 from scene.perception.depthfilter import TableView, fill_holes, noise_level, smooth
-from scene.perception.dirt import GREEN_BITS, green_table
+from scene.perception.dirt import GREEN_BITS, green_table, pixels
 from scene.perception.occlusion import (OcclusionStats, bridge_gaps, merge_groups, occlusion_stats, overhang,
                                         own_pieces, smooth_outlines)
 from scene.perception.params import PerceptionParams
@@ -226,9 +226,7 @@ def perceive(frame, params: PerceptionParams = PerceptionParams()) -> Perception
     # are ever read): split.table_coordinates(p_W, basis, labels > 0), compiled
     labels, u, v = kernels.relabel_plane_coords(seg, lut, Xc, Yc, Zc, basis[0], basis[1])
     uv = (u, v)
-    import scipy.ndimage as ndi
-
-    slices = ndi.find_objects(labels, max_label=n) if n else None
+    slices = kernels.find_objects(labels, n) if n else None
     n_seg = n
     extents = kernels.label_extents(labels, n, u, v)        # each segment's (u, v) bounding box
     labels, n = split_touching(labels, n, p_W, basis, params, ~filled[crop], uv, slices, extents)  # touching apart
@@ -236,7 +234,7 @@ def perceive(frame, params: PerceptionParams = PerceptionParams()) -> Perception
     # a segment wider than any graspable object (one huge object) is dropped with a warning
     centroids = None
     if n and n != n_seg:                # a segment was split: the labels changed
-        slices = ndi.find_objects(labels, max_label=n)
+        slices = kernels.find_objects(labels, n)
         extents = kernels.label_extents(labels, n, u, v)
     if n:
         ext = np.maximum(extents[1] - extents[0], extents[3] - extents[2])   # max of np.ptp of u, of v
@@ -460,7 +458,7 @@ def contacts_seen_in_colour(stats: OcclusionStats, labels: np.ndarray, n: int, r
     edge = (labels > 0) & ((cv2.erode(lab16, kernel) != lab16) | (cv2.dilate(lab16, kernel) != lab16))
     ys, xs = np.nonzero(edge)
     wgt = np.array([params.dirt_lightness_weight, 1.0, 1.0], np.float32)
-    d = np.linalg.norm((lab(rgb[ys, xs]) - np.asarray(table_lab, np.float32).reshape(1, 3)) * wgt, axis=1)
+    d = np.linalg.norm((lab(pixels(rgb, ys, xs)) - np.asarray(table_lab, np.float32).reshape(1, 3)) * wgt, axis=1)
     table_like = d <= np.float32(params.contact_table_chroma)
     if not table_like.any():
         return stats
@@ -495,11 +493,11 @@ def _unsegmented_tou(labels, n, depth, valid, height, params, inward_px: int = 0
     keep = np.flatnonzero(~high & (np.arange(m) > 0))
     if not len(keep):
         return np.zeros((n, 0), np.int64)
-    lut = np.zeros(m, np.int64)
+    lut = np.zeros(m, np.int32)                     # (int32 as the labels: the compiled occlusion_stats)
     lut[keep] = np.arange(1, len(keep) + 1)
     comp = lut[comp]
     m = len(keep) + 1
-    ext = np.where(comp > 0, comp + n, labels)
+    ext = np.where(comp > 0, comp + np.int32(n), labels)
     return occlusion_stats(ext, n + m - 1, depth, params.occlusion_margin, inward_px,
                            params.edge_inward_margin).tou[:n, n:]
 
@@ -536,9 +534,7 @@ def _parts(labels: np.ndarray, n: int, u: np.ndarray, v: np.ndarray, height: np.
     small = np.flatnonzero(size < 2 * params.part_max_extent)
     if len(small) == 0:
         return out
-    import scipy.ndimage as ndi
-
-    slices = ndi.find_objects(labels, max_label=n)
+    slices = kernels.find_objects(labels, n)
     for s in small:
         sl = slices[s]
         m = labels[sl] == s + 1
@@ -601,7 +597,7 @@ def _attach_small(labels, seg, counts, min_px, X, Y, Z, depth, height, params, l
                      minlength=nl * nk).reshape(nl, nk)
     seg_kind = np.argmax(sk[:, 1:], axis=1) + 1
     seg_kind[sk[:, 1:].max(axis=1) * 4 < sk.sum(axis=1)] = 0               # (a quarter votes, or no kind)
-    pk = np.bincount(seg[ys, xs].astype(np.int64) * nk + kind_codes(rgb[ys, xs]), minlength=len(counts) * nk)
+    pk = np.bincount(seg[ys, xs].astype(np.int64) * nk + kind_codes(pixels(rgb, ys, xs)), minlength=len(counts) * nk)
     pk = pk.reshape(len(counts), nk)
     piece_kind = np.argmax(pk[:, 1:], axis=1) + 1
     piece_kind[pk[:, 1:].max(axis=1) * 4 < pk.sum(axis=1)] = 0
@@ -665,7 +661,7 @@ def _toy_pieces(labels, seg, counts, min_px, X, Y, height, table, rgb, codes, mi
     if len(ys) < min_total:
         return None
     nk = len(KINDS) + 1
-    kc = kind_codes(rgb[ys, xs]).astype(np.int64)
+    kc = kind_codes(pixels(rgb, ys, xs)).astype(np.int64)
     pk = np.bincount(cl * nk + kc, minlength=len(counts) * nk).reshape(len(counts), nk)
     piece_kind = np.argmax(pk[:, 1:], axis=1) + 1
     piece_kind[pk[:, 1:].max(axis=1) * 2 < pk.sum(axis=1)] = 0           # (most of its pixels)
@@ -732,12 +728,10 @@ def _centroids(labels: np.ndarray, n: int, p_W) -> np.ndarray:
 
 def _objects(full, origin, labels, n, stats: OcclusionStats, centroids, green_counts, dirty_min, z,
              height, slices=None) -> list[PerceivedObject]:
-    import scipy.ndimage as ndi
-
     out = []
     ya, xa = origin
     if slices is None:                  # (the caller's, when the labels did not change since)
-        slices = ndi.find_objects(labels, max_label=n)
+        slices = kernels.find_objects(labels, n)
     ratios = stats.ratios()
     pixels, depths, heights = kernels.object_depths(labels, n, z, height)   # np.median, np.max per label
     for i in range(n):
