@@ -119,7 +119,7 @@ def add_planner_options(parser, *, planner: bool = True, planner_choices=None, p
                         help=f"planning horizon T (default: 3) of pomdp/pomcp, {HORIZON.range_text()}; pomdp "
                              "plans on the exact belief up to T = 4, with particles beyond")
     parser.add_argument("--width", type=WIDTH, default=None, metavar="W",
-                        help=f"policy-graph width W (default: 5 on the exact belief, 3 with particles) of "
+                        help=f"policy-graph width W (default: 8 on the exact belief, 3 with particles) of "
                              f"pomdp, {WIDTH.range_text()}")
     if particles:
         parser.add_argument("--particles", type=PARTICLES, default=None, metavar="N",

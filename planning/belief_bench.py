@@ -14,12 +14,13 @@ real history. For each belief this bench
   (keyed by the belief and the model's code), so a rerun solves only what is new;
 - plans the first decision from scratch with each planner (`--planners`, default `pomdp`,
   `pomdp-paper`, `heuristic`) for every seed (`--seeds`, default 3; the planner's own seed),
-  as `dishbot run` would (`make_planner(name, horizon=T, seed=s)`, one kernel thread);
+  as `dishbot run` would (`make_planner(name, horizon=T, seed=s)`, one kernel thread; `--width W`
+  sets the `pomdp` planner's graph width);
 - reports per planner: the share of first actions that are optimal (within 1e-9 of the
   optimum), the regret V* - Q*(chosen) (mean, max, on the certain beliefs: every P(dirty) and
   P(grasp) 0 or 1), LIFTs whose every outcome leaves the belief unchanged, first actions worse
   in-model than the heuristic's, the value the planner reports against the exact value of the
-  graph it returned (`exact.evaluate_policy`), the value it shows for each root action against
+  graph it returned (`exact.evaluate_policy`; `evaluate_policy_factored` beyond its 12 objects), the value it shows for each root action against
   that action's exact value Q*(a) (the console's override list), and the decision time.
 
 `--quick` takes an evenly spread slice of 24 beliefs (the test suite runs a smaller one).
@@ -40,6 +41,8 @@ import numpy as np
 
 CORPUS = Path(__file__).resolve().parent / "corpora" / "drake-beliefs.json"
 ORACLE = Path(__file__).resolve().parent / "corpora" / "drake-beliefs.exact.json"
+# the beliefs of Drake episodes of generated scenes (`dishbot bench beliefs --record --generated N`)
+GENERATED_CORPUS = Path(__file__).resolve().parent / "corpora" / "generated-beliefs.json"
 CORPUS_FORMAT = "dishbot-belief-corpus"
 ORACLE_FORMAT = "dishbot-belief-oracle"
 DEFAULT_PLANNERS = ("pomdp", "pomdp-paper", "heuristic")
@@ -86,6 +89,12 @@ def oracle_code() -> str:
 def belief_key(world_json: dict, horizon: int) -> str:
     text = json.dumps(world_json, sort_keys=True, separators=(",", ":"))
     return hashlib.sha256(f"{horizon}|{text}".encode()).hexdigest()[:20]
+
+
+def oracle_file(corpus) -> Path | None:
+    """The exact solutions' cache of a shipped corpus (its `.exact.json` beside it), None for others."""
+    p = Path(corpus).resolve()
+    return p.with_name(p.name.removesuffix(".json") + ".exact.json") if p in (CORPUS, GENERATED_CORPUS) else None
 
 
 def load_oracle(path: str | os.PathLike = ORACLE) -> dict:
@@ -202,7 +211,8 @@ def evaluate_chunk(chunk: dict) -> list[dict]:
         heur[name] = str(h.choose().action)
     for name in chunk["planners"]:
         for seed in chunk["seeds"] if name.startswith("pomdp") or name == "pomcp" else chunk["seeds"][:1]:
-            planner = make_planner(name, horizon=T, seed=seed, workers=1)
+            planner = make_planner(name, horizon=T, seed=seed, workers=1,
+                                   **({"width": chunk["width"]} if name == "pomdp" and chunk.get("width") else {}))
             t0, c0 = time.perf_counter(), time.process_time()
             planner.reset(world, seed)
             d = planner.choose()
@@ -215,7 +225,9 @@ def evaluate_chunk(chunk: dict) -> list[dict]:
                     shown[str(a)] = {"value": float(v), "se": None if se is None else float(se)}
             graph_value = None
             if d.graph is not None and sol.get("solved"):
-                graph_value = exact.evaluate_policy(world, d.graph.horizon, *d.graph.as_plan())
+                evaluate = (exact.evaluate_policy if len(world.objects) <= exact.MAX_OBJECTS
+                            else exact.evaluate_policy_factored)
+                graph_value = evaluate(world, d.graph.horizon, *d.graph.as_plan())
             row = {"id": chunk["id"], "planner": name, "seed": seed, "action": str(d.action),
                    "value": d.value, "graph_value": graph_value, "shown": shown, "wall_s": wall, "cpu_s": cpu,
                    "uninformative_lift": lift_uninformative(world, Action.parse(str(d.action))),
@@ -239,7 +251,8 @@ def select(beliefs: list[dict], n: int | None) -> list[dict]:
 
 def measure(*, corpus=CORPUS, planners=DEFAULT_PLANNERS, seeds=DEFAULT_SEEDS, horizon=DEFAULT_HORIZON,
             limit: int | None = None, budget_s: float = DEFAULT_BUDGET_S, workers: int = 1, oracle_path=ORACLE,
-            save: bool = True, progress: bool = False) -> dict:
+            save: bool = True, progress: bool = False, width: int | None = None) -> dict:
+    """`width`: the `pomdp` planner's policy-graph width (None: its default, EXACT_WIDTH)."""
     from planning.harness import ExecutorSpec, Progress, execute
 
     t0 = time.perf_counter()
@@ -250,7 +263,7 @@ def measure(*, corpus=CORPUS, planners=DEFAULT_PLANNERS, seeds=DEFAULT_SEEDS, ho
     for b in beliefs:
         key = belief_key(b["world"], horizon)
         chunks.append({"id": b["id"], "key": key, "world": b["world"], "horizon": horizon, "planners": list(planners),
-                       "seeds": list(range(seeds)), "budget_s": budget_s, "oracle": cache.get(key),
+                       "seeds": list(range(seeds)), "budget_s": budget_s, "oracle": cache.get(key), "width": width,
                        "scene": b.get("scene"), "theta": b.get("theta"), "recorded_planner": b.get("planner")})
     results = []
     bar = Progress(len(chunks), "belief bench", every=None) if progress else None
@@ -269,7 +282,7 @@ def measure(*, corpus=CORPUS, planners=DEFAULT_PLANNERS, seeds=DEFAULT_SEEDS, ho
     results.sort(key=lambda r: order[r["id"]])
     out = summarise(results, planners)
     out.update({"corpus": _rel(corpus), "beliefs": len(results), "horizon": horizon, "seeds": seeds,
-                "budget_s": budget_s, "bench_s": time.perf_counter() - t0, "targets": TARGETS,
+                "budget_s": budget_s, "bench_s": time.perf_counter() - t0, "targets": TARGETS, "width": width,
                 "load_average": list(os.getloadavg()), "machine": {"cpus": os.cpu_count()}, "results": results})
     return out
 
@@ -391,10 +404,14 @@ def run_bench(args) -> dict:
     seeds = getattr(args, "seeds", None) or (1 if quick else DEFAULT_SEEDS)
     limit = getattr(args, "limit", None) or (QUICK_BELIEFS if quick else None)
     workers = getattr(args, "workers", None) or 1
+    if getattr(args, "generated", None):
+        raise UsageError("bench beliefs: --generated N is for --record (it records the corpus of N generated scenes); "
+                         f"measure the recorded one with --corpus {_rel(GENERATED_CORPUS)}")
     corpus = getattr(args, "corpus", None) or CORPUS
     out = measure(corpus=corpus, planners=planners, seeds=seeds, horizon=getattr(args, "horizon", None) or DEFAULT_HORIZON,
                   limit=limit, budget_s=getattr(args, "budget", None) or DEFAULT_BUDGET_S, workers=workers,
-                  oracle_path=ORACLE if corpus == CORPUS else None, progress=not getattr(args, "json", False))
+                  oracle_path=oracle_file(corpus), progress=not getattr(args, "json", False),
+                  width=getattr(args, "width", None))
     return brief(out) if getattr(args, "brief", False) else out
 
 

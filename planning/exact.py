@@ -207,6 +207,38 @@ def solve_factored(world: WorldModel, horizon: int, budget_s: float | None = Non
     return Solution(q[best], best, q)
 
 
+def evaluate_policy_factored(world: WorldModel, horizon: int, root: Hashable,
+                             action_of: Callable[[Hashable], int],
+                             next_node: Callable[[Hashable, int], Hashable]) -> float:
+    """`evaluate_policy` on the factored belief (as `solve_factored` is `solve` on it): the same
+    value (tests/test_belief_tree.py checks it to 1e-10), for beliefs of more objects than the
+    enumeration holds (MAX_OBJECTS)."""
+    from planning import belief_tree as BT
+
+    model = CupsPOMDP(world)
+    if horizon > MAX_HORIZON:
+        raise ValueError(f"exact solver is for horizon at most {MAX_HORIZON} (got {horizon})")
+    memo: dict[tuple, float] = {}
+
+    def value(bs, i: int, key: bytes, node, h: int) -> float:
+        if bs.done[i]:
+            return 0.0
+        v = memo.get((node, h, key))
+        if v is None:
+            out = BT.expand(model, bs.take([i]), [action_of(node)], symbols=h > 1)
+            if h == 1:
+                tail = BT.terminal(model, out.beliefs)
+            else:
+                keys = out.beliefs.keys()
+                tail = np.array([value(out.beliefs, j, keys[j], next_node(node, int(out.obs[j])), h - 1)
+                                 for j in range(len(out.row))])
+            v = memo[(node, h, key)] = float(np.sum(out.prob * (out.reward + tail)))
+        return v
+
+    b0 = BT.root_belief(model, world)
+    return value(b0, 0, b0.keys()[0], root, horizon) if horizon > 0 else float(BT.terminal(model, b0)[0])
+
+
 def evaluate_policy(world: WorldModel, horizon: int, root: Hashable,
                     action_of: Callable[[Hashable], int],
                     next_node: Callable[[Hashable, int], Hashable]) -> float:

@@ -47,8 +47,9 @@ from planning.pomdp import CupsPOMDP
 from planning.world import WorldModel
 
 DEFAULT_HORIZON = 3
-EXACT_WIDTH = 5  # the exact method's default width (measured in docs/planner.md: W = 3 cannot hold
-#                  the optimal 3-step plan of about 2 % of the beliefs the robot met)
+EXACT_WIDTH = 8  # the exact method's default width (measured in docs/planner.md: W = 3 cannot hold
+#                  the optimal 3-step plan of about 2 % of the beliefs the robot met, W = 5 that of
+#                  2 % of those met on generated tables of 11-12 objects; W = 8 holds every one)
 PARTICLE_WIDTH = 3  # the particle methods' default width (the paper's)
 DEFAULT_PARTICLES = 200
 OFFLINE_ROUNDS = 10

@@ -7,6 +7,13 @@ the world model before each step, exactly as the robot perceived it - with where
 into one JSON file, `planning/corpora/drake-beliefs.json` by default. `planning/belief_bench.py`
 (no Drake) evaluates planners on that file against the exact solver.
 
+`--record --generated N [--seed S]` records from the first N generated scenes instead
+(scene/generate.py, generator seed S; `dishbot scenes generate --count N --seed S --out
+generated-scenes` writes the files the recorded commands run), with the same planners and theta
+sets and one episode each unless `--runs` says more; written to
+`planning/corpora/generated-beliefs.json` by default. These are the beliefs of cluttered tables
+the built-ins do not have: 2-16 objects, toys, lying cups, mugs, straws, low cameras.
+
 Seeds: episode r (0-based) of scene s (its index in SCENES) with theta set t and planner p gets
 the run seed `SeedSequence([seed, s, t, p, r]).generate_state(1)[0] % 2**31`, so every session
 is `dishbot run SCENE --auto --planner P --seed SEED [--params FILE]` (the corpus records the
@@ -51,6 +58,21 @@ class CorpusSpec:
     horizon: int = 3
     params_path: str = CALIBRATED
     executor: ExecutorSpec = field(default_factory=ExecutorSpec)
+    generated: dict | None = None   # {"count", "seed"}: the scenes are generated (`scenes` their files)
+    texts: dict = field(default_factory=dict)   # generated scene file -> its YAML text
+
+
+def generated_spec(out: Path, corpus: Path, count: int, generator_seed: int, **kw) -> CorpusSpec:
+    """The spec of a corpus recorded from the first `count` generated scenes of `generator_seed`
+    (`kw`: the other CorpusSpec fields; its `seed`, the episodes' seed stream, is the same number
+    on the command line)."""
+    from scene.generate import generate_one
+    from scene.perception.bench import generated_file
+
+    scenes = [generate_one(generator_seed, k) for k in range(count)]
+    files = tuple(generated_file(g.name) for g in scenes)
+    return CorpusSpec(out=out, corpus=corpus, scenes=files, generated={"count": count, "seed": generator_seed},
+                      texts={f: g.text for f, g in zip(files, scenes)}, **kw)
 
 
 def run_seed(seed: int, scene: int, theta: int, planner: int, run: int) -> int:
@@ -75,7 +97,8 @@ def make_chunks(spec: CorpusSpec, done=frozenset()) -> list[dict]:
                                                                     THETAS.index(theta), PLANNERS.index(planner), run),
                                    "steps": spec.steps, "horizon": spec.horizon,
                                    "params_file": params_file if theta == "calibrated" else None,
-                                   "params_path": spec.params_path if theta == "calibrated" else None})
+                                   "params_path": spec.params_path if theta == "calibrated" else None,
+                                   "yaml": spec.texts.get(scene)})
     return chunks
 
 
@@ -108,7 +131,8 @@ def run_task(chunk: dict) -> list[dict]:
            "code": episode_code_sha()}
     try:
         params = planner_params(key["planner"], chunk["horizon"])
-        episode = open_episode(env="drake", source=key["scene"], planner=key["planner"], params=params,
+        source = {"name": key["scene"], "yaml": chunk["yaml"]} if chunk.get("yaml") else key["scene"]
+        episode = open_episode(env="drake", source=source, planner=key["planner"], params=params,
                                seed=chunk["run_seed"], steps=chunk["steps"], params_file=chunk["params_file"])
         with episode:
             episode.run_auto()
@@ -126,17 +150,24 @@ def run_task(chunk: dict) -> list[dict]:
 
 
 def record_from_args(args) -> dict:
-    """`dishbot bench beliefs --record [--corpus FILE] [--out DIR] [--runs N] [--seed S] [--workers N]`."""
-    from planning.belief_bench import CORPUS
+    """`dishbot bench beliefs --record [--generated N] [--corpus FILE] [--out DIR] [--runs N] [--seed S]
+    [--workers N]`."""
+    from planning.belief_bench import CORPUS, GENERATED_CORPUS
     from planning.harness.provenance import ROOT
     from planning.safeio import check_output
 
-    corpus = Path(args.corpus) if args.corpus else CORPUS
+    count = getattr(args, "generated", None)
+    corpus = Path(args.corpus) if args.corpus else GENERATED_CORPUS if count else CORPUS
     check_output(str(corpus), option="--corpus", force=True)
-    spec = CorpusSpec(out=Path(args.out or "corpus-run"), corpus=corpus, runs=args.runs or 3,
-                      seed=int(args.seed or 0), horizon=args.horizon or 3,
-                      params_path=str(ROOT / CALIBRATED),
-                      executor=ExecutorSpec("local", int(args.workers or 1)))
+    kw = dict(horizon=args.horizon or 3, params_path=str(ROOT / CALIBRATED),
+              executor=ExecutorSpec("local", int(args.workers or 1)))
+    if count:
+        seed = int(args.seed or 0)
+        spec = generated_spec(Path(args.out or "corpus-run-generated"), corpus, int(count), seed,
+                              runs=args.runs or 1, seed=seed, **kw)
+    else:
+        spec = CorpusSpec(out=Path(args.out or "corpus-run"), corpus=corpus, runs=args.runs or 3,
+                          seed=int(args.seed or 0), **kw)
     return record(spec)
 
 
@@ -164,6 +195,7 @@ def record(spec: CorpusSpec, *, log=print) -> dict:
 
 def write_corpus(spec: CorpusSpec, store: RunStore, chunks: list[dict]) -> dict:
     from planning.safeio import dumps_json, write_atomic
+    from scene.perception.bench import generated_command
 
     beliefs, errors = [], []
     for chunk in chunks:
@@ -186,8 +218,11 @@ def write_corpus(spec: CorpusSpec, store: RunStore, chunks: list[dict]) -> dict:
                            "thetas": list(spec.thetas), "runs": spec.runs, "seed": spec.seed,
                            "steps": spec.steps, "horizon": spec.horizon, "params": _repo_relative(spec.params_path),
                            "command": "dishbot bench beliefs --record"
-                                      + (f" --runs {spec.runs}" if spec.runs != 3 else "")
-                                      + (f" --seed {spec.seed}" if spec.seed else "")},
+                                      + (f" --generated {spec.generated['count']}" if spec.generated else "")
+                                      + (f" --runs {spec.runs}" if spec.runs != (1 if spec.generated else 3) else "")
+                                      + (f" --seed {spec.seed}" if spec.seed else ""),
+                           **({"generated": {**spec.generated, "command": generated_command(
+                               spec.generated["count"], spec.generated["seed"])}} if spec.generated else {})},
               "errors": errors, "beliefs": beliefs}
     write_atomic(spec.corpus, dumps_json(corpus, indent=None) + "\n")
     return {"corpus": str(spec.corpus), "beliefs": len(beliefs), "episodes": len(store.rows), "errors": errors}

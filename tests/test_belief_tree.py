@@ -66,6 +66,7 @@ def test_graph_values_equal_the_enumerating_policy_evaluation(name):
     for _ in range(4):
         g = PolicyGraph.random(model, 3, 3, rng)
         want = exact.evaluate_policy(w, 3, *g.as_plan())
+        assert exact.evaluate_policy_factored(w, 3, *g.as_plan()) == pytest.approx(want, abs=1e-10)
         for kernel in ("numpy", "numba"):
             assert X.forward(model, g, root, kernel).value == pytest.approx(want, abs=1e-10)
             v = X.node_values(model, g, root, np.zeros(1, dtype=np.int64), 0, kernel)[0]

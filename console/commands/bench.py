@@ -28,7 +28,7 @@ TARGETS = {
 def add_arguments(parser) -> None:
     parser.add_argument("target", choices=sorted(TARGETS), help="what to measure")
     parser.add_argument("--json", action="store_true", help="print one JSON object")
-    from console.options import HORIZON, SEED, WORKERS, float_in, int_in
+    from console.options import HORIZON, SEED, WIDTH, WORKERS, float_in, int_in
 
     parser.add_argument("--seed", type=SEED, default=0, metavar="S", help="random seed, 0..4294967295 (default: 0)")
     parser.add_argument("--quick", action="store_true", help="fewer repetitions (a smoke run)")
@@ -47,7 +47,8 @@ def add_arguments(parser) -> None:
                         help="perception, inheritance, tracking: the first N generated scenes (`dishbot scenes generate "
                              "--count N --seed S`; --seed is the generator's) under the Kinect model, each in the world of "
                              "its own seed, instead of the built-ins, 1..10000; tracking: one episode a scene, by object "
-                             "count (--quick: 3 steps)")
+                             "count (--quick: 3 steps); beliefs --record: record the corpus from their Drake episodes "
+                             "(default --corpus planning/corpora/generated-beliefs.json)")
     parser.add_argument("--noise", choices=("kinect", "none"),
                         help="perception, inheritance: the camera model for every scene (default: as each scenario says)")
     parser.add_argument("--seeds", type=int_in(1, 1000), metavar="N",
@@ -76,16 +77,19 @@ def add_arguments(parser) -> None:
     beliefs.add_argument("--horizon", type=HORIZON, metavar="T", default=None,
                          help="the look-ahead the planners and the oracle use (default 3); loop: the planner's "
                               "(default the planner's own)")
+    beliefs.add_argument("--width", type=WIDTH, metavar="W", default=None,
+                         help="beliefs: the pomdp planner's policy-graph width (default: its own, 8)")
     beliefs.add_argument("--brief", action="store_true",
                          help="with --json: the summary and every non-optimal plan, without the per-belief results")
     beliefs.add_argument("--record", action="store_true",
                          help="record the corpus anew from Drake episodes of the built-in scenes (hours; resumable "
-                              "with the same --out) and write it to --corpus")
+                              "with the same --out; --generated N: of N generated scenes) and write it to --corpus")
     beliefs.add_argument("--runs", type=int_in(1, 100), metavar="N", default=None,
                          help="with --record: episodes per scene, theta set and planner (default 3); inheritance: "
                               "paired simulated episodes per world for the reward effect (default 0: none)")
     beliefs.add_argument("--out", metavar="DIR", default=None,
-                         help="with --record: the run store's folder (default: corpus-run)")
+                         help="with --record: the run store's folder (default: corpus-run; with --generated: "
+                              "corpus-run-generated)")
 
 
 def _grasp_cases() -> tuple:
