@@ -16,7 +16,6 @@ import pytest
 
 from console.cli import main
 
-distributed = pytest.importorskip("distributed")
 ROOT = Path(__file__).resolve().parents[1]
 DASK = Path(sys.executable).with_name("dask")
 START_TIMEOUT_S = 90
@@ -44,6 +43,9 @@ def _stop(procs: list[subprocess.Popen]) -> None:
 @pytest.fixture(scope="module")
 def cluster(tmp_path_factory):
     """(scheduler address, client) of a scheduler and two single-threaded worker processes."""
+    # skipped here rather than at import: importing distributed costs every worker that
+    # collects this file ~0.5 s of CPU, and only the one that runs it needs it
+    distributed = pytest.importorskip("distributed")
     if not DASK.exists():
         pytest.skip("the dask command line is not installed")
     d = tmp_path_factory.mktemp("dask")

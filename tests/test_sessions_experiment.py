@@ -9,7 +9,6 @@ import json
 from pathlib import Path
 
 import pytest
-from scipy.stats import mannwhitneyu
 
 from console.cli import main
 from planning.errors import UsageError
@@ -121,6 +120,8 @@ def _fake_timings():
 
 
 def test_analysis_table_and_plot(tmp_path):
+    from scipy.stats import mannwhitneyu    # here, not at the top: scipy.stats costs every worker ~1.5 s to collect
+
     rows = _fake_rows()
     a = analyse(rows, [1, 2], ["paper"], timings=_fake_timings())
     t = a["thetas"]["paper"]
