@@ -21,6 +21,9 @@ DISHBOT_WARM=(
   "from planning import pomdp_planner; pomdp_planner.warm(['exact']); from scene.perception import kernels; kernels.load()"
 )
 source "$(dirname "${BASH_SOURCE[0]}")/scripts/bootstrap.sh"
+# pytest's cache of the test files with their asserts rewritten, written once here (about 3 s
+# of CPU) rather than by every worker on a fresh clone (scripts/rewrite_tests.py).
+.venv/bin/python scripts/rewrite_tests.py & rewrite_pid=$!
 failed=0
 for pid in "${DISHBOT_WARM_PIDS[@]}"; do wait "$pid" || failed=1; done
 if [ "$failed" != 0 ]; then
@@ -35,5 +38,6 @@ fi
 # subprocesses. --no-loadscope-reorder keeps the order tests/conftest.py gives: files with
 # slow tests first. -p no:dash: the pytest plugin Dash (an open3d dependency) registers,
 # unused here; loading it costs each pytest process about a second of CPU.
+wait "$rewrite_pid" || echo "test.sh: pytest's cache of the rewritten test files was not written (the workers rewrite them)" >&2
 workers=$(( $(nproc) + 1 ))
 exec .venv/bin/python -m pytest -q -n "$workers" --dist loadfile --no-loadscope-reorder -p no:dash "$@"
