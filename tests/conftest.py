@@ -1,3 +1,4 @@
+import gc
 import sys
 from pathlib import Path
 
@@ -19,6 +20,13 @@ def _compiled_planner_kernel():
 
     pomdp_planner.warm()
     kernels.load()      # perception's compiled loops likewise (scene/perception/kernels.py)
+    # Everything alive now (the test modules, dishbot's, numba's, Drake's, ...) lives for the
+    # whole session: out of the garbage collector's sight, each full collection in the tests
+    # looks at the tests' objects only (they took a quarter of the CPU of Textual's tests).
+    # Only when objects are collected changes, not what is: reference counting frees as before,
+    # and cycles the tests make are still collected.
+    gc.collect()
+    gc.freeze()
 
 
 @pytest.fixture(scope="session")
