@@ -34,10 +34,10 @@ if [ "$failed" != 0 ]; then
     .venv/bin/python -c "$code" || { echo "test.sh: compiling the numba kernels failed (see above)" >&2; exit 1; }
   done
 fi
+wait "$rewrite_pid" || echo "test.sh: pytest's cache of the rewritten test files was not written (the workers rewrite them)" >&2
 # Workers: one more than the cores, since part of the suite waits on browsers, terminals and
 # subprocesses. --no-loadscope-reorder keeps the order tests/conftest.py gives: files with
 # slow tests first. -p no:dash: the pytest plugin Dash (an open3d dependency) registers,
 # unused here; loading it costs each pytest process about a second of CPU.
-wait "$rewrite_pid" || echo "test.sh: pytest's cache of the rewritten test files was not written (the workers rewrite them)" >&2
 workers=$(( $(nproc) + 1 ))
 exec .venv/bin/python -m pytest -q -n "$workers" --dist loadfile --no-loadscope-reorder -p no:dash "$@"

@@ -23,8 +23,8 @@ def _compiled_planner_kernel():
     # Everything alive now (the test modules, dishbot's, numba's, Drake's, ...) lives for the
     # whole session: out of the garbage collector's sight, each full collection in the tests
     # looks at the tests' objects only (they took a quarter of the CPU of Textual's tests).
-    # Only when objects are collected changes, not what is: reference counting frees as before,
-    # and cycles the tests make are still collected.
+    # Reference counting frees as before and the cycles the tests make are still collected;
+    # only a cycle of these frozen objects, were one to become garbage, would stay to the end.
     gc.collect()
     gc.freeze()
 
