@@ -21,6 +21,9 @@ DISHBOT_WARM=(
   "from planning import pomdp_planner; pomdp_planner.warm(['exact']); from scene.perception import kernels; kernels.load()"
 )
 source "$(dirname "${BASH_SOURCE[0]}")/scripts/bootstrap.sh"
+# pytest's cache of the test files with their asserts rewritten, written once here (about 3 s
+# of CPU) rather than by every worker on a fresh clone (scripts/rewrite_tests.py).
+.venv/bin/python scripts/rewrite_tests.py & rewrite_pid=$!
 failed=0
 for pid in "${DISHBOT_WARM_PIDS[@]}"; do wait "$pid" || failed=1; done
 if [ "$failed" != 0 ]; then
@@ -31,6 +34,7 @@ if [ "$failed" != 0 ]; then
     .venv/bin/python -c "$code" || { echo "test.sh: compiling the numba kernels failed (see above)" >&2; exit 1; }
   done
 fi
+wait "$rewrite_pid" || echo "test.sh: pytest's cache of the rewritten test files was not written (the workers rewrite them)" >&2
 # Workers: one more than the cores, since part of the suite waits on browsers, terminals and
 # subprocesses. --no-loadscope-reorder keeps the order tests/conftest.py gives: files with
 # slow tests first. -p no:dash: the pytest plugin Dash (an open3d dependency) registers,
