@@ -64,6 +64,18 @@ PUT_BELOW = 0.02
 PUT_SPEED = 0.06        # m/s
 CONTACT_DROP_N = 6.0
 FINGER_OPENED_TOL = 0.25  # rad: a finger this far past the open command has not opened yet
+# A put-down contact more than PUT_HIGH_M above the put pose is not the table: the held object
+# rests on a neighbour (a rim, straws, a duck; measured 4-12 cm up in clutter, while an object
+# that slipped in the hand met the table at most 3.6 cm up in the randomised put-back cases:
+# docs/drake-world.md, "Putting an object back"). The hand then backs up PUT_BACK_UP_M above
+# where it stopped, moves PUT_SHIFT_M away from where the wrist felt the contact and comes down
+# again, at most PUT_TRIES descents in all. A contact met again within PUT_SAME_M of the same
+# height after moving away is the table (the object hangs that much lower in the hand).
+PUT_HIGH_M = 0.04
+PUT_BACK_UP_M = 0.03
+PUT_SHIFT_M = 0.03
+PUT_TRIES = 3
+PUT_SAME_M = 0.01
 # A blocked descent: where the hand was touched, from the wrist's wrench (`felt_contact`).
 FELT_MIN_N = 5.0        # N: a smaller change of the wrist's force localises nothing (the whole hand front is felt)
 FELT_RADIUS = 0.012     # m: the felt contact line thickened by this (the lever's error: about 1 cm, see felt_contact)
@@ -90,6 +102,7 @@ class MotionReport:
     grasp: dict | None = None          # the grasp's summary (GraspPlan / Infeasible .summary())
     hand: dict | None = None           # the hand's readings and verdicts
     frame: Frame | None = None         # LIFT: the frame taken while holding the object up
+    note: str | None = None            # LIFT: how it was put back when not where it was picked (put-down retries)
 
 
 def execute_action(robot: Robot, planner: GraspPlanner, kind: str, target, *, observe=None, obstacles=None,
@@ -118,6 +131,7 @@ def execute_action(robot: Robot, planner: GraspPlanner, kind: str, target, *, ob
     hand: dict = {}
     frame = None
     sensed = None
+    note_ = None
     fault = m.run("approach", [q["pre"]], [T_APPROACH])
     free = robot.wrist_wrench()                           # the hand's own load, before anything touches it
     if fault is None:
@@ -141,9 +155,9 @@ def execute_action(robot: Robot, planner: GraspPlanner, kind: str, target, *, ob
             fault = "grasp failed: the fingers closed on nothing"
     if fault is None and kind == "LIFT":
         m.phase("observe")
-        held_load: list = []
+        held: list = []                                   # the wrist's wrench while holding the object up
         fault = m.run(None, [_with_fingers(q["up"], FINGER_CLOSED)], [T_HOLD], slice_s=SENSE_SLICE_S,
-                      sample=lambda: held_load.append(robot.wrist_load()))
+                      sample=lambda: held.append(robot.wrist_wrench()))
         if fault is None:
             hand["after_hold"] = hand_reading(robot)
             if not hand["after_hold"]["holding"]:
@@ -152,7 +166,9 @@ def execute_action(robot: Robot, planner: GraspPlanner, kind: str, target, *, ob
             frame = robot.render()
             if observe is not None:
                 observe(frame)
-            fault = _put_down(robot, planner, m, plan, float(np.mean(held_load[len(held_load) // 2:])), hand)
+            half = held[len(held) // 2:]
+            held_wrench = (np.mean([h[0] for h in half], axis=0), np.mean([h[1] for h in half], axis=0))
+            fault = _put_down(robot, planner, m, plan, held_wrench, hand)
             at = "table"
         if fault is None:
             hand["after_place"] = hand_reading(robot)
@@ -160,6 +176,12 @@ def execute_action(robot: Robot, planner: GraspPlanner, kind: str, target, *, ob
                 fault = "the hand lost the object while putting it back"
         if fault is None:
             fault = _release_on_table(robot, m, hand)
+        put = hand.get("put_down") or {}
+        if fault is None and put.get("unreached"):
+            fault = (f"put down on something {put['grasp_point_dz_m'] * 100:.0f} cm above the table: "
+                     f"the table could not be reached in {len(put['tries'])} tries")
+        elif put.get("note"):
+            note_ = put["note"]
     if fault is None and kind == "WASH":
         q_via, q_over, q_low = carry
         fault = m.run("carry", [_with_fingers(q_via, FINGER_CLOSED), _with_fingers(q_over, FINGER_CLOSED)],
@@ -177,11 +199,11 @@ def execute_action(robot: Robot, planner: GraspPlanner, kind: str, target, *, ob
     hand["holding"] = bool(_hand_verdict(kind, hand))
     # Retreat: open, back out, home (also after a fault, unless the physics diverged).
     if fault is None or not fault.startswith("diverging"):
-        back = _retreat(robot, planner, m, plan, at)
+        back = _retreat(robot, planner, m, plan, at, np.array((hand.get("put_down") or {}).get("shift", [0.0, 0.0, 0.0])))
         fault = fault or back
     if kind == "WASH" and hand.get("after_lift", {}).get("holding"):
         robot.set_placed(robot.placed() + 1)   # that spot is taken, whatever happened after the grasp
-    return MotionReport(fault, grasp=grasp, hand=hand, frame=frame, sensed=sensed)
+    return MotionReport(fault, grasp=grasp, hand=hand, frame=frame, sensed=sensed, note=note_)
 
 
 def felt_contact(robot: Robot, plan: GraspPlan, free, short_m: float) -> dict:
@@ -274,39 +296,116 @@ def _with_fingers(q, f):
     return q
 
 
-def _put_down(robot: Robot, planner: GraspPlanner, m, plan, held_load: float, hand: dict) -> str | None:
-    """LIFT's place: lower the object where it was picked until the wrist senses the table
-    take it, then stop there (docs/drake-world.md, "Putting an object back").
+def _put_down(robot: Robot, planner: GraspPlanner, m, plan, held, hand: dict) -> str | None:
+    """LIFT's place: lower the object where it was picked until the wrist senses something
+    take it; if that is the table, stop there (docs/drake-world.md, "Putting an object back").
 
     Fast to `PUT_SLOW_FROM` above the put pose, then slowly on to `PUT_BELOW` below the pick
     point, reading the wrist's vertical load every `SENSE_SLICE_S`: when it falls
-    `CONTACT_DROP_N` below the load measured while holding the object up (`held_load`), the
-    object (or a fingertip) rests on something, and the arm holds where it measures itself to
-    be. An object that slipped down in the hand meets the table early, and is neither pushed
-    into it nor are the fingers wedged against it; one that did not reaches the put pose and
-    is set down as before."""
+    `CONTACT_DROP_N` below the load measured while holding the object up (`held`: the wrist's
+    mean (force, torque) then), the object (or a fingertip) rests on something, and the arm
+    holds where its joints measure it to be. An object that slipped down in the hand meets the
+    table early, and is neither pushed into it nor are the fingers wedged against it; one that
+    did not reaches the put pose and is set down as before.
+
+    A contact more than `PUT_HIGH_M` above the put pose (the robot knows the grasp point's
+    height from its joints) is not the table but a neighbour under the held object: the hand
+    backs up, moves `PUT_SHIFT_M` away from where the wrist felt the contact (`_felt_xy`) and
+    comes down again, at most `PUT_TRIES` descents; a contact met again at the same height
+    (within `PUT_SAME_M`) after moving away is taken for the table. hand["put_down"] records
+    each try; "note" says where it was put down when moved, "unreached" that every try stopped
+    high (then it is released there and the caller reports it)."""
     q = plan.q
     up, put = _with_fingers(q["up"], FINGER_CLOSED), _with_fingers(q["put"], FINGER_CLOSED)
     above = up + (put - up) * (1.0 - PUT_SLOW_FROM / (LIFT_HEIGHT - PUT_ABOVE))
     R = planner.kin.grasp_pose(q["put"])[:3, :3]
+    g0 = np.asarray(plan.grasp_point, float)
+
+    def pose(p, seed):
+        return np.concatenate([planner.kin.solve_pose(p, R, seed, fallback=False, max_jump=0.3), put[6:]])
+
     try:
-        low6 = planner.kin.solve_pose(plan.grasp_point - [0.0, 0.0, PUT_BELOW], R, q["put"],
-                                      fallback=False, max_jump=0.3)
-        low = np.concatenate([low6, put[6:]])
+        low = pose(g0 - [0.0, 0.0, PUT_BELOW], q["put"])
     except IKFailure:          # no pose lower down: the put pose is the lowest
         low = put
-    slow_s = (PUT_SLOW_FROM + PUT_BELOW) / PUT_SPEED
+    held_load = float(held[0][2])
     loads: list = []
 
     def touched() -> bool:
         loads.append(robot.wrist_load())
         return loads[-1] < held_load - CONTACT_DROP_N
 
-    fault = m.run("place", [above, low], [T_RAISE, slow_s], slice_s=SENSE_SLICE_S, stop=touched)
-    hand["put_down"] = {"held_load_n": round(held_load, 2), "stopped_on_contact": bool(m.stopped),
-                        "load_n": round(loads[-1], 2) if loads else None,
-                        "grasp_point_dz_m": round(float(robot.grasp_point()[2] - plan.grasp_point[2]), 4)}
+    fault = m.run("place", [above, low], [T_RAISE, (PUT_SLOW_FROM + PUT_BELOW) / PUT_SPEED],
+                  slice_s=SENSE_SLICE_S, stop=touched)
+    tries: list = []
+    shift = np.zeros(3)
+    rec = hand["put_down"] = {"held_load_n": round(held_load, 2), "tries": tries}
+    while True:
+        dz = float(robot.grasp_point()[2] - g0[2])
+        tries.append({"stopped_on_contact": bool(m.stopped), "load_n": round(loads[-1], 2) if loads else None,
+                      "grasp_point_dz_m": round(dz, 4), "shift_m": np.round(shift[:2], 4).tolist()})
+        high = fault is None and m.stopped and dz > PUT_HIGH_M
+        if high and len(tries) > 1 and abs(dz - tries[-2]["grasp_point_dz_m"]) < PUT_SAME_M:
+            rec["note"] = (f"put down {np.linalg.norm(shift) * 100:.0f} cm beside where it was picked "
+                           f"(the table met {dz * 100:.0f} cm above the put pose twice: taken to hang lower in the hand)")
+            break
+        if not high:
+            if len(tries) > 1:
+                rec["note"] = (f"put down {np.linalg.norm(shift) * 100:.0f} cm beside where it was picked: "
+                               f"it met something {tries[0]['grasp_point_dz_m'] * 100:.0f} cm above the table there")
+            break
+        felt = _felt_xy(robot, held)
+        tries[-1]["felt_xy_m"] = None if felt is None else np.round(felt, 4).tolist()
+        if len(tries) >= PUT_TRIES or felt is None:
+            rec["unreached"] = True
+            break
+        g = robot.grasp_point()
+        d = g[:2] - felt
+        d = d / max(float(np.linalg.norm(d)), 1e-9)
+        shift = shift + PUT_SHIFT_M * np.array([d[0], d[1], 0.0])
+        back = g + [0.0, 0.0, PUT_BACK_UP_M]
+        try:
+            q_back = pose(back, robot.commanded())
+            q_over = pose(np.array([g0[0] + shift[0], g0[1] + shift[1], back[2]]), q_back)
+            try:               # seeded by the put pose, 3 cm away (from q_over the joints jump too far)
+                q_low = pose(g0 + shift - [0.0, 0.0, PUT_BELOW], q["put"])
+            except IKFailure:  # no pose lower down there: the put pose's height is the lowest
+                q_low = pose(g0 + shift + [0.0, 0.0, PUT_ABOVE], q["put"])
+        except IKFailure as exc:
+            rec["unreached"] = True
+            rec["ik"] = str(exc)
+            break
+        fault = m.run(None, [q_back, q_over], [0.5, 0.6], slice_s=SENSE_SLICE_S)
+        if fault is not None:
+            break
+        loads.clear()
+        fault = m.run(None, [q_low], [(back[2] - g0[2] + PUT_BELOW) / PUT_SPEED], slice_s=SENSE_SLICE_S,
+                      stop=touched)
+    rec["shift"] = np.round(shift, 4).tolist()
+    last = tries[-1]
+    rec.update(stopped_on_contact=last["stopped_on_contact"], load_n=last["load_n"],
+               grasp_point_dz_m=last["grasp_point_dz_m"])
     return fault
+
+
+def _felt_xy(robot: Robot, held) -> np.ndarray | None:
+    """Where (world x, y) the wrist feels the held object pushed, from the change of its wrench
+    since the hold (`held`; as in `felt_contact`: the contact force dF = -(F - F_held) and its
+    torque about the wrist point r x dF = -(T - T_held), so the force acts along the line
+    through w + dF x dT / |dF|^2 along dF). Where along the line is not measured: the contact is
+    taken where the line crosses the grasp point's height (the held object's middle; the wrist
+    is 17 cm higher, so the nearest point to the wrist would be off by the lever of a slanted
+    force: a neighbour's rim pushes the object up and sideways), or at the nearest point for a
+    force within 17 degrees of horizontal. None when the change is under `FELT_MIN_N`."""
+    F1, T1, w = robot.wrist_wrench()
+    dF, dT = -(F1 - held[0]), -(T1 - held[1])
+    f = float(np.linalg.norm(dF))
+    if f < FELT_MIN_N:
+        return None
+    u, p0 = dF / f, w + np.cross(dF, dT) / f ** 2
+    if abs(u[2]) > 0.3:
+        p0 = p0 + u * (robot.grasp_point()[2] - p0[2]) / u[2]
+    return p0[:2]
 
 
 def _release_on_table(robot: Robot, m, hand: dict) -> str | None:
@@ -328,13 +427,23 @@ def _hand_verdict(kind: str, hand: dict) -> bool:
     return all(k in hand and hand[k]["holding"] for k in keys)
 
 
-def _retreat(robot: Robot, planner: GraspPlanner, m, plan, at: str):
+def _retreat(robot: Robot, planner: GraspPlanner, m, plan, at: str, shift=np.zeros(3)):
     """Open the fingers and get the hand out: back along the (checked) descent when it is at
-    the table, straight up elsewhere; then home. Returns a fault or None."""
+    the table (moved by `shift` when the put-down moved), straight up elsewhere; then home.
+    Returns a fault or None."""
     opened = _with_fingers(robot.commanded(), FINGER_OPEN)
     if at == "table":
-        return m.run("retreat", [opened, plan.q["mid"], plan.q["pre"]], [T_OPEN, T_RETREAT / 2,
-                                                                         T_RETREAT / 2]) or \
+        mid, pre = plan.q["mid"], plan.q["pre"]
+        if np.any(shift):        # put down beside the pick point: back out along the same line from there
+            R = planner.kin.grasp_pose(mid)[:3, :3]
+            try:
+                mid = np.concatenate([planner.kin.solve_pose(planner.kin.grasp_pose(mid)[:3, 3] + shift, R, opened,
+                                                             fallback=False, max_jump=0.3), opened[6:]])
+                pre = np.concatenate([planner.kin.solve_pose(planner.kin.grasp_pose(pre)[:3, 3] + shift, R, mid,
+                                                             fallback=False, max_jump=0.3), opened[6:]])
+            except IKFailure:
+                mid, pre = plan.q["mid"], plan.q["pre"]
+        return m.run("retreat", [opened, mid, pre], [T_OPEN, T_RETREAT / 2, T_RETREAT / 2]) or \
             m.run("home", [HOME], [T_HOME])
     try:
         q_ret = _ik(planner, robot.grasp_point() + [0, 0, 0.12], opened)

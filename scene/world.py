@@ -190,7 +190,11 @@ class DrakeWorld:
             return outcome(False, report.fault, target=target, infeasible=True, grasp=report.grasp)
         fault, extra = referee.judge(kind, report.fault)
         frame = lifted[0] if lifted else None
-        return outcome(fault is None, fault or ("lifted and put back" if kind == "LIFT" else "in the dishwasher"),
+        done = "in the dishwasher" if kind == "WASH" else \
+            "lifted and put back" + (f", {report.note}" if report.note else "")
+        if fault is not None and report.note:             # how it was put back, whatever the truth saw
+            fault = f"{fault}; {report.note}"
+        return outcome(fault is None, fault or done,
                        held=referee.held, frame=frame, target=target, grasp=report.grasp, hand=report.hand,
                        sensed=report.sensed, **extra)
 

@@ -187,6 +187,43 @@ def test_a_lying_cup_is_grasped_along_its_axis_and_put_back_as_it_lay(seed, drak
     assert np.linalg.norm(X[:2, 3] - X0[:2, 3]) < 0.02 and turned < 10, (X[:3, 3], turned)
 
 
+def test_a_put_down_that_meets_a_neighbour_above_the_table_comes_down_beside_it(drake_world):
+    """While the hand holds a cup up (LIFT's observe), a second cup is moved to stand 6.5 cm
+    from where the first was picked, under the held cup's edge (as a neighbour in clutter is
+    under a held cup that shifted in the hand). The put-down meets its rim 10 cm above the put
+    pose: before, the hand opened there and the cup fell over ("cup1 fell over when put back").
+    A contact that high is not the table: the hand backs up, moves 3 cm away from where the
+    wrist felt it and comes down again; the cup stands on the table beside the neighbour, and
+    the outcome says where it was put (docs/drake-world.md, "Putting an object back")."""
+    from pydrake.math import RigidTransform, RotationMatrix
+
+    from scene.grasp_bench import perceived_target
+    from scene.motion import PUT_HIGH_M
+
+    sc = scenario("{name: cup1, kind: cup, x: 0.50, y: 0.0}", "{name: cup2, kind: cup, x: 0.40, y: 0.22}",
+                  name="moved-in")
+    w = drake_world(sc, 0)
+    X0 = {t.name: t.pose for t in w.ground_truth()}
+    point, obstacles, _, tid, along = perceived_target(w, w.render(), "cup1")
+    plan = w.plan_grasp(point, obstacles, exclude=tid, along=along)
+    st = w.station
+
+    def move_in(frame):                  # the neighbour arrives while cup1 is held up
+        X = RigidTransform(RotationMatrix(X0["cup1"][:3, :3]), X0["cup1"][:3, 3] + [0.0, 0.065, 0.0])
+        st.plant.SetFreeBodyPose(st.plant_context, st.h.bodies["cup2"], X)
+
+    out = w.execute("LIFT", point, plan=plan, observe=move_in)
+    w.simulator.AdvanceTo(w.time + 1.0)
+    X = {t.name: t.pose for t in w.ground_truth()}
+    tries = out.hand["put_down"]["tries"]
+    assert tries[0]["grasp_point_dz_m"] > PUT_HIGH_M and tries[-1]["grasp_point_dz_m"] < PUT_HIGH_M, tries
+    assert "beside where it was picked" in out.reason, out.reason       # ("pushed cup2": the move-in)
+    for name in ("cup1", "cup2"):
+        assert X[name][2, 2] > np.cos(np.radians(10)) and abs(X[name][2, 3]) < 0.01, name     # standing, on the table
+    assert np.linalg.norm(X["cup1"][:2, 3] - X0["cup1"][:2, 3]) < 0.05
+    assert np.linalg.norm(X["cup1"][:2, 3] - X["cup2"][:2, 3]) > 0.075                       # beside, not on it
+
+
 def test_a_duck_is_grasped_by_its_neck_and_put_back_standing(drake_world):
     """gen-1-000's duck (`dishbot scenes generate --seed 1`, scene 0) alone, in that scene's
     world (its camera, the world seed of its run) and grasped as that run's planner did, with
