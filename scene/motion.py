@@ -76,6 +76,7 @@ PUT_BACK_UP_M = 0.03
 PUT_SHIFT_M = 0.03
 PUT_TRIES = 3
 PUT_SAME_M = 0.01
+PUT_SIDEWAYS = 0.25     # a felt force this much sideways (of its size) says which way is away (`_felt_away`)
 # A blocked descent: where the hand was touched, from the wrist's wrench (`felt_contact`).
 FELT_MIN_N = 5.0        # N: a smaller change of the wrist's force localises nothing (the whole hand front is felt)
 FELT_RADIUS = 0.012     # m: the felt contact line thickened by this (the lever's error: about 1 cm, see felt_contact)
@@ -310,7 +311,7 @@ def _put_down(robot: Robot, planner: GraspPlanner, m, plan, held, hand: dict) ->
 
     A contact more than `PUT_HIGH_M` above the put pose (the robot knows the grasp point's
     height from its joints) is not the table but a neighbour under the held object: the hand
-    backs up, moves `PUT_SHIFT_M` away from where the wrist felt the contact (`_felt_xy`) and
+    backs up, moves `PUT_SHIFT_M` away from what the wrist felt (`_felt_away`) and
     comes down again, at most `PUT_TRIES` descents; a contact met again at the same height
     (within `PUT_SAME_M`) after moving away is taken for the table. hand["put_down"] records
     each try; "note" says where it was put down when moved, "unreached" that every try stopped
@@ -321,8 +322,13 @@ def _put_down(robot: Robot, planner: GraspPlanner, m, plan, held, hand: dict) ->
     R = planner.kin.grasp_pose(q["put"])[:3, :3]
     g0 = np.asarray(plan.grasp_point, float)
 
-    def pose(p, seed):
-        return np.concatenate([planner.kin.solve_pose(p, R, seed, fallback=False, max_jump=0.3), put[6:]])
+    def pose(p, *seeds):       # the hand at p, as the put pose is turned, near the first seed that solves
+        for k, seed in enumerate(seeds):
+            try:
+                return np.concatenate([planner.kin.solve_pose(p, R, seed, fallback=False, max_jump=0.3), put[6:]])
+            except IKFailure:
+                if k == len(seeds) - 1:
+                    raise
 
     try:
         low = pose(g0 - [0.0, 0.0, PUT_BELOW], q["put"])
@@ -354,23 +360,21 @@ def _put_down(robot: Robot, planner: GraspPlanner, m, plan, held, hand: dict) ->
                 rec["note"] = (f"put down {np.linalg.norm(shift) * 100:.0f} cm beside where it was picked: "
                                f"it met something {tries[0]['grasp_point_dz_m'] * 100:.0f} cm above the table there")
             break
-        felt = _felt_xy(robot, held)
-        tries[-1]["felt_xy_m"] = None if felt is None else np.round(felt, 4).tolist()
-        if len(tries) >= PUT_TRIES or felt is None:
+        d, felt = _felt_away(robot, held)
+        tries[-1].update(felt)
+        if len(tries) >= PUT_TRIES or d is None:
             rec["unreached"] = True
             break
         g = robot.grasp_point()
-        d = g[:2] - felt
-        d = d / max(float(np.linalg.norm(d)), 1e-9)
         shift = shift + PUT_SHIFT_M * np.array([d[0], d[1], 0.0])
         back = g + [0.0, 0.0, PUT_BACK_UP_M]
         try:
-            q_back = pose(back, robot.commanded())
-            q_over = pose(np.array([g0[0] + shift[0], g0[1] + shift[1], back[2]]), q_back)
+            q_back = pose(back, robot.commanded(), up)
+            q_over = pose(np.array([g0[0] + shift[0], g0[1] + shift[1], back[2]]), q_back, up)
             try:               # seeded by the put pose, 3 cm away (from q_over the joints jump too far)
-                q_low = pose(g0 + shift - [0.0, 0.0, PUT_BELOW], q["put"])
+                q_low = pose(g0 + shift - [0.0, 0.0, PUT_BELOW], put, q_over)
             except IKFailure:  # no pose lower down there: the put pose's height is the lowest
-                q_low = pose(g0 + shift + [0.0, 0.0, PUT_ABOVE], q["put"])
+                q_low = pose(g0 + shift + [0.0, 0.0, PUT_ABOVE], put, q_over)
         except IKFailure as exc:
             rec["unreached"] = True
             rec["ik"] = str(exc)
@@ -388,24 +392,31 @@ def _put_down(robot: Robot, planner: GraspPlanner, m, plan, held, hand: dict) ->
     return fault
 
 
-def _felt_xy(robot: Robot, held) -> np.ndarray | None:
-    """Where (world x, y) the wrist feels the held object pushed, from the change of its wrench
-    since the hold (`held`; as in `felt_contact`: the contact force dF = -(F - F_held) and its
-    torque about the wrist point r x dF = -(T - T_held), so the force acts along the line
-    through w + dF x dT / |dF|^2 along dF). Where along the line is not measured: the contact is
-    taken where the line crosses the grasp point's height (the held object's middle; the wrist
-    is 17 cm higher, so the nearest point to the wrist would be off by the lever of a slanted
-    force: a neighbour's rim pushes the object up and sideways), or at the nearest point for a
-    force within 17 degrees of horizontal. None when the change is under `FELT_MIN_N`."""
+def _felt_away(robot: Robot, held) -> tuple[np.ndarray | None, dict]:
+    """Which way (a unit (x, y) in the table plane) to move the held object away from what it
+    rests on, from the change of the wrist's wrench since the hold (`held`; as in
+    `felt_contact`: the contact force dF = -(F - F_held) and its torque about the wrist point
+    r x dF = -(T - T_held)), with what was felt. A neighbour's rim or side pushes the object up
+    and away from itself: the horizontal part of dF, when it is at least `PUT_SIDEWAYS` of |dF|.
+    A flat top pushes straight up: then away from where the force acts, the point where its
+    line (through w + dF x dT / |dF|^2, along dF) crosses the grasp point's height (the wrist is
+    17 cm above it, and the torque about the hand's axis is not measured, so this is the rougher
+    of the two). (None, ...) when the change is under `FELT_MIN_N`."""
     F1, T1, w = robot.wrist_wrench()
     dF, dT = -(F1 - held[0]), -(T1 - held[1])
     f = float(np.linalg.norm(dF))
+    info = {"force_n": np.round(dF, 1).tolist()}
     if f < FELT_MIN_N:
-        return None
+        return None, info
+    side = float(np.linalg.norm(dF[:2]))
+    if side >= PUT_SIDEWAYS * f:
+        return dF[:2] / side, info
     u, p0 = dF / f, w + np.cross(dF, dT) / f ** 2
-    if abs(u[2]) > 0.3:
-        p0 = p0 + u * (robot.grasp_point()[2] - p0[2]) / u[2]
-    return p0[:2]
+    p0 = p0 + u * (robot.grasp_point()[2] - p0[2]) / u[2]
+    info["felt_xy_m"] = np.round(p0[:2], 4).tolist()
+    d = robot.grasp_point()[:2] - p0[:2]
+    n = float(np.linalg.norm(d))
+    return (d / n if n > 1e-3 else None), info
 
 
 def _release_on_table(robot: Robot, m, hand: dict) -> str | None:
