@@ -11,7 +11,8 @@ plan's joint waypoints phase by phase:
     close     fingers to "closed" (past any object: the torque saturates at the caps)
     lift      20 cm straight up; the hand senses whether it holds something
     observe   (LIFT) hold, render the observation frame, call `observe(frame)`
-    place     (LIFT) lower to 5 mm above where it picked
+    place     (LIFT) lower where it picked until the wrist feels the table take it (a contact
+              well above the table: back up, move away from it, come down again; `_put_down`)
     carry     (WASH) via-point, over the dishwasher, lower to the release height
     release   open the fingers
     retreat   back along the descent (at the table) or straight up (over the dishwasher)
