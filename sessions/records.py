@@ -139,5 +139,9 @@ class StepRecord:
         obs = "-" if self.observation is None else str(self.observation)
         who = "" if self.chooser == "planner" else f" [{self.chooser}]"
         fault = f"  fault: {self.fault}" if self.fault else ""
+        if not fault:       # a LIFT put back beside where it was picked (the hand's put-down retries)
+            put = ((self.info or {}).get("hand") or {}).get("put_down") if isinstance(self.info, dict) else None
+            if isinstance(put, dict) and put.get("note"):
+                fault = f"  note: {put['note']}"
         return (f"step {self.index + 1:2d}: {action:<18s}{who} {grasp:<13s} "
                 f"obs {obs:<8s} reward {self.reward + 0.0:+6.2f}  total {self.total_reward + 0.0:+6.2f}{fault}")

@@ -340,3 +340,17 @@ def test_schema_violations_name_the_field(tmp_path):
 def test_unwritable_path_is_a_clear_error(tmp_path):
     with pytest.raises(DishbotError, match="no-such-dir does not exist"):
         Recorder(str(tmp_path / "no-such-dir" / "s.mcap"), META)
+
+
+def test_the_step_line_says_where_a_lift_put_its_object_down_when_not_where_it_was_picked():
+    """A LIFT whose put-down met a neighbour above the table and came down beside it is no
+    fault, but the operator's one-line step log says so (the hand's own record of its tries)."""
+    world = load_world("worked-example").to_json()
+    note = "put down 3 cm beside where it was picked: it met something 7 cm above the table there"
+    r = StepRecord(index=0, action=Action("LIFT", "front"), chooser="planner", decision={}, grasp=True,
+                   observation=Observation(True, ("D", "-")), reward=-0.5, fault=None, world_before=world,
+                   world_after=world, timing={}, frame_png=None, total_reward=-0.5, done=False,
+                   info={"hand": {"put_down": {"tries": [{}, {}], "note": note}}})
+    assert r.summary_line().endswith(f"  note: {note}")
+    r.info["hand"]["put_down"].pop("note")
+    assert "note:" not in r.summary_line()
