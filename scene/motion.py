@@ -104,7 +104,11 @@ class MotionReport:
     grasp: dict | None = None          # the grasp's summary (GraspPlan / Infeasible .summary())
     hand: dict | None = None           # the hand's readings and verdicts
     frame: Frame | None = None         # LIFT: the frame taken while holding the object up
-    note: str | None = None            # LIFT: how it was put back when not where it was picked (put-down retries)
+
+    @property
+    def note(self) -> str | None:
+        """LIFT: how it was put back when not where it was picked (the put-down's retries)."""
+        return ((self.hand or {}).get("put_down") or {}).get("note")
 
 
 def execute_action(robot: Robot, planner: GraspPlanner, kind: str, target, *, observe=None, obstacles=None,
@@ -133,7 +137,6 @@ def execute_action(robot: Robot, planner: GraspPlanner, kind: str, target, *, ob
     hand: dict = {}
     frame = None
     sensed = None
-    note_ = None
     fault = m.run("approach", [q["pre"]], [T_APPROACH])
     free = robot.wrist_wrench()                           # the hand's own load, before anything touches it
     if fault is None:
@@ -182,8 +185,6 @@ def execute_action(robot: Robot, planner: GraspPlanner, kind: str, target, *, ob
         if fault is None and put.get("unreached"):
             fault = (f"put down on something {put['grasp_point_dz_m'] * 100:.0f} cm above the table: "
                      f"the table could not be reached in {len(put['tries'])} tries")
-        elif put.get("note"):
-            note_ = put["note"]
     if fault is None and kind == "WASH":
         q_via, q_over, q_low = carry
         fault = m.run("carry", [_with_fingers(q_via, FINGER_CLOSED), _with_fingers(q_over, FINGER_CLOSED)],
@@ -205,7 +206,7 @@ def execute_action(robot: Robot, planner: GraspPlanner, kind: str, target, *, ob
         fault = fault or back
     if kind == "WASH" and hand.get("after_lift", {}).get("holding"):
         robot.set_placed(robot.placed() + 1)   # that spot is taken, whatever happened after the grasp
-    return MotionReport(fault, grasp=grasp, hand=hand, frame=frame, sensed=sensed, note=note_)
+    return MotionReport(fault, grasp=grasp, hand=hand, frame=frame, sensed=sensed)
 
 
 def felt_contact(robot: Robot, plan: GraspPlan, free, short_m: float) -> dict:

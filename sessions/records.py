@@ -140,7 +140,7 @@ class StepRecord:
         who = "" if self.chooser == "planner" else f" [{self.chooser}]"
         fault = f"  fault: {self.fault}" if self.fault else ""
         if not fault:       # a LIFT put back beside where it was picked (the hand's put-down retries)
-            put = ((self.info or {}).get("hand") or {}).get("put_down") if isinstance(self.info, dict) else None
+            put = ((self.info if isinstance(self.info, dict) else {}).get("hand") or {}).get("put_down")
             if isinstance(put, dict) and put.get("note"):
                 fault = f"  note: {put['note']}"
         return (f"step {self.index + 1:2d}: {action:<18s}{who} {grasp:<13s} "
