@@ -35,6 +35,7 @@ ROOT = Path(__file__).resolve().parents[1]
 PACKAGE = "chromium"
 NAMES = ("chromium", "chromium-browser")
 INSTALL_TIMEOUT_S = 600
+INSTALL_LOCK = os.path.join(tempfile.gettempdir(), "dishbot-chromium-install.lock")   # one installer at a time
 
 FLAGS = (
     "--headless=new", "--no-sandbox", "--disable-gpu", "--use-gl=swiftshader", "--enable-unsafe-swiftshader",
@@ -66,15 +67,26 @@ def find_chromium(install: bool = True) -> str:
         raise Unavailable("chromium is not installed and installing it needs root: apt-get install chromium")
     if shutil.which("apt-get") is None:
         raise Unavailable("chromium is not installed and this system has no apt-get")
+    import fcntl
+
     env = {**os.environ, "DEBIAN_FRONTEND": "noninteractive"}
-    try:
-        for cmd in (["apt-get", "update", "-qq"], ["apt-get", "install", "-y", "-qq", PACKAGE]):
-            r = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=INSTALL_TIMEOUT_S)
-            if r.returncode != 0:
-                tail = (r.stderr or r.stdout).strip().splitlines()[-1:] or ["no output"]
-                raise Unavailable(f"{' '.join(cmd)} failed (exit {r.returncode}): {tail[0]}")
-    except subprocess.TimeoutExpired as exc:
-        raise Unavailable(f"installing chromium took over {INSTALL_TIMEOUT_S} s") from exc
+    # The suite's workers ask at the same time; two apt-gets side by side fail on dpkg's lock
+    # (seen on a fresh machine: both browser tests skipped). So one installs while the others
+    # wait on this lock and then find it installed; apt itself waits for any other dpkg user.
+    wait = [f"-oDPkg::Lock::Timeout={INSTALL_TIMEOUT_S}"]
+    with open(INSTALL_LOCK, "w") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        path = _which()
+        if path:
+            return path
+        try:
+            for cmd in (["apt-get", *wait, "update", "-qq"], ["apt-get", *wait, "install", "-y", "-qq", PACKAGE]):
+                r = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=INSTALL_TIMEOUT_S)
+                if r.returncode != 0:
+                    tail = (r.stderr or r.stdout).strip().splitlines()[-1:] or ["no output"]
+                    raise Unavailable(f"{' '.join(cmd)} failed (exit {r.returncode}): {tail[0]}")
+        except subprocess.TimeoutExpired as exc:
+            raise Unavailable(f"installing chromium took over {INSTALL_TIMEOUT_S} s") from exc
     path = _which()
     if not path:
         raise Unavailable("apt-get installed chromium but no chromium executable is on PATH")
