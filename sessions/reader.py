@@ -245,8 +245,6 @@ def _session(path: str, data: bytes, w: Walk) -> Session:
                 warnings.append(note)
             continue
         where = f"{topic} (sequence {msg.sequence})"
-        if topic == "/step":
-            step_seen.add(msg.sequence)
         try:
             value = _decode(channel, msg)
             problem = check(value, TOPICS[topic])
@@ -265,11 +263,16 @@ def _session(path: str, data: bytes, w: Walk) -> Session:
                     raise ValueError(f"a second /step {value['index']}")
                 raw_steps[value["index"]] = (it.offset, value)
                 step_seen.add(value["index"])
+                if msg.sequence != value["index"]:   # the record's header damaged, its step intact
+                    warnings.append(f"the /step message of step {value['index'] + 1} has sequence "
+                                    f"{msg.sequence} (read by its index)")
             elif topic == "/summary":
                 summary = value
         except ValueError as exc:
             hurts.append((it.offset, str(exc)))
             summary_lost = summary_lost or topic == "/summary"
+            if topic == "/step":             # a step recorded and not read (its sequence: its index)
+                step_seen.add(msg.sequence)
 
     steps: list[StepRecord] = []
     missing_frames: list[int] = []
@@ -289,11 +292,21 @@ def _session(path: str, data: bytes, w: Walk) -> Session:
     # What the damage cost: the steps recorded (their /step seen in a damaged record, or
     # missing before one that is intact, or counted by the summary) and not read.
     present = {r.index for r in steps}
-    for loss in in_data:
-        for cid, seq, _t in loss.messages:
+    # A damaged chunk's sequence numbers are its bytes too (one flipped there said step 35 of
+    # 7): the steps it held are counted by where it lies, after the steps before it in the
+    # file (the recorder writes one chunk per step, in order).
+    order = sorted([(off, 0, i) for i, (off, _) in raw_steps.items()]
+                   + [(loss.offset, 1, k) for k, loss in enumerate(in_data)])
+    last = -1
+    for _off, is_loss, k in order:
+        if not is_loss:
+            last = max(last, k)
+            continue
+        for cid, seq, _t in in_data[k].messages:
             topic = channels[cid].topic if cid in channels else None
             if topic == "/step":
-                step_seen.add(seq)
+                last += 1
+                step_seen.add(last)
             elif topic == "/summary":
                 summary_lost = True
             elif topic == "/tf":

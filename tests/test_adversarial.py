@@ -448,6 +448,32 @@ def test_a_flipped_byte_loses_at_most_the_step_it_is_in(session_file, tmp_path):
         assert bool(session.lost_steps) <= bool(session.damage), offset
 
 
+def test_a_flipped_sequence_number_costs_its_step_and_invents_no_lost_steps(session_file, tmp_path):
+    """A byte flipped in the header of a /step message, its sequence number (2 -> 34): the
+    chunk's CRC fails, so that step is lost, and only that one - not steps 8 to 35 "lost"
+    because the damaged chunk's own bytes said so. (Found by flipping every byte of a
+    session: the sampled test above hits it only when the file's length puts a sample there.)"""
+    import re
+    import struct
+
+    from sessions.mcap_walk import walk
+
+    data = session_file.read_bytes()
+    reference = read_session(str(session_file)).steps
+    step_channel = next(c.id for c in walk(data).channels.values() if c.topic == "/step")
+    # a Message record: opcode 0x05, u64 length, u16 channel id, u32 sequence, u64 log and publish times
+    found = re.search(rb"\x05.{8}" + re.escape(struct.pack("<HI", step_channel, 2)), data, re.DOTALL)
+    assert found, "no /step message of sequence 2"
+    bad = bytearray(data)
+    bad[found.start() + 1 + 8 + 2] ^= 0x20
+    path = tmp_path / "sequence.mcap"
+    path.write_bytes(bytes(bad))
+    session = read_session(str(path))
+    assert [s.to_json() for s in session.steps] == [s.to_json() for s in reference if s.index != 2]
+    assert session.lost_steps == [2]
+    assert "lost step 3;" in session.damage, session.damage
+
+
 def test_replay_of_a_damaged_file_shows_what_was_recovered_and_exits_1(session_file, tmp_path, capsys):
     data = bytearray(session_file.read_bytes())
     at = data.index(b'"index":3')
