@@ -82,6 +82,7 @@ PUT_SIDEWAYS = 0.25     # a felt force this much sideways (of its size) says whi
 FELT_MIN_N = 5.0        # N: a smaller change of the wrist's force localises nothing (the whole hand front is felt)
 FELT_RADIUS = 0.012     # m: the felt contact line thickened by this (the lever's error: about 1 cm, see felt_contact)
 HAND_RADIUS = 0.06      # m: the open hand's reach from its axis (fingers open), for an unlocalised contact
+FELT_STEP = 0.01        # m: rings of the felt stretch this far apart along it
 FINGERTIP_BEYOND = 0.03  # m: the open fingertips reach this far past the grasp point along the hand's axis
 
 # Segment durations (s).
@@ -223,8 +224,9 @@ def felt_contact(robot: Robot, plan: GraspPlan, free, short_m: float) -> dict:
     degrees from the axis (the straws': 29 N across, 84 N along). A change below `FELT_MIN_N`
     localises nothing: then the whole front of the hand (its axis out to `HAND_RADIUS`) is felt.
 
-    Returns {"cause", "short_m", "force_n", "localised", "points" (N, 3 world)}: the obstacle
-    any other grasp of this object must keep clear of (scene/grasping.py, `felt`)."""
+    Returns {"cause", "short_m", "force_n", "localised", "points" (N, 3 world: rings of "ring"
+    points, `FELT_STEP` apart along the stretch), "ring"}: the obstacle any other grasp of this
+    object must keep clear of (scene/grasping.py, `felt`)."""
     F0, T0, _ = free
     F1, T1, w = robot.wrist_wrench()
     dF, dT = -(F1 - F0), -(T1 - T0)
@@ -247,11 +249,15 @@ def felt_contact(robot: Robot, plan: GraspPlan, free, short_m: float) -> dict:
     e = np.cross(a, [1.0, 0.0, 0.0] if abs(a[0]) < 0.9 else [0.0, 1.0, 0.0])
     e /= np.linalg.norm(e)
     e2 = np.cross(a, e)
-    ring = [radius * (math.cos(k * math.pi / 4) * e + math.sin(k * math.pi / 4) * e2) for k in range(8)]
-    points = np.array([p + d for p in ends for d in ring])
+    ring = np.array([radius * (math.cos(k * math.pi / 4) * e + math.sin(k * math.pi / 4) * e2) for k in range(8)])
+    # rings along the stretch, FELT_STEP apart (their hull is the two end rings' hull), so that
+    # the part of the stretch the camera sees empty can be left out (sessions/drake_env.py)
+    count = max(2, int(math.ceil(float(np.linalg.norm(ends[1] - ends[0])) / FELT_STEP)) + 1)
+    centres = ends[0] + np.linspace(0.0, 1.0, count)[:, None] * (ends[1] - ends[0])
+    points = (centres[:, None, :] + ring[None]).reshape(-1, 3)
     return {"cause": f"the descent stopped {short_m * 100:.0f} cm short ({plan.candidate})",
             "short_m": round(short_m, 4), "force_n": round(f, 1), "localised": bool(localised),
-            "points": points}
+            "points": points, "ring": len(ring)}
 
 
 def hand_reading(robot: Robot) -> dict:

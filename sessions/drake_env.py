@@ -49,7 +49,9 @@ far from what was felt cannot have stopped the hand: washing it changes nothing 
 cup's own straws, which the camera sees only in part, stop every top grasp of it).
 When only the object moved (the hand pressed on what it felt and pushed the object: the
 straws' cup slides 3-4 cm), what was felt is the object's own and moves with it
-("felt-moved").
+("felt-moved"); a lying cup or a toy has no straws, so there it was its body, and it is
+forgotten. The stretch of the felt line the camera sees empty after the action is left out
+(`felt_not_seen_free`).
 
 Faults - the action aborted (a collision, a drop, diverging physics), an object knocked over
 or pushed, the target neither in the hand nor at its place ("lost"), the hand and vision
@@ -119,6 +121,27 @@ def _timed(fn, *args, **kwargs):
     out = fn(*args, **kwargs)
     return out, time.perf_counter() - t0
 
+
+
+def felt_not_seen_free(points: np.ndarray, ring: int, frame) -> tuple[np.ndarray, int]:
+    """What the hand felt (rings of `ring` points along the contact line, scene.motion.felt_contact)
+    less the rings whose points the depth image of `frame` all proves empty (the camera sees
+    beyond each: scene.perception.shape.FreeSpace): nothing there touched the hand. The line
+    runs from the wrist to past the fingertips, and where along it the contact was is not
+    measured; the stretch high above every object, which the camera sees empty, otherwise
+    blocked every later top grasp of the object (gen-1-000: a lying cup left on the table,
+    seen dirty). Unchanged, with 0, when fewer than two rings would be left (then nothing
+    says where on the line the contact was). Returns (points, rings left out)."""
+    from scene.perception.shape import FreeSpace
+
+    points = np.asarray(points, float)
+    if ring <= 0 or len(points) % ring or len(points) < 2 * ring:
+        return points, 0
+    rings = points.reshape(-1, ring, 3)
+    free = FreeSpace(frame.depth, frame.K, frame.X_WC).free(rings).all(axis=1)
+    if not free.any() or int((~free).sum()) < 2:
+        return points, 0
+    return rings[~free].reshape(-1, 3), int(free.sum())
 
 class DrakeEnvironment:
     """The Drake world + perception + tracking (docs/architecture.md, "Environments").
@@ -226,7 +249,8 @@ class DrakeEnvironment:
                                          lifted[0] if lifted else None, hand,
                                          sensed["cause"] if sensed else None)
         if sensed and step_report.grasp is False:
-            self._record_felt(action.target, sensed, before)
+            sensed = dict(sensed)
+            sensed["rings_seen_free"] = self._record_felt(action.target, sensed, before, frame)
         after_report = step_report.reports[-1] if step_report.reports else None
         _, feasibility_s = _timed(self._update_feasibility, frame, after_report)
         self.frame_png, draw_s = _timed(self._annotate, frame, after_report)
@@ -412,12 +436,17 @@ class DrakeEnvironment:
             return None
         return {k: p for k, p in objs.items() if np.linalg.norm(p - objs[tid]) < FELT_NEAR_M}
 
-    def _record_felt(self, tid: str, sensed: dict, scene: dict | None) -> None:
+    def _record_felt(self, tid: str, sensed: dict, scene: dict | None, frame=None) -> int:
         """Keep what the hand felt at `tid` (module docstring) with the scene it was felt in:
-        where `tid` is and where the neighbours are that could have been what was felt."""
+        where `tid` is and where the neighbours are that could have been what was felt; less
+        the stretch of it the camera `frame` (taken after the action) sees empty
+        (`felt_not_seen_free`). Returns how many of its rings that left out."""
         if scene is None:
-            return
+            return 0
         points = np.asarray(sensed["points"], float)
+        seen_free = 0
+        if frame is not None:
+            points, seen_free = felt_not_seen_free(points, int(sensed.get("ring", 0)), frame)
         clouds = getattr(self, "_clouds", {})
         own = _felt_on_own(tid, points, clouds)
         causes = {k: p for k, p in scene.items() if k == tid or not own and (
@@ -425,12 +454,15 @@ class DrakeEnvironment:
         self._felt.setdefault(tid, []).append({"name": f"what the hand felt in step {self.step_count + 1}",
                                                "step": self.step_count + 1, "points": points, "own": own,
                                                "scene": causes, "near": sorted(scene)})
+        return seen_free
 
     def _forget_felt(self, world) -> None:
         """Forget what the hand felt at an object whose scene changed, or move it with the
         object (module docstring)."""
         self._felt_events = []
         objs = {o.id: np.asarray(o.centroid, float)[:2] for o in world.objects if o.on_table}
+        # what has no part above it that the camera may miss (straws): a lying cup, a toy
+        bare = {o.id for o in world.objects if getattr(o, "kind", None) == "toy"} | set(getattr(self, "_axes", {}))
         for tid in sorted(self._felt):
             keep = []
             for f in self._felt[tid]:
@@ -439,6 +471,8 @@ class DrakeEnvironment:
                 if why is None and np.linalg.norm(shift) > FELT_MOVED_M:
                     if np.linalg.norm(shift) > FELT_CARRY_M:
                         why = "it moved"
+                    elif tid in bare:    # what the hand felt was its own body, now seen elsewhere
+                        why = "it moved (what was felt was its own body: a lying cup or a toy has no straws)"
                     else:            # pushed by the hand and moved: what was felt is its own (straws)
                         f = dict(f, points=f["points"] + [shift[0], shift[1], 0.0],
                                  scene=dict(f["scene"], **{tid: objs[tid]}))

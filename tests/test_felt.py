@@ -7,7 +7,7 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from scene.motion import FELT_RADIUS, HAND_RADIUS, felt_contact
+from scene.motion import FELT_RADIUS, FELT_STEP, HAND_RADIUS, felt_contact
 from sessions.drake_env import FELT_CARRY_M, FELT_MOVED_M, DrakeEnvironment
 
 
@@ -51,10 +51,14 @@ def test_the_felt_line_passes_through_the_contact(F_c):
     robot.load(F_c, p_c)
     felt = felt_contact(robot, plan_down(), free, 0.05)
     assert felt["localised"] and felt["force_n"] == pytest.approx(np.linalg.norm(F_c), abs=0.1)
-    pts = felt["points"]
-    ends = pts.reshape(2, 8, 3).mean(axis=1)     # the line's two ends (rings of FELT_RADIUS around them)
+    rings = felt["points"].reshape(-1, felt["ring"], 3)   # rings of FELT_RADIUS along the line
+    centres = rings.mean(axis=1)
+    ends = centres[[0, -1]]
     assert _dist_to_segment(p_c, *ends) < 1e-6
-    assert np.allclose(np.linalg.norm(pts.reshape(2, 8, 3) - ends[:, None], axis=2), FELT_RADIUS)
+    assert np.allclose(np.linalg.norm(rings - centres[:, None], axis=2), FELT_RADIUS)
+    steps = np.linalg.norm(np.diff(centres, axis=0), axis=1)      # FELT_STEP apart at most, evenly
+    assert steps.max() <= FELT_STEP + 1e-9 and np.allclose(steps, steps[0])
+    assert max(_dist_to_segment(c, *ends) for c in centres) < 1e-9
     # the stretch lies within the hand's length (wrist to past the open fingertips)
     assert ends[:, 2].max() <= 0.30 + 1e-6 and ends[:, 2].min() >= 0.16 - 0.03 - 1e-6
     assert "5 cm short" in felt["cause"]
@@ -106,6 +110,57 @@ def test_what_was_felt_moves_with_the_object_the_hand_pushed():
     assert env._felt_events[0]["event"] == "felt-moved"
     env._forget_felt(_world(dict(objs, obj2=(0.50, 0.09, 0.07))))       # and then holds there
     assert np.allclose(env._felt["obj2"][0]["points"], [-0.02, -0.03, 0.0]) and env._felt_events == []
+
+
+@pytest.mark.parametrize("kind, lying", [("toy", False), ("cup", True)])
+def test_what_was_felt_on_a_toy_or_a_lying_cup_is_forgotten_when_it_is_pushed(kind, lying):
+    """A lying cup or a toy has no straws: what the hand felt over its own extent was its body,
+    which the camera showed in part. Pushed by the hand, it is seen elsewhere now: what was felt
+    does not move with it (gen-1-000: moved with a pushed lying cup, it blocked every grasp of
+    the cup, seen dirty, and the robot finished with it on the table)."""
+    objs = {"obj1": (0.50, 0.0, 0.07), "obj2": (0.52, 0.12, 0.07)}
+    env = _env_with_felt(objs)
+    env._axes = {"obj2": np.array([1.0, 0.0, 0.0])} if lying else {}
+    world = _world(dict(objs, obj2=(0.50, 0.09, 0.07)))
+    for o in world.objects:
+        o.kind = kind if o.id == "obj2" else "cup"
+    env._forget_felt(world)
+    assert "obj2" not in env._felt
+    assert env._felt_events[0]["event"] == "felt-forgotten" and "its own body" in env._felt_events[0]["detail"]
+
+
+def _looking_down(object_top=None):
+    """A frame of a camera 1 m above (0.5, 0) looking straight down at the table (z = 0); with
+    `object_top`, an object's top at that height covers (0.45..0.55, -0.05..0.05)."""
+    K = np.array([[600.0, 0.0, 320.0], [0.0, 600.0, 240.0], [0.0, 0.0, 1.0]])
+    X_WC = np.eye(4)
+    X_WC[:3, :3] = np.diag([1.0, -1.0, -1.0])
+    X_WC[:3, 3] = [0.5, 0.0, 1.0]
+    depth = np.ones((480, 640), np.float32)
+    if object_top is not None:
+        half = int(600 * 0.05 / (1 - object_top))
+        depth[240 - half:240 + half, 320 - half:320 + half] = 1 - object_top
+    return SimpleNamespace(depth=depth, K=K, X_WC=X_WC)
+
+
+def test_the_felt_stretch_the_camera_sees_empty_is_left_out():
+    """The contact line runs from the wrist (24 cm up) to the fingertips (3 cm); over an object
+    whose top is 15 cm up, the camera sees the stretch above it empty: only the part at the
+    object's height or below is kept."""
+    from sessions.drake_env import felt_not_seen_free
+
+    robot = FakeRobot([0.5, 0.0, 0.24], [0.5, 0.0, 0.06])
+    free = robot.free()
+    robot.load((0.0, 0.0, 60.0), (0.5, 0.0, 0.12))
+    felt = felt_contact(robot, plan_down(), free, 0.02)
+    rings = felt["points"].reshape(-1, felt["ring"], 3)
+    kept, dropped = felt_not_seen_free(felt["points"], felt["ring"], _looking_down(object_top=0.15))
+    z = kept.reshape(-1, felt["ring"], 3).mean(axis=1)[:, 2]
+    assert dropped > 0 and len(z) + dropped == len(rings)
+    assert z.min() == pytest.approx(rings[:, :, 2].min()) and 0.14 <= z.max() <= 0.17
+    # nothing in view but the table: every ring seen empty, nothing says where the contact was
+    same, none = felt_not_seen_free(felt["points"], felt["ring"], _looking_down())
+    assert none == 0 and np.array_equal(same, felt["points"])
 
 
 @pytest.mark.parametrize("change, why", [({"obj2": (0.52 + FELT_CARRY_M * 1.2, 0.12, 0.07)}, "it moved"),
