@@ -225,8 +225,8 @@ def _finished_layout(data: bytes) -> tuple[int | None, Footer | None]:
         return None, None
     start = footer.summary_start or at
     data_end = start - _DATA_END_BYTES
-    if data_end < len(MAGIC) or data[data_end] != Opcode.DATA_END:
-        return None, footer
+    if data_end < len(MAGIC) or start > at or data[data_end] != Opcode.DATA_END:
+        return None, footer     # (a damaged footer may point anywhere, past the file's end too)
     return data_end, footer
 
 
@@ -306,6 +306,8 @@ def walk(data: bytes) -> Walk:
             start = record.summary_start or pos
             if record.summary_crc and start <= pos:
                 result.summary_crc_ok = zlib.crc32(data[start: pos + 9 + 16]) == record.summary_crc
+            elif start > pos:           # a footer pointing past itself is damaged: so is the index it names
+                result.summary_crc_ok = False
             break
         pos = end
     else:

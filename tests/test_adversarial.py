@@ -474,6 +474,25 @@ def test_a_flipped_sequence_number_costs_its_step_and_invents_no_lost_steps(sess
     assert "lost step 3;" in session.damage, session.damage
 
 
+def test_a_footer_pointing_past_the_file_is_read_with_a_warning(session_file, tmp_path):
+    """A byte flipped in the footer's summary offset (0x20 in its second byte: 8 KiB on) made
+    it point past the file's end, and reading the file raised IndexError. Every step is there;
+    the summary it names cannot be checked, which is said."""
+    import struct
+
+    data = bytearray(session_file.read_bytes())
+    footer = len(data) - 8 - (1 + 8 + 20)            # the footer record before the closing magic
+    assert data[footer] == 0x02
+    start = struct.unpack_from("<Q", data, footer + 9)[0]
+    data[footer + 9 + 1] ^= 0x20
+    assert struct.unpack_from("<Q", data, footer + 9)[0] > len(data) > start
+    path = tmp_path / "footer.mcap"
+    path.write_bytes(bytes(data))
+    session = read_session(str(path))
+    assert [s.to_json() for s in session.steps] == [s.to_json() for s in read_session(str(session_file)).steps]
+    assert any("summary section" in w for w in session.warnings), session.warnings
+
+
 def test_replay_of_a_damaged_file_shows_what_was_recovered_and_exits_1(session_file, tmp_path, capsys):
     data = bytearray(session_file.read_bytes())
     at = data.index(b'"index":3')
