@@ -210,7 +210,7 @@ FIGURES: list[Figure] = [
                  "docs/calibration/params.json", "--workers", "2", "--out", "docs/robot-experiment"),
         source="docs/robot-experiment/results.json", read=_robot, kind="archived", minutes=35,
         views={"": "POMDP {pomdp:.2f} against Simple {simple:.2f} with the paper's θ, paired difference "
-                   "{diff:+.2f} [{diff_low:.2f}, {diff_high:.2f}] (Wilcoxon signed-rank p = {wilcoxon_p:.4f}; the "
+                   "{diff:+.2f} [{diff_low:.2f}, {diff_high:.2f}] (Wilcoxon signed-rank p = {wilcoxon_p:.2g}; the "
                    "paper's unpaired Mann-Whitney p = {mann_whitney_p:.2f} here, {paper_p:.5f} in the paper)",
                "calibrated": "{calibrated_diff:+.2f} [{calibrated_low:.2f}, {calibrated_high:.2f}] against the "
                              "paper's θ on the same runs ({calibrated_over_simple:+.2f} over Simple)"},
