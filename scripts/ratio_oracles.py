@@ -60,11 +60,16 @@ def _capture():
         cap["origin"] = origin
         return objects(full, origin, *a, **k)
 
-    P.smooth_outlines, P.occlusion_stats, P.contacts_seen_in_colour, P._objects = _smooth, _stats, _contacts, _objects
-
     def run(frame, params):
+        """One frame perceived with the four steps wrapped (put back afterwards)."""
         cap.clear()
-        return P.perceive(frame, params), dict(cap)
+        P.smooth_outlines, P.occlusion_stats, P.contacts_seen_in_colour, P._objects = \
+            _smooth, _stats, _contacts, _objects
+        try:
+            return P.perceive(frame, params), dict(cap)
+        finally:
+            P.smooth_outlines, P.occlusion_stats, P.contacts_seen_in_colour, P._objects = \
+                smooth, stats, contacts, objects
 
     return run, stats, contacts
 

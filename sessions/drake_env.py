@@ -122,7 +122,6 @@ def _timed(fn, *args, **kwargs):
     return out, time.perf_counter() - t0
 
 
-
 def felt_not_seen_free(points: np.ndarray, ring: int, frame) -> tuple[np.ndarray, int]:
     """What the hand felt (rings of `ring` points along the contact line, scene.motion.felt_contact)
     less the rings whose points the depth image of `frame` all proves empty (the camera sees
@@ -142,6 +141,7 @@ def felt_not_seen_free(points: np.ndarray, ring: int, frame) -> tuple[np.ndarray
     if not free.any() or int((~free).sum()) < 2:
         return points, 0
     return rings[~free].reshape(-1, 3), int(free.sum())
+
 
 class DrakeEnvironment:
     """The Drake world + perception + tracking (docs/architecture.md, "Environments").
@@ -462,7 +462,7 @@ class DrakeEnvironment:
         self._felt_events = []
         objs = {o.id: np.asarray(o.centroid, float)[:2] for o in world.objects if o.on_table}
         # what has no part above it that the camera may miss (straws): a lying cup, a toy
-        bare = {o.id for o in world.objects if getattr(o, "kind", None) == "toy"} | set(getattr(self, "_axes", {}))
+        bare = {o.id for o in world.objects if o.kind == "toy"} | set(self._axes)
         for tid in sorted(self._felt):
             keep = []
             for f in self._felt[tid]:
