@@ -153,12 +153,17 @@ def test_the_documented_web_screenshot_waits_for_the_console(chromium, tmp_path)
 
 def watch_height(viewer, model: str) -> float:
     """Start keeping the highest z (m, Drake's world frame) the Meshcat page has for the first
-    body node of `model` (window.dishbotHighest, sampled every 20 ms: the page applies each
-    pose as it arrives, and draws it at its next frame); returns z now."""
+    body node of `model` (window.dishbotHighest), read after every command the page applies:
+    sampling on a timer missed the lift on a loaded machine, where the page applies a burst of
+    poses in one go between two timer ticks. Returns z now."""
     return viewer.evaluate(f"""(() => {{
         const node = () => Object.values(viewer.scene_tree.find(['drake', 'visualizer', '{model}']).children)[0].object;
         window.dishbotHighest = node().position.z;
-        setInterval(() => {{ window.dishbotHighest = Math.max(window.dishbotHighest, node().position.z); }}, 20);
+        const apply = viewer.handle_command.bind(viewer);
+        viewer.handle_command = (command) => {{
+            apply(command);
+            window.dishbotHighest = Math.max(window.dishbotHighest, node().position.z);
+        }};
         return node().position.z;
     }})()""")
 
