@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from scene.perception.occlusion import bridge_gaps, overhang
-from scene.perception.oversize import Footprints, extent, fits_one, fragment_groups, kind_width, limit
+from scene.perception.oversize import Footprints, bridged_groups, extent, fits_one, fragment_groups, kind_width, limit
 
 # generated scene (generator seed 0) -> what the code before these rules got wrong there
 CASES = {
@@ -35,6 +35,13 @@ CASES = {
 SEGMENT_CASES = {
     103: "a row of eight touching cups seen from a low camera was one segment (split at the cups' axes)",
 }
+# (generator seed, scene, world seed) -> the same, on scenes of other generator seeds (None: the
+# bench's world, the scenario's seed), or in the world an episode of it met (`dishbot run
+# gen-2-003.yaml` draws the world from the scenario's seed's child: planning.seeds.child_seeds)
+EPISODE_CASES = {
+    (2, 3, 3119588018): "a tower in a cup's projector shadow, seen as its top and a piece of its foot, was two objects",
+    (1, 179, None): "a red block beside a cup, all of its face in the cup's projector shadow, was not seen",
+}
 
 
 @pytest.fixture(scope="module")
@@ -44,8 +51,9 @@ def generated():
 
     cases = list(dict.fromkeys(list(CASES) + list(SEGMENT_CASES)))
     jobs = [(generate_one(0, k).scenario.with_noise("kinect"), None) for k in cases]
-    frames = render_scenarios([(sc, (sc.seed,)) for sc, _ in jobs])
-    return {k: bf for k, bf in zip(cases, frames)}
+    jobs += [(generate_one(g, k).scenario.with_noise("kinect"), seed) for g, k, seed in EPISODE_CASES]
+    frames = render_scenarios([(sc, (sc.seed if seed is None else seed,)) for sc, seed in jobs])
+    return dict(zip(cases + list(EPISODE_CASES), frames))
 
 
 def _scored(bf):
@@ -64,6 +72,14 @@ def test_every_object_of_the_generated_scene_is_one_segment(generated, k):
     sc = _scored(generated[k])
     assert (sc.split, sc.merged) == ([], []), CASES[k]
     assert sc.count_exact, CASES[k]
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("case", list(EPISODE_CASES), ids=[f"gen-{g}-{k:03d}" + (f"-world-{w}" if w else "") for g, k, w in EPISODE_CASES])
+def test_every_object_of_the_episodes_world_is_one_segment(generated, case):
+    sc = _scored(generated[case])
+    assert (sc.split, sc.merged) == ([], []), EPISODE_CASES[case]
+    assert sc.count_exact, EPISODE_CASES[case]
 
 
 @pytest.mark.slow
@@ -169,6 +185,56 @@ def test_a_toys_sliver_made_of_pieces_joins_a_piece_behind_the_same_occluder_onl
     assert fragment_groups(tou, feet) == [[0, 1], [2]]
     feet.tight = np.array([True, False, False])
     assert fragment_groups(tou, feet) == [[0], [1], [2]]
+
+
+def _tower_in_shadow():
+    """A tower's top (label 1) and foot (2) seen apart, a cup (3) nearer on their right: 40 x 40 px."""
+    labels = np.zeros((40, 40), np.int32)
+    labels[2:9, 5:16] = 1
+    labels[20:31, 5:16] = 2
+    labels[:, 20:36] = 3
+    z = np.where(labels == 3, 0.6, np.where(labels > 0, 0.7, np.inf))
+    top = np.c_[np.linspace(-0.019, 0.019, 30), np.zeros(30)]
+    foot = np.c_[np.linspace(-0.03, 0.03, 40), np.full(40, 0.01)]
+    cup = np.c_[np.full(30, 0.0), np.linspace(0.06, 0.1, 30)]
+    feet = _Feet([top, foot, cup], ["tower", "tower", "cup"])
+    feet.top = [0.09, 0.03, 0.095]
+    return labels, z, feet
+
+
+def test_a_toy_in_a_nearer_objects_shadow_seen_as_two_segments_is_one_when_both_lie_behind_it():
+    """gen-2-003 in its episode's world (seed 3119588018): a tower behind a cup, in the cup's
+    projector shadow, was seen as its top over the cup's rim and a piece of its foot, with no
+    depth between the foot and the cup: two ids for one toy. The colour camera sees the tower's
+    colours there (`bridge`: pixels in no segment of a toy's colour, not proven table): the
+    foot lies behind the cup that hides the top, so they are one tower (oversize.bridged_groups),
+    when they fit one. The toy's colour between the two pieces alone joins nothing."""
+    from scene.perception.occlusion import occlusion_stats
+
+    labels, z, feet = _tower_in_shadow()
+    z = z.astype(np.float32)
+    none = np.zeros(labels.shape, bool)
+    tou = occlusion_stats(labels, 3, z)             # (nothing touches)
+    tou.tou[0, 2] = tou.touch[0, 2] = 6             # the cup occludes the top
+    apart = occlusion_stats(labels, 3, z)
+    groups = [[0], [1], [2]]
+    between = none.copy()
+    between[9:20, 8:13] = True                      # the tower's middle, seen in colour only
+    assert bridged_groups(groups, labels, feet, lambda: between, 20, tou, z, 0.005) == groups
+    assert bridged_groups(groups, labels, feet, lambda: none, 20, tou, z, 0.005) == groups
+    beside = none.copy()
+    beside[22:29, 16:20] = True                     # the foot's part in the cup's shadow
+    assert bridged_groups(groups, labels, feet, lambda: beside, 20, tou, z, 0.005) == [[0, 1], [2]]
+    assert bridged_groups(groups, labels, feet, lambda: beside, 20, apart, z, 0.005) == groups
+    # touching each other (left to the other rules), farther than the reach, or a union wider
+    # than one tower: apart
+    touching = occlusion_stats(labels, 3, z)
+    touching.tou[0, 2] = touching.touch[0, 2] = 6
+    touching.touch[0, 1] = 3
+    assert bridged_groups(groups, labels, feet, lambda: beside, 20, touching, z, 0.005) == groups
+    assert bridged_groups(groups, labels, feet, lambda: beside, 2, tou, z, 0.005) == groups
+    feet.xy[1] = feet.xy[1] + [0.08, 0.0]
+    assert bridged_groups(groups, labels, feet, lambda: beside, 20, tou, z, 0.005) == groups
 
 
 def test_pieces_behind_something_nearer_that_is_no_segment_are_joined(monkeypatch):

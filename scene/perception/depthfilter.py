@@ -228,6 +228,45 @@ def _fill_hidden(depth: np.ndarray, valid: np.ndarray, filled: np.ndarray, r: np
     got = np.isfinite(best_d)
     depth[r[got], c[got]] = best_z[got]
     filled[r[got], c[got]] = True
+    if not got.all():
+        rest = ~got
+        _fill_from_foot(depth, valid, filled, r[rest], c[rest], table, params, same_rel,
+                        None if z_min is None else z_min[rest])
+
+
+def _fill_from_foot(depth: np.ndarray, valid: np.ndarray, filled: np.ndarray, r: np.ndarray, c: np.ndarray,
+                    table: TableView, params, same_rel: float, z_min: np.ndarray | None) -> None:
+    """Shadow pixels (r, c) of an object hidden in the shadow that no pixel of its colour above
+    or below has depth for (all of its face is in the shadow: a block behind a cup, beside it):
+    every object stands on the table, so where the first pixel with depth below one in its
+    column (at most `fill_max_px` rows down) is the table, the object's foot is there, and the
+    pixel takes the depth of the point of its ray above that foot: as far from the camera,
+    along the table, as the foot (a face standing upright). Kept only where that depth lies in
+    the projector's shadow (`z_min`) and no higher above the table than `max_height`. In place."""
+    below = nearest_valid_rows(valid, r, c, max(1, int(params.fill_max_px)))[1]
+    rows, ok = below
+    zf = depth[rows, c]
+    zt = table.depth_along(rows, c)
+    ok = ok & np.isfinite(zt) & (np.abs(zf - zt) <= np.float32(same_rel) * zt)
+    if not ok.any():
+        return
+    r, c, rows, zf = r[ok], c[ok], rows[ok], zf[ok]
+    n = np.asarray(table.plane.normal, np.float64)
+    rx, ry, rz = table.rays
+
+    def along_table(rr):                    # the rays' length per unit depth, along the table
+        ray = np.stack([rx[rr, c], ry[rr, c], rz[rr, c]], axis=1).astype(np.float64)
+        return np.linalg.norm(ray - np.outer(ray @ n, n), axis=1), ray
+
+    foot, _ = along_table(rows)
+    mine, ray = along_table(r)
+    z = zf * foot / np.maximum(mine, 1e-9)
+    height = (np.asarray(table.t_C, np.float64) + z[:, None] * ray) @ n + table.plane.offset
+    keep = (height > 0) & (height <= params.max_height)
+    if z_min is not None:
+        keep &= z >= z_min[ok]
+    depth[r[keep], c[keep]] = z[keep].astype(depth.dtype)
+    filled[r[keep], c[keep]] = True
 
 
 def nearest_valid_rows(valid: np.ndarray, r: np.ndarray, c: np.ndarray, reach: int):
@@ -261,7 +300,20 @@ def _table_like(rgb_px: np.ndarray, px: np.ndarray, end: np.ndarray, left_is_tab
     d_table = _distance(px, np.asarray(table_lab).reshape(1, 3), wgt)
     d_end = _distance(px, end, wgt)
     near_table = np.where(left_is_table, d_table <= np.float32(params.fill_chroma), d_table < d_end)
+    if params.fill_table_saturation > 0:
+        # beside a cup's white or grey, a colour far more saturated than the table's is a toy's,
+        # never the table's: a red block's face is nearer the table's beige than a white cup's
+        # is, by that distance (gen-1-179); beside a toy's own colour the distance decides
+        near_table &= left_is_table | ~_vivid_beside_plain(px, end, table_lab, params)
     return near_table & ~green_pixels(rgb_px, params)
+
+
+def _vivid_beside_plain(px: np.ndarray, end: np.ndarray, table_lab: np.ndarray, params) -> np.ndarray:
+    """Which pixels (Lab, N x 3) are far more saturated than the table (by
+    `fill_table_saturation` of chroma) while their run's left end `end` is not (a cup's white
+    or grey): a toy's colour beside a cup, neither the table nor the cup's surface."""
+    limit = np.float32(float(np.hypot(table_lab[1], table_lab[2])) + params.fill_table_saturation)
+    return (np.hypot(px[:, 1], px[:, 2]) > limit) & (np.hypot(end[:, 1], end[:, 2]) <= limit)
 
 
 def smooth(depth: np.ndarray, valid: np.ndarray, ksize: int = 5) -> np.ndarray:

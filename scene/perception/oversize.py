@@ -551,6 +551,78 @@ def part_groups(groups: list[list[int]], stats, centroids: np.ndarray, parts: np
     return out.groups()
 
 
+def bridged_groups(groups: list[list[int]], labels: np.ndarray, feet: Footprints, bridge, reach_px: int,
+                   stats, z: np.ndarray, margin: float) -> list[list[int]]:
+    """`groups` with the pieces of a toy behind a nearer object, in that object's projector
+    shadow, joined: such a toy has depth only in places and is seen as two segments (a tower's
+    top over a cup's rim, a piece of its foot beside the cup) with pixels of no segment and
+    no depth between the foot and the cup, which only the colour camera sees as the toy's.
+    So the foot does not touch the cup, and the rule for pieces behind one occluder
+    (`fragment_groups`) does not join them. Here each toy segment is extended by the pixels of
+    `bridge()` ((H, W) bool: in no segment, of a toy's colour, not proven table by the depth)
+    connected to it, no farther than `reach_px`; two segments of one toy kind
+    (`feet.member_kind`) that both lie behind one segment (it occludes one, `stats.tou[i, a] >
+    0`, or one's extension touches it and its median depth (`z`) is `margin` less) are joined,
+    nearest first, when their union still fits one object of that kind (`feet.fits`). Toy
+    colour alone between two segments joins nothing: a block's front and top faces seen at a
+    grazing angle are two segments that one completion carries (shape.py's `same_as`), and
+    the grasp aims at the face that carries it. Segments that touch each other are left to
+    the other rules. `bridge` is called only when two segments that do not touch share a toy
+    kind and fit one object."""
+    import cv2
+
+    from scene.perception.occlusion import Groups
+
+    n = len(feet.xy)
+    kinds = [feet.member_kind(k) for k in range(n)]
+    toy = [k for k in range(n) if kinds[k] in shapes.TOY_SHAPES]
+    # (only pairs whose union fits one object can be joined: most frames have none)
+    fitting = [(i, k) for x, i in enumerate(toy) for k in toy[x + 1:] if kinds[i] == kinds[k]
+               and stats.touch[i, k] == 0 and stats.touch[k, i] == 0 and feet.fits([i, k])]
+    toy = sorted({m for p in fitting for m in p})
+    if not toy:
+        return groups
+    out = Groups(n)
+    for g in groups:
+        for k in g[1:]:
+            out.join(g[0], k)
+    is_toy = np.zeros(n + 1, bool)
+    is_toy[np.asarray(toy) + 1] = True
+    seg = is_toy[labels]
+    # (the pixels no farther than reach_px from a toy segment: one distance transform)
+    near = cv2.distanceTransform((~seg).astype(np.uint8), cv2.DIST_L2, 3) <= reach_px
+    ext = seg | (near & bridge())
+    count, comp = cv2.connectedComponents(ext.astype(np.uint8), connectivity=8)
+    # each toy segment's components (its pixels' (label, component) pairs, in one pass)
+    pair = np.unique(labels[seg].astype(np.int64) * count + comp[seg])
+    where = {k: set() for k in toy}
+    for lab_c in pair:
+        where[int(lab_c // count) - 1].add(int(lab_c % count))
+    # the segments each component's pixels in no segment touch (8-neighbours: the greatest and
+    # the least component label around every pixel, as two components never touch)
+    free = np.where(ext & (labels == 0), comp, 0).astype(np.uint16)
+    ring = np.ones((3, 3), np.uint8)
+    hi = cv2.dilate(free, ring)
+    lo = np.iinfo(np.uint16).max - cv2.dilate(np.where(free > 0, np.iinfo(np.uint16).max - free, 0).astype(np.uint16), ring)
+    other = (labels > 0) & ~seg
+    touched: dict[int, set] = {}
+    for c_img in (hi, lo):
+        hit = other & (c_img > 0) & (c_img < np.iinfo(np.uint16).max)
+        for lab_c in np.unique(c_img[hit].astype(np.int64) * (n + 1) + labels[hit]):
+            touched.setdefault(int(lab_c // (n + 1)), set()).add(int(lab_c % (n + 1)) - 1)
+    z = np.asarray(z, np.float32)
+    depth = kernels.object_depths(np.asarray(labels, np.int32), n, z, z)[1]   # each segment's median depth (compiled)
+    behind = {}
+    for k in toy:
+        ahead = {a for c in where[k] for a in touched.get(c, ()) if depth[a] < depth[k] - margin}
+        behind[k] = ahead | set(np.flatnonzero(stats.tou[k, :n] > 0).tolist())
+    means = [xy.mean(axis=0) if len(xy) else np.zeros(2) for xy in feet.xy]
+    pairs = [(i, k) for i, k in fitting if behind[i] & behind[k]]
+    for i, k in sorted(pairs, key=lambda p: (float(np.linalg.norm(means[p[0]] - means[p[1]])), p)):
+        out.join(i, k, feet.fits)
+    return out.groups()
+
+
 BLOB_RADIUS = 0.008      # m: a colour blob at least this thick (a toy's face; a straw's 3.5 mm radius is not)
 
 

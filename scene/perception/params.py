@@ -48,6 +48,7 @@ class PerceptionParams:
     fill_max_px: int = 64
     sensor_baseline: float = 0.075      # the depth sensor's projector-camera baseline (m), image +x
     fill_chroma: float = 12.0           # a shadow pixel this near the table's colour (Lab) is table
+    fill_table_saturation: float = 20.0  # ... nor, beside a cup's unsaturated colour, one whose Lab chroma exceeds the table's by more (0: off)
     fill_same_rel: float = 0.02         # hole ends this close (relative) are one surface: interpolate
     smooth_ksize: int = 5               # median filter size (0: none) ...
     smooth_min_noise: float = 0.0002    # ... applied when the estimated depth noise exceeds this (m)
@@ -82,6 +83,9 @@ class PerceptionParams:
     # pieces under the size cut of one toy's colour, together this many (at 640x480) and one toy
     # no segment holds, are a segment (perceive._toy_pieces; 0: off)
     toy_piece_pixels: int = 80
+    # two segments of one toy kind that pixels of a toy's colour in no segment, not proven table,
+    # connect within this many px (at 640x480) are one toy when they fit one (oversize.bridged_groups; 0: off)
+    toy_bridge_px: float = 40.0
     max_object_extent: float = 0.30     # wider (in x or y) is not a graspable object
     # touching objects (split.py): a segment's footprint on the table, on a grid of split_grid,
     # is split when it holds two or more cores (cells split_core from its edge) of split_core_cells
@@ -119,6 +123,7 @@ class PerceptionParams:
             ("fill_same_rel", self.fill_same_rel >= 0),
             ("sensor_baseline", self.sensor_baseline >= 0),
             ("fill_chroma", self.fill_chroma >= 0),
+            ("fill_table_saturation", self.fill_table_saturation >= 0),
             ("smooth_ksize", self.smooth_ksize in (0, 1, 3, 5)),
             ("smooth_min_noise", self.smooth_min_noise >= 0),
             ("plane_threshold", self.plane_threshold > 0),
@@ -138,6 +143,7 @@ class PerceptionParams:
             ("attach_behind", self.attach_behind >= 0),
             ("attach_min_pixels", self.attach_min_pixels >= 1),
             ("toy_piece_pixels", self.toy_piece_pixels >= 0),
+            ("toy_bridge_px", 0 <= self.toy_bridge_px <= 200),
             ("max_object_extent", self.max_object_extent > 0),
             ("split_grid", self.split_grid > 0),
             ("split_core", self.split_core > 0),

@@ -38,7 +38,7 @@ from scene.perception.dirt import GREEN_BITS, green_table, pixels
 from scene.perception.occlusion import (OcclusionStats, bridge_gaps, merge_groups, occlusion_stats, overhang,
                                         own_pieces, smooth_outlines)
 from scene.perception.params import PerceptionParams
-from scene.perception.oversize import (SLACK, STRIDE, Footprints, extent, fits_one, fragment_groups, limit,
+from scene.perception.oversize import (SLACK, STRIDE, Footprints, bridged_groups, extent, fits_one, fragment_groups, limit,
                                       part_groups, segment_kind, split_by_colour, split_oversized)
 from scene.perception.shape import KINDS, kind_codes
 from scene.perception.split import split_touching
@@ -283,6 +283,12 @@ def perceive(frame, params: PerceptionParams = PerceptionParams()) -> Perception
         groups = merge_groups(stats, centroids, params.merge_ratio, params.merge_distance, can_join=can_join)
         groups = part_groups(groups, stats, centroids, _parts(labels, n, u, v, height, params),
                              params.merge_distance, can_join)
+        if params.toy_bridge_px > 0:    # a toy's segments the colour camera sees connected
+            if not feet:
+                feet.append(Footprints(labels, n, Xc, Yc, height, codes))
+            groups = bridged_groups(groups, labels, feet[0],
+                                    lambda labels=labels: _toy_coloured(labels, rgb[crop], valid[crop] & ~filled[crop], height, params),
+                                    int(round(params.toy_bridge_px * w / 640)), stats, z, params.occlusion_margin)
         if len(groups) == n:
             break
         labels, n = _joined(labels, n, groups)
@@ -637,6 +643,25 @@ def _attach_small(labels, seg, counts, min_px, X, Y, Z, depth, height, params, l
 
 
 TOY_PIECE_GAP = 4       # px: a toy's pieces are joined across pixels of its colour this near them
+
+
+def _toy_coloured(labels: np.ndarray, rgb: np.ndarray, measured: np.ndarray, height: np.ndarray,
+                  params: PerceptionParams) -> np.ndarray:
+    """(H, W) bool: the pixels in no segment, that the sensor's depth (`measured`: not filled
+    by the clean-up, which may have given a shadowed toy's pixels the table's depth) does not
+    prove table, whose colour
+    is a toy's: saturated (Lab chroma from `shape.CHROMA_NEUTRAL`: no cup's white or grey, not
+    the table's) and not one a cup's pixels vote with (`shape.kind_codes`: its dirt's green, a
+    straw's blue). Saturated hues no kind votes for count: the tower's orange middle is one."""
+    from scene.perception.dirt import lab
+    from scene.perception.shape import CHROMA_NEUTRAL
+
+    free = (labels == 0) & ~(measured & (height < np.float32(params.min_height)))
+    out = np.zeros(labels.shape, bool)
+    px = rgb[free]
+    c = lab(px)
+    out[free] = (np.hypot(c[:, 1], c[:, 2]) >= CHROMA_NEUTRAL) & (kind_codes(px) != 1 + KINDS.index("cup"))
+    return out
 
 
 def _toy_pieces(labels, seg, counts, min_px, X, Y, height, table, rgb, codes, min_total):
