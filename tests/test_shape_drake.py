@@ -71,3 +71,16 @@ def test_block_lifted_in_an_episode():
     out = step.info["outcome"]
     assert out["ok"] and out["held"] and out["hand_target"] == "block", out
     assert out["collided_tracked"] == []
+
+
+def test_the_shape_benchs_truth_counts_a_cups_own_straws():
+    """The shape bench's grasp check against the truth (`--grasps`) left out the target's own
+    straws, so a straws cup that perception refuses as "blocked by its own straws" (the hand
+    stops on them: `straws`, issue 24) was counted a refusal the truth passes."""
+    from scene.perception.shape_bench import run_scene
+
+    r = run_scene("straws", 0, True)["grasps"]
+    case = next(c for c in r["cases"] if c["truth_name"] == "straws")
+    assert case["completed"].startswith("blocked by its own straws"), case
+    assert case["truth"].startswith("blocked by straws's straws"), case
+    assert r["refused_completed_not_truth"] == 0

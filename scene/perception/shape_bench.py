@@ -112,6 +112,12 @@ def _grasps(world, frame, p, comps, truth) -> dict:
             break
         own = names[i]
         others_truth = {n: s.samples(0.005) for n, s in solids.items() if n != own}
+        # the target's own straws stop the hand too (perception's "blocked by its own straws")
+        t = next((o for o in truth if o.name == own), None)
+        if t is not None and getattr(t, "straws", False):
+            from scene import shapes
+
+            others_truth[f"{own}'s straws"] = shapes.Solid(shapes.STRAWS, np.asarray(t.pose, float)).samples(0.005)
         verdict, plans = {}, {}
         for label, obs in (("truth", others_truth), ("completed", completed), ("visible", visible)):
             plan = world.plan_grasp(o.centroid, obs, exclude=None if label == "truth" else ids[i])
