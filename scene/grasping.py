@@ -202,6 +202,28 @@ def grasp_target(centroid, kind: str | None) -> np.ndarray:
     return t
 
 
+HIDDEN_AIM_RATIO = 0.5      # an object hidden this much or more is aimed at its completed centroid
+
+
+def aim(target, centre, ratio: float, camera_xy, centroid_bias: float) -> np.ndarray:
+    """Where a grasp aims, handed to the planner: `target` (the visible points' centroid at the
+    kind's grasp height, `grasp_target`), or, for an object hidden by `HIDDEN_AIM_RATIO` or
+    more (occlusion ratio `ratio`) whose completed solid's centroid `centre` is known (a fitted
+    lying cup, `shape.completed_extents`), that centre at the target's height: a partly
+    hidden object's visible points' mean lies anywhere on it (gen-1-000: a lying cup 83 %
+    hidden, 5 cm off its middle against the completion's 1.9 cm; four grasps failed there),
+    while the planner's fixed `centroid_bias` (`grasp_point`) is the measure of a fully visible
+    object's. The planner moves every target that far away from the camera, so the centre
+    is handed over that much nearer."""
+    t = np.asarray(target, float)
+    if centre is None or ratio < HIDDEN_AIM_RATIO:
+        return t
+    c = np.asarray(centre, float)
+    away = c[:2] - np.asarray(camera_xy[:2], float)
+    away /= max(np.linalg.norm(away), 1e-9)
+    return np.array([c[0] - centroid_bias * away[0], c[1] - centroid_bias * away[1], float(t[2])])
+
+
 def grasp_point(target, camera_xy, centroid_bias: float, min_z: float) -> np.ndarray:
     """Where the closed fingers should press: the target point moved `centroid_bias` away from
     the camera in the table plane (a centroid of visible points lies nearer the camera than the

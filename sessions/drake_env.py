@@ -185,6 +185,7 @@ class DrakeEnvironment:
         report, perceive_s = _timed(self.tracker.observe, frame)
         self._clouds: dict = {}                 # track id -> its completed extent's points (last seen)
         self._axes: dict = {}                   # track id -> a lying cup's perceived axis (last seen), to close along
+        self._centres: dict = {}                # track id -> a lying cup's completed centroid (last seen), to aim at
         self._plans: dict = {}                  # track id -> GraspPlan | Infeasible (this step)
         self._felt: dict = {}                   # track id -> [what the hand felt there (_record_felt)]
         self._felt_events: list = []            # felt obstacles forgotten in the last feasibility update
@@ -390,15 +391,18 @@ class DrakeEnvironment:
         from scene.perception.shape import completed_extents
 
         if report is not None and report.perception.usable and report.lifted is None:
-            clouds, axes = completed_extents(frame, report.perception, report.ids)    # extents: shape.py
+            clouds, axes, centres = completed_extents(frame, report.perception, report.ids)    # extents: shape.py
             self._clouds.update(clouds)
-            for k in clouds:                    # seen again: its axis is this frame's (or none)
+            for k in clouds:                    # seen again: its axis and centre are this frame's (or none)
                 self._axes.pop(k, None)
+                self._centres.pop(k, None)
             self._axes.update(axes)
+            self._centres.update(centres)
         world = self.tracker.world_model()
         on_table = [o.id for o in world.objects if o.on_table]
         self._clouds = {k: v for k, v in self._clouds.items() if k in on_table}
         self._axes = {k: v for k, v in self._axes.items() if k in on_table}
+        self._centres = {k: v for k, v in self._centres.items() if k in on_table}
         self._forget_felt(world)
         self._plans = {}
         objects = []
@@ -420,12 +424,20 @@ class DrakeEnvironment:
         self._world = world.with_objects(objects)
 
     def _grasp_target(self, o) -> np.ndarray:
-        """Where a grasp of tracked object `o` aims: its centroid, at its perceived kind's grasp
-        height (scene.grasping.grasp_target: a duck by its neck)."""
-        from scene.grasping import grasp_target
+        """Where a grasp of tracked object `o` aims (scene.grasping.aim): its centroid, at its
+        perceived kind's grasp height (`grasp_target`: a duck by its neck), or a mostly hidden
+        fitted lying cup's completed centroid (`self._centres`)."""
+        from planning.model import occlusion_ratio
+        from scene.grasping import aim, grasp_target
 
         track = self.tracker.tracks.get(o.id)
-        return grasp_target(np.asarray(o.centroid, dtype=float), None if track is None else track.kind)
+        t = grasp_target(np.asarray(o.centroid, dtype=float), None if track is None else track.kind)
+        centre = self._centres.get(o.id)
+        if centre is None:
+            return t
+        planner = self.sim.grasp_planner
+        return aim(t, centre, occlusion_ratio(o.perimeter, sum(o.occluders.values())), planner.camera_xy,
+                   planner.centroid_bias)
 
     @staticmethod
     def _felt_scene(tid: str, world) -> dict | None:

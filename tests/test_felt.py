@@ -76,7 +76,7 @@ def test_a_weak_touch_localises_nothing_and_the_whole_hand_front_is_felt():
 
 def _env_with_felt(objects):
     env = DrakeEnvironment.__new__(DrakeEnvironment)
-    env._felt, env._felt_events, env.step_count, env._axes = {}, [], 1, {}
+    env._felt, env._felt_events, env.step_count, env._axes, env._centres = {}, [], 1, {}, {}
     world = SimpleNamespace(objects=[SimpleNamespace(id=i, centroid=c, on_table=True, kind="cup")
                                      for i, c in objects.items()])
     env._record_felt("obj2", {"points": np.zeros((16, 3))}, env._felt_scene("obj2", world))
@@ -187,7 +187,7 @@ def test_a_neighbour_far_from_what_was_felt_is_not_its_cause():
     try the straws again. A neighbour whose extent reaches the felt points may have been it."""
     objs = {"obj1": (0.50, 0.0, 0.07), "obj2": (0.52, 0.12, 0.07), "obj3": (0.62, 0.19, 0.07)}
     env = DrakeEnvironment.__new__(DrakeEnvironment)
-    env._felt, env._felt_events, env.step_count, env._axes = {}, [], 0, {}
+    env._felt, env._felt_events, env.step_count, env._axes, env._centres = {}, [], 0, {}, {}
     env._clouds = {"obj1": _cloud(0.50, 0.0), "obj2": _cloud(0.52, 0.12), "obj3": _cloud(0.62, 0.19)}
     world = SimpleNamespace(objects=[SimpleNamespace(id=i, centroid=c, on_table=True) for i, c in objs.items()])
     felt = np.array([[0.53, 0.13, 0.12], [0.54, 0.13, 0.30]])      # over obj2 itself, 6 cm from obj3's rim
@@ -215,7 +215,7 @@ def test_two_sensed_stops_at_one_object_make_it_known_infeasible():
                                 ObjectModel("obj2", centroid=(0.5, 0.12, 0.05))))
     planned = []
     env = DrakeEnvironment.__new__(DrakeEnvironment)
-    env._felt, env._felt_events, env.step_count, env._clouds, env._axes = {}, [], 3, {}, {}
+    env._felt, env._felt_events, env.step_count, env._clouds, env._axes, env._centres = {}, [], 3, {}, {}, {}
     env.tracker = SimpleNamespace(world_model=lambda: model, tracks={})
     env.sim = SimpleNamespace(plan_grasp=lambda c, clouds, exclude, felt, along=None:
                               planned.append((exclude, dict(felt))) or "plan")
@@ -239,7 +239,7 @@ def test_what_the_hand_felt_over_the_object_itself_is_its_own():
     forgotten only when the cup moves."""
     objs = {"obj2": (0.56, 0.10, 0.07), "obj6": (0.52, 0.16, 0.04)}
     env = DrakeEnvironment.__new__(DrakeEnvironment)
-    env._felt, env._felt_events, env.step_count, env._axes = {}, [], 0, {}
+    env._felt, env._felt_events, env.step_count, env._axes, env._centres = {}, [], 0, {}, {}
     disc = np.array([[0.56 + dx, 0.10 + dy, z] for dx in (-0.02, 0, 0.02) for dy in (-0.02, 0, 0.02) for z in (0, 0.09)])
     env._clouds = {"obj2": np.vstack([_cloud(0.56, 0.10), disc]), "obj6": _cloud(0.52, 0.16, r=0.035)}
     world = SimpleNamespace(objects=[SimpleNamespace(id=i, centroid=c, on_table=True) for i, c in objs.items()])

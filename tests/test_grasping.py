@@ -171,3 +171,19 @@ def test_a_duck_is_aimed_at_by_its_neck_other_kinds_at_their_centroid():
     assert np.allclose(grasp_target(c, "duck"), [0.55, -0.07, 0.055])
     for kind in ("cup", "tower", "block", "unknown", None):
         assert np.array_equal(grasp_target(c, kind), c)
+
+
+def test_a_mostly_hidden_lying_cup_is_aimed_at_its_completed_centre():
+    """gen-1-000: a lying cup 83 % hidden, its visible points' mean 5 cm off its middle (the
+    completion's centroid 1.9 cm): four grasps at the mean failed. Hidden by half or more, a
+    fitted lying cup is aimed at its completed centroid, handed to the planner `centroid_bias`
+    nearer the camera, as the planner moves every target that far away (`grasp_point`);
+    seen more fully, at its centroid as before (the bias is the measure of a visible one)."""
+    from scene.grasping import HIDDEN_AIM_RATIO, aim, grasp_point
+
+    camera, bias = (1.2, 0.0), 0.018
+    target, centre = np.array([0.39, -0.11, 0.044]), np.array([0.39, -0.08, 0.03])
+    t = aim(target, centre, HIDDEN_AIM_RATIO, camera, bias)
+    assert np.allclose(grasp_point(t, camera, bias, 0.03)[:2], centre[:2]) and t[2] == target[2]
+    assert np.array_equal(aim(target, centre, HIDDEN_AIM_RATIO - 0.01, camera, bias), target)
+    assert np.array_equal(aim(target, None, 1.0, camera, bias), target)

@@ -671,11 +671,13 @@ def complete_one(mask, frame, rgb_flat, free: FreeSpace, z0: float, cam_xy) -> C
     return Completion(kind, True, hull, centroid, vis_c, X, lying, cost, inliers, votes)
 
 
-def completed_extents(frame, perception, ids) -> tuple[dict, dict]:
-    """(`completed_clouds`, axes): track id -> the completed extent's points, and track id ->
-    the axis (unit (2,) in the table plane) of each object fitted as a lying cup, along which
-    a grasp closes (scene/grasping.py, `GraspPlanner.plan`'s `along`)."""
-    clouds, axes = {}, {}
+def completed_extents(frame, perception, ids) -> tuple[dict, dict, dict]:
+    """(`completed_clouds`, axes, centres): track id -> the completed extent's points; track id
+    -> the axis (unit (2,) in the table plane) of each object fitted as a lying cup, along which
+    a grasp closes (scene/grasping.py, `GraspPlanner.plan`'s `along`); and track id -> that
+    lying cup's completed centroid (3,), where its grasp aims (a lying cup seen in part: its
+    visible points' mean lay 5 cm from its middle in gen-1-000, the completion's 1.9 cm)."""
+    clouds, axes, centres = {}, {}, {}
     for c, tid in zip(complete(frame, perception), ids):
         if tid is None or c.same_as is not None:
             continue
@@ -685,7 +687,8 @@ def completed_extents(frame, perception, ids) -> tuple[dict, dict]:
             a = np.asarray(c.pose, float)[:2, 2]
             if np.linalg.norm(a) > 1e-6:
                 axes[tid] = a / np.linalg.norm(a)
-    return clouds, axes
+                centres[tid] = np.asarray(c.centroid, float)
+    return clouds, axes, centres
 
 
 def completed_clouds(frame, perception, ids) -> dict:
