@@ -231,7 +231,7 @@ class DrakeEnvironment:
         if action.kind == "FINISH":
             outcome = self.sim.execute("FINISH")
         else:
-            centroid = self._grasp_target(self._world.object(action.target))
+            centroid = self._grasp_target(self._world.object(action.target), self._world)
             plan, obstacles = self._plans.get(action.target), None
             if self.aim_noise_m > 0:
                 d = self._aim_rng.normal(size=3)
@@ -415,7 +415,7 @@ class DrakeEnvironment:
                                       "by something the camera does not show")
                 else:
                     felt = {f["name"]: f["points"] for f in held}
-                    plan = self.sim.plan_grasp(self._grasp_target(o), self._clouds, exclude=o.id, felt=felt,
+                    plan = self.sim.plan_grasp(self._grasp_target(o, world), self._clouds, exclude=o.id, felt=felt,
                                                along=self._axes.get(o.id))
                 self._plans[o.id] = plan
                 if isinstance(plan, Infeasible):
@@ -423,11 +423,12 @@ class DrakeEnvironment:
             objects.append(o)
         self._world = world.with_objects(objects)
 
-    def _grasp_target(self, o) -> np.ndarray:
-        """Where a grasp of tracked object `o` aims (scene.grasping.aim): its centroid, at its
-        perceived kind's grasp height (`grasp_target`: a duck by its neck), or a mostly hidden
-        fitted lying cup's completed centroid (`self._centres`)."""
-        from planning.model import occlusion_ratio
+    def _grasp_target(self, o, world) -> np.ndarray:
+        """Where a grasp of tracked object `o` of the world model `world` aims
+        (scene.grasping.aim): its centroid, at its perceived kind's grasp height
+        (`grasp_target`: a duck by its neck), or a mostly hidden fitted lying cup's completed
+        centroid (`self._centres`), by its occlusion ratio now (`planning.model.ratio_of`)."""
+        from planning.model import ratio_of
         from scene.grasping import aim, grasp_target
 
         track = self.tracker.tracks.get(o.id)
@@ -436,8 +437,7 @@ class DrakeEnvironment:
         if centre is None:
             return t
         planner = self.sim.grasp_planner
-        return aim(t, centre, occlusion_ratio(o.perimeter, sum(o.occluders.values())), planner.camera_xy,
-                   planner.centroid_bias)
+        return aim(t, centre, ratio_of(world, o.id), planner.camera_xy, planner.centroid_bias)
 
     @staticmethod
     def _felt_scene(tid: str, world) -> dict | None:

@@ -97,6 +97,7 @@ def run_scene(name: str, seed: int, grasps: bool = False) -> dict:
 
 
 def _grasps(world, frame, p, comps, truth) -> dict:
+    from scene import shapes
     from scene.grasping import Infeasible
     from scene.perception import hulltruth, shape
 
@@ -114,9 +115,7 @@ def _grasps(world, frame, p, comps, truth) -> dict:
         others_truth = {n: s.samples(0.005) for n, s in solids.items() if n != own}
         # the target's own straws stop the hand too (perception's "blocked by its own straws")
         t = next((o for o in truth if o.name == own), None)
-        if t is not None and getattr(t, "straws", False):
-            from scene import shapes
-
+        if t is not None and t.straws:
             others_truth[f"{own}'s straws"] = shapes.Solid(shapes.STRAWS, np.asarray(t.pose, float)).samples(0.005)
         verdict, plans = {}, {}
         for label, obs in (("truth", others_truth), ("completed", completed), ("visible", visible)):
