@@ -1,6 +1,17 @@
 import gc
+import os
 import sys
 from pathlib import Path
+
+# The planner's parallel kernel runs on numba's OpenMP threading layer (planning/kernel.py).
+# GNU OpenMP's threads spin for a while after each parallel region, waiting for the next one;
+# with the suite's workers (one more than the cores) and the processes they start sharing the
+# cores, that spinning took CPU from the tests themselves: the planner's test files took about
+# twice the CPU (tests/test_pgi.py: 25 s, 9 s passive). Passive threads sleep at once; the
+# results are the same bits (only how an idle thread waits changes). Set before any kernel
+# runs (libgomp reads it when it loads), and inherited by the `dishbot` processes, consoles
+# and Dask workers the tests start; a value already in the environment is kept.
+os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
 
 ROOT = Path(__file__).resolve().parents[1]
 if str(ROOT) not in sys.path:
