@@ -182,7 +182,11 @@ def test_the_web_console_beside_its_live_meshcat_page(chromium, tmp_path):
         server.wait_until_serving()
         said = server.output()
         assert f"ssh -L {server.port}:localhost:{server.port} " in said and "Meshcat address is in" in said
-        with Browser(chromium, width=1400, height=800) as browser, Browser(chromium) as viewer:
+        # The Meshcat page is read through its scene tree, never its pixels, so its browser
+        # has a small window: swiftshader draws every frame of the moving arm in software
+        # (chromium's GPU process: about 10 s of CPU here at the default 1280 x 800, 5 s so).
+        with Browser(chromium, width=1400, height=800) as browser, \
+                Browser(chromium, width=320, height=240) as viewer:
             page = TerminalPage(browser, server.url)
             url = page.wait_for_text(r"http://(localhost|127\.0\.0\.1):(\d+)")
             page.wait_for_text(r"waiting for the operator", after=url.end())
