@@ -14,6 +14,13 @@ TABLE, ORANGE, WHITE = (150, 140, 120), (220, 120, 40), (240, 240, 240)
 SHADOW_ROWS = range(3, 7)
 
 
+def _table(colour) -> TableView:
+    """The table 1 m below a camera looking straight down, of colour `colour` (RGB)."""
+    rays = (np.zeros((H, W), np.float32), np.zeros((H, W), np.float32), -np.ones((H, W), np.float32))
+    return TableView(Plane(np.array([0.0, 0.0, 1.0]), 0.0, 0), rays, np.array([0.0, 0.0, 1.0]),
+                     lab(np.array([colour], np.uint8))[0])
+
+
 def _scene(b_above: float):
     """Object A (orange, 0.70 m) in cols 0-9, the table (1 m) in 10-15, object B (orange, the
     same colour as A) in 16-24 and a near white object (0.545 m) from col 25. In rows 3-6 the
@@ -27,9 +34,7 @@ def _scene(b_above: float):
     rgb[:, 25:], depth[:, 25:] = WHITE, 0.545
     valid = np.ones((H, W), bool)
     valid[SHADOW_ROWS.start:SHADOW_ROWS.stop, 10:25] = False
-    rays = (np.zeros((H, W), np.float32), np.zeros((H, W), np.float32), -np.ones((H, W), np.float32))
-    table = TableView(Plane(np.array([0.0, 0.0, 1.0]), 0.0, 0), rays, np.array([0.0, 0.0, 1.0]),
-                      lab(np.array([TABLE], np.uint8))[0])
+    table = _table(TABLE)
     return np.where(valid, depth, 0).astype(np.float32), valid, rgb, table
 
 
@@ -73,9 +78,7 @@ def _beside(hole_colour):
     rgb[:, 10:13] = hole_colour
     rgb[:, 13:], depth[:, 13:] = ORANGE, 0.65
     valid = depth > 0
-    rays = (np.zeros((H, W), np.float32), np.zeros((H, W), np.float32), -np.ones((H, W), np.float32))
-    table = TableView(Plane(np.array([0.0, 0.0, 1.0]), 0.0, 0), rays, np.array([0.0, 0.0, 1.0]),
-                      lab(np.array([TABLE], np.uint8))[0])
+    table = _table(TABLE)
     return depth, valid, rgb, table
 
 
@@ -91,3 +94,29 @@ def test_a_hole_right_of_a_near_object_that_shows_the_table_is_the_table():
     depth, valid, rgb, table = _beside(WHITE)
     out, filled = _fill(depth, valid, rgb, table)
     assert filled[:, 10:13].all() and np.allclose(out[:, 10:13], 0.55)
+
+
+def test_beside_the_table_a_shadow_pixel_nearer_in_colour_to_the_object_above_than_to_the_table_is_the_objects():
+    """gen-0-093: a dark table, and the strip of a grey cup behind a near white one, all in the
+    near cup's shadow with the table at the run's left end. The strip's shaded grey is within
+    `fill_chroma` of the dark table's colour, so it was filled as table and the cup's edge
+    against the near one was lost (its ratio 0.83 seen as 0.69). The strip's pixels above and
+    below it with depth are nearer its colour than the table is: it takes their depth. The
+    table's own pixels in the same shadow stay table."""
+    dark, grey = (90, 78, 64), (83, 83, 80)
+    rgb = np.zeros((H, W, 3), np.uint8)
+    depth = np.zeros((H, W), np.float32)
+    rgb[:, :10], depth[:, :10] = dark, 1.0
+    rgb[:, 10:15], depth[:, 10:15] = grey, 0.80
+    rgb[:, 15:], depth[:, 15:] = WHITE, 0.545
+    valid = np.ones((H, W), bool)
+    valid[SHADOW_ROWS.start:SHADOW_ROWS.stop, 5:15] = False
+    table = _table(dark)
+    params = PerceptionParams()
+    assert np.linalg.norm((lab(np.array([grey], np.uint8))[0] - table.chroma)
+                          * [params.dirt_lightness_weight, 1, 1]) < params.fill_chroma
+    out, filled = _fill(np.where(valid, depth, 0).astype(np.float32), valid, rgb, table)
+    rows = slice(SHADOW_ROWS.start, SHADOW_ROWS.stop)
+    assert filled[rows, 5:15].all()
+    assert np.allclose(out[rows, 5:10], 1.0)            # the table in the shadow: the table
+    assert np.allclose(out[rows, 10:15], 0.80)          # the grey strip: its own depth

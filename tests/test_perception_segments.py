@@ -41,6 +41,7 @@ SEGMENT_CASES = {
 EPISODE_CASES = {
     (2, 3, 3119588018): "a tower in a cup's projector shadow, seen as its top and a piece of its foot, was two objects",
     (1, 179, None): "a red block beside a cup, all of its face in the cup's projector shadow, was not seen",
+    (1, 124, None): "a straw's top end seen apart above its cup's rim, bordering no segment, was an object",
 }
 
 
@@ -302,6 +303,25 @@ def test_a_part_joins_the_next_longest_border_when_the_longest_does_not_fit():
     far[2, 0] = 0.2                              # its body too far: it stays alone
     assert part_groups([[0], [1], [2]], stats, far, parts, 0.08, same_kind) == [[0], [1], [2]]
     assert part_groups([[0, 1], [2]], stats, centroids, np.zeros(3, bool), 0.08, same_kind) == [[0, 1], [2]]
+
+
+def test_a_part_that_borders_no_segment_joins_the_nearest_it_fits_with():
+    """gen-1-124: a straw's top end seen apart above its cup's rim, with only pixels of no
+    segment around it (the rest of the straw too thin and too high for the band), was an
+    object. It joins the segment with the nearest centroid within the merge distance that it
+    fits one object with; none near enough: it stays alone."""
+    from types import SimpleNamespace
+
+    from scene.perception.oversize import part_groups
+
+    stats = SimpleNamespace(tot=np.array([40, 900, 900]), touch=np.zeros((3, 3), int))
+    centroids = np.array([[0.67, -0.19, 0.14], [0.705, -0.167, 0.079], [0.62, -0.15, 0.10]])
+    parts = np.array([True, False, False])
+    fits = lambda members: members != [0, 1, 2]      # noqa: E731 (never all three)
+    assert part_groups([[0], [1], [2]], stats, centroids, parts, 0.08, fits) == [[0, 1], [2]]
+    no_cup = lambda members: 1 not in members or members == [1]      # noqa: E731 (segment 1 fits no union)
+    assert part_groups([[0], [1], [2]], stats, centroids, parts, 0.08, no_cup) == [[0, 2], [1]]
+    assert part_groups([[0], [1], [2]], stats, centroids, parts, 0.05, fits) == [[0], [1], [2]]
 
 
 def test_a_handle_with_a_few_flying_pixels_is_still_a_part():

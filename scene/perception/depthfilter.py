@@ -127,15 +127,26 @@ def fill_holes(depth: np.ndarray, valid: np.ndarray, max_run: int, same_rel: flo
             px = lab_k[sp]                                  # each shadow pixel's colour, once
             end = end_colour()[pos]                         # each run's left end's, once per run
             is_table = _table_like(rgb_sp, px, end, left_is_table, table.chroma, params)
+            # beside a table end, the table's colour within `fill_chroma` alone would take a
+            # dark scene's shaded grey cup for a dark table (gen-0-093: the strip of a cup
+            # behind another, all in the near cup's shadow, was filled as table and its edge
+            # against the near cup lost): the pixel is an object's when a pixel above or below
+            # it with depth, far enough to lie in the near surface's shadow, is much nearer its
+            # colour than the table is (`fill_object_colour`), and takes that pixel's depth
+            cand_obj, cand_z = _object_nearer_in_colour(
+                depth, valid, is_table & left_is_table, sp, r, c, k, rc, zr, px, rgb, table, params,
+                same_rel, fb, slack_px)
+            is_table &= ~cand_obj
             use_table = is_table & np.isfinite(zt) & (zt > zr[ks])
             fill[sp] = np.where(use_table, zt, zl[ks])
+            fill[sp[cand_obj]] = cand_z[cand_obj]
             # past a table pixel the left end's surface has ended: an object's pixels farther
             # right are another object the shadow hides, found as beside a table end (gen-0-156)
             seen = np.cumsum(use_table)
             first = np.r_[0, np.flatnonzero(ks[1:] != ks[:-1]) + 1]      # each run's first pixel
             before = np.repeat(seen[first] - use_table[first], np.diff(np.r_[first, len(ks)]))
             past_table = seen - before - use_table > 0
-            ok[sp] = use_table | (~left_is_table & ~past_table)
+            ok[sp] = use_table | (~left_is_table & ~past_table) | cand_obj
         # a hole between two surfaces at one depth is one surface's small hole, unless the
         # colour camera sees the table in it (two objects side by side, the table between):
         # those pixels get the table's depth, or stay empty, and never join the two
@@ -183,9 +194,7 @@ def fill_holes(depth: np.ndarray, valid: np.ndarray, max_run: int, same_rel: flo
         # zr) unless it shows something at least fb / (fb / zr - j) away: a nearer depth above
         # or below is another surface, not this pixel's (gen-0-080)
         hs = sp[hidden]
-        j = np.maximum((rc[k[hs]] - c[hs]).astype(np.float32) - np.float32(slack_px), 0)
-        inv = np.float32(1) / zr[k[hs]] - j / np.float32(fb)
-        z_min = np.where(inv > 0, np.float32(1) / np.maximum(inv, np.float32(1e-6)), np.float32(np.inf))
+        z_min = _shadow_z_min(rc[k[hs]], c[hs], zr[k[hs]], fb, slack_px)
         z_min = np.where(left_is_table[hidden], np.float32(0), z_min)
         _fill_hidden(out, valid | filled, filled, r[hs], c[hs], rgb, table, params, same_rel, px[hidden], z_min)
     return out, filled
@@ -211,9 +220,58 @@ def _fill_hidden(depth: np.ndarray, valid: np.ndarray, filled: np.ndarray, r: np
     is not table and is nearest in colour (weighted Lab, within 2 `fill_chroma`). In place.
     `px`: the pixels' Lab colours when the caller has them; `z_min`: the least depth each
     may take (nearer would not be in the projector's shadow)."""
-    wgt = np.array([params.dirt_lightness_weight, 1.0, 1.0], np.float32)
     if px is None:
         px = lab(_pixels(rgb, r, c))
+    best_d, best_z = _hidden_candidates(depth, valid, r, c, rgb, table, params, same_rel, px, z_min)
+    got = np.isfinite(best_d)
+    depth[r[got], c[got]] = best_z[got]
+    filled[r[got], c[got]] = True
+    if not got.all():
+        rest = ~got
+        _fill_from_foot(depth, valid, filled, r[rest], c[rest], table, params, same_rel,
+                        None if z_min is None else z_min[rest])
+
+
+def _shadow_z_min(rc_px: np.ndarray, c: np.ndarray, zr: np.ndarray, fb: float, slack_px: float) -> np.ndarray:
+    """The least depth a pixel in column `c` can have and still lie in the projector's shadow of
+    the near surface whose first column is `rc_px`, at depth `zr`: a pixel j px left of it is
+    shadowed only from fb / (fb / zr - j) away (j less `slack_px` of slack); inf when nothing is."""
+    j = np.maximum((rc_px - c).astype(np.float32) - np.float32(slack_px), 0)
+    inv = np.float32(1) / zr - j / np.float32(fb)
+    return np.where(inv > 0, np.float32(1) / np.maximum(inv, np.float32(1e-6)), np.float32(np.inf))
+
+
+def _object_nearer_in_colour(depth, valid, which, sp, r, c, k, rc, zr, px, rgb, table: TableView, params,
+                             same_rel: float, fb: float, slack_px: float):
+    """For the shadow pixels `sp` (indices into the run pixels r, c of runs k) selected by
+    `which`: (is an object's, its depth), both over `sp`. An object's when the best pixel above
+    or below (`_hidden_candidates`, no nearer than the shadow allows) is nearer the pixel's Lab
+    colour `px` than `fill_object_colour` times the table's colour is. (On the generated
+    scenes, of the pixels it gives an object 51-58 % are the object's at 0.5, a third at 1,
+    where it also moved a lying cup's grasp by 2 mm: tests/test_grasp_drake.py.)"""
+    obj = np.zeros(len(sp), bool)
+    z = np.zeros(len(sp), np.float32)
+    q = np.flatnonzero(which) if params.fill_object_colour > 0 else np.zeros(0, np.int64)
+    if len(q) == 0:
+        return obj, z
+    hq = sp[q]
+    z_min = _shadow_z_min(rc[k[hq]], c[hq], zr[k[hq]], fb, slack_px)
+    best_d, best_z = _hidden_candidates(depth, valid, r[hq], c[hq], rgb, table, params, same_rel, px[q], z_min)
+    wgt = np.array([params.dirt_lightness_weight, 1.0, 1.0], np.float32)
+    d_table = _distance(px[q], np.asarray(table.chroma, np.float32).reshape(1, 3), wgt)
+    hit = np.isfinite(best_d) & (best_d < np.float32(params.fill_object_colour) * d_table)
+    obj[q[hit]] = True
+    z[q[hit]] = best_z[hit]
+    return obj, z
+
+
+def _hidden_candidates(depth, valid, r, c, rgb, table: TableView, params, same_rel: float, px: np.ndarray,
+                       z_min: np.ndarray | None):
+    """(colour distance, depth) of the best pixel for each shadow pixel (r, c) of Lab colour
+    `px`: the nearest pixel above or below it in its column that has depth, is not the table,
+    lies at `z_min` or farther, and is nearest in colour within 2 `fill_chroma`; (inf, 0) when
+    there is none."""
+    wgt = np.array([params.dirt_lightness_weight, 1.0, 1.0], np.float32)
     best_d = np.full(len(r), np.inf, np.float32)
     best_z = np.zeros(len(r), np.float32)
     for cand, ok in nearest_valid_rows(valid, r, c, max(1, int(params.fill_max_px))):
@@ -225,13 +283,7 @@ def _fill_hidden(depth: np.ndarray, valid: np.ndarray, filled: np.ndarray, r: np
         d = _distance(lab(_pixels(rgb, cand, c)), px, wgt)
         better = ok & (d < best_d) & (d <= np.float32(2 * params.fill_chroma))
         best_d[better], best_z[better] = d[better], zc[better]
-    got = np.isfinite(best_d)
-    depth[r[got], c[got]] = best_z[got]
-    filled[r[got], c[got]] = True
-    if not got.all():
-        rest = ~got
-        _fill_from_foot(depth, valid, filled, r[rest], c[rest], table, params, same_rel,
-                        None if z_min is None else z_min[rest])
+    return best_d, best_z
 
 
 def _fill_from_foot(depth: np.ndarray, valid: np.ndarray, filled: np.ndarray, r: np.ndarray, c: np.ndarray,

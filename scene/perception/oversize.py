@@ -531,7 +531,9 @@ def part_groups(groups: list[list[int]], stats, centroids: np.ndarray, parts: np
     the segment it shares the longest border with, in front of it or behind, whose centroid is
     closer than `distance_max` and with which `can_join` holds; when it does not hold with the
     longest border's segment (a handle also borders the toy seen through its loop) the next
-    longest is tried. Returns the groups, each sorted, in order of their smallest member."""
+    longest is tried, and after the bordering ones the others within `distance_max`, nearest
+    centroid first (a straw's top seen apart, all around it pixels of no segment). Returns the
+    groups, each sorted, in order of their smallest member."""
     from scene.perception.occlusion import Groups
 
     n = len(stats.tot)
@@ -541,12 +543,15 @@ def part_groups(groups: list[list[int]], stats, centroids: np.ndarray, parts: np
             out.join(g[0], k)
     for i in np.flatnonzero(parts):
         row = (stats.touch[i] + stats.touch[:, i]).astype(np.int64)
-        row[np.linalg.norm(centroids - centroids[i], axis=1) >= distance_max] = 0
+        dist = np.linalg.norm(centroids - centroids[i], axis=1)
+        row[dist >= distance_max] = 0
         row[i] = 0
-        for a in np.argsort(-row, kind="stable"):
-            if row[a] <= 0:
-                break
-            if out.find(int(a)) == out.find(int(i)) or out.join(int(i), int(a), can_join):
+        bordering = [int(a) for a in np.argsort(-row, kind="stable") if row[a] > 0]
+        # then the segments it does not border, nearest first: a straw's top end seen apart
+        # above its cup's rim, with no pixel of the cup beside it (gen-1-121, gen-1-124)
+        near = [int(a) for a in np.argsort(dist, kind="stable") if a != i and row[a] <= 0 and dist[a] < distance_max]
+        for a in bordering + near:
+            if out.find(a) == out.find(int(i)) or out.join(int(i), a, can_join):
                 break
     return out.groups()
 

@@ -49,6 +49,7 @@ class PerceptionParams:
     sensor_baseline: float = 0.075      # the depth sensor's projector-camera baseline (m), image +x
     fill_chroma: float = 12.0           # a shadow pixel this near the table's colour (Lab) is table
     fill_table_saturation: float = 20.0  # ... nor, beside a cup's unsaturated colour, one whose Lab chroma exceeds the table's by more (0: off)
+    fill_object_colour: float = 0.5     # ... nor, beside a table end, one whose object above or below is nearer its colour than this times the table's (0: off)
     fill_same_rel: float = 0.02         # hole ends this close (relative) are one surface: interpolate
     smooth_ksize: int = 5               # median filter size (0: none) ...
     smooth_min_noise: float = 0.0002    # ... applied when the estimated depth noise exceeds this (m)
@@ -124,6 +125,7 @@ class PerceptionParams:
             ("sensor_baseline", self.sensor_baseline >= 0),
             ("fill_chroma", self.fill_chroma >= 0),
             ("fill_table_saturation", self.fill_table_saturation >= 0),
+            ("fill_object_colour", 0 <= self.fill_object_colour <= 1),
             ("smooth_ksize", self.smooth_ksize in (0, 1, 3, 5)),
             ("smooth_min_noise", self.smooth_min_noise >= 0),
             ("plane_threshold", self.plane_threshold > 0),
