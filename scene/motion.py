@@ -33,7 +33,8 @@ wrist's load, the camera and the clock (`scene.robot.Robot`) and never imports t
 truth (scene/truth.py; tests/test_architecture.py checks it). The world judges what the motion
 did from the truth (`DrakeWorld.execute`: pushed or knocked neighbours, where the object ended)
 through `checkpoint(name, hand_holding)`, which the motion calls after the descent
-("descended") and after the lift ("lifted") and whose answer it ignores.
+("descended"), after the lift ("lifted") and as the arm sets off home ("home"), and whose
+answer it ignores.
 """
 
 from __future__ import annotations
@@ -204,6 +205,9 @@ def execute_action(robot: Robot, planner: GraspPlanner, kind: str, target, *, ob
     # Retreat: open, back out, home (also after a fault, unless the physics diverged).
     if fault is None or not fault.startswith("diverging"):
         back = _retreat(robot, planner, m, plan, at, np.array((hand.get("put_down") or {}).get("shift", [0.0, 0.0, 0.0])))
+        if back is None:
+            note("home")
+            back = m.run("home", [HOME], [T_HOME])
         fault = fault or back
     if kind == "WASH" and hand.get("after_lift", {}).get("holding"):
         robot.set_placed(robot.placed() + 1)   # that spot is taken, whatever happened after the grasp
@@ -448,8 +452,8 @@ def _hand_verdict(kind: str, hand: dict) -> bool:
 
 def _retreat(robot: Robot, planner: GraspPlanner, m, plan, at: str, shift=np.zeros(3)):
     """Open the fingers and get the hand out: back along the (checked) descent when it is at
-    the table (moved by `shift` when the put-down moved), straight up elsewhere; then home.
-    Returns a fault or None."""
+    the table (moved by `shift` when the put-down moved), straight up elsewhere (the caller
+    then sends it home). Returns a fault or None."""
     opened = _with_fingers(robot.commanded(), FINGER_OPEN)
     if at == "table":
         mid, pre = plan.q["mid"], plan.q["pre"]
@@ -462,14 +466,12 @@ def _retreat(robot: Robot, planner: GraspPlanner, m, plan, at: str, shift=np.zer
                                                              fallback=False, max_jump=0.3), opened[6:]])
             except IKFailure:
                 mid, pre = plan.q["mid"], plan.q["pre"]
-        return m.run("retreat", [opened, mid, pre], [T_OPEN, T_RETREAT / 2, T_RETREAT / 2]) or \
-            m.run("home", [HOME], [T_HOME])
+        return m.run("retreat", [opened, mid, pre], [T_OPEN, T_RETREAT / 2, T_RETREAT / 2])
     try:
         q_ret = _ik(planner, robot.grasp_point() + [0, 0, 0.12], opened)
     except IKFailure:   # no straight retreat: open and go home in joint space
-        return m.run("retreat", [opened], [T_OPEN]) or m.run("home", [HOME], [T_HOME])
-    return m.run("retreat", [opened, q_ret], [T_OPEN, T_RETREAT]) or \
-        m.run("home", [HOME], [T_HOME])
+        return m.run("retreat", [opened], [T_OPEN])
+    return m.run("retreat", [opened, q_ret], [T_OPEN, T_RETREAT])
 
 
 class _Motion:

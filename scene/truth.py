@@ -120,14 +120,28 @@ class Truth:
                 out[n] = {"location": "floor", "position": [round(float(v), 3) for v in now[n][:3, 3]]}
         return out
 
-    def still_moving(self) -> dict:
-        """Objects on the table still moving faster than STILL_V (m/s)."""
+    def snapshot(self) -> tuple[float, dict[str, np.ndarray]]:
+        """(simulated time, every object's pose) now: for `still_moving(since=...)`."""
+        return self._s.time, self.poses()
+
+    def still_moving(self, since: tuple[float, dict] | None = None) -> dict:
+        """Objects on the table still moving faster than STILL_V (m/s). With `since`, a
+        `snapshot` taken earlier, only those that also moved, on the mean, at least half that
+        fast in the table plane since then: a resting object's contacts can chatter at several
+        cm/s while it stays put (gen-1-124: a lying cup put back read 2 cm/s at the end of the
+        next action, 12 s after its put-down, while it crept 0.05 cm/s)."""
         s = self._s
         out = {}
+        now = self.poses()
         for n, b in s.h.bodies.items():
             v = np.linalg.norm(s.plant.EvalBodySpatialVelocityInWorld(s.plant_context, b).translational())
-            if v > STILL_V and self.location(n, self.poses()[n]) == "table":
-                out[n] = round(float(v), 3)
+            if v <= STILL_V or self.location(n, now[n]) != "table":
+                continue
+            if since is not None and n in since[1]:
+                dt = s.time - since[0]
+                if dt > 0 and np.linalg.norm(now[n][:2, 3] - since[1][n][:2, 3]) / dt < STILL_V / 2:
+                    continue
+            out[n] = round(float(v), 3)
         return out
 
     # ---- what the camera shows of each object ------------------------------------------------

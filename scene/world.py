@@ -218,6 +218,7 @@ class _Referee:
         self.held = False
         self.fault: str | None = None            # the first fault the truth saw during the motion
         self.collided: list = []
+        self.home: tuple | None = None           # (time, poses) as the arm set off home
 
     def checkpoint(self, name: str, hand_holding: bool | None) -> None:
         t = self.truth
@@ -230,6 +231,8 @@ class _Referee:
             self.held = self.target is not None and t.location(self.target, t.poses()[self.target]) == "hand"
             if hand_holding and self.fault is None:
                 self.fault = t.disturbed(self.before, exclude=self.target)
+        elif name == "home":
+            self.home = t.snapshot()
 
     def judge(self, kind: str, robot_fault: str | None) -> tuple[str | None, dict]:
         """(the action's fault or None, the outcome's truth fields), after the motion."""
@@ -253,7 +256,7 @@ class _Referee:
                 fault = f"{target} fell over when put back"
             elif moved > 0.05:
                 fault = f"{target} put back {moved * 100:.1f} cm away"
-        moving = t.still_moving()
+        moving = t.still_moving(since=self.home)   # and moving on the mean while the arm went home
         if moving:
             extra["moving"] = moving
             note = "; ".join(f"{n} still moving ({v * 100:.0f} cm/s)" for n, v in moving.items())

@@ -15,6 +15,10 @@ the robot never sees it. Counted:
 - **loss**: a true object on the table that had an id and has none now (the tracker dropped it
   although it is still there; an object washed, held or off the table is not lost); counted
   once, not again at every step it stays without one (again only after it had an id again).
+- **false move** (beside them): a "moved" report of the tracker (a step's fault) for an
+  object that the simulator has moving less than `FALSE_MOVE_M` over that step; each report
+  counted (gen-1-124 step 5: a cup hidden by the held one, its straws' tops taken for it
+  moved 12 cm, and back: two).
 
 Target (issue 24): 0 per 100 steps, at most 1 in clutter.
 
@@ -36,6 +40,8 @@ from __future__ import annotations
 import os
 import time
 
+import numpy as np
+
 from planning.errors import WorldModelError
 from scene.generate import SIZES, size_class
 from scene.perception.tracker import TOY_KINDS
@@ -44,7 +50,9 @@ DEFAULT_SCENES = ("clutter-10", "robot-4", "straws", "dirty-behind-clean", "boxe
 DEFAULT_SEEDS = 2
 STEPS = 10
 QUICK_STEPS = 3          # --generated --quick: the episodes' length
-KINDS = {"id": "switches", "phantom": "phantoms", "lost": "losses"}   # an event's first word -> its count
+KINDS = {"id": "switches", "phantom": "phantoms", "lost": "losses", "false": "false_moves"}   # an event's first word -> its count
+COUNTS = ("switches", "phantoms", "losses", "false_moves")
+FALSE_MOVE_M = 0.02      # a "moved" report for an object truly moving less than this over the step is false
 
 
 def score_step(prev: dict, tracked: dict, on_table: set, seen_phantoms: set, lost: set) -> dict:
@@ -88,6 +96,22 @@ def score_step(prev: dict, tracked: dict, on_table: set, seen_phantoms: set, los
     return {"switches": switches, "phantoms": phantoms, "losses": losses, "now": keep, "detail": detail}
 
 
+def false_moves(events: list[dict], prev: dict, before: dict, now: dict) -> list[str]:
+    """The tracker's "moved" `events` of one step that are false (module docstring), one line
+    each: `prev` is true name -> the id it had before the step (`score_step`'s "now"), `before`
+    and `now` true name -> the middle of its body (x, y) before and after the step."""
+    had = {tid: name for name, tid in prev.items()}
+    out = []
+    for e in events:
+        name = had.get(e.get("id")) if e.get("event") == "moved" else None
+        if name in now and name in before:
+            d = float(np.linalg.norm(np.asarray(now[name]) - np.asarray(before[name])))
+            if d < FALSE_MOVE_M:
+                out.append(f"false move: {e['id']} ({name}) reported moved {e['distance_m'] * 100:.0f} cm, "
+                           f"truly {d * 100:.1f} cm")
+    return out
+
+
 def episode_tracking(scene: str, seed: int | None, planner: str, steps: int = STEPS,
                      source: str | dict | None = None) -> dict:
     """One Drake episode, auto, scored step by step (module docstring). `source`: the scenario
@@ -97,7 +121,7 @@ def episode_tracking(scene: str, seed: int | None, planner: str, steps: int = ST
     t0 = time.process_time()
     episode = open_episode(env="drake", source=scene if source is None else source, planner=planner,
                            params=planner_params(planner, None), seed=seed, steps=steps)
-    totals = {"switches": 0, "phantoms": 0, "losses": 0}
+    totals = dict.fromkeys(COUNTS, 0)
     detail: list[str] = []
     events: list[dict] = []
     seen: set = set()
@@ -121,6 +145,11 @@ def episode_tracking(scene: str, seed: int | None, planner: str, steps: int = ST
                     kind_errors["cups_as_toys"].add(tid)
                 elif true_kind[name] != "cup" and not toy_now:
                     kind_errors["toys_as_cups"].add(tid)
+            centres = {o.name: o.centre()[:2] for o in truth}
+            false = false_moves(env.tracker.events[state["events"]:], state["prev"], state["centres"], centres)
+            s["false_moves"] = len(false)
+            s["detail"].extend(false)
+            state["events"], state["centres"] = len(env.tracker.events), centres
             for k in totals:
                 totals[k] += s[k]
             detail.extend(f"step {step}: {d}" for d in s["detail"])
@@ -129,7 +158,7 @@ def episode_tracking(scene: str, seed: int | None, planner: str, steps: int = ST
                 state["untracked"] = sorted(on_table - set(s["now"]))
             state["prev"] = s["now"]
 
-        state = {"prev": {}}
+        state = {"prev": {}, "events": 0, "centres": {}}
         score(0)
         error = None
         try:
@@ -149,8 +178,8 @@ def _per100(eps: list[dict]) -> dict:
     out = {"episodes": len(eps), "steps": steps, "failed_episodes": sum(1 for e in eps if e.get("error"))}
     for k in ("cups_as_toys", "toys_as_cups"):
         out[k] = sum(e.get(k, 0) for e in eps)
-    for k in ("switches", "phantoms", "losses"):
-        n = sum(e[k] for e in eps)
+    for k in COUNTS:
+        n = sum(e.get(k, 0) for e in eps)
         out[k] = n
         out[f"{k}_per_100"] = round(100.0 * n / steps, 2) if steps else None
         # the first frame's (step 0: its segmentation), and the rest: what the tracking did
@@ -240,9 +269,15 @@ def format_bench(r: dict) -> str:
             lines.append(f"  {e['scene']} seed {e['seed']} {d}")
         if e.get("error"):
             lines.append(f"  {e['scene']} seed {e['seed']} ended by an error at {e['error']}")
+    lines.append(_false_moves_line(r["overall"]))
     lines.append(_kinds_line(r["overall"]))
     lines.append("target (issue 24): 0 per 100 steps, at most 1 in clutter")
     return "\n".join(lines)
+
+
+def _false_moves_line(o: dict) -> str:
+    return (f"false \"moved\" reports (the object truly moved under {FALSE_MOVE_M * 100:.0f} cm in the step): "
+            f"{o['false_moves']} ({o['false_moves_per_100']} per 100 steps)")
 
 
 def _kinds_line(o: dict) -> str:
@@ -269,6 +304,7 @@ def _format_generated(r: dict) -> str:
     lines.append(f"events: {o['switches']} switches, {o['phantoms']} phantoms, {o['losses']} losses; "
                  f"true objects without an id at the start (merged or hidden; not scored): "
                  f"{sum(len(e['untracked_at_start']) for e in r['episodes'])}")
+    lines.append(_false_moves_line(o))
     lines.append(_kinds_line(o))
     if o["failed_episodes"]:
         lines.append(f"episodes ended by an error (their steps until it counted): {o['failed_episodes']}")

@@ -629,3 +629,38 @@ def test_a_hidden_objects_centroid_swinging_while_its_occluder_is_held_up_moves_
                                   (60, 70, 99, 110, (0.51, 0.0), WHITE, {0: 20})]))
     back = tr.world_model().object(bid)
     assert [e.observed for e in back.evidence] == ["clean"] and back.remembered([]) == "clean"
+
+
+def test_a_part_of_an_object_seen_past_the_arm_in_a_lifted_frame_is_not_the_object_moved():
+    """gen-1-124 step 5 (13 objects): cup10 held up hid cup3 from the camera but for its
+    straws' tops, a segment 12 cm from the cup's place; the cup was taken for moved there, and
+    back after the put-back (two "moved" faults, though it never moved). Held
+    up, an object whose place something nearer covers is hidden there, and a segment near it
+    that the lift cannot have revealed (far from the held object's place) is a part of it. Seen
+    past (the table behind its place), it has moved, as before."""
+    from types import SimpleNamespace
+
+    # a camera 1 m above (0.5, 0) looking straight down; image column u = x, row v = -y
+    K = np.array([[200.0, 0, 100], [0, 200.0, 100], [0, 0, 1]])
+    X = np.eye(4)
+    X[:3, :3] = np.diag([1.0, -1.0, -1.0])
+    X[:3, 3] = (0.5, 0.0, 1.0)
+    start = [(90, 90, 110, 110, (0.50, 0.0), WHITE, {}), (150, 40, 170, 60, (0.80, 0.20), WHITE, {})]
+    part = [(90, 60, 96, 70, (0.50, 0.12, 0.09), WHITE, {})]       # 12 cm off, 33 cm from the held cup
+    for place_depth, covered in ((0.5, True), (1.0, False)):
+        tr = Tracker(name="synthetic")
+        cup, held = tr.update(*_perception(start)).ids
+        p, f = _perception(part)
+        depth = np.full((200, 200), 1.0)                             # the table, 1 m below
+        depth[95:106, 95:106] = place_depth                          # the arm over the cup's place, or not
+        frame = SimpleNamespace(rgb=f.rgb, K=K, X_WC=X, depth=depth)
+        rep = tr.update(p, frame, held=held)
+        assert rep.lifted == held
+        moved = [e["id"] for e in rep.events if e["event"] == "moved"]
+        if covered:
+            assert moved == [] and rep.ids == [None] and rep.pieces == {0: cup}
+            assert [e["id"] for e in rep.events if e["event"] in ("fragment", "hidden")] == [cup, cup]
+            assert np.allclose(tr.tracks[cup].position[:2], (0.50, 0.0))
+        else:
+            assert moved == [cup] and rep.ids == [cup]
+        assert sorted(tr.world_model().ids) == sorted([cup, held])        # no new object either way

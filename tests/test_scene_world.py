@@ -147,7 +147,7 @@ def test_an_action_aimed_where_no_object_is_is_a_fault_not_a_crash():
     from scene.world import _Referee
 
     truth = SimpleNamespace(poses=lambda: {"cup1": np.eye(4)}, left_table=lambda before: {},
-                            still_moving=lambda: {}, disturbed=lambda before, exclude: None,
+                            still_moving=lambda since=None: {}, disturbed=lambda before, exclude: None,
                             location=lambda name, X: "table")
     for kind in ("WASH", "LIFT"):
         fault, extra = _Referee(truth, None).judge(kind, None)
@@ -156,6 +156,31 @@ def test_an_action_aimed_where_no_object_is_is_a_fault_not_a_crash():
 
 
 @pytest.mark.slow
+def test_an_object_still_moving_is_one_that_moves_not_one_whose_contacts_chatter(drake_world):
+    """gen-1-124 step 5: a lying cup at rest (creeping 0.05 cm/s) read 2 cm/s at the instant
+    the next action ended, and the outcome reported it "still moving". With the poses from when
+    the arm set off home, an object is still moving only when it also moved, on the mean, at
+    least half of STILL_V since then."""
+    from pydrake.multibody.math import SpatialVelocity
+    from pydrake.math import RigidTransform
+
+    from scene.layout import STILL_V
+
+    w = drake_world(exact("dirty-behind-clean"), 0)
+    truth, st = w.truth, w.station
+    body = st.h.bodies["front"]
+    since = truth.snapshot()
+    st.advance_to(st.time + 1.4)                       # the home phase: the cups rest
+    V = SpatialVelocity(np.zeros(3), np.array([1.5 * STILL_V, 0.0, 0.0]))
+    st.plant.SetFreeBodySpatialVelocity(st.plant_context, body, V)    # a contact's chatter, at rest
+    assert set(truth.still_moving()) == {"front"}                     # the instant's velocity alone
+    assert truth.still_moving(since=since) == {}
+    X = st.plant.EvalBodyPoseInWorld(st.plant_context, body)
+    st.plant.SetFreeBodyPose(st.plant_context, body,
+                             RigidTransform(X.rotation(), X.translation() + [0.03, 0.0, 0.0]))
+    assert set(truth.still_moving(since=since)) == {"front"}          # 3 cm in 1.4 s, and moving now
+
+
 def test_knocked_neighbour_is_a_fault():
     sc = parse_scenario("name: t\nobjects:\n  - {name: a, x: 0.52, y: 0.0}\n  - {name: b, x: 0.61, y: 0.0}\n",
                         "t.yaml")

@@ -100,7 +100,7 @@ def test_generated_tracking_bench_runs_the_scene_its_rerun_command_runs(tmp_path
     assert e["scene"] == "gen-14-000" and e["seed"] == g.scenario.seed and e["objects"] == 3
     assert 2 <= e["steps"] <= 3 and e["actions"][0] != "FINISH" and e["error"] is None
     assert r["by_size"]["2-5"]["steps"] == e["steps"] == r["overall"]["steps"]
-    assert e["switches"] + e["phantoms"] + e["losses"] == len(e["events"])
+    assert e["switches"] + e["phantoms"] + e["losses"] + e["false_moves"] == len(e["events"])
     assert main(r["generated"]["command"].split()[1:]) == 0
     capsys.readouterr()
     assert main([*e["rerun"].split()[1:], "--json"]) == 0
@@ -163,3 +163,20 @@ def test_a_toy_knocked_over_is_matched_at_the_middle_of_its_body():
     assert np.allclose(duck.centre(), (0.34, -0.32 - HEIGHT["duck"] / 2, 0.03))
     up = ObjectTruth("toy6", "toy:duck", False, np.eye(4), "table")
     assert np.allclose(up.centre()[:2], (0.0, 0.0))
+
+
+def test_a_moved_report_for_an_object_that_stayed_is_a_false_move():
+    """gen-1-124 step 5: cup3, hidden by the held cup, reported moved 12 cm and back (it never
+    moved): two false moves; a "moved" report of an object that did move is none."""
+    from sessions.tracking_bench import _per100, false_moves
+
+    prev = {"cup3": "obj1", "cup4": "obj5"}
+    before = {"cup3": (0.342, -0.072), "cup4": (0.42, 0.11)}
+    now = {"cup3": (0.342, -0.0715), "cup4": (0.44, 0.05)}
+    events = [{"event": "moved", "id": "obj1", "distance_m": 0.118}, {"event": "hidden", "id": "obj1"},
+              {"event": "moved", "id": "obj5", "distance_m": 0.06}, {"event": "moved", "id": "obj1", "distance_m": 0.118},
+              {"event": "moved", "id": "obj9", "distance_m": 0.05}]           # an id no true object had: not scored
+    out = false_moves(events, prev, before, now)
+    assert out == ["false move: obj1 (cup3) reported moved 12 cm, truly 0.1 cm"] * 2
+    r = _per100([{"steps": 8, "switches": 0, "phantoms": 0, "losses": 0, "false_moves": 2}])
+    assert r["false_moves"] == 2 and r["false_moves_per_100"] == 25.0

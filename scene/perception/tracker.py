@@ -84,6 +84,15 @@ the grasp failed"):
   frame taken while an object is held up the arm, which is no segment, cuts objects too: there
   a new segment farther than `moved_distance` from the held object's place (which it cannot
   have revealed) needs only the kind and `PIECE_M`.
+- In a frame taken while an object is held up, an object not found at its place whose place
+  something nearer covers (`_covered`: the arm, the held object) is hidden there, not moved: a
+  segment beyond `match_distance` of it, of its kind, at least `moved_distance` from where the
+  held object was (which it cannot have revealed) is a part of it seen past them, a "fragment"
+  with no id (`_seen_past`; gen-1-124 step 5: cup10 held up hid cup3 but for its straws' tops,
+  12 cm from the cup's place; they were taken for the cup moved there, and back after the
+  put-back: two "moved" faults, and the cup marked loose, its straws free to lie apart,
+  though nothing had moved). Seen past (the table behind its place) it has moved, as before; and a move during
+  the lift shows in the frame after the put-back, taken with nothing held.
 - A knocked-over cup's straws are its own, not a new object. A cup holds straws
   (`Track.straws`) once its segment showed `STRAWS_SEEN_VOTES` votes of a straw's red (the
   block's hue: a red straw stays its cup's segment) while standing `STRAWS_TALLER_M` taller
@@ -297,6 +306,9 @@ class Tracker:
         active = [t for t in self.tracks.values() if t.location == "table"]
         kinds, red = self._kinds(perception, frame)
         pairs = []
+        # held up (a LIFT's frame), segments an object not found at its place may be seen past
+        # the arm and the held object, `_seen_past`: segment -> [(distance, track id)]
+        past: dict[int, list[tuple[float, str]]] = {}
         if active and objs:
             # (tracks x segments) distances in the table plane, vectorised
             tp = np.array([_xy(t.position) for t in active])
@@ -312,7 +324,10 @@ class Tracker:
                     # nothing (`RESTING_TOP_M`)
                     if _same_kind(t.kind, kinds[oi]) and (dist[ti, oi] < self.match_distance
                                                           or _could_rest(objs[oi])):
-                        pairs.append((float(dist[ti, oi]), t.id, int(oi)))
+                        if dist[ti, oi] >= self.match_distance and self._seen_past(t, objs[oi], held, frame):
+                            past.setdefault(int(oi), []).append((float(dist[ti, oi]), t.id))
+                        else:
+                            pairs.append((float(dist[ti, oi]), t.id, int(oi)))
         pairs.sort()
         used_t: set[str] = set()
         used_o: set[int] = set()
@@ -350,6 +365,11 @@ class Tracker:
                        or (whole := self._fragment_of(oi, objs, kinds)) is not None
                        or (whole := self._straws_of(oi, objs, ids, frame)) is not None})
         new = [oi for oi in new if oi not in pieces]
+        # held up: a segment beside an object hidden at its place by the arm or the held object
+        # is a part of it seen past them, not that object moved (`_seen_past`)
+        behind = {oi: min(c for c in past[oi] if c[1] not in used_t)[1] for oi in new
+                  if any(tid not in used_t for _, tid in past.get(oi, ()))}
+        new = [oi for oi in new if oi not in behind]
         for oi in list(new):
             back = self._returned(objs[oi], kinds[oi])
             if back is not None:
@@ -372,8 +392,9 @@ class Tracker:
             if self.frames > 0:
                 events.append({"event": "appeared", "id": tid,
                                "centroid": [round(float(c), 3) for c in objs[oi].centroid]})
-        for oi, whole in sorted(pieces.items()):
-            events.append({"event": "fragment", "id": ids[whole], "pixels": int(objs[oi].pixels),
+        piece_of = {oi: ids[whole] for oi, whole in pieces.items()} | behind
+        for oi, tid in sorted(piece_of.items()):
+            events.append({"event": "fragment", "id": tid, "pixels": int(objs[oi].pixels),
                            "centroid": [round(float(c), 3) for c in objs[oi].centroid]})
         for oi, tid in enumerate(ids):
             if tid is None:
@@ -427,7 +448,22 @@ class Tracker:
         self.events.extend(events)
         self.frames += 1
         return TrackReport(perception, ids, events, lifted, target_found,
-                           {oi: ids[whole] for oi, whole in pieces.items() if ids[whole] is not None})
+                           {oi: tid for oi, tid in piece_of.items() if tid is not None})
+
+    def _seen_past(self, t: Track, o, held: str | None, frame) -> bool:
+        """In a frame taken while `held` is held up, may the segment `o` (beyond match_distance
+        of `t`'s place) be a part of `t` seen past the arm and the held object rather than `t`
+        moved? Yes when the camera cannot see `t`'s place (`_covered`: something nearer covers
+        it) and `o` lies at least moved_distance from where the held object was (so the lift
+        cannot have revealed it). gen-1-124 step 5: cup10 held up hid cup3 from the camera but
+        for its straws' tops; they, 12 cm from the cup's place, were taken for the cup moved
+        there, and again for it moved back after the put-back (two "moved" faults, and the cup
+        marked `loose`, though nothing had moved)."""
+        if held is None or t.id == held or held not in self.tracks or frame is None:
+            return False
+        if float(np.linalg.norm(_xy(self.tracks[held].position) - _xy(o.centroid))) < self.moved_distance:
+            return False
+        return self._covered(t, frame)
 
     def _knocked(self, new, objs, kinds, active, used_t, target, frame) -> list[tuple[int, str, float]]:
         """(segment, track id, distance) of each object knocked far (module docstring): per
