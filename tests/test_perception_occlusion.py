@@ -95,3 +95,25 @@ def test_merge_rule_needs_both_high_ratio_and_close_centroids():
     lab2[5:20, 20:22] = 2             # small ratio on the big one, none on the near one
     st2 = occlusion_stats(lab2, 2, np.where(lab2 == 1, 1.0, 0.9))
     assert merge_groups(st2, near, 0.5, 0.08) == [[0], [1]]
+
+
+def test_touching_segments_too_close_to_be_two_objects_are_one_if_their_union_fits():
+    """gen-2-005: a cup cut in two by the touching split, its halves side by side (neither
+    hides the other: no ratio), their centroids 3.8 cm apart: one object when the union fits
+    one (`can_join`), two when it does not or when they are farther apart."""
+    lab = np.zeros((30, 30), np.int32)
+    lab[5:25, 5:15] = 1
+    lab[5:25, 15:25] = 2
+    st = occlusion_stats(lab, 2, np.ones((30, 30)))
+    assert st.tou.sum() == 0 and st.touch[0, 1] > 0
+    close = np.array([[0.60, 0.0, 0.07], [0.60, 0.038, 0.07]])
+    apart = np.array([[0.60, 0.0, 0.07], [0.60, 0.045, 0.07]])
+    assert merge_groups(st, close, 0.5, 0.08) == [[0], [1]]                 # the paper's rule alone
+    assert merge_groups(st, close, 0.5, 0.08, close_m=0.04) == [[0, 1]]
+    assert merge_groups(st, apart, 0.5, 0.08, close_m=0.04) == [[0], [1]]
+    assert merge_groups(st, close, 0.5, 0.08, close_m=0.04, can_join=lambda m: False) == [[0], [1]]
+    lab[5:25, 15] = 0                                                        # not touching
+    lab[5:25, 14] = 0
+    lab[5:25, 16] = 0
+    st = occlusion_stats(lab, 2, np.ones((30, 30)))
+    assert merge_groups(st, close, 0.5, 0.08, close_m=0.04) == [[0], [1]]

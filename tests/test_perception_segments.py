@@ -42,7 +42,12 @@ EPISODE_CASES = {
     (2, 3, 3119588018): "a tower in a cup's projector shadow, seen as its top and a piece of its foot, was two objects",
     (1, 179, None): "a red block beside a cup, all of its face in the cup's projector shadow, was not seen",
     (1, 124, None): "a straw's top end seen apart above its cup's rim, bordering no segment, was an object",
+    (2, 5, None): "a cup with straws between two others, cut in two by the touching split (centroids 3.8 cm "
+                  "apart), was two objects (in its episode a dirty phantom the robot could not reach)",
+    (1, 161, None): "a toy cut in two in a cup's projector shadow (centroids 1.4 cm apart) was two objects",
 }
+# what is still wrong in those frames, another failure class (issue 24, item 6: not fixed yet)
+EPISODE_KNOWN_MERGED = {(2, 5, None): [["cup3", "cup4"]]}   # two cups behind a third, one segment
 
 
 @pytest.fixture(scope="module")
@@ -79,8 +84,9 @@ def test_every_object_of_the_generated_scene_is_one_segment(generated, k):
 @pytest.mark.parametrize("case", list(EPISODE_CASES), ids=[f"gen-{g}-{k:03d}" + (f"-world-{w}" if w else "") for g, k, w in EPISODE_CASES])
 def test_every_object_of_the_episodes_world_is_one_segment(generated, case):
     sc = _scored(generated[case])
-    assert (sc.split, sc.merged) == ([], []), EPISODE_CASES[case]
-    assert sc.count_exact, EPISODE_CASES[case]
+    known = EPISODE_KNOWN_MERGED.get(case, [])
+    assert (sc.split, sc.merged) == ([], known), EPISODE_CASES[case]
+    assert sc.count_exact or known, EPISODE_CASES[case]
 
 
 @pytest.mark.slow

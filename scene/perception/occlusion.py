@@ -371,7 +371,7 @@ class Groups:
 
 
 def merge_groups(stats: OcclusionStats, centroids: np.ndarray, ratio_min: float, distance_max: float,
-                 parts: np.ndarray | None = None, can_join=None) -> list[list[int]]:
+                 parts: np.ndarray | None = None, can_join=None, close_m: float = 0.0) -> list[list[int]]:
     """The paper's merge rule: segments i and a become one object when the occlusion ratio
     of i by a alone is above `ratio_min` and their centroids are closer than `distance_max`.
     A segment marked in `parts` (it cannot be a whole object: perceive's `_parts`) joins the
@@ -386,6 +386,11 @@ def merge_groups(stats: OcclusionStats, centroids: np.ndarray, ratio_min: float,
         if occlusion_ratio(stats.tot[i], stats.tou[i, a]) > ratio_min and \
                 np.linalg.norm(centroids[i] - centroids[a]) < distance_max:
             groups.join(int(i), int(a), can_join)
+    if close_m > 0:
+        # touching segments whose centroids are closer (x, y) than two objects' can be
+        for i, a in zip(*np.nonzero(np.triu(stats.touch + stats.touch.T, 1) > 0)):
+            if np.linalg.norm(centroids[i][:2] - centroids[a][:2]) < close_m:
+                groups.join(int(i), int(a), can_join)
     if parts is not None:
         for i in np.flatnonzero(parts):
             # the segment it shares the longest border with, in front of it or behind (a

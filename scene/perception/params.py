@@ -104,6 +104,7 @@ class PerceptionParams:
     join_fragments: bool = True         # pieces of one object a nearer one cuts in two are joined (oversize.py)
     merge_ratio: float = 0.5            # the paper's merge rule
     merge_distance: float = 0.08
+    close_join_m: float = 0.04          # touching segments with centroids this close (x, y) are one object
     # a segment that cannot be a whole object (its footprint this small, 2nd to 98th percentile,
     # its lowest point this far above the table: a mug's handle seen apart from its body, a
     # straw's top) joins the object it borders most that it fits one object with
@@ -159,6 +160,7 @@ class PerceptionParams:
             ("edge_inward_margin", self.edge_inward_margin >= 0),
             ("piece_max_gap", self.piece_max_gap >= 0),
             ("merge_distance", self.merge_distance >= 0),
+            ("close_join_m", self.close_join_m >= 0),
             ("part_max_extent", self.part_max_extent >= 0),
             ("part_min_lift", self.part_min_lift >= 0),
             ("dirt_colours", len(self.dirt_colours) >= 1),

@@ -280,7 +280,8 @@ def perceive(frame, params: PerceptionParams = PerceptionParams()) -> Perception
                 feet.append(Footprints(labels, n, Xc, Yc, height, codes))
             return feet[0].fits(members)
 
-        groups = merge_groups(stats, centroids, params.merge_ratio, params.merge_distance, can_join=can_join)
+        groups = merge_groups(stats, centroids, params.merge_ratio, params.merge_distance, can_join=can_join,
+                              close_m=params.close_join_m)
         groups = part_groups(groups, stats, centroids, _parts(labels, n, u, v, height, params),
                              params.merge_distance, can_join)
         if params.toy_bridge_px > 0:    # a toy's segments the colour camera sees connected
