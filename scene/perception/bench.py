@@ -171,7 +171,7 @@ def measure(frames: list[BenchFrame], params: PerceptionParams | None = None, re
     errors = []
     dirt_agree = dirt_total = 0
     acc_agree = acc_total = 0
-    clean_seen_dirty = hidden_dirt = hidden_dirt_seen_clean = 0
+    clean_seen_dirty = hidden_dirt = hidden_dirt_seen_clean = hidden_dirt_partly = 0
     warnings = []
     split = merged = seg_exact = 0
     geometry = []
@@ -210,6 +210,7 @@ def measure(frames: list[BenchFrame], params: PerceptionParams | None = None, re
             if dirty and d["observed_truth"] == "clean":
                 hidden_dirt += 1
                 hidden_dirt_seen_clean += d["observed"] == "clean"
+                hidden_dirt_partly += d["green_truth"] > 0      # some of it in view, under the threshold
                 continue            # its patch is hidden: not counted in dirt_accuracy
             f_tot += 1
             f_acc += d["observed"] == ("dirty" if dirty else "clean")
@@ -255,6 +256,7 @@ def measure(frames: list[BenchFrame], params: PerceptionParams | None = None, re
         "clean_seen_dirty": clean_seen_dirty,
         "hidden_dirt": hidden_dirt,
         "hidden_dirt_seen_clean": hidden_dirt_seen_clean,
+        "hidden_dirt_partly_in_view": hidden_dirt_partly,
         "segments_exact_fraction": round(seg_exact / n, 4) if n else None,
         "split_objects": split,
         "merged_segments": merged,
@@ -445,7 +447,9 @@ def format_bench(r: dict) -> str:
         f"  dirt accuracy         {r['dirt_accuracy']:.2%} of {r['dirt_in_view']} objects (clean ones, and dirty ones "
         f"with the patch in view)",
         f"  dirt vs visible green {r['dirt_agreement']:.2%} agree; clean seen dirty {r['clean_seen_dirty']}; "
-        f"hidden dirt seen clean {r['hidden_dirt_seen_clean']}/{r['hidden_dirt']}",
+        f"hidden dirt seen clean {r['hidden_dirt_seen_clean']}/{r['hidden_dirt']}"
+        + (f" ({r['hidden_dirt_partly_in_view']} of them partly in view: fewer visible green pixels than the "
+           f"paper's threshold, not facing away)" if r.get("hidden_dirt_partly_in_view") else ""),
         f"  segments              {r['segments_exact_fraction']:.2%} of frames with no split or merged object "
         f"({r['split_objects']} split, {r['merged_segments']} merged)" if r.get("segments_exact_fraction") is not None
         else None,
