@@ -8,11 +8,13 @@ imported lazily so that `dishbot plan` never pays for importing Drake.
 from __future__ import annotations
 
 import argparse
+import copy
 import importlib
 import importlib.util
 import os
 import signal
 import sys
+import threading
 
 from planning.errors import (DishbotError, OutputClosed, Terminated, describe_interrupt,
                              exit_code_of_interrupt)
@@ -71,6 +73,25 @@ def build_parser() -> argparse.ArgumentParser:
         module.add_arguments(p)
         p.set_defaults(_run=module.run)
     return parser
+
+
+_shared: list[argparse.ArgumentParser] = []
+_shared_lock = threading.Lock()
+
+
+def _shared_parser() -> argparse.ArgumentParser:
+    """build_parser()'s parser, built on `main`'s first call in this process and reused by the
+    later ones (building it imports every command module and declares every option: about 8 ms
+    of CPU, paid some 800 times by the tests that call `main` in-process). Reusing it is safe
+    because parsing only reads a parser: argparse fills a new Namespace on every call and
+    nothing in dishbot changes a parser after building it (no set_defaults or add_argument at
+    run time); the one mutable thing a parse hands out, a default list such as `experiment
+    robot --scenes`'s, is copied per call by `main` (tests/test_cli.py checks that two calls
+    leak nothing into each other)."""
+    with _shared_lock:
+        if not _shared:
+            _shared.append(build_parser())
+        return _shared[0]
 
 
 def _innermost(parser: argparse.ArgumentParser, args) -> argparse.ArgumentParser:
@@ -149,13 +170,16 @@ def _say(text: str) -> None:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = build_parser()
+    parser = _shared_parser()
     try:
         args, extras = parser.parse_known_args(argv)
         if extras:  # reported by the (sub)command they were given to, which names its own --help
             _innermost(parser, args).error(f"unrecognized arguments: {' '.join(extras)}")
     except BadArguments as exc:
         return int(exc.code)
+    for name, value in vars(args).items():  # a default list or dict is the parser's own object:
+        if isinstance(value, (list, dict, set)):  # a command changing it would change the next call's
+            setattr(args, name, copy.deepcopy(value))
     args.argv = list(sys.argv[1:] if argv is None else argv)  # as given (`console --web` re-runs it)
     if not getattr(args, "_run", None):
         parser.print_help()
