@@ -91,8 +91,8 @@ the grasp failed"):
   with no id (`_seen_past`; gen-1-124 step 5: cup10 held up hid cup3 but for its straws' tops,
   12 cm from the cup's place; they were taken for the cup moved there, and back after the
   put-back: two "moved" faults, and the cup marked loose, its straws free to lie apart,
-  though nothing had moved). Seen past (the table behind its place) it has moved, as before; and a move during
-  the lift shows in the frame after the put-back, taken with nothing held.
+  though nothing had moved). Seen past (the table behind its place) it has moved, as before;
+  and a move during the lift shows in the frame after the put-back, taken with nothing held.
 - A knocked-over cup's straws are its own, not a new object. A cup holds straws
   (`Track.straws`) once its segment showed `STRAWS_SEEN_VOTES` votes of a straw's red (the
   block's hue: a red straw stays its cup's segment) while standing `STRAWS_TALLER_M` taller
