@@ -111,8 +111,11 @@ def test_merge_rule_joins_an_object_split_by_segmentation():
     # as a thin strip above it, 3 cm behind (a depth jump: clustering cuts it off)
     frame = render([Box("back", (0.50, -0.03, 0.0), (0.51, 0.03, 0.07)),
                     Box("front", (0.535, -0.03, 0.0), (0.545, 0.03, 0.068))], **CAM)
-    unmerged = perceive(frame, PerceptionParams(merge_ratio=1.0))   # no ratio is above 1
+    # no ratio is above 1; and the segments' centroids, 3.5 cm apart, are too close to be two
+    # objects (`close_join_m`, its own test in tests/test_perception_occlusion.py): both off
+    unmerged = perceive(frame, PerceptionParams(merge_ratio=1.0, close_join_m=0.0))
     assert len(unmerged.objects) == 2
+    assert len(perceive(frame, PerceptionParams(merge_ratio=1.0)).objects) == 1
     strip = max(unmerged.objects, key=lambda o: o.ratio)
     assert strip.ratio > 0.5 and len(strip.occluders) == 1
     merged = perceive(frame)
@@ -121,7 +124,7 @@ def test_merge_rule_joins_an_object_split_by_segmentation():
     assert o.pixels == sum(u.pixels for u in unmerged.objects)
     assert o.occluders == {} and o.ratio == 0.0          # the ratio is recomputed
     # centroids farther apart than the merge distance: two objects
-    assert len(perceive(frame, PerceptionParams(merge_distance=0.02)).objects) == 2
+    assert len(perceive(frame, PerceptionParams(merge_distance=0.02, close_join_m=0.0)).objects) == 2
 
 
 # ---------------------------------------------------------------- bad frames
