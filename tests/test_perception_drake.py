@@ -119,6 +119,11 @@ def test_every_builtin_scenario_meets_the_accuracy_targets(bench):
             assert o["observed"] == o["observed_truth"], (p["scenario"], o)   # dirt vs visible green
     assert r["clean_seen_dirty"] == 0
     assert r["hidden_dirt"] > 0 and r["hidden_dirt_seen_clean"] == r["hidden_dirt"]
+    # of the hidden dirt, the objects that still show some green (under the threshold)
+    partly = sum(1 for bf, p in zip(frames, r["per_frame"]) for o in p["objects"]
+                 if o["truth"] is not None and bf.dirty.get(o["truth"]) and o["observed_truth"] == "clean"
+                 and o["green_truth"] > 0)
+    assert r["hidden_dirt_partly_in_view"] == partly <= r["hidden_dirt"]
 
 
 def test_captured_configurations_are_up_to_date(bench):
