@@ -298,16 +298,6 @@ def _ref_relabel_plane_coords(seg, lut, X, Y, Z, e0, e1):
     return (labels,) + table_coordinates((X, Y, Z), np.stack([e0, e1]), labels > 0)
 
 
-def _ref_green_counts(labels, n, rgb, table, bits):
-    from scene.perception.dirt import green_pixels
-    from scene.perception.params import PerceptionParams
-
-    inside = np.flatnonzero(labels)
-    green = green_pixels(rgb.reshape(-1, 3)[inside], PerceptionParams())
-    assert bits == 6
-    return np.bincount(labels.reshape(-1)[inside[green]], minlength=n + 1)
-
-
 def _ref_object_depths(labels, n, z, height):
     masks = [labels == i for i in range(1, n + 1)]
     return (np.array([m.sum() for m in masks]), np.array([np.median(z[m]) for m in masks], np.float32),
@@ -370,7 +360,7 @@ def _ref_nearest_rows(valid, r, c, reach):
 KERNEL_REFERENCES = {
     "nearest_rows": _ref_nearest_rows,
     "cloud_heights": _ref_cloud_heights, "cluster_grid": _ref_cluster_grid, "label_sums": _ref_label_sums,
-    "relabel_plane_coords": _ref_relabel_plane_coords, "green_counts": _ref_green_counts,
+    "relabel_plane_coords": _ref_relabel_plane_coords,
     "object_depths": _ref_object_depths, "label_extents": _ref_label_extents, "label_boxes": _ref_label_boxes, "depth_along": _ref_depth_along,
     "weighted_distance": _ref_weighted_distance, "inlier_counts": _ref_inlier_counts,
     "second_differences": _ref_second_differences, "missing_runs": _ref_missing_runs,

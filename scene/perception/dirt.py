@@ -96,3 +96,73 @@ def green_pixels(rgb_u8: np.ndarray, params: PerceptionParams) -> np.ndarray:
         return np.zeros(0, bool)
     q = (np.asarray(rgb_u8, np.uint8) >> (8 - _BITS)).astype(np.int32)
     return _lut(params)[(q[:, 0] << (2 * _BITS)) | (q[:, 1] << _BITS) | q[:, 2]]
+
+
+def green_mask(rgb: np.ndarray, params: PerceptionParams) -> np.ndarray:
+    """(H, W) bool of an (H, W, 3) uint8 image: True where the colour is dirt (`green_pixels`)."""
+    q = (np.asarray(rgb, np.uint8) >> (8 - _BITS)).astype(np.int32)
+    return _lut(params)[(q[:, :, 0] << (2 * _BITS)) | (q[:, :, 1] << _BITS) | q[:, :, 2]]
+
+
+def patch_counts(labels: np.ndarray, n: int, green: np.ndarray, measured: np.ndarray, depth: np.ndarray,
+                 can_own: np.ndarray, params: PerceptionParams, ring_px: int) -> np.ndarray:
+    """Each segment's green pixels (labels 1..n, index 0 unused), with every dirt patch given
+    to the object it is on. `green` is the dirt mask, `measured` where the sensor itself
+    measured depth (not filled), `depth` the cleaned depth, `can_own[s]` whether segment s may
+    carry dirt (a cup: not a toy's colours).
+
+    A segment's own pixels count as they are, except in a patch (a connected set of green
+    pixels) that the sensor left partly unmeasured or that no segment holds in part:
+    - a patch measured for at least `dirt_unmeasured` of its pixels: its pixels no segment holds
+      go to the cup (among the segments its measured pixels or its `ring_px` surroundings
+      hold) whose measured surface there is nearest the patch's measured depth, when within
+      `dirt_owner_depth` (a strip of a cup cut off its segment by something nearer);
+    - a patch measured less than that lies in a gap the sensor did not see into: the projector's
+      shadow beside a nearer object (the hole filling then gives its pixels the depth of a
+      neighbour) or the strip between two nearer objects. The shadow falls on what lies
+      behind the object that casts it, so the patch is on the farthest cup around it, and all
+      its pixels count for that one."""
+    counts = np.bincount(labels[green], minlength=n + 1).astype(np.int64)
+    if params.dirt_unmeasured <= 0:
+        return counts
+    sure = green & measured & (labels > 0)
+    if not (green & ~sure).any():
+        return counts
+    h, w = labels.shape
+    npatch, patch, stats, _ = cv2.connectedComponentsWithStats(green.astype(np.uint8), connectivity=8)
+    kernel = np.ones((2 * ring_px + 1, 2 * ring_px + 1), np.uint8)
+    for c in range(1, npatch):
+        x, y, pw, ph, area = (int(v) for v in stats[c])
+        ya, yb, xa, xb = max(0, y - ring_px), min(h, y + ph + ring_px), max(0, x - ring_px), min(w, x + pw + ring_px)
+        comp = patch[ya:yb, xa:xb] == c
+        lab = labels[ya:yb, xa:xb]
+        if np.count_nonzero(comp & sure[ya:yb, xa:xb]) == area:
+            continue                    # (the usual patch: measured, on its segments)
+        meas = measured[ya:yb, xa:xb]
+        z = depth[ya:yb, xa:xb]
+        around = cv2.dilate(comp.astype(np.uint8), kernel).astype(bool) & ~comp & meas & (lab > 0)
+        held = comp & meas & (lab > 0)
+        loose = comp & (lab == 0)
+        n_meas = np.count_nonzero(comp & meas)
+        if n_meas >= params.dirt_unmeasured * area:
+            if not loose.any():
+                continue
+            near = around | held
+            owners = [s for s in np.unique(lab[near]) if can_own[s]]
+            if not owners:
+                continue
+            zc = float(np.median(z[comp & meas]))
+            gap = [abs(float(np.median(z[near & (lab == s)])) - zc) for s in owners]
+            best = int(np.argmin(gap))
+            if gap[best] <= params.dirt_owner_depth:
+                counts[owners[best]] += int(np.count_nonzero(loose))
+            continue
+        owners = [s for s in np.unique(lab[around]) if can_own[s]]
+        if not owners:
+            continue
+        far = [float(np.median(z[around & (lab == s)])) for s in owners]
+        counts -= np.bincount(lab[comp], minlength=n + 1)
+        counts[0] = 0
+        counts[owners[int(np.argmax(far))]] += area
+    counts[0] = 0
+    return counts

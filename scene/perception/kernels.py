@@ -220,24 +220,6 @@ def relabel_plane_coords(seg, lut, X, Y, Z, e0, e1):
     return labels, u, v
 
 
-@_kernel(A2i4, i8, A3u1, A1b1, i8)
-def green_counts(labels, n, rgb, table, bits):
-    """Per label 1..n (index 0 unused): how many of its pixels' colours (rgb (h, w, 3) uint8,
-    quantised to `bits` per channel) the dirt look-up `table` calls green."""
-    out = np.zeros(n + 1, np.int64)
-    h, w = labels.shape
-    s = 8 - bits
-    for i in range(h):
-        for j in range(w):
-            lb = labels[i, j]
-            if lb > 0:
-                k = ((np.int32(rgb[i, j, 0]) >> s) << (2 * bits)) | ((np.int32(rgb[i, j, 1]) >> s) << bits) | \
-                    (np.int32(rgb[i, j, 2]) >> s)
-                if table[k]:
-                    out[lb] += 1
-    return out
-
-
 @_kernel(A2i4, i8, A2f4, A2f4)
 def object_depths(labels, n, z, height):
     """Per label 1..n (index i - 1): pixel count, median of z over its pixels (as np.median of

@@ -116,6 +116,10 @@ class PerceptionParams:
     dirt_max_distance: float = 60.0     # and no farther from it than this (Lab units)
     dirt_lightness_weight: float = 0.35  # shading changes L* much more than the hue
     dirty_pixels: int = 100             # the paper: at least 100 green pixels at 640x480
+    # whose dirt (dirt.patch_counts): a patch's pixels no segment holds go to the cup whose surface
+    # is this near the patch's depth; a patch measured less than dirt_unmeasured is the farthest cup's
+    dirt_owner_depth: float = 0.06
+    dirt_unmeasured: float = 0.5        # (0: off, each segment counts its own green pixels)
 
     def __post_init__(self):
         checks = [
@@ -166,6 +170,8 @@ class PerceptionParams:
             ("dirt_colours", len(self.dirt_colours) >= 1),
             ("dirt_max_distance", self.dirt_max_distance > 0),
             ("dirty_pixels", self.dirty_pixels >= 1),
+            ("dirt_owner_depth", self.dirt_owner_depth >= 0),
+            ("dirt_unmeasured", 0 <= self.dirt_unmeasured <= 1),
         ]
         for name, ok in checks:
             if not ok:

@@ -34,7 +34,7 @@ from scene.camera import world_rays
 from scene.perception import kernels
 from scene.perception.cloud import Plane, fit_table_plane, plane_basis
 from scene.perception.depthfilter import TableView, fill_holes, noise_level, smooth
-from scene.perception.dirt import GREEN_BITS, green_table, pixels
+from scene.perception.dirt import green_mask, patch_counts, pixels
 from scene.perception.occlusion import (OcclusionStats, bridge_gaps, merge_groups, occlusion_stats, overhang,
                                         own_pieces, smooth_outlines)
 from scene.perception.params import PerceptionParams
@@ -360,8 +360,13 @@ def perceive(frame, params: PerceptionParams = PerceptionParams()) -> Perception
     timings["occlusion"] = time.perf_counter() - t0
 
     # ---- dirt --------------------------------------------------------------------------
-    # each object's green pixels (dirt.green_pixels' look-up table, compiled)
-    green_counts = kernels.green_counts(labels, n, rgb[ya:yb, xa:xb], green_table(params), GREEN_BITS)[1:]
+    # each object's green pixels, every patch counted for the object it is on (dirt.patch_counts)
+    sub = labels[::STRIDE, ::STRIDE]
+    can_own = np.ones(n + 1, bool)      # (a toy carries no dirt: its colours say so)
+    for s in np.unique(sub[(sub > 0) & (codes[::STRIDE, ::STRIDE] > 0)]):
+        can_own[s] = segment_kind(codes[::STRIDE, ::STRIDE][sub == s]) in ("cup", "unknown")
+    green_counts = patch_counts(labels, n, green_mask(rgb[crop], params), valid[crop] & ~filled[crop], depth[crop],
+                                can_own, params, max(1, int(round(3 * w / 640))))[1:]
     dirty_min = params.scaled_pixels(params.dirty_pixels, h, w)
     timings["dirt"] = time.perf_counter() - t0
 
