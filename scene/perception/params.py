@@ -115,7 +115,10 @@ class PerceptionParams:
     clean_colours: tuple[tuple[int, int, int], ...] = DEFAULT_CLEAN_COLOURS
     dirt_max_distance: float = 60.0     # and no farther from it than this (Lab units)
     dirt_lightness_weight: float = 0.35  # shading changes L* much more than the hue
-    dirty_pixels: int = 100             # the paper: at least 100 green pixels at 640x480
+    # seen dirty at this many green pixels at 640x480: the paper's 100 (its camera, its dirt)
+    # misses patches this camera sees in part; 40 is twice the most a clean cup shows here
+    # (docs/perception.md, "Dirt seen in part")
+    dirty_pixels: int = 40
     # whose dirt (dirt.patch_counts): a patch's pixels no segment holds go to the cup whose surface
     # is this near the patch's depth; a patch measured less than dirt_unmeasured is the farthest cup's
     dirt_owner_depth: float = 0.06
