@@ -33,6 +33,8 @@ def test_a_measured_patch_counts_for_the_segments_it_lies_on():
     green[10:15, 2:8] = True                         # 30 pixels on cup 2
     green[2:5, 20:25] = True                         # 15 on cup 1
     assert _counts(labels, green, measured, depth) == [15, 30, 0]
+    # green on a toy is a cup's dirt seen past it: the toy counts none
+    assert _counts(labels, green, measured, depth, can_own=[True, False, True, True]) == [0, 30, 0]
 
 
 def test_a_patch_the_sensor_did_not_measure_between_two_nearer_cups_is_the_farther_cups():

@@ -121,10 +121,12 @@ def patch_counts(labels: np.ndarray, n: int, green: np.ndarray, measured: np.nda
       shadow beside a nearer object (the hole filling then gives its pixels the depth of a
       neighbour) or the strip between two nearer objects. The shadow falls on what lies
       behind the object that casts it, so the patch is on the farthest cup around it, and all
-      its pixels count for that one."""
+      its pixels count for that one (or for none, when no cup is around it).
+    A toy's segment counts no green pixels: green there is a cup's dirt seen past it."""
     counts = np.bincount(labels[green], minlength=n + 1).astype(np.int64)
     if params.dirt_unmeasured <= 0:
         return counts
+    counts[~can_own] = 0                # (green on a toy's segment is some cup's dirt seen past it)
     sure = green & measured & (labels > 0)
     if not (green & ~sure).any():
         return counts
@@ -157,12 +159,11 @@ def patch_counts(labels: np.ndarray, n: int, green: np.ndarray, measured: np.nda
             if gap[best] <= params.dirt_owner_depth:
                 counts[owners[best]] += int(np.count_nonzero(loose))
             continue
-        owners = [s for s in np.unique(lab[around]) if can_own[s]]
-        if not owners:
-            continue
-        far = [float(np.median(z[around & (lab == s)])) for s in owners]
         counts -= np.bincount(lab[comp], minlength=n + 1)
-        counts[0] = 0
-        counts[owners[int(np.argmax(far))]] += area
+        owners = [s for s in np.unique(lab[around]) if can_own[s]]
+        if owners:                      # (else a cup's that no segment around it is)
+            far = [float(np.median(z[around & (lab == s)])) for s in owners]
+            counts[owners[int(np.argmax(far))]] += area
     counts[0] = 0
+    counts[~can_own] = 0                # (green on a toy's segment is some cup's dirt seen past it)
     return counts
