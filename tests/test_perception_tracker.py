@@ -664,3 +664,33 @@ def test_a_part_of_an_object_seen_past_the_arm_in_a_lifted_frame_is_not_the_obje
         else:
             assert moved == [cup] and rep.ids == [cup]
         assert sorted(tr.world_model().ids) == sorted([cup, held])        # no new object either way
+
+
+def test_what_arrives_nearer_than_before_in_a_lifted_frame_is_the_arm_and_what_it_reveals_an_object():
+    """gen-1-124 step 5 (13 objects): the arm's elbow, low beside the cup it held up, reached
+    into the height band and became an object that "appeared" and "vanished" in one step. Held
+    up, a new segment nearer than what the camera saw there with nothing held (the table) is
+    the robot's; one farther than what was there (it was hidden behind the held cup) is an
+    object the lift reveals, as before."""
+    from types import SimpleNamespace
+
+    start = [(90, 90, 110, 110, (0.50, 0.0), WHITE, {}), (150, 40, 170, 60, (0.80, 0.20), WHITE, {})]
+    new = [(150, 40, 170, 60, (0.80, 0.20), WHITE, {}), (20, 20, 40, 40, (0.20, 0.30), (40, 40, 40), {})]
+    for before, now, revealed in ((1.0, 0.8, False), (0.5, 0.6, True)):
+        tr = Tracker(name="synthetic")
+        p, f = _perception(start)
+        depth = np.full((200, 200), 1.0, np.float32)                 # the table
+        depth[20:41, 20:41] = before                                  # what the camera saw there
+        held, other = tr.update(p, SimpleNamespace(rgb=f.rgb, depth=depth)).ids
+        p, f = _perception(new)
+        depth = np.full((200, 200), 1.0, np.float32)
+        depth[20:41, 20:41] = now
+        rep = tr.update(p, SimpleNamespace(rgb=f.rgb, depth=depth), held=held)
+        assert rep.lifted == held and rep.ids[0] == other
+        appeared = [e for e in rep.events if e["event"] == "appeared"]
+        if revealed:
+            assert len(appeared) == 1 and rep.ids[1] == appeared[0]["id"]
+        else:
+            assert appeared == [] and rep.ids[1] is None
+            assert [e["event"] for e in rep.events if e["event"] == "arm"] == ["arm"]
+            assert sorted(tr.world_model().ids) == sorted([held, other])

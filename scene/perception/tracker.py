@@ -93,6 +93,12 @@ the grasp failed"):
   put-back: two "moved" faults, and the cup marked loose, its straws free to lie apart,
   though nothing had moved). Seen past (the table behind its place) it has moved, as before;
   and a move during the lift shows in the frame after the put-back, taken with nothing held.
+- In a frame taken while an object is held up, a new segment that arrived nearer the camera
+  than what it saw there in the last frame with nothing held up (`_arrived`: by
+  `ARRIVED_NEARER_M` over half of its pixels) is the arm, the hand or the held object reaching
+  into the height band, not an object: an "arm" event, no id (gen-1-124 step 5: the arm's elbow,
+  low beside the cup it held up, "appeared" and "vanished" in one step). An object the lift
+  reveals lies farther than what hid it, and appears as before.
 - A knocked-over cup's straws are its own, not a new object. A cup holds straws
   (`Track.straws`) once its segment showed `STRAWS_SEEN_VOTES` votes of a straw's red (the
   block's hue: a red straw stays its cup's segment) while standing `STRAWS_TALLER_M` taller
@@ -130,6 +136,9 @@ MAX_OCCLUDERS = 8
 # (the table behind it): a cup's centroid lies 1-3 cm behind its front surface, so its own
 # unsegmented surface reads nearer than the centroid.
 GONE_BEYOND_M = 0.02
+# held up, a new segment this much nearer than the camera saw there before the lift, over at
+# least half of its pixels, is the arm, the hand or the held object: no object (`_arrived`)
+ARRIVED_NEARER_M = 0.03
 # A new segment under this fraction of the pixels of a tracked object's segment it touches in
 # the image is a piece of that object (a foot or edge perception cut off), not a new object.
 FRAGMENT_FRACTION = 0.1
@@ -273,6 +282,7 @@ class Tracker:
         self.gone: dict[str, Track] = {}     # vanished tracks (kept for the record)
         self._next = 1
         self.frames = 0                      # frames processed
+        self._rest_depth = None              # the (cleaned) depth of the last frame taken with nothing held up
         self.events: list[dict] = []         # every event so far
         # within one action (after_action): what each track was seen as in each setting, and
         # the tracks whose settings moved away (`_moved_away`, `_symbol`)
@@ -384,6 +394,13 @@ class Tracker:
             ids[oi] = tid
             self.tracks[tid].loose |= self.tracks[tid].straws
             events.append({"event": "moved", "id": tid, "distance_m": round(d, 3)})
+        if held is not None:
+            # held up: what arrived nearer than the camera saw before the lift is the robot's
+            # (the arm, the hand) or what it holds; an object the lift reveals lies behind
+            for oi in [oi for oi in new if self._arrived(objs[oi], frame, perception.depth)]:
+                new.remove(oi)
+                events.append({"event": "arm", "pixels": int(objs[oi].pixels),
+                               "centroid": [round(float(c), 3) for c in objs[oi].centroid]})
         for oi in new:
             tid = f"obj{self._next}"
             self._next += 1
@@ -442,6 +459,9 @@ class Tracker:
             self._moved_away(moved)
         if lifted is None:
             self._measure_occlusion(perception, ids, frame)
+        if held is None:
+            rest = perception.depth if perception.depth is not None else getattr(frame, "depth", None)
+            self._rest_depth = None if rest is None else np.array(rest, np.float32)
         self._remember(perception, ids, lifted)
         for e in events:
             e.setdefault("step", self.step)
@@ -641,6 +661,30 @@ class Tracker:
                 n += len(t.memory) - len(keep)
                 t.memory = keep
         return n
+
+    def _arrived(self, o, frame, depth=None) -> bool:
+        """In a frame taken while something is held up: is the new segment `o` something that
+        arrived nearer the camera than what it saw there in the last frame with nothing held up
+        (by `ARRIVED_NEARER_M`, over at least half of the pixels where both frames have depth,
+        and those at least a third of the segment)? That is the arm, the hand or the held
+        object reaching into the height band (gen-1-124 step 5: the arm's elbow, low beside the
+        cup it held up, became an object that "appeared" and "vanished" in one step). An object
+        the lift reveals was hidden behind the held one: it lies farther than what was there.
+        `depth`: the frame's cleaned depth the segments were cut from (perception's: the
+        sensor leaves a dark arm without depth, and the hole filling gives it its neighbours'),
+        else the frame's own."""
+        before = self._rest_depth
+        now = depth if depth is not None else getattr(frame, "depth", None)
+        if before is None or now is None or np.shape(now) != before.shape:
+            return False
+        m = np.asarray(o.mask, bool)
+        a = before[m]
+        b = np.asarray(now, np.float32)[m]
+        both = np.isfinite(a) & np.isfinite(b) & (a > 0) & (b > 0)
+        n = int(np.count_nonzero(both))
+        if n == 0 or 3 * n < int(np.count_nonzero(m)):
+            return False
+        return 2 * int(np.count_nonzero(b[both] < a[both] - ARRIVED_NEARER_M)) >= n
 
     def _covered(self, t: Track, frame) -> bool:
         """May the undetected track still be at its place? Yes unless the camera sees past it:
