@@ -91,17 +91,10 @@ def green_table(params: PerceptionParams) -> np.ndarray:
 
 
 def green_pixels(rgb_u8: np.ndarray, params: PerceptionParams) -> np.ndarray:
-    """(N,) bool for (N, 3) uint8 pixels: True where the colour is dirt."""
-    if len(rgb_u8) == 0:
-        return np.zeros(0, bool)
+    """(...) bool for (..., 3) uint8 pixels (a list of pixels or an image): True where the
+    colour is dirt."""
     q = (np.asarray(rgb_u8, np.uint8) >> (8 - _BITS)).astype(np.int32)
-    return _lut(params)[(q[:, 0] << (2 * _BITS)) | (q[:, 1] << _BITS) | q[:, 2]]
-
-
-def green_mask(rgb: np.ndarray, params: PerceptionParams) -> np.ndarray:
-    """(H, W) bool of an (H, W, 3) uint8 image: True where the colour is dirt (`green_pixels`)."""
-    q = (np.asarray(rgb, np.uint8) >> (8 - _BITS)).astype(np.int32)
-    return _lut(params)[(q[:, :, 0] << (2 * _BITS)) | (q[:, :, 1] << _BITS) | q[:, :, 2]]
+    return _lut(params)[(q[..., 0] << (2 * _BITS)) | (q[..., 1] << _BITS) | q[..., 2]]
 
 
 def patch_counts(labels: np.ndarray, n: int, green: np.ndarray, measured: np.ndarray, depth: np.ndarray,
@@ -126,10 +119,17 @@ def patch_counts(labels: np.ndarray, n: int, green: np.ndarray, measured: np.nda
     counts = np.bincount(labels[green], minlength=n + 1).astype(np.int64)
     if params.dirt_unmeasured <= 0:
         return counts
-    counts[~can_own] = 0                # (green on a toy's segment is some cup's dirt seen past it)
     sure = green & measured & (labels > 0)
-    if not (green & ~sure).any():
-        return counts
+    if (green & ~sure).any():
+        _give_patches(counts, labels, n, green, sure, measured, depth, can_own, params, ring_px)
+    counts[0] = 0
+    counts[~can_own] = 0                # (green on a toy's segment is some cup's dirt seen past it)
+    return counts
+
+
+def _give_patches(counts, labels, n, green, sure, measured, depth, can_own, params, ring_px) -> None:
+    """`patch_counts`' moves, in place: each patch the sensor left partly unmeasured or that no
+    segment holds in part, given to its owner (the rule in `patch_counts`)."""
     h, w = labels.shape
     npatch, patch, stats, _ = cv2.connectedComponentsWithStats(green.astype(np.uint8), connectivity=8)
     kernel = np.ones((2 * ring_px + 1, 2 * ring_px + 1), np.uint8)
@@ -164,6 +164,3 @@ def patch_counts(labels: np.ndarray, n: int, green: np.ndarray, measured: np.nda
         if owners:                      # (else a cup's that no segment around it is)
             far = [float(np.median(z[around & (lab == s)])) for s in owners]
             counts[owners[int(np.argmax(far))]] += area
-    counts[0] = 0
-    counts[~can_own] = 0                # (green on a toy's segment is some cup's dirt seen past it)
-    return counts

@@ -34,7 +34,7 @@ from scene.camera import world_rays
 from scene.perception import kernels
 from scene.perception.cloud import Plane, fit_table_plane, plane_basis
 from scene.perception.depthfilter import TableView, fill_holes, noise_level, smooth
-from scene.perception.dirt import green_mask, patch_counts, pixels
+from scene.perception.dirt import green_pixels, patch_counts, pixels
 from scene.perception.occlusion import (OcclusionStats, bridge_gaps, merge_groups, occlusion_stats, overhang,
                                         own_pieces, smooth_outlines)
 from scene.perception.params import PerceptionParams
@@ -365,7 +365,7 @@ def perceive(frame, params: PerceptionParams = PerceptionParams()) -> Perception
     can_own = np.ones(n + 1, bool)      # (a toy carries no dirt: its colours say so)
     for s in np.unique(sub[(sub > 0) & (codes[::STRIDE, ::STRIDE] > 0)]):
         can_own[s] = segment_kind(codes[::STRIDE, ::STRIDE][sub == s]) in ("cup", "unknown")
-    green_counts = patch_counts(labels, n, green_mask(rgb[crop], params), valid[crop] & ~filled[crop], depth[crop],
+    green_counts = patch_counts(labels, n, green_pixels(rgb[crop], params), valid[crop] & ~filled[crop], depth[crop],
                                 can_own, params, max(1, int(round(3 * w / 640))))[1:]
     dirty_min = params.scaled_pixels(params.dirty_pixels, h, w)
     timings["dirt"] = time.perf_counter() - t0

@@ -461,7 +461,7 @@ class Tracker:
             self._measure_occlusion(perception, ids, frame)
         if held is None:
             rest = perception.depth if perception.depth is not None else getattr(frame, "depth", None)
-            self._rest_depth = None if rest is None else np.array(rest, np.float32)
+            self._rest_depth = None if rest is None else np.asarray(rest, np.float32)
         self._remember(perception, ids, lifted)
         for e in events:
             e.setdefault("step", self.step)
