@@ -105,6 +105,29 @@ def add_params(parser) -> None:
     parser.add_argument("--params", metavar="FILE", default=None, help=PARAMS_HELP)
 
 
+PERCEPTION_HELP = ("perception parameters from a JSON file with PerceptionParams field names "
+                   "(scene/perception/params.py; missing ones keep the defaults), e.g. {\"dirty_pixels\": 100} "
+                   "for the paper's dirt rule; recorded with its sha256 (default: the project's values)")
+
+
+def add_perception(parser, *, only: str = "") -> None:
+    """--perception FILE (docs/perception.md, "Perception parameters from a file"); `only`: the
+    help's prefix where some of a command's targets take it ("perception, tracking")."""
+    parser.add_argument("--perception", metavar="FILE", default=None,
+                        help=f"{only}: {PERCEPTION_HELP}" if only else PERCEPTION_HELP)
+
+
+def perception_record(args) -> dict | None:
+    """The record of --perception ({"path", "sha256", "params"}) or None; a bad file raises
+    InputError (one line naming the file, the field and the value; exit status 2)."""
+    path = getattr(args, "perception", None)
+    if path is None:
+        return None
+    from scene.perception.params_file import read_perception_params
+
+    return read_perception_params(path)[1]
+
+
 def add_planner_options(parser, *, planner: bool = True, planner_choices=None, particles: bool = False,
                         workers: bool = False) -> None:
     """The planner's options, one wording everywhere (plan, simulate, run, console):

@@ -113,6 +113,14 @@ step and who took it. The log holds steps 1 .. p in order."""
                          + (f" (episode length {length})" if length and length != self.last else "")
                          + f", env {s.meta.get('env')}, seed {s.meta.get('seed')}"
                          + ("" if s.complete else " (incomplete file)"), "")]
+        params_file, perception_file = s.meta.get("params_file"), s.meta.get("perception_file")
+        if isinstance(params_file, dict):
+            self._header.append((f"model parameters from {params_file.get('path')} "
+                                 f"(sha256 {str(params_file.get('sha256', ''))[:16]})", ""))
+        if isinstance(perception_file, dict):
+            from console.commands.run import perception_line
+
+            self._header.append((perception_line(perception_file), ""))
         self._header += [(w, "bold yellow") for w in s.warnings]
         for warning in s.warnings:
             self.notify(warning, severity="warning", timeout=3)

@@ -91,6 +91,24 @@ def read_text(path: str | os.PathLike, source: str | None = None, *, limit: int 
         raise InputError(source, None, f"not UTF-8 text (byte {exc.start})") from None
 
 
+def read_json_file(path: str | os.PathLike, what: str = "file") -> tuple[Any, bytes]:
+    """(the parsed value, the file's bytes) of a JSON file: a regular file of at most 16 MB
+    (`read_bytes`), UTF-8, strict JSON (`parse_json`); `InputError` naming the file otherwise
+    (a missing one: "no such {what}", e.g. "no such params file")."""
+    source = str(path)
+    try:
+        raw = read_bytes(path, source)
+        try:
+            text = raw.decode("utf-8")
+        except UnicodeDecodeError:
+            raise InputError(source, None, "not a UTF-8 text file") from None
+        return parse_json(text, source), raw
+    except InputError as exc:
+        if exc.problem == "no such file" and what != "file":
+            raise InputError(exc.source, exc.field, f"no such {what}") from None
+        raise
+
+
 def _no_duplicates(source: str):
     def hook(pairs: list[tuple[str, Any]]) -> dict:
         out: dict = {}

@@ -34,6 +34,7 @@ from planning.experiments import calibration as cal
 from planning.harness import ExecutorSpec, Progress, RunStore, run_into
 from planning.harness.executors import check_reachable
 from planning.seeds import split_seed
+from sessions import perception_runs
 
 GENERATOR = "v1"          # the scene generator's version (part of a trial's key)
 TARGET = "target"
@@ -140,14 +141,14 @@ def run_trial(chunk: dict) -> list[dict]:
            "target_id": "", "ratio": "", "tot": "", "tou": "", "label": "", "excluded": "", "observed": "",
            "grasp_observed": "", "reason": "", "code": episode_code_sha(), "host": socket.gethostname()}
     try:
-        row.update(_trial(key))
+        row.update(_trial(key, chunk.get("perception_file")))
     except Exception as exc:  # noqa: BLE001 - an error is a row (retried on resume), never hidden
         row["excluded"] = f"error: {type(exc).__name__}: {exc}".replace("\n", " ")
     row["wall_s"] = f"{time.perf_counter() - t0:.3f}"
     return [row]
 
 
-def _trial(key: dict) -> dict:
+def _trial(key: dict, perception_file: dict | None = None) -> dict:
     from planning.actions import Action
     from planning.model import current_observation, ratio_of
     from scene.scenario import parse_scenario
@@ -161,7 +162,13 @@ def _trial(key: dict) -> dict:
            "scene": json.dumps([{k: o[k] for k in ("name", "kind", "x", "y") if k in o}
                                 | ({"shape": o["shape"]} if "shape" in o else {}) for o in objects],
                                separators=(",", ":"))}
-    env = DrakeEnvironment(parse_scenario(text, f"calibration-{family}-{trial}"), world_seed, steps=1)
+    perception = None
+    if perception_file:  # --perception: the trials perceive with its parameters
+        from scene.perception.params_file import perception_params
+
+        perception = perception_params(perception_file)
+    env = DrakeEnvironment(parse_scenario(text, f"calibration-{family}-{trial}"), world_seed, steps=1,
+                           perception_params=perception)
     world = env.world_model()
     tid = next((t for t, name in env.track_truth().items() if name == TARGET), None)
     if tid is None:
@@ -197,6 +204,12 @@ class CalibrationSpec:
     executor: ExecutorSpec = ExecutorSpec()
     log_every: int = 10
     command: str | None = None
+    perception_file: dict | None = None    # --perception: {"path", "sha256", "params"}; None: the defaults
+
+    @property
+    def key_columns(self) -> list[str]:
+        """cal.KEY_COLUMNS, and `perception_sha` with a perception file (sessions/perception_runs.py)."""
+        return perception_runs.key_columns(cal.KEY_COLUMNS, self.perception_file)
 
 
 def chunks(spec: CalibrationSpec, done: set = frozenset()) -> list[dict]:
@@ -208,13 +221,15 @@ def chunks(spec: CalibrationSpec, done: set = frozenset()) -> list[dict]:
         for family in sorted(spec.families, key=lambda f: f != "grasp"):
             key = {"family": family, "trial": str(trial), "seed": str(spec.seed), "noise": spec.noise,
                    "generator": GENERATOR}
-            if tuple(key[c] for c in cal.KEY_COLUMNS) not in done:
-                out.append({"key": key})
+            if spec.perception_file:
+                key[perception_runs.PERCEPTION_SHA] = perception_runs.perception_sha(spec.perception_file)
+            if tuple(key[c] for c in spec.key_columns) not in done:
+                out.append({"key": key, **({"perception_file": spec.perception_file} if spec.perception_file else {})})
     return out
 
 
-def new_store(out: Path) -> RunStore:
-    return RunStore(out, cal.KEY_COLUMNS, cal.RESULT_COLUMNS, cal.TIMING_FIELDS,
+def new_store(out: Path, key_columns: list[str] | None = None) -> RunStore:
+    return RunStore(out, key_columns or cal.KEY_COLUMNS, cal.RESULT_COLUMNS, cal.TIMING_FIELDS,
                     retry=lambda r: r["excluded"].startswith("error"))
 
 
@@ -226,7 +241,8 @@ def run_spec(spec: CalibrationSpec, *, progress: bool = True) -> dict:
 
     t0 = time.perf_counter()
     check_reachable(spec.executor)
-    store = new_store(spec.out)
+    perception_runs.check_store(spec.out, spec.perception_file)  # never mixes trials of other perception
+    store = new_store(spec.out, spec.key_columns)
     todo = chunks(spec, store.done_keys())
     total = spec.trials * len(spec.families)
     bar = Progress(total, "calibrate", every=spec.log_every) if progress else None
@@ -239,12 +255,14 @@ def run_spec(spec: CalibrationSpec, *, progress: bool = True) -> dict:
             bar.close()
         store.close()
     store.finalize()
-    keys = {tuple(c["key"][k] for k in cal.KEY_COLUMNS) for c in chunks(spec)}
+    keys = {tuple(c["key"][k] for k in spec.key_columns) for c in chunks(spec)}
     rows = [store.rows[k] for k in sorted(keys) if k in store.rows]
     wall = time.perf_counter() - t0
     settings = {"trials": spec.trials, "families": spec.families, "seed": spec.seed, "noise": spec.noise,
                 "generator": GENERATOR, "bootstrap": spec.bootstrap, "executor": spec.executor.kind,
                 "workers": spec.executor.workers}
+    if spec.perception_file:
+        settings["perception_file"] = spec.perception_file
     errors = [r for r in rows if r["excluded"].startswith("error")]
     provenance = {
         "command": spec.command, "seed": spec.seed, "noise": spec.noise, "generator": GENERATOR,
@@ -255,6 +273,8 @@ def run_spec(spec: CalibrationSpec, *, progress: bool = True) -> dict:
         "wall_s": round(wall, 1), "trials_run_now": ran,
         "sensor": describe_sensor(spec.noise),   # as a session's /meta.sensor (scene.sensor.describe)
     }
+    if spec.perception_file:  # the parameters were measured through this perception
+        provenance["perception_file"] = spec.perception_file
     obj = cal.write(rows, spec.out, spec.families, settings, provenance)
     obj.update(wall_s=wall, ran=ran, reused=len(keys) - ran,
                errors=[{k: r[k] for k in ("family", "trial", "excluded")} for r in errors])

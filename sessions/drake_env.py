@@ -426,8 +426,9 @@ class DrakeEnvironment:
     def _grasp_target(self, o, world) -> np.ndarray:
         """Where a grasp of tracked object `o` of the world model `world` aims
         (scene.grasping.aim): its centroid, at its perceived kind's grasp height
-        (`grasp_target`: a duck by its neck), or a mostly hidden fitted lying cup's completed
-        centroid (`self._centres`), by its occlusion ratio now (`planning.model.ratio_of`)."""
+        (`grasp_target`: a duck by its neck), or a partly hidden fitted cup's completed centroid
+        (`self._centres`; lying: it has an axis, `self._axes`), by its occlusion ratio now
+        (`planning.model.ratio_of`)."""
         from planning.model import ratio_of
         from scene.grasping import aim, grasp_target
 
@@ -437,7 +438,8 @@ class DrakeEnvironment:
         if centre is None:
             return t
         planner = self.sim.grasp_planner
-        return aim(t, centre, ratio_of(world, o.id), planner.camera_xy, planner.centroid_bias)
+        return aim(t, centre, ratio_of(world, o.id), planner.camera_xy, planner.centroid_bias,
+                   lying=o.id in self._axes)
 
     @staticmethod
     def _felt_scene(tid: str, world) -> dict | None:

@@ -16,7 +16,9 @@ holds each run's command).
 processes (spawned, each with its own Drake) or a Dask cluster (`--executor dask`; a
 worker writes the session file under the same path on its own machine). The store
 (`runs.csv`, `timings.csv`) makes a rerun with the same `--out` skip finished runs and retry
-runs that stopped with an error.
+runs that stopped with an error. `--perception FILE` (perception parameters, e.g. the paper's
+100-pixel dirt rule) adds the key column `perception_sha` (sessions/perception_runs.py): runs
+perceived otherwise are never taken for these, and a folder of the defaults' runs is refused.
 """
 
 from __future__ import annotations
@@ -35,6 +37,7 @@ from planning.harness.executors import check_reachable, executor_from_args
 from planning.safeio import write_atomic
 from planning.seeds import session_seed
 from planning.world import load_world, world_sha
+from sessions import perception_runs
 
 METHODS = ("simple", "pomdp")
 KEY_COLUMNS = ["scene", "source", "scenario_sha", "theta", "params_sha", "method", "planner",
@@ -71,6 +74,12 @@ class RobotSpec:
     env: str = "drake"
     source: str = "robot-{scene}"   # scenario (drake) or world model (simulated)
     record: bool = True
+    perception_file: dict | None = None   # --perception: {"path", "sha256", "params"}; None: the defaults
+
+    @property
+    def key_columns(self) -> list[str]:
+        """KEY_COLUMNS, and `perception_sha` with a perception file (sessions/perception_runs.py)."""
+        return perception_runs.key_columns(KEY_COLUMNS, self.perception_file)
 
 
 def run_seed(seed: int, scene: int, run_index: int) -> int:
@@ -118,12 +127,17 @@ def make_chunks(spec: RobotSpec, done: set[tuple[str, ...]] = frozenset()) -> li
                            "method": method, "planner": planner,
                            "planner_params": json.dumps(params, sort_keys=True),
                            "seed": str(spec.seed), "steps": str(spec.steps), "run": str(run)}
-                    if tuple(key[c] for c in KEY_COLUMNS) in done:
+                    if spec.perception_file:
+                        key[perception_runs.PERCEPTION_SHA] = perception_runs.perception_sha(spec.perception_file)
+                    if tuple(key[c] for c in spec.key_columns) in done:
                         continue
                     # the row (runs.csv, results.json) names the session relative to the
                     # experiment's folder, so the folder can be moved or committed as it is
-                    rel = f"sessions/robot-{scene}_{theta.label}_{method}_run{run}.mcap" if spec.record else None
+                    # (with --perception, its sha too: another file's runs never overwrite these)
+                    tag = f"_perception-{key[perception_runs.PERCEPTION_SHA]}" if spec.perception_file else ""
+                    rel = f"sessions/robot-{scene}_{theta.label}_{method}_run{run}{tag}.mcap" if spec.record else None
                     chunks.append({"key": key, "env": spec.env, "params_file": theta.params_file,
+                                   "perception_file": spec.perception_file,
                                    "session": str((spec.out / rel).resolve()) if rel else None,
                                    "session_rel": rel})
     return chunks
@@ -165,6 +179,7 @@ def _episode(chunk: dict, seed: int) -> dict:
     episode = open_episode(env=chunk["env"], source=key["source"], planner=key["planner"],
                            params=json.loads(key["planner_params"]), seed=seed, steps=int(key["steps"]),
                            record=session, force=True, params_file=chunk["params_file"],
+                           perception_file=chunk.get("perception_file"),
                            command=f"dishbot experiment robot (scene {key['scene']}, run {key['run']}, "
                                    f"{key['theta']})")
     with episode:
@@ -184,7 +199,7 @@ def _episode(chunk: dict, seed: int) -> dict:
     }
 
 
-def rerun_command(row: dict, params_path: str | None) -> str:
+def rerun_command(row: dict, params_path: str | None, perception_path: str | None = None) -> str:
     """The `dishbot run` command that replays one run's episode (same seed, same world)."""
     params = json.loads(row["planner_params"])
     argv = ["dishbot", "run", row["source"], "--auto", "--planner", row["planner"], "--seed", row["run_seed"],
@@ -194,16 +209,23 @@ def rerun_command(row: dict, params_path: str | None) -> str:
             argv += [f"--{k}", str(params[k])]
     if params_path:
         argv += ["--params", params_path]
+    if perception_path:
+        argv += ["--perception", perception_path]
     return " ".join(shlex.quote(a) for a in argv)
 
 
 def run_spec(spec: RobotSpec, *, log=lambda s: None, lines: bool = True) -> dict:
     """Run (or resume) the experiment; write runs.csv, timings.csv, results.json, table.md,
     boxplot.png and progress.log in spec.out; return the results object."""
+    from planning.errors import UsageError
+
     t0 = time.perf_counter()
+    if spec.perception_file and spec.env != "drake":
+        raise UsageError("--perception needs the Drake world: the simulated dynamics perceive no camera frames")
     check_reachable(spec.executor)
-    store = RunStore(spec.out, KEY_COLUMNS, RESULT_COLUMNS, TIMING_FIELDS, retry=lambda r: bool(r["error"]))
-    all_keys = {tuple(c["key"][k] for k in KEY_COLUMNS) for c in make_chunks(spec)}
+    perception_runs.check_store(spec.out, spec.perception_file)  # never mixes runs of other perception
+    store = RunStore(spec.out, spec.key_columns, RESULT_COLUMNS, TIMING_FIELDS, retry=lambda r: bool(r["error"]))
+    all_keys = {tuple(c["key"][k] for k in spec.key_columns) for c in make_chunks(spec)}
     chunks = make_chunks(spec, store.done_keys())
     bar = Progress(len(all_keys), "robot experiment", every=1 if lines else None)
     bar.skip(len(all_keys) - len(chunks))
@@ -236,8 +258,11 @@ def write_results(spec: RobotSpec, store: RunStore, keys: set, *, ran: int, wall
                 "simple": spec.simple, "horizon": spec.horizon, "env": spec.env,
                 "executor": spec.executor.kind, "workers": spec.executor.workers,
                 "thetas": [{"label": t.label, "params_file": t.params_file} for t in spec.thetas]}
+    if spec.perception_file:
+        settings["perception_file"] = spec.perception_file
     paths = {t.label: (t.params_file or {}).get("path") for t in spec.thetas}
-    runs = [{**r, "rerun": rerun_command(r, paths.get(r["theta"]))} for r in rows]
+    perception_path = (spec.perception_file or {}).get("path")
+    runs = [{**r, "rerun": rerun_command(r, paths.get(r["theta"]), perception_path)} for r in rows]
     md = analysis_mod.markdown(a, settings)
     write_atomic(spec.out / "table.md", md, what="the table")
     mw = a["thetas"][thetas[0]]["overall"]["mann_whitney"]
@@ -295,12 +320,18 @@ def spec_from_args(args) -> RobotSpec:
     require_min(args, runs=1, steps=1, horizon=1, seed=0)
     executor = executor_from_args(args.executor, args.workers, args.scheduler, default_workers=default_workers())
     thetas = parse_thetas(args.params)
+    perception_file = None
+    if getattr(args, "perception", None) is not None:  # a bad file: one line, before any run
+        from scene.perception.params_file import read_perception_params
+
+        perception_file = read_perception_params(args.perception)[1]
     from scene.scenario import load_scenario
 
     for scene in scenes:
         load_scenario(f"robot-{scene}")  # a missing scene fails now, not after an hour
     return RobotSpec(scenes=scenes, out=Path(args.out), runs=args.runs, seed=args.seed, steps=args.steps,
-                     simple=args.simple, horizon=args.horizon, thetas=thetas, executor=executor)
+                     simple=args.simple, horizon=args.horizon, thetas=thetas, executor=executor,
+                     perception_file=perception_file)
 
 
 def run_experiment(args) -> dict:

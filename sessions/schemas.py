@@ -60,6 +60,7 @@ META_SCHEMA: dict[str, Any] = {
         "names": {"type": "object", "description": "robot id -> the simulator's name (for people)"},
         "initial_perception": {"type": ["object", "null"], "description": "the first frame's perception summary"},
         "params_file": {"type": "object", "description": "--params FILE: path, sha256, params"},
+        "perception_file": {"type": "object", "description": "--perception FILE: path, sha256, params"},
         "world_sample": {"type": "object", "description": "the seed's randomised world (scene.variation)"},
         "sensor": {"type": "object", "description": "the camera model"},
         "clock": {"type": "string", "description": "log times: simulated (seconds of the Drake "

@@ -50,8 +50,18 @@ def _model_params(params_file: dict | None):
     return params_from_json(params_file["params"], source=f"{params_file.get('path', 'params')} (as recorded)")
 
 
+def _perception_params(perception_file: dict | None):
+    """The PerceptionParams of a --perception record (scene.perception.params.read_perception_params),
+    or None (the environment's defaults)."""
+    if not perception_file:
+        return None
+    from scene.perception.params_file import perception_params
+
+    return perception_params(perception_file)
+
+
 def build_simulated(world_source: str | dict, *, seed: int | None, steps: int,
-                    params_file: dict | None = None):
+                    params_file: dict | None = None, perception_file: dict | None = None):
     """The paper's simulated dynamics (planning.simulation) on a world model.
 
     `world_source` is a world-model name/file, or world-model JSON (from a session's meta).
@@ -59,6 +69,9 @@ def build_simulated(world_source: str | dict, *, seed: int | None, steps: int,
     (a --params record) its model parameters are the file's.
     Returns (environment, meta fields).
     """
+    if perception_file:
+        raise UsageError("--perception: the simulated dynamics perceive no camera frames; perception "
+                         "parameters are for the Drake world (--env drake)")
     from planning.simulation import SimulatedEnvironment
     from planning.world import WorldModel
     from sessions.naming import load_world_model as load_world
@@ -83,11 +96,13 @@ def build_simulated(world_source: str | dict, *, seed: int | None, steps: int,
 
 
 def build_drake(scenario_source: str | dict, *, seed: int | None, steps: int, meshcat=None,
-                env_params: dict | None = None, params_file: dict | None = None, world=None):
+                env_params: dict | None = None, params_file: dict | None = None, world=None,
+                perception_file: dict | None = None):
     """The Drake world + perception + tracking (sessions.drake_env.DrakeEnvironment).
 
     `scenario_source` is a scenario name/file, or the scenario data recorded in a session;
-    with `params_file` (a --params record) the tracker's world models carry its parameters.
+    with `params_file` (a --params record) the tracker's world models carry its parameters,
+    with `perception_file` (a --perception record) perception uses its parameters.
     `seed` None means the scenario's own `seed` (its default run seed). `world`: a
     `scene.world.DrakeWorld` of that scenario to reset and reuse instead of building one.
     Returns (environment, meta fields, "seed" among them: the seed used).
@@ -103,6 +118,9 @@ def build_drake(scenario_source: str | dict, *, seed: int | None, steps: int, me
     params = _model_params(params_file)
     if params is not None:
         extra["model_params"] = params
+    perception = _perception_params(perception_file)
+    if perception is not None:
+        extra["perception_params"] = perception
     if world is not None and world.scenario != scenario:
         raise UsageError(f"the Drake world given is of scenario {world.scenario.name!r}, not of {name!r}")
     env = DrakeEnvironment(scenario if world is None else world, env_seed, steps=steps, meshcat=meshcat, **extra)
@@ -118,19 +136,21 @@ def build_drake(scenario_source: str | dict, *, seed: int | None, steps: int, me
 
 
 def build_environment(env: str, source: str | dict, *, seed: int | None, steps: int, meshcat=None,
-                      env_params: dict | None = None, params_file: dict | None = None, world=None):
+                      env_params: dict | None = None, params_file: dict | None = None, world=None,
+                      perception_file: dict | None = None):
     if env == "simulated":
-        return build_simulated(source, seed=seed, steps=steps, params_file=params_file)
+        return build_simulated(source, seed=seed, steps=steps, params_file=params_file,
+                               perception_file=perception_file)
     if env == "drake":
         return build_drake(source, seed=seed, steps=steps, meshcat=meshcat, env_params=env_params,
-                           params_file=params_file, world=world)
+                           params_file=params_file, world=world, perception_file=perception_file)
     raise UsageError(f"unknown environment {env!r} (choose from {', '.join(ENVIRONMENTS)})")
 
 
 def open_episode(*, env: str, source: str | dict, planner: str, params: dict, seed: int | None,
                  steps: int, record: str | None = None, meshcat=None, command: str | None = None,
                  env_params: dict | None = None, force: bool = False, inputs=(),
-                 params_file: dict | None = None, world=None):
+                 params_file: dict | None = None, world=None, perception_file: dict | None = None):
     """An Episode ready to run (and its Recorder, if `record` names a file).
 
     `world`: a `scene.world.DrakeWorld` of the scenario, reset to the run's world and reused
@@ -144,16 +164,23 @@ def open_episode(*, env: str, source: str | dict, planner: str, params: dict, se
     `params_file`: the record of a --params file (`planning.world.read_params`: path,
     sha256, params); the world model uses its parameters and the session's meta records it
     (`params_file`), so `replay --verify` re-runs with the same parameters.
+
+    `perception_file`: the record of a --perception file
+    (`scene.perception.params.read_perception_params`: path, sha256, params; Drake only);
+    perception uses its parameters and the meta records it (`perception_file`), so a re-run
+    perceives as this run did. None: the defaults, and no such key in the meta.
     """
     from planning.safeio import check_output
     from sessions.episode import Episode
     from sessions.recorder import Recorder
 
-    inputs = [*inputs, source if isinstance(source, str) else None, (params_file or {}).get("path")]
+    inputs = [*inputs, source if isinstance(source, str) else None, (params_file or {}).get("path"),
+              (perception_file or {}).get("path")]
     if record is not None:
         check_output(record, option="--record", force=force, inputs=inputs)
     environment, env_meta = build_environment(env, source, seed=seed, steps=steps, meshcat=meshcat,
-                                              env_params=env_params, params_file=params_file, world=world)
+                                              env_params=env_params, params_file=params_file, world=world,
+                                              perception_file=perception_file)
     the_planner = make_planner(planner, params)
     seed = env_meta.pop("seed")
     meta: dict[str, Any] = {
@@ -165,6 +192,8 @@ def open_episode(*, env: str, source: str | dict, planner: str, params: dict, se
     }
     if params_file:
         meta["params_file"] = dict(params_file)
+    if perception_file:
+        meta["perception_file"] = dict(perception_file)
     robot_log = getattr(getattr(environment, "sim", None), "robot_log", None)  # the Drake world's
     recorder = Recorder(record, meta, force=force, inputs=inputs, robot_log=robot_log) if record else None
     try:
@@ -184,4 +213,5 @@ def episode_from_meta(meta: dict, *, record: str | None = None):
     return open_episode(env=meta["env"], source=source, planner=meta["planner"]["name"],
                         params=meta["planner"]["params"], seed=meta["seed"], steps=meta["steps"],
                         record=record, env_params=meta.get("env_params") or None,
-                        params_file=meta.get("params_file") or None)
+                        params_file=meta.get("params_file") or None,
+                        perception_file=meta.get("perception_file") or None)

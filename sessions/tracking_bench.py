@@ -38,6 +38,7 @@ first frame's segmentation (a split object is a second id: a phantom), counted a
 from __future__ import annotations
 
 import os
+import shlex
 import time
 
 import numpy as np
@@ -113,14 +114,16 @@ def false_moves(events: list[dict], prev: dict, before: dict, now: dict) -> list
 
 
 def episode_tracking(scene: str, seed: int | None, planner: str, steps: int = STEPS,
-                     source: str | dict | None = None) -> dict:
+                     source: str | dict | None = None, perception_file: dict | None = None) -> dict:
     """One Drake episode, auto, scored step by step (module docstring). `source`: the scenario
-    (a name, a file, or {"name", "yaml"}; default `scene`); `seed` None: the scenario's own."""
+    (a name, a file, or {"name", "yaml"}; default `scene`); `seed` None: the scenario's own;
+    `perception_file`: a --perception record (None: the default perception parameters)."""
     from sessions.setup import open_episode, planner_params
 
     t0 = time.process_time()
     episode = open_episode(env="drake", source=scene if source is None else source, planner=planner,
-                           params=planner_params(planner, None), seed=seed, steps=steps)
+                           params=planner_params(planner, None), seed=seed, steps=steps,
+                           perception_file=perception_file)
     totals = dict.fromkeys(COUNTS, 0)
     detail: list[str] = []
     events: list[dict] = []
@@ -188,18 +191,19 @@ def _per100(eps: list[dict]) -> dict:
 
 
 def measure(*, scenes=DEFAULT_SCENES, seeds: int = DEFAULT_SEEDS, seed: int = 0, planner: str = "pomdp",
-            progress=None) -> dict:
+            progress=None, perception_file: dict | None = None) -> dict:
     t0 = time.perf_counter()
     load = list(os.getloadavg())
     episodes = []
     for scene in scenes:
         for k in range(seeds):
-            episodes.append(episode_tracking(scene, seed + k, planner))
+            episodes.append(episode_tracking(scene, seed + k, planner, perception_file=perception_file))
             if progress:
                 e = episodes[-1]
                 progress(f"{scene} seed {seed + k}: {e['steps']} steps, {e['switches']} switches, "
                          f"{e['phantoms']} phantoms, {e['losses']} losses")
     return {"planner": planner, "scenes": list(scenes), "seeds": seeds, "seed": seed, "steps": STEPS,
+            **({"perception_file": perception_file} if perception_file else {}),
             "overall": _per100(episodes),
             "by_scene": {s: _per100([e for e in episodes if e["scene"] == s]) for s in scenes},
             "episodes": episodes, "load_average_start": load, "load_average_end": list(os.getloadavg()),
@@ -207,7 +211,7 @@ def measure(*, scenes=DEFAULT_SCENES, seeds: int = DEFAULT_SEEDS, seed: int = 0,
 
 
 def measure_generated(count: int, seed: int = 0, *, planner: str = "pomdp", steps: int = STEPS,
-                      progress=None) -> dict:
+                      progress=None, perception_file: dict | None = None) -> dict:
     """One episode of each of the first `count` generated scenes of generator seed `seed`, in
     the world of the seed the scene carries (module docstring)."""
     from scene.generate import generate_one
@@ -219,10 +223,12 @@ def measure_generated(count: int, seed: int = 0, *, planner: str = "pomdp", step
     for k in range(count):
         g = generate_one(seed, k)
         path = generated_file(g.name)
-        e = episode_tracking(g.name, None, planner, steps, source={"name": path, "yaml": g.text})
+        e = episode_tracking(g.name, None, planner, steps, source={"name": path, "yaml": g.text},
+                             perception_file=perception_file)
         e.update(objects=len(g.scenario.objects), size=size_class(len(g.scenario.objects)), layout=g.layout,
                  low_camera=g.low_camera, rerun=f"dishbot run {path} --auto --seed {e['seed']} --steps {steps}"
-                 + (f" --planner {planner}" if planner != "pomdp" else ""))
+                 + (f" --planner {planner}" if planner != "pomdp" else "")
+                 + (f" --perception {shlex.quote(perception_file['path'])}" if perception_file else ""))
         episodes.append(e)
         if progress:
             progress(f"{g.name} ({e['objects']} objects) seed {e['seed']}: {e['steps']} steps, {e['switches']} "
@@ -230,6 +236,7 @@ def measure_generated(count: int, seed: int = 0, *, planner: str = "pomdp", step
                      + (f"; error at {e['error']}" if e["error"] else ""))
     sizes = [name for name, _, _ in SIZES]
     return {"planner": planner, "steps": steps, "seed": seed,
+            **({"perception_file": perception_file} if perception_file else {}),
             "generated": {"count": count, "seed": seed, "command": generated_command(count, seed)},
             "overall": _per100(episodes),
             "by_size": {s: _per100([e for e in episodes if e["size"] == s]) for s in sizes},
@@ -246,16 +253,24 @@ def run_bench(args) -> dict:
     planners = getattr(args, "planners", None)
     planner = planners.split(",")[0].strip() if planners else "pomdp"
     progress = lambda m: print(m, file=sys.stderr, flush=True)  # noqa: E731
+    perception_file = getattr(args, "perception_file", None)   # --perception (console/commands/bench.py)
     generated = generated_option(args)
     if generated is not None:
         return measure_generated(generated["count"], generated["seed"], planner=planner,
-                                 steps=QUICK_STEPS if getattr(args, "quick", False) else STEPS, progress=progress)
+                                 steps=QUICK_STEPS if getattr(args, "quick", False) else STEPS, progress=progress,
+                                 perception_file=perception_file)
     scenes = tuple(getattr(args, "scenes", None) or DEFAULT_SCENES)
     seeds = getattr(args, "seeds", None) or (1 if getattr(args, "quick", False) else DEFAULT_SEEDS)
-    return measure(scenes=scenes, seeds=seeds, seed=args.seed, planner=planner, progress=progress)
+    return measure(scenes=scenes, seeds=seeds, seed=args.seed, planner=planner, progress=progress,
+                   perception_file=perception_file)
 
 
 def format_bench(r: dict) -> str:
+    pf = r.get("perception_file")
+    if pf:  # --perception: said first
+        from scene.perception.params_file import describe_perception
+
+        return describe_perception(pf) + "\n" + format_bench({k: v for k, v in r.items() if k != "perception_file"})
     if r.get("generated"):
         return _format_generated(r)
     lines = [f"tracking in Drake episodes (`{r['planner']}`, {r['seeds']} seed{'s' if r['seeds'] != 1 else ''} a scene, "

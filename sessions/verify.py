@@ -137,6 +137,19 @@ def check_rerunnable(meta: dict, path: str) -> list[str]:
     params_file = meta.get("params_file")
     if params_file is not None and not (isinstance(params_file, dict) and isinstance(params_file.get("params"), dict)):
         bad("params_file", f"expected an object with the model's `params`, got {_short(params_file)}")
+    perception_file = meta.get("perception_file")
+    if perception_file is not None:
+        if not (isinstance(perception_file, dict) and isinstance(perception_file.get("params"), dict)):
+            bad("perception_file", f"expected an object with perception's `params`, got {_short(perception_file)}")
+        if meta["env"] != "drake":
+            bad("perception_file", "only a Drake session has perception parameters")
+        from planning.errors import InputError
+        from scene.perception.params_file import perception_changes
+
+        try:  # the re-run perceives with these: each checked as a --perception file's field is
+            perception_changes(perception_file["params"], "perception_file.params")
+        except InputError as exc:
+            bad(f"perception_file.params{'.' + exc.field if exc.field else ''}", exc.problem)
     if meta["env"] == "simulated":
         if not isinstance(meta.get("initial_world"), dict) and not isinstance(meta.get("world"), str):
             bad("initial_world", "missing (a simulated session records its initial world model)")

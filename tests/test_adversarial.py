@@ -85,7 +85,10 @@ OTHER_PATHS = {("console", "--frames"),  # a folder, checked before the terminal
 INPUTS = {("run", "--params"), ("simulate", "--params"), ("console", "--params"),
           ("experiment robot", "--params"), ("experiment simulated", "--params"),
           ("bench", "--scenes"),  # scenario files (or built-in names), read as scenarios are
-          ("bench", "--corpus")}  # bench beliefs' belief corpus (INPUT_COMMANDS "belief corpus")
+          ("bench", "--corpus"),  # bench beliefs' belief corpus (INPUT_COMMANDS "belief corpus")
+          # perception files (INPUT_COMMANDS "perception"), on every command that perceives Drake frames
+          *((c, "--perception") for c in ("run", "console", "act", "perceive", "capture", "bench", "calibrate",
+                                          "experiment robot"))}
 
 
 def commands() -> dict[str, argparse.ArgumentParser]:
@@ -272,6 +275,8 @@ INPUT_COMMANDS = {  # file format -> a command reading it (file last), and what 
                                          "--planner", "heuristic", "--params", f], ".json"),
     "params (simulate --params)": (lambda f: ["simulate", "single-cup", "--runs", "1", "--params", f], ".json"),
     "belief corpus": (lambda f: ["bench", "beliefs", "--limit", "1", "--corpus", f], ".json"),
+    "perception (run --perception)": (lambda f: ["run", "isolated-cup", "--auto", "--perception", f], ".json"),
+    "perception (perceive --perception)": (lambda f: ["perceive", "isolated-cup", "--perception", f], ".json"),
 }
 
 
@@ -532,6 +537,10 @@ META_EDITS = [
     ("world not an object", lambda m: m.update(initial_world=[1]), "/meta.initial_world"),
     ("env params here", lambda m: m.update(env_params={"rewards": 5}), "/meta.env_params"),
     ("params file broken", lambda m: m.update(params_file=5), "/meta.params_file"),
+    ("perception file broken", lambda m: m.update(perception_file=5), "/meta.perception_file"),
+    ("perception file in a simulated session", lambda m: m.update(
+        perception_file={"path": "p.json", "sha256": "0" * 64, "params": {"dirty_pixels": 100}}),
+     "/meta.perception_file: only a Drake session"),
     ("param not recorded", lambda m: m["planner"].update(name="pomdp", params={"particles": 5, "seed": 3}),
      "/meta.planner.params.seed"),
 ]
@@ -570,6 +579,12 @@ DRAKE_META_EDITS = [
      "/meta.scenario_data.yaml: line 1: not valid YAML (could not determine a constructor"),
     ("resolved not text", lambda m: m["scenario_data"].update(resolved_yaml=3), "/meta.scenario_data.resolved_yaml"),
     ("data not an object", lambda m: m.update(scenario_data=[]), "/meta.scenario_data"),
+    ("perception value out of range", lambda m: m.update(
+        perception_file={"path": "p.json", "sha256": "0" * 64, "params": {"dirty_pixels": 0}}),
+     "/meta.perception_file.params.dirty_pixels: invalid value 0 (must be >= 1)"),
+    ("perception seed", lambda m: m.update(
+        perception_file={"path": "p.json", "sha256": "0" * 64, "params": {"seed": 4}}),
+     "/meta.perception_file.params.seed: not set by a perception file"),
 ]
 
 

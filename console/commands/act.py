@@ -34,6 +34,9 @@ def add_arguments(parser) -> None:
     parser.add_argument("--noise-mm", type=NOISE_MM, default=0.0, metavar="MM",
                         help=f"extra random error added to the perceived target point, "
                              f"{NOISE_MM.range_text()} (a uniformly random direction; default: 0)")
+    from console.options import add_perception
+
+    add_perception(parser)
     parser.add_argument("--json", action="store_true", help="print one JSON object")
     parser.add_argument("--force", action="store_true", help="let --html replace an existing FILE")
     from console.meshcat_cli import add_meshcat_arguments
@@ -100,20 +103,24 @@ def run(args) -> int:
     from sessions.naming import label, robot_id, truth_label
 
     from console import meshcat_cli
+    from console.options import perception_record
     from planning.safeio import dumps_json
 
-    meshcat_cli.validate_meshcat(args, inputs=(args.scenario,))
+    meshcat_cli.validate_meshcat(args, inputs=(args.scenario, args.perception))
+    perception_file = perception_record(args)
     sc = load_scenario(args.scenario)
     seed = sc.seed if args.seed is None else args.seed
     actions = parse_actions(args.actions, {o.name for o in sc.objects})
 
+    from scene.perception.params_file import perception_params
     from sessions.drake_env import DrakeEnvironment
 
     meshcat = meshcat_cli.start(args, "act")
     # One step more than scripted: only a scripted FINISH ends the episode (and charges the
     # dirty objects left).
     env = DrakeEnvironment(sc, seed, steps=len(actions) + 1, meshcat=meshcat,
-                           aim_noise_mm=args.noise_mm)
+                           aim_noise_mm=args.noise_mm,
+                           perception_params=perception_params(perception_file) if perception_file else None)
     check_targets(actions, list(env.world_model().ids), {o.name for o in sc.objects})  # before any moves
     world = env.sim
     steps = []
@@ -153,12 +160,17 @@ def run(args) -> int:
     meshcat_cli.finish(meshcat, world, args, "act")
     if args.json:
         print(dumps_json({"scenario": sc.name, "seed": seed, "steps": steps, "objects": objects,
-                          "names": env.names}, indent=2))
+                          "names": env.names, **({"perception_file": perception_file} if perception_file else {})},
+                         indent=2))
     else:
         print("objects:")
         for o in objects:
             p = o["position"]
             state = "" if o["upright"] or o["lying"] else ", fallen over"
             print(f"  {truth_label(o['name'], env.names):<24} {o['location']:<10} at ({p[0]:.3f}, {p[1]:.3f}, {p[2]:.3f}){state}")
+        if perception_file:
+            from console.commands.run import perception_line
+
+            print(perception_line(perception_file))
     return meshcat_cli.linger(meshcat, args, "act")
 

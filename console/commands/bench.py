@@ -25,6 +25,9 @@ TARGETS = {
 }
 
 
+PERCEPTION_TARGETS = ("perception", "tracking")   # the targets that take --perception FILE
+
+
 def add_arguments(parser) -> None:
     parser.add_argument("target", choices=sorted(TARGETS), help="what to measure")
     parser.add_argument("--json", action="store_true", help="print one JSON object")
@@ -49,6 +52,9 @@ def add_arguments(parser) -> None:
                              "its own seed, instead of the built-ins, 1..10000; tracking: one episode a scene, by object "
                              "count (--quick: 3 steps); beliefs --record: record the corpus from their Drake episodes "
                              "(default --corpus planning/corpora/generated-beliefs.json)")
+    from console.options import add_perception
+
+    add_perception(parser, only=", ".join(PERCEPTION_TARGETS))
     parser.add_argument("--noise", choices=("kinect", "none"),
                         help="perception, inheritance: the camera model for every scene (default: as each scenario says)")
     parser.add_argument("--seeds", type=int_in(1, 1000), metavar="N",
@@ -110,6 +116,12 @@ def run(args) -> int:
     from planning.errors import UsageError
     from planning.safeio import dumps_json
 
+    if getattr(args, "perception", None) is not None:
+        if args.target not in PERCEPTION_TARGETS:
+            raise UsageError(f"--perception is for bench {' and '.join(PERCEPTION_TARGETS)}")
+        from console.options import perception_record
+
+        args.perception_file = perception_record(args)  # a bad file: one line, before any work
     if getattr(args, "record", False):
         if args.target != "beliefs":
             raise UsageError("--record is for bench beliefs")

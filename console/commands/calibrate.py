@@ -36,6 +36,9 @@ def add_arguments(parser) -> None:
     parser.add_argument("--bootstrap", type=int_in(10, 1_000_000), default=1000, metavar="N", help="bootstrap resamples of the fit (default: 1000)")
     parser.add_argument("--log-every", type=int_in(1, 1_000_000), default=10, metavar="N",
                         help="without a terminal, a progress line every N trials (default: 10)")
+    from console.options import add_perception
+
+    add_perception(parser)
     parser.add_argument("--json", action="store_true", help="print one JSON object")
 
 
@@ -55,9 +58,11 @@ def spec_from_args(args):
             raise UsageError(f"--families: unknown family {f!r} (choose from {', '.join(FAMILIES)})")
     executor = executor_from_args(args.executor, args.workers, args.scheduler, default_workers=2)
     command = "dishbot " + " ".join(shlex.quote(a) for a in sys.argv[1:]) if sys.argv else None
+    from console.options import perception_record
+
     return CalibrationSpec(out=Path(args.out), trials=args.trials, families=families, seed=args.seed,
                            noise=args.noise, bootstrap=args.bootstrap, executor=executor,
-                           log_every=args.log_every, command=command)
+                           log_every=args.log_every, command=command, perception_file=perception_record(args))
 
 
 def run(args) -> int:

@@ -20,26 +20,32 @@ def add_arguments(parser) -> None:
                         help="world and perception seed, 0..4294967295 (default: the scenario's `seed`)")
     parser.add_argument("--noise", choices=("kinect", "none"), default="none",
                         help="camera model (default none: the planning worlds come from exact images)")
+    from console.options import add_perception
+
+    add_perception(parser)
 
 
-def capture(scenario, seed: int | None = None, noise: str = "none"):
+def capture(scenario, seed: int | None = None, noise: str = "none", perception_file: dict | None = None):
     """(WorldModel, Perception warnings) of the scenario's first frame, in the nominal scene
     (scene.variation.MINIMAL: 1 mm and 2 degrees of pose jitter, nothing else varied) seen
-    through the camera model `noise` (seed None: the scenario's own)."""
+    through the camera model `noise` (seed None: the scenario's own), perceived with the
+    parameters of `perception_file` (a --perception record; None: the defaults)."""
     from scene.variation import MINIMAL
     from scene.world import DrakeWorld
 
     seed = scenario.seed if seed is None else seed
     world = DrakeWorld(scenario.with_noise(noise).with_variation(MINIMAL), seed)
-    return perceived_world(world.render(), seed, scenario.name)
+    return perceived_world(world.render(), seed, scenario.name, perception_file)
 
 
-def perceived_world(frame, seed: int, name: str):
+def perceived_world(frame, seed: int, name: str, perception_file: dict | None = None):
     """(WorldModel, Perception warnings) that perception, seeded with `seed`, builds of one
-    frame of the scenario `name`."""
-    from scene.perception import PerceptionParams, Tracker
+    frame of the scenario `name` (with the parameters of `perception_file`, a --perception
+    record; None: the defaults)."""
+    from scene.perception import Tracker
+    from scene.perception.params_file import perception_params
 
-    tracker = Tracker(PerceptionParams(seed=seed), name=name)
+    tracker = Tracker(perception_params(perception_file, seed=seed), name=name)
     report = tracker.observe(frame)
     return tracker.world_model(), report.warnings
 
@@ -47,6 +53,7 @@ def perceived_world(frame, seed: int, name: str):
 def run(args) -> int:
     import sys
 
+    from console.options import perception_record
     from planning.errors import UsageError
     from planning.safeio import check_output, dumps_json
     from planning.world import WORLDS_DIR, save_world
@@ -57,6 +64,9 @@ def run(args) -> int:
     if args.all:
         if args.output is not None:
             raise UsageError("--all writes planning/worlds/sim-N.json; -o cannot be used with it")
+        if args.perception is not None:
+            raise UsageError("--all refreshes the built-in worlds, which are captured with the default "
+                             "perception parameters: --perception is for one SCENARIO")
         missing = [n for n in SIM_CONFIGURATIONS if n not in builtin_names()]
         if missing:
             raise UsageError(f"built-in scenarios missing: {', '.join(missing)} (expected scene/scenarios/sim-1.yaml .. sim-10.yaml)")
@@ -70,11 +80,16 @@ def run(args) -> int:
                 print(f"  warning: {w}", file=sys.stderr)
         return 0
     if args.output is not None:
-        check_output(args.output, option="-o", force=args.force, inputs=[args.scenario])
+        check_output(args.output, option="-o", force=args.force, inputs=[args.scenario, args.perception])
+    perception_file = perception_record(args)
     scenario = load_scenario(args.scenario)
-    model, warnings = capture(scenario, args.seed, args.noise)
+    model, warnings = capture(scenario, args.seed, args.noise, perception_file)
     for w in warnings:
         print(f"dishbot capture: warning: {w}", file=sys.stderr)
+    if perception_file:
+        from console.commands.run import perception_line
+
+        print(f"dishbot capture: {perception_line(perception_file)}", file=sys.stderr)
     if args.output is not None:
         save_world(model, args.output)
         print(f"{scenario.name}: {len(model.objects)} objects -> {args.output}")

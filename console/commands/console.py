@@ -41,9 +41,10 @@ def add_arguments(parser) -> None:
                              "session ends)")
     parser.add_argument("--force", action="store_true",
                         help="let --record and --html replace an existing FILE (never an input file)")
-    from console.options import add_params
+    from console.options import add_params, add_perception
 
     add_params(parser)
+    add_perception(parser)
     parser.add_argument(
         "--env", choices=("drake", "simulated"), default=None,
         help="where the robot acts: the Drake world, or the paper's simulated dynamics on a world "
@@ -68,7 +69,7 @@ def add_arguments(parser) -> None:
 def run(args) -> int:
     from console.app import EpisodeThread, OperatorApp, check_terminal, drawing_on_a_terminal
     from console.pixels import choose_mode
-    from console.options import params_record
+    from console.options import params_record, perception_record
     from planning.errors import UsageError
     from sessions.setup import open_episode, planner_params
 
@@ -80,20 +81,25 @@ def run(args) -> int:
         args.scenario = DEFAULT_SCENE if env == "drake" else DEFAULT_WORLD
     from console import meshcat_cli
 
-    meshcat_cli.validate_meshcat(args, inputs=(args.scenario, args.record, getattr(args, "params", None)))
+    meshcat_cli.validate_meshcat(args, inputs=(args.scenario, args.record, getattr(args, "params", None),
+                                               getattr(args, "perception", None)))
     if args.meshcat and env != "drake":
         raise UsageError(f"--{'html' if args.html else 'meshcat'} needs the Drake environment (--env drake)")
+    if getattr(args, "perception", None) is not None and env != "drake":
+        raise UsageError("--perception needs the Drake environment (--env drake): the simulated dynamics "
+                         "perceive no camera frames")
     if args.frames is not None and not os.path.isdir(args.frames):
         raise UsageError(f"--frames {args.frames}: not a folder")
     params = planner_params(args.planner, horizon=args.horizon, width=args.width, particles=args.particles,
                             workers=args.workers)
     params_file = params_record(args)  # a bad file is one line before the terminal is taken over
+    perception_file = perception_record(args)  # (the same)
     _check_source(env, args.scenario)
     if args.record is not None:
         from planning.safeio import check_output
 
         check_output(args.record, option="--record", force=args.force,
-                     inputs=[args.scenario, getattr(args, "params", None)])
+                     inputs=[args.scenario, getattr(args, "params", None), getattr(args, "perception", None)])
     from console import web
 
     if args.web_port is not None and not args.web:
@@ -122,7 +128,7 @@ def run(args) -> int:
             open_episode, env=env, source=args.scenario, planner=args.planner, params=params,
             seed=args.seed, steps=args.steps, record=args.record, meshcat=meshcat,
             command=f"dishbot {args.command} {args.scenario}", force=args.force,
-            params_file=params_file,
+            params_file=params_file, perception_file=perception_file,
         )
         try:
             # The status panel shows the planner's effective settings (defaults included).

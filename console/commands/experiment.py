@@ -43,6 +43,9 @@ def _add_robot(p) -> None:
                    help=PARAMS_HELP.replace("; recorded with its sha256 (default: the paper's values)", "")
                    + "; repeat it to compare theta sets on the same runs; `paper` is the paper's values "
                      "(default: paper)")
+    from console.options import add_perception
+
+    add_perception(p)
     p.add_argument("--json", action="store_true", help="print one JSON object")
 
 

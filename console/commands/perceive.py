@@ -16,23 +16,29 @@ def add_arguments(parser) -> None:
                         help="world and perception seed, 0..4294967295 (default: the scenario's `seed`)")
     parser.add_argument("--noise", choices=("kinect", "none"), default=None,
                         help="camera model (default: the scenario's camera.noise, kinect unless it says none)")
+    from console.options import add_perception
+
+    add_perception(parser)
 
 
 def run(args) -> int:
+    from console.options import perception_record
     from planning.safeio import check_output, dumps_json, write_atomic
-    from scene.perception import PerceptionParams, Tracker, draw, to_png
+    from scene.perception import Tracker, draw, to_png
+    from scene.perception.params_file import perception_params
     from scene.scenario import load_scenario
     from scene.world import DrakeWorld
 
     if args.png is not None:
-        check_output(args.png, option="--png", force=args.force, inputs=[args.scenario])
+        check_output(args.png, option="--png", force=args.force, inputs=[args.scenario, args.perception])
+    perception_file = perception_record(args)
     scenario = load_scenario(args.scenario)
     if args.noise:
         scenario = scenario.with_noise(args.noise)
     seed = scenario.seed if args.seed is None else args.seed
     world = DrakeWorld(scenario, seed)
     frame = world.render()
-    tracker = Tracker(PerceptionParams(seed=seed), name=scenario.name)
+    tracker = Tracker(perception_params(perception_file, seed=seed), name=scenario.name)
     report = tracker.observe(frame)
     p = report.perception
     model = tracker.world_model()
@@ -64,7 +70,8 @@ def run(args) -> int:
     if args.json:
         print(dumps_json({"scenario": scenario.name, "seed": seed, "objects": objects,
                           "warnings": p.warnings, "timings_s": {k: round(v, 5) for k, v in p.timings.items()},
-                          "world_model": model.to_json()}, indent=2))
+                          "world_model": model.to_json(),
+                          **({"perception_file": perception_file} if perception_file else {})}, indent=2))
         return 0
     print(f"{scenario.name}: {len(objects)} objects (perceived in {p.timings.get('total', 0) * 1000:.0f} ms, "
           f"the first frame of a process: includes one-time set-up)")
@@ -74,6 +81,10 @@ def run(args) -> int:
         occ = ", ".join(f"{a} {n}" for a, n in d["occluders"].items()) or "-"
         print(f"  {label(d['id'], names) if d['id'] else d['shown']:<14} {cen:<24} {d['pixels']:>6} {d['perimeter']:>5} {d['ratio']:>6.2f} "
               f"{d['green_pixels']:>6} {d['observed']:<6} {occ}")
+    if perception_file:
+        from console.commands.run import perception_line
+
+        print(f"  {perception_line(perception_file)}")
     for w in p.warnings:
         print(f"  warning: {w}")
     if args.png is not None:

@@ -49,6 +49,14 @@ def _print_session(session) -> None:
     print(f"session {session.path}")
     print(f"  {meta['env']} world {where}, seed {meta['seed']}, episode length {meta['steps']}, "
           f"planner {planner['name']}" + (f" ({params})" if params else ""))
+    params_file = meta.get("params_file")
+    if isinstance(params_file, dict):
+        print(f"  model parameters from {params_file.get('path')} (sha256 {str(params_file.get('sha256', ''))[:16]})")
+    perception_file = meta.get("perception_file")
+    if isinstance(perception_file, dict):
+        from console.commands.run import perception_line
+
+        print(f"  {perception_line(perception_file)}")
     if meta.get("created"):
         print(f"  recorded {meta['created']} with dishbot {meta.get('versions', {}).get('dishbot', '?')}")
     lost = set(session.lost_steps)

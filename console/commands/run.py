@@ -42,9 +42,10 @@ def add_arguments(parser) -> None:
                              "killed run leaves FILE.partial, replayable)")
     parser.add_argument("--force", action="store_true",
                         help="let --record and --html replace an existing FILE (never an input file)")
-    from console.options import add_params
+    from console.options import add_params, add_perception
 
     add_params(parser)
+    add_perception(parser)
     parser.add_argument("--json", action="store_true", help="print one JSON object")
     from console.meshcat_cli import add_meshcat_arguments
 
@@ -58,9 +59,13 @@ def _validate(args) -> None:
         raise UsageError("--planner operator means a person decides: use `dishbot console`")
     from console.meshcat_cli import validate_meshcat
 
-    validate_meshcat(args, inputs=(args.scenario, args.record, getattr(args, "params", None)))
+    validate_meshcat(args, inputs=(args.scenario, args.record, getattr(args, "params", None),
+                                   getattr(args, "perception", None)))
     if args.meshcat and args.env != "drake":
         raise UsageError(f"--{'html' if args.html else 'meshcat'} needs the Drake world (--env drake)")
+    if getattr(args, "perception", None) is not None and args.env != "drake":
+        raise UsageError("--perception needs the Drake world (--env drake): the simulated dynamics "
+                         "perceive no camera frames")
 
 
 def episode_json(episode, meta: dict) -> dict:
@@ -89,6 +94,7 @@ def episode_json(episode, meta: dict) -> dict:
         "planner": meta["planner"],
         "seed": meta["seed"],
         "params_file": meta.get("params_file"),
+        **({"perception_file": meta["perception_file"]} if meta.get("perception_file") else {}),
         "total_reward": episode.total_reward,
         "steps": steps,
         "done": episode.done,
@@ -97,6 +103,14 @@ def episode_json(episode, meta: dict) -> dict:
         "timing_total_s": timing,
         "timing_init_s": dict(getattr(episode.env, "init_timing", {}) or {}),
     }
+
+
+def perception_line(record: dict) -> str:
+    """How `run`, `replay`, `perceive` and `capture` name a --perception record: its file,
+    sha256 and fields (scene.perception.params.describe_perception)."""
+    from scene.perception.params_file import describe_perception
+
+    return describe_perception(record)
 
 
 def final_lines(final: dict) -> list[str]:
@@ -128,7 +142,7 @@ def summary_text(episode) -> str:
 
 
 def run(args) -> int:
-    from console.options import params_record
+    from console.options import params_record, perception_record
     from planning.errors import describe_interrupt, exit_code_of_interrupt
     from planning.safeio import dumps_json
     from sessions.setup import open_episode, planner_params
@@ -136,6 +150,7 @@ def run(args) -> int:
     _validate(args)
     params = planner_params(args.planner, args.horizon, args.width, args.particles, args.workers)
     params_file = params_record(args)
+    perception_file = perception_record(args)
     from console import meshcat_cli
 
     meshcat = meshcat_cli.start(args, "run")
@@ -144,7 +159,7 @@ def run(args) -> int:
     episode = open_episode(env=args.env, source=args.scenario, planner=args.planner,
                            params=params, seed=args.seed, steps=args.steps,
                            record=args.record, meshcat=meshcat, command=command,
-                           force=args.force, params_file=params_file)
+                           force=args.force, params_file=params_file, perception_file=perception_file)
     for warning in getattr(episode.env, "init_warnings", []) or []:
         print(f"dishbot run: warning: first frame: {warning}", file=sys.stderr)
     if getattr(episode.planner, "method", None) == "particles":  # the exact method's cost is small at T <= 4
@@ -182,6 +197,8 @@ def run(args) -> int:
         print(summary_text(episode))
         if params_file:
             print(f"model parameters from {params_file['path']} (sha256 {params_file['sha256'][:16]})")
+        if perception_file:
+            print(perception_line(perception_file))
         print(f"wall time {wall_s:.1f} s")
         if args.record:
             print(f"session recorded in {args.record}")

@@ -160,6 +160,10 @@ def markdown(fits: dict[str, dict], settings: dict, figures: dict[str, str]) -> 
              "occlusion ratio is the target's ratio in the world model perception made (as the planner sees it). "
              "Fit: maximum likelihood under p(r) = clip(exp(θ1 r + θ2), 0, 1); intervals: percentile bootstrap "
              f"({settings['bootstrap']} resamples of the trials), 95%.", ""]
+    pf = settings.get("perception_file")
+    if pf:  # --perception FILE (the trials' `perception_sha`)
+        lines += [f"Perception parameters from `{pf['path']}` (sha256 {pf['sha256'][:16]}): "
+                  + ", ".join(f"{k} = {v}" for k, v in pf["params"].items()) + ".", ""]
     rows = [[fam, f["field"], f["trials"], f["used"], f["successes"],
              ", ".join(f"{k} {v}" for k, v in f["excluded"].items()) or "-",
              _fmt_theta(f.get("theta")), _fmt_ci(f.get("ci")), _fmt_theta(f["paper"])] for fam, f in fits.items()]

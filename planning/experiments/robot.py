@@ -135,6 +135,10 @@ def markdown(analysis: dict, settings: dict) -> str:
              f"method and theta set; {settings['steps']} steps; Simple = `{settings['simple']}`, POMDP T = "
              f"{settings['horizon']}; seed {settings['seed']}. Means with percentile bootstrap 95% intervals "
              "(10,000 resamples); the paired difference pairs run r of both methods (the same world).", ""]
+    pf = settings.get("perception_file")
+    if pf:  # --perception FILE (the runs' `perception_sha`)
+        lines += [f"Perception parameters from `{pf['path']}` (sha256 {pf['sha256'][:16]}): "
+                  + ", ".join(f"{k} = {v}" for k, v in pf["params"].items()) + ".", ""]
     for theta, a in analysis["thetas"].items():
         lines += theta_markdown(theta, a)
     if analysis.get("theta_comparison"):

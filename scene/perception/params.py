@@ -178,7 +178,8 @@ class PerceptionParams:
         ]
         for name, ok in checks:
             if not ok:
-                raise InputError("perception parameters", name, f"invalid value {getattr(self, name)!r}")
+                rule = f" (must be {RULES[name].format_map(vars(self))})" if name in RULES else ""
+                raise InputError("perception parameters", name, f"invalid value {getattr(self, name)!r}{rule}")
 
     def scaled_pixels(self, count: int, height: int, width: int) -> int:
         """A pixel count given at 640x480, scaled to a frame of height x width."""
@@ -192,4 +193,25 @@ class PerceptionParams:
         return replace(self, **changes)
 
 
-__all__ = ["PerceptionParams", "REFERENCE_PIXELS", "DEFAULT_DIRT_COLOURS", "DEFAULT_CLEAN_COLOURS"]
+# What each check of `PerceptionParams.__post_init__` asks, for its error message (formatted
+# with the parameters' values: a rule that names another field shows that field's value).
+RULES: dict[str, str] = {
+    "min_depth": ">= 0", "max_depth": "> min_depth = {min_depth}", "fill_max_px": ">= 0",
+    "fill_same_rel": ">= 0", "sensor_baseline": ">= 0", "fill_chroma": ">= 0", "fill_table_saturation": ">= 0",
+    "fill_object_colour": "in 0..1", "smooth_ksize": "0, 1, 3 or 5", "smooth_min_noise": ">= 0",
+    "plane_threshold": "> 0", "plane_iterations": ">= 1", "plane_sample": ">= 3",
+    "plane_max_tilt_deg": "in 0..90", "plane_min_inliers": "in 0..1", "min_height": ">= 0",
+    "max_height": "> min_height = {min_height}", "overhang_max_height": ">= max_height = {max_height}",
+    "cluster_abs": "> 0", "cluster_rel": ">= 0", "min_cluster_pixels": ">= 1", "attach_max_gap": ">= 0",
+    "attach_reach_px": ">= 1", "attach_rounds": ">= 0", "attach_behind": ">= 0", "attach_min_pixels": ">= 1",
+    "toy_piece_pixels": ">= 0", "toy_bridge_px": "in 0..200", "max_object_extent": "> 0", "split_grid": "> 0",
+    "split_core": "> 0", "split_core_cells": ">= 1",
+    "workspace_max": "greater than workspace_min = {workspace_min} in x and in y", "merge_ratio": "in 0..1",
+    "gap_bridge_px": "in 0..8", "outline_rounds": ">= 0", "contact_table_chroma": ">= 0", "edge_inward_px": ">= 0",
+    "edge_inward_margin": ">= 0", "piece_max_gap": ">= 0", "merge_distance": ">= 0", "close_join_m": ">= 0",
+    "part_max_extent": ">= 0", "part_min_lift": ">= 0", "dirt_colours": "at least one colour",
+    "dirt_max_distance": "> 0", "dirty_pixels": ">= 1", "dirt_owner_depth": ">= 0", "dirt_unmeasured": "in 0..1",
+}
+
+
+__all__ = ["PerceptionParams", "REFERENCE_PIXELS", "DEFAULT_DIRT_COLOURS", "DEFAULT_CLEAN_COLOURS", "RULES"]
