@@ -113,14 +113,14 @@ def perceived_target(world, frame, target: str):
     if i is None:
         return None, {}, {}, None, None
     ids = [f"p{k}" for k in range(len(p.objects))]
-    clouds, axes, centres = completed_extents(frame, p, ids)  # completed extents, lying cups' axes and centres
+    clouds, axes, centres = completed_extents(frame, p, ids)  # completed extents, lying cups' axes, fitted cups' centres
     # truth names perceived as objects of their own (not merged into the target's segment)
     separate = {o.name for o in world.scenario.objects if o.name != target and nearest(o.name) not in (None, i)}
     from scene.grasping import aim
 
     planner = world.grasp_planner           # (aimed as sessions/drake_env.py aims)
     point = aim(p.objects[i].centroid, centres.get(ids[i]), p.objects[i].ratio, planner.camera_xy,
-                planner.centroid_bias)
+                planner.centroid_bias, lying=ids[i] in axes)
     return point, clouds, separate, ids[i], axes.get(ids[i])
 
 

@@ -202,21 +202,27 @@ def grasp_target(centroid, kind: str | None) -> np.ndarray:
     return t
 
 
-HIDDEN_AIM_RATIO = 0.5      # an object hidden this much or more is aimed at its completed centroid
+HIDDEN_AIM_RATIO = 0.5      # a fitted lying cup hidden this much or more is aimed at its completed centroid
+UPRIGHT_AIM_RATIO = 0.0     # a fitted upright cup hidden more than this is aimed at its completed centroid
 
 
-def aim(target, centre, ratio: float, camera_xy, centroid_bias: float) -> np.ndarray:
+def aim(target, centre, ratio: float, camera_xy, centroid_bias: float, lying: bool = True) -> np.ndarray:
     """Where a grasp aims, handed to the planner: `target` (the visible points' centroid at the
-    kind's grasp height, `grasp_target`), or, for an object hidden by `HIDDEN_AIM_RATIO` or
-    more (occlusion ratio `ratio`) whose completed solid's centroid `centre` is known (a fitted
-    lying cup, `shape.completed_extents`), that centre at the target's height: a partly
-    hidden object's visible points' mean lies anywhere on it (gen-1-000: a lying cup 83 %
-    hidden, 5 cm off its middle against the completion's 1.9 cm; four grasps failed there),
-    while the planner's fixed `centroid_bias` (`grasp_point`) is the measure of a fully visible
-    object's. The planner moves every target that far away from the camera, so the centre
-    is handed over that much nearer."""
+    kind's grasp height, `grasp_target`), or, for a partly hidden object whose completed
+    solid's centroid `centre` is known (an object fitted as a cup, `shape.completed_extents`),
+    that centre at the target's height. Partly hidden means an occlusion ratio `ratio` of
+    `HIDDEN_AIM_RATIO` or more for a lying cup, more than `UPRIGHT_AIM_RATIO` for an upright
+    one (`lying` False). A partly hidden object's visible points' mean lies anywhere on it
+    (gen-1-000: a lying cup 83 % hidden, 5 cm off its middle against the completion's 1.9 cm;
+    four grasps failed there; gen-5-007: an upright cup 41 % hidden behind another, 1.4 cm off
+    its axis after the bias, so that every grasp of it was refused as blocked), while the
+    planner's fixed `centroid_bias` (`grasp_point`) is the measure of a fully visible object's.
+    A fully visible object keeps that aim (a fully visible lying cup aimed at its completion
+    rolled 22 degrees in the hand, tests/test_grasp_drake.py). The planner moves every target
+    that far away from the camera, so the centre is handed over that much nearer."""
     t = np.asarray(target, float)
-    if centre is None or ratio < HIDDEN_AIM_RATIO:
+    hidden = ratio >= HIDDEN_AIM_RATIO if lying else ratio > UPRIGHT_AIM_RATIO
+    if centre is None or not hidden:
         return t
     c = np.asarray(centre, float)
     away = c[:2] - np.asarray(camera_xy[:2], float)

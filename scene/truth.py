@@ -73,13 +73,16 @@ class Truth:
         return out
 
     def nearest_object(self, p) -> str | None:
-        """The object whose centre (a standing cup's: half its height up) is nearest the point
-        `p` in the table plane, within 8 cm: what a hand aimed at `p` went for."""
+        """The object whose centre (a cup's: half its height up its axis, however it stands or
+        lies now) is nearest the point `p` in the table plane, within 8 cm: what a hand aimed at
+        `p` went for. (A cup that fell over has its middle 4.75 cm from its base: gen-5-011's cup,
+        dropped in the carry and washed from where it lay, was judged "no object at the target
+        point".)"""
         best, bd = None, 0.08
         for n, X in self.poses().items():
             c = X[:3, 3].copy()
-            if self._objects[n].kind == "cup" and not self._objects[n].lying:
-                c[2] += CUP_HEIGHT / 2
+            if self._objects[n].kind == "cup":
+                c += X[:3, 2] * (CUP_HEIGHT / 2)
             d = np.linalg.norm((c - p)[:2])
             if d < bd:
                 best, bd = n, d

@@ -187,3 +187,20 @@ def test_a_mostly_hidden_lying_cup_is_aimed_at_its_completed_centre():
     assert np.allclose(grasp_point(t, camera, bias, 0.03)[:2], centre[:2]) and t[2] == target[2]
     assert np.array_equal(aim(target, centre, HIDDEN_AIM_RATIO - 0.01, camera, bias), target)
     assert np.array_equal(aim(target, None, 1.0, camera, bias), target)
+
+
+def test_a_partly_hidden_upright_cup_is_aimed_at_its_completed_axis():
+    """gen-5-007 (low camera, cups in rows): an upright cup 41 % hidden behind another had its
+    visible points' mean, moved the fixed bias back, 1.4 cm off its axis, so that every grasp of
+    it was refused as blocked by its neighbours; its completion's centre was 2 mm off. A fitted
+    upright cup hidden at all is aimed at its completed centre; fully visible, as before; a
+    lying cup still only from `HIDDEN_AIM_RATIO` on."""
+    from scene.grasping import HIDDEN_AIM_RATIO, UPRIGHT_AIM_RATIO, aim, grasp_point
+
+    camera, bias = (1.065, 0.313), 0.018
+    target, centre = np.array([0.468, -0.003, 0.083]), np.array([0.4405, -0.0155, 0.051])
+    t = aim(target, centre, 0.41, camera, bias, lying=False)
+    assert np.allclose(grasp_point(t, camera, bias, 0.03)[:2], centre[:2]) and t[2] == target[2]
+    assert np.array_equal(aim(target, centre, UPRIGHT_AIM_RATIO, camera, bias, lying=False), target)
+    assert np.array_equal(aim(target, centre, 0.41, camera, bias), target)        # lying: below 0.5
+    assert np.allclose(aim(target, centre, HIDDEN_AIM_RATIO, camera, bias)[:2], t[:2])

@@ -499,6 +499,34 @@ def test_an_object_knocked_far_keeps_its_id_when_it_is_the_one_of_its_kind():
         assert ids[0] not in rep.ids and not [e for e in rep.events if e["event"] == "moved"]
 
 
+def test_a_cup_the_hand_dropped_in_the_carry_keeps_its_id_wherever_it_fell():
+    """gen-5-011 step 2: the hand held cup3 through the lift and had lost it by the end of the
+    carry; it fell 48 cm from its place, beyond `KNOCKED_M`, and came back as a new object, so
+    its "dirty" was forgotten and the robot finished with it on the table (-10.5). A WASH's
+    target dropped in the carry is the one new segment of its kind at any distance ("moved",
+    its id and memory kept); not without the drop, nor with a second new cup."""
+    cup, toy = (20, 20, 59, 69, (0.50, 0.06), WHITE, {}), (120, 20, 159, 59, (0.60, 0.15), RED, {})
+    fell = (20, 120, 69, 159, (0.35, -0.40), WHITE, {})
+    second = (100, 120, 139, 169, (0.40, -0.20), WHITE, {})
+    for after, dropped, kept in (([fell, toy], True, True), ([fell, toy], False, False),
+                                 ([fell, second, toy], True, False)):
+        tr = Tracker(name="synthetic")
+        ids = tr.update(*_perception([cup, toy])).ids
+        rep = tr.update(*_perception(after), dropped=ids[0] if dropped else None)
+        assert (rep.ids[0] == ids[0]) is kept, (after, dropped, rep.ids)
+        if kept:
+            assert [(e["id"], e["distance_m"]) for e in rep.events if e["event"] == "moved"] == [(ids[0], 0.484)]
+    # after_action says "dropped" when the hand held it through the lift and not at the end
+    seen = []
+    tr = Tracker(name="synthetic")
+    ids = tr.update(*_perception([cup, toy])).ids
+    tr.observe = lambda frame, **kw: (seen.append(kw), tr.update(*_perception([fell, toy]), **kw))[1]
+    hand = {"after_lift": {"holding": True}, "after_carry": {"holding": False}, "holding": False}
+    rep = tr.after_action(f"WASH:{ids[0]}", object(), hand=hand)
+    assert seen == [{"washed": None, "dropped": ids[0]}] and rep.grasp is False
+    assert ids[0] in tr.world_model().ids and tr.world_model().object(ids[0]).location == "table"
+
+
 def test_a_toy_mostly_hidden_behind_a_cup_is_no_piece_of_it():
     """gen-1-001 (13 objects), the first frame: a tower behind a cup with straws showed 1064
     pixels beside the cup's 13740, under FRAGMENT_FRACTION and touching it: taken for a piece

@@ -155,6 +155,28 @@ def test_an_action_aimed_where_no_object_is_is_a_fault_not_a_crash():
     assert _Referee(truth, "cup1").judge("LIFT", None)[0] is None
 
 
+def test_a_cup_that_fell_over_is_found_by_its_middle():
+    """gen-5-011 step 3: cup3, dropped in a carry, lay on its side; the WASH aimed at its
+    perceived middle, 4.75 cm from its base along its axis plus the centroid's offset, washed it
+    and was judged "no object at the target point": the referee took a standing cup's centre
+    for every cup not lying in the scenario. A cup's centre is half its height up its axis, as
+    it lies now."""
+    from types import SimpleNamespace
+
+    from scene.scenario import CUP_HEIGHT
+    from scene.truth import Truth
+
+    fallen = np.eye(4)
+    fallen[:3, :3] = [[0, 0, 1], [0, 1, 0], [-1, 0, 0]]        # its axis along +x
+    fallen[:3, 3] = [0.30, -0.40, 0.04]
+    truth = Truth.__new__(Truth)
+    truth._objects = {"cup3": SimpleNamespace(kind="cup", lying=False)}
+    truth.poses = lambda: {"cup3": fallen}
+    middle = np.array([0.30 + CUP_HEIGHT / 2 + 0.035, -0.40, 0.04])   # 8.25 cm from the base
+    assert truth.nearest_object(middle) == "cup3"
+    assert truth.nearest_object(middle + [0.09, 0, 0]) is None
+
+
 @pytest.mark.slow
 def test_an_object_still_moving_is_one_that_moves_not_one_whose_contacts_chatter(drake_world):
     """gen-1-124 step 5: a lying cup at rest (creeping 0.05 cm/s) read 2 cm/s at the instant

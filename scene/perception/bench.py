@@ -155,11 +155,13 @@ def render_first_frames(names=None, seed: int = 0, progress=None, noise: str | N
     return render_frames(names, (seed,), noise, progress, variation)
 
 
-def measure(frames: list[BenchFrame], params: PerceptionParams | None = None, repeats: int = 5) -> dict:
-    """Speed and accuracy over `frames`; `params` None = the defaults seeded with each frame's
-    seed. Accuracy is pooled over all frames; `per_scenario` sums each scenario's seeds and
+def measure(frames: list[BenchFrame], params: PerceptionParams | None = None, repeats: int = 5,
+            perception_file: dict | None = None) -> dict:
+    """Speed and accuracy over `frames`; `params` None = the defaults (with `perception_file`, a
+    --perception record: its parameters) seeded with each frame's seed. Accuracy is pooled over all frames; `per_scenario` sums each scenario's seeds and
     `per_frame` lists every frame's objects."""
     from scene.perception.groundtruth import compare
+    from scene.perception.params_file import perception_params
     from scene.perception.perceive import perceive
     from scene.perception.tracker import Tracker
 
@@ -181,10 +183,11 @@ def measure(frames: list[BenchFrame], params: PerceptionParams | None = None, re
 
         t0 = time.perf_counter()
         kernels.load()                           # (also when the first frame shows no table)
-        Tracker(params or PerceptionParams(seed=frames[0].seed), name="warm-up").observe(frames[0].frame)
+        Tracker(params or perception_params(perception_file, seed=frames[0].seed),
+                name="warm-up").observe(frames[0].frame)
         first = time.perf_counter() - t0
     for bf in frames:
-        pp = params or PerceptionParams(seed=bf.seed)
+        pp = params or perception_params(perception_file, seed=bf.seed)
         for _ in range(repeats):
             t0, c0 = time.perf_counter(), time.process_time()
             tracker = Tracker(pp, name=bf.name)
@@ -299,6 +302,7 @@ def hull_scores(bf: BenchFrame, p, sc) -> list[dict]:
                "centroid_m": round(r["centroid_m"], 4), "centroid_xy_m": round(r["centroid_xy_m"], 4),
                "miss_m": round(r["miss_m"], 4), "excess_m": round(r["excess_m"], 4),
                "overlaps": {k: round(v, 4) for k, v in sorted(r["overlaps"].items())}}
+        row.update(_aim_errors(bf, p.objects[d["perceived"]], c, (seen or solids)[name], name))
         if seen is not None:           # the same hull against the truth as the robot's camera model places it
             over = {}
             for q in ([hv] + list(parts.get(d["perceived"], [])[1:]) if hv is not None and len(hv) >= 4 else []):
@@ -307,6 +311,29 @@ def hull_scores(bf: BenchFrame, p, sc) -> list[dict]:
             row["overlaps_seen"] = {k: round(v, 4) for k, v in sorted(over.items())}
         out.append(row)
     return out
+
+
+def _aim_errors(bf: BenchFrame, obj, comp, solid, name: str) -> dict:
+    """An upright cup's grasp aim against its true axis (in the robot's frame): where the closed
+    fingers press in the table plane (`scene.grasping.grasp_point` of `aim`, as
+    sessions/drake_env.py aims: the completion's centre once the cup is partly hidden) and,
+    for comparison, where the visible points' mean moved the fixed bias back puts them
+    (`aim_visible_xy_m`). {} for anything else."""
+    import numpy as np
+
+    from scene.grasping import aim, grasp_point
+    from scene.layout import CENTROID_BIAS
+
+    X = np.asarray(solid.X, float)
+    if not name.startswith("cup") or X[2, 2] < 0.9:
+        return {}
+    cam = np.asarray(bf.frame.X_WC, float)[:2, 3]
+    target = np.asarray(obj.centroid, float)
+    centre = comp.centroid if comp.fitted and comp.kind == "cup" and not comp.lying else None
+    used = grasp_point(aim(target, centre, obj.ratio, cam, CENTROID_BIAS, lying=False), cam, CENTROID_BIAS, 0.0)
+    visible = grasp_point(target, cam, CENTROID_BIAS, 0.0)
+    return {"aim_xy_m": round(float(np.linalg.norm(used[:2] - X[:2, 3])), 4),
+            "aim_visible_xy_m": round(float(np.linalg.norm(visible[:2] - X[:2, 3])), 4)}
 
 
 def seen_solids(solids: dict, X_WC, X_WC_true) -> dict | None:
@@ -344,7 +371,14 @@ def geometry_summary(rows: list[dict]) -> dict:
     def stats(rs):
         if not rs:
             return {"objects": 0}
-        return {"objects": len(rs),
+        aimed = [r for r in rs if "aim_xy_m" in r]
+        aims = ({"upright_cups": len(aimed),
+                 "aim_xy_median_m": round(statistics.median(r["aim_xy_m"] for r in aimed), 4),
+                 "aim_xy_p90_m": round(sorted(r["aim_xy_m"] for r in aimed)[int(0.9 * (len(aimed) - 1))], 4),
+                 "aim_visible_xy_median_m": round(statistics.median(r["aim_visible_xy_m"] for r in aimed), 4),
+                 "aim_visible_xy_p90_m": round(sorted(r["aim_visible_xy_m"] for r in aimed)[int(0.9 * (len(aimed) - 1))],
+                                               4)} if aimed else {})
+        return {"objects": len(rs), **aims,
                 "iou_median": round(statistics.median(r["iou"] for r in rs), 4),
                 "iou_mean": round(statistics.fmean(r["iou"] for r in rs), 4),
                 "centroid_median_m": round(statistics.median(r["centroid_m"] for r in rs), 4),
@@ -409,17 +443,23 @@ def run_bench(args) -> dict:
     if sys.stderr.isatty():
         def progress(k, n, name):
             print(f"\rrendering {k + 1}/{n}: {name:<32}", end="" if k + 1 < n else "\n", file=sys.stderr)
+    perception_file = getattr(args, "perception_file", None)   # --perception (console/commands/bench.py)
     generated = generated_option(args)
     if generated is not None:
         frames = render_generated(generated["count"], seed, progress)
-        result = measure(frames, None, repeats=1 if quick else 2)
+        result = measure(frames, None, repeats=1 if quick else 2, perception_file=perception_file)
         result.update(seed=seed, noise="kinect", generated=generated)
+        if perception_file:
+            result["perception_file"] = perception_file
         return result
     seeds = tuple(range(seed, seed + n_seeds))
     frames = render_frames(getattr(args, "scenes", None) or None, seeds, noise, progress)
-    result = measure(frames, None, repeats=2 if quick else (7 if n_seeds == 1 else 3))
+    result = measure(frames, None, repeats=2 if quick else (7 if n_seeds == 1 else 3),
+                     perception_file=perception_file)
     result["seed"] = seed
     result["noise"] = noise or "as each scenario says"
+    if perception_file:
+        result["perception_file"] = perception_file
     return result
 
 
@@ -465,6 +505,12 @@ def format_bench(r: dict) -> str:
                 f"{g['centroid_p90_m'] * 1000:.1f} mm); into another object {g['overlapping_hulls']} (deepest "
                 f"{g['overlap_max_m'] * 1000:.0f} mm{seen}), into free space {g['excess_hulls']}, missing part "
                 f"{g['missing_hulls']} (no hull {g['no_hull']})")
+            if g.get("upright_cups"):
+                lines.append(
+                    f"  grasp aim, {key} upright cups: {g['upright_cups']}, off the axis median "
+                    f"{g['aim_xy_median_m'] * 1000:.1f} mm (90 % {g['aim_xy_p90_m'] * 1000:.1f} mm); aimed at the "
+                    f"visible points {g['aim_visible_xy_median_m'] * 1000:.1f} mm (90 % "
+                    f"{g['aim_visible_xy_p90_m'] * 1000:.1f} mm)")
     rows = r["per_scenario"]
     if r.get("generated"):
         rows = [p for p in rows if _wrong(p)]
@@ -475,6 +521,11 @@ def format_bench(r: dict) -> str:
     ]
     if r.get("first_frame_s") is not None:
         lines.insert(2, f"  first frame of a process {r['first_frame_s'] * 1000:.0f} ms (imports, colour table)")
+    pf = r.get("perception_file")
+    if pf:
+        from scene.perception.params_file import describe_perception
+
+        lines.insert(1, f"  {describe_perception(pf)}")
     for p in rows:
         ms = f"{p['frame_s_median'] * 1000:>7.1f}" if p.get("frame_s_median") is not None else "      -"
         lines.append(f"  {p['scenario']:<24} {p['count_exact']:>3}/{p['frames']:<2} {p['objects_perceived']:>4}/{p['objects_truth']:<4} "

@@ -672,37 +672,41 @@ def complete_one(mask, frame, rgb_flat, free: FreeSpace, z0: float, cam_xy) -> C
 
 
 def completed_extents(frame, perception, ids) -> tuple[dict, dict, dict]:
-    """(`completed_clouds`, axes, centres): track id -> the completed extent's points; track id
-    -> the axis (unit (2,) in the table plane) of each object fitted as a lying cup, along which
-    a grasp closes (scene/grasping.py, `GraspPlanner.plan`'s `along`); and track id -> that
-    lying cup's completed centroid (3,), where its grasp aims (a lying cup seen in part: its
-    visible points' mean lay 5 cm from its middle in gen-1-000, the completion's 1.9 cm)."""
+    """(clouds, axes, centres) of each perceived object (`ids[i]` names
+    `perception.objects[i]`; None ids are skipped):
+    - clouds: track id -> the completed extent's points, what the grasp check's obstacles are
+      built from (scene/grasping.py `obstacle_hulls`: the convex hull of these points and their
+      drop onto the table, or their base's drop alone where the whole drop reaches into
+      another). A segment whose object another segment carries (`Completion.same_as`) gets
+      none: it is no obstacle of its own;
+    - axes: track id -> the axis (unit (2,) in the table plane) of each object fitted as a lying
+      cup, along which a grasp closes (scene/grasping.py, `GraspPlanner.plan`'s `along`);
+    - centres: track id -> the completed centroid (3,) of each object fitted as a cup, lying or
+      upright, where a grasp of it aims once it is partly hidden (`scene.grasping.aim`): a lying
+      cup seen in part had its visible points' mean 5 cm from its middle in gen-1-000, the
+      completion's 1.9 cm; an upright cup's axis is missed by 5.0-8.7 mm (median) by the visible
+      mean moved the fixed bias back, by 3.1-3.5 mm by the completion, at every occlusion ratio
+      (docs/drake-world.md, "Where a grasp aims")."""
     clouds, axes, centres = {}, {}, {}
     for c, tid in zip(complete(frame, perception), ids):
         if tid is None or c.same_as is not None:
             continue
         if len(c.hull):
             clouds[tid] = c.hull
-        if c.fitted and c.lying and c.kind == "cup" and c.pose is not None:
+        if not (c.fitted and c.kind == "cup" and c.pose is not None):
+            continue
+        if c.lying:
             a = np.asarray(c.pose, float)[:2, 2]
-            if np.linalg.norm(a) > 1e-6:
-                axes[tid] = a / np.linalg.norm(a)
-                centres[tid] = np.asarray(c.centroid, float)
+            if np.linalg.norm(a) <= 1e-6:
+                continue
+            axes[tid] = a / np.linalg.norm(a)
+        centres[tid] = np.asarray(c.centroid, float)
     return clouds, axes, centres
 
 
 def completed_clouds(frame, perception, ids) -> dict:
-    """Track id -> the completed extent's points of each perceived object (`ids[i]` names
-    `perception.objects[i]`; None ids are skipped): what the grasp check's obstacles are built
-    from (scene/grasping.py `obstacle_hulls`: the convex hull of these points and their drop
-    onto the table, or their base's drop alone where the whole drop reaches into another). A segment
-    whose object another segment carries (`Completion.same_as`) gets none: it is no obstacle
-    of its own."""
-    out = {}
-    for c, tid in zip(complete(frame, perception), ids):
-        if tid is not None and len(c.hull) and c.same_as is None:
-            out[tid] = c.hull
-    return out
+    """Track id -> the completed extent's points (`completed_extents`' clouds)."""
+    return completed_extents(frame, perception, ids)[0]
 
 
 # ----------------------------------------------------------------------------- the image

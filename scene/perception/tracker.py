@@ -18,7 +18,12 @@ the grasp failed"):
   one track of a known colour kind is not found and the camera sees past its place, and
   exactly one new segment of that kind appears, with a perimeter within a factor 3 of the
   track's (`KNOCKED_SIZE`), it is that object knocked far (a toy that rolled 33 cm in gen-1-000), "moved" too.
-  The action's target is never matched so: not found at its place it is held, washed or lost.
+  The action's target is never matched so: not found at its place it is held, washed or lost -
+  except a WASH's target that the hand held through the lift and had lost by the end of the
+  carry (`after_action`'s `hand`): it fell somewhere along the carry, which spans the table to
+  the dishwasher, so the one new segment of its kind is it at any distance (gen-5-011: dropped
+  48 cm from its place; under a new id its "dirty" was forgotten and the robot finished with it
+  on the table).
 - A tracked object that is not detected is *hidden* unless the camera sees past where it was:
   when the depth at the pixel of its last centroid is nearer than that centroid (plus
   `GONE_BEYOND_M`) something covers it or it is still there but not segmented apart (beside
@@ -291,18 +296,21 @@ class Tracker:
 
     # ------------------------------------------------------------------ frames
 
-    def observe(self, frame, *, held: str | None = None, washed: str | None = None) -> TrackReport:
+    def observe(self, frame, *, held: str | None = None, washed: str | None = None,
+                dropped: str | None = None) -> TrackReport:
         """Perceive `frame` and update the tracks.
 
         `held`: the id of the object a LIFT is holding up in this frame (if it is not found at
         its place it is in the hand: not on the table, hiding nothing). `washed`: the id of the
         object a WASH just carried away (if it is not found at its place it is in the dishwasher).
+        `dropped`: the id of the object a WASH's hand lost during the carry (it lies anywhere
+        along the carry: found as one knocked, at any distance).
         """
         perception = perceive(frame, self.params)
-        return self.update(perception, frame, held=held, washed=washed)
+        return self.update(perception, frame, held=held, washed=washed, dropped=dropped)
 
     def update(self, perception: Perception, frame=None, *, held: str | None = None,
-               washed: str | None = None) -> TrackReport:
+               washed: str | None = None, dropped: str | None = None) -> TrackReport:
         if not perception.usable:
             # a frame that could not be analysed tells nothing: the tracks stay as they are
             event = {"event": "frame-unusable", "warnings": list(perception.warnings), "step": self.step}
@@ -388,7 +396,7 @@ class Tracker:
                 ids[oi] = back
                 events.append({"event": "reappeared", "id": back,
                                "centroid": [round(float(c), 3) for c in objs[oi].centroid]})
-        for oi, tid, d in self._knocked(new, objs, kinds, active, used_t, target, frame):
+        for oi, tid, d in self._knocked(new, objs, kinds, active, used_t, target, frame, dropped):
             new.remove(oi)
             used_t.add(tid)
             ids[oi] = tid
@@ -485,10 +493,12 @@ class Tracker:
             return False
         return self._covered(t, frame)
 
-    def _knocked(self, new, objs, kinds, active, used_t, target, frame) -> list[tuple[int, str, float]]:
+    def _knocked(self, new, objs, kinds, active, used_t, target, frame,
+                 dropped: str | None = None) -> list[tuple[int, str, float]]:
         """(segment, track id, distance) of each object knocked far (module docstring): per
         known kind, the one track not found whose place the camera sees past, and the one new
-        segment of that kind, within `KNOCKED_M` and a factor `KNOCKED_SIZE` in perimeter."""
+        segment of that kind, within `KNOCKED_M` (any distance for the `dropped` one) and a
+        factor `KNOCKED_SIZE` in perimeter."""
         missing = [t for t in active if t.id not in used_t and t.id != target and t.kind != "unknown"]
         out = []
         for kind in sorted({t.kind for t in missing}):
@@ -498,7 +508,7 @@ class Tracker:
                 continue
             t, oi = ts[0], segs[0]
             d = float(np.linalg.norm(_xy(t.position) - _xy(objs[oi].centroid)))
-            if d < KNOCKED_M and _could_rest(objs[oi]) \
+            if (d < KNOCKED_M or t.id == dropped) and _could_rest(objs[oi]) \
                     and 1 / KNOCKED_SIZE <= objs[oi].perimeter / max(t.perimeter, 1) <= KNOCKED_SIZE \
                     and not (frame is not None and self._covered(t, frame)):
                 out.append((oi, t.id, d))
@@ -898,8 +908,11 @@ class Tracker:
         else:
             if frame is not None:
                 # an empty hand cannot have put it in the dishwasher: then vision alone says
-                # whether it is still at its place (hidden, vanished or found)
-                rep = self.observe(frame, washed=None if holding is False else tid)
+                # whether it is still at its place (hidden, vanished or found); held through the
+                # lift and lost by the end of the carry, it fell somewhere along the carry
+                dropped = tid if (action.kind == "WASH" and holding is False
+                                  and bool((hand.get("after_lift") or {}).get("holding"))) else None
+                rep = self.observe(frame, washed=None if holding is False else tid, dropped=dropped)
                 reports.append(rep)
                 found = rep.target_found if holding is not False else self._at_place(tid, last)
         if holding is None:
