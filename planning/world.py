@@ -20,7 +20,7 @@ from pathlib import Path
 from typing import Any, Iterable, Mapping
 
 from planning.errors import InputError, WorldModelError
-from planning.safeio import parse_json, read_json_file, read_text, write_atomic
+from planning.safeio import parse_json, read_bytes, read_text, write_atomic
 
 FORMAT = "dishbot-world-model"
 VERSION = 1
@@ -635,9 +635,15 @@ def read_params(path: str | Path) -> tuple[ModelParams, dict]:
 
     source = str(path)
     try:  # a regular file of at most 16 MB, strict JSON (planning.safeio)
-        data, raw = read_json_file(path, "params file")
+        raw = read_bytes(path, source)
+        try:
+            text = raw.decode("utf-8")
+        except UnicodeDecodeError:
+            raise WorldModelError(source, None, "not a UTF-8 text file") from None
+        data = parse_json(text, source)
     except InputError as exc:
-        raise WorldModelError(exc.source, exc.field, exc.problem) from None
+        problem = "no such params file" if exc.problem == "no such file" else exc.problem
+        raise WorldModelError(exc.source, exc.field, problem) from None
     if not isinstance(data, dict):
         raise _err(source, "", f"expected a JSON object with model parameters, got {type(data).__name__}")
     if "format" in data and data["format"] != PARAMS_FORMAT:
