@@ -51,7 +51,7 @@ def _model_params(params_file: dict | None):
 
 
 def _perception_params(perception_file: dict | None):
-    """The PerceptionParams of a --perception record (scene.perception.params.read_perception_params),
+    """The PerceptionParams of a --perception record (scene.perception.params_file.read_perception_params),
     or None (the environment's defaults)."""
     if not perception_file:
         return None
@@ -166,7 +166,7 @@ def open_episode(*, env: str, source: str | dict, planner: str, params: dict, se
     (`params_file`), so `replay --verify` re-runs with the same parameters.
 
     `perception_file`: the record of a --perception file
-    (`scene.perception.params.read_perception_params`: path, sha256, params; Drake only);
+    (`scene.perception.params_file.read_perception_params`: path, sha256, params; Drake only);
     perception uses its parameters and the meta records it (`perception_file`), so a re-run
     perceives as this run did. None: the defaults, and no such key in the meta.
     """

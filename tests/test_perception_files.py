@@ -1,5 +1,5 @@
 """`--perception FILE` (docs/perception.md, "Perception parameters from a file"): the reader
-(scene.perception.params.read_perception_params), its one-line errors on every command that
+(scene.perception.params_file.read_perception_params), its one-line errors on every command that
 perceives Drake frames, the parameters reaching the tracker of `dishbot run`, the session's
 record and `replay`, and the run stores of the Drake experiments. (The option's bad paths are
 in tests/test_adversarial.py's INPUT_COMMANDS and its hand-edited metas.)"""

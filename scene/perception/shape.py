@@ -684,9 +684,10 @@ def completed_extents(frame, perception, ids) -> tuple[dict, dict, dict]:
     - centres: track id -> the completed centroid (3,) of each object fitted as a cup, lying or
       upright, where a grasp of it aims once it is partly hidden (`scene.grasping.aim`): a lying
       cup seen in part had its visible points' mean 5 cm from its middle in gen-1-000, the
-      completion's 1.9 cm; an upright cup's axis is missed by 5.0-8.7 mm (median) by the visible
-      mean moved the fixed bias back, by 3.1-3.5 mm by the completion, at every occlusion ratio
-      (docs/drake-world.md, "Where a grasp aims")."""
+      completion's 1.9 cm; a partly hidden upright cup's grasp lands a median 2.3 mm off its axis
+      aimed at the completion, 5.5 mm aimed at the visible points (`dishbot bench perception
+      --generated 200 --seed 3`, "grasp aim"; docs/drake-world.md, "The hand closes around the
+      target point")."""
     clouds, axes, centres = {}, {}, {}
     for c, tid in zip(complete(frame, perception), ids):
         if tid is None or c.same_as is not None:

@@ -19,9 +19,9 @@ the grasp failed"):
   exactly one new segment of that kind appears, with a perimeter within a factor 3 of the
   track's (`KNOCKED_SIZE`), it is that object knocked far (a toy that rolled 33 cm in gen-1-000), "moved" too.
   The action's target is never matched so: not found at its place it is held, washed or lost -
-  except a WASH's target that the hand held through the lift and had lost by the end of the
-  carry (`after_action`'s `hand`): it fell somewhere along the carry, which spans the table to
-  the dishwasher, so the one new segment of its kind is it at any distance (gen-5-011: dropped
+  except a WASH's target that the hand held through the lift and had lost before the release
+  (`after_action`'s `hand`): it fell somewhere along the carry, which spans the table to the
+  dishwasher, so the one new segment of its kind is it at any distance (gen-5-011: dropped
   48 cm from its place; under a new id its "dirty" was forgotten and the robot finished with it
   on the table).
 - A tracked object that is not detected is *hidden* unless the camera sees past where it was:
@@ -303,8 +303,8 @@ class Tracker:
         `held`: the id of the object a LIFT is holding up in this frame (if it is not found at
         its place it is in the hand: not on the table, hiding nothing). `washed`: the id of the
         object a WASH just carried away (if it is not found at its place it is in the dishwasher).
-        `dropped`: the id of the object a WASH's hand lost during the carry (it lies anywhere
-        along the carry: found as one knocked, at any distance).
+        `dropped`: the id of the object a WASH's hand lost after the lift, before the release (it
+        lies anywhere along the carry: found as one knocked, at any distance).
         """
         perception = perceive(frame, self.params)
         return self.update(perception, frame, held=held, washed=washed, dropped=dropped)
@@ -909,7 +909,7 @@ class Tracker:
             if frame is not None:
                 # an empty hand cannot have put it in the dishwasher: then vision alone says
                 # whether it is still at its place (hidden, vanished or found); held through the
-                # lift and lost by the end of the carry, it fell somewhere along the carry
+                # lift and lost before the release, it fell somewhere along the carry
                 dropped = tid if (action.kind == "WASH" and holding is False
                                   and bool((hand.get("after_lift") or {}).get("holding"))) else None
                 rep = self.observe(frame, washed=None if holding is False else tid, dropped=dropped)
