@@ -204,27 +204,42 @@ def grasp_target(centroid, kind: str | None) -> np.ndarray:
 
 HIDDEN_AIM_RATIO = 0.5      # a fitted lying cup hidden this much or more is aimed at its completed centroid
 UPRIGHT_AIM_RATIO = 0.0     # a fitted upright cup hidden more than this is aimed at its completed centroid
+AIM_AGREE_M = 0.01          # m: a lying cup seen more fully keeps the visible aim only this near its completion's
 
 
 def aim(target, centre, ratio: float, camera_xy, centroid_bias: float, lying: bool = True) -> np.ndarray:
     """Where a grasp aims, handed to the planner: `target` (the visible points' centroid at the
-    kind's grasp height, `grasp_target`), or, for a partly hidden object whose completed
-    solid's centroid `centre` is known (an object fitted as a cup, `shape.completed_extents`),
-    that centre at the target's height. Partly hidden means an occlusion ratio `ratio` of
-    `HIDDEN_AIM_RATIO` or more for a lying cup, more than `UPRIGHT_AIM_RATIO` for an upright
-    one (`lying` False). A partly hidden object's visible points' mean lies anywhere on it
-    (gen-1-000: a lying cup 83 % hidden, 5 cm off its middle against the completion's 1.9 cm;
-    four grasps failed there; gen-5-007: an upright cup 41 % hidden behind another, 1.4 cm off
-    its axis after the bias, so that every grasp of it was refused as blocked), while the
-    planner's fixed `centroid_bias` (`grasp_point`) is the measure of a fully visible object's.
-    A fully visible object keeps that aim (a fully visible lying cup aimed at its completion
-    rolled 22 degrees in the hand, tests/test_grasp_drake.py). The planner moves every target
-    that far away from the camera, so the centre is handed over that much nearer."""
+    kind's grasp height, `grasp_target`), or, for an object fitted as a cup whose completed
+    solid's centroid `centre` is known (`shape.completed_extents`), that centre at the target's
+    height, when the visible aim cannot be trusted:
+
+    - partly hidden: an occlusion ratio `ratio` of `HIDDEN_AIM_RATIO` or more for a lying cup,
+      more than `UPRIGHT_AIM_RATIO` for an upright one (`lying` False). A partly hidden
+      object's visible points' mean lies anywhere on it (gen-1-000: a lying cup 83 % hidden,
+      5 cm off its middle against the completion's 1.9 cm; four grasps failed there; gen-5-007:
+      an upright cup 41 % hidden behind another, 1.4 cm off its axis after the bias, so that
+      every grasp of it was refused as blocked);
+    - a lying cup seen more fully whose visible aim (the target moved `centroid_bias` away from
+      the camera, where the planner presses: `grasp_point`) lies more than `AIM_AGREE_M` from
+      the centre. The bias is the measure of a fully visible upright cup; a lying cup whose end
+      faces the camera shows its bottom or its mouth, and their mean lies near that end
+      (gen-6-010: 2 cm along the axis from the middle, the fingers closed on nothing twice).
+      Where the two agree, the visible aim is kept: the lying-cup grasp was tuned with it, and
+      a few millimetres decide whether a held cup rolls (tests/test_grasp_drake.py, seed 3:
+      aimed 1.9 mm away, at the completion, it rolled 22 degrees in the hand).
+
+    The planner moves every target `centroid_bias` away from the camera, so the centre is
+    handed over that much nearer."""
     t = np.asarray(target, float)
-    hidden = ratio >= HIDDEN_AIM_RATIO if lying else ratio > UPRIGHT_AIM_RATIO
-    if centre is None or not hidden:
+    if centre is None:
         return t
     c = np.asarray(centre, float)
+    hidden = ratio >= HIDDEN_AIM_RATIO if lying else ratio > UPRIGHT_AIM_RATIO
+    if lying and not hidden:
+        pressed = grasp_point(t, camera_xy, centroid_bias, -np.inf)
+        hidden = float(np.hypot(*(pressed[:2] - c[:2]))) > AIM_AGREE_M
+    if not hidden:
+        return t
     away = c[:2] - np.asarray(camera_xy[:2], float)
     away /= max(np.linalg.norm(away), 1e-9)
     return np.array([c[0] - centroid_bias * away[0], c[1] - centroid_bias * away[1], float(t[2])])

@@ -178,15 +178,34 @@ def test_a_mostly_hidden_lying_cup_is_aimed_at_its_completed_centre():
     completion's centroid 1.9 cm): four grasps at the mean failed. Hidden by half or more, a
     fitted lying cup is aimed at its completed centroid, handed to the planner `centroid_bias`
     nearer the camera, as the planner moves every target that far away (`grasp_point`);
-    seen more fully, at its centroid as before (the bias is the measure of a visible one)."""
-    from scene.grasping import HIDDEN_AIM_RATIO, aim, grasp_point
+    seen more fully, at its centroid as before where the two agree (the bias is the measure
+    of a visible one)."""
+    from scene.grasping import AIM_AGREE_M, HIDDEN_AIM_RATIO, aim, grasp_point
 
     camera, bias = (1.2, 0.0), 0.018
     target, centre = np.array([0.39, -0.11, 0.044]), np.array([0.39, -0.08, 0.03])
     t = aim(target, centre, HIDDEN_AIM_RATIO, camera, bias)
     assert np.allclose(grasp_point(t, camera, bias, 0.03)[:2], centre[:2]) and t[2] == target[2]
-    assert np.array_equal(aim(target, centre, HIDDEN_AIM_RATIO - 0.01, camera, bias), target)
+    agreeing = grasp_point(target, camera, bias, 0.03) + np.array([0.6, 0.6, 0.0]) * AIM_AGREE_M
+    assert np.array_equal(aim(target, agreeing, HIDDEN_AIM_RATIO - 0.01, camera, bias), target)
     assert np.array_equal(aim(target, None, 1.0, camera, bias), target)
+
+
+def test_a_lying_cup_whose_visible_aim_is_off_its_completion_is_aimed_at_the_completion():
+    """gen-6-010 (`dishbot scenes generate --count 11 --seed 6`, a camera 0.38 m high): a lying
+    cup in full view, its axis pointing at the camera, shows its bottom; the visible points'
+    mean moved the fixed bias back was 2 cm from the cup's middle along the axis, and the
+    fingers closed on nothing twice there. Its completion's centroid was 8 mm off the middle:
+    farther than `AIM_AGREE_M` from the visible aim, so the grasp aims at the completion."""
+    from scene.grasping import AIM_AGREE_M, aim, grasp_point
+
+    camera, bias = (0.8919, 0.3098), 0.018
+    target, centre = np.array([0.393, 0.0603, 0.0492]), np.array([0.363, 0.040, 0.036])
+    assert np.hypot(*(grasp_point(target, camera, bias, 0.03) - centre)[:2]) > AIM_AGREE_M
+    t = aim(target, centre, 0.0, camera, bias)
+    assert np.allclose(grasp_point(t, camera, bias, 0.03)[:2], centre[:2]) and t[2] == target[2]
+    # an upright cup in full view keeps the visible aim, however far its completion
+    assert np.array_equal(aim(target, centre, 0.0, camera, bias, lying=False), target)
 
 
 def test_a_partly_hidden_upright_cup_is_aimed_at_its_completed_axis():
@@ -194,13 +213,14 @@ def test_a_partly_hidden_upright_cup_is_aimed_at_its_completed_axis():
     visible points' mean, moved the fixed bias back, 1.4 cm off its axis, so that every grasp of
     it was refused as blocked by its neighbours; its completion's centre was 2 mm off. A fitted
     upright cup hidden at all is aimed at its completed centre; fully visible, as before; a
-    lying cup still only from `HIDDEN_AIM_RATIO` on."""
-    from scene.grasping import HIDDEN_AIM_RATIO, UPRIGHT_AIM_RATIO, aim, grasp_point
+    lying cup below `HIDDEN_AIM_RATIO` only where its visible aim is off the completion."""
+    from scene.grasping import AIM_AGREE_M, HIDDEN_AIM_RATIO, UPRIGHT_AIM_RATIO, aim, grasp_point
 
     camera, bias = (1.065, 0.313), 0.018
     target, centre = np.array([0.468, -0.003, 0.083]), np.array([0.4405, -0.0155, 0.051])
     t = aim(target, centre, 0.41, camera, bias, lying=False)
     assert np.allclose(grasp_point(t, camera, bias, 0.03)[:2], centre[:2]) and t[2] == target[2]
     assert np.array_equal(aim(target, centre, UPRIGHT_AIM_RATIO, camera, bias, lying=False), target)
-    assert np.array_equal(aim(target, centre, 0.41, camera, bias), target)        # lying: below 0.5
+    agreeing = grasp_point(target, camera, bias, 0.03) + np.array([0.0, 0.9, 0.0]) * AIM_AGREE_M
+    assert np.array_equal(aim(target, agreeing, 0.41, camera, bias), target)      # lying: below 0.5
     assert np.allclose(aim(target, centre, HIDDEN_AIM_RATIO, camera, bias)[:2], t[:2])
