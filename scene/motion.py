@@ -445,8 +445,12 @@ def _release_on_table(robot: Robot, m, hand: dict) -> str | None:
 
 def _hand_verdict(kind: str, hand: dict) -> bool:
     """The hand's own verdict on the grasp: it held the object through the lift (and LIFT's
-    hold), and for a WASH still held it when it reached the release height."""
-    keys = ("after_lift", "after_hold") if kind == "LIFT" else ("after_lift", "after_carry", "before_release")
+    hold), and for a WASH through the carry, to over the dishwasher. An object the hand loses
+    after that, while lowering it to the release height, falls into the dishwasher below it
+    (gen-5-006: the fingers closed on nothing before the release, the cup lay in the
+    dishwasher, and the robot had counted a failed grasp and the cup lost); `before_release`
+    is still read and recorded."""
+    keys = ("after_lift", "after_hold") if kind == "LIFT" else ("after_lift", "after_carry")
     return all(k in hand and hand[k]["holding"] for k in keys)
 
 
