@@ -192,7 +192,7 @@ def test_a_mostly_hidden_lying_cup_is_aimed_at_its_completed_centre():
 
 
 def test_a_lying_cup_whose_visible_aim_is_off_its_completion_is_aimed_at_the_completion():
-    """gen-6-010 (`dishbot scenes generate --count 11 --seed 6`, a camera 0.38 m high): a lying
+    """gen-6-010 (`dishbot scenes generate --count 12 --seed 6`, a camera 0.38 m high): a lying
     cup in full view, its axis pointing at the camera, shows its bottom; the visible points'
     mean moved the fixed bias back was 2 cm from the cup's middle along the axis, and the
     fingers closed on nothing twice there. Its completion's centroid was 8 mm off the middle:
